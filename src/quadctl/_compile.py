@@ -1,19 +1,138 @@
-"""The one place where numba compile options are set for quadctl kernels."""
+"""The one place where numba compile options and on-disk caching are set for quadctl kernels.
+
+Compiled kernels are cached on disk (numba's ``cache=True``), with one
+difference from numba's default: numba reuses a cached kernel while the
+source file of the function itself is unchanged, even if a function it calls
+(and inlines) from another file has changed. quadctl's kernels inline the
+model, the mixer and the saturation from other modules, so a cached kernel
+is stamped here with a hash of every source file of the package (and of the
+files of the functions bound by :func:`specialise`); any edit makes it stale.
+
+A loop that takes another compiled function as an argument (a controller's
+step) cannot be cached by numba. :func:`specialise` compiles a copy of such a
+loop with the function bound as a global instead, which numba caches; the
+simulators call it once per controller step function.
+"""
 
 from __future__ import annotations
 
-from numba import njit
+import functools
+import hashlib
+import inspect
+import os
+import types
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
 
-#: Decorator for compiled kernels: cached on disk, and numpy's error model, so
-#: that a division does not carry a zero check (a non-finite result is caught
-#: by the simulators' divergence checks instead). No fast-math: it would let
-#: LLVM reorder arithmetic differently where a kernel is inlined, and the
+from numba import njit
+from numba.core.dispatcher import Dispatcher
+
+#: Compile options of every quadctl kernel: numpy's error model, so that a
+#: division does not carry a zero check (a non-finite result is caught by the
+#: simulators' divergence checks instead). No fast-math: it would let LLVM
+#: reorder arithmetic differently where a kernel is inlined, and the
 #: compiled, Python and batched loops are meant to agree to the last bit
 #: (measured: fast-math would save 10-25 % of a closed-loop flight).
-kernel = njit(cache=True, error_model="numpy")
+OPTIONS: dict[str, Any] = {"error_model": "numpy"}
 
-#: Decorator for kernels that take other kernels as arguments (the integrator,
-#: the closed-loop simulators). They are compiled once per process and not
-#: cached: numba's on-disk index of such functions keys on the argument
-#: functions' types and breaks when one of them no longer exists.
-higher_order_kernel = njit(cache=False, error_model="numpy")
+_PACKAGE = Path(__file__).resolve().parent
+
+
+def source_stamp(root: Path) -> str:
+    """SHA-256 over the relative paths and contents of every ``.py`` file under ``root``."""
+    digest = hashlib.sha256()
+    for path in sorted(root.rglob("*.py")):
+        digest.update(path.relative_to(root).as_posix().encode())
+        digest.update(b"\0")
+        digest.update(path.read_bytes())
+        digest.update(b"\0")
+    return digest.hexdigest()
+
+
+@functools.cache
+def package_stamp() -> str:
+    """:func:`source_stamp` of the quadctl package, computed once per process."""
+    return source_stamp(_PACKAGE)
+
+
+def _file_digest(path: str) -> str:
+    with open(path, "rb") as f:
+        return hashlib.sha256(f.read()).hexdigest()
+
+
+def _source_file(func: Callable[..., Any]) -> str | None:
+    """The source file of a (compiled) function, or None if it has none on disk (an interactive session)."""
+    py_func = getattr(func, "py_func", func)
+    try:
+        path = inspect.getfile(py_func)
+    except TypeError:
+        return None
+    return path if os.path.isfile(path) else None
+
+
+def _stamp(dispatcher: Dispatcher, files: tuple[str, ...]) -> None:
+    """Make ``dispatcher``'s disk cache stale when the package or one of ``files`` changes.
+
+    numba keeps the stamp a cache index is checked against in its cache
+    file object; tests/unit/test_compile.py checks that this attribute
+    exists, so that a numba release that renames it fails the suite
+    instead of silently reverting to numba's per-file stamp.
+    """
+    cache_file = dispatcher._cache._cache_file  # noqa: SLF001 (see the docstring)
+    own = cache_file._source_stamp  # noqa: SLF001
+    cache_file._source_stamp = (own, package_stamp(), tuple(_file_digest(f) for f in files))  # noqa: SLF001
+
+
+def kernel(func: Callable[..., Any]) -> Dispatcher:
+    """Decorator for compiled kernels: :data:`OPTIONS`, cached on disk, stamped with the package's sources."""
+    dispatcher = njit(cache=True, **OPTIONS)(func)
+    _stamp(dispatcher, ())
+    return dispatcher
+
+
+#: Decorator for kernels that take other compiled functions as arguments
+#: (the integrator; loops called through :func:`specialise`). numba does not
+#: cache them on their own; they are compiled into, and cached with, the
+#: kernels that call them. They are inlined by numba (``inline="always"``):
+#: a function argument that reaches LLVM as a value is the run-time address
+#: of its dispatcher, which makes the caller uncacheable; inlined, the call is
+#: resolved at compile time. (It also measured 5-10 % faster in the batch.)
+higher_order_kernel = njit(cache=False, inline="always", **OPTIONS)
+
+_SPECIALISED: dict[tuple[Any, ...], Dispatcher] = {}
+
+
+def specialise(template: Callable[..., Any], parallel: bool = False, **bindings: Dispatcher) -> Dispatcher:
+    """A compiled, disk-cached copy of the plain function ``template`` with global names bound.
+
+    ``template`` refers to each name of ``bindings`` as a module global (a
+    placeholder in its module); the copy sees the given compiled functions
+    there instead, so numba compiles them in as direct calls and can cache
+    the result. One copy per (template, parallel, bindings) per process; on
+    disk it is keyed by the bound functions' qualified names and stamped with
+    their source files, so two step functions of the same name in different
+    files do not share a cache entry. A binding without a source file on
+    disk (defined interactively) gives an uncached copy.
+    """
+    key = (template, parallel, tuple(sorted(bindings.items(), key=lambda kv: kv[0])))
+    if key in _SPECIALISED:
+        return _SPECIALISED[key]
+    namespace = dict(template.__globals__)
+    namespace.update(bindings)
+    clone = types.FunctionType(template.__code__, namespace, template.__name__, template.__defaults__)
+    suffix = "__".join(
+        f"{name}={f.py_func.__module__}.{f.py_func.__qualname__}" for name, f in sorted(bindings.items())
+    )
+    clone.__qualname__ = f"{template.__qualname__}[{suffix}]"
+    clone.__module__ = template.__module__
+    clone.__doc__ = template.__doc__
+    files = tuple(_source_file(f) for f in bindings.values())
+    if all(files):
+        dispatcher = njit(cache=True, parallel=parallel, **OPTIONS)(clone)
+        _stamp(dispatcher, files)  # type: ignore[arg-type]
+    else:
+        dispatcher = njit(cache=False, parallel=parallel, **OPTIONS)(clone)
+    _SPECIALISED[key] = dispatcher
+    return dispatcher
+

@@ -16,8 +16,9 @@ Where chunks run:
   of ``workers`` processes started with the ``spawn`` method. Not ``fork``:
   the parent holds numba/LLVM and CasADi state and threads that a forked
   child must not inherit. ``spawn`` is also the one start method of every
-  platform (macOS, Windows), and its cost (importing quadctl, compiling the
-  engine's loops: seconds) is paid once per worker, not per chunk. A Dask
+  platform (macOS, Windows), and its cost (importing quadctl and loading the
+  engine's compiled loops from the disk cache: about a second) is paid once
+  per worker, not per chunk. A Dask
   LocalCluster would give the same results but adds a scheduler, ports and
   its own start-up for no gain on one machine. Each worker limits the
   engine's numba threads to CPUs / workers.

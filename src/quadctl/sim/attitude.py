@@ -14,10 +14,11 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
-from quadctl._compile import higher_order_kernel
+from quadctl._compile import higher_order_kernel, specialise
 from quadctl.controllers.base import AttitudeController
 from quadctl.errors import ConfigError
 from quadctl.integrate import rk4_step_inplace
@@ -83,6 +84,15 @@ def _compiled_loop(step, cparams, cstate, prm, x0, ref, lower, upper, dt, n_step
     return n_steps, 0
 
 
+#: Placeholder of :func:`_bound_loop`: the controller step, bound by :func:`quadctl._compile.specialise`.
+STEP: Any = None
+
+
+def _bound_loop(cparams, cstate, prm, x0, ref, lower, upper, dt, n_steps, every, xs, ucmd, us):  # noqa: ANN001, ANN202
+    """:func:`_compiled_loop` with the step ``STEP``: compiled and cached on disk per step function."""
+    return _compiled_loop(STEP, cparams, cstate, prm, x0, ref, lower, upper, dt, n_steps, every, xs, ucmd, us)
+
+
 def simulate_attitude(
     controller: AttitudeController,
     prm: ModelParams,
@@ -121,8 +131,8 @@ def simulate_attitude(
     times = np.zeros(0)
     start = time.perf_counter()
     if kern is not None:
-        reached, code = _compiled_loop(
-            kern.step, kern.params, kern.state, prm, x0, r, lower, upper, dt, n, every, xs, ucmd, us
+        reached, code = specialise(_bound_loop, STEP=kern.step)(
+            kern.params, kern.state, prm, x0, r, lower, upper, dt, n, every, xs, ucmd, us
         )
     else:
         warm_up(controller, x0, r, every * dt)

@@ -15,9 +15,9 @@ and each group is flown in chunks of at most :data:`CHUNK_RUNS` runs by one
 compiled call with ``numba.prange`` over the runs (all of numba's threads,
 handed one run at a time, so that runs that end early do not unbalance
 them). The others (the MPC) are flown one by one by the loop's ``py_func``
-with :func:`quadctl.sim.common.python_step`. The first call for a kernel
-type in a process compiles it (a few seconds: the loop is a higher-order
-kernel, which numba does not cache on disk).
+with :func:`quadctl.sim.common.python_step`. The compiled call is built per
+step function (:func:`batch_kernel`) and cached on disk: the first process
+that flies a controller compiles it (a few seconds), later ones load it.
 
 A run depends on its spec only: its controller and outer loop are built
 from ``spec.design``, the plant is ``spec.plant``, the wind is sampled from
@@ -65,9 +65,10 @@ from typing import Any
 
 import numba
 import numpy as np
-from numba import njit, prange
+from numba import prange
 from numba.typed import List
 
+from quadctl._compile import specialise
 from quadctl.campaign.spec import RunSpec
 from quadctl.controllers import make_controller
 from quadctl.controllers.base import AttitudeController, ControllerKernel
@@ -103,18 +104,16 @@ DEFAULT_TRANSIENT_S: float = TrackConfig.__dataclass_fields__["transient_s"].def
 #: (128 runs of 20 s at 1 ms: 61 MB).
 CHUNK_RUNS = 128
 
-#: The compiled batch is the closed loop's kernel options plus parallel=True
-#: (quadctl._compile has no parallel decorator; numba's threads run prange).
-_parallel_kernel = njit(cache=False, error_model="numpy", parallel=True)
-
 _A = {name: i for i, name in enumerate(ACC_NAMES)}
 
+#: Placeholder of :func:`_batch_loop`: the controller step, bound per step function by :func:`batch_kernel`.
+STEP: Any = None
 
-@_parallel_kernel
+
 def _batch_loop(  # noqa: ANN201
-    step, runs, rngs, vrefs, prefs, winds, x, lower, upper, acc, steps, codes,  # noqa: ANN001
+    runs, rngs, vrefs, prefs, winds, x, lower, upper, acc, steps, codes,  # noqa: ANN001
 ):
-    """Fly runs i = 0..N-1 in parallel, each :func:`run_loop` without a log.
+    """Fly runs i = 0..N-1 in parallel, each :func:`run_loop` with the step ``STEP`` and without a log.
 
     Typed lists, one entry per run: ``runs`` of (controller params,
     controller state, outer-loop params, outer-loop state, :class:`LoopSetup`),
@@ -127,16 +126,20 @@ def _batch_loop(  # noqa: ANN201
     (N, ACC_SIZE), ``steps``, ``codes`` (N,).
     """
     xs, ucmd, us, att = np.zeros((0, 12)), np.zeros((0, 4)), np.zeros((0, 4)), np.zeros((0, 3))
-    with numba.parallel_chunksize(1):
-        for j in prange(x.shape[0]):
-            i = np.int64(j)
-            cparams, cstate, oparams, ostate, setup = runs[i]
-            done, code = run_loop(
-                step, cparams, cstate, oparams, ostate, setup, rngs[i], x[i], vrefs[i], prefs[i], winds[i],
-                lower[i], upper[i], acc[i], xs, ucmd, us, att,
-            )
-            steps[i] = done
-            codes[i] = code
+    for j in prange(x.shape[0]):
+        i = np.int64(j)
+        cparams, cstate, oparams, ostate, setup = runs[i]
+        done, code = run_loop(
+            STEP, cparams, cstate, oparams, ostate, setup, rngs[i], x[i], vrefs[i], prefs[i], winds[i],
+            lower[i], upper[i], acc[i], xs, ucmd, us, att,
+        )
+        steps[i] = done
+        codes[i] = code
+
+
+def batch_kernel(step: Any) -> Any:
+    """The compiled :func:`_batch_loop` of the controller step ``step`` (parallel; cached on disk)."""
+    return specialise(_batch_loop, parallel=True, STEP=step)
 
 
 def result_columns(acc: np.ndarray, steps: int, code: int, dt: float, wall_time_s: float) -> dict[str, Any]:
@@ -309,8 +312,12 @@ def _fly_group(plans: list[_Plan], res: _Resources, final_state: bool) -> list[d
     steps = np.zeros(len(plans), dtype=np.int64)
     codes = np.zeros(len(plans), dtype=np.int64)
     start = time.perf_counter()
-    step = plans[0].ctrl.kernel.step
-    _batch_loop(step, runs, rngs, vrefs, prefs, winds, x, lower, upper, acc, steps, codes)
+    # Threads take one run at a time (set here: inside the kernel it would not be cacheable).
+    previous = numba.set_parallel_chunksize(1)
+    try:
+        batch_kernel(plans[0].ctrl.kernel.step)(runs, rngs, vrefs, prefs, winds, x, lower, upper, acc, steps, codes)
+    finally:
+        numba.set_parallel_chunksize(previous)
     wall = (time.perf_counter() - start) / len(plans)
     return [
         _row(p, acc[i], int(steps[i]), int(codes[i]), wall, x[i], final_state) for i, p in enumerate(plans)

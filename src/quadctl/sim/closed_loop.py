@@ -61,9 +61,10 @@ The log records the command before saturation (``u_cmd``) and the input the
 plant receives (``u``: after saturation, delay and rotors).
 
 **One loop.** :func:`run_loop` is the single definition of a flight: the
-compiled kernel (per controller step type), its uncompiled ``py_func`` for
-the Python engine, and the batched engine (:mod:`quadctl.sim.batch`, which
-calls it for many runs in parallel) all run it. It logs into arrays of length
+compiled kernel (:func:`loop_kernel`, one per controller step function,
+cached on disk), its uncompiled ``py_func`` for the Python engine, and the
+batched engine (:mod:`quadctl.sim.batch`, which calls it for many runs in
+parallel) all run it. It logs into arrays of length
 n + 1, or of length 0 when not logging, and accumulates the metrics of
 :data:`ACC_NAMES` on the fly (O(1) memory per run).
 """
@@ -73,12 +74,12 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 from numba.extending import register_jitable
 
-from quadctl._compile import higher_order_kernel, kernel
+from quadctl._compile import higher_order_kernel, kernel, specialise
 from quadctl.actuators import MotorParams, motor_params, motors_step, rotor_speed_commands
 from quadctl.controllers.base import AttitudeController
 from quadctl.disturbances import Disturbances, Envelope, run_streams
@@ -468,6 +469,28 @@ def no_log() -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     return np.zeros((0, 12)), np.zeros((0, 4)), np.zeros((0, 4)), np.zeros((0, 3))
 
 
+#: Placeholder of :func:`_bound_loop`: the controller step, bound by :func:`loop_kernel`.
+STEP: Any = None
+
+
+def _bound_loop(  # noqa: ANN202
+    cparams, cstate, oparams, ostate, setup, rng, x, vref, pref, wind, lower, upper, acc, xs, ucmd, us, att,  # noqa: ANN001
+):
+    """:func:`run_loop` with the controller step ``STEP``."""
+    return run_loop(
+        STEP, cparams, cstate, oparams, ostate, setup, rng, x, vref, pref, wind, lower, upper, acc, xs, ucmd, us, att
+    )
+
+
+def loop_kernel(step: Any) -> Any:
+    """:func:`run_loop` compiled for the controller step ``step``: ``loop_kernel(step)(*args) == run_loop(step, *args)``.
+
+    Compiled once per step function and cached on disk (numba does not
+    cache a function that takes another as an argument).
+    """
+    return specialise(_bound_loop, STEP=step)
+
+
 def fly(
     controller: AttitudeController,
     outer: OuterLoop,
@@ -502,8 +525,8 @@ def fly(
     times = np.zeros(0)
     start = time.perf_counter()
     if kern is not None:
-        steps, code = run_loop(
-            kern.step, kern.params, kern.state, outer.kernel_params, outer.state, setup, rng,
+        steps, code = loop_kernel(kern.step)(
+            kern.params, kern.state, outer.kernel_params, outer.state, setup, rng,
             x, vref, pref, wind, lower, upper, acc, *logs,
         )
     else:
