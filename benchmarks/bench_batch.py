@@ -2,8 +2,8 @@
 
 For each inner controller with a compiled kernel (PID, LQR, FL, SMC) and two
 scenarios -- ``nominal`` and ``dryden+noise`` (Dryden turbulence on a 3 m/s
-mean wind, sampled beforehand per run, and sensor noise on angles, rates and
-velocity drawn in the loop) -- it flies a batch of N runs of 20 s at
+mean wind, sampled beforehand for the runs of a chunk in parallel, and
+sensor noise on angles, rates and velocity drawn in the loop) -- it flies a batch of N runs of 20 s at
 dt = 1 ms on the ascent helix (20 000 steps each, one seed per run) and
 prints, as medians of several repetitions after a warm-up batch (compiling):
 

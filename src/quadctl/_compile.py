@@ -91,6 +91,13 @@ def kernel(func: Callable[..., Any]) -> Dispatcher:
     return dispatcher
 
 
+def parallel_kernel(func: Callable[..., Any]) -> Dispatcher:
+    """:func:`kernel` with ``parallel=True``: its ``numba.prange`` loops run on numba's threads."""
+    dispatcher = njit(cache=True, parallel=True, **OPTIONS)(func)
+    _stamp(dispatcher, ())
+    return dispatcher
+
+
 #: Decorator for kernels that take other compiled functions as arguments
 #: (the integrator; loops called through :func:`specialise`). numba does not
 #: cache them on their own; they are compiled into, and cached with, the

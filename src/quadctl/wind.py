@@ -33,9 +33,11 @@ from dataclasses import dataclass
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
-from scipy.signal import lfilter
+from numba import prange
+from numba.typed import List
 from scipy.special import gammainc
 
+from quadctl._compile import kernel, parallel_kernel
 from quadctl.config import from_dict, param, validate_value
 from quadctl.errors import ConfigError
 
@@ -249,34 +251,85 @@ class DrydenLowAltitude:
 _DEFAULT_LOW_ALTITUDE = DrydenLowAltitude()
 
 
-def _chain_states(e: np.ndarray, T: float, dt: float) -> np.ndarray:
-    """Exact samples of the chain x1' = -a x1 + a n, x2' = -a x2 + a x1 (a = 1/T), stationary at t_0.
+#: Columns of a row of :meth:`DrydenTurbulence.filter_coefficients` (one row per component u, v, w).
+DRYDEN_COEFFICIENTS: tuple[str, ...] = (
+    "p", "p_theta", "c0_11", "c0_21", "c0_22", "cd_11", "cd_21", "cd_22", "g1", "g2"
+)
 
-    ``e`` (m, N) holds standard normal draws, m = 1 (x1 only) or 2: column 0
-    sets the initial state, column k >= 1 the state increment over step k. n
-    is white noise of unit intensity. Returns the states, shape (m, N).
+
+def _chain_coefficients(T: float, dt: float, m: int, g1: float, g2: float) -> list[float]:
+    """One row of :data:`DRYDEN_COEFFICIENTS` for a chain of m = 1 or 2 states with time constant T (s).
+
+    The chain is x1' = -a x1 + a n, x2' = -a x2 + a x1 (a = 1/T) and the
+    output g1 x1 + g2 x2. ``c0`` is the Cholesky factor of the stationary
+    covariance (the initial state), ``cd`` that of the covariance of the
+    state increment over dt (entries of the unused second state are 0).
     """
     a = 1.0 / T
-    m = e.shape[0]
     # Stationary covariance P_inf = a [[1/2, 1/4], [1/4, 1/4]] and its Cholesky factor.
     r = 1.0 / math.sqrt(2.0)
-    root_p = math.sqrt(a) * np.array([[r, 0.0], [0.5 * r, 0.5 * r]])
-    drive = np.empty_like(e)
-    drive[:, 0] = root_p[:m, :m] @ e[:, 0]
+    c0 = math.sqrt(a) * np.array([[r, 0.0], [0.5 * r, 0.5 * r]])
     theta = dt / T
     p = math.exp(-theta)
-    if e.shape[1] > 1:
-        # Q_d = a [[I_0, I_1], [I_1, I_2]],  I_j = int_0^theta s^j e^{-2s} ds = j!/2^(j+1) P(j+1, 2 theta).
-        i0, i1, i2 = (math.factorial(j) / 2.0 ** (j + 1) * gammainc(j + 1, 2.0 * theta) for j in range(3))
-        q_d = a * np.array([[i0, i1], [i1, i2]])
-        drive[:, 1:] = np.linalg.cholesky(q_d[:m, :m]) @ e[:, 1:]
-    x = np.empty_like(e)
-    x[0] = lfilter([1.0], [1.0, -p], drive[0])
-    if m == 2:
-        # A_d = p [[1, 0], [theta, 1]]: x2 is driven by p theta x1 of the previous step.
-        drive[1, 1:] += p * theta * x[0, :-1]
-        x[1] = lfilter([1.0], [1.0, -p], drive[1])
-    return x
+    # Q_d = a [[I_0, I_1], [I_1, I_2]],  I_j = int_0^theta s^j e^{-2s} ds = j!/2^(j+1) P(j+1, 2 theta).
+    i0, i1, i2 = (math.factorial(j) / 2.0 ** (j + 1) * gammainc(j + 1, 2.0 * theta) for j in range(3))
+    cd = np.zeros((2, 2))
+    cd[:m, :m] = np.linalg.cholesky(a * np.array([[i0, i1], [i1, i2]])[:m, :m])
+    if m == 1:
+        c0 = np.array([[c0[0, 0], 0.0], [0.0, 0.0]])
+    return [p, p * theta, c0[0, 0], c0[1, 0], c0[1, 1], cd[0, 0], cd[1, 0], cd[1, 1], g1, g2]
+
+
+@kernel
+def dryden_into(rng, coef, axes, mean, out):  # noqa: ANN001, ANN201
+    """Sample the turbulent wind into ``out`` (N, 3): mean + axes @ (u, v, w) at N uniform times.
+
+    ``coef`` (3, 10) the rows of :meth:`DrydenTurbulence.filter_coefficients`
+    (u, v, w), ``axes`` (3, 3) the columns e_u, e_v, e_w, ``mean`` (3,) m/s.
+    Draws ``rng.standard_normal((5, N))``: rows u: x1; v: x1, x2; w: x1, x2,
+    column 0 for the stationary initial state, column k the increment over
+    step k; x_k = A_d x_{k-1} + cd e_k with A_d = p [[1, 0], [theta, 1]].
+    """
+    n = out.shape[0]
+    e = rng.standard_normal((5, n))
+    uvw = np.empty(3)
+    x1 = np.zeros(3)
+    x2 = np.zeros(3)
+    for k in range(n):
+        for c in range(3):
+            r1 = 0 if c == 0 else 2 * c - 1
+            r2 = r1 + 1 if c > 0 else r1
+            e1 = e[r1, k]
+            e2 = e[r2, k] if c > 0 else 0.0
+            if k == 0:
+                x1[c] = coef[c, 2] * e1
+                x2[c] = coef[c, 3] * e1 + coef[c, 4] * e2
+            else:
+                p = coef[c, 0]
+                x2[c] = p * x2[c] + coef[c, 1] * x1[c] + (coef[c, 6] * e1 + coef[c, 7] * e2)
+                x1[c] = p * x1[c] + coef[c, 5] * e1
+            uvw[c] = coef[c, 8] * x1[c] + coef[c, 9] * x2[c]
+        for i in range(3):
+            out[k, i] = mean[i] + (axes[i, 0] * uvw[0] + axes[i, 1] * uvw[1] + axes[i, 2] * uvw[2])
+
+
+@parallel_kernel
+def _dryden_many(rngs, coefs, axes, means, outs):  # noqa: ANN001, ANN202
+    """:func:`dryden_into` for runs i = 0..N-1 in parallel (typed lists, one entry per run)."""
+    for j in prange(len(outs)):
+        i = np.int64(j)
+        dryden_into(rngs[i], coefs[i], axes[i], means[i], outs[i])
+
+
+def _uniform_step(t: np.ndarray) -> float:
+    """The step of a uniform, increasing grid (relative tolerance 1e-6), 0 for fewer than two times."""
+    n = t.size
+    if n < 2:
+        return 0.0
+    dt = (t[-1] - t[0]) / (n - 1)
+    if not dt > 0.0 or np.max(np.abs(np.diff(t) - dt)) > 1e-6 * dt:
+        raise ValueError("DrydenTurbulence needs a uniformly spaced, increasing t_grid")
+    return float(dt)
 
 
 @dataclass(frozen=True)
@@ -353,7 +406,9 @@ class DrydenTurbulence:
     sigma_u^2 2 tanh(1/2), 8 % low).
 
     Random draws: one ``rng.standard_normal((5, N))`` per call, rows
-    (u: x1; v: x1, x2; w: x1, x2), column 0 for the initial state.
+    (u: x1; v: x1, x2; w: x1, x2), column 0 for the initial state. The
+    recursion is a compiled kernel (:func:`dryden_into`); the batched engine
+    samples the runs of a chunk in parallel (:meth:`sample_batch`).
     """
 
     sigma: tuple[float, ...] = param(
@@ -406,37 +461,57 @@ class DrydenTurbulence:
         c, s = math.cos(chi), math.sin(chi)
         return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
+    def filter_coefficients(self, dt: float) -> np.ndarray:
+        """The exact discretisation at step ``dt`` (s): rows u, v, w of :data:`DRYDEN_COEFFICIENTS`.
+
+        u = sigma_u sqrt(2 T_u) x1, v = sigma_v sqrt(T_v) (sqrt(3) x1 + (1 - sqrt(3)) x2), w likewise.
+        """
+        V = self.reference_airspeed
+        (s_u, s_v, s_w), (l_u, l_v, l_w) = self.sigma, self.scale_length
+        step = dt if dt > 0.0 else 1.0  # a single sample: only the stationary start is used
+        rows = [_chain_coefficients(l_u / V, step, 1, s_u * math.sqrt(2.0 * l_u / V), 0.0)]
+        for sig, length in ((s_v, l_v), (s_w, l_w)):
+            gain = sig * math.sqrt(length / V)
+            rows.append(_chain_coefficients(length / V, step, 2, gain * math.sqrt(3.0), gain * (1.0 - math.sqrt(3.0))))
+        return np.array(rows)
+
     def components(self, t_grid: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """The turbulence (u, v, w) in m/s along (e_u, e_v, e_w), shape (len(t_grid), 3), without the mean.
 
         ``t_grid`` must be uniformly spaced (relative tolerance 1e-6 on the step).
         """
         t = _grid(t_grid)
-        n = t.size
-        dt = 0.0
-        if n > 1:
-            steps = np.diff(t)
-            dt = (t[-1] - t[0]) / (n - 1)
-            if not dt > 0.0 or np.max(np.abs(steps - dt)) > 1e-6 * dt:
-                raise ValueError("DrydenTurbulence needs a uniformly spaced, increasing t_grid")
-        e = rng.standard_normal((5, n))
-        V = self.reference_airspeed
-        (s_u, s_v, s_w), (l_u, l_v, l_w) = self.sigma, self.scale_length
-        out = np.empty((n, 3))
-        if n == 0:
-            return out
-        t_u = l_u / V
-        out[:, 0] = s_u * math.sqrt(2.0 * t_u) * _chain_states(e[0:1], t_u, dt)[0]
-        mix = np.array([math.sqrt(3.0), 1.0 - math.sqrt(3.0)])
-        for col, sig, length, rows in ((1, s_v, l_v, slice(1, 3)), (2, s_w, l_w, slice(3, 5))):
-            t_c = length / V
-            out[:, col] = sig * math.sqrt(t_c) * (mix @ _chain_states(e[rows], t_c, dt))
+        out = np.empty((t.size, 3))
+        dryden_into(rng, self.filter_coefficients(_uniform_step(t)), np.eye(3), np.zeros(3), out)
         return out
 
     def sample(self, t_grid: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """W + u e_u + v e_v + w e_w at the times of a uniform ``t_grid``: shape (len(t_grid), 3), m/s."""
-        uvw = self.components(t_grid, rng)
-        return np.asarray(self.mean_wind, dtype=float) + uvw @ self.axes.T
+        t = _grid(t_grid)
+        out = np.empty((t.size, 3))
+        dryden_into(rng, self.filter_coefficients(_uniform_step(t)), self.axes, self._mean(), out)
+        return out
+
+    @staticmethod
+    def sample_batch(
+        models: list[DrydenTurbulence], t_grid: np.ndarray, rngs: list[np.random.Generator]
+    ) -> list[np.ndarray]:
+        """``[m.sample(t_grid, rng) for m, rng in zip(models, rngs)]``, the runs sampled in parallel."""
+        t = _grid(t_grid)
+        dt = _uniform_step(t)
+        typed = [List() for _ in range(5)]
+        outs = []
+        for model, rng in zip(models, rngs, strict=True):
+            out = np.empty((t.size, 3))
+            for lst, value in zip(typed, (rng, model.filter_coefficients(dt), model.axes, model._mean(), out)):
+                lst.append(value)
+            outs.append(out)
+        if outs:
+            _dryden_many(*typed)
+        return outs
+
+    def _mean(self) -> np.ndarray:
+        return np.asarray(self.mean_wind, dtype=float)
 
 
 def wind_from_dict(raw: dict[str, Any], where: str = "wind") -> WindModel:

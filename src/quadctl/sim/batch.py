@@ -81,6 +81,7 @@ from quadctl.sim.closed_loop import (
     ACC_SIZE,
     LoopSetup,
     TrackRun,
+    checked_wind,
     failure_reason,
     fly,
     loop_setup,
@@ -272,10 +273,37 @@ def _plan(index: int, spec: RunSpec, res: _Resources, transient_s: float) -> _Pl
     return _Plan(index, spec, ctrl, outer, setup, traj, wind_rng, noise_rng, lower, upper)
 
 
+def _grid(plan: _Plan) -> np.ndarray:
+    return np.arange(plan.setup.n_steps + 1) * plan.setup.dt
+
+
 def _wind(plan: _Plan) -> np.ndarray:
     """The wind of a run on its grid, (n+1, 3) m/s, or (0, 3) without wind."""
-    t_grid = np.arange(plan.setup.n_steps + 1) * plan.setup.dt
-    return sample_wind(plan.spec.disturbances, t_grid, plan.wind_rng)
+    return sample_wind(plan.spec.disturbances, _grid(plan), plan.wind_rng)
+
+
+def _winds(plans: list[_Plan]) -> list[np.ndarray]:
+    """The winds of runs, as :func:`_wind` each; in one call per wind type and grid where the type can.
+
+    A wind model whose type has a static ``sample_batch(models, t_grid,
+    rngs)`` (:class:`quadctl.wind.DrydenTurbulence`: compiled, parallel) is
+    sampled for all runs of a chunk together.
+    """
+    winds: list[np.ndarray | None] = [None] * len(plans)
+    together: dict[Any, list[int]] = {}
+    for i, plan in enumerate(plans):
+        model = plan.spec.disturbances.wind
+        if model is not None and hasattr(type(model), "sample_batch"):
+            together.setdefault((type(model), plan.setup.n_steps, plan.setup.dt), []).append(i)
+        else:
+            winds[i] = _wind(plan)
+    for (cls, _, _), members in together.items():
+        grid = _grid(plans[members[0]])
+        models = [plans[i].spec.disturbances.wind for i in members]
+        sampled = cls.sample_batch(models, grid, [plans[i].wind_rng for i in members])
+        for i, w in zip(members, sampled, strict=True):
+            winds[i] = checked_wind(w, grid, models[0])
+    return winds  # type: ignore[return-value]
 
 
 def _row(
@@ -294,7 +322,7 @@ def _row(
 def _fly_group(plans: list[_Plan], res: _Resources, final_state: bool) -> list[dict[str, Any]]:
     """One compiled parallel call for runs sharing a kernel type."""
     runs, rngs, vrefs, prefs, winds = List(), List(), List(), List(), List()
-    for plan in plans:
+    for plan, wind in zip(plans, _winds(plans), strict=True):
         s = plan.setup
         kern = plan.ctrl.kernel
         plan.outer.reset(s.dt)
@@ -304,7 +332,7 @@ def _fly_group(plans: list[_Plan], res: _Resources, final_state: bool) -> list[d
         vref, pref = res.reference(plan.trajectory, s.dt, s.n_steps)  # shared by the runs of a grid
         vrefs.append(vref)
         prefs.append(pref)
-        winds.append(_wind(plan))
+        winds.append(wind)
     x = np.zeros((len(plans), 12))
     lower = np.ascontiguousarray([p.lower for p in plans])
     upper = np.ascontiguousarray([p.upper for p in plans])

@@ -209,9 +209,14 @@ def sample_wind(disturbances: Disturbances, t_grid: np.ndarray, rng: np.random.G
         return np.zeros((0, 3))
     if not hasattr(wind, "sample"):
         raise ConfigError(f"disturbances.wind must be a wind model with .sample(t_grid, rng), got {wind!r}")
-    w = np.ascontiguousarray(wind.sample(t_grid, rng), dtype=float)
+    return checked_wind(wind.sample(t_grid, rng), t_grid, wind)
+
+
+def checked_wind(w: np.ndarray, t_grid: np.ndarray, model: Any) -> np.ndarray:
+    """``w`` as a contiguous float array, if it is the finite (len(t_grid), 3) series a wind model must give."""
+    w = np.ascontiguousarray(w, dtype=float)
     if w.shape != (t_grid.size, 3) or not np.all(np.isfinite(w)):
-        raise ConfigError(f"wind model {type(wind).__name__} must give finite ({t_grid.size}, 3) velocities")
+        raise ConfigError(f"wind model {type(model).__name__} must give finite ({t_grid.size}, 3) velocities")
     return w
 
 
@@ -624,8 +629,10 @@ __all__ = [
     "LoopSetup",
     "RATE_REFERENCES",
     "TrackRun",
+    "checked_wind",
     "failure_reason",
     "fly",
+    "loop_kernel",
     "loop_setup",
     "no_log",
     "run_loop",
