@@ -95,60 +95,15 @@ def translational_dynamics(Xd, Yd, Zd, sphi, cphi, sth, cth, spsi, cpsi, U1, prm
     return Xdd, Ydd, Zdd
 
 
-def derivatives_into(x, u, prm: ModelParams, out):  # noqa: ANN001, ANN201
-    """Write dx/dt of the 12-state model, eqs. (9)-(19), into ``out``.
+@register_jitable(inline="always")
+def _derivatives_in_air(x, u, prm: ModelParams, w_x, w_y, w_z, out):  # noqa: ANN001, ANN202
+    """dx/dt of eqs. (9)-(19) into ``out`` with the translational drag on the airspeed R' - (w_x, w_y, w_z).
 
-    x (12,) or (12, N), u (4,) or (4, N), out like x. This plain function is
-    the source of the compiled kernel ``derivatives_into``.
+    :func:`translational_dynamics` receives the airspeed in place of R',
+    which it only uses in the drag; the kinematics X' = R' keep the ground
+    velocity. Inlined by numba where it is called (an array-passing call
+    costs reference counting on every evaluation).
     """
-    U1 = u[0]
-    U2 = u[1]
-    U3 = u[2]
-    U4 = u[3]
-    sphi = np.sin(x[6])
-    cphi = np.cos(x[6])
-    sth = np.sin(x[7])
-    cth = np.cos(x[7])
-    spsi = np.sin(x[8])
-    cpsi = np.cos(x[8])
-    omega_r = gyro_rotor_speed(U1, U2, U3, U4, prm)
-    out[0] = x[3]
-    out[1] = x[4]
-    out[2] = x[5]
-    out[3], out[4], out[5] = translational_dynamics(x[3], x[4], x[5], sphi, cphi, sth, cth, spsi, cpsi, U1, prm)
-    out[6], out[7], out[8] = euler_kinematics(sphi, cphi, sth, cth, x[9], x[10], x[11])
-    out[9], out[10], out[11] = rotational_dynamics(x[9], x[10], x[11], U2, U3, U4, omega_r, prm)
-
-
-def wind_derivatives_into(x, u, plant, out):  # noqa: ANN001, ANN201
-    """Write dx/dt of the 12-state model in a wind into ``out``; ``plant`` = (prm, (W_X, W_Y, W_Z)).
-
-    The linear translational drag acts on the velocity relative to the air
-    (the airspeed), so eqs. (9)-(11) become::
-
-        m R'' = m g e_Z - K_d^L (R' - V_wind) - T_L (0, 0, U1)
-
-    with V_wind the inertial wind velocity in m/s (Z down: a positive W_Z is
-    a downdraft): :func:`translational_dynamics` receives the airspeed
-    R' - V_wind in place of R', which it only uses in the drag. The
-    kinematics X' = R' keep the ground velocity, and the rotational part
-    (12)-(17) is unchanged (its drag K_d^R acts on the body rates). A vehicle
-    held still feels the force K_d^L V_wind. With V_wind = 0 the result is
-    bit-identical to :func:`derivatives_into` (R' - 0 = R' in IEEE
-    arithmetic). The wind comes in through ``plant`` so that the function has
-    the f(x, u, prm, out) form of the RK4 kernels; x (12,) or (12, N).
-    Source: the linear drag of eqs. (9)-(11) applied to the air-relative
-    velocity, the usual way wind enters multirotor drag models (e.g.
-    R. Mahony, V. Kumar, P. Corke, "Multirotor aerial vehicles: modeling,
-    estimation, and control of quadrotor", IEEE Robotics & Automation
-    Magazine 19(3), 2012).
-
-    The same statements as :func:`derivatives_into` rather than a shared
-    helper taking arrays: a compiled call that passes arrays costs numba
-    reference counting on every evaluation (measured: +30 % on an RK4 step),
-    while the scalar helpers inline.
-    """
-    prm, wind = plant
     U1 = u[0]
     U2 = u[1]
     U3 = u[2]
@@ -164,10 +119,45 @@ def wind_derivatives_into(x, u, plant, out):  # noqa: ANN001, ANN201
     out[1] = x[4]
     out[2] = x[5]
     out[3], out[4], out[5] = translational_dynamics(
-        x[3] - wind[0], x[4] - wind[1], x[5] - wind[2], sphi, cphi, sth, cth, spsi, cpsi, U1, prm
+        x[3] - w_x, x[4] - w_y, x[5] - w_z, sphi, cphi, sth, cth, spsi, cpsi, U1, prm
     )
     out[6], out[7], out[8] = euler_kinematics(sphi, cphi, sth, cth, x[9], x[10], x[11])
     out[9], out[10], out[11] = rotational_dynamics(x[9], x[10], x[11], U2, U3, U4, omega_r, prm)
+
+
+def derivatives_into(x, u, prm: ModelParams, out):  # noqa: ANN001, ANN201
+    """Write dx/dt of the 12-state model, eqs. (9)-(19), into ``out``.
+
+    x (12,) or (12, N), u (4,) or (4, N), out like x. This plain function is
+    the source of the compiled kernel ``derivatives_into``. (Still air: the
+    airspeed R' - 0 is R' to the last bit in IEEE arithmetic.)
+    """
+    _derivatives_in_air(x, u, prm, 0.0, 0.0, 0.0, out)
+
+
+def wind_derivatives_into(x, u, plant, out):  # noqa: ANN001, ANN201
+    """Write dx/dt of the 12-state model in a wind into ``out``; ``plant`` = (prm, (W_X, W_Y, W_Z)).
+
+    The linear translational drag acts on the velocity relative to the air
+    (the airspeed), so eqs. (9)-(11) become::
+
+        m R'' = m g e_Z - K_d^L (R' - V_wind) - T_L (0, 0, U1)
+
+    with V_wind the inertial wind velocity in m/s (Z down: a positive W_Z is
+    a downdraft). The kinematics X' = R' keep the ground velocity, and the
+    rotational part (12)-(17) is unchanged (its drag K_d^R acts on the body
+    rates). A vehicle held still feels the force K_d^L V_wind. With
+    V_wind = 0 the result is bit-identical to :func:`derivatives_into`. The
+    wind comes in through ``plant`` so that the function has the
+    f(x, u, prm, out) form of the RK4 kernels; x (12,) or (12, N).
+    Source: the linear drag of eqs. (9)-(11) applied to the air-relative
+    velocity, the usual way wind enters multirotor drag models (e.g.
+    R. Mahony, V. Kumar, P. Corke, "Multirotor aerial vehicles: modeling,
+    estimation, and control of quadrotor", IEEE Robotics & Automation
+    Magazine 19(3), 2012).
+    """
+    prm, wind = plant
+    _derivatives_in_air(x, u, prm, wind[0], wind[1], wind[2], out)
 
 
 def attitude_derivatives_into(xa, ua, prm: ModelParams, out):  # noqa: ANN001, ANN201
