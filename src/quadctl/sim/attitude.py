@@ -13,7 +13,7 @@ and recording its compute time per call (:mod:`quadctl.sim.common`).
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -29,6 +29,7 @@ from quadctl.sim.common import (
     FAILURES,
     STATUS_DIVERGED,
     STATUS_OK,
+    RunLog,
     check_timing,
     controller_steps,
     failure_code,
@@ -37,29 +38,16 @@ from quadctl.sim.common import (
 )
 
 
-@dataclass
-class AttitudeRun:
-    """The log of one attitude run; arrays share the time axis ``t`` (s).
+@dataclass(kw_only=True)
+class AttitudeRun(RunLog):
+    """The log of one attitude run (:class:`~quadctl.sim.common.RunLog`).
 
-    ``x`` (n+1, 6) states; ``u_cmd`` (n+1, 3) controller output held over
-    [t_k, t_k+1); ``u`` (n+1, 3) the same after saturation (what the plant
-    received); ``ref`` (9,) the constant reference. The last input row repeats
-    the one before. ``compute_time_s`` holds the wall time of each controller
-    call (python engine only). ``status`` is ``"ok"`` or ``"diverged"`` with a
-    ``reason``; a diverged run keeps everything up to the failure.
+    ``x`` (n+1, 6) states; ``u_cmd`` (n+1, 3) controller output (U2, U3, U4);
+    ``u`` (n+1, 3) the same after saturation; ``ref`` (9,) the constant
+    reference. ``status`` is ``"ok"`` or ``"diverged"``.
     """
 
-    t: np.ndarray
-    x: np.ndarray
-    u_cmd: np.ndarray
-    u: np.ndarray
     ref: np.ndarray
-    dt: float
-    controller_period: float
-    status: str = STATUS_OK
-    reason: str = ""
-    compute_time_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    wall_time_s: float = 0.0
 
 
 @higher_order_kernel

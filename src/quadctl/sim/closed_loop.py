@@ -73,7 +73,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -93,6 +93,7 @@ from quadctl.sim.common import (
     FAILURES,
     STATUS_DIVERGED,
     STATUS_OK,
+    RunLog,
     check_timing,
     controller_steps,
     failure_code,
@@ -220,30 +221,19 @@ def checked_wind(w: np.ndarray, t_grid: np.ndarray, model: Any) -> np.ndarray:
     return w
 
 
-@dataclass
-class TrackRun:
-    """The log of one closed-loop flight; arrays share the time axis ``t`` (s).
+@dataclass(kw_only=True)
+class TrackRun(RunLog):
+    """The log of one closed-loop flight (:class:`~quadctl.sim.common.RunLog`).
 
-    ``x`` (n+1, 12) states; ``u_cmd`` (n+1, 4) commands held over
-    [t_k, t_k+1) before saturation, ``u`` the input the plant received (after
-    saturation, and the delay and rotor model when set); ``vref`` (n+1, 3)
-    velocity reference (m/s); ``att_ref`` (n+1, 3) the outer loop's roll,
-    pitch, yaw reference (rad). A diverged run keeps everything up to the
-    failure; ``reason`` names it and its time.
+    ``x`` (n+1, 12) states; ``u_cmd`` (n+1, 4) commands (U1..U4) before
+    saturation, ``u`` the input the plant received (after saturation, and
+    the delay and rotor model when set); ``vref`` (n+1, 3) velocity reference
+    (m/s); ``att_ref`` (n+1, 3) the outer loop's roll, pitch, yaw reference
+    (rad).
     """
 
-    t: np.ndarray
-    x: np.ndarray
-    u_cmd: np.ndarray
-    u: np.ndarray
     vref: np.ndarray
     att_ref: np.ndarray
-    dt: float
-    controller_period: float
-    status: str = STATUS_OK
-    reason: str = ""
-    compute_time_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    wall_time_s: float = 0.0
 
 
 @kernel

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -23,6 +24,32 @@ THETA_LIMIT = 0.5 * np.pi - 1e-3
 
 STATUS_OK = "ok"
 STATUS_DIVERGED = "diverged"
+
+
+@dataclass(kw_only=True)
+class RunLog:
+    """What the log of every simulated run holds; arrays share the time axis ``t`` (s).
+
+    ``x`` the states; ``u_cmd`` the commands held over [t_k, t_k+1) before
+    saturation, ``u`` the input the plant received; the last input row
+    repeats the one before. ``dt`` the simulation step and
+    ``controller_period`` the attitude controller's (s). ``status`` is
+    ``"ok"`` or a failure with a ``reason`` naming it and its time; a failed
+    run keeps everything up to the failure. ``compute_time_s`` holds the
+    wall time of each controller call (Python engine only), ``wall_time_s``
+    that of the whole loop.
+    """
+
+    t: np.ndarray
+    x: np.ndarray
+    u_cmd: np.ndarray
+    u: np.ndarray
+    dt: float
+    controller_period: float
+    status: str = STATUS_OK
+    reason: str = ""
+    compute_time_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    wall_time_s: float = 0.0
 
 
 def controller_steps(controller: AttitudeController, dt: float) -> int:
@@ -97,6 +124,7 @@ __all__ = [
     "FAILURES",
     "STATUS_DIVERGED",
     "STATUS_OK",
+    "RunLog",
     "THETA_LIMIT",
     "check_timing",
     "controller_steps",
