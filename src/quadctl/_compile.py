@@ -61,11 +61,15 @@ def _file_digest(path: str) -> str:
         return hashlib.sha256(f.read()).hexdigest()
 
 
+def _py(func: Callable[..., Any]) -> Callable[..., Any]:
+    """The Python function of a compiled function (itself when numba is disabled)."""
+    return getattr(func, "py_func", func)
+
+
 def _source_file(func: Callable[..., Any]) -> str | None:
     """The source file of a (compiled) function, or None if it has none on disk (an interactive session)."""
-    py_func = getattr(func, "py_func", func)
     try:
-        path = inspect.getfile(py_func)
+        path = inspect.getfile(_py(func))
     except TypeError:
         return None
     return path if os.path.isfile(path) else None
@@ -79,6 +83,8 @@ def _stamp(dispatcher: Dispatcher, files: tuple[str, ...]) -> None:
     exists, so that a numba release that renames it fails the suite
     instead of silently reverting to numba's per-file stamp.
     """
+    if not isinstance(dispatcher, Dispatcher):  # NUMBA_DISABLE_JIT=1: njit returned the plain function
+        return
     cache_file = dispatcher._cache._cache_file  # noqa: SLF001 (see the docstring)
     own = cache_file._source_stamp  # noqa: SLF001
     cache_file._source_stamp = (own, package_stamp(), tuple(_file_digest(f) for f in files))  # noqa: SLF001
@@ -129,7 +135,7 @@ def specialise(template: Callable[..., Any], parallel: bool = False, **bindings:
     namespace.update(bindings)
     clone = types.FunctionType(template.__code__, namespace, template.__name__, template.__defaults__)
     suffix = "__".join(
-        f"{name}={f.py_func.__module__}.{f.py_func.__qualname__}" for name, f in sorted(bindings.items())
+        f"{name}={_py(f).__module__}.{_py(f).__qualname__}" for name, f in sorted(bindings.items())
     )
     clone.__qualname__ = f"{template.__qualname__}[{suffix}]"
     clone.__module__ = template.__module__

@@ -14,6 +14,11 @@ initial velocity error and the attitude controllers' own reaching phase).
 
 from __future__ import annotations
 
+import dataclasses
+import json
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -110,6 +115,32 @@ def test_compiled_and_python_closed_loops_agree() -> None:
         runs.append(simulate_track(c, OuterLoop(PRM), PRM, SAT, _constant((0.5, 0.5, -0.5)), 2.0, 1e-3, engine=engine))
     np.testing.assert_array_equal(runs[0].x, runs[1].x)
     np.testing.assert_array_equal(runs[0].u, runs[1].u)
+
+
+_NO_JIT_FLIGHT = """
+import json, sys
+import numpy as np
+from quadctl.experiments.closed_loop_study import run_track
+from quadctl.experiments.presets import load_study
+import dataclasses
+study = load_study("corrected")
+study = dataclasses.replace(study, track=dataclasses.replace(study.track, duration=0.2))
+run = run_track(study, "helix", sys.argv[1]).run
+print(json.dumps(run.x[-1].tolist()))
+"""
+
+
+@pytest.mark.parametrize("controller", ["smc", "pid"])
+def test_a_flight_with_numba_disabled_is_the_compiled_flight(controller: str) -> None:
+    # NUMBA_DISABLE_JIT=1 (plain numpy, for debugging and the benchmark's baseline) runs the same source:
+    # the same flight to rounding (numpy's and LLVM's sin/cos may differ in the last bit).
+    env = dict(os.environ, NUMBA_DISABLE_JIT="1")
+    out = subprocess.run([sys.executable, "-c", _NO_JIT_FLIGHT, controller], capture_output=True, text=True,
+                         env=env, check=True, timeout=600)
+    plain = np.array(json.loads(out.stdout.strip().splitlines()[-1]))
+    study = dataclasses.replace(STUDY, track=dataclasses.replace(STUDY.track, duration=0.2))
+    compiled = run_track(study, "helix", controller).run.x[-1]
+    np.testing.assert_allclose(plain, compiled, rtol=1e-9, atol=1e-12)
 
 
 def test_printed_and_nonsingular_inversions_fly_the_same_helix() -> None:
