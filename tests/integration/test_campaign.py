@@ -911,7 +911,7 @@ def test_example_campaign_is_valid() -> None:
     example = Path(__file__).resolve().parents[2] / "examples" / "robustness.toml"
     camp = load_campaign(example)
     assert camp.settings.controllers == ("pid", "lqr", "fl", "smc", "mpc")
-    assert {s.name for s in camp.scenarios} >= {"nominal", "wind", "payload", "uncertain", "noise"}
+    assert {s.name for s in camp.scenarios} >= {"nominal", "wind", "gust", "payload", "uncertain", "noise"}
     specs = build_run_specs(camp)
     assert len(specs) == camp.run_count
     wind = next(s for s in camp.scenarios if s.name == "wind").disturbances.wind
