@@ -13,12 +13,14 @@ from __future__ import annotations
 
 import contextlib
 import csv
+import dataclasses
 import fcntl
 import hashlib
 import importlib.util
 import json
 import math
 import os
+import pickle
 import re
 import shutil
 import signal
@@ -198,8 +200,9 @@ sensor_noise = { angles = 0.003, rates = 0.02 }
 
 SMALL_RUNS = 2 * (1 + 5 + 5 + 5)
 
-# The campaign of the sweeps: one controller (each new worker process compiles the engine's loop once
-# per controller, seconds each), many short runs: in small chunks, many parts, so kills land mid-way.
+# The campaign of the sweeps: one controller (each new worker process loads the engine's loop once per
+# controller, from numba's disk cache or compiling it), many short runs: in small chunks, many parts, so
+# kills land mid-way.
 SWEEP = (
     SMALL.replace('name = "small"', 'name = "sweep"')
     .replace('controllers = ["pid", "lqr"]', 'controllers = ["lqr"]')
@@ -905,6 +908,26 @@ def test_sweep_summary_command(
     )
     assert main(["sweep-summary", str(tmp_path)]) == 2
     assert "no campaign manifest" in capsys.readouterr().err
+
+
+def test_a_csv_trajectory_travels_with_the_runs(tmp_path: Path) -> None:
+    # A campaign's CSV trajectory is read once; the runs carry it, so a worker needs no access to the file.
+    from quadctl.sim.batch import simulate_batch  # noqa: PLC0415 (the real engine, not the stand-in)
+
+    t = np.arange(0.0, 3.01, 0.01)
+    table = np.column_stack([t, 0.5 * np.sin(t), 0.3 * np.ones_like(t), -0.2 * np.ones_like(t)])
+    csv_path = tmp_path / "path.csv"
+    np.savetxt(csv_path, table, delimiter=",", header="t,vx,vy,vz", comments="")
+    text = SMALL.replace('duration = 3.0', 'duration = 3.0\ntrajectory = "path.csv"')
+    camp = load_campaign(_write(tmp_path, "csv.toml", text))
+    specs = [s for s in build_run_specs(camp) if s.scenario in ("nominal", "gusty")][:3]
+    by_path = simulate_batch([dataclasses.replace(s, trajectory=str(csv_path)) for s in specs])
+    csv_path.unlink()
+    shipped = simulate_batch(pickle.loads(pickle.dumps(specs)))  # as a worker receives them
+    assert not isinstance(specs[0].trajectory, str)
+    for a, b in zip(by_path, shipped, strict=True):
+        a.pop("sim_wall_time_s"), b.pop("sim_wall_time_s")
+        assert a == b and a["status"] == "ok"
 
 
 def test_example_campaign_is_valid() -> None:

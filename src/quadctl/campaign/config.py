@@ -70,8 +70,8 @@ A bounded distribution must keep the parameter within its physical range
 runs are sampled (:mod:`quadctl.campaign.sampling`), before anything is run.
 
 Paths (``vehicle``, ``trajectory``) are relative to the campaign file. A CSV
-trajectory is read by the engine on each worker from its absolute path, so on
-a cluster it must be on a file system the workers share.
+trajectory is read once, when the runs are built, and travels with them to the
+workers (which need no access to the file); its hash is in the manifest.
 """
 
 from __future__ import annotations

@@ -14,6 +14,7 @@ from typing import Any
 from quadctl.disturbances import Disturbances, Envelope
 from quadctl.outer_loop import OuterLoopConfig
 from quadctl.params import ModelParams, Saturation
+from quadctl.trajectories import Trajectory
 
 
 @dataclass(frozen=True)
@@ -24,6 +25,9 @@ class RunSpec:
     are built on; ``plant`` the (possibly sampled) parameters of the simulated
     vehicle. ``seed`` drives every random draw of the run (wind, noise).
     ``sampled`` records the sampled parameter values for the result row.
+    ``trajectory`` is a built-in name, a CSV path, or a :class:`Trajectory`
+    (a campaign reads its CSV trajectory once and the object travels with
+    the runs, so workers on other machines need no access to the file).
     """
 
     run_id: str
@@ -37,7 +41,7 @@ class RunSpec:
     plant: ModelParams
     saturation: Saturation
     outer_loop: OuterLoopConfig
-    trajectory: str
+    trajectory: str | Trajectory
     duration: float
     dt: float
     rate_reference: str = "zero"

@@ -234,7 +234,9 @@ class _Resources:
         return self.controllers[key]
 
     def trajectory(self, spec: RunSpec) -> Trajectory:
-        """The resolved trajectory of a spec."""
+        """The resolved trajectory of a spec (a name or path resolved once; an object used as it is)."""
+        if not isinstance(spec.trajectory, str):
+            return resolve_trajectory(spec.trajectory)
         if spec.trajectory not in self.trajectories:
             self.trajectories[spec.trajectory] = resolve_trajectory(spec.trajectory)
         return self.trajectories[spec.trajectory]
