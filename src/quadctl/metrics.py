@@ -118,7 +118,10 @@ def track_metrics(run: Any, position_ref: np.ndarray, saturation: Saturation, tr
     v_ref - v in m/s; their RMS over the whole run and after ``transient_s``
     seconds, and their largest magnitude after it. The position error is the
     distance |p - p_ref| in m. Inputs: L2 norm and peak of each of U1..U4 and
-    the fraction of steps where the saturation changed the command.
+    the fraction of steps where the saturation changed the command. The
+    attitude error is the outer loop's attitude reference held over each
+    step after ``transient_s`` minus the attitude at the step's start; its RMS
+    norm over (phi, theta, psi), in deg.
     """
     t = run.t
     verr = run.vref - run.x[:, 3:6]
@@ -131,6 +134,10 @@ def track_metrics(run: Any, position_ref: np.ndarray, saturation: Saturation, tr
     rms = np.sqrt(np.mean(verr**2, axis=0))
     rms_late = np.sqrt(np.mean(verr[late] ** 2, axis=0)) if late.any() else np.full(3, np.nan)
     max_late = np.max(np.abs(verr[late]), axis=0) if late.any() else np.full(3, np.nan)
+    # The attitude controller's tracking: the reference held over step k against the state at t_k.
+    steps_late = late[:-1]
+    att_err = run.att_ref[:-1][steps_late] - run.x[:-1, 6:9][steps_late]
+    att_rms = float(np.rad2deg(np.sqrt(np.mean(np.sum(att_err**2, axis=1))))) if steps_late.any() else np.nan
     return {
         "velocity_rms": dict(zip(AXES, map(float, rms))),
         "velocity_rms_after_transient": dict(zip(AXES, map(float, rms_late))),
@@ -143,6 +150,7 @@ def track_metrics(run: Any, position_ref: np.ndarray, saturation: Saturation, tr
         "peak_command": dict(zip(INPUT_NAMES_ALL, map(float, np.max(np.abs(run.u_cmd), axis=0)))),
         "saturated_fraction": dict(zip(INPUT_NAMES_ALL, map(float, np.mean(sat, axis=0)))),
         "max_tilt_deg": float(np.rad2deg(np.max(np.abs(run.x[:, 6:8])))),
+        "attitude_error_rms_deg_after_transient": att_rms,
         "compute_time_ms": compute_time_stats(run.compute_time_s),
     }
 

@@ -79,6 +79,7 @@ def log_metrics(spec: RunSpec) -> tuple[Any, dict[str, float]]:
         "position_error_max": float(np.max(np.linalg.norm(run.x[:, :3] - pos, axis=1))),
         "saturated_fraction": float(np.mean(np.any((held < lower) | (held > upper), axis=1))),
         "max_tilt_deg": m["max_tilt_deg"],
+        "attitude_error_rms_deg": m["attitude_error_rms_deg_after_transient"],
     }
     for i, name in enumerate(("U1", "U2", "U3", "U4")):
         out[f"L2_{name}"] = m["L2_u"][name]
@@ -98,6 +99,15 @@ def same_rows(a: dict, b: dict) -> None:
             assert math.isnan(b[key]), (a["run_id"], key)
         else:
             assert a[key] == b[key], (a["run_id"], key, a[key], b[key])
+
+
+def test_attitude_error_ranks_the_slow_pid_behind_the_fast_inner_loops() -> None:
+    # Section 3.1: the PID settles in about 2 s, LQR/FL/SMC in 0.2-1 s; following the same outer loop, the
+    # PID's attitude lags its reference further. The error is also far below the tilt itself.
+    rows = {r["controller"]: r for r in simulate_batch([make_spec(c) for c in ("pid", "lqr", "fl", "smc")])}
+    for fast in ("lqr", "fl", "smc"):
+        assert 0.0 < rows[fast]["attitude_error_rms_deg"] < 0.5 * rows["pid"]["attitude_error_rms_deg"]
+        assert rows[fast]["attitude_error_rms_deg"] < 0.2 * rows[fast]["max_tilt_deg"]
 
 
 @pytest.mark.parametrize("scenario", ["nominal", "disturbed"])

@@ -63,6 +63,7 @@ RESULT_COLUMNS: tuple[str, ...] = (
     "peak_U1", "peak_U2", "peak_U3", "peak_U4",
     "saturated_fraction",  # share of steps with any input saturated
     "max_tilt_deg",
+    "attitude_error_rms_deg",  # deg, the attitude controller's tracking of the outer loop's reference
     "sim_wall_time_s",
 )
 

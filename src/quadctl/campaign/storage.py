@@ -42,7 +42,7 @@ from quadctl.errors import QuadctlError
 from quadctl.params import VEHICLE_FIELDS
 
 #: Version tag of the manifest and of the part schema.
-FORMAT = "quadctl-campaign/1"
+FORMAT = "quadctl-campaign/2"
 
 #: Identifier columns of a row and their Arrow types.
 IDENTIFIERS: tuple[tuple[str, pa.DataType], ...] = (
@@ -76,6 +76,7 @@ RESULT_UNITS: dict[str, str] = {
     "peak_U4": "N m",
     "saturated_fraction": "-",
     "max_tilt_deg": "deg",
+    "attitude_error_rms_deg": "deg",
     "sim_wall_time_s": "s",
 }
 

@@ -43,6 +43,10 @@ step k the interval [t_k, t_k+1)):
 * ``saturated_fraction``: share of steps where any command was outside its
   saturation bounds (before saturation, as :func:`~quadctl.metrics.track_metrics`);
 * ``max_tilt_deg``: largest |phi| or |theta| over the samples;
+* ``attitude_error_rms_deg``: how well the attitude controller follows the
+  outer loop: RMS over the steps k with t_k >= ``transient_s`` of
+  |(phi, theta, psi)_ref,k - (phi, theta, psi)_k| (the true attitude at
+  t_k against the reference the outer loop computed from sample k), in deg;
 * ``t_end``: time reached, the duration or the failure time; ``status`` "ok"
   or "failed" with ``reason`` (non-finite state, Euler singularity, or the
   envelope's tilt or position limit). A failed run's metrics cover the
@@ -168,6 +172,8 @@ def result_columns(acc: np.ndarray, steps: int, code: int, dt: float, wall_time_
         row[f"peak_U{i}"] = a[f"peak_U{i}"]
     row["saturated_fraction"] = a["n_saturated"] / steps if steps > 0 else 0.0
     row["max_tilt_deg"] = math.degrees(a["max_tilt"])
+    n_att = a["n_att"]
+    row["attitude_error_rms_deg"] = math.degrees(math.sqrt(a["sum_atterr2"] / n_att)) if n_att > 0 else nan
     row["sim_wall_time_s"] = float(wall_time_s)
     return row
 

@@ -124,11 +124,14 @@ ACC_NAMES: tuple[str, ...] = (
     "n_saturated",                                 # -, steps with any command outside its bounds
     "max_tilt",                                    # rad, largest |phi| or |theta| over samples
     "n_samples",                                   # -, number of samples accumulated
+    "sum_atterr2",                                 # rad^2, sum over steps with t_k >= transient_s of
+                                                   # |(phi, theta, psi)_ref - (phi, theta, psi)|^2
+    "n_att",                                       # -, number of those steps
 )
 ACC_SIZE = len(ACC_NAMES)
 # Indices into ACC_NAMES.
 _A_VERR, _A_NLATE, _A_DIST2, _A_MAXD2, _A_U2 = 0, 3, 4, 5, 6
-_A_PEAK, _A_NSAT, _A_TILT, _A_NSAMP = 10, 14, 15, 16
+_A_PEAK, _A_NSAT, _A_TILT, _A_NSAMP, _A_ATT, _A_NATT = 10, 14, 15, 16, 17, 18
 
 
 class LoopSetup(NamedTuple):
@@ -333,6 +336,7 @@ def run_loop(  # noqa: ANN201
         rotor_speed_commands(hover, setup.design, mp.w_min, mp.w_max, w_rotor)
     sv0 = sv1 = sv2 = n_late = sum_d2 = peak_d2 = tilt = n_samples = 0.0
     su0 = su1 = su2 = su3 = pk0 = pk1 = pk2 = pk3 = n_sat = 0.0
+    s_att = n_att = 0.0
     if log:
         for i in range(12):
             xs[0, i] = x[i]
@@ -374,6 +378,12 @@ def run_loop(  # noqa: ANN201
             _measure(x, xm, 3, sig_v, rng)
         outer_step(t, meas, vref[k], oparams, ostate, o)
         _set_reference(k, dt, o, prev_att, prev_rate, rate_mode, ref9)
+        if t >= transient:  # the inner loop's tracking: its reference over step k against sample k
+            a0 = o[1] - x[6]
+            a1 = o[2] - x[7]
+            a2 = o[3] - x[8]
+            s_att += a0 * a0 + a1 * a1 + a2 * a2
+            n_att += 1.0
         if k % every == 0:
             if noisy:
                 _measure(x, xm, 6, sig_a, rng)
@@ -440,6 +450,8 @@ def run_loop(  # noqa: ANN201
     acc[_A_NSAT] = n_sat
     acc[_A_TILT] = tilt
     acc[_A_NSAMP] = n_samples
+    acc[_A_ATT] = s_att
+    acc[_A_NATT] = n_att
     return k, code
 
 
