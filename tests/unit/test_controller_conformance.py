@@ -6,6 +6,7 @@ import dataclasses
 
 import numpy as np
 import pytest
+from numba import njit
 
 from quadctl import builtin_vehicle
 from quadctl.config import describe, from_dict
@@ -112,3 +113,55 @@ def test_a_user_controller_in_one_class_runs_in_both_studies() -> None:
         assert cfg.kp == 3.0
     finally:
         CONTROLLERS.pop("user-pd")
+
+
+@njit(cache=True)
+def _user_pd_step(t, x, ref, params, state, u_out):  # noqa: ANN001, ANN202, ARG001
+    kp, kd = params
+    for i in range(3):
+        u_out[i] = kp * (ref[i] - x[i]) + kd * (ref[3 + i] - x[3 + i])
+
+
+def test_a_user_kernel_controller_runs_compiled_and_in_the_batch() -> None:
+    """The README's compiled example: a numba step and a KernelController flies every engine alike."""
+    from quadctl.campaign.spec import RunSpec
+    from quadctl.config import param
+    from quadctl.controllers import KernelController, register
+    from quadctl.experiments.presets import load_study
+    from quadctl.sim.batch import flight_of_spec, simulate_batch
+
+    @dataclasses.dataclass(frozen=True)
+    class PDConfig:
+        kp: float = param(2.0, "N/rad", "angle gain")
+        kd: float = param(0.2, "N s/rad", "rate gain")
+
+    @register("user-pd-compiled")
+    class CompiledPD(KernelController):
+        Config = PDConfig
+        _step = _user_pd_step
+
+        def _kernel_params(self, dt: float) -> tuple:
+            return (self.config.kp, self.config.kd)
+
+    try:
+        c = make_controller("user-pd-compiled", PRM, {"kp": 2.5}, VEHICLE.saturation)
+        runs = [
+            simulate_attitude(c, PRM, VEHICLE.saturation, paper_initial_state(), 2.0, 1e-3, engine=e)
+            for e in ("compiled", "python")
+        ]
+        np.testing.assert_array_equal(runs[0].x, runs[1].x)
+        assert runs[0].status == "ok" and np.max(np.abs(runs[0].x[-1, :3])) < np.deg2rad(20.0)
+        study = load_study("corrected")
+        prm = study.vehicle.model_params(study.config.gyro)
+        spec = RunSpec(
+            run_id="user-1", campaign="test", controller="user-pd-compiled", scenario="nominal", sample=0,
+            seed=1, controller_config={"kp": 2.5, "kd": 0.2}, design=prm, plant=prm,
+            saturation=study.vehicle.saturation, outer_loop=study.outer_loop, trajectory="helix", duration=3.0,
+            dt=1e-3,
+        )
+        row = simulate_batch([spec], final_state=True)[0]
+        flight = flight_of_spec(spec)
+        assert row["status"] == flight.status == "ok", (row["reason"], flight.reason)
+        assert row["final_state"].tobytes() == flight.x[-1].tobytes()
+    finally:
+        CONTROLLERS.pop("user-pd-compiled")
