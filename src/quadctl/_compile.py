@@ -124,9 +124,11 @@ def specialise(template: Callable[..., Any], parallel: bool = False, **bindings:
     there instead, so numba compiles them in as direct calls and can cache
     the result. One copy per (template, parallel, bindings) per process; on
     disk it is keyed by the bound functions' qualified names and stamped with
-    their source files, so two step functions of the same name in different
-    files do not share a cache entry. A binding without a source file on
-    disk (defined interactively) gives an uncached copy.
+    their source files, so a cached copy is never reused after a bound
+    function's file changed, nor for another function of the same name in
+    another file (the two would replace each other's entry). A binding
+    without a source file on disk (defined interactively) gives an uncached
+    copy.
     """
     key = (template, parallel, tuple(sorted(bindings.items(), key=lambda kv: kv[0])))
     if key in _SPECIALISED:

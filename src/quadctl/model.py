@@ -58,9 +58,13 @@ def rotational_dynamics(p, q, r, U2, U3, U4, omega_r, prm: ModelParams):  # noqa
     IR = prm.rotor_inertia
     kd = prm.rot_drag
     L = prm.arm_length
-    pd = ((Iy - Iz) * q * r - prm.gyro_p_sign * IR * q * omega_r - kd * p + L * U2) / Ix
-    qd = ((Iz - Ix) * p * r + prm.gyro_q_sign * IR * p * omega_r - kd * q + L * U3) / Iy
-    rd = ((Ix - Iy) * p * q - kd * r + U4) / Iz
+    # Reciprocals of parameters: invariant, so the compiler computes them once per loop, not per evaluation.
+    inv_ix = 1.0 / Ix
+    inv_iy = 1.0 / Iy
+    inv_iz = 1.0 / Iz
+    pd = ((Iy - Iz) * q * r - prm.gyro_p_sign * IR * q * omega_r - kd * p + L * U2) * inv_ix
+    qd = ((Iz - Ix) * p * r + prm.gyro_q_sign * IR * p * omega_r - kd * q + L * U3) * inv_iy
+    rd = ((Ix - Iy) * p * q - kd * r + U4) * inv_iz
     return pd, qd, rd
 
 
@@ -87,11 +91,12 @@ def translational_dynamics(Xd, Yd, Zd, sphi, cphi, sth, cth, spsi, cpsi, U1, prm
     through the third column of T_L (eq. 1). Takes the sines and cosines of
     phi, theta, psi.
     """
-    m = prm.mass
-    kd = prm.lin_drag
-    Xdd = -kd / m * Xd - (spsi * sphi + cpsi * sth * cphi) * U1 / m
-    Ydd = -kd / m * Yd - (sth * spsi * cphi - sphi * cpsi) * U1 / m
-    Zdd = prm.gravity - kd / m * Zd - cth * cphi * U1 / m
+    inv_m = 1.0 / prm.mass  # invariant: computed once per loop by the compiler
+    kd_m = prm.lin_drag * inv_m
+    thrust = U1 * inv_m
+    Xdd = -kd_m * Xd - (spsi * sphi + cpsi * sth * cphi) * thrust
+    Ydd = -kd_m * Yd - (sth * spsi * cphi - sphi * cpsi) * thrust
+    Zdd = prm.gravity - kd_m * Zd - cth * cphi * thrust
     return Xdd, Ydd, Zdd
 
 
