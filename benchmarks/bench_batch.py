@@ -5,7 +5,8 @@ scenarios -- ``nominal`` and ``dryden+noise`` (Dryden turbulence on a 3 m/s
 mean wind, sampled beforehand for the runs of a chunk in parallel, and
 sensor noise on angles, rates and velocity drawn in the loop) -- it flies a batch of N runs of 20 s at
 dt = 1 ms on the ascent helix (20 000 steps each, one seed per run) and
-prints, as medians of several repetitions after a warm-up batch (compiling):
+prints, as medians of several repetitions after one untimed batch of the same
+size (compiling or loading the loop, starting numba's threads):
 
 * ``batch``: the wall time of ``simulate_batch`` end to end (building the
   controllers, sampling the winds, the compiled parallel call, the rows) and
@@ -100,7 +101,7 @@ def main() -> None:
     for controller in args.controllers.split(","):
         for scenario in args.scenarios.split(","):
             specs = specs_for(controller, scenario, args.runs)
-            rows = simulate_batch(specs[:2])  # compile / warm up
+            rows = simulate_batch(specs)  # warm up: compile or load the loop, start numba's threads
             walls, kernels, cpus = [], [], []
             for _ in range(args.repeats):
                 start, cpu = time.perf_counter(), time.process_time()
