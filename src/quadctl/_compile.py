@@ -114,8 +114,6 @@ def parallel_kernel(func: Callable[..., Any]) -> Dispatcher:
 higher_order_kernel = njit(cache=False, inline="always", **OPTIONS)
 
 _SPECIALISED: dict[tuple[Any, ...], Dispatcher] = {}
-#: The source files each specialised copy is stamped with (its bound functions' files, recursively).
-_STAMPED_FILES: dict[Any, tuple[str | None, ...]] = {}
 
 
 def specialise(template: Callable[..., Any], parallel: bool = False, **bindings: Dispatcher) -> Dispatcher:
@@ -126,8 +124,7 @@ def specialise(template: Callable[..., Any], parallel: bool = False, **bindings:
     there instead, so numba compiles them in as direct calls and can cache
     the result. One copy per (template, parallel, bindings) per process; on
     disk it is keyed by the bound functions' qualified names and stamped with
-    their source files (for a bound specialised copy, the files it is stamped
-    with), so a cached copy is never reused after a bound
+    their source files, so a cached copy is never reused after a bound
     function's file changed, nor for another function of the same name in
     another file (the two would replace each other's entry). A binding
     without a source file on disk (defined interactively) gives an uncached
@@ -145,15 +142,12 @@ def specialise(template: Callable[..., Any], parallel: bool = False, **bindings:
     clone.__qualname__ = f"{template.__qualname__}[{suffix}]"
     clone.__module__ = template.__module__
     clone.__doc__ = template.__doc__
-    files = tuple(dict.fromkeys(
-        file for f in bindings.values() for file in _STAMPED_FILES.get(f, (_source_file(f),))
-    ))
+    files = tuple(_source_file(f) for f in bindings.values())
     if all(files):
         dispatcher = njit(cache=True, parallel=parallel, **OPTIONS)(clone)
         _stamp(dispatcher, files)  # type: ignore[arg-type]
     else:
         dispatcher = njit(cache=False, parallel=parallel, **OPTIONS)(clone)
     _SPECIALISED[key] = dispatcher
-    _STAMPED_FILES[dispatcher] = files
     return dispatcher
 

@@ -41,13 +41,9 @@ def test_package_kernels_are_stamped_with_the_whole_package() -> None:
 _TEMPLATE = """
 from typing import Any
 STEP: Any = None
-INNER: Any = None
 
 def twice(x):
     return STEP(x) + STEP(x)
-
-def tenfold(x):
-    return 10.0 * INNER(x)
 """
 
 _STEPS = """
@@ -68,28 +64,27 @@ sys.path.insert(0, sys.argv[1])
 import loops, steps
 from quadctl._compile import specialise
 f = specialise(loops.twice, STEP=steps.step)
-g = specialise(loops.tenfold, INNER=f)  # a copy bound to a copy: stamped with the step's file too
-print(json.dumps([f(1.0), g(1.0), sum(f.stats.cache_hits.values()) + sum(g.stats.cache_hits.values())]))
+print(json.dumps([f(1.0), sum(f.stats.cache_hits.values())]))
 """
 
 
-def _run(folder: Path) -> tuple[float, float, int]:
+def _run(folder: Path) -> tuple[float, int]:
     out = subprocess.run(
         [sys.executable, "-c", _RUN, str(folder)], capture_output=True, text=True, check=True, timeout=300
     )
-    value, outer, hits = json.loads(out.stdout.strip().splitlines()[-1])
-    return value, outer, hits
+    value, hits = json.loads(out.stdout.strip().splitlines()[-1])
+    return value, hits
 
 
 def test_specialised_loop_is_cached_and_goes_stale_with_the_bound_function(tmp_path: Path) -> None:
     (tmp_path / "loops.py").write_text(_TEMPLATE)
     (tmp_path / "steps.py").write_text(_STEPS.format(increment=1.0))
-    assert _run(tmp_path) == (4.0, 40.0, 0)  # compiled
-    assert _run(tmp_path) == (4.0, 40.0, 2)  # both loaded from the disk cache
-    # An edit of the bound function's file (not the templates') must not reuse the old compiled-in code.
+    assert _run(tmp_path) == (4.0, 0)  # compiled
+    assert _run(tmp_path) == (4.0, 1)  # loaded from the disk cache
+    # An edit of the bound function's file (not the template's) must not reuse the old inlined code.
     (tmp_path / "steps.py").write_text(_STEPS.format(increment=2.0))
-    assert _run(tmp_path) == (6.0, 60.0, 0)
-    assert _run(tmp_path) == (6.0, 60.0, 2)
+    assert _run(tmp_path) == (6.0, 0)
+    assert _run(tmp_path) == (6.0, 1)
 
 
 def test_specialise_binds_each_function_once(tmp_path: Path) -> None:

@@ -16,10 +16,8 @@ compiled call with ``numba.prange`` over the runs (all of numba's threads,
 handed one run at a time, so that runs that end early do not unbalance
 them). The others (the MPC) are flown one by one by the loop's ``py_func``
 with :func:`quadctl.sim.common.python_step`. The compiled call is built per
-step function (:func:`batch_kernel`) around the single-run engine's compiled
-flight of that step (one compiled loop for both engines) and cached on disk:
-the first process that flies a controller compiles it (a few seconds), later
-ones load it.
+step function (:func:`batch_kernel`) and cached on disk: the first process
+that flies a controller compiles it (a few seconds), later ones load it.
 
 A run depends on its spec only: its controller and outer loop are built
 from ``spec.design``, the plant is ``spec.plant``, the wind is sampled from
@@ -90,9 +88,9 @@ from quadctl.sim.closed_loop import (
     checked_wind,
     failure_reason,
     fly,
-    loop_kernel,
     loop_setup,
     no_log,
+    run_loop,
     sample_wind,
     simulate_track,
 )
@@ -113,15 +111,14 @@ CHUNK_RUNS = 128
 
 _A = {name: i for i, name in enumerate(ACC_NAMES)}
 
-#: Placeholder of :func:`_batch_loop`: the compiled flight of one controller step function
-#: (:func:`quadctl.sim.closed_loop.loop_kernel`), bound by :func:`batch_kernel`.
-FLIGHT: Any = None
+#: Placeholder of :func:`_batch_loop`: the controller step, bound per step function by :func:`batch_kernel`.
+STEP: Any = None
 
 
 def _batch_loop(  # noqa: ANN201
     runs, rngs, vrefs, prefs, winds, x, lower, upper, acc, steps, codes,  # noqa: ANN001
 ):
-    """Fly runs i = 0..N-1 in parallel, each by ``FLIGHT`` (:func:`run_loop` of one step) without a log.
+    """Fly runs i = 0..N-1 in parallel, each :func:`run_loop` with the step ``STEP`` and without a log.
 
     Typed lists, one entry per run: ``runs`` of (controller params,
     controller state, outer-loop params, outer-loop state, :class:`LoopSetup`),
@@ -137,8 +134,8 @@ def _batch_loop(  # noqa: ANN201
     for j in prange(x.shape[0]):
         i = np.int64(j)
         cparams, cstate, oparams, ostate, setup = runs[i]
-        done, code = FLIGHT(
-            cparams, cstate, oparams, ostate, setup, rngs[i], x[i], vrefs[i], prefs[i], winds[i],
+        done, code = run_loop(
+            STEP, cparams, cstate, oparams, ostate, setup, rngs[i], x[i], vrefs[i], prefs[i], winds[i],
             lower[i], upper[i], acc[i], xs, ucmd, us, att,
         )
         steps[i] = done
@@ -146,12 +143,8 @@ def _batch_loop(  # noqa: ANN201
 
 
 def batch_kernel(step: Any) -> Any:
-    """The compiled :func:`_batch_loop` of the controller step ``step`` (parallel; cached on disk).
-
-    It calls the single-run engine's compiled flight (:func:`loop_kernel`),
-    so the two engines run one compiled loop, compiled once.
-    """
-    return specialise(_batch_loop, parallel=True, FLIGHT=loop_kernel(step))
+    """The compiled :func:`_batch_loop` of the controller step ``step`` (parallel; cached on disk)."""
+    return specialise(_batch_loop, parallel=True, STEP=step)
 
 
 def result_columns(acc: np.ndarray, steps: int, code: int, dt: float, wall_time_s: float) -> dict[str, Any]:
