@@ -9,7 +9,7 @@ import pytest
 from numba import njit
 
 from quadctl import builtin_vehicle
-from quadctl.config import describe, from_dict
+from quadctl.config import describe, from_dict, param
 from quadctl.controllers import CONTROLLERS, AttitudeController, ControllerKernel, controller_names, make_controller
 from quadctl.errors import ConfigError
 from quadctl.sim.attitude import paper_initial_state, simulate_attitude
@@ -76,18 +76,20 @@ def test_kernel_and_python_engines_agree(name: str) -> None:
     np.testing.assert_array_equal(runs[0].u, runs[1].u)
 
 
+@dataclasses.dataclass(frozen=True)
+class PDConfig:
+    """The gains of the README's user controllers."""
+
+    kp: float = param(2.0, "N/rad", "angle gain")
+    kd: float = param(0.2, "N s/rad", "rate gain")
+
+
 def test_a_user_controller_in_one_class_runs_in_both_studies() -> None:
     """The README's example: one class, registered, flies the attitude study and the helix."""
-    from quadctl.config import param
     from quadctl.controllers import register
     from quadctl.experiments.attitude_study import run_attitude
     from quadctl.experiments.closed_loop_study import run_track
     from quadctl.experiments.presets import load_study
-
-    @dataclasses.dataclass(frozen=True)
-    class PDConfig:
-        kp: float = param(2.0, "N/rad", "angle gain")
-        kd: float = param(0.2, "N s/rad", "rate gain")
 
     @register("user-pd")
     class PD(AttitudeController):
@@ -125,15 +127,9 @@ def _user_pd_step(t, x, ref, params, state, u_out):  # noqa: ANN001, ANN202, ARG
 def test_a_user_kernel_controller_runs_compiled_and_in_the_batch() -> None:
     """The README's compiled example: a numba step and a KernelController flies every engine alike."""
     from quadctl.campaign.spec import RunSpec
-    from quadctl.config import param
     from quadctl.controllers import KernelController, register
     from quadctl.experiments.presets import load_study
     from quadctl.sim.batch import flight_of_spec, simulate_batch
-
-    @dataclasses.dataclass(frozen=True)
-    class PDConfig:
-        kp: float = param(2.0, "N/rad", "angle gain")
-        kd: float = param(0.2, "N s/rad", "rate gain")
 
     @register("user-pd-compiled")
     class CompiledPD(KernelController):
