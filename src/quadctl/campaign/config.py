@@ -110,6 +110,7 @@ DEFAULT_METRICS: tuple[str, ...] = (
     "velocity_rms",
     "position_error_rms",
     "position_error_max",
+    "attitude_error_rms_deg",
     "max_tilt_deg",
     "saturated_fraction",
 )
