@@ -20,7 +20,11 @@ size (compiling or loading the loop, starting numba's threads):
 * ``cpu/wall``: this process's CPU time over the wall time of the median
   batch: about 2 when both cores worked for the batch, lower when something
   else took a core (then the wall times say more about the machine than
-  about the engine).
+  about the engine);
+* ``steps/cpu-s``: vehicle-steps per second of this process's CPU time
+  (median batch), the engine's cost per core: less sensitive than the wall
+  time to a core taken away, still sensitive to a neighbour's load on the
+  shared caches and clock.
 
 Run: python benchmarks/bench_batch.py [--runs 200] [--repeats 5] [--controllers pid,lqr] [--scenarios nominal]
 Target (issue 5): >= 5e6 vehicle-steps/s on 2 cores (100 runs of 20 s in <= 0.4 s).
@@ -97,7 +101,7 @@ def main() -> None:
     print(f"{args.runs} runs x {DURATION:g} s at dt = {DT:g} s ({steps} steps each); "
           f"{numba.get_num_threads()} numba threads; load average {os.getloadavg()[0]:.2f}")
     print(f"{'inner':<6}{'scenario':<14}{'batch s':>9}{'min s':>8}{'steps/s':>10}{'kernel steps/s':>16}"
-          f"{'single steps/s':>16}{'speed-up':>10}{'cpu/wall':>10}")
+          f"{'single steps/s':>16}{'speed-up':>10}{'cpu/wall':>10}{'steps/cpu-s':>13}")
     for controller in args.controllers.split(","):
         for scenario in args.scenarios.split(","):
             specs = specs_for(controller, scenario, args.runs)
@@ -121,7 +125,8 @@ def main() -> None:
             single = statistics.median(singles)
             print(f"{controller:<6}{scenario:<14}{wall:>9.3f}{min(walls):>8.3f}{total / wall:>10.2e}"
                   f"{total / kernel:>16.2e}{total / single:>16.2e}{single / wall:>10.1f}"
-                  f"{statistics.median(c / w for c, w in zip(cpus, walls)):>10.2f}")
+                  f"{statistics.median(c / w for c, w in zip(cpus, walls)):>10.2f}"
+                  f"{total / statistics.median(cpus):>13.2e}")
     print(f"load average after: {os.getloadavg()[0]:.2f}")
     print("target: >= 5e6 vehicle-steps/s (batch, end to end)")
 
