@@ -144,6 +144,16 @@ def write_tables(
     return paths
 
 
+#: A metric panel is drawn on a log scale when its positive values span more than this ratio.
+LOG_SCALE_SPAN = 30.0
+
+
+def _wants_log_scale(values: np.ndarray) -> bool:
+    """Whether a metric's values (all > 0) span more than :data:`LOG_SCALE_SPAN`: then boxes near 0 stay visible."""
+    v = values[np.isfinite(values)]
+    return bool(v.size) and bool(np.all(v > 0.0)) and float(v.max()) > LOG_SCALE_SPAN * float(v.min())
+
+
 def plot_summary(
     table: pa.Table,
     controllers: Sequence[str],
@@ -152,7 +162,12 @@ def plot_summary(
     path: str | Path,
     title: str = "",
 ) -> Path:
-    """Failure rates (bars) and box plots of each metric over the successful runs, as one PNG."""
+    """Failure rates (bars) and box plots of each metric over the successful runs, as one PNG.
+
+    A metric whose values are all positive and span more than
+    :data:`LOG_SCALE_SPAN` (e.g. the attitude error of a slow and of fast
+    inner loops) is drawn on a logarithmic axis.
+    """
     ctrl, scen, ok, values = _columns(table, metrics)
     nc, ns = len(controllers), len(scenarios)
     width = 0.8 / nc
@@ -199,6 +214,8 @@ def plot_summary(
     axes[0].legend(ncol=min(nc, 6), fontsize=8, loc="upper left", title="controller", title_fontsize=8)
     for i, m in enumerate(metrics):
         axes[1 + i].set_ylabel(f"{m}\n[{RESULT_UNITS.get(m, '-')}]", fontsize=9)
+        if _wants_log_scale(values[m][ok]):
+            axes[1 + i].set_yscale("log")
     for ax in axes:
         ax.set_xticks(centres)
         ax.set_xticklabels(scenarios)
