@@ -480,16 +480,17 @@ class DrydenTurbulence:
 
         ``t_grid`` must be uniformly spaced (relative tolerance 1e-6 on the step).
         """
-        t = _grid(t_grid)
-        out = np.empty((t.size, 3))
-        dryden_into(rng, self.filter_coefficients(_uniform_step(t)), np.eye(3), np.zeros(3), out)
-        return out
+        return self._sample(t_grid, rng, np.eye(3), np.zeros(3))
 
     def sample(self, t_grid: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """W + u e_u + v e_v + w e_w at the times of a uniform ``t_grid``: shape (len(t_grid), 3), m/s."""
+        return self._sample(t_grid, rng, self.axes, self._mean())
+
+    def _sample(self, t_grid: np.ndarray, rng: np.random.Generator, axes: np.ndarray, mean: np.ndarray) -> np.ndarray:
+        """mean + axes @ (u, v, w) on a uniform ``t_grid`` (:func:`dryden_into`)."""
         t = _grid(t_grid)
         out = np.empty((t.size, 3))
-        dryden_into(rng, self.filter_coefficients(_uniform_step(t)), self.axes, self._mean(), out)
+        dryden_into(rng, self.filter_coefficients(_uniform_step(t)), axes, mean, out)
         return out
 
     @staticmethod

@@ -96,7 +96,7 @@ from quadctl.experiments.presets import DEFAULT_PRESET, PRESETS
 from quadctl.outer_loop import OuterLoopConfig
 from quadctl.params import VEHICLE_FIELDS, FieldSpec, ModelParams, Vehicle, builtin_vehicles
 from quadctl.sim.closed_loop import RATE_REFERENCES
-from quadctl.trajectories import TRAJECTORIES, resolve_trajectory
+from quadctl.trajectories import TRAJECTORIES, Trajectory, resolve_trajectory
 from quadctl.wind import wind_from_dict
 
 #: Vehicle parameters a scenario may make uncertain (the fields of :data:`VEHICLE_FIELDS` but gravity).
@@ -516,7 +516,9 @@ class Campaign:
 
     ``controllers`` maps each compared controller to its complete gains (the
     preset's with the file's overrides); ``trajectory`` is a built-in name or
-    an absolute CSV path; ``sources`` the SHA-256 of the campaign file and of
+    an absolute CSV path, ``flown_trajectory`` what the runs carry: the
+    built-in name, or the CSV trajectory read once when the file is loaded
+    (so workers need no access to it); ``sources`` the SHA-256 of the campaign file and of
     the files it names, which identify the campaign in an output folder;
     ``source_text`` the campaign file as read.
     """
@@ -529,6 +531,7 @@ class Campaign:
     envelope: Envelope
     scenarios: tuple[Scenario, ...]
     trajectory: str
+    flown_trajectory: str | Trajectory
     sources: dict[str, str]
     path: Path | None = None
     source_text: str = ""
@@ -631,6 +634,7 @@ def campaign_from_dict(
 
     if settings.trajectory in TRAJECTORIES:
         trajectory = settings.trajectory
+        flown: str | Trajectory = trajectory
     else:
         tpath = _local_path(settings.trajectory, base_dir)
         try:
@@ -639,7 +643,7 @@ def campaign_from_dict(
             raise ConfigError(f"campaign.trajectory: cannot read {tpath}: {exc.strerror}") from None
         trajectory = str(tpath)
         try:
-            resolve_trajectory(Path(trajectory))
+            flown = resolve_trajectory(Path(trajectory))
         except ConfigError as exc:
             raise ConfigError(f"campaign.trajectory: {exc}") from None
 
@@ -688,6 +692,7 @@ def campaign_from_dict(
         envelope=envelope,
         scenarios=scenarios,
         trajectory=trajectory,
+        flown_trajectory=flown,
         sources=sources,
         path=path,
         source_text=source_text,

@@ -29,7 +29,6 @@ scenario in file order, then by sample.
 from __future__ import annotations
 
 import hashlib
-from pathlib import Path
 
 import numpy as np
 
@@ -37,7 +36,6 @@ from quadctl.campaign.config import Campaign, Scenario, allowed_range, in_range
 from quadctl.campaign.spec import RunSpec
 from quadctl.errors import ConfigError
 from quadctl.params import VEHICLE_FIELDS, ModelParams
-from quadctl.trajectories import TRAJECTORIES, Trajectory, resolve_trajectory
 
 #: Spawn-key tags of the two kinds of stream.
 STREAM_RUN = 0
@@ -113,7 +111,6 @@ def build_run_specs(campaign: Campaign) -> list[RunSpec]:
             plant = design._replace(**sampled)
             _check_payload(scen, k, plant)
             draws.append((scen, k, run_seed(s.seed, scen.name, k), sampled, plant))
-    trajectory = _trajectory(campaign)
     specs = []
     for controller in s.controllers:
         config = campaign.controllers[controller]
@@ -131,7 +128,7 @@ def build_run_specs(campaign: Campaign) -> list[RunSpec]:
                     plant=plant,
                     saturation=saturation,
                     outer_loop=campaign.outer_loop,
-                    trajectory=trajectory,
+                    trajectory=campaign.flown_trajectory,
                     duration=s.duration,
                     dt=s.dt,
                     rate_reference=s.rate_reference,
@@ -141,14 +138,6 @@ def build_run_specs(campaign: Campaign) -> list[RunSpec]:
                 )
             )
     return specs
-
-
-
-def _trajectory(campaign: Campaign) -> str | Trajectory:
-    """A built-in trajectory's name, or the campaign's CSV trajectory read once (validated on loading)."""
-    if campaign.trajectory in TRAJECTORIES:
-        return campaign.trajectory
-    return resolve_trajectory(Path(campaign.trajectory))
 
 
 __all__ = [
