@@ -1,71 +1,160 @@
-"""Benchmark of the complete closed loop (issue 4): one 20 s flight at dt = 1 ms.
+"""Benchmark of one 20 s closed-loop flight at dt = 1 ms against a minimal loop of the same closed loop.
 
-For each inner controller with a compiled kernel (PID, LQR, FL, SMC) and each
-helix it times the compiled flight (outer loop + attitude controller +
-saturation + RK4 of the 12-state model, 20 000 steps), median and minimum of
-several repetitions after a warm-up run, and the same flight with numba disabled
-(NUMBA_DISABLE_JIT=1: every kernel runs as plain Python on numpy), measured in
-a subprocess over a shorter flight and scaled per step. The MPC's flight costs
-what its solver costs; it is printed for reference.
+For each inner controller with a compiled kernel (PID, LQR, FL, SMC) on each
+helix it flies, in the same process and interleaved repetition by
+repetition:
 
-Run: python benchmarks/bench_closed_loop.py [--repeats 7]
-Target (issue 4): <= 10 ms of simulation wall time per 20 s flight (>= 2000x real time).
+* ``logged``: the compiled flight exactly as :func:`quadctl.sim.closed_loop.simulate_track`
+  flies it (its loop with the log, the metrics, the checks and the
+  disturbance stages), timed around the compiled call;
+* ``unlogged``: the same loop without the log, as a campaign's batch flies it;
+* ``reference``: :func:`reference_loop.reference_flight`, the same closed
+  loop and nothing else (benchmarks/reference_loop.py), from the same state;
+  all must end in the same state, bit for bit (checked).
+
+It prints the median CPU time per step of each, and the median over the
+repetitions of the ratio quadctl / reference of each repetition's pair (and
+its interquartile range): the cost of quadctl's loop around the physics.
+Pairing the flights repetition by repetition cancels most of the slow drifts
+of this shared machine; CPU time is less disturbed than wall time by a
+neighbour taking the other core (the median wall time is printed beside).
+
+It then flies the MPC (sqpmethod) on the helix through its Python step and
+prints the flight's wall time against the sum of its solve times (the time
+spent inside ``command``): what the compiled plant, outer loop and
+saturation between the solves cost.
+
+Run: python benchmarks/bench_closed_loop.py [--repeats 21] [--trajectories helix,complex-helix]
+Targets (issue 10): quadctl / reference <= 1.3 for PID, LQR, FL, SMC on the helix; the MPC flight
+<= 2x the sum of its solve times.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import statistics
-import subprocess
 import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from reference_loop import reference_flight  # noqa: E402
+
+from quadctl.controllers import make_controller  # noqa: E402
+from quadctl.disturbances import Disturbances, Envelope  # noqa: E402
+from quadctl.experiments.closed_loop_study import run_track  # noqa: E402
+from quadctl.experiments.presets import load_study  # noqa: E402
+from quadctl.metrics.flight import metric_windows  # noqa: E402
+from quadctl.outer_loop import OuterLoop  # noqa: E402
+from quadctl.sim.closed_loop import loop_kernel  # noqa: E402
+from quadctl.sim.flight_params import Signals, flight_params, new_log, no_log, reference_signals  # noqa: E402
+from quadctl.trajectories import resolve_trajectory  # noqa: E402
 
 DURATION = 20.0
 DT = 1e-3
+TARGET_RATIO = 1.3
+TARGET_MPC = 2.0
 
 
-def time_flights(controller: str, trajectory: str, duration: float, repeats: int) -> list[float]:
-    """Wall times (s) of ``repeats`` compiled-or-not flights, after one warm-up flight."""
-    from quadctl.experiments.closed_loop_study import run_track
-    from quadctl.experiments.presets import load_study
+def _cpu(call) -> tuple[float, float]:  # noqa: ANN001
+    """(CPU time, wall time) of ``call()`` in s."""
+    wall, cpu = time.perf_counter(), time.process_time()
+    call()
+    return time.process_time() - cpu, time.perf_counter() - wall
 
-    study = load_study("corrected", track_overrides={"duration": duration, "dt": DT})
-    run_track(study, trajectory, controller)  # compile / warm up
-    return [run_track(study, trajectory, controller).run.wall_time_s for _ in range(repeats)]
+
+def compare(controller: str, trajectory: str, repeats: int) -> dict[str, float]:
+    """Interleaved timings of quadctl's flight (logged and not) and the reference flight."""
+    study = load_study("corrected", track_overrides={"duration": DURATION, "dt": DT})
+    prm = study.vehicle.model_params(study.config.gyro)
+    sat = study.vehicle.saturation
+    c = make_controller(controller, prm, study.controller_config(controller), sat)
+    c.reset(DT)
+    k = c.kernel()
+    outer = OuterLoop(prm, study.outer_loop)
+    outer.reset(DT)
+    n = int(round(DURATION / DT))
+    vref, pref = reference_signals(resolve_trajectory(trajectory), np.arange(n + 1) * DT)
+    signals = Signals(vref, pref, np.zeros((n + 1, 3)))
+    fp = flight_params(prm, prm, sat, DT, n, 1, "zero", Disturbances(), Envelope(), metric_windows(1.0))
+    kernel = loop_kernel(k.step)
+    reference = reference_flight(k.step)
+    lower, upper = np.array(sat.lower), np.array(sat.upper)
+    rng = np.random.default_rng(0)
+    steps = [n]
+
+    def ours(log: np.ndarray) -> np.ndarray:
+        x = np.zeros(12)
+        steps[0] = kernel(k.params, k.state.copy(), outer.kernel_params, np.zeros(6), fp, signals, rng, x, log)[0]
+        return x
+
+    def ref() -> np.ndarray:
+        x = np.zeros(12)
+        reference(k.params, k.state.copy(), outer.kernel_params, prm, lower, upper, vref, DT, steps[0], x)
+        return x
+
+    ours(no_log())  # compile or load
+    same = ours(new_log(n)).tobytes() == ref().tobytes() == ours(no_log()).tobytes()
+    samples = []
+    for _ in range(repeats):
+        r = _cpu(ref)
+        log = new_log(n)  # allocated outside the timing, as simulate_track does
+        logged = _cpu(lambda: ours(log))
+        unlogged = _cpu(lambda: ours(no_log()))
+        samples.append((r, logged, unlogged))
+
+    def med(values: list[float]) -> float:
+        return statistics.median(values)
+
+    def quartiles(values: list[float]) -> tuple[float, float]:
+        q = statistics.quantiles(values, n=4)
+        return q[0], q[2]
+
+    ratio_logged = [lg[0] / r[0] for r, lg, _ in samples]
+    ratio_unlogged = [ul[0] / r[0] for r, _, ul in samples]
+    return {
+        "ref": med([r[0] for r, _, _ in samples]), "ref_wall": med([r[1] for r, _, _ in samples]),
+        "logged": med([lg[0] for _, lg, _ in samples]), "logged_wall": med([lg[1] for _, lg, _ in samples]),
+        "unlogged": med([ul[0] for _, _, ul in samples]),
+        "ratio_logged": med(ratio_logged), "iqr_logged": quartiles(ratio_logged),
+        "ratio_unlogged": med(ratio_unlogged), "iqr_unlogged": quartiles(ratio_unlogged),
+        "same": same, "steps": steps[0],
+    }
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--repeats", type=int, default=7)
-    ap.add_argument("--numpy-duration", type=float, default=0.5, help="flight (s) timed with numba disabled")
-    ap.add_argument("--child", default=None, help=argparse.SUPPRESS)
+    ap.add_argument("--repeats", type=int, default=21)
+    ap.add_argument("--trajectories", default="helix,complex-helix")
     args = ap.parse_args()
-    if args.child:  # plain-numpy measurement in a process with NUMBA_DISABLE_JIT=1
-        controller, trajectory = args.child.split(",")
-        print(json.dumps(time_flights(controller, trajectory, args.numpy_duration, 3)))
-        return
-
     steps = int(round(DURATION / DT))
-    print(f"{DURATION:g} s flights at dt = {DT:g} s ({steps} steps); {args.repeats} runs each")
-    print(f"{'trajectory':<15}{'inner':<6}{'median ms':>11}{'min ms':>9}{'x real time':>13}"
-          f"{'numpy ms (scaled)':>19}{'speed-up':>10}")
-    for trajectory in ("helix", "complex-helix"):
+    print(f"{DURATION:g} s flights at dt = {DT:g} s ({steps} steps); medians of {args.repeats} interleaved "
+          f"repetitions; load average {os.getloadavg()[0]:.2f}")
+    print("CPU ns per step (median); ratio = median over repetitions of quadctl / reference, [interquartile range]")
+    print(f"{'trajectory':<15}{'inner':<6}{'steps':>7}{'reference':>11}{'logged':>8}{'(wall)':>8}{'unlogged':>10}"
+          f"{'ratio logged':>22}{'ratio unlogged':>24}{'same':>6}")
+    for trajectory in args.trajectories.split(","):
         for controller in ("pid", "lqr", "fl", "smc"):
-            times = time_flights(controller, trajectory, DURATION, args.repeats)
-            compiled = statistics.median(times)
-            env = dict(os.environ, NUMBA_DISABLE_JIT="1")
-            out = subprocess.run(
-                [sys.executable, __file__, "--child", f"{controller},{trajectory}",
-                 "--numpy-duration", str(args.numpy_duration)],
-                capture_output=True, text=True, env=env, check=True,
-            )
-            numpy_s = statistics.median(json.loads(out.stdout)) * DURATION / args.numpy_duration
-            print(f"{trajectory:<15}{controller:<6}{compiled * 1e3:>11.2f}{min(times) * 1e3:>9.2f}"
-                  f"{DURATION / compiled:>13.0f}{numpy_s * 1e3:>19.0f}{numpy_s / compiled:>10.0f}")
-    mpc = statistics.median(time_flights("mpc", "helix", DURATION, 3))
-    print(f"{'helix':<15}{'mpc':<6}{mpc * 1e3:>11.1f}{'':>9}{DURATION / mpc:>13.0f}   (Python loop; the solver's cost)")
-    print("target: compiled <= 10 ms per 20 s flight")
+            m = compare(controller, trajectory, args.repeats)
+            ns = 1e9 / m["steps"]
+            lo, hi = m["iqr_logged"]
+            ulo, uhi = m["iqr_unlogged"]
+            print(f"{trajectory:<15}{controller:<6}{m['steps']:>7}{m['ref'] * ns:>11.0f}{m['logged'] * ns:>8.0f}"
+                  f"{m['logged_wall'] * ns:>8.0f}{m['unlogged'] * ns:>10.0f}"
+                  f"{m['ratio_logged']:>8.3f} [{lo:.3f}, {hi:.3f}]{m['ratio_unlogged']:>10.3f} [{ulo:.3f}, {uhi:.3f}]"
+                  f"{str(m['same']):>6}")
+    study = load_study("corrected", track_overrides={"duration": DURATION, "dt": DT})
+    mpc = [run_track(study, "helix", "mpc").run for _ in range(3)]
+    flight = statistics.median(r.wall_time_s for r in mpc)
+    solves = statistics.median(float(np.sum(r.compute_time_s)) for r in mpc)
+    print(f"mpc (sqpmethod) on the helix: flight {flight * 1e3:.1f} ms, sum of its {mpc[0].compute_time_s.size} "
+          f"solve calls {solves * 1e3:.1f} ms, ratio {flight / solves:.2f} (median of 3)")
+    print(f"targets: ratio <= {TARGET_RATIO} (PID, LQR, FL, SMC on the helix); mpc flight <= {TARGET_MPC}x its solves")
+    print(f"load average after: {os.getloadavg()[0]:.2f}")
 
 
 if __name__ == "__main__":

@@ -30,11 +30,12 @@ from numba.core.dispatcher import Dispatcher
 
 #: Compile options of every quadctl kernel: numpy's error model, so that a
 #: division does not carry a zero check (a non-finite result is caught by the
-#: simulators' divergence checks instead). No fast-math: it would let LLVM
-#: reorder arithmetic differently where a kernel is inlined, and the
-#: compiled, Python and batched loops are meant to agree to the last bit
-#: (measured: fast-math would save 10-25 % of a closed-loop flight).
-OPTIONS: dict[str, Any] = {"error_model": "numpy"}
+#: simulators' divergence checks instead); ``nogil``, so that the batched
+#: engine's threads fly runs in parallel. No fast-math: it would let LLVM
+#: reorder arithmetic differently where a kernel is inlined, and every path
+#: (single run, batch, Python-called controller) is meant to agree to the
+#: last bit (measured: fast-math would save 10-25 % of a closed-loop flight).
+OPTIONS: dict[str, Any] = {"error_model": "numpy", "nogil": True}
 
 _PACKAGE = Path(__file__).resolve().parent
 
@@ -97,9 +98,9 @@ def kernel(func: Callable[..., Any]) -> Dispatcher:
     return dispatcher
 
 
-def parallel_kernel(func: Callable[..., Any]) -> Dispatcher:
-    """:func:`kernel` with ``parallel=True``: its ``numba.prange`` loops run on numba's threads."""
-    dispatcher = njit(cache=True, parallel=True, **OPTIONS)(func)
+def gil_kernel(func: Callable[..., Any]) -> Dispatcher:
+    """:func:`kernel` that keeps the GIL: for a kernel that calls back into Python (numba's ``objmode``)."""
+    dispatcher = njit(cache=True, **{**OPTIONS, "nogil": False})(func)
     _stamp(dispatcher, ())
     return dispatcher
 
@@ -116,13 +117,15 @@ higher_order_kernel = njit(cache=False, inline="always", **OPTIONS)
 _SPECIALISED: dict[tuple[Any, ...], Dispatcher] = {}
 
 
-def specialise(template: Callable[..., Any], parallel: bool = False, **bindings: Dispatcher) -> Dispatcher:
+def specialise(template: Callable[..., Any], nogil: bool = True, **bindings: Dispatcher) -> Dispatcher:
     """A compiled, disk-cached copy of the plain function ``template`` with global names bound.
 
     ``template`` refers to each name of ``bindings`` as a module global (a
     placeholder in its module); the copy sees the given compiled functions
     there instead, so numba compiles them in as direct calls and can cache
-    the result. One copy per (template, parallel, bindings) per process; on
+    the result. ``nogil`` False compiles a copy that keeps the GIL (for a
+    binding that calls back into Python). One copy per (template, nogil,
+    bindings) per process; on
     disk it is keyed by the bound functions' qualified names and stamped with
     their source files, so a cached copy is never reused after a bound
     function's file changed, nor for another function of the same name in
@@ -130,7 +133,7 @@ def specialise(template: Callable[..., Any], parallel: bool = False, **bindings:
     without a source file on disk (defined interactively) gives an uncached
     copy.
     """
-    key = (template, parallel, tuple(sorted(bindings.items(), key=lambda kv: kv[0])))
+    key = (template, nogil, tuple(sorted(bindings.items(), key=lambda kv: kv[0])))
     if key in _SPECIALISED:
         return _SPECIALISED[key]
     namespace = dict(template.__globals__)
@@ -139,15 +142,16 @@ def specialise(template: Callable[..., Any], parallel: bool = False, **bindings:
     suffix = "__".join(
         f"{name}={_py(f).__module__}.{_py(f).__qualname__}" for name, f in sorted(bindings.items())
     )
-    clone.__qualname__ = f"{template.__qualname__}[{suffix}]"
+    clone.__qualname__ = f"{template.__qualname__}[{suffix}]" + ("" if nogil else "[gil]")
     clone.__module__ = template.__module__
     clone.__doc__ = template.__doc__
     files = tuple(_source_file(f) for f in bindings.values())
+    options = {**OPTIONS, "nogil": nogil}
     if all(files):
-        dispatcher = njit(cache=True, parallel=parallel, **OPTIONS)(clone)
+        dispatcher = njit(cache=True, **options)(clone)
         _stamp(dispatcher, files)  # type: ignore[arg-type]
     else:
-        dispatcher = njit(cache=False, parallel=parallel, **OPTIONS)(clone)
+        dispatcher = njit(cache=False, **options)(clone)
     _SPECIALISED[key] = dispatcher
     return dispatcher
 

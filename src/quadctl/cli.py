@@ -2,8 +2,9 @@
 
 Exit codes: 0 success; 1 a sweep finished with chunks that raised in the
 engine (rerun to retry them); 2 bad input (a config value, a name, a file),
-with one message on stderr and no traceback; 3 a simulation diverged (what
-was computed is written before exiting); 130 interrupted.
+with one message on stderr and no traceback; 3 a flight failed
+(:mod:`quadctl.outcome`; what was computed is written before exiting); 130
+interrupted; 141 stdout closed by its reader.
 """
 
 from __future__ import annotations
@@ -11,6 +12,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -21,6 +23,7 @@ from quadctl.errors import QuadctlError, SimulationDiverged
 
 EXIT_BAD_INPUT = 2
 EXIT_DIVERGED = 3
+EXIT_BROKEN_PIPE = 141  # 128 + SIGPIPE, what a Unix filter reports
 
 
 def _seconds(text: str) -> float:
@@ -42,7 +45,7 @@ def _progress(msg: str) -> None:
 
 
 def _fmt(v: Any, spec: str = ".4g") -> str:
-    return "-" if v is None else format(v, spec)
+    return "-" if v is None or (isinstance(v, float) and math.isnan(v)) else format(v, spec)
 
 
 # --------------------------------------------------------------------------- vehicle
@@ -66,35 +69,65 @@ def cmd_vehicle(args: argparse.Namespace) -> int:
     return 0
 
 
+# --------------------------------------------------------------------------- metrics
+def cmd_metrics(args: argparse.Namespace) -> int:
+    """The metric tables: every reported metric with its unit, meaning, source and window."""
+    import quadctl.metrics as metrics
+
+    if args.markdown:
+        print(metrics.markdown(), end="")
+        return 0
+    for table in metrics.TABLES:
+        print(table.title)
+        for m in table:
+            print(f"  {m.name:<28} [{m.unit}]  {m.doc}; from {m.source}, over {m.window}")
+        print()
+    return 0
+
+
 # --------------------------------------------------------------------------- attitude
+def _compute_line(stats: dict[str, Any]) -> str:
+    run, tr = stats["run"], stats["transient"]
+    if not run["calls"]:
+        return "  controller compute time: not measured (a compiled controller runs inside the loop)"
+    return (f"  controller compute time per call [ms]: run median {_fmt(run['median'])}, p99 {_fmt(run['p99'])}, "
+            f"max {_fmt(run['max'])}; first {stats['transient_s']:g} s median {_fmt(tr['median'])}, "
+            f"p99 {_fmt(tr['p99'])}")
+
+
 def cmd_attitude(args: argparse.Namespace) -> int:
     """One controller through the Section 3.1 attitude experiment."""
-    from quadctl.experiments.attitude_study import run_attitude
+    from quadctl.experiments.attitude_study import run_attitude, write_attitude_outputs
     from quadctl.experiments.presets import load_study
 
     study = load_study(args.preset, args.config, {"duration": args.duration, "dt": args.dt})
-    study.config.check()
-    res = run_attitude(study, args.controller, engine="python")
+    res = run_attitude(study, args.controller)
     summary = res.summary(study)
+    files = write_attitude_outputs(res, study, Path(args.out)) if args.out else []
     if args.json:
         print(json.dumps(summary))
     else:
         m = res.metrics
-        print(f"controller {args.controller}  preset {args.preset}  duration {study.config.duration:g} s  dt {study.config.dt:g} s")
-        print(f"  L2_x = {m['L2_x']:.4f}   L2_u = {m['L2_u']:.4f}   status {res.run.status} {res.run.reason}")
-        print(f"  {'axis':<6}{'L2 err':>9}{'rise s':>9}{'settle s':>10}{'oversh %':>10}   {'input':<5}{'L2':>9}{'peak':>9}{'sat %':>8}")
-        for ang, u in zip(("phi", "theta", "psi"), ("U2", "U3", "U4")):
-            s = m["step"][ang]
-            print(
-                f"  {ang:<6}{m['L2_x_axis'][ang]:>9.4f}{_fmt(s['rise_time_s']):>9}{_fmt(s['settling_time_s']):>10}"
-                f"{_fmt(s['overshoot_pct'], '.3g'):>10}   {u:<5}{m['L2_u_axis'][u]:>9.4f}{m['peak_command'][u]:>9.4g}"
-                f"{100 * m['saturated_fraction'][u]:>8.2f}"
-            )
-        ct = m["compute_time_ms"]
-        print(f"  compute time per call: median {_fmt(ct['median'])} ms, p99 {_fmt(ct['p99'])} ms, max {_fmt(ct['max'])} ms")
-        print(f"  simulation wall time: {res.run.wall_time_s:.3f} s")
-    if res.run.status != "ok":
-        raise SimulationDiverged(f"{args.controller} ({args.preset}): {res.run.reason}")
+        print(f"controller {args.controller}  preset {args.preset}  vehicle {study.vehicle.name}  "
+              f"duration {study.config.duration:g} s  dt {study.config.dt:g} s  status {res.run.status} {res.run.reason}")
+        print(f"  L2_x = {m['L2_x']:.4f} rad s^0.5   L2_u = {m['L2_u']:.4f} N s^0.5 (Table 3)")
+        print(f"  {'axis':<6}{'L2 error':>16}{'rise time s':>16}{'settling s':>16}{'overshoot %':>16}")
+        for ang in ("phi", "theta", "psi"):
+            print(f"  {ang:<6}" + "".join(
+                f"{_fmt(m[f'{name}_{ang}']):>16}" for name in ("L2_x", "rise_time_s", "settling_time_s", "overshoot_pct")
+            ))
+        print(f"  {'input':<6}{'L2':>16}{'peak applied':>16}{'peak commanded':>16}{'saturated %':>16}")
+        for u in ("U2", "U3", "U4"):
+            print(f"  {u:<6}{_fmt(m[f'L2_u_{u}']):>16}{_fmt(m[f'peak_{u}']):>16}{_fmt(m[f'peak_cmd_{u}']):>16}"
+                  f"{100 * m[f'saturated_fraction_{u}']:>16.2f}")
+        print(_compute_line(summary["compute_time_ms"]))
+        if res.run.solver:
+            print(f"  solver: {res.run.solver['solves']} solves, {res.run.solver['unconverged']} unconverged")
+        print(f"  simulation wall time {m['sim_wall_time_s']:.4f} s (setup {m['setup_time_s']:.3f} s)"
+              + (f"; files in {args.out}/ ({len(files)} written)" if files else ""))
+    if not res.run.outcome.ok:
+        kept = f"; results kept in {args.out}/" if files else ""
+        raise SimulationDiverged(f"{args.controller} ({args.preset}): {res.run.reason}{kept}")
     return 0
 
 
@@ -106,26 +139,33 @@ def cmd_track(args: argparse.Namespace) -> int:
 
     study = load_study(args.preset, args.config, track_overrides={"duration": args.duration, "dt": args.dt})
     res = run_track(study, args.trajectory, args.controller)
-    files = write_track_outputs(res, study, Path(args.out))
+    files = write_track_outputs(res, study, Path(args.out)) if args.out else []
     if args.json:
         print(json.dumps(res.summary(study)))
     else:
         m = res.metrics
         print(
             f"trajectory {res.trajectory.name}  controller {res.controller}  preset {args.preset}  "
-            f"duration {study.track.duration:g} s  dt {study.track.dt:g} s  status {res.run.status} {res.run.reason}"
+            f"vehicle {study.vehicle.name}  duration {study.track.duration:g} s  dt {study.track.dt:g} s  "
+            f"status {res.run.status} {res.run.reason}"
         )
-        v, vl = m["velocity_rms"], m["velocity_rms_after_transient"]
-        print(f"  velocity RMS error        x {v['x']:.4f}  y {v['y']:.4f}  z {v['z']:.4f} m/s")
-        print(f"  ... after {m['transient_s']:g} s           x {vl['x']:.4f}  y {vl['y']:.4f}  z {vl['z']:.4f} m/s")
-        print(f"  position error RMS {m['position_error_rms']:.4f} m, final {m['position_error_final']:.4f} m")
-        print("  " + "  ".join(
-            f"{u}: L2 {m['L2_u'][u]:.3f} peak {m['peak_command'][u]:.3f} sat {100 * m['saturated_fraction'][u]:.2f} %"
-            for u in ("U1", "U2", "U3", "U4")
-        ))
-        print(f"  simulation wall time {res.run.wall_time_s:.4f} s; files in {args.out}/ ({len(files)} written)")
-    if res.run.status != "ok":
-        raise SimulationDiverged(f"{res.controller} on {res.trajectory.name}: {res.run.reason}; results kept in {args.out}/")
+        print(f"  velocity RMS error after {study.track.transient_s:g} s: x {m['velocity_rms_x']:.4f}  "
+              f"y {m['velocity_rms_y']:.4f}  z {m['velocity_rms_z']:.4f} m/s (norm {m['velocity_rms']:.4f}); "
+              f"whole flight {m['velocity_rms_flight']:.4f} m/s")
+        print(f"  position error RMS {m['position_error_rms']:.4f} m, max {m['position_error_max']:.4f} m, "
+              f"final {m['position_error_final']:.4f} m; max tilt {m['max_tilt_deg']:.2f} deg; "
+              f"attitude error RMS {m['attitude_error_rms_deg']:.3f} deg")
+        print(f"  {'input':<6}{'L2':>16}{'peak applied':>16}{'peak commanded':>16}{'saturated %':>16}")
+        for u in ("U1", "U2", "U3", "U4"):
+            print(f"  {u:<6}{_fmt(m[f'L2_{u}']):>16}{_fmt(m[f'peak_{u}']):>16}{_fmt(m[f'peak_cmd_{u}']):>16}"
+                  f"{100 * m[f'saturated_fraction_{u}']:>16.2f}")
+        if res.run.solver:
+            print(f"  solver: {res.run.solver['solves']} solves, {res.run.solver['unconverged']} unconverged")
+        print(f"  simulation wall time {m['sim_wall_time_s']:.4f} s (setup {m['setup_time_s']:.3f} s)"
+              + (f"; files in {args.out}/ ({len(files)} written)" if files else ""))
+    if not res.run.outcome.ok:
+        kept = f"; results kept in {args.out}/" if files else ""
+        raise SimulationDiverged(f"{res.controller} on {res.trajectory.name}: {res.run.reason}{kept}")
     return 0
 
 
@@ -164,7 +204,7 @@ def cmd_paper(args: argparse.Namespace) -> int:
                    format_table3(results), f"(figures 4-8, CSV and JSON in {out / 'table3'}/)", ""]
         for preset, res in results.items():
             for name, r in res.items():
-                if r.run.status != "ok":
+                if not r.run.outcome.ok:
                     (problems if preset == "corrected" else notes).append(f"{name} ({preset}): {r.run.reason}")
     if "closed-loop" in parts:
         tracks = []
@@ -174,18 +214,18 @@ def cmd_paper(args: argparse.Namespace) -> int:
         report += ["Closed loop (Section 3.2): the paper's architecture on both helices",
                    format_track_table(tracks), f"(figures 9-16, CSV and JSON in {out / 'closed_loop'}/)", ""]
         for r in tracks:
-            if r.run.status != "ok":
+            if not r.run.outcome.ok:
                 (problems if r.preset == "corrected" else notes).append(
                     f"{r.controller} on {r.trajectory.name} ({r.preset}): {r.run.reason}"
                 )
     for n in notes:
-        report.append(f"note: with the printed values, {n} (a finding of the reproduction, see docs/reproduction.md)")
+        report.append(f"finding: with the printed values, {n} (see docs/reproduction.md)")
     text = "\n".join(report)
     (out / "summary.txt").write_text(text + "\n")
     print(text)
     print(f"done in {time.perf_counter() - start:.1f} s; summary in {out / 'summary.txt'}", file=sys.stderr)
     if problems:
-        raise SimulationDiverged("diverged with the corrected preset: " + "; ".join(problems) + f"; results kept in {out}/")
+        raise SimulationDiverged("failed with the corrected preset: " + "; ".join(problems) + f"; results kept in {out}/")
     return 0
 
 
@@ -267,12 +307,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print as JSON")
     p.set_defaults(func=cmd_vehicle)
 
+    p = sub.add_parser("metrics", help="every reported metric: name, unit, meaning, source, window")
+    p.add_argument("--markdown", action="store_true", help="as docs/metrics.md")
+    p.set_defaults(func=cmd_metrics)
+
     p = sub.add_parser("attitude", help="one attitude controller through the Section 3.1 experiment")
     p.add_argument("--controller", required=True, choices=controller_names())
     p.add_argument("--preset", default=DEFAULT_PRESET, choices=PRESETS)
     p.add_argument("--duration", type=_seconds, default=None, help="simulated horizon in s")
     p.add_argument("--dt", type=_seconds, default=None, help="integration step in s")
     p.add_argument("--config", default=None, help="TOML file applied on top of the preset")
+    p.add_argument("--out", default=None, help="folder for the figure, CSV and JSON (default: no files)")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     p.set_defaults(func=cmd_attitude)
 
@@ -283,7 +328,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--duration", type=_seconds, default=None, help="flight time in s (default 20)")
     p.add_argument("--dt", type=_seconds, default=None, help="integration step in s (default 0.001)")
     p.add_argument("--config", default=None, help="TOML file applied on top of the preset")
-    p.add_argument("--out", default="quadctl-out/track", help="folder for figures, CSV and JSON")
+    p.add_argument("--out", default=None, help="folder for figures, CSV and JSON (default: no files)")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     p.set_defaults(func=cmd_track)
 
@@ -337,6 +382,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         _print_err("interrupted; files written so far are kept")
         return 130
+    except BrokenPipeError:
+        # stdout was closed by its reader (quadctl ... | head): stop quietly, as a Unix filter does.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return EXIT_BROKEN_PIPE
 
 
 if __name__ == "__main__":

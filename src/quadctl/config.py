@@ -12,6 +12,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import typing
+from collections.abc import Callable
 from typing import Any, TypeVar
 
 from quadctl.errors import ConfigError
@@ -103,6 +104,35 @@ def validate_value(f: dataclasses.Field, value: Any, where: str) -> Any:
     return _check_number(value, f, where, allowed)
 
 
+def validated(prefix: str | None = None) -> Callable[[type[T]], type[T]]:
+    """Class decorator: validate every field of a config dataclass on construction.
+
+    Put it *below* ``@dataclass`` (it must run first, so that the generated
+    ``__init__`` calls the ``__post_init__`` it adds). Each field is checked
+    against its declaration (:func:`validate_value`: type, length,
+    finiteness, range; lists become tuples), then the cross-field
+    ``check()`` runs if the class has one. A bad value raises
+    :class:`~quadctl.errors.ConfigError` naming ``prefix.field`` (prefix: the
+    config's name, by default its class name), whether the config comes from
+    a TOML file or is built in Python.
+    """
+
+    def deco(cls: type[T]) -> type[T]:
+        name = prefix or cls.__name__
+
+        def __post_init__(self: Any) -> None:
+            for f in dataclasses.fields(self):
+                object.__setattr__(self, f.name, validate_value(f, getattr(self, f.name), f"{name}.{f.name}"))
+            check = getattr(self, "check", None)
+            if callable(check):
+                check()
+
+        cls.__post_init__ = __post_init__  # type: ignore[attr-defined]
+        return cls
+
+    return deco
+
+
 def from_dict(cls: type[T], raw: dict[str, Any] | None, where: str = "") -> T:
     """Build the config dataclass ``cls`` from ``raw``, validating every entry.
 
@@ -136,4 +166,4 @@ def to_dict(obj: Any) -> dict[str, Any]:
     return {k: list(v) if isinstance(v, tuple) else v for k, v in dataclasses.asdict(obj).items()}
 
 
-__all__ = ["describe", "from_dict", "param", "to_dict", "validate_value"]
+__all__ = ["describe", "from_dict", "param", "to_dict", "validate_value", "validated"]

@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from quadctl.config import param
+from quadctl.config import param, validated
 from quadctl.errors import ConfigError
 
 #: Relative tolerance on "the delay is a whole number of steps".
@@ -38,6 +38,7 @@ DELAY_TOLERANCE = 1e-9
 
 
 @dataclass(frozen=True)
+@validated("payload")
 class Payload:
     """A mass step: ``mass`` kg added (pick-up, > 0) or removed (drop, < 0) at ``time`` s."""
 
@@ -46,6 +47,7 @@ class Payload:
 
 
 @dataclass(frozen=True)
+@validated("sensor_noise")
 class SensorNoise:
     """Standard deviations of white measurement noise, per controller call."""
 
@@ -60,6 +62,7 @@ class SensorNoise:
 
 
 @dataclass(frozen=True)
+@validated("motors")
 class Motors:
     """Rotor dynamics and faults; the defaults are the paper's ideal rotors."""
 
@@ -72,10 +75,14 @@ class Motors:
 
 
 @dataclass(frozen=True)
+@validated("envelope")
 class Envelope:
     """Limits beyond which a run counts as failed (besides a non-finite state or |theta| -> 90 deg)."""
 
-    max_tilt_deg: float = param(80.0, "deg", "largest |phi| or |theta|", gt=0.0, max=90.0)
+    max_tilt_deg: float = param(
+        85.0, "deg", "largest |phi| or |theta| (the attitude study from +-60 deg and +-10 rad/s reaches 80)",
+        gt=0.0, max=90.0,
+    )
     max_position_error: float = param(20.0, "m", "largest distance to the reference position", gt=0.0)
 
 

@@ -18,17 +18,23 @@ The attitude subsystem of Section 3.1, eqs. (12)-(17), has state
 xa (6,) = (phi, theta, psi, p, q, r) and inputs ua (3,) = (U2, U3, U4), with
 U1 = m g in the gyroscopic term.
 
-``derivatives_into``, ``wind_derivatives_into`` (the drag on the airspeed
-R' - V_wind) and ``attitude_derivatives_into`` are numba kernels
+``derivatives_into`` and ``attitude_derivatives_into`` are numba kernels
 compiled from plain functions; ``*_numpy`` run the same source uncompiled, and
-accept a batch laid out as x of shape (12, N) and u of shape (4, N).
+accept a batch laid out as x of shape (12, N) and u of shape (4, N). The
+simulators integrate :func:`derivatives_held` and
+:func:`attitude_derivatives_held`, which take a :class:`HeldInput`: what is
+held over a step (the inputs, eq. 19's rotor-speed term, the wind), computed
+once per step by :func:`hold` or :func:`attitude_hold`.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from quadctl._compile import kernel
+from typing import NamedTuple
+
 from numba.extending import register_jitable
+
+from quadctl._compile import kernel
 
 from quadctl.mixer import gyro_rotor_speed
 from quadctl.params import ModelParams
@@ -100,69 +106,96 @@ def translational_dynamics(Xd, Yd, Zd, sphi, cphi, sth, cth, spsi, cpsi, U1, prm
     return Xdd, Ydd, Zdd
 
 
-@register_jitable(inline="always")
-def _derivatives_in_air(x, u, prm: ModelParams, w_x, w_y, w_z, out):  # noqa: ANN001, ANN202
-    """dx/dt of eqs. (9)-(19) into ``out`` with the translational drag on the airspeed R' - (w_x, w_y, w_z).
+class HeldInput(NamedTuple):
+    """What is held over one integration step (zero-order hold), computed once per step.
 
-    :func:`translational_dynamics` receives the airspeed in place of R',
-    which it only uses in the drag; the kinematics X' = R' keep the ground
-    velocity. Inlined by numba where it is called (an array-passing call
-    costs reference counting on every evaluation).
+    The inputs u = (U1, U2, U3, U4) in N, N, N, N m; ``omega_r`` = f(u) of
+    eq. (19) in rad/s (four square roots of the mixer inverse: evaluated
+    once per step, not in each RK4 stage, since u is held); the inertial
+    wind velocity (``wind_x``, ``wind_y``, ``wind_z``) in m/s, Z down.
     """
+
+    U1: float
+    U2: float
+    U3: float
+    U4: float
+    omega_r: float
+    wind_x: float
+    wind_y: float
+    wind_z: float
+
+
+@register_jitable
+def hold(u, prm: ModelParams, wind_x, wind_y, wind_z):  # noqa: ANN001, ANN201
+    """The :class:`HeldInput` of inputs u (4,) with the wind (m/s) for one step of the 12-state model."""
     U1 = u[0]
     U2 = u[1]
     U3 = u[2]
     U4 = u[3]
+    return HeldInput(U1, U2, U3, U4, gyro_rotor_speed(U1, U2, U3, U4, prm), wind_x, wind_y, wind_z)
+
+
+@register_jitable
+def attitude_hold(ua, prm: ModelParams):  # noqa: ANN001, ANN201
+    """The :class:`HeldInput` of the attitude subsystem: ua = (U2, U3, U4), U1 = m g (Section 3.1), still air."""
+    U1 = prm.mass * prm.gravity
+    U2 = ua[0]
+    U3 = ua[1]
+    U4 = ua[2]
+    return HeldInput(U1, U2, U3, U4, gyro_rotor_speed(U1, U2, U3, U4, prm), 0.0, 0.0, 0.0)
+
+
+@register_jitable(inline="always")
+def derivatives_held(x, h, prm: ModelParams, out):  # noqa: ANN001, ANN201
+    """dx/dt of eqs. (9)-(19) into ``out`` for the held input ``h`` (a :class:`HeldInput`).
+
+    The translational drag acts on the airspeed R' - V_wind (eqs. 9-11 with
+    the wind): :func:`translational_dynamics` receives the airspeed in place
+    of R', which it only uses in the drag, while the kinematics X' = R' keep
+    the ground velocity; the rotational part (12)-(17) is unchanged. With
+    V_wind = 0 the airspeed R' - 0 is R' to the last bit. Inlined by numba
+    where it is called (an array-passing call costs reference counting on
+    every evaluation). Source of the wind term: the linear drag of eqs.
+    (9)-(11) applied to the air-relative velocity, the usual way wind enters
+    multirotor drag models (R. Mahony, V. Kumar, P. Corke, "Multirotor aerial
+    vehicles: modeling, estimation, and control of quadrotor", IEEE Robotics &
+    Automation Magazine 19(3), 2012).
+    """
     sphi = np.sin(x[6])
     cphi = np.cos(x[6])
     sth = np.sin(x[7])
     cth = np.cos(x[7])
     spsi = np.sin(x[8])
     cpsi = np.cos(x[8])
-    omega_r = gyro_rotor_speed(U1, U2, U3, U4, prm)
     out[0] = x[3]
     out[1] = x[4]
     out[2] = x[5]
     out[3], out[4], out[5] = translational_dynamics(
-        x[3] - w_x, x[4] - w_y, x[5] - w_z, sphi, cphi, sth, cth, spsi, cpsi, U1, prm
+        x[3] - h.wind_x, x[4] - h.wind_y, x[5] - h.wind_z, sphi, cphi, sth, cth, spsi, cpsi, h.U1, prm
     )
     out[6], out[7], out[8] = euler_kinematics(sphi, cphi, sth, cth, x[9], x[10], x[11])
-    out[9], out[10], out[11] = rotational_dynamics(x[9], x[10], x[11], U2, U3, U4, omega_r, prm)
+    out[9], out[10], out[11] = rotational_dynamics(x[9], x[10], x[11], h.U2, h.U3, h.U4, h.omega_r, prm)
+
+
+@register_jitable(inline="always")
+def attitude_derivatives_held(xa, h, prm: ModelParams, out):  # noqa: ANN001, ANN201
+    """dxa/dt of the attitude subsystem, eqs. (12)-(17), into ``out`` for the held input ``h``."""
+    sphi = np.sin(xa[0])
+    cphi = np.cos(xa[0])
+    sth = np.sin(xa[1])
+    cth = np.cos(xa[1])
+    out[0], out[1], out[2] = euler_kinematics(sphi, cphi, sth, cth, xa[3], xa[4], xa[5])
+    out[3], out[4], out[5] = rotational_dynamics(xa[3], xa[4], xa[5], h.U2, h.U3, h.U4, h.omega_r, prm)
 
 
 def derivatives_into(x, u, prm: ModelParams, out):  # noqa: ANN001, ANN201
-    """Write dx/dt of the 12-state model, eqs. (9)-(19), into ``out``.
+    """Write dx/dt of the 12-state model in still air, eqs. (9)-(19), into ``out``.
 
     x (12,) or (12, N), u (4,) or (4, N), out like x. This plain function is
-    the source of the compiled kernel ``derivatives_into``. (Still air: the
-    airspeed R' - 0 is R' to the last bit in IEEE arithmetic.)
+    the source of the compiled kernel ``derivatives_into``; f(u) of eq. (19)
+    is computed from u at each call.
     """
-    _derivatives_in_air(x, u, prm, 0.0, 0.0, 0.0, out)
-
-
-def wind_derivatives_into(x, u, plant, out):  # noqa: ANN001, ANN201
-    """Write dx/dt of the 12-state model in a wind into ``out``; ``plant`` = (prm, (W_X, W_Y, W_Z)).
-
-    The linear translational drag acts on the velocity relative to the air
-    (the airspeed), so eqs. (9)-(11) become::
-
-        m R'' = m g e_Z - K_d^L (R' - V_wind) - T_L (0, 0, U1)
-
-    with V_wind the inertial wind velocity in m/s (Z down: a positive W_Z is
-    a downdraft). The kinematics X' = R' keep the ground velocity, and the
-    rotational part (12)-(17) is unchanged (its drag K_d^R acts on the body
-    rates). A vehicle held still feels the force K_d^L V_wind. With
-    V_wind = 0 the result is bit-identical to :func:`derivatives_into`. The
-    wind comes in through ``plant`` so that the function has the
-    f(x, u, prm, out) form of the RK4 kernels; x (12,) or (12, N).
-    Source: the linear drag of eqs. (9)-(11) applied to the air-relative
-    velocity, the usual way wind enters multirotor drag models (e.g.
-    R. Mahony, V. Kumar, P. Corke, "Multirotor aerial vehicles: modeling,
-    estimation, and control of quadrotor", IEEE Robotics & Automation
-    Magazine 19(3), 2012).
-    """
-    prm, wind = plant
-    _derivatives_in_air(x, u, prm, wind[0], wind[1], wind[2], out)
+    derivatives_held(x, hold(u, prm, 0.0, 0.0, 0.0), prm, out)
 
 
 def attitude_derivatives_into(xa, ua, prm: ModelParams, out):  # noqa: ANN001, ANN201
@@ -171,13 +204,7 @@ def attitude_derivatives_into(xa, ua, prm: ModelParams, out):  # noqa: ANN001, A
     xa = (phi, theta, psi, p, q, r) of shape (6,) or (6, N); ua = (U2, U3, U4);
     U1 = m g in the gyroscopic term (Section 3.1).
     """
-    sphi = np.sin(xa[0])
-    cphi = np.cos(xa[0])
-    sth = np.sin(xa[1])
-    cth = np.cos(xa[1])
-    omega_r = gyro_rotor_speed(prm.mass * prm.gravity, ua[0], ua[1], ua[2], prm)
-    out[0], out[1], out[2] = euler_kinematics(sphi, cphi, sth, cth, xa[3], xa[4], xa[5])
-    out[3], out[4], out[5] = rotational_dynamics(xa[3], xa[4], xa[5], ua[0], ua[1], ua[2], omega_r, prm)
+    attitude_derivatives_held(xa, attitude_hold(ua, prm), prm, out)
 
 
 def derivatives_numpy(x, u, prm: ModelParams):  # noqa: ANN001, ANN201
@@ -194,15 +221,7 @@ def attitude_derivatives_numpy(xa, ua, prm: ModelParams):  # noqa: ANN001, ANN20
     return out
 
 
-def wind_derivatives_numpy(x, u, prm: ModelParams, wind):  # noqa: ANN001, ANN201
-    """dx/dt of the 12-state model in the wind ``wind`` (3,) m/s, plain numpy; x (12,) or (12, N)."""
-    out = np.empty_like(x)
-    wind_derivatives_into.py_func(x, u, (prm, wind), out)
-    return out
-
-
 derivatives_into = kernel(derivatives_into)
-wind_derivatives_into = kernel(wind_derivatives_into)
 attitude_derivatives_into = kernel(attitude_derivatives_into)
 
 
@@ -281,6 +300,9 @@ __all__ = [
     "rotation_body_to_inertial",
     "rotational_dynamics",
     "translational_dynamics",
-    "wind_derivatives_into",
-    "wind_derivatives_numpy",
+    "HeldInput",
+    "attitude_derivatives_held",
+    "attitude_hold",
+    "derivatives_held",
+    "hold",
 ]

@@ -78,7 +78,7 @@ import numpy as np
 from numba.extending import register_jitable
 
 from quadctl._compile import kernel
-from quadctl.config import param
+from quadctl.config import param, validated
 from quadctl.errors import ConfigError
 from quadctl.params import ModelParams
 
@@ -90,6 +90,7 @@ STATE_SIZE = 6
 
 
 @dataclass(frozen=True)
+@validated("outer_loop")
 class OuterLoopConfig:
     """Gains and options of the outer loop; defaults from Table 1.
 

@@ -66,6 +66,8 @@ VEHICLE_FIELDS: tuple[FieldSpec, ...] = (
     FieldSpec("lin_drag", "K_d^L", "kg/s", 0.0, True, "linear aerodynamic drag on the translational velocity"),
 )
 
+_FIELD_NAMES = frozenset(f.name for f in VEHICLE_FIELDS)
+
 INPUT_NAMES: tuple[str, ...] = ("U1", "U2", "U3", "U4")
 INPUT_UNITS: tuple[str, ...] = ("N", "N", "N", "N m")
 SATURATION_FIELDS: dict[str, str] = {
@@ -76,32 +78,26 @@ SATURATION_FIELDS: dict[str, str] = {
 }
 
 
-class ModelParams(NamedTuple):
-    """The parameters the model kernels read, as one flat tuple of floats.
+#: The parameters the model kernels read: the vehicle's fields, then the signs of the gyroscopic
+#: terms (:data:`GYRO_READINGS`). Generated from :data:`VEHICLE_FIELDS`, so every field is declared
+#: once and matched by name, never by position.
+ModelParams = NamedTuple(  # type: ignore[misc]  (fields generated from the one declaration)
+    "ModelParams", [(f.name, float) for f in VEHICLE_FIELDS] + [("gyro_p_sign", float), ("gyro_q_sign", float)]
+)
+ModelParams.__doc__ = """The parameters the model kernels read, as one flat tuple of floats.
 
-    A ``NamedTuple`` so that the same object is read by name in numba-compiled
-    kernels, in plain Python and in the CasADi twin. Build it with
-    :meth:`Vehicle.model_params`.
+A ``NamedTuple`` so that the same object is read by name in numba-compiled
+kernels, in plain Python and in the CasADi twin. Build it with
+:meth:`Vehicle.model_params`. Its fields are those of :data:`VEHICLE_FIELDS`
+(SI units as declared there), then ``gyro_p_sign`` and ``gyro_q_sign``: the
+signs of the gyroscopic terms in p' and q' (eqs. 12-13) relative to the
+vector form (5)-(6), -gyro_p_sign I_R Omega q / I_x and +gyro_q_sign I_R Omega p / I_y
+(:data:`GYRO_READINGS`, ``docs/model.md``).
+"""
 
-    ``gyro_p_sign`` and ``gyro_q_sign`` select the signs of the gyroscopic
-    terms in p' and q' (eqs. 12-13) relative to the vector form (5)-(6):
-    the terms are -gyro_p_sign I_R Omega q / I_x and +gyro_q_sign I_R Omega p / I_y.
-    See :data:`GYRO_READINGS` and ``docs/model.md``.
-    """
-
-    mass: float
-    gravity: float
-    thrust_coeff: float
-    drag_coeff: float
-    Ix: float
-    Iy: float
-    Iz: float
-    rotor_inertia: float
-    arm_length: float
-    rot_drag: float
-    lin_drag: float
-    gyro_p_sign: float
-    gyro_q_sign: float
+#: The vehicle's physical parameters (the fields of :data:`VEHICLE_FIELDS`), as a NamedTuple.
+PhysicalParams = NamedTuple("PhysicalParams", [(f.name, float) for f in VEHICLE_FIELDS])  # type: ignore[misc]
+PhysicalParams.__doc__ = "The physical parameters of a vehicle, the fields of :data:`VEHICLE_FIELDS` in SI units."
 
 
 #: Readings of the gyroscopic term: name -> (gyro_p_sign, gyro_q_sign).
@@ -130,24 +126,20 @@ class Saturation:
 
 @dataclass(frozen=True)
 class Vehicle:
-    """A quadrotor: physical parameters (Table 1) and input saturation.
+    """A quadrotor: its name, physical parameters (Table 1) and input saturation.
 
-    Units are SI throughout and declared in :data:`VEHICLE_FIELDS`.
+    The physical parameters are read as attributes (``vehicle.mass``); their
+    units are declared once, in :data:`VEHICLE_FIELDS`.
     """
 
     name: str
-    mass: float
-    gravity: float
-    thrust_coeff: float
-    drag_coeff: float
-    Ix: float
-    Iy: float
-    Iz: float
-    rotor_inertia: float
-    arm_length: float
-    rot_drag: float
-    lin_drag: float
+    physics: PhysicalParams  # type: ignore[valid-type]
     saturation: Saturation
+
+    def __getattr__(self, item: str) -> float:
+        if item in _FIELD_NAMES:
+            return getattr(self.physics, item)
+        raise AttributeError(f"{type(self).__name__!r} object has no attribute {item!r}")
 
     @property
     def hover_thrust(self) -> float:
@@ -158,8 +150,8 @@ class Vehicle:
         """The kernel parameter tuple; ``gyro`` names a reading of :data:`GYRO_READINGS`."""
         if gyro not in GYRO_READINGS:
             raise ConfigError(f"gyro sign reading {gyro!r} is unknown; allowed: {', '.join(GYRO_READINGS)}")
-        values = [float(getattr(self, f.name)) for f in VEHICLE_FIELDS]
-        return ModelParams(*values, *GYRO_READINGS[gyro])
+        p_sign, q_sign = GYRO_READINGS[gyro]
+        return ModelParams(**self.physics._asdict(), gyro_p_sign=p_sign, gyro_q_sign=q_sign)
 
     def with_values(self, **changes: Any) -> Vehicle:
         """A copy with some fields changed, validated like a file."""
@@ -173,7 +165,7 @@ class Vehicle:
     def to_dict(self) -> dict[str, dict[str, Any]]:
         """The vehicle as the nested dict of its TOML file."""
         veh: dict[str, Any] = {"name": self.name}
-        veh.update({f.name: getattr(self, f.name) for f in VEHICLE_FIELDS})
+        veh.update(self.physics._asdict())
         sat = {n: [lo, hi] for n, lo, hi in zip(INPUT_NAMES, self.saturation.lower, self.saturation.upper)}
         return {"vehicle": veh, "saturation": sat}
 
@@ -249,7 +241,7 @@ def vehicle_from_dict(raw: dict[str, Any], source: str = "<dict>") -> Vehicle:
             raise ConfigError(f"{where}: lower bound {lo:g} must be below upper bound {hi:g}")
         lower.append(lo)
         upper.append(hi)
-    return Vehicle(name=name, saturation=Saturation(tuple(lower), tuple(upper)), **values)  # type: ignore[arg-type]
+    return Vehicle(name=name, physics=PhysicalParams(**values), saturation=Saturation(tuple(lower), tuple(upper)))
 
 
 def load_vehicle(path: str | Path) -> Vehicle:
@@ -303,6 +295,7 @@ __all__ = [
     "INPUT_NAMES",
     "INPUT_UNITS",
     "ModelParams",
+    "PhysicalParams",
     "SATURATION_FIELDS",
     "Saturation",
     "VEHICLE_FIELDS",

@@ -40,7 +40,7 @@ from typing import Any, ClassVar
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-from quadctl.config import param
+from quadctl.config import param, validated
 from quadctl.errors import ConfigError
 
 #: Sub-interval length (s) of the default numerical integration in :meth:`Trajectory.position`.
@@ -106,6 +106,7 @@ def _start_param() -> Any:
 
 
 @dataclass(frozen=True)
+@validated()
 class AscentHelix(Trajectory):
     """Trajectory 1, the ascent helix, eqs. (62)-(64) with superscript 1::
 
@@ -136,6 +137,7 @@ class AscentHelix(Trajectory):
 
 
 @dataclass(frozen=True)
+@validated()
 class ComplexAscentHelix(Trajectory):
     """Trajectory 2, the complex ascent helix, eqs. (62)-(64) with superscript 2, as printed::
 

@@ -27,18 +27,15 @@ model with half the lateral and vertical scale lengths (see
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
-from numba import prange
-from numba.typed import List
 from scipy.special import gammainc
 
-from quadctl._compile import kernel, parallel_kernel
-from quadctl.config import from_dict, param, validate_value
+from quadctl._compile import kernel
+from quadctl.config import from_dict, param, validated
 from quadctl.errors import ConfigError
 
 FOOT = 0.3048
@@ -66,13 +63,6 @@ class WindModel(Protocol):
         ...
 
 
-def _check_fields(obj: Any) -> None:
-    """Validate every field of a frozen config dataclass against its declaration, normalising it."""
-    for f in dataclasses.fields(obj):
-        value = validate_value(f, getattr(obj, f.name), f"{type(obj).__name__}.{f.name}")
-        object.__setattr__(obj, f.name, value)
-
-
 def _grid(t_grid: np.ndarray) -> np.ndarray:
     t = np.asarray(t_grid, dtype=float)
     if t.ndim != 1 or not np.all(np.isfinite(t)):
@@ -87,15 +77,13 @@ def _mean_wind_field() -> Any:
 
 
 @dataclass(frozen=True)
+@validated()
 class ConstantWind:
     """A steady, uniform wind: V_w(t) = velocity at every t (``type = "constant"``; ``"none"`` is zero)."""
 
     velocity: tuple[float, ...] = param(
         (0.0, 0.0, 0.0), "m/s", "inertial wind velocity (X, Y, Z), Z down", length=3
     )
-
-    def __post_init__(self) -> None:
-        _check_fields(self)
 
     def sample(self, t_grid: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """The constant velocity at every time of ``t_grid``; ``rng`` is not used."""
@@ -109,6 +97,7 @@ def _one_minus_cosine_rise(xi: np.ndarray) -> np.ndarray:
 
 
 @dataclass(frozen=True)
+@validated()
 class DiscreteGust:
     """The "1-cosine" discrete gust of MIL-F-8785C on top of a mean wind (``type = "gust"``).
 
@@ -153,9 +142,6 @@ class DiscreteGust:
     )
     mean_wind: tuple[float, ...] = _mean_wind_field()
 
-    def __post_init__(self) -> None:
-        _check_fields(self)
-
     def shape(self, t: np.ndarray) -> np.ndarray:
         """The dimensionless gust profile s(t) in [0, 1] at the times ``t`` (s)."""
         t = _grid(t)
@@ -181,6 +167,7 @@ def _min_airspeed_field() -> Any:
 
 
 @dataclass(frozen=True)
+@validated()
 class DrydenLowAltitude:
     """Dryden intensities and scale lengths from altitude and W20, MIL-F-8785C low-altitude model.
 
@@ -217,9 +204,6 @@ class DrydenLowAltitude:
     )
     mean_wind: tuple[float, ...] = _mean_wind_field()
     min_airspeed: float = _min_airspeed_field()
-
-    def __post_init__(self) -> None:
-        _check_fields(self)
 
     @property
     def _k(self) -> float:
@@ -313,14 +297,6 @@ def dryden_into(rng, coef, axes, mean, out):  # noqa: ANN001, ANN201
             out[k, i] = mean[i] + (axes[i, 0] * uvw[0] + axes[i, 1] * uvw[1] + axes[i, 2] * uvw[2])
 
 
-@parallel_kernel
-def _dryden_many(rngs, coefs, axes, means, outs):  # noqa: ANN001, ANN202
-    """:func:`dryden_into` for runs i = 0..N-1 in parallel (typed lists, one entry per run)."""
-    for j in prange(len(outs)):
-        i = np.int64(j)
-        dryden_into(rngs[i], coefs[i], axes[i], means[i], outs[i])
-
-
 def _uniform_step(t: np.ndarray) -> float:
     """The step of a uniform, increasing grid (relative tolerance 1e-6), 0 for fewer than two times."""
     n = t.size
@@ -333,6 +309,7 @@ def _uniform_step(t: np.ndarray) -> float:
 
 
 @dataclass(frozen=True)
+@validated()
 class DrydenTurbulence:
     """Dryden continuous random turbulence on a mean wind, MIL-F-8785C / MIL-HDBK-1797 (``type = "dryden"``).
 
@@ -407,8 +384,8 @@ class DrydenTurbulence:
 
     Random draws: one ``rng.standard_normal((5, N))`` per call, rows
     (u: x1; v: x1, x2; w: x1, x2), column 0 for the initial state. The
-    recursion is a compiled kernel (:func:`dryden_into`); the batched engine
-    samples the runs of a chunk in parallel (:meth:`sample_batch`).
+    recursion is a compiled kernel (:func:`dryden_into`, which releases the
+    GIL: the batched engine's threads sample their runs' winds in parallel).
     """
 
     sigma: tuple[float, ...] = param(
@@ -428,9 +405,6 @@ class DrydenTurbulence:
     )
     mean_wind: tuple[float, ...] = _mean_wind_field()
     min_airspeed: float = _min_airspeed_field()
-
-    def __post_init__(self) -> None:
-        _check_fields(self)
 
     @classmethod
     def low_altitude(
@@ -492,24 +466,6 @@ class DrydenTurbulence:
         out = np.empty((t.size, 3))
         dryden_into(rng, self.filter_coefficients(_uniform_step(t)), axes, mean, out)
         return out
-
-    @staticmethod
-    def sample_batch(
-        models: list[DrydenTurbulence], t_grid: np.ndarray, rngs: list[np.random.Generator]
-    ) -> list[np.ndarray]:
-        """``[m.sample(t_grid, rng) for m, rng in zip(models, rngs)]``, the runs sampled in parallel."""
-        t = _grid(t_grid)
-        dt = _uniform_step(t)
-        typed = [List() for _ in range(5)]
-        outs = []
-        for model, rng in zip(models, rngs, strict=True):
-            out = np.empty((t.size, 3))
-            for lst, value in zip(typed, (rng, model.filter_coefficients(dt), model.axes, model._mean(), out)):
-                lst.append(value)
-            outs.append(out)
-        if outs:
-            _dryden_many(*typed)
-        return outs
 
     def _mean(self) -> np.ndarray:
         return np.asarray(self.mean_wind, dtype=float)

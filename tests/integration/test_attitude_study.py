@@ -59,7 +59,7 @@ def test_table3_writes_figures_series_and_metrics(tmp_path: Path) -> None:
             data = np.loadtxt(stem.with_suffix(".csv"), delimiter=",", skiprows=1)
             assert data.shape == (2001, 13)
     d = json.loads((tmp_path / "table3.json").read_text())
-    assert d["paper"]["smc"] == [4.35, 0.36]
-    assert d["results"]["corrected"]["lqr"]["L2_x"] == pytest.approx(results["corrected"]["lqr"].metrics["L2_x"])
+    assert d["paper"]["smc"] == {"L2_u": 4.35, "L2_x": 0.36}
+    assert d["results"]["corrected"]["lqr"]["metrics"]["L2_x"] == results["corrected"]["lqr"].metrics["L2_x"]
     text = (tmp_path / "table3.txt").read_text()
     assert "ranking by L2_x, paper    : smc, lqr, fl, mpc, pid" in text

@@ -1,11 +1,13 @@
 """The batched engine (quadctl.sim.batch) against the single-run closed loop it shares its loop with.
 
-A row of :func:`simulate_batch` must be the metrics of the logged flight of
-the same spec (:func:`flight_of_spec`, i.e. :func:`simulate_track`) computed
-afterwards by :func:`quadctl.metrics.track_metrics` (to rounding: sums are
-accumulated in another order), and its final state must be that flight's, bit
-for bit. A row must not depend on which other runs share the batch, their
-order, the batch size or the number of threads.
+A row of :func:`simulate_batch` must equal, metric by metric and bit for bit,
+the metrics of the logged flight of the same spec (:func:`flight_of_spec`,
+i.e. :func:`simulate_track`: the same compiled loop), and both must equal the
+metrics computed afterwards from that flight's log by an independent numpy
+implementation (``tests/oracles.py``; to rounding, as sums are taken in
+another order). Its final state must be that flight's, bit for bit. A row
+must not depend on which other runs share the batch, their order, the batch
+size or the number of threads.
 """
 
 from __future__ import annotations
@@ -18,18 +20,19 @@ import numba
 import numpy as np
 import pytest
 
-from quadctl.campaign.spec import RESULT_COLUMNS, RunSpec
 from quadctl.controllers import make_controller
 from quadctl.disturbances import Disturbances, Envelope, Motors, Payload, SensorNoise
 from quadctl.errors import ConfigError
 from quadctl.experiments.presets import load_study
-from quadctl.metrics import track_metrics
+from quadctl.metrics.flight import FLIGHT_METRICS
 from quadctl.outer_loop import OuterLoop
-from quadctl.sim import batch
-from quadctl.sim.batch import IDENTIFIERS, PARAM_PREFIX, flight_of_spec, simulate_batch
+from quadctl.sim.batch import flight_of_spec, simulate_batch
 from quadctl.sim.closed_loop import simulate_track
+from quadctl.sim.spec import IDENTIFIERS, PARAM_PREFIX, RESULT_COLUMNS, RunSpec
 from quadctl.trajectories import resolve_trajectory
-from quadctl.wind import DrydenTurbulence
+from quadctl.wind import DiscreteGust, DrydenTurbulence
+
+from oracles import assert_metrics_close, flight_metrics_from_log
 
 pytestmark = pytest.mark.integration
 
@@ -50,7 +53,8 @@ DISTURBED = Disturbances(
 
 def make_spec(controller: str, sample: int = 0, scenario: str = "nominal", duration: float = 3.0,
               disturbances: Disturbances | None = None, envelope: Envelope | None = None,
-              plant_mass: float | None = None, trajectory: str = "helix") -> RunSpec:
+              plant_mass: float | None = None, trajectory: str = "helix",
+              event: tuple[float, float] | None = None) -> RunSpec:
     plant = PRM if plant_mass is None else PRM._replace(mass=plant_mass)
     return RunSpec(
         run_id=f"{controller}-{scenario}-{sample}", campaign="test", controller=controller, scenario=scenario,
@@ -60,38 +64,27 @@ def make_spec(controller: str, sample: int = 0, scenario: str = "nominal", durat
         disturbances=Disturbances() if disturbances is None else disturbances,
         envelope=Envelope() if envelope is None else envelope,
         sampled={} if plant_mass is None else {"mass": plant_mass},
+        transient_s=TRANSIENT,
+        event=event,
     )
 
 
+#: Metrics that measure the machine, not the flight.
+TIMING = ("sim_wall_time_s", "setup_time_s")
+
+
 def log_metrics(spec: RunSpec) -> tuple[Any, dict[str, float]]:
-    """The logged flight of a spec and its metrics, computed from the log the way the row defines them."""
+    """The logged flight of a spec and its metrics computed from the log, independently of the loop."""
     run = flight_of_spec(spec)
-    pos = resolve_trajectory(spec.trajectory).position(run.t)
-    m = track_metrics(run, pos, spec.saturation, TRANSIENT)
     lower, upper = spec.saturation.arrays()
-    held = run.u_cmd[:-1]
-    v = m["velocity_rms_after_transient"]
-    out = {
-        "t_end": run.t[-1],
-        "velocity_rms_x": v["x"], "velocity_rms_y": v["y"], "velocity_rms_z": v["z"],
-        "velocity_rms": math.sqrt(v["x"] ** 2 + v["y"] ** 2 + v["z"] ** 2),
-        "position_error_rms": m["position_error_rms"],
-        "position_error_max": float(np.max(np.linalg.norm(run.x[:, :3] - pos, axis=1))),
-        "saturated_fraction": float(np.mean(np.any((held < lower) | (held > upper), axis=1))),
-        "max_tilt_deg": m["max_tilt_deg"],
-        "attitude_error_rms_deg": m["attitude_error_rms_deg_after_transient"],
-    }
-    for i, name in enumerate(("U1", "U2", "U3", "U4")):
-        out[f"L2_{name}"] = m["L2_u"][name]
-        out[f"peak_{name}"] = float(np.max(np.abs(run.u[:-1, i])))  # the input the plant received
-    return run, out
+    return run, flight_metrics_from_log(run, lower, upper, spec.transient_s, spec.event)
 
 
 def same_rows(a: dict, b: dict) -> None:
-    """Equal in every column but the wall time; final states bit for bit."""
+    """Equal in every column but the times; final states bit for bit."""
     assert a.keys() == b.keys()
     for key in a:
-        if key == "sim_wall_time_s":
+        if key in TIMING:
             continue
         if key == "final_state":
             assert a[key].tobytes() == b[key].tobytes(), a["run_id"]
@@ -116,13 +109,19 @@ def test_batched_row_equals_the_metrics_of_the_logged_flight(controller: str, sc
     if scenario == "nominal":
         spec = make_spec(controller)
     else:
-        spec = make_spec(controller, scenario=scenario, disturbances=DISTURBED, plant_mass=1.1 * PRM.mass)
-    row = simulate_batch([spec], transient_s=TRANSIENT, final_state=True)[0]
+        spec = make_spec(controller, scenario=scenario, disturbances=DISTURBED, plant_mass=1.1 * PRM.mass,
+                         event=(1.5, 2.5))
+    row = simulate_batch([spec], final_state=True)[0]
     run, expected = log_metrics(spec)
     assert row["status"] == "ok" and run.status == "ok", (row["reason"], run.reason)
     assert row["final_state"].tobytes() == run.x[-1].tobytes()
-    for key, value in expected.items():
-        assert row[key] == pytest.approx(value, rel=1e-12, abs=1e-14), key
+    # every metric of the table: the campaign row and the single run bit for bit (one loop), ...
+    for name in FLIGHT_METRICS.names:
+        if name not in TIMING:
+            assert row[name] == run.metrics[name] or (math.isnan(row[name]) and math.isnan(run.metrics[name])), name
+    # ... and both equal to the metrics computed from the log (to rounding: sums in another order)
+    assert set(expected) == set(FLIGHT_METRICS.names) - set(TIMING) - {"unconverged_solves"}
+    assert_metrics_close(row, expected, rel=1e-10)
     if scenario == "nominal":
         # and the logged flight is the nominal closed loop, untouched by the disturbance machinery
         c = make_controller(controller, PRM, STUDY.controller_config(controller), SAT)
@@ -180,13 +179,25 @@ def test_rows_do_not_depend_on_batch_order_size_or_threads() -> None:
               {**together[1], "run_id": "x", "seed": 0, "sample": 0})
 
 
-def test_chunks_give_the_same_rows(monkeypatch: pytest.MonkeyPatch) -> None:
+def test_any_number_of_threads_gives_the_same_rows() -> None:
     specs = [make_spec("lqr", i, "noisy", duration=1.5, disturbances=Disturbances(
         sensor_noise=SensorNoise(rates=0.05))) for i in range(5)]
-    whole = simulate_batch(specs, final_state=True)
-    monkeypatch.setattr(batch, "CHUNK_RUNS", 2)
-    for a, b in zip(whole, simulate_batch(specs, final_state=True)):
-        same_rows(a, b)
+    whole = simulate_batch(specs, final_state=True, threads=1)
+    for threads in (2, 5):
+        for a, b in zip(whole, simulate_batch(specs, final_state=True, threads=threads)):
+            same_rows(a, b)
+
+
+def test_a_gust_shows_in_the_event_window_metric() -> None:
+    """A 1-cosine gust across the path at t = 1.5 s: the peak velocity error in [1.5, 3.5) s grows by far
+    more than the whole-flight figures do, and without an event window the metric is undefined."""
+    gust = Disturbances(wind=DiscreteGust(start_time=1.5, amplitude=(0.0, 6.0, 0.0), duration=0.5))
+    calm, gusty = simulate_batch([make_spec("lqr", 0, duration=4.0, event=(1.5, 3.5)),
+                                  make_spec("lqr", 1, "gust", duration=4.0, disturbances=gust, event=(1.5, 3.5))])
+    window = gusty["velocity_error_max_event"] / calm["velocity_error_max_event"] - 1.0
+    whole = gusty["velocity_rms_flight"] / calm["velocity_rms_flight"] - 1.0
+    assert window > 0.5 and window > 5.0 * whole, (window, whole)
+    assert math.isnan(simulate_batch([make_spec("lqr", 2, duration=2.0)])[0]["velocity_error_max_event"])
 
 
 def test_a_row_has_the_identifiers_the_sampled_values_and_every_result_column() -> None:
@@ -215,7 +226,7 @@ def test_envelope_failures_are_reported_and_do_not_stop_the_other_runs() -> None
         assert 0.0 < row["t_end"] < spec.duration
         assert f"t = {row['t_end']:.4f} s" in row["reason"]
         run = flight_of_spec(spec)  # the logged flight fails at the same step, for the same reason
-        assert run.status == "diverged" and run.t[-1] == row["t_end"] and run.reason == row["reason"]
+        assert run.status == "failed" and run.t[-1] == row["t_end"] and run.reason == row["reason"]
         assert run.x[-1].tobytes() == row["final_state"].tobytes()
     assert by_id[tilt.run_id]["max_tilt_deg"] > 3.0
     assert by_id[far.run_id]["position_error_max"] > 0.02

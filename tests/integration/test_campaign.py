@@ -1,12 +1,7 @@
 """Campaigns: bad files, sampling, the store, kill and resume, determinism locally and on Dask, summary.
 
 Sweeps run as subprocesses (``python -m quadctl.cli sweep``), as a user runs
-them. The rows come from the batched engine :mod:`quadctl.sim.batch`; where it
-cannot be imported (or with ``QUADCTL_TEST_STANDIN_ENGINE=1``, to test the
-campaign layer alone) the processes that run chunks get a stand-in engine
-through a ``sitecustomize`` on their ``PYTHONPATH``: the single-run closed loop
-with the sampled plant, wind, noise, payload, delay and motors ignored, the
-envelope checked afterwards.
+them; the rows come from the batched engine :mod:`quadctl.sim.batch`.
 """
 
 from __future__ import annotations
@@ -16,7 +11,6 @@ import csv
 import dataclasses
 import fcntl
 import hashlib
-import importlib.util
 import json
 import math
 import os
@@ -38,127 +32,17 @@ import pytest
 
 from quadctl.campaign.config import load_campaign
 from quadctl.campaign.sampling import build_run_specs, draw_parameters, run_seed
-from quadctl.campaign.spec import RESULT_COLUMNS
 from quadctl.campaign.storage import ResultStore, make_manifest, read_results, rows_to_table
 from quadctl.campaign.summary import summarize_folder
 from quadctl.cli import main
+from quadctl.sim.spec import RESULT_COLUMNS
 
 pytestmark = pytest.mark.integration
 
-# --------------------------------------------------------------------------- the stand-in engine
-STANDIN_ENGINE = '''
-"""Stand-in of quadctl.sim.batch for the campaign tests (see tests/integration/test_campaign.py)."""
-import time
-
-import numpy as np
-
-from quadctl.controllers import make_controller
-from quadctl.metrics import track_metrics
-from quadctl.outer_loop import OuterLoop
-from quadctl.sim.closed_loop import simulate_track
-from quadctl.trajectories import resolve_trajectory
-
-
-def _one(spec, transient_s):
-    ctrl = make_controller(spec.controller, spec.design, spec.controller_config, spec.saturation)
-    traj = resolve_trajectory(spec.trajectory)
-    start = time.perf_counter()
-    run = simulate_track(ctrl, OuterLoop(spec.design, spec.outer_loop), spec.plant, spec.saturation, traj,
-                         spec.duration, spec.dt, rate_reference=spec.rate_reference)
-    wall = time.perf_counter() - start
-    pos_ref = traj.position(run.t)
-    dist = np.linalg.norm(run.x[:, 0:3] - pos_ref, axis=1)
-    tilt = np.rad2deg(np.max(np.abs(run.x[:, 6:8]), axis=1))
-    out = np.flatnonzero((dist > spec.envelope.max_position_error) | (tilt > spec.envelope.max_tilt_deg))
-    status, reason, end = "ok", "", len(run.t)
-    if run.status != "ok":
-        status, reason = "failed", run.reason
-    if out.size:
-        end = int(out[0]) + 1
-        status, reason = "failed", f"left the envelope at t = {run.t[out[0]]:.4f} s"
-    m = track_metrics(run, pos_ref, spec.saturation, transient_s)
-    v = m["velocity_rms_after_transient"]
-    lower, upper = spec.saturation.arrays()
-    sat = (run.u_cmd[:-1] < lower) | (run.u_cmd[:-1] > upper)
-    row = {"run_id": spec.run_id, "campaign": spec.campaign, "controller": spec.controller,
-           "scenario": spec.scenario, "sample": spec.sample, "seed": spec.seed}
-    row.update({"param_" + k: x for k, x in spec.sampled.items()})
-    row.update(status=status, reason=reason, t_end=float(run.t[end - 1]),
-               velocity_rms_x=v["x"], velocity_rms_y=v["y"], velocity_rms_z=v["z"],
-               velocity_rms=float(np.sqrt(v["x"] ** 2 + v["y"] ** 2 + v["z"] ** 2)),
-               position_error_rms=m["position_error_rms"], position_error_max=float(np.max(dist[:end])),
-               max_tilt_deg=m["max_tilt_deg"], saturated_fraction=float(np.mean(np.any(sat, axis=1))),
-               sim_wall_time_s=wall)
-    for u in ("U1", "U2", "U3", "U4"):
-        row["L2_" + u] = m["L2_u"][u]
-        row["peak_" + u] = m["peak_command"][u]
-    return row
-
-
-def simulate_batch(specs, transient_s=1.0):
-    return [_one(s, transient_s) for s in specs]
-'''
-
-SITECUSTOMIZE = """
-import importlib.abc
-import importlib.util
-import os
-import sys
-
-
-class _StandIn(importlib.abc.MetaPathFinder):
-    def find_spec(self, name, path, target=None):
-        if name != "quadctl.sim.batch":
-            return None
-        return importlib.util.spec_from_file_location(
-            name, os.path.join(os.path.dirname(os.path.abspath(__file__)), "quadctl_batch_standin.py"))
-
-
-sys.meta_path.insert(0, _StandIn())
-"""
-
-
-def _real_engine() -> bool:
-    if os.environ.get("QUADCTL_TEST_STANDIN_ENGINE") == "1":
-        return False
-    try:
-        return importlib.util.find_spec("quadctl.sim.batch") is not None
-    except ImportError:
-        return False
-
-
 @pytest.fixture(scope="module")
-def standin_dir(tmp_path_factory: pytest.TempPathFactory) -> Path | None:
-    """The folder of the stand-in engine and its sitecustomize, or None if the real engine is used."""
-    if _real_engine():
-        return None
-    d = tmp_path_factory.mktemp("standin")
-    (d / "quadctl_batch_standin.py").write_text(STANDIN_ENGINE)
-    (d / "sitecustomize.py").write_text(SITECUSTOMIZE)
-    return d
-
-
-@pytest.fixture(scope="module")
-def engine_env(standin_dir: Path | None) -> dict[str, str]:
-    """The environment of the processes that run chunks (the stand-in engine on PYTHONPATH if needed)."""
-    env = dict(os.environ)
-    env.pop("QUADCTL_TEST_STANDIN_ENGINE", None)
-    if standin_dir is not None:
-        env["PYTHONPATH"] = os.pathsep.join(p for p in (str(standin_dir), env.get("PYTHONPATH", "")) if p)
-    return env
-
-
-@pytest.fixture
-def engine_in_process(standin_dir: Path | None, monkeypatch: pytest.MonkeyPatch) -> None:
-    """The engine importable in this process too: the stand-in as quadctl.sim.batch for the test."""
-    if standin_dir is not None:
-        spec = importlib.util.spec_from_file_location(
-            "quadctl.sim.batch", standin_dir / "quadctl_batch_standin.py"
-        )
-        assert spec is not None and spec.loader is not None
-        module = importlib.util.module_from_spec(spec)
-        spec.loader.exec_module(module)
-        monkeypatch.setitem(sys.modules, "quadctl.sim.batch", module)
+def engine_env() -> dict[str, str]:
+    """The environment of the sweep processes."""
+    return dict(os.environ)
 
 
 # --------------------------------------------------------------------------- campaigns of the tests
@@ -230,11 +114,12 @@ def _sweep(args: list[str], env: dict[str, str], timeout: float = 240.0) -> subp
 
 
 def _rows(out: Path) -> dict[str, dict[str, Any]]:
-    """The rows on disk by run id, without the wall time (the one column that is not deterministic)."""
+    """The rows on disk by run id, without the times (the columns that are not deterministic)."""
     table = read_results(out)
     rows = {}
     for r in table.to_pylist():
         r.pop("sim_wall_time_s")
+        r.pop("setup_time_s")
         rows[r["run_id"]] = r
     assert len(rows) == table.num_rows
     return rows
@@ -440,7 +325,6 @@ def test_a_locked_folder_is_refused(
     sweep_file: Path,
     tmp_path: Path,
     capsys: pytest.CaptureFixture[str],
-    engine_in_process: None,
 ) -> None:
     out = tmp_path / "copy"
     shutil.copytree(reference[0], out)
@@ -578,7 +462,7 @@ def test_rows_that_break_the_engine_contract_are_rejected(small_file: Path) -> N
             "seed": spec.seed,
         }
         r.update({f"param_{k}": v for k, v in spec.sampled.items()})
-        r.update({c: 0.0 for c in RESULT_COLUMNS}, status="ok", reason="")
+        r.update({c: 0.0 for c in RESULT_COLUMNS}, status="ok", cause="", reason="")
         return r
 
     good = [row(s) for s in specs]
@@ -867,7 +751,7 @@ def test_summary_handles_failures_missing_values_and_missing_runs(small_file: Pa
             "seed": spec.seed,
         }
         r.update({f"param_{k}": v for k, v in spec.sampled.items()})
-        r.update({c: float(rng.lognormal()) for c in RESULT_COLUMNS}, status="ok", reason="")
+        r.update({c: float(rng.lognormal()) for c in RESULT_COLUMNS}, status="ok", cause="", reason="")
         if spec.scenario == "heavy" and (spec.controller == "lqr" or spec.sample % 2):
             r.update(status="failed", reason="diverged at t = 1 s")  # every lqr run fails
         if spec.scenario == "gusty" and spec.sample == 1:
@@ -926,7 +810,8 @@ def test_a_csv_trajectory_travels_with_the_runs(tmp_path: Path) -> None:
     shipped = simulate_batch(pickle.loads(pickle.dumps(specs)))  # as a worker receives them
     assert not isinstance(specs[0].trajectory, str)
     for a, b in zip(by_path, shipped, strict=True):
-        a.pop("sim_wall_time_s"), b.pop("sim_wall_time_s")
+        for timing in ("sim_wall_time_s", "setup_time_s"):
+            a.pop(timing), b.pop(timing)
         assert a == b and a["status"] == "ok"
 
 

@@ -10,6 +10,7 @@ from pathlib import Path
 import pytest
 
 from quadctl.cli import main
+from quadctl.metrics import ATTITUDE_METRICS, FLIGHT_METRICS
 
 pytestmark = pytest.mark.integration
 
@@ -28,11 +29,14 @@ def test_version_and_help(capsys: pytest.CaptureFixture[str]) -> None:
 def test_attitude_json_has_the_documented_keys(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["attitude", "--controller", "lqr", "--duration", "2", "--json"]) == 0
     d = json.loads(capsys.readouterr().out)
-    for key in ("controller", "preset", "duration", "dt", "L2_x", "L2_u", "compute_time_ms", "sim_wall_time_s"):
+    for key in ("controller", "preset", "vehicle", "duration", "dt", "status", "cause", "reason", "metrics", "units",
+                "compute_time_ms", "solver"):
         assert key in d
-    assert set(d["compute_time_ms"]) >= {"median", "p99", "max"}
+    assert set(d["metrics"]) == set(d["units"]) == set(ATTITUDE_METRICS.names)
+    assert set(d["compute_time_ms"]) == {"run", "transient", "transient_s"}
     assert d["controller"] == "lqr" and d["preset"] == "corrected" and d["duration"] == 2.0
-    assert 0 < d["L2_x"] < 1 and d["L2_u"] > 0
+    assert d["status"] == "ok" and d["vehicle"] == "rinaldi2023"
+    assert 0 < d["metrics"]["L2_x"] < 1 and d["metrics"]["L2_u"] > 0
 
 
 def _bad(tmp_path: Path, name: str, text: str) -> str:
@@ -103,11 +107,20 @@ def test_track_json_has_the_documented_keys(tmp_path: Path, capsys: pytest.Captu
     code = main(["track", "--trajectory", "helix", "--controller", "lqr", "--duration", "3", "--out", str(out), "--json"])
     assert code == 0
     d = json.loads(capsys.readouterr().out)
-    for key in ("controller", "trajectory", "duration", "dt", "velocity_rms", "position_error_rms", "L2_u",
-                "saturated_fraction", "sim_wall_time_s"):
+    for key in ("controller", "trajectory", "vehicle", "duration", "dt", "status", "cause", "reason", "metrics",
+                "units", "track", "outer_loop", "envelope"):
         assert key in d
-    assert set(d["velocity_rms"]) == {"x", "y", "z"} and set(d["L2_u"]) == {"U1", "U2", "U3", "U4"}
+    assert set(d["metrics"]) == set(d["units"]) == set(FLIGHT_METRICS.names)
+    assert d["track"]["controller"] == d["controller"] == "lqr"
     assert len(list(out.glob("*.png"))) == 4 and len(list(out.glob("*.csv"))) == 1
+
+
+def test_track_json_prints_json_and_writes_nothing(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                                                   monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.chdir(tmp_path)
+    assert main(["track", "--trajectory", "helix", "--controller", "lqr", "--duration", "2", "--json"]) == 0
+    json.loads(capsys.readouterr().out)
+    assert list(tmp_path.iterdir()) == []
 
 
 @pytest.mark.parametrize(
@@ -136,5 +149,5 @@ def test_track_divergence_exits_3_and_keeps_the_files(tmp_path: Path, capsys: py
     code = main(["track", "--trajectory", "complex-helix", "--controller", "smc", "--preset", "printed",
                  "--out", str(out)])
     assert code == 3
-    assert "singularity" in capsys.readouterr().err
+    assert "distance to the reference position" in capsys.readouterr().err
     assert len(list(out.glob("*.png"))) == 4 and len(list(out.glob("*.csv"))) == 1

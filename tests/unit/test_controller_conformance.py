@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+from typing import NamedTuple
 
 import numpy as np
 import pytest
@@ -10,7 +11,14 @@ from numba import njit
 
 from quadctl import builtin_vehicle
 from quadctl.config import describe, from_dict, param
-from quadctl.controllers import CONTROLLERS, AttitudeController, ControllerKernel, controller_names, make_controller
+from quadctl.controllers import (
+    CONTROLLERS,
+    AttitudeController,
+    ControllerKernel,
+    controller_class,
+    controller_names,
+    make_controller,
+)
 from quadctl.errors import ConfigError
 from quadctl.sim.attitude import paper_initial_state, simulate_attitude
 
@@ -25,7 +33,7 @@ def test_the_five_paper_controllers_are_registered() -> None:
 
 @pytest.mark.parametrize("name", NAMES)
 def test_config_is_a_documented_frozen_dataclass_with_valid_defaults(name: str) -> None:
-    cls = CONTROLLERS[name]
+    cls = controller_class(name)
     assert cls.name == name and issubclass(cls, AttitudeController)
     assert dataclasses.is_dataclass(cls.Config)
     cfg = from_dict(cls.Config, {}, where=name)  # the defaults validate
@@ -107,26 +115,30 @@ def test_a_user_controller_in_one_class_runs_in_both_studies() -> None:
         study = load_study("corrected", overrides={"duration": 3.0}, track_overrides={"duration": 5.0})
         att = run_attitude(study, "user-pd")
         assert att.run.status == "ok" and att.metrics["L2_x"] < 1.0
-        assert att.metrics["compute_time_ms"]["median"] is not None  # it ran in the Python loop
+        assert att.run.compute_time_s.size == 3000  # called through the Python step at every step
         flight = run_track(study, "helix", "user-pd")
         assert flight.run.status == "ok"
-        assert max(flight.metrics["velocity_rms_after_transient"].values()) < 0.3
+        assert max(flight.metrics[f"velocity_rms_{a}"] for a in "xyz") < 0.3
         cfg = make_controller("user-pd", PRM, {"kp": 3.0}, VEHICLE.saturation).config
         assert cfg.kp == 3.0
     finally:
         CONTROLLERS.pop("user-pd")
 
 
+class _PDParams(NamedTuple):
+    kp: float
+    kd: float
+
+
 @njit(cache=True)
 def _user_pd_step(t, x, ref, params, state, u_out):  # noqa: ANN001, ANN202, ARG001
-    kp, kd = params
     for i in range(3):
-        u_out[i] = kp * (ref[i] - x[i]) + kd * (ref[3 + i] - x[3 + i])
+        u_out[i] = params.kp * (ref[i] - x[i]) + params.kd * (ref[3 + i] - x[3 + i])
 
 
 def test_a_user_kernel_controller_runs_compiled_and_in_the_batch() -> None:
     """The README's compiled example: a numba step and a KernelController flies every engine alike."""
-    from quadctl.campaign.spec import RunSpec
+    from quadctl.sim.spec import RunSpec
     from quadctl.controllers import KernelController, register
     from quadctl.experiments.presets import load_study
     from quadctl.sim.batch import flight_of_spec, simulate_batch
@@ -136,8 +148,8 @@ def test_a_user_kernel_controller_runs_compiled_and_in_the_batch() -> None:
         Config = PDConfig
         _step = _user_pd_step
 
-        def _kernel_params(self, dt: float) -> tuple:
-            return (self.config.kp, self.config.kd)
+        def _kernel_params(self, dt: float) -> _PDParams:
+            return _PDParams(self.config.kp, self.config.kd)
 
     try:
         c = make_controller("user-pd-compiled", PRM, {"kp": 2.5}, VEHICLE.saturation)

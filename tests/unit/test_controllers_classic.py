@@ -18,7 +18,7 @@ import scipy.linalg
 
 from quadctl import builtin_vehicle
 from quadctl.config import from_dict
-from quadctl.controllers import CONTROLLERS, AttitudeController, make_controller
+from quadctl.controllers import AttitudeController, controller_class, make_controller
 from quadctl.controllers.fl import FL, FLConfig
 from quadctl.controllers.lqr import LQR, LQRConfig, lqr_gain
 from quadctl.controllers.pid import PID, PIDConfig
@@ -35,6 +35,7 @@ VEHICLE = builtin_vehicle()
 PRM = VEHICLE.model_params()
 SAT = VEHICLE.saturation
 LQR_FIXED = {"q_order": "rates_angles"}  # Table 2's q read as (rates, angles): detectable
+SMC_CORRECTED = {"k_d": [10.0, 10.0, 2.5]}  # Table 2's K_d x 50, the corrected preset's
 
 
 def _axis_inertia_and_arm(prm: ModelParams) -> tuple[np.ndarray, np.ndarray]:
@@ -82,7 +83,7 @@ def _random_case(rng: np.random.Generator, rate_refs: bool) -> tuple[np.ndarray,
 
 def test_registered_by_name() -> None:
     for name, cls in (("pid", PID), ("lqr", LQR), ("fl", FL), ("smc", SMC)):
-        assert CONTROLLERS[name] is cls
+        assert controller_class(name) is cls
     assert isinstance(make_controller("fl", PRM, {"gain_reading": "cascade"}, SAT), FL)
 
 
@@ -362,18 +363,34 @@ def test_stabilises_from_the_paper_initial_state(name: str, cfg: dict | None, ho
     assert _settled(run)
 
 
-@pytest.mark.parametrize(("name", "cfg", "horizon"), [s for s in STABLE if s[0] != "fl" or s[1] is None])
+GRID = [s for s in STABLE if (s[0] != "fl" or s[1] is None) and s[0] != "smc"] + [("smc", SMC_CORRECTED, 5.0)]
+
+
+def _grid() -> list[np.ndarray]:
+    return [np.array([*a, *r]) for a in itertools.product(np.deg2rad([-60.0, 60.0]), repeat=3)
+            for r in itertools.product([-10.0, 10.0], repeat=3)]
+
+
+@pytest.mark.parametrize(("name", "cfg", "horizon"), GRID)
 def test_stabilises_on_a_grid_of_initial_states(name: str, cfg: dict | None, horizon: float) -> None:
-    """Angles +-60 deg and rates +-10 rad/s, every sign combination (64 runs)."""
+    """Angles +-60 deg and rates +-10 rad/s, every sign combination (64 runs), within the default envelope."""
     c = make_controller(name, PRM, cfg, SAT)
     failures = []
-    for angles in itertools.product(np.deg2rad([-60.0, 60.0]), repeat=3):
-        for rates in itertools.product([-10.0, 10.0], repeat=3):
-            x0 = np.array([*angles, *rates])
-            run = simulate_attitude(c, PRM, SAT, x0, horizon, 1e-3)
-            if run.status != "ok" or not _settled(run):
-                failures.append((np.rad2deg(angles).round(), rates, run.reason))
+    for x0 in _grid():
+        run = simulate_attitude(c, PRM, SAT, x0, horizon, 1e-3)
+        if run.status != "ok" or not _settled(run):
+            failures.append((np.rad2deg(x0[:3]).round(), x0[3:], run.reason))
     assert not failures, failures
+
+
+def test_table2_smc_gains_tip_over_from_part_of_the_grid() -> None:
+    """Table 2's K_d takes seconds to reach the sliding surface (module docstring of smc.py): meanwhile
+    the angle error drifts towards s / beta, and from some grid states the roll passes 90 deg."""
+    c = make_controller("smc", PRM, None, SAT)
+    runs = [simulate_attitude(c, PRM, SAT, x0, 3.0, 1e-3) for x0 in _grid()]
+    tipped = [r for r in runs if r.outcome.cause == "tilt_envelope"]
+    assert 0 < len(tipped) < len(runs)
+    assert all(r.metrics["max_tilt_deg"] > 85.0 for r in tipped)
 
 
 @pytest.mark.parametrize(("axis", "pole"), [(0, -0.3175), (1, -0.3175), (2, -0.4033)])

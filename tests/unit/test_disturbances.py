@@ -30,7 +30,14 @@ from quadctl.disturbances import Disturbances, Envelope, Motors, Payload, Sensor
 from quadctl.errors import ConfigError
 from quadctl.experiments.presets import load_study
 from quadctl.mixer import mixer_matrix
-from quadctl.model import derivatives_into, hover_input, wind_derivatives_into, wind_derivatives_numpy
+from quadctl.model import derivatives_held, derivatives_into, hold, hover_input
+
+
+def wind_derivatives(x: np.ndarray, u: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """dx/dt in the wind w (3,) or (3, N) m/s: the compiled loops' held-input model, run in Python."""
+    out = np.empty_like(x)
+    derivatives_held(x, hold(u, PRM, w[0], w[1], w[2]), PRM, out)
+    return out
 from quadctl.outer_loop import OuterLoop, OuterLoopConfig
 from quadctl.sim.closed_loop import simulate_track
 from quadctl.trajectories import from_callable
@@ -70,9 +77,9 @@ wind3 = arrays(np.float64, 3, elements=st.floats(-15.0, 15.0))
 @given(state, wind3)
 def test_wind_enters_the_drag_only(x: np.ndarray, w: np.ndarray) -> None:
     u = hover_input(PRM) + np.array([0.5, 0.1, -0.1, 0.01])
-    still_air, windy = np.empty(12), np.empty(12)
+    still_air = np.empty(12)
     derivatives_into(x, u, PRM, still_air)
-    wind_derivatives_into(x, u, (PRM, (w[0], w[1], w[2])), windy)
+    windy = wind_derivatives(x, u, w)
     # the kinematics keep the ground velocity, the rotation does not see the wind
     same = [0, 1, 2, 6, 7, 8, 9, 10, 11]
     np.testing.assert_array_equal(windy[same], still_air[same])
@@ -84,10 +91,9 @@ def test_wind_enters_the_drag_only(x: np.ndarray, w: np.ndarray) -> None:
 @given(state)
 def test_zero_wind_is_bit_identical_to_still_air(x: np.ndarray) -> None:
     u = hover_input(PRM) + np.array([0.3, -0.05, 0.02, 0.001])
-    a, b = np.empty(12), np.empty(12)
+    a = np.empty(12)
     derivatives_into(x, u, PRM, a)
-    wind_derivatives_into(x, u, (PRM, (0.0, 0.0, 0.0)), b)
-    assert a.tobytes() == b.tobytes()
+    assert a.tobytes() == wind_derivatives(x, u, np.zeros(3)).tobytes()
 
 
 def test_mean_wind_force_on_a_vehicle_held_still_is_the_drag_law() -> None:
@@ -99,13 +105,12 @@ def test_mean_wind_force_on_a_vehicle_held_still_is_the_drag_law() -> None:
     steady = (3.0, -2.0, 0.5)
     for model in (ConstantWind(velocity=steady), DrydenTurbulence(mean_wind=steady)):
         w = model.sample(t, np.random.default_rng(3))
-        acc = wind_derivatives_numpy(np.repeat(x[:, None], t.size, axis=1), u, PRM, w.T)[3:6]
+        acc = wind_derivatives(np.repeat(x[:, None], t.size, axis=1), u, w.T)[3:6]
         acc[2] -= PRM.gravity - u[0] / PRM.mass  # gravity and hover thrust, which balance to rounding
         force = PRM.mass * acc.mean(axis=1)
         np.testing.assert_allclose(force, PRM.lin_drag * w.mean(axis=0), rtol=1e-12, atol=1e-12)
     assert np.ptp(w[:, 0]) > 1.0  # the turbulent case is not constant
-    const = np.empty(12)
-    wind_derivatives_into(x, u, (PRM, steady), const)
+    const = wind_derivatives(x, u, np.array(steady))
     np.testing.assert_allclose(PRM.mass * const[3:6] - [0.0, 0.0, PRM.mass * PRM.gravity - u[0]],
                                PRM.lin_drag * np.array(steady), rtol=1e-12, atol=1e-15)
 
@@ -348,11 +353,11 @@ def test_run_streams_are_reproducible_and_independent() -> None:
 def test_envelope_failures_name_their_reason_and_time() -> None:
     helix = from_callable(lambda t: (-np.sin(t), np.cos(t), -1.0 + 0 * t), "helix")
     tilt = fly(3.0, trajectory=helix, envelope=Envelope(max_tilt_deg=2.0))
-    assert tilt.status == "diverged" and "tilt" in tilt.reason
+    assert tilt.status == "failed" and "tilt" in tilt.reason
     assert np.rad2deg(np.max(np.abs(tilt.x[-1, 6:8]))) > 2.0 >= np.rad2deg(np.max(np.abs(tilt.x[:-1, 6:8])))
     assert f"t = {tilt.t[-1]:.4f} s" in tilt.reason
     far = fly(3.0, trajectory=helix, envelope=Envelope(max_position_error=0.01))
-    assert far.status == "diverged" and "position" in far.reason
+    assert far.status == "failed" and "position" in far.reason
     dist = np.linalg.norm(far.x[:, :3] - helix.position(far.t), axis=1)
     assert dist[-1] > 0.01 >= dist[:-1].max()
     assert fly(3.0, trajectory=helix, envelope=Envelope()).status == "ok"
@@ -361,4 +366,4 @@ def test_envelope_failures_name_their_reason_and_time() -> None:
 def test_a_dead_rotor_is_a_failed_run_not_an_exception() -> None:
     dead = Motors(failed_rotor=1, effectiveness=0.0, failure_time=0.5)
     run = fly(5.0, disturbances=Disturbances(motors=dead), envelope=Envelope())
-    assert run.status == "diverged" and run.t[-1] < 5.0
+    assert run.status == "failed" and run.t[-1] < 5.0

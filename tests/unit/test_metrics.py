@@ -1,50 +1,145 @@
-"""Metrics against closed forms (the metrics module never sees a controller)."""
+"""The metric tables and their in-loop accumulators against closed forms.
+
+The accumulators are the compiled stages the simulators call at every sample
+and step; here they are fed synthetic signals whose metrics are known in
+closed form, sample by sample as a loop would.
+"""
 
 from __future__ import annotations
+
+import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-from quadctl.metrics import compute_time_stats, l2_held, l2_state, step_metrics
+import quadctl.metrics as metrics
+from quadctl.metrics.attitude import (
+    ATTITUDE_METRICS,
+    AttitudeSums,
+    add_attitude_sample,
+    add_attitude_step,
+    zero_attitude_sample_sums,
+    zero_attitude_step_sums,
+)
+from quadctl.metrics.flight import FLIGHT_METRICS, FlightSums, add_sample, add_step, metric_windows
+from quadctl.metrics.flight import zero_sample_sums, zero_step_sums
+from quadctl.metrics.timing import compute_time_stats
+
+from oracles import l2_held, l2_state, step_metrics
+
+DOCS = Path(__file__).resolve().parents[2] / "docs" / "metrics.md"
 
 
-def test_l2_of_sine_over_whole_periods_is_sqrt_half_duration() -> None:
-    t = np.linspace(0.0, 4 * np.pi, 40001)
-    assert l2_state(t, np.sin(t)) == pytest.approx(np.sqrt(2 * np.pi), rel=1e-8)
+def _attitude_sums(t: np.ndarray, angles: np.ndarray, u: np.ndarray | None = None) -> AttitudeSums:
+    """Feed the attitude accumulators sample by sample (angles (n, 3); inputs (n, 3) held, default 0)."""
+    s, p = zero_attitude_sample_sums(), zero_attitude_step_sums()
+    ref = np.zeros(9)
+    u = np.zeros((t.size, 3)) if u is None else u
+    lower, upper = np.full(3, -1.0), np.full(3, 1.0)
+    for k in range(t.size):
+        x = np.zeros(6)
+        x[:3] = angles[k]
+        s = add_attitude_sample(s, t[k], x, ref)
+        if k < t.size - 1:
+            p = add_attitude_step(p, u[k], np.clip(u[k], lower, upper), lower, upper)
+    dt = t[1] - t[0]
+    return AttitudeSums(s, p, dt, t.size - 1, 0, 0.0, 0.0)
 
 
-def test_l2_of_held_input_is_the_exact_sum() -> None:
-    t = np.array([0.0, 0.5, 1.5, 2.0])
-    u = np.array([[2.0], [-1.0], [3.0], [99.0]])  # the last sample is never held
-    expected = np.sqrt(4 * 0.5 + 1 * 1.0 + 9 * 0.5)
-    assert l2_held(t, u)[0] == pytest.approx(expected, rel=1e-14)
+def test_every_metric_is_declared_once_with_unit_meaning_source_and_window() -> None:
+    for table in metrics.TABLES:
+        assert len(set(table.names)) == len(table.names)
+        for m in table:
+            assert m.name.isidentifier() and m.unit and m.doc and m.source and m.window, m.name
+
+
+def test_docs_metrics_md_is_generated_from_the_tables() -> None:
+    assert DOCS.read_text(encoding="utf-8") == metrics.markdown(), "regenerate: quadctl metrics --markdown"
+
+
+def test_attitude_l2_is_the_trapezoidal_rule_and_the_held_sum() -> None:
+    t = np.linspace(0.0, 4 * np.pi, 4001)
+    angles = np.column_stack([np.sin(t), 0.5 * np.sin(t), np.zeros_like(t)])
+    u = np.column_stack([np.full(t.size, 0.5), np.full(t.size, 2.0), np.zeros(t.size)])
+    m = ATTITUDE_METRICS.compute(_attitude_sums(t, angles, u))
+    # sin over two whole periods: the trapezoidal rule is exact up to the sampling of the end points
+    assert m["L2_x_phi"] == pytest.approx(np.sqrt(2 * np.pi), rel=1e-10)
+    assert m["L2_x_phi"] == pytest.approx(l2_state(t, angles[:, 0]), rel=1e-12)
+    assert m["L2_x"] == pytest.approx(1.5 * np.sqrt(2 * np.pi), rel=1e-10)
+    # held inputs: the exact sum; the second input saturates at 1 (applied) but was commanded 2
+    assert m["L2_u_U2"] == pytest.approx(0.5 * np.sqrt(4 * np.pi), rel=1e-12)
+    assert m["L2_u_U3"] == pytest.approx(l2_held(t, np.ones(t.size)), rel=1e-12)
+    assert (m["peak_U3"], m["peak_cmd_U3"], m["saturated_fraction_U3"], m["saturated_fraction"]) == (1.0, 2.0, 1.0, 1.0)
+    assert m["saturated_fraction_U2"] == 0.0
 
 
 def test_first_order_decay_rise_and_settling_times() -> None:
     tau = 0.2
-    t = np.linspace(0.0, 3.0, 300001)
-    m = step_metrics(t, 0.5 * np.exp(-t / tau))
-    assert m["rise_time_s"] == pytest.approx(tau * np.log(9.0), abs=2e-5)
-    assert m["settling_time_s"] == pytest.approx(tau * np.log(50.0), abs=2e-5)
-    assert m["overshoot_pct"] == 0.0
+    t = np.linspace(0.0, 3.0, 30001)
+    e = 0.5 * np.exp(-t / tau)
+    m = ATTITUDE_METRICS.compute(_attitude_sums(t, np.column_stack([e, e, e])))
+    assert m["rise_time_s_phi"] == pytest.approx(tau * np.log(9.0), abs=2e-4)
+    assert m["settling_time_s_phi"] == pytest.approx(tau * np.log(50.0), abs=2e-4)
+    assert m["overshoot_pct_phi"] == 0.0
+    oracle = step_metrics(t, e)
+    assert m["settling_time_s_theta"] == pytest.approx(oracle["settling_time_s"], abs=1e-12)
+    assert m["rise_time_s_psi"] == pytest.approx(oracle["rise_time_s"], abs=1e-12)
 
 
-def test_underdamped_overshoot_matches_second_order_formula() -> None:
+def test_underdamped_overshoot_matches_the_second_order_formula_and_an_axis_at_rest_is_undefined() -> None:
     zeta, wn = 0.3, 5.0
     wd = wn * np.sqrt(1 - zeta**2)
-    t = np.linspace(0.0, 10.0, 200001)
-    # free response from e(0)=1, e'(0)=0
+    t = np.linspace(0.0, 10.0, 100001)
     e = np.exp(-zeta * wn * t) * (np.cos(wd * t) + zeta / np.sqrt(1 - zeta**2) * np.sin(wd * t))
-    m = step_metrics(t, e)
-    assert m["overshoot_pct"] == pytest.approx(100 * np.exp(-zeta * np.pi / np.sqrt(1 - zeta**2)), rel=1e-4)
+    unsettled = np.cos(2 * np.pi * t)
+    m = ATTITUDE_METRICS.compute(_attitude_sums(t, np.column_stack([e, np.zeros_like(t), unsettled])))
+    assert m["overshoot_pct_phi"] == pytest.approx(100 * np.exp(-zeta * np.pi / np.sqrt(1 - zeta**2)), rel=1e-4)
+    assert all(math.isnan(m[f"{k}_theta"]) for k in ("rise_time_s", "settling_time_s", "overshoot_pct"))
+    assert math.isnan(m["settling_time_s_psi"])  # a cosine never settles
 
 
-def test_unsettled_signal_reports_none() -> None:
-    t = np.linspace(0.0, 1.0, 101)
-    assert step_metrics(t, np.cos(2 * np.pi * t))["settling_time_s"] is None
+def test_flight_metrics_windows_and_sources() -> None:
+    """A synthetic flight: velocity error 1 m/s on X before t = 1 s and 0.1 after; a pulse in the event window."""
+    dt, n = 0.01, 300
+    w = metric_windows(1.0, (2.0, 2.5))
+    s, p = zero_sample_sums(), zero_step_sums()
+    vref = np.zeros((n + 1, 3))
+    pref = np.zeros((n + 1, 3))
+    lower, upper = (0.0, -1.0, -1.0, -1.0), (10.0, 1.0, 1.0, 1.0)
+    for k in range(n + 1):
+        t = k * dt
+        x = np.zeros(12)
+        x[3] = -(1.0 if t < 1.0 else 0.1) - (0.4 if 2.0 <= t < 2.5 else 0.0)
+        x[0] = 0.3  # 0.3 m off the reference position throughout
+        x[6] = math.radians(10.0) if k == 50 else 0.0
+        s = add_sample(s, t, x, vref, pref, k, w)
+        if k < n:
+            u_cmd = np.array([5.0, 2.0 if k < 30 else 0.0, 0.0, 0.0])
+            u = np.clip(u_cmd, lower, upper)
+            o = np.array([5.0, 0.02, 0.0, 0.0])  # attitude reference 0.02 rad of roll
+            p = add_step(p, t, u_cmd, u, o, x, lower, upper, w)
+    m = FLIGHT_METRICS.compute(FlightSums(s, p, dt, n, 0, 0.0, 0.0))
+    settled = np.arange(n + 1) * dt >= 1.0
+    vx = np.where(np.arange(n + 1) * dt < 1.0, 1.0, 0.1) + np.where((np.arange(n + 1) * dt >= 2.0) & (np.arange(n + 1) * dt < 2.5), 0.4, 0.0)
+    assert m["velocity_rms_x"] == pytest.approx(np.sqrt(np.mean(vx[settled] ** 2)), rel=1e-12)
+    assert m["velocity_rms_y"] == 0.0 and m["velocity_rms"] == pytest.approx(m["velocity_rms_x"], rel=1e-15)
+    assert m["velocity_rms_flight"] == pytest.approx(np.sqrt(np.mean(vx**2)), rel=1e-12)
+    assert m["velocity_error_max"] == pytest.approx(0.5) and m["velocity_error_max_event"] == pytest.approx(0.5)
+    assert m["position_error_rms"] == pytest.approx(0.3) and m["position_error_final"] == pytest.approx(0.3)
+    assert m["max_tilt_deg"] == pytest.approx(10.0)
+    assert m["L2_U1"] == pytest.approx(5.0 * np.sqrt(n * dt), rel=1e-12)
+    assert (m["peak_U2"], m["peak_cmd_U2"]) == (1.0, 2.0)
+    assert m["saturated_fraction_U2"] == pytest.approx(30 / n) == m["saturated_fraction"]
+    assert m["attitude_error_rms_deg"] == pytest.approx(math.degrees(0.02), rel=1e-12)
+    assert m["t_end"] == pytest.approx(n * dt)
+    no_event = FLIGHT_METRICS.compute(FlightSums(zero_sample_sums(), zero_step_sums(), dt, 0, 0, 0.0, 0.0))
+    assert math.isnan(no_event["velocity_error_max_event"]) and math.isnan(no_event["velocity_rms"])
 
 
-def test_compute_time_stats_in_ms() -> None:
-    s = compute_time_stats(np.array([1e-3, 2e-3, 3e-3]))
-    assert s["median"] == pytest.approx(2.0) and s["max"] == pytest.approx(3.0) and s["first"] == pytest.approx(1.0)
-    assert compute_time_stats(np.zeros(0))["median"] is None
+def test_compute_time_stats_in_ms_over_the_run_and_its_transient() -> None:
+    s = compute_time_stats(np.array([1e-3, 2e-3, 3e-3, 10e-3]), np.array([0.0, 0.1, 0.2, 0.5]), transient_s=0.3)
+    run, tr = s["run"], s["transient"]
+    assert run["calls"] == 4 and run["max"] == pytest.approx(10.0) and run["first"] == pytest.approx(1.0)
+    assert tr["calls"] == 3 and tr["median"] == pytest.approx(2.0) and tr["mean"] == pytest.approx(2.0)
+    assert compute_time_stats(np.zeros(0))["run"]["median"] is None

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from quadctl.config import from_dict
-from quadctl.controllers.base import CONTROLLERS, make_controller
+from quadctl.controllers import controller_class, make_controller
 from quadctl.controllers.mpc import MPC, MPCConfig
 from quadctl.errors import ConfigError
 from quadctl.integrate import rk4_step
@@ -30,7 +30,7 @@ def paper_run_sqp() -> AttitudeRun:
 
 def test_registered_python_controller_with_table2_defaults() -> None:
     c = make_controller("mpc", PRM, None, SAT)
-    assert CONTROLLERS["mpc"] is MPC and isinstance(c, MPC)
+    assert controller_class("mpc") is MPC and isinstance(c, MPC)
     assert c.kernel() is None
     assert c.sample_time == 0.01
     cfg = c.config

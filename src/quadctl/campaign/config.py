@@ -88,14 +88,14 @@ from typing import Any, Protocol
 import numpy as np
 from scipy.special import ndtr
 
-from quadctl.campaign.spec import RESULT_COLUMNS
+from quadctl.sim.spec import OUTCOME_COLUMNS, RESULT_COLUMNS
 from quadctl.config import from_dict, param, to_dict, validate_value
 from quadctl.disturbances import Disturbances, Envelope, Motors, Payload, SensorNoise
 from quadctl.errors import ConfigError
 from quadctl.experiments.presets import DEFAULT_PRESET, PRESETS
 from quadctl.outer_loop import OuterLoopConfig
 from quadctl.params import VEHICLE_FIELDS, FieldSpec, ModelParams, Vehicle, builtin_vehicles
-from quadctl.sim.closed_loop import RATE_REFERENCES
+from quadctl.sim.flight_params import RATE_REFERENCES
 from quadctl.trajectories import TRAJECTORIES, Trajectory, resolve_trajectory
 from quadctl.wind import wind_from_dict
 
@@ -103,7 +103,7 @@ from quadctl.wind import wind_from_dict
 UNCERTAIN_PARAMETERS: tuple[str, ...] = tuple(f.name for f in VEHICLE_FIELDS if f.name != "gravity")
 
 #: Result columns that are numbers, the allowed values of ``campaign.metrics``.
-NUMERIC_RESULTS: tuple[str, ...] = tuple(c for c in RESULT_COLUMNS if c not in ("status", "reason"))
+NUMERIC_RESULTS: tuple[str, ...] = tuple(c for c in RESULT_COLUMNS if c not in OUTCOME_COLUMNS)
 
 #: Default of ``campaign.metrics``.
 DEFAULT_METRICS: tuple[str, ...] = (
@@ -594,7 +594,7 @@ def campaign_from_dict(
     identify the file (the hashes of the files it names are added). Raises
     :class:`ConfigError` naming the first offending field.
     """
-    from quadctl.controllers import CONTROLLERS, make_controller
+    from quadctl.controllers import controller_class, make_controller
     from quadctl.experiments.presets import load_study
     from quadctl.sim.common import controller_steps
 
@@ -659,7 +659,7 @@ def campaign_from_dict(
     for cname in settings.controllers:
         where = f"controllers.{cname}"
         merged = {**study.controller_config(cname), **_table(overrides.get(cname, {}), f"[{where}]")}
-        cfg = from_dict(CONTROLLERS[cname].Config, merged, where=where)
+        cfg = from_dict(controller_class(cname).Config, merged, where=where)
         ctrl = make_controller(cname, design, cfg, study.vehicle.saturation)
         try:
             controller_steps(ctrl, settings.dt)

@@ -21,12 +21,12 @@ Where chunks run:
   per worker, not per chunk. A Dask
   LocalCluster would give the same results but adds a scheduler, ports and
   its own start-up for no gain on one machine. Each worker limits the
-  engine's numba threads to CPUs / workers.
+  engine's threads to CPUs / workers.
 * **on a Dask cluster** (``scheduler`` = its address): ``Client(address)``,
   one ``client.submit`` per chunk, results taken with ``as_completed``. The
   workers must run the same quadctl version (checked at connection).
 
-A run's result depends on its :class:`~quadctl.campaign.spec.RunSpec` only,
+A run's result depends on its :class:`~quadctl.sim.spec.RunSpec` only,
 so the rows are the same with any number of workers, any chunking, resumed
 or on a cluster (only ``sim_wall_time_s`` differs).
 
@@ -58,7 +58,7 @@ from typing import Any, Protocol, TextIO
 from quadctl import __version__
 from quadctl.campaign.config import Campaign
 from quadctl.campaign.sampling import build_run_specs
-from quadctl.campaign.spec import RunSpec
+from quadctl.sim.spec import RunSpec
 from quadctl.campaign.storage import ResultStore, make_manifest
 from quadctl.errors import ConfigError, QuadctlError
 
@@ -70,9 +70,9 @@ PYTHON_CHUNK = 2
 
 def default_chunk_size(controller: str) -> int:
     """Runs per chunk: :data:`COMPILED_CHUNK` for a compiled controller, else :data:`PYTHON_CHUNK`."""
-    from quadctl.controllers import CONTROLLERS, KernelController
+    from quadctl.controllers import KernelController, controller_class
 
-    return COMPILED_CHUNK if issubclass(CONTROLLERS[controller], KernelController) else PYTHON_CHUNK
+    return COMPILED_CHUNK if issubclass(controller_class(controller), KernelController) else PYTHON_CHUNK
 
 
 def make_chunks(specs: Sequence[RunSpec], chunk_size: int | None = None) -> list[list[RunSpec]]:
@@ -96,14 +96,11 @@ def make_chunks(specs: Sequence[RunSpec], chunk_size: int | None = None) -> list
     return [c for _, _, c in sorted(keyed, key=lambda k: k[:2])]
 
 
-def run_chunk(specs: list[RunSpec], transient_s: float) -> list[dict[str, Any]]:
-    """The task of one chunk, on a worker: the batched engine's rows of ``specs``.
-
-    ``transient_s`` (s) is the campaign's: velocity errors count after it.
-    """
+def run_chunk(specs: list[RunSpec]) -> list[dict[str, Any]]:
+    """The task of one chunk, on a worker: the batched engine's rows of ``specs``."""
     from quadctl.sim.batch import simulate_batch
 
-    return list(simulate_batch(specs, transient_s=transient_s))
+    return list(simulate_batch(specs))
 
 
 def _engine_problem() -> str:
@@ -131,13 +128,13 @@ def _init_worker(parent: int, threads: int) -> None:
 
     Ctrl-C is the parent's to handle (it then stops the workers); a worker
     exits by itself when its parent dies, so a killed sweep leaves no worker
-    behind; the engine's numba threads are limited to ``threads`` so that the
+    behind; the engine's threads are limited to ``threads`` so that the
     workers together do not oversubscribe the CPUs.
     """
-    import numba
+    from quadctl.sim.batch import set_threads
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
+    set_threads(threads)
 
     def watch() -> None:
         while os.getppid() == parent:
@@ -172,9 +169,8 @@ class _Backend(Protocol):
 class _LocalPool:
     """Chunks on ``workers`` spawned processes."""
 
-    def __init__(self, workers: int, transient_s: float) -> None:
+    def __init__(self, workers: int) -> None:
         self.workers = workers
-        self.transient_s = transient_s
         self.description = f"{workers} local worker process{'es' if workers != 1 else ''}"
 
     def __enter__(self) -> _LocalPool:
@@ -189,7 +185,7 @@ class _LocalPool:
 
     def submit(self, chunk: list[RunSpec]) -> Any:
         """A concurrent.futures.Future of the chunk's rows."""
-        return self._pool.submit(run_chunk, chunk, self.transient_s)
+        return self._pool.submit(run_chunk, chunk)
 
     def as_completed(self, futures: Sequence[Any]) -> Iterator[Any]:
         """The futures as they finish."""
@@ -210,9 +206,8 @@ class _LocalPool:
 class _DaskCluster:
     """Chunks on the workers of an existing Dask distributed cluster."""
 
-    def __init__(self, address: str, transient_s: float) -> None:
+    def __init__(self, address: str) -> None:
         self.address = address
-        self.transient_s = transient_s
         self.description = f"the Dask cluster at {address}"
         self._futures: list[Any] = []
 
@@ -248,7 +243,7 @@ class _DaskCluster:
 
     def submit(self, chunk: list[RunSpec]) -> Any:
         """A distributed.Future of the chunk's rows."""
-        fut = self._client.submit(run_chunk, chunk, self.transient_s, pure=False)
+        fut = self._client.submit(run_chunk, chunk, pure=False)
         self._futures.append(fut)
         return fut
 
@@ -432,10 +427,10 @@ def run_campaign(
         return report
     backend: _Backend
     if scheduler is not None:
-        backend = _DaskCluster(scheduler, campaign.settings.transient_s)
+        backend = _DaskCluster(scheduler)
     else:
         n_chunks = len(make_chunks([s for s in specs if s.run_id not in on_disk], chunk_size))
-        backend = _LocalPool(min(workers or default_workers(), n_chunks), campaign.settings.transient_s)
+        backend = _LocalPool(min(workers or default_workers(), n_chunks))
     with _sigterm_as_interrupt(), backend, store:
         done = store.completed()  # again, now that the folder is locked
         todo = [s for s in specs if s.run_id not in done]

@@ -33,7 +33,7 @@ import hashlib
 import numpy as np
 
 from quadctl.campaign.config import Campaign, Scenario, allowed_range, in_range
-from quadctl.campaign.spec import RunSpec
+from quadctl.sim.spec import RunSpec
 from quadctl.errors import ConfigError
 from quadctl.params import VEHICLE_FIELDS, ModelParams
 
@@ -135,6 +135,7 @@ def build_run_specs(campaign: Campaign) -> list[RunSpec]:
                     disturbances=scen.disturbances,
                     envelope=campaign.envelope,
                     sampled=dict(sampled),
+                    transient_s=s.transient_s,
                 )
             )
     return specs

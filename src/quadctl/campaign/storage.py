@@ -37,12 +37,14 @@ import pyarrow.parquet as pq
 
 from quadctl import __version__
 from quadctl.campaign.config import Campaign
-from quadctl.campaign.spec import RESULT_COLUMNS, RunSpec
+from quadctl.metrics.flight import FLIGHT_METRICS
+from quadctl.outcome import STATUS_FAILED, STATUS_OK
+from quadctl.sim.spec import OUTCOME_COLUMNS, RESULT_COLUMNS, RunSpec, param_column
 from quadctl.errors import QuadctlError
 from quadctl.params import VEHICLE_FIELDS
 
 #: Version tag of the manifest and of the part schema.
-FORMAT = "quadctl-campaign/2"
+FORMAT = "quadctl-campaign/3"
 
 #: Identifier columns of a row and their Arrow types.
 IDENTIFIERS: tuple[tuple[str, pa.DataType], ...] = (
@@ -54,34 +56,14 @@ IDENTIFIERS: tuple[tuple[str, pa.DataType], ...] = (
     ("seed", pa.int64()),
 )
 
-#: Result columns that hold text; the others are float64.
-TEXT_RESULTS: tuple[str, ...] = ("status", "reason")
+#: Result columns that hold text (the outcome); the others are float64.
+TEXT_RESULTS: tuple[str, ...] = OUTCOME_COLUMNS
 
-#: Unit of each numeric result column, as in quadctl.campaign.spec.
-RESULT_UNITS: dict[str, str] = {
-    "t_end": "s",
-    "velocity_rms_x": "m/s",
-    "velocity_rms_y": "m/s",
-    "velocity_rms_z": "m/s",
-    "velocity_rms": "m/s",
-    "position_error_rms": "m",
-    "position_error_max": "m",
-    "L2_U1": "N s^0.5",
-    "L2_U2": "N s^0.5",
-    "L2_U3": "N s^0.5",
-    "L2_U4": "N m s^0.5",
-    "peak_U1": "N",
-    "peak_U2": "N",
-    "peak_U3": "N",
-    "peak_U4": "N m",
-    "saturated_fraction": "-",
-    "max_tilt_deg": "deg",
-    "attitude_error_rms_deg": "deg",
-    "sim_wall_time_s": "s",
-}
+#: Unit of each numeric result column, from the metric table (quadctl.metrics.flight).
+RESULT_UNITS: dict[str, str] = FLIGHT_METRICS.units
 
 #: Status values of a row.
-STATUSES: tuple[str, ...] = ("ok", "failed")
+STATUSES: tuple[str, ...] = (STATUS_OK, STATUS_FAILED)
 
 MANIFEST = "manifest.json"
 RUNS = "runs"
@@ -91,11 +73,6 @@ _UNITS = {f.name: f.unit for f in VEHICLE_FIELDS}
 
 class StorageError(QuadctlError):
     """The output folder cannot be used: another campaign's, not empty, locked, or damaged."""
-
-
-def param_column(name: str) -> str:
-    """The column of a sampled parameter: ``param_mass``."""
-    return f"param_{name}"
 
 
 def result_schema(parameters: Sequence[str]) -> pa.Schema:

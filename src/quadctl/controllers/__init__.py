@@ -1,29 +1,40 @@
 """Attitude controllers (the inner loop), registered by name.
 
 Built-ins: ``pid`` (eq. 27), ``lqr`` (eqs. 28-31), ``fl`` (eqs. 36-38),
-``smc`` (eqs. 43-47), ``mpc`` (eq. 52). See :mod:`quadctl.controllers.base`
-for the interface a new controller implements.
+``smc`` (eqs. 43-47), ``mpc`` (eq. 52), each imported when first used. See
+:mod:`quadctl.controllers.base` for the interface a new controller implements
+and :mod:`quadctl.controllers.registry` for registering it.
 """
 
 from __future__ import annotations
 
-from quadctl.controllers.base import (
+import importlib
+from typing import Any
+
+from quadctl.controllers.base import AttitudeController, ControllerKernel, KernelController
+from quadctl.controllers.registry import (
+    BUILTIN_CONTROLLERS,
     CONTROLLERS,
-    AttitudeController,
-    ControllerKernel,
-    KernelController,
+    controller_class,
     controller_names,
     make_controller,
     register,
 )
-from quadctl.controllers.fl import FL  # noqa: E402  (importing registers the built-ins)
-from quadctl.controllers.lqr import LQR  # noqa: E402
-from quadctl.controllers.mpc import MPC  # noqa: E402
-from quadctl.controllers.pid import PID  # noqa: E402
-from quadctl.controllers.smc import SMC  # noqa: E402
+
+_CLASSES = {"PID": "pid", "LQR": "lqr", "FL": "fl", "SMC": "smc", "MPC": "mpc"}
+
+
+def __getattr__(name: str) -> Any:
+    """The built-in controller classes (``PID``, ``LQR``, ``FL``, ``SMC``, ``MPC``), imported on first use."""
+    if name in _CLASSES:
+        module = importlib.import_module(BUILTIN_CONTROLLERS[_CLASSES[name]])
+        return getattr(module, name)
+    raise AttributeError(f"module 'quadctl.controllers' has no attribute {name!r}")
+
 
 __all__ = [
     "AttitudeController",
+    "BUILTIN_CONTROLLERS",
     "CONTROLLERS",
     "ControllerKernel",
     "FL",
@@ -32,6 +43,7 @@ __all__ = [
     "MPC",
     "PID",
     "SMC",
+    "controller_class",
     "controller_names",
     "make_controller",
     "register",

@@ -10,7 +10,7 @@ reference to the inputs (U2, U3, U4). It is the inner loop of Section 2.2:
   saturates (Section 2.2) and the controller may know its bounds (MPC).
 
 To add a controller, subclass :class:`AttitudeController`, implement
-``reset`` and ``command``, and register it::
+``reset`` and ``command``, and register it (:mod:`quadctl.controllers.registry`)::
 
     @register("pd")
     class PD(AttitudeController):
@@ -21,8 +21,13 @@ To add a controller, subclass :class:`AttitudeController`, implement
         def command(self, t, x, ref): ...
 
 A controller that also exposes :meth:`AttitudeController.kernel` (a
-numba-compiled step) runs in the simulators' compiled loops; one without it
-runs in their Python loop, with identical semantics (tested).
+numba-compiled step) is called from the simulators' compiled loops directly;
+one without it is called from the same compiled loops through a Python
+callback (:mod:`quadctl.sim.python_step`), with identical semantics (tested).
+
+A controller that cannot produce a command (a solver that failed, under its
+policy) returns non-finite values and says why in :attr:`AttitudeController.failure`;
+the simulators then end the flight as failed with that reason.
 """
 
 from __future__ import annotations
@@ -34,9 +39,9 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from quadctl.config import from_dict
 from quadctl.errors import ConfigError
 from quadctl.params import ModelParams, Saturation
+from quadctl.records import check_record
 
 
 @dataclass(frozen=True)
@@ -45,12 +50,13 @@ class ControllerKernel:
 
     ``step(t, x, ref, params, state, u_out)`` is a numba function that writes
     (U2, U3, U4) into ``u_out`` and updates the float64 array ``state`` (its
-    integrators and filters) in place. ``params`` is a tuple of floats (or
-    arrays) that the step reads; ``state`` the initial state after ``reset``.
+    integrators and filters) in place. ``params`` is a named parameter record
+    (a ``NamedTuple``, :mod:`quadctl.records`) that the step reads by field
+    name; ``state`` the initial state after ``reset``.
     """
 
     step: Callable[..., None]
-    params: tuple
+    params: Any
     state: np.ndarray
 
 
@@ -84,16 +90,31 @@ class AttitudeController(ABC):
         """(U2, U3, U4) for measured state ``x`` (6,) and reference ``ref`` (9,) at time t (s)."""
 
     def kernel(self) -> ControllerKernel | None:
-        """The compiled step for fast loops, or None (the default) for the Python loop."""
+        """The compiled step for fast loops, or None (the default): then the loops call :meth:`command`."""
+        return None
+
+    @property
+    def failure(self) -> str:
+        """Why the controller could not give a command ('' while it can); see the module docstring."""
+        return ""
+
+    def solver_stats(self) -> dict[str, Any] | None:
+        """Counts of the controller's optimisation solves since :meth:`reset` (None: it solves nothing).
+
+        A dict with at least ``solves`` and ``unconverged`` (ints) and ``worst``
+        (None, or a description of the worst unconverged solve).
+        """
         return None
 
 
 class KernelController(AttitudeController):
     """An attitude controller defined by one compiled step function.
 
-    Subclasses implement :meth:`_kernel_params` (the tuple the step reads) and
-    :meth:`_initial_state`, and set ``_step``. ``command`` then calls the very
-    same compiled step, so the Python and compiled loops agree by construction.
+    Subclasses implement :meth:`_kernel_params` (the named record the step
+    reads, a ``NamedTuple`` checked against its annotations by
+    :func:`quadctl.records.check_record`) and :meth:`_initial_state`, and set
+    ``_step``. ``command`` then calls the very same compiled step, so the
+    Python and compiled loops agree by construction.
     """
 
     _step: ClassVar[Callable[..., None]]
@@ -101,13 +122,13 @@ class KernelController(AttitudeController):
     def __init__(self, prm: ModelParams, config: Any = None, saturation: Saturation | None = None) -> None:
         super().__init__(prm, config, saturation)
         self._dt: float | None = None
-        self._params: tuple = ()
+        self._params: Any = None
         self._state = np.zeros(0)
         self._u = np.zeros(3)
 
     @abstractmethod
-    def _kernel_params(self, dt: float) -> tuple:
-        """The parameter tuple of the step for call period dt (s)."""
+    def _kernel_params(self, dt: float) -> Any:
+        """The parameter record (a NamedTuple) of the step for call period dt (s)."""
 
     def _initial_state(self, dt: float) -> np.ndarray:
         """The internal state after reset (default: none)."""
@@ -118,7 +139,9 @@ class KernelController(AttitudeController):
         if not dt > 0:
             raise ConfigError(f"controller period dt must be > 0 s, got {dt!r}")
         self._dt = dt
-        self._params = self._kernel_params(dt)
+        params = self._kernel_params(dt)
+        check_record(params, self.name or type(self).__name__)
+        self._params = params
         self._state = np.asarray(self._initial_state(dt), dtype=float).copy()
 
     def command(self, t: float, x: np.ndarray, ref: np.ndarray) -> np.ndarray:
@@ -135,51 +158,4 @@ class KernelController(AttitudeController):
         return ControllerKernel(type(self)._step, self._params, self._state)
 
 
-CONTROLLERS: dict[str, type[AttitudeController]] = {}
-
-
-def register(name: str) -> Callable[[type[AttitudeController]], type[AttitudeController]]:
-    """Class decorator: make a controller available by ``name`` (CLI, campaigns)."""
-
-    def deco(cls: type[AttitudeController]) -> type[AttitudeController]:
-        if name in CONTROLLERS and CONTROLLERS[name] is not cls:
-            raise ValueError(f"controller name {name!r} is already registered")
-        cls.name = name
-        CONTROLLERS[name] = cls
-        return cls
-
-    return deco
-
-
-def controller_names() -> list[str]:
-    """The registered controller names."""
-    from quadctl import controllers  # noqa: F401  (imports the built-ins)
-
-    return sorted(CONTROLLERS)
-
-
-def make_controller(
-    name: str,
-    prm: ModelParams,
-    config: dict[str, Any] | Any | None = None,
-    saturation: Saturation | None = None,
-) -> AttitudeController:
-    """Build a registered controller by name; ``config`` a dict of gains or a Config."""
-    names = controller_names()
-    if name not in CONTROLLERS:
-        raise ConfigError(f"unknown controller {name!r}; allowed: {', '.join(names)}")
-    cls = CONTROLLERS[name]
-    if config is None or isinstance(config, dict):
-        config = from_dict(cls.Config, config, where=name)
-    return cls(prm, config, saturation)
-
-
-__all__ = [
-    "AttitudeController",
-    "CONTROLLERS",
-    "ControllerKernel",
-    "KernelController",
-    "controller_names",
-    "make_controller",
-    "register",
-]
+__all__ = ["AttitudeController", "ControllerKernel", "KernelController"]

@@ -39,20 +39,30 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from typing import NamedTuple
+
 import numpy as np
-from numba.extending import register_jitable
 
 from quadctl._compile import kernel
-from quadctl.config import param
-from quadctl.controllers.base import KernelController, register
+from quadctl.config import param, validated
+from quadctl.controllers.base import KernelController
+from quadctl.controllers.registry import register
+from quadctl.controllers.design_model import (
+    GYRO_FEEDBACKS,
+    GYRO_SIGN_CHOICES,
+    DesignModel,
+    cancellation_terms,
+    design_model,
+    input_scale,
+)
 from quadctl.errors import ConfigError
-from quadctl.mixer import gyro_rotor_speed
-from quadctl.params import GYRO_READINGS, ModelParams, Saturation
+from quadctl.records import Vec3, as_floats
 
 GAIN_READINGS: tuple[str, ...] = ("printed", "natural_frequency", "cascade", "swapped")
 
 
 @dataclass(frozen=True)
+@validated("fl")
 class FLConfig:
     """Gains and options of the feedback-linearisation controller (Table 2, eqs. 36-38)."""
 
@@ -73,14 +83,14 @@ class FLConfig:
         "previous",
         "-",
         "f(u) in the cancellation: 'previous' (the previous command, saturated, U1 = m g) or 'zero'",
-        choices=("previous", "zero"),
+        choices=GYRO_FEEDBACKS,
     )
     gyro_sign: str = param(
         "model",
         "-",
         "reading of the gyroscopic terms in the design model: 'model' (the plant parameters'), "
         "'printed' (eq. 34), 'vector' (eqs. 5-6) or 'reaction' (see quadctl.params.GYRO_READINGS)",
-        choices=("model", *GYRO_READINGS),
+        choices=GYRO_SIGN_CHOICES,
     )
 
     def effective_gains(self) -> tuple[np.ndarray, np.ndarray]:
@@ -107,68 +117,25 @@ class FLConfig:
                 )
 
 
-def design_gyro_signs(prm: ModelParams, choice: str) -> tuple[float, float]:
-    """(p sign, q sign) of the gyroscopic terms in the design model, as in :class:`ModelParams`."""
-    if choice == "model":
-        return float(prm.gyro_p_sign), float(prm.gyro_q_sign)
-    return GYRO_READINGS[choice]
+class FLParams(NamedTuple):
+    """What :func:`fl_step` reads: the design model and the effective gains (1/s, 1/s^2) per axis."""
 
-
-def saturation_bounds(saturation: Saturation | None) -> tuple[np.ndarray, np.ndarray]:
-    """Bounds of (U2, U3, U4) as two (3,) arrays; +-inf when the controller is not given them."""
-    if saturation is None:
-        return np.full(3, -np.inf), np.full(3, np.inf)
-    lower, upper = saturation.arrays()
-    return lower[1:].copy(), upper[1:].copy()
-
-
-@register_jitable
-def held_gyro_speed(u_prev, use, lower, upper, prm):  # noqa: ANN001, ANN201
-    """f(u) of eq. (19), rad/s, at the previous command u_prev (3,) clipped, U1 = m g; 0 unless ``use``."""
-    if use == 0.0:
-        return 0.0
-    u2 = min(max(u_prev[0], lower[0]), upper[0])
-    u3 = min(max(u_prev[1], lower[1]), upper[1])
-    u4 = min(max(u_prev[2], lower[2]), upper[2])
-    return gyro_rotor_speed(prm.mass * prm.gravity, u2, u3, u4, prm)
-
-
-@register_jitable
-def cancellation_terms(p, q, r, omega_r, p_sign, q_sign, prm):  # noqa: ANN001, ANN201
-    """The terms c_i (rad/s^2) in the brackets of (36)-(38) and (45)-(47).
-
-    The design model (33)-(35) is x_{i+3}' = -c_i + (L_i / I_i) u_i with
-    c_1 = -(Iy - Iz)/Ix q r + p_sign I_R/Ix q f + K_d^R/Ix p,
-    c_2 = -(Iz - Ix)/Iy p r - q_sign I_R/Iy p f + K_d^R/Iy q,
-    c_3 = -(Ix - Iy)/Iz p q + K_d^R/Iz r; f = ``omega_r`` in rad/s.
-    """
-    ix = prm.Ix
-    iy = prm.Iy
-    iz = prm.Iz
-    ir = prm.rotor_inertia
-    kd = prm.rot_drag
-    c1 = -(iy - iz) / ix * q * r + p_sign * ir / ix * q * omega_r + kd / ix * p
-    c2 = -(iz - ix) / iy * p * r - q_sign * ir / iy * p * omega_r + kd / iy * q
-    c3 = -(ix - iy) / iz * p * q + kd / iz * r
-    return c1, c2, c3
+    model: DesignModel
+    d_eff: Vec3
+    p_eff: Vec3
 
 
 @kernel
 def fl_step(t, x, ref, params, state, u_out):  # noqa: ANN001, ANN201, ARG001
     """One FL call, eqs. (36)-(38): (U2, U3, U4) in N, N, N m into ``u_out``.
 
-    ``params`` = (prm, (p_sign, q_sign), D_eff (3,), P_eff (3,), use_gyro, lower, upper);
-    ``state`` = the previous command (3,).
+    ``params`` an :class:`FLParams`; ``state`` = the previous command (3,).
+    u_i = (I_i / L_i) [c_i + v_i], v_i = x'_{i+3,ref} + D_eff,i (x_{i+3} - x_{i+3,ref}) + P_eff,i (x_{i,ref} - x_i).
     """
-    prm, signs, d_eff, p_eff, use_gyro, lower, upper = params
-    omega_r = held_gyro_speed(state, use_gyro, lower, upper, prm)
-    c1, c2, c3 = cancellation_terms(x[3], x[4], x[5], omega_r, signs[0], signs[1], prm)
-    v0 = ref[6] + d_eff[0] * (x[3] - ref[3]) + p_eff[0] * (ref[0] - x[0])
-    v1 = ref[7] + d_eff[1] * (x[4] - ref[4]) + p_eff[1] * (ref[1] - x[1])
-    v2 = ref[8] + d_eff[2] * (x[5] - ref[5]) + p_eff[2] * (ref[2] - x[2])
-    u_out[0] = prm.Ix / prm.arm_length * (c1 + v0)
-    u_out[1] = prm.Iy / prm.arm_length * (c2 + v1)
-    u_out[2] = prm.Iz * (c3 + v2)
+    c = cancellation_terms(x, state, params.model)
+    for i in range(3):
+        v = ref[6 + i] + params.d_eff[i] * (x[3 + i] - ref[3 + i]) + params.p_eff[i] * (ref[i] - x[i])
+        u_out[i] = input_scale(params.model, i) * (c[i] + v)
     for i in range(3):
         state[i] = u_out[i]
 
@@ -180,34 +147,16 @@ class FL(KernelController):
     Config = FLConfig
     _step = fl_step
 
-    def _kernel_params(self, dt: float) -> tuple:
-        """(prm, (p_sign, q_sign), D_eff, P_eff, use_gyro, lower, upper)."""
+    def _kernel_params(self, dt: float) -> FLParams:
+        """The design model and the effective gains."""
         c: FLConfig = self.config
-        c.check()
         d_eff, p_eff = c.effective_gains()
-        lower, upper = saturation_bounds(self.saturation)
-        return (
-            self.prm,
-            design_gyro_signs(self.prm, c.gyro_sign),
-            d_eff,
-            p_eff,
-            1.0 if c.gyro_feedback == "previous" else 0.0,
-            lower,
-            upper,
-        )
+        model = design_model(self.prm, c.gyro_sign, c.gyro_feedback, self.saturation)
+        return FLParams(model, as_floats(d_eff), as_floats(p_eff))  # type: ignore[arg-type]
 
     def _initial_state(self, dt: float) -> np.ndarray:
         """The previous command, zero before the first call: shape (3,)."""
         return np.zeros(3)
 
 
-__all__ = [
-    "FL",
-    "FLConfig",
-    "GAIN_READINGS",
-    "cancellation_terms",
-    "design_gyro_signs",
-    "fl_step",
-    "held_gyro_speed",
-    "saturation_bounds",
-]
+__all__ = ["FL", "FLConfig", "FLParams", "GAIN_READINGS", "fl_step"]

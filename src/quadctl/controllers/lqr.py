@@ -25,22 +25,26 @@ detectable (see the reproduction notes for how it compares with Table 3).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 import scipy.linalg
 
 from quadctl._compile import kernel
-from quadctl.config import param
-from quadctl.controllers.base import KernelController, register
+from quadctl.config import param, validated
+from quadctl.controllers.base import KernelController
+from quadctl.controllers.registry import register
 from quadctl.errors import ConfigError
 from quadctl.linearisation import attitude_linear_model
 from quadctl.params import ModelParams, Saturation
+from quadctl.records import Vec6, as_floats
 
 #: Relative tolerance of the PBH rank test and of "eigenvalue on or right of the imaginary axis".
 _RANK_TOL = 1e-9
 
 
 @dataclass(frozen=True)
+@validated("lqr")
 class LQRConfig:
     """Weights of the LQR attitude controller, eq. (31) and Table 2."""
 
@@ -120,17 +124,27 @@ def lqr_gain(prm: ModelParams, config: LQRConfig) -> np.ndarray:
     return np.linalg.solve(r, b.T @ p)
 
 
+class LQRParams(NamedTuple):
+    """What :func:`lqr_step` reads: the gain K of eq. (29), row i for input U_{i+2}.
+
+    Units: N/rad and N s/rad (N m/rad, N m s/rad for U4), on
+    (phi, theta, psi, p, q, r).
+    """
+
+    gain: tuple[Vec6, Vec6, Vec6]
+
+
 @kernel
 def lqr_step(t, x, ref, params, state, u_out):  # noqa: ANN001, ANN201, ARG001
     """u = -K (x - x_ref), eq. (28): (U2, U3, U4) in N, N, N m into ``u_out``.
 
-    ``params`` = (K,) with K of shape (3, 6); ``x_ref`` = ref[0:6] (angles, rates).
+    ``params`` an :class:`LQRParams`; ``x_ref`` = ref[0:6] (angles, rates).
     """
-    (gain,) = params
     for i in range(3):
+        row = params.gain[i]
         acc = 0.0
         for j in range(6):
-            acc += gain[i, j] * (x[j] - ref[j])
+            acc += row[j] * (x[j] - ref[j])
         u_out[i] = -acc
 
 
@@ -147,9 +161,9 @@ class LQR(KernelController):
         super().__init__(prm, config, saturation)
         self.gain = lqr_gain(prm, self.config)
 
-    def _kernel_params(self, dt: float) -> tuple:
-        """(K,), K of shape (3, 6)."""
-        return (np.ascontiguousarray(self.gain),)
+    def _kernel_params(self, dt: float) -> LQRParams:
+        """The gain K (3 rows of 6)."""
+        return LQRParams(tuple(as_floats(row) for row in self.gain))  # type: ignore[arg-type]
 
 
-__all__ = ["LQR", "LQRConfig", "lqr_gain", "lqr_step"]
+__all__ = ["LQR", "LQRConfig", "LQRParams", "lqr_gain", "lqr_step"]

@@ -71,15 +71,15 @@ Warm start
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 from typing import Any
 
 import casadi as ca
 import numpy as np
 
-from quadctl.config import param, validate_value
-from quadctl.controllers.base import AttitudeController, register
+from quadctl.config import param, validated
+from quadctl.controllers.base import AttitudeController
+from quadctl.controllers.registry import register
 from quadctl.errors import ConfigError
 from quadctl.params import ModelParams, Saturation
 from quadctl.symbolic import attitude_derivatives_expr, attitude_design_expr
@@ -92,6 +92,7 @@ _NU = 3  # (U2, U3, U4)
 
 
 @dataclass(frozen=True)
+@validated("mpc")
 class MPCConfig:
     """Parameters of the MPC attitude controller (Table 2) and of its solver.
 
@@ -144,11 +145,6 @@ class MPCConfig:
         1e-6, "-", "sqpmethod: tolerance on the Lagrangian gradient (tol_du, tol_pr)", gt=0.0
     )
     ipopt_tol: float = param(1e-10, "-", "ipopt: convergence tolerance", gt=0.0)
-
-    def __post_init__(self) -> None:
-        for f in dataclasses.fields(self):
-            object.__setattr__(self, f.name, validate_value(f, getattr(self, f.name), f"mpc.{f.name}"))
-        self.check()
 
     def check(self) -> None:
         """Cross-field checks: Ts divides Tz and Tz divides Tp (integer ratios)."""

@@ -35,20 +35,26 @@ further out).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
 from quadctl._compile import kernel
-from quadctl.config import param
-from quadctl.controllers.base import KernelController, register
+from quadctl.config import param, validated
+from quadctl.controllers.base import KernelController
+from quadctl.controllers.registry import register
+from quadctl.controllers.design_model import saturation_bounds
 from quadctl.errors import ConfigError
+from quadctl.records import Vec3
 
 #: Index of the "first call done" flag in the PID state (after I and z, 3 each).
 _STARTED = 6
 
 
 @dataclass(frozen=True)
+@validated("pid")
 class PIDConfig:
     """Gains and options of the PID attitude controller (Table 2, eq. 27).
 
@@ -90,33 +96,53 @@ class PIDConfig:
     )
 
 
+class PIDParams(NamedTuple):
+    """What :func:`pid_step` reads; per-axis tuples are (roll -> U2, pitch -> U3, yaw -> U4).
+
+    Gains as in :class:`PIDConfig`; ``alpha`` = exp(-N dt) the filter's
+    decay over one call period ``dt`` (s); the options as flags; ``lower``,
+    ``upper`` the bounds of (U2, U3, U4) for the clamping anti-windup
+    (+-inf without saturation).
+    """
+
+    kp: Vec3
+    ki: Vec3
+    kd: Vec3
+    filter_coeff: float
+    alpha: float
+    dt: float
+    rate_derivative: bool
+    filter_from_error: bool
+    clamping: bool
+    lower: Vec3
+    upper: Vec3
+
+
 @kernel
 def pid_step(t, x, ref, params, state, u_out):  # noqa: ANN001, ANN201, ARG001
     """One PID call, eq. (27): writes (U2, U3, U4) in N, N, N m into ``u_out``.
 
-    ``params`` = (kp, ki, kd (3,) arrays, N (1/s), exp(-N dt), dt (s),
-    use_rate, init_from_error, clamping (0.0/1.0), lower, upper (3,) arrays);
-    ``state`` = (I (3,) integrals of the error in rad s, z (3,) low-passed
-    errors in rad, started flag).
+    ``params`` a :class:`PIDParams`; ``state`` = (I (3,) integrals of the
+    error in rad s, z (3,) low-passed errors in rad, started flag).
     """
-    kp, ki, kd, n_f, alpha, dt, use_rate, init_err, clamping, lower, upper = params
+    p = params
     if state[_STARTED] == 0.0:
-        if init_err != 0.0:
+        if p.filter_from_error:
             for i in range(3):
                 state[3 + i] = ref[i] - x[i]
         state[_STARTED] = 1.0
     for i in range(3):
         e = ref[i] - x[i]
-        if use_rate != 0.0:
-            d = kd[i] * (ref[3 + i] - x[3 + i])
+        if p.rate_derivative:
+            d = p.kd[i] * (ref[3 + i] - x[3 + i])
         else:
-            d = kd[i] * n_f * (e - state[3 + i])
-            state[3 + i] = alpha * state[3 + i] + (1.0 - alpha) * e
-        u = kp[i] * e + ki[i] * state[i] + d
+            d = p.kd[i] * p.filter_coeff * (e - state[3 + i])
+            state[3 + i] = p.alpha * state[3 + i] + (1.0 - p.alpha) * e
+        u = p.kp[i] * e + p.ki[i] * state[i] + d
         u_out[i] = u
-        pushing_out = (u > upper[i] and e > 0.0) or (u < lower[i] and e < 0.0)
-        if not (clamping != 0.0 and pushing_out):
-            state[i] += dt * e
+        pushing_out = (u > p.upper[i] and e > 0.0) or (u < p.lower[i] and e < 0.0)
+        if not (p.clamping and pushing_out):
+            state[i] += p.dt * e
 
 
 @register("pid")
@@ -126,8 +152,8 @@ class PID(KernelController):
     Config = PIDConfig
     _step = pid_step
 
-    def _kernel_params(self, dt: float) -> tuple:
-        """(kp, ki, kd, N, exp(-N dt), dt, use_rate, init_from_error, clamping, lower, upper)."""
+    def _kernel_params(self, dt: float) -> PIDParams:
+        """The gains, the filter decay over the period dt (s), the options and the bounds."""
         c: PIDConfig = self.config
         clamping = c.anti_windup == "clamping"
         if clamping and self.saturation is None:
@@ -135,22 +161,19 @@ class PID(KernelController):
                 "pid.anti_windup = 'clamping' needs the input saturation bounds; "
                 "build the controller with saturation=vehicle.saturation"
             )
-        if self.saturation is None:
-            lower, upper = np.full(3, -np.inf), np.full(3, np.inf)
-        else:
-            lower, upper = (a[1:].copy() for a in self.saturation.arrays())
-        return (
-            np.array(c.kp, dtype=float),
-            np.array(c.ki, dtype=float),
-            np.array(c.kd, dtype=float),
-            float(c.filter_coeff),
-            float(np.exp(-c.filter_coeff * dt)),
-            float(dt),
-            1.0 if c.derivative == "rate" else 0.0,
-            1.0 if c.filter_init == "error" else 0.0,
-            1.0 if clamping else 0.0,
-            lower,
-            upper,
+        lower, upper = saturation_bounds(self.saturation)
+        return PIDParams(
+            kp=c.kp,
+            ki=c.ki,
+            kd=c.kd,
+            filter_coeff=float(c.filter_coeff),
+            alpha=math.exp(-c.filter_coeff * dt),
+            dt=float(dt),
+            rate_derivative=c.derivative == "rate",
+            filter_from_error=c.filter_init == "error",
+            clamping=clamping,
+            lower=lower,
+            upper=upper,
         )
 
     def _initial_state(self, dt: float) -> np.ndarray:
@@ -158,4 +181,4 @@ class PID(KernelController):
         return np.zeros(_STARTED + 1)
 
 
-__all__ = ["PID", "PIDConfig", "pid_step"]
+__all__ = ["PID", "PIDConfig", "PIDParams", "pid_step"]

@@ -43,16 +43,27 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from typing import NamedTuple
+
 import numpy as np
 
 from quadctl._compile import kernel
-from quadctl.config import param
-from quadctl.controllers.base import KernelController, register
-from quadctl.controllers.fl import cancellation_terms, design_gyro_signs, held_gyro_speed, saturation_bounds
-from quadctl.params import GYRO_READINGS
+from quadctl.config import param, validated
+from quadctl.controllers.base import KernelController
+from quadctl.controllers.registry import register
+from quadctl.controllers.design_model import (
+    GYRO_FEEDBACKS,
+    GYRO_SIGN_CHOICES,
+    DesignModel,
+    cancellation_terms,
+    design_model,
+    input_scale,
+)
+from quadctl.records import Vec3, as_floats
 
 
 @dataclass(frozen=True)
+@validated("smc")
 class SMCConfig:
     """Gains and options of the sliding-mode controller (Table 2, eqs. 43-47)."""
 
@@ -78,43 +89,47 @@ class SMCConfig:
         "previous",
         "-",
         "f(u) in u_c: 'previous' (the previous command, saturated, U1 = m g) or 'zero'",
-        choices=("previous", "zero"),
+        choices=GYRO_FEEDBACKS,
     )
     gyro_sign: str = param(
         "model",
         "-",
         "reading of the gyroscopic terms in the design model: 'model' (the plant parameters'), "
         "'printed' (eq. 34), 'vector' (eqs. 5-6) or 'reaction' (see quadctl.params.GYRO_READINGS)",
-        choices=("model", *GYRO_READINGS),
+        choices=GYRO_SIGN_CHOICES,
     )
+
+
+class SMCParams(NamedTuple):
+    """What :func:`smc_step` reads: the design model and the gains of eqs. (43)-(47).
+
+    ``beta`` (1/s) and ``k_d`` (N, N m for yaw, or rad/s^2 with
+    ``k_d_inside``) per axis; ``a`` (rad^2/s^2) the smoothing of sign(s).
+    """
+
+    model: DesignModel
+    beta: Vec3
+    k_d: Vec3
+    k_d_inside: bool
+    a: float
 
 
 @kernel
 def smc_step(t, x, ref, params, state, u_out):  # noqa: ANN001, ANN201, ARG001
     """One SMC call, eqs. (43)-(47): (U2, U3, U4) in N, N, N m into ``u_out``.
 
-    ``params`` = (prm, (p_sign, q_sign), beta (3,), k_d (3,), k_d_inside, a, use_gyro,
-    lower, upper); ``state`` = the previous command (3,).
+    ``params`` an :class:`SMCParams`; ``state`` = the previous command (3,).
     """
-    prm, signs, beta, k_d, inside, a, use_gyro, lower, upper = params
-    omega_r = held_gyro_speed(state, use_gyro, lower, upper, prm)
-    c1, c2, c3 = cancellation_terms(x[3], x[4], x[5], omega_r, signs[0], signs[1], prm)
-    scale0 = prm.Ix / prm.arm_length
-    scale1 = prm.Iy / prm.arm_length
-    scale2 = prm.Iz
+    c = cancellation_terms(x, state, params.model)
     for i in range(3):
+        scale = input_scale(params.model, i)
         rate_err = ref[3 + i] - x[3 + i]
-        s = rate_err + beta[i] * (ref[i] - x[i])
-        smooth = s / np.sqrt(s * s + a)
-        if i == 0:
-            c, scale = c1, scale0
-        elif i == 1:
-            c, scale = c2, scale1
-        else:
-            c, scale = c3, scale2
-        u_c = scale * (c + ref[6 + i] + beta[i] * rate_err)
-        u_d = k_d[i] * smooth * (scale if inside != 0.0 else 1.0)
+        s = rate_err + params.beta[i] * (ref[i] - x[i])
+        smooth = s / np.sqrt(s * s + params.a)
+        u_c = scale * (c[i] + ref[6 + i] + params.beta[i] * rate_err)
+        u_d = params.k_d[i] * smooth * (scale if params.k_d_inside else 1.0)
         u_out[i] = u_c + u_d
+    for i in range(3):
         state[i] = u_out[i]
 
 
@@ -125,25 +140,15 @@ class SMC(KernelController):
     Config = SMCConfig
     _step = smc_step
 
-    def _kernel_params(self, dt: float) -> tuple:
-        """(prm, (p_sign, q_sign), beta, k_d, k_d_inside, a, use_gyro, lower, upper)."""
+    def _kernel_params(self, dt: float) -> SMCParams:
+        """The design model and the gains."""
         c: SMCConfig = self.config
-        lower, upper = saturation_bounds(self.saturation)
-        return (
-            self.prm,
-            design_gyro_signs(self.prm, c.gyro_sign),
-            np.array(c.beta, dtype=float),
-            np.array(c.k_d, dtype=float),
-            1.0 if c.k_d_placement == "inside" else 0.0,
-            float(c.a),
-            1.0 if c.gyro_feedback == "previous" else 0.0,
-            lower,
-            upper,
-        )
+        model = design_model(self.prm, c.gyro_sign, c.gyro_feedback, self.saturation)
+        return SMCParams(model, as_floats(c.beta), as_floats(c.k_d), c.k_d_placement == "inside", float(c.a))  # type: ignore[arg-type]
 
     def _initial_state(self, dt: float) -> np.ndarray:
         """The previous command, zero before the first call: shape (3,)."""
         return np.zeros(3)
 
 
-__all__ = ["SMC", "SMCConfig", "smc_step"]
+__all__ = ["SMC", "SMCConfig", "SMCParams", "smc_step"]

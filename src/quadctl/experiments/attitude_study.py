@@ -2,8 +2,10 @@
 
 Each controller starts from the same state (angles 20 deg, rates 10 rad/s),
 regulates to zero attitude through the input saturation, on the nonlinear
-attitude model with the gyroscopic term at U1 = m g. Metrics come from
-:mod:`quadctl.metrics` over the logged run.
+attitude model with the gyroscopic term at U1 = m g. Metrics are those of
+:data:`quadctl.metrics.attitude.ATTITUDE_METRICS`, accumulated by the
+simulator's loop; a run that fails (:mod:`quadctl.outcome`) is reported as
+failed, with its cause, wherever it appears.
 """
 
 from __future__ import annotations
@@ -19,8 +21,9 @@ import numpy as np
 from quadctl.config import to_dict
 from quadctl.controllers import make_controller
 from quadctl.experiments.presets import PRESETS, Study, load_study
-from quadctl.metrics import attitude_metrics
-from quadctl.plots import plot_euler_angles
+from quadctl.metrics.attitude import ATTITUDE_METRICS
+from quadctl.metrics.table import json_metrics
+from quadctl.metrics.timing import compute_time_stats
 from quadctl.sim.attitude import AttitudeRun, simulate_attitude
 
 #: Table 3 of the paper: (L2_u, L2_x) per attitude controller.
@@ -43,23 +46,29 @@ class AttitudeResult:
     controller: str
     preset: str
     run: AttitudeRun
-    metrics: dict[str, Any]
     controller_config: dict[str, Any]
 
+    @property
+    def metrics(self) -> dict[str, float]:
+        """The run's metrics by name (:data:`~quadctl.metrics.attitude.ATTITUDE_METRICS`)."""
+        return self.run.metrics
+
     def summary(self, study: Study) -> dict[str, Any]:
-        """The JSON object of ``quadctl attitude --json``."""
+        """The JSON object of ``quadctl attitude --json`` (metric names and units from the table)."""
+        o = self.run.outcome
         return {
             "controller": self.controller,
             "preset": self.preset,
+            "vehicle": study.vehicle.name,
             "duration": study.config.duration,
             "dt": study.config.dt,
-            "status": self.run.status,
-            "reason": self.run.reason,
-            "L2_x": self.metrics["L2_x"],
-            "L2_u": self.metrics["L2_u"],
-            "compute_time_ms": self.metrics["compute_time_ms"],
-            "sim_wall_time_s": self.run.wall_time_s,
-            "metrics": self.metrics,
+            "status": o.status,
+            "cause": o.cause,
+            "reason": o.reason,
+            "metrics": json_metrics(self.metrics),
+            "units": ATTITUDE_METRICS.units,
+            "compute_time_ms": compute_time_stats(self.run.compute_time_s, self.run.call_times_s),
+            "solver": self.run.solver,
             "controller_config": self.controller_config,
             "study": to_dict(study.config),
         }
@@ -71,9 +80,10 @@ def run_attitude(study: Study, controller: str, engine: str | None = None) -> At
     prm = study.vehicle.model_params(cfg.gyro)
     ctrl = make_controller(controller, prm, study.controller_config(controller), study.vehicle.saturation)
     run = simulate_attitude(
-        ctrl, prm, study.vehicle.saturation, cfg.initial_state(), cfg.duration, cfg.dt, engine=engine or cfg.engine
+        ctrl, prm, study.vehicle.saturation, cfg.initial_state(), cfg.duration, cfg.dt, engine=engine or cfg.engine,
+        envelope=study.envelope,
     )
-    return AttitudeResult(controller, study.preset, run, attitude_metrics(run, study.vehicle.saturation), to_dict(ctrl.config))
+    return AttitudeResult(controller, study.preset, run, to_dict(ctrl.config))
 
 
 def rankings(values: dict[str, float]) -> list[str]:
@@ -86,6 +96,27 @@ def write_run_csv(run: AttitudeRun, path: Path) -> None:
     header = "t,phi,theta,psi,p,q,r,U2_cmd,U3_cmd,U4_cmd,U2,U3,U4"
     data = np.column_stack([run.t, run.x, run.u_cmd, run.u])
     np.savetxt(path, data, delimiter=",", header=header, comments="", fmt="%.9g")
+
+
+def write_attitude_figure(res: AttitudeResult, path: Path, figure: int = 0) -> Path:
+    """The Euler angles of a run against their reference (Figures 4-8), as PNG."""
+    from quadctl.plots import plot_euler_angles  # matplotlib only where figures are drawn
+
+    title = f"{res.controller.upper()} attitude stabiliser ({res.preset})"
+    if not res.run.outcome.ok:
+        title += f", failed at t = {res.run.outcome.time:.2f} s"
+    return plot_euler_angles(res.run.t, res.run.x[:, :3], res.run.ref[:3],
+                             f"Figure {figure}: {title}" if figure else title, path)
+
+
+def write_attitude_outputs(res: AttitudeResult, study: Study, out: Path) -> list[Path]:
+    """The figure (Euler angles), CSV time series and JSON summary of one attitude run, in ``out``."""
+    out.mkdir(parents=True, exist_ok=True)
+    stem = f"attitude_{res.controller}_{res.preset}"
+    csv_path, json_path = out / f"{stem}.csv", out / f"{stem}.json"
+    write_run_csv(res.run, csv_path)
+    json_path.write_text(json.dumps(res.summary(study), indent=2))
+    return [write_attitude_figure(res, out / f"{stem}.png"), csv_path, json_path]
 
 
 def format_table3(results: dict[str, dict[str, AttitudeResult]]) -> str:
@@ -103,7 +134,7 @@ def format_table3(results: dict[str, dict[str, AttitudeResult]]) -> str:
             if r is None:
                 row += f"{'-':>17}{'-':>17}"
             else:
-                flag = "" if r.run.status == "ok" else "!"
+                flag = "" if r.run.outcome.ok else "!"
                 row += f"{r.metrics['L2_u']:>16.2f}{flag:1}{r.metrics['L2_x']:>16.2f}{flag:1}"
         lines.append(row)
     lines.append("")
@@ -115,8 +146,10 @@ def format_table3(results: dict[str, dict[str, AttitudeResult]]) -> str:
     lines.append(f"ranking by L2_u, paper    : {', '.join(rankings(paper_u))}")
     for p in presets:
         lines.append(f"ranking by L2_u, {p:<9}: {', '.join(rankings({k: r.metrics['L2_u'] for k, r in results[p].items()}))}")
-    if any(r.run.status != "ok" for res in results.values() for r in res.values()):
-        lines.append("! the run diverged; its norms cover the run up to the failure")
+    for preset, res in results.items():
+        for name, r in res.items():
+            if not r.run.outcome.ok:
+                lines.append(f"! {name} ({preset}) failed: {r.run.reason}; its norms cover the run up to the failure")
     return "\n".join(lines)
 
 
@@ -149,14 +182,9 @@ def run_table3(
             summaries[preset][name] = res.summary(study)
             stem = f"fig{FIGURE_NUMBER.get(name, 0):02d}_{name}_{preset}"
             write_run_csv(res.run, out / f"{stem}.csv")
-            plot_euler_angles(
-                res.run.t,
-                res.run.x[:, :3],
-                res.run.ref[:3],
-                f"Figure {FIGURE_NUMBER.get(name, 0)}: {name.upper()} attitude stabiliser ({preset})",
-                out / f"{stem}.png",
-            )
-            (out / "table3.json").write_text(json.dumps({"paper": PAPER_TABLE3, "results": summaries}, indent=2))
+            write_attitude_figure(res, out / f"{stem}.png", FIGURE_NUMBER.get(name, 0))
+            paper = {c: {"L2_u": u, "L2_x": x} for c, (u, x) in PAPER_TABLE3.items()}
+            (out / "table3.json").write_text(json.dumps({"paper": paper, "results": summaries}, indent=2))
     table = format_table3(results)
     (out / "table3.txt").write_text(table + "\n")
     return results
@@ -211,6 +239,8 @@ __all__ = [
     "PAPER_TABLE3",
     "format_table3",
     "rankings",
+    "write_attitude_figure",
+    "write_attitude_outputs",
     "run_attitude",
     "run_table3",
     "sensitivity",

@@ -20,9 +20,10 @@ import numpy as np
 from quadctl.config import to_dict
 from quadctl.controllers import make_controller
 from quadctl.experiments.presets import Study
-from quadctl.metrics import track_metrics
+from quadctl.metrics.flight import FLIGHT_METRICS
+from quadctl.metrics.table import json_metrics
+from quadctl.metrics.timing import compute_time_stats
 from quadctl.outer_loop import OuterLoop
-from quadctl.plots import plot_commands, plot_euler_angles, plot_path_3d, plot_velocities
 from quadctl.sim.closed_loop import TrackRun, simulate_track
 from quadctl.trajectories import Trajectory, resolve_trajectory
 
@@ -38,28 +39,32 @@ class TrackResult:
     trajectory: Trajectory
     preset: str
     run: TrackRun
-    position_ref: np.ndarray
-    metrics: dict[str, Any]
+
+    @property
+    def metrics(self) -> dict[str, float]:
+        """The flight's metrics by name (:data:`~quadctl.metrics.flight.FLIGHT_METRICS`)."""
+        return self.run.metrics
 
     def summary(self, study: Study) -> dict[str, Any]:
-        """The JSON object of ``quadctl track --json``."""
-        m = self.metrics
+        """The JSON object of ``quadctl track --json`` (metric names and units from the table)."""
+        o = self.run.outcome
         return {
             "controller": self.controller,
             "trajectory": self.trajectory.name,
             "preset": self.preset,
+            "vehicle": study.vehicle.name,
             "duration": study.track.duration,
             "dt": study.track.dt,
-            "status": self.run.status,
-            "reason": self.run.reason,
-            "velocity_rms": m["velocity_rms"],
-            "position_error_rms": m["position_error_rms"],
-            "L2_u": m["L2_u"],
-            "saturated_fraction": m["saturated_fraction"],
-            "sim_wall_time_s": self.run.wall_time_s,
-            "metrics": m,
-            "track": to_dict(study.track),
+            "status": o.status,
+            "cause": o.cause,
+            "reason": o.reason,
+            "metrics": json_metrics(self.metrics),
+            "units": FLIGHT_METRICS.units,
+            "compute_time_ms": compute_time_stats(self.run.compute_time_s, self.run.call_times_s),
+            "solver": self.run.solver,
+            "track": {**to_dict(study.track), "controller": self.controller},
             "outer_loop": to_dict(study.outer_loop),
+            "envelope": to_dict(study.envelope),
         }
 
 
@@ -85,10 +90,10 @@ def run_track(
         study.track.dt,
         rate_reference=study.track.rate_reference,
         engine=engine,
+        envelope=study.envelope,
+        transient_s=study.track.transient_s,
     )
-    pos_ref = traj.position(run.t)
-    return TrackResult(name, traj, study.preset, run, pos_ref,
-                       track_metrics(run, pos_ref, study.vehicle.saturation, study.track.transient_s))
+    return TrackResult(name, traj, study.preset, run)
 
 
 def write_track_csv(res: TrackResult, path: Path) -> None:
@@ -98,18 +103,20 @@ def write_track_csv(res: TrackResult, path: Path) -> None:
         "t,X,Y,Z,Xd,Yd,Zd,phi,theta,psi,p,q,r,Xd_ref,Yd_ref,Zd_ref,X_ref,Y_ref,Z_ref,"
         "phi_ref,theta_ref,psi_ref,U1_cmd,U2_cmd,U3_cmd,U4_cmd,U1,U2,U3,U4"
     )
-    data = np.column_stack([r.t, r.x, r.vref, res.position_ref, r.att_ref, r.u_cmd, r.u])
+    data = np.column_stack([r.t, r.x, r.vref, r.pref, r.att_ref, r.u_cmd, r.u])
     np.savetxt(path, data, delimiter=",", header=header, comments="", fmt="%.9g")
 
 
 def write_track_outputs(res: TrackResult, study: Study, out: Path, first_figure: int | None = None) -> list[Path]:
     """Figures (velocities, 3D path, commands, Euler angles), CSV and JSON of one flight."""
+    from quadctl.plots import plot_commands, plot_euler_angles, plot_path_3d, plot_velocities
+
     out.mkdir(parents=True, exist_ok=True)
     r = res.run
     stem = f"{res.trajectory.name}_{res.controller}_{res.preset}"
     label = f"{res.trajectory.name}, {res.controller.upper()} inner loop ({res.preset})"
-    if r.status != "ok":
-        label += f", diverged at t = {r.t[-1]:.2f} s"
+    if not r.outcome.ok:
+        label += f", failed ({r.outcome.cause}) at t = {r.outcome.time:.2f} s"
     lower, upper = study.vehicle.saturation.arrays()
 
     def title(i: int, text: str) -> str:
@@ -121,7 +128,7 @@ def write_track_outputs(res: TrackResult, study: Study, out: Path, first_figure:
 
     paths = [
         plot_velocities(r.t, r.x[:, 3:6], r.vref, title(0, f"velocities, {label}"), png(0, "velocity")),
-        plot_path_3d(r.x[:, 0:3], res.position_ref, title(1, f"3D path, {label}"), png(1, "path3d")),
+        plot_path_3d(r.x[:, 0:3], r.pref, title(1, f"3D path, {label}"), png(1, "path3d")),
         plot_commands(r.t, r.u, lower, upper, title(2, f"commands, {label}"), png(2, "commands")),
         plot_euler_angles(r.t, r.x[:, 6:9], r.att_ref, title(3, f"Euler angles, {label}"), png(3, "angles")),
     ]
@@ -134,22 +141,20 @@ def write_track_outputs(res: TrackResult, study: Study, out: Path, first_figure:
 
 def format_track_table(results: list[TrackResult]) -> str:
     """Velocity RMS (after the transient), position error, peak tilt and saturation of each flight."""
-    head = (
-        f"{'trajectory':<14}{'inner':<6}{'preset':<10}{'status':<9}{'v_rms x':>9}{'v_rms y':>9}{'v_rms z':>9}"
-        f"{'pos rms':>9}{'tilt max':>9}{'sat %':>7}"
-    )
+    columns = ("velocity_rms_x", "velocity_rms_y", "velocity_rms_z", "position_error_rms", "max_tilt_deg",
+               "saturated_fraction")
+    head = f"{'trajectory':<14}{'inner':<6}{'preset':<10}{'status':<9}" + "".join(f"{c:>20}" for c in columns)
     lines = [head, "-" * len(head)]
     for res in results:
         m = res.metrics
-        v = m["velocity_rms_after_transient"]
-        sat = 100 * max(m["saturated_fraction"].values())
-        lines.append(
-            f"{res.trajectory.name:<14}{res.controller:<6}{res.preset:<10}{res.run.status:<9}"
-            f"{v['x']:>9.3f}{v['y']:>9.3f}{v['z']:>9.3f}{m['position_error_rms']:>9.3f}"
-            f"{m['max_tilt_deg']:>9.1f}{sat:>7.2f}"
-        )
-    lines.append(f"(velocity RMS in m/s after the first {results[0].metrics['transient_s']:g} s; position error in m;"
-                 " tilt in deg; sat: largest share of steps any input was saturated)" if results else "")
+        lines.append(f"{res.trajectory.name:<14}{res.controller:<6}{res.preset:<10}{res.run.status:<9}"
+                     + "".join(f"{m[c]:>20.4g}" for c in columns))
+    units = FLIGHT_METRICS.units
+    lines.append("(" + ", ".join(f"{c} in {units[c]}" for c in columns)
+                 + "; velocities after the transient; docs/metrics.md)")
+    for res in results:
+        if not res.run.outcome.ok:
+            lines.append(f"! {res.trajectory.name} with {res.controller} ({res.preset}) failed: {res.run.reason}")
     return "\n".join(lines)
 
 

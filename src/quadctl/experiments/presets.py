@@ -18,6 +18,9 @@ and is applied on top of the chosen preset::
     [outer_loop]             # quadctl.outer_loop.OuterLoopConfig
     kp = [6, 6, 6]
 
+    [envelope]               # quadctl.disturbances.Envelope: where a flight counts as failed
+    max_tilt_deg = 80.0
+
 ``docs/reproduction.md`` justifies each value of ``corrected``.
 """
 
@@ -32,17 +35,19 @@ from typing import Any
 
 import numpy as np
 
-from quadctl.config import from_dict, param
+from quadctl.config import from_dict, param, validated
+from quadctl.disturbances import Envelope
 from quadctl.errors import ConfigError
 from quadctl.outer_loop import OuterLoopConfig
 from quadctl.params import GYRO_READINGS, Vehicle, resolve_vehicle
 
 PRESETS: tuple[str, ...] = ("printed", "corrected")
-TABLES: tuple[str, ...] = ("study", "controllers", "track", "outer_loop")
+TABLES: tuple[str, ...] = ("study", "controllers", "track", "outer_loop", "envelope")
 DEFAULT_PRESET = "corrected"
 
 
 @dataclass(frozen=True)
+@validated("study")
 class StudyConfig:
     """Options of the attitude study (Section 3.1) shared by all controllers."""
 
@@ -69,6 +74,7 @@ class StudyConfig:
 
 
 @dataclass(frozen=True)
+@validated("track")
 class TrackConfig:
     """Options of the closed-loop flights (Section 3.2)."""
 
@@ -99,6 +105,7 @@ class Study:
     vehicle: Vehicle
     track: TrackConfig = TrackConfig()
     outer_loop: OuterLoopConfig = OuterLoopConfig()
+    envelope: Envelope = Envelope()
 
     def controller_config(self, name: str) -> dict[str, Any]:
         """The config overrides of one controller (possibly empty)."""
@@ -120,7 +127,8 @@ def _merge(base: dict[str, Any], over: dict[str, Any], where: str) -> dict[str, 
     for key, value in over.items():
         if key not in TABLES:
             raise ConfigError(
-                f"{where}: unknown table [{key}]; allowed: [study], [track], [outer_loop], [controllers.NAME]"
+                f"{where}: unknown table [{key}]; allowed: [study], [track], [outer_loop], [envelope], "
+                "[controllers.NAME]"
             )
         if not isinstance(value, dict):
             raise ConfigError(f"{where}: [{key}] must be a table")
@@ -165,6 +173,7 @@ def load_study(
     track_raw.update({k: v for k, v in (track_overrides or {}).items() if v is not None})
     track = from_dict(TrackConfig, track_raw, where="track")
     outer = from_dict(OuterLoopConfig, raw.get("outer_loop", {}), where="outer_loop")
+    envelope = from_dict(Envelope, raw.get("envelope", {}), where="envelope")
     controllers = raw.get("controllers", {})
     names = controller_names()
     vehicle = resolve_vehicle(cfg.vehicle)
@@ -175,7 +184,8 @@ def load_study(
         make_controller(cname, prm, cvals, vehicle.saturation)  # validates now, not mid-study
     if track.controller not in names:
         raise ConfigError(f"track.controller {track.controller!r} is unknown; allowed: {', '.join(names)}")
-    return Study(preset=preset, config=cfg, controllers=controllers, vehicle=vehicle, track=track, outer_loop=outer)
+    return Study(preset=preset, config=cfg, controllers=controllers, vehicle=vehicle, track=track,
+                 outer_loop=outer, envelope=envelope)
 
 
 __all__ = ["DEFAULT_PRESET", "PRESETS", "Study", "StudyConfig", "TrackConfig", "load_study", "read_config_file"]

@@ -1,55 +1,52 @@
-"""Pieces shared by the closed-loop simulators: timing checks, divergence, the Python engine.
+"""Pieces shared by the simulators: timing checks, the controller's binding to a loop, the run log.
 
-A simulator's loop is one compiled function over a controller step
-``step(t, x, ref, params, state, u_out)``. The ``"python"`` engine runs the
-same loop uncompiled (its ``py_func``) with :func:`python_step`, a step that
-calls any :class:`~quadctl.controllers.base.AttitudeController` and times each
-call; so both engines share one definition of the loop.
+A simulator's loop is one compiled function around a controller step
+``step(t, x, ref, params, state, u_out)`` (:mod:`quadctl.controllers.base`).
+:func:`bind` gives the step of a controller for an engine:
+
+* ``"compiled"``: the controller's own compiled kernel;
+* ``"python"``: :func:`quadctl.sim.python_step.python_step`, which calls
+  ``controller.command`` from the compiled loop and times each call;
+* ``"auto"``: compiled when the controller has a kernel, else python.
+
+Both run the same loop, so they agree bit for bit (tested).
 """
 
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
-from quadctl._compile import kernel
+from quadctl._compile import specialise
 from quadctl.controllers.base import AttitudeController
 from quadctl.errors import ConfigError
+from quadctl.outcome import Outcome
+from quadctl.sim.python_step import PythonCaller, calling, python_step
 
-#: |theta| beyond which the Euler-angle model is taken as singular (rad).
-THETA_LIMIT = 0.5 * np.pi - 1e-3
+ENGINES: tuple[str, ...] = ("auto", "compiled", "python")
 
-STATUS_OK = "ok"
-STATUS_DIVERGED = "diverged"
+#: Most steps a simulator accepts for one run (refused before anything is allocated).
+MAX_STEPS = 50_000_000
 
 
-@dataclass(kw_only=True)
-class RunLog:
-    """What the log of every simulated run holds; arrays share the time axis ``t`` (s).
-
-    ``x`` the states; ``u_cmd`` the commands held over [t_k, t_k+1) before
-    saturation, ``u`` the input the plant received; the last input row
-    repeats the one before. ``dt`` the simulation step and
-    ``controller_period`` the attitude controller's (s). ``status`` is
-    ``"ok"`` or a failure with a ``reason`` naming it and its time; a failed
-    run keeps everything up to the failure. ``compute_time_s`` holds the
-    wall time of each controller call (Python engine only), ``wall_time_s``
-    that of the whole loop.
-    """
-
-    t: np.ndarray
-    x: np.ndarray
-    u_cmd: np.ndarray
-    u: np.ndarray
-    dt: float
-    controller_period: float
-    status: str = STATUS_OK
-    reason: str = ""
-    compute_time_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    wall_time_s: float = 0.0
+def check_timing(duration: float, dt: float) -> int:
+    """Validate the horizon and step (s); the number of steps."""
+    for name, v in (("duration", duration), ("dt", dt)):
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v) or v <= 0:
+            raise ConfigError(f"{name} must be a finite number of seconds > 0, got {v!r}")
+    if dt > duration:
+        raise ConfigError(f"dt = {dt:g} s must not exceed duration = {duration:g} s")
+    n = int(round(duration / dt))
+    if n > MAX_STEPS:
+        raise ConfigError(
+            f"duration / dt = {duration:g} s / {dt:g} s is {n:.3g} steps; at most {MAX_STEPS:.3g} per run"
+        )
+    return n
 
 
 def controller_steps(controller: AttitudeController, dt: float) -> int:
@@ -68,67 +65,112 @@ def controller_steps(controller: AttitudeController, dt: float) -> int:
     return every
 
 
-def check_timing(duration: float, dt: float) -> int:
-    """Validate the horizon and step (s); the number of steps."""
-    for name, v in (("duration", duration), ("dt", dt)):
-        if not isinstance(v, (int, float)) or not np.isfinite(v) or v <= 0:
-            raise ConfigError(f"{name} must be a finite number of seconds > 0, got {v!r}")
-    if dt > duration:
-        raise ConfigError(f"dt = {dt:g} s must not exceed duration = {duration:g} s")
-    return int(round(duration / dt))
+@dataclass
+class Binding:
+    """A controller bound to a loop: its step, parameter record and state; ``caller`` for a Python step."""
+
+    step: Callable[..., None]
+    params: Any
+    state: np.ndarray
+    caller: PythonCaller | None
 
 
-@kernel
-def failure_code(x, i_theta):  # noqa: ANN001, ANN201
-    """0 if the state x is valid, 1 if non-finite, 2 if x[i_theta] is at the Euler singularity."""
-    for i in range(x.shape[0]):
-        if not np.isfinite(x[i]):
-            return 1
-    if abs(x[i_theta]) > THETA_LIMIT:
-        return 2
-    return 0
+@contextmanager
+def bind(controller: AttitudeController, engine: str, period: float) -> Iterator[Binding]:
+    """Reset ``controller`` for calls every ``period`` s and bind it for ``engine`` (see the module docstring).
 
-
-#: The message of each non-zero :func:`failure_code`.
-FAILURES = {1: "non-finite state", 2: "pitch at the Euler-angle singularity (|theta| -> 90 deg)"}
-
-
-def python_step(controller: AttitudeController) -> tuple[Callable[..., None], list[float]]:
-    """A loop step that calls ``controller.command`` and records its wall time per call (s)."""
-    times: list[float] = []
-    clock = time.perf_counter
-
-    def step(t, x, ref, params, state, u_out):  # noqa: ANN001, ANN202, ARG001
-        t0 = clock()
-        u = controller.command(t, x.copy(), ref.copy())
-        times.append(clock() - t0)
-        u = np.asarray(u, dtype=float)
-        if u.shape != (3,):
-            raise ConfigError(f"controller {controller.name!r} returned shape {u.shape}, expected (3,)")
-        u_out[:] = u
-
-    return step, times
-
-
-def warm_up(controller: AttitudeController, x: np.ndarray, ref: np.ndarray, period: float) -> None:
-    """Call the controller once and reset it, so that one-off costs (numba compiling
-    the step for Python calls) do not enter the per-call compute times. The first
-    timed call is still a cold start of the controller's own algorithm."""
-    controller.command(0.0, x.copy(), ref.copy())
+    With the Python step the controller is called once and reset again first,
+    so that one-off costs (numba compiling what the controller calls from
+    Python) do not enter its per-call compute times.
+    """
+    if engine not in ENGINES:
+        raise ConfigError(f"engine {engine!r} is unknown; allowed: {', '.join(ENGINES)}")
     controller.reset(period)
+    kern = controller.kernel() if engine != "python" else None
+    if engine == "compiled" and kern is None:
+        raise ConfigError(f"controller {controller.name!r} has no compiled kernel; use engine='python'")
+    if kern is not None:
+        yield Binding(kern.step, kern.params, kern.state, None)
+        return
+    controller.command(0.0, np.zeros(6), np.zeros(9))
+    controller.reset(period)
+    with calling(controller) as (caller, params):
+        yield Binding(python_step, params, np.zeros(0), caller)
 
 
+def loop_for(template: Callable[..., Any], step: Callable[..., None]) -> Any:
+    """The compiled copy of a simulator loop ``template`` for the controller step ``step`` (cached on disk).
+
+    Loops release the GIL (batches fly in threads), except around the Python
+    step, which calls back into Python at every controller call.
+    """
+    return specialise(template, nogil=step is not python_step, STEP=step)
+
+
+def timed(call: Callable[[], Any]) -> tuple[Any, float]:
+    """The result of ``call()`` and its wall time (s)."""
+    start = time.perf_counter()
+    out = call()
+    return out, time.perf_counter() - start
+
+
+@dataclass(kw_only=True)
+class RunLog:
+    """What the log of every simulated run holds; arrays share the time axis ``t`` (s).
+
+    ``x`` the states; ``u_cmd`` the commands held over [t_k, t_k+1) before
+    saturation, ``u`` the input the plant received; the last input row
+    repeats the one before. ``dt`` the simulation step and
+    ``controller_period`` the attitude controller's (s). ``outcome`` how the
+    run ended (a failed run keeps everything up to the failure); ``metrics``
+    its metrics by name (:mod:`quadctl.metrics`); ``compute_time_s`` the wall
+    time of each controller call and ``call_times_s`` the simulated time of
+    each (Python-called controllers only); ``solver`` the controller's
+    solver statistics (None if it solves nothing).
+    """
+
+    t: np.ndarray
+    x: np.ndarray
+    u_cmd: np.ndarray
+    u: np.ndarray
+    dt: float
+    controller_period: float
+    outcome: Outcome
+    metrics: dict[str, float]
+    compute_time_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    call_times_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    solver: dict[str, Any] | None = None
+
+    @property
+    def status(self) -> str:
+        """"ok" or "failed"."""
+        return self.outcome.status
+
+    @property
+    def reason(self) -> str:
+        """Why the run failed, with the time ('' if ok)."""
+        return self.outcome.reason
+
+    @property
+    def wall_time_s(self) -> float:
+        """Wall time of the run itself (s), without setup."""
+        return self.metrics["sim_wall_time_s"]
+
+
+def unconverged(solver: dict[str, Any] | None) -> int:
+    """The unconverged solves of a controller's solver statistics (0 without a solver)."""
+    return int(solver.get("unconverged", 0)) if solver else 0
 
 
 __all__ = [
-    "FAILURES",
-    "STATUS_DIVERGED",
-    "STATUS_OK",
+    "ENGINES",
+    "MAX_STEPS",
+    "Binding",
     "RunLog",
-    "THETA_LIMIT",
+    "bind",
     "check_timing",
     "controller_steps",
-    "failure_code",
-    "python_step",
-    "warm_up",
+    "loop_for",
+    "timed",
+    "unconverged",
 ]

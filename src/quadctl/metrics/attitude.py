@@ -1,0 +1,256 @@
+"""Metrics of the attitude study (Section 3.1, Table 3): accumulators, stages, table.
+
+The attitude loop (:mod:`quadctl.sim.attitude`) calls :func:`add_attitude_sample`
+at each sample (the state at t_k = k dt) and :func:`add_attitude_step` at each
+step (the inputs held over [t_k, t_k+1)). :data:`ATTITUDE_METRICS` turns the
+accumulators into the reported metrics:
+
+* L2 norms, sqrt(integral of s(t)^2 dt): of the angle errors with the
+  trapezoidal rule over the samples; of the inputs, held over each step
+  (zero-order hold), as the exact sum of u_k^2 dt. L2_x (Table 3) sums the
+  three angles' norms, L2_u the three inputs' (U2, U3, U4) norms of the
+  input the plant received (after saturation).
+* Per axis, for the regulation from the initial error e0 = angle(0) - ref:
+  rise time (first time |e| <= 10 % |e0| minus first time |e| <= 90 % |e0|),
+  2 % settling time (the time after which |e| stays within 2 % of |e0|; NaN
+  if it does not settle within the run), overshoot (largest excursion past
+  the reference on the far side, in % of |e0|). NaN for an axis with e0 = 0.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+from numba.extending import register_jitable
+
+from quadctl.metrics.table import Metric, MetricTable
+from quadctl.records import Vec3
+
+
+class AttitudeSampleSums(NamedTuple):
+    """Accumulators over the samples; e = (phi, theta, psi) - reference (rad)."""
+
+    n: float  # samples
+    t_last: float  # time of the last sample, s
+    se: Vec3  # sum of e^2 over the samples
+    se_first: Vec3  # e^2 at the first sample
+    se_last: Vec3  # e^2 at the last sample
+    e0: Vec3  # the initial error
+    t90: Vec3  # first time |e| <= 0.9 |e0| (inf: never), s
+    t10: Vec3  # first time |e| <= 0.1 |e0|
+    t_out: Vec3  # last time |e| > 0.02 |e0| (-inf: never)
+    far: Vec3  # largest -sign(e0) e (past the reference)
+    tilt: float  # largest |phi| or |theta|, rad
+
+
+class AttitudeStepSums(NamedTuple):
+    """Accumulators over the steps: applied (after saturation) and commanded inputs (U2, U3, U4)."""
+
+    n: float
+    su: Vec3  # sum of applied u_i^2
+    pk: Vec3  # largest |applied u_i|
+    pkc: Vec3  # largest |commanded u_i|
+    n_sat_any: float  # steps with any command outside its bounds
+    n_sat: Vec3  # steps with command i outside its bounds
+
+
+@register_jitable
+def zero_attitude_sample_sums() -> AttitudeSampleSums:
+    """Empty sample accumulators."""
+    z = (0.0, 0.0, 0.0)
+    inf = (math.inf, math.inf, math.inf)
+    return AttitudeSampleSums(0.0, 0.0, z, z, z, z, inf, inf, (-math.inf, -math.inf, -math.inf), z, 0.0)
+
+
+@register_jitable
+def zero_attitude_step_sums() -> AttitudeStepSums:
+    """Empty step accumulators."""
+    z = (0.0, 0.0, 0.0)
+    return AttitudeStepSums(0.0, z, z, z, 0.0, z)
+
+
+@register_jitable
+def _axis(s, i, t, e):  # noqa: ANN001, ANN202
+    """The per-axis accumulators of axis i with the error e at time t: (e0, t90, t10, t_out, far)."""
+    e0 = e if s.n == 0.0 else s.e0[i]
+    mag = abs(e)
+    ref = abs(e0)
+    t90 = t if (mag <= 0.9 * ref and t < s.t90[i]) else s.t90[i]
+    t10 = t if (mag <= 0.1 * ref and t < s.t10[i]) else s.t10[i]
+    t_out = t if mag > 0.02 * ref else s.t_out[i]
+    sign = 1.0 if e0 > 0.0 else (-1.0 if e0 < 0.0 else 0.0)
+    far = max(s.far[i], -sign * e) if s.n > 0.0 else 0.0
+    return e0, t90, t10, t_out, far
+
+
+@register_jitable
+def add_attitude_sample(s, t, x, ref):  # noqa: ANN001, ANN201
+    """``s`` with the sample at time t (s): state x (6,), reference ref (>= 3,) in rad."""
+    e = (x[0] - ref[0], x[1] - ref[1], x[2] - ref[2])
+    a0 = _axis(s, 0, t, e[0])
+    a1 = _axis(s, 1, t, e[1])
+    a2 = _axis(s, 2, t, e[2])
+    sq = (e[0] * e[0], e[1] * e[1], e[2] * e[2])
+    first = sq if s.n == 0.0 else s.se_first
+    return AttitudeSampleSums(
+        n=s.n + 1.0,
+        t_last=t,
+        se=(s.se[0] + sq[0], s.se[1] + sq[1], s.se[2] + sq[2]),
+        se_first=first,
+        se_last=sq,
+        e0=(a0[0], a1[0], a2[0]),
+        t90=(a0[1], a1[1], a2[1]),
+        t10=(a0[2], a1[2], a2[2]),
+        t_out=(a0[3], a1[3], a2[3]),
+        far=(a0[4], a1[4], a2[4]),
+        tilt=max(s.tilt, abs(x[0]), abs(x[1])),
+    )
+
+
+@register_jitable
+def _out(u, lower, upper, i):  # noqa: ANN001, ANN202
+    return 1.0 if (u[i] < lower[i] or u[i] > upper[i]) else 0.0
+
+
+@register_jitable
+def add_attitude_step(s, u_cmd, u, lower, upper):  # noqa: ANN001, ANN201
+    """``s`` with one step: commanded u_cmd (3,) and applied u (3,) inputs, bounds lower, upper (3,)."""
+    o0 = _out(u_cmd, lower, upper, 0)
+    o1 = _out(u_cmd, lower, upper, 1)
+    o2 = _out(u_cmd, lower, upper, 2)
+    return AttitudeStepSums(
+        n=s.n + 1.0,
+        su=(s.su[0] + u[0] * u[0], s.su[1] + u[1] * u[1], s.su[2] + u[2] * u[2]),
+        pk=(max(s.pk[0], abs(u[0])), max(s.pk[1], abs(u[1])), max(s.pk[2], abs(u[2]))),
+        pkc=(max(s.pkc[0], abs(u_cmd[0])), max(s.pkc[1], abs(u_cmd[1])), max(s.pkc[2], abs(u_cmd[2]))),
+        n_sat_any=s.n_sat_any + max(o0, o1, o2),
+        n_sat=(s.n_sat[0] + o0, s.n_sat[1] + o1, s.n_sat[2] + o2),
+    )
+
+
+class AttitudeSums(NamedTuple):
+    """An attitude run's accumulators, its step ``dt`` (s) and steps flown, unconverged solves, times (s)."""
+
+    sample: AttitudeSampleSums
+    step: AttitudeStepSums
+    dt: float
+    steps: int
+    unconverged_solves: int
+    sim_wall_time_s: float
+    setup_time_s: float
+
+
+ANGLES = ("phi", "theta", "psi")
+INPUTS = ("U2", "U3", "U4")
+_INPUT_UNITS = ("N", "N", "N m")
+_L2U_UNITS = ("N s^0.5", "N s^0.5", "N m s^0.5")
+
+
+def _l2_angle(a: AttitudeSums, i: int) -> float:
+    s = a.sample
+    total = s.se[i] - 0.5 * (s.se_first[i] + s.se_last[i])
+    return math.sqrt(max(total, 0.0) * a.dt) if s.n > 0 else math.nan
+
+
+def _l2_input(a: AttitudeSums, i: int) -> float:
+    return math.sqrt(a.step.su[i] * a.dt)
+
+
+def _rise(a: AttitudeSums, i: int) -> float:
+    s = a.sample
+    if s.e0[i] == 0.0 or not math.isfinite(s.t10[i]) or not math.isfinite(s.t90[i]):
+        return math.nan
+    return s.t10[i] - s.t90[i]
+
+
+def _settling(a: AttitudeSums, i: int) -> float:
+    s = a.sample
+    if s.e0[i] == 0.0:
+        return math.nan
+    if s.t_out[i] == -math.inf:
+        return 0.0
+    if s.t_out[i] >= s.t_last:
+        return math.nan  # not settled within the run
+    return s.t_out[i] + a.dt
+
+
+def _overshoot(a: AttitudeSums, i: int) -> float:
+    s = a.sample
+    if s.e0[i] == 0.0:
+        return math.nan
+    return max(0.0, s.far[i]) / abs(s.e0[i]) * 100.0
+
+
+def _per_axis(i: int) -> tuple[Metric, ...]:
+    ang = ANGLES[i]
+    err = f"angle error {ang} - {ang}_ref"
+    return (
+        Metric(f"L2_x_{ang}", "rad s^0.5", f"L2 norm of the {ang} error", err, "samples (trapezoidal rule)",
+               lambda a, i=i: _l2_angle(a, i)),
+        Metric(f"rise_time_s_{ang}", "s", f"time from 90 % to 10 % of the initial {ang} error", err, "samples",
+               lambda a, i=i: _rise(a, i)),
+        Metric(f"settling_time_s_{ang}", "s", f"time after which the {ang} error stays within 2 % of its "
+               "initial value (NaN: not settled)", err, "samples", lambda a, i=i: _settling(a, i)),
+        Metric(f"overshoot_pct_{ang}", "%", f"largest {ang} excursion past the reference, in % of the "
+               "initial error", err, "samples", lambda a, i=i: _overshoot(a, i)),
+    )
+
+
+def _per_input(i: int) -> tuple[Metric, ...]:
+    n = INPUTS[i]
+    applied = f"applied input {n} (after saturation)"
+    commanded = f"commanded input {n} (the controller's output, before saturation)"
+    return (
+        Metric(f"L2_u_{n}", _L2U_UNITS[i], f"L2 norm of the applied {n}", applied,
+               "steps (zero-order hold)", lambda a, i=i: _l2_input(a, i)),
+        Metric(f"peak_{n}", _INPUT_UNITS[i], f"largest |{n}| the plant received", applied, "steps",
+               lambda a, i=i: a.step.pk[i] if a.step.n > 0 else math.nan),
+        Metric(f"peak_cmd_{n}", _INPUT_UNITS[i], f"largest |{n}| commanded (may exceed the bounds)", commanded,
+               "steps", lambda a, i=i: a.step.pkc[i] if a.step.n > 0 else math.nan),
+        Metric(f"saturated_fraction_{n}", "-", f"share of steps whose commanded {n} was outside its bounds",
+               commanded, "steps", lambda a, i=i: a.step.n_sat[i] / a.step.n if a.step.n > 0 else 0.0),
+    )
+
+
+#: The metrics of an attitude-study run (Table 3 and the step metrics), in output order.
+ATTITUDE_METRICS = MetricTable(
+    "Attitude study (quadctl attitude, paper table3)",
+    (
+        Metric("L2_x", "rad s^0.5", "Table 3: sum over phi, theta, psi of the L2 norms of the angle errors",
+               "angle errors (phi, theta, psi) - reference", "samples (trapezoidal rule)",
+               lambda a: sum(_l2_angle(a, i) for i in range(3))),
+        Metric("L2_u", "N s^0.5 (U4: N m s^0.5)", "Table 3: sum over U2, U3, U4 of the L2 norms of the inputs",
+               "applied inputs U2, U3, U4 (after saturation)", "steps (zero-order hold)",
+               lambda a: sum(_l2_input(a, i) for i in range(3))),
+        Metric("t_end", "s", "time reached: the duration, or the time the run failed", "the step count",
+               "run", lambda a: a.steps * a.dt),
+        *(m for i in range(3) for m in _per_axis(i)),
+        *(m for i in range(3) for m in _per_input(i)),
+        Metric("saturated_fraction", "-", "share of steps with any commanded input outside its bounds",
+               "commanded inputs U2, U3, U4", "steps",
+               lambda a: a.step.n_sat_any / a.step.n if a.step.n > 0 else 0.0),
+        Metric("max_tilt_deg", "deg", "largest |phi| or |theta|", "roll and pitch angles", "samples",
+               lambda a: math.degrees(a.sample.tilt)),
+        Metric("unconverged_solves", "-", "controller optimisation solves that did not converge (MPC)",
+               "the attitude controller's solver statistics", "run", lambda a: float(a.unconverged_solves)),
+        Metric("sim_wall_time_s", "s", "wall time of the run itself (the compiled loop)", "clock", "run",
+               lambda a: a.sim_wall_time_s),
+        Metric("setup_time_s", "s", "one-off costs before the run: building the controller, loading or "
+               "compiling the loop", "clock", "before the run", lambda a: a.setup_time_s),
+    ),
+)
+
+
+__all__ = [
+    "ANGLES",
+    "ATTITUDE_METRICS",
+    "INPUTS",
+    "AttitudeSampleSums",
+    "AttitudeStepSums",
+    "AttitudeSums",
+    "add_attitude_sample",
+    "add_attitude_step",
+    "zero_attitude_sample_sums",
+    "zero_attitude_step_sums",
+]

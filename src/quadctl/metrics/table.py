@@ -1,0 +1,100 @@
+"""The declaration of a metric, and tables of them.
+
+Every number quadctl reports about a flight is declared once, as a
+:class:`Metric`: its name, unit, one line of meaning, the signal it is
+computed from and over which window, and the function that computes it
+from the accumulators the simulators' compiled loops fill in flight (the
+same loop for a single logged run, a study and a campaign row, so every
+path gives the same value). Text tables, JSON, CSV and Parquet columns,
+summaries and ``docs/metrics.md`` take their names and units from the
+tables (:data:`quadctl.metrics.flight.FLIGHT_METRICS`,
+:data:`quadctl.metrics.attitude.ATTITUDE_METRICS`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Iterator, Mapping
+from dataclasses import dataclass
+from typing import Any
+
+
+@dataclass(frozen=True)
+class Metric:
+    """One metric: ``value(sums)`` computes it (a float; NaN where undefined) from a flight's accumulators.
+
+    ``source`` names the signal (e.g. "applied input U2: after saturation,
+    delay and rotors"), ``window`` the samples or steps it is taken over.
+    """
+
+    name: str
+    unit: str
+    doc: str
+    source: str
+    window: str
+    value: Callable[[Any], float]
+
+
+class MetricTable:
+    """An ordered table of :class:`Metric` declarations, by name."""
+
+    def __init__(self, title: str, metrics: tuple[Metric, ...]) -> None:
+        names = [m.name for m in metrics]
+        if len(set(names)) != len(names):
+            raise ValueError(f"metric names repeat in {title}: {names}")
+        self.title = title
+        self.metrics = metrics
+        self._by_name = {m.name: m for m in metrics}
+
+    def __iter__(self) -> Iterator[Metric]:
+        return iter(self.metrics)
+
+    def __contains__(self, name: object) -> bool:
+        return name in self._by_name
+
+    def __getitem__(self, name: str) -> Metric:
+        return self._by_name[name]
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """The metric names, in table order."""
+        return tuple(m.name for m in self.metrics)
+
+    @property
+    def units(self) -> dict[str, str]:
+        """Metric name -> unit."""
+        return {m.name: m.unit for m in self.metrics}
+
+    def compute(self, sums: Any) -> dict[str, float]:
+        """Every metric of the table from one flight's accumulators ``sums``."""
+        return {m.name: float(m.value(sums)) for m in self.metrics}
+
+    def markdown(self) -> str:
+        """The table as a Markdown section (for docs/metrics.md)."""
+        lines = [f"## {self.title}", "", "| metric | unit | meaning | computed from | over |", "|---|---|---|---|---|"]
+        def cell(text: str) -> str:
+            return text.replace("|", "\\|")
+
+        lines += [
+            f"| `{m.name}` | {cell(m.unit)} | {cell(m.doc)} | {cell(m.source)} | {cell(m.window)} |"
+            for m in self.metrics
+        ]
+        return "\n".join(lines)
+
+
+def json_value(v: float) -> float | None:
+    """A metric value for JSON: None where it is undefined (NaN)."""
+    return None if not math.isfinite(v) else v
+
+
+def json_metrics(values: Mapping[str, float]) -> dict[str, float | None]:
+    """A dict of metric values for JSON (NaN and infinities as null)."""
+    return {k: json_value(v) for k, v in values.items()}
+
+
+def rms(total: float, n: float) -> float:
+    """sqrt(total / n), NaN for n = 0."""
+    return math.sqrt(total / n) if n > 0 else math.nan
+
+
+__all__ = ["Metric", "MetricTable", "json_metrics", "json_value", "rms"]

@@ -1,0 +1,90 @@
+"""Named parameter records: what compiled kernels read, checked against their declaration.
+
+A compiled step (a controller's, the outer loop's, the simulator's) reads its
+parameters from a ``NamedTuple`` whose fields are annotated with one of
+
+* ``float``, ``int``, ``bool``;
+* a fixed-length tuple of floats, e.g. :data:`Vec3` = ``tuple[float, float, float]``,
+  or of such tuples (a matrix, row by row);
+* another record (a nested ``NamedTuple``).
+
+Records are values (no arrays): numba passes them by value and reads each
+field by name, so nothing can be read out of bounds, and a record can be
+pickled, hashed and compared. :func:`check_record` checks a record against
+its annotations (types, lengths, finite numbers) before it reaches compiled
+code, naming the offending field.
+"""
+
+from __future__ import annotations
+
+import math
+import typing
+from typing import Any
+
+from quadctl.errors import ConfigError
+
+#: Three floats, e.g. one value per axis (roll, pitch, yaw) or per inertial axis (X, Y, Z).
+Vec3 = tuple[float, float, float]
+#: Four floats, one per input (U1, U2, U3, U4).
+Vec4 = tuple[float, float, float, float]
+#: Six floats, e.g. one per attitude state (phi, theta, psi, p, q, r).
+Vec6 = tuple[float, float, float, float, float, float]
+
+
+def _is_record_type(tp: Any) -> bool:
+    return isinstance(tp, type) and issubclass(tp, tuple) and hasattr(tp, "_fields")
+
+
+def _check(value: Any, tp: Any, where: str, finite: bool) -> None:
+    if _is_record_type(tp):
+        if not isinstance(value, tp):
+            raise ConfigError(f"{where}: expected a {tp.__name__} record, got {type(value).__name__}")
+        check_record(value, where, finite)
+        return
+    if typing.get_origin(tp) is tuple:
+        items = typing.get_args(tp)
+        if not isinstance(value, tuple) or len(value) != len(items):
+            raise ConfigError(f"{where}: expected a tuple of {len(items)}, got {value!r}")
+        for i, (v, t) in enumerate(zip(value, items)):
+            _check(v, t, f"{where}[{i}]", finite)
+        return
+    if tp is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(f"{where}: expected True or False, got {value!r}")
+        return
+    if tp is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"{where}: expected an integer, got {value!r}")
+        return
+    if tp is float:
+        if isinstance(value, bool) or type(value) is not float:
+            raise ConfigError(f"{where}: expected a Python float, got {value!r} ({type(value).__name__})")
+        if finite and not math.isfinite(value):
+            raise ConfigError(f"{where}: expected a finite number, got {value!r}")
+        return
+    raise TypeError(f"{where}: unsupported record field type {tp!r}")
+
+
+def check_record(record: Any, where: str = "", finite: bool = False) -> None:
+    """Check every field of a parameter record against its annotation (recursively).
+
+    ``where`` prefixes the field names in messages (e.g. ``"pid"``);
+    ``finite`` also requires every float to be finite (some records carry
+    +-inf on purpose, e.g. unbounded saturation). Raises
+    :class:`~quadctl.errors.ConfigError` naming the first offending field.
+    """
+    cls = type(record)
+    if not _is_record_type(cls):
+        raise ConfigError(f"{where or 'record'}: expected a NamedTuple parameter record, got {cls.__name__}")
+    hints = typing.get_type_hints(cls)
+    prefix = f"{where}." if where else ""
+    for name in cls._fields:
+        _check(getattr(record, name), hints[name], prefix + name, finite)
+
+
+def as_floats(values: Any) -> tuple[float, ...]:
+    """A sequence of numbers as a tuple of Python floats (for record fields)."""
+    return tuple(float(v) for v in values)
+
+
+__all__ = ["Vec3", "Vec4", "Vec6", "as_floats", "check_record"]

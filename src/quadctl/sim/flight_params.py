@@ -1,0 +1,206 @@
+"""What a closed-loop flight holds constant: its parameter record, signals and log, built and checked here.
+
+:class:`FlightParams` gathers everything the compiled closed loop
+(:mod:`quadctl.sim.closed_loop`) reads besides the controllers' records and
+the signals: timing, the plant (with its payload step), the design model the
+rotors' allocation uses, sensor noise, control delay, rotors, the flight
+envelope, the metric windows and the saturation bounds. Each part is a named
+record (:mod:`quadctl.records`), built once by :func:`flight_params` from the
+configuration dataclasses and checked against its declaration.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from quadctl.actuators import MotorParams, motor_params
+from quadctl.disturbances import Disturbances, Envelope
+from quadctl.errors import ConfigError
+from quadctl.metrics.flight import MetricWindows
+from quadctl.params import ModelParams, Saturation
+from quadctl.records import Vec4, as_floats, check_record
+
+#: Inner-loop rate reference: name -> code read by the loop (see :mod:`quadctl.sim.stages`).
+RATE_REFERENCES: dict[str, int] = {"zero": 0, "derivative": 1}
+
+
+class NoiseParams(NamedTuple):
+    """Standard deviations of the measurement noise (rad, rad/s, m/s); ``active`` False skips it."""
+
+    active: bool
+    angles: float
+    rates: float
+    velocity: float
+
+
+class EnvelopeLimits(NamedTuple):
+    """Where a flight counts as failed: largest tilt (rad) and squared distance to the reference (m^2)."""
+
+    max_tilt: float
+    max_distance2: float
+
+
+class FlightParams(NamedTuple):
+    """The constants of one closed-loop flight (times in s, angles in rad, SI units).
+
+    ``every``: simulation steps per attitude-controller call;
+    ``rate_mode``: :data:`RATE_REFERENCES`; ``plant`` the simulated vehicle,
+    ``plant_payload`` the same from step ``payload_step`` on (the first step
+    with t_k >= the payload's time; n_steps + 1 without a payload); ``design`` the model
+    the rotors' allocation uses; ``hover`` the design model's hover command
+    (m g, 0, 0, 0), saturated (the delay line's and the rotors' start);
+    ``delay_steps`` the control delay in steps; ``lower``, ``upper`` the
+    saturation bounds of (U1, U2, U3, U4).
+    """
+
+    dt: float
+    n_steps: int
+    every: int
+    rate_mode: int
+    plant: ModelParams  # type: ignore[valid-type]
+    plant_payload: ModelParams  # type: ignore[valid-type]
+    payload_step: int
+    design: ModelParams  # type: ignore[valid-type]
+    hover: Vec4
+    noise: NoiseParams
+    delay_steps: int
+    motors: MotorParams
+    envelope: EnvelopeLimits
+    windows: MetricWindows
+    lower: Vec4
+    upper: Vec4
+
+
+class Signals(NamedTuple):
+    """The signals of a flight on its grid t_k = k dt (k = 0..n): velocity reference (m/s), reference
+    position (m), wind (m/s; zeros for still air, which gives the still-air model to the last bit),
+    each (n+1, 3)."""
+
+    vref: np.ndarray
+    pref: np.ndarray
+    wind: np.ndarray
+
+
+#: Columns of a flight's log (one packed array, (n+1, 23)): name -> slice.
+LOG_COLUMNS: dict[str, slice] = {"x": slice(0, 12), "u_cmd": slice(12, 16), "u": slice(16, 20), "att_ref": slice(20, 23)}
+LOG_WIDTH = 23
+
+
+def no_log() -> np.ndarray:
+    """The length-0 log of a flight that logs nothing."""
+    return np.zeros((0, LOG_WIDTH))
+
+
+def new_log(n_steps: int) -> np.ndarray:
+    """A log for n_steps steps, filled with NaN: rows k = 0..n, columns :data:`LOG_COLUMNS`: the state
+    (12), the command before saturation (4), the input the plant received (4), the outer loop's attitude
+    reference (3). Input rows hold over [t_k, t_k+1); the simulator repeats the last one. (One array,
+    not four: measured cheaper to write in the loop.)"""
+    return np.full((n_steps + 1, LOG_WIDTH), np.nan)
+
+
+def _first_step_at(time: float, dt: float, n_steps: int) -> int:
+    """The first k in 0..n_steps with k dt >= time (n_steps + 1 if none)."""
+    k = max(0, math.floor(time / dt) - 1)
+    while k <= n_steps and k * dt < time:
+        k += 1
+    return int(k)
+
+
+def _hover(design: ModelParams, saturation: Saturation) -> Vec4:
+    lower, upper = saturation.arrays()
+    return as_floats(np.clip([design.mass * design.gravity, 0.0, 0.0, 0.0], lower, upper))  # type: ignore[return-value]
+
+
+def flight_params(
+    plant: ModelParams,
+    design: ModelParams,
+    saturation: Saturation,
+    dt: float,
+    n_steps: int,
+    every: int,
+    rate_reference: str,
+    disturbances: Disturbances,
+    envelope: Envelope,
+    windows: MetricWindows,
+) -> FlightParams:
+    """The :class:`FlightParams` of one flight; ``design`` is the model the controllers were built on."""
+    if rate_reference not in RATE_REFERENCES:
+        allowed = ", ".join(RATE_REFERENCES)
+        raise ConfigError(f"rate reference {rate_reference!r} is unknown; allowed: {allowed}")
+    d = disturbances
+    heavier = plant.mass + d.payload.mass
+    if not heavier > 0.0:
+        raise ConfigError(
+            f"payload.mass = {d.payload.mass:g} kg leaves the vehicle of {plant.mass:g} kg with no mass"
+        )
+    plant = ModelParams(*as_floats(plant))
+    noise = d.sensor_noise
+    fp = FlightParams(
+        dt=float(dt),
+        n_steps=int(n_steps),
+        every=int(every),
+        rate_mode=RATE_REFERENCES[rate_reference],
+        plant=plant,
+        plant_payload=plant._replace(mass=float(heavier)),
+        payload_step=_first_step_at(d.payload.time, dt, n_steps) if d.payload.mass != 0.0 else int(n_steps) + 1,
+        design=ModelParams(*as_floats(design)),
+        hover=_hover(design, saturation),
+        noise=NoiseParams(bool(noise.active), float(noise.angles), float(noise.rates), float(noise.velocity)),
+        delay_steps=d.delay_steps(dt),
+        motors=motor_params(d.motors, dt),
+        envelope=EnvelopeLimits(math.radians(envelope.max_tilt_deg), float(envelope.max_position_error) ** 2),
+        windows=windows,
+        lower=as_floats(saturation.lower),  # type: ignore[arg-type]
+        upper=as_floats(saturation.upper),  # type: ignore[arg-type]
+    )
+    check_record(fp, "flight")
+    return fp
+
+
+def checked_wind(w: np.ndarray, t_grid: np.ndarray, model: Any) -> np.ndarray:
+    """``w`` as a contiguous float array, if it is the finite (len(t_grid), 3) series a wind model must give."""
+    w = np.ascontiguousarray(w, dtype=float)
+    if w.shape != (t_grid.size, 3) or not np.all(np.isfinite(w)):
+        raise ConfigError(f"wind model {type(model).__name__} must give finite ({t_grid.size}, 3) velocities")
+    return w
+
+
+def sample_wind(disturbances: Disturbances, t_grid: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """The wind (n+1, 3) in m/s on ``t_grid`` (zeros without wind)."""
+    wind = disturbances.wind
+    if wind is None:
+        return np.zeros((t_grid.size, 3))
+    if not hasattr(wind, "sample"):
+        raise ConfigError(f"disturbances.wind must be a wind model with .sample(t_grid, rng), got {wind!r}")
+    return checked_wind(wind.sample(t_grid, rng), t_grid, wind)
+
+
+def reference_signals(trajectory: Any, t_grid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(velocity (n+1, 3) m/s, position (n+1, 3) m) of ``trajectory`` on ``t_grid``, checked finite."""
+    v = np.ascontiguousarray(trajectory.velocity(t_grid), dtype=float)
+    p = np.ascontiguousarray(trajectory.position(t_grid), dtype=float)
+    n = t_grid.size
+    if v.shape != (n, 3) or p.shape != (n, 3) or not (np.all(np.isfinite(v)) and np.all(np.isfinite(p))):
+        raise ConfigError(f"trajectory {trajectory.name!r} must give finite ({n}, 3) velocities and positions")
+    return v, p
+
+
+__all__ = [
+    "RATE_REFERENCES",
+    "EnvelopeLimits",
+    "FlightParams",
+    "LOG_COLUMNS",
+    "LOG_WIDTH",
+    "NoiseParams",
+    "Signals",
+    "checked_wind",
+    "flight_params",
+    "new_log",
+    "no_log",
+    "reference_signals",
+    "sample_wind",
+]
