@@ -20,6 +20,9 @@ from quadctl.mixer import gyro_rotor_speed
 from quadctl.model import euler_kinematics, rotational_dynamics, translational_dynamics
 from quadctl.params import ModelParams
 
+#: A gyroscopic rotor speed supplied by the caller (rad/s), or None to compute it from u (eq. 19).
+Gyro = ca.SX | ca.MX | float | None
+
 
 @contextmanager
 def _numpy_on_casadi() -> Iterator[None]:
@@ -43,25 +46,46 @@ def derivatives_expr(x: ca.SX | ca.MX, u: ca.SX | ca.MX, prm: ModelParams) -> ca
     return ca.vertcat(x[3], x[4], x[5], *acc, *eul, *rot)
 
 
-def attitude_derivatives_expr(xa: ca.SX | ca.MX, ua: ca.SX | ca.MX, prm: ModelParams) -> ca.SX | ca.MX:
-    """dxa/dt of the attitude subsystem (eqs. 12-17, U1 = m g) as a CasADi column of 6."""
+def attitude_gyro_speed_expr(ua: ca.SX | ca.MX, prm: ModelParams) -> ca.SX | ca.MX:
+    """f(u) of eq. (19) (rad/s) for the attitude inputs ua = (U2, U3, U4), with U1 = m g (Section 3.1)."""
+    with _numpy_on_casadi():
+        return gyro_rotor_speed(prm.mass * prm.gravity, ua[0], ua[1], ua[2], prm)
+
+
+def _attitude_rates(xa: ca.SX | ca.MX, ua: ca.SX | ca.MX, prm: ModelParams, omega_r: Gyro) -> list:
+    """(p', q', r') of eqs. (12)-(14); omega_r of eq. (19) from ua with U1 = m g unless given."""
+    if omega_r is None:
+        omega_r = attitude_gyro_speed_expr(ua, prm)
+    return list(rotational_dynamics(xa[3], xa[4], xa[5], ua[0], ua[1], ua[2], omega_r, prm))
+
+
+def attitude_derivatives_expr(
+    xa: ca.SX | ca.MX, ua: ca.SX | ca.MX, prm: ModelParams, omega_r: Gyro = None
+) -> ca.SX | ca.MX:
+    """dxa/dt of the attitude subsystem (eqs. 12-17, U1 = m g) as a CasADi column of 6.
+
+    ``omega_r`` (rad/s), when given, replaces the gyroscopic rotor speed f(u)
+    of eq. (19) that is otherwise computed from ``ua``: a symbol or number held
+    by the caller (the MPC's smooth prediction model).
+    """
     with _numpy_on_casadi():
         sphi, cphi, sth, cth = np.sin(xa[0]), np.cos(xa[0]), np.sin(xa[1]), np.cos(xa[1])
-        omega_r = gyro_rotor_speed(prm.mass * prm.gravity, ua[0], ua[1], ua[2], prm)
         eul = euler_kinematics(sphi, cphi, sth, cth, xa[3], xa[4], xa[5])
-        rot = rotational_dynamics(xa[3], xa[4], xa[5], ua[0], ua[1], ua[2], omega_r, prm)
+        rot = _attitude_rates(xa, ua, prm, omega_r)
     return ca.vertcat(*eul, *rot)
 
 
-def attitude_design_expr(xa: ca.SX | ca.MX, ua: ca.SX | ca.MX, prm: ModelParams) -> ca.SX | ca.MX:
+def attitude_design_expr(
+    xa: ca.SX | ca.MX, ua: ca.SX | ca.MX, prm: ModelParams, omega_r: Gyro = None
+) -> ca.SX | ca.MX:
     """The design model of Sections 2.2.3-2.2.5, eqs. (32)-(35), as a CasADi column of 6.
 
     The attitude subsystem with the Euler rates taken equal to the body rates
     (x_p' = x_{p+3}), the simplification the FL, SMC and MPC designs make.
+    ``omega_r`` as in :func:`attitude_derivatives_expr`.
     """
     with _numpy_on_casadi():
-        omega_r = gyro_rotor_speed(prm.mass * prm.gravity, ua[0], ua[1], ua[2], prm)
-        rot = rotational_dynamics(xa[3], xa[4], xa[5], ua[0], ua[1], ua[2], omega_r, prm)
+        rot = _attitude_rates(xa, ua, prm, omega_r)
     return ca.vertcat(xa[3], xa[4], xa[5], *rot)
 
 
@@ -74,4 +98,10 @@ def derivatives_function(prm: ModelParams, attitude: bool = False) -> ca.Functio
     return ca.Function("f", [x, u], [expr(x, u, prm)], ["x", "u"], ["xdot"])
 
 
-__all__ = ["attitude_derivatives_expr", "attitude_design_expr", "derivatives_expr", "derivatives_function"]
+__all__ = [
+    "attitude_derivatives_expr",
+    "attitude_design_expr",
+    "attitude_gyro_speed_expr",
+    "derivatives_expr",
+    "derivatives_function",
+]
