@@ -10,7 +10,13 @@ from quadctl.controllers.base import CONTROLLERS, make_controller
 from quadctl.controllers.mpc import MPC, MPCConfig
 from quadctl.errors import ConfigError
 from quadctl.integrate import rk4_step
-from quadctl.model import attitude_derivatives, attitude_derivatives_into
+from quadctl.mixer import gyro_rotor_speed
+from quadctl.model import (
+    attitude_derivatives,
+    attitude_derivatives_into,
+    euler_kinematics,
+    rotational_dynamics,
+)
 from quadctl.params import builtin_vehicle
 from quadctl.sim.attitude import AttitudeRun, paper_initial_state, simulate_attitude
 
@@ -23,9 +29,16 @@ REF = np.zeros(9)
 
 
 @pytest.fixture(scope="module")
-def paper_run_sqp() -> AttitudeRun:
-    """Section 3.1 closed loop with the default (sqpmethod) MPC, 3 s at dt = 1 ms."""
-    return simulate_attitude(MPC(PRM, None, SAT), PRM, SAT, paper_initial_state(), 3.0, 1e-3, engine="python")
+def paper_flight() -> tuple[MPC, AttitudeRun]:
+    """Section 3.1 closed loop with the default (sqpmethod) MPC, 3 s at dt = 1 ms: controller and run."""
+    c = MPC(PRM, None, SAT)
+    return c, simulate_attitude(c, PRM, SAT, paper_initial_state(), 3.0, 1e-3, engine="python")
+
+
+@pytest.fixture(scope="module")
+def paper_run_sqp(paper_flight: tuple[MPC, AttitudeRun]) -> AttitudeRun:
+    """The run of :func:`paper_flight`."""
+    return paper_flight[1]
 
 
 def test_registered_python_controller_with_table2_defaults() -> None:
@@ -90,15 +103,17 @@ def _design_rk4(x: np.ndarray, u: np.ndarray, h: float) -> np.ndarray:
     return x + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
 
 
+@pytest.mark.parametrize("gyro", ["held", "exact"])
 @pytest.mark.parametrize("substeps", [1, 2, 4])
 @pytest.mark.parametrize("model", ["plant", "design"])
-def test_prediction_model_is_the_plant_or_the_design_model(substeps: int, model: str) -> None:
+def test_prediction_model_is_the_plant_or_the_design_model(substeps: int, model: str, gyro: str) -> None:
     """Each Ts interval of the prediction equals `substeps` RK4 steps of the numba plant
-    (eqs. 12-17) or of the design model (32)-(35) built from the plant's rate rows."""
-    c = MPC(PRM, MPCConfig(substeps=substeps, prediction_model=model), SAT)
+    (eqs. 12-17) or of the design model (32)-(35) built from the plant's rate rows: with f(u)
+    of eq. (19) held at the blocks themselves, or exact (which ignores the held blocks)."""
+    c = MPC(PRM, MPCConfig(substeps=substeps, prediction_model=model, gyro_speed=gyro), SAT)
     x0 = paper_initial_state()
     blocks = np.array([[-8.0, 5.0, 1.0], [3.0, -2.0, -0.5]])
-    traj = c.predict(x0, blocks)
+    traj = c.predict(x0, blocks, gyro_blocks=blocks if gyro == "held" else np.ones((2, 3)))
     assert traj.shape == (11, 6)
     x = x0.copy()
     for k in range(10):
@@ -116,6 +131,37 @@ def test_prediction_model_is_the_plant_or_the_design_model(substeps: int, model:
     assert np.max(np.abs(traj[1] - fine)) < (1e-3 if model == "plant" else 1e-1)
 
 
+@pytest.mark.parametrize("model", ["plant", "design"])
+def test_held_rotor_speed_is_eq19_at_the_held_blocks(model: str) -> None:
+    """gyro_speed = "held": block j predicts with the plant's rotational dynamics (12)-(14) at
+    omega_r = f(m g, gyro_blocks_j) of eq. (19), a constant, whatever the input blocks."""
+    c = MPC(PRM, MPCConfig(prediction_model=model, substeps=1), SAT)
+    x0 = paper_initial_state()
+    blocks = np.array([[-8.0, 5.0, 1.0], [3.0, -2.0, -0.5]])
+    hold = np.array([[2.0, -6.0, -0.9], [-4.0, 1.0, 0.7]])
+    omega = [gyro_rotor_speed(PRM.mass * PRM.gravity, *h, PRM) for h in hold]
+    assert min(abs(w) for w in omega) > 100.0  # the term matters (rad/s)
+
+    def f(xa: np.ndarray, u: np.ndarray, w: float) -> np.ndarray:
+        s, co = np.sin(xa[:2]), np.cos(xa[:2])
+        eul = euler_kinematics(s[0], co[0], s[1], co[1], *xa[3:]) if model == "plant" else xa[3:]
+        return np.array([*eul, *rotational_dynamics(*xa[3:], *u, w, PRM)])
+
+    traj = c.predict(x0, blocks, gyro_blocks=hold)
+    x = x0.copy()
+    for k in range(10):
+        u, w, h = blocks[k // 5], omega[k // 5], 0.01
+        k1 = f(x, u, w)
+        k2 = f(x + 0.5 * h * k1, u, w)
+        k3 = f(x + 0.5 * h * k2, u, w)
+        k4 = f(x + h * k3, u, w)
+        x = x + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+        np.testing.assert_allclose(traj[k + 1], x, rtol=1e-11, atol=1e-12)
+    # The default is the shifted previous plan; a fresh controller holds f(0) = 0.
+    np.testing.assert_array_equal(c.gyro_blocks, np.zeros((2, 3)))
+    np.testing.assert_array_equal(c.predict(x0, blocks), c.predict(x0, blocks, gyro_blocks=np.zeros((2, 3))))
+
+
 def test_stabilises_the_nonlinear_plant_from_the_paper_initial_condition(paper_run_sqp: AttitudeRun) -> None:
     run = paper_run_sqp
     assert run.status == "ok"
@@ -128,16 +174,17 @@ def test_stabilises_the_nonlinear_plant_from_the_paper_initial_condition(paper_r
 def test_sqpmethod_and_ipopt_agree_in_closed_loop(paper_run_sqp: AttitudeRun) -> None:
     """The fast solver (tolerance 1e-6, at most 20 iterations) follows the IPOPT reference.
 
-    The largest gaps (~2e-3 rad/s in r near t = 0.19 s) arise where a rotor's
-    squared speed crosses zero, the kink of |.| in eq. (19).
+    With f(u) of eq. (19) held (smooth prediction) they agree to 1e-6 rad in the
+    angles and 3e-5 in the inputs; with the kinks of the exact f the gaps
+    reached 2e-3 rad/s in r near t = 0.19 s.
     """
     ipopt = MPC(PRM, MPCConfig(solver="ipopt"), SAT)
     ref = simulate_attitude(ipopt, PRM, SAT, paper_initial_state(), 1.0, 1e-3, engine="python")
     fast = paper_run_sqp
     n = ref.t.size
-    np.testing.assert_allclose(fast.x[:n, :3], ref.x[:, :3], atol=1e-4)
-    np.testing.assert_allclose(fast.x[:n, 3:], ref.x[:, 3:], atol=1e-2)
-    np.testing.assert_allclose(fast.u_cmd[: n - 1], ref.u_cmd[: n - 1], atol=1e-2)
+    np.testing.assert_allclose(fast.x[:n, :3], ref.x[:, :3], atol=1e-5)
+    np.testing.assert_allclose(fast.x[:n, 3:], ref.x[:, 3:], atol=2e-4)
+    np.testing.assert_allclose(fast.u_cmd[: n - 1], ref.u_cmd[: n - 1], atol=2e-4)
 
     def l2x(run: AttitudeRun) -> float:
         return float(np.sum(np.sqrt(np.sum(run.x[:n, :3] ** 2, axis=0) * run.dt)))
@@ -164,8 +211,8 @@ def test_warm_start_from_the_shifted_plan_saves_iterations() -> None:
     for k in range(30):
         u = warm.command(0.01 * k, x, REF)
         iterations[k, 0] = warm.last_stats()["iter_count"]
-        cold.reset(0.01)
-        np.testing.assert_allclose(cold.solve(x, REF)[0], u, atol=1e-2)
+        cold.reset(0.01)  # the same problem (the held f of eq. 19), started from u = 0
+        np.testing.assert_allclose(cold.solve(x, REF, gyro_blocks=warm.gyro_blocks)[0], u, atol=1e-4)
         iterations[k, 1] = cold.last_stats()["iter_count"]
         for _ in range(10):  # the plant over one Ts
             x = rk4_step(attitude_derivatives_into, x, u, PRM, 1e-3)
@@ -183,6 +230,7 @@ def test_warm_start_from_the_shifted_plan_saves_iterations() -> None:
         ({"Q": (10.0, 10.0, 1.0, 0.0, 0.0)}, r"mpc\.Q: expected a list of 6 finite numbers"),
         ({"R": (1e-4, 0.0, 1e-4)}, r"mpc\.R\[1\]: expected a list of 3 finite numbers > 0"),
         ({"solver": "fmincon"}, r"mpc\.solver: expected one of 'sqpmethod', 'ipopt'"),
+        ({"gyro_speed": "smooth"}, r"mpc\.gyro_speed: expected one of 'held', 'exact'"),
     ],
 )
 def test_bad_config_raises_config_error(changes: dict, message: str) -> None:

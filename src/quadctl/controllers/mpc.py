@@ -21,6 +21,35 @@ Prediction model
     dynamics with the Euler rates taken equal to the body rates, the model
     Section 2.2.5 names (:func:`quadctl.symbolic.attitude_design_expr`).
 
+Gyroscopic rotor speed
+    The gyroscopic term of eqs. (12)-(13) needs f(u) = w1 - w2 + w3 - w4 of
+    eq. (19), w_i = sqrt(|(M_bd^-1 u)_i|), which is not differentiable where a
+    rotor's squared speed crosses zero, well inside the bounds (with U1 = m g
+    and the other inputs zero: at |U2| or |U3| = 2.9 N, |U4| = 0.26 N m); there
+    the gradient is unbounded and IPOPT's exact Hessian reaches 1e20.
+    ``gyro_speed = "held"`` (default) holds f per block j at f(m g, v_j), v the
+    warm start (the previous plan shifted to the solve time; zeros, f = 0,
+    after :meth:`MPC.reset`), a parameter of the solve computed by the same
+    eq. (19) symbols (:func:`quadctl.symbolic.attitude_gyro_speed_expr`): the
+    prediction model is then smooth, and affine in u. ``gyro_speed = "exact"``
+    evaluates f at the decision variables, the previous reading.
+
+    Numbers (Table 2, design model, 50 random states: angles within +-60 deg,
+    rates within +-10 rad/s, solved cold, against the multi-start IPOPT
+    optimum of the same problem): "exact" reaches the optimum (1e-6 relative)
+    on 31 of 50, stops unconverged on 16 (cost up to 47 % high) and converges
+    to a worse point on 4, while 707 of the 1250 IPOPT starts fail; "held"
+    reaches it on 50 of 50 (worst gap 1.4e-10) in 3.1 iterations on average,
+    5 at most. What holding costs in fidelity: along the Section 3.1 run, the
+    predictions at the applied solution with held f and with f of the
+    solution itself differ in the rates by 1.3 rad/s at the end of the horizon
+    on the cold first solve (f held at 0 while the solution lies on the
+    bounds), by at most 0.24 rad/s afterwards, by 0.013 rad/s (median) over
+    the first 0.3 s and not at all once settled; Table 3's MPC figures move by
+    at most 0.13 % (docs/reproduction.md). Holding f at the previously
+    applied input on both blocks instead more than doubles that median
+    (0.032 rad/s).
+
 Constant input parametrisation
     The input is held constant over blocks of Tz: Tp / Tz blocks of three inputs
     (2 x 3 = 6 decision variables with Table 2). The prediction grid is Ts, so
@@ -58,9 +87,8 @@ Solver
     arrays bound at construction, so a call costs no argument conversion
     (converting numpy arrays to DM costs ~20 us each), and without the
     parameter multipliers lam_p (``calc_lam_p`` off: an extra gradient per solve).
-    The model is not differentiable where a rotor's squared speed crosses zero
-    (the |.| of eq. 19); near such inputs the Gauss-Newton iterations slow down
-    and may stop at ``sqp_max_iter``, still within ~2e-3 (N, N m) of IPOPT's inputs.
+    With ``gyro_speed = "exact"`` the Gauss-Newton iterations slow down near the
+    kinks of eq. (19) and may stop at ``sqp_max_iter`` (see above).
 
 Warm start
     The previous solution shifted by the time elapsed since it was computed: the
@@ -82,7 +110,7 @@ from quadctl.config import param, validate_value
 from quadctl.controllers.base import AttitudeController, register
 from quadctl.errors import ConfigError
 from quadctl.params import ModelParams, Saturation
-from quadctl.symbolic import attitude_derivatives_expr, attitude_design_expr
+from quadctl.symbolic import attitude_derivatives_expr, attitude_design_expr, attitude_gyro_speed_expr
 
 #: Relative tolerance for "Ts divides Tz", "Tz divides Tp" and the call period.
 _RATIO_TOL = 1e-9
@@ -138,6 +166,14 @@ class MPCConfig:
     solver: str = param(
         "sqpmethod", "-", "sqpmethod (qrqp, Gauss-Newton) or ipopt (exact Hessian, reference)",
         choices=("sqpmethod", "ipopt"),
+    )
+    gyro_speed: str = param(
+        "held",
+        "-",
+        "gyroscopic rotor speed f(u) of eq. (19) in the prediction: 'held', evaluated per block at the "
+        "previous plan shifted to the solve time (a parameter of the solve, smooth in u); 'exact', at the "
+        "decision variables, with the non-smooth sqrt(|.|) of eq. (19)",
+        choices=("held", "exact"),
     )
     sqp_max_iter: int = param(20, "-", "sqpmethod: maximum SQP iterations per solve", min=1)
     sqp_tol: float = param(
@@ -200,21 +236,26 @@ class MPC(AttitudeController):
         self.u_lower = lower[1:].copy()
         self.u_upper = upper[1:].copy()
 
-        w = ca.SX.sym("w", _NU * self._nb)
+        nw = _NU * self._nb
+        w = ca.SX.sym("w", nw)
         x0 = ca.SX.sym("x0", _NX)
         ref = ca.SX.sym("r", _NX)
-        traj = self._predict_expr(x0, w)
+        hold = ca.SX.sym("hold", nw)  # the blocks at which a held f(u) of eq. (19) is evaluated
+        traj = self._predict_expr(x0, w, hold)
         res = self._residuals_expr(traj, ref, w)
         cost = ca.sumsqr(res)
-        p = ca.vertcat(x0, ref)
-        self._predict = ca.Function("mpc_predict", [x0, w], [ca.horzcat(*traj).T], ["x0", "w"], ["x"])
-        self._cost = ca.Function("mpc_cost", [x0, ref, w], [cost], ["x0", "r", "w"], ["J"])
+        p = ca.vertcat(x0, ref, hold)
+        self._predict = ca.Function(
+            "mpc_predict", [x0, w, hold], [ca.horzcat(*traj).T], ["x0", "w", "hold"], ["x"]
+        )
+        self._cost = ca.Function("mpc_cost", [x0, ref, w, hold], [cost], ["x0", "r", "w", "hold"], ["J"])
         self._solver = self._build_solver(w, p, res, cost)
 
         # Buffers bound to the solver's inputs and outputs once: a solve writes
-        # the state into _p and the warm start into _w0, then reads _w, _f.
-        self._w0 = np.zeros(_NU * self._nb)
-        self._p = np.zeros(2 * _NX)
+        # the state, reference and held blocks into _p and the warm start into
+        # _w0, then reads _w, _f.
+        self._w0 = np.zeros(nw)
+        self._p = np.zeros(2 * _NX + nw)
         self._lbx = np.tile(self.u_lower, self._nb)
         self._ubx = np.tile(self.u_upper, self._nb)
         self._w = np.zeros(_NU * self._nb)
@@ -240,26 +281,35 @@ class MPC(AttitudeController):
 
     # -- problem ---------------------------------------------------------------------------
 
-    def _predict_expr(self, x0: ca.SX, w: ca.SX) -> list[ca.SX]:
-        """Predicted states on the Ts grid, [x(t), x(t + Ts), ..., x(t + Tp)] (RK4, eqs. 12-17)."""
+    def _predict_expr(self, x0: ca.SX, w: ca.SX, hold: ca.SX) -> list[ca.SX]:
+        """Predicted states on the Ts grid, [x(t), x(t + Ts), ..., x(t + Tp)] (RK4, eqs. 12-17 or 32-35).
+
+        With ``gyro_speed = "held"`` the rotor speed f(u) of eq. (19) in block j
+        is that of ``hold``'s block j (U1 = m g), a parameter; with ``"exact"``
+        that of ``w``'s block j.
+        """
         cfg: MPCConfig = self.config
         xs = ca.SX.sym("x", _NX)
         us = ca.SX.sym("u", _NU)
+        om = ca.SX.sym("omega_r")
         model = attitude_derivatives_expr if cfg.prediction_model == "plant" else attitude_design_expr
-        f = ca.Function("f", [xs, us], [model(xs, us, self.prm)])
+        f = ca.Function("f", [xs, us, om], [model(xs, us, self.prm, om)])
         h = cfg.Ts / cfg.substeps
         x = xs
         for _ in range(cfg.substeps):
-            k1 = f(x, us)
-            k2 = f(x + 0.5 * h * k1, us)
-            k3 = f(x + 0.5 * h * k2, us)
-            k4 = f(x + h * k3, us)
+            k1 = f(x, us, om)
+            k2 = f(x + 0.5 * h * k1, us, om)
+            k3 = f(x + 0.5 * h * k2, us, om)
+            k4 = f(x + h * k3, us, om)
             x = x + (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
-        step = ca.Function("rk4_Ts", [xs, us], [x])
+        step = ca.Function("rk4_Ts", [xs, us, om], [x])
+        speed = ca.Function("f_u", [us], [attitude_gyro_speed_expr(us, self.prm)])
+        source = hold if cfg.gyro_speed == "held" else w
         traj = [x0]
         for k in range(self._nb * self._spb):
             j = k // self._spb
-            traj.append(step(traj[-1], w[_NU * j : _NU * (j + 1)]))
+            block = slice(_NU * j, _NU * (j + 1))
+            traj.append(step(traj[-1], w[block], speed(source[block])))
         return traj
 
     def _residuals_expr(self, traj: list[ca.SX], ref: ca.SX, w: ca.SX) -> ca.SX:
@@ -342,6 +392,7 @@ class MPC(AttitudeController):
                 f"the MPC controller must be called every Ts = {ts:g} s, got a period of {dt!r} s"
             )
         self._plan[:] = 0.0
+        self._p[2 * _NX :] = 0.0
         self._calls = 0
         self.solves = 0
 
@@ -352,21 +403,39 @@ class MPC(AttitudeController):
         self._calls += 1
         return self._plan[0].copy()
 
-    def solve(self, x: np.ndarray, ref: np.ndarray) -> np.ndarray:
+    def solve(
+        self,
+        x: np.ndarray,
+        ref: np.ndarray,
+        initial: np.ndarray | None = None,
+        gyro_blocks: np.ndarray | None = None,
+    ) -> np.ndarray:
         """Solve eq. (52) from state ``x`` (6,) for reference ``ref`` (>= 6,); the blocks (Tp/Tz, 3).
 
-        The result becomes the plan. The solve is warm-started from the
-        previous plan shifted by one solve period (Ts, or Tz with
-        ``receding = "Tz"``), or from zeros on the first solve after
-        :meth:`reset`. The optimal cost is then :attr:`last_cost`.
+        The result becomes the plan. The warm start is the previous plan
+        shifted by one solve period (Ts, or Tz with ``receding = "Tz"``), or
+        zeros on the first solve after :meth:`reset`. The solver starts from
+        ``initial`` (Tp/Tz, 3) if given, else from the warm start. With
+        ``gyro_speed = "held"`` the rotor speed f(u) of eq. (19) is held per
+        block at ``gyro_blocks`` (Tp/Tz, 3) if given, else at the warm start:
+        ``initial`` changes where the solver starts, ``gyro_blocks`` the
+        problem. The cost at the result is then :attr:`last_cost`.
         """
         self._w0[:] = (self._shift @ self._plan).ravel() if self.solves else 0.0
+        self._p[2 * _NX :] = self._w0 if gyro_blocks is None else np.asarray(gyro_blocks, dtype=float).ravel()
+        if initial is not None:
+            self._w0[:] = np.asarray(initial, dtype=float).ravel()
         self._p[:_NX] = x
-        self._p[_NX:] = ref[:_NX]
+        self._p[_NX : 2 * _NX] = ref[:_NX]
         self._eval()
         self.solves += 1
         self._plan[:] = self._w.reshape(self._nb, _NU)
         return self._plan.copy()
+
+    @property
+    def gyro_blocks(self) -> np.ndarray:
+        """(Tp/Tz, 3) inputs (N, N, N m) at which the last solve held f(u) of eq. (19); zeros after reset."""
+        return self._p[2 * _NX :].reshape(self._nb, _NU).copy()
 
     @property
     def last_cost(self) -> float:
@@ -377,15 +446,32 @@ class MPC(AttitudeController):
         """The CasADi solver statistics of the last solve (iterations, return status, timings)."""
         return self._buffer.stats()
 
-    def cost(self, x: np.ndarray, ref: np.ndarray, blocks: np.ndarray) -> float:
-        """J of eq. (52) (-) from state ``x`` (6,), reference ``ref`` (>= 6,), input blocks (Tp/Tz, 3)."""
-        w = np.asarray(blocks, dtype=float).reshape(-1)
-        return float(self._cost(np.asarray(x, float), np.asarray(ref, float)[:_NX], w))
+    def _hold(self, gyro_blocks: np.ndarray | None) -> np.ndarray:
+        """The held blocks of f(u): ``gyro_blocks`` flattened, or those of the last solve."""
+        if gyro_blocks is None:
+            return self._p[2 * _NX :].copy()
+        return np.asarray(gyro_blocks, dtype=float).reshape(-1)
 
-    def predict(self, x: np.ndarray, blocks: np.ndarray) -> np.ndarray:
-        """The prediction model's states on the Ts grid, (Tp/Ts + 1, 6), from ``x`` with input blocks."""
+    def cost(
+        self, x: np.ndarray, ref: np.ndarray, blocks: np.ndarray, gyro_blocks: np.ndarray | None = None
+    ) -> float:
+        """J of eq. (52) (-) from state ``x`` (6,), reference ``ref`` (>= 6,), input blocks (Tp/Tz, 3).
+
+        ``gyro_blocks`` (Tp/Tz, 3): the inputs at which the held f(u) of eq.
+        (19) is evaluated (``gyro_speed = "held"``); default those of the last
+        solve (zeros before the first: f = 0).
+        """
         w = np.asarray(blocks, dtype=float).reshape(-1)
-        return self._predict(np.asarray(x, float), w).full()
+        hold = self._hold(gyro_blocks)
+        return float(self._cost(np.asarray(x, float), np.asarray(ref, float)[:_NX], w, hold))
+
+    def predict(self, x: np.ndarray, blocks: np.ndarray, gyro_blocks: np.ndarray | None = None) -> np.ndarray:
+        """The prediction model's states on the Ts grid, (Tp/Ts + 1, 6), from ``x`` with input blocks.
+
+        ``gyro_blocks`` as in :meth:`cost`.
+        """
+        w = np.asarray(blocks, dtype=float).reshape(-1)
+        return self._predict(np.asarray(x, float), w, self._hold(gyro_blocks)).full()
 
 
 __all__ = ["MPC", "MPCConfig"]
