@@ -220,6 +220,140 @@ def test_warm_start_from_the_shifted_plan_saves_iterations() -> None:
     assert iterations[:, 0].sum() < 0.9 * iterations[:, 1].sum()
 
 
+def test_every_solve_is_checked_and_counted(paper_flight: tuple[MPC, AttitudeRun]) -> None:
+    c, run = paper_flight
+    assert run.status == "ok"
+    assert c.solver_stats() == {"solves": 300, "unconverged": 0, "worst": None}
+    assert c.solves == 300 and c.failure == ""
+
+
+def test_unconverged_solve_is_applied_projected_and_reported() -> None:
+    """unconverged = "apply": the iterate within the bounds, counted, the worst one kept."""
+    c = MPC(PRM, MPCConfig(sqp_max_iter=1), SAT)
+    c.reset(c.sample_time)
+    x = paper_initial_state()
+    blocks = c.solve(x, REF)  # the plan is the projected iterate, and the report describes it
+    assert np.all(blocks >= LOWER) and np.all(blocks <= UPPER)
+    assert c.last_cost == pytest.approx(c.cost(x, REF, blocks), rel=1e-12)
+    assert c.solver_stats()["worst"]["cost"] == c.last_cost and c.solver_stats()["worst"]["t"] is None
+    c.reset(c.sample_time)
+    worst = []
+    for k in range(5):
+        u = c.command(0.25 + 0.01 * k, x, REF)
+        assert c.failure == ""
+        assert np.all(np.isfinite(u)) and np.all(u >= LOWER) and np.all(u <= UPPER)
+        stats = c.solver_stats()
+        assert (stats["solves"], stats["unconverged"]) == (k + 1, k + 1)
+        worst.append(stats["worst"])
+        x = x * 0.9
+    first = worst[0]
+    assert first["t"] == 0.25
+    assert first["status"] == "Maximum_Iterations_Exceeded" and first["iterations"] == 1
+    assert first["optimality_error"] > 1e-4  # well away from a minimum (N, N m)
+    errors = [w["optimality_error"] for w in worst]
+    assert errors == sorted(errors)  # the worst so far
+    c.reset(c.sample_time)
+    assert c.solver_stats() == {"solves": 0, "unconverged": 0, "worst": None}
+
+
+def test_fail_policy_fails_the_flight_at_the_first_unconverged_solve() -> None:
+    c = MPC(PRM, MPCConfig(sqp_max_iter=1, unconverged="fail"), SAT)
+    c.reset(c.sample_time)
+    assert np.all(np.isnan(c.command(0.25, paper_initial_state(), REF)))
+    assert c.failure.startswith(
+        "MPC solve at t = 0.2500 s did not converge: Maximum_Iterations_Exceeded after 1 iterations"
+    )
+    assert "\n" not in c.failure
+    assert np.all(np.isnan(c.command(0.26, np.zeros(6), REF)))  # the flight stays failed
+    assert c.solver_stats()["solves"] == 1
+    c.reset(c.sample_time)
+    assert c.failure == ""
+    np.testing.assert_array_equal(c.command(0.0, np.zeros(6), REF), np.zeros(3))  # converged: at rest
+
+
+def test_fail_policy_flies_the_paper_transient() -> None:
+    """With the default solver no solve of the Section 3.1 transient is unconverged."""
+    c = MPC(PRM, MPCConfig(unconverged="fail"), SAT)
+    run = simulate_attitude(c, PRM, SAT, paper_initial_state(), 0.5, 1e-3, engine="python")
+    assert run.status == "ok" and c.failure == "" and np.all(np.isfinite(run.u_cmd))
+    assert c.solver_stats()["unconverged"] == 0
+
+
+def test_non_finite_solve_fails_the_flight_whatever_the_policy() -> None:
+    c = MPC(PRM, None, SAT)
+    c.reset(c.sample_time)
+    x = paper_initial_state()
+    x[3] = np.nan
+    assert np.all(np.isnan(c.command(0.5, x, REF)))
+    assert c.failure.startswith("MPC solve at t = 0.5000 s did not converge")
+    assert c.failure.endswith("non-finite iterate or cost")
+    assert c.solver_stats()["worst"]["optimality_error"] == np.inf
+
+
+#: The 50-state check: angles within +-60 deg, rates within +-10 rad/s, reference zero.
+_STATE_BOUND = np.array([np.deg2rad(60.0)] * 3 + [10.0] * 3)
+_OPTIMUM_RTOL = 1e-6
+
+
+def _starts(rng: np.random.Generator) -> list[np.ndarray]:
+    """IPOPT's starting points: zero, the 8 corners of the input box on both blocks, the 8
+    corners on block 1 with the opposite corner on block 2, and 8 random points in the box."""
+    corners = [np.where(np.array(bits) > 0, UPPER, LOWER) for bits in np.ndindex(2, 2, 2)]
+    starts = [np.zeros((2, 3))]
+    starts += [np.array([c, c]) for c in corners] + [np.array([c, LOWER + UPPER - c]) for c in corners]
+    return starts + [rng.uniform(LOWER, UPPER, (2, 3)) for _ in range(8)]
+
+
+@pytest.fixture(scope="module")
+def cold_optima() -> tuple[np.ndarray, np.ndarray]:
+    """50 seeded states and the multi-start IPOPT optimum of the default MPC's cold problem from each."""
+    states = np.random.default_rng(2023).uniform(-_STATE_BOUND, _STATE_BOUND, (50, 6))
+    ipopt = MPC(PRM, MPCConfig(solver="ipopt"), SAT)
+    starts = _starts(np.random.default_rng(7))
+    optima = np.zeros(len(states))
+    for i, x in enumerate(states):
+        costs = []
+        for w0 in starts:
+            ipopt.reset(ipopt.sample_time)
+            ipopt.solve(x, REF, initial=w0, gyro_blocks=np.zeros((2, 3)))  # cold: f held at f(0) = 0
+            costs.append(ipopt.last_cost)
+        optima[i] = min(costs)
+    return states, optima
+
+
+def _cold_gaps(config: MPCConfig, states: np.ndarray, optima: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Relative cost gap to the optimum and whether solver_stats reported the solve, per state."""
+    c = MPC(PRM, config, SAT)
+    gaps, reported = np.zeros(len(states)), np.zeros(len(states), dtype=bool)
+    for i, x in enumerate(states):
+        c.reset(c.sample_time)
+        c.solve(x, REF)
+        np.testing.assert_array_equal(c.gyro_blocks, np.zeros((2, 3)))  # the problem IPOPT solved
+        gaps[i] = (c.last_cost - optima[i]) / optima[i]
+        reported[i] = c.solver_stats()["unconverged"] == 1
+    return gaps, reported
+
+
+def test_default_solver_reaches_the_multistart_optimum_from_random_states(
+    cold_optima: tuple[np.ndarray, np.ndarray],
+) -> None:
+    """Cold solves (right after reset) from 50 random states reach the best of 25 IPOPT starts
+    to 1e-6 (relative) on at least 49, and every one that does not is reported."""
+    states, optima = cold_optima
+    gaps, reported = _cold_gaps(MPCConfig(), states, optima)
+    assert np.all(gaps > -_OPTIMUM_RTOL)  # no solve beats the reference: the multi-start is sound
+    assert np.sum(gaps <= _OPTIMUM_RTOL) >= 49, f"gaps {np.sort(gaps)[-3:]}"
+    assert np.all(reported[gaps > _OPTIMUM_RTOL])
+
+
+def test_the_optimum_check_catches_a_solver_stopped_early(cold_optima: tuple[np.ndarray, np.ndarray]) -> None:
+    """The same check fails a solver capped at 2 SQP iterations, and every miss is reported."""
+    states, optima = cold_optima
+    gaps, reported = _cold_gaps(MPCConfig(sqp_max_iter=2), states, optima)
+    assert np.sum(gaps <= _OPTIMUM_RTOL) < 49
+    assert np.all(reported[gaps > _OPTIMUM_RTOL])
+
+
 @pytest.mark.parametrize(
     ("changes", "message"),
     [
@@ -231,6 +365,7 @@ def test_warm_start_from_the_shifted_plan_saves_iterations() -> None:
         ({"R": (1e-4, 0.0, 1e-4)}, r"mpc\.R\[1\]: expected a list of 3 finite numbers > 0"),
         ({"solver": "fmincon"}, r"mpc\.solver: expected one of 'sqpmethod', 'ipopt'"),
         ({"gyro_speed": "smooth"}, r"mpc\.gyro_speed: expected one of 'held', 'exact'"),
+        ({"unconverged": "ignore"}, r"mpc\.unconverged: expected one of 'apply', 'fail'"),
     ],
 )
 def test_bad_config_raises_config_error(changes: dict, message: str) -> None:

@@ -90,6 +90,28 @@ Solver
     With ``gyro_speed = "exact"`` the Gauss-Newton iterations slow down near the
     kinks of eq. (19) and may stop at ``sqp_max_iter`` (see above).
 
+Unconverged solves
+    Every solve's outcome is checked: the solver is built with CasADi's
+    ``error_on_fail``, so a solve whose ``stats()["success"]`` is false raises
+    after writing its iterate, and only then are its statistics read (a
+    ``stats()`` call costs ~9 us, a solve ~100 us). Such a solve is counted
+    (:meth:`MPC.solver_stats`: ``solves``, ``unconverged`` and the ``worst``
+    one, with the time passed to :meth:`MPC.command`, the return status, the
+    iterations, the cost and the first-order optimality error
+    max |w - clip(w - grad J, U_LB, U_UB)|, 0 at a minimum) and then handled
+    per ``unconverged``:
+
+    * ``"apply"`` (default): the iterate, projected onto the input bounds, is
+      applied and becomes the plan; the flight goes on.
+    * ``"fail"``: the first unconverged solve fails the flight.
+
+    When the policy fails the flight, or the iterate or its cost is not finite
+    (whatever the policy), :attr:`MPC.failure` is set to a one-line reason
+    naming the solve time, the status and the iterations, and from then on
+    :meth:`MPC.command` returns NaN (the simulator turns a non-finite command
+    and ``failure`` into a failed flight with that reason). ``failure`` is ""
+    while the flight may go on; :meth:`MPC.reset` clears it and the counts.
+
 Warm start
     The previous solution shifted by the time elapsed since it was computed: the
     new block j takes the mean of the previous plan over the samples it covers
@@ -175,6 +197,13 @@ class MPCConfig:
         "decision variables, with the non-smooth sqrt(|.|) of eq. (19)",
         choices=("held", "exact"),
     )
+    unconverged: str = param(
+        "apply",
+        "-",
+        "a solve the solver reports as not converged: 'apply' its iterate projected onto the input bounds "
+        "(counted, see solver_stats); 'fail' the flight (failure set, command returns NaN)",
+        choices=("apply", "fail"),
+    )
     sqp_max_iter: int = param(20, "-", "sqpmethod: maximum SQP iterations per solve", min=1)
     sqp_tol: float = param(
         1e-6, "-", "sqpmethod: tolerance on the Lagrangian gradient (tol_du, tol_pr)", gt=0.0
@@ -249,6 +278,8 @@ class MPC(AttitudeController):
             "mpc_predict", [x0, w, hold], [ca.horzcat(*traj).T], ["x0", "w", "hold"], ["x"]
         )
         self._cost = ca.Function("mpc_cost", [x0, ref, w, hold], [cost], ["x0", "r", "w", "hold"], ["J"])
+        # J and its gradient at an unconverged solve's iterate (its cost and optimality error).
+        self._check = ca.Function("mpc_check", [w, p], [cost, ca.gradient(cost, w)], ["w", "p"], ["J", "g"])
         self._solver = self._build_solver(w, p, res, cost)
 
         # Buffers bound to the solver's inputs and outputs once: a solve writes
@@ -276,8 +307,12 @@ class MPC(AttitudeController):
         self._every = 1 if cfg.receding == "Ts" else self._spb  # samples between solves
         self._shift = self._shift_matrix(self._every)
         self._plan = np.zeros((self._nb, _NU))
+        self._nan = np.full(_NU, np.nan)
         self._calls = 0
         self.solves = 0
+        self.failure = ""
+        self._unconverged = 0
+        self._worst: dict[str, Any] | None = None
 
     # -- problem ---------------------------------------------------------------------------
 
@@ -329,7 +364,9 @@ class MPC(AttitudeController):
         """The nlpsol of the configured solver for min_w ||res(w; p)||^2 s.t. U_LB <= w <= U_UB."""
         cfg: MPCConfig = self.config
         nlp = {"x": w, "p": p, "f": cost}
-        common: dict[str, Any] = {"print_time": False, "calc_lam_p": False}
+        # error_on_fail: an unsuccessful solve raises after writing its outputs, so the
+        # status is read (stats(), ~9 us) only then.
+        common: dict[str, Any] = {"print_time": False, "calc_lam_p": False, "error_on_fail": True}
         if cfg.solver == "ipopt":
             opts = {
                 **common,
@@ -360,6 +397,10 @@ class MPC(AttitudeController):
             },
             "hess_lag": gauss_newton,
             "max_iter": cfg.sqp_max_iter,
+            # CasADi's default stops at a minimum whose multipliers the last QP left
+            # inaccurate (Search_Direction_Becomes_Too_Small after a step of 1e-14 N: 1 solve
+            # in 1000 of the printed preset's Table 3 run); one more iteration corrects them.
+            "min_step_size": 1e-16,
             "tol_du": cfg.sqp_tol,
             "tol_pr": cfg.sqp_tol,
             "print_header": False,
@@ -385,7 +426,10 @@ class MPC(AttitudeController):
         return self.config.Ts
 
     def reset(self, dt: float) -> None:
-        """Forget the previous plan; ``dt`` (s) must equal Ts, the period the warm-start shift assumes."""
+        """Forget the previous plan, the solver statistics and any failure.
+
+        ``dt`` (s) must equal Ts, the period the warm-start shift assumes.
+        """
         ts = self.config.Ts
         if not abs(dt - ts) <= _RATIO_TOL * ts:
             raise ConfigError(
@@ -395,13 +439,19 @@ class MPC(AttitudeController):
         self._p[2 * _NX :] = 0.0
         self._calls = 0
         self.solves = 0
+        self.failure = ""
+        self._unconverged = 0
+        self._worst = None
 
     def command(self, t: float, x: np.ndarray, ref: np.ndarray) -> np.ndarray:
-        """(U2, U3, U4) (N, N, N m): the first block of the plan, re-solved per ``receding``."""
-        if self._calls % self._every == 0:
-            self.solve(x, ref)
+        """(U2, U3, U4) (N, N, N m): the first block of the plan, re-solved per ``receding``.
+
+        NaN once :attr:`failure` is set (see ``unconverged`` in the module docstring).
+        """
+        if self._calls % self._every == 0 and not self.failure:
+            self._solve(x, ref, t, None, None)
         self._calls += 1
-        return self._plan[0].copy()
+        return self._nan.copy() if self.failure else self._plan[0].copy()
 
     def solve(
         self,
@@ -419,23 +469,75 @@ class MPC(AttitudeController):
         ``gyro_speed = "held"`` the rotor speed f(u) of eq. (19) is held per
         block at ``gyro_blocks`` (Tp/Tz, 3) if given, else at the warm start:
         ``initial`` changes where the solver starts, ``gyro_blocks`` the
-        problem. The cost at the result is then :attr:`last_cost`.
+        problem. The cost at the result is then :attr:`last_cost`. An
+        unconverged solve is counted and handled per ``unconverged``; once
+        :attr:`failure` is set the blocks are NaN.
         """
+        return self._solve(x, ref, None, initial, gyro_blocks)
+
+    def _solve(
+        self,
+        x: np.ndarray,
+        ref: np.ndarray,
+        t: float | None,
+        initial: np.ndarray | None,
+        gyro_blocks: np.ndarray | None,
+    ) -> np.ndarray:
+        """:meth:`solve`, recording ``t`` (s, None outside :meth:`command`) with an unconverged solve."""
         self._w0[:] = (self._shift @ self._plan).ravel() if self.solves else 0.0
         self._p[2 * _NX :] = self._w0 if gyro_blocks is None else np.asarray(gyro_blocks, dtype=float).ravel()
         if initial is not None:
             self._w0[:] = np.asarray(initial, dtype=float).ravel()
         self._p[:_NX] = x
         self._p[_NX : 2 * _NX] = ref[:_NX]
-        self._eval()
+        try:
+            self._eval()
+        except RuntimeError:  # error_on_fail: the solver did not report success ...
+            if self._buffer.stats().get("success", False):
+                raise  # ... or something else went wrong
+            self._unconverged_solve(t)
         self.solves += 1
-        self._plan[:] = self._w.reshape(self._nb, _NU)
+        if self.failure:
+            self._plan[:] = np.nan
+        else:
+            self._plan[:] = self._w.reshape(self._nb, _NU)
         return self._plan.copy()
 
     @property
     def gyro_blocks(self) -> np.ndarray:
         """(Tp/Tz, 3) inputs (N, N, N m) at which the last solve held f(u) of eq. (19); zeros after reset."""
         return self._p[2 * _NX :].reshape(self._nb, _NU).copy()
+
+    def _unconverged_solve(self, t: float | None) -> None:
+        """Count an unconverged solve, keep the worst, project the iterate or fail per ``unconverged``."""
+        stats = self._buffer.stats()
+        self._unconverged += 1
+        w = self._w
+        finite = bool(np.all(np.isfinite(w)))
+        np.clip(w, self._lbx, self._ubx, out=w)
+        kkt = np.inf
+        self._f[0] = np.nan
+        if finite:
+            cost, grad = (np.asarray(v).ravel() for v in self._check(w, self._p))
+            self._f[0] = cost[0]
+            finite = bool(np.isfinite(cost[0]))
+            # First-order optimality error on the box: the step to the projected gradient point.
+            kkt = float(np.max(np.abs(w - np.clip(w - grad, self._lbx, self._ubx))))
+            kkt = kkt if finite and np.isfinite(kkt) else np.inf
+        record = {
+            "t": t,
+            "status": str(stats.get("return_status", "")),
+            "iterations": int(stats.get("iter_count", -1)),
+            "cost": float(self._f[0]),
+            "optimality_error": kkt,
+        }
+        if self._worst is None or kkt >= self._worst["optimality_error"]:
+            self._worst = record
+        if not finite or self.config.unconverged == "fail":
+            at = "" if t is None else f" at t = {t:.4f} s"
+            detail = "non-finite iterate or cost" if not finite else f"optimality error {kkt:.2e}"
+            status, iterations = record["status"], record["iterations"]
+            self.failure = f"MPC solve{at} did not converge: {status} after {iterations} iterations, {detail}"
 
     @property
     def last_cost(self) -> float:
@@ -445,6 +547,20 @@ class MPC(AttitudeController):
     def last_stats(self) -> dict[str, Any]:
         """The CasADi solver statistics of the last solve (iterations, return status, timings)."""
         return self._buffer.stats()
+
+    def solver_stats(self) -> dict[str, Any]:
+        """Counts since :meth:`reset`: ``solves``, ``unconverged`` and the ``worst`` unconverged solve.
+
+        ``worst`` is None, or the unconverged solve of the largest first-order
+        optimality error: ``t`` (s, the time passed to :meth:`command`; None
+        for :meth:`solve`), the solver's return ``status``, its ``iterations``,
+        the ``cost`` J of the applied (projected) iterate and its
+        ``optimality_error`` max |w - clip(w - grad J(w), U_LB, U_UB)| (N, N m;
+        0 at a minimum; inf where not finite: a non-finite iterate, or a kink
+        of the exact f(u) with ``gyro_speed = "exact"``).
+        """
+        worst = None if self._worst is None else dict(self._worst)
+        return {"solves": self.solves, "unconverged": self._unconverged, "worst": worst}
 
     def _hold(self, gyro_blocks: np.ndarray | None) -> np.ndarray:
         """The held blocks of f(u): ``gyro_blocks`` flattened, or those of the last solve."""
