@@ -2,12 +2,22 @@
 
 Runs the attitude study from the paper's initial condition (angles 20 deg,
 rates 10 rad/s) for ``--duration`` s (default 20) at plant step ``--dt``
-(default 1 ms) with the Table 2 MPC (Ts = 0.01 s: 2000 solves), once per
-repetition with the fast solver (sqpmethod + qrqp + Gauss-Newton) and with
-IPOPT solved to convergence. Prints, per solver, the median across
-repetitions of the median, p99 and max solve time and of the first (cold)
-solve, in ms, as measured by the simulator around each ``command`` call
-(Python overhead included), and the closed-loop figures
+(default 1 ms) with the Table 2 MPC (Ts = 0.01 s: one solve per call, 2000
+calls), ``--reps`` times with the fast solver (sqpmethod + qrqp +
+Gauss-Newton) and ``--ipopt-reps`` times with IPOPT solved to convergence.
+
+Solve times are measured around each ``command`` call (Python overhead
+included), as wall time (``time.perf_counter``) and as the process's CPU time
+(``time.process_time``): on a shared machine the wall time also counts the
+time the process waited for a core, the CPU time does not. They are reported
+separately over the transient (the first ``--transient`` s, default 0.3 s:
+30 solves from the initial state, most of them on the bounds) and over the
+whole run, in which most solves are at rest and cost one or two
+iterations: mean, median, p95, p99 and max, each the median across
+repetitions (the min-max across repetitions of the median beside it), and the
+first (cold) solve. Also printed: the number of solves the solver reported as
+unconverged (:meth:`quadctl.controllers.mpc.MPC.solver_stats`) in each window,
+and the closed-loop figures
 
     L2_x = sum over (phi, theta, psi) of sqrt(int angle^2 dt)   (rad s^0.5)
     L2_u = sum over (U2, U3, U4) of sqrt(int U^2 dt)            (N s^0.5, N m s^0.5)
@@ -15,9 +25,11 @@ solve, in ms, as measured by the simulator around each ``command`` call
 computed by :mod:`quadctl.metrics` (trapezoidal rule for the angles, exact
 sum for the zero-order-held inputs the plant receives). L2 over 5 and 10 s
 are read from the first 5 and 10 s of the same run (the loop is causal and
-deterministic, so they equal separate shorter runs).
+deterministic, so they equal separate shorter runs). The figures are printed,
+not asserted: this is a benchmark, not a timed test.
 
     python benchmarks/bench_mpc.py [--duration 20] [--dt 1e-3] [--reps 5] [--ipopt-reps 3]
+                                   [--transient 0.3] [--gyro-speed held|exact]
 """
 
 from __future__ import annotations
@@ -25,6 +37,8 @@ from __future__ import annotations
 import argparse
 import os
 import platform
+import time
+from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
@@ -34,7 +48,7 @@ from quadctl.metrics import compute_time_stats, l2_held, l2_state
 from quadctl.params import builtin_vehicle
 from quadctl.sim.attitude import AttitudeRun, paper_initial_state, simulate_attitude
 
-#: Targets: median, p99 and first solve time (ms) of the fast solver; its L2_x gap to IPOPT.
+#: Targets of the fast solver over the transient (ms), its first solve (ms), its L2_x gap to IPOPT.
 TARGET_MEDIAN_MS = 0.2
 TARGET_P99_MS = 1.0
 TARGET_FIRST_MS = 5.0
@@ -43,6 +57,65 @@ TARGET_L2X_REL = 0.005
 #: Table 3 of the paper, MPC row.
 PAPER_L2U = 3.70
 PAPER_L2X = 0.65
+
+STATS = ("mean", "median", "p95", "p99", "max")
+
+
+@dataclass
+class Flight:
+    """One closed-loop run with the wall and CPU time (s) and the unconverged flag of each solve."""
+
+    run: AttitudeRun
+    wall_s: np.ndarray
+    cpu_s: np.ndarray
+    unconverged: np.ndarray
+
+
+def timed(controller: MPC) -> tuple[list[float], list[float], list[bool]]:
+    """Wrap ``controller.command`` to record wall time, CPU time and whether its solve was unconverged.
+
+    The records restart at every ``reset`` (the simulator calls the controller
+    once to warm up, then resets it).
+    """
+    wall: list[float] = []
+    cpu: list[float] = []
+    flags: list[bool] = []
+    command, reset = controller.command, controller.reset
+
+    def timed_command(t: float, x: np.ndarray, ref: np.ndarray) -> np.ndarray:
+        before = controller.solver_stats()["unconverged"]
+        c0, w0 = time.process_time(), time.perf_counter()
+        u = command(t, x, ref)
+        w1, c1 = time.perf_counter(), time.process_time()
+        wall.append(w1 - w0)
+        cpu.append(c1 - c0)
+        flags.append(controller.solver_stats()["unconverged"] > before)
+        return u
+
+    def timed_reset(dt: float) -> None:
+        reset(dt)
+        wall.clear()
+        cpu.clear()
+        flags.clear()
+
+    controller.command = timed_command  # type: ignore[method-assign]
+    controller.reset = timed_reset  # type: ignore[method-assign]
+    return wall, cpu, flags
+
+
+def fly(config: MPCConfig, duration: float, dt: float) -> Flight:
+    """One Section 3.1 run with a freshly built Table 2 MPC using ``config``."""
+    vehicle = builtin_vehicle()
+    prm = vehicle.model_params()
+    controller = MPC(prm, config, vehicle.saturation)
+    wall, cpu, flags = timed(controller)
+    x0 = paper_initial_state()
+    run = simulate_attitude(controller, prm, vehicle.saturation, x0, duration, dt, engine="python")
+    if run.status != "ok":
+        raise SystemExit(f"{config.solver}: the closed loop diverged: {run.reason}")
+    if controller.failure:
+        raise SystemExit(f"{config.solver}: {controller.failure}")
+    return Flight(run, np.array(wall), np.array(cpu), np.array(flags))
 
 
 def l2_norms(run: AttitudeRun, horizon: float) -> tuple[float, float]:
@@ -54,34 +127,51 @@ def l2_norms(run: AttitudeRun, horizon: float) -> tuple[float, float]:
     return float(l2x), float(l2u)
 
 
-def closed_loop(solver: str, duration: float, dt: float) -> AttitudeRun:
-    """One Section 3.1 run with a freshly built Table 2 MPC using ``solver``."""
-    vehicle = builtin_vehicle()
-    prm = vehicle.model_params()
-    controller = MPC(prm, MPCConfig(solver=solver), vehicle.saturation)
-    x0 = paper_initial_state()
-    run = simulate_attitude(controller, prm, vehicle.saturation, x0, duration, dt, engine="python")
-    if run.status != "ok":
-        raise SystemExit(f"{solver}: the closed loop diverged: {run.reason}")
-    return run
+def window_stats(flights: list[Flight], solves: int | None) -> dict[str, dict[str, np.ndarray]]:
+    """Per clock ("wall", "cpu"): each statistic (ms) over the first ``solves`` solves, per repetition."""
+    out: dict[str, dict[str, np.ndarray]] = {}
+    for clock in ("wall", "cpu"):
+        per_rep = [compute_time_stats(getattr(f, f"{clock}_s")[:solves]) for f in flights]
+        out[clock] = {k: np.array([s[k] for s in per_rep]) for k in (*STATS, "first")}
+    return out
 
 
-def solve_times(run: AttitudeRun) -> dict[str, float]:
-    """Median, p99, max and first solve time (ms) of one run, and the median over its first second."""
-    per_second = int(round(1.0 / run.controller_period))
-    stats = compute_time_stats(run.compute_time_s)
-    stats["median_first_1s"] = float(np.median(run.compute_time_s[:per_second]) * 1e3)
+def print_window(label: str, flights: list[Flight], solves: int | None) -> dict[str, dict[str, np.ndarray]]:
+    """Print the statistics of one window (wall and CPU, median and range across repetitions)."""
+    stats = window_stats(flights, solves)
+    n = flights[0].wall_s[:solves].size
+    unconverged = [int(f.unconverged[:solves].sum()) for f in flights]
+    print(f"  {label}: {n} solves, unconverged per repetition {unconverged}")
+    print(f"    {'ms':<6}" + "".join(f"{k:>22}" for k in STATS))
+    for clock in ("wall", "cpu"):
+        values = (stats[clock][k] for k in STATS)
+        cells = "".join(f"{np.median(v):.4f} [{v.min():.3f}-{v.max():.3f}]".rjust(22) for v in values)
+        print(f"    {clock:<6}{cells}")
     return stats
 
 
-def benchmark(solver: str, reps: int, duration: float, dt: float) -> tuple[dict[str, float], AttitudeRun]:
-    """Median across ``reps`` runs of each timing figure, and the first run (for its L2)."""
-    runs = [closed_loop(solver, duration, dt) for _ in range(reps)]
-    for run in runs[1:]:
-        if not np.array_equal(run.x, runs[0].x):
-            raise SystemExit(f"{solver}: repetitions gave different trajectories")
-    stats = [solve_times(run) for run in runs]
-    return {k: float(np.median([s[k] for s in stats])) for k in stats[0]}, runs[0]
+def benchmark(config: MPCConfig, reps: int, duration: float, dt: float, transient: float) -> dict:
+    """Fly ``reps`` runs; print the solve times over the transient and the whole run; return the figures."""
+    flights = [fly(config, duration, dt) for _ in range(reps)]
+    for f in flights[1:]:
+        if not np.array_equal(f.run.x, flights[0].run.x):
+            raise SystemExit(f"{config.solver}: repetitions gave different trajectories")
+    n_transient = int(round(transient / flights[0].run.controller_period))
+    print(
+        f"\n{config.solver} (gyro_speed = {config.gyro_speed}): {reps} repetitions; "
+        "median across repetitions [min-max]"
+    )
+    first = np.array([f.wall_s[0] for f in flights]) * 1e3
+    first_cpu = np.array([f.cpu_s[0] for f in flights]) * 1e3
+    print(f"  first (cold) solve: wall {np.median(first):.4f} ms, cpu {np.median(first_cpu):.4f} ms")
+    figures = {
+        "transient": print_window(f"transient (first {transient:g} s)", flights, n_transient),
+        "whole": print_window(f"whole run ({duration:g} s)", flights, None),
+        "first_ms": float(np.median(first)),
+        "unconverged": int(flights[0].unconverged.sum()),
+        "run": flights[0].run,
+    }
+    return figures
 
 
 def main() -> None:
@@ -91,6 +181,8 @@ def main() -> None:
     ap.add_argument("--dt", type=float, default=1e-3, help="plant integration step, s")
     ap.add_argument("--reps", type=int, default=5, help="repetitions with the fast solver")
     ap.add_argument("--ipopt-reps", type=int, default=3, help="repetitions with IPOPT")
+    ap.add_argument("--transient", type=float, default=0.3, help="the transient window from t = 0, s")
+    ap.add_argument("--gyro-speed", choices=("held", "exact"), default="held", help="MPCConfig.gyro_speed")
     args = ap.parse_args()
 
     print(f"MPC attitude benchmark: Section 3.1, {args.duration:g} s at dt = {args.dt:g} s, Table 2 MPC")
@@ -100,36 +192,32 @@ def main() -> None:
     )
     results = {}
     for solver, reps in (("sqpmethod", args.reps), ("ipopt", args.ipopt_reps)):
-        results[solver] = benchmark(solver, reps, args.duration, args.dt)
-        times, run = results[solver]
-        print(
-            f"\n{solver}: {run.compute_time_s.size} solves x {reps} repetitions, "
-            "median across repetitions (ms)\n"
-            f"  median {times['median']:.4f}   p99 {times['p99']:.4f}   max {times['max']:.4f}   "
-            f"first (cold) {times['first']:.4f}   median over the first 1 s {times['median_first_1s']:.4f}"
-        )
+        config = MPCConfig(solver=solver, gyro_speed=args.gyro_speed)
+        results[solver] = benchmark(config, reps, args.duration, args.dt, args.transient)
 
     print("\nSection 3.1 figures (Table 3, MPC: L2_u 3.70, L2_x 0.65)")
     print(f"  {'horizon':>8} {'solver':>10} {'L2_u':>10} {'L2_x':>10}")
     horizons = [h for h in (5.0, 10.0, 20.0) if h < args.duration] + [args.duration]
     for h in horizons:
         for solver in results:
-            l2x, l2u = l2_norms(results[solver][1], h)
+            l2x, l2u = l2_norms(results[solver]["run"], h)
             print(f"  {h:>6g} s {solver:>10} {l2u:>10.5f} {l2x:>10.5f}")
 
-    fast_x, fast_u = l2_norms(results["sqpmethod"][1], args.duration)
-    ref_x, ref_u = l2_norms(results["ipopt"][1], args.duration)
+    fast_x, fast_u = l2_norms(results["sqpmethod"]["run"], args.duration)
+    ref_x, ref_u = l2_norms(results["ipopt"]["run"], args.duration)
     rel_x = abs(fast_x - ref_x) / ref_x
     rel_u = abs(fast_u - ref_u) / ref_u
     print(f"  relative difference sqpmethod vs ipopt: L2_x {rel_x:.2e}, L2_u {rel_u:.2e}")
     print(f"  vs Table 3: L2_x {fast_x / PAPER_L2X - 1:+.1%}, L2_u {fast_u / PAPER_L2U - 1:+.1%}")
 
-    times = results["sqpmethod"][0]
-    print("\nTargets (sqpmethod)")
+    fast = results["sqpmethod"]
+    wall = fast["transient"]["wall"]
+    print(f"\nTargets (sqpmethod, wall time, median across repetitions; transient {args.transient:g} s)")
     for label, value, target in (
-        ("median solve (ms)", times["median"], TARGET_MEDIAN_MS),
-        ("p99 solve (ms)", times["p99"], TARGET_P99_MS),
-        ("first solve (ms)", times["first"], TARGET_FIRST_MS),
+        ("transient median (ms)", float(np.median(wall["median"])), TARGET_MEDIAN_MS),
+        ("transient p99 (ms)", float(np.median(wall["p99"])), TARGET_P99_MS),
+        ("first solve (ms)", fast["first_ms"], TARGET_FIRST_MS),
+        ("unconverged solves", fast["unconverged"], 0),
         ("L2_x vs ipopt (rel)", rel_x, TARGET_L2X_REL),
     ):
         print(f"  {label:<22} {value:<10.4g} <= {target:<8g} {'met' if value <= target else 'MISSED'}")

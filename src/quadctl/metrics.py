@@ -67,12 +67,15 @@ def step_metrics(t: np.ndarray, e: np.ndarray) -> dict[str, float | None]:
 
 
 def compute_time_stats(times_s: np.ndarray) -> dict[str, float | None]:
-    """Median, p99 and max of per-call compute times, in ms (None if not measured)."""
+    """Mean, median, p95, p99, max and first of per-call compute times, in ms (None if not measured)."""
+    keys = ("mean", "median", "p95", "p99", "max", "first")
     if times_s.size == 0:
-        return {"median": None, "p99": None, "max": None, "first": None}
+        return dict.fromkeys(keys)
     ms = np.asarray(times_s) * 1e3
     return {
+        "mean": float(np.mean(ms)),
         "median": float(np.median(ms)),
+        "p95": float(np.percentile(ms, 95)),
         "p99": float(np.percentile(ms, 99)),
         "max": float(np.max(ms)),
         "first": float(ms[0]),

@@ -47,4 +47,5 @@ def test_unsettled_signal_reports_none() -> None:
 def test_compute_time_stats_in_ms() -> None:
     s = compute_time_stats(np.array([1e-3, 2e-3, 3e-3]))
     assert s["median"] == pytest.approx(2.0) and s["max"] == pytest.approx(3.0) and s["first"] == pytest.approx(1.0)
-    assert compute_time_stats(np.zeros(0))["median"] is None
+    assert s["mean"] == pytest.approx(2.0) and s["p95"] == pytest.approx(2.9)
+    assert compute_time_stats(np.zeros(0)) == dict.fromkeys(("mean", "median", "p95", "p99", "max", "first"))
