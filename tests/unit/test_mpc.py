@@ -9,6 +9,7 @@ from quadctl.config import from_dict
 from quadctl.controllers.base import CONTROLLERS, make_controller
 from quadctl.controllers.mpc import MPC, MPCConfig
 from quadctl.errors import ConfigError
+from quadctl.experiments.presets import load_study
 from quadctl.integrate import rk4_step
 from quadctl.mixer import gyro_rotor_speed
 from quadctl.model import (
@@ -288,6 +289,29 @@ def test_non_finite_solve_fails_the_flight_whatever_the_policy() -> None:
     assert c.failure.startswith("MPC solve at t = 0.5000 s did not converge")
     assert c.failure.endswith("non-finite iterate or cost")
     assert c.solver_stats()["worst"]["optimality_error"] == np.inf
+
+
+@pytest.mark.parametrize("policy", ["apply", "fail"])
+def test_ipopt_failure_on_the_exact_model_is_reported(policy: str) -> None:
+    """The printed preset's first solve: IPOPT on the exact f(u) of eq. (19) fails near its kinks
+    (its iterate is 8 N off the optimum); it is counted, and fails the flight under "fail"."""
+    study = load_study("printed")
+    prm, sat = study.vehicle.model_params(study.config.gyro), study.vehicle.saturation
+    exact = MPC(prm, MPCConfig(solver="ipopt", gyro_speed="exact", unconverged=policy), sat)
+    held = MPC(prm, MPCConfig(solver="ipopt"), sat)
+    for c in (exact, held):
+        c.reset(c.sample_time)
+    u = exact.command(0.0, paper_initial_state(), REF)
+    u_held = held.command(0.0, paper_initial_state(), REF)
+    worst = exact.solver_stats()["worst"]
+    assert exact.solver_stats()["unconverged"] == 1
+    assert worst["t"] == 0.0 and worst["status"] != "Solve_Succeeded" and worst["optimality_error"] > 1.0
+    if policy == "apply":
+        assert exact.failure == "" and np.max(np.abs(u - u_held)) > 5.0
+    else:
+        assert np.all(np.isnan(u)) and worst["status"] in exact.failure
+    assert held.solver_stats()["unconverged"] == 0
+    np.testing.assert_allclose(u_held, sat.lower[1:])  # the converged first move: on the bounds
 
 
 #: The 50-state check: angles within +-60 deg, rates within +-10 rad/s, reference zero.
