@@ -31,24 +31,25 @@ Gyroscopic rotor speed
     warm start (the previous plan shifted to the solve time; zeros, f = 0,
     after :meth:`MPC.reset`), a parameter of the solve computed by the same
     eq. (19) symbols (:func:`quadctl.symbolic.attitude_gyro_speed_expr`): the
-    prediction model is then smooth, and affine in u. ``gyro_speed = "exact"``
-    evaluates f at the decision variables, the previous reading.
+    prediction model is then smooth (its right-hand side affine in u).
+    ``gyro_speed = "exact"`` evaluates f at the decision variables, the
+    previous reading.
 
-    Numbers (Table 2, design model, 50 random states: angles within +-60 deg,
-    rates within +-10 rad/s, solved cold, against the multi-start IPOPT
-    optimum of the same problem): "exact" reaches the optimum (1e-6 relative)
-    on 31 of 50, stops unconverged on 16 (cost up to 47 % high) and converges
-    to a worse point on 4, while 707 of the 1250 IPOPT starts fail; "held"
-    reaches it on 50 of 50 (worst gap 1.4e-10) in 3.1 iterations on average,
-    5 at most. What holding costs in fidelity: along the Section 3.1 run, the
-    predictions at the applied solution with held f and with f of the
-    solution itself differ in the rates by 1.3 rad/s at the end of the horizon
-    on the cold first solve (f held at 0 while the solution lies on the
-    bounds), by at most 0.24 rad/s afterwards, by 0.013 rad/s (median) over
-    the first 0.3 s and not at all once settled; Table 3's MPC figures move by
-    at most 0.13 % (docs/reproduction.md). Holding f at the previously
-    applied input on both blocks instead more than doubles that median
-    (0.032 rad/s).
+    Numbers (Table 2, design model, the 50 random states of the unit test:
+    angles within +-60 deg, rates within +-10 rad/s, solved cold, against the
+    multi-start IPOPT optimum of the same problem): "exact" misses the
+    optimum (1e-6 relative) on 19 of 50, 15 stopped unconverged (cost up to
+    47 % high) and 4 converged to a worse point (up to 4 %), while 707 of the
+    1250 IPOPT starts fail; "held" reaches it on 50 of 50 (worst gap 1.4e-10)
+    in 3.1 iterations on average, 5 at most. What holding costs in fidelity:
+    along the Section 3.1 run, the predictions of the applied plan with held
+    f and with f of the plan itself differ in the rates by up to 1.3 rad/s
+    over the horizon on the cold first solve (f held at 0 while the plan lies
+    on the bounds), by at most 0.24 rad/s afterwards, by 0.013 rad/s (median)
+    over the first 0.3 s and not at all once settled; Table 3's MPC figures
+    move by at most 0.13 % (docs/reproduction.md). Holding f at the
+    previously applied input on both blocks instead more than doubles that
+    median (0.032 rad/s).
 
 Constant input parametrisation
     The input is held constant over blocks of Tz: Tp / Tz blocks of three inputs
@@ -116,7 +117,8 @@ Warm start
     The previous solution shifted by the time elapsed since it was computed: the
     new block j takes the mean of the previous plan over the samples it covers
     (with the last block extended), i.e. exactly [u_2, u_2] after a shift of one
-    block; the first solve after :meth:`MPC.reset` starts from u = 0.
+    block; the first solve after :meth:`MPC.reset` starts from u = 0. The same
+    shifted plan is where the held f(u) is evaluated (``gyro_speed = "held"``).
 """
 
 from __future__ import annotations
