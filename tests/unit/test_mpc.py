@@ -9,8 +9,15 @@ from quadctl.config import from_dict
 from quadctl.controllers import controller_class, make_controller
 from quadctl.controllers.mpc import MPC, MPCConfig
 from quadctl.errors import ConfigError
+from quadctl.experiments.presets import load_study
 from quadctl.integrate import rk4_step
-from quadctl.model import attitude_derivatives, attitude_derivatives_into
+from quadctl.mixer import gyro_rotor_speed
+from quadctl.model import (
+    attitude_derivatives,
+    attitude_derivatives_into,
+    euler_kinematics,
+    rotational_dynamics,
+)
 from quadctl.params import builtin_vehicle
 from quadctl.sim.attitude import AttitudeRun, paper_initial_state, simulate_attitude
 
@@ -23,9 +30,16 @@ REF = np.zeros(9)
 
 
 @pytest.fixture(scope="module")
-def paper_run_sqp() -> AttitudeRun:
-    """Section 3.1 closed loop with the default (sqpmethod) MPC, 3 s at dt = 1 ms."""
-    return simulate_attitude(MPC(PRM, None, SAT), PRM, SAT, paper_initial_state(), 3.0, 1e-3, engine="python")
+def paper_flight() -> tuple[MPC, AttitudeRun]:
+    """Section 3.1 closed loop with the default (sqpmethod) MPC, 3 s at dt = 1 ms: controller and run."""
+    c = MPC(PRM, None, SAT)
+    return c, simulate_attitude(c, PRM, SAT, paper_initial_state(), 3.0, 1e-3, engine="python")
+
+
+@pytest.fixture(scope="module")
+def paper_run_sqp(paper_flight: tuple[MPC, AttitudeRun]) -> AttitudeRun:
+    """The run of :func:`paper_flight`."""
+    return paper_flight[1]
 
 
 def test_registered_python_controller_with_table2_defaults() -> None:
@@ -90,15 +104,17 @@ def _design_rk4(x: np.ndarray, u: np.ndarray, h: float) -> np.ndarray:
     return x + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
 
 
+@pytest.mark.parametrize("gyro", ["held", "exact"])
 @pytest.mark.parametrize("substeps", [1, 2, 4])
 @pytest.mark.parametrize("model", ["plant", "design"])
-def test_prediction_model_is_the_plant_or_the_design_model(substeps: int, model: str) -> None:
+def test_prediction_model_is_the_plant_or_the_design_model(substeps: int, model: str, gyro: str) -> None:
     """Each Ts interval of the prediction equals `substeps` RK4 steps of the numba plant
-    (eqs. 12-17) or of the design model (32)-(35) built from the plant's rate rows."""
-    c = MPC(PRM, MPCConfig(substeps=substeps, prediction_model=model), SAT)
+    (eqs. 12-17) or of the design model (32)-(35) built from the plant's rate rows: with f(u)
+    of eq. (19) held at the blocks themselves, or exact (which ignores the held blocks)."""
+    c = MPC(PRM, MPCConfig(substeps=substeps, prediction_model=model, gyro_speed=gyro), SAT)
     x0 = paper_initial_state()
     blocks = np.array([[-8.0, 5.0, 1.0], [3.0, -2.0, -0.5]])
-    traj = c.predict(x0, blocks)
+    traj = c.predict(x0, blocks, gyro_blocks=blocks if gyro == "held" else np.ones((2, 3)))
     assert traj.shape == (11, 6)
     x = x0.copy()
     for k in range(10):
@@ -116,6 +132,37 @@ def test_prediction_model_is_the_plant_or_the_design_model(substeps: int, model:
     assert np.max(np.abs(traj[1] - fine)) < (1e-3 if model == "plant" else 1e-1)
 
 
+@pytest.mark.parametrize("model", ["plant", "design"])
+def test_held_rotor_speed_is_eq19_at_the_held_blocks(model: str) -> None:
+    """gyro_speed = "held": block j predicts with the plant's rotational dynamics (12)-(14) at
+    omega_r = f(m g, gyro_blocks_j) of eq. (19), a constant, whatever the input blocks."""
+    c = MPC(PRM, MPCConfig(prediction_model=model, substeps=1), SAT)
+    x0 = paper_initial_state()
+    blocks = np.array([[-8.0, 5.0, 1.0], [3.0, -2.0, -0.5]])
+    hold = np.array([[2.0, -6.0, -0.9], [-4.0, 1.0, 0.7]])
+    omega = [gyro_rotor_speed(PRM.mass * PRM.gravity, *h, PRM) for h in hold]
+    assert min(abs(w) for w in omega) > 100.0  # the term matters (rad/s)
+
+    def f(xa: np.ndarray, u: np.ndarray, w: float) -> np.ndarray:
+        s, co = np.sin(xa[:2]), np.cos(xa[:2])
+        eul = euler_kinematics(s[0], co[0], s[1], co[1], *xa[3:]) if model == "plant" else xa[3:]
+        return np.array([*eul, *rotational_dynamics(*xa[3:], *u, w, PRM)])
+
+    traj = c.predict(x0, blocks, gyro_blocks=hold)
+    x = x0.copy()
+    for k in range(10):
+        u, w, h = blocks[k // 5], omega[k // 5], 0.01
+        k1 = f(x, u, w)
+        k2 = f(x + 0.5 * h * k1, u, w)
+        k3 = f(x + 0.5 * h * k2, u, w)
+        k4 = f(x + h * k3, u, w)
+        x = x + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+        np.testing.assert_allclose(traj[k + 1], x, rtol=1e-11, atol=1e-12)
+    # The default is the shifted previous plan; a fresh controller holds f(0) = 0.
+    np.testing.assert_array_equal(c.gyro_blocks, np.zeros((2, 3)))
+    np.testing.assert_array_equal(c.predict(x0, blocks), c.predict(x0, blocks, gyro_blocks=np.zeros((2, 3))))
+
+
 def test_stabilises_the_nonlinear_plant_from_the_paper_initial_condition(paper_run_sqp: AttitudeRun) -> None:
     run = paper_run_sqp
     assert run.status == "ok"
@@ -128,16 +175,17 @@ def test_stabilises_the_nonlinear_plant_from_the_paper_initial_condition(paper_r
 def test_sqpmethod_and_ipopt_agree_in_closed_loop(paper_run_sqp: AttitudeRun) -> None:
     """The fast solver (tolerance 1e-6, at most 20 iterations) follows the IPOPT reference.
 
-    The largest gaps (~2e-3 rad/s in r near t = 0.19 s) arise where a rotor's
-    squared speed crosses zero, the kink of |.| in eq. (19).
+    With f(u) of eq. (19) held (smooth prediction) they agree to 1e-6 rad in the
+    angles and 3e-5 in the inputs; with the kinks of the exact f the gaps
+    reached 2e-3 rad/s in r near t = 0.19 s.
     """
     ipopt = MPC(PRM, MPCConfig(solver="ipopt"), SAT)
     ref = simulate_attitude(ipopt, PRM, SAT, paper_initial_state(), 1.0, 1e-3, engine="python")
     fast = paper_run_sqp
     n = ref.t.size
-    np.testing.assert_allclose(fast.x[:n, :3], ref.x[:, :3], atol=1e-4)
-    np.testing.assert_allclose(fast.x[:n, 3:], ref.x[:, 3:], atol=1e-2)
-    np.testing.assert_allclose(fast.u_cmd[: n - 1], ref.u_cmd[: n - 1], atol=1e-2)
+    np.testing.assert_allclose(fast.x[:n, :3], ref.x[:, :3], atol=1e-5)
+    np.testing.assert_allclose(fast.x[:n, 3:], ref.x[:, 3:], atol=2e-4)
+    np.testing.assert_allclose(fast.u_cmd[: n - 1], ref.u_cmd[: n - 1], atol=2e-4)
 
     def l2x(run: AttitudeRun) -> float:
         return float(np.sum(np.sqrt(np.sum(run.x[:n, :3] ** 2, axis=0) * run.dt)))
@@ -164,13 +212,170 @@ def test_warm_start_from_the_shifted_plan_saves_iterations() -> None:
     for k in range(30):
         u = warm.command(0.01 * k, x, REF)
         iterations[k, 0] = warm.last_stats()["iter_count"]
-        cold.reset(0.01)
-        np.testing.assert_allclose(cold.solve(x, REF)[0], u, atol=1e-2)
+        cold.reset(0.01)  # the same problem (the held f of eq. 19), started from u = 0
+        np.testing.assert_allclose(cold.solve(x, REF, gyro_blocks=warm.gyro_blocks)[0], u, atol=1e-4)
         iterations[k, 1] = cold.last_stats()["iter_count"]
         for _ in range(10):  # the plant over one Ts
             x = rk4_step(attitude_derivatives_into, x, u, PRM, 1e-3)
     assert iterations[0, 0] == iterations[0, 1]  # the first solve is cold
     assert iterations[:, 0].sum() < 0.9 * iterations[:, 1].sum()
+
+
+def test_every_solve_is_checked_and_counted(paper_flight: tuple[MPC, AttitudeRun]) -> None:
+    c, run = paper_flight
+    assert run.status == "ok"
+    assert c.solver_stats() == {"solves": 300, "unconverged": 0, "worst": None}
+    assert c.solves == 300 and c.failure == ""
+
+
+def test_unconverged_solve_is_applied_projected_and_reported() -> None:
+    """unconverged = "apply": the iterate within the bounds, counted, the worst one kept."""
+    c = MPC(PRM, MPCConfig(sqp_max_iter=1), SAT)
+    c.reset(c.sample_time)
+    x = paper_initial_state()
+    blocks = c.solve(x, REF)  # the plan is the projected iterate, and the report describes it
+    assert np.all(blocks >= LOWER) and np.all(blocks <= UPPER)
+    assert c.last_cost == pytest.approx(c.cost(x, REF, blocks), rel=1e-12)
+    assert c.solver_stats()["worst"]["cost"] == c.last_cost and c.solver_stats()["worst"]["t"] is None
+    c.reset(c.sample_time)
+    worst = []
+    for k in range(5):
+        u = c.command(0.25 + 0.01 * k, x, REF)
+        assert c.failure == ""
+        assert np.all(np.isfinite(u)) and np.all(u >= LOWER) and np.all(u <= UPPER)
+        stats = c.solver_stats()
+        assert (stats["solves"], stats["unconverged"]) == (k + 1, k + 1)
+        worst.append(stats["worst"])
+        x = x * 0.9
+    first = worst[0]
+    assert first["t"] == 0.25
+    assert first["status"] == "Maximum_Iterations_Exceeded" and first["iterations"] == 1
+    assert first["optimality_error"] > 1e-4  # well away from a minimum (N, N m)
+    errors = [w["optimality_error"] for w in worst]
+    assert errors == sorted(errors)  # the worst so far
+    c.reset(c.sample_time)
+    assert c.solver_stats() == {"solves": 0, "unconverged": 0, "worst": None}
+
+
+def test_fail_policy_fails_the_flight_at_the_first_unconverged_solve() -> None:
+    c = MPC(PRM, MPCConfig(sqp_max_iter=1, unconverged="fail"), SAT)
+    c.reset(c.sample_time)
+    assert np.all(np.isnan(c.command(0.25, paper_initial_state(), REF)))
+    assert c.failure.startswith(
+        "MPC solve at t = 0.2500 s did not converge: Maximum_Iterations_Exceeded after 1 iterations"
+    )
+    assert "\n" not in c.failure
+    assert np.all(np.isnan(c.command(0.26, np.zeros(6), REF)))  # the flight stays failed
+    assert c.solver_stats()["solves"] == 1
+    c.reset(c.sample_time)
+    assert c.failure == ""
+    np.testing.assert_array_equal(c.command(0.0, np.zeros(6), REF), np.zeros(3))  # converged: at rest
+
+
+def test_fail_policy_flies_the_paper_transient() -> None:
+    """With the default solver no solve of the Section 3.1 transient is unconverged."""
+    c = MPC(PRM, MPCConfig(unconverged="fail"), SAT)
+    run = simulate_attitude(c, PRM, SAT, paper_initial_state(), 0.5, 1e-3, engine="python")
+    assert run.status == "ok" and c.failure == "" and np.all(np.isfinite(run.u_cmd))
+    assert c.solver_stats()["unconverged"] == 0
+
+
+def test_non_finite_solve_fails_the_flight_whatever_the_policy() -> None:
+    c = MPC(PRM, None, SAT)
+    c.reset(c.sample_time)
+    x = paper_initial_state()
+    x[3] = np.nan
+    assert np.all(np.isnan(c.command(0.5, x, REF)))
+    assert c.failure.startswith("MPC solve at t = 0.5000 s did not converge")
+    assert c.failure.endswith("non-finite iterate or cost")
+    assert c.solver_stats()["worst"]["optimality_error"] == np.inf
+
+
+@pytest.mark.parametrize("policy", ["apply", "fail"])
+def test_ipopt_failure_on_the_exact_model_is_reported(policy: str) -> None:
+    """The printed preset's first solve: IPOPT on the exact f(u) of eq. (19) fails near its kinks
+    (its iterate is 8 N off the optimum); it is counted, and fails the flight under "fail"."""
+    study = load_study("printed")
+    prm, sat = study.vehicle.model_params(study.config.gyro), study.vehicle.saturation
+    exact = MPC(prm, MPCConfig(solver="ipopt", gyro_speed="exact", unconverged=policy), sat)
+    held = MPC(prm, MPCConfig(solver="ipopt"), sat)
+    for c in (exact, held):
+        c.reset(c.sample_time)
+    u = exact.command(0.0, paper_initial_state(), REF)
+    u_held = held.command(0.0, paper_initial_state(), REF)
+    worst = exact.solver_stats()["worst"]
+    assert exact.solver_stats()["unconverged"] == 1
+    assert worst["t"] == 0.0 and worst["status"] != "Solve_Succeeded" and worst["optimality_error"] > 1.0
+    if policy == "apply":
+        assert exact.failure == "" and np.max(np.abs(u - u_held)) > 5.0
+    else:
+        assert np.all(np.isnan(u)) and worst["status"] in exact.failure
+    assert held.solver_stats()["unconverged"] == 0
+    np.testing.assert_allclose(u_held, sat.lower[1:])  # the converged first move: on the bounds
+
+
+#: The 50-state check: angles within +-60 deg, rates within +-10 rad/s, reference zero.
+_STATE_BOUND = np.array([np.deg2rad(60.0)] * 3 + [10.0] * 3)
+_OPTIMUM_RTOL = 1e-6
+
+
+def _starts(rng: np.random.Generator) -> list[np.ndarray]:
+    """IPOPT's starting points: zero, the 8 corners of the input box on both blocks, the 8
+    corners on block 1 with the opposite corner on block 2, and 8 random points in the box."""
+    corners = [np.where(np.array(bits) > 0, UPPER, LOWER) for bits in np.ndindex(2, 2, 2)]
+    starts = [np.zeros((2, 3))]
+    starts += [np.array([c, c]) for c in corners] + [np.array([c, LOWER + UPPER - c]) for c in corners]
+    return starts + [rng.uniform(LOWER, UPPER, (2, 3)) for _ in range(8)]
+
+
+@pytest.fixture(scope="module")
+def cold_optima() -> tuple[np.ndarray, np.ndarray]:
+    """50 seeded states and the multi-start IPOPT optimum of the default MPC's cold problem from each."""
+    states = np.random.default_rng(2023).uniform(-_STATE_BOUND, _STATE_BOUND, (50, 6))
+    ipopt = MPC(PRM, MPCConfig(solver="ipopt"), SAT)
+    starts = _starts(np.random.default_rng(7))
+    optima = np.zeros(len(states))
+    for i, x in enumerate(states):
+        costs = []
+        for w0 in starts:
+            ipopt.reset(ipopt.sample_time)
+            ipopt.solve(x, REF, initial=w0, gyro_blocks=np.zeros((2, 3)))  # cold: f held at f(0) = 0
+            costs.append(ipopt.last_cost)
+        optima[i] = min(costs)
+    return states, optima
+
+
+def _cold_gaps(config: MPCConfig, states: np.ndarray, optima: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Relative cost gap to the optimum and whether solver_stats reported the solve, per state."""
+    c = MPC(PRM, config, SAT)
+    gaps, reported = np.zeros(len(states)), np.zeros(len(states), dtype=bool)
+    for i, x in enumerate(states):
+        c.reset(c.sample_time)
+        c.solve(x, REF)
+        np.testing.assert_array_equal(c.gyro_blocks, np.zeros((2, 3)))  # the problem IPOPT solved
+        gaps[i] = (c.last_cost - optima[i]) / optima[i]
+        reported[i] = c.solver_stats()["unconverged"] == 1
+    return gaps, reported
+
+
+def test_default_solver_reaches_the_multistart_optimum_from_random_states(
+    cold_optima: tuple[np.ndarray, np.ndarray],
+) -> None:
+    """Cold solves (right after reset) from 50 random states reach the best of 25 IPOPT starts
+    to 1e-6 (relative) on at least 49, and every one that does not is reported."""
+    states, optima = cold_optima
+    gaps, reported = _cold_gaps(MPCConfig(), states, optima)
+    assert np.all(gaps > -_OPTIMUM_RTOL)  # no solve beats the reference: the multi-start is sound
+    assert np.sum(gaps <= _OPTIMUM_RTOL) >= 49, f"gaps {np.sort(gaps)[-3:]}"
+    assert np.all(reported[gaps > _OPTIMUM_RTOL])
+
+
+def test_the_optimum_check_catches_a_solver_stopped_early(cold_optima: tuple[np.ndarray, np.ndarray]) -> None:
+    """The same check fails a solver capped at 2 SQP iterations, and every miss is reported."""
+    states, optima = cold_optima
+    gaps, reported = _cold_gaps(MPCConfig(sqp_max_iter=2), states, optima)
+    assert np.sum(gaps <= _OPTIMUM_RTOL) < 49
+    assert np.all(reported[gaps > _OPTIMUM_RTOL])
 
 
 @pytest.mark.parametrize(
@@ -183,6 +388,8 @@ def test_warm_start_from_the_shifted_plan_saves_iterations() -> None:
         ({"Q": (10.0, 10.0, 1.0, 0.0, 0.0)}, r"mpc\.Q: expected a list of 6 finite numbers"),
         ({"R": (1e-4, 0.0, 1e-4)}, r"mpc\.R\[1\]: expected a list of 3 finite numbers > 0"),
         ({"solver": "fmincon"}, r"mpc\.solver: expected one of 'sqpmethod', 'ipopt'"),
+        ({"gyro_speed": "smooth"}, r"mpc\.gyro_speed: expected one of 'held', 'exact'"),
+        ({"unconverged": "ignore"}, r"mpc\.unconverged: expected one of 'apply', 'fail'"),
     ],
 )
 def test_bad_config_raises_config_error(changes: dict, message: str) -> None:
@@ -198,3 +405,30 @@ def test_needs_bounds_and_the_sample_period() -> None:
         MPC(PRM, None, None)
     with pytest.raises(ConfigError, match=r"called every Ts = 0\.01 s"):
         MPC(PRM, None, SAT).reset(1e-3)
+
+
+def test_a_failed_solve_fails_the_flight_with_the_solvers_reason_in_every_path() -> None:
+    """Under unconverged = "fail" the first unconverged solve ends the flight: the attitude study, the
+    closed loop and a campaign row report the same cause, time and reason, and the solver statistics."""
+    from quadctl.experiments.presets import load_study
+    from quadctl.outer_loop import OuterLoop
+    from quadctl.sim.batch import simulate_batch
+    from quadctl.sim.closed_loop import simulate_track
+    from quadctl.sim.spec import RunSpec
+    from quadctl.trajectories import resolve_trajectory
+
+    cfg = {"sqp_max_iter": 1, "unconverged": "fail"}
+    att = simulate_attitude(make_controller("mpc", PRM, cfg, SAT), PRM, SAT, paper_initial_state(), 0.5, 1e-3)
+    assert att.status == "failed" and att.outcome.cause == "controller_failure" and att.outcome.time == 0.0
+    assert att.reason.startswith("controller failure: MPC solve at t = 0.0000 s did not converge")
+    assert att.solver["unconverged"] == 1 and att.metrics["unconverged_solves"] == 1.0
+    study = load_study("corrected")
+    track = simulate_track(make_controller("mpc", PRM, cfg, SAT), OuterLoop(PRM, study.outer_loop), PRM, SAT,
+                           resolve_trajectory("helix"), 0.5, 1e-3)
+    spec = RunSpec(run_id="mpc-fail", campaign="t", controller="mpc", scenario="s", sample=0, seed=0,
+                   controller_config=cfg, design=PRM, plant=PRM, saturation=SAT, outer_loop=study.outer_loop,
+                   trajectory="helix", duration=0.5, dt=1e-3)
+    row = simulate_batch([spec])[0]
+    assert track.outcome.cause == row["cause"] == "controller_failure"
+    assert track.reason == row["reason"] and row["t_end"] == track.outcome.time
+    assert row["unconverged_solves"] == track.metrics["unconverged_solves"] >= 1.0

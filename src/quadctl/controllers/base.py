@@ -93,10 +93,8 @@ class AttitudeController(ABC):
         """The compiled step for fast loops, or None (the default): then the loops call :meth:`command`."""
         return None
 
-    @property
-    def failure(self) -> str:
-        """Why the controller could not give a command ('' while it can); see the module docstring."""
-        return ""
+    #: Why the controller could not give a command ('' while it can); see the module docstring.
+    failure: str = ""
 
     def solver_stats(self) -> dict[str, Any] | None:
         """Counts of the controller's optimisation solves since :meth:`reset` (None: it solves nothing).
