@@ -51,7 +51,13 @@ def _fmt(v: Any, spec: str = ".4g") -> str:
 # --------------------------------------------------------------------------- vehicle
 def cmd_vehicle(args: argparse.Namespace) -> int:
     """Show (and so validate) a vehicle's parameters with their units."""
-    from quadctl.params import INPUT_NAMES, INPUT_UNITS, VEHICLE_FIELDS, builtin_vehicles, resolve_vehicle
+    from quadctl.params import (
+        INPUT_NAMES,
+        INPUT_UNITS,
+        VEHICLE_FIELDS,
+        builtin_vehicles,
+        resolve_vehicle,
+    )
 
     if args.list:
         print("\n".join(builtin_vehicles()))
@@ -63,9 +69,13 @@ def cmd_vehicle(args: argparse.Namespace) -> int:
     print(f"vehicle {v.name}")
     for f in VEHICLE_FIELDS:
         print(f"  {f.name:<14} {f.symbol:<6} = {getattr(v, f.name):<12.6g} {f.unit:<14} {f.doc}")
-    print("saturation")
-    for n, unit, lo, hi in zip(INPUT_NAMES, INPUT_UNITS, v.saturation.lower, v.saturation.upper):
-        print(f"  {n:<4} [{lo:g}, {hi:g}] {unit}")
+    sat = v.saturation
+    print("saturation (weight-scaled bounds follow the mass, gravity and arm length; absolute ones are fixed)")
+    for i, (n, unit, lo, hi) in enumerate(zip(INPUT_NAMES, INPUT_UNITS, sat.lower, sat.upper)):
+        scale = sat.scale_of(i)
+        how = "absolute" if scale == "absolute" else (
+            f"{scale}: [{sat.stated[i][1]:g}, {sat.stated[i][2]:g}] x {'m g L' if n == 'U4' else 'm g'}")
+        print(f"  {n:<4} [{lo:.6g}, {hi:.6g}] {unit:<4} ({how})")
     return 0
 
 
@@ -170,13 +180,51 @@ def cmd_track(args: argparse.Namespace) -> int:
 
 
 # --------------------------------------------------------------------------- paper
+#: The parts of ``quadctl paper``: name -> (sub-folder, its text file, the heading of its summary section).
+PAPER_PARTS: dict[str, tuple[str, str, str]] = {
+    "table3": ("table3", "table3.txt",
+               "Table 3: sum of L2 norms of the commands (L2_u) and of the Euler-angle errors (L2_x)"),
+    "closed-loop": ("closed_loop", "closed_loop.txt", "Closed loop (Section 3.2): the paper's architecture on both helices"),
+}
+
+
+def _paper_table3(args: argparse.Namespace, out: Path, progress: Any) -> list[str]:
+    """Table 3 and Figures 4-8 under both presets; the failures of the corrected preset."""
+    from quadctl.experiments.attitude_study import run_table3
+
+    results = run_table3(out / "table3", config_file=args.config, progress=progress)
+    return [f"{name} ({preset}): {r.run.reason}" for preset, res in results.items() if preset == "corrected"
+            for name, r in res.items() if not r.run.outcome.ok]
+
+
+def _paper_closed_loop(args: argparse.Namespace, out: Path, progress: Any) -> list[str]:
+    """Both helices under both presets, Figures 9-16; the failures of the corrected preset."""
+    from quadctl.experiments.closed_loop_study import run_paper_tracks
+    from quadctl.experiments.presets import PRESETS, load_study
+
+    tracks = run_paper_tracks([load_study(p, args.config) for p in PRESETS], out / "closed_loop", progress)
+    return [f"{r.controller} on {r.trajectory.name} ({r.preset}): {r.run.reason}" for r in tracks
+            if r.preset == "corrected" and not r.run.outcome.ok]
+
+
+def _paper_summary(out: Path) -> str:
+    """summary.txt: a section per part whose table is in the folder, so one part's run keeps the other's."""
+    sections = []
+    for folder, name, heading in PAPER_PARTS.values():
+        table = out / folder / name
+        if table.is_file():
+            body = table.read_text(encoding="utf-8").rstrip("\n")
+            sections.append(f"{heading}\n{body}\n(figures, CSV and JSON in {out / folder}/)\n")
+    text = "\n".join(sections)
+    (out / "summary.txt").write_text(text, encoding="utf-8")
+    return text
+
+
 def cmd_paper(args: argparse.Namespace) -> int:
     """The paper's study: Table 3 and Figures 4-8, then both helices and Figures 9-16."""
     import time
 
-    from quadctl.experiments.attitude_study import format_table3, run_table3
-    from quadctl.experiments.closed_loop_study import format_track_table, run_paper_tracks
-    from quadctl.experiments.presets import PRESETS, load_study
+    from quadctl.experiments.presets import PRESETS
 
     out = Path(args.out)
     start = time.perf_counter()
@@ -186,7 +234,7 @@ def cmd_paper(args: argparse.Namespace) -> int:
         sensitivity(out / "sensitivity", config_file=args.config, progress=_progress)
         print((out / "sensitivity" / "sensitivity.txt").read_text(), end="")
         return 0
-    parts = ["table3", "closed-loop"] if args.part is None else [args.part]
+    parts = list(PAPER_PARTS) if args.part is None else [args.part]
     total = (10 if "table3" in parts else 0) + (2 * len(PRESETS) if "closed-loop" in parts else 0)
     done = [0]
 
@@ -195,34 +243,9 @@ def cmd_paper(args: argparse.Namespace) -> int:
         print(f"  [{done[0]:>2}/{total}] {time.perf_counter() - start:6.1f} s  {msg}", file=sys.stderr, flush=True)
 
     print(f"quadctl paper: writing to {out}/", file=sys.stderr)
-    report: list[str] = []
-    problems: list[str] = []
-    notes: list[str] = []
-    if "table3" in parts:
-        results = run_table3(out / "table3", config_file=args.config, progress=progress)
-        report += ["Table 3: sum of L2 norms of the commands (L2_u) and of the Euler-angle errors (L2_x)",
-                   format_table3(results), f"(figures 4-8, CSV and JSON in {out / 'table3'}/)", ""]
-        for preset, res in results.items():
-            for name, r in res.items():
-                if not r.run.outcome.ok:
-                    (problems if preset == "corrected" else notes).append(f"{name} ({preset}): {r.run.reason}")
-    if "closed-loop" in parts:
-        tracks = []
-        for preset in PRESETS:
-            study = load_study(preset, args.config)
-            tracks += run_paper_tracks(study, out / "closed_loop", progress=progress)
-        report += ["Closed loop (Section 3.2): the paper's architecture on both helices",
-                   format_track_table(tracks), f"(figures 9-16, CSV and JSON in {out / 'closed_loop'}/)", ""]
-        for r in tracks:
-            if not r.run.outcome.ok:
-                (problems if r.preset == "corrected" else notes).append(
-                    f"{r.controller} on {r.trajectory.name} ({r.preset}): {r.run.reason}"
-                )
-    for n in notes:
-        report.append(f"finding: with the printed values, {n} (see docs/reproduction.md)")
-    text = "\n".join(report)
-    (out / "summary.txt").write_text(text + "\n")
-    print(text)
+    runners = {"table3": _paper_table3, "closed-loop": _paper_closed_loop}
+    problems = [p for part in parts for p in runners[part](args, out, progress)]
+    print(_paper_summary(out), end="")
     print(f"done in {time.perf_counter() - start:.1f} s; summary in {out / 'summary.txt'}", file=sys.stderr)
     if problems:
         raise SimulationDiverged("failed with the corrected preset: " + "; ".join(problems) + f"; results kept in {out}/")

@@ -17,6 +17,16 @@ A vehicle file looks like::
 
 Without ``base`` every field must be given. Built-in vehicles live in
 ``quadctl/data/vehicles/*.toml`` and are listed by :func:`builtin_vehicles`.
+
+**Saturation bounds** are absolute (N, N, N, N m; ``scale = "absolute"``,
+the default) or follow the vehicle (``scale = "weight"``): U1, U2, U3 as
+multiples of the weight m g and U4 of m g L, the form of the text of Section
+2.2 (U1 in [0, 3 m g], |U2|, |U3| <= 1.5 m g, |U4| <= m g L). ``scale``
+applies to the bounds its table gives; one bound may state its own,
+``U4 = { scale = "absolute", bounds = [-1.2, 1.2] }``. A vehicle derived with
+``base`` keeps the bounds it does not restate, in their scale: weight-scaled
+bounds follow an overridden mass, gravity or arm length, absolute ones stay as
+stated; ``quadctl vehicle`` shows which.
 """
 
 from __future__ import annotations
@@ -112,12 +122,29 @@ GYRO_READINGS: dict[str, tuple[float, float]] = {
 }
 
 
+#: The scales of saturation bounds in a vehicle file: name -> what the numbers multiply.
+SATURATION_SCALES: dict[str, str] = {
+    "absolute": "the bounds themselves, in N, N, N, N m",
+    "weight": "multiples of the weight m g (U1, U2, U3) and of m g L (U4)",
+}
+
+
 @dataclass(frozen=True)
 class Saturation:
-    """Lower and upper bounds of u = (U1, U2, U3, U4); units N, N, N, N m."""
+    """Lower and upper bounds of u = (U1, U2, U3, U4); units N, N, N, N m.
+
+    ``stated`` says how a vehicle file stated each bound: (scale of
+    :data:`SATURATION_SCALES`, lower, upper) in that scale; empty for bounds
+    built directly (absolute).
+    """
 
     lower: tuple[float, float, float, float]
     upper: tuple[float, float, float, float]
+    stated: tuple[tuple[str, float, float], ...] = ()
+
+    def scale_of(self, i: int) -> str:
+        """The scale input i's bounds were stated in ("absolute" unless a file said otherwise)."""
+        return self.stated[i][0] if self.stated else "absolute"
 
     def arrays(self) -> tuple[np.ndarray, np.ndarray]:
         """The bounds as two float64 arrays of shape (4,)."""
@@ -154,19 +181,31 @@ class Vehicle:
         return ModelParams(**self.physics._asdict(), gyro_p_sign=p_sign, gyro_q_sign=q_sign)
 
     def with_values(self, **changes: Any) -> Vehicle:
-        """A copy with some fields changed, validated like a file."""
+        """A copy with some fields changed, validated like a file.
+
+        ``saturation={"U1": [lower, upper]}`` restates bounds in N (N m for U4),
+        as a derived vehicle file without ``scale`` does.
+        """
         raw = self.to_dict()
-        sat = changes.pop("saturation", None)
+        sat = changes.pop("saturation", None) or {}
         raw["vehicle"].update(changes)
-        if sat is not None:
-            raw["saturation"].update(sat)
+        raw["saturation"].update(
+            {k: v if isinstance(v, dict) else {"scale": "absolute", "bounds": v} for k, v in sat.items()}
+        )
         return vehicle_from_dict(raw, source="<with_values>")
 
     def to_dict(self) -> dict[str, dict[str, Any]]:
-        """The vehicle as the nested dict of its TOML file."""
+        """The vehicle as the nested dict of its TOML file (saturation in the scale it was stated in)."""
         veh: dict[str, Any] = {"name": self.name}
         veh.update(self.physics._asdict())
-        sat = {n: [lo, hi] for n, lo, hi in zip(INPUT_NAMES, self.saturation.lower, self.saturation.upper)}
+        s = self.saturation
+        stated = s.stated or tuple(("absolute", lo, hi) for lo, hi in zip(s.lower, s.upper))
+        scales = {scale for scale, _, _ in stated}
+        if len(scales) == 1:  # one scale for the table, as a file would write it
+            sat: dict[str, Any] = {"scale": scales.pop()}
+            sat.update({n: [lo, hi] for n, (_, lo, hi) in zip(INPUT_NAMES, stated)})
+        else:
+            sat = {n: {"scale": scale, "bounds": [lo, hi]} for n, (scale, lo, hi) in zip(INPUT_NAMES, stated)}
         return {"vehicle": veh, "saturation": sat}
 
 
@@ -179,11 +218,8 @@ def _number(value: Any, where: str, spec_text: str) -> float:
     return x
 
 
-def vehicle_from_dict(raw: dict[str, Any], source: str = "<dict>") -> Vehicle:
-    """Validate a parsed vehicle file and build the :class:`Vehicle`.
-
-    Raises :class:`ConfigError` naming the first offending field.
-    """
+def _tables(raw: Any, source: str) -> tuple[dict[str, Any], dict[str, Any]]:
+    """The [vehicle] and [saturation] tables of a parsed file, merged onto the base vehicle if it names one."""
     if not isinstance(raw, dict):
         raise ConfigError(f"{source}: a vehicle file is a TOML table")
     unknown = set(raw) - {"vehicle", "saturation"}
@@ -195,25 +231,25 @@ def vehicle_from_dict(raw: dict[str, Any], source: str = "<dict>") -> Vehicle:
     veh = dict(raw.get("vehicle", {}))
     sat = dict(raw.get("saturation", {}))
     base_name = veh.pop("base", None)
-    if base_name is not None:
-        if not isinstance(base_name, str):
-            raise ConfigError(f"{source}: vehicle.base must be the name of a built-in vehicle, got {base_name!r}")
-        base = builtin_vehicle(base_name).to_dict()
-        base["vehicle"].pop("name")  # a derived vehicle is named by its own file
-        base["vehicle"].update(veh)
-        base["saturation"].update(sat)
-        veh, sat = base["vehicle"], base["saturation"]
+    if base_name is None:
+        return veh, sat
+    if not isinstance(base_name, str):
+        raise ConfigError(f"{source}: vehicle.base must be the name of a built-in vehicle, got {base_name!r}")
+    base = builtin_vehicle(base_name).to_dict()
+    base["vehicle"].pop("name")  # a derived vehicle is named by its own file
+    base["vehicle"].update(veh)
+    # the bounds this file restates, in its own scale; the others keep the base's, in theirs
+    own = _stated(sat, source)
+    base["saturation"].update({n: {"scale": sc, "bounds": [lo, hi]} for n, (sc, lo, hi) in own.items()})
+    return base["vehicle"], base["saturation"]
 
-    allowed = {"name"} | {f.name for f in VEHICLE_FIELDS}
+
+def _physics(veh: dict[str, Any], source: str) -> tuple[str, PhysicalParams]:  # type: ignore[valid-type]
+    """The name and the checked physical parameters of a [vehicle] table."""
+    allowed = {"name"} | _FIELD_NAMES
     for key in veh:
         if key not in allowed:
-            raise ConfigError(
-                f"{source}: unknown key vehicle.{key}; allowed: base, " + ", ".join(sorted(allowed))
-            )
-    for key in sat:
-        if key not in SATURATION_FIELDS:
-            raise ConfigError(f"{source}: unknown key saturation.{key}; allowed: {', '.join(INPUT_NAMES)}")
-
+            raise ConfigError(f"{source}: unknown key vehicle.{key}; allowed: base, " + ", ".join(sorted(allowed)))
     name = veh.get("name", Path(source).stem)
     if not isinstance(name, str) or not name:
         raise ConfigError(f"{source}: vehicle.name must be a non-empty string, got {name!r}")
@@ -226,22 +262,65 @@ def vehicle_from_dict(raw: dict[str, Any], source: str = "<dict>") -> Vehicle:
         if x < spec.minimum or (x == spec.minimum and not spec.allow_equal):
             raise ConfigError(f"{where}: expected {spec.allowed()}, got {x:g}")
         values[spec.name] = x
+    return name, PhysicalParams(**values)
 
-    lower, upper = [], []
-    for name_u in INPUT_NAMES:
-        where = f"{source}: saturation.{name_u} ({SATURATION_FIELDS[name_u]})"
-        if name_u not in sat:
-            raise ConfigError(f"{where}: missing; expected [lower, upper] with lower < upper")
-        pair = sat[name_u]
-        if not isinstance(pair, list) or len(pair) != 2:
-            raise ConfigError(f"{where}: expected a list [lower, upper], got {pair!r}")
-        lo = _number(pair[0], where + " lower", "a finite number")
-        hi = _number(pair[1], where + " upper", "a finite number")
-        if not lo < hi:
-            raise ConfigError(f"{where}: lower bound {lo:g} must be below upper bound {hi:g}")
-        lower.append(lo)
-        upper.append(hi)
-    return Vehicle(name=name, physics=PhysicalParams(**values), saturation=Saturation(tuple(lower), tuple(upper)))
+
+def _stated(sat: dict[str, Any], source: str) -> dict[str, tuple[str, float, float]]:
+    """The bounds a [saturation] table gives: input -> (scale, lower, upper), checked."""
+    sat = dict(sat)
+    table_scale = sat.pop("scale", "absolute")
+    out = {}
+    for key, value in sat.items():
+        if key not in SATURATION_FIELDS:
+            raise ConfigError(f"{source}: unknown key saturation.{key}; allowed: scale, {', '.join(INPUT_NAMES)}")
+        scale, pair = table_scale, value
+        if isinstance(value, dict):
+            unknown = sorted(set(value) - {"scale", "bounds"})
+            if unknown:
+                raise ConfigError(f"{source}: unknown key saturation.{key}.{unknown[0]}; allowed: scale, bounds")
+            scale, pair = value.get("scale", table_scale), value.get("bounds")
+        if scale not in SATURATION_SCALES:
+            raise ConfigError(f"{source}: saturation.{key} scale: expected one of "
+                              f"{', '.join(map(repr, SATURATION_SCALES))}, got {scale!r}")
+        out[key] = (scale, *_pair(pair, f"{source}: saturation.{key} ({SATURATION_FIELDS[key]}; "
+                                        f"scale {scale!r}: {SATURATION_SCALES[scale]})"))
+    return out
+
+
+def _pair(pair: Any, where: str) -> tuple[float, float]:
+    """A checked [lower, upper] with lower < upper."""
+    if not isinstance(pair, list) or len(pair) != 2:
+        raise ConfigError(f"{where}: expected a list [lower, upper], got {pair!r}")
+    lo = _number(pair[0], where + " lower", "a finite number")
+    hi = _number(pair[1], where + " upper", "a finite number")
+    if not lo < hi:
+        raise ConfigError(f"{where}: lower bound {lo:g} must be below upper bound {hi:g}")
+    return lo, hi
+
+
+def _saturation(sat: dict[str, Any], physics: Any, source: str) -> Saturation:
+    """The bounds in N, N, N, N m: absolute as stated, or multiples of m g (U1-U3) and m g L (U4)."""
+    stated = _stated(sat, source)
+    missing = [n for n in INPUT_NAMES if n not in stated]
+    if missing:
+        raise ConfigError(f"{source}: saturation.{missing[0]} ({SATURATION_FIELDS[missing[0]]}): missing; "
+                          "expected [lower, upper] with lower < upper")
+    weight = physics.mass * physics.gravity
+    unit = {"U1": weight, "U2": weight, "U3": weight, "U4": weight * physics.arm_length}
+    rows = [stated[n] for n in INPUT_NAMES]
+    scaled = [(lo, hi) if scale == "absolute" else (lo * unit[n], hi * unit[n])
+              for n, (scale, lo, hi) in zip(INPUT_NAMES, rows)]
+    return Saturation(tuple(lo for lo, _ in scaled), tuple(hi for _, hi in scaled), tuple(rows))  # type: ignore[arg-type]
+
+
+def vehicle_from_dict(raw: dict[str, Any], source: str = "<dict>") -> Vehicle:
+    """Validate a parsed vehicle file and build the :class:`Vehicle`.
+
+    Raises :class:`ConfigError` naming the first offending field.
+    """
+    veh, sat = _tables(raw, source)
+    name, physics = _physics(veh, source)
+    return Vehicle(name=name, physics=physics, saturation=_saturation(sat, physics, source))
 
 
 def load_vehicle(path: str | Path) -> Vehicle:
@@ -297,6 +376,7 @@ __all__ = [
     "ModelParams",
     "PhysicalParams",
     "SATURATION_FIELDS",
+    "SATURATION_SCALES",
     "Saturation",
     "VEHICLE_FIELDS",
     "Vehicle",

@@ -35,34 +35,35 @@ def _is_record_type(tp: Any) -> bool:
     return isinstance(tp, type) and issubclass(tp, tuple) and hasattr(tp, "_fields")
 
 
+def _check_scalar(value: Any, tp: type, where: str, finite: bool) -> None:
+    if tp is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(f"{where}: expected True or False, got {value!r}")
+    elif tp is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"{where}: expected an integer, got {value!r}")
+    elif tp is float:
+        if type(value) is not float:
+            raise ConfigError(f"{where}: expected a Python float, got {value!r} ({type(value).__name__})")
+        if finite and not math.isfinite(value):
+            raise ConfigError(f"{where}: expected a finite number, got {value!r}")
+    else:
+        raise TypeError(f"{where}: unsupported record field type {tp!r}")
+
+
 def _check(value: Any, tp: Any, where: str, finite: bool) -> None:
     if _is_record_type(tp):
         if not isinstance(value, tp):
             raise ConfigError(f"{where}: expected a {tp.__name__} record, got {type(value).__name__}")
         check_record(value, where, finite)
-        return
-    if typing.get_origin(tp) is tuple:
+    elif typing.get_origin(tp) is tuple:
         items = typing.get_args(tp)
         if not isinstance(value, tuple) or len(value) != len(items):
             raise ConfigError(f"{where}: expected a tuple of {len(items)}, got {value!r}")
         for i, (v, t) in enumerate(zip(value, items)):
             _check(v, t, f"{where}[{i}]", finite)
-        return
-    if tp is bool:
-        if not isinstance(value, bool):
-            raise ConfigError(f"{where}: expected True or False, got {value!r}")
-        return
-    if tp is int:
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise ConfigError(f"{where}: expected an integer, got {value!r}")
-        return
-    if tp is float:
-        if isinstance(value, bool) or type(value) is not float:
-            raise ConfigError(f"{where}: expected a Python float, got {value!r} ({type(value).__name__})")
-        if finite and not math.isfinite(value):
-            raise ConfigError(f"{where}: expected a finite number, got {value!r}")
-        return
-    raise TypeError(f"{where}: unsupported record field type {tp!r}")
+    else:
+        _check_scalar(value, tp, where, finite)
 
 
 def check_record(record: Any, where: str = "", finite: bool = False) -> None:

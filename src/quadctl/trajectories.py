@@ -38,7 +38,6 @@ from pathlib import Path
 from typing import Any, ClassVar
 
 import numpy as np
-from scipy.interpolate import CubicSpline
 
 from quadctl.config import param, validated
 from quadctl.errors import ConfigError
@@ -326,6 +325,8 @@ class SplinePosition(_Tabulated):
     def __init__(self, name: str, t: np.ndarray, p: np.ndarray, source: str = "<array>") -> None:
         super().__init__(name, t, p, source)
         self.start = tuple(float(s) for s in self.samples[0])  # type: ignore[assignment]
+        from scipy.interpolate import CubicSpline  # scipy.interpolate costs 0.3 s to import: only here
+
         self._spline = CubicSpline(self.t, self.samples, axis=0)
         self._dspline = self._spline.derivative()
 
@@ -358,6 +359,25 @@ def from_csv(path: str | Path, name: str | None = None) -> Trajectory:
     column, and what is allowed.
     """
     p = Path(path)
+    rows = _read_rows(p)
+    header_line, header = rows[0]
+    columns, kind = _check_header(p, header_line, [c.strip() for c in header])
+    data = rows[1:]
+    if len(data) < 2:
+        raise ConfigError(f"{p}: {len(data)} data row(s); at least 2 are needed ({_CSV_ALLOWED})")
+    values = _values(p, data, columns, kind)
+    t = values[:, columns.index(_TIME)]
+    _check_times(p, t, [line for line, _ in data])
+    label = p.stem if name is None else name
+    if kind == "velocity":
+        v = values[:, [columns.index(c) for c in _VELOCITY_COLUMNS]]
+        return PiecewiseLinearVelocity(label, t, v, source=str(p))
+    xyz = values[:, [columns.index(c) for c in _POSITION_COLUMNS]]
+    return SplinePosition(label, t, xyz, source=str(p))
+
+
+def _read_rows(p: Path) -> list[tuple[int, list[str]]]:
+    """The non-blank rows of a CSV file with their line numbers; ConfigError if unreadable or empty."""
     try:
         with p.open(newline="", encoding="utf-8") as fh:
             rows = [(n, row) for n, row in _numbered_rows(csv.reader(fh)) if any(c.strip() for c in row)]
@@ -367,12 +387,12 @@ def from_csv(path: str | Path, name: str | None = None) -> Trajectory:
         raise ConfigError(f"{p}: not a readable CSV text file: {exc}") from None
     if not rows:
         raise ConfigError(f"{p}: empty file; expected a header row with {_CSV_ALLOWED}")
-    header_line, header = rows[0]
-    columns, kind = _check_header(p, header_line, [c.strip() for c in header])
+    return rows
+
+
+def _values(p: Path, data: list[tuple[int, list[str]]], columns: list[str], kind: str) -> np.ndarray:
+    """The data rows as a (rows, columns) float array, every cell checked."""
     units = {c: ("s" if c == _TIME else "m/s" if kind == "velocity" else "m") for c in columns}
-    data = rows[1:]
-    if len(data) < 2:
-        raise ConfigError(f"{p}: {len(data)} data row(s); at least 2 are needed ({_CSV_ALLOWED})")
     values = np.empty((len(data), len(columns)))
     for r, (line, row) in enumerate(data):
         if len(row) != len(columns):
@@ -381,24 +401,22 @@ def from_csv(path: str | Path, name: str | None = None) -> Trajectory:
             )
         for j, (col, cell) in enumerate(zip(columns, row)):
             values[r, j] = _cell(p, line, col, cell, units[col])
-    t = values[:, columns.index(_TIME)]
+    return values
+
+
+def _check_times(p: Path, t: np.ndarray, lines: list[int]) -> None:
+    """t starts at 0 and increases strictly; ConfigError naming the line otherwise."""
     if t[0] != 0.0:
         raise ConfigError(
-            f"{p}: line {data[0][0]}, column 't': first time is {t[0]:g} s; it must be 0 s "
+            f"{p}: line {lines[0]}, column 't': first time is {t[0]:g} s; it must be 0 s "
             "(the simulation starts at t = 0)"
         )
     for r in range(1, t.size):
         if not t[r] > t[r - 1]:
             raise ConfigError(
-                f"{p}: line {data[r][0]}, column 't': {t[r]:g} s is not greater than {t[r - 1]:g} s on line "
-                f"{data[r - 1][0]}; t must be strictly increasing"
+                f"{p}: line {lines[r]}, column 't': {t[r]:g} s is not greater than {t[r - 1]:g} s on line "
+                f"{lines[r - 1]}; t must be strictly increasing"
             )
-    label = p.stem if name is None else name
-    if kind == "velocity":
-        v = values[:, [columns.index(c) for c in _VELOCITY_COLUMNS]]
-        return PiecewiseLinearVelocity(label, t, v, source=str(p))
-    xyz = values[:, [columns.index(c) for c in _POSITION_COLUMNS]]
-    return SplinePosition(label, t, xyz, source=str(p))
 
 
 def _numbered_rows(reader: Any) -> Any:
@@ -419,6 +437,19 @@ def _check_header(p: Path, line: int, columns: list[str]) -> tuple[list[str], st
             raise ConfigError(f"{p}: line {line}: column {c!r} appears more than once")
     if _TIME not in columns:
         raise ConfigError(f"{p}: line {line}: missing column 't' (time, s); expected {_CSV_ALLOWED}")
+    kind = _form(p, line, columns)
+    need = _VELOCITY_COLUMNS if kind == "velocity" else _POSITION_COLUMNS
+    missing = [c for c in need if c not in columns]
+    if missing:
+        raise ConfigError(
+            f"{p}: line {line}: missing column(s) {', '.join(missing)}; "
+            f"the {kind} form needs {', '.join(need)}"
+        )
+    return columns, kind
+
+
+def _form(p: Path, line: int, columns: list[str]) -> str:
+    """"velocity" or "position", the form the header's columns ask for; ConfigError if none or both."""
     has_v = [c for c in _VELOCITY_COLUMNS if c in columns]
     has_p = [c for c in _POSITION_COLUMNS if c in columns]
     if has_v and has_p:
@@ -428,14 +459,7 @@ def _check_header(p: Path, line: int, columns: list[str]) -> tuple[list[str], st
         )
     if not has_v and not has_p:
         raise ConfigError(f"{p}: line {line}: missing columns vx, vy, vz (m/s) or x, y, z (m)")
-    kind, need = ("velocity", _VELOCITY_COLUMNS) if has_v else ("position", _POSITION_COLUMNS)
-    missing = [c for c in need if c not in columns]
-    if missing:
-        raise ConfigError(
-            f"{p}: line {line}: missing column(s) {', '.join(missing)}; "
-            f"the {kind} form needs {', '.join(need)}"
-        )
-    return columns, kind
+    return "velocity" if has_v else "position"
 
 
 def _cell(p: Path, line: int, column: str, cell: str, unit: str) -> float:

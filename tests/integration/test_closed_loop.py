@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import os
 import subprocess
 import sys
@@ -120,27 +121,58 @@ def test_compiled_and_python_closed_loops_agree() -> None:
 _NO_JIT_FLIGHT = """
 import json, sys
 import numpy as np
-from quadctl.experiments.closed_loop_study import run_track
+from quadctl.controllers import make_controller
+from quadctl.disturbances import Disturbances, Motors, Payload, SensorNoise
 from quadctl.experiments.presets import load_study
-import dataclasses
+from quadctl.outer_loop import OuterLoop
+from quadctl.sim.batch import simulate_batch
+from quadctl.sim.closed_loop import simulate_track
+from quadctl.sim.spec import RunSpec
+from quadctl.trajectories import resolve_trajectory
+from quadctl.wind import DiscreteGust
+
+controller, scenario = sys.argv[1], sys.argv[2]
 study = load_study("corrected")
-study = dataclasses.replace(study, track=dataclasses.replace(study.track, duration=0.2))
-run = run_track(study, "helix", sys.argv[1]).run
-print(json.dumps(run.x[-1].tolist()))
+prm, sat = study.vehicle.model_params(study.config.gyro), study.vehicle.saturation
+dist = Disturbances()
+if scenario == "disturbed":  # every stage of the loop on: wind, payload, noise, delay, rotors with a fault
+    dist = Disturbances(wind=DiscreteGust(start_time=0.05, amplitude=(2.0, -1.0, 0.5), duration=0.1),
+                        payload=Payload(time=0.1, mass=0.1), sensor_noise=SensorNoise(0.002, 0.02, 0.02),
+                        delay=0.002, motors=Motors(tau=0.01, w_min=100.0, w_max=1500.0, failed_rotor=2,
+                                                   effectiveness=0.9, failure_time=0.15))
+c = make_controller(controller, prm, study.controller_config(controller), sat)
+run = simulate_track(c, OuterLoop(prm, study.outer_loop), prm, sat, resolve_trajectory("helix"), 0.25, 1e-3,
+                     disturbances=dist, seed=3)
+spec = RunSpec(run_id="r", campaign="c", controller=controller, scenario=scenario, sample=0, seed=3,
+               controller_config=study.controller_config(controller), design=prm, plant=prm, saturation=sat,
+               outer_loop=study.outer_loop, trajectory="helix", duration=0.25, dt=1e-3, disturbances=dist)
+row = simulate_batch([spec], final_state=True)[0]
+from quadctl.sim.attitude import paper_initial_state, simulate_attitude
+att = simulate_attitude(c, prm, sat, paper_initial_state(), 0.25, 1e-3)
+print(json.dumps({"logged": run.x.tolist(), "batch": row["final_state"].tolist(), "attitude": att.x.tolist(),
+                  "metrics": {k: v for k, v in run.metrics.items() if k not in ("sim_wall_time_s", "setup_time_s")}}))
 """
 
 
-@pytest.mark.parametrize("controller", ["smc", "pid"])
-def test_a_flight_with_numba_disabled_is_the_compiled_flight(controller: str) -> None:
-    # NUMBA_DISABLE_JIT=1 (plain numpy, for debugging and the benchmark's baseline) runs the same source:
-    # the same flight to rounding (numpy's and LLVM's sin/cos may differ in the last bit).
+@pytest.mark.parametrize(("controller", "scenario"), [("smc", "nominal"), ("pid", "disturbed")])
+def test_a_flight_with_numba_disabled_is_the_compiled_flight(controller: str, scenario: str) -> None:
+    # NUMBA_DISABLE_JIT=1 (plain numpy, for debugging) runs the same source: the same flight, logged and
+    # batched, with every stage of the loop on, to rounding (numpy's and LLVM's sin/cos may differ in the
+    # last bit). A miscompiled stage (numba's inliner once dropped the delay line's initialisation) shows here.
     env = dict(os.environ, NUMBA_DISABLE_JIT="1")
-    out = subprocess.run([sys.executable, "-c", _NO_JIT_FLIGHT, controller], capture_output=True, text=True,
-                         env=env, check=True, timeout=600)
-    plain = np.array(json.loads(out.stdout.strip().splitlines()[-1]))
-    study = dataclasses.replace(STUDY, track=dataclasses.replace(STUDY.track, duration=0.2))
-    compiled = run_track(study, "helix", controller).run.x[-1]
-    np.testing.assert_allclose(plain, compiled, rtol=1e-9, atol=1e-12)
+    runs = []
+    for environ in (env, dict(os.environ)):
+        out = subprocess.run([sys.executable, "-c", _NO_JIT_FLIGHT, controller, scenario], capture_output=True,
+                             text=True, env=environ, check=True, timeout=600)
+        runs.append(json.loads(out.stdout.strip().splitlines()[-1]))
+    plain, compiled = runs
+    np.testing.assert_allclose(plain["logged"], compiled["logged"], rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(plain["batch"], compiled["batch"], rtol=1e-9, atol=1e-12)
+    np.testing.assert_array_equal(compiled["batch"], compiled["logged"][-1])
+    np.testing.assert_allclose(plain["attitude"], compiled["attitude"], rtol=1e-9, atol=1e-12)
+    for key, value in plain["metrics"].items():
+        got = compiled["metrics"][key]
+        assert (math.isnan(got) and math.isnan(value)) or got == pytest.approx(value, rel=1e-9, abs=1e-12), key
 
 
 def test_printed_and_nonsingular_inversions_fly_the_same_helix() -> None:

@@ -46,7 +46,11 @@ def write_vehicle(path: Path, vehicle: dict[str, object], saturation: dict[str, 
     """Write a vehicle TOML file (a tiny writer: tomllib only reads)."""
     lines = ["[vehicle]"] + [f"{k} = {toml_value(v)}" for k, v in vehicle.items()]
     if saturation is not None:
-        lines += ["", "[saturation]"] + [f"{k} = {toml_value(v)}" for k, v in saturation.items()]
+        lines += ["", "[saturation]"] + [
+            f"{k} = " + ("{ " + ", ".join(f"{a} = {toml_value(b)}" for a, b in v.items()) + " }"
+                         if isinstance(v, dict) else toml_value(v))
+            for k, v in saturation.items()
+        ]
     path.write_text("\n".join(lines) + "\n" + extra, encoding="utf-8")
     return path
 
@@ -262,7 +266,9 @@ def test_config_error_is_a_quadctl_error_and_value_error() -> None:
 # --- base = "..." overrides -----------------------------------------------------------
 
 
-def test_base_override(tmp_path: Path, vehicle: Vehicle) -> None:
+def test_base_override(tmp_path: Path, vehicle: Vehicle, table1: dict[str, float]) -> None:
+    """A restated bound is absolute (N) unless the file says otherwise; the base's weight-scaled bounds
+    that are not restated follow the new mass (the text's 1.5 m g and m g L)."""
     veh = {"name": "heavy", "base": "rinaldi2023", "mass": 0.75, "Iz": 0.012}
     path = write_vehicle(tmp_path / "heavy.toml", veh, {"U1": [0.0, 22.0]})
     v = load_vehicle(path)
@@ -272,8 +278,16 @@ def test_base_override(tmp_path: Path, vehicle: Vehicle) -> None:
     for field in FIELD_NAMES:
         if field not in ("mass", "Iz"):
             assert getattr(v, field) == getattr(vehicle, field), field
-    assert v.saturation.lower[1:] == vehicle.saturation.lower[1:]
-    assert v.saturation.upper[1:] == vehicle.saturation.upper[1:]
+    weight = 0.75 * table1["gravity"]
+    assert v.saturation.upper[1:] == pytest.approx((1.5 * weight, 1.5 * weight, weight * table1["arm_length"]), rel=1e-15)
+    assert v.saturation.lower[1:] == pytest.approx(tuple(-b for b in v.saturation.upper[1:]), rel=1e-15)
+    assert [v.saturation.scale_of(i) for i in range(4)] == ["absolute", "weight", "weight", "weight"]
+    assert load_vehicle(write_vehicle(tmp_path / "rt.toml", *v.to_dict().values())) == v  # mixed scales round-trip
+
+
+def test_weight_scaled_bounds_follow_mass_gravity_and_arm(vehicle: Vehicle) -> None:
+    v = vehicle.with_values(mass=1.2, gravity=9.0, arm_length=0.3)
+    assert v.saturation.upper == pytest.approx((3 * 1.2 * 9.0, 1.5 * 1.2 * 9.0, 1.5 * 1.2 * 9.0, 1.2 * 9.0 * 0.3))
 
 
 def test_base_override_is_validated(tmp_path: Path) -> None:

@@ -385,26 +385,29 @@ def in_range(value: float, spec: FieldSpec) -> bool:
     return math.isfinite(value) and (value > spec.minimum or (spec.allow_equal and value == spec.minimum))
 
 
-def _uncertainty(name: str, raw: Any, where: str, nominal: float) -> Uncertainty:
-    spec = _SPEC[name]
-    t = _table(raw, where)
+def _dist_and_relative(t: dict[str, Any], name: str, where: str) -> tuple[str, bool]:
+    """Pop and check ``dist`` and ``relative`` of an uncertainty entry."""
+    choices = ", ".join(repr(d) for d in DISTRIBUTIONS)
     if "dist" not in t:
-        raise ConfigError(
-            f"{where}.dist: missing; expected one of {', '.join(repr(d) for d in DISTRIBUTIONS)}"
-        )
+        raise ConfigError(f"{where}.dist: missing; expected one of {choices}")
     dist = t.pop("dist")
     if dist not in DISTRIBUTIONS:
-        raise ConfigError(
-            f"{where}.dist: expected one of {', '.join(repr(d) for d in DISTRIBUTIONS)}, got {dist!r}"
-        )
+        raise ConfigError(f"{where}.dist: expected one of {choices}, got {dist!r}")
     if "relative" not in t:
         raise ConfigError(
             f"{where}.relative: missing; give true (the distribution is of the factor applied to the nominal "
-            f"{name}) or false (of the value itself, in {spec.unit})"
+            f"{name}) or false (of the value itself, in {_SPEC[name].unit})"
         )
     relative = t.pop("relative")
     if not isinstance(relative, bool):
         raise ConfigError(f"{where}.relative: expected true or false, got {relative!r}")
+    return dist, relative
+
+
+def _uncertainty(name: str, raw: Any, where: str, nominal: float) -> Uncertainty:
+    spec = _SPEC[name]
+    t = _table(raw, where)
+    dist, relative = _dist_and_relative(t, name, where)
     cls = DISTRIBUTIONS[dist]
     centre = next((c for c in ("mean", "median") if c in {f.name for f in dataclasses.fields(cls)}), None)
     if not relative and centre is not None and centre not in t:
@@ -581,23 +584,7 @@ def _local_path(value: str, base_dir: Path) -> Path:
     return p if p.is_absolute() else (base_dir / p).resolve()
 
 
-def campaign_from_dict(
-    raw: dict[str, Any],
-    base_dir: Path,
-    sources: dict[str, str],
-    path: Path | None = None,
-    source_text: str = "",
-) -> Campaign:
-    """Validate a parsed campaign file and resolve it (preset, vehicle, gains, scenarios).
-
-    ``base_dir`` resolves relative paths; ``sources`` holds the hashes that
-    identify the file (the hashes of the files it names are added). Raises
-    :class:`ConfigError` naming the first offending field.
-    """
-    from quadctl.controllers import controller_class, make_controller
-    from quadctl.experiments.presets import load_study
-    from quadctl.sim.common import controller_steps
-
+def _check_tables(raw: dict[str, Any]) -> None:
     unknown = sorted(set(raw) - set(TABLES))
     if unknown and not isinstance(raw[unknown[0]], (dict, list)):
         raise ConfigError(f"unknown key {unknown[0]}; keys belong in a table, e.g. [campaign]")
@@ -608,46 +595,51 @@ def campaign_from_dict(
         )
     if "campaign" not in raw:
         raise ConfigError("[campaign]: missing; a campaign file needs name, controllers and samples there")
-    settings: CampaignSettings = from_table(
-        CampaignSettings, _table(raw["campaign"], "[campaign]"), "campaign"
-    )
-    sources = dict(sources)
+
+
+def _study(settings: CampaignSettings, base_dir: Path, sources: dict[str, str]) -> Any:
+    """The preset's study with the campaign's vehicle (a built-in name or a file, hashed into ``sources``)."""
+    from quadctl.experiments.presets import load_study
 
     vehicle_override = None
-    if settings.vehicle:
-        if settings.vehicle in builtin_vehicles():
-            vehicle_override = settings.vehicle
-        else:
-            vpath = _local_path(settings.vehicle, base_dir)
-            try:
-                sources["vehicle"] = _sha256(vpath.read_bytes())
-            except OSError as exc:
-                raise ConfigError(
-                    f"campaign.vehicle: {settings.vehicle!r} is neither a built-in vehicle "
-                    f"({', '.join(builtin_vehicles())}) nor a readable file ({vpath}: {exc.strerror})"
-                ) from None
-            vehicle_override = str(vpath)
+    if settings.vehicle in builtin_vehicles():
+        vehicle_override = settings.vehicle
+    elif settings.vehicle:
+        vpath = _local_path(settings.vehicle, base_dir)
+        try:
+            sources["vehicle"] = _sha256(vpath.read_bytes())
+        except OSError as exc:
+            raise ConfigError(
+                f"campaign.vehicle: {settings.vehicle!r} is neither a built-in vehicle "
+                f"({', '.join(builtin_vehicles())}) nor a readable file ({vpath}: {exc.strerror})"
+            ) from None
+        vehicle_override = str(vpath)
     try:
-        study = load_study(settings.preset, overrides={"vehicle": vehicle_override})
+        return load_study(settings.preset, overrides={"vehicle": vehicle_override})
     except ConfigError as exc:
         raise ConfigError(f"campaign.vehicle: {exc}") from None
 
-    if settings.trajectory in TRAJECTORIES:
-        trajectory = settings.trajectory
-        flown: str | Trajectory = trajectory
-    else:
-        tpath = _local_path(settings.trajectory, base_dir)
-        try:
-            sources["trajectory"] = _sha256(tpath.read_bytes())
-        except OSError as exc:
-            raise ConfigError(f"campaign.trajectory: cannot read {tpath}: {exc.strerror}") from None
-        trajectory = str(tpath)
-        try:
-            flown = resolve_trajectory(Path(trajectory))
-        except ConfigError as exc:
-            raise ConfigError(f"campaign.trajectory: {exc}") from None
 
-    design = study.vehicle.model_params(study.config.gyro)
+def _trajectory(settings: CampaignSettings, base_dir: Path, sources: dict[str, str]) -> tuple[str, str | Trajectory]:
+    """(the trajectory's name or absolute CSV path, what the runs fly: the name or the CSV read once)."""
+    if settings.trajectory in TRAJECTORIES:
+        return settings.trajectory, settings.trajectory
+    tpath = _local_path(settings.trajectory, base_dir)
+    try:
+        sources["trajectory"] = _sha256(tpath.read_bytes())
+    except OSError as exc:
+        raise ConfigError(f"campaign.trajectory: cannot read {tpath}: {exc.strerror}") from None
+    try:
+        return str(tpath), resolve_trajectory(tpath)
+    except ConfigError as exc:
+        raise ConfigError(f"campaign.trajectory: {exc}") from None
+
+
+def _controllers(raw: dict[str, Any], settings: CampaignSettings, study: Any, design: ModelParams) -> dict[str, Any]:
+    """Each compared controller's complete gains: the preset's, then the file's [controllers.NAME]."""
+    from quadctl.controllers import controller_class, make_controller
+    from quadctl.sim.common import controller_steps
+
     overrides = _table(raw.get("controllers", {}), "[controllers]")
     for cname in overrides:
         if cname not in settings.controllers:
@@ -666,11 +658,10 @@ def campaign_from_dict(
         except ConfigError as exc:
             raise ConfigError(f"campaign.dt: {exc}") from None
         controllers[cname] = to_dict(cfg)
+    return controllers
 
-    outer_raw = {**to_dict(study.outer_loop), **_table(raw.get("outer_loop", {}), "[outer_loop]")}
-    outer = from_dict(OuterLoopConfig, outer_raw, where="outer_loop")
-    envelope = from_dict(Envelope, _table(raw.get("envelope", {}), "[envelope]"), where="envelope")
 
+def _scenarios(raw: dict[str, Any], settings: CampaignSettings, design: ModelParams) -> tuple[Scenario, ...]:
     if "scenario" not in raw:
         raise ConfigError(
             "[[scenario]]: missing; give at least one (a scenario with only a name is the nominal loop)"
@@ -683,6 +674,32 @@ def campaign_from_dict(
         if s.name in seen:
             raise ConfigError(f"scenario[{i}].name: {s.name!r} is used by an earlier scenario")
         seen.add(s.name)
+    return scenarios
+
+
+def campaign_from_dict(
+    raw: dict[str, Any],
+    base_dir: Path,
+    sources: dict[str, str],
+    path: Path | None = None,
+    source_text: str = "",
+) -> Campaign:
+    """Validate a parsed campaign file and resolve it (preset, vehicle, gains, scenarios).
+
+    ``base_dir`` resolves relative paths; ``sources`` holds the hashes that
+    identify the file (the hashes of the files it names are added). Raises
+    :class:`ConfigError` naming the first offending field.
+    """
+    _check_tables(raw)
+    settings: CampaignSettings = from_table(CampaignSettings, _table(raw["campaign"], "[campaign]"), "campaign")
+    sources = dict(sources)
+    study = _study(settings, base_dir, sources)
+    trajectory, flown = _trajectory(settings, base_dir, sources)
+    design = study.vehicle.model_params(study.config.gyro)
+    controllers = _controllers(raw, settings, study, design)
+    outer_raw = {**to_dict(study.outer_loop), **_table(raw.get("outer_loop", {}), "[outer_loop]")}
+    outer = from_dict(OuterLoopConfig, outer_raw, where="outer_loop")
+    envelope = from_dict(Envelope, _table(raw.get("envelope", {}), "[envelope]"), where="envelope")
     return Campaign(
         settings=settings,
         vehicle=study.vehicle,
@@ -690,7 +707,7 @@ def campaign_from_dict(
         controllers=controllers,
         outer_loop=outer,
         envelope=envelope,
-        scenarios=scenarios,
+        scenarios=_scenarios(raw, settings, design),
         trajectory=trajectory,
         flown_trajectory=flown,
         sources=sources,

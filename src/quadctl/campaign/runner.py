@@ -379,6 +379,45 @@ def _sigterm_as_interrupt() -> Iterator[None]:
         signal.signal(signal.SIGTERM, previous)
 
 
+def _check_options(workers: int | None, scheduler: str | None, chunk_size: int | None) -> None:
+    if workers is not None and scheduler is not None:
+        raise QuadctlError("--workers is for local runs; with --scheduler the cluster's workers run the chunks")
+    if workers is not None and workers < 1:
+        raise QuadctlError(f"--workers must be >= 1, got {workers}")
+    if chunk_size is not None and chunk_size < 1:
+        raise QuadctlError(f"--chunk-size must be >= 1, got {chunk_size}")
+
+
+def _specs(campaign: Campaign) -> list[RunSpec]:
+    try:
+        return build_run_specs(campaign)
+    except ConfigError as exc:  # a sampled plant that is not physical: the file's fault
+        raise ConfigError(f"{campaign.path}: {exc}" if campaign.path else str(exc)) from None
+
+
+def _drain(backend: _Backend, chunks: list[list[RunSpec]], store: ResultStore, report: SweepReport,
+           progress: Progress) -> None:
+    """Submit every chunk, write each one's rows as it finishes; a chunk that raises is reported, not written."""
+    pending = {backend.submit(c): c for c in chunks}
+    for fut in backend.as_completed(list(pending)):
+        chunk = pending.pop(fut)
+        span = f"{chunk[0].run_id} .. {chunk[-1].run_id} ({len(chunk)} runs)"
+        try:
+            rows = fut.result()
+        except Exception as exc:  # noqa: BLE001  (a failed task must not stop the others)
+            report.errors.append(f"chunk {span}: {type(exc).__name__}: {exc}")
+            continue
+        try:
+            store.write_part(rows, chunk)
+        except ValueError as exc:  # rows that break the engine's contract are not stored
+            report.errors.append(f"chunk {span}: {exc}")
+            continue
+        report.ran += len(chunk)
+        report.failed += sum(r["status"] != "ok" for r in rows)
+        progress.advance(chunk, rows)
+    progress.close()
+
+
 def run_campaign(
     campaign: Campaign,
     out: str | Path,
@@ -400,25 +439,13 @@ def run_campaign(
     Ctrl-C or SIGTERM.
     """
     stream = sys.stderr if stream is None else stream
-    if workers is not None and scheduler is not None:
-        raise QuadctlError(
-            "--workers is for local runs; with --scheduler the cluster's workers run the chunks"
-        )
-    if workers is not None and workers < 1:
-        raise QuadctlError(f"--workers must be >= 1, got {workers}")
-    if chunk_size is not None and chunk_size < 1:
-        raise QuadctlError(f"--chunk-size must be >= 1, got {chunk_size}")
+    _check_options(workers, scheduler, chunk_size)
     start = time.perf_counter()
-    try:
-        specs = build_run_specs(campaign)
-    except ConfigError as exc:  # a sampled plant that is not physical: the file's fault
-        raise ConfigError(f"{campaign.path}: {exc}" if campaign.path else str(exc)) from None
+    specs = _specs(campaign)
     store = ResultStore(out, make_manifest(campaign))
     existing = store.check()
     if existing is not None and existing.get("quadctl_version") != __version__:
-        stream.write(
-            f"note: {out} was started by quadctl {existing.get('quadctl_version')}, this is {__version__}\n"
-        )
+        stream.write(f"note: {out} was started by quadctl {existing.get('quadctl_version')}, this is {__version__}\n")
     _check_engine()
     on_disk = store.completed() if existing is not None else set()
     report = SweepReport(total=len(specs), previously_done=len(on_disk))
@@ -444,25 +471,7 @@ def run_campaign(
         todo_by_controller: dict[str, int] = {}
         for spec in todo:
             todo_by_controller[spec.controller] = todo_by_controller.get(spec.controller, 0) + 1
-        progress = Progress(len(specs), len(done), todo_by_controller, stream)
-        pending = {backend.submit(c): c for c in chunks}
-        for fut in backend.as_completed(list(pending)):
-            chunk = pending.pop(fut)
-            span = f"{chunk[0].run_id} .. {chunk[-1].run_id} ({len(chunk)} runs)"
-            try:
-                rows = fut.result()
-            except Exception as exc:  # noqa: BLE001  (a failed task must not stop the others)
-                report.errors.append(f"chunk {span}: {type(exc).__name__}: {exc}")
-                continue
-            try:
-                store.write_part(rows, chunk)
-            except ValueError as exc:  # rows that break the engine's contract are not stored
-                report.errors.append(f"chunk {span}: {exc}")
-                continue
-            report.ran += len(chunk)
-            report.failed += sum(r["status"] != "ok" for r in rows)
-            progress.advance(chunk, rows)
-        progress.close()
+        _drain(backend, chunks, store, report, Progress(len(specs), len(done), todo_by_controller, stream))
     report.wall_time_s = time.perf_counter() - start
     return report
 

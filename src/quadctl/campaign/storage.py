@@ -100,7 +100,6 @@ def rows_to_table(rows: Sequence[Mapping[str, Any]], specs: Sequence[RunSpec], s
     by_id = {s.run_id: s for s in specs}
     seen: set[str] = set()
     columns: dict[str, list[Any]] = {n: [] for n in schema.names}
-    params = {n for n in schema.names if n.startswith("param_")}
     kinds = {n: schema.field(n).type for n in schema.names}
     for row in rows:
         rid = row.get("run_id")
@@ -108,26 +107,38 @@ def rows_to_table(rows: Sequence[Mapping[str, Any]], specs: Sequence[RunSpec], s
         if spec is None or rid in seen:
             raise ValueError(f"the engine returned a row for run {rid!r}, not one of the chunk or twice")
         seen.add(spec.run_id)
-        needed = [n for n in schema.names if n not in params or n[len("param_") :] in spec.sampled]
-        missing = [n for n in needed if n not in row]
-        extra = sorted(set(row) - set(schema.names))
-        if missing or extra:
-            raise ValueError(f"row of run {rid}: missing keys {missing}, unexpected keys {extra}")
-        for name in ("campaign", "controller", "scenario", "sample", "seed"):
-            if row[name] != getattr(spec, name):
-                raise ValueError(
-                    f"row of run {rid}: {name} = {row[name]!r}, its spec has {getattr(spec, name)!r}"
-                )
-        if row["status"] not in STATUSES:
-            raise ValueError(f"row of run {rid}: status {row['status']!r} is not one of {STATUSES}")
+        _check_row(row, spec, schema)
         for name in schema.names:
-            value = row.get(name)
-            if value is not None and kinds[name] == pa.float64():
-                value = float(value)
-            elif value is not None and kinds[name] == pa.int64():
-                value = int(value)
-            columns[name].append(value)
+            columns[name].append(_typed(row.get(name), kinds[name]))
     return pa.Table.from_pydict(columns, schema=schema)
+
+
+def _check_row(row: Mapping[str, Any], spec: RunSpec, schema: pa.Schema) -> None:
+    """A row carries the schema's keys (the param_ ones of its spec's sampled values only), echoes its
+    spec's identifiers and has a known status; ValueError otherwise."""
+    rid = spec.run_id
+    prefix = param_column("")
+    needed = [n for n in schema.names if not n.startswith(prefix) or n[len(prefix):] in spec.sampled]
+    missing = [n for n in needed if n not in row]
+    extra = sorted(set(row) - set(schema.names))
+    if missing or extra:
+        raise ValueError(f"row of run {rid}: missing keys {missing}, unexpected keys {extra}")
+    for name in ("campaign", "controller", "scenario", "sample", "seed"):
+        if row[name] != getattr(spec, name):
+            raise ValueError(f"row of run {rid}: {name} = {row[name]!r}, its spec has {getattr(spec, name)!r}")
+    if row["status"] not in STATUSES:
+        raise ValueError(f"row of run {rid}: status {row['status']!r} is not one of {STATUSES}")
+
+
+def _typed(value: Any, kind: pa.DataType) -> Any:
+    """A row value as the Python type of its Arrow column (None stays None)."""
+    if value is None:
+        return None
+    if kind == pa.float64():
+        return float(value)
+    if kind == pa.int64():
+        return int(value)
+    return value
 
 
 def _fsync_dir(path: Path) -> None:

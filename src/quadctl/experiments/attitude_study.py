@@ -149,7 +149,7 @@ def format_table3(results: dict[str, dict[str, AttitudeResult]]) -> str:
     for preset, res in results.items():
         for name, r in res.items():
             if not r.run.outcome.ok:
-                lines.append(f"! {name} ({preset}) failed: {r.run.reason}; its norms cover the run up to the failure")
+                lines.append(f"finding: {name} ({preset}) failed: {r.run.reason}; its norms cover the run up to it")
     return "\n".join(lines)
 
 

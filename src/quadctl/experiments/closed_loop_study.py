@@ -154,22 +154,24 @@ def format_track_table(results: list[TrackResult]) -> str:
                  + "; velocities after the transient; docs/metrics.md)")
     for res in results:
         if not res.run.outcome.ok:
-            lines.append(f"! {res.trajectory.name} with {res.controller} ({res.preset}) failed: {res.run.reason}")
+            lines.append(f"finding: {res.controller} on {res.trajectory.name} ({res.preset}) failed: {res.run.reason}")
     return "\n".join(lines)
 
 
 def run_paper_tracks(
-    study: Study, out: str | Path, progress: Callable[[str], None] | None = None
+    studies: list[Study], out: str | Path, progress: Callable[[str], None] | None = None
 ) -> list[TrackResult]:
-    """Both helices with the paper's architecture: Figures 9-16, CSV, JSON, a table."""
+    """Both helices with the paper's architecture under each study (preset): Figures 9-16, CSV, JSON,
+    and one table of every flight (closed_loop.txt)."""
     out = Path(out)
     results = []
-    for traj, first in PAPER_FIGURES.items():
-        if progress:
-            progress(f"closed loop: {traj} with {study.track.controller} ({study.preset})")
-        res = run_track(study, traj)
-        write_track_outputs(res, study, out, first)
-        results.append(res)
+    for study in studies:
+        for traj, first in PAPER_FIGURES.items():
+            if progress:
+                progress(f"closed loop: {traj} with {study.track.controller} ({study.preset})")
+            res = run_track(study, traj)
+            write_track_outputs(res, study, out, first)
+            results.append(res)
     (out / "closed_loop.txt").write_text(format_track_table(results) + "\n")
     return results
 

@@ -101,6 +101,7 @@ from quadctl.sim.stages import (
     envelope_failure,
     loop_state,
     measure,
+    phase_plant,
     record_state,
     record_step,
     saturate,
@@ -127,26 +128,21 @@ def fly_loop(step, cparams, cstate, oparams, ostate, fp, sig, rng, x, log):  # n
     plant whose parameters the compiler keeps loop-invariant (a plant chosen
     per step costs 30 % of the flight).
     """
-    xm, work, o, ref9, prev, u_att, u, u_sat, u_del, u_plant, delay_line, w_rotor, w_cmd = loop_state(x, fp)
+    st = loop_state(x, fp, log)
+    xm, work, o, ref9, prev, u_att, u, u_sat, u_del, u_plant, delay_line, w_rotor, w_cmd = st[:13]
+    meas, u_in, u_applied = st.meas, st.u_in, st.u_applied
+    xa = meas[6:12]
     vref, pref, wind = sig
     samples = zero_sample_sums()
     steps = zero_step_sums()
     logging = log.shape[0] > 0
     noisy = fp.noise.active
-    meas = xm if noisy else x  # what the controllers see: a noisy copy, or the state itself
-    xa = meas[6:12]
-    delayed = fp.delay_steps > 0
-    u_in = u_del if delayed else u_sat  # the command after the delay stage
-    u_applied = u_plant if fp.motors.active else u_in  # what the plant receives
-    if logging:
-        record_state(log, 0, x)
     k = 0
     code = OK
     call_in = 0  # steps to the attitude controller's next call
     done = False
     for phase in range(2):  # before and after the payload step: each phase's plant is loop-invariant
-        prm = fp.plant if phase == 0 else fp.plant_payload
-        k_end = fp.payload_step if phase == 0 else fp.n_steps + 1
+        prm, k_end = phase_plant(fp, phase)
         while k < k_end:
             code = state_failure(x)
             if code == OK:
@@ -159,12 +155,7 @@ def fly_loop(step, cparams, cstate, oparams, ostate, fp, sig, rng, x, log):  # n
             if noisy:
                 measure(x, xm, 3, fp.noise.velocity, rng)
             outer_step(t, meas, vref[k], oparams, ostate, o)
-            if fp.rate_mode == 0:
-                ref9[0] = o[1]
-                ref9[1] = o[2]
-                ref9[2] = o[3]
-            else:
-                attitude_reference(k, fp.dt, o, prev, fp.rate_mode, ref9)
+            attitude_reference(k, fp.dt, o, prev, fp.rate_mode, ref9)
             if call_in == 0:
                 call_in = fp.every
                 if noisy:
@@ -177,7 +168,7 @@ def fly_loop(step, cparams, cstate, oparams, ostate, fp, sig, rng, x, log):  # n
                     break
             call_in -= 1
             saturate(o, u_att, fp.lower, fp.upper, u, u_sat)
-            if delayed:
+            if fp.delay_steps > 0:
                 delay(k, u_sat, delay_line, u_del)
             if fp.motors.active:
                 motors_step(t, u_in, fp.motors, fp.design, prm, w_rotor, w_cmd, u_plant)

@@ -46,7 +46,10 @@ class LoopState(NamedTuple):
     rate (3:6) references; ``u_att`` the attitude command (U2, U3, U4),
     held between calls; ``u`` the command (4), ``u_sat`` saturated, ``u_del``
     after the delay, ``u_plant`` what the plant receives; ``delay_line``
-    (max(D, 1), 4) for a delay of D steps; ``w_rotor``, ``w_cmd`` the rotor speeds and their commands (rad/s).
+    (max(D, 1), 4) for a delay of D steps; ``w_rotor``, ``w_cmd`` the rotor speeds and their commands
+    (rad/s). Three aliases, chosen once for the flight: ``meas`` what the controllers see (``xm``
+    with sensor noise, else the state itself), ``u_in`` the command after the delay stage (``u_del``
+    or ``u_sat``), ``u_applied`` what the plant receives (``u_plant`` with rotors, else ``u_in``).
     """
 
     xm: np.ndarray
@@ -62,15 +65,29 @@ class LoopState(NamedTuple):
     delay_line: np.ndarray
     w_rotor: np.ndarray
     w_cmd: np.ndarray
+    meas: np.ndarray
+    u_in: np.ndarray
+    u_applied: np.ndarray
 
 
 @register_jitable
-def loop_state(x, fp):  # noqa: ANN001, ANN201
-    """The :class:`LoopState` at the start of a flight from state x (12,): delay line and rotors at hover."""
+def loop_state(x, fp, log):  # noqa: ANN001, ANN201
+    """The :class:`LoopState` at the start of a flight from state x (12,): delay line and rotors at hover,
+    sample 0 logged when ``log`` has rows."""
+    xm = x.copy()
+    u_sat = np.zeros(4)
+    u_del = np.zeros(4)
+    u_plant = np.zeros(4)
+    meas = xm if fp.noise.active else x
+    u_in = u_del if fp.delay_steps > 0 else u_sat
+    u_applied = u_plant if fp.motors.active else u_in
     st = LoopState(
-        x.copy(), np.empty((5, 12)), np.zeros(4), np.zeros(9), np.zeros(6), np.zeros(3), np.zeros(4),
-        np.zeros(4), np.zeros(4), np.zeros(4), np.empty((max(fp.delay_steps, 1), 4)), np.zeros(4), np.zeros(4),
+        xm, np.empty((5, 12)), np.zeros(4), np.zeros(9), np.zeros(6), np.zeros(3), np.zeros(4),
+        u_sat, u_del, u_plant, np.empty((max(fp.delay_steps, 1), 4)), np.zeros(4), np.zeros(4), meas, u_in,
+        u_applied,
     )
+    if log.shape[0] > 0:
+        record_state(log, 0, x)
     for j in range(st.delay_line.shape[0]):
         for i in range(4):
             st.delay_line[j, i] = fp.hover[i]
@@ -80,6 +97,14 @@ def loop_state(x, fp):  # noqa: ANN001, ANN201
             hover[i] = fp.hover[i]
         rotor_speed_commands(hover, fp.design, fp.motors.w_min, fp.motors.w_max, st.w_rotor)
     return st
+
+
+@register_jitable
+def phase_plant(fp, phase):  # noqa: ANN001, ANN201
+    """(the plant, the step the phase ends at) of phase 0 (before the payload step) or 1 (after it)."""
+    if phase == 0:
+        return fp.plant, fp.payload_step
+    return fp.plant_payload, fp.n_steps + 1
 
 
 @register_jitable
@@ -136,8 +161,9 @@ def attitude_reference(k, dt, o, prev, rate_mode, ref9):  # noqa: ANN001, ANN201
     own backward difference as the rate-derivative reference; 0 otherwise.
     ``prev`` (6,) holds the previous angle and rate references.
     """
-    for i in range(3):
-        ref9[i] = o[1 + i]
+    ref9[0] = o[1]
+    ref9[1] = o[2]
+    ref9[2] = o[3]
     if rate_mode == 1 and k > 0:
         for i in range(3):
             rate = (o[1 + i] - prev[i]) / dt
@@ -154,7 +180,7 @@ def command_is_finite(u):  # noqa: ANN001, ANN201
     return np.isfinite(u[0] + u[1] + u[2])
 
 
-@register_jitable(inline="always")
+@register_jitable
 def saturate(o, u_att, lower, upper, u, u_sat):  # noqa: ANN001, ANN201
     """The command u = (U1 = o[0], u_att) and its saturation u_sat to [lower, upper] (Section 2.2)."""
     u[0] = o[0]
@@ -164,7 +190,7 @@ def saturate(o, u_att, lower, upper, u, u_sat):  # noqa: ANN001, ANN201
         u_sat[i] = min(max(u[i], lower[i]), upper[i])
 
 
-@register_jitable(inline="always")
+@register_jitable
 def delay(k, u_sat, delay_line, u_del):  # noqa: ANN001, ANN201
     """u_del: the saturated command of step k - D, D = len(delay_line) >= 1 steps of control delay.
 
@@ -185,14 +211,14 @@ def advance(k, x, u, prm, dt, wind, work):  # noqa: ANN001, ANN201
     rk4_step_inplace(derivatives_held, x, hold(u, prm, wind[k, 0], wind[k, 1], wind[k, 2]), prm, dt, work)
 
 
-@register_jitable(inline="always")
+@register_jitable
 def record_state(log, k, x):  # noqa: ANN001, ANN201
     """Log the state of sample k into row k of the log (:data:`~quadctl.sim.flight_params.LOG_COLUMNS`)."""
     for i in range(12):
         log[k, i] = x[i]
 
 
-@register_jitable(inline="always")
+@register_jitable
 def record_step(log, k, u, u_plant, o):  # noqa: ANN001, ANN201
     """Log the command u, the plant's input u_plant and the attitude reference o[1:4] held over step k."""
     for i in range(4):
@@ -211,6 +237,7 @@ __all__ = [
     "envelope_failure",
     "loop_state",
     "measure",
+    "phase_plant",
     "record_state",
     "record_step",
     "saturate",
