@@ -96,6 +96,30 @@ def cmd_metrics(args: argparse.Namespace) -> int:
 
 
 # --------------------------------------------------------------------------- attitude
+def _print_inputs(m: dict[str, float], inputs: Sequence[str], l2_prefix: str) -> None:
+    """The inputs' rows: L2 norm, peak applied and commanded, share of steps saturated."""
+    print(f"  {'input':<6}{'L2':>16}{'peak applied':>16}{'peak commanded':>16}{'saturated %':>16}")
+    for u in inputs:
+        print(f"  {u:<6}{_fmt(m[f'{l2_prefix}{u}']):>16}{_fmt(m[f'peak_{u}']):>16}{_fmt(m[f'peak_cmd_{u}']):>16}"
+              f"{100 * m[f'saturated_fraction_{u}']:>16.2f}")
+
+
+def _print_footer(run: Any, out: str | None, files: list[Path]) -> None:
+    """The solver's counts (if it has a solver), the run's wall and setup times, the files written."""
+    m = run.metrics
+    if run.solver:
+        print(f"  solver: {run.solver['solves']} solves, {run.solver['unconverged']} unconverged")
+    print(f"  simulation wall time {m['sim_wall_time_s']:.4f} s (setup {m['setup_time_s']:.3f} s)"
+          + (f"; files in {out}/ ({len(files)} written)" if files else ""))
+
+
+def _raise_if_failed(run: Any, what: str, out: str | None, files: list[Path]) -> None:
+    """Exit 3 (after the files were written) for a failed run."""
+    if not run.outcome.ok:
+        kept = f"; results kept in {out}/" if files else ""
+        raise SimulationDiverged(f"{what}: {run.reason}{kept}")
+
+
 def _compute_line(stats: dict[str, Any]) -> str:
     run, tr = stats["run"], stats["transient"]
     if not run["calls"]:
@@ -126,18 +150,10 @@ def cmd_attitude(args: argparse.Namespace) -> int:
             print(f"  {ang:<6}" + "".join(
                 f"{_fmt(m[f'{name}_{ang}']):>16}" for name in ("L2_x", "rise_time_s", "settling_time_s", "overshoot_pct")
             ))
-        print(f"  {'input':<6}{'L2':>16}{'peak applied':>16}{'peak commanded':>16}{'saturated %':>16}")
-        for u in ("U2", "U3", "U4"):
-            print(f"  {u:<6}{_fmt(m[f'L2_u_{u}']):>16}{_fmt(m[f'peak_{u}']):>16}{_fmt(m[f'peak_cmd_{u}']):>16}"
-                  f"{100 * m[f'saturated_fraction_{u}']:>16.2f}")
+        _print_inputs(m, ("U2", "U3", "U4"), "L2_u_")
         print(_compute_line(summary["compute_time_ms"]))
-        if res.run.solver:
-            print(f"  solver: {res.run.solver['solves']} solves, {res.run.solver['unconverged']} unconverged")
-        print(f"  simulation wall time {m['sim_wall_time_s']:.4f} s (setup {m['setup_time_s']:.3f} s)"
-              + (f"; files in {args.out}/ ({len(files)} written)" if files else ""))
-    if not res.run.outcome.ok:
-        kept = f"; results kept in {args.out}/" if files else ""
-        raise SimulationDiverged(f"{args.controller} ({args.preset}): {res.run.reason}{kept}")
+        _print_footer(res.run, args.out, files)
+    _raise_if_failed(res.run, f"{args.controller} ({args.preset})", args.out, files)
     return 0
 
 
@@ -165,17 +181,9 @@ def cmd_track(args: argparse.Namespace) -> int:
         print(f"  position error RMS {m['position_error_rms']:.4f} m, max {m['position_error_max']:.4f} m, "
               f"final {m['position_error_final']:.4f} m; max tilt {m['max_tilt_deg']:.2f} deg; "
               f"attitude error RMS {m['attitude_error_rms_deg']:.3f} deg")
-        print(f"  {'input':<6}{'L2':>16}{'peak applied':>16}{'peak commanded':>16}{'saturated %':>16}")
-        for u in ("U1", "U2", "U3", "U4"):
-            print(f"  {u:<6}{_fmt(m[f'L2_{u}']):>16}{_fmt(m[f'peak_{u}']):>16}{_fmt(m[f'peak_cmd_{u}']):>16}"
-                  f"{100 * m[f'saturated_fraction_{u}']:>16.2f}")
-        if res.run.solver:
-            print(f"  solver: {res.run.solver['solves']} solves, {res.run.solver['unconverged']} unconverged")
-        print(f"  simulation wall time {m['sim_wall_time_s']:.4f} s (setup {m['setup_time_s']:.3f} s)"
-              + (f"; files in {args.out}/ ({len(files)} written)" if files else ""))
-    if not res.run.outcome.ok:
-        kept = f"; results kept in {args.out}/" if files else ""
-        raise SimulationDiverged(f"{res.controller} on {res.trajectory.name}: {res.run.reason}{kept}")
+        _print_inputs(m, ("U1", "U2", "U3", "U4"), "L2_")
+        _print_footer(res.run, args.out, files)
+    _raise_if_failed(res.run, f"{res.controller} on {res.trajectory.name}", args.out, files)
     return 0
 
 
@@ -312,10 +320,21 @@ def cmd_sweep_summary(args: argparse.Namespace) -> int:
     return 0
 
 
+def _flight_options(p: argparse.ArgumentParser, duration_help: str, files: str) -> None:
+    """The options of the commands that fly one run: preset, horizon, step, config, output, JSON."""
+    from quadctl.experiments.presets import DEFAULT_PRESET, PRESETS
+
+    p.add_argument("--preset", default=DEFAULT_PRESET, choices=PRESETS)
+    p.add_argument("--duration", type=_seconds, default=None, help=duration_help)
+    p.add_argument("--dt", type=_seconds, default=None, help="integration step in s (default 0.001)")
+    p.add_argument("--config", default=None, help="TOML file applied on top of the preset")
+    p.add_argument("--out", default=None, help=f"folder for {files} (default: no files)")
+    p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``quadctl`` command."""
     from quadctl.controllers import controller_names
-    from quadctl.experiments.presets import DEFAULT_PRESET, PRESETS
 
     ap = argparse.ArgumentParser(
         prog="quadctl",
@@ -336,23 +355,13 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("attitude", help="one attitude controller through the Section 3.1 experiment")
     p.add_argument("--controller", required=True, choices=controller_names())
-    p.add_argument("--preset", default=DEFAULT_PRESET, choices=PRESETS)
-    p.add_argument("--duration", type=_seconds, default=None, help="simulated horizon in s")
-    p.add_argument("--dt", type=_seconds, default=None, help="integration step in s")
-    p.add_argument("--config", default=None, help="TOML file applied on top of the preset")
-    p.add_argument("--out", default=None, help="folder for the figure, CSV and JSON (default: no files)")
-    p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    _flight_options(p, "simulated horizon in s (default 10)", "the figure, CSV and JSON")
     p.set_defaults(func=cmd_attitude)
 
     p = sub.add_parser("track", help="one closed-loop flight: outer loop + attitude controller (Section 3.2)")
     p.add_argument("--trajectory", required=True, help="helix, complex-helix, or a CSV file (t,vx,vy,vz or t,x,y,z)")
     p.add_argument("--controller", default=None, choices=controller_names(), help="inner loop (default: smc)")
-    p.add_argument("--preset", default=DEFAULT_PRESET, choices=PRESETS)
-    p.add_argument("--duration", type=_seconds, default=None, help="flight time in s (default 20)")
-    p.add_argument("--dt", type=_seconds, default=None, help="integration step in s (default 0.001)")
-    p.add_argument("--config", default=None, help="TOML file applied on top of the preset")
-    p.add_argument("--out", default=None, help="folder for figures, CSV and JSON (default: no files)")
-    p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    _flight_options(p, "flight time in s (default 20)", "figures, CSV and JSON")
     p.set_defaults(func=cmd_track)
 
     p = sub.add_parser("paper", help="reproduce the paper's study: Table 3, Figures 4-16")

@@ -105,8 +105,18 @@ def _start_param() -> Any:
 
 
 @dataclass(frozen=True)
+class _Helix(Trajectory):
+    """The parameters both helices of Section 2.2.7 share (Table 1 defaults)."""
+
+    fx: float = param(1.0, "1/s", "frequency f_x of the X component, Table 1", gt=0.0)
+    fy: float = param(1.0, "1/s", "frequency f_y of the Y component, Table 1", gt=0.0)
+    climb_rate: float = param(-1.0, "m/s", "climb velocity a = Z' (Z down: negative climbs), Table 1")
+    start: tuple[float, float, float] = _start_param()
+
+
+@dataclass(frozen=True)
 @validated()
-class AscentHelix(Trajectory):
+class AscentHelix(_Helix):
     """Trajectory 1, the ascent helix, eqs. (62)-(64) with superscript 1::
 
         X' = -f_x sin(f_x t),   Y' = f_y cos(f_y t),   Z' = a
@@ -119,10 +129,6 @@ class AscentHelix(Trajectory):
     """
 
     name: ClassVar[str] = "helix"
-    fx: float = param(1.0, "1/s", "frequency f_x of the X component, Table 1", gt=0.0)
-    fy: float = param(1.0, "1/s", "frequency f_y of the Y component, Table 1", gt=0.0)
-    climb_rate: float = param(-1.0, "m/s", "climb velocity a = Z' (Z down: negative climbs), Table 1")
-    start: tuple[float, float, float] = _start_param()
 
     def velocity(self, t: float | np.ndarray) -> np.ndarray:  # noqa: D102
         t = as_times(t)
@@ -137,7 +143,7 @@ class AscentHelix(Trajectory):
 
 @dataclass(frozen=True)
 @validated()
-class ComplexAscentHelix(Trajectory):
+class ComplexAscentHelix(_Helix):
     """Trajectory 2, the complex ascent helix, eqs. (62)-(64) with superscript 2, as printed::
 
         X' = -f_x sin(f_x t) - 2 f_x sin(f_x t) cos(f_x t)
@@ -152,10 +158,6 @@ class ComplexAscentHelix(Trajectory):
     """
 
     name: ClassVar[str] = "complex-helix"
-    fx: float = param(1.0, "1/s", "frequency f_x of the X component, Table 1", gt=0.0)
-    fy: float = param(1.0, "1/s", "frequency f_y of the Y component, Table 1", gt=0.0)
-    climb_rate: float = param(-1.0, "m/s", "climb velocity a = Z' (Z down: negative climbs), Table 1")
-    start: tuple[float, float, float] = _start_param()
 
     def velocity(self, t: float | np.ndarray) -> np.ndarray:  # noqa: D102
         t = as_times(t)

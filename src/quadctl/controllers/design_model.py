@@ -17,11 +17,13 @@ plant received), with U1 = m g as in Section 3.1 (``gyro_feedback =
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 from numba.extending import register_jitable
 
+from quadctl.config import param
+from quadctl.controllers.base import KernelController
 from quadctl.mixer import gyro_rotor_speed
 from quadctl.model import rotational_dynamics
 from quadctl.params import GYRO_READINGS, ModelParams, Saturation
@@ -31,6 +33,27 @@ from quadctl.records import Vec3, as_floats
 GYRO_SIGN_CHOICES: tuple[str, ...] = ("model", *GYRO_READINGS)
 #: The choices of ``gyro_feedback``: f(u) from the previous command, or zero.
 GYRO_FEEDBACKS: tuple[str, ...] = ("previous", "zero")
+
+
+def gyro_feedback_field() -> Any:
+    """The ``gyro_feedback`` config field of a controller that cancels the design model."""
+    return param(
+        "previous",
+        "-",
+        "f(u) of eq. (19) in the cancellation: 'previous' (the previous command, saturated, U1 = m g) or 'zero'",
+        choices=GYRO_FEEDBACKS,
+    )
+
+
+def gyro_sign_field() -> Any:
+    """The ``gyro_sign`` config field of a controller that cancels the design model."""
+    return param(
+        "model",
+        "-",
+        "reading of the gyroscopic terms in the design model: 'model' (the plant parameters'), "
+        "'printed' (eq. 34), 'vector' (eqs. 5-6) or 'reaction' (see quadctl.params.GYRO_READINGS)",
+        choices=GYRO_SIGN_CHOICES,
+    )
 
 
 class DesignModel(NamedTuple):
@@ -89,6 +112,13 @@ def cancellation_terms(x, u_prev, model):  # noqa: ANN001, ANN201
 
 
 @register_jitable
+def remember_command(u_out, state):  # noqa: ANN001, ANN201
+    """Keep the command (3,) just given as the state: the 'previous command' of the next call's f(u)."""
+    for i in range(3):
+        state[i] = u_out[i]
+
+
+@register_jitable
 def input_scale(model, i):  # noqa: ANN001, ANN201
     """I_i / L_i of axis i (kg m for roll and pitch, kg m^2 for yaw): u_i = (I_i / L_i) x_{i+3}'."""
     prm = model.prm
@@ -99,13 +129,32 @@ def input_scale(model, i):  # noqa: ANN001, ANN201
     return prm.Iz
 
 
+class DesignModelController(KernelController):
+    """A compiled controller that cancels the design model (FL, SMC): its state is the previous command.
+
+    The config has ``gyro_sign`` and ``gyro_feedback`` (:func:`gyro_sign_field`, :func:`gyro_feedback_field`).
+    """
+
+    def _design_model(self) -> DesignModel:
+        """The design model of this controller's vehicle, config and saturation."""
+        return design_model(self.prm, self.config.gyro_sign, self.config.gyro_feedback, self.saturation)
+
+    def _initial_state(self, dt: float) -> np.ndarray:
+        """The previous command, zero before the first call: shape (3,)."""
+        return np.zeros(3)
+
+
 __all__ = [
     "GYRO_FEEDBACKS",
     "GYRO_SIGN_CHOICES",
     "DesignModel",
+    "DesignModelController",
     "cancellation_terms",
     "design_model",
+    "gyro_feedback_field",
+    "gyro_sign_field",
     "held_gyro_speed",
     "input_scale",
+    "remember_command",
     "saturation_bounds",
 ]

@@ -45,16 +45,16 @@ import numpy as np
 
 from quadctl._compile import kernel
 from quadctl.config import param, validated
-from quadctl.controllers.base import KernelController
-from quadctl.controllers.registry import register
 from quadctl.controllers.design_model import (
-    GYRO_FEEDBACKS,
-    GYRO_SIGN_CHOICES,
     DesignModel,
+    DesignModelController,
     cancellation_terms,
-    design_model,
+    gyro_feedback_field,
+    gyro_sign_field,
     input_scale,
+    remember_command,
 )
+from quadctl.controllers.registry import register
 from quadctl.errors import ConfigError
 from quadctl.records import Vec3, as_floats
 
@@ -79,19 +79,8 @@ class FLConfig:
         "'natural_frequency' (D, P^2), 'cascade' (D, -D P), 'swapped' (-P, -D)",
         choices=GAIN_READINGS,
     )
-    gyro_feedback: str = param(
-        "previous",
-        "-",
-        "f(u) in the cancellation: 'previous' (the previous command, saturated, U1 = m g) or 'zero'",
-        choices=GYRO_FEEDBACKS,
-    )
-    gyro_sign: str = param(
-        "model",
-        "-",
-        "reading of the gyroscopic terms in the design model: 'model' (the plant parameters'), "
-        "'printed' (eq. 34), 'vector' (eqs. 5-6) or 'reaction' (see quadctl.params.GYRO_READINGS)",
-        choices=GYRO_SIGN_CHOICES,
-    )
+    gyro_feedback: str = gyro_feedback_field()
+    gyro_sign: str = gyro_sign_field()
 
     def effective_gains(self) -> tuple[np.ndarray, np.ndarray]:
         """(D_eff, P_eff), each (3,): the closed loop is e'' = D_eff e' - P_eff e (1/s, 1/s^2)."""
@@ -136,12 +125,11 @@ def fl_step(t, x, ref, params, state, u_out):  # noqa: ANN001, ANN201, ARG001
     for i in range(3):
         v = ref[6 + i] + params.d_eff[i] * (x[3 + i] - ref[3 + i]) + params.p_eff[i] * (ref[i] - x[i])
         u_out[i] = input_scale(params.model, i) * (c[i] + v)
-    for i in range(3):
-        state[i] = u_out[i]
+    remember_command(u_out, state)
 
 
 @register("fl")
-class FL(KernelController):
+class FL(DesignModelController):
     """Feedback linearisation of the design model (32)-(35), eqs. (36)-(38)."""
 
     Config = FLConfig
@@ -151,12 +139,9 @@ class FL(KernelController):
         """The design model and the effective gains."""
         c: FLConfig = self.config
         d_eff, p_eff = c.effective_gains()
-        model = design_model(self.prm, c.gyro_sign, c.gyro_feedback, self.saturation)
+        model = self._design_model()
         return FLParams(model, as_floats(d_eff), as_floats(p_eff))  # type: ignore[arg-type]
 
-    def _initial_state(self, dt: float) -> np.ndarray:
-        """The previous command, zero before the first call: shape (3,)."""
-        return np.zeros(3)
 
 
 __all__ = ["FL", "FLConfig", "FLParams", "GAIN_READINGS", "fl_step"]

@@ -49,16 +49,16 @@ import numpy as np
 
 from quadctl._compile import kernel
 from quadctl.config import param, validated
-from quadctl.controllers.base import KernelController
-from quadctl.controllers.registry import register
 from quadctl.controllers.design_model import (
-    GYRO_FEEDBACKS,
-    GYRO_SIGN_CHOICES,
     DesignModel,
+    DesignModelController,
     cancellation_terms,
-    design_model,
+    gyro_feedback_field,
+    gyro_sign_field,
     input_scale,
+    remember_command,
 )
+from quadctl.controllers.registry import register
 from quadctl.records import Vec3, as_floats
 
 
@@ -85,19 +85,8 @@ class SMCConfig:
         "(an angular acceleration in the bracket, scaled by I/L, as the closed loop (49)-(51))",
         choices=("outside", "inside"),
     )
-    gyro_feedback: str = param(
-        "previous",
-        "-",
-        "f(u) in u_c: 'previous' (the previous command, saturated, U1 = m g) or 'zero'",
-        choices=GYRO_FEEDBACKS,
-    )
-    gyro_sign: str = param(
-        "model",
-        "-",
-        "reading of the gyroscopic terms in the design model: 'model' (the plant parameters'), "
-        "'printed' (eq. 34), 'vector' (eqs. 5-6) or 'reaction' (see quadctl.params.GYRO_READINGS)",
-        choices=GYRO_SIGN_CHOICES,
-    )
+    gyro_feedback: str = gyro_feedback_field()
+    gyro_sign: str = gyro_sign_field()
 
 
 class SMCParams(NamedTuple):
@@ -129,12 +118,11 @@ def smc_step(t, x, ref, params, state, u_out):  # noqa: ANN001, ANN201, ARG001
         u_c = scale * (c[i] + ref[6 + i] + params.beta[i] * rate_err)
         u_d = params.k_d[i] * smooth * (scale if params.k_d_inside else 1.0)
         u_out[i] = u_c + u_d
-    for i in range(3):
-        state[i] = u_out[i]
+    remember_command(u_out, state)
 
 
 @register("smc")
-class SMC(KernelController):
+class SMC(DesignModelController):
     """Sliding-mode control on the design model (32)-(35), eqs. (43)-(47)."""
 
     Config = SMCConfig
@@ -143,12 +131,9 @@ class SMC(KernelController):
     def _kernel_params(self, dt: float) -> SMCParams:
         """The design model and the gains."""
         c: SMCConfig = self.config
-        model = design_model(self.prm, c.gyro_sign, c.gyro_feedback, self.saturation)
+        model = self._design_model()
         return SMCParams(model, as_floats(c.beta), as_floats(c.k_d), c.k_d_placement == "inside", float(c.a))  # type: ignore[arg-type]
 
-    def _initial_state(self, dt: float) -> np.ndarray:
-        """The previous command, zero before the first call: shape (3,)."""
-        return np.zeros(3)
 
 
 __all__ = ["SMC", "SMCConfig", "SMCParams", "smc_step"]

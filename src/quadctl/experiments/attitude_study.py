@@ -20,10 +20,8 @@ import numpy as np
 
 from quadctl.config import to_dict
 from quadctl.controllers import make_controller
-from quadctl.experiments.presets import PRESETS, Study, load_study
+from quadctl.experiments.presets import PRESETS, Study, StudyRun, load_study
 from quadctl.metrics.attitude import ATTITUDE_METRICS
-from quadctl.metrics.table import json_metrics
-from quadctl.metrics.timing import compute_time_stats
 from quadctl.sim.attitude import AttitudeRun, simulate_attitude
 
 #: Table 3 of the paper: (L2_u, L2_x) per attitude controller.
@@ -40,35 +38,21 @@ FIGURE_NUMBER: dict[str, int] = {name: 4 + i for i, name in enumerate(PAPER_ORDE
 
 
 @dataclass
-class AttitudeResult:
-    """One controller's run under one study, with its metrics and resolved config."""
+class AttitudeResult(StudyRun):
+    """One controller's run under one study (:data:`~quadctl.metrics.attitude.ATTITUDE_METRICS`)."""
 
-    controller: str
-    preset: str
     run: AttitudeRun
     controller_config: dict[str, Any]
 
-    @property
-    def metrics(self) -> dict[str, float]:
-        """The run's metrics by name (:data:`~quadctl.metrics.attitude.ATTITUDE_METRICS`)."""
-        return self.run.metrics
-
     def summary(self, study: Study) -> dict[str, Any]:
         """The JSON object of ``quadctl attitude --json`` (metric names and units from the table)."""
-        o = self.run.outcome
         return {
             "controller": self.controller,
             "preset": self.preset,
             "vehicle": study.vehicle.name,
             "duration": study.config.duration,
             "dt": study.config.dt,
-            "status": o.status,
-            "cause": o.cause,
-            "reason": o.reason,
-            "metrics": json_metrics(self.metrics),
-            "units": ATTITUDE_METRICS.units,
-            "compute_time_ms": compute_time_stats(self.run.compute_time_s, self.run.call_times_s),
-            "solver": self.run.solver,
+            **self.run.summary(ATTITUDE_METRICS),
             "controller_config": self.controller_config,
             "study": to_dict(study.config),
         }
@@ -83,7 +67,7 @@ def run_attitude(study: Study, controller: str, engine: str | None = None) -> At
         ctrl, prm, study.vehicle.saturation, cfg.initial_state(), cfg.duration, cfg.dt, engine=engine or cfg.engine,
         envelope=study.envelope,
     )
-    return AttitudeResult(controller, study.preset, run, to_dict(ctrl.config))
+    return AttitudeResult(controller=controller, preset=study.preset, run=run, controller_config=to_dict(ctrl.config))
 
 
 def rankings(values: dict[str, float]) -> list[str]:

@@ -19,10 +19,8 @@ import numpy as np
 
 from quadctl.config import to_dict
 from quadctl.controllers import make_controller
-from quadctl.experiments.presets import Study
+from quadctl.experiments.presets import Study, StudyRun
 from quadctl.metrics.flight import FLIGHT_METRICS
-from quadctl.metrics.table import json_metrics
-from quadctl.metrics.timing import compute_time_stats
 from quadctl.outer_loop import OuterLoop
 from quadctl.sim.closed_loop import TrackRun, simulate_track
 from quadctl.trajectories import Trajectory, resolve_trajectory
@@ -32,22 +30,14 @@ PAPER_FIGURES: dict[str, int] = {"helix": 9, "complex-helix": 13}
 
 
 @dataclass
-class TrackResult:
-    """One flight: the run, its metrics and what produced it."""
+class TrackResult(StudyRun):
+    """One flight under one study (:data:`~quadctl.metrics.flight.FLIGHT_METRICS`) and its trajectory."""
 
-    controller: str
-    trajectory: Trajectory
-    preset: str
     run: TrackRun
-
-    @property
-    def metrics(self) -> dict[str, float]:
-        """The flight's metrics by name (:data:`~quadctl.metrics.flight.FLIGHT_METRICS`)."""
-        return self.run.metrics
+    trajectory: Trajectory
 
     def summary(self, study: Study) -> dict[str, Any]:
         """The JSON object of ``quadctl track --json`` (metric names and units from the table)."""
-        o = self.run.outcome
         return {
             "controller": self.controller,
             "trajectory": self.trajectory.name,
@@ -55,13 +45,7 @@ class TrackResult:
             "vehicle": study.vehicle.name,
             "duration": study.track.duration,
             "dt": study.track.dt,
-            "status": o.status,
-            "cause": o.cause,
-            "reason": o.reason,
-            "metrics": json_metrics(self.metrics),
-            "units": FLIGHT_METRICS.units,
-            "compute_time_ms": compute_time_stats(self.run.compute_time_s, self.run.call_times_s),
-            "solver": self.run.solver,
+            **self.run.summary(FLIGHT_METRICS),
             "track": {**to_dict(study.track), "controller": self.controller},
             "outer_loop": to_dict(study.outer_loop),
             "envelope": to_dict(study.envelope),
@@ -93,7 +77,7 @@ def run_track(
         envelope=study.envelope,
         transient_s=study.track.transient_s,
     )
-    return TrackResult(name, traj, study.preset, run)
+    return TrackResult(controller=name, preset=study.preset, run=run, trajectory=traj)
 
 
 def write_track_csv(res: TrackResult, path: Path) -> None:

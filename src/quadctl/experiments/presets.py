@@ -46,6 +46,12 @@ TABLES: tuple[str, ...] = ("study", "controllers", "track", "outer_loop", "envel
 DEFAULT_PRESET = "corrected"
 
 
+def check_horizon(table: str, duration: float, dt: float) -> None:
+    """``table.dt`` must not exceed ``table.duration`` (s)."""
+    if dt > duration:
+        raise ConfigError(f"{table}.dt = {dt:g} s must not exceed {table}.duration = {duration:g} s")
+
+
 @dataclass(frozen=True)
 @validated("study")
 class StudyConfig:
@@ -69,8 +75,7 @@ class StudyConfig:
 
     def check(self) -> None:
         """Cross-field checks."""
-        if self.dt > self.duration:
-            raise ConfigError(f"study.dt = {self.dt:g} s must not exceed study.duration = {self.duration:g} s")
+        check_horizon("study", self.duration, self.dt)
 
 
 @dataclass(frozen=True)
@@ -91,8 +96,7 @@ class TrackConfig:
 
     def check(self) -> None:
         """Cross-field checks."""
-        if self.dt > self.duration:
-            raise ConfigError(f"track.dt = {self.dt:g} s must not exceed track.duration = {self.duration:g} s")
+        check_horizon("track", self.duration, self.dt)
 
 
 @dataclass(frozen=True)
@@ -110,6 +114,20 @@ class Study:
     def controller_config(self, name: str) -> dict[str, Any]:
         """The config overrides of one controller (possibly empty)."""
         return dict(self.controllers.get(name, {}))
+
+
+@dataclass
+class StudyRun:
+    """What every result of a study holds: the controller, the preset and the run (its metrics by name)."""
+
+    controller: str
+    preset: str
+    run: Any
+
+    @property
+    def metrics(self) -> dict[str, float]:
+        """The run's metrics by name."""
+        return self.run.metrics
 
 
 def _preset_raw(name: str) -> dict[str, Any]:
@@ -188,4 +206,14 @@ def load_study(
                  outer_loop=outer, envelope=envelope)
 
 
-__all__ = ["DEFAULT_PRESET", "PRESETS", "Study", "StudyConfig", "TrackConfig", "load_study", "read_config_file"]
+__all__ = [
+    "DEFAULT_PRESET",
+    "PRESETS",
+    "Study",
+    "StudyConfig",
+    "StudyRun",
+    "TrackConfig",
+    "check_horizon",
+    "load_study",
+    "read_config_file",
+]

@@ -24,7 +24,7 @@ from typing import NamedTuple
 
 from numba.extending import register_jitable
 
-from quadctl.metrics.table import Metric, MetricTable
+from quadctl.metrics.table import Metric, MetricTable, run_cost_metrics
 from quadctl.records import Vec3
 
 
@@ -232,12 +232,7 @@ ATTITUDE_METRICS = MetricTable(
                lambda a: a.step.n_sat_any / a.step.n if a.step.n > 0 else 0.0),
         Metric("max_tilt_deg", "deg", "largest |phi| or |theta|", "roll and pitch angles", "samples",
                lambda a: math.degrees(a.sample.tilt)),
-        Metric("unconverged_solves", "-", "controller optimisation solves that did not converge (MPC)",
-               "the attitude controller's solver statistics", "run", lambda a: float(a.unconverged_solves)),
-        Metric("sim_wall_time_s", "s", "wall time of the run itself (the compiled loop)", "clock", "run",
-               lambda a: a.sim_wall_time_s),
-        Metric("setup_time_s", "s", "one-off costs before the run: building the controller, loading or "
-               "compiling the loop", "clock", "before the run", lambda a: a.setup_time_s),
+        *run_cost_metrics("run"),
     ),
 )
 

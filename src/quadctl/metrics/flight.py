@@ -24,7 +24,7 @@ from typing import NamedTuple
 
 from numba.extending import register_jitable
 
-from quadctl.metrics.table import Metric, MetricTable, rms
+from quadctl.metrics.table import Metric, MetricTable, rms, run_cost_metrics
 from quadctl.records import Vec3, Vec4
 
 
@@ -245,12 +245,7 @@ FLIGHT_METRICS = MetricTable(
                "RMS of |(phi, theta, psi)_ref - (phi, theta, psi)|: how the attitude controller follows the outer loop",
                "the outer loop's attitude reference over step k against the attitude at t_k", _SETTLED_STEPS,
                lambda f: math.degrees(rms(f.step.sa, f.step.n_att))),
-        Metric("unconverged_solves", "-", "controller optimisation solves that did not converge (MPC)",
-               "the attitude controller's solver statistics", "flight", lambda f: float(f.unconverged_solves)),
-        Metric("sim_wall_time_s", "s", "wall time of the flight itself (the compiled loop; for a batch, "
-               "the run's share of its thread's time)", "clock", "flight", lambda f: f.sim_wall_time_s),
-        Metric("setup_time_s", "s", "one-off costs before the flight: building the controller, loading or "
-               "compiling the loop", "clock", "before the flight", lambda f: f.setup_time_s),
+        *run_cost_metrics("flight"),
     ),
 )
 

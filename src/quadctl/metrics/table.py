@@ -82,6 +82,23 @@ class MetricTable:
         return "\n".join(lines)
 
 
+def run_cost_metrics(what: str) -> tuple[Metric, ...]:
+    """The metrics every table ends with: the controller's unconverged solves and the run's times.
+
+    ``what`` names the run ("flight", "run"); the accumulator record must carry
+    ``unconverged_solves``, ``sim_wall_time_s`` and ``setup_time_s``.
+    """
+    return (
+        Metric("unconverged_solves", "-", "controller optimisation solves that did not converge (MPC)",
+               "the attitude controller's solver statistics", what, lambda f: float(f.unconverged_solves)),
+        Metric("sim_wall_time_s", "s", f"wall time of the {what} itself (the compiled loop; in a batch, its own "
+               "call of the loop)", "clock", what, lambda f: f.sim_wall_time_s),
+        Metric("setup_time_s", "s", f"one-off costs before the {what}: building the controller, loading or "
+               "compiling the loop (in a batch, the batch's share)", "clock", f"before the {what}",
+               lambda f: f.setup_time_s),
+    )
+
+
 def json_value(v: float) -> float | None:
     """A metric value for JSON: None where it is undefined (NaN)."""
     return None if not math.isfinite(v) else v
@@ -97,4 +114,4 @@ def rms(total: float, n: float) -> float:
     return math.sqrt(total / n) if n > 0 else math.nan
 
 
-__all__ = ["Metric", "MetricTable", "json_metrics", "json_value", "rms"]
+__all__ = ["Metric", "MetricTable", "json_metrics", "json_value", "rms", "run_cost_metrics"]

@@ -42,11 +42,10 @@ from quadctl.metrics.attitude import (
     zero_attitude_step_sums,
 )
 from quadctl.model import attitude_derivatives_held, attitude_hold
-from quadctl.outcome import CONTROLLER, NON_FINITE, OK, SINGULARITY, THETA_LIMIT, TILT, Outcome, outcome
+from quadctl.outcome import CONTROLLER, NON_FINITE, OK, SINGULARITY, THETA_LIMIT, TILT
 from quadctl.params import ModelParams, Saturation
 from quadctl.records import Vec3, as_floats, check_record
-from quadctl.sim.common import RunLog, bind, check_timing, controller_steps, loop_for, timed, unconverged
-from quadctl.sim.python_step import raise_caller_error
+from quadctl.sim.common import Flight, RunLog, bind, check_timing, controller_steps, finish, loop_for, timed
 
 
 class AttitudeParams(NamedTuple):
@@ -171,36 +170,16 @@ def _vector(value: Any, size: int, what: str) -> np.ndarray:
     return v
 
 
-@dataclass
-class AttitudeFlight:
-    """One attitude run without its log: steps done, outcome, final state, metrics, the controller's figures."""
-
-    steps: int
-    outcome: Outcome
-    x: np.ndarray
-    metrics: dict[str, float]
-    compute_time_s: np.ndarray
-    call_times_s: np.ndarray
-    solver: dict[str, Any] | None
-
-
 def _run(controller: AttitudeController, ap: AttitudeParams, x0: np.ndarray, ref: np.ndarray, engine: str,
-         log: AttitudeLog) -> AttitudeFlight:
+         log: AttitudeLog) -> Flight:
     setup_start = time.perf_counter()
     x = x0.copy()
     with bind(controller, engine, ap.every * ap.dt) as b:
         kernel = loop_for(_bound_loop, b.step)
         kernel(b.params, b.state.copy(), ap._replace(n_steps=0), x.copy(), ref, _no_log())  # load or compile
         setup = time.perf_counter() - setup_start
-        (steps, code, samples, step_sums), wall = timed(lambda: kernel(b.params, b.state, ap, x, ref, log))
-        raise_caller_error(b.caller)
-        solver = controller.solver_stats()
-        detail = b.caller.detail() if (b.caller is not None and code == CONTROLLER) else ""
-        times = np.array(b.caller.times) if b.caller else np.zeros(0)
-        call_times = np.array(b.caller.call_times) if b.caller else np.zeros(0)
-    sums = AttitudeSums(samples, step_sums, ap.dt, int(steps), unconverged(solver), wall, setup)
-    return AttitudeFlight(int(steps), outcome(code, steps * ap.dt, detail), x, ATTITUDE_METRICS.compute(sums),
-                          times, call_times, solver)
+        result, wall = timed(lambda: kernel(b.params, b.state, ap, x, ref, log))
+        return finish(b, controller, result, x, ap.dt, wall, setup, AttitudeSums, ATTITUDE_METRICS)
 
 
 def _no_log() -> AttitudeLog:
@@ -244,11 +223,7 @@ def simulate_attitude(
         ref=r,
         dt=dt,
         controller_period=every * dt,
-        outcome=flight.outcome,
-        metrics=flight.metrics,
-        compute_time_s=flight.compute_time_s,
-        call_times_s=flight.call_times_s,
-        solver=flight.solver,
+        **flight.log_fields(),
     )
 
 
@@ -262,7 +237,7 @@ def simulate_attitude_batch(
     engine: str = "auto",
     envelope: Envelope | None = None,
     threads: int | None = None,
-) -> list[AttitudeFlight]:
+) -> list[Flight]:
     """The attitude study from each initial state of ``x0s`` (each (6,)), unlogged, on ``threads`` threads.
 
     ``make()`` builds a fresh controller for a run (controllers carry state).
@@ -279,7 +254,7 @@ def simulate_attitude_batch(
     ap = attitude_params(prm, saturation, dt, n, every, env)
     controllers = [first] + [make() for _ in states[1:]]
 
-    def one(i: int) -> AttitudeFlight:
+    def one(i: int) -> Flight:
         return _run(controllers[i], ap, states[i], np.zeros(9), engine, _no_log())
 
     workers = 1 if controllers[0].kernel() is None and engine != "compiled" else (threads or default_threads())
@@ -295,7 +270,6 @@ def paper_initial_state() -> np.ndarray:
 
 
 __all__ = [
-    "AttitudeFlight",
     "AttitudeLog",
     "AttitudeParams",
     "AttitudeRun",

@@ -251,13 +251,8 @@ def flight_of_spec(spec: RunSpec, engine: str = "auto") -> TrackRun:
         resolve_trajectory(spec.trajectory),
         spec.duration,
         spec.dt,
-        rate_reference=spec.rate_reference,
         engine=engine,
-        disturbances=spec.disturbances,
-        envelope=spec.envelope,
-        seed=spec.seed,
-        transient_s=spec.transient_s,
-        event=spec.event,
+        **spec.track_options(),
     )
 
 

@@ -77,10 +77,10 @@ from quadctl.errors import ConfigError
 from quadctl.metrics.flight import DEFAULT_TRANSIENT_S, FLIGHT_METRICS, FlightSums, add_sample, add_step
 from quadctl.metrics.flight import metric_windows
 from quadctl.metrics.flight import zero_sample_sums, zero_step_sums
-from quadctl.outcome import CONTROLLER, OK, Outcome, outcome
+from quadctl.outcome import CONTROLLER, OK
 from quadctl.outer_loop import OuterLoop, outer_step
 from quadctl.params import ModelParams, Saturation
-from quadctl.sim.common import RunLog, bind, check_timing, controller_steps, loop_for, timed, unconverged
+from quadctl.sim.common import Flight, RunLog, bind, check_timing, controller_steps, finish, loop_for, timed
 from quadctl.sim.flight_params import (
     LOG_COLUMNS,
     FlightParams,
@@ -91,7 +91,6 @@ from quadctl.sim.flight_params import (
     reference_signals,
     sample_wind,
 )
-from quadctl.sim.python_step import raise_caller_error
 from quadctl.actuators import motors_step
 from quadctl.sim.stages import (
     advance,
@@ -198,25 +197,6 @@ def loop_kernel(step: Any) -> Any:
     return loop_for(_bound_loop, step)
 
 
-@dataclass
-class Flight:
-    """The outcome of one :func:`fly` call: final state, metrics, how it ended, the controller's figures.
-
-    ``compute_time_s`` and ``call_times_s`` the wall time and simulated time
-    of each controller call (Python-called controllers only); ``solver`` the
-    controller's solver statistics (None if it solves nothing).
-    """
-
-    steps: int
-    outcome: Outcome
-    x: np.ndarray
-    sums: FlightSums
-    metrics: dict[str, float]
-    compute_time_s: np.ndarray
-    call_times_s: np.ndarray
-    solver: dict[str, Any] | None
-
-
 def fly(
     controller: AttitudeController,
     outer: OuterLoop,
@@ -245,17 +225,8 @@ def fly(
         kernel(b.params, b.state.copy(), outer.kernel_params, ostate.copy(), fp._replace(n_steps=0), signals, rng,
                x.copy(), no_log())
         setup = time.perf_counter() - setup_start
-        (steps, code, samples, step_sums), wall = timed(
-            lambda: kernel(b.params, b.state, outer.kernel_params, ostate, fp, signals, rng, x, log)
-        )
-        raise_caller_error(b.caller)
-        solver = controller.solver_stats()
-        detail = b.caller.detail() if (b.caller is not None and code == CONTROLLER) else ""
-        times = np.array(b.caller.times) if b.caller else np.zeros(0)
-        call_times = np.array(b.caller.call_times) if b.caller else np.zeros(0)
-    sums = FlightSums(samples, step_sums, fp.dt, int(steps), unconverged(solver), wall, setup)
-    return Flight(int(steps), outcome(code, steps * fp.dt, detail), x, sums, FLIGHT_METRICS.compute(sums),
-                  times, call_times, solver)
+        result, wall = timed(lambda: kernel(b.params, b.state, outer.kernel_params, ostate, fp, signals, rng, x, log))
+        return finish(b, controller, result, x, fp.dt, wall, setup, FlightSums, FLIGHT_METRICS)
 
 
 @dataclass(kw_only=True)
@@ -330,11 +301,7 @@ def simulate_track(
         att_ref=logged["att_ref"],
         dt=dt,
         controller_period=every * dt,
-        outcome=flight.outcome,
-        metrics=flight.metrics,
-        compute_time_s=flight.compute_time_s,
-        call_times_s=flight.call_times_s,
-        solver=flight.solver,
+        **flight.log_fields(),
     )
 
 

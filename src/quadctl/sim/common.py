@@ -25,8 +25,10 @@ import numpy as np
 from quadctl._compile import specialise
 from quadctl.controllers.base import AttitudeController
 from quadctl.errors import ConfigError
-from quadctl.outcome import Outcome
-from quadctl.sim.python_step import PythonCaller, calling, python_step
+from quadctl.metrics.table import MetricTable, json_metrics
+from quadctl.metrics.timing import compute_time_stats
+from quadctl.outcome import CONTROLLER, Outcome, outcome
+from quadctl.sim.python_step import PythonCaller, calling, python_step, raise_caller_error
 
 ENGINES: tuple[str, ...] = ("auto", "compiled", "python")
 
@@ -114,6 +116,48 @@ def timed(call: Callable[[], Any]) -> tuple[Any, float]:
     return out, time.perf_counter() - start
 
 
+@dataclass
+class Flight:
+    """One flight without its log: steps done, how it ended, the final state, its metrics by name, the
+    controller's figures (wall and simulated time of each call of a Python-called controller, its solver
+    statistics or None) and the accumulators the metrics came from."""
+
+    steps: int
+    outcome: Outcome
+    x: np.ndarray
+    metrics: dict[str, float]
+    compute_time_s: np.ndarray
+    call_times_s: np.ndarray
+    solver: dict[str, Any] | None
+    sums: Any
+
+    def log_fields(self) -> dict[str, Any]:
+        """The fields a :class:`RunLog` takes from its flight."""
+        return {"outcome": self.outcome, "metrics": self.metrics, "compute_time_s": self.compute_time_s,
+                "call_times_s": self.call_times_s, "solver": self.solver}
+
+
+def finish(b: Binding, controller: AttitudeController, result: tuple[Any, ...], x: np.ndarray, dt: float,
+           wall: float, setup: float, sums_type: type, table: MetricTable) -> Flight:
+    """The :class:`Flight` of a loop's ``result`` (steps, code, sample sums, step sums).
+
+    Re-raises what a Python controller raised; a controller failure takes
+    the controller's own reason; the accumulators ``sums_type(samples,
+    steps, dt, steps done, unconverged solves, wall, setup)`` give the
+    metrics of ``table``.
+    """
+    steps, code, samples, step_sums = result
+    raise_caller_error(b.caller)
+    solver = controller.solver_stats()
+    caller = b.caller
+    detail = caller.detail() if (caller is not None and code == CONTROLLER) else ""
+    times = np.array(caller.times) if caller else np.zeros(0)
+    call_times = np.array(caller.call_times) if caller else np.zeros(0)
+    sums = sums_type(samples, step_sums, dt, int(steps), unconverged(solver), wall, setup)
+    return Flight(int(steps), outcome(code, steps * dt, detail), x, table.compute(sums), times, call_times, solver,
+                  sums)
+
+
 @dataclass(kw_only=True)
 class RunLog:
     """What the log of every simulated run holds; arrays share the time axis ``t`` (s).
@@ -156,6 +200,19 @@ class RunLog:
         """Wall time of the run itself (s), without setup."""
         return self.metrics["sim_wall_time_s"]
 
+    def summary(self, table: MetricTable) -> dict[str, Any]:
+        """How the run ended, its metrics (names and units from ``table``), compute times, solver figures."""
+        o = self.outcome
+        return {
+            "status": o.status,
+            "cause": o.cause,
+            "reason": o.reason,
+            "metrics": json_metrics(self.metrics),
+            "units": table.units,
+            "compute_time_ms": compute_time_stats(self.compute_time_s, self.call_times_s),
+            "solver": self.solver,
+        }
+
 
 def unconverged(solver: dict[str, Any] | None) -> int:
     """The unconverged solves of a controller's solver statistics (0 without a solver)."""
@@ -166,7 +223,9 @@ __all__ = [
     "ENGINES",
     "MAX_STEPS",
     "Binding",
+    "Flight",
     "RunLog",
+    "finish",
     "bind",
     "check_timing",
     "controller_steps",

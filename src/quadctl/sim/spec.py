@@ -54,6 +54,11 @@ class RunSpec:
     transient_s: float = DEFAULT_TRANSIENT_S
     event: tuple[float, float] | None = None
 
+    def track_options(self) -> dict[str, Any]:
+        """The keyword options of :func:`quadctl.sim.closed_loop.simulate_track` this run is flown with."""
+        return {"rate_reference": self.rate_reference, "disturbances": self.disturbances, "envelope": self.envelope,
+                "seed": self.seed, "transient_s": self.transient_s, "event": self.event}
+
 
 #: The spec fields copied into every row.
 IDENTIFIERS: tuple[str, ...] = ("run_id", "campaign", "controller", "scenario", "sample", "seed")
