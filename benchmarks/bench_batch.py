@@ -1,53 +1,57 @@
-"""Benchmark of the batched engine (issue 5): vehicle-steps per second of simulate_batch.
+"""Benchmark of the batched engine: vehicle-steps per second of simulate_batch, against a minimal batch.
 
-For each inner controller with a compiled kernel (PID, LQR, FL, SMC) and two
-scenarios -- ``nominal`` and ``dryden+noise`` (Dryden turbulence on a 3 m/s
-mean wind, sampled beforehand for the runs of a chunk in parallel, and
-sensor noise on angles, rates and velocity drawn in the loop) -- it flies a batch of N runs of 20 s at
-dt = 1 ms on the ascent helix (20 000 steps each, one seed per run) and
-prints, as medians of several repetitions after one untimed batch of the same
-size (compiling or loading the loop, starting numba's threads):
+For each inner controller with a compiled kernel (PID, LQR, FL, SMC) it flies
+a batch of N runs of 20 s at dt = 1 ms on the ascent helix (20 000 steps
+each, one seed per run) and prints, as medians over ``--repeats``
+repetitions (after one untimed batch of the same size: loading the loop,
+starting the threads), interleaved with the reference:
 
-* ``batch``: the wall time of ``simulate_batch`` end to end (building the
-  controllers, sampling the winds, the compiled parallel call, the rows) and
+* ``batch``: the wall time of :func:`quadctl.sim.batch.simulate_batch` end to
+  end (building the controllers, sampling the winds, flying, the rows) and
   its vehicle-steps per second, N x 20 000 / wall;
-* ``kernel``: the compiled call alone (the sum of the rows' amortised
-  ``sim_wall_time_s``), in vehicle-steps per second;
-* ``single``: the single-run engine over the same runs, ``simulate_track``
-  (with its log, the same disturbances and seeds; the controller built once,
-  as the batch does) in a Python loop, measured in the same process, and the
-  batch's speed-up over it;
-* ``cpu/wall``: this process's CPU time over the wall time of the median
-  batch: about 2 when both cores worked for the batch, lower when something
-  else took a core (then the wall times say more about the machine than
-  about the engine);
-* ``steps/cpu-s``: vehicle-steps per second of this process's CPU time
-  (median batch), the engine's cost per core: less sensitive than the wall
-  time to a core taken away, still sensitive to a neighbour's load on the
-  shared caches and clock.
+* ``reference``: the same N nominal flights by the minimal loop of
+  benchmarks/reference_loop.py (the same closed loop and nothing else),
+  flown by a pool of as many threads as the batch uses (the loop releases
+  the GIL), one flight per call, as quadctl's batch flies its runs;
+* ``ratio``: the median over the repetitions of batch / reference of each
+  repetition's pair (nominal scenario only: the reference has no
+  disturbances), in wall time and in CPU time;
+* ``steps/cpu-s``: vehicle-steps per second of this process's CPU time, the
+  engine's cost per core, less sensitive to a neighbour taking a core;
+* ``cpu/wall``: how many cores the batch kept busy.
+
+A second scenario, ``dryden+noise`` (Dryden turbulence on a 3 m/s mean wind,
+sampled per run, and sensor noise on angles, rates and velocity drawn in the
+loop), shows what the disturbance stages cost.
 
 Run: python benchmarks/bench_batch.py [--runs 200] [--repeats 5] [--controllers pid,lqr] [--scenarios nominal]
-Target (issue 5): >= 5e6 vehicle-steps/s on 2 cores (100 runs of 20 s in <= 0.4 s).
+Targets: ratio <= 1.3 (issue 10); >= 5e6 vehicle-steps/s on 2 cores (issue 5).
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+from concurrent.futures import ThreadPoolExecutor
 import statistics
+import sys
 import time
+from pathlib import Path
 
-import numba
+import numpy as np
 
-from quadctl.campaign.spec import RunSpec
-from quadctl.controllers import make_controller
-from quadctl.disturbances import Disturbances, SensorNoise
-from quadctl.experiments.presets import load_study
-from quadctl.outer_loop import OuterLoop
-from quadctl.sim.batch import simulate_batch
-from quadctl.sim.closed_loop import simulate_track
-from quadctl.trajectories import resolve_trajectory
-from quadctl.wind import DrydenTurbulence
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from reference_loop import reference_flight  # noqa: E402
+
+from quadctl.controllers import make_controller  # noqa: E402
+from quadctl.disturbances import Disturbances, SensorNoise  # noqa: E402
+from quadctl.experiments.presets import load_study  # noqa: E402
+from quadctl.outer_loop import OuterLoop  # noqa: E402
+from quadctl.sim.batch import default_threads, simulate_batch  # noqa: E402
+from quadctl.sim.spec import RunSpec  # noqa: E402
+from quadctl.trajectories import resolve_trajectory  # noqa: E402
+from quadctl.wind import DrydenTurbulence  # noqa: E402
 
 DURATION = 20.0
 DT = 1e-3
@@ -75,60 +79,78 @@ def specs_for(controller: str, scenario: str, runs: int) -> list[RunSpec]:
     ]
 
 
-def single_runs(specs: list[RunSpec]) -> None:
-    """The specs flown one by one by simulate_track, with one controller and trajectory for all."""
-    first = specs[0]
-    controller = make_controller(first.controller, first.design, first.controller_config, first.saturation)
-    trajectory = resolve_trajectory(first.trajectory)
-    for spec in specs:
-        run = simulate_track(
-            controller, OuterLoop(spec.design, spec.outer_loop), spec.plant, spec.saturation, trajectory,
-            spec.duration, spec.dt, rate_reference=spec.rate_reference, disturbances=spec.disturbances,
-            envelope=spec.envelope, seed=spec.seed,
-        )
-        assert run.status == "ok", run.reason
+def reference_batch(controller: str, runs: int):  # noqa: ANN201
+    """A function flying ``runs`` nominal flights of the reference loop in parallel; its final states."""
+    study = load_study("corrected")
+    prm = study.vehicle.model_params(study.config.gyro)
+    sat = study.vehicle.saturation
+    c = make_controller(controller, prm, study.controller_config(controller), sat)
+    c.reset(DT)
+    k = c.kernel()
+    outer = OuterLoop(prm, study.outer_loop)
+    outer.reset(DT)
+    n = int(round(DURATION / DT))
+    vref = np.ascontiguousarray(resolve_trajectory("helix").velocity(np.arange(n + 1) * DT))
+    lower, upper = np.array(sat.lower), np.array(sat.upper)
+    flight = reference_flight(k.step)
+
+    def one(_: int) -> np.ndarray:
+        return flight(k.params, k.state.copy(), outer.kernel_params, prm, lower, upper, vref, DT, n, np.zeros(12))
+
+    def fly() -> list[np.ndarray]:
+        with ThreadPoolExecutor(max_workers=default_threads()) as pool:
+            return list(pool.map(one, range(runs)))
+
+    return fly
+
+
+def timed(call) -> tuple[float, float, object]:  # noqa: ANN001
+    """(wall s, CPU s of this process, result) of ``call()``."""
+    wall, cpu = time.perf_counter(), time.process_time()
+    out = call()
+    return time.perf_counter() - wall, time.process_time() - cpu, out
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--runs", type=int, default=200)
     ap.add_argument("--repeats", type=int, default=5)
-    ap.add_argument("--single-repeats", type=int, default=2, help="repetitions of the single-run loop")
     ap.add_argument("--controllers", default="pid,lqr,fl,smc", help="comma-separated inner controllers")
     ap.add_argument("--scenarios", default=",".join(SCENARIOS), help="comma-separated scenarios")
     args = ap.parse_args()
     steps = int(round(DURATION / DT))
-    print(f"{args.runs} runs x {DURATION:g} s at dt = {DT:g} s ({steps} steps each); "
-          f"{numba.get_num_threads()} numba threads; load average {os.getloadavg()[0]:.2f}")
-    print(f"{'inner':<6}{'scenario':<14}{'batch s':>9}{'min s':>8}{'steps/s':>10}{'kernel steps/s':>16}"
-          f"{'single steps/s':>16}{'speed-up':>10}{'cpu/wall':>10}{'steps/cpu-s':>13}")
+    total = args.runs * steps
+    print(f"{args.runs} runs x {DURATION:g} s at dt = {DT:g} s ({steps} steps each); {default_threads()} threads; "
+          f"medians of {args.repeats}; load average {os.getloadavg()[0]:.2f}")
+    print(f"{'inner':<6}{'scenario':<14}{'batch s':>9}{'steps/s':>10}{'steps/cpu-s':>13}{'cpu/wall':>10}"
+          f"{'reference s':>13}{'ratio wall':>12}{'ratio cpu':>11}")
     for controller in args.controllers.split(","):
         for scenario in args.scenarios.split(","):
             specs = specs_for(controller, scenario, args.runs)
-            rows = simulate_batch(specs)  # warm up: compile or load the loop, start numba's threads
-            walls, kernels, cpus = [], [], []
-            for _ in range(args.repeats):
-                start, cpu = time.perf_counter(), time.process_time()
-                rows = simulate_batch(specs)
-                walls.append(time.perf_counter() - start)
-                cpus.append(time.process_time() - cpu)
-                kernels.append(sum(r["sim_wall_time_s"] for r in rows))
+            rows = simulate_batch(specs)  # warm up: load the loop, start the threads
             assert all(r["status"] == "ok" for r in rows), [r["reason"] for r in rows if r["status"] != "ok"]
-            singles = []
-            for _ in range(args.single_repeats):
-                single_runs(specs[:1])  # compile the single-run loop
-                start = time.perf_counter()
-                single_runs(specs)
-                singles.append(time.perf_counter() - start)
-            total = args.runs * steps
-            wall, kernel = statistics.median(walls), statistics.median(kernels)
-            single = statistics.median(singles)
-            print(f"{controller:<6}{scenario:<14}{wall:>9.3f}{min(walls):>8.3f}{total / wall:>10.2e}"
-                  f"{total / kernel:>16.2e}{total / single:>16.2e}{single / wall:>10.1f}"
-                  f"{statistics.median(c / w for c, w in zip(cpus, walls)):>10.2f}"
-                  f"{total / statistics.median(cpus):>13.2e}")
+            ref = reference_batch(controller, args.runs) if scenario == "nominal" else None
+            if ref is not None:
+                final = ref()
+                rows = simulate_batch(specs, final_state=True)
+                assert np.array_equal(final[0], rows[0]["final_state"]), "the reference flies another flight"
+            batches, refs = [], []
+            for _ in range(args.repeats):
+                batches.append(timed(lambda: simulate_batch(specs))[:2])
+                if ref is not None:
+                    refs.append(timed(ref)[:2])
+            wall = statistics.median(b[0] for b in batches)
+            cpu = statistics.median(b[1] for b in batches)
+            line = (f"{controller:<6}{scenario:<14}{wall:>9.3f}{total / wall:>10.2e}{total / cpu:>13.2e}"
+                    f"{statistics.median(b[1] / b[0] for b in batches):>10.2f}")
+            if refs:
+                r_wall = statistics.median(r[0] for r in refs)
+                ratio_wall = statistics.median(b[0] / r[0] for b, r in zip(batches, refs))
+                ratio_cpu = statistics.median(b[1] / r[1] for b, r in zip(batches, refs))
+                line += f"{r_wall:>13.3f}{ratio_wall:>12.3f}{ratio_cpu:>11.3f}"
+            print(line)
     print(f"load average after: {os.getloadavg()[0]:.2f}")
-    print("target: >= 5e6 vehicle-steps/s (batch, end to end)")
+    print("targets: ratio <= 1.3; >= 5e6 vehicle-steps/s (batch, end to end, 2 cores)")
 
 
 if __name__ == "__main__":

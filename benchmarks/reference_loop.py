@@ -5,7 +5,8 @@ nominal plant -- the outer loop (eqs. 56-61), the attitude controller's step
 at every simulation step, saturation, RK4 of the 12-state model with the
 input and eq. (19)'s rotor-speed term held over the step -- and nothing else:
 no log, no metrics, no checks, no disturbance machinery, every array a
-local. It calls the very physics functions quadctl flies (the outer loop's
+local; it releases the GIL, so a batch of them flies in threads as
+quadctl's batch does. It calls the very physics functions quadctl flies (the outer loop's
 step, the controller's step, the held-input derivatives), so both fly the
 same equations and must end in the same state (checked by the benchmarks);
 what the ratio of their times measures is the cost of quadctl's loop around
@@ -15,7 +16,7 @@ the physics.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from quadctl.integrate import rk4_step_inplace
 from quadctl.model import derivatives_held, hold
@@ -38,7 +39,7 @@ _FLIGHTS: dict = {}
 
 
 def _compile_flight(step):  # noqa: ANN001, ANN202
-    @njit(error_model="numpy")
+    @njit(error_model="numpy", nogil=True)
     def fly(cparams, cstate, oparams, prm, lower, upper, vref, dt, n_steps, x):  # noqa: ANN001, ANN202
         ostate = np.zeros(6)
         o = np.zeros(4)
@@ -59,13 +60,6 @@ def _compile_flight(step):  # noqa: ANN001, ANN202
             rk4_step_inplace(derivatives_held, x, hold(u, prm, 0.0, 0.0, 0.0), prm, dt, work)
         return x
 
-    @njit(parallel=True, error_model="numpy")
-    def batch(cparams, cstates, oparams, prm, lower, upper, vref, dt, n_steps, xs):  # noqa: ANN001, ANN202
-        for i in prange(xs.shape[0]):
-            fly(cparams, cstates[i], oparams, prm, lower, upper, vref, dt, n_steps, xs[i])
-        return xs
-
-    fly.batch = batch
     return fly
 
 

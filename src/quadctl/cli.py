@@ -18,7 +18,6 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from quadctl import __version__
 from quadctl.errors import QuadctlError, SimulationDiverged
 
 EXIT_BAD_INPUT = 2
@@ -322,7 +321,7 @@ def cmd_sweep_summary(args: argparse.Namespace) -> int:
 
 def _flight_options(p: argparse.ArgumentParser, duration_help: str, files: str) -> None:
     """The options of the commands that fly one run: preset, horizon, step, config, output, JSON."""
-    from quadctl.experiments.presets import DEFAULT_PRESET, PRESETS
+    from quadctl.experiments import DEFAULT_PRESET, PRESETS
 
     p.add_argument("--preset", default=DEFAULT_PRESET, choices=PRESETS)
     p.add_argument("--duration", type=_seconds, default=None, help=duration_help)
@@ -330,6 +329,16 @@ def _flight_options(p: argparse.ArgumentParser, duration_help: str, files: str) 
     p.add_argument("--config", default=None, help="TOML file applied on top of the preset")
     p.add_argument("--out", default=None, help=f"folder for {files} (default: no files)")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+
+
+class _Version(argparse.Action):
+    """--version, reading the version only when asked (importing the package metadata costs 60 ms)."""
+
+    def __call__(self, parser: argparse.ArgumentParser, *args: Any, **kwargs: Any) -> None:
+        import quadctl
+
+        print(f"quadctl {quadctl.__version__}")
+        parser.exit()
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -340,7 +349,7 @@ def build_parser() -> argparse.ArgumentParser:
         prog="quadctl",
         description="Quadrotor simulation and attitude-controller comparison (Rinaldi et al., 2023).",
     )
-    ap.add_argument("--version", action="version", version=f"quadctl {__version__}")
+    ap.add_argument("--version", action=_Version, nargs=0, help="show the version and exit")
     sub = ap.add_subparsers(dest="command", metavar="COMMAND")
 
     p = sub.add_parser("vehicle", help="show and validate a vehicle's parameters")

@@ -13,12 +13,10 @@ exactly (CasADi). They differ in two ways, pinned by the tests and explained in
 
 from __future__ import annotations
 
-import casadi as ca
 import numpy as np
 
 from quadctl.model import IP, IPHI, IQ, IR, ITHETA, IXD, IYD, IZD, hover_input, hover_state
 from quadctl.params import ModelParams
-from quadctl.symbolic import attitude_derivatives_expr, derivatives_expr
 
 
 def hover_linearisation_printed(prm: ModelParams) -> tuple[np.ndarray, np.ndarray]:
@@ -70,6 +68,10 @@ def jacobian(
         x0 = hover_state()[6:] if attitude else hover_state()
     if u0 is None:
         u0 = np.zeros(3) if attitude else hover_input(prm)
+    import casadi as ca  # CasADi only where a Jacobian is taken (the LQR's design model needs none)
+
+    from quadctl.symbolic import attitude_derivatives_expr, derivatives_expr
+
     x = ca.SX.sym("x", n)
     u = ca.SX.sym("u", m)
     f = attitude_derivatives_expr(x, u, prm) if attitude else derivatives_expr(x, u, prm)

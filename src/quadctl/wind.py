@@ -32,7 +32,6 @@ from dataclasses import dataclass
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
-from scipy.special import gammainc
 
 from quadctl._compile import kernel
 from quadctl.config import from_dict, param, validated
@@ -256,6 +255,8 @@ def _chain_coefficients(T: float, dt: float, m: int, g1: float, g2: float) -> li
     theta = dt / T
     p = math.exp(-theta)
     # Q_d = a [[I_0, I_1], [I_1, I_2]],  I_j = int_0^theta s^j e^{-2s} ds = j!/2^(j+1) P(j+1, 2 theta).
+    from scipy.special import gammainc  # scipy.special costs 0.1 s to import: only where turbulence is set up
+
     i0, i1, i2 = (math.factorial(j) / 2.0 ** (j + 1) * gammainc(j + 1, 2.0 * theta) for j in range(3))
     cd = np.zeros((2, 2))
     cd[:m, :m] = np.linalg.cholesky(a * np.array([[i0, i1], [i1, i2]])[:m, :m])

@@ -86,7 +86,6 @@ from pathlib import Path
 from typing import Any, Protocol
 
 import numpy as np
-from scipy.special import ndtr
 
 from quadctl.sim.spec import OUTCOME_COLUMNS, RESULT_COLUMNS
 from quadctl.config import from_dict, param, to_dict, validate_value
@@ -317,6 +316,11 @@ class LogNormal:
 MIN_TRUNCATED_MASS = 1e-9
 
 
+def _normal_cdf(z: float) -> float:
+    """The standard normal CDF, from the complementary error function (accurate in both tails)."""
+    return 0.5 * math.erfc(-z / math.sqrt(2.0))
+
+
 @dataclass(frozen=True)
 class TruncNormal:
     """``dist = "truncnormal"``: the normal(mean, sigma) restricted to [low, high], by inverse CDF."""
@@ -330,7 +334,7 @@ class TruncNormal:
         """low < high, and the interval holds a usable share of the normal's probability."""
         _check_interval(self.low, self.high, where)
         a, b = (self.low - self.mean) / self.sigma, (self.high - self.mean) / self.sigma
-        mass = float(ndtr(b) - ndtr(a)) if a < 0 else float(ndtr(-a) - ndtr(-b))
+        mass = _normal_cdf(b) - _normal_cdf(a) if a < 0 else _normal_cdf(-a) - _normal_cdf(-b)
         if mass < MIN_TRUNCATED_MASS:
             raise ConfigError(
                 f"{where}: [low, high] = [{self.low:g}, {self.high:g}] holds a probability of only "

@@ -28,7 +28,6 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
-import scipy.linalg
 
 from quadctl._compile import kernel
 from quadctl.config import param, validated
@@ -120,6 +119,8 @@ def lqr_gain(prm: ModelParams, config: LQRConfig) -> np.ndarray:
             "or set lqr.undetectable = 'accept' to use the solver's gain anyway"
         )
     r = np.diag(np.asarray(config.r, dtype=float))
+    import scipy.linalg  # 0.1-0.2 s to import: only where an LQR is designed
+
     p = scipy.linalg.solve_continuous_are(a, b, q, r)
     return np.linalg.solve(r, b.T @ p)
 

@@ -38,12 +38,11 @@ import numpy as np
 from quadctl.config import from_dict, param, validated
 from quadctl.disturbances import Envelope
 from quadctl.errors import ConfigError
+from quadctl.experiments import DEFAULT_PRESET, PRESETS
 from quadctl.outer_loop import OuterLoopConfig
 from quadctl.params import GYRO_READINGS, Vehicle, resolve_vehicle
 
-PRESETS: tuple[str, ...] = ("printed", "corrected")
 TABLES: tuple[str, ...] = ("study", "controllers", "track", "outer_loop", "envelope")
-DEFAULT_PRESET = "corrected"
 
 
 def check_horizon(table: str, duration: float, dt: float) -> None:
