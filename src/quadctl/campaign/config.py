@@ -469,22 +469,37 @@ def _scenario(raw: Any, index: int, settings: CampaignSettings, nominal: ModelPa
     t = _table(raw, f"scenario[{index}]")
     name = t.get("name")
     where = f"scenario '{name}'" if isinstance(name, str) and _NAME.match(name) else f"scenario[{index}]"
+    return scenario_from_table(t, where, settings.dt, settings.duration, nominal, settings.samples)
+
+
+def scenario_from_table(
+    raw: dict[str, Any],
+    where: str,
+    dt: float,
+    duration: float,
+    nominal: ModelParams,
+    samples: int = 1,
+    timing: str = "campaign",
+) -> Scenario:
+    """One ``[[scenario]]`` table resolved: its disturbances and uncertain parameters, checked.
+
+    ``dt`` and ``duration`` (s) are the flights' step and length, named ``timing.dt`` and
+    ``timing.duration`` in messages (the campaign's, or an environment's); ``nominal`` the design
+    parameters relative uncertainties apply to; ``samples`` the default of ``samples``. Every
+    error is a :class:`ConfigError` whose message starts with ``where``.
+    """
+    t = _table(raw, where)
     scalars = {k: v for k, v in t.items() if k not in SCENARIO_TABLES}
-    s = from_table(
-        ScenarioSettings, {"samples": settings.samples, **scalars}, where, extra_keys=SCENARIO_TABLES
-    )
+    s = from_table(ScenarioSettings, {"samples": samples, **scalars}, where, extra_keys=SCENARIO_TABLES)
     _check_name(s.name, f"{where}.name")
-    steps = s.delay / settings.dt
+    steps = s.delay / dt
     if abs(steps - round(steps)) > 1e-9 * max(steps, 1.0):
-        raise ConfigError(
-            f"{where}.delay = {s.delay:g} s is not a whole number of steps of campaign.dt = {settings.dt:g} s"
-        )
+        raise ConfigError(f"{where}.delay = {s.delay:g} s is not a whole number of steps of {timing}.dt = {dt:g} s")
     wind = wind_from_dict(t["wind"], where=f"{where}.wind") if "wind" in t else None
     payload = from_dict(Payload, _table(t.get("payload", {}), f"{where}.payload"), where=f"{where}.payload")
-    if payload.mass != 0.0 and payload.time >= settings.duration:
+    if payload.mass != 0.0 and payload.time >= duration:
         raise ConfigError(
-            f"{where}.payload.time = {payload.time:g} s is not within "
-            f"campaign.duration = {settings.duration:g} s"
+            f"{where}.payload.time = {payload.time:g} s is not within {timing}.duration = {duration:g} s"
         )
     noise = from_dict(
         SensorNoise, _table(t.get("sensor_noise", {}), f"{where}.sensor_noise"), f"{where}.sensor_noise"
@@ -746,6 +761,7 @@ __all__ = [
     "allowed_range",
     "campaign_from_dict",
     "from_table",
+    "scenario_from_table",
     "in_range",
     "load_campaign",
 ]
