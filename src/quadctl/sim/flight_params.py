@@ -110,7 +110,8 @@ def _first_step_at(time: float, dt: float, n_steps: int) -> int:
     return int(k)
 
 
-def _hover(design: ModelParams, saturation: Saturation) -> Vec4:
+def hover_command(design: ModelParams, saturation: Saturation) -> Vec4:
+    """The design model's hover command (m g, 0, 0, 0) in N, N, N, N m, saturated."""
     lower, upper = saturation.arrays()
     return as_floats(np.clip([design.mass * design.gravity, 0.0, 0.0, 0.0], lower, upper))  # type: ignore[return-value]
 
@@ -148,7 +149,7 @@ def flight_params(
         plant_payload=plant._replace(mass=float(heavier)),
         payload_step=_first_step_at(d.payload.time, dt, n_steps) if d.payload.mass != 0.0 else int(n_steps) + 1,
         design=ModelParams(*as_floats(design)),
-        hover=_hover(design, saturation),
+        hover=hover_command(design, saturation),
         noise=NoiseParams(bool(noise.active), float(noise.angles), float(noise.rates), float(noise.velocity)),
         delay_steps=d.delay_steps(dt),
         motors=motor_params(d.motors, dt),
@@ -199,6 +200,7 @@ __all__ = [
     "Signals",
     "checked_wind",
     "flight_params",
+    "hover_command",
     "new_log",
     "no_log",
     "reference_signals",
