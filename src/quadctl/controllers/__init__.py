@@ -1,7 +1,8 @@
 """Attitude controllers (the inner loop), registered by name.
 
 Built-ins: ``pid`` (eq. 27), ``lqr`` (eqs. 28-31), ``fl`` (eqs. 36-38),
-``smc`` (eqs. 43-47), ``mpc`` (eq. 52), each imported when first used. See
+``smc`` (eqs. 43-47), ``mpc`` (eq. 52), and ``policy`` (a learned policy flown as an
+attitude controller, :mod:`quadctl.controllers.policy`), each imported when first used. See
 :mod:`quadctl.controllers.base` for the interface a new controller implements
 and :mod:`quadctl.controllers.registry` for registering it.
 """

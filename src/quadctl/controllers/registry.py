@@ -1,4 +1,4 @@
-"""The attitude controllers by name: the paper's five, and any a user registers.
+"""The attitude controllers by name: the paper's five, a policy's wrapper, and any a user registers.
 
 :func:`register` makes a controller class available by name to every command
 and campaign. The built-ins are registered when first asked for (so that
@@ -27,6 +27,7 @@ BUILTIN_CONTROLLERS: dict[str, str] = {
     "fl": "quadctl.controllers.fl",
     "smc": "quadctl.controllers.smc",
     "mpc": "quadctl.controllers.mpc",
+    "policy": "quadctl.controllers.policy",
 }
 
 
