@@ -1,0 +1,144 @@
+"""The attitude task of Section 3.1 as an environment's options: its config, resolved once at make.
+
+Options are the fields of :class:`AttitudeEnvConfig` (keyword arguments of
+``gymnasium.make("quadctl/Attitude-v0", ...)``, each checked with its unit and range)
+and ``scenario`` / ``campaign`` / ``envelope`` (:mod:`quadctl.envs.task`). The plant is
+the attitude subsystem, eqs. (12)-(17): it has no translational state, so the scenarios
+that act only through it are refused with their reason (wind acts through the
+translational drag; a payload changes the mass, which enters the attitude subsystem only
+through U1 = m g): fly them in ``quadctl/Tracking-v0``. Sensor noise (on the
+observation: the policy's measurement), control delay, rotors and parameter uncertainty
+apply.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from quadctl.actuators import motor_params
+from quadctl.campaign.config import Scenario
+from quadctl.config import from_dict, param, validated
+from quadctl.disturbances import Envelope
+from quadctl.envs.attitude_plant import PlantParams
+from quadctl.envs.task import StudyVehicle, envelope_from, resolve_scenario, whole_multiple
+from quadctl.errors import ConfigError
+from quadctl.experiments.presets import DEFAULT_PRESET, PRESETS
+from quadctl.records import as_floats
+from quadctl.sim.flight_params import hover_command
+
+
+@dataclass(frozen=True)
+@validated("attitude_env")
+class AttitudeEnvConfig:
+    """The options of ``quadctl/Attitude-v0``: timing, vehicle, initial states, reference, reward weights."""
+
+    dt: float = param(1e-3, "s", "RK4 step of the plant (quadctl attitude's default step)", gt=0.0)
+    control_period: float = param(
+        1e-2, "s", "time between two actions, a whole multiple of dt (the plant's substeps)", gt=0.0
+    )
+    duration: float = param(
+        10.0, "s", "episode horizon (truncated after it), a whole multiple of control_period", gt=0.0
+    )
+    preset: str = param(DEFAULT_PRESET, "-", "study preset: vehicle, gyro reading, controller gains", choices=PRESETS)
+    vehicle: str = param("", "-", "built-in vehicle name or vehicle TOML file; '' keeps the preset's")
+    initial_angles_deg: tuple[float, ...] = param(
+        (20.0, 20.0, 20.0), "deg", "initial roll, pitch, yaw drawn uniformly in [-a, a] (Section 3.1: a corner)",
+        length=3, min=0.0,
+    )
+    initial_rates: tuple[float, ...] = param(
+        (10.0, 10.0, 10.0), "rad/s", "initial p, q, r drawn uniformly in [-w, w] (Section 3.1: a corner)",
+        length=3, min=0.0,
+    )
+    reference_deg: tuple[float, ...] = param(
+        (0.0, 0.0, 0.0), "deg", "attitude reference (roll, pitch, yaw); Section 3.1 regulates to zero", length=3
+    )
+    angle_weight: float = param(1.0, "1/(rad^2 s)", "w_x of the reward (quadctl.envs.reward)", min=0.0)
+    input_weight: float = param(1e-4, "1/(N^2 s)", "w_u of the reward (U4: 1/(N^2 m^2 s))", min=0.0)
+    failure_penalty: float = param(10.0, "-", "reward lost once when an episode ends in failure", min=0.0)
+
+    def check(self) -> None:
+        """The period is a whole number of steps, the horizon a whole number of periods."""
+        whole_multiple(self.control_period, self.dt, "attitude_env.control_period", "attitude_env.dt")
+        whole_multiple(self.duration, self.control_period, "attitude_env.duration", "attitude_env.control_period")
+
+
+#: Keyword arguments of the attitude environments besides the fields of :class:`AttitudeEnvConfig`.
+TASK_KEYWORDS: tuple[str, ...] = ("scenario", "campaign", "envelope")
+
+
+def _attitude_scenario(scenario: Scenario) -> Scenario:
+    d = scenario.disturbances
+    if d.wind is not None:
+        raise ConfigError(
+            f"scenario '{scenario.name}'.wind: wind acts through the translational drag, which the attitude "
+            "subsystem (eqs. 12-17) does not have; fly it in quadctl/Tracking-v0"
+        )
+    if d.payload.mass != 0.0:
+        raise ConfigError(
+            f"scenario '{scenario.name}'.payload: the attitude subsystem (eqs. 12-17) sees the mass only through "
+            "U1 = m g; fly a payload step in quadctl/Tracking-v0"
+        )
+    return scenario
+
+
+@dataclass(frozen=True)
+class AttitudeTask:
+    """An attitude environment's resolved options (checked once, at make)."""
+
+    config: AttitudeEnvConfig
+    vehicle: StudyVehicle
+    scenario: Scenario
+    envelope: Envelope
+    lower: np.ndarray
+    upper: np.ndarray
+    plant: PlantParams
+    periods: int
+
+    @classmethod
+    def build(
+        cls,
+        config: dict[str, Any] | AttitudeEnvConfig | None = None,
+        scenario: Any = None,
+        campaign: str | Path | None = None,
+        envelope: dict[str, Any] | Envelope | None = None,
+    ) -> AttitudeTask:
+        """Resolve and check every option; ConfigError naming the first bad one."""
+        cfg = config if isinstance(config, AttitudeEnvConfig) else from_dict(AttitudeEnvConfig, config, "attitude_env")
+        vehicle = StudyVehicle.of_preset(cfg.preset, cfg.vehicle)
+        design = vehicle.design
+        scen = _attitude_scenario(resolve_scenario(scenario, campaign, cfg.dt, cfg.duration, design))
+        env = envelope_from(envelope)
+        lower, upper = vehicle.finite_bounds(slice(1, 4))
+        d = scen.disturbances
+        plant = PlantParams(
+            dt=float(cfg.dt),
+            substeps=whole_multiple(cfg.control_period, cfg.dt, "attitude_env.control_period", "attitude_env.dt"),
+            max_tilt=math.radians(env.max_tilt_deg),
+            delay_steps=d.delay_steps(cfg.dt),
+            hover=hover_command(design, vehicle.study.vehicle.saturation),
+            design=type(design)(*as_floats(design)),
+            motors=motor_params(d.motors, cfg.dt),
+        )
+        periods = whole_multiple(cfg.duration, cfg.control_period, "attitude_env.duration", "attitude_env.control_period")
+        return cls(cfg, vehicle, scen, env, lower, upper, plant, periods)
+
+    @property
+    def steps(self) -> int:
+        """Plant steps of a whole episode."""
+        return self.periods * self.plant.substeps
+
+    def initial_bounds(self) -> np.ndarray:
+        """Half-widths (6,) of the uniform draw of the initial state (rad, rad/s)."""
+        return np.concatenate([np.radians(self.config.initial_angles_deg), self.config.initial_rates])
+
+    def reference(self) -> np.ndarray:
+        """The angle reference (3,) in rad."""
+        return np.radians(self.config.reference_deg)
+
+
+__all__ = ["TASK_KEYWORDS", "AttitudeEnvConfig", "AttitudeTask"]

@@ -1,0 +1,155 @@
+"""A fleet of N attitude vehicles and their episodes: what the single and the vectorised env share.
+
+:class:`AttitudeFleet` holds the arrays of :mod:`quadctl.envs.attitude_plant` for N
+vehicles of one :class:`~quadctl.envs.attitude_task.AttitudeTask`, starts an episode for
+any of them (:meth:`AttitudeFleet.begin`, seeded per episode: :mod:`quadctl.envs.task`),
+flies all of them over one control period in compiled code (:meth:`AttitudeFleet.fly`:
+disjoint ranges of vehicles on a pool of threads, the kernel releasing the GIL), and
+reports rewards, outcomes, observations and each finished episode's metrics.
+``quadctl/Attitude-v0`` is a fleet of one; the vectorised environment a fleet of N, so
+both fly the same code.
+"""
+
+from __future__ import annotations
+
+from concurrent.futures import ThreadPoolExecutor
+from typing import Any
+
+import numpy as np
+
+from quadctl.actuators import rotor_speed_commands
+from quadctl.envs.attitude_plant import FleetArrays, fly_period
+from quadctl.envs.attitude_task import AttitudeTask
+from quadctl.envs.reward import attitude_reward
+from quadctl.envs.task import draw_episode
+from quadctl.errors import ConfigError
+from quadctl.metrics.attitude import ANGLES, INPUTS
+from quadctl.outcome import OK, outcome
+from quadctl.saturation import inputs_from_action
+from quadctl.sim.attitude import attitude_failure
+
+#: Fewest vehicles worth handing to one thread (below it, a period is flown on the calling thread).
+MIN_VEHICLES_PER_THREAD = 32
+
+
+class AttitudeFleet:
+    """N vehicles of ``task``, flown on ``threads`` threads (module docstring)."""
+
+    def __init__(self, task: AttitudeTask, n: int, threads: int = 1) -> None:
+        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
+            raise ConfigError(f"num_envs must be an integer >= 1, got {n!r}")
+        self.task = task
+        self.n = int(n)
+        p = task.plant
+        self.arrays = FleetArrays(
+            x=np.zeros((self.n, 6)),
+            ref=np.zeros((self.n, 3)),
+            u=np.zeros((self.n, 3)),
+            plant=np.tile(np.array(p.design, dtype=float), (self.n, 1)),
+            step=np.zeros(self.n, dtype=np.int64),
+            code=np.zeros(self.n, dtype=np.int64),
+            delay_line=np.zeros((self.n, max(p.delay_steps, 1), 4)),
+            rotor_speed=np.zeros((self.n, 4)),
+            integrals=np.zeros((self.n, 6)),
+        )
+        #: Each episode's integrals so far (N, 6): summed period integrals (quadctl.envs.reward).
+        self.totals = np.zeros((self.n, 6))
+        #: Each vehicle's episode seed.
+        self.seeds = np.zeros(self.n, dtype=np.int64)
+        self._noise_rngs: list[np.random.Generator | None] = [None] * self.n
+        self._bounds = task.initial_bounds()
+        noise = task.scenario.disturbances.sensor_noise
+        self._noise = (float(noise.angles), float(noise.rates))
+        self._chunks = self._ranges(max(1, min(int(threads), self.n // MIN_VEHICLES_PER_THREAD)))
+        self._pool = ThreadPoolExecutor(max_workers=len(self._chunks)) if len(self._chunks) > 1 else None
+
+    def _ranges(self, threads: int) -> list[tuple[int, int]]:
+        edges = np.linspace(0, self.n, threads + 1).round().astype(int)
+        return [(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:])]
+
+    def begin(
+        self, i: int, rng: np.random.Generator, state: np.ndarray | None = None, reference: np.ndarray | None = None
+    ) -> None:
+        """Start a new episode for vehicle i: its initial state (``state``, else drawn from ``rng``), then
+        its episode draws (:func:`quadctl.envs.task.draw_episode`), from the same ``rng``."""
+        task = self.task
+        a = self.arrays
+        x0 = rng.uniform(-self._bounds, self._bounds) if state is None else np.asarray(state, dtype=float)
+        if attitude_failure(x0, task.plant.max_tilt) != OK:
+            raise ConfigError(f"initial attitude state {x0.tolist()} is outside the flight envelope or not finite")
+        episode = draw_episode(rng, task.scenario, task.vehicle.design)
+        a.x[i] = x0
+        a.ref[i] = task.reference() if reference is None else reference
+        a.plant[i] = episode.plant
+        a.step[i] = 0
+        a.code[i] = OK
+        a.delay_line[i] = task.plant.hover
+        hover = np.array(task.plant.hover)
+        motors = task.plant.motors
+        rotor_speed_commands(hover, task.plant.design, motors.w_min, motors.w_max, a.rotor_speed[i])
+        self.totals[i] = 0.0
+        self.seeds[i] = episode.seed
+        self._noise_rngs[i] = episode.noise_rng
+
+    def fly(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Fly one control period with ``actions`` (N, 3); (rewards, terminated, truncated), each (N,)."""
+        task = self.task
+        cfg = task.config
+        a = self.arrays
+        a.u[:] = inputs_from_action(actions, task.lower, task.upper)
+        if self._pool is None:
+            fly_period(0, self.n, task.plant, a)
+        else:
+            for f in [self._pool.submit(fly_period, lo, hi, task.plant, a) for lo, hi in self._chunks]:
+                f.result()
+        self.totals += a.integrals
+        terminated = a.code != OK
+        truncated = (a.step >= task.steps) & ~terminated
+        rewards = attitude_reward(a.integrals, cfg.angle_weight, cfg.input_weight, terminated, cfg.failure_penalty)
+        return rewards, terminated, truncated
+
+    def observe(self, rows: np.ndarray | None = None) -> np.ndarray:
+        """The observations (len(rows), 9) of vehicles ``rows`` (default all): measured state, angle reference.
+
+        With sensor noise the measured angles and rates carry white noise of the scenario's
+        standard deviations, drawn per observation from each episode's noise stream, each
+        group (angles, rates) only when its standard deviation is > 0.
+        """
+        a = self.arrays
+        rows = np.arange(self.n) if rows is None else np.asarray(rows)
+        obs = np.concatenate([a.x[rows], a.ref[rows]], axis=1)
+        if self._noise != (0.0, 0.0):
+            for row, j in zip(obs, rows):
+                rng = self._noise_rngs[j]
+                assert rng is not None
+                for first, sigma in zip((0, 3), self._noise):
+                    if sigma > 0.0:
+                        row[first:first + 3] += sigma * rng.standard_normal(3)
+        return obs
+
+    def episode_info(self, i: int) -> dict[str, Any]:
+        """Vehicle i's finished episode: its outcome, seed and L2 metrics (names and units of Table 3's)."""
+        a = self.arrays
+        dt = self.task.plant.dt
+        l2 = np.sqrt(self.totals[i])
+        info: dict[str, Any] = {
+            "L2_x": float(l2[:3].sum()),
+            "L2_u": float(l2[3:].sum()),
+            **{f"L2_x_{name}": float(v) for name, v in zip(ANGLES, l2[:3])},
+            **{f"L2_u_{name}": float(v) for name, v in zip(INPUTS, l2[3:])},
+            "t_end": float(a.step[i] * dt),
+        }
+        result = outcome(int(a.code[i]), a.step[i] * dt)
+        info["status"] = result.status
+        info["cause"] = result.cause
+        info["episode_seed"] = int(self.seeds[i])
+        return info
+
+    def close(self) -> None:
+        """Stop the fleet's threads."""
+        if self._pool is not None:
+            self._pool.shutdown()
+            self._pool = None
+
+
+__all__ = ["MIN_VEHICLES_PER_THREAD", "AttitudeFleet"]

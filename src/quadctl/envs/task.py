@@ -1,0 +1,164 @@
+"""What an environment flies: the vehicle, the timing of actions over plant steps, the scenario.
+
+Both environments act every ``control_period`` seconds and integrate the plant with RK4
+at the simulation step ``dt`` in between (``control_period / dt`` substeps, a whole
+number), for episodes of ``duration`` seconds (a whole number of control periods). The
+vehicle and the gyroscopic reading are those of a study preset
+(:mod:`quadctl.experiments.presets`, ``corrected`` by default, as ``quadctl attitude``).
+
+**Scenarios** are the campaigns' (:mod:`quadctl.campaign.config`): a ``[[scenario]]``
+table given as a dict (``{"sensor_noise": {"angles": 0.005}, "delay": 0.002}``; ``name``
+optional), a :class:`~quadctl.campaign.config.Scenario`, or the name of a scenario of a
+campaign file (``campaign="robustness.toml"``). Every key is read by the campaign's own
+reader, so an environment accepts exactly what a campaign does, with the same messages.
+
+**Seeding per episode.** Each episode draws, from the environment's generator
+(``reset(seed=...)``), its initial state and then an episode seed; the episode seed
+drives every other random draw, as a campaign run's seed does: the sensor noise and wind
+streams of :func:`quadctl.disturbances.run_streams` and the sampled plant parameters of
+:func:`quadctl.campaign.sampling.draw_parameters` (as sample 0 of the scenario). It is
+reported in ``info["episode_seed"]``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from quadctl.campaign.config import Scenario, load_campaign, scenario_from_table
+from quadctl.campaign.sampling import draw_parameters
+from quadctl.config import from_dict
+from quadctl.disturbances import Disturbances, Envelope, run_streams
+from quadctl.errors import ConfigError
+from quadctl.experiments.presets import Study, load_study
+from quadctl.params import ModelParams
+
+#: Relative tolerance of "a whole number of steps".
+MULTIPLE_TOLERANCE = 1e-9
+
+#: Upper end (exclusive) of the episode seeds drawn from an environment's generator.
+EPISODE_SEEDS = 2**63
+
+
+def whole_multiple(value: float, unit: float, what: str, of: str) -> int:
+    """value / unit when it is a whole number >= 1 (to :data:`MULTIPLE_TOLERANCE`); ConfigError otherwise."""
+    n = int(round(value / unit))
+    if n < 1 or abs(n * unit - value) > MULTIPLE_TOLERANCE * value:
+        raise ConfigError(f"{what} = {value:g} s is not a whole multiple of {of} = {unit:g} s")
+    return n
+
+
+def nominal_scenario() -> Scenario:
+    """The scenario without disturbances: the paper's plant."""
+    return Scenario(name="nominal", samples=1, disturbances=Disturbances(), uncertainty=())
+
+
+def resolve_scenario(
+    scenario: Any, campaign: str | Path | None, dt: float, duration: float, design: ModelParams
+) -> Scenario:
+    """The :class:`Scenario` an environment flies (see the module docstring); ConfigError if unknown."""
+    if scenario is None:
+        if campaign is not None:
+            raise ConfigError("campaign: give scenario = the name of one of its [[scenario]] tables")
+        return nominal_scenario()
+    if isinstance(scenario, Scenario):
+        return scenario
+    if isinstance(scenario, dict):
+        return scenario_from_table({"name": "scenario", **scenario}, "scenario", dt, duration, design, timing="env")
+    if isinstance(scenario, str):
+        if campaign is None:
+            raise ConfigError(
+                f"scenario {scenario!r} is unknown: give a [[scenario]] table as a dict, a Scenario, "
+                "or campaign=FILE naming the campaign file that defines it"
+            )
+        scenarios = {s.name: s for s in load_campaign(campaign).scenarios}
+        if scenario not in scenarios:
+            raise ConfigError(f"scenario {scenario!r} is unknown in {campaign}; allowed: {', '.join(scenarios)}")
+        return scenarios[scenario]
+    raise ConfigError(f"scenario: expected a [[scenario]] table (dict), a Scenario or a name, got {scenario!r}")
+
+
+@dataclass(frozen=True)
+class StudyVehicle:
+    """The study an environment takes its vehicle from, and the design model controllers are built on."""
+
+    study: Study
+    design: ModelParams  # type: ignore[valid-type]
+
+    @classmethod
+    def of_preset(cls, preset: str, vehicle: str) -> StudyVehicle:
+        """The preset's vehicle (or ``vehicle``, a built-in name or TOML file, if not '')."""
+        study = load_study(preset, overrides={"vehicle": vehicle or None})
+        return cls(study, study.vehicle.model_params(study.config.gyro))
+
+    def finite_bounds(self, inputs: slice) -> tuple[np.ndarray, np.ndarray]:
+        """The saturation bounds of the ``inputs`` (a slice of U1..U4), which actions are scaled to."""
+        lower, upper = (b[inputs] for b in self.study.vehicle.saturation.arrays())
+        if not (np.all(np.isfinite(lower)) and np.all(np.isfinite(upper))):
+            raise ConfigError(
+                f"vehicle {self.study.vehicle.name!r}: actions are scaled to the saturation bounds, "
+                "which must be finite"
+            )
+        return lower, upper
+
+
+def envelope_from(raw: dict[str, Any] | Envelope | None) -> Envelope:
+    """The flight envelope (:class:`~quadctl.disturbances.Envelope`) of a dict of its fields, or the default."""
+    if isinstance(raw, Envelope):
+        return raw
+    return from_dict(Envelope, raw or {}, where="envelope")
+
+
+@dataclass(frozen=True)
+class Episode:
+    """What one episode draws (module docstring): its seed, plant parameters and sensor-noise generator."""
+
+    seed: int
+    plant: ModelParams  # type: ignore[valid-type]
+    noise_rng: np.random.Generator
+    wind_rng: np.random.Generator
+
+
+def draw_episode(rng: np.random.Generator, scenario: Scenario, design: ModelParams) -> Episode:
+    """The random draws of one episode after its initial state, from the environment's generator ``rng``."""
+    seed = int(rng.integers(EPISODE_SEEDS))
+    plant = design._replace(**draw_parameters(seed, scenario, 0, design)) if scenario.uncertainty else design
+    wind_rng, noise_rng = run_streams(seed)
+    return Episode(seed, plant, noise_rng, wind_rng)
+
+
+def option_vector(options: dict[str, Any], key: str, size: int) -> np.ndarray | None:
+    """``options[key]`` as ``size`` finite floats, or None if absent; ConfigError naming the option."""
+    if key not in options or options[key] is None:
+        return None
+    v = np.asarray(options[key], dtype=float)
+    if v.shape != (size,) or not np.all(np.isfinite(v)):
+        raise ConfigError(f"reset option {key!r} must be {size} finite numbers, got {options[key]!r}")
+    return v
+
+
+def check_options(options: dict[str, Any] | None, allowed: tuple[str, ...]) -> dict[str, Any]:
+    """The reset options as a dict; ConfigError for an unknown one."""
+    options = dict(options or {})
+    unknown = sorted(set(options) - set(allowed))
+    if unknown:
+        raise ConfigError(f"unknown reset option {unknown[0]!r}; allowed: {', '.join(allowed)}")
+    return options
+
+
+__all__ = [
+    "EPISODE_SEEDS",
+    "MULTIPLE_TOLERANCE",
+    "Episode",
+    "StudyVehicle",
+    "check_options",
+    "draw_episode",
+    "envelope_from",
+    "nominal_scenario",
+    "option_vector",
+    "resolve_scenario",
+    "whole_multiple",
+]

@@ -1,0 +1,149 @@
+"""``quadctl/Tracking-v0``: the outer loop's job of Section 3.2 as a Gymnasium environment.
+
+Follow a velocity reference (the helices of eqs. 62-64, or a user trajectory) with the
+12-state model, eqs. (9)-(19), under a campaign scenario.
+
+* **Observation** (18,), float64: the measured state x (12,) (m, m/s, rad, rad/s; with
+  sensor noise the velocities, angles and rates carry it), then the velocity reference
+  v_ref(t) (3,) in m/s and the reference position p_ref(t) (3,) in m, Z down.
+* **Action** (4,), float64 in [-1, 1]: the outer loop's output or the inputs, each scaled
+  to its bounds (:mod:`quadctl.envs.tracking_task`), held for one control period.
+* **Step**: one control period of plant steps (:mod:`quadctl.envs.tracking_plant`).
+* **Reward**: :mod:`quadctl.envs.tracking_task`. **terminated** when the flight fails
+  (:mod:`quadctl.outcome`, including the envelope's distance limit); **truncated** at
+  ``duration``.
+* **info**: ``episode_seed`` at reset; at the end of an episode every flight metric of
+  :data:`quadctl.metrics.flight.FLIGHT_METRICS` (those of ``quadctl track`` and of a
+  campaign row) with ``status``, ``cause`` and ``episode_seed``.
+* **reset options**: ``state`` (12,), the initial state (default: hover at the
+  trajectory's start).
+* **Render modes**: ``"ansi"``.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from quadctl.envs.attitude import check_render_mode
+from quadctl.envs.task import check_options, draw_episode, option_vector
+from quadctl.envs.tracking_plant import period_kernel
+from quadctl.envs.tracking_task import TRACKING_KEYWORDS, TrackingTask
+from quadctl.errors import ConfigError
+from quadctl.metrics.flight import FLIGHT_METRICS, FlightSums, add_sample, zero_sample_sums, zero_step_sums
+from quadctl.outcome import OK, outcome
+from quadctl.saturation import inputs_from_action
+from quadctl.sim.flight_params import Signals, flight_params, sample_wind
+from quadctl.sim.stages import envelope_failure, loop_state, state_failure
+
+
+class TrackingEnv(gym.Env[np.ndarray, np.ndarray]):
+    """The tracking task of Section 3.2 for one vehicle (module docstring)."""
+
+    metadata: dict[str, Any] = {"render_modes": ["ansi"], "render_fps": 100}
+
+    def __init__(self, render_mode: str | None = None, **options: Any) -> None:
+        config = {k: v for k, v in options.items() if k not in TRACKING_KEYWORDS}
+        self.task = TrackingTask.build(config, *(options.get(k) for k in TRACKING_KEYWORDS))
+        self.render_mode = check_render_mode(render_mode)
+        self.metadata = {**self.metadata, "render_fps": 1.0 / self.task.config.control_period}
+        self.observation_space = spaces.Box(-np.inf, np.inf, shape=(18,), dtype=np.float64)
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(4,), dtype=np.float64)
+        kern = self.task.controller.kernel()
+        assert kern is not None  # TrackingTask refuses controllers without one
+        self._controller = kern
+        self._period = period_kernel(kern.step)
+        self._t_grid = np.arange(self.task.steps + 1) * self.task.config.dt
+        self._running = False
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        """Start an episode (option ``state``; module docstring)."""
+        super().reset(seed=seed)
+        task = self.task
+        opts = check_options(options, ("state",))
+        x = option_vector(opts, "state", 12)
+        if x is None:
+            x = np.zeros(12)
+            x[:3] = task.pref[0]
+        nominal = task.nominal
+        self._episode = draw_episode(self.np_random, task.scenario, task.vehicle.design)
+        self._fp = flight_params(
+            self._episode.plant, task.vehicle.design, task.vehicle.study.vehicle.saturation, nominal.dt,
+            nominal.n_steps, nominal.every, "zero", task.scenario.disturbances, task.envelope, nominal.windows,
+        )
+        self._signals = Signals(task.vref, task.pref, sample_wind(task.scenario.disturbances, self._t_grid,
+                                                                  self._episode.wind_rng))
+        self._samples = add_sample(zero_sample_sums(), 0.0, x, task.vref, task.pref, 0, nominal.windows)
+        if state_failure(x) != OK or envelope_failure(x, self._samples.d2_last, self._fp.envelope) != OK:
+            raise ConfigError(f"initial state {x.tolist()} is outside the flight envelope or not finite")
+        self._x = x.copy()
+        self._loop = loop_state(self._x, self._fp)
+        self._steps = zero_step_sums()
+        self._cstate = self._controller.state.copy()
+        self._k = 0
+        self._call_in = 0
+        self._code = OK
+        self._wall = 0.0
+        self._running = True
+        return self._observe(), {"episode_seed": self._episode.seed}
+
+    def _observe(self) -> np.ndarray:
+        """The measured state with the reference at the current step (module docstring)."""
+        x = self._x.copy()
+        noise = self.task.scenario.disturbances.sensor_noise
+        rng = self._episode.noise_rng
+        for first, sigma in ((3, noise.velocity), (6, noise.angles), (9, noise.rates)):
+            if sigma > 0.0:
+                x[first:first + 3] += sigma * rng.standard_normal(3)
+        return np.concatenate([x, self.task.vref[self._k], self.task.pref[self._k]])
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        """Fly one control period with ``action`` (4,)."""
+        if not self._running:
+            raise RuntimeError("the episode has ended (or not begun): call reset()")
+        task = self.task
+        cfg = task.config
+        command = inputs_from_action(np.asarray(action, dtype=float).reshape(4), task.action_lower, task.action_upper)
+        before = self._samples
+        start = time.perf_counter()
+        self._k, self._call_in, self._code, self._samples, self._steps = self._period(
+            self._controller.params, self._cstate, self._fp, self._signals, self._episode.noise_rng, self._x,
+            self._loop, self._k, self._call_in, command, cfg.action_mode == "inputs", task.substeps, self._samples,
+            self._steps,
+        )
+        self._wall += time.perf_counter() - start
+        terminated = self._code != OK
+        truncated = self._k >= task.steps and not terminated
+        cost = (cfg.velocity_weight * (self._samples.sv_flight - before.sv_flight)
+                + cfg.position_weight * (self._samples.sd2 - before.sd2)) * cfg.dt
+        reward = -cost - cfg.failure_penalty * terminated
+        self._running = not (terminated or truncated)
+        info = {} if self._running else self.episode_info()
+        return self._observe(), float(reward), bool(terminated), bool(truncated), info
+
+    def episode_info(self) -> dict[str, Any]:
+        """The episode's flight metrics (:data:`~quadctl.metrics.flight.FLIGHT_METRICS`), outcome and seed."""
+        dt = self.task.config.dt
+        sums = FlightSums(self._samples, self._steps, dt, int(self._k), 0, self._wall, 0.0)
+        result = outcome(int(self._code), self._k * dt)
+        return {**FLIGHT_METRICS.compute(sums), "status": result.status, "cause": result.cause,
+                "episode_seed": self._episode.seed}
+
+    def render(self) -> str | None:
+        """One line of text: time, position (m), velocity and its reference (m/s), or None."""
+        if self.render_mode is None:
+            return None
+        x, k = self._x, self._k
+        vref = self.task.vref[k]
+        return (f"t = {k * self.task.config.dt:7.3f} s  position [m] {x[0]:+8.3f} {x[1]:+8.3f} {x[2]:+8.3f}  "
+                f"velocity [m/s] {x[3]:+7.3f} {x[4]:+7.3f} {x[5]:+7.3f}  reference {vref[0]:+7.3f} "
+                f"{vref[1]:+7.3f} {vref[2]:+7.3f}")
+
+
+__all__ = ["TrackingEnv"]

@@ -1,0 +1,155 @@
+"""The tracking task of Section 3.2 as an environment's options: its config, resolved once at make.
+
+Options are the fields of :class:`TrackingEnvConfig` (keyword arguments of
+``gymnasium.make("quadctl/Tracking-v0", ...)``), ``trajectory`` (a built-in name, a CSV
+file or a :class:`~quadctl.trajectories.Trajectory`: the helices of eqs. (62)-(64) and
+user trajectories) and ``scenario`` / ``campaign`` / ``envelope``
+(:mod:`quadctl.envs.task`): every scenario of a campaign applies (wind and Dryden
+turbulence, payload, parameter uncertainty, sensor noise, control delay, rotors).
+
+**Action modes.** ``"attitude"`` (default): the action is the outer loop's output,
+(U1, phi_ref, theta_ref, psi_ref), U1 scaled to its saturation bounds and each angle to
+[-``max_reference_deg``, ``max_reference_deg``]; the ``controller`` (one of the paper's
+attitude controllers with a compiled step: pid, lqr, fl, smc; Section 3.2 flies smc)
+tracks that attitude inside the period at its own rate. ``"inputs"``: the action is
+(U1, U2, U3, U4), each scaled to its saturation bounds, the policy being the whole
+controller.
+
+**Reward** per control period: -(w_v sum |v_ref - v|^2 + w_p sum |p - p_ref|^2) dt over
+the period's samples, the flight metrics' accumulators of the velocity error (m/s) and
+the distance to the reference position (m) (:data:`quadctl.metrics.flight.FLIGHT_METRICS`:
+``velocity_rms_flight`` and ``position_error_rms`` are their root means), minus
+``failure_penalty`` once when the flight fails.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from quadctl.campaign.config import Scenario
+from quadctl.config import from_dict, param, validated
+from quadctl.controllers import make_controller
+from quadctl.controllers.base import AttitudeController
+from quadctl.disturbances import Envelope
+from quadctl.envs.task import StudyVehicle, envelope_from, resolve_scenario, whole_multiple
+from quadctl.errors import ConfigError
+from quadctl.experiments.presets import DEFAULT_PRESET, PRESETS
+from quadctl.metrics.flight import DEFAULT_TRANSIENT_S, metric_windows
+from quadctl.sim.common import controller_steps
+from quadctl.sim.flight_params import FlightParams, flight_params, reference_signals
+from quadctl.trajectories import Trajectory, resolve_trajectory
+
+#: The action modes of the tracking environment.
+ACTION_MODES: tuple[str, ...] = ("attitude", "inputs")
+
+
+@dataclass(frozen=True)
+@validated("tracking_env")
+class TrackingEnvConfig:
+    """The options of ``quadctl/Tracking-v0``: timing, vehicle, reference, action mode, reward weights."""
+
+    dt: float = param(1e-3, "s", "RK4 step of the plant (quadctl track's default step)", gt=0.0)
+    control_period: float = param(
+        1e-2, "s", "time between two actions, a whole multiple of dt (the plant's substeps)", gt=0.0
+    )
+    duration: float = param(
+        20.0, "s", "episode horizon (truncated after it), a whole multiple of control_period", gt=0.0
+    )
+    preset: str = param(DEFAULT_PRESET, "-", "study preset: vehicle, gyro reading, controller gains", choices=PRESETS)
+    vehicle: str = param("", "-", "built-in vehicle name or vehicle TOML file; '' keeps the preset's")
+    trajectory: str = param("helix", "-", "velocity reference: 'helix', 'complex-helix' or a CSV file")
+    action_mode: str = param("attitude", "-", "what the action is (module docstring)", choices=ACTION_MODES)
+    controller: str = param("smc", "-", "attitude controller of the attitude mode (compiled: pid, lqr, fl, smc)")
+    max_reference_deg: float = param(
+        45.0, "deg", "largest attitude reference an action in [-1, 1] gives (attitude mode)", gt=0.0, max=85.0
+    )
+    velocity_weight: float = param(1.0, "s/m^2", "w_v of the reward", min=0.0)
+    position_weight: float = param(0.1, "1/(m^2 s)", "w_p of the reward", min=0.0)
+    failure_penalty: float = param(10.0, "-", "reward lost once when an episode ends in failure", min=0.0)
+    transient_s: float = param(
+        DEFAULT_TRANSIENT_S, "s", "time after which the flight metrics judge velocity errors settled", min=0.0
+    )
+
+    def check(self) -> None:
+        """The period is a whole number of steps, the horizon a whole number of periods."""
+        whole_multiple(self.control_period, self.dt, "tracking_env.control_period", "tracking_env.dt")
+        whole_multiple(self.duration, self.control_period, "tracking_env.duration", "tracking_env.control_period")
+
+
+#: Keyword arguments of the tracking environment besides the fields of :class:`TrackingEnvConfig`.
+TRACKING_KEYWORDS: tuple[str, ...] = ("trajectory", "scenario", "campaign", "envelope")
+
+
+@dataclass(frozen=True)
+class TrackingTask:
+    """A tracking environment's resolved options (checked once, at make).
+
+    ``action_lower``, ``action_upper`` (4,) what the actions -1 and 1 scale to, in N and rad
+    (attitude mode) or N, N, N, N m (inputs mode); ``vref``, ``pref`` (n+1, 3) the
+    reference on the plant's grid; ``nominal`` the flight parameters of the design plant.
+    """
+
+    config: TrackingEnvConfig
+    vehicle: StudyVehicle
+    trajectory: Trajectory
+    scenario: Scenario
+    envelope: Envelope
+    controller: AttitudeController
+    substeps: int
+    periods: int
+    action_lower: np.ndarray
+    action_upper: np.ndarray
+    vref: np.ndarray
+    pref: np.ndarray
+    nominal: FlightParams
+
+    @classmethod
+    def build(
+        cls,
+        config: dict[str, Any] | TrackingEnvConfig | None = None,
+        trajectory: str | Path | Trajectory | None = None,
+        scenario: Any = None,
+        campaign: str | Path | None = None,
+        envelope: dict[str, Any] | Envelope | None = None,
+    ) -> TrackingTask:
+        """Resolve and check every option; ConfigError naming the first bad one."""
+        cfg = config if isinstance(config, TrackingEnvConfig) else from_dict(TrackingEnvConfig, config, "tracking_env")
+        vehicle = StudyVehicle.of_preset(cfg.preset, cfg.vehicle)
+        design = vehicle.design
+        saturation = vehicle.study.vehicle.saturation
+        traj = resolve_trajectory(cfg.trajectory if trajectory is None else trajectory)
+        scen = resolve_scenario(scenario, campaign, cfg.dt, cfg.duration, design)
+        env = envelope_from(envelope)
+        controller = make_controller(cfg.controller, design, vehicle.study.controller_config(cfg.controller), saturation)
+        every = controller_steps(controller, cfg.dt)
+        controller.reset(every * cfg.dt)
+        if controller.kernel() is None:
+            raise ConfigError(
+                f"tracking_env.controller: {cfg.controller!r} has no compiled step; the tracking environment flies "
+                "pid, lqr, fl, smc or another compiled controller"
+            )
+        substeps = whole_multiple(cfg.control_period, cfg.dt, "tracking_env.control_period", "tracking_env.dt")
+        periods = whole_multiple(cfg.duration, cfg.control_period, "tracking_env.duration", "tracking_env.control_period")
+        n = periods * substeps
+        fp = flight_params(design, design, saturation, cfg.dt, n, every, "zero", scen.disturbances, env,
+                           metric_windows(cfg.transient_s))
+        lower, upper = vehicle.finite_bounds(slice(0, 4))
+        if cfg.action_mode == "attitude":
+            angle = math.radians(cfg.max_reference_deg)
+            lower = np.array([lower[0], -angle, -angle, -angle])
+            upper = np.array([upper[0], angle, angle, angle])
+        vref, pref = reference_signals(traj, np.arange(n + 1) * cfg.dt)
+        return cls(cfg, vehicle, traj, scen, env, controller, substeps, periods, lower, upper, vref, pref, fp)
+
+    @property
+    def steps(self) -> int:
+        """Plant steps of a whole episode."""
+        return self.periods * self.substeps
+
+
+__all__ = ["ACTION_MODES", "TRACKING_KEYWORDS", "TrackingEnvConfig", "TrackingTask"]
