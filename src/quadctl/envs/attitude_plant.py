@@ -7,17 +7,18 @@ does after a controller call, with the scenario's stages of the closed loop
 
     command (U1 = m g, U2, U3, U4) held -> [delay] -> [rotors] -> RK4 of eqs. (12)-(17) -> checks
 
-* the command: U1 the design model's hover thrust m g (saturated), U2-U4 the period's
-  action as saturated inputs (N, N, N m), held over the period (zero-order hold);
+* the command: U1 = m g (the plant's; with rotors the design model's hover thrust, which
+  the allocation knows), U2-U4 the period's action as saturated inputs (N, N, N m), held
+  over the period (zero-order hold);
 * control delay: :func:`quadctl.sim.stages.delay` (the plant receives the command of
   step k - D, the hover command for k < D);
 * rotors: :func:`quadctl.actuators.motors_step` (allocation with the design model, lag,
   speed limits, loss of effectiveness, realisation with the plant's coefficients);
 * plant: eq. (19)'s rotor-speed term from the input held over the step, then one RK4
   step of eqs. (12)-(17) (:func:`quadctl.model.attitude_derivatives_held`) for the
-  vehicle's own parameters. With ideal rotors the held input is
-  :func:`quadctl.model.attitude_hold` of (U2, U3, U4), U1 = m g of the plant: the
-  attitude study's plant to the last bit;
+  vehicle's own parameters. With ideal rotors the held input is that of
+  :func:`quadctl.model.attitude_hold`, U1 = m g of the plant: the attitude study's plant
+  to the last bit;
 * checks of the new sample: :func:`quadctl.sim.attitude.attitude_failure`
   (:mod:`quadctl.outcome`: non-finite, Euler singularity, tilt beyond the envelope);
   a failed vehicle stops where it failed, with its outcome code;
@@ -42,7 +43,7 @@ from numba.np.unsafe.ndarray import to_fixed_tuple
 from quadctl._compile import kernel
 from quadctl.actuators import MotorParams, motors_step
 from quadctl.integrate import rk4_step_inplace
-from quadctl.model import attitude_derivatives_held, attitude_hold, hold
+from quadctl.model import attitude_derivatives_held, hold
 from quadctl.outcome import NON_FINITE, OK, SINGULARITY
 from quadctl.params import ModelParams
 from quadctl.records import Vec4
@@ -98,35 +99,43 @@ def _error_squared(x, ref, axis):  # noqa: ANN001, ANN202
 
 @register_jitable
 def fly_vehicle(i, pp, fa, work, u_cmd, u_del, u_plant, w_cmd):  # noqa: ANN001, ANN201
-    """Fly vehicle i over one period (module docstring); ``work``, ``u_*``, ``w_cmd`` are scratch."""
+    """Fly vehicle i over one period (module docstring); ``work``, ``u_*``, ``w_cmd`` are scratch.
+
+    With ideal rotors the held input is :func:`quadctl.model.hold` of (m g, U2, U3, U4) with
+    the plant's m, which is :func:`quadctl.model.attitude_hold` of (U2, U3, U4) value for value.
+    """
     prm = ModelParams(*to_fixed_tuple(fa.plant[i], MODEL_PARAMS_SIZE))
     x = fa.x[i]
     ref = fa.ref[i]
+    delay_line = fa.delay_line[i]
+    rotor_speed = fa.rotor_speed[i]
     dt = pp.dt
+    motors = pp.motors.active
+    delayed = pp.delay_steps > 0
+    u_cmd[0] = pp.hover[0] if motors else prm.mass * prm.gravity
     for m in range(3):
         u_cmd[1 + m] = fa.u[i, m]
+    u_in = u_del if delayed else u_cmd
     ix0 = ix1 = ix2 = iu0 = iu1 = iu2 = 0.0
     e0 = _error_squared(x, ref, 0)
     e1 = _error_squared(x, ref, 1)
     e2 = _error_squared(x, ref, 2)
-    delayed = pp.delay_steps > 0
+    k = fa.step[i]
     code = OK
     for _ in range(pp.substeps):
-        k = fa.step[i]
-        u_in = u_cmd
         if delayed:
-            delay(k, u_cmd, fa.delay_line[i], u_del)
-            u_in = u_del
-        if pp.motors.active:
-            motors_step(k * dt, u_in, pp.motors, pp.design, prm, fa.rotor_speed[i], w_cmd, u_plant)
+            delay(k, u_cmd, delay_line, u_del)
+            u_del[0] = u_cmd[0]  # U1 is the constant m g, not a delayed command
+        if motors:
+            motors_step(k * dt, u_in, pp.motors, pp.design, prm, rotor_speed, w_cmd, u_plant)
             h = hold(u_plant, prm, 0.0, 0.0, 0.0)
         else:
-            h = attitude_hold(u_in[1:], prm)
+            h = hold(u_in, prm, 0.0, 0.0, 0.0)
         iu0 += h.U2 * h.U2 * dt
         iu1 += h.U3 * h.U3 * dt
         iu2 += h.U4 * h.U4 * dt
         rk4_step_inplace(attitude_derivatives_held, x, h, prm, dt, work)
-        fa.step[i] = k + 1
+        k += 1
         code = attitude_failure(x, pp.max_tilt)
         if code == NON_FINITE or code == SINGULARITY:
             break
@@ -139,6 +148,7 @@ def fly_vehicle(i, pp, fa, work, u_cmd, u_del, u_plant, w_cmd):  # noqa: ANN001,
         e0, e1, e2 = n0, n1, n2
         if code != OK:
             break
+    fa.step[i] = k
     fa.code[i] = code
     fa.integrals[i, 0] = ix0
     fa.integrals[i, 1] = ix1
@@ -156,7 +166,6 @@ def fly_period(lo, hi, pp, fa):  # noqa: ANN001, ANN201
     u_del = np.empty(4)
     u_plant = np.empty(4)
     w_cmd = np.empty(4)
-    u_cmd[0] = pp.hover[0]
     for i in range(lo, hi):
         fly_vehicle(i, pp, fa, work, u_cmd, u_del, u_plant, w_cmd)
 
