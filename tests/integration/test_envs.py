@@ -14,7 +14,7 @@ from gymnasium.utils.env_checker import check_env
 
 import quadctl.envs  # noqa: F401  (registers the environments)
 from quadctl.controllers import make_controller
-from quadctl.controllers.policy import MLPPolicy, PolicyController
+from quadctl.controllers.policy import MLPPolicy
 from quadctl.envs.policies import ControllerPolicy, OuterLoopPolicy
 from quadctl.errors import ConfigError
 from quadctl.experiments.attitude_study import run_attitude

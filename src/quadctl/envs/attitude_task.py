@@ -16,36 +16,28 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
 from quadctl.actuators import motor_params
 from quadctl.campaign.config import Scenario
-from quadctl.config import from_dict, param, validated
+from quadctl.config import param, validated
 from quadctl.disturbances import Envelope
 from quadctl.envs.attitude_plant import PlantParams
-from quadctl.envs.task import StudyVehicle, envelope_from, resolve_scenario, whole_multiple
+from quadctl.envs.task import EnvTiming, StudyVehicle
 from quadctl.errors import ConfigError
-from quadctl.experiments.presets import DEFAULT_PRESET, PRESETS
 from quadctl.records import as_floats
 from quadctl.sim.flight_params import hover_command
 
 
 @dataclass(frozen=True)
 @validated("attitude_env")
-class AttitudeEnvConfig:
+class AttitudeEnvConfig(EnvTiming):
     """The options of ``quadctl/Attitude-v0``: timing, vehicle, initial states, reference, reward weights."""
 
-    dt: float = param(1e-3, "s", "RK4 step of the plant (quadctl attitude's default step)", gt=0.0)
-    control_period: float = param(
-        1e-2, "s", "time between two actions, a whole multiple of dt (the plant's substeps)", gt=0.0
-    )
-    duration: float = param(
-        10.0, "s", "episode horizon (truncated after it), a whole multiple of control_period", gt=0.0
-    )
-    preset: str = param(DEFAULT_PRESET, "-", "study preset: vehicle, gyro reading, controller gains", choices=PRESETS)
-    vehicle: str = param("", "-", "built-in vehicle name or vehicle TOML file; '' keeps the preset's")
+    WHERE: ClassVar[str] = "attitude_env"
+
     initial_angles_deg: tuple[float, ...] = param(
         (20.0, 20.0, 20.0), "deg", "initial roll, pitch, yaw drawn uniformly in [-a, a] (Section 3.1: a corner)",
         length=3, min=0.0,
@@ -61,17 +53,12 @@ class AttitudeEnvConfig:
     input_weight: float = param(1e-4, "1/(N^2 s)", "w_u of the reward (U4: 1/(N^2 m^2 s))", min=0.0)
     failure_penalty: float = param(10.0, "-", "reward lost once when an episode ends in failure", min=0.0)
 
-    def check(self) -> None:
-        """The period is a whole number of steps, the horizon a whole number of periods."""
-        whole_multiple(self.control_period, self.dt, "attitude_env.control_period", "attitude_env.dt")
-        whole_multiple(self.duration, self.control_period, "attitude_env.duration", "attitude_env.control_period")
-
 
 #: Keyword arguments of the attitude environments besides the fields of :class:`AttitudeEnvConfig`.
 TASK_KEYWORDS: tuple[str, ...] = ("scenario", "campaign", "envelope")
 
 
-def _attitude_scenario(scenario: Scenario) -> Scenario:
+def _attitude_scenario(scenario: Scenario) -> None:
     d = scenario.disturbances
     if d.wind is not None:
         raise ConfigError(
@@ -83,7 +70,6 @@ def _attitude_scenario(scenario: Scenario) -> Scenario:
             f"scenario '{scenario.name}'.payload: the attitude subsystem (eqs. 12-17) sees the mass only through "
             "U1 = m g; fly a payload step in quadctl/Tracking-v0"
         )
-    return scenario
 
 
 @dataclass(frozen=True)
@@ -108,24 +94,22 @@ class AttitudeTask:
         envelope: dict[str, Any] | Envelope | None = None,
     ) -> AttitudeTask:
         """Resolve and check every option; ConfigError naming the first bad one."""
-        cfg = config if isinstance(config, AttitudeEnvConfig) else from_dict(AttitudeEnvConfig, config, "attitude_env")
-        vehicle = StudyVehicle.of_preset(cfg.preset, cfg.vehicle)
+        cfg: AttitudeEnvConfig = AttitudeEnvConfig.of(config)
+        vehicle, scen, env = cfg.resolve(scenario, campaign, envelope)
+        _attitude_scenario(scen)
         design = vehicle.design
-        scen = _attitude_scenario(resolve_scenario(scenario, campaign, cfg.dt, cfg.duration, design))
-        env = envelope_from(envelope)
         lower, upper = vehicle.finite_bounds(slice(1, 4))
         d = scen.disturbances
         plant = PlantParams(
             dt=float(cfg.dt),
-            substeps=whole_multiple(cfg.control_period, cfg.dt, "attitude_env.control_period", "attitude_env.dt"),
+            substeps=cfg.substeps,
             max_tilt=math.radians(env.max_tilt_deg),
             delay_steps=d.delay_steps(cfg.dt),
             hover=hover_command(design, vehicle.study.vehicle.saturation),
             design=type(design)(*as_floats(design)),
             motors=motor_params(d.motors, cfg.dt),
         )
-        periods = whole_multiple(cfg.duration, cfg.control_period, "attitude_env.duration", "attitude_env.control_period")
-        return cls(cfg, vehicle, scen, env, lower, upper, plant, periods)
+        return cls(cfg, vehicle, scen, env, lower, upper, plant, cfg.periods)
 
     @property
     def steps(self) -> int:

@@ -24,16 +24,16 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
 from quadctl.campaign.config import Scenario, load_campaign, scenario_from_table
 from quadctl.campaign.sampling import draw_parameters
-from quadctl.config import from_dict
+from quadctl.config import from_dict, param
 from quadctl.disturbances import Disturbances, Envelope, run_streams
 from quadctl.errors import ConfigError
-from quadctl.experiments.presets import Study, load_study
+from quadctl.experiments.presets import DEFAULT_PRESET, PRESETS, Study, load_study
 from quadctl.params import ModelParams
 
 #: Relative tolerance of "a whole number of steps".
@@ -49,6 +49,56 @@ def whole_multiple(value: float, unit: float, what: str, of: str) -> int:
     if n < 1 or abs(n * unit - value) > MULTIPLE_TOLERANCE * value:
         raise ConfigError(f"{what} = {value:g} s is not a whole multiple of {of} = {unit:g} s")
     return n
+
+
+@dataclass(frozen=True)
+class EnvTiming:
+    """The options every environment has: the plant's step, the control period, the horizon, the vehicle.
+
+    Subclasses are the environments' configs (validated with :func:`quadctl.config.validated`);
+    ``WHERE`` names them in messages.
+    """
+
+    WHERE: ClassVar[str] = "env"
+
+    dt: float = param(1e-3, "s", "RK4 step of the plant (the simulators' default step)", gt=0.0)
+    control_period: float = param(
+        1e-2, "s", "time between two actions, a whole multiple of dt (the plant's substeps)", gt=0.0
+    )
+    duration: float = param(
+        10.0, "s", "episode horizon (truncated after it), a whole multiple of control_period", gt=0.0
+    )
+    preset: str = param(DEFAULT_PRESET, "-", "study preset: vehicle, gyro reading, controller gains", choices=PRESETS)
+    vehicle: str = param("", "-", "built-in vehicle name or vehicle TOML file; '' keeps the preset's")
+
+    @property
+    def substeps(self) -> int:
+        """Plant steps per control period."""
+        return whole_multiple(self.control_period, self.dt, f"{self.WHERE}.control_period", f"{self.WHERE}.dt")
+
+    @property
+    def periods(self) -> int:
+        """Control periods per episode."""
+        return whole_multiple(
+            self.duration, self.control_period, f"{self.WHERE}.duration", f"{self.WHERE}.control_period"
+        )
+
+    def check(self) -> None:
+        """The period is a whole number of steps, the horizon a whole number of periods."""
+        _ = self.substeps, self.periods
+
+    @classmethod
+    def of(cls, config: dict[str, Any] | EnvTiming | None) -> Any:
+        """``config`` if it is one, else the config of a dict of its fields (checked; ConfigError naming a bad one)."""
+        return config if isinstance(config, cls) else from_dict(cls, config, cls.WHERE)
+
+    def resolve(
+        self, scenario: Any, campaign: str | Path | None, envelope: dict[str, Any] | Envelope | None
+    ) -> tuple[StudyVehicle, Scenario, Envelope]:
+        """The vehicle, scenario (:func:`resolve_scenario`) and envelope these options name."""
+        vehicle = StudyVehicle.of_preset(self.preset, self.vehicle)
+        scen = resolve_scenario(scenario, campaign, self.dt, self.duration, vehicle.design)
+        return vehicle, scen, envelope_from(envelope)
 
 
 def nominal_scenario() -> Scenario:
@@ -151,6 +201,7 @@ def check_options(options: dict[str, Any] | None, allowed: tuple[str, ...]) -> d
 
 __all__ = [
     "EPISODE_SEEDS",
+    "EnvTiming",
     "MULTIPLE_TOLERANCE",
     "Episode",
     "StudyVehicle",

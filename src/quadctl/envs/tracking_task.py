@@ -27,18 +27,17 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
 from quadctl.campaign.config import Scenario
-from quadctl.config import from_dict, param, validated
+from quadctl.config import param, validated
 from quadctl.controllers import make_controller
 from quadctl.controllers.base import AttitudeController
 from quadctl.disturbances import Envelope
-from quadctl.envs.task import StudyVehicle, envelope_from, resolve_scenario, whole_multiple
+from quadctl.envs.task import EnvTiming, StudyVehicle
 from quadctl.errors import ConfigError
-from quadctl.experiments.presets import DEFAULT_PRESET, PRESETS
 from quadctl.metrics.flight import DEFAULT_TRANSIENT_S, metric_windows
 from quadctl.sim.common import controller_steps
 from quadctl.sim.flight_params import FlightParams, flight_params, reference_signals
@@ -50,18 +49,14 @@ ACTION_MODES: tuple[str, ...] = ("attitude", "inputs")
 
 @dataclass(frozen=True)
 @validated("tracking_env")
-class TrackingEnvConfig:
+class TrackingEnvConfig(EnvTiming):
     """The options of ``quadctl/Tracking-v0``: timing, vehicle, reference, action mode, reward weights."""
 
-    dt: float = param(1e-3, "s", "RK4 step of the plant (quadctl track's default step)", gt=0.0)
-    control_period: float = param(
-        1e-2, "s", "time between two actions, a whole multiple of dt (the plant's substeps)", gt=0.0
-    )
+    WHERE: ClassVar[str] = "tracking_env"
+
     duration: float = param(
         20.0, "s", "episode horizon (truncated after it), a whole multiple of control_period", gt=0.0
     )
-    preset: str = param(DEFAULT_PRESET, "-", "study preset: vehicle, gyro reading, controller gains", choices=PRESETS)
-    vehicle: str = param("", "-", "built-in vehicle name or vehicle TOML file; '' keeps the preset's")
     trajectory: str = param("helix", "-", "velocity reference: 'helix', 'complex-helix' or a CSV file")
     action_mode: str = param("attitude", "-", "what the action is (module docstring)", choices=ACTION_MODES)
     controller: str = param("smc", "-", "attitude controller of the attitude mode (compiled: pid, lqr, fl, smc)")
@@ -74,11 +69,6 @@ class TrackingEnvConfig:
     transient_s: float = param(
         DEFAULT_TRANSIENT_S, "s", "time after which the flight metrics judge velocity errors settled", min=0.0
     )
-
-    def check(self) -> None:
-        """The period is a whole number of steps, the horizon a whole number of periods."""
-        whole_multiple(self.control_period, self.dt, "tracking_env.control_period", "tracking_env.dt")
-        whole_multiple(self.duration, self.control_period, "tracking_env.duration", "tracking_env.control_period")
 
 
 #: Keyword arguments of the tracking environment besides the fields of :class:`TrackingEnvConfig`.
@@ -118,13 +108,11 @@ class TrackingTask:
         envelope: dict[str, Any] | Envelope | None = None,
     ) -> TrackingTask:
         """Resolve and check every option; ConfigError naming the first bad one."""
-        cfg = config if isinstance(config, TrackingEnvConfig) else from_dict(TrackingEnvConfig, config, "tracking_env")
-        vehicle = StudyVehicle.of_preset(cfg.preset, cfg.vehicle)
+        cfg: TrackingEnvConfig = TrackingEnvConfig.of(config)
+        vehicle, scen, env = cfg.resolve(scenario, campaign, envelope)
         design = vehicle.design
         saturation = vehicle.study.vehicle.saturation
         traj = resolve_trajectory(cfg.trajectory if trajectory is None else trajectory)
-        scen = resolve_scenario(scenario, campaign, cfg.dt, cfg.duration, design)
-        env = envelope_from(envelope)
         controller = make_controller(cfg.controller, design, vehicle.study.controller_config(cfg.controller), saturation)
         every = controller_steps(controller, cfg.dt)
         controller.reset(every * cfg.dt)
@@ -133,8 +121,7 @@ class TrackingTask:
                 f"tracking_env.controller: {cfg.controller!r} has no compiled step; the tracking environment flies "
                 "pid, lqr, fl, smc or another compiled controller"
             )
-        substeps = whole_multiple(cfg.control_period, cfg.dt, "tracking_env.control_period", "tracking_env.dt")
-        periods = whole_multiple(cfg.duration, cfg.control_period, "tracking_env.duration", "tracking_env.control_period")
+        substeps, periods = cfg.substeps, cfg.periods
         n = periods * substeps
         fp = flight_params(design, design, saturation, cfg.dt, n, every, "zero", scen.disturbances, env,
                            metric_windows(cfg.transient_s))
