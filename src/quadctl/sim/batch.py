@@ -59,9 +59,13 @@ _THREADS: list[int] = []
 
 
 def default_threads() -> int:
-    """Threads a batch uses: :func:`set_threads`' value, else the CPUs this process may use."""
+    """Threads a batch uses: :func:`set_threads`' value, else ``QUADCTL_THREADS``, else the CPUs this
+    process may use."""
     if _THREADS:
         return _THREADS[0]
+    env = os.environ.get("QUADCTL_THREADS", "")
+    if env.isdigit() and int(env) >= 1:
+        return int(env)
     try:
         return len(os.sched_getaffinity(0))
     except AttributeError:  # not on Linux
