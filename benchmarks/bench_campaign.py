@@ -89,7 +89,7 @@ def main() -> None:
     print(f"  wall {wall:.2f} s, CPU of the process tree {cpu:.2f} s")
     print(f"  the runs' own cost (sum of sim_wall_time_s) {own:.2f} s, {own / runs * 1e3:.1f} ms per run")
     print(f"  fixed cost (CPU - runs) {fixed:.2f} s; target <= {TARGET_FIXED_CPU_S} s")
-    print(f"  every sweep: " + ", ".join(f"wall {r[0]:.2f} cpu {r[1]:.2f} runs {r[2]:.2f}" for r in results))
+    print("  every sweep: " + ", ".join(f"wall {r[0]:.2f} cpu {r[1]:.2f} runs {r[2]:.2f}" for r in results))
 
 
 if __name__ == "__main__":

@@ -94,6 +94,38 @@ def cmd_metrics(args: argparse.Namespace) -> int:
     return 0
 
 
+# --------------------------------------------------------------------------- controllers
+def _default_text(v: Any) -> str:
+    return "[" + ", ".join(f"{x:g}" for x in v) + "]" if isinstance(v, list) else (
+        f"{v:g}" if isinstance(v, float) else repr(v) if isinstance(v, str) else str(v))
+
+
+def cmd_controllers(args: argparse.Namespace) -> int:
+    """Every available controller (built-in, entry point, plugin): origin, compiled step, config fields."""
+    from quadctl.controllers import controller_names
+    from quadctl.controllers.registry import describe_controller
+
+    cards = [describe_controller(n) for n in controller_names()]
+    if args.json:
+        print(json.dumps(cards, indent=2))
+        return 0
+    for card in cards:
+        if "error" in card:
+            print(f"{card['name']}  (cannot be loaded: {card['error']})\n")
+            continue
+        step = "compiled step" if card["compiled"] else "Python step (called from the compiled loop)"
+        print(f"{card['name']}  {card['origin']} {card['source']}; {step}")
+        if card["doc"]:
+            print(f"  {card['doc']}")
+        for f in card["config"]:
+            unit = "" if f["unit"] in ("-", "") else f" {f['unit']}"
+            print(f"    {f['name']:<20} = {_default_text(f['default']):<28}{unit:<12} {f['doc']}")
+        print()
+    print("set any field in a --config file as [controllers.NAME] field = value; "
+          "add controllers with --plugin FILE.py|MODULE (docs/plugins.md)")
+    return 0
+
+
 # --------------------------------------------------------------------------- attitude
 def _print_inputs(m: dict[str, float], inputs: Sequence[str], l2_prefix: str) -> None:
     """The inputs' rows: L2 norm, peak applied and commanded, share of steps saturated."""
@@ -131,9 +163,10 @@ def _compute_line(stats: dict[str, Any]) -> str:
 def cmd_attitude(args: argparse.Namespace) -> int:
     """One controller through the Section 3.1 attitude experiment."""
     from quadctl.experiments.attitude_study import run_attitude, write_attitude_outputs
-    from quadctl.experiments.presets import load_study
+    from quadctl.experiments.presets import DEFAULT_PRESET, load_study
 
-    study = load_study(args.preset, args.config, {"duration": args.duration, "dt": args.dt})
+    args.preset = args.preset or DEFAULT_PRESET
+    study = load_study(args.preset, args.config, {"duration": args.duration, "dt": args.dt, "vehicle": args.vehicle})
     res = run_attitude(study, args.controller)
     summary = res.summary(study)
     files = write_attitude_outputs(res, study, Path(args.out)) if args.out else []
@@ -157,33 +190,75 @@ def cmd_attitude(args: argparse.Namespace) -> int:
 
 
 # --------------------------------------------------------------------------- track
-def cmd_track(args: argparse.Namespace) -> int:
-    """One closed-loop flight (Section 3.2) on a built-in or CSV trajectory."""
-    from quadctl.experiments.closed_loop_study import run_track, write_track_outputs
-    from quadctl.experiments.presets import load_study
+def _campaign_flight(args: argparse.Namespace) -> Any:
+    """The run of ``--campaign FILE --scenario NAME [--sample K]`` flown logged (a campaign Replay)."""
+    from quadctl.campaign.config import load_campaign
+    from quadctl.campaign.replay import campaign_run, fly
 
-    study = load_study(args.preset, args.config, track_overrides={"duration": args.duration, "dt": args.dt})
+    given = [f"--{o.replace('_', '-')}" for o in ("trajectory", "preset", "config", "duration", "dt", "vehicle")
+             if getattr(args, o) is not None]
+    if given:
+        raise QuadctlError(f"{', '.join(given)}: with --campaign the campaign file sets these; drop them")
+    if args.scenario is None:
+        raise QuadctlError("--campaign needs --scenario NAME (one of the campaign's scenarios)")
+    campaign = load_campaign(args.campaign)
+    return fly(campaign, campaign_run(campaign, args.scenario, args.controller, args.sample))
+
+
+def _track_flight(args: argparse.Namespace) -> tuple[Any, Any, dict[str, Any]]:
+    """(the flight's TrackResult, its Study, its JSON summary) of a track command."""
+    from quadctl.experiments.closed_loop_study import run_track
+    from quadctl.experiments.presets import DEFAULT_PRESET, load_study
+
+    if args.campaign is not None:
+        replay = _campaign_flight(args)
+        return replay.result, replay.study, replay.summary()
+    if args.scenario is not None or args.sample != 0:
+        raise QuadctlError("--scenario and --sample choose a run of a campaign: give --campaign FILE too")
+    if args.trajectory is None:
+        raise QuadctlError("--trajectory: required (helix, complex-helix or a CSV file), or --campaign FILE")
+    study = load_study(args.preset or DEFAULT_PRESET, args.config, overrides={"vehicle": args.vehicle},
+                       track_overrides={"duration": args.duration, "dt": args.dt})
     res = run_track(study, args.trajectory, args.controller)
+    return res, study, res.summary(study)
+
+
+def cmd_track(args: argparse.Namespace) -> int:
+    """One closed-loop flight (Section 3.2) on a built-in or CSV trajectory, or one run of a campaign."""
+    from quadctl.experiments.closed_loop_study import write_track_outputs
+
+    res, study, summary = _track_flight(args)
     files = write_track_outputs(res, study, Path(args.out)) if args.out else []
     if args.json:
-        print(json.dumps(res.summary(study)))
+        print(json.dumps(summary))
     else:
-        m = res.metrics
-        print(
-            f"trajectory {res.trajectory.name}  controller {res.controller}  preset {args.preset}  "
-            f"vehicle {study.vehicle.name}  duration {study.track.duration:g} s  dt {study.track.dt:g} s  "
-            f"status {res.run.status} {res.run.reason}"
-        )
-        print(f"  velocity RMS error after {study.track.transient_s:g} s: x {m['velocity_rms_x']:.4f}  "
-              f"y {m['velocity_rms_y']:.4f}  z {m['velocity_rms_z']:.4f} m/s (norm {m['velocity_rms']:.4f}); "
-              f"whole flight {m['velocity_rms_flight']:.4f} m/s")
-        print(f"  position error RMS {m['position_error_rms']:.4f} m, max {m['position_error_max']:.4f} m, "
-              f"final {m['position_error_final']:.4f} m; max tilt {m['max_tilt_deg']:.2f} deg; "
-              f"attitude error RMS {m['attitude_error_rms_deg']:.3f} deg")
-        _print_inputs(m, ("U1", "U2", "U3", "U4"), "L2_")
+        _print_track(res, study, summary)
         _print_footer(res.run, args.out, files)
     _raise_if_failed(res.run, f"{res.controller} on {res.trajectory.name}", args.out, files)
     return 0
+
+
+def _print_track(res: Any, study: Any, summary: dict[str, Any]) -> None:
+    """The text report of one closed-loop flight."""
+    m = res.metrics
+    run = f"  campaign {summary['campaign']} run {summary['run_id']}" if "run_id" in summary else ""
+    print(
+        f"trajectory {res.trajectory.name}  controller {res.controller}  preset {study.preset}  "
+        f"vehicle {study.vehicle.name}  duration {study.track.duration:g} s  dt {study.track.dt:g} s{run}  "
+        f"status {res.run.status} {res.run.reason}"
+    )
+    if summary.get("sampled"):
+        print("  sampled plant: " + ", ".join(f"{k} {v:.6g}" for k, v in summary["sampled"].items()))
+    print(f"  velocity RMS error after {study.track.transient_s:g} s: x {m['velocity_rms_x']:.4f}  "
+          f"y {m['velocity_rms_y']:.4f}  z {m['velocity_rms_z']:.4f} m/s (norm {m['velocity_rms']:.4f}); "
+          f"whole flight {m['velocity_rms_flight']:.4f} m/s")
+    print(f"  position error RMS {m['position_error_rms']:.4f} m, max {m['position_error_max']:.4f} m, "
+          f"final {m['position_error_final']:.4f} m; max tilt {m['max_tilt_deg']:.2f} deg; "
+          f"attitude error RMS {m['attitude_error_rms_deg']:.3f} deg")
+    if summary.get("event"):
+        start, end = summary["event"]
+        print(f"  event window [{start:g}, {end:g}) s: largest velocity error {m['velocity_error_max_event']:.4f} m/s")
+    _print_inputs(m, ("U1", "U2", "U3", "U4"), "L2_")
 
 
 # --------------------------------------------------------------------------- paper
@@ -309,6 +384,29 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_sweep_show(args: argparse.Namespace) -> int:
+    """One stored run of a sweep flown again from the folder's manifest: figures, time series, JSON."""
+    from quadctl.campaign.replay import fly, row_differences, stored_row, stored_run
+    from quadctl.experiments.closed_loop_study import write_track_outputs
+
+    out = Path(args.out)
+    campaign, spec = stored_run(out, args.run_id)
+    replay = fly(campaign, spec)
+    row = stored_row(out, args.run_id)
+    dest = Path(args.dest) if args.dest else out / "show" / args.run_id.replace("/", "_")
+    files = write_track_outputs(replay.result, replay.study, dest)
+    summary = replay.summary()
+    summary["stored_row"] = "not run yet" if row is None else (row_differences(replay, row) or "equal")
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        _print_track(replay.result, replay.study, summary)
+        check = summary["stored_row"]
+        print("  stored row: " + (check if isinstance(check, str) else "differs: " + "; ".join(check)))
+        _print_footer(replay.result.run, str(dest), files)
+    return 0
+
+
 def cmd_sweep_summary(args: argparse.Namespace) -> int:
     """The summary of a sweep's output folder, complete or not: table on stdout, files beside the runs."""
     from quadctl.campaign.summary import summarize_folder
@@ -319,16 +417,35 @@ def cmd_sweep_summary(args: argparse.Namespace) -> int:
     return 0
 
 
+def _plugin_option(p: argparse.ArgumentParser) -> None:
+    """--plugin, repeatable: modules or files imported first, which register controllers."""
+    p.add_argument("--plugin", action="append", default=[], metavar="FILE.py|MODULE",
+                   help="import this plugin first (it registers controllers); repeatable")
+
+
 def _flight_options(p: argparse.ArgumentParser, duration_help: str, files: str) -> None:
-    """The options of the commands that fly one run: preset, horizon, step, config, output, JSON."""
+    """The options of the commands that fly one run: preset, vehicle, horizon, step, config, output, JSON."""
     from quadctl.experiments import DEFAULT_PRESET, PRESETS
 
-    p.add_argument("--preset", default=DEFAULT_PRESET, choices=PRESETS)
+    p.add_argument("--preset", default=None, choices=PRESETS, help=f"gains and readings (default {DEFAULT_PRESET})")
+    p.add_argument("--vehicle", default=None, metavar="NAME|FILE.toml",
+                   help="vehicle: a built-in name or a TOML file (default: the preset's)")
     p.add_argument("--duration", type=_seconds, default=None, help=duration_help)
     p.add_argument("--dt", type=_seconds, default=None, help="integration step in s (default 0.001)")
     p.add_argument("--config", default=None, help="TOML file applied on top of the preset")
     p.add_argument("--out", default=None, help=f"folder for {files} (default: no files)")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    _plugin_option(p)
+
+
+def _sample_index(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a sample index >= 0, got {text!r}") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"expected a sample index >= 0, got {text!r}")
+    return v
 
 
 class _Version(argparse.Action):
@@ -343,8 +460,6 @@ class _Version(argparse.Action):
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``quadctl`` command."""
-    from quadctl.controllers import controller_names
-
     ap = argparse.ArgumentParser(
         prog="quadctl",
         description="Quadrotor simulation and attitude-controller comparison (Rinaldi et al., 2023).",
@@ -362,14 +477,28 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--markdown", action="store_true", help="as docs/metrics.md")
     p.set_defaults(func=cmd_metrics)
 
+    p = sub.add_parser("controllers", help="every available controller: origin, compiled step, config fields")
+    p.add_argument("--json", action="store_true", help="print as JSON")
+    _plugin_option(p)
+    p.set_defaults(func=cmd_controllers)
+
     p = sub.add_parser("attitude", help="one attitude controller through the Section 3.1 experiment")
-    p.add_argument("--controller", required=True, choices=controller_names())
+    p.add_argument("--controller", required=True, metavar="NAME",
+                   help="pid, lqr, fl, smc, mpc, policy, or a plugin's (quadctl controllers lists them)")
     _flight_options(p, "simulated horizon in s (default 10)", "the figure, CSV and JSON")
     p.set_defaults(func=cmd_attitude)
 
-    p = sub.add_parser("track", help="one closed-loop flight: outer loop + attitude controller (Section 3.2)")
-    p.add_argument("--trajectory", required=True, help="helix, complex-helix, or a CSV file (t,vx,vy,vz or t,x,y,z)")
-    p.add_argument("--controller", default=None, choices=controller_names(), help="inner loop (default: smc)")
+    p = sub.add_parser(
+        "track", help="one closed-loop flight: outer loop + attitude controller (Section 3.2)",
+        description="Fly a trajectory with the paper's architecture, or one run of a campaign file "
+        "(--campaign FILE --scenario NAME [--sample K]) with its wind, payload, noise and sampled plant.",
+    )
+    p.add_argument("--trajectory", default=None, help="helix, complex-helix, or a CSV file (t,vx,vy,vz or t,x,y,z)")
+    p.add_argument("--controller", default=None, metavar="NAME",
+                   help="inner loop (default: the preset's track.controller, smc; quadctl controllers lists them)")
+    p.add_argument("--campaign", default=None, metavar="FILE.toml", help="fly a run of this campaign file")
+    p.add_argument("--scenario", default=None, metavar="NAME", help="the campaign's scenario to fly")
+    p.add_argument("--sample", type=_sample_index, default=0, metavar="K", help="the scenario's sample (default 0)")
     _flight_options(p, "flight time in s (default 20)", "figures, CSV and JSON")
     p.set_defaults(func=cmd_track)
 
@@ -380,6 +509,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--out", default="quadctl-out/paper", help="output folder (default: ./quadctl-out/paper)")
     p.add_argument("--config", default=None, help="TOML file applied on top of each preset")
+    _plugin_option(p)
     p.set_defaults(func=cmd_paper)
 
     p = sub.add_parser(
@@ -396,12 +526,22 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--workers", type=_positive_int, default=None, metavar="N",
                    help="local worker processes (default: the usable CPUs)")
     p.add_argument("--chunk-size", type=_positive_int, default=None, metavar="N",
-                   help="runs per task (default: 32 for compiled controllers, 2 for mpc)")
+                   help="runs per task (default: 32 for compiled controllers, 2 for Python ones such as mpc)")
+    _plugin_option(p)
     p.set_defaults(func=cmd_sweep)
 
     p = sub.add_parser("sweep-summary", help="summary table and plots of a sweep's output folder")
     p.add_argument("out", metavar="OUT", help="the sweep's output folder")
     p.set_defaults(func=cmd_sweep_summary)
+
+    p = sub.add_parser("sweep-show", help="fly one stored run of a sweep again: its figures, time series and JSON",
+                       description="Rebuild run RUN_ID (CONTROLLER/SCENARIO/SAMPLE) of a sweep from its folder's "
+                       "manifest, fly it logged, write its figures, CSV and JSON, and check it against the stored row.")
+    p.add_argument("out", metavar="OUT", help="the sweep's output folder")
+    p.add_argument("run_id", metavar="RUN_ID", help="e.g. pid/gust/00000 (the run_id column)")
+    p.add_argument("--dest", default=None, metavar="DIR", help="output folder (default: OUT/show/RUN_ID)")
+    p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    p.set_defaults(func=cmd_sweep_show)
     return ap
 
 
@@ -413,6 +553,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         if not getattr(args, "func", None):
             parser.print_help()
             return 0
+        if getattr(args, "plugin", None):
+            from quadctl.plugins import load_plugins
+
+            load_plugins(args.plugin)
         return int(args.func(args))
     except SimulationDiverged as exc:
         _print_err(str(exc))

@@ -153,6 +153,11 @@ def from_dict(cls: type[T], raw: dict[str, Any] | None, where: str = "") -> T:
     return obj
 
 
+def allowed(f: dataclasses.Field) -> str:
+    """What a config field accepts, in words ('a list of 3 finite numbers >= 0 (N/rad)')."""
+    return _describe(f, _kind(f.type))
+
+
 def describe(cls: type) -> list[tuple[str, Any, str, str]]:
     """(name, default, unit, doc) of each field of a config dataclass, for docs and --help."""
     return [
@@ -166,4 +171,4 @@ def to_dict(obj: Any) -> dict[str, Any]:
     return {k: list(v) if isinstance(v, tuple) else v for k, v in dataclasses.asdict(obj).items()}
 
 
-__all__ = ["describe", "from_dict", "param", "to_dict", "validate_value", "validated"]
+__all__ = ["allowed", "describe", "from_dict", "param", "to_dict", "validate_value", "validated"]

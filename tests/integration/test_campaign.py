@@ -6,7 +6,6 @@ them; the rows come from the batched engine :mod:`quadctl.sim.batch`.
 
 from __future__ import annotations
 
-import contextlib
 import csv
 import dataclasses
 import fcntl
@@ -22,13 +21,14 @@ import statistics
 import subprocess
 import sys
 import time
-from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
+
+from processes import group_gone, start, stop_group
 
 from quadctl.campaign.config import load_campaign
 from quadctl.campaign.sampling import build_run_specs, draw_parameters, run_seed
@@ -38,12 +38,6 @@ from quadctl.cli import main
 from quadctl.sim.spec import RESULT_COLUMNS
 
 pytestmark = pytest.mark.integration
-
-@pytest.fixture(scope="module")
-def engine_env() -> dict[str, str]:
-    """The environment of the sweep processes."""
-    return dict(os.environ)
-
 
 # --------------------------------------------------------------------------- campaigns of the tests
 SMALL = """
@@ -521,37 +515,6 @@ def _parts(out: Path) -> int:
     return len(list((out / "runs").glob("part-*.parquet"))) if (out / "runs").is_dir() else 0
 
 
-def _start(cmd: list[str], env: dict[str, str], log: Path | None = None) -> subprocess.Popen[str]:
-    """Start a process in its own session (so that it and its children can be ended together)."""
-    if log is None:
-        return subprocess.Popen(
-            cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True
-        )
-    with log.open("w") as sink:  # the child keeps its own copy of the file
-        return subprocess.Popen(
-            cmd, env=env, stdout=sink, stderr=subprocess.STDOUT, text=True, start_new_session=True
-        )
-
-
-def _stop_group(p: subprocess.Popen[str], sig: int = signal.SIGKILL) -> None:
-    """Send ``sig`` to a process we started and to whatever it started (its session), and reap it."""
-    with contextlib.suppress(ProcessLookupError):
-        os.killpg(p.pid, sig)
-    p.wait(timeout=30)
-
-
-def _group_gone(pgid: int, timeout: float = 10.0) -> bool:
-    """Whether every process of a session we started has exited, within ``timeout`` s."""
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        try:
-            os.killpg(pgid, 0)
-        except ProcessLookupError:
-            return True
-        time.sleep(0.05)
-    return False
-
-
 def _wait_parts(p: subprocess.Popen[str], out: Path, n: int, timeout: float = 180.0) -> None:
     deadline = time.monotonic() + timeout
     while _parts(out) < n:
@@ -569,16 +532,16 @@ def test_interrupted_on_two_workers_and_resumed_gives_the_same_results(
     cmd = [sys.executable, "-m", "quadctl.cli", "sweep", str(sweep_file), "--out", str(out)]
     cmd += ["--workers", "2", "--chunk-size", "24"]
     t0 = time.perf_counter()
-    p = _start(cmd, engine_env)
+    p = start(cmd, engine_env)
     try:
         _wait_parts(p, out, 2)
         p.send_signal(signal.SIGTERM)
         _, err = p.communicate(timeout=60)
         assert p.returncode == 130, err
         assert "interrupted" in err
-        assert _group_gone(p.pid), "the sweep must stop its workers"
+        assert group_gone(p.pid), "the sweep must stop its workers"
     finally:
-        _stop_group(p)
+        stop_group(p)
     after_term = _rows(out)
     assert 0 < len(after_term) < SWEEP_RUNS, "the sweep must be interrupted mid-way"
     res = subprocess.run(cmd, env=engine_env, capture_output=True, text=True, timeout=300, check=False)
@@ -596,14 +559,14 @@ def test_kill_and_resume_loses_and_duplicates_nothing(
     cmd += ["--workers", "1", "--chunk-size", "4"]
     t0 = time.perf_counter()
     # 1. SIGKILL mid-way; then a half-written part (as a kill inside a write leaves) lies beside the others.
-    p = _start(cmd, engine_env)
+    p = start(cmd, engine_env)
     try:
         _wait_parts(p, out, 3)
         os.kill(p.pid, signal.SIGKILL)
         p.wait(timeout=30)
-        assert _group_gone(p.pid), "the orphaned worker must notice and exit"
+        assert group_gone(p.pid), "the orphaned worker must notice and exit"
     finally:
-        _stop_group(p)
+        stop_group(p)
     after_kill = _rows(out)
     assert 0 < len(after_kill) < SWEEP_RUNS, "the sweep must be killed mid-way"
     (out / "runs" / ".part-x-00001.parquet.999.tmp").write_bytes(b"PAR1 half a file")
@@ -620,42 +583,6 @@ def test_kill_and_resume_loses_and_duplicates_nothing(
 
 
 # --------------------------------------------------------------------------- Dask
-@pytest.fixture
-def dask_cluster(tmp_path: Path, engine_env: dict[str, str]) -> Iterator[str]:
-    """A real ``dask scheduler`` and two ``dask worker`` processes on 127.0.0.1; yields the address."""
-    dask = shutil.which("dask", path=os.path.dirname(sys.executable)) or shutil.which("dask")
-    if dask is None:
-        pytest.fail("the dask command is not installed (dask[distributed] is a dependency)")
-    sched_file = tmp_path / "scheduler.json"
-    procs: list[subprocess.Popen[str]] = []
-    try:
-        sched = [dask, *"scheduler --host 127.0.0.1 --port 0 --no-dashboard".split()]
-        procs.append(
-            _start([*sched, "--scheduler-file", str(sched_file)], engine_env, tmp_path / "sched.log")
-        )
-        deadline = time.monotonic() + 60
-        while not sched_file.exists():
-            assert procs[0].poll() is None, (tmp_path / "sched.log").read_text()
-            assert time.monotonic() < deadline, "the scheduler did not start"
-            time.sleep(0.1)
-        worker = [dask, *"worker --nworkers 1 --nthreads 1 --host 127.0.0.1 --no-dashboard".split()]
-        for i in range(2):
-            log = tmp_path / f"worker{i}.log"
-            procs.append(_start([*worker, "--scheduler-file", str(sched_file)], engine_env, log))
-        address = json.loads(sched_file.read_text())["address"]
-        from distributed import Client
-
-        with Client(address, timeout="30s") as client:
-            client.wait_for_workers(2, timeout=90)
-        yield address
-    finally:
-        for p in reversed(procs):  # workers first, then the scheduler
-            try:
-                _stop_group(p, signal.SIGTERM)
-            except subprocess.TimeoutExpired:
-                _stop_group(p)
-
-
 def test_dask_cluster_gives_the_local_results(
     dask_cluster: str, reference: tuple[Path, Any, float], sweep_file: Path, engine_env: dict[str, str]
 ) -> None:

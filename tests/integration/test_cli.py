@@ -48,7 +48,7 @@ def _bad(tmp_path: Path, name: str, text: str) -> str:
 @pytest.mark.parametrize(
     ("args", "needle"),
     [
-        (["attitude", "--controller", "foo"], "invalid choice: 'foo'"),
+        (["attitude", "--controller", "foo"], "unknown controller 'foo'; allowed: fl, lqr, mpc, pid, policy, smc"),
         (["attitude", "--controller", "pid", "--preset", "nope"], "invalid choice: 'nope'"),
         (["attitude", "--controller", "pid", "--duration", "-1"], "--duration"),
         (["attitude", "--controller", "pid", "--duration", "nan"], "--duration"),

@@ -14,7 +14,6 @@ initial velocity error and the attitude controllers' own reaching phase).
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import math
 import os

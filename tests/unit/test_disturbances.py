@@ -337,7 +337,7 @@ def test_compiled_and_python_engines_draw_the_same_noise() -> None:
 
 
 def test_run_streams_are_reproducible_and_independent() -> None:
-    (w1, n1), (w2, n2), (w3, n3) = run_streams(7), run_streams(7), run_streams(8)
+    (w1, n1), (w2, n2), (_w3, n3) = run_streams(7), run_streams(7), run_streams(8)
     a, b, c = n1.standard_normal(5), n2.standard_normal(5), n3.standard_normal(5)
     np.testing.assert_array_equal(a, b)
     assert not np.array_equal(a, c)

@@ -6,7 +6,8 @@ parameters and random wind and sensor noise. The file::
 
     [campaign]
     name = "robustness"                  # required: letters, digits, '-', '_', '.'
-    controllers = ["pid", "lqr", "fl"]   # required: registered controller names
+    controllers = ["pid", "lqr", "fl"]   # required: controller names (built-in or from a plugin)
+    plugins = ["pd.py"]                  # optional: plugin files (relative to this file) or modules
     samples = 20                         # required: N >= 1 runs per controller and scenario
     seed = 2024                          # root of every random draw (default 0)
     preset = "corrected"                 # study preset: vehicle, gyro reading, gains, outer loop
@@ -34,6 +35,7 @@ parameters and random wind and sensor noise. The file::
     [[scenario]]
     name = "gusty"
     wind = { type = "dryden", altitude = 10.0, w20 = 5.0, mean_wind = [3.0, 0.0, 0.0] }
+    event = [10.0, 12.0]                          # s: the window of the *_event metrics (e.g. a gust's)
     payload = { time = 5.0, mass = 0.2 }          # quadctl.disturbances.Payload
     sensor_noise = { angles = 0.005 }             # quadctl.disturbances.SensorNoise
     delay = 0.002                                 # s, a whole number of steps
@@ -69,7 +71,9 @@ A bounded distribution must keep the parameter within its physical range
 (e.g. mass > 0), checked here; a normal draw outside it is an error when the
 runs are sampled (:mod:`quadctl.campaign.sampling`), before anything is run.
 
-Paths (``vehicle``, ``trajectory``) are relative to the campaign file. A CSV
+Paths (``vehicle``, ``trajectory``, ``plugins``) are relative to the campaign file.
+A plugin (:mod:`quadctl.plugins`) is imported when the file is loaded, before
+the controllers are checked, and travels with the runs to the workers. A CSV
 trajectory is read once, when the runs are built, and travels with them to the
 workers (which need no access to the file); its hash is in the manifest.
 """
@@ -131,8 +135,9 @@ def _table(raw: Any, where: str) -> dict[str, Any]:
 def _names(value: Any, f: dataclasses.Field, where: str) -> tuple[str, ...]:
     """A non-empty list of distinct strings, each among the field's ``choices`` if it declares them."""
     choices = f.metadata.get("choices")
-    if not isinstance(value, list) or not value:
-        raise ConfigError(f"{where}: expected a non-empty list of names, got {value!r}")
+    if not isinstance(value, list) or (not value and f.metadata.get("required")):
+        raise ConfigError(f"{where}: expected a {'non-empty ' if f.metadata.get('required') else ''}list of "
+                          f"names, got {value!r}")
     for i, item in enumerate(value):
         if not isinstance(item, str) or (choices is not None and item not in choices):
             allowed = f"one of {', '.join(repr(c) for c in choices)}" if choices else "a string"
@@ -191,6 +196,9 @@ class CampaignSettings:
 
     name: str = param("", "-", "campaign name, written in every result row", required=True)
     controllers: tuple[str, ...] = param((), "-", "attitude controllers to compare", required=True)
+    plugins: tuple[str, ...] = param(
+        (), "-", "plugin files (relative to the campaign file) or modules that register controllers"
+    )
     samples: int = param(
         1, "-", "runs per controller and scenario (scenarios may override)", min=1, required=True
     )
@@ -441,6 +449,10 @@ class ScenarioSettings:
     delay: float = param(
         0.0, "s", "control delay: the plant gets the command computed this long before", min=0.0
     )
+    event: tuple[float, ...] = param(
+        (), "s", "[start, end] of the window of the *_event metrics (e.g. around a gust); none by default",
+        length=2, min=0.0,
+    )
 
 
 #: Keys of a ``[[scenario]]`` that are tables, besides those of :class:`ScenarioSettings`.
@@ -455,6 +467,7 @@ class Scenario:
     samples: int
     disturbances: Disturbances
     uncertainty: tuple[Uncertainty, ...]
+    event: tuple[float, float] | None = None
 
     def to_json(self) -> dict[str, Any]:
         """The scenario with every value resolved, for the campaign manifest."""
@@ -469,6 +482,7 @@ class Scenario:
             "delay": d.delay,
             "motors": to_dict(d.motors),
             "uncertainty": {u.parameter: u.to_json() for u in self.uncertainty},
+            "event": None if self.event is None else list(self.event),
         }
 
 
@@ -528,7 +542,20 @@ def scenario_from_table(
         if p in unc_raw
     )
     dist = Disturbances(wind=wind, payload=payload, sensor_noise=noise, delay=s.delay, motors=motors)
-    return Scenario(name=s.name, samples=s.samples, disturbances=dist, uncertainty=uncertainty)
+    return Scenario(name=s.name, samples=s.samples, disturbances=dist, uncertainty=uncertainty,
+                    event=_event(s.event, where, duration, timing))
+
+
+def _event(event: tuple[float, ...], where: str, duration: float, timing: str) -> tuple[float, float] | None:
+    """The scenario's event window (s), checked: start < end <= the flights' duration."""
+    if not event:
+        return None
+    start, end = event
+    if not start < end:
+        raise ConfigError(f"{where}.event = [{start:g}, {end:g}] s: the start must be before the end")
+    if end > duration:
+        raise ConfigError(f"{where}.event ends at {end:g} s, after {timing}.duration = {duration:g} s")
+    return (start, end)
 
 
 # --------------------------------------------------------------------------- the campaign
@@ -680,6 +707,22 @@ def _controllers(raw: dict[str, Any], settings: CampaignSettings, study: Any, de
     return controllers
 
 
+def _load_plugins(campaign_raw: dict[str, Any], base_dir: Path, sources: dict[str, str]) -> None:
+    """Import ``campaign.plugins`` (before the controllers are checked); each file's hash goes to ``sources``."""
+    from quadctl.plugins import load_plugin
+
+    if "plugins" not in campaign_raw:
+        return
+    field = next(f for f in dataclasses.fields(CampaignSettings) if f.name == "plugins")
+    for i, spec in enumerate(_names(campaign_raw["plugins"], field, "campaign.plugins")):
+        try:
+            plugin = load_plugin(spec, base_dir)
+        except ConfigError as exc:
+            raise ConfigError(f"campaign.plugins[{i}]: {exc}") from None
+        if plugin.path:
+            sources[f"plugin {spec}"] = plugin.sha256
+
+
 def _scenarios(raw: dict[str, Any], settings: CampaignSettings, design: ModelParams) -> tuple[Scenario, ...]:
     if "scenario" not in raw:
         raise ConfigError(
@@ -710,8 +753,10 @@ def campaign_from_dict(
     :class:`ConfigError` naming the first offending field.
     """
     _check_tables(raw)
-    settings: CampaignSettings = from_table(CampaignSettings, _table(raw["campaign"], "[campaign]"), "campaign")
+    campaign_raw = _table(raw["campaign"], "[campaign]")
     sources = dict(sources)
+    _load_plugins(campaign_raw, base_dir, sources)
+    settings: CampaignSettings = from_table(CampaignSettings, campaign_raw, "campaign")
     study = _study(settings, base_dir, sources)
     trajectory, flown = _trajectory(settings, base_dir, sources)
     design = study.vehicle.model_params(study.config.gyro)

@@ -51,6 +51,7 @@ import time
 from collections.abc import Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures import as_completed as futures_completed
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol, TextIO
@@ -61,6 +62,7 @@ from quadctl.campaign.sampling import build_run_specs
 from quadctl.sim.spec import RunSpec
 from quadctl.campaign.storage import ResultStore, make_manifest
 from quadctl.errors import ConfigError, QuadctlError
+from quadctl.plugins import Plugin, ensure_loaded, plugins_for
 
 #: Default chunk size of controllers with a compiled kernel (fast, batched by the engine).
 COMPILED_CHUNK = 32
@@ -96,10 +98,15 @@ def make_chunks(specs: Sequence[RunSpec], chunk_size: int | None = None) -> list
     return [c for _, _, c in sorted(keyed, key=lambda k: k[:2])]
 
 
-def run_chunk(specs: list[RunSpec]) -> list[dict[str, Any]]:
-    """The task of one chunk, on a worker: the batched engine's rows of ``specs``."""
+def run_chunk(specs: list[RunSpec], plugins: Sequence[Plugin] = ()) -> list[dict[str, Any]]:
+    """The task of one chunk, on a worker: the batched engine's rows of ``specs``.
+
+    ``plugins`` are imported first if this worker has not imported them yet
+    (:func:`quadctl.plugins.ensure_loaded`): the controllers they register.
+    """
     from quadctl.sim.batch import simulate_batch
 
+    ensure_loaded(plugins)
     return list(simulate_batch(specs))
 
 
@@ -123,18 +130,20 @@ def _worker_info() -> tuple[str, str]:
     return __version__, _engine_problem()
 
 
-def _init_worker(parent: int, threads: int) -> None:
+def _init_worker(parent: int, threads: int, plugins: Sequence[Plugin]) -> None:
     """Initializer of local workers.
 
     Ctrl-C is the parent's to handle (it then stops the workers); a worker
     exits by itself when its parent dies, so a killed sweep leaves no worker
     behind; the engine's threads are limited to ``threads`` so that the
-    workers together do not oversubscribe the CPUs.
+    workers together do not oversubscribe the CPUs; the campaign's
+    ``plugins`` are imported.
     """
     from quadctl.sim.batch import set_threads
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     set_threads(threads)
+    ensure_loaded(plugins)
 
     def watch() -> None:
         while os.getppid() == parent:
@@ -167,10 +176,11 @@ class _Backend(Protocol):
 
 
 class _LocalPool:
-    """Chunks on ``workers`` spawned processes."""
+    """Chunks on ``workers`` spawned processes, which import ``plugins`` when they start."""
 
-    def __init__(self, workers: int) -> None:
+    def __init__(self, workers: int, plugins: Sequence[Plugin] = ()) -> None:
         self.workers = workers
+        self.plugins = tuple(plugins)
         self.description = f"{workers} local worker process{'es' if workers != 1 else ''}"
 
     def __enter__(self) -> _LocalPool:
@@ -179,7 +189,7 @@ class _LocalPool:
             max_workers=self.workers,
             mp_context=multiprocessing.get_context("spawn"),
             initializer=_init_worker,
-            initargs=(os.getpid(), default_workers() // self.workers),
+            initargs=(os.getpid(), max(1, default_workers() // self.workers), self.plugins),
         )
         return self
 
@@ -204,10 +214,11 @@ class _LocalPool:
 
 
 class _DaskCluster:
-    """Chunks on the workers of an existing Dask distributed cluster."""
+    """Chunks on the workers of an existing Dask distributed cluster; each task carries ``plugins``."""
 
-    def __init__(self, address: str) -> None:
+    def __init__(self, address: str, plugins: Sequence[Plugin] = ()) -> None:
         self.address = address
+        self.plugins = tuple(plugins)
         self.description = f"the Dask cluster at {address}"
         self._futures: list[Any] = []
 
@@ -243,7 +254,7 @@ class _DaskCluster:
 
     def submit(self, chunk: list[RunSpec]) -> Any:
         """A distributed.Future of the chunk's rows."""
-        fut = self._client.submit(run_chunk, chunk, pure=False)
+        fut = self._client.submit(run_chunk, chunk, self.plugins, pure=False)
         self._futures.append(fut)
         return fut
 
@@ -395,6 +406,13 @@ def _specs(campaign: Campaign) -> list[RunSpec]:
         raise ConfigError(f"{campaign.path}: {exc}" if campaign.path else str(exc)) from None
 
 
+#: What a broken local pool most often means.
+_BROKEN_POOL_HINT = (
+    "killed, out of memory, or, when the sweep is started from a Python script, the script's call is not "
+    "under `if __name__ == \"__main__\":`; worker processes import the script when they start"
+)
+
+
 def _drain(backend: _Backend, chunks: list[list[RunSpec]], store: ResultStore, report: SweepReport,
            progress: Progress) -> None:
     """Submit every chunk, write each one's rows as it finishes; a chunk that raises is reported, not written."""
@@ -404,6 +422,11 @@ def _drain(backend: _Backend, chunks: list[list[RunSpec]], store: ResultStore, r
         span = f"{chunk[0].run_id} .. {chunk[-1].run_id} ({len(chunk)} runs)"
         try:
             rows = fut.result()
+        except BrokenProcessPool:
+            report.errors.append(
+                f"chunk {span} and {len(pending)} more: the local worker processes died ({_BROKEN_POOL_HINT})"
+            )
+            break
         except Exception as exc:  # noqa: BLE001  (a failed task must not stop the others)
             report.errors.append(f"chunk {span}: {type(exc).__name__}: {exc}")
             continue
@@ -452,12 +475,13 @@ def run_campaign(
     if all(s.run_id in on_disk for s in specs):
         stream.write(f"sweep {campaign.name}: all {len(specs)} runs are in {out} already\n")
         return report
+    plugins = plugins_for(campaign.settings.controllers)
     backend: _Backend
     if scheduler is not None:
-        backend = _DaskCluster(scheduler)
+        backend = _DaskCluster(scheduler, plugins)
     else:
         n_chunks = len(make_chunks([s for s in specs if s.run_id not in on_disk], chunk_size))
-        backend = _LocalPool(min(workers or default_workers(), n_chunks))
+        backend = _LocalPool(min(workers or default_workers(), n_chunks), plugins)
     with _sigterm_as_interrupt(), backend, store:
         done = store.completed()  # again, now that the folder is locked
         todo = [s for s in specs if s.run_id not in done]

@@ -217,17 +217,26 @@ def read_results(out: Path, columns: Sequence[str] | None = None) -> pa.Table:
 
 
 def make_manifest(campaign: Campaign) -> dict[str, Any]:
-    """The manifest of a campaign: what identifies it (``sources``) and the campaign resolved."""
+    """The manifest of a campaign: what identifies it (``sources``: the campaign file's hash and those of
+    the files it uses, plugins included), the campaign resolved, the file's text and the plugins' records
+    with their text (so that ``quadctl sweep-show`` can replay a run)."""
+    from quadctl.plugins import plugins_for
+
+    plugins = plugins_for(campaign.settings.controllers)
+    sources = dict(campaign.sources)
+    sources.update({f"plugin {Path(p.path).name}": p.sha256 for p in plugins if p.path})
     return {
         "format": FORMAT,
         "campaign": campaign.name,
-        "sources": dict(campaign.sources),
+        "sources": sources,
         "runs": campaign.run_count,
         "param_columns": list(campaign.uncertain_parameters),
         "quadctl_version": __version__,
         "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
         "resolved": campaign.to_json(),
         "campaign_toml": campaign.source_text,
+        "campaign_dir": str(campaign.path.resolve().parent) if campaign.path else "",
+        "plugins": [{**p.to_json(), "source": p.source} for p in plugins],
     }
 
 

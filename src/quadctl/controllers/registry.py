@@ -2,14 +2,16 @@
 
 :func:`register` makes a controller class available by name to every command
 and campaign. The built-ins are registered when first asked for (so that
-``quadctl --help`` does not import CasADi for the MPC); :func:`controller_names`
-lists them without importing them.
+``quadctl --help`` does not import CasADi for the MPC), and so are the
+controllers installed packages declare as entry points (:mod:`quadctl.plugins`);
+:func:`controller_names` lists them all without importing them.
 """
 
 from __future__ import annotations
 
 import importlib
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
 from quadctl.config import from_dict
@@ -45,17 +47,96 @@ def register(name: str) -> Callable[[type[AttitudeController]], type[AttitudeCon
 
 
 def controller_names() -> list[str]:
-    """Every available controller name: the built-ins and the registered ones."""
-    return sorted(set(BUILTIN_CONTROLLERS) | set(CONTROLLERS))
+    """Every available controller name: the built-ins, the installed entry points, the registered ones."""
+    from quadctl.plugins import entry_points
+
+    return sorted(set(BUILTIN_CONTROLLERS) | set(entry_points()) | set(CONTROLLERS))
+
+
+def _load_entry_point(name: str) -> None:
+    """Import the entry point ``name`` of an installed package; a class it names is registered as ``name``."""
+    from quadctl.plugins import entry_points
+
+    ep = entry_points().get(name)
+    if ep is None:
+        return
+    try:
+        obj = ep.load()
+    except Exception as exc:  # noqa: BLE001  (an installed package's code: any exception is its own)
+        raise ConfigError(f"controller {name!r}: its entry point {ep.value} raised {type(exc).__name__}: {exc}") from None
+    if isinstance(obj, type) and issubclass(obj, AttitudeController) and name not in CONTROLLERS:
+        register(name)(obj)
+    if name not in CONTROLLERS:
+        raise ConfigError(f"controller {name!r}: its entry point {ep.value} registers no controller of that name")
 
 
 def controller_class(name: str) -> type[AttitudeController]:
-    """The class registered as ``name`` (importing a built-in on first use); ConfigError if unknown."""
+    """The class registered as ``name`` (importing a built-in or an entry point on first use).
+
+    ConfigError if no controller has that name, listing the available ones.
+    """
+    if not isinstance(name, str):
+        raise ConfigError(f"controller: expected a name, got {name!r}")
     if name not in CONTROLLERS and name in BUILTIN_CONTROLLERS:
         importlib.import_module(BUILTIN_CONTROLLERS[name])
     if name not in CONTROLLERS:
-        raise ConfigError(f"unknown controller {name!r}; allowed: {', '.join(controller_names())}")
+        _load_entry_point(name)
+    if name not in CONTROLLERS:
+        raise ConfigError(
+            f"unknown controller {name!r}; allowed: {', '.join(controller_names())} "
+            "(or load one with --plugin FILE.py|MODULE)"
+        )
     return CONTROLLERS[name]
+
+
+@dataclass(frozen=True)
+class Origin:
+    """Where a controller comes from: ``kind`` built-in, entry point, plugin or module; ``where`` its source."""
+
+    kind: str
+    where: str
+
+
+def controller_origin(name: str) -> Origin:
+    """Where the controller ``name`` comes from (importing it if needed)."""
+    from quadctl.plugins import entry_points, plugin_of
+
+    cls = controller_class(name)
+    if name in BUILTIN_CONTROLLERS and cls.__module__ == BUILTIN_CONTROLLERS[name]:
+        return Origin("built-in", cls.__module__)
+    eps = entry_points()
+    if name in eps:
+        dist = getattr(eps[name], "dist", None)
+        return Origin("entry point", f"{eps[name].value}" + (f" ({dist.name})" if dist is not None else ""))
+    plugin = plugin_of(cls)
+    if plugin is not None:
+        return Origin("plugin", plugin.label)
+    return Origin("module", cls.__module__)
+
+
+def describe_controller(name: str) -> dict[str, Any]:
+    """A controller's card for ``quadctl controllers``: origin, compiled or not, summary, config fields.
+
+    A controller whose code cannot be imported is described by the error (``"error"``), not raised.
+    """
+    import dataclasses
+
+    from quadctl.config import allowed
+    from quadctl.controllers.base import KernelController
+
+    try:
+        cls = controller_class(name)
+        origin = controller_origin(name)
+    except ConfigError as exc:
+        return {"name": name, "error": str(exc)}
+    fields = [
+        {"name": f.name, "default": list(f.default) if isinstance(f.default, tuple) else f.default,
+         "unit": f.metadata.get("unit", "-"), "allowed": allowed(f), "doc": f.metadata.get("doc", "")}
+        for f in (dataclasses.fields(cls.Config) if dataclasses.is_dataclass(cls.Config) else ())
+    ]
+    doc = (cls.__doc__ or "").strip().split("\n")[0]
+    return {"name": name, "origin": origin.kind, "source": origin.where,
+            "compiled": issubclass(cls, KernelController), "doc": doc, "config": fields}
 
 
 def make_controller(
@@ -71,4 +152,14 @@ def make_controller(
     return cls(prm, config, saturation)
 
 
-__all__ = ["BUILTIN_CONTROLLERS", "CONTROLLERS", "controller_class", "controller_names", "make_controller", "register"]
+__all__ = [
+    "BUILTIN_CONTROLLERS",
+    "CONTROLLERS",
+    "Origin",
+    "controller_class",
+    "controller_names",
+    "controller_origin",
+    "describe_controller",
+    "make_controller",
+    "register",
+]

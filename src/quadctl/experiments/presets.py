@@ -21,6 +21,11 @@ and is applied on top of the chosen preset::
     [envelope]               # quadctl.disturbances.Envelope: where a flight counts as failed
     max_tilt_deg = 80.0
 
+A user file may also name plugins (:mod:`quadctl.plugins`) at its top, before
+any table: ``plugins = ["pd.py"]``; they are imported before the
+``[controllers.NAME]`` tables are checked. Paths in a user file (plugins,
+``study.vehicle``) are relative to the file.
+
 ``docs/reproduction.md`` justifies each value of ``corrected``.
 """
 
@@ -167,8 +172,40 @@ def read_config_file(path: str | Path) -> dict[str, Any]:
         return tomllib.loads(p.read_text(encoding="utf-8"))
     except OSError as exc:
         raise ConfigError(f"cannot read config file {p}: {exc.strerror}") from None
+    except UnicodeDecodeError:
+        raise ConfigError(f"{p}: not a UTF-8 text file") from None
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{p}: not valid TOML: {exc}") from None
+
+
+def _user_file(path: str | Path) -> dict[str, Any]:
+    """A user config file's tables, its plugins imported and its paths made relative to the file."""
+    from quadctl.plugins import load_plugin
+
+    p = Path(path)
+    raw = read_config_file(p)
+    specs = raw.pop("plugins", [])
+    if not isinstance(specs, list) or not all(isinstance(x, str) for x in specs):
+        raise ConfigError(f"{p}: plugins: expected a list of plugin files or module names, got {specs!r}")
+    for i, spec in enumerate(specs):
+        try:
+            load_plugin(spec, p.resolve().parent)
+        except ConfigError as exc:
+            raise ConfigError(f"{p}: plugins[{i}]: {exc}") from None
+    study = raw.get("study")
+    if isinstance(study, dict) and isinstance(study.get("vehicle"), str):
+        study["vehicle"] = _relative_to(study["vehicle"], p)
+    return raw
+
+
+def _relative_to(vehicle: str, config_file: Path) -> str:
+    """A vehicle named in a config file: a built-in name as it is, a file path relative to the file."""
+    from quadctl.params import builtin_vehicles
+
+    if vehicle in builtin_vehicles() or not vehicle:
+        return vehicle
+    v = Path(vehicle).expanduser()
+    return str(v if v.is_absolute() else config_file.resolve().parent / v)
 
 
 def load_study(
@@ -177,12 +214,16 @@ def load_study(
     overrides: dict[str, Any] | None = None,
     track_overrides: dict[str, Any] | None = None,
 ) -> Study:
-    """Resolve a preset, then a user config file, then ``overrides`` of [study] (and [track]) fields."""
+    """Resolve a preset, then a user config file, then ``overrides`` of [study] (and [track]) fields.
+
+    A ``vehicle`` override (a built-in name or a file relative to the working
+    folder) replaces the preset's and the file's.
+    """
     from quadctl.controllers import controller_names, make_controller
 
     raw = _preset_raw(preset)
     if config_file is not None:
-        raw = _merge(raw, read_config_file(config_file), str(config_file))
+        raw = _merge(raw, _user_file(config_file), str(config_file))
     study_raw = dict(raw.get("study", {}))
     study_raw.update({k: v for k, v in (overrides or {}).items() if v is not None})
     cfg = from_dict(StudyConfig, study_raw, where="study")

@@ -1,0 +1,250 @@
+"""Controllers from outside the package: plugin modules and files, and installed packages' entry points.
+
+A plugin is Python code that registers attitude controllers with
+:func:`quadctl.controllers.register` when it is imported (the README's
+``PD`` is one). quadctl takes plugins three ways:
+
+* ``--plugin MODULE`` (a module on the Python path, e.g. ``mylab.controllers``)
+  or ``--plugin FILE.py`` on ``attitude``, ``track``, ``paper``, ``sweep``,
+  ``sweep-show`` and ``controllers``; repeatable;
+* ``plugins = ["pd.py", "mylab.controllers"]`` at the top of a ``--config``
+  file, or in the ``[campaign]`` table of a campaign file; file paths are
+  relative to that file;
+* an installed package declares an entry point in the group
+  :data:`ENTRY_POINT_GROUP`, named after the controller
+  (``pd = "mylab.controllers:PD"`` under ``[project.entry-points."quadctl.controllers"]``
+  of its pyproject.toml); quadctl lists the name and imports it when the
+  name is first used.
+
+A file is imported as the module ``quadctl_plugin_<stem>_<hash>`` (the
+hash of its contents), the same name in every process, so that the engine's
+disk cache keys a compiled step in a plugin the same way everywhere and an
+edited file is a new module. Campaign workers need the plugins too:
+:func:`plugins_for` lists the :class:`Plugin` records of the controllers a
+campaign flies (a file's record carries its text), and :func:`ensure_loaded`
+imports them on a worker: from the file if the worker sees the same file,
+otherwise from the text, written once under the temporary folder (a Dask
+worker on another machine needs no copy of the file).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib
+import importlib.util
+import os
+import re
+import sys
+import tempfile
+import traceback
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from quadctl.errors import ConfigError
+
+#: The entry-point group installed packages declare their controllers in.
+ENTRY_POINT_GROUP = "quadctl.controllers"
+
+_MODULE_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)*\Z")
+
+
+@dataclass(frozen=True)
+class Plugin:
+    """A loaded plugin: a module by name, or a file (its absolute path, contents' SHA-256 and text)."""
+
+    module: str
+    path: str = ""
+    sha256: str = ""
+    source: str = ""
+
+    @property
+    def label(self) -> str:
+        """How messages and listings name it: the file's path or the module's name."""
+        return self.path or self.module
+
+    def to_json(self) -> dict[str, str]:
+        """The record without the text, for manifests and listings."""
+        return {"module": self.module, "path": self.path, "sha256": self.sha256}
+
+
+#: The plugins loaded in this process, by module name.
+_LOADED: dict[str, Plugin] = {}
+
+
+def is_file_spec(spec: str) -> bool:
+    """Whether ``spec`` names a file (ends in .py or holds a path separator) rather than a module."""
+    return spec.endswith(".py") or "/" in spec or os.sep in spec
+
+
+def _module_name(stem: str, sha256: str) -> str:
+    safe = re.sub(r"\W", "_", stem) or "plugin"
+    return f"quadctl_plugin_{safe}_{sha256[:12]}"
+
+
+def _failure(exc: BaseException, label: str) -> ConfigError:
+    """A plugin that raised on import: one line with the exception and the plugin's line that raised."""
+    frames = [f for f in traceback.extract_tb(exc.__traceback__) if f.filename not in (__file__,)]
+    where = ""
+    if isinstance(exc, SyntaxError) and exc.lineno:
+        where = f" (line {exc.lineno})"
+    elif frames:
+        where = f" ({Path(frames[-1].filename).name}, line {frames[-1].lineno})"
+    return ConfigError(f"plugin {label}: importing it raised {type(exc).__name__}: {exc}{where}")
+
+
+def _exec_file(path: Path, module: str, label: str) -> None:
+    """Import the file at ``path`` as ``module`` (kept in sys.modules only if it imports cleanly)."""
+    spec = importlib.util.spec_from_file_location(module, path)
+    if spec is None or spec.loader is None:
+        raise ConfigError(f"plugin {label}: cannot be imported as a Python file")
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[module] = mod
+    try:
+        spec.loader.exec_module(mod)
+    except Exception as exc:  # noqa: BLE001  (the user's code: any exception is the plugin's)
+        del sys.modules[module]
+        raise _failure(exc, label) from None
+
+
+def load_file(path: str | Path) -> Plugin:
+    """Import a plugin file (once per process and contents); ConfigError if unreadable or if it raises."""
+    p = Path(path).expanduser().resolve()
+    try:
+        data = p.read_bytes()
+    except OSError as exc:
+        raise ConfigError(f"plugin {path}: cannot read the file ({exc.strerror})") from None
+    if p.suffix != ".py":
+        raise ConfigError(f"plugin {path}: expected a Python file ending in .py")
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError:
+        raise ConfigError(f"plugin {path}: not a UTF-8 text file") from None
+    sha = hashlib.sha256(data).hexdigest()
+    module = _module_name(p.stem, sha)
+    if module not in _LOADED:
+        if module not in sys.modules:
+            _exec_file(p, module, str(p))
+        _LOADED[module] = Plugin(module=module, path=str(p), sha256=sha, source=text)
+    return _LOADED[module]
+
+
+def load_module(name: str) -> Plugin:
+    """Import a plugin module by its dotted name; ConfigError if it is not found or raises."""
+    if not _MODULE_NAME.match(name):
+        raise ConfigError(f"plugin {name!r}: expected a module name (mylab.controllers) or a file ending in .py")
+    if name not in _LOADED:
+        try:
+            importlib.import_module(name)
+        except ModuleNotFoundError as exc:
+            if exc.name is not None and name.startswith(exc.name):
+                raise ConfigError(
+                    f"plugin {name}: no module of that name on the Python path (give a file as path/to/file.py)"
+                ) from None
+            raise _failure(exc, name) from None
+        except Exception as exc:  # noqa: BLE001
+            raise _failure(exc, name) from None
+        _LOADED[name] = Plugin(module=name)
+    return _LOADED[name]
+
+
+def load_plugin(spec: str, base_dir: str | Path | None = None) -> Plugin:
+    """Load one plugin: a file (relative to ``base_dir``, default the working folder) or a module name."""
+    if not isinstance(spec, str) or not spec.strip():
+        raise ConfigError(f"plugin {spec!r}: expected a module name or a .py file")
+    if is_file_spec(spec):
+        p = Path(spec).expanduser()
+        return load_file(p if p.is_absolute() or base_dir is None else Path(base_dir) / p)
+    return load_module(spec)
+
+
+def load_plugins(specs: Iterable[str] | None, base_dir: str | Path | None = None) -> tuple[Plugin, ...]:
+    """Load every plugin of ``specs`` in order (see :func:`load_plugin`)."""
+    return tuple(load_plugin(s, base_dir) for s in (specs or ()))
+
+
+def plugin_of(cls: type) -> Plugin | None:
+    """The loaded plugin that defines the class ``cls``, or None."""
+    return _LOADED.get(cls.__module__)
+
+
+def _shipped_copy(plugin: Plugin) -> Path:
+    """Where a worker writes a plugin's text when it does not see the file: a folder per contents' hash."""
+    root = Path(tempfile.gettempdir()) / f"quadctl-plugins-{os.getuid() if hasattr(os, 'getuid') else 'user'}"
+    folder = root / plugin.sha256
+    target = folder / (Path(plugin.path).name or "plugin.py")
+    if not target.is_file():
+        folder.mkdir(parents=True, exist_ok=True)
+        tmp = folder / f".{target.name}.{os.getpid()}.tmp"
+        tmp.write_text(plugin.source, encoding="utf-8")
+        os.replace(tmp, target)
+    return target
+
+
+def ensure_loaded(plugins: Sequence[Plugin]) -> None:
+    """On a worker: import each plugin not yet imported here (a file from its path if it holds the
+    same contents, else from the text the record carries)."""
+    for plugin in plugins:
+        if plugin.module in sys.modules:
+            _LOADED.setdefault(plugin.module, plugin)
+            continue
+        if not plugin.path:
+            load_module(plugin.module)
+            continue
+        path = Path(plugin.path)
+        try:
+            same = hashlib.sha256(path.read_bytes()).hexdigest() == plugin.sha256
+        except OSError:
+            same = False
+        _exec_file(path if same else _shipped_copy(plugin), plugin.module, plugin.label)
+        _LOADED[plugin.module] = plugin
+
+
+def plugins_for(names: Iterable[str]) -> tuple[Plugin, ...]:
+    """What a worker must import to build the controllers ``names``: their plugins, in first-use order.
+
+    A built-in or entry-point controller needs nothing (workers find it
+    themselves); one registered by a loaded plugin needs that plugin; one
+    registered by an importable module needs the module. A controller defined
+    in the running script (``__main__``) cannot be imported by a worker:
+    ConfigError saying how to make it a plugin.
+    """
+    from quadctl.controllers.registry import controller_class, controller_origin
+
+    needed: dict[str, Plugin] = {}
+    for name in names:
+        cls = controller_class(name)
+        origin = controller_origin(name)
+        if origin.kind in ("built-in", "entry point"):
+            continue
+        plugin = plugin_of(cls)
+        if plugin is None and cls.__module__ in ("__main__", "__mp_main__"):
+            raise ConfigError(
+                f"controller {name!r} is defined in the script being run, which worker processes cannot "
+                "import; put it in a file and pass it as a plugin (--plugin FILE.py, or plugins = [...])"
+            )
+        needed.setdefault(cls.__module__, plugin or Plugin(module=cls.__module__))
+    return tuple(needed.values())
+
+
+def entry_points() -> dict[str, Any]:
+    """The installed packages' controller entry points, by controller name."""
+    from importlib.metadata import entry_points as eps
+
+    return {ep.name: ep for ep in eps(group=ENTRY_POINT_GROUP)}
+
+
+__all__ = [
+    "ENTRY_POINT_GROUP",
+    "Plugin",
+    "ensure_loaded",
+    "entry_points",
+    "is_file_spec",
+    "load_file",
+    "load_module",
+    "load_plugin",
+    "load_plugins",
+    "plugin_of",
+    "plugins_for",
+]
