@@ -91,6 +91,22 @@ def _stamp(dispatcher: Dispatcher, files: tuple[str, ...]) -> None:
     cache_file._source_stamp = (own, package_stamp(), tuple(_file_digest(f) for f in files))  # noqa: SLF001
 
 
+def is_cached(dispatcher: Any) -> bool:
+    """Whether ``dispatcher`` has a compiled copy in its disk cache that is valid for the current sources.
+
+    False for a kernel that its first call will compile (after an install or
+    an edit of the package or of a bound step's file); True without numba
+    (``NUMBA_DISABLE_JIT=1``: nothing to compile). Reads numba's cache index
+    only (a small file), compiles nothing.
+    """
+    if not isinstance(dispatcher, Dispatcher):
+        return True
+    if dispatcher.overloads:
+        return True
+    cache = dispatcher._cache  # noqa: SLF001 (see _stamp)
+    return bool(getattr(cache, "_cache_file", None) is not None and cache._cache_file._load_index())  # noqa: SLF001
+
+
 def kernel(func: Callable[..., Any]) -> Dispatcher:
     """Decorator for compiled kernels: :data:`OPTIONS`, cached on disk, stamped with the package's sources."""
     dispatcher = njit(cache=True, **OPTIONS)(func)

@@ -356,6 +356,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     2 bad input, nothing written; 130 interrupted, finished chunks kept.
     """
     from quadctl.campaign.config import load_campaign
+    from quadctl.campaign.overview import folder_overview
     from quadctl.campaign.runner import run_campaign
     from quadctl.campaign.summary import summarize_folder
 
@@ -375,12 +376,14 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         return EXIT_SWEEP_INCOMPLETE
     if report.ran:
         print(
-            f"ran {report.ran} runs ({report.failed} failed) in {report.wall_time_s:.1f} s on {report.where}",
+            f"ran {report.ran} runs ({report.failed} failed) in {report.wall_time_s:.1f} s on {report.where}"
+            + (f", {report.compile_time_s:.1f} s of it compiling" if report.compile_time_s else ""),
             file=sys.stderr,
         )
-    text, files = summarize_folder(out)
-    print(text)
-    print(f"results in {out}/runs/, summary in {', '.join(str(f) for f in files)}", file=sys.stderr)
+    _, files = summarize_folder(out)
+    print(folder_overview(out))
+    print(f"per scenario and metric: {', '.join(str(f) for f in files)} (quadctl sweep-summary {out} prints it); "
+          f"rows in {out}/runs/")
     return 0
 
 

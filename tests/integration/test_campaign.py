@@ -657,8 +657,27 @@ def test_summary_of_a_sweep_equals_an_independent_computation(reference: tuple[P
         ["lqr"],
         ["velocity_rms", "position_error_rms", "max_tilt_deg"],
     )
-    assert "velocity_rms [m/s], over the successful runs" in res.stdout
-    assert (out / "summary.txt").read_text().strip() == res.stdout.strip()
+    assert "velocity_rms [m/s], over the successful runs" in (out / "summary.txt").read_text()
+
+
+def test_the_sweep_ends_with_a_short_table_per_controller(reference: tuple[Path, Any, float]) -> None:
+    """One line per controller: runs, failure rate, median and p95 of the first three metrics over every
+    scenario's successful runs (computed here with the statistics module), then where the full tables are."""
+    out, res, _ = reference
+    lines = res.stdout.strip().splitlines()
+    assert len(lines) <= 8, res.stdout
+    rows = [r for r in read_results(out).to_pylist() if r["controller"] == "lqr"]
+    ok = [r for r in rows if r["status"] == "ok"]
+    line = next(x for x in lines if x.startswith("lqr "))
+    cells = line.split()
+    assert cells[1] == str(len(rows)) and float(cells[2]) == pytest.approx(100 * (len(rows) - len(ok)) / len(rows),
+                                                                         abs=0.05)
+    for i, m in enumerate(["velocity_rms", "position_error_rms", "max_tilt_deg"]):
+        v = sorted(r[m] for r in ok if math.isfinite(r[m]))
+        p95 = statistics.quantiles(v, n=20, method="inclusive")[18]
+        assert float(cells[4 + 2 * i]) == pytest.approx(statistics.median(v), rel=1e-3)
+        assert float(cells[5 + 2 * i]) == pytest.approx(p95, rel=1e-3)
+    assert "summary.txt" in lines[-1]
 
 
 def test_summary_handles_failures_missing_values_and_missing_runs(small_file: Path, tmp_path: Path) -> None:

@@ -145,6 +145,16 @@ def test_a_sweep_over_plugins_on_local_workers_and_on_dask(
         assert rows.keys() == reference.keys(), where
         for rid, row in rows.items():
             _equal(row, reference[rid], reference[rid].keys())
+    # An edited plugin is another controller: resuming into the same folder is refused, nothing written.
+    edited = tmp_path / "edited"
+    edited.mkdir()
+    (edited / "campaign.toml").write_text(CAMPAIGN, encoding="utf-8")
+    (edited / "pd.py").write_text(BLOCKS["pd"].replace("param(2.0,", "param(2.1,"), encoding="utf-8")
+    before = sorted(p.name for p in (tmp_path / "local" / "runs").iterdir())
+    res = _quadctl(["sweep", str(edited / "campaign.toml"), "--out", str(tmp_path / "local"), "--plugin",
+                    str(plugin_dir / "pd_compiled.py")], tmp_path)
+    assert res.returncode == 2 and "plugin pd.py file" in res.stderr, res.stderr
+    assert sorted(p.name for p in (tmp_path / "local" / "runs").iterdir()) == before
     gust = reference["pd/gust/00001"]
     assert gust["velocity_error_max_event"] > 0 and math.isnan(reference["pd/nominal/00000"]["velocity_error_max_event"])
 

@@ -362,7 +362,8 @@ class Progress:
 
 @dataclass
 class SweepReport:
-    """What a sweep did: runs in the campaign, already on disk, run now (and how many failed), errors."""
+    """What a sweep did: runs in the campaign, already on disk, run now (and how many failed), errors,
+    its wall time (s) and the part of it spent compiling the engine (:func:`compile_phase`)."""
 
     total: int
     previously_done: int
@@ -370,6 +371,7 @@ class SweepReport:
     failed: int = 0
     errors: list[str] = field(default_factory=list)
     wall_time_s: float = 0.0
+    compile_time_s: float = 0.0
     where: str = ""
 
 
@@ -388,6 +390,44 @@ def _sigterm_as_interrupt() -> Iterator[None]:
         yield
     finally:
         signal.signal(signal.SIGTERM, previous)
+
+
+def compile_phase(todo: Sequence[RunSpec], stream: TextIO) -> float:
+    """Compile, in this process, the engine's loops the runs ``todo`` need and the disk cache lacks.
+
+    After an install or an edit numba compiles each controller's loop on its
+    first run (tens of seconds). Done here, before the workers start, it is a
+    phase of its own on the progress stream (one line per controller), and
+    local workers (and Dask workers on this machine) then load the cached
+    loops instead of each compiling them again. Each loop is compiled by
+    flying a few steps of a run of that controller, once per scenario (wind
+    models have kernels of their own). Returns the time taken (s); 0 when
+    everything is cached.
+    """
+    import dataclasses
+
+    from quadctl.sim.batch import loop_is_cached, simulate_batch
+
+    firsts: dict[str, RunSpec] = {}
+    for spec in todo:
+        firsts.setdefault(spec.controller, spec)
+    cold = [c for c in firsts if not loop_is_cached(c)]
+    if not cold:
+        return 0.0
+    stream.write(f"compiling the engine for {', '.join(cold)} (after an install or an edit; cached afterwards)\n")
+    stream.flush()
+    start = time.perf_counter()
+    scenarios: dict[str, RunSpec] = {}
+    for spec in todo:
+        scenarios.setdefault(spec.scenario, spec)
+    for name in cold:
+        t0 = time.perf_counter()
+        probes = [dataclasses.replace(s, controller=name, controller_config=firsts[name].controller_config,
+                                      duration=20 * s.dt, event=None) for s in scenarios.values()]
+        simulate_batch(probes)
+        stream.write(f"  {name}: {time.perf_counter() - t0:.1f} s\n")
+        stream.flush()
+    return time.perf_counter() - start
 
 
 def _check_options(workers: int | None, scheduler: str | None, chunk_size: int | None) -> None:
@@ -482,6 +522,7 @@ def run_campaign(
     else:
         n_chunks = len(make_chunks([s for s in specs if s.run_id not in on_disk], chunk_size))
         backend = _LocalPool(min(workers or default_workers(), n_chunks), plugins)
+    report.compile_time_s = compile_phase([s for s in specs if s.run_id not in on_disk], stream)
     with _sigterm_as_interrupt(), backend, store:
         done = store.completed()  # again, now that the folder is locked
         todo = [s for s in specs if s.run_id not in done]
@@ -509,5 +550,6 @@ __all__ = [
     "default_workers",
     "make_chunks",
     "run_campaign",
+    "compile_phase",
     "run_chunk",
 ]

@@ -77,6 +77,17 @@ def set_threads(n: int) -> None:
     _THREADS[:] = [max(1, int(n))]
 
 
+def loop_is_cached(controller: str) -> bool:
+    """Whether the loop :func:`simulate_batch` flies the controller ``controller`` with is compiled and
+    cached on disk for the current sources (False: its first batch compiles it, tens of seconds)."""
+    from quadctl._compile import is_cached
+    from quadctl.controllers import KernelController, controller_class
+    from quadctl.sim.python_step import python_step
+
+    cls = controller_class(controller)
+    return is_cached(loop_kernel(cls._step if issubclass(cls, KernelController) else python_step))
+
+
 def _frozen(value: Any) -> str:
     """A hashable, order-independent key for a controller config (dict, dataclass or None)."""
     if dataclasses.is_dataclass(value):
@@ -260,4 +271,4 @@ def flight_of_spec(spec: RunSpec, engine: str = "auto") -> TrackRun:
     )
 
 
-__all__ = ["default_threads", "flight_of_spec", "set_threads", "simulate_batch"]
+__all__ = ["default_threads", "flight_of_spec", "loop_is_cached", "set_threads", "simulate_batch"]

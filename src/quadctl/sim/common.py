@@ -25,6 +25,7 @@ import numpy as np
 from quadctl._compile import specialise
 from quadctl.controllers.base import AttitudeController
 from quadctl.errors import ConfigError
+from quadctl.integrate import MAX_STEPS
 from quadctl.metrics.table import MetricTable, json_metrics
 from quadctl.metrics.timing import compute_time_stats
 from quadctl.outcome import CONTROLLER, Outcome, outcome
@@ -32,8 +33,6 @@ from quadctl.sim.python_step import PythonCaller, calling, python_step, raise_ca
 
 ENGINES: tuple[str, ...] = ("auto", "compiled", "python")
 
-#: Most steps a simulator accepts for one run (refused before anything is allocated).
-MAX_STEPS = 50_000_000
 
 
 def check_timing(duration: float, dt: float) -> int:
