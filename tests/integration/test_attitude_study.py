@@ -58,6 +58,8 @@ def test_table3_writes_figures_series_and_metrics(tmp_path: Path) -> None:
             assert stem.with_suffix(".png").stat().st_size > 10_000
             data = np.loadtxt(stem.with_suffix(".csv"), delimiter=",", skiprows=1)
             assert data.shape == (2001, 13)
+        for overlay in ("angles", "inputs"):  # the five controllers on one figure
+            assert (tmp_path / f"overlay_{overlay}_{preset}.png").stat().st_size > 10_000
     d = json.loads((tmp_path / "table3.json").read_text())
     assert d["paper"]["smc"] == {"L2_u": 4.35, "L2_x": 0.36}
     assert d["results"]["corrected"]["lqr"]["metrics"]["L2_x"] == results["corrected"]["lqr"].metrics["L2_x"]

@@ -827,12 +827,12 @@ def test_example_campaign_is_valid() -> None:
 
 
 def test_summary_plots_a_metric_spanning_decades_on_a_log_axis() -> None:
-    from quadctl.campaign.summary import LOG_SCALE_SPAN, _wants_log_scale  # noqa: PLC0415
+    from quadctl.campaign.summary import LOG_SCALE_SPAN, wants_log_scale  # noqa: PLC0415
 
-    assert _wants_log_scale(np.array([0.16, 0.3, 10.2, np.nan]))  # fast inner loops and the slow PID
-    assert not _wants_log_scale(np.array([0.09, 0.2]))  # within one decade: linear
-    assert not _wants_log_scale(np.array([0.0, 0.13, 0.79]))  # a zero cannot go on a log axis
-    assert not _wants_log_scale(np.array([np.nan]))
-    assert _wants_log_scale(np.array([1.0, 1.01 * LOG_SCALE_SPAN])) and not _wants_log_scale(
+    assert wants_log_scale(np.array([0.16, 0.3, 10.2, np.nan]))  # fast inner loops and the slow PID
+    assert not wants_log_scale(np.array([0.09, 0.2]))  # within one decade: linear
+    assert not wants_log_scale(np.array([0.0, 0.13, 0.79]))  # a zero cannot go on a log axis
+    assert not wants_log_scale(np.array([np.nan]))
+    assert wants_log_scale(np.array([1.0, 1.01 * LOG_SCALE_SPAN])) and not wants_log_scale(
         np.array([1.0, 0.99 * LOG_SCALE_SPAN])
     )

@@ -9,10 +9,12 @@ no meaningful RMS error, and its share is the failure rate.
 
 Written to the output folder: ``summary.txt`` (the printed table),
 ``summary.csv`` (one row per pair, columns ``<metric>_mean``, ``_median``,
-``_p95``), ``summary.json`` (the same, nested) and ``summary.png`` (the
-failure rates, then one panel of box plots per metric: scenarios along the
-axis, the controllers side by side within each; boxes span the quartiles,
-whiskers 1.5 interquartile ranges, the line is the median).
+``_p95``), ``summary.json`` (the same, nested) and ``summary.png`` (or the
+``--format`` chosen: the failure rates, then one panel per metric: scenarios
+along the axis, the controllers side by side within each in their colours;
+boxes span the quartiles, whiskers 1.5 interquartile ranges, the darker line is
+the median; a pair with few runs, such as a scenario flown once, shows them
+as points).
 """
 
 from __future__ import annotations
@@ -21,16 +23,17 @@ import csv
 import json
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import matplotlib
+import numpy as np
+import pyarrow as pa
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import pyarrow as pa  # noqa: E402
+from quadctl.campaign.storage import RESULT_UNITS, read_results, require_manifest
+from quadctl.figure_style import FigureFiles, series_colour, shade
 
-from quadctl.campaign.storage import RESULT_UNITS, read_results, require_manifest  # noqa: E402
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
 
 STATISTICS: tuple[str, ...] = ("mean", "median", "p95")
 
@@ -148,10 +151,25 @@ def write_tables(
 LOG_SCALE_SPAN = 30.0
 
 
-def _wants_log_scale(values: np.ndarray) -> bool:
+def wants_log_scale(values: np.ndarray) -> bool:
     """Whether a metric's values (all > 0) span more than :data:`LOG_SCALE_SPAN`: then boxes near 0 stay visible."""
     v = values[np.isfinite(values)]
     return bool(v.size) and bool(np.all(v > 0.0)) and float(v.max()) > LOG_SCALE_SPAN * float(v.min())
+
+
+#: A (scenario, controller) with fewer successful runs than this is drawn as its points, not as a box.
+BOX_MIN_RUNS = 5
+
+
+def _label_log_axis(ax: Axes) -> None:
+    """Major ticks at 1, 2 and 5 of each decade, labelled in plain numbers, so a log axis spanning
+    less than a decade still reads."""
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
+
+    ax.yaxis.set_major_locator(LogLocator(base=10.0, subs=(1.0, 2.0, 5.0)))
+    ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+    ax.yaxis.set_minor_locator(LogLocator(base=10.0, subs=tuple(float(k) for k in range(1, 10))))
+    ax.yaxis.set_minor_formatter(NullFormatter())
 
 
 def plot_summary(
@@ -159,80 +177,85 @@ def plot_summary(
     controllers: Sequence[str],
     scenarios: Sequence[str],
     metrics: Sequence[str],
-    path: str | Path,
     title: str = "",
-) -> Path:
-    """Failure rates (bars) and box plots of each metric over the successful runs, as one PNG.
+) -> Figure:
+    """Failure rates (bars) and the distribution of each metric over the successful runs, as one Figure.
 
-    A metric whose values are all positive and span more than
-    :data:`LOG_SCALE_SPAN` (e.g. the attitude error of a slow and of fast
-    inner loops) is drawn on a logarithmic axis.
+    Scenarios along the axis, the controllers side by side within each, each
+    in its own colour (:func:`quadctl.figure_style.series_colour`). A pair with
+    at least :data:`BOX_MIN_RUNS` successful runs is a box plot; one with fewer
+    (a scenario flown once) shows its runs as points. A metric whose values are
+    all positive and span more than :data:`LOG_SCALE_SPAN` (e.g. the attitude
+    error of a slow and of fast inner loops) is drawn on a logarithmic axis,
+    its ticks labelled at 1, 2 and 5 of each decade. Save it with
+    :meth:`quadctl.figure_style.FigureFiles.save`.
     """
+    from matplotlib.figure import Figure  # matplotlib only where figures are drawn
+
     ctrl, scen, ok, values = _columns(table, metrics)
     nc, ns = len(controllers), len(scenarios)
     width = 0.8 / nc
-    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
-    fig, axes = plt.subplots(
-        1 + len(metrics),
-        1,
-        figsize=(max(7.0, 1.1 + 0.42 * nc * ns), 1.2 + 2.3 * (1 + len(metrics))),
-        squeeze=False,
-    )
-    axes = axes[:, 0]
+    fig = Figure(figsize=(max(7.0, 2.6 + 0.42 * nc * ns), 1.2 + 2.3 * (1 + len(metrics))), layout="constrained")
+    axes = fig.subplots(1 + len(metrics), 1, squeeze=False, sharex=True)[:, 0]
     centres = np.arange(ns)
     for j, c in enumerate(controllers):
+        colour = series_colour(j)
         x = centres - 0.4 + width * (j + 0.5)
         rates = []
         for s in scenarios:
             sel = (ctrl == c) & (scen == s)
             rates.append(100.0 * np.sum(sel & ~ok) / np.sum(sel) if np.any(sel) else np.nan)
-        axes[0].bar(x, rates, width * 0.9, color=colors[j % len(colors)], label=c)
+        axes[0].bar(x, rates, width * 0.9, color=colour, label=c)
         for xk, rate in zip(x, rates, strict=True):
             if np.isfinite(rate):
                 axes[0].text(xk, rate + 2.0, f"{rate:.0f}", ha="center", va="bottom", fontsize=7)
         for i, m in enumerate(metrics):
-            data, pos = [], []
+            boxes, pos = [], []
             for k, s in enumerate(scenarios):
                 v = values[m][(ctrl == c) & (scen == s) & ok]
                 v = v[np.isfinite(v)]
-                if v.size:
-                    data.append(v)
+                if v.size >= BOX_MIN_RUNS:
+                    boxes.append(v)
                     pos.append(x[k])
-            if data:
+                elif v.size:
+                    axes[1 + i].plot(np.full(v.size, x[k]), v, "o", color=colour, ms=4.5, mec="k", mew=0.4)
+            if boxes:
                 axes[1 + i].boxplot(
-                    data,
+                    boxes,
                     positions=pos,
                     widths=width * 0.8,
                     patch_artist=True,
                     manage_ticks=False,
-                    boxprops={"facecolor": colors[j % len(colors)], "alpha": 0.75},
-                    medianprops={"color": "k"},
-                    flierprops={"markersize": 3},
+                    boxprops={"facecolor": colour, "edgecolor": colour, "alpha": 0.8},
+                    whiskerprops={"color": colour},
+                    capprops={"color": colour},
+                    medianprops={"color": shade(colour, 0.55), "lw": 1.5},  # a narrow box keeps its colour
+                    flierprops={"marker": ".", "markersize": 4, "markeredgecolor": colour,
+                                "markerfacecolor": colour},
                 )
     axes[0].set_ylabel("failed [%]")
     axes[0].set_ylim(0, 118)
-    axes[0].legend(ncol=min(nc, 6), fontsize=8, loc="upper left", title="controller", title_fontsize=8)
+    fig.legend(*axes[0].get_legend_handles_labels(), loc="outside right upper", fontsize=8, title="controller",
+               title_fontsize=8)
     for i, m in enumerate(metrics):
         axes[1 + i].set_ylabel(f"{m}\n[{RESULT_UNITS.get(m, '-')}]", fontsize=9)
-        if _wants_log_scale(values[m][ok]):
+        if wants_log_scale(values[m][ok]):
             axes[1 + i].set_yscale("log")
+            _label_log_axis(axes[1 + i])
     for ax in axes:
         ax.set_xticks(centres)
         ax.set_xticklabels(scenarios)
+        ax.tick_params(axis="x", labelbottom=True)
         ax.set_xlim(-0.5, ns - 0.5)
-        ax.grid(axis="y", alpha=0.3)
+        ax.grid(axis="y", alpha=0.3, which="major")
         for k in range(1, ns):
             ax.axvline(k - 0.5, color="0.8", lw=0.8)
     if title:
         fig.suptitle(title)
-    fig.tight_layout()
-    out = Path(path)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
-    return out
+    return fig
 
 
-def summarize_folder(out: str | Path) -> tuple[str, list[Path]]:
+def summarize_folder(out: str | Path, files: FigureFiles = FigureFiles()) -> tuple[str, list[Path]]:
     """Summarise the results in a sweep's output folder: the text, and the files written there."""
     out = Path(out)
     manifest = require_manifest(out)
@@ -248,10 +271,18 @@ def summarize_folder(out: str | Path) -> tuple[str, list[Path]]:
     )
     text = format_summary(entries, metrics, header)
     paths = write_tables(out, entries, metrics, text)
-    paths.append(
-        plot_summary(table, controllers, scenarios, metrics, out / "summary.png", f"campaign {name}")
-    )
+    paths.append(files.save(plot_summary(table, controllers, scenarios, metrics, f"campaign {name}"), out / "summary"))
     return text, paths
 
 
-__all__ = ["STATISTICS", "format_summary", "plot_summary", "summarize", "summarize_folder", "write_tables"]
+__all__ = [
+    "BOX_MIN_RUNS",
+    "LOG_SCALE_SPAN",
+    "STATISTICS",
+    "format_summary",
+    "plot_summary",
+    "summarize",
+    "summarize_folder",
+    "wants_log_scale",
+    "write_tables",
+]

@@ -14,7 +14,7 @@ import json
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -24,7 +24,11 @@ from quadctl.experiments.presets import PRESETS, Study, load_study
 from quadctl.metrics.attitude import ATTITUDE_METRICS
 from quadctl.metrics.table import json_metrics
 from quadctl.metrics.timing import compute_time_stats
+from quadctl.figure_style import FigureFiles
 from quadctl.sim.attitude import AttitudeRun, simulate_attitude
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 #: Table 3 of the paper: (L2_u, L2_x) per attitude controller.
 PAPER_TABLE3: dict[str, tuple[float, float]] = {
@@ -37,6 +41,8 @@ PAPER_TABLE3: dict[str, tuple[float, float]] = {
 #: The controllers in the order of the paper's Figures 4-8.
 PAPER_ORDER: tuple[str, ...] = ("pid", "lqr", "fl", "smc", "mpc")
 FIGURE_NUMBER: dict[str, int] = {name: 4 + i for i, name in enumerate(PAPER_ORDER)}
+#: Span (s) of the second panel of the attitude figures: the transients of the fast controllers end by 0.3 s.
+ZOOM_S = 1.0
 
 
 @dataclass
@@ -71,6 +77,7 @@ class AttitudeResult:
             "solver": self.run.solver,
             "controller_config": self.controller_config,
             "study": to_dict(study.config),
+            "vehicle_parameters": study.vehicle.to_dict(),
         }
 
 
@@ -98,25 +105,46 @@ def write_run_csv(run: AttitudeRun, path: Path) -> None:
     np.savetxt(path, data, delimiter=",", header=header, comments="", fmt="%.9g")
 
 
-def write_attitude_figure(res: AttitudeResult, path: Path, figure: int = 0) -> Path:
-    """The Euler angles of a run against their reference (Figures 4-8), as PNG."""
+def attitude_figure(res: AttitudeResult, figure: int = 0, zoom_s: float = ZOOM_S) -> Figure:
+    """The Euler angles of a run against their reference (Figures 4-8), the first ``zoom_s`` s beside."""
     from quadctl.plots import plot_euler_angles  # matplotlib only where figures are drawn
 
     title = f"{res.controller.upper()} attitude stabiliser ({res.preset})"
     if not res.run.outcome.ok:
         title += f", failed at t = {res.run.outcome.time:.2f} s"
     return plot_euler_angles(res.run.t, res.run.x[:, :3], res.run.ref[:3],
-                             f"Figure {figure}: {title}" if figure else title, path)
+                             f"Figure {figure}: {title}" if figure else title, zoom_s)
 
 
-def write_attitude_outputs(res: AttitudeResult, study: Study, out: Path) -> list[Path]:
+def overlay_figures(
+    results: dict[str, AttitudeResult], study: Study, zoom_s: float = ZOOM_S
+) -> tuple[Figure, Figure]:
+    """Figures 4-8 overlaid, one colour per controller: the Euler angles (deg), then the applied
+    (U2, U3, U4) with their saturation bounds; the first ``zoom_s`` s beside the whole run."""
+    from quadctl.plots import ANGLE_LABELS, INPUT_LABELS, plot_overlay
+
+    lower, upper = study.vehicle.saturation.arrays()
+    failed = [f"{n} failed at t = {r.run.outcome.time:.2f} s" for n, r in results.items() if not r.run.outcome.ok]
+    note = f" ({'; '.join(failed)})" if failed else ""
+    angles = {n: (r.run.t, np.rad2deg(r.run.x[:, :3])) for n, r in results.items()}
+    inputs = {n: (r.run.t, r.run.u) for n, r in results.items()}
+    return (
+        plot_overlay(angles, ANGLE_LABELS, f"Figures 4-8 overlaid: Euler angles, preset {study.preset}{note}", zoom_s),
+        plot_overlay(inputs, INPUT_LABELS[1:], f"Applied inputs of Figures 4-8, preset {study.preset}{note}", zoom_s,
+                     (lower[1:], upper[1:]), steps=True),
+    )
+
+
+def write_attitude_outputs(
+    res: AttitudeResult, study: Study, out: Path, files: FigureFiles = FigureFiles()
+) -> list[Path]:
     """The figure (Euler angles), CSV time series and JSON summary of one attitude run, in ``out``."""
     out.mkdir(parents=True, exist_ok=True)
     stem = f"attitude_{res.controller}_{res.preset}"
     csv_path, json_path = out / f"{stem}.csv", out / f"{stem}.json"
     write_run_csv(res.run, csv_path)
     json_path.write_text(json.dumps(res.summary(study), indent=2))
-    return [write_attitude_figure(res, out / f"{stem}.png"), csv_path, json_path]
+    return [files.save(attitude_figure(res), out / stem), csv_path, json_path]
 
 
 def format_table3(results: dict[str, dict[str, AttitudeResult]]) -> str:
@@ -160,11 +188,13 @@ def run_table3(
     config_file: str | Path | None = None,
     overrides: dict[str, Any] | None = None,
     progress: Callable[[str], None] | None = None,
+    files: FigureFiles = FigureFiles(),
 ) -> dict[str, dict[str, AttitudeResult]]:
-    """All controllers under each preset: table, JSON metrics, CSV series and Figures 4-8.
+    """All controllers under each preset: table, JSON metrics, CSV series, Figures 4-8 and their overlays.
 
     Files are written to ``out_dir`` as each run finishes, so an interruption
-    keeps what was computed.
+    keeps what was computed; the overlays (``overlay_angles_<preset>``,
+    ``overlay_inputs_<preset>``) once a preset's controllers have all run.
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -182,9 +212,12 @@ def run_table3(
             summaries[preset][name] = res.summary(study)
             stem = f"fig{FIGURE_NUMBER.get(name, 0):02d}_{name}_{preset}"
             write_run_csv(res.run, out / f"{stem}.csv")
-            write_attitude_figure(res, out / f"{stem}.png", FIGURE_NUMBER.get(name, 0))
+            files.save(attitude_figure(res, FIGURE_NUMBER.get(name, 0)), out / stem)
             paper = {c: {"L2_u": u, "L2_x": x} for c, (u, x) in PAPER_TABLE3.items()}
             (out / "table3.json").write_text(json.dumps({"paper": paper, "results": summaries}, indent=2))
+        angles, inputs = overlay_figures(results[preset], study)
+        files.save(angles, out / f"overlay_angles_{preset}")
+        files.save(inputs, out / f"overlay_inputs_{preset}")
     table = format_table3(results)
     (out / "table3.txt").write_text(table + "\n")
     return results
@@ -238,8 +271,10 @@ __all__ = [
     "PAPER_ORDER",
     "PAPER_TABLE3",
     "format_table3",
+    "ZOOM_S",
+    "attitude_figure",
+    "overlay_figures",
     "rankings",
-    "write_attitude_figure",
     "write_attitude_outputs",
     "run_attitude",
     "run_table3",

@@ -13,19 +13,23 @@ import json
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from quadctl.config import to_dict
 from quadctl.controllers import make_controller
 from quadctl.experiments.presets import Study
+from quadctl.figure_style import FigureFiles
 from quadctl.metrics.flight import FLIGHT_METRICS
 from quadctl.metrics.table import json_metrics
 from quadctl.metrics.timing import compute_time_stats
 from quadctl.outer_loop import OuterLoop
 from quadctl.sim.closed_loop import TrackRun, simulate_track
 from quadctl.trajectories import Trajectory, resolve_trajectory
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 #: First figure number of each paper trajectory (velocities, 3D, commands, angles follow).
 PAPER_FIGURES: dict[str, int] = {"helix": 9, "complex-helix": 13}
@@ -65,6 +69,7 @@ class TrackResult:
             "track": {**to_dict(study.track), "controller": self.controller},
             "outer_loop": to_dict(study.outer_loop),
             "envelope": to_dict(study.envelope),
+            "vehicle_parameters": study.vehicle.to_dict(),
         }
 
 
@@ -107,31 +112,41 @@ def write_track_csv(res: TrackResult, path: Path) -> None:
     np.savetxt(path, data, delimiter=",", header=header, comments="", fmt="%.9g")
 
 
-def write_track_outputs(res: TrackResult, study: Study, out: Path, first_figure: int | None = None) -> list[Path]:
-    """Figures (velocities, 3D path, commands, Euler angles), CSV and JSON of one flight."""
+def track_figures(res: TrackResult, study: Study, first_figure: int | None = None) -> dict[str, Figure]:
+    """The four figures of a flight by name (velocity, path3d, commands, angles), as Figures 9-12 or 13-16.
+
+    The time series show the first ``study.track.transient_s`` s beside the whole flight.
+    """
     from quadctl.plots import plot_commands, plot_euler_angles, plot_path_3d, plot_velocities
 
-    out.mkdir(parents=True, exist_ok=True)
     r = res.run
-    stem = f"{res.trajectory.name}_{res.controller}_{res.preset}"
     label = f"{res.trajectory.name}, {res.controller.upper()} inner loop ({res.preset})"
     if not r.outcome.ok:
         label += f", failed ({r.outcome.cause}) at t = {r.outcome.time:.2f} s"
     lower, upper = study.vehicle.saturation.arrays()
+    zoom = study.track.transient_s or None
 
     def title(i: int, text: str) -> str:
         return text if first_figure is None else f"Figure {first_figure + i}: {text}"
 
-    def png(i: int, suffix: str) -> Path:
-        prefix = "" if first_figure is None else f"fig{first_figure + i:02d}_"
-        return out / f"{prefix}{stem}_{suffix}.png"
+    return {
+        "velocity": plot_velocities(r.t, r.x[:, 3:6], r.vref, title(0, f"velocities, {label}"), zoom),
+        "path3d": plot_path_3d(r.x[:, 0:3], r.pref, title(1, f"3D path, {label}")),
+        "commands": plot_commands(r.t, r.u, lower, upper, title(2, f"commands, {label}"), zoom),
+        "angles": plot_euler_angles(r.t, r.x[:, 6:9], r.att_ref, title(3, f"Euler angles, {label}"), zoom),
+    }
 
-    paths = [
-        plot_velocities(r.t, r.x[:, 3:6], r.vref, title(0, f"velocities, {label}"), png(0, "velocity")),
-        plot_path_3d(r.x[:, 0:3], r.pref, title(1, f"3D path, {label}"), png(1, "path3d")),
-        plot_commands(r.t, r.u, lower, upper, title(2, f"commands, {label}"), png(2, "commands")),
-        plot_euler_angles(r.t, r.x[:, 6:9], r.att_ref, title(3, f"Euler angles, {label}"), png(3, "angles")),
-    ]
+
+def write_track_outputs(
+    res: TrackResult, study: Study, out: Path, first_figure: int | None = None, files: FigureFiles = FigureFiles()
+) -> list[Path]:
+    """Figures (velocities, 3D path, commands, Euler angles), CSV and JSON of one flight."""
+    out.mkdir(parents=True, exist_ok=True)
+    stem = f"{res.trajectory.name}_{res.controller}_{res.preset}"
+    paths = []
+    for i, (suffix, fig) in enumerate(track_figures(res, study, first_figure).items()):
+        prefix = "" if first_figure is None else f"fig{first_figure + i:02d}_"
+        paths.append(files.save(fig, out / f"{prefix}{stem}_{suffix}"))
     csv_path = out / f"{stem}.csv"
     write_track_csv(res, csv_path)
     json_path = out / f"{stem}.json"
@@ -159,7 +174,10 @@ def format_track_table(results: list[TrackResult]) -> str:
 
 
 def run_paper_tracks(
-    study: Study, out: str | Path, progress: Callable[[str], None] | None = None
+    study: Study,
+    out: str | Path,
+    progress: Callable[[str], None] | None = None,
+    files: FigureFiles = FigureFiles(),
 ) -> list[TrackResult]:
     """Both helices with the paper's architecture: Figures 9-16, CSV, JSON, a table."""
     out = Path(out)
@@ -168,7 +186,7 @@ def run_paper_tracks(
         if progress:
             progress(f"closed loop: {traj} with {study.track.controller} ({study.preset})")
         res = run_track(study, traj)
-        write_track_outputs(res, study, out, first)
+        write_track_outputs(res, study, out, first, files)
         results.append(res)
     (out / "closed_loop.txt").write_text(format_track_table(results) + "\n")
     return results
@@ -180,6 +198,7 @@ __all__ = [
     "format_track_table",
     "run_paper_tracks",
     "run_track",
+    "track_figures",
     "write_track_csv",
     "write_track_outputs",
 ]
