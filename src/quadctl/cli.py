@@ -44,6 +44,13 @@ def _progress(msg: str) -> None:
     print(f"  ... {msg}", file=sys.stderr, flush=True)
 
 
+def _figure_files(args: argparse.Namespace) -> Any:
+    """The FigureFiles of ``--dpi`` and ``--format``."""
+    from quadctl.figure_style import FigureFiles
+
+    return FigureFiles(args.dpi, args.format)
+
+
 def _fmt(v: Any, spec: str = ".4g") -> str:
     return "-" if v is None or (isinstance(v, float) and math.isnan(v)) else format(v, spec)
 
@@ -103,7 +110,7 @@ def cmd_attitude(args: argparse.Namespace) -> int:
     study = load_study(args.preset, args.config, {"duration": args.duration, "dt": args.dt})
     res = run_attitude(study, args.controller)
     summary = res.summary(study)
-    files = write_attitude_outputs(res, study, Path(args.out)) if args.out else []
+    files = write_attitude_outputs(res, study, Path(args.out), _figure_files(args)) if args.out else []
     if args.json:
         print(json.dumps(summary))
     else:
@@ -139,7 +146,7 @@ def cmd_track(args: argparse.Namespace) -> int:
 
     study = load_study(args.preset, args.config, track_overrides={"duration": args.duration, "dt": args.dt})
     res = run_track(study, args.trajectory, args.controller)
-    files = write_track_outputs(res, study, Path(args.out)) if args.out else []
+    files = write_track_outputs(res, study, Path(args.out), files=_figure_files(args)) if args.out else []
     if args.json:
         print(json.dumps(res.summary(study)))
     else:
@@ -179,6 +186,7 @@ def cmd_paper(args: argparse.Namespace) -> int:
     from quadctl.experiments.presets import PRESETS, load_study
 
     out = Path(args.out)
+    files = _figure_files(args)
     start = time.perf_counter()
     if args.part == "sensitivity":
         from quadctl.experiments.attitude_study import sensitivity
@@ -199,7 +207,7 @@ def cmd_paper(args: argparse.Namespace) -> int:
     problems: list[str] = []
     notes: list[str] = []
     if "table3" in parts:
-        results = run_table3(out / "table3", config_file=args.config, progress=progress)
+        results = run_table3(out / "table3", config_file=args.config, progress=progress, files=files)
         report += ["Table 3: sum of L2 norms of the commands (L2_u) and of the Euler-angle errors (L2_x)",
                    format_table3(results), f"(figures 4-8, CSV and JSON in {out / 'table3'}/)", ""]
         for preset, res in results.items():
@@ -210,7 +218,7 @@ def cmd_paper(args: argparse.Namespace) -> int:
         tracks = []
         for preset in PRESETS:
             study = load_study(preset, args.config)
-            tracks += run_paper_tracks(study, out / "closed_loop", progress=progress)
+            tracks += run_paper_tracks(study, out / "closed_loop", progress=progress, files=files)
         report += ["Closed loop (Section 3.2): the paper's architecture on both helices",
                    format_track_table(tracks), f"(figures 9-16, CSV and JSON in {out / 'closed_loop'}/)", ""]
         for r in tracks:
@@ -273,7 +281,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             f"ran {report.ran} runs ({report.failed} failed) in {report.wall_time_s:.1f} s on {report.where}",
             file=sys.stderr,
         )
-    text, files = summarize_folder(out)
+    text, files = summarize_folder(out, _figure_files(args))
     print(text)
     print(f"results in {out}/runs/, summary in {', '.join(str(f) for f in files)}", file=sys.stderr)
     return 0
@@ -283,10 +291,34 @@ def cmd_sweep_summary(args: argparse.Namespace) -> int:
     """The summary of a sweep's output folder, complete or not: table on stdout, files beside the runs."""
     from quadctl.campaign.summary import summarize_folder
 
-    text, files = summarize_folder(Path(args.out))
+    text, files = summarize_folder(Path(args.out), _figure_files(args))
     print(text)
     print(f"summary in {', '.join(str(f) for f in files)}", file=sys.stderr)
     return 0
+
+
+# --------------------------------------------------------------------------- analyze
+def cmd_analyze(args: argparse.Namespace) -> int:
+    """Closed-loop poles and per-axis margins of a linear design on the hover linearisation."""
+    from quadctl.analysis import analyse_study, write_analysis_outputs
+
+    res = analyse_study(args.controller, args.preset, args.config)
+    files = write_analysis_outputs(res, Path(args.out), _figure_files(args)) if args.out else []
+    if args.json:
+        print(json.dumps(res.to_json()))
+    else:
+        print(f"controller {res.controller}  preset {res.preset}  vehicle {res.vehicle}: hover linearisation")
+        print(res.format())
+        if files:
+            print(f"files in {args.out}/ ({len(files)} written)", file=sys.stderr)
+    return 0
+
+
+def _add_figure_options(p: argparse.ArgumentParser) -> None:
+    from quadctl.figure_style import DEFAULT_DPI, FIGURE_FORMATS
+
+    p.add_argument("--dpi", type=_positive_int, default=DEFAULT_DPI, help=f"figure resolution (default {DEFAULT_DPI})")
+    p.add_argument("--format", default="png", choices=FIGURE_FORMATS, help="figure file format (default png)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -319,6 +351,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--config", default=None, help="TOML file applied on top of the preset")
     p.add_argument("--out", default=None, help="folder for the figure, CSV and JSON (default: no files)")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    _add_figure_options(p)
     p.set_defaults(func=cmd_attitude)
 
     p = sub.add_parser("track", help="one closed-loop flight: outer loop + attitude controller (Section 3.2)")
@@ -330,6 +363,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--config", default=None, help="TOML file applied on top of the preset")
     p.add_argument("--out", default=None, help="folder for figures, CSV and JSON (default: no files)")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    _add_figure_options(p)
     p.set_defaults(func=cmd_track)
 
     p = sub.add_parser("paper", help="reproduce the paper's study: Table 3, Figures 4-16")
@@ -339,6 +373,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--out", default="quadctl-out/paper", help="output folder (default: ./quadctl-out/paper)")
     p.add_argument("--config", default=None, help="TOML file applied on top of each preset")
+    _add_figure_options(p)
     p.set_defaults(func=cmd_paper)
 
     p = sub.add_parser(
@@ -356,11 +391,28 @@ def build_parser() -> argparse.ArgumentParser:
                    help="local worker processes (default: the usable CPUs)")
     p.add_argument("--chunk-size", type=_positive_int, default=None, metavar="N",
                    help="runs per task (default: 32 for compiled controllers, 2 for mpc)")
+    _add_figure_options(p)
     p.set_defaults(func=cmd_sweep)
 
     p = sub.add_parser("sweep-summary", help="summary table and plots of a sweep's output folder")
     p.add_argument("out", metavar="OUT", help="the sweep's output folder")
+    _add_figure_options(p)
     p.set_defaults(func=cmd_sweep_summary)
+
+    p = sub.add_parser(
+        "analyze",
+        help="closed-loop poles, gain and phase margins, Bode plots of a linear design at hover",
+        description="Linearise a controller with a linear design (pid, lqr; fl and smc on their design "
+        "model) and the plant at hover; print the closed-loop poles and each axis's gain and phase margins "
+        "(the loop broken at the plant input, docs in quadctl.analysis). Needs quadctl[analysis].",
+    )
+    p.add_argument("--controller", required=True, choices=controller_names())
+    p.add_argument("--preset", default=DEFAULT_PRESET, choices=PRESETS)
+    p.add_argument("--config", default=None, help="TOML file applied on top of the preset")
+    p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    p.add_argument("--out", default=None, help="folder for the JSON, text and figures (Bode, poles)")
+    _add_figure_options(p)
+    p.set_defaults(func=cmd_analyze)
     return ap
 
 

@@ -20,6 +20,13 @@ class ConfigError(QuadctlError, ValueError):
     """
 
 
+class MissingDependency(QuadctlError, ImportError):
+    """A command needs a package of an optional extra that is not installed.
+
+    The message names the extra to install (``pip install 'quadctl[report]'``).
+    """
+
+
 class SimulationDiverged(QuadctlError, RuntimeError):
     """A simulation left the region where the model is valid.
 

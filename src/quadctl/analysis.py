@@ -1,0 +1,407 @@
+"""Linear analysis of the attitude controllers at hover: closed-loop poles, gain and phase margins.
+
+**Plant.** The hover linearisation of the attitude subsystem (12)-(17),
+x = (phi, theta, psi, p, q, r), u = (U2, U3, U4), as the exact Jacobian
+(:func:`quadctl.linearisation.jacobian` with ``attitude=True``, U1 = m g):
+eq. (26) plus the rotational drag -K_d^R / I_i on each rate, which (26)
+leaves out. At hover the gyroscopic and inertial coupling terms are products
+of rates (and of f(u) = 0) and vanish, so the three axes decouple.
+
+**Controllers.** Each law with a linear design is written as a linear system
+from the error e = x_ref - x (6) to u (3), at the reference x_ref = 0 of the
+attitude study (:func:`linear_law`):
+
+* ``pid`` (eq. 27): per axis Kp e + Ki int(e) + Kd N s/(s + N) e on the
+  angle error, two states (integral, filter); with ``derivative = "rate"``
+  Kd on the rate error, one state. The clamping anti-windup is inactive
+  inside the bounds and the filter's initial state does not enter.
+* ``lqr`` (eqs. 28-29): the static gain u = K e.
+* ``fl`` (eqs. 36-38): u_i = (I_i / L_i) [c_i + v_i], linearised on the
+  controller's design model (32)-(35): c_i becomes the rate term that
+  cancels the drag, v_i the effective gains D_eff, P_eff (``gain_reading``).
+* ``smc`` (eqs. 43-47): as FL for u_c, and the smoothed sign
+  s / sqrt(s^2 + a) of u_d linearised at the surface s = 0 as s / sqrt(a):
+  near the surface the law is a static gain, with a rate-loop gain
+  K_d L / (I sqrt(a)) (``k_d_placement`` scales it as in the controller).
+
+The MPC has no linear design (it solves a constrained optimisation at each
+call) and is not analysed. FL and SMC use the previous command for f(u); at
+hover f = 0 and its derivative multiplies a zero rate, so it drops out.
+
+**The loop.** Broken at the plant input of one axis at a time, the other two
+axes closed: L_i(s) is the transfer from a signal injected at U_{i+1} (U2 for
+roll) back to the controller's output for that input, with the sign of
+negative feedback, so the closed loop of that axis is 1 / (1 + L_i). The
+gain margin is the factor by which the loop gain can grow (or, below 1,
+shrink) before that axis loses stability, the phase margin the phase lag it
+tolerates at the gain crossover |L_i| = 1; both from python-control's
+``stability_margins``.
+
+**Time.** The analysis is in continuous time, the design domain of every
+law. The simulators call the controllers every dt and hold the output, about
+a delay of dt / 2, which costs omega_c dt / 2 of phase at the gain crossover
+omega_c: reported as ``hold_phase_deg`` for the study's step (at 1 ms it is
+35 deg for the corrected SMC's 1216 rad/s crossover, which is why it chatters
+at 2 ms, ``docs/reproduction.md``).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from quadctl.controllers.base import AttitudeController
+from quadctl.controllers.design_model import design_model
+from quadctl.errors import ConfigError
+from quadctl.extras import require
+from quadctl.figure_style import FigureFiles
+from quadctl.linearisation import jacobian
+
+#: The three loops, in input order (roll -> U2, pitch -> U3, yaw -> U4).
+AXES: tuple[str, ...] = ("roll", "pitch", "yaw")
+#: Real part (1/s) below which a closed-loop pole counts as stable.
+STABLE_REAL_PART = -1e-9
+#: Points of the Bode plots' frequency grid.
+BODE_POINTS = 600
+#: Units of the reported quantities.
+UNITS: dict[str, str] = {
+    "poles": "1/s",
+    "natural_frequency": "rad/s",
+    "damping": "-",
+    "gain_margin": "-",
+    "gain_margin_db": "dB",
+    "phase_margin_deg": "deg",
+    "gain_crossover": "rad/s",
+    "phase_crossover": "rad/s",
+    "hold_phase_deg": "deg",
+}
+
+
+@dataclass(frozen=True)
+class LinearLaw:
+    """A control law linearised at hover: xc' = a xc + b e, u = c xc + d e, e = x_ref - x.
+
+    Shapes (n, n), (n, 6), (3, n), (3, 6) for n controller states; e in rad and
+    rad/s, u in N, N, N m.
+    """
+
+    a: np.ndarray
+    b: np.ndarray
+    c: np.ndarray
+    d: np.ndarray
+
+
+def _static(d: np.ndarray) -> LinearLaw:
+    return LinearLaw(np.zeros((0, 0)), np.zeros((0, 6)), np.zeros((3, 0)), d)
+
+
+def _pid_law(ctrl: AttitudeController) -> LinearLaw:
+    """Eq. (27) per axis: states (integral, filter) or (integral,) with the rate derivative."""
+    c = ctrl.config
+    n_per = 1 if c.derivative == "rate" else 2
+    a = np.zeros((3 * n_per, 3 * n_per))
+    b = np.zeros((3 * n_per, 6))
+    cc = np.zeros((3, 3 * n_per))
+    d = np.zeros((3, 6))
+    for i in range(3):
+        k = n_per * i
+        b[k, i] = 1.0  # integral of the angle error
+        cc[i, k] = c.ki[i]
+        d[i, i] = c.kp[i]
+        if c.derivative == "rate":
+            d[i, 3 + i] = c.kd[i]
+        else:  # z' = N (e - z), D = Kd N (e - z)
+            a[k + 1, k + 1] = -c.filter_coeff
+            b[k + 1, i] = c.filter_coeff
+            cc[i, k + 1] = -c.kd[i] * c.filter_coeff
+            d[i, i] += c.kd[i] * c.filter_coeff
+    return LinearLaw(a, b, cc, d)
+
+
+def _lqr_law(ctrl: AttitudeController) -> LinearLaw:
+    """Eq. (28): u = -K (x - x_ref) = K e."""
+    return _static(np.asarray(ctrl.gain, dtype=float))
+
+
+def _design_rate_jacobian(ctrl: AttitudeController) -> tuple[np.ndarray, np.ndarray]:
+    """(d(p', q', r')/d(p, q, r) of the controller's design model at hover, I_i / L_i per axis)."""
+    c = ctrl.config
+    model = design_model(ctrl.prm, c.gyro_sign, c.gyro_feedback, ctrl.saturation)
+    a, _ = jacobian(model.prm, attitude=True)
+    prm = model.prm
+    scale = np.array([prm.Ix / prm.arm_length, prm.Iy / prm.arm_length, prm.Iz])
+    return a[3:, 3:], scale
+
+
+def _fl_law(ctrl: AttitudeController) -> LinearLaw:
+    """Eqs. (36)-(38) at hover: u_i = (I_i / L_i) [(A_rr e_rate)_i - D_eff,i e_rate,i + P_eff,i e_i]."""
+    a_rr, scale = _design_rate_jacobian(ctrl)
+    d_eff, p_eff = ctrl.config.effective_gains()
+    d = np.zeros((3, 6))
+    d[:, :3] = np.diag(scale * p_eff)
+    d[:, 3:] = scale[:, None] * (a_rr - np.diag(d_eff))
+    return _static(d)
+
+
+def _smc_law(ctrl: AttitudeController) -> LinearLaw:
+    """Eqs. (43)-(47) at the surface: u_i = (I_i/L_i) [(A_rr e_rate)_i + beta_i e_rate,i] + k_i s_i / sqrt(a)."""
+    c = ctrl.config
+    a_rr, scale = _design_rate_jacobian(ctrl)
+    beta = np.asarray(c.beta, dtype=float)
+    k = np.asarray(c.k_d, dtype=float) * (scale if c.k_d_placement == "inside" else 1.0) / math.sqrt(c.a)
+    d = np.zeros((3, 6))
+    d[:, :3] = np.diag(k * beta)  # s_i = e_rate,i + beta_i e_i
+    d[:, 3:] = scale[:, None] * a_rr + np.diag(scale * beta + k)
+    return _static(d)
+
+
+#: The controllers with a linear design, and how each is linearised.
+LINEAR_LAWS = {"pid": _pid_law, "lqr": _lqr_law, "fl": _fl_law, "smc": _smc_law}
+
+
+def linear_law(ctrl: AttitudeController) -> LinearLaw:
+    """The law of a built controller linearised at hover; ConfigError for one without a linear design."""
+    law = LINEAR_LAWS.get(ctrl.name)
+    if law is None:
+        raise ConfigError(
+            f"controller {ctrl.name!r} has no linear design to analyse; analysed: {', '.join(sorted(LINEAR_LAWS))}"
+        )
+    return law(ctrl)
+
+
+@dataclass(frozen=True)
+class AxisLoop:
+    """The loop of one axis broken at its plant input (module docstring): margins and Bode data.
+
+    ``omega`` rad/s; ``magnitude_db`` and ``phase_deg`` of L_i(j omega);
+    ``gain_margin`` a factor (inf without a phase crossover), ``phase_margin``
+    in deg (inf without a gain crossover), crossovers in rad/s (None where
+    there is none), ``hold_phase_deg`` the phase a hold of dt / 2 costs at the
+    gain crossover.
+    """
+
+    axis: str
+    omega: np.ndarray
+    magnitude_db: np.ndarray
+    phase_deg: np.ndarray
+    gain_margin: float
+    phase_margin: float
+    gain_crossover: float | None
+    phase_crossover: float | None
+    hold_phase_deg: float | None
+
+    @property
+    def gain_margin_db(self) -> float:
+        """The gain margin in dB (inf without a phase crossover)."""
+        return 20.0 * math.log10(self.gain_margin) if math.isfinite(self.gain_margin) else math.inf
+
+    @property
+    def phase_at_gain_crossover(self) -> float:
+        """arg L_i at the gain crossover, deg: -180 + the phase margin."""
+        return -180.0 + self.phase_margin
+
+    def describe(self) -> str:
+        """One line: the phase margin at its crossover, the gain margin."""
+        pm = (
+            "no gain crossover"
+            if self.gain_crossover is None
+            else (f"PM {self.phase_margin:.1f} deg at {self.gain_crossover:.4g} rad/s")
+        )
+        gm = (
+            "GM inf"
+            if self.phase_crossover is None
+            else (f"GM {self.gain_margin_db:.1f} dB at {self.phase_crossover:.4g} rad/s")
+        )
+        return f"{pm}, {gm}"
+
+    def to_json(self) -> dict[str, float | None]:
+        """The margins for JSON (None for an infinite margin or a missing crossover)."""
+
+        def finite(v: float | None) -> float | None:
+            return v if v is not None and math.isfinite(v) else None
+
+        return {
+            "gain_margin": finite(self.gain_margin),
+            "gain_margin_db": finite(self.gain_margin_db),
+            "phase_margin_deg": finite(self.phase_margin),
+            "gain_crossover": self.gain_crossover,
+            "phase_crossover": self.phase_crossover,
+            "hold_phase_deg": self.hold_phase_deg,
+        }
+
+
+@dataclass(frozen=True)
+class LoopAnalysis:
+    """Closed-loop poles (1/s, plant and controller states) and the three axis loops of one controller.
+
+    ``preset`` and ``vehicle`` name what was analysed; ``dt`` (s) is the call period the hold phase is for.
+    """
+
+    controller: str
+    preset: str
+    vehicle: str
+    poles: np.ndarray
+    axes: tuple[AxisLoop, ...]
+    dt: float | None
+
+    @property
+    def stable(self) -> bool:
+        """Whether every closed-loop pole has a negative real part."""
+        return bool(np.all(self.poles.real < STABLE_REAL_PART))
+
+    def to_json(self) -> dict[str, Any]:
+        """Poles (with natural frequency and damping) and per-axis margins, with units."""
+        poles = []
+        for p in self.poles:
+            wn = float(abs(p))
+            poles.append(
+                {
+                    "re": float(p.real),
+                    "im": float(p.imag),
+                    "natural_frequency": wn,
+                    "damping": -float(p.real) / wn if wn > 0 else None,
+                }
+            )
+        return {
+            "controller": self.controller,
+            "preset": self.preset,
+            "vehicle": self.vehicle,
+            "plant": "hover Jacobian of the attitude model (12)-(17), U1 = m g",
+            "loop": "broken at the plant input of one axis, the other two closed; negative feedback",
+            "dt": self.dt,
+            "stable": self.stable,
+            "poles": poles,
+            "axes": {loop.axis: loop.to_json() for loop in self.axes},
+            "units": UNITS,
+        }
+
+    def format(self) -> str:
+        """The analysis as text: poles, then one row of margins per axis."""
+        lines = [f"closed-loop poles [1/s] ({'stable' if self.stable else 'NOT asymptotically stable'}):"]
+        for p in sorted(self.poles, key=lambda z: (z.real, z.imag)):
+            wn = abs(p)
+            damping = f"{-p.real / wn:.3f}" if wn > 0 else "-"
+            lines.append(
+                f"  {p.real:>12.5g} {p.imag:>+12.5g}j   omega_n {wn:>10.4g} rad/s   damping {damping}"
+            )
+        head = (
+            f"{'axis':<7}{'gain margin dB':>16}{'phase cross. rad/s':>20}{'phase margin deg':>18}"
+            f"{'gain cross. rad/s':>19}{'hold phase deg':>16}"
+        )
+        lines += [
+            "loops broken at the plant input (U2 roll, U3 pitch, U4 yaw), the other axes closed:",
+            head,
+            "-" * len(head),
+        ]
+
+        def num(v: float | None, spec: str) -> str:
+            return "-" if v is None else ("inf" if not math.isfinite(v) else format(v, spec))
+
+        for loop in self.axes:
+            lines.append(
+                f"{loop.axis:<7}{num(loop.gain_margin_db, '.2f'):>16}{num(loop.phase_crossover, '.4g'):>20}"
+                f"{num(loop.phase_margin, '.2f'):>18}{num(loop.gain_crossover, '.4g'):>19}"
+                f"{num(loop.hold_phase_deg, '.2f'):>16}"
+            )
+        return "\n".join(lines)
+
+
+def _frequency_grid(values: list[float]) -> np.ndarray:
+    """Log-spaced rad/s from a decade below the smallest to a decade above the largest of ``values`` (> 0)."""
+    v = [x for x in values if x is not None and math.isfinite(x) and x > 0]
+    lo, hi = (min(v), max(v)) if v else (1.0, 1.0)
+    return np.logspace(math.floor(math.log10(lo)) - 1, math.ceil(math.log10(hi)) + 1, BODE_POINTS)
+
+
+def analyse(
+    ctrl: AttitudeController, preset: str = "", vehicle: str = "", dt: float | None = None
+) -> LoopAnalysis:
+    """Poles and margins of ``ctrl`` on the hover linearisation of its plant parameters ``ctrl.prm``.
+
+    ``preset`` and ``vehicle`` are recorded; ``dt`` (s), the controller's call
+    period, gives each loop's ``hold_phase_deg``.
+    """
+    ct = require("control", "the linear analysis (quadctl analyze)")
+    law = linear_law(ctrl)
+    a, b = jacobian(ctrl.prm, attitude=True)
+    plant = ct.ss(a, b, np.eye(6), np.zeros((6, 3)))
+    gain = ct.ss(law.a, law.b, law.c, law.d)
+    poles = np.asarray(ct.feedback(plant, gain).poles(), dtype=complex)
+    forward = -(gain * plant)  # from the plant input to the controller output, with the loop's sign
+    loops = []
+    for i, axis in enumerate(AXES):
+        others = np.diag([0.0 if j == i else 1.0 for j in range(3)])
+        loop = -ct.feedback(forward, others, sign=1)[i, i]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            gm, pm, _, wpc, wgc, _ = ct.stability_margins(loop)
+        wgc_v = float(wgc) if np.isfinite(wgc) else None
+        wpc_v = float(wpc) if np.isfinite(wpc) else None
+        omega = _frequency_grid([*np.abs(poles[np.abs(poles) > 1e-9]), wgc_v, wpc_v])
+        response = np.squeeze(loop.frequency_response(omega).complex)
+        phase = np.rad2deg(np.unwrap(np.angle(response)))
+        phase -= 360.0 * math.ceil((phase[0] - 90.0) / 360.0)  # low-frequency phase in (-270, 90] deg
+        hold = None if dt is None or wgc_v is None else math.degrees(wgc_v * dt / 2.0)
+        loops.append(
+            AxisLoop(
+                axis,
+                omega,
+                20.0 * np.log10(np.abs(response)),
+                phase,
+                float(gm),
+                float(pm),
+                wgc_v,
+                wpc_v,
+                hold,
+            )
+        )
+    return LoopAnalysis(ctrl.name, preset, vehicle, poles, tuple(loops), dt)
+
+
+def analyse_study(controller: str, preset: str, config_file: str | Path | None = None) -> LoopAnalysis:
+    """:func:`analyse` of a controller as a study builds it (preset, then ``config_file``), at its step."""
+    from quadctl.controllers import make_controller
+    from quadctl.experiments.presets import load_study
+
+    study = load_study(preset, config_file)
+    prm = study.vehicle.model_params(study.config.gyro)
+    ctrl = make_controller(controller, prm, study.controller_config(controller), study.vehicle.saturation)
+    return analyse(ctrl, preset, study.vehicle.name, study.config.dt)
+
+
+def write_analysis_outputs(res: LoopAnalysis, out: Path, files: FigureFiles = FigureFiles()) -> list[Path]:
+    """``analysis_<controller>_<preset>``: .json, .txt, and the Bode and pole figures, in ``out``."""
+    from quadctl.plots import plot_bode, plot_poles  # matplotlib only where figures are drawn
+
+    out.mkdir(parents=True, exist_ok=True)
+    stem = out / f"analysis_{res.controller}_{res.preset}"
+    what = f"{res.controller.upper()} ({res.preset}) at hover"
+    json_path, txt_path = stem.with_name(stem.name + ".json"), stem.with_name(stem.name + ".txt")
+    json_path.write_text(json.dumps(res.to_json(), indent=2) + "\n", encoding="utf-8")
+    txt_path.write_text(res.format() + "\n", encoding="utf-8")
+    return [
+        json_path,
+        txt_path,
+        files.save(
+            plot_bode(res, f"Loops of {what}, broken at the plant input"), stem.with_name(stem.name + "_bode")
+        ),
+        files.save(plot_poles(res, f"Closed-loop poles of {what}"), stem.with_name(stem.name + "_poles")),
+    ]
+
+
+__all__ = [
+    "AXES",
+    "LINEAR_LAWS",
+    "UNITS",
+    "AxisLoop",
+    "LinearLaw",
+    "LoopAnalysis",
+    "analyse",
+    "analyse_study",
+    "linear_law",
+    "write_analysis_outputs",
+]

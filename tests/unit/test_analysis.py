@@ -1,0 +1,106 @@
+"""The linear analysis at hover: poles and margins against independent computations."""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+from pathlib import Path
+
+import control
+import numpy as np
+import pytest
+
+from quadctl.analysis import analyse, analyse_study
+from quadctl.cli import main
+from quadctl.controllers import make_controller
+from quadctl.errors import ConfigError
+from quadctl.experiments.presets import load_study
+from quadctl.linearisation import jacobian
+
+
+def _built(name: str, preset: str = "corrected"):
+    study = load_study(preset)
+    prm = study.vehicle.model_params(study.config.gyro)
+    return make_controller(name, prm, study.controller_config(name), study.vehicle.saturation), prm
+
+
+def _same_poles(a: np.ndarray, b: np.ndarray) -> None:
+    assert np.allclose(np.sort_complex(a), np.sort_complex(b), rtol=1e-9, atol=1e-9)
+
+
+@pytest.mark.parametrize("preset", ["corrected", "printed"])
+def test_lqr_poles_are_the_eigenvalues_of_a_minus_b_k(preset: str) -> None:
+    ctrl, prm = _built("lqr", preset)
+    a, b = jacobian(prm, attitude=True)  # the same hover linearisation, from the model
+    _same_poles(analyse(ctrl).poles, np.linalg.eigvals(a - b @ ctrl.gain))
+
+
+def test_pid_roll_margins_equal_python_controls_on_the_loop_built_here() -> None:
+    ctrl, prm = _built("pid")
+    c = ctrl.config
+    s = control.tf("s")
+    plant = (prm.arm_length / prm.Ix) / (s * (s + prm.rot_drag / prm.Ix))  # roll at hover, drag included
+    pid = (
+        c.kp[0] + c.ki[0] / s + c.kd[0] * c.filter_coeff * s / (s + c.filter_coeff)
+    )  # eq. (27), Simulink form
+    gm, pm, _, wpc, wgc, _ = control.stability_margins(pid * plant)
+    roll = analyse(ctrl).axes[0]
+    assert roll.axis == "roll"
+    assert roll.phase_margin == pytest.approx(pm, rel=1e-9)
+    assert roll.gain_crossover == pytest.approx(wgc, rel=1e-9)
+    assert (
+        math.isinf(gm) and math.isinf(roll.gain_margin) and roll.phase_crossover is None and math.isnan(wpc)
+    )
+    # the Bode data is that loop's frequency response
+    response = (pid * plant)(1j * roll.omega)
+    assert np.allclose(roll.magnitude_db, 20 * np.log10(np.abs(response)), atol=1e-9)
+
+
+def test_fl_and_smc_poles_are_those_of_their_closed_loops_on_the_design_model() -> None:
+    fl, _ = _built("fl")  # cascade reading: s^2 + |D| s + |D| P per axis (docs/reproduction.md)
+    expected = np.concatenate(
+        [np.roots([1.0, -d, -d * p]) for d, p in zip(fl.config.d, fl.config.p, strict=True)]
+    )
+    _same_poles(analyse(fl).poles, expected)
+    smc, prm = _built("smc")  # at the surface: -beta and -K_d L / (I sqrt(a)) per axis
+    scale = np.array([prm.Ix / prm.arm_length, prm.Iy / prm.arm_length, prm.Iz])
+    k = np.asarray(smc.config.k_d) / (scale * math.sqrt(smc.config.a))
+    _same_poles(analyse(smc).poles, np.concatenate([-np.asarray(smc.config.beta), -k]))
+
+
+def test_printed_lqr_leaves_the_angles_unregulated() -> None:
+    res = analyse_study("lqr", "printed")
+    assert not res.stable and np.sum(np.abs(res.poles) < 1e-9) == 3  # docs/reproduction.md: K = [0 | 100 I]
+
+
+def test_a_controller_without_a_linear_design_is_refused() -> None:
+    ctrl, _ = _built("mpc")
+    with pytest.raises(ConfigError, match="'mpc' has no linear design"):
+        analyse(ctrl)
+
+
+def test_analyze_command_prints_json_and_writes_its_files(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(["analyze", "--controller", "smc", "--json", "--out", str(tmp_path), "--format", "svg"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["controller"] == "smc" and d["preset"] == "corrected" and d["stable"] is True
+    assert set(d["axes"]) == {"roll", "pitch", "yaw"} and d["units"]["phase_margin_deg"] == "deg"
+    assert d["axes"]["roll"]["hold_phase_deg"] == pytest.approx(
+        math.degrees(d["axes"]["roll"]["gain_crossover"] * 1e-3 / 2)
+    )
+    assert {p.name for p in tmp_path.iterdir()} == {
+        f"analysis_smc_corrected{s}" for s in (".json", ".txt", "_bode.svg", "_poles.svg")
+    }
+    assert main(["analyze", "--controller", "mpc"]) == 2
+    assert "no linear design" in capsys.readouterr().err
+
+
+def test_a_missing_extra_is_one_line_naming_it(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    monkeypatch.setitem(sys.modules, "control", None)  # as if python-control were not installed
+    assert main(["analyze", "--controller", "lqr"]) == 2
+    err = capsys.readouterr().err
+    assert "pip install 'quadctl[analysis]'" in err and err.count("\n") == 1
