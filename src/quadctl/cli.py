@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from quadctl import __version__
-from quadctl.errors import QuadctlError, SimulationDiverged
+from quadctl.errors import ConfigError, QuadctlError, SimulationDiverged
 
 EXIT_BAD_INPUT = 2
 EXIT_DIVERGED = 3
@@ -49,6 +49,13 @@ def _figure_files(args: argparse.Namespace) -> Any:
     from quadctl.figure_style import FigureFiles
 
     return FigureFiles(args.dpi, args.format)
+
+
+def _write_report(folder: Path) -> None:
+    """The HTML report of a study's output folder (``--report``), as ``quadctl report`` writes it."""
+    from quadctl.report import write_report
+
+    print(f"report: {write_report(folder)}", file=sys.stderr)
 
 
 def _fmt(v: Any, spec: str = ".4g") -> str:
@@ -144,9 +151,13 @@ def cmd_track(args: argparse.Namespace) -> int:
     from quadctl.experiments.closed_loop_study import run_track, write_track_outputs
     from quadctl.experiments.presets import load_study
 
+    if args.report and not args.out:
+        raise ConfigError("--report needs --out: the report is built from the flight's files")
     study = load_study(args.preset, args.config, track_overrides={"duration": args.duration, "dt": args.dt})
     res = run_track(study, args.trajectory, args.controller)
     files = write_track_outputs(res, study, Path(args.out), files=_figure_files(args)) if args.out else []
+    if args.report:
+        _write_report(Path(args.out))
     if args.json:
         print(json.dumps(res.summary(study)))
     else:
@@ -232,6 +243,8 @@ def cmd_paper(args: argparse.Namespace) -> int:
     (out / "summary.txt").write_text(text + "\n")
     print(text)
     print(f"done in {time.perf_counter() - start:.1f} s; summary in {out / 'summary.txt'}", file=sys.stderr)
+    if args.report:
+        _write_report(out)
     if problems:
         raise SimulationDiverged("failed with the corrected preset: " + "; ".join(problems) + f"; results kept in {out}/")
     return 0
@@ -284,6 +297,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     text, files = summarize_folder(out, _figure_files(args))
     print(text)
     print(f"results in {out}/runs/, summary in {', '.join(str(f) for f in files)}", file=sys.stderr)
+    if args.report:
+        _write_report(out)
     return 0
 
 
@@ -311,6 +326,13 @@ def cmd_analyze(args: argparse.Namespace) -> int:
         print(res.format())
         if files:
             print(f"files in {args.out}/ ({len(files)} written)", file=sys.stderr)
+    return 0
+
+
+# --------------------------------------------------------------------------- report
+def cmd_report(args: argparse.Namespace) -> int:
+    """One self-contained HTML report of a study's output folder (paper, track or sweep)."""
+    _write_report(Path(args.out))
     return 0
 
 
@@ -363,6 +385,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--config", default=None, help="TOML file applied on top of the preset")
     p.add_argument("--out", default=None, help="folder for figures, CSV and JSON (default: no files)")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    p.add_argument("--report", action="store_true", help="also write OUT/report.html (needs --out)")
     _add_figure_options(p)
     p.set_defaults(func=cmd_track)
 
@@ -373,6 +396,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--out", default="quadctl-out/paper", help="output folder (default: ./quadctl-out/paper)")
     p.add_argument("--config", default=None, help="TOML file applied on top of each preset")
+    p.add_argument("--report", action="store_true", help="also write OUT/report.html")
     _add_figure_options(p)
     p.set_defaults(func=cmd_paper)
 
@@ -391,6 +415,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="local worker processes (default: the usable CPUs)")
     p.add_argument("--chunk-size", type=_positive_int, default=None, metavar="N",
                    help="runs per task (default: 32 for compiled controllers, 2 for mpc)")
+    p.add_argument("--report", action="store_true", help="also write OUT/report.html")
     _add_figure_options(p)
     p.set_defaults(func=cmd_sweep)
 
@@ -413,6 +438,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default=None, help="folder for the JSON, text and figures (Bode, poles)")
     _add_figure_options(p)
     p.set_defaults(func=cmd_analyze)
+
+    p = sub.add_parser(
+        "report",
+        help="one self-contained interactive HTML page of a study's output folder",
+        description="Write OUT/report.html from the output folder of quadctl paper, quadctl track --out or "
+        "quadctl sweep: tables and interactive plots, plotly's JavaScript embedded, nothing fetched from the "
+        "network. Needs quadctl[report].",
+    )
+    p.add_argument("out", metavar="OUT_DIR", help="the study's output folder")
+    p.set_defaults(func=cmd_report)
     return ap
 
 

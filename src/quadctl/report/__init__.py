@@ -1,0 +1,25 @@
+"""One self-contained, interactive HTML report per study (``quadctl report OUT_DIR``, ``--report``).
+
+The report is built from a study's output folder, whatever command wrote it
+(``quadctl paper``, ``quadctl track --out``, ``quadctl sweep``), and written
+into it as ``report.html``: tables, and plotly figures that zoom, pan and
+hide curves, with plotly's JavaScript embedded, so the file opens offline
+and fetches nothing.
+
+* :mod:`quadctl.report.folders`: which kind of folder it is, and reading it;
+* :mod:`quadctl.report.figures`: the interactive figures;
+* :mod:`quadctl.report.html`: assembling the page, plotly.js made offline;
+* :mod:`quadctl.report.pages`: the page of each kind, :func:`write_report`.
+
+Needs the ``report`` extra (plotly, python-control): ``pip install 'quadctl[report]'``.
+"""
+
+from __future__ import annotations
+
+from quadctl.extras import require
+
+require("plotly", "the HTML report (quadctl report)")
+
+from quadctl.report.pages import write_report
+
+__all__ = ["write_report"]

@@ -1,0 +1,305 @@
+"""Reading a study's output folder for its report: which kind of folder it is, and what it holds.
+
+Kinds, each detected by the files its command writes:
+
+* ``paper`` (``quadctl paper --out DIR``): ``DIR/table3/table3.json`` (the
+  paper's Table 3 and one summary per preset and controller), the time series
+  ``DIR/table3/figNN_<controller>_<preset>.csv``, the flights of
+  ``DIR/closed_loop/`` and ``DIR/summary.txt``; either part may be missing
+  (``quadctl paper table3``, ``quadctl paper closed-loop``);
+* ``track`` (``quadctl track ... --out DIR``): one or more flights,
+  ``DIR/<trajectory>_<controller>_<preset>.json`` with the ``.csv`` beside it;
+* ``sweep`` (``quadctl sweep CAMPAIGN --out DIR``): ``DIR/manifest.json`` and
+  the rows of ``DIR/runs/*.parquet``.
+
+:func:`folder_kind` names the kind, :data:`READERS` reads each. A missing or
+unreadable file is a :class:`~quadctl.errors.ConfigError` naming it.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pyarrow as pa
+
+from quadctl.errors import ConfigError
+
+#: Columns of the attitude study's time series (quadctl.experiments.attitude_study.write_run_csv).
+ATTITUDE_COLUMNS: tuple[str, ...] = (
+    "t",
+    "phi",
+    "theta",
+    "psi",
+    "p",
+    "q",
+    "r",
+    "U2_cmd",
+    "U3_cmd",
+    "U4_cmd",
+    "U2",
+    "U3",
+    "U4",
+)
+#: Columns of a flight's time series (quadctl.experiments.closed_loop_study.write_track_csv).
+FLIGHT_COLUMNS: tuple[str, ...] = (
+    "t",
+    "X",
+    "Y",
+    "Z",
+    "Xd",
+    "Yd",
+    "Zd",
+    "phi",
+    "theta",
+    "psi",
+    "p",
+    "q",
+    "r",
+    "Xd_ref",
+    "Yd_ref",
+    "Zd_ref",
+    "X_ref",
+    "Y_ref",
+    "Z_ref",
+    "phi_ref",
+    "theta_ref",
+    "psi_ref",
+    "U1_cmd",
+    "U2_cmd",
+    "U3_cmd",
+    "U4_cmd",
+    "U1",
+    "U2",
+    "U3",
+    "U4",
+)
+
+
+#: Keys of a run summary the report reads, in the attitude study and in a flight.
+SUMMARY_KEYS: tuple[str, ...] = (
+    "preset",
+    "vehicle",
+    "duration",
+    "dt",
+    "status",
+    "reason",
+    "metrics",
+    "units",
+    "vehicle_parameters",
+)
+ATTITUDE_KEYS: tuple[str, ...] = (*SUMMARY_KEYS, "controller_config", "study")
+FLIGHT_KEYS: tuple[str, ...] = (*SUMMARY_KEYS, "trajectory", "controller", "track")
+
+
+def checked(summary: Any, keys: tuple[str, ...], where: str) -> dict[str, Any]:
+    """A run summary holding ``keys``; ConfigError naming the missing ones (an older quadctl's file)."""
+    missing = [k for k in keys if not isinstance(summary, dict) or k not in summary]
+    if missing:
+        raise ConfigError(
+            f"{where}: the run summary lacks {', '.join(missing)}; run the study again with this quadctl"
+        )
+    return summary
+
+
+def read_json(path: Path) -> dict[str, Any]:
+    """A JSON object from a study's folder; ConfigError naming the file if it is missing or malformed."""
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ConfigError(f"{path}: missing") from None
+    except (OSError, json.JSONDecodeError) as exc:
+        raise ConfigError(f"{path}: unreadable ({exc})") from None
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: expected a JSON object")
+    return data
+
+
+def read_series(path: Path, columns: tuple[str, ...]) -> dict[str, np.ndarray]:
+    """A CSV time series by column name; its header must be ``columns``."""
+    try:
+        with path.open(encoding="utf-8") as fh:
+            header = tuple(fh.readline().strip().split(","))
+            data = np.loadtxt(fh, delimiter=",", ndmin=2)
+    except FileNotFoundError:
+        raise ConfigError(f"{path}: missing") from None
+    except (OSError, ValueError) as exc:
+        raise ConfigError(f"{path}: unreadable time series ({exc})") from None
+    if header != columns or data.shape[1] != len(columns):
+        raise ConfigError(f"{path}: expected the columns {','.join(columns)}, found {','.join(header)}")
+    return {name: data[:, i] for i, name in enumerate(columns)}
+
+
+@dataclass(frozen=True)
+class Run:
+    """One run of a study: its JSON summary and its time series by column (SI units, angles in rad)."""
+
+    name: str
+    summary: dict[str, Any]
+    series: dict[str, np.ndarray]
+
+
+@dataclass(frozen=True)
+class PaperFolder:
+    """``quadctl paper``'s output: Table 3 (``paper`` values, ``attitude`` runs by preset and controller),
+    the closed-loop ``flights`` and the text of ``summary.txt`` ("" if absent)."""
+
+    path: Path
+    paper: dict[str, dict[str, float]]
+    attitude: dict[str, dict[str, Run]]
+    flights: list[Run]
+    summary_text: str
+
+
+@dataclass(frozen=True)
+class TrackFolder:
+    """``quadctl track --out``'s output: one or more flights."""
+
+    path: Path
+    flights: list[Run]
+
+
+@dataclass(frozen=True)
+class SweepFolder:
+    """``quadctl sweep``'s output: the manifest, the result rows as read (``table``) and by column (``rows``,
+    numpy arrays: text as objects, identifiers as integers, metrics and parameters as floats, NaN where a
+    parameter is not sampled)."""
+
+    path: Path
+    manifest: dict[str, Any]
+    table: pa.Table
+    rows: dict[str, np.ndarray]
+
+    @property
+    def controllers(self) -> list[str]:
+        """The compared controllers, in the campaign's order."""
+        return list(self.manifest["resolved"]["campaign"]["controllers"])
+
+    @property
+    def scenarios(self) -> list[str]:
+        """The scenarios, in the campaign's order."""
+        return [s["name"] for s in self.manifest["resolved"]["scenarios"]]
+
+    @property
+    def metrics(self) -> list[str]:
+        """The metrics the campaign summarises."""
+        return list(self.manifest["resolved"]["campaign"]["metrics"])
+
+    @property
+    def parameters(self) -> list[str]:
+        """The sampled parameters, as their row columns (``param_mass``, ...)."""
+        return [f"param_{p}" for p in self.manifest["param_columns"]]
+
+
+def _is_flight_summary(path: Path) -> bool:
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, json.JSONDecodeError):
+        return False
+    return isinstance(data, dict) and {"trajectory", "controller", "metrics", "units"} <= set(data)
+
+
+def _flights(folder: Path) -> list[Run]:
+    runs = []
+    for path in sorted(folder.glob("*.json")):
+        if _is_flight_summary(path):
+            summary = checked(read_json(path), FLIGHT_KEYS, str(path))
+            runs.append(Run(path.stem, summary, read_series(path.with_suffix(".csv"), FLIGHT_COLUMNS)))
+    return runs
+
+
+def folder_kind(path: Path) -> str:
+    """``"paper"``, ``"track"`` or ``"sweep"``; ConfigError for a folder that is no study's output."""
+    if not path.is_dir():
+        raise ConfigError(f"{path}: no such folder")
+    if (path / "manifest.json").exists():
+        return "sweep"
+    if (path / "table3" / "table3.json").exists() or (path / "closed_loop").is_dir():
+        return "paper"
+    if any(_is_flight_summary(p) for p in path.glob("*.json")):
+        return "track"
+    raise ConfigError(
+        f"{path}: not a study's output folder (found none of table3/table3.json or closed_loop/ of quadctl paper, "
+        "manifest.json of quadctl sweep, <trajectory>_<controller>_<preset>.json of quadctl track --out)"
+    )
+
+
+def read_paper(path: Path) -> PaperFolder:
+    """The output of ``quadctl paper`` in ``path``."""
+    table3 = path / "table3" / "table3.json"
+    paper: dict[str, dict[str, float]] = {}
+    attitude: dict[str, dict[str, Run]] = {}
+    if table3.exists():
+        data = read_json(table3)
+        if not isinstance(data.get("paper"), dict) or not isinstance(data.get("results"), dict):
+            raise ConfigError(f"{table3}: expected the keys 'paper' and 'results'")
+        paper = data["paper"]
+        for preset, by_ctrl in data["results"].items():
+            attitude[preset] = {}
+            for ctrl, summary in by_ctrl.items():
+                csvs = sorted(table3.parent.glob(f"fig*_{ctrl}_{preset}.csv"))
+                if not csvs:
+                    raise ConfigError(f"{table3.parent}: missing the time series fig*_{ctrl}_{preset}.csv")
+                checked(summary, ATTITUDE_KEYS, f"{table3}: results.{preset}.{ctrl}")
+                attitude[preset][ctrl] = Run(csvs[0].stem, summary, read_series(csvs[0], ATTITUDE_COLUMNS))
+    flights = _flights(path / "closed_loop") if (path / "closed_loop").is_dir() else []
+    if not attitude and not flights:
+        raise ConfigError(
+            f"{path}: a paper study's folder without results (table3/table3.json, closed_loop/*.json)"
+        )
+    summary = path / "summary.txt"
+    return PaperFolder(
+        path, paper, attitude, flights, summary.read_text(encoding="utf-8") if summary.exists() else ""
+    )
+
+
+def read_track(path: Path) -> TrackFolder:
+    """The flights of ``quadctl track --out`` in ``path``."""
+    return TrackFolder(path, _flights(path))
+
+
+def read_sweep(path: Path) -> SweepFolder:
+    """The manifest and the result rows of ``quadctl sweep`` in ``path``."""
+    from quadctl.campaign.storage import read_results, require_manifest
+
+    manifest = require_manifest(path)  # a StorageError names what is wrong with the folder
+    table = read_results(path)
+    if table.num_rows == 0:
+        raise ConfigError(f"{path}: the sweep has no finished runs yet (runs/*.parquet)")
+    rows = {}
+    for name in table.column_names:
+        column = table.column(name)
+        text = pa.types.is_string(column.type)
+        rows[name] = (
+            np.asarray(column.to_pylist(), dtype=object) if text else column.to_numpy(zero_copy_only=False)
+        )
+    return SweepFolder(path, manifest, table, rows)
+
+
+#: How each kind of folder is read (:func:`folder_kind`).
+READERS: dict[str, Callable[[Path], Any]] = {"paper": read_paper, "track": read_track, "sweep": read_sweep}
+
+
+__all__ = [
+    "ATTITUDE_COLUMNS",
+    "ATTITUDE_KEYS",
+    "FLIGHT_COLUMNS",
+    "FLIGHT_KEYS",
+    "READERS",
+    "SUMMARY_KEYS",
+    "PaperFolder",
+    "Run",
+    "SweepFolder",
+    "TrackFolder",
+    "checked",
+    "folder_kind",
+    "read_json",
+    "read_paper",
+    "read_series",
+    "read_sweep",
+    "read_track",
+]

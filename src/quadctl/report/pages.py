@@ -1,0 +1,580 @@
+"""The report page of each kind of study folder, and :func:`write_report`.
+
+One function per kind builds the :class:`~quadctl.report.html.Page` from
+what :mod:`quadctl.report.folders` read (:data:`PAGES`): :func:`paper_page`,
+:func:`track_page`, :func:`sweep_page`. A new kind of output folder (e.g. a
+tuning study) takes a detector in :func:`~quadctl.report.folders.folder_kind`,
+a reader in :data:`~quadctl.report.folders.READERS` and a page function here.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from collections import Counter
+from collections.abc import Callable, Sequence
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from quadctl.figure_style import SIGNAL_COLOUR
+from quadctl.metrics import ATTITUDE_METRICS, FLIGHT_METRICS, MetricTable
+from quadctl.report import figures as F
+from quadctl.report.folders import READERS, PaperFolder, Run, SweepFolder, TrackFolder, folder_kind
+from quadctl.report.html import Page, Plot, Section, heading, paragraph, preformatted, render, table
+
+#: The file a report is written to, in the study's folder.
+REPORT_NAME = "report.html"
+#: Span (s) the attitude study's figures open on: its transients end by 0.3 s.
+ATTITUDE_WINDOW_S = 1.0
+#: Rows of the lists of slowest and worst runs of a sweep.
+WORST_RUNS = 8
+#: The first figure number of each paper trajectory (Figures 9-12, 13-16).
+PAPER_FIGURES: dict[str, int] = {"helix": 9, "complex-helix": 13}
+_ANGLES = ("phi [deg]", "theta [deg]", "psi [deg]")
+_INPUTS = ("U1 [N]", "U2 [N]", "U3 [N]", "U4 [N m]")
+
+
+def _num(v: Any, spec: str = ".4g") -> str:
+    return "-" if v is None or (isinstance(v, float) and not math.isfinite(v)) else format(v, spec)
+
+
+def _anchor(text: str) -> str:
+    return re.sub(r"[^a-z0-9]+", "-", text.lower()).strip("-")
+
+
+def _bounds(summary: dict[str, Any], inputs: Sequence[str]) -> tuple[list[float], list[float]]:
+    """The saturation bounds of ``inputs`` from a run summary's vehicle parameters."""
+    sat = summary["vehicle_parameters"]["saturation"]
+    return [float(sat[u][0]) for u in inputs], [float(sat[u][1]) for u in inputs]
+
+
+def _status(summary: dict[str, Any]) -> str:
+    return "ok" if summary["status"] == "ok" else f"failed: {summary['reason']}"
+
+
+def _metric_table(runs: dict[str, dict[str, Any]], metrics: MetricTable) -> str:
+    """Every metric of ``metrics`` (rows) for each run's summary (columns), with its unit and meaning."""
+    names = list(runs)
+    rows = [[m.name, *(_num(runs[n]["metrics"].get(m.name)) for n in names), m.unit, m.doc] for m in metrics]
+    return table(["metric", *names, "unit", "meaning"], rows)
+
+
+# --------------------------------------------------------------------------- a flight
+def flight_blocks(run: Run, key: str, first_figure: int | None = None) -> list[str | Plot]:
+    """A flight's velocities, 3D path, inputs with their bounds, angles and metrics (Figures 9-16)."""
+    s, x = run.summary, run.series
+    t = x["t"]
+    window = s["track"]["transient_s"] or None
+    label = f"{s['trajectory']}, {s['controller'].upper()} inner loop ({s['preset']})"
+
+    def title(i: int, text: str) -> str:
+        return f"{text}, {label}" if first_figure is None else f"Figure {first_figure + i}: {text}, {label}"
+
+    def cols(*names: str) -> np.ndarray:
+        return np.column_stack([x[n] for n in names])
+
+    deg = np.rad2deg
+    blocks: list[str | Plot] = [
+        heading(label),
+        paragraph(
+            f"status: {_status(s)}; duration {s['duration']:g} s, dt {s['dt']:g} s, vehicle {s['vehicle']}"
+        ),
+    ]
+    blocks.append(
+        Plot(
+            f"{key}-velocity",
+            F.signals_figure(
+                F.versus_reference(t, cols("Xd", "Yd", "Zd"), cols("Xd_ref", "Yd_ref", "Zd_ref"), "vehicle"),
+                ("X' [m/s]", "Y' [m/s]", "Z' [m/s]"),
+                title(0, "velocities"),
+                window,
+            ),
+        )
+    )
+    blocks.append(
+        Plot(
+            f"{key}-path3d",
+            F.path_figure(t, cols("X", "Y", "Z"), cols("X_ref", "Y_ref", "Z_ref"), title(1, "3D path")),
+        )
+    )
+    blocks.append(
+        Plot(
+            f"{key}-commands",
+            F.signals_figure(
+                [F.Curve("applied input", t, cols("U1", "U2", "U3", "U4"), SIGNAL_COLOUR, step=True)],
+                _INPUTS,
+                title(2, "inputs"),
+                window,
+                _bounds(s, ("U1", "U2", "U3", "U4")),
+            ),
+        )
+    )
+    blocks.append(
+        Plot(
+            f"{key}-angles",
+            F.signals_figure(
+                F.versus_reference(
+                    t,
+                    deg(cols("phi", "theta", "psi")),
+                    deg(cols("phi_ref", "theta_ref", "psi_ref")),
+                    "attitude",
+                ),
+                _ANGLES,
+                title(3, "Euler angles"),
+                window,
+            ),
+        )
+    )
+    blocks.append(
+        f"<details><summary>metrics of this flight</summary>{_metric_table({run.name: s}, FLIGHT_METRICS)}"
+        "</details>"
+    )
+    return blocks
+
+
+def track_page(folder: TrackFolder) -> Page:
+    """The report of ``quadctl track --out``: each flight's figures and metrics."""
+    sections = []
+    for run in folder.flights:
+        s = run.summary
+        blocks = flight_blocks(run, _anchor(run.name))
+        blocks[-1] = heading("metrics") + _metric_table({run.name: s}, FLIGHT_METRICS)
+        blocks.append(
+            paragraph(
+                "Metrics from quadctl.metrics.FLIGHT_METRICS (docs/metrics.md); velocities after "
+                f"the transient of {s['track']['transient_s']:g} s.",
+                note=True,
+            )
+        )
+        sections.append(
+            Section(f"{s['trajectory']} with {s['controller']} ({s['preset']})", _anchor(run.name), blocks)
+        )
+    return Page(
+        f"quadctl track: {', '.join(r.name for r in folder.flights)}", str(folder.path.resolve()), sections
+    )
+
+
+# --------------------------------------------------------------------------- the paper study
+def preset_readings() -> dict[str, list[tuple[str, str, str]]]:
+    """The readings each preset sets: {preset: [(table, "key = value", the file's comment)]}, from its TOML."""
+    out = {}
+    for name in ("printed", "corrected"):
+        text = (resources.files("quadctl") / "data" / "presets" / f"{name}.toml").read_text(encoding="utf-8")
+        current, lines = "", []
+        for line in text.splitlines():
+            header = re.match(r"\s*\[([^\]]+)\]", line)
+            if header:
+                current = header.group(1)
+            elif "=" in line and current and not line.lstrip().startswith("#"):
+                setting, _, comment = line.partition("#")
+                lines.append((current, setting.strip(), comment.strip()))
+        out[name] = lines
+    return out
+
+
+def _table3_blocks(folder: PaperFolder) -> list[str | Plot]:
+    presets = list(folder.attitude)
+    header = ["controller", "paper L2_u", "paper L2_x"]
+    for p in presets:
+        header += [f"{p} L2_u", f"{p} L2_x"]
+    controllers = list(folder.paper) or list(next(iter(folder.attitude.values())))
+    readings = preset_readings()
+    rows, failed, notes = [], [], []
+    for ctrl in controllers:
+        paper = folder.paper.get(ctrl, {})
+        row: list[object] = [ctrl.upper(), _num(paper.get("L2_u"), ".2f"), _num(paper.get("L2_x"), ".2f")]
+        bad = False
+        for p in presets:
+            run = folder.attitude[p].get(ctrl)
+            m = run.summary["metrics"] if run else {}
+            flag = "" if run is None or run.summary["status"] == "ok" else " (failed)"
+            bad |= bool(flag)
+            row += [_num(m.get("L2_u"), ".2f") + flag, _num(m.get("L2_x"), ".2f") + flag]
+        rows.append(row)
+        failed.append(bad)
+        lines = [
+            f"{p}: {setting} ({comment})" if comment else f"{p}: {setting}"
+            for p in ("printed", "corrected")
+            for tbl, setting, comment in readings[p]
+            if tbl == f"controllers.{ctrl}"
+        ]
+        notes.append([ctrl.upper(), "; ".join(lines) or "as printed in Table 2 under both presets"])
+    study = [
+        f"{p}: {setting} ({comment})"
+        for p in ("printed", "corrected")
+        for tbl, setting, comment in readings[p]
+        if tbl == "study"
+    ]
+    ranking_rows = (
+        [
+            [
+                "paper",
+                *(
+                    ", ".join(sorted(folder.paper, key=lambda c: folder.paper[c][k]))
+                    for k in ("L2_x", "L2_u")
+                ),
+            ]
+        ]
+        if folder.paper
+        else []
+    )
+    for p in presets:
+        res = {c: r.summary["metrics"] for c, r in folder.attitude[p].items()}
+        ranking_rows.append([p, *(", ".join(sorted(res, key=lambda c: res[c][k])) for k in ("L2_x", "L2_u"))])
+    return [
+        paragraph(
+            "Sum over the three Euler angles of the L2 norm of the angle error (L2_x, rad s^0.5) and over "
+            "U2, U3, U4 of the L2 norm of the applied input (L2_u, N s^0.5), Section 3.1; beside the "
+            "paper's values. A failed run's norms cover it up to the failure."
+        ),
+        table(header, rows, failed=failed),
+        table(["", "ranking by L2_x (best first)", "ranking by L2_u"], ranking_rows),
+        heading("Readings of the paper behind each row"),
+        paragraph(
+            "Quoted from the preset files (quadctl/data/presets/*.toml); each reading is justified, with the "
+            "numbers it produces, in docs/reproduction.md, sections 'Per controller' and 'Model readings'."
+        ),
+        table(["controller", "readings"], notes),
+        paragraph("Whole study: " + "; ".join(study), note=True),
+    ]
+
+
+def _attitude_blocks(preset: str, runs: dict[str, Run]) -> list[str | Plot]:
+    """Figures 4-8 of one preset overlaid (angles, inputs), then every metric of every controller."""
+    t_runs = {c: r.series for c, r in runs.items()}
+    angles = {
+        c: (x["t"], np.rad2deg(np.column_stack([x["phi"], x["theta"], x["psi"]]))) for c, x in t_runs.items()
+    }
+    inputs = {c: (x["t"], np.column_stack([x["U2"], x["U3"], x["U4"]])) for c, x in t_runs.items()}
+    failed = [f"{c} {_status(r.summary)}" for c, r in runs.items() if r.summary["status"] != "ok"]
+    first = next(iter(runs.values())).summary
+    blocks: list[str | Plot] = [
+        paragraph(
+            f"Figures 4-8 of preset {preset}, one colour per controller: initial angles 20 deg, rates 10 rad/s, "
+            f"regulated to zero ({first['duration']:g} s at dt = {first['dt']:g} s). The plots open on the first "
+            f"{ATTITUDE_WINDOW_S:g} s, where the transients happen; 'whole run' or a double-click shows all of it. "
+            "Click a legend entry to hide a controller." + (" " + "; ".join(failed) if failed else "")
+        )
+    ]
+    blocks.append(
+        Plot(
+            f"attitude-angles-{preset}",
+            F.signals_figure(F.overlay(angles), _ANGLES, f"Euler angles, preset {preset}", ATTITUDE_WINDOW_S),
+        )
+    )
+    blocks.append(
+        Plot(
+            f"attitude-inputs-{preset}",
+            F.signals_figure(
+                F.overlay(inputs, step=True),
+                _INPUTS[1:],
+                f"Applied inputs (after saturation), preset {preset}",
+                ATTITUDE_WINDOW_S,
+                _bounds(first, ("U2", "U3", "U4")),
+            ),
+        )
+    )
+    blocks.append(
+        f"<details><summary>every metric of preset {preset}</summary>"
+        f"{_metric_table({c: r.summary for c, r in runs.items()}, ATTITUDE_METRICS)}</details>"
+    )
+    return blocks
+
+
+def _analysis_blocks(preset: str, runs: dict[str, Run]) -> list[str | Plot]:
+    """Poles and margins of the linear designs, rebuilt from the configurations the runs recorded."""
+    from quadctl.analysis import LINEAR_LAWS, analyse
+    from quadctl.controllers import make_controller
+    from quadctl.params import vehicle_from_dict
+
+    analyses = {}
+    for ctrl, run in runs.items():
+        if ctrl not in LINEAR_LAWS:
+            continue
+        s = run.summary
+        vehicle = vehicle_from_dict(s["vehicle_parameters"], source=f"{run.name}.json")
+        prm = vehicle.model_params(s["study"]["gyro"])
+        built = make_controller(ctrl, prm, s["controller_config"], vehicle.saturation)
+        analyses[ctrl] = analyse(built, preset, vehicle.name, s["dt"])
+    rows = []
+    for ctrl, a in analyses.items():
+        slow = min(a.poles, key=lambda p: abs(p.real))
+        for loop in a.axes:
+            rows.append(
+                [
+                    ctrl.upper(),
+                    loop.axis,
+                    "yes" if a.stable else "no",
+                    _num(abs(slow.real)),
+                    _num(loop.gain_margin_db, ".1f"),
+                    _num(loop.phase_margin, ".1f"),
+                    _num(loop.gain_crossover),
+                    _num(loop.hold_phase_deg, ".1f"),
+                ]
+            )
+    return [
+        paragraph(
+            f"Preset {preset}: the controllers with a linear design on the hover linearisation of the plant "
+            "(exact Jacobian, U1 = m g), FL and SMC linearised on their design model, each loop broken at "
+            "the plant input of one axis with the others closed (quadctl.analysis). The hold phase is what "
+            "holding the command over one step dt costs at the gain crossover (omega_c dt / 2)."
+        ),
+        table(
+            [
+                "controller",
+                "axis",
+                "stable",
+                "slowest pole |Re| [1/s]",
+                "gain margin [dB]",
+                "phase margin [deg]",
+                "gain crossover [rad/s]",
+                "hold phase [deg]",
+            ],
+            rows,
+            failed=[r[2] == "no" for r in rows],
+        ),
+        Plot(
+            f"analysis-bode-{preset}",
+            F.bode_figure({c.upper(): a for c, a in analyses.items()}, f"Loops at hover, preset {preset}"),
+        ),
+        Plot(
+            f"analysis-poles-{preset}",
+            F.poles_figure(
+                {c.upper(): a for c, a in analyses.items()}, f"Closed-loop poles at hover, preset {preset}"
+            ),
+        ),
+    ]
+
+
+def paper_page(folder: PaperFolder) -> Page:
+    """The report of ``quadctl paper``: Table 3, the attitude study overlaid, Figures 9-16, the linear analysis."""
+    sections = []
+    if folder.attitude:
+        sections.append(Section("Table 3", "table3", _table3_blocks(folder)))
+        for preset, runs in folder.attitude.items():
+            sections.append(
+                Section(f"Attitude study ({preset})", f"attitude-{preset}", _attitude_blocks(preset, runs))
+            )
+    if folder.flights:
+        blocks: list[str | Plot] = [
+            paragraph(
+                "Section 3.2: the outer velocity loop around the inner attitude controller on both helices; each "
+                "time series opens on the transient window of the flight's metrics."
+            )
+        ]
+        presets = list(folder.attitude) or sorted({r.summary["preset"] for r in folder.flights})
+        order = sorted(
+            folder.flights,
+            key=lambda r: (
+                PAPER_FIGURES.get(r.summary["trajectory"], 99),
+                presets.index(r.summary["preset"]),
+            ),
+        )
+        for run in order:
+            blocks += flight_blocks(run, _anchor(run.name), PAPER_FIGURES.get(run.summary["trajectory"]))
+        sections.append(Section("Closed loop (Figures 9-16)", "closed-loop", blocks))
+    if folder.attitude:
+        blocks = []
+        for preset, runs in folder.attitude.items():
+            blocks += [heading(f"preset {preset}"), *_analysis_blocks(preset, runs)]
+        sections.append(Section("Linear analysis", "analysis", blocks))
+    if folder.summary_text:
+        sections.append(Section("summary.txt", "summary", [preformatted(folder.summary_text)]))
+    return Page(
+        "quadctl paper: Rinaldi, Primatesta, Guglieri (2023) reproduced", str(folder.path.resolve()), sections
+    )
+
+
+# --------------------------------------------------------------------------- a sweep
+def _by_pair(folder: SweepFolder, column: str) -> tuple[dict, dict]:
+    """values[controller][scenario] of a column over the successful runs with a finite value, and their ids."""
+    r = folder.rows
+    values: dict[str, dict[str, np.ndarray]] = {}
+    ids: dict[str, dict[str, list[str]]] = {}
+    for c in folder.controllers:
+        values[c], ids[c] = {}, {}
+        for s in folder.scenarios:
+            sel = (r["controller"] == c) & (r["scenario"] == s) & (r["status"] == "ok")
+            sel &= np.isfinite(r[column].astype(float))
+            values[c][s] = r[column][sel].astype(float)
+            ids[c][s] = list(r["run_id"][sel])
+    return values, ids
+
+
+def _failure_blocks(folder: SweepFolder) -> list[str | Plot]:
+    r = folder.rows
+    rates: dict[str, list[float | None]] = {}
+    causes: dict[str, list[str]] = {}
+    rows = []
+    for c in folder.controllers:
+        rates[c], causes[c] = [], []
+        for s in folder.scenarios:
+            sel = (r["controller"] == c) & (r["scenario"] == s)
+            bad = sel & (r["status"] != "ok")
+            n, k = int(sel.sum()), int(bad.sum())
+            counted = Counter(r["cause"][bad])
+            text = ", ".join(f"{cause or 'unknown'} x{m}" for cause, m in counted.most_common()) or "none"
+            rates[c].append(k / n if n else None)
+            causes[c].append(text)
+            rows.append([s, c, n, k, _num(100.0 * k / n, ".1f") if n else "-", text])
+    return [
+        Plot("sweep-failures", F.failure_figure(rates, causes, folder.scenarios)),
+        table(
+            ["scenario", "controller", "runs", "failed", "failed [%]", "causes"],
+            rows,
+            failed=[row[3] > 0 for row in rows],
+        ),
+    ]
+
+
+def _distribution_blocks(folder: SweepFolder) -> list[str | Plot]:
+    from quadctl.campaign.summary import summarize
+
+    blocks: list[str | Plot] = [
+        paragraph(
+            "Over the successful runs; a scenario flown once (or a few times) shows its runs as points. Hover a point "
+            "for its run id."
+        )
+    ]
+    entries = summarize(folder.table, folder.controllers, folder.scenarios, folder.metrics)
+    for m in folder.metrics:
+        unit = FLIGHT_METRICS[m].unit
+        values, ids = _by_pair(folder, m)
+        blocks += [
+            heading(f"{m} [{unit}]: {FLIGHT_METRICS[m].doc}"),
+            Plot(f"sweep-box-{m}", F.distribution_figure(values, ids, folder.scenarios, m, unit)),
+            Plot(f"sweep-ecdf-{m}", F.ecdf_figure(values, folder.scenarios, m, unit)),
+            table(
+                ["scenario", "controller", "runs ok", "mean", "median", "p95"],
+                [
+                    [
+                        e["scenario"],
+                        e["controller"],
+                        e["runs"] - e["failed"],
+                        *(_num(e["metrics"][m][k]) for k in ("mean", "median", "p95")),
+                    ]
+                    for e in entries
+                ],
+            ),
+        ]
+    return blocks
+
+
+def _parameter_blocks(folder: SweepFolder) -> list[str | Plot]:
+    from quadctl.params import VEHICLE_FIELDS
+
+    r = folder.rows
+    units = {f.name: f.unit for f in VEHICLE_FIELDS}
+    blocks: list[str | Plot] = []
+    for column in folder.parameters:
+        name = column[len("param_") :]
+        x, ok, ids = {}, {}, {}
+        ys: dict[str, dict[str, np.ndarray]] = {m: {} for m in folder.metrics}
+        for c in folder.controllers:
+            sel = (r["controller"] == c) & np.isfinite(r[column].astype(float))
+            x[c], ok[c], ids[c] = r[column][sel].astype(float), r["status"][sel] == "ok", r["run_id"][sel]
+            for m in folder.metrics:
+                ys[m][c] = r[m][sel].astype(float)
+        blocks.append(
+            Plot(
+                f"sweep-param-{name}",
+                F.parameter_figure(
+                    name,
+                    units[name],
+                    x,
+                    ys,
+                    ok,
+                    ids,
+                    {m: FLIGHT_METRICS[m].unit for m in folder.metrics},
+                ),
+            )
+        )
+    return blocks or [paragraph("No scenario of this campaign samples a parameter.")]
+
+
+def _worst_blocks(folder: SweepFolder) -> list[str | Plot]:
+    r = folder.rows
+    cols = ["run_id", "controller", "scenario", "status"]
+
+    def listing(order: np.ndarray, column: str, unit: str) -> str:
+        rows = [[*(r[c][i] for c in cols), _num(float(r[column][i])), r["reason"][i]] for i in order]
+        return table(
+            [*cols, f"{column} [{unit}]", "reason"], rows, failed=[r["status"][i] != "ok" for i in order]
+        )
+
+    wall = r["sim_wall_time_s"].astype(float)
+    slowest = np.argsort(-np.nan_to_num(wall, nan=-np.inf))[:WORST_RUNS]
+    blocks: list[str | Plot] = [
+        heading("slowest runs (wall time of the flight)"),
+        listing(slowest, "sim_wall_time_s", FLIGHT_METRICS["sim_wall_time_s"].unit),
+    ]
+    ok = r["status"] == "ok"
+    for m in folder.metrics:
+        v = np.where(ok, r[m].astype(float), np.nan)
+        order = np.argsort(-np.nan_to_num(v, nan=-np.inf))[: min(WORST_RUNS, int(np.isfinite(v).sum()))]
+        blocks += [
+            heading(f"worst successful runs by {m} (largest first)"),
+            listing(order, m, FLIGHT_METRICS[m].unit),
+        ]
+    bad = np.flatnonzero(~ok)
+    if bad.size:
+        blocks += [
+            heading(f"failed runs ({bad.size}, the first {min(bad.size, 4 * WORST_RUNS)})"),
+            listing(bad[: 4 * WORST_RUNS], "t_end", FLIGHT_METRICS["t_end"].unit),
+        ]
+    return blocks
+
+
+def sweep_page(folder: SweepFolder) -> Page:
+    """The report of ``quadctl sweep``: failures, distributions, metrics against parameters, worst runs."""
+    m = folder.manifest
+    n = len(folder.rows["run_id"])
+    overview = [
+        paragraph(
+            f"campaign {m['campaign']}: {n} of {m['runs']} runs on disk"
+            + ("" if n == m["runs"] else " (incomplete: rerun the sweep to finish it)")
+            + f"; controllers {', '.join(folder.controllers)}; scenarios {', '.join(folder.scenarios)}; "
+            f"summarised metrics {', '.join(folder.metrics)}."
+        ),
+        preformatted(m["campaign_toml"], summary="the campaign file"),
+    ]
+    return Page(
+        f"quadctl sweep: campaign {m['campaign']}",
+        str(folder.path.resolve()),
+        [
+            Section("Campaign", "campaign", overview),
+            Section("Failures", "failures", _failure_blocks(folder)),
+            Section("Distributions", "distributions", _distribution_blocks(folder)),
+            Section("Against the sampled parameters", "parameters", _parameter_blocks(folder)),
+            Section("Slowest and worst runs", "runs", _worst_blocks(folder)),
+        ],
+    )
+
+
+#: The page of each kind of folder (:func:`quadctl.report.folders.folder_kind`).
+PAGES: dict[str, Callable[[Any], Page]] = {"paper": paper_page, "track": track_page, "sweep": sweep_page}
+
+
+def write_report(folder: str | Path) -> Path:
+    """Write ``folder/report.html`` from a study's output folder; returns its path."""
+    folder = Path(folder)
+    kind = folder_kind(folder)
+    page = PAGES[kind](READERS[kind](folder))
+    path = folder / REPORT_NAME
+    path.write_text(render(page), encoding="utf-8")
+    return path
+
+
+__all__ = [
+    "PAGES",
+    "REPORT_NAME",
+    "flight_blocks",
+    "paper_page",
+    "preset_readings",
+    "sweep_page",
+    "track_page",
+    "write_report",
+]

@@ -1,0 +1,312 @@
+"""The HTML reports, opened in a real headless Chromium with the network off.
+
+Each kind of report (paper, track, sweep) is built from small outputs
+produced here with the commands' own writers, opened in Debian's Chromium
+driven by Selenium (chromedriver), scrolled through so that every plot is
+drawn; the test checks that each expected plot is there with data, that the
+console has no error, that no request left the machine, and saves a
+screenshot. The file itself must name no external address.
+
+Chromium runs with the network emulated offline, on a fresh profile, with the
+flags that keep it from calling home; ``--enable-unsafe-swiftshader`` lets the
+software renderer draw the 3D path's WebGL where there is no GPU (Chromium no
+longer falls back to it on its own).
+"""
+
+from __future__ import annotations
+
+import base64
+import json
+import os
+import re
+import shutil
+import subprocess
+import tempfile
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from quadctl.campaign.config import load_campaign
+from quadctl.campaign.sampling import build_run_specs
+from quadctl.campaign.storage import ResultStore, make_manifest
+from quadctl.cli import main
+from quadctl.experiments.attitude_study import run_table3
+from quadctl.figure_style import FigureFiles
+from quadctl.sim.spec import RESULT_COLUMNS
+
+pytestmark = pytest.mark.integration
+
+CHROMIUM = Path("/usr/bin/chromium")
+CHROMEDRIVER = Path("/usr/bin/chromedriver")
+FLAGS = (
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--enable-unsafe-swiftshader",
+    "--window-size=1280,900",
+)
+#: Schemes a page may load from without the network: itself, inline data, the browser's own pages.
+LOCAL_SCHEMES = ("file:", "data:", "blob:", "about:", "chrome:", "chrome-extension:", "devtools:")
+
+TINY_CAMPAIGN = """
+[campaign]
+name = "tiny"
+controllers = ["pid", "lqr"]
+samples = 6
+seed = 3
+duration = 2.0
+dt = 0.002
+metrics = ["velocity_rms", "attitude_error_rms_deg"]
+
+[[scenario]]
+name = "nominal"
+samples = 1
+
+[[scenario]]
+name = "uncertain"
+[scenario.uncertainty]
+mass = { dist = "uniform", low = 0.8, high = 1.6, relative = true }
+"""
+
+FLIGHT_PLOTS = [f"helix-smc-corrected-{fig}" for fig in ("velocity", "path3d", "commands", "angles")]
+EXPECTED_PLOTS = {
+    "paper": [
+        "attitude-angles-corrected",
+        "attitude-inputs-corrected",
+        *FLIGHT_PLOTS,
+        "analysis-bode-corrected",
+        "analysis-poles-corrected",
+    ],
+    "track": FLIGHT_PLOTS,
+    "sweep": [
+        "sweep-failures",
+        "sweep-param-mass",
+        *(
+            f"sweep-{kind}-{m}"
+            for m in ("velocity_rms", "attitude_error_rms_deg")
+            for kind in ("box", "ecdf")
+        ),
+    ],
+}
+
+#: Data points plotly drew in a plot: its traces as plotly resolved them (typed arrays decoded).
+_POINTS = """
+var gd = arguments[0];
+return (gd._fullData || []).reduce(function (n, tr) {
+  return n + (tr._length || (tr.x && tr.x.length) || (tr.y && tr.y.length) || 0);
+}, 0);
+"""
+
+
+def _chromium_present() -> bool:
+    return CHROMIUM.exists() and CHROMEDRIVER.exists()
+
+
+def _install_chromium() -> None:
+    """Install Debian's Chromium and its driver where the tests run as root with apt (CI does it in .ci/run)."""
+    apt = shutil.which("apt-get")
+    if apt and os.geteuid() == 0:
+        env = {**os.environ, "DEBIAN_FRONTEND": "noninteractive"}
+        subprocess.run(
+            [apt, "install", "-y", "-q", "chromium", "chromium-driver"],
+            env=env,
+            check=False,
+            capture_output=True,
+            timeout=900,
+        )
+
+
+@pytest.fixture(scope="module")
+def browser() -> Iterator[object]:
+    """A headless Chromium with the network emulated offline, driven by Selenium."""
+    if not _chromium_present():
+        _install_chromium()
+    if not _chromium_present():
+        pytest.skip(
+            f"{CHROMIUM} and {CHROMEDRIVER} are absent and could not be installed "
+            "(apt-get install chromium chromium-driver)"
+        )
+    from selenium import webdriver
+    from selenium.webdriver.chrome.service import Service
+
+    options = webdriver.ChromeOptions()
+    options.binary_location = str(CHROMIUM)
+    profile = tempfile.mkdtemp(prefix="quadctl-chromium-")
+    for flag in (*FLAGS, f"--user-data-dir={profile}"):
+        options.add_argument(flag)
+    options.set_capability("goog:loggingPrefs", {"browser": "ALL", "performance": "ALL"})
+    driver = webdriver.Chrome(options=options, service=Service(str(CHROMEDRIVER)))
+    driver.execute_cdp_cmd("Network.enable", {})
+    driver.execute_cdp_cmd(
+        "Network.emulateNetworkConditions",
+        {"offline": True, "latency": 0, "downloadThroughput": -1, "uploadThroughput": -1},
+    )
+    yield driver
+    driver.quit()
+    shutil.rmtree(profile, ignore_errors=True)
+
+
+def _sweep_folder(out: Path, campaign_file: Path) -> None:
+    """A sweep's output folder with rows of the campaign's schema, some failed (no simulation: the report
+    reads what the store holds)."""
+    camp = load_campaign(campaign_file)
+    specs = build_run_specs(camp)
+    rng = np.random.default_rng(7)
+    rows = []
+    for spec in specs:
+        row = {
+            "run_id": spec.run_id,
+            "campaign": spec.campaign,
+            "controller": spec.controller,
+            "scenario": spec.scenario,
+            "sample": spec.sample,
+            "seed": spec.seed,
+            **{f"param_{k}": v for k, v in spec.sampled.items()},
+        }
+        row.update({c: float(rng.lognormal()) for c in RESULT_COLUMNS}, status="ok", cause="", reason="")
+        if spec.scenario == "uncertain" and spec.sample in (2, 4):
+            row.update(status="failed", cause="distance_envelope", reason="beyond the envelope at t = 1 s")
+        rows.append(row)
+    with ResultStore(out, make_manifest(camp)) as store:
+        store.write_part(rows, specs)
+
+
+@pytest.fixture(scope="module")
+def reports(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    """The report of each kind of study folder, from short runs written by the commands' own code."""
+    base = tmp_path_factory.mktemp("studies")
+    # quadctl track --out --report: the helix with the paper's inner loop, 1 s
+    assert (
+        main(
+            [
+                "track",
+                "--trajectory",
+                "helix",
+                "--controller",
+                "smc",
+                "--duration",
+                "1",
+                "--out",
+                str(base / "track"),
+                "--report",
+                "--dpi",
+                "30",
+            ]
+        )
+        == 0
+    )
+    # quadctl paper, one preset, short: the five controllers' attitude study; the flight above as its closed loop
+    run_table3(
+        base / "paper" / "table3",
+        presets=("corrected",),
+        overrides={"duration": 0.3},
+        files=FigureFiles(dpi=30),
+    )
+    (base / "paper" / "closed_loop").mkdir()
+    for suffix in (".json", ".csv"):
+        shutil.copy(base / "track" / f"helix_smc_corrected{suffix}", base / "paper" / "closed_loop")
+    campaign = base / "tiny.toml"
+    campaign.write_text(TINY_CAMPAIGN)
+    _sweep_folder(base / "sweep", campaign)
+    for kind in ("paper", "sweep"):
+        assert main(["report", str(base / kind)]) == 0
+    return {kind: base / kind / "report.html" for kind in EXPECTED_PLOTS}
+
+
+def _requests(driver: object) -> list[str]:
+    urls = []
+    for entry in driver.get_log("performance"):  # type: ignore[attr-defined]
+        message = json.loads(entry["message"])["message"]
+        if message["method"] == "Network.requestWillBeSent":
+            urls.append(message["params"]["request"]["url"])
+    return urls
+
+
+def _screenshot(driver: object, path: Path) -> None:
+    """The whole page at half scale."""
+    width, height = driver.execute_script(  # type: ignore[attr-defined]
+        "return [document.documentElement.scrollWidth, document.documentElement.scrollHeight]"
+    )
+    shot = driver.execute_cdp_cmd(
+        "Page.captureScreenshot",
+        {  # type: ignore[attr-defined]
+            "format": "png",
+            "captureBeyondViewport": True,
+            "clip": {"x": 0, "y": 0, "width": width, "height": height, "scale": 0.5},
+        },
+    )
+    path.write_bytes(base64.b64decode(shot["data"]))
+
+
+@pytest.mark.parametrize("kind", list(EXPECTED_PLOTS))
+def test_report_draws_every_plot_offline_without_errors(
+    kind: str, reports: dict[str, Path], browser: object, tmp_path: Path
+) -> None:
+    from selenium.webdriver.common.by import By
+
+    driver = browser
+    driver.get_log("browser"), driver.get_log("performance")  # type: ignore[attr-defined]
+    driver.get(reports[kind].as_uri())  # type: ignore[attr-defined]
+    plots = {el.get_attribute("data-plot"): el for el in driver.find_elements(By.CSS_SELECTOR, "div.plot")}
+    assert set(EXPECTED_PLOTS[kind]) <= set(plots), sorted(plots)
+    for key, el in plots.items():  # a plot is drawn as it comes near the window, as a reader scrolls
+        driver.execute_script("arguments[0].scrollIntoView()", el)  # type: ignore[attr-defined]
+        deadline = time.monotonic() + 30.0
+        while not (el.get_attribute("data-rendered") or el.get_attribute("data-error")):
+            assert time.monotonic() < deadline, f"{kind} report: plot {key} not drawn in 30 s"
+            time.sleep(0.05)
+        assert el.get_attribute("data-error") is None, (key, el.get_attribute("data-error"))
+        assert driver.execute_script(_POINTS, el) > 0, f"{kind} report: plot {key} has no data points"
+    log = driver.get_log("browser")  # type: ignore[attr-defined]
+    errors = [e["message"] for e in log if e["level"] == "SEVERE"]
+    assert not errors, errors
+    remote = [u for u in _requests(driver) if not u.startswith(LOCAL_SCHEMES)]
+    assert not remote, remote
+    shot = tmp_path / f"{kind}-report.png"
+    _screenshot(driver, shot)
+    assert shot.stat().st_size > 20_000
+
+
+@pytest.mark.parametrize("kind", list(EXPECTED_PLOTS))
+def test_report_names_no_external_address(kind: str, reports: dict[str, Path]) -> None:
+    text = reports[kind].read_text(encoding="utf-8")
+    assert "<html" in text and "Plotly.newPlot" in text
+    assert not re.search(r"https?://", text)
+    assert not re.search(r"<script[^>]*\ssrc\s*=", text) and "<link" not in text
+    assert "@import" not in text and not re.search(
+        r"(url\(|src=|href=)\s*['\"]?//", text
+    )  # protocol-relative
+
+
+def test_report_of_a_folder_that_is_no_study_is_one_error(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(["report", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "not a study's output folder" in err and err.count("\n") == 1
+    assert main(["report", str(tmp_path / "absent")]) == 2
+    assert "no such folder" in capsys.readouterr().err
+
+
+def test_report_names_the_missing_file(
+    reports: dict[str, Path], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    broken = tmp_path / "paper"
+    shutil.copytree(reports["paper"].parent, broken)
+    (broken / "table3" / "fig05_lqr_corrected.csv").unlink()
+    assert main(["report", str(broken)]) == 2
+    err = capsys.readouterr().err
+    assert "fig*_lqr_corrected.csv" in err and err.count("\n") == 1 and "Traceback" not in err
+
+
+def test_track_report_needs_out(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["track", "--trajectory", "helix", "--report"]) == 2
+    assert "--report needs --out" in capsys.readouterr().err
