@@ -17,9 +17,8 @@ from quadctl.errors import ConfigError
 
 #: Colours of successive series (matplotlib's "tab10"): controller i of a comparison is drawn in PALETTE[i].
 PALETTE: tuple[str, ...] = (
-    "#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd",
-    "#8c564b", "#e377c2", "#7f7f7f", "#bcbd22", "#17becf",
-)
+    "#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f", "#bcbd22", "#17becf",
+)  # fmt: skip
 #: Colour of a reference signal, drawn dashed.
 REFERENCE_COLOUR = "#d62728"
 #: Colour of the measured or applied signal against a reference.
@@ -51,7 +50,9 @@ class FigureFiles:
 
     def __post_init__(self) -> None:
         if self.format not in FIGURE_FORMATS:
-            raise ConfigError(f"figure format {self.format!r} is unknown; allowed: {', '.join(FIGURE_FORMATS)}")
+            raise ConfigError(
+                f"figure format {self.format!r} is unknown; allowed: {', '.join(FIGURE_FORMATS)}"
+            )
         if isinstance(self.dpi, bool) or not isinstance(self.dpi, int) or not 10 <= self.dpi <= 1200:
             raise ConfigError(f"--dpi {self.dpi!r}: expected a whole number from 10 to 1200")
 
@@ -66,10 +67,10 @@ class FigureFiles:
 __all__ = [
     "DEFAULT_DPI",
     "FIGURE_FORMATS",
-    "FigureFiles",
     "PALETTE",
     "REFERENCE_COLOUR",
     "SIGNAL_COLOUR",
+    "FigureFiles",
     "series_colour",
     "shade",
 ]

@@ -167,7 +167,9 @@ def plot_overlay(
     ``steps`` draws each sample held until the next (inputs).
     """
     style = {"drawstyle": "steps-post"} if steps else {}
-    series = [Series(name, t, y, {"color": series_colour(i), **style}) for i, (name, (t, y)) in enumerate(runs.items())]
+    series = [
+        Series(name, t, y, {"color": series_colour(i), **style}) for i, (name, (t, y)) in enumerate(runs.items())
+    ]
     return plot_signals(series, ylabels, title, zoom_s, bounds)
 
 
@@ -175,7 +177,8 @@ def plot_path_3d(pos: np.ndarray, pos_ref: np.ndarray, title: str) -> Figure:
     """3D position (Figures 10 and 14), drawn with altitude -Z up; m."""
     fig = Figure(figsize=(6.5, 6.5), layout="constrained")
     ax = fig.add_subplot(projection="3d")
-    ax.plot(pos_ref[:, 0], pos_ref[:, 1], -pos_ref[:, 2], color=REFERENCE_COLOUR, lw=1.0, ls="--", label="reference")
+    ref_style = {"color": REFERENCE_COLOUR, "lw": 1.0, "ls": "--"}
+    ax.plot(pos_ref[:, 0], pos_ref[:, 1], -pos_ref[:, 2], label="reference", **ref_style)
     ax.plot(pos[:, 0], pos[:, 1], -pos[:, 2], color=SIGNAL_COLOUR, lw=1.5, label="vehicle")
     ax.set_xlabel("X [m]")
     ax.set_ylabel("Y [m]")
@@ -230,7 +233,8 @@ def plot_poles(analysis: LoopAnalysis, title: str) -> Figure:
     values, counts = np.unique(np.round(poles, 6), return_counts=True)
     for p, n in zip(values, counts, strict=True):
         if p.imag >= 0.0:
-            text = f"{p.real:.4g}" + (f" ± {p.imag:.4g}j" if p.imag > 0 else "") + (f" (×{n})" if n > 1 else "")
+            text = f"{p.real:.4g}" + (f" ± {p.imag:.4g}j" if p.imag > 0 else "")
+            text += f" (×{n})" if n > 1 else ""
             ax.annotate(text, (p.real, p.imag), textcoords="offset points", xytext=(4, 6), fontsize=7.5,
                         rotation=30)
     magnitudes = np.abs(poles.real[np.abs(poles.real) > 1e-9])
@@ -253,8 +257,8 @@ def plot_poles(analysis: LoopAnalysis, title: str) -> Figure:
 __all__ = [
     "ANGLE_LABELS",
     "INPUT_LABELS",
-    "Series",
     "VELOCITY_LABELS",
+    "Series",
     "plot_bode",
     "plot_commands",
     "plot_euler_angles",

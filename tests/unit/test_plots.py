@@ -37,7 +37,9 @@ def _figures() -> list[Figure]:
     ]
 
 
-def test_every_plot_returns_a_figure_and_writes_nothing(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_every_plot_returns_a_figure_and_writes_nothing(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     monkeypatch.chdir(tmp_path)
     for fig in _figures():
         assert isinstance(fig, Figure) and fig.get_layout_engine() is not None  # constrained: nothing clipped
@@ -63,7 +65,9 @@ def test_a_long_title_wraps_instead_of_being_clipped() -> None:
 
 
 def test_overlay_draws_each_run_in_its_colour_with_its_label() -> None:
-    fig = plot_overlay({"pid": (T, DECAY), "lqr": (T, DECAY)}, ANGLE_LABELS, "overlay", bounds=(-np.ones(3), np.ones(3)))
+    fig = plot_overlay(
+        {"pid": (T, DECAY), "lqr": (T, DECAY)}, ANGLE_LABELS, "overlay", bounds=(-np.ones(3), np.ones(3))
+    )
     labels = [t.get_text() for t in fig.legends[0].get_texts()]
     assert labels == ["pid", "lqr", "saturation bound"]
     lines = fig.axes[0].get_lines()
@@ -77,8 +81,9 @@ def test_figure_files_write_the_chosen_format(tmp_path: Path, fmt: str, magic: b
     assert path.read_bytes()[: len(magic)] == magic
 
 
-@pytest.mark.parametrize(("kwargs", "needle"), [({"format": "jpg"}, "jpg"), ({"dpi": 0}, "--dpi"),
-                                                  ({"dpi": 1.5}, "--dpi")])
+@pytest.mark.parametrize(
+    ("kwargs", "needle"), [({"format": "jpg"}, "jpg"), ({"dpi": 0}, "--dpi"), ({"dpi": 1.5}, "--dpi")]
+)
 def test_bad_figure_options_are_refused(kwargs: dict, needle: str) -> None:
     with pytest.raises(ConfigError, match=needle):
         FigureFiles(**kwargs)
@@ -91,8 +96,14 @@ def test_shade_darkens_a_colour() -> None:
 def test_summary_plot_draws_single_runs_as_points_and_labels_its_log_axis() -> None:
     rows = [("pid", "nominal", "ok", 10.0)]  # one run: points, not a box
     rows += [("lqr", "nominal", "ok", 0.2)]
-    rows += [(c, "wind", "ok", v) for c, base in (("pid", 12.0), ("lqr", 0.25)) for v in base * (1 + 0.1 * np.arange(8))]
-    table = pa.table({k: [r[i] for r in rows] for i, k in enumerate(("controller", "scenario", "status", "m"))})
+    rows += [
+        (c, "wind", "ok", v)
+        for c, base in (("pid", 12.0), ("lqr", 0.25))
+        for v in base * (1 + 0.1 * np.arange(8))
+    ]
+    table = pa.table(
+        {k: [r[i] for r in rows] for i, k in enumerate(("controller", "scenario", "status", "m"))}
+    )
     fig = plot_summary(table, ["pid", "lqr"], ["nominal", "wind"], ["m"], "campaign")
     metric_ax = fig.axes[1]
     points = [line for line in metric_ax.get_lines() if line.get_marker() == "o"]

@@ -21,10 +21,10 @@ import numpy as np
 from quadctl.config import to_dict
 from quadctl.controllers import make_controller
 from quadctl.experiments.presets import PRESETS, Study, load_study
+from quadctl.figure_style import FigureFiles
 from quadctl.metrics.attitude import ATTITUDE_METRICS
 from quadctl.metrics.table import json_metrics
 from quadctl.metrics.timing import compute_time_stats
-from quadctl.figure_style import FigureFiles
 from quadctl.sim.attitude import AttitudeRun, simulate_attitude
 
 if TYPE_CHECKING:
@@ -267,17 +267,17 @@ def sensitivity(
 
 
 __all__ = [
-    "AttitudeResult",
     "PAPER_ORDER",
     "PAPER_TABLE3",
-    "format_table3",
     "ZOOM_S",
+    "AttitudeResult",
     "attitude_figure",
+    "format_table3",
     "overlay_figures",
     "rankings",
-    "write_attitude_outputs",
     "run_attitude",
     "run_table3",
     "sensitivity",
+    "write_attitude_outputs",
     "write_run_csv",
 ]
