@@ -106,6 +106,15 @@ return (gd._fullData || []).reduce(function (n, tr) {
 """
 
 
+#: Take the 3D path's last slider step as the slider does; whether the vehicle's marker moved from the start.
+_SLIDE = """
+var gd = arguments[0], steps = gd.layout.sliders[0].steps, before = gd._fullData[3].x[0];
+return Plotly.restyle(gd, steps[steps.length - 1].args[0], steps[steps.length - 1].args[1]).then(function () {
+  return gd._fullData[3].x[0] !== before;
+});
+"""
+
+
 def _chromium_present() -> bool:
     return CHROMIUM.exists() and CHROMEDRIVER.exists()
 
@@ -265,6 +274,8 @@ def test_report_draws_every_plot_offline_without_errors(
             time.sleep(0.05)
         assert el.get_attribute("data-error") is None, (key, el.get_attribute("data-error"))
         assert driver.execute_script(_POINTS, el) > 0, f"{kind} report: plot {key} has no data points"
+        if key.endswith("path3d"):  # the time slider moves the vehicle's marker along the path
+            assert driver.execute_script(_SLIDE, el) is True, key
     log = driver.get_log("browser")  # type: ignore[attr-defined]
     errors = [e["message"] for e in log if e["level"] == "SEVERE"]
     assert not errors, errors

@@ -98,11 +98,15 @@ def rankings(values: dict[str, float]) -> list[str]:
     return sorted(values, key=lambda k: values[k])
 
 
+#: Columns of a run's time series (:func:`write_run_csv`): s, rad, rad/s, N, N, N m.
+RUN_COLUMNS: tuple[str, ...] = ("t", "phi", "theta", "psi", "p", "q", "r", "U2_cmd", "U3_cmd", "U4_cmd", "U2",
+                                "U3", "U4")  # fmt: skip
+
+
 def write_run_csv(run: AttitudeRun, path: Path) -> None:
-    """The time series of a run: t, the 6 states, commanded and saturated inputs."""
-    header = "t,phi,theta,psi,p,q,r,U2_cmd,U3_cmd,U4_cmd,U2,U3,U4"
+    """The time series of a run (:data:`RUN_COLUMNS`): t, the 6 states, commanded and saturated inputs."""
     data = np.column_stack([run.t, run.x, run.u_cmd, run.u])
-    np.savetxt(path, data, delimiter=",", header=header, comments="", fmt="%.9g")
+    np.savetxt(path, data, delimiter=",", header=",".join(RUN_COLUMNS), comments="", fmt="%.9g")
 
 
 def attitude_figure(res: AttitudeResult, figure: int = 0, zoom_s: float = ZOOM_S) -> Figure:
@@ -269,6 +273,7 @@ def sensitivity(
 __all__ = [
     "PAPER_ORDER",
     "PAPER_TABLE3",
+    "RUN_COLUMNS",
     "ZOOM_S",
     "AttitudeResult",
     "attitude_figure",

@@ -101,15 +101,20 @@ def run_track(
     return TrackResult(name, traj, study.preset, run)
 
 
+#: Columns of a flight's time series (:func:`write_track_csv`), SI units (angles in rad).
+TRACK_COLUMNS: tuple[str, ...] = (
+    "t", "X", "Y", "Z", "Xd", "Yd", "Zd", "phi", "theta", "psi", "p", "q", "r", "Xd_ref", "Yd_ref", "Zd_ref",
+    "X_ref", "Y_ref", "Z_ref", "phi_ref", "theta_ref", "psi_ref", "U1_cmd", "U2_cmd", "U3_cmd", "U4_cmd",
+    "U1", "U2", "U3", "U4",
+)  # fmt: skip
+
+
 def write_track_csv(res: TrackResult, path: Path) -> None:
-    """The time series of a flight: t, the 12 states, velocity and attitude references, inputs."""
+    """The time series of a flight (:data:`TRACK_COLUMNS`): t, the 12 states, velocity and attitude
+    references, inputs."""
     r = res.run
-    header = (
-        "t,X,Y,Z,Xd,Yd,Zd,phi,theta,psi,p,q,r,Xd_ref,Yd_ref,Zd_ref,X_ref,Y_ref,Z_ref,"
-        "phi_ref,theta_ref,psi_ref,U1_cmd,U2_cmd,U3_cmd,U4_cmd,U1,U2,U3,U4"
-    )
     data = np.column_stack([r.t, r.x, r.vref, r.pref, r.att_ref, r.u_cmd, r.u])
-    np.savetxt(path, data, delimiter=",", header=header, comments="", fmt="%.9g")
+    np.savetxt(path, data, delimiter=",", header=",".join(TRACK_COLUMNS), comments="", fmt="%.9g")
 
 
 def track_figures(res: TrackResult, study: Study, first_figure: int | None = None) -> dict[str, Figure]:
@@ -194,6 +199,7 @@ def run_paper_tracks(
 
 __all__ = [
     "PAPER_FIGURES",
+    "TRACK_COLUMNS",
     "TrackResult",
     "format_track_table",
     "run_paper_tracks",

@@ -184,49 +184,23 @@ def overlay(runs: Mapping[str, tuple[np.ndarray, np.ndarray]], step: bool = Fals
 def path_figure(t: np.ndarray, pos: np.ndarray, pos_ref: np.ndarray, title: str) -> go.Figure:
     """The 3D path (altitude -Z up) and its reference, m; a slider moves both positions through time."""
     stride = max(1, t.size // MAX_POINTS)
-    alt, alt_ref = -pos[:, 2], -pos_ref[:, 2]
-    fig = go.Figure(
-        [
-            go.Scatter3d(
-                x=_f32(pos_ref[::stride, 0]),
-                y=_f32(pos_ref[::stride, 1]),
-                z=_f32(alt_ref[::stride]),
-                mode="lines",
-                name="reference",
-                line={"color": REFERENCE_COLOUR, "dash": "dash", "width": 3},
-            ),
-            go.Scatter3d(
-                x=_f32(pos[::stride, 0]),
-                y=_f32(pos[::stride, 1]),
-                z=_f32(alt[::stride]),
-                mode="lines",
-                name="vehicle",
-                line={"color": SIGNAL_COLOUR, "width": 5},
-            ),
-            go.Scatter3d(
-                x=[pos_ref[0, 0]],
-                y=[pos_ref[0, 1]],
-                z=[alt_ref[0]],
-                mode="markers",
-                name="reference at t",
-                marker={"color": REFERENCE_COLOUR, "size": 5, "symbol": "diamond"},
-            ),
-            go.Scatter3d(
-                x=[pos[0, 0]],
-                y=[pos[0, 1]],
-                z=[alt[0]],
-                mode="markers",
-                name="vehicle at t",
-                marker={"color": SIGNAL_COLOUR, "size": 6},
-            ),
-        ]
-    )
+    paths = (  # (positions, name, line of the path, marker of the position at t)
+        (pos_ref, "reference", {"color": REFERENCE_COLOUR, "dash": "dash", "width": 3},
+         {"color": REFERENCE_COLOUR, "size": 5, "symbol": "diamond"}),
+        (pos, "vehicle", {"color": SIGNAL_COLOUR, "width": 5}, {"color": SIGNAL_COLOUR, "size": 6}),
+    )  # fmt: skip
+    fig = go.Figure()
+    for p, name, line, _ in paths:
+        fig.add_trace(go.Scatter3d(x=_f32(p[::stride, 0]), y=_f32(p[::stride, 1]), z=_f32(-p[::stride, 2]),
+                                   mode="lines", name=name, line=line))  # fmt: skip
+    for p, name, _, marker in paths:  # traces 2 and 3, moved by the slider
+        fig.add_trace(go.Scatter3d(x=[p[0, 0]], y=[p[0, 1]], z=[-p[0, 2]], mode="markers", name=f"{name} at t",
+                                   marker=marker))  # fmt: skip
     steps = []
     for k in np.unique(np.linspace(0, t.size - 1, SLIDER_STEPS).astype(int)):
         where = {
-            "x": [[pos_ref[k, 0]], [pos[k, 0]]],
-            "y": [[pos_ref[k, 1]], [pos[k, 1]]],
-            "z": [[alt_ref[k]], [alt[k]]],
+            axis: [[sign * p[k, i]] for p, *_ in paths]
+            for i, (axis, sign) in enumerate(zip("xyz", (1, 1, -1)))
         }
         steps.append({"method": "restyle", "label": f"{t[k]:.2f}", "args": [where, [2, 3]]})
     fig.update_layout(

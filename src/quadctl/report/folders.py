@@ -28,57 +28,8 @@ import numpy as np
 import pyarrow as pa
 
 from quadctl.errors import ConfigError
-
-#: Columns of the attitude study's time series (quadctl.experiments.attitude_study.write_run_csv).
-ATTITUDE_COLUMNS: tuple[str, ...] = (
-    "t",
-    "phi",
-    "theta",
-    "psi",
-    "p",
-    "q",
-    "r",
-    "U2_cmd",
-    "U3_cmd",
-    "U4_cmd",
-    "U2",
-    "U3",
-    "U4",
-)
-#: Columns of a flight's time series (quadctl.experiments.closed_loop_study.write_track_csv).
-FLIGHT_COLUMNS: tuple[str, ...] = (
-    "t",
-    "X",
-    "Y",
-    "Z",
-    "Xd",
-    "Yd",
-    "Zd",
-    "phi",
-    "theta",
-    "psi",
-    "p",
-    "q",
-    "r",
-    "Xd_ref",
-    "Yd_ref",
-    "Zd_ref",
-    "X_ref",
-    "Y_ref",
-    "Z_ref",
-    "phi_ref",
-    "theta_ref",
-    "psi_ref",
-    "U1_cmd",
-    "U2_cmd",
-    "U3_cmd",
-    "U4_cmd",
-    "U1",
-    "U2",
-    "U3",
-    "U4",
-)
-
+from quadctl.experiments.attitude_study import RUN_COLUMNS
+from quadctl.experiments.closed_loop_study import TRACK_COLUMNS
 
 #: Keys of a run summary the report reads, in the attitude study and in a flight.
 SUMMARY_KEYS: tuple[str, ...] = (
@@ -208,7 +159,7 @@ def _flights(folder: Path) -> list[Run]:
     for path in sorted(folder.glob("*.json")):
         if _is_flight_summary(path):
             summary = checked(read_json(path), FLIGHT_KEYS, str(path))
-            runs.append(Run(path.stem, summary, read_series(path.with_suffix(".csv"), FLIGHT_COLUMNS)))
+            runs.append(Run(path.stem, summary, read_series(path.with_suffix(".csv"), TRACK_COLUMNS)))
     return runs
 
 
@@ -245,7 +196,7 @@ def read_paper(path: Path) -> PaperFolder:
                 if not csvs:
                     raise ConfigError(f"{table3.parent}: missing the time series fig*_{ctrl}_{preset}.csv")
                 checked(summary, ATTITUDE_KEYS, f"{table3}: results.{preset}.{ctrl}")
-                attitude[preset][ctrl] = Run(csvs[0].stem, summary, read_series(csvs[0], ATTITUDE_COLUMNS))
+                attitude[preset][ctrl] = Run(csvs[0].stem, summary, read_series(csvs[0], RUN_COLUMNS))
     flights = _flights(path / "closed_loop") if (path / "closed_loop").is_dir() else []
     if not attitude and not flights:
         raise ConfigError(
@@ -285,9 +236,7 @@ READERS: dict[str, Callable[[Path], Any]] = {"paper": read_paper, "track": read_
 
 
 __all__ = [
-    "ATTITUDE_COLUMNS",
     "ATTITUDE_KEYS",
-    "FLIGHT_COLUMNS",
     "FLIGHT_KEYS",
     "READERS",
     "SUMMARY_KEYS",

@@ -19,6 +19,8 @@ from typing import Any
 
 import numpy as np
 
+from quadctl.experiments.attitude_study import ZOOM_S
+from quadctl.experiments.closed_loop_study import PAPER_FIGURES
 from quadctl.figure_style import SIGNAL_COLOUR
 from quadctl.metrics import ATTITUDE_METRICS, FLIGHT_METRICS, MetricTable
 from quadctl.report import figures as F
@@ -27,12 +29,8 @@ from quadctl.report.html import Page, Plot, Section, heading, paragraph, preform
 
 #: The file a report is written to, in the study's folder.
 REPORT_NAME = "report.html"
-#: Span (s) the attitude study's figures open on: its transients end by 0.3 s.
-ATTITUDE_WINDOW_S = 1.0
 #: Rows of the lists of slowest and worst runs of a sweep.
 WORST_RUNS = 8
-#: The first figure number of each paper trajectory (Figures 9-12, 13-16).
-PAPER_FIGURES: dict[str, int] = {"helix": 9, "complex-helix": 13}
 _ANGLES = ("phi [deg]", "theta [deg]", "psi [deg]")
 _INPUTS = ("U1 [N]", "U2 [N]", "U3 [N]", "U4 [N m]")
 
@@ -255,14 +253,14 @@ def _attitude_blocks(preset: str, runs: dict[str, Run]) -> list[str | Plot]:
         paragraph(
             f"Figures 4-8 of preset {preset}, one colour per controller: initial angles 20 deg, rates 10 rad/s, "
             f"regulated to zero ({first['duration']:g} s at dt = {first['dt']:g} s). The plots open on the first "
-            f"{ATTITUDE_WINDOW_S:g} s, where the transients happen; 'whole run' or a double-click shows all of it. "
+            f"{ZOOM_S:g} s, where the transients happen; 'whole run' or a double-click shows all of it. "
             "Click a legend entry to hide a controller." + (" " + "; ".join(failed) if failed else "")
         )
     ]
     blocks.append(
         Plot(
             f"attitude-angles-{preset}",
-            F.signals_figure(F.overlay(angles), _ANGLES, f"Euler angles, preset {preset}", ATTITUDE_WINDOW_S),
+            F.signals_figure(F.overlay(angles), _ANGLES, f"Euler angles, preset {preset}", ZOOM_S),
         )
     )
     blocks.append(
@@ -272,7 +270,7 @@ def _attitude_blocks(preset: str, runs: dict[str, Run]) -> list[str | Plot]:
                 F.overlay(inputs, step=True),
                 _INPUTS[1:],
                 f"Applied inputs (after saturation), preset {preset}",
-                ATTITUDE_WINDOW_S,
+                ZOOM_S,
                 _bounds(first, ("U2", "U3", "U4")),
             ),
         )
