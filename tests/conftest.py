@@ -7,6 +7,9 @@ that a test of the built-in vehicle is a test against the paper.
 
 from __future__ import annotations
 
+from pathlib import Path
+from typing import Any
+
 import pytest
 from hypothesis import HealthCheck, settings
 
@@ -76,3 +79,13 @@ def prm_asym_nodrag(prm: ModelParams) -> ModelParams:
 def table1() -> dict[str, float]:
     """Table 1 of the paper (physical parameters), transcribed in this file."""
     return dict(TABLE1)
+
+
+@pytest.fixture(scope="session")
+def table3_folder(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict[str, Any]]:
+    """Table 3 under both presets over 2 s as ``run_table3`` writes it (figures, series, JSON), and its results;
+    shared by the attitude study's tests and the report's."""
+    from quadctl.experiments.attitude_study import run_table3
+
+    out = tmp_path_factory.mktemp("table3")
+    return out, run_table3(out, overrides={"duration": 2.0})

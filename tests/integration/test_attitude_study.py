@@ -5,12 +5,13 @@ from __future__ import annotations
 import itertools
 import json
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
 
 from quadctl.controllers import make_controller
-from quadctl.experiments.attitude_study import PAPER_ORDER, run_attitude, run_table3
+from quadctl.experiments.attitude_study import PAPER_ORDER, run_attitude
 from quadctl.experiments.presets import load_study
 from quadctl.sim.attitude import simulate_attitude
 
@@ -49,8 +50,8 @@ def test_every_controller_keeps_its_command_within_saturation(preset: str) -> No
         assert np.all(run.u >= lower) and np.all(run.u <= upper)
 
 
-def test_table3_writes_figures_series_and_metrics(tmp_path: Path) -> None:
-    results = run_table3(tmp_path, overrides={"duration": 2.0})
+def test_table3_writes_figures_series_and_metrics(table3_folder: tuple[Path, Any]) -> None:
+    tmp_path, results = table3_folder
     assert set(results) == {"printed", "corrected"}
     for preset in results:
         for i, name in enumerate(PAPER_ORDER):

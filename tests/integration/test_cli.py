@@ -151,3 +151,13 @@ def test_track_divergence_exits_3_and_keeps_the_files(tmp_path: Path, capsys: py
     assert code == 3
     assert "distance to the reference position" in capsys.readouterr().err
     assert len(list(out.glob("*.png"))) == 4 and len(list(out.glob("*.csv"))) == 1
+
+
+def test_track_json_imports_no_plotting_library(tmp_path: Path) -> None:
+    """The command line stays light: a flight printed as JSON draws nothing, so loads no plotting library."""
+    code = ("import sys; from quadctl.cli import main; "
+            "main(['track', '--trajectory', 'helix', '--controller', 'lqr', '--duration', '0.2', '--json']); "
+            "print([m for m in sys.modules if m.split('.')[0] in ('matplotlib', 'plotly', 'control')], "
+            "file=sys.stderr)")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path, check=True)
+    assert proc.stderr.strip() == "[]"

@@ -25,6 +25,7 @@ import tempfile
 import time
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -33,8 +34,6 @@ from quadctl.campaign.config import load_campaign
 from quadctl.campaign.sampling import build_run_specs
 from quadctl.campaign.storage import ResultStore, make_manifest
 from quadctl.cli import main
-from quadctl.experiments.attitude_study import run_table3
-from quadctl.figure_style import FigureFiles
 from quadctl.sim.spec import RESULT_COLUMNS
 
 pytestmark = pytest.mark.integration
@@ -76,26 +75,13 @@ name = "uncertain"
 mass = { dist = "uniform", low = 0.8, high = 1.6, relative = true }
 """
 
-FLIGHT_PLOTS = [f"helix-smc-corrected-{fig}" for fig in ("velocity", "path3d", "commands", "angles")]
 EXPECTED_PLOTS = {
-    "paper": [
-        "attitude-angles-corrected",
-        "attitude-inputs-corrected",
-        *FLIGHT_PLOTS,
-        "analysis-bode-corrected",
-        "analysis-poles-corrected",
-    ],
-    "track": FLIGHT_PLOTS,
-    "sweep": [
-        "sweep-failures",
-        "sweep-param-mass",
-        *(
-            f"sweep-{kind}-{m}"
-            for m in ("velocity_rms", "attitude_error_rms_deg")
-            for kind in ("box", "ecdf")
-        ),
-    ],
-}
+    "paper": [f"{part}-{preset}" for preset in ("printed", "corrected")
+              for part in ("attitude-angles", "attitude-inputs", "analysis-bode", "analysis-poles")],
+    "track": [f"helix-smc-corrected-{fig}" for fig in ("velocity", "path3d", "commands", "angles")],
+    "sweep": ["sweep-failures", "sweep-param-mass",
+              *(f"sweep-{kind}-{m}" for m in ("velocity_rms", "attitude_error_rms_deg") for kind in ("box", "ecdf"))],
+}  # fmt: skip
 
 #: Data points plotly drew in a plot: its traces as plotly resolved them (typed arrays decoded).
 _POINTS = """
@@ -189,39 +175,14 @@ def _sweep_folder(out: Path, campaign_file: Path) -> None:
 
 
 @pytest.fixture(scope="module")
-def reports(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+def reports(tmp_path_factory: pytest.TempPathFactory, table3_folder: tuple[Path, Any]) -> dict[str, Path]:
     """The report of each kind of study folder, from short runs written by the commands' own code."""
     base = tmp_path_factory.mktemp("studies")
     # quadctl track --out --report: the helix with the paper's inner loop, 1 s
-    assert (
-        main(
-            [
-                "track",
-                "--trajectory",
-                "helix",
-                "--controller",
-                "smc",
-                "--duration",
-                "1",
-                "--out",
-                str(base / "track"),
-                "--report",
-                "--dpi",
-                "30",
-            ]
-        )
-        == 0
-    )
-    # quadctl paper, one preset, short: the five controllers' attitude study; the flight above as its closed loop
-    run_table3(
-        base / "paper" / "table3",
-        presets=("corrected",),
-        overrides={"duration": 0.3},
-        files=FigureFiles(dpi=30),
-    )
-    (base / "paper" / "closed_loop").mkdir()
-    for suffix in (".json", ".csv"):
-        shutil.copy(base / "track" / f"helix_smc_corrected{suffix}", base / "paper" / "closed_loop")
+    flight = ["--trajectory", "helix", "--controller", "smc", "--duration", "1", "--out", str(base / "track")]
+    assert main(["track", *flight, "--report", "--dpi", "30"]) == 0
+    # quadctl paper table3: both presets over 2 s (the closed loop's figures are those of the track report)
+    shutil.copytree(table3_folder[0], base / "paper" / "table3")
     campaign = base / "tiny.toml"
     campaign.write_text(TINY_CAMPAIGN)
     _sweep_folder(base / "sweep", campaign)

@@ -15,10 +15,12 @@ from quadctl.errors import ConfigError
 from quadctl.figure_style import FigureFiles, series_colour, shade
 from quadctl.plots import (
     ANGLE_LABELS,
+    Series,
     plot_commands,
     plot_euler_angles,
     plot_overlay,
     plot_path_3d,
+    plot_signals,
     plot_velocities,
 )
 
@@ -76,7 +78,8 @@ def test_overlay_draws_each_run_in_its_colour_with_its_label() -> None:
 
 @pytest.mark.parametrize(("fmt", "magic"), [("png", b"\x89PNG"), ("svg", b"<?xml"), ("pdf", b"%PDF")])
 def test_figure_files_write_the_chosen_format(tmp_path: Path, fmt: str, magic: bytes) -> None:
-    path = FigureFiles(dpi=72, format=fmt).save(_figures()[0], tmp_path / "fig04_pid_corrected")
+    fig = plot_signals([Series("a", T[:50], DECAY[:50, :1])], ANGLE_LABELS[:1], "small")
+    path = FigureFiles(dpi=72, format=fmt).save(fig, tmp_path / "fig04_pid_corrected")
     assert path == tmp_path / f"fig04_pid_corrected.{fmt}"
     assert path.read_bytes()[: len(magic)] == magic
 
