@@ -40,9 +40,10 @@ tolerates at the gain crossover |L_i| = 1; both from python-control's
 **Time.** The analysis is in continuous time, the design domain of every
 law. The simulators call the controllers every dt and hold the output, about
 a delay of dt / 2, which costs omega_c dt / 2 of phase at the gain crossover
-omega_c: reported as ``hold_phase_deg`` for the study's step (at 1 ms it is
-35 deg for the corrected SMC's 1216 rad/s crossover, which is why it chatters
-at 2 ms, ``docs/reproduction.md``).
+omega_c: reported as ``hold_phase_deg`` for the study's step (35 deg at 1 ms
+for the corrected SMC's 1207 rad/s crossover). The estimate stops holding as
+omega_c nears the Nyquist frequency pi / dt, where the sampled loop chatters
+(``docs/reproduction.md``, "The linear designs at hover").
 """
 
 from __future__ import annotations
