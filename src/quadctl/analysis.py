@@ -343,7 +343,7 @@ def analyse(
         wgc_v = float(wgc) if np.isfinite(wgc) else None
         wpc_v = float(wpc) if np.isfinite(wpc) else None
         omega = _frequency_grid([*np.abs(poles[np.abs(poles) > 1e-9]), wgc_v, wpc_v])
-        response = np.squeeze(loop.frequency_response(omega).complex)
+        response = np.squeeze(loop(1j * omega))  # L_i(j omega)
         phase = np.rad2deg(np.unwrap(np.angle(response)))
         phase -= 360.0 * math.ceil((phase[0] - 90.0) / 360.0)  # low-frequency phase in (-270, 90] deg
         hold = None if dt is None or wgc_v is None else math.degrees(wgc_v * dt / 2.0)
