@@ -36,7 +36,10 @@ _INPUTS = ("U1 [N]", "U2 [N]", "U3 [N]", "U4 [N m]")
 
 
 def _num(v: Any, spec: str = ".4g") -> str:
-    return "-" if v is None or (isinstance(v, float) and not math.isfinite(v)) else format(v, spec)
+    """A number as text; "-" where it is missing or undefined (None, NaN), "inf" for an infinite margin."""
+    if v is None or (isinstance(v, float) and math.isnan(v)):
+        return "-"
+    return "inf" if isinstance(v, float) and math.isinf(v) else format(v, spec)
 
 
 def _anchor(text: str) -> str:
