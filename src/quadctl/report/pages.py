@@ -421,7 +421,9 @@ def _failure_blocks(folder: SweepFolder) -> list[str | Plot]:
             rates[c].append(k / n if n else None)
             causes[c].append(text)
             rows.append([s, c, n, k, _num(100.0 * k / n, ".1f") if n else "-", text])
+    none = paragraph("No run failed.") if not np.any(r["status"] != "ok") else ""
     return [
+        none,
         Plot("sweep-failures", F.failure_figure(rates, causes, folder.scenarios)),
         table(
             ["scenario", "controller", "runs", "failed", "failed [%]", "causes"],
