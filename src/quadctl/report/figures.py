@@ -254,7 +254,9 @@ def distribution_figure(
     everything = []
     for j, (ctrl, by_scenario) in enumerate(values.items()):
         colour = series_colour(j)
-        legend = True  # on the first trace of each controller
+        # the legend entry: an empty box in the controller's colour (its points-only trace would show none)
+        fig.add_trace(go.Box(x=[scenarios[0]], y=[None], name=ctrl, legendgroup=ctrl, offsetgroup=ctrl,
+                             line={"color": colour}, hoverinfo="skip"))  # fmt: skip
         for few in (False, True):
             xs, ys, ids = [], [], []
             for scen, v in by_scenario.items():
@@ -290,18 +292,22 @@ def distribution_figure(
                     name=ctrl,
                     legendgroup=ctrl,
                     offsetgroup=ctrl,
-                    showlegend=legend,
+                    showlegend=False,
                     hovertemplate="%{text}<br>%{y:.4g}<extra>" + ctrl + "</extra>",
                     **style,
                 )
             )
-            legend = False
     fig.update_layout(
         title={"text": f"{metric} [{unit}] over the successful runs"},
         boxmode="group",
         height=430,
         yaxis=value_axis(np.asarray(everything, dtype=float), f"{metric} [{unit}]"),
-        xaxis={"title": {"text": "scenario"}, "categoryorder": "array", "categoryarray": list(scenarios)},
+        xaxis={
+            "title": {"text": "scenario"},
+            "type": "category",
+            "categoryorder": "array",
+            "categoryarray": list(scenarios),
+        },
         legend={"title": {"text": "controller"}},
     )
     return fig
