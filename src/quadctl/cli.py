@@ -18,7 +18,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from quadctl.errors import QuadctlError, SimulationDiverged
+from quadctl.errors import ConfigError, QuadctlError, SimulationDiverged
 
 EXIT_BAD_INPUT = 2
 EXIT_DIVERGED = 3
@@ -41,6 +41,20 @@ def _print_err(msg: str) -> None:
 
 def _progress(msg: str) -> None:
     print(f"  ... {msg}", file=sys.stderr, flush=True)
+
+
+def _figure_files(args: argparse.Namespace) -> Any:
+    """The FigureFiles of ``--dpi`` and ``--format``."""
+    from quadctl.figure_style import FigureFiles
+
+    return FigureFiles(args.dpi, args.format)
+
+
+def _write_report(folder: Path) -> None:
+    """The HTML report of a study's output folder (``--report``), as ``quadctl report`` writes it."""
+    from quadctl.report import write_report
+
+    print(f"report: {write_report(folder)}", file=sys.stderr)
 
 
 def _fmt(v: Any, spec: str = ".4g") -> str:
@@ -169,7 +183,7 @@ def cmd_attitude(args: argparse.Namespace) -> int:
     study = load_study(args.preset, args.config, {"duration": args.duration, "dt": args.dt, "vehicle": args.vehicle})
     res = run_attitude(study, args.controller)
     summary = res.summary(study)
-    files = write_attitude_outputs(res, study, Path(args.out)) if args.out else []
+    files = write_attitude_outputs(res, study, Path(args.out), _figure_files(args)) if args.out else []
     if args.json:
         print(json.dumps(summary))
     else:
@@ -227,8 +241,12 @@ def cmd_track(args: argparse.Namespace) -> int:
     """One closed-loop flight (Section 3.2) on a built-in or CSV trajectory, or one run of a campaign."""
     from quadctl.experiments.closed_loop_study import write_track_outputs
 
+    if args.report and not args.out:
+        raise ConfigError("--report needs --out: the report is built from the flight's files")
     res, study, summary = _track_flight(args)
-    files = write_track_outputs(res, study, Path(args.out)) if args.out else []
+    files = write_track_outputs(res, study, Path(args.out), files=_figure_files(args)) if args.out else []
+    if args.report:
+        _write_report(Path(args.out))
     if args.json:
         print(json.dumps(summary))
     else:
@@ -274,7 +292,7 @@ def _paper_table3(args: argparse.Namespace, out: Path, progress: Any) -> list[st
     """Table 3 and Figures 4-8 under both presets; the failures of the corrected preset."""
     from quadctl.experiments.attitude_study import run_table3
 
-    results = run_table3(out / "table3", config_file=args.config, progress=progress)
+    results = run_table3(out / "table3", config_file=args.config, progress=progress, files=_figure_files(args))
     return [f"{name} ({preset}): {r.run.reason}" for preset, res in results.items() if preset == "corrected"
             for name, r in res.items() if not r.run.outcome.ok]
 
@@ -284,7 +302,8 @@ def _paper_closed_loop(args: argparse.Namespace, out: Path, progress: Any) -> li
     from quadctl.experiments.closed_loop_study import run_paper_tracks
     from quadctl.experiments.presets import PRESETS, load_study
 
-    tracks = run_paper_tracks([load_study(p, args.config) for p in PRESETS], out / "closed_loop", progress)
+    tracks = run_paper_tracks([load_study(p, args.config) for p in PRESETS], out / "closed_loop", progress,
+                              _figure_files(args))
     return [f"{r.controller} on {r.trajectory.name} ({r.preset}): {r.run.reason}" for r in tracks
             if r.preset == "corrected" and not r.run.outcome.ok]
 
@@ -329,6 +348,8 @@ def cmd_paper(args: argparse.Namespace) -> int:
     problems = [p for part in parts for p in runners[part](args, out, progress)]
     print(_paper_summary(out), end="")
     print(f"done in {time.perf_counter() - start:.1f} s; summary in {out / 'summary.txt'}", file=sys.stderr)
+    if args.report:
+        _write_report(out)
     if problems:
         raise SimulationDiverged("failed with the corrected preset: " + "; ".join(problems) + f"; results kept in {out}/")
     return 0
@@ -380,10 +401,12 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             + (f", {report.compile_time_s:.1f} s of it compiling" if report.compile_time_s else ""),
             file=sys.stderr,
         )
-    _, files = summarize_folder(out)
+    _, files = summarize_folder(out, _figure_files(args))
     print(folder_overview(out))
     print(f"per scenario and metric: {', '.join(str(f) for f in files)} (quadctl sweep-summary {out} prints it); "
           f"rows in {out}/runs/")
+    if args.report:
+        _write_report(out)
     return 0
 
 
@@ -397,7 +420,7 @@ def cmd_sweep_show(args: argparse.Namespace) -> int:
     replay = fly(campaign, spec)
     row = stored_row(out, args.run_id)
     dest = Path(args.dest) if args.dest else out / "show" / args.run_id.replace("/", "_")
-    files = write_track_outputs(replay.result, replay.study, dest)
+    files = write_track_outputs(replay.result, replay.study, dest, files=_figure_files(args))
     summary = replay.summary()
     summary["stored_row"] = "not run yet" if row is None else (row_differences(replay, row) or "equal")
     if args.json:
@@ -414,7 +437,7 @@ def cmd_sweep_summary(args: argparse.Namespace) -> int:
     """The summary of a sweep's output folder, complete or not: table on stdout, files beside the runs."""
     from quadctl.campaign.summary import summarize_folder
 
-    text, files = summarize_folder(Path(args.out))
+    text, files = summarize_folder(Path(args.out), _figure_files(args))
     print(text)
     print(f"summary in {', '.join(str(f) for f in files)}", file=sys.stderr)
     return 0
@@ -461,8 +484,41 @@ class _Version(argparse.Action):
         parser.exit()
 
 
+# --------------------------------------------------------------------------- analyze
+def cmd_analyze(args: argparse.Namespace) -> int:
+    """Closed-loop poles and per-axis margins of a linear design on the hover linearisation."""
+    from quadctl.analysis import analyse_study, write_analysis_outputs
+
+    res = analyse_study(args.controller, args.preset, args.config)
+    files = write_analysis_outputs(res, Path(args.out), _figure_files(args)) if args.out else []
+    if args.json:
+        print(json.dumps(res.to_json()))
+    else:
+        print(f"controller {res.controller}  preset {res.preset}  vehicle {res.vehicle}: hover linearisation")
+        print(res.format())
+        if files:
+            print(f"files in {args.out}/ ({len(files)} written)", file=sys.stderr)
+    return 0
+
+
+# --------------------------------------------------------------------------- report
+def cmd_report(args: argparse.Namespace) -> int:
+    """One self-contained HTML report of a study's output folder (paper, track or sweep)."""
+    _write_report(Path(args.out))
+    return 0
+
+
+def _add_figure_options(p: argparse.ArgumentParser) -> None:
+    from quadctl.figure_style import DEFAULT_DPI, FIGURE_FORMATS
+
+    p.add_argument("--dpi", type=_positive_int, default=DEFAULT_DPI, help=f"figure resolution (default {DEFAULT_DPI})")
+    p.add_argument("--format", default="png", choices=FIGURE_FORMATS, help="figure file format (default png)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``quadctl`` command."""
+    from quadctl.experiments import DEFAULT_PRESET, PRESETS
+
     ap = argparse.ArgumentParser(
         prog="quadctl",
         description="Quadrotor simulation and attitude-controller comparison (Rinaldi et al., 2023).",
@@ -489,6 +545,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--controller", required=True, metavar="NAME",
                    help="pid, lqr, fl, smc, mpc, policy, or a plugin's (quadctl controllers lists them)")
     _flight_options(p, "simulated horizon in s (default 10)", "the figure, CSV and JSON")
+    _add_figure_options(p)
     p.set_defaults(func=cmd_attitude)
 
     p = sub.add_parser(
@@ -503,6 +560,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--scenario", default=None, metavar="NAME", help="the campaign's scenario to fly")
     p.add_argument("--sample", type=_sample_index, default=0, metavar="K", help="the scenario's sample (default 0)")
     _flight_options(p, "flight time in s (default 20)", "figures, CSV and JSON")
+    p.add_argument("--report", action="store_true", help="also write OUT/report.html (needs --out)")
+    _add_figure_options(p)
     p.set_defaults(func=cmd_track)
 
     p = sub.add_parser("paper", help="reproduce the paper's study: Table 3, Figures 4-16")
@@ -513,6 +572,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="quadctl-out/paper", help="output folder (default: ./quadctl-out/paper)")
     p.add_argument("--config", default=None, help="TOML file applied on top of each preset")
     _plugin_option(p)
+    p.add_argument("--report", action="store_true", help="also write OUT/report.html")
+    _add_figure_options(p)
     p.set_defaults(func=cmd_paper)
 
     p = sub.add_parser(
@@ -531,10 +592,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--chunk-size", type=_positive_int, default=None, metavar="N",
                    help="runs per task (default: 32 for compiled controllers, 2 for Python ones such as mpc)")
     _plugin_option(p)
+    p.add_argument("--report", action="store_true", help="also write OUT/report.html")
+    _add_figure_options(p)
     p.set_defaults(func=cmd_sweep)
 
     p = sub.add_parser("sweep-summary", help="summary table and plots of a sweep's output folder")
     p.add_argument("out", metavar="OUT", help="the sweep's output folder")
+    _add_figure_options(p)
     p.set_defaults(func=cmd_sweep_summary)
 
     p = sub.add_parser("sweep-show", help="fly one stored run of a sweep again: its figures, time series and JSON",
@@ -544,7 +608,33 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("run_id", metavar="RUN_ID", help="e.g. pid/gust/00000 (the run_id column)")
     p.add_argument("--dest", default=None, metavar="DIR", help="output folder (default: OUT/show/RUN_ID)")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    _add_figure_options(p)
     p.set_defaults(func=cmd_sweep_show)
+
+    p = sub.add_parser(
+        "analyze",
+        help="closed-loop poles, gain and phase margins, Bode plots of a linear design at hover",
+        description="Linearise a controller with a linear design (pid, lqr; fl and smc on their design "
+        "model) and the plant at hover; print the closed-loop poles and each axis's gain and phase margins "
+        "(the loop broken at the plant input, docs in quadctl.analysis). Needs quadctl[analysis].",
+    )
+    p.add_argument("--controller", required=True, metavar="NAME", help="pid, lqr, fl or smc")
+    p.add_argument("--preset", default=DEFAULT_PRESET, choices=PRESETS)
+    p.add_argument("--config", default=None, help="TOML file applied on top of the preset")
+    p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    p.add_argument("--out", default=None, help="folder for the JSON, text and figures (Bode, poles)")
+    _add_figure_options(p)
+    p.set_defaults(func=cmd_analyze)
+
+    p = sub.add_parser(
+        "report",
+        help="one self-contained interactive HTML page of a study's output folder",
+        description="Write OUT/report.html from the output folder of quadctl paper, quadctl track --out or "
+        "quadctl sweep: tables and interactive plots, plotly's JavaScript embedded, nothing fetched from the "
+        "network. Needs quadctl[report].",
+    )
+    p.add_argument("out", metavar="OUT_DIR", help="the study's output folder")
+    p.set_defaults(func=cmd_report)
     return ap
 
 

@@ -5,12 +5,13 @@ from __future__ import annotations
 import itertools
 import json
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
 
 from quadctl.controllers import make_controller
-from quadctl.experiments.attitude_study import PAPER_ORDER, run_attitude, run_table3
+from quadctl.experiments.attitude_study import PAPER_ORDER, run_attitude
 from quadctl.experiments.presets import load_study
 from quadctl.sim.attitude import simulate_attitude
 
@@ -49,8 +50,8 @@ def test_every_controller_keeps_its_command_within_saturation(preset: str) -> No
         assert np.all(run.u >= lower) and np.all(run.u <= upper)
 
 
-def test_table3_writes_figures_series_and_metrics(tmp_path: Path) -> None:
-    results = run_table3(tmp_path, overrides={"duration": 2.0})
+def test_table3_writes_figures_series_and_metrics(table3_folder: tuple[Path, Any]) -> None:
+    tmp_path, results = table3_folder
     assert set(results) == {"printed", "corrected"}
     for preset in results:
         for i, name in enumerate(PAPER_ORDER):
@@ -58,6 +59,8 @@ def test_table3_writes_figures_series_and_metrics(tmp_path: Path) -> None:
             assert stem.with_suffix(".png").stat().st_size > 10_000
             data = np.loadtxt(stem.with_suffix(".csv"), delimiter=",", skiprows=1)
             assert data.shape == (2001, 13)
+        for overlay in ("angles", "inputs"):  # the five controllers on one figure
+            assert (tmp_path / f"overlay_{overlay}_{preset}.png").stat().st_size > 10_000
     d = json.loads((tmp_path / "table3.json").read_text())
     assert d["paper"]["smc"] == {"L2_u": 4.35, "L2_x": 0.36}
     assert d["results"]["corrected"]["lqr"]["metrics"]["L2_x"] == results["corrected"]["lqr"].metrics["L2_x"]

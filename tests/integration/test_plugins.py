@@ -175,7 +175,7 @@ def test_a_sweep_over_plugins_on_local_workers_and_on_dask(
 
 def test_a_worker_without_the_file_loads_the_shipped_text(plugin_dir: Path, tmp_path: Path) -> None:
     """A record's text is enough: a worker that cannot see the file imports a copy and finds the controller."""
-    script = textwrap.dedent(f"""
+    script = textwrap.dedent("""
         import pickle, sys
         from quadctl.controllers import controller_names
         from quadctl.plugins import ensure_loaded
