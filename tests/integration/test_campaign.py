@@ -14,6 +14,7 @@ import json
 import math
 import os
 import pickle
+import random
 import re
 import shutil
 import signal
@@ -440,6 +441,30 @@ thrust_coeff = {{ dist = "truncnormal", sigma = 0.2, low = 0.9, high = 1.5, rela
     assert abs(b.mean() - exact.mean()) < exact.std() * tol
 
 
+@pytest.mark.parametrize(("a", "b"), [(-0.5, 2.5), (-1.0, 1.0), (2.0, 3.0), (-9.0, -8.0), (6.0, 30.0), (-3.0, 40.0)])
+def test_truncated_normal_inverse_cdf_solves_its_equation_in_both_tails(a: float, b: float) -> None:
+    """x = F^-1(u) of the standard normal restricted to [a, b] satisfies F(x) = u, checked with scipy's
+    normal CDF (an independent implementation) in the form that is exact on x's side of 0: left,
+    F(x) = (Phi(x) - Phi(a)) / (Phi(b) - Phi(a)); right, 1 - F(x) = (Phi(-x) - Phi(-b)) / (Phi(-a) - Phi(-b));
+    and in the body it equals scipy.stats.truncnorm.ppf."""
+    from scipy.special import ndtr
+    from scipy.stats import truncnorm
+
+    from quadctl.campaign.config import truncated_normal_ppf
+
+    u = np.concatenate([[1e-12, 1e-6], np.linspace(0.01, 0.99, 41), [1 - 1e-6, 1 - 1e-12]])
+    x = np.array([truncated_normal_ppf(float(v), a, b) for v in u])
+    assert np.all((a <= x) & (x <= b)) and np.all(np.diff(x) > 0)
+    assert truncated_normal_ppf(0.0, a, b) == pytest.approx(a, abs=1e-6 * (b - a))
+    lower = (ndtr(x) - ndtr(a)) / (ndtr(b) - ndtr(a))  # exact left of 0
+    upper = (ndtr(-x) - ndtr(-b)) / (ndtr(-a) - ndtr(-b))  # exact right of 0
+    use_upper = x > 0
+    np.testing.assert_allclose(lower[~use_upper], u[~use_upper], rtol=1e-9, atol=1e-14)
+    np.testing.assert_allclose(upper[use_upper], 1 - u[use_upper], rtol=1e-9, atol=1e-14)
+    body = (0.01 <= u) & (u <= 0.99)
+    np.testing.assert_allclose(x[body], truncnorm.ppf(u[body], a, b), rtol=1e-9, atol=1e-12)
+
+
 # --------------------------------------------------------------------------- the result store
 def test_rows_that_break_the_engine_contract_are_rejected(small_file: Path) -> None:
     camp = load_campaign(small_file)
@@ -523,63 +548,54 @@ def _wait_parts(p: subprocess.Popen[str], out: Path, n: int, timeout: float = 18
         time.sleep(0.01)
 
 
-def test_interrupted_on_two_workers_and_resumed_gives_the_same_results(
-    reference: tuple[Path, Any, float], sweep_file: Path, tmp_path: Path, engine_env: dict[str, str]
-) -> None:
-    """SIGTERM (as Ctrl-C): exit 130, the finished parts stay, no worker is left; the resumed rows,
-    on two workers and in other chunks, equal those of the uninterrupted sweep on one."""
-    out = tmp_path / "two-workers"
-    cmd = [sys.executable, "-m", "quadctl.cli", "sweep", str(sweep_file), "--out", str(out)]
-    cmd += ["--workers", "2", "--chunk-size", "24"]
-    t0 = time.perf_counter()
-    p = start(cmd, engine_env)
+def _interrupt(cmd: list[str], env: dict[str, str], out: Path, parts: int, sig: int, delay: float = 0.0) -> str:
+    """Start ``cmd``, wait until ``out`` holds ``parts`` parts (and ``delay`` s more), send ``sig``; its stderr.
+
+    Every process of the sweep (parent and workers) must be gone shortly after: an orphaned worker
+    notices its parent's death and exits by itself.
+    """
+    p = start(cmd, env)
     try:
-        _wait_parts(p, out, 2)
-        p.send_signal(signal.SIGTERM)
+        _wait_parts(p, out, parts)
+        time.sleep(delay)
+        p.send_signal(sig)
         _, err = p.communicate(timeout=60)
-        assert p.returncode == 130, err
-        assert "interrupted" in err
-        assert group_gone(p.pid), "the sweep must stop its workers"
+        assert group_gone(p.pid), "the sweep's workers must exit with it"
     finally:
         stop_group(p)
-    after_term = _rows(out)
-    assert 0 < len(after_term) < SWEEP_RUNS, "the sweep must be interrupted mid-way"
-    res = subprocess.run(cmd, env=engine_env, capture_output=True, text=True, timeout=300, check=False)
-    assert res.returncode == 0, res.stderr
-    assert f"{len(after_term)} in {out} already, {SWEEP_RUNS - len(after_term)} to run" in res.stderr
-    _same(_rows(out), _rows(reference[0]))
-    print(f"SIGTERM and resume of {SWEEP_RUNS} runs on 2 workers: {time.perf_counter() - t0:.1f} s")
+    if sig == signal.SIGTERM:
+        assert p.returncode == 130 and "interrupted" in err, err
+    return err
 
 
-def test_kill_and_resume_loses_and_duplicates_nothing(
+def test_killed_and_interrupted_sweeps_resume_to_the_uninterrupted_rows(
     reference: tuple[Path, Any, float], sweep_file: Path, tmp_path: Path, engine_env: dict[str, str]
 ) -> None:
-    out = tmp_path / "killed"
+    """Crash safety, several times over one folder: SIGKILL mid-way (one worker), a half-written part
+    left beside the others as a kill inside a write leaves it; SIGTERM (as Ctrl-C) on two workers in
+    other chunks: exit 130, the finished parts stay; SIGKILL at a random moment (seeded); then the same
+    command to the end. Nothing is lost or run twice, and the rows equal the uninterrupted sweep's."""
+    out = tmp_path / "crashed"
     cmd = [sys.executable, "-m", "quadctl.cli", "sweep", str(sweep_file), "--out", str(out)]
-    cmd += ["--workers", "1", "--chunk-size", "4"]
+    rng = random.Random(20261215)
     t0 = time.perf_counter()
-    # 1. SIGKILL mid-way; then a half-written part (as a kill inside a write leaves) lies beside the others.
-    p = start(cmd, engine_env)
-    try:
-        _wait_parts(p, out, 3)
-        os.kill(p.pid, signal.SIGKILL)
-        p.wait(timeout=30)
-        assert group_gone(p.pid), "the orphaned worker must notice and exit"
-    finally:
-        stop_group(p)
-    after_kill = _rows(out)
-    assert 0 < len(after_kill) < SWEEP_RUNS, "the sweep must be killed mid-way"
-    (out / "runs" / ".part-x-00001.parquet.999.tmp").write_bytes(b"PAR1 half a file")
-    # 2. The same command again runs only what is missing.
+    done = 0
+    stages = [(["--workers", "1", "--chunk-size", "4"], signal.SIGKILL, 0.0),
+              (["--workers", "2", "--chunk-size", "24"], signal.SIGTERM, 0.0),
+              (["--workers", "1", "--chunk-size", "8"], signal.SIGKILL, rng.uniform(0.0, 0.5))]
+    for options, sig, delay in stages:
+        _interrupt([*cmd, *options], engine_env, out, _parts(out) + 2, sig, delay)
+        rows = _rows(out)  # read_results refuses a run id that is in two parts
+        assert done < len(rows) < SWEEP_RUNS, "each sweep must be stopped mid-way, after new parts"
+        done = len(rows)
+        if sig == signal.SIGKILL and delay == 0.0:
+            (out / "runs" / ".part-x-00001.parquet.999.tmp").write_bytes(b"PAR1 half a file")
     res = subprocess.run(cmd, env=engine_env, capture_output=True, text=True, timeout=300, check=False)
     assert res.returncode == 0, res.stderr
-    assert f"{len(after_kill)} in {out} already, {SWEEP_RUNS - len(after_kill)} to run" in res.stderr
-    resumed = _rows(out)
-    assert len(resumed) == SWEEP_RUNS  # read_results also checks that no run id is in two parts
+    assert f"{done} in {out} already, {SWEEP_RUNS - done} to run" in res.stderr
     assert not list((out / "runs").glob(".*.tmp"))
-    # 3. The rows equal those of the uninterrupted sweep.
-    _same(resumed, _rows(reference[0]))
-    print(f"kill and resume of {SWEEP_RUNS} runs: {time.perf_counter() - t0:.1f} s in two sweeps")
+    _same(_rows(out), _rows(reference[0]))
+    print(f"{SWEEP_RUNS} runs, killed twice and interrupted once, then resumed: {time.perf_counter() - t0:.1f} s")
 
 
 # --------------------------------------------------------------------------- Dask

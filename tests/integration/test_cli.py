@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import fcntl
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -161,3 +163,26 @@ def test_track_json_imports_no_plotting_library(tmp_path: Path) -> None:
             "file=sys.stderr)")
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path, check=True)
     assert proc.stderr.strip() == "[]"
+
+
+def test_python_m_quadctl_and_a_closed_pipe() -> None:
+    """``python -m quadctl --help`` works; ``quadctl ... | head -1`` ends quietly (exit 141, no traceback)."""
+    res = subprocess.run([sys.executable, "-m", "quadctl", "--help"], capture_output=True, text=True, timeout=60,
+                         check=False)
+    assert res.returncode == 0 and "controllers" in res.stdout and not res.stderr
+    for args in (["metrics"], ["controllers", "--json"]):  # each prints more than the pipe holds
+        read_end, write_end = os.pipe()
+        fcntl.fcntl(write_end, fcntl.F_SETPIPE_SZ, 4096)  # a small pipe: the output cannot fit before it closes
+        p = subprocess.Popen([sys.executable, "-m", "quadctl", *args], stdout=write_end, stderr=subprocess.PIPE,
+                             text=True)
+        os.close(write_end)
+        first = b""
+        while not first.endswith(b"\n"):  # what head -1 reads (no further), before it closes the pipe
+            first += os.read(read_end, 1)
+        os.close(read_end)
+        assert p.stderr is not None
+        err = p.stderr.read()
+        p.wait(timeout=60)
+        assert first.strip(), args
+        assert "Traceback" not in err and "Exception ignored" not in err and not err.strip(), err
+        assert p.returncode == 141, (args, p.returncode)

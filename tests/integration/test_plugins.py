@@ -23,6 +23,7 @@ import pytest
 from quadctl.campaign.config import load_campaign
 from quadctl.campaign.sampling import build_run_specs
 from quadctl.campaign.storage import read_results
+from quadctl.cli import main
 from quadctl.errors import ConfigError
 from quadctl.plugins import load_file
 from quadctl.sim.batch import simulate_batch
@@ -119,20 +120,20 @@ def test_attitude_and_track_take_a_plugin_file(plugin_dir: Path, registered: Non
     assert got["controller"] == "pd" and got["status"] == "ok"
     _equal(got["metrics"], here.metrics, here.metrics)
 
-    compiled = str(plugin_dir / "pd_compiled.py")
-    for name, plugin in (("pd", pd), ("pd-compiled", compiled)):
-        trk = _quadctl(["track", "--plugin", plugin, "--controller", name, "--trajectory", "helix",
-                        "--duration", "4", "--json"], tmp_path)
-        assert trk.returncode == 0, trk.stderr
-        here_t = run_track(load_study(track_overrides={"duration": 4.0}), "helix", name)
-        got_t = json.loads(trk.stdout)
-        assert got_t["controller"] == name and got_t["track"]["controller"] == name
-        _equal(got_t["metrics"], here_t.metrics, here_t.metrics)
+    trk = _quadctl(["track", "--plugin", pd, "--controller", "pd", "--trajectory", "helix", "--duration", "4",
+                    "--json"], tmp_path)
+    assert trk.returncode == 0, trk.stderr
+    here_t = run_track(load_study(track_overrides={"duration": 4.0}), "helix", "pd")
+    got_t = json.loads(trk.stdout)
+    assert got_t["controller"] == "pd" and got_t["track"]["controller"] == "pd"
+    _equal(got_t["metrics"], here_t.metrics, here_t.metrics)
 
 
 def test_a_sweep_over_plugins_on_local_workers_and_on_dask(
-    plugin_dir: Path, registered: None, dask_cluster: str, tmp_path: Path
+    plugin_dir: Path, registered: None, dask_cluster: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
+    """The sweeps run as processes (their workers import the plugins); the checks after them run here,
+    where the plugins are registered already."""
     campaign = plugin_dir / "campaign.toml"
     reference = {r["run_id"]: r for r in simulate_batch(build_run_specs(load_campaign(campaign)))}
     assert len(reference) == 6 and all(r["status"] == "ok" for r in reference.values())
@@ -152,24 +153,21 @@ def test_a_sweep_over_plugins_on_local_workers_and_on_dask(
     (edited / "pd.py").write_text(BLOCKS["pd"].replace("param(2.0,", "param(2.1,"), encoding="utf-8")
     before = sorted(p.name for p in (tmp_path / "local" / "runs").iterdir())
     res = _quadctl(["sweep", str(edited / "campaign.toml"), "--out", str(tmp_path / "local"), "--plugin",
-                    str(plugin_dir / "pd_compiled.py")], tmp_path)
+                    str(plugin_dir / "pd_compiled.py")], tmp_path)  # a process: here pd is registered already
     assert res.returncode == 2 and "plugin pd.py file" in res.stderr, res.stderr
     assert sorted(p.name for p in (tmp_path / "local" / "runs").iterdir()) == before
     gust = reference["pd/gust/00001"]
     assert gust["velocity_error_max_event"] > 0 and math.isnan(reference["pd/nominal/00000"]["velocity_error_max_event"])
 
     # One stored run flown again from the folder's manifest, and the same run from the campaign file.
-    show = _quadctl(["sweep-show", str(tmp_path / "local"), "pd/gust/00001", "--json"], tmp_path)
-    assert show.returncode == 0, show.stderr
-    shown = json.loads(show.stdout)
+    assert main(["sweep-show", str(tmp_path / "local"), "pd/gust/00001", "--json"]) == 0
+    shown = json.loads(capsys.readouterr().out)
     assert shown["stored_row"] == "equal" and shown["run_id"] == "pd/gust/00001"
     assert sorted(p.suffix for p in (tmp_path / "local" / "show" / "pd_gust_00001").iterdir()) == [
         ".csv", ".json", ".png", ".png", ".png", ".png"]
-    track = _quadctl(["track", "--campaign", str(campaign), "--scenario", "gust", "--sample", "1",
-                      "--controller", "pd-compiled", "--plugin", str(plugin_dir / "pd_compiled.py"), "--json"],
-                     tmp_path)
-    assert track.returncode == 0, track.stderr
-    flown = json.loads(track.stdout)
+    assert main(["track", "--campaign", str(campaign), "--scenario", "gust", "--sample", "1",
+                 "--controller", "pd-compiled", "--json"]) == 0
+    flown = json.loads(capsys.readouterr().out)
     _equal(flown["metrics"], reference["pd-compiled/gust/00001"], flown["metrics"])
 
 

@@ -85,6 +85,7 @@ import hashlib
 import math
 import re
 import tomllib
+from statistics import NormalDist
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
@@ -352,11 +353,31 @@ class TruncNormal:
 
     def sample(self, rng: np.random.Generator) -> float:
         """One draw (one uniform from ``rng``, through the truncated inverse CDF)."""
-        from scipy.stats import truncnorm  # scipy.stats is slow to import: only when needed
-
         a, b = (self.low - self.mean) / self.sigma, (self.high - self.mean) / self.sigma
-        x = float(truncnorm.ppf(float(rng.random()), a, b, loc=self.mean, scale=self.sigma))
+        x = self.mean + self.sigma * truncated_normal_ppf(float(rng.random()), a, b)
         return min(max(x, self.low), self.high)
+
+
+_STANDARD_NORMAL = NormalDist()
+
+
+def truncated_normal_ppf(u: float, a: float, b: float) -> float:
+    """The inverse CDF at ``u`` in [0, 1] of the standard normal restricted to [a, b] (a < b).
+
+    Accurate in either tail: an interval right of 0 is mirrored to the left;
+    there the CDF of the lower end is exact in floating point (math.erfc),
+    and a probability above 1/2 is inverted through its complement, so the
+    inverse (``statistics.NormalDist.inv_cdf``, Wichura's AS241, full double
+    precision) never sees a probability rounded near 1.
+    """
+    if a > 0.0:
+        return -truncated_normal_ppf(1.0 - u, -b, -a)
+    pa, pb = _normal_cdf(a), _normal_cdf(b)
+    p = pa + u * (pb - pa)
+    if p <= 0.5:
+        return a if p <= 0.0 else max(a, _STANDARD_NORMAL.inv_cdf(p))
+    q = _normal_cdf(-b) + (1.0 - u) * (_normal_cdf(-a) - _normal_cdf(-b))
+    return b if q <= 0.0 else min(b, -_STANDARD_NORMAL.inv_cdf(q))
 
 
 #: The values of ``dist`` and their dataclasses.
@@ -829,5 +850,6 @@ __all__ = [
     "from_table",
     "scenario_from_table",
     "in_range",
+    "truncated_normal_ppf",
     "load_campaign",
 ]
