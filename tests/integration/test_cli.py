@@ -186,3 +186,32 @@ def test_python_m_quadctl_and_a_closed_pipe() -> None:
         assert first.strip(), args
         assert "Traceback" not in err and "Exception ignored" not in err and not err.strip(), err
         assert p.returncode == 141, (args, p.returncode)
+
+
+def test_vehicle_option_and_a_vehicle_path_relative_to_its_config_file(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """--vehicle NAME|FILE for attitude and track; a vehicle path in a config file is read from the file's
+    folder, not the working folder; the output names the vehicle; a heavier vehicle's thrust bound follows
+    its weight (the weight-scaled saturation), which quadctl vehicle shows."""
+    folder = tmp_path / "configs"
+    folder.mkdir()
+    (folder / "heavy.toml").write_text('[vehicle]\nname = "heavy"\nbase = "rinaldi2023"\nmass = 0.9\n',
+                                       encoding="utf-8")
+    (folder / "study.toml").write_text('[study]\nvehicle = "heavy.toml"\nduration = 1.0\n', encoding="utf-8")
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)
+    assert main(["attitude", "--controller", "lqr", "--config", str(folder / "study.toml"), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["vehicle"] == "heavy"
+    assert main(["track", "--trajectory", "helix", "--duration", "2", "--vehicle", str(folder / "heavy.toml")]) == 0
+    out = capsys.readouterr().out
+    assert "vehicle heavy" in out and "preset corrected" in out
+    assert main(["vehicle", "--vehicle", str(folder / "heavy.toml"), "--json"]) == 0
+    heavy = json.loads(capsys.readouterr().out)
+    assert heavy["vehicle"]["mass"] == 0.9 and heavy["saturation"]["scale"] == "weight"
+    assert main(["vehicle", "--vehicle", str(folder / "heavy.toml")]) == 0
+    u1 = next(line for line in capsys.readouterr().out.splitlines() if line.strip().startswith("U1"))
+    hi = float(u1.split("[")[1].split("]")[0].split(",")[1])
+    assert hi == pytest.approx(heavy["saturation"]["U1"][1] * 0.9 * heavy["vehicle"]["gravity"], rel=1e-6)
+    assert "m g" in u1

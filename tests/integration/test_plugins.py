@@ -266,3 +266,20 @@ def test_a_controller_defined_in_the_running_script_is_refused_for_workers() -> 
         assert plugins_for(["pid", "lqr"]) == ()
     finally:
         CONTROLLERS.pop("script-pd")
+
+
+def test_a_config_file_names_its_plugin_and_sets_its_fields(
+    plugin_dir: Path, registered: None, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """plugins = [...] at the top of a --config file (relative to it), and [controllers.pd] fields from TOML."""
+    folder = tmp_path / "cfg"
+    folder.mkdir()
+    (folder / "pd.py").write_text(BLOCKS["pd"], encoding="utf-8")  # the same contents: the same module
+    (folder / "study.toml").write_text('plugins = ["pd.py"]\n[study]\nduration = 2.0\n[controllers.pd]\nkp = 3.5\n',
+                                       encoding="utf-8")
+    assert main(["attitude", "--config", str(folder / "study.toml"), "--controller", "pd", "--json"]) == 0
+    got = json.loads(capsys.readouterr().out)
+    assert got["controller_config"] == {"kp": 3.5, "kd": 0.2} and got["duration"] == 2.0
+    (folder / "bad.toml").write_text('plugins = ["pd.py"]\n[controllers.pd]\nkp = "high"\n', encoding="utf-8")
+    assert main(["attitude", "--config", str(folder / "bad.toml"), "--controller", "pd"]) == 2
+    assert "controllers.pd.kp: expected a finite number (N/rad), got 'high'" in capsys.readouterr().err

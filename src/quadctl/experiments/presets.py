@@ -219,7 +219,7 @@ def load_study(
     A ``vehicle`` override (a built-in name or a file relative to the working
     folder) replaces the preset's and the file's.
     """
-    from quadctl.controllers import controller_names, make_controller
+    from quadctl.controllers import controller_class, controller_names, make_controller
 
     raw = _preset_raw(preset)
     if config_file is not None:
@@ -239,7 +239,9 @@ def load_study(
     for cname, cvals in controllers.items():
         if cname not in names:
             raise ConfigError(f"unknown controller [controllers.{cname}]; allowed: {', '.join(names)}")
-        make_controller(cname, prm, cvals, vehicle.saturation)  # validates now, not mid-study
+        cls = controller_class(cname)
+        where = f"{config_file}: controllers.{cname}" if config_file is not None else f"controllers.{cname}"
+        make_controller(cname, prm, from_dict(cls.Config, cvals, where=where), vehicle.saturation)  # now, not mid-study
     if track.controller not in names:
         raise ConfigError(f"track.controller {track.controller!r} is unknown; allowed: {', '.join(names)}")
     return Study(preset=preset, config=cfg, controllers=controllers, vehicle=vehicle, track=track,
