@@ -48,7 +48,6 @@ omega_c nears the Nyquist frequency pi / dt, where the sampled loop chatters
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -61,6 +60,7 @@ from quadctl.controllers.design_model import design_model
 from quadctl.errors import ConfigError
 from quadctl.extras import require
 from quadctl.figure_style import FigureFiles
+from quadctl.files import atomic_write_json, atomic_write_text, make_folder
 from quadctl.linearisation import jacobian
 
 #: The three loops, in input order (roll -> U2, pitch -> U3, yaw -> U4).
@@ -378,12 +378,12 @@ def write_analysis_outputs(res: LoopAnalysis, out: Path, files: FigureFiles = Fi
     """``analysis_<controller>_<preset>``: .json, .txt, and the Bode and pole figures, in ``out``."""
     from quadctl.plots import plot_bode, plot_poles  # matplotlib only where figures are drawn
 
-    out.mkdir(parents=True, exist_ok=True)
+    make_folder(out)
     stem = out / f"analysis_{res.controller}_{res.preset}"
     what = f"{res.controller.upper()} ({res.preset}) at hover"
     json_path, txt_path = stem.with_name(stem.name + ".json"), stem.with_name(stem.name + ".txt")
-    json_path.write_text(json.dumps(res.to_json(), indent=2) + "\n", encoding="utf-8")
-    txt_path.write_text(res.format() + "\n", encoding="utf-8")
+    atomic_write_json(json_path, res.to_json())
+    atomic_write_text(txt_path, res.format() + "\n")
     return [
         json_path,
         txt_path,

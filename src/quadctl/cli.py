@@ -1,10 +1,11 @@
 """The ``quadctl`` command line.
 
 Exit codes: 0 success; 1 a sweep finished with chunks that raised in the
-engine (rerun to retry them); 2 bad input (a config value, a name, a file),
-with one message on stderr and no traceback; 3 a flight failed
-(:mod:`quadctl.outcome`; what was computed is written before exiting); 130
-interrupted; 141 stdout closed by its reader.
+engine (rerun to retry them); 2 bad input (a config value, a name, a file,
+an unusable output folder, refused work), with one message on stderr and no
+traceback; 3 a flight failed (:mod:`quadctl.outcome`; what was computed is
+written before exiting); 70 an internal error (a bug; ``--debug`` shows the
+traceback); 130 interrupted; 141 stdout closed by its reader.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ import json
 import math
 import os
 import sys
+import traceback
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -23,6 +25,7 @@ from quadctl.errors import ConfigError, QuadctlError, SimulationDiverged
 EXIT_BAD_INPUT = 2
 EXIT_DIVERGED = 3
 EXIT_BROKEN_PIPE = 141  # 128 + SIGPIPE, what a Unix filter reports
+EXIT_INTERNAL = 70  # EX_SOFTWARE of sysexits.h: a bug in quadctl, not the user's input
 
 
 def _seconds(text: str) -> float:
@@ -36,7 +39,8 @@ def _seconds(text: str) -> float:
 
 
 def _print_err(msg: str) -> None:
-    print(f"quadctl: error: {msg}", file=sys.stderr)
+    """One line on stderr (a message's own line breaks folded)."""
+    print("quadctl: error: " + " ".join(str(msg).split()), file=sys.stderr)
 
 
 def _progress(msg: str) -> None:
@@ -181,6 +185,7 @@ def cmd_attitude(args: argparse.Namespace) -> int:
 
     args.preset = args.preset or DEFAULT_PRESET
     study = load_study(args.preset, args.config, {"duration": args.duration, "dt": args.dt, "vehicle": args.vehicle})
+    _check_flight(args, study.config.duration, study.config.dt)
     res = run_attitude(study, args.controller)
     summary = res.summary(study)
     files = write_attitude_outputs(res, study, Path(args.out), _figure_files(args)) if args.out else []
@@ -204,6 +209,20 @@ def cmd_attitude(args: argparse.Namespace) -> int:
 
 
 # --------------------------------------------------------------------------- track
+def _check_flight(args: argparse.Namespace, duration: float, dt: float) -> None:
+    """Before a logged flight: its step count and memory (figures with --out) within the limits
+    (quadctl.work), and the output folder usable (quadctl.files). Refused with exit 2 otherwise."""
+    from quadctl.files import check_output_folder
+    from quadctl.sim.common import check_timing
+    from quadctl.work import check_flight
+
+    out = getattr(args, "out", None) if not hasattr(args, "dest") else (args.dest or None)
+    check_flight(check_timing(duration, dt), figures=out is not None or hasattr(args, "dest"),
+                 allow_large=args.allow_large)
+    if out is not None:
+        check_output_folder(out, "--dest" if hasattr(args, "dest") else "--out")
+
+
 def _campaign_flight(args: argparse.Namespace) -> Any:
     """The run of ``--campaign FILE --scenario NAME [--sample K]`` flown logged (a campaign Replay)."""
     from quadctl.campaign.config import load_campaign
@@ -216,7 +235,9 @@ def _campaign_flight(args: argparse.Namespace) -> Any:
     if args.scenario is None:
         raise QuadctlError("--campaign needs --scenario NAME (one of the campaign's scenarios)")
     campaign = load_campaign(args.campaign)
-    return fly(campaign, campaign_run(campaign, args.scenario, args.controller, args.sample))
+    spec = campaign_run(campaign, args.scenario, args.controller, args.sample)
+    _check_flight(args, spec.duration, spec.dt)
+    return fly(campaign, spec)
 
 
 def _track_flight(args: argparse.Namespace) -> tuple[Any, Any, dict[str, Any]]:
@@ -233,6 +254,7 @@ def _track_flight(args: argparse.Namespace) -> tuple[Any, Any, dict[str, Any]]:
         raise QuadctlError("--trajectory: required (helix, complex-helix or a CSV file), or --campaign FILE")
     study = load_study(args.preset or DEFAULT_PRESET, args.config, overrides={"vehicle": args.vehicle},
                        track_overrides={"duration": args.duration, "dt": args.dt})
+    _check_flight(args, study.track.duration, study.track.dt)
     res = run_track(study, args.trajectory, args.controller)
     return res, study, res.summary(study)
 
@@ -310,6 +332,8 @@ def _paper_closed_loop(args: argparse.Namespace, out: Path, progress: Any) -> li
 
 def _paper_summary(out: Path) -> str:
     """summary.txt: a section per part whose table is in the folder, so one part's run keeps the other's."""
+    from quadctl.files import atomic_write_text
+
     sections = []
     for folder, name, heading in PAPER_PARTS.values():
         table = out / folder / name
@@ -317,7 +341,7 @@ def _paper_summary(out: Path) -> str:
             body = table.read_text(encoding="utf-8").rstrip("\n")
             sections.append(f"{heading}\n{body}\n(figures, CSV and JSON in {out / folder}/)\n")
     text = "\n".join(sections)
-    (out / "summary.txt").write_text(text, encoding="utf-8")
+    atomic_write_text(out / "summary.txt", text)
     return text
 
 
@@ -325,9 +349,12 @@ def cmd_paper(args: argparse.Namespace) -> int:
     """The paper's study: Table 3 and Figures 4-8, then both helices and Figures 9-16."""
     import time
 
-    from quadctl.experiments.presets import PRESETS
+    from quadctl.experiments.presets import PRESETS, load_study
+    from quadctl.files import check_output_folder
 
-    out = Path(args.out)
+    out = check_output_folder(args.out)
+    for preset in PRESETS:  # every config error before the first file is written
+        load_study(preset, args.config)
     start = time.perf_counter()
     if args.part == "sensitivity":
         from quadctl.experiments.attitude_study import sensitivity
@@ -369,6 +396,14 @@ def _positive_int(text: str) -> int:
 EXIT_SWEEP_INCOMPLETE = 1
 
 
+def _check_campaign(campaign: Any, allow_large: bool) -> None:
+    """A campaign's runs and total simulation steps within quadctl.work's limits (exit 2 otherwise)."""
+    from quadctl.work import check_campaign
+
+    runs = campaign.run_count
+    check_campaign(runs, runs * int(round(campaign.settings.duration / campaign.settings.dt)), allow_large)
+
+
 def cmd_sweep(args: argparse.Namespace) -> int:
     """Run a campaign file (locally or on a Dask cluster), resuming what is on disk; then its summary.
 
@@ -382,6 +417,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     from quadctl.campaign.summary import summarize_folder
 
     campaign = load_campaign(args.campaign)
+    _check_campaign(campaign, args.allow_large)
     out = Path(args.out) if args.out else Path("quadctl-out") / "campaigns" / campaign.name
     report = run_campaign(
         campaign, out, workers=args.workers, scheduler=args.scheduler, chunk_size=args.chunk_size
@@ -417,6 +453,11 @@ def cmd_sweep_show(args: argparse.Namespace) -> int:
 
     out = Path(args.out)
     campaign, spec = stored_run(out, args.run_id)
+    _check_flight(args, spec.duration, spec.dt)
+    if args.dest is None:
+        from quadctl.files import check_output_folder
+
+        check_output_folder(out / "show", "OUT")
     replay = fly(campaign, spec)
     row = stored_row(out, args.run_id)
     dest = Path(args.dest) if args.dest else out / "show" / args.run_id.replace("/", "_")
@@ -461,7 +502,14 @@ def _flight_options(p: argparse.ArgumentParser, duration_help: str, files: str) 
     p.add_argument("--config", default=None, help="TOML file applied on top of the preset")
     p.add_argument("--out", default=None, help=f"folder for {files} (default: no files)")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    _allow_large_option(p)
     _plugin_option(p)
+
+
+def _allow_large_option(p: argparse.ArgumentParser) -> None:
+    """--allow-large: lift the memory and work limits of quadctl.work."""
+    p.add_argument("--allow-large", action="store_true",
+                   help="run even past the memory and work limits (a flight's time series above 4 GiB, ...)")
 
 
 def _sample_index(text: str) -> int:
@@ -472,6 +520,15 @@ def _sample_index(text: str) -> int:
     if v < 0:
         raise argparse.ArgumentTypeError(f"expected a sample index >= 0, got {text!r}")
     return v
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with its errors as one line (``quadctl: error: ...``), exit 2, like every other error."""
+
+    def error(self, message: str) -> Any:  # type: ignore[override]
+        """Print the error in one line with where to find the usage, and exit 2."""
+        _print_err(f"{message} (see {self.prog} --help)")
+        self.exit(EXIT_BAD_INPUT)
 
 
 class _Version(argparse.Action):
@@ -519,11 +576,12 @@ def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``quadctl`` command."""
     from quadctl.experiments import DEFAULT_PRESET, PRESETS
 
-    ap = argparse.ArgumentParser(
+    ap = _Parser(
         prog="quadctl",
         description="Quadrotor simulation and attitude-controller comparison (Rinaldi et al., 2023).",
     )
     ap.add_argument("--version", action=_Version, nargs=0, help="show the version and exit")
+    ap.add_argument("--debug", action="store_true", help="print the traceback of an internal error")
     sub = ap.add_subparsers(dest="command", metavar="COMMAND")
 
     p = sub.add_parser("vehicle", help="show and validate a vehicle's parameters")
@@ -591,6 +649,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="local worker processes (default: the usable CPUs)")
     p.add_argument("--chunk-size", type=_positive_int, default=None, metavar="N",
                    help="runs per task (default: 32 for compiled controllers, 2 for Python ones such as mpc)")
+    _allow_large_option(p)
     _plugin_option(p)
     p.add_argument("--report", action="store_true", help="also write OUT/report.html")
     _add_figure_options(p)
@@ -608,6 +667,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("run_id", metavar="RUN_ID", help="e.g. pid/gust/00000 (the run_id column)")
     p.add_argument("--dest", default=None, metavar="DIR", help="output folder (default: OUT/show/RUN_ID)")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    _allow_large_option(p)
     _add_figure_options(p)
     p.set_defaults(func=cmd_sweep_show)
 
@@ -638,19 +698,38 @@ def build_parser() -> argparse.ArgumentParser:
     return ap
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``quadctl`` console command; returns the exit code."""
-    try:
-        parser = build_parser()
-        args = parser.parse_args(argv)
-        if not getattr(args, "func", None):
-            parser.print_help()
-            return 0
-        if getattr(args, "plugin", None):
-            from quadctl.plugins import load_plugins
+def _debugging(argv: Sequence[str] | None) -> bool:
+    """Whether to print the traceback of an internal error: ``--debug`` or ``QUADCTL_DEBUG=1``."""
+    args = sys.argv[1:] if argv is None else list(argv)
+    return "--debug" in args or os.environ.get("QUADCTL_DEBUG", "") not in ("", "0")
 
-            load_plugins(args.plugin)
-        return int(args.func(args))
+
+def _run(argv: Sequence[str] | None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 0
+    if getattr(args, "plugin", None):
+        from quadctl.plugins import load_plugins
+
+        load_plugins(args.plugin)
+    code = int(args.func(args))
+    sys.stdout.flush()  # a closed pipe shows here, inside the boundary, not at exit
+    return code
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``quadctl`` console command; returns the exit code.
+
+    The one boundary where errors become messages: a user's error (bad input,
+    refused work, an unusable file or folder) is one line and exit 2, a failed
+    flight exit 3 (after its files were written), Ctrl-C 130, a closed stdout
+    141, and anything else one line saying it is an internal error, exit 70
+    (with the traceback under ``--debug`` or ``QUADCTL_DEBUG=1``).
+    """
+    try:
+        return _run(argv)
     except SimulationDiverged as exc:
         _print_err(str(exc))
         return EXIT_DIVERGED
@@ -664,6 +743,19 @@ def main(argv: Sequence[str] | None = None) -> int:
         # stdout was closed by its reader (quadctl ... | head): stop quietly, as a Unix filter does.
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return EXIT_BROKEN_PIPE
+    except MemoryError:
+        _print_err("out of memory; ask for less work (a shorter --duration, a larger --dt, fewer runs)")
+        return EXIT_BAD_INPUT
+    except OSError as exc:  # a file-system error no check foresaw (a disk filling up, a file vanishing)
+        where = f"{exc.filename}: " if exc.filename else ""
+        _print_err(f"{where}{exc.strerror or exc}")
+        return EXIT_BAD_INPUT
+    except Exception as exc:  # noqa: BLE001  (the boundary: nothing else reaches the user as a traceback)
+        if _debugging(argv):
+            traceback.print_exc()
+        _print_err(f"internal error {type(exc).__name__}: {exc} (a bug in quadctl; rerun with --debug or "
+                   "QUADCTL_DEBUG=1 for the traceback)")
+        return EXIT_INTERNAL
 
 
 if __name__ == "__main__":

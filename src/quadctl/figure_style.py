@@ -60,8 +60,9 @@ class FigureFiles:
         """Write a matplotlib Figure to ``stem`` plus this format's suffix; returns the path written."""
         stem = Path(stem)
         path = stem.parent / f"{stem.name}.{self.format}"
-        fig.savefig(path, dpi=self.dpi, format=self.format)
-        return path
+        from quadctl.files import atomic_write
+
+        return atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=self.dpi, format=self.format))
 
 
 __all__ = [

@@ -28,7 +28,10 @@ from quadctl.errors import ConfigError
 def rk4_step_inplace(f, x, u, prm, dt, work):  # noqa: ANN001, ANN201
     """Advance x in place by one RK4 step; ``work`` is scratch of shape (5, len(x)).
 
-    The allocation-free form used in simulation loops.
+    The allocation-free form the compiled simulation loops use, with a
+    compiled model kernel as ``f`` (``quadctl.model.*_kernel``, or a
+    ``*_held`` function). It trusts its arguments; from Python, call
+    :func:`rk4_step` and the other checked entry points.
     """
     n = x.shape[0]
     k1 = work[0]
@@ -93,17 +96,22 @@ MAX_STEPS = 50_000_000
 MAX_LOG_BYTES = 2**31
 
 
-def _sizes(f: Any) -> tuple[int, int]:
-    """(state size, input size) of a model kernel of :mod:`quadctl.model`; ConfigError for anything else."""
-    from quadctl.model import attitude_derivatives_into, derivatives_into
+def _model(f: Any) -> tuple[Any, int, int]:
+    """(compiled kernel, state size, input size) of a model function of :mod:`quadctl.model`."""
+    from quadctl import model
 
-    sizes = {derivatives_into: (12, 4), attitude_derivatives_into: (6, 3)}
-    if f not in sizes:
+    models = {
+        model.derivatives_into: (model.derivatives_into_kernel, 12, 4),
+        model.derivatives_into_kernel: (model.derivatives_into_kernel, 12, 4),
+        model.attitude_derivatives_into: (model.attitude_derivatives_into_kernel, 6, 3),
+        model.attitude_derivatives_into_kernel: (model.attitude_derivatives_into_kernel, 6, 3),
+    }
+    if f not in models:
         raise ConfigError(
             f"f must be quadctl.model.derivatives_into (12 states, 4 inputs) or "
             f"quadctl.model.attitude_derivatives_into (6 states, 3 inputs), got {f!r}"
         )
-    return sizes[f]
+    return models[f]
 
 
 def _vector(v: Any, size: int, what: str) -> np.ndarray:
@@ -117,7 +125,7 @@ def _checked(f: Any, x: Any, u: Any, prm: Any, dt: Any, batch: bool = False) -> 
     """The state and input as contiguous float arrays, after checking every argument against ``f``."""
     from quadctl.params import ModelParams
 
-    nx, nu = _sizes(f)
+    _, nx, nu = _model(f)
     if not isinstance(prm, ModelParams) or not all(np.isfinite(v) for v in prm):
         raise ConfigError(f"prm must be ModelParams of finite numbers (Vehicle.model_params()), got {prm!r}")
     if isinstance(dt, bool) or not isinstance(dt, (int, float)) or not np.isfinite(dt) or dt <= 0:
@@ -145,7 +153,7 @@ def _steps(n_steps: Any, log_size: int = 0) -> int:
 def rk4_step(f: Any, x: Any, u: Any, prm: Any, dt: float) -> np.ndarray:
     """One RK4 step of the model kernel ``f`` from ``x`` over ``dt`` (s) with ``u`` held; the new state."""
     x, u = _checked(f, x, u, prm, dt)
-    return specialise(_step, F=f)(x, u, prm, float(dt))
+    return specialise(_step, F=_model(f)[0])(x, u, prm, float(dt))
 
 
 def rk4_open_loop(f: Any, x0: Any, u: Any, prm: Any, dt: float, n_steps: int) -> np.ndarray:
@@ -157,13 +165,13 @@ def rk4_open_loop(f: Any, x0: Any, u: Any, prm: Any, dt: float, n_steps: int) ->
     checked (ConfigError); the compiled loop is cached on disk.
     """
     x0, u = _checked(f, x0, u, prm, dt)
-    return specialise(_open_loop, F=f)(x0, u, prm, float(dt), _steps(n_steps, x0.size))
+    return specialise(_open_loop, F=_model(f)[0])(x0, u, prm, float(dt), _steps(n_steps, x0.size))
 
 
 def rk4_final(f: Any, x0: Any, u: Any, prm: Any, dt: float, n_steps: int) -> np.ndarray:
     """Like :func:`rk4_open_loop` but returns only the final state (no log)."""
     x0, u = _checked(f, x0, u, prm, dt)
-    return specialise(_final, F=f)(x0, u, prm, float(dt), _steps(n_steps))
+    return specialise(_final, F=_model(f)[0])(x0, u, prm, float(dt), _steps(n_steps))
 
 
 def rk4_step_batch(f: Any, x: np.ndarray, u: Any, prm: Any, dt: float, work: np.ndarray | None = None) -> None:
@@ -174,7 +182,7 @@ def rk4_step_batch(f: Any, x: np.ndarray, u: Any, prm: Any, dt: float, work: np.
         work = np.empty((5, x.shape[1]))
     elif not isinstance(work, np.ndarray) or work.dtype != float or work.shape != (5, x.shape[1]):
         raise ConfigError(f"work must be a float array of shape (5, {x.shape[1]})")
-    specialise(_step_batch, F=f)(x, u, prm, float(dt), work)
+    specialise(_step_batch, F=_model(f)[0])(x, u, prm, float(dt), work)
 
 
-__all__ = ["MAX_LOG_BYTES", "MAX_STEPS", "rk4_final", "rk4_open_loop", "rk4_step", "rk4_step_batch", "rk4_step_inplace"]
+__all__ = ["MAX_LOG_BYTES", "MAX_STEPS", "rk4_final", "rk4_open_loop", "rk4_step", "rk4_step_batch"]

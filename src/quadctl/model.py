@@ -18,9 +18,11 @@ The attitude subsystem of Section 3.1, eqs. (12)-(17), has state
 xa (6,) = (phi, theta, psi, p, q, r) and inputs ua (3,) = (U2, U3, U4), with
 U1 = m g in the gyroscopic term.
 
-``derivatives_into`` and ``attitude_derivatives_into`` are numba kernels
-compiled from plain functions; ``*_numpy`` run the same source uncompiled, and
-accept a batch laid out as x of shape (12, N) and u of shape (4, N). The
+``derivatives_into`` and ``attitude_derivatives_into`` (and ``derivatives``,
+``attitude_derivatives``, ``derivatives_batch``) check their arguments and run
+numba kernels compiled from plain functions (``*_kernel``, for compiled code,
+which trust theirs); ``*_numpy`` run the same source uncompiled. Each accepts
+one state or a batch laid out as x of shape (12, N) and u of shape (4, N). The
 simulators integrate :func:`derivatives_held` and
 :func:`attitude_derivatives_held`, which take a :class:`HeldInput`: what is
 held over a step (the inputs, eq. 19's rotor-speed term, the wind), computed
@@ -35,6 +37,7 @@ from typing import NamedTuple
 from numba.extending import register_jitable
 
 from quadctl._compile import kernel
+from quadctl.errors import ConfigError
 
 from quadctl.mixer import gyro_rotor_speed
 from quadctl.params import ModelParams
@@ -188,17 +191,16 @@ def attitude_derivatives_held(xa, h, prm: ModelParams, out):  # noqa: ANN001, AN
     out[3], out[4], out[5] = rotational_dynamics(xa[3], xa[4], xa[5], h.U2, h.U3, h.U4, h.omega_r, prm)
 
 
-def derivatives_into(x, u, prm: ModelParams, out):  # noqa: ANN001, ANN201
+def _derivatives_into(x, u, prm: ModelParams, out):  # noqa: ANN001, ANN202
     """Write dx/dt of the 12-state model in still air, eqs. (9)-(19), into ``out``.
 
-    x (12,) or (12, N), u (4,) or (4, N), out like x. This plain function is
-    the source of the compiled kernel ``derivatives_into``; f(u) of eq. (19)
-    is computed from u at each call.
+    x (12,) or (12, N), u (4,) or (4, N), out like x; f(u) of eq. (19) is
+    computed from u at each call. The source of :data:`derivatives_into_kernel`.
     """
     derivatives_held(x, hold(u, prm, 0.0, 0.0, 0.0), prm, out)
 
 
-def attitude_derivatives_into(xa, ua, prm: ModelParams, out):  # noqa: ANN001, ANN201
+def _attitude_derivatives_into(xa, ua, prm: ModelParams, out):  # noqa: ANN001, ANN202
     """Write dxa/dt of the attitude subsystem, eqs. (12)-(17), into ``out``.
 
     xa = (phi, theta, psi, p, q, r) of shape (6,) or (6, N); ua = (U2, U3, U4);
@@ -207,46 +209,110 @@ def attitude_derivatives_into(xa, ua, prm: ModelParams, out):  # noqa: ANN001, A
     attitude_derivatives_held(xa, attitude_hold(ua, prm), prm, out)
 
 
-def derivatives_numpy(x, u, prm: ModelParams):  # noqa: ANN001, ANN201
-    """dx/dt of the 12-state model in plain numpy; x (12,) or (12, N)."""
+def _derivatives_batch(x, u, prm):  # noqa: ANN001, ANN202
     out = np.empty_like(x)
-    derivatives_into.py_func(x, u, prm, out)
+    for i in range(x.shape[0]):
+        derivatives_into_kernel(x[i], u[i], prm, out[i])
+    return out
+
+
+#: The compiled model kernels, for compiled code (:mod:`quadctl.integrate` binds them into its loops).
+#: They trust their arguments: wrong shapes read and write past the arrays. From Python, call
+#: :func:`derivatives_into`, :func:`attitude_derivatives_into`, :func:`derivatives`, ..., which check.
+derivatives_into_kernel = kernel(_derivatives_into)
+attitude_derivatives_into_kernel = kernel(_attitude_derivatives_into)
+derivatives_batch_kernel = kernel(_derivatives_batch)
+
+
+def _finite_params(prm: object) -> ModelParams:
+    if not isinstance(prm, ModelParams) or not all(np.isfinite(v) for v in prm):
+        raise ConfigError(f"prm must be ModelParams of finite numbers (Vehicle.model_params()), got {prm!r}")
+    return prm
+
+
+def _array(a: object, what: str, rows: int, columns: int | None, finite: bool = True) -> np.ndarray:
+    """``a`` as a float64 array of shape (rows,) or (rows, columns) (columns None: either form, any N)."""
+    arr = np.asarray(a, dtype=float) if not isinstance(a, np.ndarray) or a.dtype != np.float64 else a
+    ok = arr.shape == (rows,) if columns is None and arr.ndim == 1 else (
+        arr.ndim == 2 and arr.shape[0] == rows and (columns is None or arr.shape[1] == columns))
+    if not ok or (finite and not np.all(np.isfinite(arr))):
+        form = f"({rows},) or ({rows}, N)" if columns is None else f"({rows}, {columns})"
+        raise ConfigError(f"{what} must be finite numbers of shape {form}, got shape {np.shape(a)}")
+    return arr
+
+
+def _checked(x: object, u: object, prm: object, nx: int, nu: int, what: str) -> tuple[np.ndarray, np.ndarray]:
+    _finite_params(prm)
+    xa = _array(x, f"the {what} state", nx, None)
+    ua = _array(u, f"the {what} input", nu, None if xa.ndim == 1 else xa.shape[1])
+    if ua.ndim != xa.ndim:
+        raise ConfigError(f"the {what} input must be ({nu},) for a state ({nx},), ({nu}, N) for ({nx}, N)")
+    return xa, ua
+
+
+def _checked_out(out: object, like: np.ndarray) -> np.ndarray:
+    if not isinstance(out, np.ndarray) or out.dtype != np.float64 or out.shape != like.shape \
+            or not out.flags.writeable:
+        raise ConfigError(f"out must be a writeable float64 array of the state's shape {like.shape}")
+    return out
+
+
+def derivatives_into(x: np.ndarray, u: np.ndarray, prm: ModelParams, out: np.ndarray) -> None:
+    """Write dx/dt of the 12-state model in still air, eqs. (9)-(19), into ``out``.
+
+    x (12,) or (12, N), u (4,) or (4, N), out a float64 array like x; f(u)
+    of eq. (19) from u. Every argument is checked (ConfigError) before the
+    compiled kernel runs.
+    """
+    xa, ua = _checked(x, u, prm, 12, 4, "12-state")
+    derivatives_into_kernel(xa, ua, prm, _checked_out(out, xa))
+
+
+def attitude_derivatives_into(xa: np.ndarray, ua: np.ndarray, prm: ModelParams, out: np.ndarray) -> None:
+    """Write dxa/dt of the attitude subsystem, eqs. (12)-(17), into ``out``.
+
+    xa = (phi, theta, psi, p, q, r) of shape (6,) or (6, N); ua = (U2, U3, U4)
+    (3,) or (3, N); U1 = m g in the gyroscopic term (Section 3.1). Checked.
+    """
+    x, u = _checked(xa, ua, prm, 6, 3, "attitude")
+    attitude_derivatives_into_kernel(x, u, prm, _checked_out(out, x))
+
+
+def derivatives(x: np.ndarray, u: np.ndarray, prm: ModelParams) -> np.ndarray:
+    """dx/dt of the 12-state model; x (12,) or (12, N), u (4,) or (4, N). Checked."""
+    xa, ua = _checked(x, u, prm, 12, 4, "12-state")
+    out = np.empty_like(xa)
+    derivatives_into_kernel(xa, ua, prm, out)
+    return out
+
+
+def attitude_derivatives(xa: np.ndarray, ua: np.ndarray, prm: ModelParams) -> np.ndarray:
+    """dxa/dt of the attitude subsystem; xa (6,) or (6, N), ua (3,) or (3, N). Checked."""
+    x, u = _checked(xa, ua, prm, 6, 3, "attitude")
+    out = np.empty_like(x)
+    attitude_derivatives_into_kernel(x, u, prm, out)
+    return out
+
+
+def derivatives_batch(x: np.ndarray, u: np.ndarray, prm: ModelParams) -> np.ndarray:
+    """dx/dt for a batch of runs: x (N, 12), u (N, 4) -> (N, 12), one compiled loop. Checked."""
+    _finite_params(prm)
+    xa = _array(x, "the batch of states", x.shape[0] if np.ndim(x) == 2 else -1, 12)
+    ua = _array(u, "the batch of inputs", xa.shape[0], 4)
+    return derivatives_batch_kernel(np.ascontiguousarray(xa), np.ascontiguousarray(ua), prm)
+
+
+def derivatives_numpy(x, u, prm: ModelParams):  # noqa: ANN001, ANN201
+    """dx/dt of the 12-state model in plain numpy (the same source, uncompiled); x (12,) or (12, N)."""
+    out = np.empty_like(x)
+    _derivatives_into(x, u, prm, out)
     return out
 
 
 def attitude_derivatives_numpy(xa, ua, prm: ModelParams):  # noqa: ANN001, ANN201
     """dxa/dt of the attitude subsystem in plain numpy; xa (6,) or (6, N)."""
     out = np.empty_like(xa)
-    attitude_derivatives_into.py_func(xa, ua, prm, out)
-    return out
-
-
-derivatives_into = kernel(derivatives_into)
-attitude_derivatives_into = kernel(attitude_derivatives_into)
-
-
-@kernel
-def derivatives(x, u, prm):  # noqa: ANN001, ANN201
-    """dx/dt of the 12-state model (compiled); x (12,), u (4,)."""
-    out = np.empty(12)
-    derivatives_into(x, u, prm, out)
-    return out
-
-
-@kernel
-def attitude_derivatives(xa, ua, prm):  # noqa: ANN001, ANN201
-    """dxa/dt of the attitude subsystem (compiled); xa (6,), ua (3,)."""
-    out = np.empty(6)
-    attitude_derivatives_into(xa, ua, prm, out)
-    return out
-
-
-@kernel
-def derivatives_batch(x, u, prm):  # noqa: ANN001, ANN201
-    """dx/dt for a batch: x (N, 12), u (N, 4) -> (N, 12), compiled loop over runs."""
-    out = np.empty_like(x)
-    for i in range(x.shape[0]):
-        derivatives_into(x[i], u[i], prm, out[i])
+    _attitude_derivatives_into(xa, ua, prm, out)
     return out
 
 
@@ -291,8 +357,11 @@ __all__ = [
     "derivatives",
     "derivatives_batch",
     "derivatives_into",
+    "derivatives_into_kernel",
     "derivatives_numpy",
     "attitude_derivatives_into",
+    "attitude_derivatives_into_kernel",
+    "derivatives_batch_kernel",
     "euler_kinematics",
     "euler_rates_to_body_rates",
     "hover_input",

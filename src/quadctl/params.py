@@ -325,16 +325,10 @@ def vehicle_from_dict(raw: dict[str, Any], source: str = "<dict>") -> Vehicle:
 
 def load_vehicle(path: str | Path) -> Vehicle:
     """Read and validate a vehicle TOML file."""
+    from quadctl.files import read_toml
+
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ConfigError(f"cannot read vehicle file {p}: {exc.strerror}") from None
-    try:
-        raw = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{p}: not valid TOML: {exc}") from None
-    return vehicle_from_dict(raw, source=str(p))
+    return vehicle_from_dict(read_toml(p, "vehicle file"), source=str(p))
 
 
 def builtin_vehicles() -> list[str]:

@@ -110,17 +110,13 @@ def _exec_file(path: Path, module: str, label: str) -> None:
 
 def load_file(path: str | Path) -> Plugin:
     """Import a plugin file (once per process and contents); ConfigError if unreadable or if it raises."""
+    from quadctl.files import decode, read_bytes
+
     p = Path(path).expanduser().resolve()
-    try:
-        data = p.read_bytes()
-    except OSError as exc:
-        raise ConfigError(f"plugin {path}: cannot read the file ({exc.strerror})") from None
     if p.suffix != ".py":
         raise ConfigError(f"plugin {path}: expected a Python file ending in .py")
-    try:
-        text = data.decode("utf-8")
-    except UnicodeDecodeError:
-        raise ConfigError(f"plugin {path}: not a UTF-8 text file") from None
+    data = read_bytes(path, "plugin")
+    text = decode(data, path, "plugin")
     sha = hashlib.sha256(data).hexdigest()
     module = _module_name(p.stem, sha)
     if module not in _LOADED:

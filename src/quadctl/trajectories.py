@@ -30,6 +30,7 @@ a = -1 m/s): ``helix`` (:class:`AscentHelix`, trajectory 1) and
 from __future__ import annotations
 
 import csv
+import io
 import math
 from abc import ABC, abstractmethod
 from collections.abc import Callable
@@ -65,11 +66,21 @@ class Trajectory(ABC):
     """A velocity reference (m/s, inertial, Z down) and its position (m).
 
     Subclasses set ``name`` and implement :meth:`velocity`; ``start`` is the
-    position at t = 0 (m).
+    position at t = 0 (m); ``end_time`` the last time it is defined at (s;
+    infinite unless it is a table).
     """
 
     name: str = "trajectory"
     start: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    end_time: float = math.inf
+
+    def check_covers(self, duration: float, where: str = "duration") -> None:
+        """ConfigError unless the trajectory is defined over a flight of ``duration`` s (named ``where``)."""
+        if duration > self.end_time * (1.0 + 1e-9):
+            raise ConfigError(
+                f"{where} = {duration:g} s, but trajectory {self.name!r} ends at {self.end_time:g} s; "
+                "extend its table or shorten the flight"
+            )
 
     @abstractmethod
     def velocity(self, t: float | np.ndarray) -> np.ndarray:
@@ -263,6 +274,7 @@ class _Tabulated(Trajectory):
         self.t = t
         self.samples = samples
         self.source = source
+        self.end_time = float(t[-1])
 
     def _in_range(self, t: float | np.ndarray) -> np.ndarray:
         t = as_times(t)
@@ -380,13 +392,14 @@ def from_csv(path: str | Path, name: str | None = None) -> Trajectory:
 
 def _read_rows(p: Path) -> list[tuple[int, list[str]]]:
     """The non-blank rows of a CSV file with their line numbers; ConfigError if unreadable or empty."""
+    from quadctl.files import read_text
+
+    text = read_text(p, "trajectory file")
     try:
-        with p.open(newline="", encoding="utf-8") as fh:
-            rows = [(n, row) for n, row in _numbered_rows(csv.reader(fh)) if any(c.strip() for c in row)]
-    except OSError as exc:
-        raise ConfigError(f"cannot read trajectory file {p}: {exc.strerror}") from None
-    except (UnicodeDecodeError, csv.Error) as exc:
-        raise ConfigError(f"{p}: not a readable CSV text file: {exc}") from None
+        reader = csv.reader(io.StringIO(text, newline=""))
+        rows = [(n, row) for n, row in _numbered_rows(reader) if any(c.strip() for c in row)]
+    except csv.Error as exc:
+        raise ConfigError(f"trajectory file {p}: not a readable CSV file ({exc})") from None
     if not rows:
         raise ConfigError(f"{p}: empty file; expected a header row with {_CSV_ALLOWED}")
     return rows
@@ -434,7 +447,7 @@ def _check_header(p: Path, line: int, columns: list[str]) -> tuple[list[str], st
     allowed = (_TIME, *_VELOCITY_COLUMNS, *_POSITION_COLUMNS)
     for c in columns:
         if c not in allowed:
-            raise ConfigError(f"{p}: line {line}: unknown column {c!r}; allowed: {_CSV_ALLOWED}")
+            raise ConfigError(f"{p}: line {line}: unknown column {_shown(c)}; allowed: {_CSV_ALLOWED}")
         if columns.count(c) > 1:
             raise ConfigError(f"{p}: line {line}: column {c!r} appears more than once")
     if _TIME not in columns:
@@ -470,12 +483,18 @@ def _cell(p: Path, line: int, column: str, cell: str, unit: str) -> float:
     try:
         x = float(cell)
     except ValueError:
-        raise ConfigError(
-            f"{where}: {cell.strip()!r} is not a number; expected a finite number ({unit})"
-        ) from None
+        raise ConfigError(f"{where}: {_shown(cell.strip())} is not a number; expected a finite number ({unit})") from None
     if not math.isfinite(x):
         raise ConfigError(f"{where}: {cell.strip()} is not finite; expected a finite number ({unit})")
     return x
+
+
+def _shown(text: str) -> str:
+    """A value of a file in a message: quoted if short and plain, else only its length (the file may be
+    anything; a message does not echo its content)."""
+    if len(text) <= 16 and text.isprintable() and all(c.isalnum() or c in "._+-: " for c in text):
+        return repr(text)
+    return f"a value of {len(text)} characters"
 
 
 #: Built-in trajectories by name: factories returning one with Table 1 defaults.

@@ -234,7 +234,7 @@ def test_the_listing_shows_each_controller_s_fields(plugin_dir: Path, tmp_path: 
 @pytest.mark.parametrize(
     ("args", "message"),
     [
-        (["attitude", "--plugin", "missing.py", "--controller", "pd"], "plugin missing.py: cannot read the file"),
+        (["attitude", "--plugin", "missing.py", "--controller", "pd"], "plugin missing.py: no such file"),
         (["attitude", "--plugin", "no_such_module_xyz", "--controller", "pd"], "no module of that name"),
         (["attitude", "--plugin", "raises.py", "--controller", "pd"], "raised ZeroDivisionError"),
         (["attitude", "--controller", "pd"], "unknown controller 'pd'"),

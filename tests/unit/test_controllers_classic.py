@@ -27,7 +27,7 @@ from quadctl.errors import ConfigError
 from quadctl.integrate import rk4_step_inplace
 from quadctl.linearisation import attitude_linear_model
 from quadctl.mixer import rotor_speeds
-from quadctl.model import attitude_derivatives_into
+from quadctl.model import attitude_derivatives_into_kernel
 from quadctl.params import ModelParams
 from quadctl.sim.attitude import AttitudeRun, paper_initial_state, simulate_attitude
 
@@ -304,7 +304,7 @@ def _run_with_disturbance(cfg: PIDConfig, force: np.ndarray, duration: float, dt
     work = np.empty((5, 6))
     for k in range(int(round(duration / dt))):
         u = np.clip(c.command(k * dt, x, np.zeros(9)), lo, hi) + force
-        rk4_step_inplace(attitude_derivatives_into, x, u, PRM, dt, work)
+        rk4_step_inplace(attitude_derivatives_into_kernel, x, u, PRM, dt, work)
     return x
 
 

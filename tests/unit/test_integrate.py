@@ -10,7 +10,13 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from quadctl.integrate import rk4_final, rk4_open_loop, rk4_step, rk4_step_batch, rk4_step_inplace
-from quadctl.model import attitude_derivatives, attitude_derivatives_into, derivatives, derivatives_into
+from quadctl.model import (
+    attitude_derivatives,
+    attitude_derivatives_into,
+    derivatives,
+    derivatives_into,
+    derivatives_into_kernel,
+)
 from quadctl.params import ModelParams, Vehicle
 
 # A tumbling, translating state (rates of several rad/s) and a constant realisable input.
@@ -68,7 +74,7 @@ def test_rk4_step_is_textbook_rk4(prm: ModelParams) -> None:
     expected = rk4_by_hand(lambda x: derivatives(x, u, prm), X0, dt)
     np.testing.assert_allclose(rk4_step(derivatives_into, X0, u, prm, dt), expected, rtol=1e-14, atol=1e-14)
     x = X0.copy()
-    rk4_step_inplace(derivatives_into, x, u, prm, dt, np.empty((5, 12)))
+    rk4_step_inplace(derivatives_into_kernel, x, u, prm, dt, np.empty((5, 12)))
     np.testing.assert_allclose(x, expected, rtol=1e-14, atol=1e-14)
 
 

@@ -255,7 +255,7 @@ def test_not_toml_and_missing_file(tmp_path: Path) -> None:
     bad.write_text("[vehicle\nmass = ", encoding="utf-8")
     with pytest.raises(ConfigError, match="not valid TOML"):
         load_vehicle(bad)
-    with pytest.raises(ConfigError, match="cannot read"):
+    with pytest.raises(ConfigError, match="absent.toml: no such file"):
         load_vehicle(tmp_path / "absent.toml")
 
 

@@ -245,7 +245,7 @@ def test_line_numbers_count_blank_lines(tmp_path: Path) -> None:
 
 
 def test_missing_file_raises(tmp_path: Path) -> None:
-    with pytest.raises(ConfigError, match="cannot read trajectory file .*nope.csv"):
+    with pytest.raises(ConfigError, match="trajectory file .*nope.csv: no such file"):
         from_csv(tmp_path / "nope.csv")
 
 
@@ -278,5 +278,5 @@ def test_resolve_unknown_name_lists_allowed() -> None:
 
 
 def test_resolve_missing_csv_raises(tmp_path: Path) -> None:
-    with pytest.raises(ConfigError, match="cannot read"):
+    with pytest.raises(ConfigError, match="missing.csv: no such file"):
         resolve_trajectory(str(tmp_path / "missing.csv"))

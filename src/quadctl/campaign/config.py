@@ -84,7 +84,6 @@ import dataclasses
 import hashlib
 import math
 import re
-import tomllib
 from statistics import NormalDist
 from dataclasses import dataclass
 from pathlib import Path
@@ -96,6 +95,7 @@ from quadctl.sim.spec import OUTCOME_COLUMNS, RESULT_COLUMNS
 from quadctl.config import from_dict, param, to_dict, validate_value
 from quadctl.disturbances import Disturbances, Envelope, Motors, Payload, SensorNoise
 from quadctl.errors import ConfigError
+from quadctl.files import read_bytes
 from quadctl.experiments.presets import DEFAULT_PRESET, PRESETS
 from quadctl.outer_loop import OuterLoopConfig
 from quadctl.params import VEHICLE_FIELDS, FieldSpec, ModelParams, Vehicle, builtin_vehicles
@@ -235,11 +235,13 @@ class CampaignSettings:
         """Cross-field checks: a usable name, dt <= duration, registered controllers."""
         from quadctl.controllers import controller_names
 
+        from quadctl.sim.common import check_timing
+
         _check_name(self.name, f"{where}.name")
-        if self.dt > self.duration:
-            raise ConfigError(
-                f"{where}.dt = {self.dt:g} s must not exceed {where}.duration = {self.duration:g} s"
-            )
+        try:
+            check_timing(self.duration, self.dt)
+        except ConfigError as exc:
+            raise ConfigError(f"{where}: {exc}") from None
         if self.transient_s >= self.duration:
             raise ConfigError(
                 f"{where}.transient_s = {self.transient_s:g} s must be below "
@@ -674,11 +676,11 @@ def _study(settings: CampaignSettings, base_dir: Path, sources: dict[str, str]) 
     elif settings.vehicle:
         vpath = _local_path(settings.vehicle, base_dir)
         try:
-            sources["vehicle"] = _sha256(vpath.read_bytes())
-        except OSError as exc:
+            sources["vehicle"] = _sha256(read_bytes(vpath, "vehicle file"))
+        except ConfigError as exc:
             raise ConfigError(
-                f"campaign.vehicle: {settings.vehicle!r} is neither a built-in vehicle "
-                f"({', '.join(builtin_vehicles())}) nor a readable file ({vpath}: {exc.strerror})"
+                f"campaign.vehicle: {settings.vehicle!r} is not a built-in vehicle "
+                f"({', '.join(builtin_vehicles())}), and {exc}"
             ) from None
         vehicle_override = str(vpath)
     try:
@@ -693,13 +695,15 @@ def _trajectory(settings: CampaignSettings, base_dir: Path, sources: dict[str, s
         return settings.trajectory, settings.trajectory
     tpath = _local_path(settings.trajectory, base_dir)
     try:
-        sources["trajectory"] = _sha256(tpath.read_bytes())
-    except OSError as exc:
-        raise ConfigError(f"campaign.trajectory: cannot read {tpath}: {exc.strerror}") from None
-    try:
-        return str(tpath), resolve_trajectory(tpath)
+        sources["trajectory"] = _sha256(read_bytes(tpath, "trajectory file"))
     except ConfigError as exc:
         raise ConfigError(f"campaign.trajectory: {exc}") from None
+    try:
+        trajectory = resolve_trajectory(tpath)
+        trajectory.check_covers(settings.duration, "campaign.duration")
+    except ConfigError as exc:
+        raise ConfigError(f"campaign.trajectory: {exc}") from None
+    return str(tpath), trajectory
 
 
 def _controllers(raw: dict[str, Any], settings: CampaignSettings, study: Any, design: ModelParams) -> dict[str, Any]:
@@ -807,18 +811,12 @@ def load_campaign(path: str | Path) -> Campaign:
     Every error is a :class:`ConfigError` whose message starts with the file
     name and names the field.
     """
+    from quadctl.files import decode, parse_toml, read_bytes
+
     p = Path(path)
-    try:
-        data = p.read_bytes()
-    except OSError as exc:
-        raise ConfigError(f"cannot read campaign file {p}: {exc.strerror}") from None
-    try:
-        text = data.decode("utf-8")
-        raw = tomllib.loads(text)
-    except UnicodeDecodeError:
-        raise ConfigError(f"{p}: not a UTF-8 text file") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{p}: not valid TOML: {exc}") from None
+    data = read_bytes(p, "campaign file")
+    text = decode(data, p, "campaign file")
+    raw = parse_toml(text, p, "campaign file")
     try:
         return campaign_from_dict(
             raw, p.resolve().parent, {"campaign": _sha256(data)}, path=p, source_text=text

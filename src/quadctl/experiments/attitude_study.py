@@ -10,7 +10,6 @@ failed, with its cause, wherever it appears.
 
 from __future__ import annotations
 
-import json
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from pathlib import Path
@@ -22,6 +21,7 @@ from quadctl.config import to_dict
 from quadctl.controllers import make_controller
 from quadctl.experiments.presets import PRESETS, Study, StudyRun, load_study
 from quadctl.figure_style import FigureFiles
+from quadctl.files import atomic_write, atomic_write_json, atomic_write_text, make_folder
 from quadctl.metrics.attitude import ATTITUDE_METRICS
 from quadctl.sim.attitude import AttitudeRun, simulate_attitude
 
@@ -90,7 +90,8 @@ RUN_COLUMNS: tuple[str, ...] = ("t", "phi", "theta", "psi", "p", "q", "r", "U2_c
 def write_run_csv(run: AttitudeRun, path: Path) -> None:
     """The time series of a run (:data:`RUN_COLUMNS`): t, the 6 states, commanded and saturated inputs."""
     data = np.column_stack([run.t, run.x, run.u_cmd, run.u])
-    np.savetxt(path, data, delimiter=",", header=",".join(RUN_COLUMNS), comments="", fmt="%.9g")
+    atomic_write(path, lambda tmp: np.savetxt(tmp, data, delimiter=",", header=",".join(RUN_COLUMNS), comments="",
+                                             fmt="%.9g"))
 
 
 def attitude_figure(res: AttitudeResult, figure: int = 0, zoom_s: float = ZOOM_S) -> Figure:
@@ -127,11 +128,11 @@ def write_attitude_outputs(
     res: AttitudeResult, study: Study, out: Path, files: FigureFiles = FigureFiles()
 ) -> list[Path]:
     """The figure (Euler angles), CSV time series and JSON summary of one attitude run, in ``out``."""
-    out.mkdir(parents=True, exist_ok=True)
+    make_folder(out)
     stem = f"attitude_{res.controller}_{res.preset}"
     csv_path, json_path = out / f"{stem}.csv", out / f"{stem}.json"
     write_run_csv(res.run, csv_path)
-    json_path.write_text(json.dumps(res.summary(study), indent=2))
+    atomic_write_json(json_path, res.summary(study))
     return [files.save(attitude_figure(res), out / stem), csv_path, json_path]
 
 
@@ -185,7 +186,7 @@ def run_table3(
     ``overlay_inputs_<preset>``) once a preset's controllers have all run.
     """
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    make_folder(out)
     results: dict[str, dict[str, AttitudeResult]] = {}
     summaries: dict[str, dict[str, Any]] = {}
     for preset in presets:
@@ -202,12 +203,12 @@ def run_table3(
             write_run_csv(res.run, out / f"{stem}.csv")
             files.save(attitude_figure(res, FIGURE_NUMBER.get(name, 0)), out / stem)
             paper = {c: {"L2_u": u, "L2_x": x} for c, (u, x) in PAPER_TABLE3.items()}
-            (out / "table3.json").write_text(json.dumps({"paper": paper, "results": summaries}, indent=2))
+            atomic_write_json(out / "table3.json", {"paper": paper, "results": summaries})
         angles, inputs = overlay_figures(results[preset], study)
         files.save(angles, out / f"overlay_angles_{preset}")
         files.save(inputs, out / f"overlay_inputs_{preset}")
     table = format_table3(results)
-    (out / "table3.txt").write_text(table + "\n")
+    atomic_write_text(out / "table3.txt", table + "\n")
     return results
 
 
@@ -226,7 +227,7 @@ def sensitivity(
     {preset: {controller: {"duration,dt": (L2_u, L2_x)}}}.
     """
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    make_folder(out)
     durations, dts = list(durations), list(dts)
     table: dict[str, Any] = {}
     lines = []
@@ -249,8 +250,8 @@ def sensitivity(
             for duration in durations:
                 cells = "".join(f"{row[f'{duration:g},{dt:g}'][0]:>9.3f}/{row[f'{duration:g},{dt:g}'][1]:<7.3f}" for dt in dts)
                 lines.append(f"{preset:<10}{name:<5}{duration:>11g}{cells}")
-    (out / "sensitivity.json").write_text(json.dumps(table, indent=2))
-    (out / "sensitivity.txt").write_text("\n".join(lines) + "\n")
+    atomic_write_json(out / "sensitivity.json", table)
+    atomic_write_text(out / "sensitivity.txt", "\n".join(lines) + "\n")
     return table
 
 

@@ -9,7 +9,6 @@ put inside. Figures 9-12 (trajectory 1, the ascent helix) and 13-16
 
 from __future__ import annotations
 
-import json
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -21,6 +20,7 @@ from quadctl.config import to_dict
 from quadctl.controllers import make_controller
 from quadctl.experiments.presets import Study, StudyRun
 from quadctl.figure_style import FigureFiles
+from quadctl.files import atomic_write, atomic_write_json, atomic_write_text, make_folder
 from quadctl.metrics.flight import FLIGHT_METRICS
 from quadctl.outer_loop import OuterLoop
 from quadctl.sim.closed_loop import TrackRun, simulate_track
@@ -66,6 +66,7 @@ def run_track(
     """Fly one trajectory with one attitude controller under ``study``."""
     study.track.check()
     traj = resolve_trajectory(trajectory)
+    traj.check_covers(study.track.duration, "track.duration")
     name = controller or study.track.controller
     prm = study.vehicle.model_params(study.config.gyro)
     ctrl = make_controller(name, prm, study.controller_config(name), study.vehicle.saturation)
@@ -98,7 +99,8 @@ def write_track_csv(res: TrackResult, path: Path) -> None:
     references, inputs."""
     r = res.run
     data = np.column_stack([r.t, r.x, r.vref, r.pref, r.att_ref, r.u_cmd, r.u])
-    np.savetxt(path, data, delimiter=",", header=",".join(TRACK_COLUMNS), comments="", fmt="%.9g")
+    atomic_write(path, lambda tmp: np.savetxt(tmp, data, delimiter=",", header=",".join(TRACK_COLUMNS), comments="",
+                                             fmt="%.9g"))
 
 
 def track_figures(res: TrackResult, study: Study, first_figure: int | None = None) -> dict[str, Figure]:
@@ -130,7 +132,7 @@ def write_track_outputs(
     res: TrackResult, study: Study, out: Path, first_figure: int | None = None, files: FigureFiles = FigureFiles()
 ) -> list[Path]:
     """Figures (velocities, 3D path, commands, Euler angles), CSV and JSON of one flight."""
-    out.mkdir(parents=True, exist_ok=True)
+    make_folder(out)
     stem = f"{res.trajectory.name}_{res.controller}_{res.preset}"
     paths = []
     for i, (suffix, fig) in enumerate(track_figures(res, study, first_figure).items()):
@@ -139,7 +141,7 @@ def write_track_outputs(
     csv_path = out / f"{stem}.csv"
     write_track_csv(res, csv_path)
     json_path = out / f"{stem}.json"
-    json_path.write_text(json.dumps(res.summary(study), indent=2))
+    atomic_write_json(json_path, res.summary(study))
     return [*paths, csv_path, json_path]
 
 
@@ -179,7 +181,7 @@ def run_paper_tracks(
             res = run_track(study, traj)
             write_track_outputs(res, study, out, first, files)
             results.append(res)
-    (out / "closed_loop.txt").write_text(format_track_table(results) + "\n")
+    atomic_write_text(out / "closed_loop.txt", format_track_table(results) + "\n")
     return results
 
 

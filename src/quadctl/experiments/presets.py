@@ -166,16 +166,10 @@ def _merge(base: dict[str, Any], over: dict[str, Any], where: str) -> dict[str, 
 
 
 def read_config_file(path: str | Path) -> dict[str, Any]:
-    """Parse a user config TOML file (errors as ConfigError naming the file)."""
-    p = Path(path)
-    try:
-        return tomllib.loads(p.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise ConfigError(f"cannot read config file {p}: {exc.strerror}") from None
-    except UnicodeDecodeError:
-        raise ConfigError(f"{p}: not a UTF-8 text file") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{p}: not valid TOML: {exc}") from None
+    """Parse a user config TOML file (errors as ConfigError naming the file: quadctl.files)."""
+    from quadctl.files import read_toml
+
+    return read_toml(path, "config file")
 
 
 def _user_file(path: str | Path) -> dict[str, Any]:

@@ -22,6 +22,7 @@ import numpy as np
 from quadctl.experiments.attitude_study import ZOOM_S
 from quadctl.experiments.closed_loop_study import PAPER_FIGURES
 from quadctl.figure_style import SIGNAL_COLOUR
+from quadctl.files import atomic_write_text
 from quadctl.metrics import ATTITUDE_METRICS, FLIGHT_METRICS, MetricTable
 from quadctl.report import figures as F
 from quadctl.report.folders import READERS, PaperFolder, Run, SweepFolder, TrackFolder, folder_kind
@@ -567,7 +568,7 @@ def write_report(folder: str | Path) -> Path:
     kind = folder_kind(folder)
     page = PAGES[kind](READERS[kind](folder))
     path = folder / REPORT_NAME
-    path.write_text(render(page), encoding="utf-8")
+    atomic_write_text(path, render(page))
     return path
 
 
