@@ -546,6 +546,10 @@ def cmd_analyze(args: argparse.Namespace) -> int:
     """Closed-loop poles and per-axis margins of a linear design on the hover linearisation."""
     from quadctl.analysis import analyse_study, write_analysis_outputs
 
+    if args.out:
+        from quadctl.files import check_output_folder
+
+        check_output_folder(args.out)
     res = analyse_study(args.controller, args.preset, args.config)
     files = write_analysis_outputs(res, Path(args.out), _figure_files(args)) if args.out else []
     if args.json:

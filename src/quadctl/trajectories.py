@@ -32,6 +32,7 @@ from __future__ import annotations
 import csv
 import io
 import math
+import os
 from abc import ABC, abstractmethod
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -494,7 +495,7 @@ def _shown(text: str) -> str:
     anything; a message does not echo its content)."""
     if len(text) <= 16 and text.isprintable() and all(c.isalnum() or c in "._+-: " for c in text):
         return repr(text)
-    return f"a value of {len(text)} characters"
+    return f"(a value of {len(text)} characters)"
 
 
 #: Built-in trajectories by name: factories returning one with Table 1 defaults.
@@ -511,7 +512,7 @@ def resolve_trajectory(spec: str | Path | Trajectory) -> Trajectory:
     s = str(spec)
     if isinstance(spec, str) and s in TRAJECTORIES:
         return TRAJECTORIES[s]()
-    if isinstance(spec, Path) or s.lower().endswith(".csv") or Path(s).exists():
+    if isinstance(spec, Path) or s.lower().endswith(".csv") or "/" in s or os.sep in s or Path(s).exists():
         return from_csv(s)
     raise ConfigError(
         f"trajectory {s!r} is neither a known name ({', '.join(sorted(TRAJECTORIES))}) nor a CSV file"

@@ -233,9 +233,11 @@ def load_study(
     for cname, cvals in controllers.items():
         if cname not in names:
             raise ConfigError(f"unknown controller [controllers.{cname}]; allowed: {', '.join(names)}")
-        cls = controller_class(cname)
-        where = f"{config_file}: controllers.{cname}" if config_file is not None else f"controllers.{cname}"
-        make_controller(cname, prm, from_dict(cls.Config, cvals, where=where), vehicle.saturation)  # now, not mid-study
+        try:  # validated now, not mid-study
+            config = from_dict(controller_class(cname).Config, cvals, where=f"controllers.{cname}")
+            make_controller(cname, prm, config, vehicle.saturation)
+        except ConfigError as exc:
+            raise ConfigError(f"{config_file}: {exc}" if config_file is not None else str(exc)) from None
     if track.controller not in names:
         raise ConfigError(f"track.controller {track.controller!r} is unknown; allowed: {', '.join(names)}")
     return Study(preset=preset, config=cfg, controllers=controllers, vehicle=vehicle, track=track,

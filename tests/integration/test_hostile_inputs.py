@@ -1,0 +1,549 @@
+"""The catalogue of bad inputs: every one a clear error, nothing written, nothing outside the folder touched.
+
+Each case is a command line with the files it needs (broken on purpose: not
+UTF-8, nested too deeply, a folder where a file should be, a path under a
+file, absurd work, an edited result folder, a bad scheduler address, ...).
+Every case must end with its exit code (2 unless stated), exactly one line
+on stderr that names the problem (a needle of the case), no traceback, and
+the case's folder exactly as it was (names, sizes, modification times):
+nothing created, nothing overwritten.
+
+The default selection runs the catalogue in this process through
+``quadctl.cli.main`` (a few seconds); ``test_catalogue_as_processes``
+(``slow``) runs every case as its own ``python -m quadctl`` process, as a
+user does. The public low-level functions get the same treatment in
+``test_low_level_api_refuses_bad_arguments``: a ConfigError, never a crash.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from collections import Counter
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from quadctl.cli import main
+
+pytestmark = pytest.mark.integration
+
+# --------------------------------------------------------------------------- the files of the cases
+VEHICLE = b'[vehicle]\nname = "v"\nbase = "rinaldi2023"\nmass = 0.65\n'
+CONFIG = b"[study]\nduration = 1.0\n[track]\nduration = 2.0\n"
+TRAJECTORY = b"t,vx,vy,vz\n0,0,0,0\n30,1,0,0\n"
+CAMPAIGN = b"""[campaign]
+name = "c"
+controllers = ["lqr"]
+samples = 1
+duration = 1.0
+dt = 0.002
+transient_s = 0.5
+[[scenario]]
+name = "nominal"
+"""
+PLUGIN = b"""from dataclasses import dataclass
+from quadctl.controllers import AttitudeController, register
+
+@dataclass(frozen=True)
+class Gains:
+    pass
+
+@register("zero-ctl")
+class Zero(AttitudeController):
+    Config = Gains
+    def reset(self, dt):
+        pass
+    def command(self, t, x, ref):
+        return 0.0 * x[:3]
+"""
+UTF16 = "[vehicle]\nmass = 1.0\n".encode("utf-16")
+BINARY = bytes(range(256)) * 4
+DEEP_TOML = ("a = " + "[" * 3000 + "]" * 3000 + "\n").encode()
+DEEP_TABLES = ("".join(f"[{'.'.join(['t'] * k)}]\n" for k in range(1, 120))).encode()
+SECRET = b"root:x:0:0:root:/root:/bin/bash-the-content-of-an-arbitrary-file\n"
+
+
+def _campaign(**changes: str) -> bytes:
+    text = CAMPAIGN.decode()
+    for old, new in changes.items():
+        assert old in text
+        text = text.replace(old, new)
+    return text.encode()
+
+
+@dataclass(frozen=True)
+class Case:
+    """One bad input: ``args`` (``{d}`` is the case's folder), the files it needs, what stderr must name."""
+
+    group: str
+    id: str
+    args: tuple[str, ...]
+    needle: str
+    files: dict[str, bytes | None] = field(default_factory=dict)  # None: a folder
+    code: int = 2
+    sweep: bool = False  # needs a finished sweep's folder at {d}/out
+
+    def argv(self, folder: Path) -> list[str]:
+        """The command line in ``folder``."""
+        return [a.replace("{d}", str(folder)) for a in self.args]
+
+
+def _c(group: str, id_: str, args: str, needle: str, **kw: Any) -> Case:
+    return Case(group, id_, tuple(args.split()), needle, **kw)
+
+
+def _encoding_cases() -> list[Case]:
+    """Files that are not UTF-8 text (UTF-16, binary) wherever a file is read."""
+    where = [
+        ("vehicle", "vehicle --vehicle {d}/f.toml", "vehicle file"),
+        ("attitude-vehicle", "attitude --controller lqr --vehicle {d}/f.toml", "vehicle file"),
+        ("track-vehicle", "track --trajectory helix --vehicle {d}/f.toml", "vehicle file"),
+        ("attitude-config", "attitude --controller lqr --config {d}/f.toml", "config file"),
+        ("track-config", "track --trajectory helix --config {d}/f.toml", "config file"),
+        ("paper-config", "paper table3 --config {d}/f.toml --out {d}/new", "config file"),
+        ("analyze-config", "analyze --controller lqr --config {d}/f.toml", "config file"),
+        ("sweep-campaign", "sweep {d}/f.toml --out {d}/new", "campaign file"),
+        ("track-campaign", "track --campaign {d}/f.toml --scenario nominal", "campaign file"),
+        ("trajectory", "track --trajectory {d}/f.toml", "trajectory file"),
+        ("plugin", "attitude --controller lqr --plugin {d}/f.py", "plugin"),
+    ]
+    cases = []
+    for kind, data, needle in (("utf16", UTF16, "UTF-16"), ("binary", BINARY, "not a UTF-8 text file")):
+        for name, args, what in where:
+            file = "f.py" if name == "plugin" else "f.toml"
+            cases.append(_c("encoding", f"{kind}-{name}", args, f"{what} {{d}}/{file}: {needle}",
+                            files={file: data}))
+    return cases
+
+
+def _nesting_cases() -> list[Case]:
+    """Files nested thousands of levels deep (RecursionError in a parser)."""
+    cases = []
+    for kind, data in (("arrays", DEEP_TOML), ("tables", DEEP_TABLES)):
+        for name, args, what in [
+            ("vehicle", "vehicle --vehicle {d}/f.toml", "vehicle file"),
+            ("config", "attitude --controller lqr --config {d}/f.toml", "config file"),
+            ("campaign", "sweep {d}/f.toml --out {d}/new", "campaign file"),
+        ]:
+            cases.append(_c("nesting", f"{kind}-{name}", args, f"{what} {{d}}/f.toml: nested more than",
+                            files={"f.toml": data}))
+    return cases
+
+
+def _missing_cases() -> list[Case]:
+    """Files that are not there, or are folders."""
+    cases = []
+    for name, args, what in [
+        ("vehicle", "vehicle --vehicle {d}/f.toml", "vehicle file"),
+        ("config", "attitude --controller lqr --config {d}/f.toml", "config file"),
+        ("track-config", "track --trajectory helix --config {d}/f.toml", "config file"),
+        ("campaign", "sweep {d}/f.toml --out {d}/new", "campaign file"),
+        ("trajectory", "track --trajectory {d}/f.toml", "trajectory file"),
+        ("plugin", "track --trajectory helix --plugin {d}/f.toml.py", "plugin"),
+    ]:
+        f = "f.toml.py" if name == "plugin" else "f.toml"
+        cases.append(_c("missing", f"absent-{name}", args, f"{what} {{d}}/{f}: no such file"))
+        cases.append(_c("missing", f"folder-{name}", args, f"{what} {{d}}/{f}: is a folder", files={f: None}))
+    return cases
+
+
+OUTPUT_COMMANDS = [
+    ("attitude", "attitude --controller lqr --duration 0.5 --out {o}"),
+    ("track", "track --trajectory helix --duration 0.5 --out {o}"),
+    ("paper", "paper table3 --out {o}"),
+    ("sweep", "sweep {d}/c.toml --out {o}"),
+    ("sweep-show", "sweep-show {d}/out lqr/nominal/00000 --dest {o}"),
+    ("analyze", "analyze --controller lqr --out {o}"),
+]
+
+
+def _output_cases() -> list[Case]:
+    """Output locations that cannot be used: a file, a path under a file, a name too long, an empty path."""
+    cases = []
+    long_name = "n" * 300
+    for name, args in OUTPUT_COMMANDS:
+        files: dict[str, bytes | None] = {"c.toml": CAMPAIGN, "afile": b"keep me\n"}
+        sweep = name == "sweep-show"
+        for kind, out, needle in [
+            ("a-file", "{d}/afile", "afile is a file, not a folder"),
+            ("under-a-file", "{d}/afile/sub", "afile is a file, not a folder"),
+            ("name-too-long", "{d}/" + long_name, "the file system allows"),
+            ("deep-under-a-file", "{d}/afile/a/b/c", "afile is a file, not a folder"),
+        ]:
+            cases.append(_c("output", f"{name}-{kind}", args.replace("{o}", out), needle, files=files, sweep=sweep))
+    return cases
+
+
+def _work_cases() -> list[Case]:
+    """Absurd work, refused before anything starts, with the numbers."""
+    return [
+        _c("work", "attitude-duration", "attitude --controller lqr --duration 1e9", "at most 5e+07 per run"),
+        _c("work", "attitude-dt", "attitude --controller lqr --dt 1e-12", "at most 5e+07 per run"),
+        _c("work", "track-duration", "track --trajectory helix --duration 1e9", "at most 5e+07 per run"),
+        _c("work", "track-dt", "track --trajectory helix --dt 1e-12", "at most 5e+07 per run"),
+        _c("work", "track-memory", "track --trajectory helix --duration 2e4", "more than the 4 GiB limit"),
+        _c("work", "track-memory-figures", "track --trajectory helix --duration 4e3 --out {d}/new",
+           "its figures in memory"),
+        _c("work", "attitude-memory", "attitude --controller lqr --duration 2e4", "more than the 4 GiB limit"),
+        _c("work", "campaign-steps-per-run", "sweep {d}/c.toml --out {d}/new", "at most 5e+07 per run",
+           files={"c.toml": _campaign(**{"duration = 1.0": "duration = 1e6"})}),
+        _c("work", "campaign-runs", "sweep {d}/c.toml --out {d}/new", "keeps their specs in memory",
+           files={"c.toml": _campaign(**{"samples = 1": "samples = 10000000"})}),
+        _c("work", "campaign-steps", "sweep {d}/c.toml --out {d}/new", "simulation steps, more than",
+           files={"c.toml": _campaign(**{"samples = 1": "samples = 1000000", "duration = 1.0": "duration = 2000.0",
+                                         "dt = 0.002": "dt = 0.001"})}),
+        _c("work", "campaign-trajectory-short", "sweep {d}/c.toml --out {d}/new", "ends at 1 s",
+           files={"c.toml": _campaign(**{'name = "c"': 'name = "c"\ntrajectory = "t.csv"',
+                                         "duration = 1.0": "duration = 5.0"}),
+                  "t.csv": b"t,vx,vy,vz\n0,0,0,0\n1,1,0,0\n"}),
+        _c("work", "track-trajectory-short", "track --trajectory {d}/t.csv", "ends at 1 s",
+           files={"t.csv": b"t,vx,vy,vz\n0,0,0,0\n1,1,0,0\n"}),
+    ]
+
+
+def _before_writing_cases() -> list[Case]:
+    """Config errors found before the output folder is created (it must not appear)."""
+    return [
+        _c("before-writing", "paper-missing-config", "paper table3 --config {d}/missing.toml --out {d}/new",
+           "missing.toml: no such file"),
+        _c("before-writing", "paper-bad-config", "paper --config {d}/f.toml --out {d}/new", "controllers.lqr.q",
+           files={"f.toml": b"[controllers.lqr]\nq = [1, 2]\n"}),
+        _c("before-writing", "track-bad-out-before-flight", "track --trajectory helix --out {d}/afile/x",
+           "afile is a file", files={"afile": b"x"}),
+        _c("before-writing", "sweep-bad-scenario", "sweep {d}/c.toml --out {d}/new", "scenario 'nominal'.delay",
+           files={"c.toml": _campaign(**{'name = "nominal"': 'name = "nominal"\ndelay = 0.0011'})}),
+    ]
+
+
+def _no_echo_cases() -> list[Case]:
+    """An arbitrary file given as a vehicle, trajectory or campaign: the message does not quote its content."""
+    with_vehicle = _campaign(**{'name = "c"': 'name = "c"\nvehicle = "secret"'})
+    with_trajectory = _campaign(**{'name = "c"': 'name = "c"\ntrajectory = "secret"'})
+    return [
+        _c("no-echo", name, args, what, files={"secret": SECRET, "c.toml": with_vehicle, "t.toml": with_trajectory})
+        for name, args, what in [
+            ("vehicle", "vehicle --vehicle {d}/secret", "vehicle file {d}/secret: not valid TOML"),
+            ("trajectory", "track --trajectory {d}/secret", "unknown column (a value of"),
+            ("config", "attitude --controller lqr --config {d}/secret", "config file {d}/secret: not valid TOML"),
+            ("campaign", "sweep {d}/secret --out {d}/new", "campaign file {d}/secret: not valid TOML"),
+            ("campaign-vehicle", "sweep {d}/c.toml --out {d}/new", "vehicle file"),
+            ("campaign-trajectory", "sweep {d}/t.toml --out {d}/new", "unknown column (a value of"),
+        ]
+    ]
+
+
+def _value_cases() -> list[Case]:
+    """Bad values in config, vehicle and campaign files and on the command line."""
+    cfg = [
+        ("nan-gain", b"[controllers.pid]\nkp = [nan, 1.0, 1.0]\n", "controllers.pid.kp[0]"),
+        ("inf-duration", b"[study]\nduration = inf\n", "study.duration"),
+        ("negative-dt", b"[study]\ndt = -0.001\n", "study.dt"),
+        ("dt-over-duration", b"[study]\nduration = 0.01\ndt = 0.1\n", "must not exceed"),
+        ("string-gain", b'[controllers.lqr]\nr = "small"\n', "controllers.lqr.r"),
+        ("short-tuple", b"[controllers.pid]\nkp = [1.0]\n", "controllers.pid.kp"),
+        ("unknown-key", b"[controllers.smc]\nspeed = 1\n", "unknown key controllers.smc.speed"),
+        ("unknown-controller", b"[controllers.nope]\nkp = 1\n", "unknown controller [controllers.nope]"),
+        ("unknown-table", b"[studdy]\nduration = 1\n", "unknown table [studdy]"),
+        ("bad-choice", b'[study]\ngyro = "sideways"\n', "study.gyro"),
+        ("bool-number", b"[study]\nduration = true\n", "study.duration"),
+        ("bad-envelope", b"[envelope]\nmax_tilt_deg = -5\n", "envelope.max_tilt_deg"),
+        ("bad-outer-loop", b"[outer_loop]\nkp = [1, 2]\n", "outer_loop.kp"),
+        ("plugins-not-list", b'plugins = "x.py"\n', "plugins: expected a list"),
+        ("track-controller", b'[track]\ncontroller = "nope"\n', "track.controller 'nope' is unknown"),
+        ("vehicle-missing", b'[study]\nvehicle = "nowhere.toml"\n', "nowhere.toml"),
+    ]
+    veh = [
+        ("negative-mass", b'[vehicle]\nbase = "rinaldi2023"\nmass = -1\n', "vehicle.mass"),
+        ("nan-inertia", b'[vehicle]\nbase = "rinaldi2023"\nIx = nan\n', "vehicle.Ix"),
+        ("unknown-base", b'[vehicle]\nbase = "nope"\n', "nope"),
+        ("unknown-field", b'[vehicle]\nbase = "rinaldi2023"\nwings = 2\n', "wings"),
+    ]
+    camp = [
+        ("unknown-controller", {'controllers = ["lqr"]': 'controllers = ["foo"]'}, "unknown controller 'foo'"),
+        ("zero-samples", {"samples = 1": "samples = 0"}, "campaign.samples"),
+        ("bad-name", {'name = "c"': 'name = "a b"'}, "campaign.name"),
+        ("negative-seed", {"samples = 1": "samples = 1\nseed = -4"}, "campaign.seed"),
+        ("bad-metric", {"samples = 1": 'samples = 1\nmetrics = ["speed"]'}, "campaign.metrics[0]"),
+        ("bad-plugin", {"samples = 1": 'samples = 1\nplugins = ["nope.py"]'}, "campaign.plugins[0]"),
+        ("no-scenario", {'[[scenario]]\nname = "nominal"\n': ""}, "[[scenario]]: missing"),
+        ("bad-wind", {'name = "nominal"': 'name = "nominal"\nwind = { type = "storm" }'}, "wind"),
+        ("bad-event", {'name = "nominal"': 'name = "nominal"\nevent = [0.5, 0.2]'}, "event"),
+        ("event-after-end", {'name = "nominal"': 'name = "nominal"\nevent = [0.5, 3.0]'}, "after campaign.duration"),
+        ("bad-uncertainty", {'name = "nominal"': 'name = "nominal"\n[scenario.uncertainty]\n'
+                             'mass = { dist = "normal", sigma = -0.1, relative = true }'}, "sigma"),
+        ("payload-late", {'name = "nominal"': 'name = "nominal"\npayload = { time = 9.0, mass = 0.1 }'},
+         "payload.time"),
+    ]
+    cases = [_c("values", f"config-{n}", "attitude --controller lqr --config {d}/f.toml", needle,
+                files={"f.toml": data}) for n, data, needle in cfg]
+    cases += [_c("values", f"vehicle-{n}", "vehicle --vehicle {d}/v.toml", needle, files={"v.toml": data})
+              for n, data, needle in veh]
+    cases += [_c("values", f"campaign-{n}", "sweep {d}/c.toml --out {d}/new", needle,
+                 files={"c.toml": _campaign(**changes)}) for n, changes, needle in camp]
+    return cases
+
+
+def _argument_cases() -> list[Case]:
+    """Bad command lines."""
+    rows = [
+        ("unknown-command", "atitude", "invalid choice: 'atitude'"),
+        ("no-controller", "attitude", "the following arguments are required: --controller"),
+        ("unknown-controller", "attitude --controller foo", "unknown controller 'foo'"),
+        ("unknown-preset", "attitude --controller lqr --preset best", "argument --preset: invalid choice"),
+        ("nan-dt", "attitude --controller lqr --dt nan", "expected a finite number of seconds"),
+        ("inf-duration", "track --trajectory helix --duration inf", "expected a finite number of seconds"),
+        ("zero-dt", "track --trajectory helix --dt 0", "expected a finite number of seconds > 0"),
+        ("word-duration", "track --trajectory helix --duration long", "expected a number of seconds"),
+        ("unknown-trajectory", "track --trajectory spiral", "'spiral'"),
+        ("no-trajectory", "track", "--trajectory: required"),
+        ("scenario-without-campaign", "track --trajectory helix --scenario x", "give --campaign FILE too"),
+        ("negative-sample", "track --campaign {d}/c.toml --scenario nominal --sample -1",
+         "expected a sample index >= 0"),
+        ("unknown-scenario", "track --campaign {d}/c.toml --scenario windy", "scenario 'windy' is not in the campaign"),
+        ("sample-too-large", "track --campaign {d}/c.toml --scenario nominal --sample 3", "allowed 0 to 0"),
+        ("campaign-and-preset", "track --campaign {d}/c.toml --scenario nominal --preset printed",
+         "--preset: with --campaign"),
+        ("zero-workers", "sweep {d}/c.toml --workers 0", "expected a whole number >= 1"),
+        ("negative-chunk", "sweep {d}/c.toml --chunk-size -1", "expected a whole number >= 1"),
+        ("workers-and-scheduler", "sweep {d}/c.toml --workers 2 --scheduler tcp://127.0.0.1:9",
+         "--workers is for local runs"),
+        ("zero-dpi", "attitude --controller lqr --dpi 0", "expected a whole number >= 1"),
+        ("huge-dpi", "attitude --controller lqr --dpi 100000 --out {d}/new", "--dpi 100000"),
+        ("bad-format", "attitude --controller lqr --format gif", "argument --format: invalid choice"),
+        ("report-without-out", "track --trajectory helix --report", "--report needs --out"),
+        ("analyze-nonlinear", "analyze --controller mpc", "mpc"),
+        ("sweep-show-bad-id", "sweep-show {d}/out nonsense", "expected CONTROLLER/SCENARIO/SAMPLE"),
+        ("sweep-show-unknown-run", "sweep-show {d}/out lqr/windy/00000", "scenario 'windy' is not in the campaign"),
+        ("sweep-summary-not-a-sweep", "sweep-summary {d}", "no campaign manifest"),
+        ("report-not-a-study", "report {d}", "{d}"),
+        ("unknown-plugin-module", "attitude --controller lqr --plugin no_such_module_q", "no module of that name"),
+        ("plugin-not-py", "attitude --controller lqr --plugin {d}/c.toml", "expected a Python file ending in .py"),
+    ]
+    return [_c("arguments", n, args, needle, files={"c.toml": CAMPAIGN}, sweep="{d}/out" in args)
+            for n, args, needle in rows]
+
+
+def _plugin_cases() -> list[Case]:
+    """Plugins that break."""
+    return [
+        _c("plugins", "raises", "attitude --controller zero-ctl --plugin {d}/p.py", "raised ZeroDivisionError",
+           files={"p.py": b"x = 1 / 0\n"}),
+        _c("plugins", "syntax", "attitude --controller zero-ctl --plugin {d}/p.py", "raised SyntaxError",
+           files={"p.py": b"def broken(:\n"}),
+        _c("plugins", "registers-nothing", "attitude --controller zero-ctl --plugin {d}/p.py",
+           "unknown controller 'zero-ctl'", files={"p.py": b"X = 1\n"}),
+        _c("plugins", "name-taken", "attitude --controller lqr --plugin {d}/p.py", "already registered",
+           files={"p.py": PLUGIN.replace(b'"zero-ctl"', b'"lqr"')}),
+        _c("plugins", "bad-gain-type", "attitude --controller zero-ctl --plugin {d}/p.py --config {d}/f.toml",
+           "unknown key controllers.zero-ctl.kp", files={"p.py": PLUGIN, "f.toml": b"[controllers.zero-ctl]\nkp = 1\n"}),
+        _c("plugins", "config-plugin-missing", "attitude --controller lqr --config {d}/f.toml", "plugins[0]",
+           files={"f.toml": b'plugins = ["gone.py"]\n'}),
+    ]
+
+
+def _trajectory_cases() -> list[Case]:
+    """Trajectory CSV files that are not usable."""
+    rows = [
+        ("empty", b"", "empty file"),
+        ("header-only", b"t,vx,vy,vz\n", "0 data row(s)"),
+        ("one-row", b"t,vx,vy,vz\n0,0,0,0\n", "1 data row(s)"),
+        ("no-time", b"vx,vy,vz\n0,0,0\n1,1,1\n", "missing column 't'"),
+        ("mixed-forms", b"t,vx,vy,x\n0,0,0,0\n1,1,1,1\n", "mix the two forms"),
+        ("not-a-number", b"t,vx,vy,vz\n0,0,0,0\n1,one,0,0\n", "'one' is not a number"),
+        ("not-finite", b"t,vx,vy,vz\n0,0,0,0\n1,inf,0,0\n", "is not finite"),
+        ("not-increasing", b"t,vx,vy,vz\n0,0,0,0\n2,0,0,0\n1,0,0,0\n", "strictly increasing"),
+        ("not-from-zero", b"t,vx,vy,vz\n1,0,0,0\n2,0,0,0\n", "it must be 0 s"),
+        ("ragged", b"t,vx,vy,vz\n0,0,0,0\n1,0,0\n", "3 field(s), expected 4"),
+        ("duplicate-column", b"t,vx,vy,vz,vx\n0,0,0,0,0\n1,0,0,0,0\n", "appears more than once"),
+    ]
+    return [_c("trajectory", n, "track --trajectory {d}/t.csv --duration 0.5", needle, files={"t.csv": data})
+            for n, data, needle in rows]
+
+
+def _store_cases() -> list[Case]:
+    """Result folders edited by hand or by another program (the folder {d}/out holds a finished sweep)."""
+    edits = [
+        ("manifest-list", "sweep-summary {d}/out", "manifest.json", {"out/manifest.json": b"[1, 2, 3]\n"}),
+        ("manifest-not-json", "sweep-summary {d}/out", "manifest.json", {"out/manifest.json": b"{not json\n"}),
+        ("manifest-binary", "sweep-summary {d}/out", "manifest.json", {"out/manifest.json": BINARY}),
+        ("manifest-deep", "sweep-summary {d}/out", "manifest.json",
+         {"out/manifest.json": b"[" * 100000 + b"]" * 100000}),
+        ("manifest-no-keys", "sweep-summary {d}/out", "manifest.json", {"out/manifest.json": b"{}\n"}),
+        ("part-garbage", "sweep-summary {d}/out", "part-zz.parquet", {"out/runs/part-zz.parquet": b"PAR1 junk"}),
+        ("part-is-a-folder", "sweep-summary {d}/out", "part-zz.parquet", {"out/runs/part-zz.parquet": None}),
+        ("resume-part-garbage", "sweep {d}/c.toml --out {d}/out", "part-zz.parquet",
+         {"out/runs/part-zz.parquet": b"PAR1 junk"}),
+        ("show-manifest-list", "sweep-show {d}/out lqr/nominal/00000", "manifest.json",
+         {"out/manifest.json": b"[]\n"}),
+        ("resume-other-campaign", "sweep {d}/c2.toml --out {d}/out", "holds the results of another campaign",
+         {"c2.toml": _campaign(**{"samples = 1": "samples = 2"})}),
+    ]
+    return [_c("store", n, args, needle, files={"c.toml": CAMPAIGN, **files}, sweep=True)
+            for n, args, needle, files in edits]
+
+
+def _scheduler_cases() -> list[Case]:
+    """Scheduler addresses that are not addresses (refused at once, not after a time-out)."""
+    rows = [("empty", "''"), ("word", "not-an-address"), ("http", "http://127.0.0.1:8786"),
+            ("no-port", "tcp://127.0.0.1"), ("bad-port", "tcp://127.0.0.1:99999")]
+    return [Case("scheduler", n, ("sweep", "{d}/c.toml", "--out", "{d}/new", "--scheduler",
+                                  "" if a == "''" else a), "--scheduler", files={"c.toml": CAMPAIGN})
+            for n, a in rows]
+
+
+CASES: list[Case] = [
+    *_encoding_cases(), *_nesting_cases(), *_missing_cases(), *_output_cases(), *_work_cases(),
+    *_before_writing_cases(), *_no_echo_cases(), *_value_cases(), *_argument_cases(), *_plugin_cases(),
+    *_trajectory_cases(), *_store_cases(), *_scheduler_cases(),
+]
+
+
+# --------------------------------------------------------------------------- running them
+@pytest.fixture(scope="module")
+def finished_sweep(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A finished sweep's folder of the campaign CAMPAIGN (one run), made in this process."""
+    from quadctl.campaign.config import load_campaign
+    from quadctl.campaign.sampling import build_run_specs
+    from quadctl.campaign.storage import ResultStore, make_manifest
+    from quadctl.sim.batch import simulate_batch
+
+    folder = tmp_path_factory.mktemp("sweep")
+    (folder / "c.toml").write_bytes(CAMPAIGN)
+    campaign = load_campaign(folder / "c.toml")
+    specs = build_run_specs(campaign)
+    with ResultStore(folder / "out", make_manifest(campaign)) as store:
+        store.write_part(simulate_batch(specs), specs)
+    return folder / "out"
+
+
+def _prepare(case: Case, folder: Path, sweep: Path) -> None:
+    if case.sweep:
+        import shutil
+
+        shutil.copytree(sweep, folder / "out")
+    for name, data in case.files.items():
+        path = folder / name
+        if data is None:
+            if path.is_file():
+                path.unlink()
+            path.mkdir(parents=True, exist_ok=True)
+        else:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_bytes(data)
+
+
+def _snapshot(folder: Path) -> dict[str, tuple[int, int]]:
+    """Every path under ``folder`` with its size and modification time."""
+    return {str(p.relative_to(folder)): (p.lstat().st_size, p.lstat().st_mtime_ns) for p in folder.rglob("*")}
+
+
+def _check(case: Case, folder: Path, code: int, err: str, before: dict[str, tuple[int, int]]) -> None:
+    needle = case.needle.replace("{d}", str(folder))
+    lines = err.strip().splitlines()
+    assert code == case.code, (case.id, code, err)
+    assert len(lines) == 1, (case.id, err)
+    assert lines[0].startswith("quadctl: error: ") and needle in lines[0], (case.id, needle, err)
+    assert "Traceback" not in err and "internal error" not in err, (case.id, err)
+    assert SECRET.decode().strip()[:20] not in err, (case.id, "the message quotes the file", err)
+    assert _snapshot(folder) == before, (case.id, "the folder changed")
+
+
+@pytest.mark.parametrize("case", CASES, ids=[f"{c.group}-{c.id}" for c in CASES])
+def test_catalogue_in_process(case: Case, tmp_path: Path, finished_sweep: Path,
+                              capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch) -> None:
+    _prepare(case, tmp_path, finished_sweep)
+    monkeypatch.chdir(tmp_path)
+    before = _snapshot(tmp_path)
+    capsys.readouterr()
+    try:
+        code = main(case.argv(tmp_path))
+    except SystemExit as exc:  # only --help and --version exit this way
+        code = int(exc.code or 0)
+    _check(case, tmp_path, code, capsys.readouterr().err, before)
+
+
+def test_the_catalogue_covers_every_group() -> None:
+    groups = Counter(c.group for c in CASES)
+    print("cases per group:", dict(groups), "total", len(CASES))
+    assert len(CASES) >= 150 and len({(c.group, c.id) for c in CASES}) == len(CASES)
+    assert min(groups.values()) >= 4
+
+
+@pytest.mark.slow
+def test_catalogue_as_processes(tmp_path: Path, finished_sweep: Path) -> None:
+    """Every case as its own ``python -m quadctl`` process (four at a time)."""
+
+    def one(i: int) -> tuple[Case, Path, subprocess.CompletedProcess[str], dict[str, tuple[int, int]]]:
+        case = CASES[i]
+        folder = tmp_path / f"case{i:03d}"
+        folder.mkdir()
+        _prepare(case, folder, finished_sweep)
+        before = _snapshot(folder)
+        res = subprocess.run([sys.executable, "-m", "quadctl", *case.argv(folder)], cwd=folder, capture_output=True,
+                             text=True, timeout=300, check=False, env={**os.environ, "QUADCTL_THREADS": "1"})
+        return case, folder, res, before
+
+    with ThreadPoolExecutor(max_workers=4) as pool:
+        for case, folder, res, before in pool.map(one, range(len(CASES))):
+            _check(case, folder, res.returncode, res.stderr, before)
+
+
+# --------------------------------------------------------------------------- the low-level API
+def _api_cases() -> list[tuple[str, Callable[[], Any], str]]:
+    from quadctl import builtin_vehicle
+    from quadctl.integrate import rk4_final, rk4_open_loop, rk4_step, rk4_step_batch
+    from quadctl.model import attitude_derivatives, derivatives, derivatives_batch, derivatives_into
+
+    prm = builtin_vehicle().model_params()
+    x, u = np.zeros(12), np.array([5.886, 0.0, 0.0, 0.0])
+    return [
+        ("negative-steps", lambda: rk4_open_loop(derivatives_into, x, u, prm, 1e-3, -1), "n_steps"),
+        ("float-steps", lambda: rk4_open_loop(derivatives_into, x, u, prm, 1e-3, 2.5), "n_steps"),
+        ("huge-steps", lambda: rk4_open_loop(derivatives_into, x, u, prm, 1e-3, 10**10), "too many"),
+        ("zero-dt", lambda: rk4_final(derivatives_into, x, u, prm, 0.0, 10), "dt"),
+        ("nan-dt", lambda: rk4_final(derivatives_into, x, u, prm, float("nan"), 10), "dt"),
+        ("negative-dt", lambda: rk4_step(derivatives_into, x, u, prm, -1e-3), "dt"),
+        ("short-state", lambda: rk4_step(derivatives_into, np.zeros(6), u, prm, 1e-3), "12 finite numbers"),
+        ("nan-state", lambda: rk4_step(derivatives_into, np.full(12, np.nan), u, prm, 1e-3), "12 finite numbers"),
+        ("short-input", lambda: rk4_step(derivatives_into, x, u[:2], prm, 1e-3), "4 finite numbers"),
+        ("not-a-model", lambda: rk4_step(np.sin, x, u, prm, 1e-3), "f must be"),
+        ("not-params", lambda: rk4_step(derivatives_into, x, u, (1.0, 2.0), 1e-3), "ModelParams"),
+        ("batch-shape", lambda: rk4_step_batch(derivatives_into, np.zeros((3, 6)), np.zeros((3, 4)), prm, 1e-3),
+         "shape (N, 12)"),
+        ("short-out", lambda: derivatives_into(x, u, prm, np.empty(3)), "out must be"),
+        ("int-out", lambda: derivatives_into(x, u, prm, np.empty(12, dtype=int)), "out must be"),
+        ("wrong-state", lambda: derivatives(np.zeros(5), u, prm), "shape (12,)"),
+        ("wrong-attitude", lambda: attitude_derivatives(np.zeros(12), np.zeros(3), prm), "shape (6,)"),
+        ("batch-mismatch", lambda: derivatives_batch(np.zeros((4, 12)), np.zeros((3, 4)), prm), "shape (4, 4)"),
+    ]
+
+
+API_CASES = _api_cases()
+
+
+@pytest.mark.parametrize("index", range(len(API_CASES)), ids=[c[0] for c in API_CASES])
+def test_low_level_api_refuses_bad_arguments(index: int) -> None:
+    from quadctl.errors import ConfigError
+
+    _, call, needle = API_CASES[index]
+    with pytest.raises(ConfigError, match=needle.replace("(", r"\(").replace(")", r"\)")):
+        call()
+
+
+def test_low_level_api_never_crashes_the_interpreter() -> None:
+    """Every bad call in a fresh process: it ends with a Python exception (exit 1), not a signal."""
+    script = (
+        "import sys\nsys.path.insert(0, {tests!r})\nfrom test_hostile_inputs import API_CASES\n"
+        "from quadctl.errors import ConfigError\nfailed = 0\n"
+        "for name, call, _ in API_CASES:\n    try:\n        call()\n    except ConfigError:\n        continue\n"
+        "    print('accepted', name)\n    failed += 1\nsys.exit(3 if failed else 0)\n"
+    ).format(tests=str(Path(__file__).parent))
+    res = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300, check=False)
+    assert res.returncode == 0, (res.returncode, res.stdout, res.stderr[-2000:])
