@@ -122,26 +122,14 @@ def realised_inputs(w, thrust_coeff, drag_coeff, failed, factor, out):  # noqa: 
     b_i = b and d_i = d except rotor ``failed`` (0-based; -1: none), whose
     coefficients are multiplied by ``factor``.
     """
-    f1 = thrust_coeff * w[0] * w[0]
-    f2 = thrust_coeff * w[1] * w[1]
-    f3 = thrust_coeff * w[2] * w[2]
-    f4 = thrust_coeff * w[3] * w[3]
-    q1 = drag_coeff * w[0] * w[0]
-    q2 = drag_coeff * w[1] * w[1]
-    q3 = drag_coeff * w[2] * w[2]
-    q4 = drag_coeff * w[3] * w[3]
-    if failed == 0:
-        f1 *= factor
-        q1 *= factor
-    elif failed == 1:
-        f2 *= factor
-        q2 *= factor
-    elif failed == 2:
-        f3 *= factor
-        q3 *= factor
-    elif failed == 3:
-        f4 *= factor
-        q4 *= factor
+    k1 = factor if failed == 0 else 1.0
+    k2 = factor if failed == 1 else 1.0
+    k3 = factor if failed == 2 else 1.0
+    k4 = factor if failed == 3 else 1.0
+    f1, q1 = thrust_coeff * w[0] * w[0] * k1, drag_coeff * w[0] * w[0] * k1
+    f2, q2 = thrust_coeff * w[1] * w[1] * k2, drag_coeff * w[1] * w[1] * k2
+    f3, q3 = thrust_coeff * w[2] * w[2] * k3, drag_coeff * w[2] * w[2] * k3
+    f4, q4 = thrust_coeff * w[3] * w[3] * k4, drag_coeff * w[3] * w[3] * k4
     out[0] = f1 + f2 + f3 + f4
     out[1] = f2 - f4
     out[2] = f1 - f3

@@ -83,17 +83,27 @@ def _depth(value: Any, limit: int) -> int:
     return deepest
 
 
-def parse_toml(text: str, path: str | Path, what: str) -> dict[str, Any]:
-    """Parse TOML text; ConfigError naming the file if it is not valid TOML or nested too deeply."""
+def _parse(loads: Callable[[str], Any], text: str, path: str | Path, what: str) -> Any:
+    """``loads(text)``, with a nesting limit; ConfigError naming the file for what the parser refuses."""
     try:
-        raw = tomllib.loads(text)
+        data = loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{what} {path}: not valid TOML: {exc}") from None
+    except json.JSONDecodeError as exc:
+        raise ConfigError(f"{what} {path}: not valid JSON ({exc.msg} at line {exc.lineno})") from None
     except RecursionError:
-        raise ConfigError(f"{what} {path}: nested more than {MAX_NESTING} levels deep") from None
-    if _depth(raw, MAX_NESTING) > MAX_NESTING:
+        data = _TOO_DEEP
+    if data is _TOO_DEEP or _depth(data, MAX_NESTING) > MAX_NESTING:
         raise ConfigError(f"{what} {path}: nested more than {MAX_NESTING} levels deep")
-    return raw
+    return data
+
+
+_TOO_DEEP = object()
+
+
+def parse_toml(text: str, path: str | Path, what: str) -> dict[str, Any]:
+    """Parse TOML text; ConfigError naming the file if it is not valid TOML or nested too deeply."""
+    return _parse(tomllib.loads, text, path, what)
 
 
 def read_toml(path: str | Path, what: str) -> dict[str, Any]:
@@ -103,16 +113,7 @@ def read_toml(path: str | Path, what: str) -> dict[str, Any]:
 
 def read_json(path: str | Path, what: str) -> Any:
     """Read and parse a JSON file; ConfigError naming the file if it is not valid JSON or nested too deeply."""
-    text = read_text(path, what)
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise ConfigError(f"{what} {path}: not valid JSON ({exc.msg} at line {exc.lineno})") from None
-    except RecursionError:
-        raise ConfigError(f"{what} {path}: nested more than {MAX_NESTING} levels deep") from None
-    if _depth(data, MAX_NESTING) > MAX_NESTING:
-        raise ConfigError(f"{what} {path}: nested more than {MAX_NESTING} levels deep")
-    return data
+    return _parse(json.loads, read_text(path, what), path, what)
 
 
 def _name_max(folder: Path) -> int:
