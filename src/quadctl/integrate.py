@@ -121,17 +121,26 @@ def _vector(v: Any, size: int, what: str) -> np.ndarray:
     return np.ascontiguousarray(a)
 
 
-def _checked(f: Any, x: Any, u: Any, prm: Any, dt: Any, batch: bool = False) -> tuple[np.ndarray, np.ndarray]:
-    """The state and input as contiguous float arrays, after checking every argument against ``f``."""
-    from quadctl.params import ModelParams
+def _common(f: Any, prm: Any, dt: Any) -> tuple[int, int]:
+    """(state size, input size) of ``f``, after checking ``f``, the parameters and the step."""
+    from quadctl.model import finite_params
 
     _, nx, nu = _model(f)
-    if not isinstance(prm, ModelParams) or not all(np.isfinite(v) for v in prm):
-        raise ConfigError(f"prm must be ModelParams of finite numbers (Vehicle.model_params()), got {prm!r}")
+    finite_params(prm)
     if isinstance(dt, bool) or not isinstance(dt, (int, float)) or not np.isfinite(dt) or dt <= 0:
         raise ConfigError(f"dt must be a finite number of seconds > 0, got {dt!r}")
-    if not batch:
-        return _vector(x, nx, "the state x"), _vector(u, nu, "the input u")
+    return nx, nu
+
+
+def _checked(f: Any, x: Any, u: Any, prm: Any, dt: Any) -> tuple[np.ndarray, np.ndarray]:
+    """The state and input as contiguous float arrays, after checking every argument against ``f``."""
+    nx, nu = _common(f, prm, dt)
+    return _vector(x, nx, "the state x"), _vector(u, nu, "the input u")
+
+
+def _checked_batch(f: Any, x: Any, u: Any, prm: Any, dt: Any) -> tuple[np.ndarray, np.ndarray]:
+    """A batch's states (N, n), advanced in place, and inputs (N, m), checked against ``f``."""
+    nx, nu = _common(f, prm, dt)
     if not isinstance(x, np.ndarray) or x.dtype != float or x.ndim != 2 or x.shape[1] != nx \
             or not x.flags.c_contiguous:
         raise ConfigError(f"x must be a C-contiguous float array of shape (N, {nx}), advanced in place")
@@ -177,7 +186,7 @@ def rk4_final(f: Any, x0: Any, u: Any, prm: Any, dt: float, n_steps: int) -> np.
 def rk4_step_batch(f: Any, x: np.ndarray, u: Any, prm: Any, dt: float, work: np.ndarray | None = None) -> None:
     """Advance each of N runs in place by one RK4 step: ``x`` (N, n) float array, ``u`` (N, m);
     ``work`` optional scratch of shape (5, n)."""
-    x, u = _checked(f, x, u, prm, dt, batch=True)
+    x, u = _checked_batch(f, x, u, prm, dt)
     if work is None:
         work = np.empty((5, x.shape[1]))
     elif not isinstance(work, np.ndarray) or work.dtype != float or work.shape != (5, x.shape[1]):

@@ -224,7 +224,8 @@ attitude_derivatives_into_kernel = kernel(_attitude_derivatives_into)
 derivatives_batch_kernel = kernel(_derivatives_batch)
 
 
-def _finite_params(prm: object) -> ModelParams:
+def finite_params(prm: object) -> ModelParams:
+    """``prm`` if it is a :class:`ModelParams` of finite numbers; ConfigError otherwise."""
     if not isinstance(prm, ModelParams) or not all(np.isfinite(v) for v in prm):
         raise ConfigError(f"prm must be ModelParams of finite numbers (Vehicle.model_params()), got {prm!r}")
     return prm
@@ -242,7 +243,7 @@ def _array(a: object, what: str, rows: int, columns: int | None, finite: bool = 
 
 
 def _checked(x: object, u: object, prm: object, nx: int, nu: int, what: str) -> tuple[np.ndarray, np.ndarray]:
-    _finite_params(prm)
+    finite_params(prm)
     xa = _array(x, f"the {what} state", nx, None)
     ua = _array(u, f"the {what} input", nu, None if xa.ndim == 1 else xa.shape[1])
     if ua.ndim != xa.ndim:
@@ -296,7 +297,7 @@ def attitude_derivatives(xa: np.ndarray, ua: np.ndarray, prm: ModelParams) -> np
 
 def derivatives_batch(x: np.ndarray, u: np.ndarray, prm: ModelParams) -> np.ndarray:
     """dx/dt for a batch of runs: x (N, 12), u (N, 4) -> (N, 12), one compiled loop. Checked."""
-    _finite_params(prm)
+    finite_params(prm)
     xa = _array(x, "the batch of states", x.shape[0] if np.ndim(x) == 2 else -1, 12)
     ua = _array(u, "the batch of inputs", xa.shape[0], 4)
     return derivatives_batch_kernel(np.ascontiguousarray(xa), np.ascontiguousarray(ua), prm)
@@ -359,6 +360,7 @@ __all__ = [
     "derivatives_into",
     "derivatives_into_kernel",
     "derivatives_numpy",
+    "finite_params",
     "attitude_derivatives_into",
     "attitude_derivatives_into_kernel",
     "derivatives_batch_kernel",
