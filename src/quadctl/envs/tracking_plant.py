@@ -26,11 +26,39 @@ from __future__ import annotations
 
 from typing import Any
 
+from numba.extending import register_jitable
+
 from quadctl._compile import higher_order_kernel, specialise
 from quadctl.actuators import motors_step
 from quadctl.metrics.flight import add_sample, add_step
 from quadctl.outcome import CONTROLLER, OK
 from quadctl.sim.stages import advance, command_is_finite, delay, envelope_failure, measure, saturate, state_failure
+
+
+@register_jitable
+def hold_action(st, action, inputs):  # noqa: ANN001, ANN201
+    """The period's action into the loop state: o = (U1, angle references) and the references, or, in
+    inputs mode, the attitude inputs (U2, U3, U4) themselves with o's angles zero."""
+    o = st.o
+    for i in range(4):
+        o[i] = action[i]
+    if inputs:
+        for i in range(3):
+            st.u_att[i] = action[1 + i]
+            o[1 + i] = 0.0
+    else:
+        for i in range(3):
+            st.ref9[i] = action[1 + i]
+
+
+@register_jitable
+def actuate(k, t, fp, st, u_in, prm):  # noqa: ANN001, ANN201
+    """Step k's command to the plant's inputs: saturation, then the control delay and the rotors if active."""
+    saturate(st.o, st.u_att, fp.lower, fp.upper, st.u, st.u_sat)
+    if fp.delay_steps > 0:
+        delay(k, st.u_sat, st.delay_line, st.u_del)
+    if fp.motors.active:
+        motors_step(t, u_in, fp.motors, fp.design, prm, st.w_rotor, st.w_cmd, st.u_plant)
 
 
 @higher_order_kernel
@@ -52,15 +80,7 @@ def track_period(step, cparams, cstate, fp, sig, rng, x, st, k, call_in, action,
     u_in = st.u_del if delayed else st.u_sat
     u_applied = st.u_plant if fp.motors.active else u_in
     o = st.o
-    for i in range(4):
-        o[i] = action[i]
-    if inputs:
-        for i in range(3):
-            st.u_att[i] = action[1 + i]
-            o[1 + i] = 0.0
-    else:
-        for i in range(3):
-            st.ref9[i] = action[1 + i]
+    hold_action(st, action, inputs)
     code = OK
     for _ in range(substeps):
         prm = fp.plant if k < fp.payload_step else fp.plant_payload
@@ -76,11 +96,7 @@ def track_period(step, cparams, cstate, fp, sig, rng, x, st, k, call_in, action,
                     code = CONTROLLER
                     break
             call_in -= 1
-        saturate(o, st.u_att, fp.lower, fp.upper, st.u, st.u_sat)
-        if delayed:
-            delay(k, st.u_sat, st.delay_line, st.u_del)
-        if fp.motors.active:
-            motors_step(t, u_in, fp.motors, fp.design, prm, st.w_rotor, st.w_cmd, st.u_plant)
+        actuate(k, t, fp, st, u_in, prm)
         steps = add_step(steps, t, st.u, u_applied, o, x, fp.lower, fp.upper, fp.windows)
         advance(k, x, u_applied, prm, fp.dt, wind, st.work)
         k += 1

@@ -75,6 +75,29 @@ def _f32(a: np.ndarray) -> np.ndarray:
     return np.asarray(a, dtype=np.float32)
 
 
+def _add_curve(fig: go.Figure, curve: Curve, rows: int, window_s: float | None) -> None:
+    """One curve on each of the ``rows`` rows (its columns), thinned for the browser."""
+    for i in range(rows):
+        idx = thin(curve.t, curve.y[:, i], window_s or 0.0)
+        line = {"color": curve.colour, "dash": curve.dash, "width": 1.6, "shape": "hv" if curve.step else "linear"}
+        fig.add_trace(
+            go.Scatter(x=_f32(curve.t[idx]), y=_f32(curve.y[idx, i]), mode="lines", name=curve.label,
+                       legendgroup=curve.label, showlegend=i == 0, line=line),
+            row=i + 1, col=1,
+        )
+
+
+def _add_bounds(fig: go.Figure, bounds: tuple[Sequence[float], Sequence[float]], rows: int, t_end: float) -> None:
+    """The (lower, upper) bound of each row, dotted over [0, ``t_end``] s."""
+    for i in range(rows):
+        for k, level in enumerate((bounds[0][i], bounds[1][i])):
+            fig.add_trace(
+                go.Scatter(x=[0.0, t_end], y=[float(level)] * 2, mode="lines", name="saturation bound",
+                           legendgroup="bound", showlegend=i == 0 and k == 0, line=_BOUND_STYLE, hoverinfo="skip"),
+                row=i + 1, col=1,
+            )
+
+
 def signals_figure(
     curves: Sequence[Curve],
     ylabels: Sequence[str],
@@ -90,45 +113,10 @@ def signals_figure(
     """
     rows = len(ylabels)
     fig = make_subplots(rows=rows, cols=1, shared_xaxes=True, vertical_spacing=0.05)
-    t_end = max(float(c.t[-1]) for c in curves)
     for curve in curves:
-        for i in range(rows):
-            idx = thin(curve.t, curve.y[:, i], window_s or 0.0)
-            fig.add_trace(
-                go.Scatter(
-                    x=_f32(curve.t[idx]),
-                    y=_f32(curve.y[idx, i]),
-                    mode="lines",
-                    name=curve.label,
-                    legendgroup=curve.label,
-                    showlegend=i == 0,
-                    line={
-                        "color": curve.colour,
-                        "dash": curve.dash,
-                        "width": 1.6,
-                        "shape": "hv" if curve.step else "linear",
-                    },
-                ),
-                row=i + 1,
-                col=1,
-            )
+        _add_curve(fig, curve, rows, window_s)
     if bounds is not None:
-        for i in range(rows):
-            for k, level in enumerate((bounds[0][i], bounds[1][i])):
-                fig.add_trace(
-                    go.Scatter(
-                        x=[0.0, t_end],
-                        y=[float(level)] * 2,
-                        mode="lines",
-                        name="saturation bound",
-                        legendgroup="bound",
-                        showlegend=i == 0 and k == 0,
-                        line=_BOUND_STYLE,
-                        hoverinfo="skip",
-                    ),
-                    row=i + 1,
-                    col=1,
-                )
+        _add_bounds(fig, bounds, rows, max(float(c.t[-1]) for c in curves))
     for i, label in enumerate(ylabels):
         fig.update_yaxes(title_text=label, row=i + 1, col=1)
     fig.update_xaxes(title_text="t [s]", row=rows, col=1)

@@ -177,6 +177,37 @@ def preset_readings() -> dict[str, list[tuple[str, str, str]]]:
     return out
 
 
+def _quoted_readings(readings: dict[str, list[tuple[str, str, str]]], table_name: str) -> list[str]:
+    """The preset lines of ``table_name`` ('controllers.lqr', 'study') under both presets, with their comments."""
+    return [f"{p}: {setting} ({comment})" if comment else f"{p}: {setting}"
+            for p in ("printed", "corrected") for tbl, setting, comment in readings[p] if tbl == table_name]
+
+
+def _table3_row(folder: PaperFolder, ctrl: str, presets: list[str]) -> tuple[list[object], bool]:
+    """One controller's row of Table 3 (the paper's values, then each preset's), and whether a run failed."""
+    paper = folder.paper.get(ctrl, {})
+    row: list[object] = [ctrl.upper(), _num(paper.get("L2_u"), ".2f"), _num(paper.get("L2_x"), ".2f")]
+    bad = False
+    for p in presets:
+        run = folder.attitude[p].get(ctrl)
+        m = run.summary["metrics"] if run else {}
+        flag = "" if run is None or run.summary["status"] == "ok" else " (failed)"
+        bad |= bool(flag)
+        row += [_num(m.get("L2_u"), ".2f") + flag, _num(m.get("L2_x"), ".2f") + flag]
+    return row, bad
+
+
+def _rankings(folder: PaperFolder, presets: list[str]) -> list[list[str]]:
+    """The controllers ranked by L2_x and by L2_u: the paper's, then each preset's."""
+    def ranked(values: dict[str, dict[str, float]]) -> list[str]:
+        return [", ".join(sorted(values, key=lambda c: values[c][k])) for k in ("L2_x", "L2_u")]
+
+    rows = [["paper", *ranked(folder.paper)]] if folder.paper else []
+    for p in presets:
+        rows.append([p, *ranked({c: r.summary["metrics"] for c, r in folder.attitude[p].items()})])
+    return rows
+
+
 def _table3_blocks(folder: PaperFolder) -> list[str | Plot]:
     presets = list(folder.attitude)
     header = ["controller", "paper L2_u", "paper L2_x"]
@@ -186,46 +217,13 @@ def _table3_blocks(folder: PaperFolder) -> list[str | Plot]:
     readings = preset_readings()
     rows, failed, notes = [], [], []
     for ctrl in controllers:
-        paper = folder.paper.get(ctrl, {})
-        row: list[object] = [ctrl.upper(), _num(paper.get("L2_u"), ".2f"), _num(paper.get("L2_x"), ".2f")]
-        bad = False
-        for p in presets:
-            run = folder.attitude[p].get(ctrl)
-            m = run.summary["metrics"] if run else {}
-            flag = "" if run is None or run.summary["status"] == "ok" else " (failed)"
-            bad |= bool(flag)
-            row += [_num(m.get("L2_u"), ".2f") + flag, _num(m.get("L2_x"), ".2f") + flag]
+        row, bad = _table3_row(folder, ctrl, presets)
         rows.append(row)
         failed.append(bad)
-        lines = [
-            f"{p}: {setting} ({comment})" if comment else f"{p}: {setting}"
-            for p in ("printed", "corrected")
-            for tbl, setting, comment in readings[p]
-            if tbl == f"controllers.{ctrl}"
-        ]
-        notes.append([ctrl.upper(), "; ".join(lines) or "as printed in Table 2 under both presets"])
-    study = [
-        f"{p}: {setting} ({comment})"
-        for p in ("printed", "corrected")
-        for tbl, setting, comment in readings[p]
-        if tbl == "study"
-    ]
-    ranking_rows = (
-        [
-            [
-                "paper",
-                *(
-                    ", ".join(sorted(folder.paper, key=lambda c: folder.paper[c][k]))
-                    for k in ("L2_x", "L2_u")
-                ),
-            ]
-        ]
-        if folder.paper
-        else []
-    )
-    for p in presets:
-        res = {c: r.summary["metrics"] for c, r in folder.attitude[p].items()}
-        ranking_rows.append([p, *(", ".join(sorted(res, key=lambda c: res[c][k])) for k in ("L2_x", "L2_u"))])
+        notes.append([ctrl.upper(), "; ".join(_quoted_readings(readings, f"controllers.{ctrl}"))
+                      or "as printed in Table 2 under both presets"])
+    study = _quoted_readings(readings, "study")
+    ranking_rows = _rankings(folder, presets)
     return [
         paragraph(
             "Sum over the three Euler angles of the L2 norm of the angle error (L2_x, rad s^0.5) and over "
