@@ -78,9 +78,10 @@ class Trajectory(ABC):
     def check_covers(self, duration: float, where: str = "duration") -> None:
         """ConfigError unless the trajectory is defined over a flight of ``duration`` s (named ``where``)."""
         if duration > self.end_time * (1.0 + 1e-9):
+            source = getattr(self, "source", "")
             raise ConfigError(
-                f"{where} = {duration:g} s, but trajectory {self.name!r} ends at {self.end_time:g} s; "
-                "extend its table or shorten the flight"
+                f"{where} = {duration:g} s, but trajectory {self.name!r}{f' ({source})' if source else ''} ends "
+                f"at {self.end_time:g} s; extend its table or shorten the flight"
             )
 
     @abstractmethod

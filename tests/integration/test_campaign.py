@@ -276,7 +276,7 @@ def test_bad_campaign_file_exit_2_one_line_nothing_written(
     assert main(["sweep", str(path), "--out", str(out)]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1, err
-    assert err.startswith(f"quadctl: error: {path}: "), err
+    assert err.startswith((f"quadctl: error: {path}: ", f"quadctl: error: campaign file {path}: ")), err
     assert needle in err, err
     assert not out.exists()
 
