@@ -69,6 +69,11 @@ AXES: tuple[str, ...] = ("roll", "pitch", "yaw")
 STABLE_REAL_PART = -1e-9
 #: Points of the Bode plots' frequency grid.
 BODE_POINTS = 600
+#: A gain margin above this factor (240 dB) is read as none: where the loop's
+#: phase only approaches -180 deg asymptotically (a type-2 axis with a filtered
+#: derivative), round-off in the state-space loop can put a "phase crossover"
+#: at ~1e9 rad/s with |L| ~ 1e-15; no physical loop gain reaches it.
+NO_GAIN_MARGIN = 1e12
 #: Units of the reported quantities.
 UNITS: dict[str, str] = {
     "poles": "1/s",
@@ -341,6 +346,8 @@ def analyse(
         with np.errstate(invalid="ignore", divide="ignore"):
             gm, pm, _, wpc, wgc, _ = ct.stability_margins(loop)
         wgc_v = float(wgc) if np.isfinite(wgc) else None
+        if np.isfinite(gm) and gm > NO_GAIN_MARGIN:
+            gm, wpc = math.inf, math.nan
         wpc_v = float(wpc) if np.isfinite(wpc) else None
         omega = _frequency_grid([*np.abs(poles[np.abs(poles) > 1e-9]), wgc_v, wpc_v])
         response = np.squeeze(loop(1j * omega))  # L_i(j omega)
