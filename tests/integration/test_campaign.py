@@ -568,6 +568,7 @@ def _interrupt(cmd: list[str], env: dict[str, str], out: Path, parts: int, sig: 
     return err
 
 
+@pytest.mark.slow
 def test_killed_and_interrupted_sweeps_resume_to_the_uninterrupted_rows(
     reference: tuple[Path, Any, float], sweep_file: Path, tmp_path: Path, engine_env: dict[str, str]
 ) -> None:
@@ -599,6 +600,7 @@ def test_killed_and_interrupted_sweeps_resume_to_the_uninterrupted_rows(
 
 
 # --------------------------------------------------------------------------- Dask
+@pytest.mark.slow
 def test_dask_cluster_gives_the_local_results(
     dask_cluster: str, reference: tuple[Path, Any, float], sweep_file: Path, engine_env: dict[str, str]
 ) -> None:

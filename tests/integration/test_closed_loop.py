@@ -153,6 +153,7 @@ print(json.dumps({"logged": run.x.tolist(), "batch": row["final_state"].tolist()
 """
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("controller", "scenario"), [("smc", "nominal"), ("pid", "disturbed")])
 def test_a_flight_with_numba_disabled_is_the_compiled_flight(controller: str, scenario: str) -> None:
     # NUMBA_DISABLE_JIT=1 (plain numpy, for debugging) runs the same source: the same flight, logged and

@@ -218,6 +218,7 @@ def test_bad_reset_options_are_refused() -> None:
         envs.reset(options={"reference": np.zeros((3, 3))})
 
 
+@pytest.mark.slow
 def test_the_example_trains_a_policy_quickly(tmp_path: Path) -> None:
     """The CMA-ES example runs end to end (a tiny budget; the trained result is the slow test's)."""
     proc = subprocess.run(

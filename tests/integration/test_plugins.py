@@ -129,6 +129,7 @@ def test_attitude_and_track_take_a_plugin_file(plugin_dir: Path, registered: Non
     _equal(got_t["metrics"], here_t.metrics, here_t.metrics)
 
 
+@pytest.mark.slow
 def test_a_sweep_over_plugins_on_local_workers_and_on_dask(
     plugin_dir: Path, registered: None, dask_cluster: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:

@@ -57,6 +57,7 @@ def test_table3_is_what_the_doc_says(preset: str, controller: str) -> None:
     assert res.run.status == "ok"
 
 
+@pytest.mark.slow
 def test_the_printed_smc_helix_fails_with_the_same_reason_everywhere(tmp_path: Path,
                                                                      capsys: pytest.CaptureFixture[str]) -> None:
     """The printed SMC leaves the envelope on the ascent helix: track exits 3, paper lists it as a finding,

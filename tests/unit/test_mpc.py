@@ -358,6 +358,7 @@ def _cold_gaps(config: MPCConfig, states: np.ndarray, optima: np.ndarray) -> tup
     return gaps, reported
 
 
+@pytest.mark.slow
 def test_default_solver_reaches_the_multistart_optimum_from_random_states(
     cold_optima: tuple[np.ndarray, np.ndarray],
 ) -> None:
