@@ -14,17 +14,17 @@ from __future__ import annotations
 
 import hashlib
 import math
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from quadctl.campaign.config import Campaign, campaign_from_dict
 from quadctl.campaign.sampling import run_spec
-from quadctl.campaign.storage import StorageError, make_manifest, read_results, require_manifest
+from quadctl.campaign.storage import MANIFEST, StorageError, make_manifest, read_results, require_manifest
 from quadctl.errors import ConfigError
 from quadctl.experiments.closed_loop_study import TrackResult
 from quadctl.experiments.presets import Study, StudyConfig, TrackConfig
+from quadctl.files import parse_toml
 from quadctl.metrics.flight import FLIGHT_METRICS
 from quadctl.plugins import Plugin, ensure_loaded
 from quadctl.sim.spec import RunSpec
@@ -90,16 +90,24 @@ def campaign_run(campaign: Campaign, scenario: str, controller: str | None = Non
     return run_spec(campaign, controller, scenario, sample)
 
 
+def _load_stored_plugins(manifest: dict[str, Any], path: Path) -> list[Any]:
+    """Import the plugins recorded in a manifest (read from ``path``) from their stored text; their records."""
+    records = manifest.get("plugins", [])
+    if not isinstance(records, list):
+        raise StorageError(f"{path}: plugins is not a list of the plugins' records")
+    ensure_loaded([Plugin(**{k: str(r.get(k, "")) for k in ("module", "path", "sha256", "source")})
+                   for r in records if isinstance(r, dict)])
+    return records
+
+
 def stored_campaign(out: Path) -> Campaign:
     """The campaign of a sweep's output folder, rebuilt from its manifest and checked against it."""
     manifest = require_manifest(out)
     text, base = manifest.get("campaign_toml"), manifest.get("campaign_dir")
     if not isinstance(text, str) or not text or not isinstance(base, str):
-        raise StorageError(f"{out}: its manifest does not hold the campaign file (a sweep of an older quadctl)")
-    records = manifest.get("plugins", [])
-    ensure_loaded([Plugin(**{k: str(r.get(k, "")) for k in ("module", "path", "sha256", "source")})
-                   for r in records if isinstance(r, dict)])
-    raw = tomllib.loads(text)
+        raise StorageError(f"{out / MANIFEST}: it does not hold the campaign file (a sweep of an older quadctl)")
+    records = _load_stored_plugins(manifest, out / MANIFEST)
+    raw = parse_toml(text, out / MANIFEST, "the campaign file stored in")
     if isinstance(raw.get("campaign"), dict) and records:
         raw["campaign"].pop("plugins", None)  # loaded from the manifest's copies above
     sources = {"campaign": hashlib.sha256(text.encode("utf-8")).hexdigest()}

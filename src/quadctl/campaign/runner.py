@@ -62,6 +62,7 @@ from quadctl.campaign.sampling import build_run_specs
 from quadctl.sim.spec import RunSpec
 from quadctl.campaign.storage import ResultStore, make_manifest
 from quadctl.errors import ConfigError, QuadctlError
+from quadctl.files import check_output_folder
 from quadctl.plugins import Plugin, ensure_loaded, plugins_for
 
 #: Default chunk size of controllers with a compiled kernel (fast, batched by the engine).
@@ -503,6 +504,7 @@ def run_campaign(
     """
     stream = sys.stderr if stream is None else stream
     _check_options(workers, scheduler, chunk_size)
+    check_output_folder(out)
     start = time.perf_counter()
     specs = _specs(campaign)
     store = ResultStore(out, make_manifest(campaign))

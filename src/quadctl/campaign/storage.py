@@ -40,7 +40,8 @@ from quadctl.campaign.config import Campaign
 from quadctl.metrics.flight import FLIGHT_METRICS
 from quadctl.outcome import STATUS_FAILED, STATUS_OK
 from quadctl.sim.spec import OUTCOME_COLUMNS, RESULT_COLUMNS, RunSpec, param_column
-from quadctl.errors import QuadctlError
+from quadctl.errors import ConfigError, QuadctlError
+from quadctl.files import read_json
 from quadctl.params import VEHICLE_FIELDS
 
 #: Version tag of the manifest and of the part schema.
@@ -159,15 +160,75 @@ def _atomic_write(path: Path, write: Any) -> None:
     _fsync_dir(path.parent)
 
 
+def _strings(value: Any, allowed: Sequence[str] | None = None) -> bool:
+    """Whether ``value`` is a list of strings (each one of ``allowed`` if given)."""
+    return isinstance(value, list) and all(isinstance(v, str) and (allowed is None or v in allowed) for v in value)
+
+
+def _count(value: Any) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool) and value >= 0
+
+
+def _scenarios(value: Any) -> bool:
+    return isinstance(value, list) and all(isinstance(s, dict) and isinstance(s.get("name"), str) for s in value)
+
+
+def _lookup(manifest: Mapping[str, Any], key: str) -> Any:
+    """The value at the dotted ``key`` (``resolved.campaign.metrics``), or :data:`_ABSENT`."""
+    value: Any = manifest
+    for part in key.split("."):
+        if not isinstance(value, dict) or part not in value:
+            return _ABSENT
+        value = value[part]
+    return value
+
+
+_ABSENT = object()
+
+#: What a manifest must hold: key (dotted), check, what is expected.
+MANIFEST_KEYS: tuple[tuple[str, Any, str], ...] = (
+    ("campaign", lambda v: isinstance(v, str) and bool(v), "the campaign's name (a string)"),
+    ("runs", _count, "the number of runs (a whole number >= 0)"),
+    ("sources", lambda v: isinstance(v, dict) and all(isinstance(h, str) for h in v.values()),
+     "the hashes of the campaign's files (an object of strings)"),
+    ("param_columns", lambda v: _strings(v, tuple(_UNITS)), "a list of the vehicle's parameter names"),
+    ("resolved.campaign.controllers", _strings, "a list of controller names"),
+    ("resolved.campaign.metrics", lambda v: _strings(v, tuple(RESULT_UNITS)), "a list of metric names"),
+    ("resolved.scenarios", _scenarios, "a list of scenarios, each with a name"),
+)
+
+
+def check_manifest(manifest: Any, path: Path) -> dict[str, Any]:
+    """``manifest`` (parsed from ``path``) if it is one this quadctl reads; StorageError naming what is wrong."""
+    if not isinstance(manifest, dict):
+        raise StorageError(f"{path}: a JSON {type(manifest).__name__}, not the object of a campaign manifest")
+    if manifest.get("format") != FORMAT:
+        found = manifest.get("format")
+        shown = repr(found)[:40] if isinstance(found, str) else "missing"
+        raise StorageError(f"{path}: format {shown}, this quadctl reads {FORMAT!r}")
+    for key, ok, expected in MANIFEST_KEYS:
+        value = _lookup(manifest, key)
+        if value is _ABSENT:
+            raise StorageError(f"{path}: the key {key} is missing (expected {expected})")
+        if not ok(value):
+            raise StorageError(f"{path}: {key} is not {expected}")
+    return manifest
+
+
 def read_manifest(out: Path) -> dict[str, Any] | None:
-    """The manifest of an output folder, or None if it has none."""
+    """The manifest of an output folder (checked: :func:`check_manifest`), or None if it has none.
+
+    StorageError naming the file if it cannot be read, is not UTF-8 JSON, is
+    nested too deeply or lacks a key or has one of the wrong type.
+    """
     p = Path(out) / MANIFEST
-    if not p.exists():
+    if not os.path.lexists(p):
         return None
     try:
-        return json.loads(p.read_text(encoding="utf-8"))
-    except (OSError, json.JSONDecodeError) as exc:
-        raise StorageError(f"{p}: cannot read the campaign manifest: {exc}") from None
+        data = read_json(p, "campaign manifest")
+    except ConfigError as exc:
+        raise StorageError(str(exc)) from None
+    return check_manifest(data, p)
 
 
 def require_manifest(out: Path) -> dict[str, Any]:
@@ -292,10 +353,6 @@ class ResultStore:
                     "choose a new or empty folder"
                 )
             return None
-        if existing.get("format") != FORMAT:
-            raise StorageError(
-                f"{out / MANIFEST}: format {existing.get('format')!r}, this quadctl writes {FORMAT!r}"
-            )
         if existing.get("sources") != self.manifest["sources"]:
             raise StorageError(
                 f"--out {out} holds the results of another campaign: "
@@ -361,6 +418,7 @@ __all__ = [
     "TEXT_RESULTS",
     "ResultStore",
     "StorageError",
+    "check_manifest",
     "make_manifest",
     "param_column",
     "part_files",
