@@ -404,6 +404,23 @@ def _check_campaign(campaign: Any, allow_large: bool) -> None:
     check_campaign(runs, runs * int(round(campaign.settings.duration / campaign.settings.dt)), allow_large)
 
 
+def _check_cluster_options(args: argparse.Namespace) -> None:
+    """--scheduler a Dask scheduler's address; --wait-workers and --dask-config only with it (the config merged)."""
+    from quadctl.campaign.cluster import WAIT_WORKERS, check_scheduler_address, load_dask_config
+
+    if args.scheduler is None:
+        given = [o for o, v in (("--wait-workers", args.wait_workers), ("--dask-config", args.dask_config))
+                 if v is not None]
+        if given:
+            raise QuadctlError(f"{', '.join(given)}: for a sweep on a Dask cluster; give --scheduler ADDRESS too")
+    else:
+        check_scheduler_address(args.scheduler)
+    if args.wait_workers is None:
+        args.wait_workers = WAIT_WORKERS
+    if args.dask_config is not None:
+        load_dask_config(args.dask_config)
+
+
 def cmd_sweep(args: argparse.Namespace) -> int:
     """Run a campaign file (locally or on a Dask cluster), resuming what is on disk; then its summary.
 
@@ -416,12 +433,16 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     from quadctl.campaign.runner import run_campaign
     from quadctl.campaign.summary import summarize_folder
 
+    _check_cluster_options(args)
     campaign = load_campaign(args.campaign)
     _check_campaign(campaign, args.allow_large)
     out = Path(args.out) if args.out else Path("quadctl-out") / "campaigns" / campaign.name
-    report = run_campaign(
-        campaign, out, workers=args.workers, scheduler=args.scheduler, chunk_size=args.chunk_size
-    )
+    report = run_campaign(campaign, out, workers=args.workers, scheduler=args.scheduler, chunk_size=args.chunk_size,
+                          wait_workers=args.wait_workers)
+    if report.lost:
+        _print_err(f"{report.lost}; {report.previously_done + report.ran} of {report.total} runs are in {out}/; "
+                   "rerun the same command, or without --scheduler to finish locally")
+        return EXIT_SWEEP_INCOMPLETE
     if report.errors:
         for line in report.errors[:5]:
             _print_err(line)
@@ -648,7 +669,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("campaign", metavar="CAMPAIGN.toml", help="the campaign file")
     p.add_argument("--out", default=None, help="output folder (default: ./quadctl-out/campaigns/NAME)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                   help="run on this Dask scheduler (tcp://host:port) instead of local processes")
+                   help="run on this Dask scheduler (tcp://HOST:PORT, tls://HOST:PORT or HOST:PORT) instead of "
+                   "local processes")
+    p.add_argument("--wait-workers", type=_seconds, default=None, metavar="S",
+                   help="with --scheduler: wait up to S seconds for a first worker (default 60)")
+    p.add_argument("--dask-config", default=None, metavar="FILE.yaml",
+                   help="with --scheduler: a Dask config file merged first (TLS certificates, time-outs)")
     p.add_argument("--workers", type=_positive_int, default=None, metavar="N",
                    help="local worker processes (default: the usable CPUs)")
     p.add_argument("--chunk-size", type=_positive_int, default=None, metavar="N",

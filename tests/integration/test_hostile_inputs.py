@@ -392,10 +392,21 @@ def _store_cases() -> list[Case]:
 def _scheduler_cases() -> list[Case]:
     """Scheduler addresses that are not addresses (refused at once, not after a time-out)."""
     rows = [("empty", "''"), ("word", "not-an-address"), ("http", "http://127.0.0.1:8786"),
-            ("no-port", "tcp://127.0.0.1"), ("bad-port", "tcp://127.0.0.1:99999")]
-    return [Case("scheduler", n, ("sweep", "{d}/c.toml", "--out", "{d}/new", "--scheduler",
-                                  "" if a == "''" else a), "--scheduler", files={"c.toml": CAMPAIGN})
-            for n, a in rows]
+            ("no-port", "tcp://127.0.0.1"), ("bad-port", "tcp://127.0.0.1:99999"), ("zero-port", "tcp://127.0.0.1:0"),
+            ("udp", "udp://127.0.0.1:8786"), ("space-in-host", "tcp://a b:8786"), ("bare-port", ":8786")]
+    cases = [Case("scheduler", n, ("sweep", "{d}/c.toml", "--out", "{d}/new", "--scheduler",
+                                   "" if a == "''" else a), "expected tcp://HOST:PORT", files={"c.toml": CAMPAIGN})
+             for n, a in rows]
+    return cases + [
+        _c("scheduler", "wait-without-scheduler", "sweep {d}/c.toml --out {d}/new --wait-workers 5",
+           "give --scheduler ADDRESS too", files={"c.toml": CAMPAIGN}),
+        _c("scheduler", "zero-wait", "sweep {d}/c.toml --out {d}/new --scheduler h:1 --wait-workers 0",
+           "argument --wait-workers", files={"c.toml": CAMPAIGN}),
+        _c("scheduler", "dask-config-binary", "sweep {d}/c.toml --out {d}/new --scheduler h:1 --dask-config {d}/d.yaml",
+           "Dask config file {d}/d.yaml: not a UTF-8 text file", files={"c.toml": CAMPAIGN, "d.yaml": BINARY}),
+        _c("scheduler", "dask-config-not-yaml", "sweep {d}/c.toml --out {d}/new --scheduler h:1 --dask-config "
+           "{d}/d.yaml", "not valid YAML", files={"c.toml": CAMPAIGN, "d.yaml": b"a: [1, 2\n"}),
+    ]
 
 
 CASES: list[Case] = [

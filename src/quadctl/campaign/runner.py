@@ -57,6 +57,7 @@ from pathlib import Path
 from typing import Any, Protocol, TextIO
 
 from quadctl import __version__
+from quadctl.campaign.cluster import WAIT_WORKERS
 from quadctl.campaign.config import Campaign
 from quadctl.campaign.sampling import build_run_specs
 from quadctl.sim.spec import RunSpec
@@ -126,11 +127,6 @@ def _check_engine() -> None:
         raise QuadctlError(f"the batched engine quadctl.sim.batch cannot be imported: {problem}")
 
 
-def _worker_info() -> tuple[str, str]:
-    """On a Dask worker: its quadctl version, and why the engine cannot be imported ('' if it can)."""
-    return __version__, _engine_problem()
-
-
 def _init_worker(parent: int, threads: int, plugins: Sequence[Plugin]) -> None:
     """Initializer of local workers.
 
@@ -175,6 +171,8 @@ class _Backend(Protocol):
 
     def as_completed(self, futures: Sequence[Any]) -> Iterator[Any]: ...
 
+    def lost(self) -> str: ...
+
 
 class _LocalPool:
     """Chunks on ``workers`` spawned processes, which import ``plugins`` when they start."""
@@ -202,6 +200,10 @@ class _LocalPool:
         """The futures as they finish."""
         return futures_completed(futures)
 
+    def lost(self) -> str:
+        """Local processes are never lost as a whole (a dead one breaks the pool): ''."""
+        return ""
+
     def __exit__(self, exc_type: object, *exc: object) -> None:
         if exc_type is None:
             self._pool.shutdown(wait=True)
@@ -212,64 +214,6 @@ class _LocalPool:
             p.terminate()
         for p in ours:
             p.join(timeout=5.0)
-
-
-class _DaskCluster:
-    """Chunks on the workers of an existing Dask distributed cluster; each task carries ``plugins``."""
-
-    def __init__(self, address: str, plugins: Sequence[Plugin] = ()) -> None:
-        self.address = address
-        self.plugins = tuple(plugins)
-        self.description = f"the Dask cluster at {address}"
-        self._futures: list[Any] = []
-
-    def __enter__(self) -> _DaskCluster:
-        from distributed import Client
-
-        try:
-            self._client = Client(
-                self.address, set_as_default=False
-            )  # timeout: distributed.comm.timeouts.connect
-        except Exception as exc:  # noqa: BLE001  (any failure to connect is the address's)
-            raise QuadctlError(
-                f"--scheduler {self.address}: cannot connect to the Dask scheduler: {exc}"
-            ) from None
-        try:
-            info = self._client.run(_worker_info)
-        except Exception as exc:  # noqa: BLE001
-            self._client.close()
-            raise QuadctlError(f"--scheduler {self.address}: the workers cannot run quadctl: {exc}") from None
-        for worker, (version, problem) in sorted(info.items()):
-            bad = (
-                f"has quadctl {version}, this is {__version__}"
-                if version != __version__
-                else f"cannot import the batched engine: {problem}"
-                if problem
-                else ""
-            )
-            if bad:
-                self._client.close()
-                raise QuadctlError(f"--scheduler {self.address}: worker {worker} {bad}")
-        self.description = f"the Dask cluster at {self.address} ({len(info)} workers)"
-        return self
-
-    def submit(self, chunk: list[RunSpec]) -> Any:
-        """A distributed.Future of the chunk's rows."""
-        fut = self._client.submit(run_chunk, chunk, self.plugins, pure=False)
-        self._futures.append(fut)
-        return fut
-
-    def as_completed(self, futures: Sequence[Any]) -> Iterator[Any]:
-        """The futures as they finish."""
-        from distributed import as_completed
-
-        return iter(as_completed(futures, loop=self._client.loop))
-
-    def __exit__(self, exc_type: object, *exc: object) -> None:
-        if exc_type is not None:
-            self._client.cancel(self._futures)
-        self._futures = []
-        self._client.close()
 
 
 def _clock(seconds: float) -> str:
@@ -364,7 +308,8 @@ class Progress:
 @dataclass
 class SweepReport:
     """What a sweep did: runs in the campaign, already on disk, run now (and how many failed), errors,
-    its wall time (s) and the part of it spent compiling the engine (:func:`compile_phase`)."""
+    its wall time (s) and the part of it spent compiling the engine (:func:`compile_phase`); ``lost``:
+    why the sweep stopped early when its Dask scheduler was lost ('' otherwise)."""
 
     total: int
     previously_done: int
@@ -374,6 +319,7 @@ class SweepReport:
     wall_time_s: float = 0.0
     compile_time_s: float = 0.0
     where: str = ""
+    lost: str = ""
 
 
 @contextlib.contextmanager
@@ -438,6 +384,10 @@ def _check_options(workers: int | None, scheduler: str | None, chunk_size: int |
         raise QuadctlError(f"--workers must be >= 1, got {workers}")
     if chunk_size is not None and chunk_size < 1:
         raise QuadctlError(f"--chunk-size must be >= 1, got {chunk_size}")
+    if scheduler is not None:
+        from quadctl.campaign.cluster import check_scheduler_address
+
+        check_scheduler_address(scheduler)
 
 
 def _specs(campaign: Campaign) -> list[RunSpec]:
@@ -454,9 +404,20 @@ _BROKEN_POOL_HINT = (
 )
 
 
+def _lost(backend: _Backend, report: SweepReport, pending: int) -> bool:
+    """Whether the backend is gone (a lost Dask scheduler): then say so in ``report.lost``."""
+    lost = backend.lost()
+    if lost:
+        report.lost = f"{lost}; {pending} chunk(s) not finished"
+    return bool(lost)
+
+
 def _drain(backend: _Backend, chunks: list[list[RunSpec]], store: ResultStore, report: SweepReport,
            progress: Progress) -> None:
-    """Submit every chunk, write each one's rows as it finishes; a chunk that raises is reported, not written."""
+    """Submit every chunk, write each one's rows as it finishes; a chunk that raises is reported, not written.
+
+    A lost backend (the Dask scheduler gone) stops the sweep with ``report.lost`` set; what finished is kept.
+    """
     pending = {backend.submit(c): c for c in chunks}
     for fut in backend.as_completed(list(pending)):
         chunk = pending.pop(fut)
@@ -469,6 +430,8 @@ def _drain(backend: _Backend, chunks: list[list[RunSpec]], store: ResultStore, r
             )
             break
         except Exception as exc:  # noqa: BLE001  (a failed task must not stop the others)
+            if _lost(backend, report, len(pending) + 1):
+                break
             report.errors.append(f"chunk {span}: {type(exc).__name__}: {exc}")
             continue
         try:
@@ -482,6 +445,45 @@ def _drain(backend: _Backend, chunks: list[list[RunSpec]], store: ResultStore, r
     progress.close()
 
 
+def _make_backend(scheduler: str | None, workers: int | None, n_chunks: int, plugins: Sequence[Plugin],
+                  wait_workers: float, stream: TextIO) -> _Backend:
+    """The Dask cluster at ``scheduler``, or a local pool of at most ``n_chunks`` worker processes."""
+    if scheduler is not None:
+        from quadctl.campaign.cluster import DaskCluster
+
+        return DaskCluster(scheduler, plugins, wait_workers=wait_workers, stream=stream)
+    return _LocalPool(min(workers or default_workers(), n_chunks), plugins)
+
+
+def _open_store(campaign: Campaign, out: Path, stream: TextIO) -> tuple[ResultStore, set[str]]:
+    """The result store of ``out`` checked for ``campaign`` (nothing written), and the run ids on disk."""
+    store = ResultStore(out, make_manifest(campaign))
+    existing = store.check()
+    if existing is not None and existing.get("quadctl_version") != __version__:
+        stream.write(f"note: {out} was started by quadctl {existing.get('quadctl_version')}, this is {__version__}\n")
+    _check_engine()
+    return store, (store.completed() if existing is not None else set())
+
+
+def _sweep(campaign: Campaign, specs: list[RunSpec], store: ResultStore, backend: _Backend,
+           chunk_size: int | None, report: SweepReport, stream: TextIO) -> None:
+    """Within the locked store and the started backend: run the runs not on disk, write their parts."""
+    stream.writelines(f"note: {note}\n" for note in store.notes)
+    done = store.completed()  # again, now that the folder is locked
+    todo = [s for s in specs if s.run_id not in done]
+    chunks = make_chunks(todo, chunk_size)
+    report.previously_done = len(done)
+    report.where = backend.description
+    stream.write(
+        f"sweep {campaign.name}: {len(specs)} runs, {len(done)} in {store.out} already, {len(todo)} to run "
+        f"in {len(chunks)} chunks on {backend.description}\n"
+    )
+    todo_by_controller: dict[str, int] = {}
+    for spec in todo:
+        todo_by_controller[spec.controller] = todo_by_controller.get(spec.controller, 0) + 1
+    _drain(backend, chunks, store, report, Progress(len(specs), len(done), todo_by_controller, stream))
+
+
 def run_campaign(
     campaign: Campaign,
     out: str | Path,
@@ -490,55 +492,38 @@ def run_campaign(
     scheduler: str | None = None,
     chunk_size: int | None = None,
     stream: TextIO | None = None,
+    wait_workers: float = WAIT_WORKERS,
 ) -> SweepReport:
     """Run the runs of ``campaign`` not yet in ``out``; write each finished chunk at once.
 
     ``workers``: local worker processes (default: the usable CPUs; not with
     ``scheduler``); ``scheduler``: the address of a Dask scheduler
-    (``tcp://host:port``) to run on instead; ``chunk_size``: runs per task
-    (default :func:`default_chunk_size`); progress goes to ``stream``
-    (default stderr). Everything that can be checked (the runs, the output
-    folder, the engine, the scheduler) is checked before anything is written.
-    Raises :class:`QuadctlError` on bad input, ``KeyboardInterrupt`` on
-    Ctrl-C or SIGTERM.
+    (``tcp://host:port``, :mod:`quadctl.campaign.cluster`) to run on instead,
+    waiting up to ``wait_workers`` s for a worker if it has none;
+    ``chunk_size``: runs per task (default :func:`default_chunk_size`);
+    progress goes to ``stream`` (default stderr). Everything that can be
+    checked (the options, the runs, the output folder and its lock, the
+    engine, the scheduler) is checked before anything is written. Raises
+    :class:`QuadctlError` on bad input, ``KeyboardInterrupt`` on Ctrl-C or
+    SIGTERM; a lost scheduler ends the sweep with ``report.lost`` set.
     """
     stream = sys.stderr if stream is None else stream
     _check_options(workers, scheduler, chunk_size)
-    check_output_folder(out)
+    out = check_output_folder(out)
     start = time.perf_counter()
     specs = _specs(campaign)
-    store = ResultStore(out, make_manifest(campaign))
-    existing = store.check()
-    if existing is not None and existing.get("quadctl_version") != __version__:
-        stream.write(f"note: {out} was started by quadctl {existing.get('quadctl_version')}, this is {__version__}\n")
-    _check_engine()
-    on_disk = store.completed() if existing is not None else set()
+    store, on_disk = _open_store(campaign, out, stream)
     report = SweepReport(total=len(specs), previously_done=len(on_disk))
-    if all(s.run_id in on_disk for s in specs):
+    todo = [s for s in specs if s.run_id not in on_disk]
+    if not todo:
         stream.write(f"sweep {campaign.name}: all {len(specs)} runs are in {out} already\n")
         return report
     plugins = plugins_for(campaign.settings.controllers)
-    backend: _Backend
-    if scheduler is not None:
-        backend = _DaskCluster(scheduler, plugins)
-    else:
-        n_chunks = len(make_chunks([s for s in specs if s.run_id not in on_disk], chunk_size))
-        backend = _LocalPool(min(workers or default_workers(), n_chunks), plugins)
-    report.compile_time_s = compile_phase([s for s in specs if s.run_id not in on_disk], stream)
-    with _sigterm_as_interrupt(), backend, store:
-        done = store.completed()  # again, now that the folder is locked
-        todo = [s for s in specs if s.run_id not in done]
-        chunks = make_chunks(todo, chunk_size)
-        report.previously_done = len(done)
-        report.where = backend.description
-        stream.write(
-            f"sweep {campaign.name}: {len(specs)} runs, {len(done)} in {out} already, {len(todo)} to run "
-            f"in {len(chunks)} chunks on {backend.description}\n"
-        )
-        todo_by_controller: dict[str, int] = {}
-        for spec in todo:
-            todo_by_controller[spec.controller] = todo_by_controller.get(spec.controller, 0) + 1
-        _drain(backend, chunks, store, report, Progress(len(specs), len(done), todo_by_controller, stream))
+    backend = _make_backend(scheduler, workers, len(make_chunks(todo, chunk_size)), plugins, wait_workers, stream)
+    with _sigterm_as_interrupt(), backend:  # a Dask scheduler is connected to before the long compile
+        report.compile_time_s = compile_phase(todo, stream)
+        with store:
+            _sweep(campaign, specs, store, backend, chunk_size, report, stream)
     report.wall_time_s = time.perf_counter() - start
     return report
 

@@ -339,6 +339,7 @@ class ResultStore:
         self._session = f"{time.strftime('%Y%m%dT%H%M%S')}-{os.getpid()}"
         self._parts = 0
         self._lock_fd: int | None = None
+        self.notes: list[str] = []  # what taking the folder said (a stale lock taken over)
 
     def check(self) -> dict[str, Any] | None:
         """Whether this campaign may write to the folder; its existing manifest, if any. Writes nothing."""
