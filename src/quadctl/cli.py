@@ -428,12 +428,13 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     rows); 1 some chunks raised in the engine (not written; rerun to retry);
     2 bad input, nothing written; 130 interrupted, finished chunks kept.
     """
+    _check_cluster_options(args)  # first: a bad address is refused before the heavy imports
+
     from quadctl.campaign.config import load_campaign
     from quadctl.campaign.overview import folder_overview
     from quadctl.campaign.runner import run_campaign
     from quadctl.campaign.summary import summarize_folder
 
-    _check_cluster_options(args)
     campaign = load_campaign(args.campaign)
     _check_campaign(campaign, args.allow_large)
     out = Path(args.out) if args.out else Path("quadctl-out") / "campaigns" / campaign.name

@@ -165,12 +165,22 @@ def make_folder(path: Path, option: str = "--out") -> Path:
     return path
 
 
-def atomic_write(path: str | Path, write: Callable[[Path], Any]) -> Path:
+def _fsync(path: Path) -> None:
+    """Flush the file or folder ``path`` to disk."""
+    fd = os.open(path, os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0))
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def atomic_write(path: str | Path, write: Callable[[Path], Any], durable: bool = False) -> Path:
     """Write the file ``path`` atomically with ``write(temporary_path)`` (see the module docstring).
 
     The folder must exist. OutputError if the file cannot be written (the
     temporary file is removed); a symbolic link at ``path`` is replaced, not
-    followed.
+    followed. ``durable``: the file and then the folder's entry are flushed to
+    disk before returning (a campaign's result parts: a power cut keeps them).
     """
     p = Path(path)
     tmp = p.with_name(f".{p.name}.{os.getpid()}.tmp")
@@ -178,7 +188,11 @@ def atomic_write(path: str | Path, write: Callable[[Path], Any]) -> Path:
         fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_NOFOLLOW", 0), 0o644)
         os.close(fd)
         write(tmp)
+        if durable:
+            _fsync(tmp)
         os.replace(tmp, p)
+        if durable:
+            _fsync(p.parent)
     except OSError as exc:
         with contextlib.suppress(OSError):
             tmp.unlink()

@@ -11,11 +11,16 @@ cluster (the session fixture ``dask_cluster``).
 
 from __future__ import annotations
 
+import json
+import os
 import shutil
 import socket
 import time
+from collections.abc import Callable
 from pathlib import Path
 
+import pyarrow as pa
+import pyarrow.parquet as pq
 import pytest
 
 from quadctl.campaign.cluster import check_scheduler_address, connect_timeout, load_dask_config
@@ -184,3 +189,226 @@ def test_a_scheduler_without_workers_is_waited_for_then_refused(
     assert err.strip().splitlines()[-1].startswith("quadctl: error: --scheduler ")
     assert "no worker joined the scheduler in 0.5 s" in err and "--wait-workers" in err
     assert not (tmp_path / "new").exists()
+
+
+# --------------------------------------------------------------------------- parts edited by another program
+def _first_part(folder: Path) -> Path:
+    return min((folder / "runs").glob("part-*.parquet"))
+
+
+def _rewrite(part: Path, edit: Callable[[pa.Table], pa.Table]) -> None:
+    pq.write_table(edit(pq.read_table(part)), part)
+
+
+def _drop(name: str) -> Callable[[pa.Table], pa.Table]:
+    return lambda t: t.drop_columns([name])
+
+
+def _retype(name: str, kind: pa.DataType) -> Callable[[pa.Table], pa.Table]:
+    return lambda t: t.set_column(t.schema.get_field_index(name), name, t.column(name).cast(kind))
+
+
+def _add(name: str) -> Callable[[pa.Table], pa.Table]:
+    return lambda t: t.append_column(name, pa.array([1.0] * t.num_rows))
+
+
+def _null_status(t: pa.Table) -> pa.Table:
+    i = t.schema.get_field_index("status")
+    return t.set_column(i, pa.field("status", pa.string()), pa.array([None] * t.num_rows, pa.string()))
+
+
+PART_EDITS: list[tuple[str, Callable[[pa.Table], pa.Table], str]] = [
+    ("missing-metric", _drop("velocity_rms"), "missing column(s) velocity_rms"),
+    ("missing-parameter", _drop("param_mass"), "missing column(s) param_mass"),
+    ("unknown-metric", _add("speed_score"), "unknown column(s) speed_score"),
+    ("unknown-parameter", _add("param_wings"), "unknown column(s) param_wings"),
+    ("metric-as-text", _retype("velocity_rms", pa.string()), "velocity_rms is string, expected double"),
+    ("sample-as-float", _retype("sample", pa.float64()), "sample is double, expected int64"),
+    ("empty-status", _null_status, "empty values in column(s) status"),
+]
+
+
+@pytest.mark.parametrize(("edit", "needle"), [(e, n) for _, e, n in PART_EDITS], ids=[i for i, _, _ in PART_EDITS])
+def test_a_part_of_another_schema_is_named(edit: Callable[[pa.Table], pa.Table], needle: str, folder: Path,
+                                           capsys: pytest.CaptureFixture[str]) -> None:
+    part = _first_part(folder)
+    _rewrite(part, edit)
+    assert main(["sweep-summary", str(folder)]) == 2
+    _one_line(capsys, f"{part}: ", needle)
+    assert not (folder / "summary.txt").exists()
+
+
+@pytest.mark.parametrize("damage", ["truncated", "empty", "folder", "link"])
+def test_an_unreadable_part_is_named(damage: str, folder: Path, campaign_file: Path, tmp_path: Path,
+                                     capsys: pytest.CaptureFixture[str]) -> None:
+    part = _first_part(folder)
+    data = part.read_bytes()
+    part.unlink()
+    if damage == "truncated":
+        part.write_bytes(data[: len(data) // 2])
+    elif damage == "empty":
+        part.write_bytes(b"")
+    elif damage == "folder":
+        (part / "x").mkdir(parents=True)
+    else:
+        (tmp_path / "elsewhere.parquet").write_bytes(data)
+        part.symlink_to(tmp_path / "elsewhere.parquet")
+    for argv in (["sweep-summary", str(folder)], ["sweep", str(campaign_file), "--out", str(folder)]):
+        assert main(argv) == 2
+        _one_line(capsys, f"{part}: ", "move it away")
+
+
+# --------------------------------------------------------------------------- summaries in any order
+class _NoFigure:
+    """Stands for the summary's figure where only the tables are compared (matplotlib takes seconds)."""
+
+    def savefig(self, path: Path, **_: object) -> None:
+        Path(path).write_bytes(b"figure")
+
+
+def test_summaries_do_not_depend_on_the_order_of_the_parts(folder: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The same rows in parts named in another order (as a resumed sweep writes them): byte-identical files."""
+    monkeypatch.setattr("quadctl.campaign.summary.plot_summary", lambda *a, **k: _NoFigure())
+    assert main(["sweep-summary", str(folder)]) == 0
+    first = {n: (folder / n).read_bytes() for n in ("summary.txt", "summary.csv", "summary.json")}
+    parts = sorted((folder / "runs").glob("part-*.parquet"))
+    assert len(parts) == RUNS
+    names = [p.name for p in parts]
+    for p, name in zip(parts, reversed(names), strict=True):  # the last run's part is now read first
+        p.rename(p.with_name("." + name + ".renaming"))
+    for p in (folder / "runs").glob(".*.renaming"):
+        p.rename(p.with_name(p.name[1:-len(".renaming")]))
+    merged = pa.concat_tables([pq.read_table(p) for p in sorted((folder / "runs").glob("part-*.parquet"))])
+    assert merged.column("run_id").to_pylist() != sorted(merged.column("run_id").to_pylist())
+    assert main(["sweep-summary", str(folder)]) == 0
+    assert {n: (folder / n).read_bytes() for n in first} == first
+
+
+def test_summarize_sorts_the_rows_before_reducing(folder: Path) -> None:
+    from quadctl.campaign.storage import read_results
+    from quadctl.campaign.summary import summarize
+
+    table = read_results(folder)
+    metrics = ["velocity_rms", "position_error_rms", "max_tilt_deg"]
+    one = summarize(table, ["lqr"], ["nominal", "heavy"], metrics)
+    shuffled = table.take(pa.array([2, 0, 3, 1]))
+    assert summarize(shuffled, ["lqr"], ["nominal", "heavy"], metrics) == one
+
+
+# --------------------------------------------------------------------------- links and the lock
+def test_sweep_summary_replaces_a_planted_link_instead_of_writing_through_it(
+        folder: Path, tmp_path: Path) -> None:
+    victim = tmp_path / "victim.txt"
+    victim.write_text("keep me\n", encoding="utf-8")
+    for name in ("summary.txt", "summary.csv", "summary.json", "summary.png"):
+        (folder / name).unlink(missing_ok=True)
+        (folder / name).symlink_to(victim)
+    assert main(["sweep-summary", str(folder)]) == 0
+    assert victim.read_text(encoding="utf-8") == "keep me\n"
+    for name in ("summary.txt", "summary.csv", "summary.json", "summary.png"):
+        assert not (folder / name).is_symlink() and (folder / name).stat().st_size > 0
+
+
+def test_atomic_write_replaces_a_link(tmp_path: Path) -> None:
+    from quadctl.files import atomic_write_text
+
+    victim = tmp_path / "victim"
+    victim.write_text("keep", encoding="utf-8")
+    (tmp_path / "out").mkdir()
+    (tmp_path / "out" / "f.txt").symlink_to(victim)
+    atomic_write_text(tmp_path / "out" / "f.txt", "new")
+    assert victim.read_text(encoding="utf-8") == "keep"
+    assert (tmp_path / "out" / "f.txt").read_text(encoding="utf-8") == "new"
+    assert not (tmp_path / "out" / "f.txt").is_symlink()
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["f.txt"]
+
+
+def _unfinished(folder: Path) -> None:
+    _first_part(folder).unlink()  # the sweep would run again
+
+
+def test_a_lock_that_is_a_link_is_refused_and_nothing_is_created_outside(
+        folder: Path, campaign_file: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    _unfinished(folder)
+    target = tmp_path / "outside.lock"
+    (folder / ".lock").unlink()
+    (folder / ".lock").symlink_to(target)
+    assert main(["sweep", str(campaign_file), "--out", str(folder), "--workers", "1"]) == 2
+    _one_line(capsys, f"{folder / '.lock'}: a symbolic link")
+    assert not target.exists()
+
+
+def test_runs_that_is_a_link_is_refused(folder: Path, campaign_file: Path, tmp_path: Path,
+                                        capsys: pytest.CaptureFixture[str]) -> None:
+    _unfinished(folder)
+    moved = Path(shutil.move(str(folder / "runs"), str(tmp_path / "runs-elsewhere")))
+    (folder / "runs").symlink_to(moved)
+    before = sorted(p.name for p in moved.iterdir())
+    assert main(["sweep", str(campaign_file), "--out", str(folder), "--workers", "1"]) == 2
+    _one_line(capsys, "runs: a symbolic link")
+    assert sorted(p.name for p in moved.iterdir()) == before
+
+
+def test_a_held_lock_names_its_owner_at_once(folder: Path, campaign_file: Path,
+                                             capsys: pytest.CaptureFixture[str]) -> None:
+    from quadctl.campaign.storage import release_lock, take_lock
+
+    _unfinished(folder)
+    fd, note = take_lock(folder)
+    try:
+        t0 = time.perf_counter()
+        assert main(["sweep", str(campaign_file), "--out", str(folder), "--workers", "1"]) == 2
+        assert time.perf_counter() - t0 < 2.0
+    finally:
+        release_lock(fd)
+    line = _one_line(capsys, f"another sweep is writing to {folder}", f"process {os.getpid()} on "
+                     f"{socket.gethostname()}", f"holds {folder / '.lock'}")
+    assert note == "" and "started 20" in line
+    assert (folder / ".lock").read_bytes() == b""  # released: the record cleared
+
+
+def _dead_pid() -> int:
+    import subprocess
+    import sys
+
+    p = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True,
+                       check=True)
+    return int(p.stdout)
+
+
+def test_a_stale_lock_of_this_host_is_taken_over_with_a_note(folder: Path, campaign_file: Path) -> None:
+    from quadctl.campaign.config import load_campaign
+    from quadctl.campaign.storage import ResultStore, make_manifest
+
+    pid = _dead_pid()
+    record = {"pid": pid, "host": socket.gethostname(), "started": "2026-01-01T00:00:00+0000"}
+    (folder / ".lock").write_text(json.dumps(record), encoding="utf-8")  # as a killed sweep leaves it
+    with ResultStore(folder, make_manifest(load_campaign(campaign_file))) as store:
+        assert len(store.notes) == 1
+        assert store.notes[0].startswith(f"took over the stale lock {folder / '.lock'} of process {pid} on ")
+        assert store.notes[0].endswith("no longer running")
+        assert json.loads((folder / ".lock").read_text(encoding="utf-8"))["pid"] == os.getpid()
+    assert (folder / ".lock").read_bytes() == b""
+
+
+def test_a_lock_left_by_another_host_is_refused(folder: Path, campaign_file: Path,
+                                                capsys: pytest.CaptureFixture[str]) -> None:
+    _unfinished(folder)
+    record = {"pid": 4242, "host": "elsewhere.example.org", "started": "2026-01-01T00:00:00+0000"}
+    (folder / ".lock").write_text(json.dumps(record), encoding="utf-8")
+    before = (folder / ".lock").read_bytes()
+    assert main(["sweep", str(campaign_file), "--out", str(folder), "--workers", "1"]) == 2
+    _one_line(capsys, "process 4242 on elsewhere.example.org", "if that sweep no longer runs, delete")
+    assert (folder / ".lock").read_bytes() == before
+
+
+def test_a_lock_file_of_garbage_is_taken(folder: Path) -> None:
+    from quadctl.campaign.storage import release_lock, take_lock
+
+    (folder / ".lock").write_bytes(bytes(range(256)) * 40)
+    fd, note = take_lock(folder)
+    try:
+        owner = json.loads((folder / ".lock").read_text(encoding="utf-8"))
+        assert owner["pid"] == os.getpid() and owner["host"] == socket.gethostname() and note == ""
+    finally:
+        release_lock(fd)

@@ -4,7 +4,7 @@ Layout of ``OUT``::
 
     OUT/manifest.json          the resolved campaign, the hashes of its files, the run count
     OUT/runs/part-*.parquet    result rows, one per run, one file per finished chunk
-    OUT/.lock                  held (flock) by the sweep writing to OUT
+    OUT/.lock                  held (flock) by the sweep writing to OUT, which records itself in it
     OUT/summary.*              written by quadctl.campaign.summary
 
 **Rows.** Every part has the schema of :func:`result_schema`: the
@@ -13,6 +13,16 @@ identifiers (run_id, campaign, controller, scenario, sample, seed), one
 where a scenario does not sample it), then :data:`RESULT_COLUMNS`. A part is
 written to a temporary name, flushed to disk and renamed (``os.replace``,
 atomic on POSIX), so a kill at any point leaves complete parts only.
+
+**Lock.** A sweep takes ``OUT/.lock`` (opened with ``O_NOFOLLOW``: a link
+there is refused, nothing is created outside the folder) with ``flock`` and
+writes its owner record in it (pid, host, start time), cleared on exit. A
+second sweep is refused at once, naming the owner; a record left by a killed
+sweep of this host is a stale lock, taken over with a note; one left by a
+sweep of another host is refused (this host cannot tell whether it runs)
+until the file is deleted. Every file is written with
+:func:`quadctl.files.atomic_write` (a temporary file in the folder, renamed
+over the target: a link planted there is replaced, never written through).
 
 **Resume.** The run ids in the existing parts are the finished runs; a sweep
 runs the others. The manifest is written once, when the folder is created; a
@@ -24,9 +34,12 @@ empty and has no manifest is refused too, so no other files are overwritten.
 
 from __future__ import annotations
 
+import contextlib
+import errno
 import fcntl
 import json
 import os
+import socket
 import time
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -41,7 +54,7 @@ from quadctl.metrics.flight import FLIGHT_METRICS
 from quadctl.outcome import STATUS_FAILED, STATUS_OK
 from quadctl.sim.spec import OUTCOME_COLUMNS, RESULT_COLUMNS, RunSpec, param_column
 from quadctl.errors import ConfigError, QuadctlError
-from quadctl.files import read_json
+from quadctl.files import atomic_write, atomic_write_json, read_json
 from quadctl.params import VEHICLE_FIELDS
 
 #: Version tag of the manifest and of the part schema.
@@ -142,24 +155,6 @@ def _typed(value: Any, kind: pa.DataType) -> Any:
     return value
 
 
-def _fsync_dir(path: Path) -> None:
-    fd = os.open(path, os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
-
-
-def _atomic_write(path: Path, write: Any) -> None:
-    """Write through ``write(tmp_path)``, flush it to disk, rename it to ``path``."""
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    write(tmp)
-    with open(tmp, "rb+") as fh:
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
-    _fsync_dir(path.parent)
-
-
 def _strings(value: Any, allowed: Sequence[str] | None = None) -> bool:
     """Whether ``value`` is a list of strings (each one of ``allowed`` if given)."""
     return isinstance(value, list) and all(isinstance(v, str) and (allowed is None or v in allowed) for v in value)
@@ -245,36 +240,91 @@ def part_files(out: Path) -> list[Path]:
     return sorted(runs.glob("part-*.parquet")) if runs.is_dir() else []
 
 
-def read_results(out: Path, columns: Sequence[str] | None = None) -> pa.Table:
-    """Every row on disk, as one table (empty with the manifest's schema if none).
+def _part_schema(part: Path) -> pa.Schema:
+    """The schema of the result part ``part``; StorageError naming it if it is not a readable Parquet file."""
+    if part.is_symlink() or not part.is_file():
+        kind = "a symbolic link" if part.is_symlink() else "a folder" if part.is_dir() else "not a regular file"
+        raise StorageError(f"{part}: {kind}, not a result part; move it away")
+    try:
+        return pq.read_schema(part)
+    except (OSError, pa.ArrowException):
+        raise StorageError(f"{part}: not a readable Parquet file (truncated or another program's); move it away "
+                           "to rerun its runs") from None
 
-    Raises :class:`StorageError` if a part is unreadable, has another schema,
-    or repeats a run id.
+
+def _schema_problem(found: pa.Schema, expected: pa.Schema) -> str:
+    """What makes the columns ``found`` in a part differ from ``expected`` ('' if nothing does)."""
+    names = set(found.names)
+    missing = [n for n in expected.names if n not in names]
+    unknown = sorted(names - set(expected.names))
+    if missing or unknown:
+        return "; ".join(f"{what} column(s) {', '.join(cols[:4])}{' ...' if len(cols) > 4 else ''}"
+                         for what, cols in (("missing", missing), ("unknown", unknown)) if cols)
+    wrong = [f"{n} is {found.field(n).type}, expected {expected.field(n).type}" for n in expected.names
+             if found.field(n).type != expected.field(n).type]
+    return "; ".join(wrong[:3])
+
+
+def _read_part(part: Path, schema: pa.Schema, columns: Sequence[str]) -> pa.Table:
+    """The ``columns`` of the part ``part``, checked against the campaign's ``schema``; StorageError otherwise."""
+    problem = _schema_problem(_part_schema(part), schema)
+    if problem:
+        raise StorageError(f"{part}: not a part of this campaign ({problem}); move it away to rerun its runs")
+    try:
+        t = pq.read_table(part, columns=list(columns))
+    except (OSError, pa.ArrowException):
+        raise StorageError(f"{part}: unreadable result part (truncated?); move it away to rerun its runs") from None
+    nulls = [n for n in columns if not schema.field(n).nullable and t.column(n).null_count]
+    if nulls:
+        raise StorageError(f"{part}: empty values in column(s) {', '.join(nulls)}; move it away to rerun its runs")
+    return t.cast(pa.schema([schema.field(n) for n in columns], metadata=schema.metadata))
+
+
+#: The order of the rows of :func:`read_results`: a stable key, whatever the order of the parts.
+ROW_ORDER: tuple[str, ...] = ("controller", "scenario", "sample", "run_id")
+
+
+def _check_unique(table: pa.Table, out: Path) -> None:
+    if "run_id" not in table.column_names:
+        return
+    seen: set[str] = set()
+    for rid in table.column("run_id").to_pylist():
+        if rid in seen:
+            raise StorageError(f"{out / RUNS}: run {rid} is in two parts; remove one of them")
+        seen.add(rid)
+
+
+def _wanted(schema: pa.Schema, columns: Sequence[str] | None, manifest: Path) -> list[str]:
+    """The columns to read: ``columns`` (each one of the campaign's ``schema``), or all of them."""
+    if columns is None:
+        return list(schema.names)
+    unknown = [c for c in columns if c not in schema.names]
+    if unknown:
+        raise StorageError(f"{manifest}: the campaign has no column(s) {', '.join(unknown)}")
+    return list(columns)
+
+
+def read_results(out: Path, columns: Sequence[str] | None = None) -> pa.Table:
+    """Every row on disk, as one table (empty with the manifest's schema if none), sorted by :data:`ROW_ORDER`.
+
+    Every part must have this campaign's columns with their types (another
+    program's Parquet file, one of another campaign, a folder or a truncated
+    file named like a part are refused, naming the part). The rows are sorted
+    (by the columns of :data:`ROW_ORDER` that are read), so what is computed
+    from them does not depend on the order the parts were written or read in:
+    a resumed sweep and an uninterrupted one give identical summaries. Raises
+    :class:`StorageError` if a part is unusable or repeats a run id.
     """
     out = Path(out)
     manifest = require_manifest(out)
     schema = result_schema(manifest["param_columns"])
-    if columns is not None:
-        schema = pa.schema([schema.field(c) for c in columns], metadata=schema.metadata)
-    tables = []
-    for part in part_files(out):
-        try:
-            t = pq.read_table(part, columns=list(schema.names))
-        except (OSError, pa.ArrowException) as exc:
-            raise StorageError(
-                f"{part}: unreadable result part ({exc}); move it away to rerun its runs"
-            ) from None
-        if not t.schema.equals(schema, check_metadata=False):
-            raise StorageError(f"{part}: its columns are not those of this campaign")
-        tables.append(t)
-    table = pa.concat_tables(tables) if tables else schema.empty_table()
-    if "run_id" in schema.names:
-        seen: set[str] = set()
-        for rid in table.column("run_id").to_pylist():
-            if rid in seen:
-                raise StorageError(f"{out / RUNS}: run {rid} is in two parts; remove one of them")
-            seen.add(rid)
-    return table
+    names = _wanted(schema, columns, out / MANIFEST)
+    tables = [_read_part(part, schema, names) for part in part_files(out)]
+    subset = pa.schema([schema.field(c) for c in names], metadata=schema.metadata)
+    table = pa.concat_tables(tables) if tables else subset.empty_table()
+    _check_unique(table, out)
+    keys = [(k, "ascending") for k in ROW_ORDER if k in names]
+    return table.sort_by(keys) if keys and table.num_rows > 1 else table
 
 
 def make_manifest(campaign: Campaign) -> dict[str, Any]:
@@ -322,6 +372,130 @@ def _sources_diff(there: Mapping[str, str], here: Mapping[str, str]) -> str:
     return "; ".join(f"{k} file {short(there.get(k))} there, {short(here.get(k))} here" for k in keys)
 
 
+#: Most bytes of a lock file read back (an owner record is about 100).
+_LOCK_BYTES = 4096
+
+
+def _this_owner() -> dict[str, Any]:
+    """The owner record of this process: pid, host, start time."""
+    return {"pid": os.getpid(), "host": socket.gethostname(), "started": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
+
+
+def _read_owner(fd: int) -> dict[str, Any] | None:
+    """The owner record in an open lock file, or None (empty, or not a record: never trusted further)."""
+    try:
+        data = json.loads(os.pread(fd, _LOCK_BYTES, 0).decode("utf-8"))
+    except (OSError, ValueError, RecursionError):
+        return None
+    if not isinstance(data, dict) or not isinstance(data.get("pid"), int) or not isinstance(data.get("host"), str):
+        return None
+    return {"pid": data["pid"], "host": data["host"][:64], "started": str(data.get("started", "?"))[:32]}
+
+
+def _describe(owner: Mapping[str, Any] | None) -> str:
+    if owner is None:
+        return "a process that did not record itself"
+    return f"process {owner['pid']} on {owner['host']} (started {owner['started']})"
+
+
+def _alive(pid: int) -> bool:
+    """Whether a process ``pid`` runs on this host."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except (PermissionError, OverflowError, ValueError):
+        return pid > 0
+    return True
+
+
+def _open_lock(path: Path, create: bool) -> int | None:
+    """An fd of the lock file ``path`` (None if it is absent and not ``create``); never through a link."""
+    flags = (os.O_RDWR | os.O_CREAT if create else os.O_RDONLY) | os.O_NOFOLLOW | os.O_CLOEXEC
+    try:
+        return os.open(path, flags, 0o644)
+    except FileNotFoundError:
+        if create:
+            raise StorageError(f"{path}: cannot create the lock file (its folder vanished)") from None
+        return None
+    except OSError as exc:
+        if exc.errno == errno.ELOOP:
+            raise StorageError(f"{path}: a symbolic link where the folder's lock file should be; remove it "
+                               "(quadctl never follows it)") from None
+        raise StorageError(f"{path}: cannot open the lock file ({exc.strerror or exc})") from None
+
+
+def _held(path: Path, fd: int) -> StorageError:
+    owner = _read_owner(fd)
+    return StorageError(f"another sweep is writing to {path.parent}: {_describe(owner)} holds {path}")
+
+
+def probe_lock(out: Path) -> None:
+    """StorageError naming the owner if a sweep holds the lock of ``out`` now; creates and changes nothing."""
+    path = Path(out) / LOCK
+    fd = _open_lock(path, create=False)
+    if fd is None:
+        return
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        fcntl.flock(fd, fcntl.LOCK_UN)
+    except BlockingIOError:
+        raise _held(path, fd) from None
+    finally:
+        os.close(fd)
+
+
+def _stale(path: Path, previous: Mapping[str, Any] | None) -> str:
+    """The note on taking over a lock last recorded by ``previous`` (its owner gone); StorageError if that
+    owner was on another host (its liveness cannot be told from here)."""
+    if previous is None or (previous["pid"] == os.getpid() and previous["host"] == socket.gethostname()):
+        return ""
+    if previous["host"] != socket.gethostname():
+        raise StorageError(
+            f"{path} was taken by {_describe(previous)} and not released; if that sweep no longer runs, "
+            f"delete {path} and rerun"
+        )
+    state = "no longer running" if not _alive(previous["pid"]) else "not holding it (its pid was reused)"
+    return f"took over the stale lock {path} of {_describe(previous)}, {state}"
+
+
+def take_lock(out: Path) -> tuple[int, str]:
+    """Lock ``out`` for this process (flock on ``out/.lock``, opened with O_NOFOLLOW) and record the owner.
+
+    Returns the fd and a note ('' or that a stale lock was taken over). A
+    lock held by a running sweep is refused naming it; a lock recorded by a
+    process of another host and not released is refused too (delete it once
+    sure that sweep no longer runs).
+    """
+    path = Path(out) / LOCK
+    fd = _open_lock(path, create=True)
+    assert fd is not None
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        err = _held(path, fd)
+        os.close(fd)
+        raise err from None
+    try:
+        note = _stale(path, _read_owner(fd))
+        record = json.dumps(_this_owner()).encode() + b"\n"
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, record, 0)
+    except BaseException:
+        release_lock(fd, clear=False)
+        raise
+    return fd, note
+
+
+def release_lock(fd: int, clear: bool = True) -> None:
+    """Release a lock of :func:`take_lock` (its owner record cleared first if ``clear``)."""
+    if clear:
+        with contextlib.suppress(OSError):
+            os.ftruncate(fd, 0)
+    fcntl.flock(fd, fcntl.LOCK_UN)
+    os.close(fd)
+
+
 class ResultStore:
     """The output folder of one campaign, opened for a sweep.
 
@@ -347,6 +521,8 @@ class ResultStore:
         if out.exists() and not out.is_dir():
             raise StorageError(f"--out {out}: exists and is not a folder")
         existing = read_manifest(out)
+        if self._lock_fd is None and out.is_dir():
+            probe_lock(out)
         if existing is None:
             if out.exists() and not _is_fresh(out):
                 raise StorageError(
@@ -363,23 +539,16 @@ class ResultStore:
         return existing
 
     def __enter__(self) -> ResultStore:
-        (self.out / RUNS).mkdir(parents=True, exist_ok=True)
-        fd = os.open(self.out / LOCK, os.O_RDWR | os.O_CREAT, 0o644)
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            os.close(fd)
-            raise StorageError(
-                f"another sweep is writing to {self.out} (it holds {self.out / LOCK})"
-            ) from None
-        self._lock_fd = fd
+        runs = self.out / RUNS
+        if runs.is_symlink():
+            raise StorageError(f"{runs}: a symbolic link; a sweep writes its parts inside its folder only")
+        runs.mkdir(parents=True, exist_ok=True)
+        self._lock_fd, note = take_lock(self.out)
+        self.notes += [note] if note else []
         try:
             if self.check() is None:
-                _atomic_write(
-                    self.out / MANIFEST,
-                    lambda p: p.write_text(json.dumps(self.manifest, indent=2) + "\n", encoding="utf-8"),
-                )
-            for folder in (self.out, self.out / RUNS):  # temporary files of a sweep killed while writing
+                atomic_write_json(self.out / MANIFEST, self.manifest)
+            for folder in (self.out, runs):  # temporary files of a sweep killed while writing
                 for stale in folder.glob(".*.tmp"):
                     stale.unlink()
         except BaseException:
@@ -389,8 +558,7 @@ class ResultStore:
 
     def __exit__(self, *exc: object) -> None:
         if self._lock_fd is not None:
-            fcntl.flock(self._lock_fd, fcntl.LOCK_UN)
-            os.close(self._lock_fd)
+            release_lock(self._lock_fd)
             self._lock_fd = None
 
     def completed(self) -> set[str]:
@@ -404,7 +572,7 @@ class ResultStore:
         table = rows_to_table(rows, specs, self.schema)
         self._parts += 1
         path = self.out / RUNS / f"part-{self._session}-{self._parts:05d}.parquet"
-        _atomic_write(path, lambda p: pq.write_table(table, p))
+        atomic_write(path, lambda p: pq.write_table(table, p), durable=True)
         return path
 
 
@@ -414,6 +582,7 @@ __all__ = [
     "LOCK",
     "MANIFEST",
     "RESULT_UNITS",
+    "ROW_ORDER",
     "RUNS",
     "STATUSES",
     "TEXT_RESULTS",
@@ -423,9 +592,12 @@ __all__ = [
     "make_manifest",
     "param_column",
     "part_files",
+    "probe_lock",
     "read_manifest",
     "read_results",
+    "release_lock",
     "require_manifest",
     "result_schema",
     "rows_to_table",
+    "take_lock",
 ]

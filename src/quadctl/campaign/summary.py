@@ -7,7 +7,11 @@ interpolation between order statistics) over the successful runs whose value
 is finite. Failed runs are left out of the statistics: a diverged flight has
 no meaningful RMS error, and its share is the failure rate.
 
-Written to the output folder: ``summary.txt`` (the printed table),
+The rows are read in a stable order (:data:`quadctl.campaign.storage.ROW_ORDER`), so
+the statistics are the same to the last bit whatever the order of the parts
+(a resumed sweep's and an uninterrupted one's summaries are byte-identical).
+
+Written to the output folder (each file atomically, never through a link): ``summary.txt`` (the printed table),
 ``summary.csv`` (one row per pair, columns ``<metric>_mean``, ``_median``,
 ``_p95``), ``summary.json`` (the same, nested) and ``summary.png`` (or the
 ``--format`` chosen: the failure rates, then one panel per metric: scenarios
@@ -20,7 +24,6 @@ as points).
 from __future__ import annotations
 
 import csv
-import json
 from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -28,8 +31,9 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pyarrow as pa
 
-from quadctl.campaign.storage import RESULT_UNITS, read_results, require_manifest
+from quadctl.campaign.storage import RESULT_UNITS, ROW_ORDER, read_results, require_manifest
 from quadctl.figure_style import FigureFiles, series_colour, shade
+from quadctl.files import atomic_write, atomic_write_json, atomic_write_text
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
@@ -48,6 +52,8 @@ def _stats(values: np.ndarray) -> dict[str, float | None]:
 def _columns(
     table: pa.Table, metrics: Sequence[str]
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict[str, np.ndarray]]:
+    keys = [(k, "ascending") for k in ROW_ORDER if k in table.column_names]
+    table = table.sort_by(keys) if keys else table  # reductions in one order, whatever the rows' order
     ctrl = np.asarray(table.column("controller").to_pylist(), dtype=object)
     scen = np.asarray(table.column("scenario").to_pylist(), dtype=object)
     ok = np.asarray(table.column("status").to_pylist(), dtype=object) == "ok"
@@ -110,13 +116,9 @@ def format_summary(entries: Sequence[dict[str, Any]], metrics: Sequence[str], he
     return "\n".join(lines)
 
 
-def write_tables(
-    out: Path, entries: Sequence[dict[str, Any]], metrics: Sequence[str], text: str
-) -> list[Path]:
-    """summary.txt, summary.csv and summary.json in ``out``."""
-    paths = [out / "summary.txt", out / "summary.csv", out / "summary.json"]
-    paths[0].write_text(text + "\n", encoding="utf-8")
-    with paths[1].open("w", newline="", encoding="utf-8") as fh:
+def _write_csv(path: Path, entries: Sequence[dict[str, Any]], metrics: Sequence[str]) -> None:
+    """summary.csv (at ``path``, a temporary file of :func:`quadctl.files.atomic_write`)."""
+    with path.open("w", newline="", encoding="utf-8") as fh:
         w = csv.writer(fh)
         w.writerow(
             [
@@ -140,10 +142,18 @@ def write_tables(
                     *("" if v is None else repr(v) for v in stats),
                 ]
             )
+
+
+def write_tables(
+    out: Path, entries: Sequence[dict[str, Any]], metrics: Sequence[str], text: str
+) -> list[Path]:
+    """summary.txt, summary.csv and summary.json in ``out``, each written atomically (a temporary file
+    renamed over it: a kill leaves the old file or the new one, and a link there is replaced, not followed)."""
+    paths = [out / "summary.txt", out / "summary.csv", out / "summary.json"]
+    atomic_write_text(paths[0], text + "\n")
+    atomic_write(paths[1], lambda tmp: _write_csv(tmp, entries, metrics))
     units = {m: RESULT_UNITS.get(m, "-") for m in metrics}
-    paths[2].write_text(
-        json.dumps({"units": units, "entries": list(entries)}, indent=2) + "\n", encoding="utf-8"
-    )
+    atomic_write_json(paths[2], {"units": units, "entries": list(entries)})
     return paths
 
 
