@@ -367,6 +367,16 @@ def _trajectory_cases() -> list[Case]:
             for n, data, needle in rows]
 
 
+def _parquet(columns: dict[str, list[Any]]) -> bytes:
+    """A Parquet file of ``columns``, as another program writes one."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    sink = pa.BufferOutputStream()
+    pq.write_table(pa.table(columns), sink)
+    return bytes(sink.getvalue().to_pybytes())
+
+
 def _store_cases() -> list[Case]:
     """Result folders edited by hand or by another program (the folder {d}/out holds a finished sweep)."""
     edits = [
@@ -384,6 +394,14 @@ def _store_cases() -> list[Case]:
          {"out/manifest.json": b"[]\n"}),
         ("resume-other-campaign", "sweep {d}/c2.toml --out {d}/out", "holds the results of another campaign",
          {"c2.toml": _campaign(**{"samples = 1": "samples = 2"})}),
+        ("part-other-schema", "sweep-summary {d}/out", "part-zz.parquet: not a part of this campaign",
+         {"out/runs/part-zz.parquet": _parquet({"x": [1.0], "run_id": ["a"]})}),
+        ("resume-part-other-schema", "sweep {d}/c.toml --out {d}/out", "part-zz.parquet: not a part of this campaign",
+         {"out/runs/part-zz.parquet": _parquet({"x": [1.0]})}),
+        ("part-empty", "sweep-summary {d}/out", "part-zz.parquet: not a readable Parquet file",
+         {"out/runs/part-zz.parquet": b""}),
+        ("show-part-other-schema", "sweep-show {d}/out lqr/nominal/00000", "part-zz.parquet: not a part",
+         {"out/runs/part-zz.parquet": _parquet({"x": [1.0]})}),
     ]
     return [_c("store", n, args, needle, files={"c.toml": CAMPAIGN, **files}, sweep=True)
             for n, args, needle, files in edits]

@@ -338,6 +338,15 @@ def test_a_lock_that_is_a_link_is_refused_and_nothing_is_created_outside(
     assert not target.exists()
 
 
+def test_a_lock_that_is_a_folder_is_refused(folder: Path, campaign_file: Path,
+                                            capsys: pytest.CaptureFixture[str]) -> None:
+    _unfinished(folder)
+    (folder / ".lock").unlink()
+    (folder / ".lock").mkdir()
+    assert main(["sweep", str(campaign_file), "--out", str(folder), "--workers", "1"]) == 2
+    _one_line(capsys, f"{folder / '.lock'}: cannot open the lock file")
+
+
 def test_runs_that_is_a_link_is_refused(folder: Path, campaign_file: Path, tmp_path: Path,
                                         capsys: pytest.CaptureFixture[str]) -> None:
     _unfinished(folder)
@@ -412,3 +421,67 @@ def test_a_lock_file_of_garbage_is_taken(folder: Path) -> None:
         assert owner["pid"] == os.getpid() and owner["host"] == socket.gethostname() and note == ""
     finally:
         release_lock(fd)
+
+
+# --------------------------------------------------------------------------- manifests edited by hand
+def _set(key: str, value: object) -> Callable[[dict[str, object]], None]:
+    def edit(manifest: dict[str, object]) -> None:
+        *path, last = key.split(".")
+        where: object = manifest
+        for k in path:
+            where = where[k]  # type: ignore[index]
+        if value is _DELETE:
+            del where[last]  # type: ignore[attr-defined]
+        else:
+            where[last] = value  # type: ignore[index]
+    return edit
+
+
+_DELETE = object()
+
+MANIFEST_EDITS: list[tuple[str, str, object, str]] = [
+    ("format-other", "format", "quadctl-campaign/1", "format 'quadctl-campaign/1', this quadctl reads"),
+    ("format-number", "format", 3, "format 3, this quadctl reads"),
+    ("format-missing", "format", _DELETE, "format missing, this quadctl reads"),
+    ("runs-text", "runs", "many", "runs is not the number of runs"),
+    ("runs-negative", "runs", -1, "runs is not the number of runs"),
+    ("runs-bool", "runs", True, "runs is not the number of runs"),
+    ("sources-list", "sources", [1], "sources is not the hashes"),
+    ("param-unknown", "param_columns", ["wings"], "param_columns is not a list of the vehicle's parameter names"),
+    ("param-number", "param_columns", 7, "param_columns is not a list"),
+    ("metric-unknown", "resolved.campaign.metrics", ["speed"], "resolved.campaign.metrics is not a list of metric"),
+    ("controllers-missing", "resolved.campaign.controllers", _DELETE,
+     "the key resolved.campaign.controllers is missing"),
+    ("resolved-missing", "resolved", _DELETE, "the key resolved.campaign.controllers is missing"),
+    ("scenarios-names", "resolved.scenarios", [{"name": 1}], "resolved.scenarios is not a list of scenarios"),
+    ("campaign-empty", "campaign", "", "campaign is not the campaign's name"),
+]
+
+
+@pytest.mark.parametrize(("key", "value", "needle"), [(k, v, n) for _, k, v, n in MANIFEST_EDITS],
+                         ids=[i for i, *_ in MANIFEST_EDITS])
+def test_a_manifest_with_a_wrong_key_is_named(key: str, value: object, needle: str, folder: Path,
+                                              campaign_file: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    path = folder / "manifest.json"
+    manifest = json.loads(path.read_text(encoding="utf-8"))
+    _set(key, value)(manifest)
+    path.write_text(json.dumps(manifest), encoding="utf-8")
+    for argv in (["sweep-summary", str(folder)], ["sweep", str(campaign_file), "--out", str(folder)],
+                 ["sweep-show", str(folder), "lqr/nominal/00000"], ["report", str(folder)]):
+        assert main(argv) == 2, argv
+        _one_line(capsys, f"{path}: ", needle)
+
+
+@pytest.mark.parametrize(("key", "value", "needle"), [
+    ("campaign_toml", "[campaign\n", "the campaign file stored in"),
+    ("plugins", "p.py", "plugins is not a list"),
+    ("campaign_dir", 5, "it does not hold the campaign file"),
+])
+def test_sweep_show_names_a_damaged_replay_record(key: str, value: object, needle: str, folder: Path,
+                                                  capsys: pytest.CaptureFixture[str]) -> None:
+    path = folder / "manifest.json"
+    manifest = json.loads(path.read_text(encoding="utf-8"))
+    manifest[key] = value
+    path.write_text(json.dumps(manifest), encoding="utf-8")
+    assert main(["sweep-show", str(folder), "lqr/nominal/00000"]) == 2
+    _one_line(capsys, str(path), needle)

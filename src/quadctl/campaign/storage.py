@@ -199,7 +199,7 @@ def check_manifest(manifest: Any, path: Path) -> dict[str, Any]:
         raise StorageError(f"{path}: a JSON {type(manifest).__name__}, not the object of a campaign manifest")
     if manifest.get("format") != FORMAT:
         found = manifest.get("format")
-        shown = repr(found)[:40] if isinstance(found, str) else "missing"
+        shown = "missing" if found is None else repr(found)[:40]
         raise StorageError(f"{path}: format {shown}, this quadctl reads {FORMAT!r}")
     for key, ok, expected in MANIFEST_KEYS:
         value = _lookup(manifest, key)
