@@ -485,3 +485,72 @@ def test_sweep_show_names_a_damaged_replay_record(key: str, value: object, needl
     path.write_text(json.dumps(manifest), encoding="utf-8")
     assert main(["sweep-show", str(folder), "lqr/nominal/00000"]) == 2
     _one_line(capsys, str(path), needle)
+
+
+# --------------------------------------------------------------------------- a scheduler lost mid-sweep
+SLOW_PLUGIN = '''from dataclasses import dataclass
+import time
+import numpy as np
+from quadctl.config import param
+from quadctl.controllers import AttitudeController, register
+
+@dataclass(frozen=True)
+class SlowConfig:
+    kp: float = param(2.0, "N/rad", "angle gain")
+    kd: float = param(0.2, "N s/rad", "rate gain")
+
+@register("slow-pd")
+class SlowPD(AttitudeController):
+    """A PD that takes a millisecond per command: a chunk lasts long enough to lose its scheduler."""
+    Config = SlowConfig
+    def reset(self, dt: float) -> None:
+        pass
+    def command(self, t: float, x: np.ndarray, ref: np.ndarray) -> np.ndarray:
+        time.sleep(0.001)
+        return self.config.kp * (ref[:3] - x[:3]) + self.config.kd * (ref[3:6] - x[3:6])
+'''
+SLOW_CAMPAIGN = CAMPAIGN.replace('controllers = ["lqr"]', 'controllers = ["slow-pd"]\nplugins = ["slow_pd.py"]').replace(
+    "samples = 3", "samples = 12")
+
+
+@pytest.mark.slow
+def test_a_lost_scheduler_ends_the_sweep_in_one_line_and_a_local_resume_completes_it(
+        tmp_path: Path, engine_env: dict[str, str]) -> None:
+    import subprocess
+    import sys
+
+    from processes import start, stop_group
+
+    from quadctl.campaign.storage import read_results
+
+    (tmp_path / "slow_pd.py").write_text(SLOW_PLUGIN, encoding="utf-8")
+    (tmp_path / "c.toml").write_text(SLOW_CAMPAIGN, encoding="utf-8")
+    out, dask = tmp_path / "out", str(Path(sys.executable).parent / "dask")
+    port = _free_port()
+    address = f"tcp://127.0.0.1:{port}"
+    sched = start([dask, "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"], engine_env,
+                  tmp_path / "sched.log")
+    worker = start([dask, "worker", address, "--nworkers", "1", "--nthreads", "1", "--no-dashboard"], engine_env,
+                   tmp_path / "worker.log")
+    try:
+        sweep = start([sys.executable, "-m", "quadctl", "sweep", str(tmp_path / "c.toml"), "--out", str(out),
+                       "--scheduler", address, "--chunk-size", "1", "--wait-workers", "60"], engine_env)
+        deadline = time.monotonic() + 120
+        while not list((out / "runs").glob("part-*.parquet")) if (out / "runs").is_dir() else True:
+            assert sweep.poll() is None and time.monotonic() < deadline, sweep.communicate()
+            time.sleep(0.05)
+        stop_group(sched)
+        _, err = sweep.communicate(timeout=120)
+    finally:
+        stop_group(worker)
+        stop_group(sched)
+    errors = [line for line in err.splitlines() if line.startswith("quadctl: error: ")]
+    assert sweep.returncode == 1 and len(errors) == 1, err
+    assert f"lost the connection to the Dask scheduler at {address}" in errors[0] and "Traceback" not in err
+    done = read_results(out).num_rows
+    assert 1 <= done < 1 + 12 and f"{done} of {1 + 12} runs are in {out}/" in errors[0]
+    res = subprocess.run([sys.executable, "-m", "quadctl", "sweep", str(tmp_path / "c.toml"), "--out", str(out),
+                          "--workers", "1"], env=engine_env, capture_output=True, text=True, timeout=300, check=False)
+    assert res.returncode == 0, res.stderr
+    rows = read_results(out).column("run_id").to_pylist()
+    assert len(rows) == len(set(rows)) == 1 + 12

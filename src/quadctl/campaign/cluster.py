@@ -26,6 +26,7 @@
 from __future__ import annotations
 
 import contextlib
+import logging
 import re
 from collections.abc import Iterator, Sequence
 from pathlib import Path
@@ -179,12 +180,22 @@ class DaskCluster:
         return len(info)
 
     def __enter__(self) -> Self:
-        self._client = self._connect()
+        # The client logs a lost scheduler as tracebacks on stderr; the sweep says it in one line (lost()).
+        import distributed  # noqa: F401  (its import sets its loggers' levels from the Dask config)
+
+        self._client_log = logging.getLogger("distributed.client")
+        self._client_level = self._client_log.level
+        self._client_log.setLevel(logging.CRITICAL)
+        try:
+            self._client = self._connect()
+        except BaseException:
+            self._client_log.setLevel(self._client_level)
+            raise
         try:
             self._await_workers()
             n = self._check_workers()
         except BaseException:
-            self._client.close()
+            self.__exit__(None)
             raise
         self.description = f"the Dask cluster at {self.address} ({n} workers)"
         return self
@@ -213,11 +224,14 @@ class DaskCluster:
         if exc_type is not None and not self.lost():
             self._client.cancel(self._futures)
         self._futures = []
-        if not self.lost():
-            self._client.close()
-            return
-        with contextlib.suppress(Exception):  # the scheduler is gone: do not wait for it long
-            self._client.close(timeout=5)
+        try:
+            if not self.lost():
+                self._client.close()
+                return
+            with contextlib.suppress(Exception):  # the scheduler is gone: do not wait for it long
+                self._client.close(timeout=5)
+        finally:
+            self._client_log.setLevel(self._client_level)
 
 
 __all__ = [
