@@ -367,6 +367,16 @@ def _trajectory_cases() -> list[Case]:
             for n, data, needle in rows]
 
 
+def _parquet(columns: dict[str, list[Any]]) -> bytes:
+    """A Parquet file of ``columns``, as another program writes one."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    sink = pa.BufferOutputStream()
+    pq.write_table(pa.table(columns), sink)
+    return bytes(sink.getvalue().to_pybytes())
+
+
 def _store_cases() -> list[Case]:
     """Result folders edited by hand or by another program (the folder {d}/out holds a finished sweep)."""
     edits = [
@@ -384,6 +394,14 @@ def _store_cases() -> list[Case]:
          {"out/manifest.json": b"[]\n"}),
         ("resume-other-campaign", "sweep {d}/c2.toml --out {d}/out", "holds the results of another campaign",
          {"c2.toml": _campaign(**{"samples = 1": "samples = 2"})}),
+        ("part-other-schema", "sweep-summary {d}/out", "part-zz.parquet: not a part of this campaign",
+         {"out/runs/part-zz.parquet": _parquet({"x": [1.0], "run_id": ["a"]})}),
+        ("resume-part-other-schema", "sweep {d}/c.toml --out {d}/out", "part-zz.parquet: not a part of this campaign",
+         {"out/runs/part-zz.parquet": _parquet({"x": [1.0]})}),
+        ("part-empty", "sweep-summary {d}/out", "part-zz.parquet: not a readable Parquet file",
+         {"out/runs/part-zz.parquet": b""}),
+        ("show-part-other-schema", "sweep-show {d}/out lqr/nominal/00000", "part-zz.parquet: not a part",
+         {"out/runs/part-zz.parquet": _parquet({"x": [1.0]})}),
     ]
     return [_c("store", n, args, needle, files={"c.toml": CAMPAIGN, **files}, sweep=True)
             for n, args, needle, files in edits]
@@ -392,10 +410,21 @@ def _store_cases() -> list[Case]:
 def _scheduler_cases() -> list[Case]:
     """Scheduler addresses that are not addresses (refused at once, not after a time-out)."""
     rows = [("empty", "''"), ("word", "not-an-address"), ("http", "http://127.0.0.1:8786"),
-            ("no-port", "tcp://127.0.0.1"), ("bad-port", "tcp://127.0.0.1:99999")]
-    return [Case("scheduler", n, ("sweep", "{d}/c.toml", "--out", "{d}/new", "--scheduler",
-                                  "" if a == "''" else a), "--scheduler", files={"c.toml": CAMPAIGN})
-            for n, a in rows]
+            ("no-port", "tcp://127.0.0.1"), ("bad-port", "tcp://127.0.0.1:99999"), ("zero-port", "tcp://127.0.0.1:0"),
+            ("udp", "udp://127.0.0.1:8786"), ("space-in-host", "tcp://a b:8786"), ("bare-port", ":8786")]
+    cases = [Case("scheduler", n, ("sweep", "{d}/c.toml", "--out", "{d}/new", "--scheduler",
+                                   "" if a == "''" else a), "expected tcp://HOST:PORT", files={"c.toml": CAMPAIGN})
+             for n, a in rows]
+    return cases + [
+        _c("scheduler", "wait-without-scheduler", "sweep {d}/c.toml --out {d}/new --wait-workers 5",
+           "give --scheduler ADDRESS too", files={"c.toml": CAMPAIGN}),
+        _c("scheduler", "zero-wait", "sweep {d}/c.toml --out {d}/new --scheduler h:1 --wait-workers 0",
+           "argument --wait-workers", files={"c.toml": CAMPAIGN}),
+        _c("scheduler", "dask-config-binary", "sweep {d}/c.toml --out {d}/new --scheduler h:1 --dask-config {d}/d.yaml",
+           "Dask config file {d}/d.yaml: not a UTF-8 text file", files={"c.toml": CAMPAIGN, "d.yaml": BINARY}),
+        _c("scheduler", "dask-config-not-yaml", "sweep {d}/c.toml --out {d}/new --scheduler h:1 --dask-config "
+           "{d}/d.yaml", "not valid YAML", files={"c.toml": CAMPAIGN, "d.yaml": b"a: [1, 2\n"}),
+    ]
 
 
 CASES: list[Case] = [
