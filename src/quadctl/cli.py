@@ -138,6 +138,9 @@ def cmd_controllers(args: argparse.Namespace) -> int:
         for f in card["config"]:
             unit = "" if f["unit"] in ("-", "") else f" {f['unit']}"
             print(f"    {f['name']:<20} = {_default_text(f['default']):<28}{unit:<12} {f['doc']}")
+        if card.get("tunable"):
+            print("  tunable (quadctl tune): " + ", ".join(
+                f"{t['name']} [{t['low']:g}, {t['high']:g}] {t['scale']}" for t in card["tunable"]))
         print()
     print("set any field in a --config file as [controllers.NAME] field = value; "
           "add controllers with --plugin FILE.py|MODULE (docs/plugins.md)")
@@ -484,6 +487,24 @@ def cmd_sweep_summary(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_tune(args: argparse.Namespace) -> int:
+    """Tune every controller of a tuning file with CMA-ES at each effort budget; fronts, rankings, presets.
+
+    Exit codes: 0 done; 2 bad input, nothing written; 130 interrupted (the
+    log of evaluations kept: the same command resumes).
+    """
+    from quadctl.tuning.config import load_tuning
+    from quadctl.tuning.runner import run_tuning
+
+    tuning = load_tuning(args.tuning)
+    out = Path(args.out) if args.out else Path("quadctl-out") / "tune" / tuning.settings.name
+    report = run_tuning(tuning, out, workers=args.workers, scheduler=args.scheduler, files=_figure_files(args))
+    print((out / "summary.txt").read_text(encoding="utf-8"), end="")
+    print(f"tuned {report.evaluations} candidates in {report.wall_time_s:.1f} s; fronts, ranking, presets and "
+          f"figures in {out}/", file=sys.stderr)
+    return 0
+
+
 def _plugin_option(p: argparse.ArgumentParser) -> None:
     """--plugin, repeatable: modules or files imported first, which register controllers."""
     p.add_argument("--plugin", action="append", default=[], metavar="FILE.py|MODULE",
@@ -658,6 +679,24 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--report", action="store_true", help="also write OUT/report.html")
     _add_figure_options(p)
     p.set_defaults(func=cmd_sweep)
+
+    p = sub.add_parser(
+        "tune",
+        help="tune controllers with CMA-ES at a ladder of effort budgets: Pareto fronts, rankings, presets",
+        description="Tune each controller of a tuning file (docs/fair-comparison.md) with the same optimizer: "
+        "minimise L2_x subject to L2_u <= B for each budget B, on a seeded set of initial states. Every "
+        "evaluation is logged in OUT/evaluations.jsonl; rerunning the same command resumes. Exit 0 done, "
+        "2 bad input, 130 interrupted.",
+    )
+    p.add_argument("tuning", metavar="TUNE.toml", help="the tuning file")
+    p.add_argument("--out", default=None, help="output folder (default: ./quadctl-out/tune/NAME)")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="evaluate on this Dask scheduler (tcp://host:port) instead of local processes")
+    p.add_argument("--workers", type=_positive_int, default=None, metavar="N",
+                   help="local worker processes (default: the usable CPUs; 1: in this process)")
+    _plugin_option(p)
+    _add_figure_options(p)
+    p.set_defaults(func=cmd_tune)
 
     p = sub.add_parser("sweep-summary", help="summary table and plots of a sweep's output folder")
     p.add_argument("out", metavar="OUT", help="the sweep's output folder")

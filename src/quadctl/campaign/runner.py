@@ -42,27 +42,24 @@ from __future__ import annotations
 
 import contextlib
 import math
-import multiprocessing
-import os
 import signal
 import sys
 import threading
 import time
 from collections.abc import Iterator, Sequence
-from concurrent.futures import ProcessPoolExecutor
-from concurrent.futures import as_completed as futures_completed
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Protocol, TextIO
+from typing import Any, TextIO
 
 from quadctl import __version__
 from quadctl.campaign.config import Campaign
 from quadctl.campaign.sampling import build_run_specs
-from quadctl.sim.spec import RunSpec
 from quadctl.campaign.storage import ResultStore, make_manifest
 from quadctl.errors import ConfigError, QuadctlError
+from quadctl.parallel import Backend, backend_for, check_engine, default_workers
 from quadctl.plugins import Plugin, ensure_loaded, plugins_for
+from quadctl.sim.spec import RunSpec
 
 #: Default chunk size of controllers with a compiled kernel (fast, batched by the engine).
 COMPILED_CHUNK = 32
@@ -108,167 +105,6 @@ def run_chunk(specs: list[RunSpec], plugins: Sequence[Plugin] = ()) -> list[dict
 
     ensure_loaded(plugins)
     return list(simulate_batch(specs))
-
-
-def _engine_problem() -> str:
-    """Why the batched engine cannot be imported in this process ('' if it can)."""
-    try:
-        from quadctl.sim.batch import simulate_batch  # noqa: F401
-    except ImportError as exc:
-        return str(exc)
-    return ""
-
-
-def _check_engine() -> None:
-    problem = _engine_problem()
-    if problem:
-        raise QuadctlError(f"the batched engine quadctl.sim.batch cannot be imported: {problem}")
-
-
-def _worker_info() -> tuple[str, str]:
-    """On a Dask worker: its quadctl version, and why the engine cannot be imported ('' if it can)."""
-    return __version__, _engine_problem()
-
-
-def _init_worker(parent: int, threads: int, plugins: Sequence[Plugin]) -> None:
-    """Initializer of local workers.
-
-    Ctrl-C is the parent's to handle (it then stops the workers); a worker
-    exits by itself when its parent dies, so a killed sweep leaves no worker
-    behind; the engine's threads are limited to ``threads`` so that the
-    workers together do not oversubscribe the CPUs; the campaign's
-    ``plugins`` are imported.
-    """
-    from quadctl.sim.batch import set_threads
-
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    set_threads(threads)
-    ensure_loaded(plugins)
-
-    def watch() -> None:
-        while os.getppid() == parent:
-            time.sleep(0.5)
-        os._exit(1)
-
-    threading.Thread(target=watch, name="quadctl-parent-watch", daemon=True).start()
-
-
-def default_workers() -> int:
-    """The CPUs this process may use."""
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # not on Linux
-        return os.cpu_count() or 1
-
-
-class _Backend(Protocol):
-    """Where chunks run: a context manager that submits chunks and yields their futures as they finish."""
-
-    description: str
-
-    def __enter__(self) -> _Backend: ...
-
-    def __exit__(self, exc_type: object, *exc: object) -> None: ...
-
-    def submit(self, chunk: list[RunSpec]) -> Any: ...
-
-    def as_completed(self, futures: Sequence[Any]) -> Iterator[Any]: ...
-
-
-class _LocalPool:
-    """Chunks on ``workers`` spawned processes, which import ``plugins`` when they start."""
-
-    def __init__(self, workers: int, plugins: Sequence[Plugin] = ()) -> None:
-        self.workers = workers
-        self.plugins = tuple(plugins)
-        self.description = f"{workers} local worker process{'es' if workers != 1 else ''}"
-
-    def __enter__(self) -> _LocalPool:
-        self._before = set(multiprocessing.active_children())
-        self._pool = ProcessPoolExecutor(
-            max_workers=self.workers,
-            mp_context=multiprocessing.get_context("spawn"),
-            initializer=_init_worker,
-            initargs=(os.getpid(), max(1, default_workers() // self.workers), self.plugins),
-        )
-        return self
-
-    def submit(self, chunk: list[RunSpec]) -> Any:
-        """A concurrent.futures.Future of the chunk's rows."""
-        return self._pool.submit(run_chunk, chunk)
-
-    def as_completed(self, futures: Sequence[Any]) -> Iterator[Any]:
-        """The futures as they finish."""
-        return futures_completed(futures)
-
-    def __exit__(self, exc_type: object, *exc: object) -> None:
-        if exc_type is None:
-            self._pool.shutdown(wait=True)
-            return
-        self._pool.shutdown(wait=False, cancel_futures=True)
-        ours = set(multiprocessing.active_children()) - self._before
-        for p in ours:
-            p.terminate()
-        for p in ours:
-            p.join(timeout=5.0)
-
-
-class _DaskCluster:
-    """Chunks on the workers of an existing Dask distributed cluster; each task carries ``plugins``."""
-
-    def __init__(self, address: str, plugins: Sequence[Plugin] = ()) -> None:
-        self.address = address
-        self.plugins = tuple(plugins)
-        self.description = f"the Dask cluster at {address}"
-        self._futures: list[Any] = []
-
-    def __enter__(self) -> _DaskCluster:
-        from distributed import Client
-
-        try:
-            self._client = Client(
-                self.address, set_as_default=False
-            )  # timeout: distributed.comm.timeouts.connect
-        except Exception as exc:  # noqa: BLE001  (any failure to connect is the address's)
-            raise QuadctlError(
-                f"--scheduler {self.address}: cannot connect to the Dask scheduler: {exc}"
-            ) from None
-        try:
-            info = self._client.run(_worker_info)
-        except Exception as exc:  # noqa: BLE001
-            self._client.close()
-            raise QuadctlError(f"--scheduler {self.address}: the workers cannot run quadctl: {exc}") from None
-        for worker, (version, problem) in sorted(info.items()):
-            bad = (
-                f"has quadctl {version}, this is {__version__}"
-                if version != __version__
-                else f"cannot import the batched engine: {problem}"
-                if problem
-                else ""
-            )
-            if bad:
-                self._client.close()
-                raise QuadctlError(f"--scheduler {self.address}: worker {worker} {bad}")
-        self.description = f"the Dask cluster at {self.address} ({len(info)} workers)"
-        return self
-
-    def submit(self, chunk: list[RunSpec]) -> Any:
-        """A distributed.Future of the chunk's rows."""
-        fut = self._client.submit(run_chunk, chunk, self.plugins, pure=False)
-        self._futures.append(fut)
-        return fut
-
-    def as_completed(self, futures: Sequence[Any]) -> Iterator[Any]:
-        """The futures as they finish."""
-        from distributed import as_completed
-
-        return iter(as_completed(futures, loop=self._client.loop))
-
-    def __exit__(self, exc_type: object, *exc: object) -> None:
-        if exc_type is not None:
-            self._client.cancel(self._futures)
-        self._futures = []
-        self._client.close()
 
 
 def _clock(seconds: float) -> str:
@@ -453,10 +289,10 @@ _BROKEN_POOL_HINT = (
 )
 
 
-def _drain(backend: _Backend, chunks: list[list[RunSpec]], store: ResultStore, report: SweepReport,
+def _drain(backend: Backend, chunks: list[list[RunSpec]], store: ResultStore, report: SweepReport,
            progress: Progress) -> None:
     """Submit every chunk, write each one's rows as it finishes; a chunk that raises is reported, not written."""
-    pending = {backend.submit(c): c for c in chunks}
+    pending = {backend.submit(run_chunk, c): c for c in chunks}
     for fut in backend.as_completed(list(pending)):
         chunk = pending.pop(fut)
         span = f"{chunk[0].run_id} .. {chunk[-1].run_id} ({len(chunk)} runs)"
@@ -509,19 +345,15 @@ def run_campaign(
     existing = store.check()
     if existing is not None and existing.get("quadctl_version") != __version__:
         stream.write(f"note: {out} was started by quadctl {existing.get('quadctl_version')}, this is {__version__}\n")
-    _check_engine()
+    check_engine()
     on_disk = store.completed() if existing is not None else set()
     report = SweepReport(total=len(specs), previously_done=len(on_disk))
     if all(s.run_id in on_disk for s in specs):
         stream.write(f"sweep {campaign.name}: all {len(specs)} runs are in {out} already\n")
         return report
     plugins = plugins_for(campaign.settings.controllers)
-    backend: _Backend
-    if scheduler is not None:
-        backend = _DaskCluster(scheduler, plugins)
-    else:
-        n_chunks = len(make_chunks([s for s in specs if s.run_id not in on_disk], chunk_size))
-        backend = _LocalPool(min(workers or default_workers(), n_chunks), plugins)
+    n_chunks = len(make_chunks([s for s in specs if s.run_id not in on_disk], chunk_size))
+    backend = backend_for(workers, scheduler, plugins, n_chunks)
     report.compile_time_s = compile_phase([s for s in specs if s.run_id not in on_disk], stream)
     with _sigterm_as_interrupt(), backend, store:
         done = store.completed()  # again, now that the folder is locked
@@ -546,10 +378,10 @@ __all__ = [
     "PYTHON_CHUNK",
     "Progress",
     "SweepReport",
+    "compile_phase",
     "default_chunk_size",
     "default_workers",
     "make_chunks",
     "run_campaign",
-    "compile_phase",
     "run_chunk",
 ]

@@ -57,6 +57,7 @@ from quadctl.controllers.design_model import (
 from quadctl.controllers.registry import register
 from quadctl.errors import ConfigError
 from quadctl.records import Vec3, as_floats
+from quadctl.tuning.space import Tune
 
 GAIN_READINGS: tuple[str, ...] = ("printed", "natural_frequency", "cascade", "swapped")
 
@@ -67,10 +68,12 @@ class FLConfig:
     """Gains and options of the feedback-linearisation controller (Table 2, eqs. 36-38)."""
 
     d: tuple[float, ...] = param(
-        (-120.0, -120.0, -50.0), "1/s", "D_i of eqs. (36)-(38), per axis (roll, pitch, yaw)", length=3
+        (-120.0, -120.0, -50.0), "1/s", "D_i of eqs. (36)-(38), per axis (roll, pitch, yaw)", length=3,
+        tune=Tune(1.0, 2000.0, sign=-1.0)
     )
     p: tuple[float, ...] = param(
-        (38.0, 38.0, 20.0), "1/s^2 (printed reading)", "P_i of eqs. (36)-(38), per axis", length=3
+        (38.0, 38.0, 20.0), "1/s^2 (printed reading)", "P_i of eqs. (36)-(38), per axis", length=3,
+        tune=Tune(0.1, 1e4)
     )
     gain_reading: str = param(
         "printed",

@@ -37,6 +37,10 @@ from quadctl.errors import ConfigError
 from quadctl.linearisation import attitude_linear_model
 from quadctl.params import ModelParams, Saturation
 from quadctl.records import Vec6, as_floats
+from quadctl.tuning.space import Group, Tune
+
+#: Tuned groups of q (either q_order): roll and pitch together, yaw apart, the first three and the last three.
+Q_GROUPS: tuple[Group, ...] = (Group("q1_q2", (0, 1)), Group("q3", (2,)), Group("q4_q5", (3, 4)), Group("q6", (5,)))
 
 #: Relative tolerance of the PBH rank test and of "eigenvalue on or right of the imaginary axis".
 _RANK_TOL = 1e-9
@@ -53,9 +57,11 @@ class LQRConfig:
         "diagonal of Q, [q1..q6] as printed in Table 2, in the order given by q_order",
         min=0.0,
         length=6,
+        tune=Tune(1e-4, 1e5, groups=Q_GROUPS),
     )
     r: tuple[float, ...] = param(
-        (1e-4, 1e-4, 1e-4), "1/N^2 (1/(N m)^2 for U4)", "diagonal of R, [r1, r2, r3]", gt=0.0, length=3
+        (1e-4, 1e-4, 1e-4), "1/N^2 (1/(N m)^2 for U4)", "diagonal of R, [r1, r2, r3]", gt=0.0, length=3,
+        tune=Tune(1e-7, 1.0)
     )
     q_order: str = param(
         "rates_angles",

@@ -135,6 +135,7 @@ from quadctl.controllers.registry import register
 from quadctl.errors import ConfigError
 from quadctl.params import ModelParams, Saturation
 from quadctl.symbolic import attitude_derivatives_expr, attitude_design_expr, attitude_gyro_speed_expr
+from quadctl.tuning.space import Tune
 
 #: Relative tolerance for "Ts divides Tz", "Tz divides Tp" and the call period.
 _RATIO_TOL = 1e-9
@@ -159,9 +160,10 @@ class MPCConfig:
     Q: tuple[float, ...] = param(
         (10.0, 10.0, 1.0, 0.0, 0.0, 0.0),
         "-",
-        "state weights q1..q6 on the (phi, theta, psi, p, q, r) errors",
+        "state weights q1..q6 on the (phi, theta, psi, p, q, r) errors (tuned: the angles')",
         length=6,
         min=0.0,
+        tune=Tune(1e-2, 1e4),
     )
     R: tuple[float, ...] = param(
         (1e-4, 1e-4, 1e-4),
@@ -169,6 +171,7 @@ class MPCConfig:
         "input weights r1..r3 on (U2, U3, U4); > 0 keeps the Gauss-Newton Hessian definite",
         length=3,
         gt=0.0,
+        tune=Tune(1e-7, 1.0),
     )
     P: tuple[float, ...] = param(
         (1.0, 1.0, 1.0, 0.0, 0.0, 0.0),

@@ -48,6 +48,7 @@ from quadctl.controllers.registry import register
 from quadctl.controllers.design_model import saturation_bounds
 from quadctl.errors import ConfigError
 from quadctl.records import Vec3
+from quadctl.tuning.space import Tune
 
 #: Index of the "first call done" flag in the PID state (after I and z, 3 each).
 _STARTED = 6
@@ -62,16 +63,20 @@ class PIDConfig:
     """
 
     kp: tuple[float, ...] = param(
-        (0.56, 0.56, 0.56), "N/rad (N m/rad for yaw)", "proportional gains K_p^i", min=0.0, length=3
+        (0.56, 0.56, 0.56), "N/rad (N m/rad for yaw)", "proportional gains K_p^i", min=0.0, length=3,
+        tune=Tune(1e-3, 50.0)
     )
     ki: tuple[float, ...] = param(
-        (0.28, 0.28, 0.28), "N/(rad s) (N m/(rad s) for yaw)", "integral gains K_i^i", min=0.0, length=3
+        (0.28, 0.28, 0.28), "N/(rad s) (N m/(rad s) for yaw)", "integral gains K_i^i", min=0.0, length=3,
+        tune=Tune(1e-4, 50.0)
     )
     kd: tuple[float, ...] = param(
-        (0.23, 0.23, 0.23), "N s/rad (N m s/rad for yaw)", "derivative gains K_d^i", min=0.0, length=3
+        (0.23, 0.23, 0.23), "N s/rad (N m s/rad for yaw)", "derivative gains K_d^i", min=0.0, length=3,
+        tune=Tune(1e-4, 10.0)
     )
     filter_coeff: float = param(
-        49.74, "1/s", "derivative filter coefficient N: D = Kd N s/(s + N) on the error", gt=0.0
+        49.74, "1/s", "derivative filter coefficient N: D = Kd N s/(s + N) on the error", gt=0.0,
+        tune=Tune(1.0, 2000.0)
     )
     derivative: str = param(
         "filtered_error",

@@ -123,6 +123,7 @@ def describe_controller(name: str) -> dict[str, Any]:
 
     from quadctl.config import allowed
     from quadctl.controllers.base import KernelController
+    from quadctl.tuning.space import describe_tunable
 
     try:
         cls = controller_class(name)
@@ -136,7 +137,8 @@ def describe_controller(name: str) -> dict[str, Any]:
     ]
     doc = (cls.__doc__ or "").strip().split("\n")[0]
     return {"name": name, "origin": origin.kind, "source": origin.where,
-            "compiled": issubclass(cls, KernelController), "doc": doc, "config": fields}
+            "compiled": issubclass(cls, KernelController), "doc": doc, "config": fields,
+            "tunable": describe_tunable(cls.Config)}
 
 
 def make_controller(

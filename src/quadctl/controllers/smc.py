@@ -60,6 +60,7 @@ from quadctl.controllers.design_model import (
 )
 from quadctl.controllers.registry import register
 from quadctl.records import Vec3, as_floats
+from quadctl.tuning.space import Tune
 
 
 @dataclass(frozen=True)
@@ -70,14 +71,17 @@ class SMCConfig:
     k_d: tuple[float, ...] = param(
         (0.2, 0.2, 0.05),
         "N (N m for yaw) outside; rad/s^2 inside",
-        "K_di of eq. (44), per axis (roll, pitch, yaw); unit set by k_d_placement",
+        "K_di of eq. (44), per axis (roll, pitch, yaw); unit set by k_d_placement: the reaching gain",
         min=0.0,
         length=3,
+        tune=Tune(1e-3, 1e3),
     )
     beta: tuple[float, ...] = param(
-        (20.0, 20.0, 5.0), "1/s", "beta_i of the sliding variable, eq. (44)", gt=0.0, length=3
+        (20.0, 20.0, 5.0), "1/s", "beta_i of the sliding variable, eq. (44): the surface slope", gt=0.0,
+        length=3, tune=Tune(0.1, 1e3)
     )
-    a: float = param(0.1, "rad^2/s^2", "smoothing of sign(s) ~ s / sqrt(s^2 + a), eq. (44)", gt=0.0)
+    a: float = param(0.1, "rad^2/s^2", "smoothing of sign(s) ~ s / sqrt(s^2 + a), eq. (44): the boundary layer", gt=0.0,
+        tune=Tune(1e-4, 1e3))
     k_d_placement: str = param(
         "outside",
         "-",

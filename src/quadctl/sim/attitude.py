@@ -29,7 +29,7 @@ import numpy as np
 from numba.extending import register_jitable
 
 from quadctl._compile import higher_order_kernel
-from quadctl.controllers.base import AttitudeController
+from quadctl.controllers.base import AttitudeController, KernelController
 from quadctl.disturbances import Envelope
 from quadctl.errors import ConfigError
 from quadctl.integrate import rk4_step_inplace
@@ -257,7 +257,8 @@ def simulate_attitude_batch(
     def one(i: int) -> Flight:
         return _run(controllers[i], ap, states[i], np.zeros(9), engine, _no_log())
 
-    workers = 1 if controllers[0].kernel() is None and engine != "compiled" else (threads or default_threads())
+    compiled = isinstance(first, KernelController) or engine == "compiled"  # kernel() needs reset() first
+    workers = (threads or default_threads()) if compiled else 1
     if workers <= 1 or len(states) <= 1:
         return [one(i) for i in range(len(states))]
     with ThreadPoolExecutor(max_workers=workers) as pool:
