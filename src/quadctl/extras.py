@@ -18,6 +18,7 @@ from quadctl.errors import MissingDependency
 OPTIONAL: dict[str, tuple[str, str]] = {
     "plotly": ("plotly", "report"),
     "control": ("control", "analysis"),
+    "cma": ("cma", "tune"),
 }
 
 

@@ -138,8 +138,9 @@ class Optimization:
 
     def start(self) -> None:
         """Create the CMA-ES at the encoded start point."""
-        import cma
+        from quadctl.extras import require
 
+        cma = require("cma", "quadctl tune")
         x0 = np.clip(self.tuning.space.encode(self.tuning.start), 0.01, 0.99)
         opts: dict[str, Any] = {"bounds": [0.0, 1.0], "seed": self.seed, "verbose": -9, "tolflatfitness": 10**9}
         if self.population:

@@ -212,10 +212,12 @@ def run_tuning(tuning: Tuning, out: str | Path, *, workers: int | None = None, s
     stderr). Raises :class:`QuadctlError` on bad input before anything is
     written, ``KeyboardInterrupt`` on Ctrl-C (the log so far is kept).
     """
+    from quadctl.extras import require
     from quadctl.parallel import check_engine
 
     stream = sys.stderr if stream is None else stream
     _check_options(workers, scheduler)
+    require("cma", "quadctl tune")
     start = time.perf_counter()
     check_engine()
     folder = prepare_folder(tuning, out)

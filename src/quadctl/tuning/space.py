@@ -164,38 +164,42 @@ class SearchSpace:
         return z
 
 
+def _bounded(d: Dimension, bounds: Mapping[str, Any], where: str) -> Dimension:
+    """``d`` with its [low, high] from ``bounds`` (by its name, else its field's), checked."""
+    label = d.name if d.name in bounds else d.field
+    override = bounds.get(label)
+    if override is None:
+        return d
+    ok = isinstance(override, (list, tuple)) and len(override) == 2 and all(
+        isinstance(b, (int, float)) and not isinstance(b, bool) for b in override)
+    if not ok:
+        raise ConfigError(f"{where}.bounds.{label}: expected [low, high], got {override!r}")
+    tune = dataclasses.replace(d.tune, low=float(override[0]), high=float(override[1]))
+    tune.check(f"{where}.bounds.{label}")
+    return Dimension(d.field, d.group, tune)
+
+
 def search_space(controller: str, config_cls: type, names: Sequence[str] | None = None,
                  bounds: Mapping[str, Sequence[float]] | None = None, where: str = "") -> SearchSpace:
     """The search space of ``controller``: the dimensions ``names`` (default every declared one).
 
     A name is a field (all its groups) or ``field.group``; ``bounds`` overrides
-    a dimension's [low, high] (by the same names). ConfigError naming
-    ``where.parameters`` or ``where.bounds.NAME`` for an unknown name, reversed
-    bounds or a log-scale bound <= 0.
+    a dimension's [low, high] (by the same names; for a negative gain, of its
+    magnitude). ConfigError naming ``where.parameters`` or ``where.bounds.NAME``
+    for an unknown name, reversed bounds or a log-scale bound <= 0.
     """
     declared = dimensions_of(config_cls)
     if not declared:
         raise ConfigError(f"{where}: controller {controller!r} declares no tunable parameter "
                           "(param(..., tune=Tune(low, high)) on its Config fields)")
+    bounds = dict(bounds or {})
     known = {d.name for d in declared} | {d.field for d in declared}
-    for key in [*(names or ()), *(bounds or {})]:
+    for key in [*(names or ()), *bounds]:
         if key not in known:
             raise ConfigError(f"{where}: unknown tunable parameter {key!r} of {controller}; "
                               f"allowed: {', '.join(sorted(known))}")
     chosen = [d for d in declared if names is None or d.name in names or d.field in names]
-    dims = []
-    for d in chosen:
-        override = (bounds or {}).get(d.name, (bounds or {}).get(d.field))
-        tune = d.tune
-        if override is not None:
-            label = d.name if d.name in (bounds or {}) else d.field
-            if (not isinstance(override, (list, tuple)) or len(override) != 2
-                    or not all(isinstance(b, (int, float)) and not isinstance(b, bool) for b in override)):
-                raise ConfigError(f"{where}.bounds.{label}: expected [low, high], got {override!r}")
-            tune = dataclasses.replace(tune, low=float(override[0]), high=float(override[1]))
-            tune.check(f"{where}.bounds.{label}")
-        dims.append(Dimension(d.field, d.group, tune))
-    return SearchSpace(controller, tuple(dims))
+    return SearchSpace(controller, tuple(_bounded(d, bounds, where) for d in chosen))
 
 
 __all__ = [
