@@ -70,6 +70,26 @@ DEEP_TABLES = ("".join(f"[{'.'.join(['t'] * k)}]\n" for k in range(1, 120))).enc
 SECRET = b"root:x:0:0:root:/root:/bin/bash-the-content-of-an-arbitrary-file\n"
 
 
+TUNING = b"""[tune]
+controllers = ["pid"]
+budgets = [2.0]
+evaluations = 6
+[evaluation]
+states = 2
+duration = 0.5
+[controllers.pid]
+parameters = ["kp"]
+"""
+
+
+def _tuning(**changes: str) -> bytes:
+    text = TUNING.decode()
+    for old, new in changes.items():
+        assert old in text
+        text = text.replace(old, new)
+    return text.encode()
+
+
 def _campaign(**changes: str) -> bytes:
     text = CAMPAIGN.decode()
     for old, new in changes.items():
@@ -398,10 +418,43 @@ def _scheduler_cases() -> list[Case]:
             for n, a in rows]
 
 
+def _tune_cases() -> list[Case]:
+    """Bad tuning files and folders of quadctl tune: one line naming the field, nothing written."""
+    edits = [
+        ("unknown-controller", {'controllers = ["pid"]': 'controllers = ["pdi"]'},
+         "tune.controllers: unknown controller 'pdi'"),
+        ("unknown-parameter", {'parameters = ["kp"]': 'parameters = ["kq"]'}, "unknown tunable parameter 'kq'"),
+        ("bounds-reversed", {'parameters = ["kp"]': 'parameters = ["kp"]\nbounds = { kp = [2.0, 1.0] }'},
+         "controllers.pid.bounds.kp: bounds [2, 1] are reversed"),
+        ("log-bound-zero", {'parameters = ["kp"]': 'parameters = ["kp"]\nbounds = { "kp.yaw" = [0.0, 1.0] }'},
+         "controllers.pid.bounds.kp.yaw: a log-scale bound must be > 0"),
+        ("zero-budget", {"budgets = [2.0]": "budgets = [0.0]"}, "tune.budgets[0]"),
+        ("negative-budget", {"budgets = [2.0]": "budgets = [2.0, -1.0]"}, "tune.budgets[1]"),
+        ("zero-evaluations", {"evaluations = 6": "evaluations = 0"}, "tune.evaluations"),
+        ("zero-controller-evaluations", {'parameters = ["kp"]': 'parameters = ["kp"]\nevaluations = 0'},
+         "controllers.pid.evaluations"),
+        ("no-states", {"states = 2": "states = 0"}, "evaluation.states"),
+        ("unknown-key", {"evaluations = 6": "evaluations = 6\nspeed = 2"}, "unknown key tune.speed"),
+        ("unknown-table", {"[evaluation]": "[evalution]"}, "unknown table [evalution]"),
+        ("bad-start", {'parameters = ["kp"]': 'parameters = ["kp"]\nstart = { kp = [1.0] }'},
+         "controllers.pid.start.kp"),
+        ("same-held-out-seed", {"[evaluation]": "[held_out]\nseed = 1\n[evaluation]"}, "held_out.seed"),
+        ("not-tuned", {"[controllers.pid]": "[controllers.lqr]\n[controllers.pid]"},
+         "[controllers.lqr]: 'lqr' is not in tune.controllers"),
+    ]
+    cases = [_c("tune", n, "tune {d}/t.toml --out {d}/new", needle, files={"t.toml": _tuning(**changes)})
+             for n, changes, needle in edits]
+    cases.append(_c("tune", "another-tuning", "tune {d}/t.toml --out {d}/out", "holds the results of another tuning",
+                    files={"t.toml": TUNING, "out/tuning.json": b"{}\n"}))
+    cases.append(_c("tune", "workers-and-scheduler", "tune {d}/t.toml --workers 2 --scheduler tcp://127.0.0.1:1",
+                    "--workers is for local runs", files={"t.toml": TUNING}))
+    return cases
+
+
 CASES: list[Case] = [
     *_encoding_cases(), *_nesting_cases(), *_missing_cases(), *_output_cases(), *_work_cases(),
     *_before_writing_cases(), *_no_echo_cases(), *_value_cases(), *_argument_cases(), *_plugin_cases(),
-    *_trajectory_cases(), *_store_cases(), *_scheduler_cases(),
+    *_trajectory_cases(), *_store_cases(), *_scheduler_cases(), *_tune_cases(),
 ]
 
 
