@@ -169,3 +169,43 @@ def test_a_failed_flight_makes_a_candidate_infeasible_not_an_error() -> None:
     score = evaluate_task(Task("pid", bad, ((1.0, 1.0, 0.5, 5.0, 5.0, 5.0),), ev.duration, ev.dt, _plant(tuning)))
     assert not score.feasible and score.failed == 1 and "tilt" in score.reason
     assert objective(score, 3.0, 10.0) >= INFEASIBLE
+
+
+PLUGIN = '''from dataclasses import dataclass
+
+from quadctl.config import param
+from quadctl.controllers import AttitudeController, register
+from quadctl.tuning.space import Tune
+
+
+@dataclass(frozen=True)
+class Gains:
+    kp: float = param(0.05, "N/rad", "angle gain", min=0.0, tune=Tune(0.01, 100.0))
+    kd: float = param(0.01, "N s/rad", "rate gain", min=0.0, tune=Tune(0.001, 10.0))
+
+
+@register("pd-tuned")
+class PD(AttitudeController):
+    Config = Gains
+
+    def reset(self, dt):
+        pass
+
+    def command(self, t, x, ref):
+        return self.config.kp * (ref[:3] - x[:3]) + self.config.kd * (ref[3:6] - x[3:6])
+'''
+
+
+def test_a_plugin_controller_declares_its_own_tunable_parameters(tmp_path: Path) -> None:
+    from quadctl.controllers.registry import describe_controller
+
+    (tmp_path / "pd.py").write_text(PLUGIN, encoding="utf-8")
+    text = ('plugins = ["pd.py"]\n' + POOR.replace('controllers = ["pid"]', 'controllers = ["pd-tuned"]')
+            .replace("[controllers.pid]\nparameters = [\"kp\", \"kd\"]\n", "")
+            .split("start = ")[0].replace("evaluations = 24", "evaluations = 12"))
+    tuning = load_tuning(_tuning(tmp_path, text))
+    assert [t["name"] for t in describe_controller("pd-tuned")["tunable"]] == ["kp", "kd"]
+    assert tuning.controllers[0].space.names == ["kp", "kd"]
+    report = run_tuning(tuning, tmp_path / "out", workers=1, stream=io.StringIO())
+    best = report.best("pd-tuned", 3.0).best
+    assert best is not None and best.config["kp"] > 0.05

@@ -19,8 +19,10 @@ helix of Section 3.2 with the outer loop for the held-out check.
 
 from __future__ import annotations
 
+import copy
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -103,6 +105,16 @@ def reduce(values: np.ndarray, statistic: str) -> float:
     return float(np.mean(values) if statistic == "mean" else np.percentile(values, 95.0))
 
 
+def _maker(proto: Any, build: Callable[[], Any]) -> Callable[[], Any]:
+    """Fresh controllers for a batch: copies of ``proto`` if it has a compiled step (its design, e.g. the
+    LQR's Riccati solve, done once), else ``build()`` each time."""
+    from quadctl.controllers.base import KernelController
+
+    if isinstance(proto, KernelController):
+        return lambda: copy.deepcopy(proto)
+    return build
+
+
 def evaluate_task(task: Task) -> Score:
     """Fly the task's batch and score it (on a worker, or in this process)."""
     from quadctl.controllers import make_controller
@@ -114,8 +126,9 @@ def evaluate_task(task: Task) -> Score:
     sat = plant.vehicle.saturation
     n = len(task.states)
     try:
+        proto = make_controller(task.controller, prm, task.config, sat)
         flights = simulate_attitude_batch(
-            lambda: make_controller(task.controller, prm, task.config, sat), prm, sat,
+            _maker(proto, lambda: make_controller(task.controller, prm, task.config, sat)), prm, sat,
             [np.asarray(s) for s in task.states], task.duration, task.dt, envelope=plant.envelope,
         )
     except ConfigError as exc:  # gains the controller refuses (an undetectable LQR weighting, ...)
