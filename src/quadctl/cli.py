@@ -502,6 +502,8 @@ def cmd_tune(args: argparse.Namespace) -> int:
     print((out / "summary.txt").read_text(encoding="utf-8"), end="")
     print(f"tuned {report.evaluations} candidates in {report.wall_time_s:.1f} s; fronts, ranking, presets and "
           f"figures in {out}/", file=sys.stderr)
+    if args.report:
+        _write_report(out)
     return 0
 
 
@@ -695,6 +697,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--workers", type=_positive_int, default=None, metavar="N",
                    help="local worker processes (default: the usable CPUs; 1: in this process)")
     _plugin_option(p)
+    p.add_argument("--report", action="store_true", help="also write OUT/report.html")
     _add_figure_options(p)
     p.set_defaults(func=cmd_tune)
 

@@ -81,7 +81,22 @@ EXPECTED_PLOTS = {
     "track": [f"helix-smc-corrected-{fig}" for fig in ("velocity", "path3d", "commands", "angles")],
     "sweep": ["sweep-failures", "sweep-param-mass",
               *(f"sweep-{kind}-{m}" for m in ("velocity_rms", "attitude_error_rms_deg") for kind in ("box", "ecdf"))],
+    "tune": ["fronts"],
 }  # fmt: skip
+#: A tuning of two controllers small enough for seconds: 2 initial states of 0.5 s, 4 candidates per budget.
+TINY_TUNING = """
+[tune]
+controllers = ["pid", "lqr"]
+budgets = [2.0, 4.0]
+evaluations = 4
+population = 4
+[evaluation]
+states = 2
+duration = 0.5
+[held_out]
+states = 2
+helices = false
+"""
 
 #: Data points plotly drew in a plot: its traces as plotly resolved them (typed arrays decoded).
 _POINTS = """
@@ -186,6 +201,9 @@ def reports(tmp_path_factory: pytest.TempPathFactory, table3_folder: tuple[Path,
     campaign = base / "tiny.toml"
     campaign.write_text(TINY_CAMPAIGN)
     _sweep_folder(base / "sweep", campaign)
+    (base / "tiny-tune.toml").write_text(TINY_TUNING)
+    tune = ["tune", str(base / "tiny-tune.toml"), "--out", str(base / "tune"), "--workers", "1", "--dpi", "30"]
+    assert main([*tune, "--report"]) == 0
     for kind in ("paper", "sweep"):
         assert main(["report", str(base / kind)]) == 0
     return {kind: base / kind / "report.html" for kind in EXPECTED_PLOTS}

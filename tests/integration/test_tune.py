@@ -76,8 +76,11 @@ def _front(out: Path) -> object:
 
 def test_a_poor_start_improves_by_the_stated_factor(tmp_path: Path) -> None:
     tuning = load_tuning(_tuning(tmp_path))
-    report = run_tuning(tuning, tmp_path / "out", workers=1, stream=io.StringIO())
+    progress = io.StringIO()
+    report = run_tuning(tuning, tmp_path / "out", workers=1, stream=progress)
     from quadctl.tuning.evaluate import Task
+
+    assert "evaluations/s" in progress.getvalue() and "best L2_x" in progress.getvalue()
 
     c = tuning.controllers[0]
     ev = tuning.evaluation
@@ -96,6 +99,9 @@ def test_a_poor_start_improves_by_the_stated_factor(tmp_path: Path) -> None:
                  LOG_NAME, "tuning.json", "presets/pid-B3.toml"):
         assert (tmp_path / "out" / name).is_file(), name
     assert report.best("pid", 3.0).held_out is not None
+    from quadctl.report import write_report
+
+    assert "Pareto fronts" in write_report(tmp_path / "out").read_text(encoding="utf-8")
 
 
 def _states(tuning: object) -> list:

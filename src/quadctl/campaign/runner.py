@@ -10,21 +10,15 @@ as soon as it completes (:class:`~quadctl.campaign.storage.ResultStore`);
 workers never write, so a worker that outlives a killed sweep cannot
 disturb the next one.
 
-Where chunks run:
+Where chunks run (:mod:`quadctl.parallel`, shared with ``quadctl tune``):
 
-* **locally** (default): a :class:`concurrent.futures.ProcessPoolExecutor`
-  of ``workers`` processes started with the ``spawn`` method. Not ``fork``:
-  the parent holds numba/LLVM and CasADi state and threads that a forked
-  child must not inherit. ``spawn`` is also the one start method of every
-  platform (macOS, Windows), and its cost (importing quadctl and loading the
-  engine's compiled loops from the disk cache: about a second) is paid once
-  per worker, not per chunk. A Dask
-  LocalCluster would give the same results but adds a scheduler, ports and
-  its own start-up for no gain on one machine. Each worker limits the
-  engine's threads to CPUs / workers.
-* **on a Dask cluster** (``scheduler`` = its address): ``Client(address)``,
-  one ``client.submit`` per chunk, results taken with ``as_completed``. The
-  workers must run the same quadctl version (checked at connection).
+* **locally** (default): ``workers`` processes started with the ``spawn``
+  method (:class:`quadctl.parallel.LocalPool`: why spawn, what each worker
+  does at start). A Dask LocalCluster would give the same results but adds a
+  scheduler, ports and its own start-up for no gain on one machine.
+* **on a Dask cluster** (``scheduler`` = its address): one task per chunk
+  (:class:`quadctl.parallel.DaskCluster`); the workers must run the same
+  quadctl version (checked at connection).
 
 A run's result depends on its :class:`~quadctl.sim.spec.RunSpec` only,
 so the rows are the same with any number of workers, any chunking, resumed

@@ -373,6 +373,29 @@ def failure_figure(
     return fig
 
 
+def front_figure(fronts: Mapping[str, Sequence[tuple[float, float]]],
+                 presets: Mapping[str, Mapping[str, tuple[float, float]]]) -> go.Figure:
+    """Pareto fronts of a tuning: per controller its (L2_u, L2_x) points (a step line), its presets marked."""
+    fig = go.Figure()
+    symbols = {"printed": "square-open", "corrected": "diamond-open"}
+    for j, (ctrl, pts) in enumerate(fronts.items()):
+        colour = series_colour(j)
+        fig.add_trace(go.Scatter(x=[u for u, _ in pts], y=[x for _, x in pts], mode="lines+markers", name=ctrl,
+                                 line={"color": colour, "shape": "hv"}, legendgroup=ctrl,
+                                 hovertemplate="L2_u %{x:.3f}, L2_x %{y:.3f}<extra>" + ctrl + "</extra>"))
+        for preset, (u, x) in presets.get(ctrl, {}).items():
+            fig.add_trace(go.Scatter(x=[u], y=[x], mode="markers", name=f"{ctrl} {preset} preset",
+                                     legendgroup=ctrl, marker={"color": colour, "size": 11,
+                                                               "symbol": symbols.get(preset, "x")}))
+    fig.update_layout(
+        title={"text": "Pareto fronts: best L2_x within an effort budget L2_u <= B"},
+        height=480,
+        xaxis={"title": {"text": "L2_u [N s^0.5]"}},
+        yaxis={"title": {"text": "L2_x [rad s^0.5]"}},
+    )
+    return fig
+
+
 def parameter_figure(
     parameter: str,
     unit: str,

@@ -10,7 +10,9 @@ Kinds, each detected by the files its command writes:
 * ``track`` (``quadctl track ... --out DIR``): one or more flights,
   ``DIR/<trajectory>_<controller>_<preset>.json`` with the ``.csv`` beside it;
 * ``sweep`` (``quadctl sweep CAMPAIGN --out DIR``): ``DIR/manifest.json`` and
-  the rows of ``DIR/runs/*.parquet``.
+  the rows of ``DIR/runs/*.parquet``;
+* ``tune`` (``quadctl tune TUNE --out DIR``): ``DIR/tuning.json`` and, once the
+  tuning has finished, ``DIR/results.json`` and ``DIR/summary.txt``.
 
 :func:`folder_kind` names the kind, :data:`READERS` reads each. A missing or
 unreadable file is a :class:`~quadctl.errors.ConfigError` naming it.
@@ -146,6 +148,16 @@ class SweepFolder:
         return [f"param_{p}" for p in self.manifest["param_columns"]]
 
 
+@dataclass(frozen=True)
+class TuneFolder:
+    """``quadctl tune``'s output: ``results`` (results.json: fronts, presets, held-out numbers) and the text
+    of summary.txt."""
+
+    path: Path
+    results: dict[str, Any]
+    summary_text: str
+
+
 def _is_flight_summary(path: Path) -> bool:
     try:
         data = json.loads(path.read_text(encoding="utf-8"))
@@ -164,11 +176,13 @@ def _flights(folder: Path) -> list[Run]:
 
 
 def folder_kind(path: Path) -> str:
-    """``"paper"``, ``"track"`` or ``"sweep"``; ConfigError for a folder that is no study's output."""
+    """``"paper"``, ``"track"``, ``"sweep"`` or ``"tune"``; ConfigError for a folder that is no study's output."""
     if not path.is_dir():
         raise ConfigError(f"{path}: no such folder")
     if (path / "manifest.json").exists():
         return "sweep"
+    if (path / "tuning.json").exists():
+        return "tune"
     if (path / "table3" / "table3.json").exists() or (path / "closed_loop").is_dir():
         return "paper"
     if any(_is_flight_summary(p) for p in path.glob("*.json")):
@@ -231,8 +245,19 @@ def read_sweep(path: Path) -> SweepFolder:
     return SweepFolder(path, manifest, table, rows)
 
 
+def read_tune(path: Path) -> TuneFolder:
+    """The results of ``quadctl tune`` in ``path`` (ConfigError while the tuning has not finished)."""
+    results = path / "results.json"
+    if not results.exists():
+        raise ConfigError(f"{path}: the tuning has not finished (no results.json); rerun quadctl tune to finish it")
+    data = checked(read_json(results), ("fronts", "presets", "held_out_presets"), str(results))
+    summary = path / "summary.txt"
+    return TuneFolder(path, data, summary.read_text(encoding="utf-8") if summary.exists() else "")
+
+
 #: How each kind of folder is read (:func:`folder_kind`).
-READERS: dict[str, Callable[[Path], Any]] = {"paper": read_paper, "track": read_track, "sweep": read_sweep}
+READERS: dict[str, Callable[[Path], Any]] = {"paper": read_paper, "track": read_track, "sweep": read_sweep,
+                                             "tune": read_tune}
 
 
 __all__ = [
@@ -244,6 +269,7 @@ __all__ = [
     "Run",
     "SweepFolder",
     "TrackFolder",
+    "TuneFolder",
     "checked",
     "folder_kind",
     "read_json",
@@ -251,4 +277,5 @@ __all__ = [
     "read_series",
     "read_sweep",
     "read_track",
+    "read_tune",
 ]

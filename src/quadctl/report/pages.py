@@ -25,7 +25,15 @@ from quadctl.figure_style import SIGNAL_COLOUR
 from quadctl.files import atomic_write_text
 from quadctl.metrics import ATTITUDE_METRICS, FLIGHT_METRICS, MetricTable
 from quadctl.report import figures as F
-from quadctl.report.folders import READERS, PaperFolder, Run, SweepFolder, TrackFolder, folder_kind
+from quadctl.report.folders import (
+    READERS,
+    PaperFolder,
+    Run,
+    SweepFolder,
+    TrackFolder,
+    TuneFolder,
+    folder_kind,
+)
 from quadctl.report.html import Page, Plot, Section, heading, paragraph, preformatted, render, table
 
 #: The file a report is written to, in the study's folder.
@@ -556,8 +564,41 @@ def sweep_page(folder: SweepFolder) -> Page:
     )
 
 
+def _front_points(results: dict[str, Any]) -> dict[str, list[tuple[float, float]]]:
+    """Each controller's front as (L2_u, L2_x) of the points met, in budget order."""
+    return {c: [(p["score"]["L2_u"], p["score"]["L2_x"]) for p in points if p.get("score")]
+            for c, points in results["fronts"].items()}
+
+
+def _front_table(results: dict[str, Any]) -> str:
+    rows = []
+    for c, points in results["fronts"].items():
+        for p in points:
+            s, h = p.get("score") or {}, p.get("held_out") or {}
+            rows.append([c, _num(p["budget"]), _num(s.get("L2_x")), _num(s.get("L2_u")), _num(h.get("L2_x")),
+                         _num(h.get("L2_u"))])
+    return table(["controller", "budget B [N s^0.5]", "L2_x [rad s^0.5]", "L2_u [N s^0.5]", "held-out L2_x",
+                  "held-out L2_u"], rows)
+
+
+def tune_page(folder: TuneFolder) -> Page:
+    """The report of ``quadctl tune``: the fronts with the presets, the table of front points, the summary."""
+    r = folder.results
+    presets = {c: {p: (s["L2_u"], s["L2_x"]) for p, s in by.items() if s and not s.get("failed")}
+               for c, by in r["presets"].items()}
+    return Page(
+        "quadctl tune: Pareto fronts of error against effort",
+        str(folder.path.resolve()),
+        [
+            Section("Fronts", "fronts", [Plot("fronts", F.front_figure(_front_points(r), presets)), _front_table(r)]),
+            Section("Summary", "summary", [preformatted(folder.summary_text, summary="summary.txt")]),
+        ],
+    )
+
+
 #: The page of each kind of folder (:func:`quadctl.report.folders.folder_kind`).
-PAGES: dict[str, Callable[[Any], Page]] = {"paper": paper_page, "track": track_page, "sweep": sweep_page}
+PAGES: dict[str, Callable[[Any], Page]] = {"paper": paper_page, "track": track_page, "sweep": sweep_page,
+                                           "tune": tune_page}
 
 
 def write_report(folder: str | Path) -> Path:
@@ -578,5 +619,6 @@ __all__ = [
     "preset_readings",
     "sweep_page",
     "track_page",
+    "tune_page",
     "write_report",
 ]
