@@ -529,6 +529,14 @@ def _flight_options(p: argparse.ArgumentParser, duration_help: str, files: str) 
     _plugin_option(p)
 
 
+def _parallel_options(p: argparse.ArgumentParser, one: str) -> None:
+    """--scheduler and --workers: where the tasks run (quadctl.parallel); ``one`` says what 1 worker means."""
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="run on this Dask scheduler (tcp://host:port) instead of local processes")
+    p.add_argument("--workers", type=_positive_int, default=None, metavar="N",
+                   help=f"local worker processes (default: the usable CPUs{one})")
+
+
 def _allow_large_option(p: argparse.ArgumentParser) -> None:
     """--allow-large: lift the memory and work limits of quadctl.work."""
     p.add_argument("--allow-large", action="store_true",
@@ -670,10 +678,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("campaign", metavar="CAMPAIGN.toml", help="the campaign file")
     p.add_argument("--out", default=None, help="output folder (default: ./quadctl-out/campaigns/NAME)")
-    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                   help="run on this Dask scheduler (tcp://host:port) instead of local processes")
-    p.add_argument("--workers", type=_positive_int, default=None, metavar="N",
-                   help="local worker processes (default: the usable CPUs)")
+    _parallel_options(p, "")
     p.add_argument("--chunk-size", type=_positive_int, default=None, metavar="N",
                    help="runs per task (default: 32 for compiled controllers, 2 for Python ones such as mpc)")
     _allow_large_option(p)
@@ -692,10 +697,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("tuning", metavar="TUNE.toml", help="the tuning file")
     p.add_argument("--out", default=None, help="output folder (default: ./quadctl-out/tune/NAME)")
-    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                   help="evaluate on this Dask scheduler (tcp://host:port) instead of local processes")
-    p.add_argument("--workers", type=_positive_int, default=None, metavar="N",
-                   help="local worker processes (default: the usable CPUs; 1: in this process)")
+    _parallel_options(p, "; 1: in this process")
     _plugin_option(p)
     p.add_argument("--report", action="store_true", help="also write OUT/report.html")
     _add_figure_options(p)

@@ -138,19 +138,26 @@ def preset_toml(point: FrontPoint, study_table: Mapping[str, Any], note: str) ->
 MARKERS: dict[str, str] = {"paper": "*", "printed": "s", "corrected": "D"}
 
 
+def _axes(title: str, xlabel: str, ylabel: str) -> tuple[Figure, Any]:
+    """A figure with one grid-lined axes, its title and labels."""
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(7.0, 4.5), layout="constrained")
+    ax = fig.add_subplot()
+    ax.set(title=title, xlabel=xlabel, ylabel=ylabel)
+    ax.grid(True, alpha=0.3)
+    return fig, ax
+
+
 def front_figure(front: Mapping[str, Sequence[FrontPoint]], references: Mapping[str, Mapping[str, Score | None]],
                  paper: Mapping[str, tuple[float, float]], controllers: Sequence[str] | None = None) -> Figure:
     """The fronts (L2_x against the budget, a step line through the points met) of ``controllers``
     (default all), with the presets on the evaluation set and the paper's Table 3 point marked."""
-    from matplotlib.figure import Figure
-
     from quadctl.figure_style import series_colour
 
-    fig = Figure(figsize=(7.0, 4.5), layout="constrained")
-    ax = fig.add_subplot()
-    names = list(front) if controllers is None else list(controllers)
-    for i, c in enumerate(names):
-        colour = series_colour(i)
+    fig, ax = _axes("Pareto fronts: best L2_x within an effort budget", "L2_u (N s^0.5)", "L2_x (rad s^0.5)")
+    for c in list(front) if controllers is None else list(controllers):
+        colour = series_colour(list(front).index(c))  # a controller's colour is the same in every figure
         pts = [(p.best.score.L2_u, p.best.score.L2_x) for p in front[c] if p.best is not None]
         if pts:
             ax.step([b for b, _ in pts], [x for _, x in pts], where="post", color=colour, marker="o",
@@ -160,12 +167,7 @@ def front_figure(front: Mapping[str, Sequence[FrontPoint]], references: Mapping[
                 ax.plot(score.L2_u, score.L2_x, MARKERS[ref], color=colour, mfc="none", ms=8,
                         label=f"{c} {ref} preset")
         if c in paper:
-            u, x = paper[c]
-            ax.plot(u, x, MARKERS["paper"], color=colour, ms=10, label=f"{c} paper Table 3 (one state)")
-    ax.set_xlabel("L2_u (N s^0.5)")
-    ax.set_ylabel("L2_x (rad s^0.5)")
-    ax.set_title("Pareto fronts: best L2_x within an effort budget")
-    ax.grid(True, alpha=0.3)
+            ax.plot(*paper[c], MARKERS["paper"], color=colour, ms=10, label=f"{c} paper Table 3 (one state)")
     ax.legend(fontsize=7, ncols=2)
     return fig
 
@@ -173,22 +175,17 @@ def front_figure(front: Mapping[str, Sequence[FrontPoint]], references: Mapping[
 def history_figure(opts: Sequence[Optimization]) -> Figure:
     """The optimizer's history: the best objective so far against evaluations, one line per (controller, B)."""
     import numpy as np
-    from matplotlib.figure import Figure
 
     from quadctl.figure_style import series_colour
 
-    fig = Figure(figsize=(7.0, 4.5), layout="constrained")
-    ax = fig.add_subplot()
+    fig, ax = _axes("CMA-ES history per (controller, budget)", "evaluations",
+                    "best penalised objective so far (rad s^0.5)")
     names = list(dict.fromkeys(o.tuning.name for o in opts))
     for o in opts:
         f = np.minimum.accumulate([c.objective for c in o.candidates]) if o.candidates else np.zeros(0)
         ax.plot(np.arange(1, f.size + 1), f, color=series_colour(names.index(o.tuning.name)), lw=1.0,
                 label=f"{o.tuning.name} B {o.budget:.3g}")
     ax.set_yscale("log")
-    ax.set_xlabel("evaluations")
-    ax.set_ylabel("best penalised objective so far (rad s^0.5)")
-    ax.set_title("CMA-ES history per (controller, budget)")
-    ax.grid(True, alpha=0.3)
     ax.legend(fontsize=6, ncols=3)
     return fig
 
