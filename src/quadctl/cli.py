@@ -138,6 +138,9 @@ def cmd_controllers(args: argparse.Namespace) -> int:
         for f in card["config"]:
             unit = "" if f["unit"] in ("-", "") else f" {f['unit']}"
             print(f"    {f['name']:<20} = {_default_text(f['default']):<28}{unit:<12} {f['doc']}")
+        if card.get("tunable"):
+            print("  tunable (quadctl tune): " + ", ".join(
+                f"{t['name']} [{t['low']:g}, {t['high']:g}] {t['scale']}" for t in card["tunable"]))
         print()
     print("set any field in a --config file as [controllers.NAME] field = value; "
           "add controllers with --plugin FILE.py|MODULE (docs/plugins.md)")
@@ -406,13 +409,13 @@ def _check_campaign(campaign: Any, allow_large: bool) -> None:
 
 def _check_cluster_options(args: argparse.Namespace) -> None:
     """--scheduler a Dask scheduler's address; --wait-workers and --dask-config only with it (the config merged)."""
-    from quadctl.campaign.cluster import WAIT_WORKERS, check_scheduler_address, load_dask_config
+    from quadctl.cluster import WAIT_WORKERS, check_scheduler_address, load_dask_config
 
     if args.scheduler is None:
         given = [o for o, v in (("--wait-workers", args.wait_workers), ("--dask-config", args.dask_config))
                  if v is not None]
         if given:
-            raise QuadctlError(f"{', '.join(given)}: for a sweep on a Dask cluster; give --scheduler ADDRESS too")
+            raise QuadctlError(f"{', '.join(given)}: for a run on a Dask cluster; give --scheduler ADDRESS too")
     else:
         check_scheduler_address(args.scheduler)
     if args.wait_workers is None:
@@ -506,6 +509,29 @@ def cmd_sweep_summary(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_tune(args: argparse.Namespace) -> int:
+    """Tune every controller of a tuning file with CMA-ES at each effort budget; fronts, rankings, presets.
+
+    Exit codes: 0 done; 2 bad input, nothing written; 130 interrupted (the
+    log of evaluations kept: the same command resumes).
+    """
+    _check_cluster_options(args)  # first: a bad address is refused before the heavy imports
+
+    from quadctl.tuning.config import load_tuning
+    from quadctl.tuning.runner import run_tuning
+
+    tuning = load_tuning(args.tuning)
+    out = Path(args.out) if args.out else Path("quadctl-out") / "tune" / tuning.settings.name
+    report = run_tuning(tuning, out, workers=args.workers, scheduler=args.scheduler, files=_figure_files(args),
+                        wait_workers=args.wait_workers)
+    print((out / "summary.txt").read_text(encoding="utf-8"), end="")
+    print(f"tuned {report.evaluations} candidates in {report.wall_time_s:.1f} s; fronts, ranking, presets and "
+          f"figures in {out}/", file=sys.stderr)
+    if args.report:
+        _write_report(out)
+    return 0
+
+
 def _plugin_option(p: argparse.ArgumentParser) -> None:
     """--plugin, repeatable: modules or files imported first, which register controllers."""
     p.add_argument("--plugin", action="append", default=[], metavar="FILE.py|MODULE",
@@ -526,6 +552,19 @@ def _flight_options(p: argparse.ArgumentParser, duration_help: str, files: str) 
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     _allow_large_option(p)
     _plugin_option(p)
+
+
+def _parallel_options(p: argparse.ArgumentParser, one: str) -> None:
+    """--scheduler and --workers: where the tasks run (quadctl.parallel); ``one`` says what 1 worker means."""
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="run on this Dask scheduler (tcp://HOST:PORT, tls://HOST:PORT or HOST:PORT) instead of "
+                   "local processes")
+    p.add_argument("--wait-workers", type=_seconds, default=None, metavar="S",
+                   help="with --scheduler: wait up to S seconds for a first worker (default 60)")
+    p.add_argument("--dask-config", default=None, metavar="FILE.yaml",
+                   help="with --scheduler: a Dask config file merged first (TLS certificates, time-outs)")
+    p.add_argument("--workers", type=_positive_int, default=None, metavar="N",
+                   help=f"local worker processes (default: the usable CPUs{one})")
 
 
 def _allow_large_option(p: argparse.ArgumentParser) -> None:
@@ -669,15 +708,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("campaign", metavar="CAMPAIGN.toml", help="the campaign file")
     p.add_argument("--out", default=None, help="output folder (default: ./quadctl-out/campaigns/NAME)")
-    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                   help="run on this Dask scheduler (tcp://HOST:PORT, tls://HOST:PORT or HOST:PORT) instead of "
-                   "local processes")
-    p.add_argument("--wait-workers", type=_seconds, default=None, metavar="S",
-                   help="with --scheduler: wait up to S seconds for a first worker (default 60)")
-    p.add_argument("--dask-config", default=None, metavar="FILE.yaml",
-                   help="with --scheduler: a Dask config file merged first (TLS certificates, time-outs)")
-    p.add_argument("--workers", type=_positive_int, default=None, metavar="N",
-                   help="local worker processes (default: the usable CPUs)")
+    _parallel_options(p, "")
     p.add_argument("--chunk-size", type=_positive_int, default=None, metavar="N",
                    help="runs per task (default: 32 for compiled controllers, 2 for Python ones such as mpc)")
     _allow_large_option(p)
@@ -685,6 +716,22 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--report", action="store_true", help="also write OUT/report.html")
     _add_figure_options(p)
     p.set_defaults(func=cmd_sweep)
+
+    p = sub.add_parser(
+        "tune",
+        help="tune controllers with CMA-ES at a ladder of effort budgets: Pareto fronts, rankings, presets",
+        description="Tune each controller of a tuning file (docs/fair-comparison.md) with the same optimizer: "
+        "minimise L2_x subject to L2_u <= B for each budget B, on a seeded set of initial states. Every "
+        "evaluation is logged in OUT/evaluations.jsonl; rerunning the same command resumes. Exit 0 done, "
+        "2 bad input, 130 interrupted.",
+    )
+    p.add_argument("tuning", metavar="TUNE.toml", help="the tuning file")
+    p.add_argument("--out", default=None, help="output folder (default: ./quadctl-out/tune/NAME)")
+    _parallel_options(p, "; 1: in this process")
+    _plugin_option(p)
+    p.add_argument("--report", action="store_true", help="also write OUT/report.html")
+    _add_figure_options(p)
+    p.set_defaults(func=cmd_tune)
 
     p = sub.add_parser("sweep-summary", help="summary table and plots of a sweep's output folder")
     p.add_argument("out", metavar="OUT", help="the sweep's output folder")

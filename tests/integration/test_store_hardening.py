@@ -23,7 +23,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 
-from quadctl.campaign.cluster import check_scheduler_address, connect_timeout, load_dask_config
+from quadctl.cluster import check_scheduler_address, connect_timeout, load_dask_config
 from quadctl.cli import main
 from quadctl.errors import ConfigError
 

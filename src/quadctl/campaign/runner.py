@@ -10,21 +10,15 @@ as soon as it completes (:class:`~quadctl.campaign.storage.ResultStore`);
 workers never write, so a worker that outlives a killed sweep cannot
 disturb the next one.
 
-Where chunks run:
+Where chunks run (:mod:`quadctl.parallel`, shared with ``quadctl tune``):
 
-* **locally** (default): a :class:`concurrent.futures.ProcessPoolExecutor`
-  of ``workers`` processes started with the ``spawn`` method. Not ``fork``:
-  the parent holds numba/LLVM and CasADi state and threads that a forked
-  child must not inherit. ``spawn`` is also the one start method of every
-  platform (macOS, Windows), and its cost (importing quadctl and loading the
-  engine's compiled loops from the disk cache: about a second) is paid once
-  per worker, not per chunk. A Dask
-  LocalCluster would give the same results but adds a scheduler, ports and
-  its own start-up for no gain on one machine. Each worker limits the
-  engine's threads to CPUs / workers.
-* **on a Dask cluster** (``scheduler`` = its address): ``Client(address)``,
-  one ``client.submit`` per chunk, results taken with ``as_completed``. The
-  workers must run the same quadctl version (checked at connection).
+* **locally** (default): ``workers`` processes started with the ``spawn``
+  method (:class:`quadctl.parallel.LocalPool`: why spawn, what each worker
+  does at start). A Dask LocalCluster would give the same results but adds a
+  scheduler, ports and its own start-up for no gain on one machine.
+* **on a Dask cluster** (``scheduler`` = its address): one task per chunk
+  (:class:`quadctl.cluster.DaskCluster`: the address checked, waiting for workers, a lost scheduler); the workers must run the same
+  quadctl version (checked at connection).
 
 A run's result depends on its :class:`~quadctl.sim.spec.RunSpec` only,
 so the rows are the same with any number of workers, any chunking, resumed
@@ -42,29 +36,26 @@ from __future__ import annotations
 
 import contextlib
 import math
-import multiprocessing
-import os
 import signal
 import sys
 import threading
 import time
 from collections.abc import Iterator, Sequence
-from concurrent.futures import ProcessPoolExecutor
-from concurrent.futures import as_completed as futures_completed
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Protocol, TextIO
+from typing import Any, TextIO
 
 from quadctl import __version__
-from quadctl.campaign.cluster import WAIT_WORKERS
 from quadctl.campaign.config import Campaign
 from quadctl.campaign.sampling import build_run_specs
-from quadctl.sim.spec import RunSpec
 from quadctl.campaign.storage import ResultStore, make_manifest
+from quadctl.cluster import WAIT_WORKERS
 from quadctl.errors import ConfigError, QuadctlError
 from quadctl.files import check_output_folder
+from quadctl.parallel import Backend, backend_for, check_engine, default_workers
 from quadctl.plugins import Plugin, ensure_loaded, plugins_for
+from quadctl.sim.spec import RunSpec
 
 #: Default chunk size of controllers with a compiled kernel (fast, batched by the engine).
 COMPILED_CHUNK = 32
@@ -110,110 +101,6 @@ def run_chunk(specs: list[RunSpec], plugins: Sequence[Plugin] = ()) -> list[dict
 
     ensure_loaded(plugins)
     return list(simulate_batch(specs))
-
-
-def _engine_problem() -> str:
-    """Why the batched engine cannot be imported in this process ('' if it can)."""
-    try:
-        from quadctl.sim.batch import simulate_batch  # noqa: F401
-    except ImportError as exc:
-        return str(exc)
-    return ""
-
-
-def _check_engine() -> None:
-    problem = _engine_problem()
-    if problem:
-        raise QuadctlError(f"the batched engine quadctl.sim.batch cannot be imported: {problem}")
-
-
-def _init_worker(parent: int, threads: int, plugins: Sequence[Plugin]) -> None:
-    """Initializer of local workers.
-
-    Ctrl-C is the parent's to handle (it then stops the workers); a worker
-    exits by itself when its parent dies, so a killed sweep leaves no worker
-    behind; the engine's threads are limited to ``threads`` so that the
-    workers together do not oversubscribe the CPUs; the campaign's
-    ``plugins`` are imported.
-    """
-    from quadctl.sim.batch import set_threads
-
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    set_threads(threads)
-    ensure_loaded(plugins)
-
-    def watch() -> None:
-        while os.getppid() == parent:
-            time.sleep(0.5)
-        os._exit(1)
-
-    threading.Thread(target=watch, name="quadctl-parent-watch", daemon=True).start()
-
-
-def default_workers() -> int:
-    """The CPUs this process may use."""
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # not on Linux
-        return os.cpu_count() or 1
-
-
-class _Backend(Protocol):
-    """Where chunks run: a context manager that submits chunks and yields their futures as they finish."""
-
-    description: str
-
-    def __enter__(self) -> _Backend: ...
-
-    def __exit__(self, exc_type: object, *exc: object) -> None: ...
-
-    def submit(self, chunk: list[RunSpec]) -> Any: ...
-
-    def as_completed(self, futures: Sequence[Any]) -> Iterator[Any]: ...
-
-    def lost(self) -> str: ...
-
-
-class _LocalPool:
-    """Chunks on ``workers`` spawned processes, which import ``plugins`` when they start."""
-
-    def __init__(self, workers: int, plugins: Sequence[Plugin] = ()) -> None:
-        self.workers = workers
-        self.plugins = tuple(plugins)
-        self.description = f"{workers} local worker process{'es' if workers != 1 else ''}"
-
-    def __enter__(self) -> _LocalPool:
-        self._before = set(multiprocessing.active_children())
-        self._pool = ProcessPoolExecutor(
-            max_workers=self.workers,
-            mp_context=multiprocessing.get_context("spawn"),
-            initializer=_init_worker,
-            initargs=(os.getpid(), max(1, default_workers() // self.workers), self.plugins),
-        )
-        return self
-
-    def submit(self, chunk: list[RunSpec]) -> Any:
-        """A concurrent.futures.Future of the chunk's rows."""
-        return self._pool.submit(run_chunk, chunk)
-
-    def as_completed(self, futures: Sequence[Any]) -> Iterator[Any]:
-        """The futures as they finish."""
-        return futures_completed(futures)
-
-    def lost(self) -> str:
-        """Local processes are never lost as a whole (a dead one breaks the pool): ''."""
-        return ""
-
-    def __exit__(self, exc_type: object, *exc: object) -> None:
-        if exc_type is None:
-            self._pool.shutdown(wait=True)
-            return
-        self._pool.shutdown(wait=False, cancel_futures=True)
-        ours = set(multiprocessing.active_children()) - self._before
-        for p in ours:
-            p.terminate()
-        for p in ours:
-            p.join(timeout=5.0)
 
 
 def _clock(seconds: float) -> str:
@@ -385,7 +272,7 @@ def _check_options(workers: int | None, scheduler: str | None, chunk_size: int |
     if chunk_size is not None and chunk_size < 1:
         raise QuadctlError(f"--chunk-size must be >= 1, got {chunk_size}")
     if scheduler is not None:
-        from quadctl.campaign.cluster import check_scheduler_address
+        from quadctl.cluster import check_scheduler_address
 
         check_scheduler_address(scheduler)
 
@@ -404,7 +291,7 @@ _BROKEN_POOL_HINT = (
 )
 
 
-def _lost(backend: _Backend, report: SweepReport, pending: int) -> bool:
+def _lost(backend: Backend, report: SweepReport, pending: int) -> bool:
     """Whether the backend is gone (a lost Dask scheduler): then say so in ``report.lost``."""
     lost = backend.lost()
     if lost:
@@ -412,13 +299,13 @@ def _lost(backend: _Backend, report: SweepReport, pending: int) -> bool:
     return bool(lost)
 
 
-def _drain(backend: _Backend, chunks: list[list[RunSpec]], store: ResultStore, report: SweepReport,
+def _drain(backend: Backend, chunks: list[list[RunSpec]], store: ResultStore, report: SweepReport,
            progress: Progress) -> None:
     """Submit every chunk, write each one's rows as it finishes; a chunk that raises is reported, not written.
 
     A lost backend (the Dask scheduler gone) stops the sweep with ``report.lost`` set; what finished is kept.
     """
-    pending = {backend.submit(c): c for c in chunks}
+    pending = {backend.submit(run_chunk, c): c for c in chunks}
     for fut in backend.as_completed(list(pending)):
         chunk = pending.pop(fut)
         span = f"{chunk[0].run_id} .. {chunk[-1].run_id} ({len(chunk)} runs)"
@@ -445,27 +332,17 @@ def _drain(backend: _Backend, chunks: list[list[RunSpec]], store: ResultStore, r
     progress.close()
 
 
-def _make_backend(scheduler: str | None, workers: int | None, n_chunks: int, plugins: Sequence[Plugin],
-                  wait_workers: float, stream: TextIO) -> _Backend:
-    """The Dask cluster at ``scheduler``, or a local pool of at most ``n_chunks`` worker processes."""
-    if scheduler is not None:
-        from quadctl.campaign.cluster import DaskCluster
-
-        return DaskCluster(scheduler, plugins, wait_workers=wait_workers, stream=stream)
-    return _LocalPool(min(workers or default_workers(), n_chunks), plugins)
-
-
 def _open_store(campaign: Campaign, out: Path, stream: TextIO) -> tuple[ResultStore, set[str]]:
     """The result store of ``out`` checked for ``campaign`` (nothing written), and the run ids on disk."""
     store = ResultStore(out, make_manifest(campaign))
     existing = store.check()
     if existing is not None and existing.get("quadctl_version") != __version__:
         stream.write(f"note: {out} was started by quadctl {existing.get('quadctl_version')}, this is {__version__}\n")
-    _check_engine()
+    check_engine()
     return store, (store.completed() if existing is not None else set())
 
 
-def _sweep(campaign: Campaign, specs: list[RunSpec], store: ResultStore, backend: _Backend,
+def _sweep(campaign: Campaign, specs: list[RunSpec], store: ResultStore, backend: Backend,
            chunk_size: int | None, report: SweepReport, stream: TextIO) -> None:
     """Within the locked store and the started backend: run the runs not on disk, write their parts."""
     stream.writelines(f"note: {note}\n" for note in store.notes)
@@ -498,7 +375,7 @@ def run_campaign(
 
     ``workers``: local worker processes (default: the usable CPUs; not with
     ``scheduler``); ``scheduler``: the address of a Dask scheduler
-    (``tcp://host:port``, :mod:`quadctl.campaign.cluster`) to run on instead,
+    (``tcp://host:port``, :mod:`quadctl.cluster`) to run on instead,
     waiting up to ``wait_workers`` s for a worker if it has none;
     ``chunk_size``: runs per task (default :func:`default_chunk_size`);
     progress goes to ``stream`` (default stderr). Everything that can be
@@ -519,7 +396,7 @@ def run_campaign(
         stream.write(f"sweep {campaign.name}: all {len(specs)} runs are in {out} already\n")
         return report
     plugins = plugins_for(campaign.settings.controllers)
-    backend = _make_backend(scheduler, workers, len(make_chunks(todo, chunk_size)), plugins, wait_workers, stream)
+    backend = backend_for(workers, scheduler, plugins, len(make_chunks(todo, chunk_size)), wait_workers, stream)
     with _sigterm_as_interrupt(), backend:  # a Dask scheduler is connected to before the long compile
         report.compile_time_s = compile_phase(todo, stream)
         with store:

@@ -1,4 +1,4 @@
-"""A sweep on a Dask cluster: the scheduler's address checked, the connection, its workers, its loss.
+"""Tasks on a Dask cluster (a sweep's chunks, a tuning's candidates): the address, the connection, the loss.
 
 * **The address** (``--scheduler``) is checked before anything starts
   (:func:`check_scheduler_address`): ``tcp://HOST:PORT``, ``tls://HOST:PORT``,
@@ -28,7 +28,7 @@ from __future__ import annotations
 import contextlib
 import logging
 import re
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any, Self, TextIO
 
@@ -114,9 +114,9 @@ def load_dask_config(path: str | Path) -> dict[str, Any]:
 
 def _worker_info() -> tuple[str, str]:
     """On a Dask worker: its quadctl version, and why the engine cannot be imported ('' if it can)."""
-    from quadctl.campaign.runner import _engine_problem
+    from quadctl.parallel import engine_problem
 
-    return __version__, _engine_problem()
+    return __version__, engine_problem()
 
 
 def _worker_problem(version: str, problem: str) -> str:
@@ -127,7 +127,7 @@ def _worker_problem(version: str, problem: str) -> str:
 
 
 class DaskCluster:
-    """Chunks on the workers of an existing Dask distributed cluster; each task carries ``plugins``.
+    """Tasks on the workers of an existing Dask distributed cluster; each task carries ``plugins``.
 
     ``wait_workers``: seconds to wait for a first worker; notes (waiting) go to ``stream``.
     """
@@ -200,11 +200,11 @@ class DaskCluster:
         self.description = f"the Dask cluster at {self.address} ({n} workers)"
         return self
 
-    def submit(self, chunk: list[Any]) -> Any:
-        """A distributed.Future of the chunk's rows."""
-        from quadctl.campaign.runner import run_chunk
+    def submit(self, fn: Callable[..., Any], *args: Any) -> Any:
+        """A distributed.Future of ``fn(*args)``, run after the plugins are imported."""
+        from quadctl.parallel import with_plugins
 
-        fut = self._client.submit(run_chunk, chunk, self.plugins, pure=False)
+        fut = self._client.submit(with_plugins, self.plugins, fn, *args, pure=False)
         self._futures.append(fut)
         return fut
 

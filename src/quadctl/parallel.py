@@ -1,0 +1,165 @@
+"""Where tasks run: local worker processes or the workers of a Dask cluster.
+
+Shared by the campaign runner (a task is a chunk of runs,
+:func:`quadctl.campaign.runner.run_chunk`) and the tuner (a task is one
+candidate's batch of flights, :func:`quadctl.tuning.evaluate.evaluate_task`).
+A backend is a context manager with ``submit(fn, *args)`` returning a future
+and ``as_completed(futures)``; ``fn`` must be a module-level function (it is
+pickled by reference).
+
+* :class:`LocalPool`: a :class:`concurrent.futures.ProcessPoolExecutor` of
+  ``workers`` processes started with the ``spawn`` method. Not ``fork``: the
+  parent holds numba/LLVM and CasADi state and threads that a forked child
+  must not inherit. ``spawn`` is also the one start method of every platform,
+  and its cost (importing quadctl and loading the engine's compiled loops from
+  the disk cache: about a second) is paid once per worker, not per task. Each
+  worker limits the engine's threads to CPUs / workers, imports the plugins,
+  ignores Ctrl-C (the parent's to handle) and exits when its parent dies.
+* :class:`quadctl.cluster.DaskCluster`: ``Client(address)``, one
+  ``client.submit`` per task; the address is checked first, the workers must
+  run the same quadctl version and be able to import the engine (checked at
+  connection); each task carries the plugins, which a worker imports before
+  it runs the task (:func:`with_plugins`).
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import signal
+import threading
+import time
+from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import as_completed as futures_completed
+from typing import Any, Protocol, Self, TextIO
+
+from quadctl.errors import QuadctlError
+from quadctl.plugins import Plugin, ensure_loaded
+
+
+def engine_problem() -> str:
+    """Why the batched engine cannot be imported in this process ('' if it can)."""
+    try:
+        from quadctl.sim.batch import simulate_batch  # noqa: F401
+    except ImportError as exc:
+        return str(exc)
+    return ""
+
+
+def check_engine() -> None:
+    """QuadctlError if the batched engine cannot be imported here."""
+    problem = engine_problem()
+    if problem:
+        raise QuadctlError(f"the batched engine quadctl.sim.batch cannot be imported: {problem}")
+
+
+def _init_worker(parent: int, threads: int, plugins: Sequence[Plugin]) -> None:
+    """Initializer of local workers: Ctrl-C ignored, exit with the parent, ``threads`` engine threads, plugins."""
+    from quadctl.sim.batch import set_threads
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    set_threads(threads)
+    ensure_loaded(plugins)
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(0.5)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="quadctl-parent-watch", daemon=True).start()
+
+
+def with_plugins(plugins: Sequence[Plugin], fn: Callable[..., Any], *args: Any) -> Any:
+    """``fn(*args)`` after importing ``plugins`` (once per process): the task a Dask worker runs."""
+    ensure_loaded(plugins)
+    return fn(*args)
+
+
+def default_workers() -> int:
+    """The CPUs this process may use."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
+class Backend(Protocol):
+    """Where tasks run: a context manager that submits tasks and yields their futures as they finish."""
+
+    description: str
+
+    def __enter__(self) -> Self: ...
+
+    def __exit__(self, exc_type: object, *exc: object) -> None: ...
+
+    def submit(self, fn: Callable[..., Any], *args: Any) -> Any: ...
+
+    def as_completed(self, futures: Sequence[Any]) -> Iterator[Any]: ...
+
+    def lost(self) -> str: ...
+
+
+class LocalPool:
+    """Tasks on ``workers`` spawned processes, which import ``plugins`` when they start."""
+
+    def __init__(self, workers: int, plugins: Sequence[Plugin] = ()) -> None:
+        self.workers = workers
+        self.plugins = tuple(plugins)
+        self.description = f"{workers} local worker process{'es' if workers != 1 else ''}"
+
+    def __enter__(self) -> Self:
+        self._before = set(multiprocessing.active_children())
+        self._pool = ProcessPoolExecutor(
+            max_workers=self.workers,
+            mp_context=multiprocessing.get_context("spawn"),
+            initializer=_init_worker,
+            initargs=(os.getpid(), max(1, default_workers() // self.workers), self.plugins),
+        )
+        return self
+
+    def submit(self, fn: Callable[..., Any], *args: Any) -> Any:
+        """A concurrent.futures.Future of ``fn(*args)``."""
+        return self._pool.submit(fn, *args)
+
+    def as_completed(self, futures: Sequence[Any]) -> Iterator[Any]:
+        """The futures as they finish."""
+        return futures_completed(futures)
+
+    def lost(self) -> str:
+        """Local processes are never lost as a whole (a dead one breaks the pool): ''."""
+        return ""
+
+    def __exit__(self, exc_type: object, *exc: object) -> None:
+        if exc_type is None:
+            self._pool.shutdown(wait=True)
+            return
+        self._pool.shutdown(wait=False, cancel_futures=True)
+        ours = set(multiprocessing.active_children()) - self._before
+        for p in ours:
+            p.terminate()
+        for p in ours:
+            p.join(timeout=5.0)
+
+
+def backend_for(workers: int | None, scheduler: str | None, plugins: Sequence[Plugin], tasks: int,
+                wait_workers: float | None = None, stream: TextIO | None = None) -> Backend:
+    """The Dask cluster at ``scheduler`` (waiting up to ``wait_workers`` s for a worker, notes to
+    ``stream``; :class:`quadctl.cluster.DaskCluster`), or a pool of ``workers`` local processes
+    (default: the CPUs, at most ``tasks``)."""
+    if scheduler is not None:
+        from quadctl.cluster import WAIT_WORKERS, DaskCluster
+
+        return DaskCluster(scheduler, plugins, WAIT_WORKERS if wait_workers is None else wait_workers, stream)
+    return LocalPool(max(1, min(workers or default_workers(), tasks)), plugins)
+
+
+__all__ = [
+    "Backend",
+    "LocalPool",
+    "backend_for",
+    "check_engine",
+    "default_workers",
+    "engine_problem",
+    "with_plugins",
+]
