@@ -144,7 +144,8 @@ def from_dict(cls: type[T], raw: dict[str, Any] | None, where: str = "") -> T:
     unknown = sorted(set(raw) - set(names))
     prefix = f"{where}." if where else ""
     if unknown:
-        raise ConfigError(f"unknown key {prefix}{unknown[0]}; allowed: {', '.join(sorted(names))}")
+        allowed = ", ".join(sorted(names)) or "none (it has no settings)"
+        raise ConfigError(f"unknown key {prefix}{unknown[0]}; allowed: {allowed}")
     values = {k: validate_value(names[k], v, f"{prefix}{k}") for k, v in raw.items()}
     obj = cls(**values)
     check = getattr(obj, "check", None)

@@ -37,6 +37,10 @@ def register(name: str) -> Callable[[type[AttitudeController]], type[AttitudeCon
     """Class decorator: make a controller available by ``name`` (CLI, campaigns)."""
 
     def deco(cls: type[AttitudeController]) -> type[AttitudeController]:
+        builtin = BUILTIN_CONTROLLERS.get(name)
+        if builtin is not None and cls.__module__ != builtin:  # whether or not the built-in is imported yet
+            raise ConfigError(f"controller name {name!r} is already registered by {builtin} (a built-in); "
+                              "choose another name")
         if name in CONTROLLERS and CONTROLLERS[name] is not cls:
             raise ConfigError(f"controller name {name!r} is already registered by {CONTROLLERS[name].__module__}")
         cls.name = name
