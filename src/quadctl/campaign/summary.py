@@ -182,6 +182,39 @@ def _label_log_axis(ax: Axes) -> None:
     ax.yaxis.set_minor_formatter(NullFormatter())
 
 
+def _failure_bars(ax: Any, x: np.ndarray, rates: list[float], width: float, colour: str, label: str) -> None:
+    """One controller's failure rate per scenario (%), as bars at ``x`` with their values written above."""
+    ax.bar(x, rates, width * 0.9, color=colour, label=label)
+    for xk, rate in zip(x, rates, strict=True):
+        if np.isfinite(rate):
+            ax.text(xk, rate + 2.0, f"{rate:.0f}", ha="center", va="bottom", fontsize=7)
+
+
+def _distributions(ax: Any, x: np.ndarray, runs: list[np.ndarray], width: float, colour: str) -> None:
+    """One controller's values of a metric per scenario: a box from BOX_MIN_RUNS finite values, or points."""
+    boxes, pos = [], []
+    for xk, v in zip(x, runs, strict=True):
+        v = v[np.isfinite(v)]
+        if v.size >= BOX_MIN_RUNS:
+            boxes.append(v)
+            pos.append(xk)
+        elif v.size:
+            ax.plot(np.full(v.size, xk), v, "o", color=colour, ms=4.5, mec="k", mew=0.4)
+    if boxes:
+        ax.boxplot(
+            boxes,
+            positions=pos,
+            widths=width * 0.8,
+            patch_artist=True,
+            manage_ticks=False,
+            boxprops={"facecolor": colour, "edgecolor": colour, "alpha": 0.8},
+            whiskerprops={"color": colour},
+            capprops={"color": colour},
+            medianprops={"color": shade(colour, 0.55), "lw": 1.5},  # a narrow box keeps its colour
+            flierprops={"marker": ".", "markersize": 4, "markeredgecolor": colour, "markerfacecolor": colour},
+        )
+
+
 def plot_summary(
     table: pa.Table,
     controllers: Sequence[str],
@@ -215,34 +248,10 @@ def plot_summary(
         for s in scenarios:
             sel = (ctrl == c) & (scen == s)
             rates.append(100.0 * np.sum(sel & ~ok) / np.sum(sel) if np.any(sel) else np.nan)
-        axes[0].bar(x, rates, width * 0.9, color=colour, label=c)
-        for xk, rate in zip(x, rates, strict=True):
-            if np.isfinite(rate):
-                axes[0].text(xk, rate + 2.0, f"{rate:.0f}", ha="center", va="bottom", fontsize=7)
+        _failure_bars(axes[0], x, rates, width, colour, c)
         for i, m in enumerate(metrics):
-            boxes, pos = [], []
-            for k, s in enumerate(scenarios):
-                v = values[m][(ctrl == c) & (scen == s) & ok]
-                v = v[np.isfinite(v)]
-                if v.size >= BOX_MIN_RUNS:
-                    boxes.append(v)
-                    pos.append(x[k])
-                elif v.size:
-                    axes[1 + i].plot(np.full(v.size, x[k]), v, "o", color=colour, ms=4.5, mec="k", mew=0.4)
-            if boxes:
-                axes[1 + i].boxplot(
-                    boxes,
-                    positions=pos,
-                    widths=width * 0.8,
-                    patch_artist=True,
-                    manage_ticks=False,
-                    boxprops={"facecolor": colour, "edgecolor": colour, "alpha": 0.8},
-                    whiskerprops={"color": colour},
-                    capprops={"color": colour},
-                    medianprops={"color": shade(colour, 0.55), "lw": 1.5},  # a narrow box keeps its colour
-                    flierprops={"marker": ".", "markersize": 4, "markeredgecolor": colour,
-                                "markerfacecolor": colour},
-                )
+            runs = [values[m][(ctrl == c) & (scen == s) & ok] for s in scenarios]
+            _distributions(axes[1 + i], x, runs, width, colour)
     axes[0].set_ylabel("failed [%]")
     axes[0].set_ylim(0, 118)
     fig.legend(*axes[0].get_legend_handles_labels(), loc="outside right upper", fontsize=8, title="controller",
