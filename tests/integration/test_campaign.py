@@ -574,7 +574,8 @@ def test_killed_and_interrupted_sweeps_resume_to_the_uninterrupted_rows(
     """Crash safety, several times over one folder: SIGKILL mid-way (one worker), a half-written part
     left beside the others as a kill inside a write leaves it; SIGTERM (as Ctrl-C) on two workers in
     other chunks: exit 130, the finished parts stay; SIGKILL at a random moment (seeded); then the same
-    command to the end. Nothing is lost or run twice, and the rows equal the uninterrupted sweep's."""
+    command to the end. Nothing is lost or run twice, the rows equal the uninterrupted sweep's, and so do
+    its summary files, byte for byte."""
     out = tmp_path / "crashed"
     cmd = [sys.executable, "-m", "quadctl.cli", "sweep", str(sweep_file), "--out", str(out)]
     rng = random.Random(20261215)
@@ -595,6 +596,10 @@ def test_killed_and_interrupted_sweeps_resume_to_the_uninterrupted_rows(
     assert f"{done} in {out} already, {SWEEP_RUNS - done} to run" in res.stderr
     assert not list((out / "runs").glob(".*.tmp"))
     _same(_rows(out), _rows(reference[0]))
+    for name in ("summary.csv", "summary.json"):  # rows sorted before reducing: the same bytes, whatever the parts
+        assert (out / name).read_bytes() == (reference[0] / name).read_bytes(), name
+    text = [(f / "summary.txt").read_text(encoding="utf-8").replace(str(f), "OUT") for f in (out, reference[0])]
+    assert text[0] == text[1]
     print(f"{SWEEP_RUNS} runs, killed twice and interrupted once, then resumed: {time.perf_counter() - t0:.1f} s")
 
 
