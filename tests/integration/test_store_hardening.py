@@ -259,6 +259,17 @@ def test_an_unreadable_part_is_named(damage: str, folder: Path, campaign_file: P
 
 
 # --------------------------------------------------------------------------- summaries in any order
+#: Metric values whose mean in float64 depends on the order of the sum: (1 + 1e16) - 1e16 = 0, (-1e16 + 1e16) + 1 = 1.
+ADVERSARIAL = (1.0, 1e16, -1e16)
+
+
+def _constant(name: str, value: float) -> Callable[[pa.Table], pa.Table]:
+    def edit(t: pa.Table) -> pa.Table:
+        i = t.schema.get_field_index(name)
+        return t.set_column(i, t.schema.field(name), pa.array([value] * t.num_rows, pa.float64()))
+    return edit
+
+
 class _NoFigure:
     """Stands for the summary's figure where only the tables are compared (matplotlib takes seconds)."""
 
@@ -269,6 +280,11 @@ class _NoFigure:
 def test_summaries_do_not_depend_on_the_order_of_the_parts(folder: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     """The same rows in parts named in another order (as a resumed sweep writes them): byte-identical files."""
     monkeypatch.setattr("quadctl.campaign.summary.plot_summary", lambda *a, **k: _NoFigure())
+    for part in (folder / "runs").glob("part-*.parquet"):  # values whose float sum depends on the order
+        t = pq.read_table(part)
+        if t.column("scenario")[0].as_py() == "heavy":
+            value = ADVERSARIAL[t.column("sample")[0].as_py()]
+            _rewrite(part, _constant("velocity_rms", value))
     assert main(["sweep-summary", str(folder)]) == 0
     first = {n: (folder / n).read_bytes() for n in ("summary.txt", "summary.csv", "summary.json")}
     parts = sorted((folder / "runs").glob("part-*.parquet"))
@@ -289,9 +305,16 @@ def test_summarize_sorts_the_rows_before_reducing(folder: Path) -> None:
     from quadctl.campaign.summary import summarize
 
     table = read_results(folder)
+    heavy = [i for i, s in enumerate(table.column("scenario").to_pylist()) if s == "heavy"]
+    values = table.column("velocity_rms").to_pylist()
+    for i, v in zip(heavy, ADVERSARIAL, strict=True):
+        values[i] = v
+    table = table.set_column(table.schema.get_field_index("velocity_rms"), table.schema.field("velocity_rms"),
+                             pa.array(values, pa.float64()))
     metrics = ["velocity_rms", "position_error_rms", "max_tilt_deg"]
     one = summarize(table, ["lqr"], ["nominal", "heavy"], metrics)
-    shuffled = table.take(pa.array([2, 0, 3, 1]))
+    assert one[1]["metrics"]["velocity_rms"]["mean"] == 0.0  # 1 + 1e16 - 1e16, in the rows' sorted order
+    shuffled = table.take(pa.array([3, 2, 1, 0]))  # -1e16 first: 1/3 if summed in this order
     assert summarize(shuffled, ["lqr"], ["nominal", "heavy"], metrics) == one
 
 
