@@ -305,7 +305,12 @@ def _drain(backend: Backend, chunks: list[list[RunSpec]], store: ResultStore, re
 
     A lost backend (the Dask scheduler gone) stops the sweep with ``report.lost`` set; what finished is kept.
     """
-    pending = {backend.submit(run_chunk, c): c for c in chunks}
+    try:
+        pending = {backend.submit(run_chunk, c): c for c in chunks}
+    except Exception:  # a scheduler lost before the chunks went out (e.g. during the compile phase)
+        if _lost(backend, report, len(chunks)):
+            return
+        raise
     for fut in backend.as_completed(list(pending)):
         chunk = pending.pop(fut)
         span = f"{chunk[0].run_id} .. {chunk[-1].run_id} ({len(chunk)} runs)"
