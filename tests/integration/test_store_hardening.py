@@ -577,3 +577,27 @@ def test_a_lost_scheduler_ends_the_sweep_in_one_line_and_a_local_resume_complete
     assert res.returncode == 0, res.stderr
     rows = read_results(out).column("run_id").to_pylist()
     assert len(rows) == len(set(rows)) == 1 + 12
+
+
+class _GoneScheduler:
+    """A backend whose scheduler is gone before anything is submitted."""
+
+    description = "a cluster that is gone"
+
+    def submit(self, fn: Callable[..., object], *args: object) -> object:
+        raise OSError("Timed out trying to connect")
+
+    def as_completed(self, futures: object) -> object:
+        raise AssertionError("nothing was submitted")
+
+    def lost(self) -> str:
+        return "lost the connection to the Dask scheduler at tcp://127.0.0.1:1"
+
+
+def test_a_scheduler_lost_before_the_chunks_go_out_is_the_lost_line() -> None:
+    from quadctl.campaign.runner import SweepReport, _drain
+
+    report = SweepReport(total=3, previously_done=0)
+    _drain(_GoneScheduler(), [[object()], [object()]], None, report, None)  # type: ignore[arg-type, list-item]
+    assert report.lost == "lost the connection to the Dask scheduler at tcp://127.0.0.1:1; 2 chunk(s) not finished"
+    assert report.ran == 0 and not report.errors
