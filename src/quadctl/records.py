@@ -17,6 +17,7 @@ code, naming the offending field.
 
 from __future__ import annotations
 
+import functools
 import math
 import typing
 from typing import Any
@@ -51,6 +52,13 @@ def _check_scalar(value: Any, tp: type, where: str, finite: bool) -> None:
         raise TypeError(f"{where}: unsupported record field type {tp!r}")
 
 
+@functools.cache
+def _field_types(cls: type) -> tuple[tuple[str, Any], ...]:
+    """(name, annotation) of each field of the record class ``cls``, resolved once per class."""
+    hints = typing.get_type_hints(cls)
+    return tuple((name, hints[name]) for name in cls._fields)
+
+
 def _check(value: Any, tp: Any, where: str, finite: bool) -> None:
     if _is_record_type(tp):
         if not isinstance(value, tp):
@@ -77,10 +85,9 @@ def check_record(record: Any, where: str = "", finite: bool = False) -> None:
     cls = type(record)
     if not _is_record_type(cls):
         raise ConfigError(f"{where or 'record'}: expected a NamedTuple parameter record, got {cls.__name__}")
-    hints = typing.get_type_hints(cls)
     prefix = f"{where}." if where else ""
-    for name in cls._fields:
-        _check(getattr(record, name), hints[name], prefix + name, finite)
+    for name, tp in _field_types(cls):
+        _check(getattr(record, name), tp, prefix + name, finite)
 
 
 def as_floats(values: Any) -> tuple[float, ...]:

@@ -134,6 +134,7 @@ class _Resources:
         self.controllers: dict[Any, _Controller] = {}
         self.trajectories: dict[str, Trajectory] = {}
         self.references: dict[Any, tuple[np.ndarray, np.ndarray]] = {}
+        self.flights: dict[Any, FlightParams] = {}
 
     def controller(self, spec: RunSpec) -> _Controller:
         """The controller of a spec, built once per (name, config, design, saturation, dt)."""
@@ -144,6 +145,19 @@ class _Resources:
             c.reset(every * spec.dt)
             self.controllers[key] = _Controller(c, every, c.kernel())
         return self.controllers[key]
+
+    def flight(self, spec: RunSpec, n: int, every: int) -> FlightParams:
+        """The checked flight record of a spec, built once per distinct set of its inputs (runs that
+        differ only in their seed share it; a spec whose inputs cannot be hashed gets its own)."""
+        args = (spec.plant, spec.design, spec.saturation, spec.dt, n, every, spec.rate_reference,
+                spec.disturbances, spec.envelope, metric_windows(spec.transient_s, spec.event))
+        try:
+            cached = self.flights.get(args)
+        except TypeError:  # e.g. a user's wind model that is not hashable
+            return flight_params(*args)
+        if cached is None:
+            cached = self.flights[args] = flight_params(*args)
+        return cached
 
     def trajectory(self, spec: RunSpec) -> Trajectory:
         """The resolved trajectory of a spec (a name or path resolved once; an object used as it is)."""
@@ -167,10 +181,7 @@ def _plan(index: int, spec: RunSpec, res: _Resources) -> _Plan:
         n = check_timing(spec.duration, spec.dt)
         ctrl = res.controller(spec)
         wind_rng, noise_rng = run_streams(spec.seed)
-        fp = flight_params(
-            spec.plant, spec.design, spec.saturation, spec.dt, n, ctrl.every, spec.rate_reference,
-            spec.disturbances, spec.envelope, metric_windows(spec.transient_s, spec.event),
-        )
+        fp = res.flight(spec, n, ctrl.every)
         vref, pref = res.reference(res.trajectory(spec), spec.dt, n)
         wind_model = spec.disturbances.wind
         if wind_model is not None and not hasattr(wind_model, "sample"):
