@@ -131,6 +131,26 @@ def test_a_front_point_is_a_preset_for_attitude_config(tmp_path: Path, capsys: p
     assert json.loads(capsys.readouterr().out)["controller"] == "pid"
 
 
+def test_a_log_cut_anywhere_resumes_to_the_same_fronts(tmp_path: Path) -> None:
+    """In process: the log of a finished tuning cut after k lines, the last one torn, as a kill leaves it."""
+    import shutil
+
+    tuning = load_tuning(_tuning(tmp_path, POOR.replace("evaluations = 24", "evaluations = 12")))
+    whole = tmp_path / "whole"
+    run_tuning(tuning, whole, workers=1, stream=io.StringIO())
+    lines = (whole / LOG_NAME).read_text().splitlines()
+    for k in (9,):  # 2 presets and 7 candidates kept, the 8th torn
+        cut = tmp_path / f"cut{k}"
+        cut.mkdir()
+        shutil.copy(whole / "tuning.json", cut / "tuning.json")
+        (cut / LOG_NAME).write_text("\n".join(lines[:k]) + "\n" + lines[k][: len(lines[k]) // 2])
+        progress = io.StringIO()
+        run_tuning(tuning, cut, workers=1, stream=progress)
+        assert "replayed from the log" in progress.getvalue()
+        assert _front(cut) == _front(whole)
+
+
+@pytest.mark.slow  # three processes: about 10 s
 def test_a_killed_tuning_resumes_to_the_same_best_candidate(tmp_path: Path, engine_env: dict[str, str]) -> None:
     text = POOR.replace("budgets = [3.0]", "budgets = [2.0, 3.0]")
     path = _tuning(tmp_path, text)
@@ -156,6 +176,7 @@ def test_a_killed_tuning_resumes_to_the_same_best_candidate(tmp_path: Path, engi
     assert len({r["key"] for r in records}) == len(records), "an evaluation was logged twice"
 
 
+@pytest.mark.slow  # a real scheduler and two workers: about 5 s with their start
 def test_a_small_tuning_through_a_real_dask_cluster(tmp_path: Path, dask_cluster: str) -> None:
     text = POOR.replace("evaluations = 24", "evaluations = 12")
     tuning = load_tuning(_tuning(tmp_path, text))
