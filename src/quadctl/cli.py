@@ -407,6 +407,23 @@ def _check_campaign(campaign: Any, allow_large: bool) -> None:
     check_campaign(runs, runs * int(round(campaign.settings.duration / campaign.settings.dt)), allow_large)
 
 
+def _check_cluster_options(args: argparse.Namespace) -> None:
+    """--scheduler a Dask scheduler's address; --wait-workers and --dask-config only with it (the config merged)."""
+    from quadctl.cluster import WAIT_WORKERS, check_scheduler_address, load_dask_config
+
+    if args.scheduler is None:
+        given = [o for o, v in (("--wait-workers", args.wait_workers), ("--dask-config", args.dask_config))
+                 if v is not None]
+        if given:
+            raise QuadctlError(f"{', '.join(given)}: for a run on a Dask cluster; give --scheduler ADDRESS too")
+    else:
+        check_scheduler_address(args.scheduler)
+    if args.wait_workers is None:
+        args.wait_workers = WAIT_WORKERS
+    if args.dask_config is not None:
+        load_dask_config(args.dask_config)
+
+
 def cmd_sweep(args: argparse.Namespace) -> int:
     """Run a campaign file (locally or on a Dask cluster), resuming what is on disk; then its summary.
 
@@ -414,6 +431,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     rows); 1 some chunks raised in the engine (not written; rerun to retry);
     2 bad input, nothing written; 130 interrupted, finished chunks kept.
     """
+    _check_cluster_options(args)  # first: a bad address is refused before the heavy imports
+
     from quadctl.campaign.config import load_campaign
     from quadctl.campaign.overview import folder_overview
     from quadctl.campaign.runner import run_campaign
@@ -422,9 +441,12 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     campaign = load_campaign(args.campaign)
     _check_campaign(campaign, args.allow_large)
     out = Path(args.out) if args.out else Path("quadctl-out") / "campaigns" / campaign.name
-    report = run_campaign(
-        campaign, out, workers=args.workers, scheduler=args.scheduler, chunk_size=args.chunk_size
-    )
+    report = run_campaign(campaign, out, workers=args.workers, scheduler=args.scheduler, chunk_size=args.chunk_size,
+                          wait_workers=args.wait_workers)
+    if report.lost:
+        _print_err(f"{report.lost}; {report.previously_done + report.ran} of {report.total} runs are in {out}/; "
+                   "rerun the same command, or without --scheduler to finish locally")
+        return EXIT_SWEEP_INCOMPLETE
     if report.errors:
         for line in report.errors[:5]:
             _print_err(line)
@@ -493,12 +515,15 @@ def cmd_tune(args: argparse.Namespace) -> int:
     Exit codes: 0 done; 2 bad input, nothing written; 130 interrupted (the
     log of evaluations kept: the same command resumes).
     """
+    _check_cluster_options(args)  # first: a bad address is refused before the heavy imports
+
     from quadctl.tuning.config import load_tuning
     from quadctl.tuning.runner import run_tuning
 
     tuning = load_tuning(args.tuning)
     out = Path(args.out) if args.out else Path("quadctl-out") / "tune" / tuning.settings.name
-    report = run_tuning(tuning, out, workers=args.workers, scheduler=args.scheduler, files=_figure_files(args))
+    report = run_tuning(tuning, out, workers=args.workers, scheduler=args.scheduler, files=_figure_files(args),
+                        wait_workers=args.wait_workers)
     print((out / "summary.txt").read_text(encoding="utf-8"), end="")
     print(f"tuned {report.evaluations} candidates in {report.wall_time_s:.1f} s; fronts, ranking, presets and "
           f"figures in {out}/", file=sys.stderr)
@@ -532,7 +557,12 @@ def _flight_options(p: argparse.ArgumentParser, duration_help: str, files: str) 
 def _parallel_options(p: argparse.ArgumentParser, one: str) -> None:
     """--scheduler and --workers: where the tasks run (quadctl.parallel); ``one`` says what 1 worker means."""
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                   help="run on this Dask scheduler (tcp://host:port) instead of local processes")
+                   help="run on this Dask scheduler (tcp://HOST:PORT, tls://HOST:PORT or HOST:PORT) instead of "
+                   "local processes")
+    p.add_argument("--wait-workers", type=_seconds, default=None, metavar="S",
+                   help="with --scheduler: wait up to S seconds for a first worker (default 60)")
+    p.add_argument("--dask-config", default=None, metavar="FILE.yaml",
+                   help="with --scheduler: a Dask config file merged first (TLS certificates, time-outs)")
     p.add_argument("--workers", type=_positive_int, default=None, metavar="N",
                    help=f"local worker processes (default: the usable CPUs{one})")
 

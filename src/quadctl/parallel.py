@@ -15,10 +15,11 @@ pickled by reference).
   the disk cache: about a second) is paid once per worker, not per task. Each
   worker limits the engine's threads to CPUs / workers, imports the plugins,
   ignores Ctrl-C (the parent's to handle) and exits when its parent dies.
-* :class:`DaskCluster`: ``Client(address)``, one ``client.submit`` per task;
-  the workers must run the same quadctl version and be able to import the
-  engine (checked at connection); each task carries the plugins, which a
-  worker imports before it runs the task.
+* :class:`quadctl.cluster.DaskCluster`: ``Client(address)``, one
+  ``client.submit`` per task; the address is checked first, the workers must
+  run the same quadctl version and be able to import the engine (checked at
+  connection); each task carries the plugins, which a worker imports before
+  it runs the task (:func:`with_plugins`).
 """
 
 from __future__ import annotations
@@ -31,9 +32,8 @@ import time
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures import as_completed as futures_completed
-from typing import Any, Protocol, Self
+from typing import Any, Protocol, Self, TextIO
 
-from quadctl import __version__
 from quadctl.errors import QuadctlError
 from quadctl.plugins import Plugin, ensure_loaded
 
@@ -52,11 +52,6 @@ def check_engine() -> None:
     problem = engine_problem()
     if problem:
         raise QuadctlError(f"the batched engine quadctl.sim.batch cannot be imported: {problem}")
-
-
-def _worker_info() -> tuple[str, str]:
-    """On a Dask worker: its quadctl version, and why the engine cannot be imported ('' if it can)."""
-    return __version__, engine_problem()
 
 
 def _init_worker(parent: int, threads: int, plugins: Sequence[Plugin]) -> None:
@@ -102,6 +97,8 @@ class Backend(Protocol):
 
     def as_completed(self, futures: Sequence[Any]) -> Iterator[Any]: ...
 
+    def lost(self) -> str: ...
+
 
 class LocalPool:
     """Tasks on ``workers`` spawned processes, which import ``plugins`` when they start."""
@@ -129,6 +126,10 @@ class LocalPool:
         """The futures as they finish."""
         return futures_completed(futures)
 
+    def lost(self) -> str:
+        """Local processes are never lost as a whole (a dead one breaks the pool): ''."""
+        return ""
+
     def __exit__(self, exc_type: object, *exc: object) -> None:
         if exc_type is None:
             self._pool.shutdown(wait=True)
@@ -141,78 +142,20 @@ class LocalPool:
             p.join(timeout=5.0)
 
 
-def _connect(address: str) -> Any:
-    from distributed import Client
-
-    try:
-        return Client(address, set_as_default=False)  # timeout: distributed.comm.timeouts.connect
-    except Exception as exc:  # noqa: BLE001  (any failure to connect is the address's)
-        raise QuadctlError(f"--scheduler {address}: cannot connect to the Dask scheduler: {exc}") from None
-
-
-def _check_workers(client: Any, address: str) -> int:
-    """The number of workers, after checking that each runs this quadctl and can import the engine."""
-    try:
-        info = client.run(_worker_info)
-    except Exception as exc:  # noqa: BLE001
-        raise QuadctlError(f"--scheduler {address}: the workers cannot run quadctl: {exc}") from None
-    for worker, (version, problem) in sorted(info.items()):
-        if version != __version__:
-            raise QuadctlError(f"--scheduler {address}: worker {worker} has quadctl {version}, this is {__version__}")
-        if problem:
-            raise QuadctlError(f"--scheduler {address}: worker {worker} cannot import the batched engine: {problem}")
-    return len(info)
-
-
-class DaskCluster:
-    """Tasks on the workers of an existing Dask distributed cluster; each task carries ``plugins``."""
-
-    def __init__(self, address: str, plugins: Sequence[Plugin] = ()) -> None:
-        self.address = address
-        self.plugins = tuple(plugins)
-        self.description = f"the Dask cluster at {address}"
-        self._futures: list[Any] = []
-
-    def __enter__(self) -> Self:
-        self._client = _connect(self.address)
-        try:
-            n = _check_workers(self._client, self.address)
-        except QuadctlError:
-            self._client.close()
-            raise
-        self.description = f"the Dask cluster at {self.address} ({n} workers)"
-        return self
-
-    def submit(self, fn: Callable[..., Any], *args: Any) -> Any:
-        """A distributed.Future of ``fn(*args)``, run after the plugins are imported."""
-        fut = self._client.submit(with_plugins, self.plugins, fn, *args, pure=False)
-        self._futures.append(fut)
-        return fut
-
-    def as_completed(self, futures: Sequence[Any]) -> Iterator[Any]:
-        """The futures as they finish."""
-        from distributed import as_completed
-
-        return iter(as_completed(futures, loop=self._client.loop))
-
-    def __exit__(self, exc_type: object, *exc: object) -> None:
-        if exc_type is not None:
-            self._client.cancel(self._futures)
-        self._futures = []
-        self._client.close()
-
-
-def backend_for(workers: int | None, scheduler: str | None, plugins: Sequence[Plugin], tasks: int) -> Backend:
-    """The Dask cluster at ``scheduler``, or a pool of ``workers`` local processes (default: the CPUs,
-    at most ``tasks``)."""
+def backend_for(workers: int | None, scheduler: str | None, plugins: Sequence[Plugin], tasks: int,
+                wait_workers: float | None = None, stream: TextIO | None = None) -> Backend:
+    """The Dask cluster at ``scheduler`` (waiting up to ``wait_workers`` s for a worker, notes to
+    ``stream``; :class:`quadctl.cluster.DaskCluster`), or a pool of ``workers`` local processes
+    (default: the CPUs, at most ``tasks``)."""
     if scheduler is not None:
-        return DaskCluster(scheduler, plugins)
+        from quadctl.cluster import WAIT_WORKERS, DaskCluster
+
+        return DaskCluster(scheduler, plugins, WAIT_WORKERS if wait_workers is None else wait_workers, stream)
     return LocalPool(max(1, min(workers or default_workers(), tasks)), plugins)
 
 
 __all__ = [
     "Backend",
-    "DaskCluster",
     "LocalPool",
     "backend_for",
     "check_engine",

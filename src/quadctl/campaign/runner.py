@@ -17,7 +17,7 @@ Where chunks run (:mod:`quadctl.parallel`, shared with ``quadctl tune``):
   does at start). A Dask LocalCluster would give the same results but adds a
   scheduler, ports and its own start-up for no gain on one machine.
 * **on a Dask cluster** (``scheduler`` = its address): one task per chunk
-  (:class:`quadctl.parallel.DaskCluster`); the workers must run the same
+  (:class:`quadctl.cluster.DaskCluster`: the address checked, waiting for workers, a lost scheduler); the workers must run the same
   quadctl version (checked at connection).
 
 A run's result depends on its :class:`~quadctl.sim.spec.RunSpec` only,
@@ -50,7 +50,9 @@ from quadctl import __version__
 from quadctl.campaign.config import Campaign
 from quadctl.campaign.sampling import build_run_specs
 from quadctl.campaign.storage import ResultStore, make_manifest
+from quadctl.cluster import WAIT_WORKERS
 from quadctl.errors import ConfigError, QuadctlError
+from quadctl.files import check_output_folder
 from quadctl.parallel import Backend, backend_for, check_engine, default_workers
 from quadctl.plugins import Plugin, ensure_loaded, plugins_for
 from quadctl.sim.spec import RunSpec
@@ -193,7 +195,8 @@ class Progress:
 @dataclass
 class SweepReport:
     """What a sweep did: runs in the campaign, already on disk, run now (and how many failed), errors,
-    its wall time (s) and the part of it spent compiling the engine (:func:`compile_phase`)."""
+    its wall time (s) and the part of it spent compiling the engine (:func:`compile_phase`); ``lost``:
+    why the sweep stopped early when its Dask scheduler was lost ('' otherwise)."""
 
     total: int
     previously_done: int
@@ -203,6 +206,7 @@ class SweepReport:
     wall_time_s: float = 0.0
     compile_time_s: float = 0.0
     where: str = ""
+    lost: str = ""
 
 
 @contextlib.contextmanager
@@ -267,6 +271,10 @@ def _check_options(workers: int | None, scheduler: str | None, chunk_size: int |
         raise QuadctlError(f"--workers must be >= 1, got {workers}")
     if chunk_size is not None and chunk_size < 1:
         raise QuadctlError(f"--chunk-size must be >= 1, got {chunk_size}")
+    if scheduler is not None:
+        from quadctl.cluster import check_scheduler_address
+
+        check_scheduler_address(scheduler)
 
 
 def _specs(campaign: Campaign) -> list[RunSpec]:
@@ -283,9 +291,20 @@ _BROKEN_POOL_HINT = (
 )
 
 
+def _lost(backend: Backend, report: SweepReport, pending: int) -> bool:
+    """Whether the backend is gone (a lost Dask scheduler): then say so in ``report.lost``."""
+    lost = backend.lost()
+    if lost:
+        report.lost = f"{lost}; {pending} chunk(s) not finished"
+    return bool(lost)
+
+
 def _drain(backend: Backend, chunks: list[list[RunSpec]], store: ResultStore, report: SweepReport,
            progress: Progress) -> None:
-    """Submit every chunk, write each one's rows as it finishes; a chunk that raises is reported, not written."""
+    """Submit every chunk, write each one's rows as it finishes; a chunk that raises is reported, not written.
+
+    A lost backend (the Dask scheduler gone) stops the sweep with ``report.lost`` set; what finished is kept.
+    """
     pending = {backend.submit(run_chunk, c): c for c in chunks}
     for fut in backend.as_completed(list(pending)):
         chunk = pending.pop(fut)
@@ -298,6 +317,8 @@ def _drain(backend: Backend, chunks: list[list[RunSpec]], store: ResultStore, re
             )
             break
         except Exception as exc:  # noqa: BLE001  (a failed task must not stop the others)
+            if _lost(backend, report, len(pending) + 1):
+                break
             report.errors.append(f"chunk {span}: {type(exc).__name__}: {exc}")
             continue
         try:
@@ -311,6 +332,35 @@ def _drain(backend: Backend, chunks: list[list[RunSpec]], store: ResultStore, re
     progress.close()
 
 
+def _open_store(campaign: Campaign, out: Path, stream: TextIO) -> tuple[ResultStore, set[str]]:
+    """The result store of ``out`` checked for ``campaign`` (nothing written), and the run ids on disk."""
+    store = ResultStore(out, make_manifest(campaign))
+    existing = store.check()
+    if existing is not None and existing.get("quadctl_version") != __version__:
+        stream.write(f"note: {out} was started by quadctl {existing.get('quadctl_version')}, this is {__version__}\n")
+    check_engine()
+    return store, (store.completed() if existing is not None else set())
+
+
+def _sweep(campaign: Campaign, specs: list[RunSpec], store: ResultStore, backend: Backend,
+           chunk_size: int | None, report: SweepReport, stream: TextIO) -> None:
+    """Within the locked store and the started backend: run the runs not on disk, write their parts."""
+    stream.writelines(f"note: {note}\n" for note in store.notes)
+    done = store.completed()  # again, now that the folder is locked
+    todo = [s for s in specs if s.run_id not in done]
+    chunks = make_chunks(todo, chunk_size)
+    report.previously_done = len(done)
+    report.where = backend.description
+    stream.write(
+        f"sweep {campaign.name}: {len(specs)} runs, {len(done)} in {store.out} already, {len(todo)} to run "
+        f"in {len(chunks)} chunks on {backend.description}\n"
+    )
+    todo_by_controller: dict[str, int] = {}
+    for spec in todo:
+        todo_by_controller[spec.controller] = todo_by_controller.get(spec.controller, 0) + 1
+    _drain(backend, chunks, store, report, Progress(len(specs), len(done), todo_by_controller, stream))
+
+
 def run_campaign(
     campaign: Campaign,
     out: str | Path,
@@ -319,50 +369,38 @@ def run_campaign(
     scheduler: str | None = None,
     chunk_size: int | None = None,
     stream: TextIO | None = None,
+    wait_workers: float = WAIT_WORKERS,
 ) -> SweepReport:
     """Run the runs of ``campaign`` not yet in ``out``; write each finished chunk at once.
 
     ``workers``: local worker processes (default: the usable CPUs; not with
     ``scheduler``); ``scheduler``: the address of a Dask scheduler
-    (``tcp://host:port``) to run on instead; ``chunk_size``: runs per task
-    (default :func:`default_chunk_size`); progress goes to ``stream``
-    (default stderr). Everything that can be checked (the runs, the output
-    folder, the engine, the scheduler) is checked before anything is written.
-    Raises :class:`QuadctlError` on bad input, ``KeyboardInterrupt`` on
-    Ctrl-C or SIGTERM.
+    (``tcp://host:port``, :mod:`quadctl.cluster`) to run on instead,
+    waiting up to ``wait_workers`` s for a worker if it has none;
+    ``chunk_size``: runs per task (default :func:`default_chunk_size`);
+    progress goes to ``stream`` (default stderr). Everything that can be
+    checked (the options, the runs, the output folder and its lock, the
+    engine, the scheduler) is checked before anything is written. Raises
+    :class:`QuadctlError` on bad input, ``KeyboardInterrupt`` on Ctrl-C or
+    SIGTERM; a lost scheduler ends the sweep with ``report.lost`` set.
     """
     stream = sys.stderr if stream is None else stream
     _check_options(workers, scheduler, chunk_size)
+    out = check_output_folder(out)
     start = time.perf_counter()
     specs = _specs(campaign)
-    store = ResultStore(out, make_manifest(campaign))
-    existing = store.check()
-    if existing is not None and existing.get("quadctl_version") != __version__:
-        stream.write(f"note: {out} was started by quadctl {existing.get('quadctl_version')}, this is {__version__}\n")
-    check_engine()
-    on_disk = store.completed() if existing is not None else set()
+    store, on_disk = _open_store(campaign, out, stream)
     report = SweepReport(total=len(specs), previously_done=len(on_disk))
-    if all(s.run_id in on_disk for s in specs):
+    todo = [s for s in specs if s.run_id not in on_disk]
+    if not todo:
         stream.write(f"sweep {campaign.name}: all {len(specs)} runs are in {out} already\n")
         return report
     plugins = plugins_for(campaign.settings.controllers)
-    n_chunks = len(make_chunks([s for s in specs if s.run_id not in on_disk], chunk_size))
-    backend = backend_for(workers, scheduler, plugins, n_chunks)
-    report.compile_time_s = compile_phase([s for s in specs if s.run_id not in on_disk], stream)
-    with _sigterm_as_interrupt(), backend, store:
-        done = store.completed()  # again, now that the folder is locked
-        todo = [s for s in specs if s.run_id not in done]
-        chunks = make_chunks(todo, chunk_size)
-        report.previously_done = len(done)
-        report.where = backend.description
-        stream.write(
-            f"sweep {campaign.name}: {len(specs)} runs, {len(done)} in {out} already, {len(todo)} to run "
-            f"in {len(chunks)} chunks on {backend.description}\n"
-        )
-        todo_by_controller: dict[str, int] = {}
-        for spec in todo:
-            todo_by_controller[spec.controller] = todo_by_controller.get(spec.controller, 0) + 1
-        _drain(backend, chunks, store, report, Progress(len(specs), len(done), todo_by_controller, stream))
+    backend = backend_for(workers, scheduler, plugins, len(make_chunks(todo, chunk_size)), wait_workers, stream)
+    with _sigterm_as_interrupt(), backend:  # a Dask scheduler is connected to before the long compile
+        report.compile_time_s = compile_phase(todo, stream)
+        with store:
+            _sweep(campaign, specs, store, backend, chunk_size, report, stream)
     report.wall_time_s = time.perf_counter() - start
     return report
 
@@ -372,10 +410,10 @@ __all__ = [
     "PYTHON_CHUNK",
     "Progress",
     "SweepReport",
-    "compile_phase",
     "default_chunk_size",
     "default_workers",
     "make_chunks",
     "run_campaign",
+    "compile_phase",
     "run_chunk",
 ]

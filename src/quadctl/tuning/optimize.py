@@ -212,6 +212,10 @@ class InProcess:
         """The futures (all finished)."""
         return iter(futures)
 
+    def lost(self) -> str:
+        """This process is never lost: ''."""
+        return ""
+
 
 class Progress:
     """The progress line on stderr: evaluations done, evaluations per second, the best L2_x so far."""

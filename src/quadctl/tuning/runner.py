@@ -124,13 +124,15 @@ def compile_phase(tuning: Tuning, stream: TextIO) -> None:
                      f"in {took:.0f} s (cached afterwards)\n")
 
 
-def _backend(tuning: Tuning, workers: int | None, scheduler: str | None) -> Any:
+def _backend(tuning: Tuning, workers: int | None, scheduler: str | None, wait_workers: float | None,
+             stream: TextIO) -> Any:
     from quadctl.parallel import backend_for
     from quadctl.plugins import plugins_for
 
     if scheduler is None and workers == 1:
         return InProcess()
-    return backend_for(workers, scheduler, plugins_for([c.name for c in tuning.controllers]), 10**6)
+    return backend_for(workers, scheduler, plugins_for([c.name for c in tuning.controllers]), 10**6,
+                       wait_workers, stream)
 
 
 def evaluate_presets(evaluator: Evaluator, states: tuple[tuple[float, ...], ...] | None = None
@@ -204,11 +206,13 @@ def fly_helices(backend: Any, tuning: Tuning, front: Mapping[str, Sequence[Front
 
 
 def run_tuning(tuning: Tuning, out: str | Path, *, workers: int | None = None, scheduler: str | None = None,
-               stream: TextIO | None = None, files: FigureFiles | None = None) -> TuningReport:
+               stream: TextIO | None = None, files: FigureFiles | None = None,
+               wait_workers: float | None = None) -> TuningReport:
     """Run (or resume) ``tuning`` into the folder ``out``; every output written at the end.
 
     ``workers`` local processes (default the CPUs; 1: in this process) or the
-    Dask ``scheduler`` at an address; progress goes to ``stream`` (default
+    Dask ``scheduler`` at an address (waiting up to ``wait_workers`` s for a
+    worker, :mod:`quadctl.cluster`); progress goes to ``stream`` (default
     stderr). Raises :class:`QuadctlError` on bad input before anything is
     written, ``KeyboardInterrupt`` on Ctrl-C (the log so far is kept).
     """
@@ -222,7 +226,7 @@ def run_tuning(tuning: Tuning, out: str | Path, *, workers: int | None = None, s
     check_engine()
     folder = prepare_folder(tuning, out)
     compile_phase(tuning, stream)
-    backend = _backend(tuning, workers, scheduler)
+    backend = _backend(tuning, workers, scheduler, wait_workers, stream)
     with EvaluationLog(folder / LOG_NAME) as log, backend:
         stream.write(f"tune {tuning.settings.name}: {', '.join(c.name for c in tuning.controllers)} on "
                      f"{tuning.evaluation.states} initial states of {tuning.evaluation.duration:g} s, "
