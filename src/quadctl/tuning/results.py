@@ -142,33 +142,47 @@ def _axes(title: str, xlabel: str, ylabel: str) -> tuple[Figure, Any]:
     """A figure with one grid-lined axes, its title and labels."""
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(7.0, 4.5), layout="constrained")
+    fig = Figure(figsize=(9.0, 4.8), layout="constrained")
     ax = fig.add_subplot()
     ax.set(title=title, xlabel=xlabel, ylabel=ylabel)
     ax.grid(True, alpha=0.3)
     return fig, ax
 
 
+def _x_limit(front: Mapping[str, Sequence[FrontPoint]], paper: Mapping[str, tuple[float, float]],
+             names: Sequence[str]) -> float:
+    """The right edge of a front figure (N s^0.5): past the fronts and the paper's points of ``names``."""
+    xs = [p.best.score.L2_u for c in names for p in front[c] if p.best is not None]
+    xs += [paper[c][0] for c in names if c in paper]
+    return 1.3 * max(xs, default=1.0)
+
+
 def front_figure(front: Mapping[str, Sequence[FrontPoint]], references: Mapping[str, Mapping[str, Score | None]],
                  paper: Mapping[str, tuple[float, float]], controllers: Sequence[str] | None = None) -> Figure:
     """The fronts (L2_x against the budget, a step line through the points met) of ``controllers``
-    (default all), with the presets on the evaluation set and the paper's Table 3 point marked."""
+    (default all), with the presets on the evaluation set and the paper's Table 3 point marked; a preset
+    beyond the fronts' effort is drawn at the right edge, its L2_u in the legend."""
     from quadctl.figure_style import series_colour
 
     fig, ax = _axes("Pareto fronts: best L2_x within an effort budget", "L2_u (N s^0.5)", "L2_x (rad s^0.5)")
-    for c in list(front) if controllers is None else list(controllers):
+    names = list(front) if controllers is None else list(controllers)
+    edge = _x_limit(front, paper, names)
+    for c in names:
         colour = series_colour(list(front).index(c))  # a controller's colour is the same in every figure
         pts = [(p.best.score.L2_u, p.best.score.L2_x) for p in front[c] if p.best is not None]
         if pts:
             ax.step([b for b, _ in pts], [x for _, x in pts], where="post", color=colour, marker="o",
                     label=f"{c} tuned front")
         for ref, score in references.get(c, {}).items():
-            if score is not None and score.feasible:
-                ax.plot(score.L2_u, score.L2_x, MARKERS[ref], color=colour, mfc="none", ms=8,
-                        label=f"{c} {ref} preset")
+            if score is None or not score.feasible:
+                continue
+            off = score.L2_u > edge
+            ax.plot(min(score.L2_u, 0.98 * edge), score.L2_x, ">" if off else MARKERS[ref], color=colour,
+                    mfc="none", ms=8, label=f"{c} {ref} preset" + (f" (L2_u {score.L2_u:.1f}, off scale)" if off else ""))
         if c in paper:
             ax.plot(*paper[c], MARKERS["paper"], color=colour, ms=10, label=f"{c} paper Table 3 (one state)")
-    ax.legend(fontsize=7, ncols=2)
+    ax.set_xlim(0.0, edge)
+    ax.legend(fontsize=6, ncols=1, loc="center left", bbox_to_anchor=(1.01, 0.5))
     return fig
 
 
