@@ -50,7 +50,7 @@ parameters = ["kp", "kd"]
 start = { kp = [0.01, 0.01, 0.01], kd = [0.002, 0.002, 0.002], ki = [0.0, 0.0, 0.0] }
 """
 
-#: The improvement the small tuning must reach over its starting point (measured: about 3.2x).
+#: The improvement the small tuning must reach over its starting point (measured: 3.4x, L2_x 2.02 -> 0.59 rad s^0.5).
 IMPROVEMENT = 2.0
 
 
@@ -236,3 +236,13 @@ def test_a_plugin_controller_declares_its_own_tunable_parameters(tmp_path: Path)
     report = run_tuning(tuning, tmp_path / "out", workers=1, stream=io.StringIO())
     best = report.best("pd-tuned", 3.0).best
     assert best is not None and best.config["kp"] > 0.05
+
+
+def test_the_held_out_helices_fly_the_preset_and_the_front_point(tmp_path: Path) -> None:
+    text = (POOR.replace('controllers = ["pid"]', 'controllers = ["lqr"]').replace("budgets = [3.0]", "budgets = [4.0]")
+            .replace("evaluations = 24", "evaluations = 4").replace("population = 6", "population = 4")
+            .replace("helices = false", "helices = true").split("[controllers.pid]")[0])
+    report = run_tuning(load_tuning(_tuning(tmp_path, text)), tmp_path / "out", workers=1, stream=io.StringIO())
+    assert {h: f["status"] for h, f in report.preset_helices["lqr"].items()} == {"helix": "ok", "complex-helix": "ok"}
+    assert set(report.best("lqr", 4.0).helices) == {"helix", "complex-helix"}
+    assert "helices of Section 3.2" in (tmp_path / "out" / "summary.txt").read_text()

@@ -64,6 +64,14 @@ def _fmt(v: float | None, spec: str = ".3f") -> str:
     return "-" if v is None or not math.isfinite(v) else format(v, spec)
 
 
+def helix_cell(flight: Mapping[str, Any] | None) -> str:
+    """A helix flight's velocity RMS (m/s), or "failed (...)" with the value it had reached."""
+    if not flight:
+        return "-"
+    v = _fmt(flight.get("velocity_rms"), ".4f")
+    return v if flight.get("status") == "ok" else f"failed ({v})"
+
+
 FRONT_COLUMNS: tuple[str, ...] = ("controller", "budget", "L2_x", "L2_u", "held_out_L2_x", "held_out_L2_u",
                                   "helix_velocity_rms", "complex_helix_velocity_rms", "evaluations", "preset")
 
@@ -78,8 +86,7 @@ def front_rows(front: Mapping[str, Sequence[FrontPoint]], evaluations: Mapping[s
             rows.append([c, f"{p.budget:.4g}", _fmt(b.score.L2_x if b else None, ".4f"),
                          _fmt(b.score.L2_u if b else None, ".4f"), _fmt(h.L2_x if h else None, ".4f"),
                          _fmt(h.L2_u if h else None, ".4f"),
-                         _fmt(p.helices.get("helix", {}).get("velocity_rms"), ".4f"),
-                         _fmt(p.helices.get("complex-helix", {}).get("velocity_rms"), ".4f"),
+                         helix_cell(p.helices.get("helix")), helix_cell(p.helices.get("complex-helix")),
                          str(evaluations.get(c, 0)), f"presets/{p.name}.toml" if b else "-"])
     return rows
 
@@ -223,6 +230,7 @@ __all__ = [
     "front_figure",
     "front_rows",
     "fronts",
+    "helix_cell",
     "history_figure",
     "preset_toml",
     "ranking_rows",

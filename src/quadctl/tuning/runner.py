@@ -47,6 +47,7 @@ from quadctl.tuning.results import (
     csv_text,
     front_rows,
     fronts,
+    helix_cell,
     preset_toml,
     ranking_rows,
     text_table,
@@ -185,11 +186,14 @@ def fly_helices(backend: Any, tuning: Tuning, front: Mapping[str, Sequence[Front
                 ) -> dict[str, dict[str, dict[str, Any]]]:
     """Both helices with the outer loop: each front point (into its ``helices``) and each controller's
     preset (returned: controller -> helix -> metrics)."""
+    from quadctl.experiments.presets import load_study
+
     preset = tuning.settings.preset
+    study = load_study(preset)
     jobs: list[tuple[Any, TrackTask]] = []
     for c in tuning.controllers:
         for h in HELICES:
-            jobs.append(((c.name, h), TrackTask(c.name, {}, h, preset)))
+            jobs.append(((c.name, h), TrackTask(c.name, study.controller_config(c.name), h, preset)))
     for ps in front.values():
         for p in ps:
             if p.best is not None:
@@ -266,9 +270,37 @@ def _held_out_check(report: TuningReport, tuning: Tuning) -> list[list[str]]:
     return rows
 
 
+def _helix_rows(report: TuningReport, tuning: Tuning) -> list[list[str]]:
+    """Per controller: its preset and its front point at the preset's L2_u on both helices (velocity RMS)."""
+    rows = []
+    p = tuning.settings.preset
+    for c, flights in report.preset_helices.items():
+        ref = report.references.get(c, {}).get(p)
+        point = report.best(c, ref.L2_u) if ref is not None else None
+        tuned = point.helices if point is not None else {}
+        rows.append([c, *(helix_cell(flights.get(h)) for h in HELICES), *(helix_cell(tuned.get(h)) for h in HELICES)])
+    return rows
+
+
 HELD_OUT_COLUMNS: tuple[str, ...] = ("controller", "B = preset L2_u", "preset L2_x", "tuned L2_x",
                                      "held-out preset L2_u", "held-out preset L2_x", "held-out tuned L2_u",
                                      "held-out tuned L2_x", "tuned vs preset")
+
+
+def _held_out_text(report: TuningReport, tuning: Tuning) -> list[str]:
+    """The summary's held-out part: the second set of states, then the helices, at the preset's L2_u."""
+    parts = []
+    preset = tuning.settings.preset
+    check = _held_out_check(report, tuning)
+    if check:
+        parts += ["", f"held-out check: the tuned front at the {preset} preset's own L2_u against the preset",
+                  text_table(HELD_OUT_COLUMNS, check)]
+    if report.preset_helices:
+        title = (f"helices of Section 3.2 with the outer loop: velocity RMS after the transient (m/s), the {preset} "
+                 "preset and the tuned front at the preset's L2_u")
+        columns = ("controller", *(f"preset {h}" for h in HELICES), *(f"tuned {h}" for h in HELICES))
+        parts += ["", title, text_table(columns, _helix_rows(report, tuning))]
+    return parts
 
 
 def summary_text(report: TuningReport, tuning: Tuning) -> str:
@@ -289,10 +321,7 @@ def summary_text(report: TuningReport, tuning: Tuning) -> str:
                                                         sorted(set(s.budgets)))), "",
              "presets on the evaluation set (each on its own plant)",
              text_table(("controller", "preset", "L2_u", "L2_x"), ref_rows)]
-    check = _held_out_check(report, tuning)
-    if check:
-        parts += ["", f"held-out check: the tuned front at the {s.preset} preset's own L2_u against the preset",
-                  text_table(HELD_OUT_COLUMNS, check)]
+    parts += _held_out_text(report, tuning)
     return "\n".join(parts) + "\n"
 
 
