@@ -103,15 +103,20 @@ def text_table(columns: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
     return "\n".join([line(columns), "-" * (sum(widths) + 2 * (len(widths) - 1)), *(line(r) for r in rows)])
 
 
+def ranking_columns(n: int) -> tuple[str, ...]:
+    """The ranking table's header for ``n`` controllers: B, then 1st, 2nd, ..."""
+    return ("B", *(f"{i + 1}{'st' if i == 0 else 'nd' if i == 1 else 'rd' if i == 2 else 'th'}" for i in range(n)))
+
+
 def ranking_rows(pool: Mapping[str, Sequence[Candidate]], budgets: Sequence[float]) -> list[list[str]]:
-    """At each budget B: the controllers from the smallest front L2_x to the largest, with their L2_x."""
+    """At each budget B: the controllers from the smallest front L2_x to the largest, with their L2_x
+    (a controller with no candidate within B last, marked "-")."""
     rows = []
     for b in budgets:
         best = {c: best_within(cands, b) for c, cands in pool.items()}
         met = sorted((x.score.L2_x, c) for c, x in best.items() if x is not None)
-        missed = [c for c, x in best.items() if x is None]
-        rows.append([f"{b:.4g}", "  ".join(f"{c} {v:.3f}" for v, c in met) + ("" if not missed else
-                     f"  (none within B: {', '.join(missed)})")])
+        missed = [f"{c} -" for c, x in best.items() if x is None]
+        rows.append([f"{b:.4g}", *(f"{c} {v:.3f}" for v, c in met), *missed])
     return rows
 
 
@@ -233,6 +238,7 @@ __all__ = [
     "helix_cell",
     "history_figure",
     "preset_toml",
+    "ranking_columns",
     "ranking_rows",
     "text_table",
     "write_figures",

@@ -49,6 +49,7 @@ from quadctl.tuning.results import (
     fronts,
     helix_cell,
     preset_toml,
+    ranking_columns,
     ranking_rows,
     text_table,
     write_figures,
@@ -314,11 +315,11 @@ def summary_text(report: TuningReport, tuning: Tuning) -> str:
     ref_rows = [[c, p, f"{sc.L2_u:.3f}" if sc and sc.feasible else "-", f"{sc.L2_x:.3f}" if sc and sc.feasible
                  else f"failed ({sc.failed}/{sc.flights})" if sc else "-"]
                 for c, refs in report.references.items() for p, sc in refs.items()]
+    ranking = ranking_rows(candidates_by_controller(report.optimizations), sorted(set(s.budgets)))
     parts = [head, "", "fronts (best L2_x within L2_u <= B; held out: the same gains on the second set)",
              text_table(FRONT_COLUMNS, front_rows(report.front, evals)), "",
              "ranking at each budget of the ladder (smallest L2_x first)",
-             text_table(("B", "ranking"), ranking_rows(candidates_by_controller(report.optimizations),
-                                                        sorted(set(s.budgets)))), "",
+             text_table(ranking_columns(len(report.front)), ranking), "",
              "presets on the evaluation set (each on its own plant)",
              text_table(("controller", "preset", "L2_u", "L2_x"), ref_rows)]
     parts += _held_out_text(report, tuning)
