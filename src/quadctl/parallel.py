@@ -15,6 +15,9 @@ pickled by reference).
   the disk cache: about a second) is paid once per worker, not per task. Each
   worker limits the engine's threads to CPUs / workers, imports the plugins,
   ignores Ctrl-C (the parent's to handle) and exits when its parent dies.
+* :class:`InProcess`: the tasks one after the other in this process, when
+  one worker is asked for and its start-up is not worth paying (``quadctl
+  tune --workers 1``).
 * :class:`quadctl.cluster.DaskCluster`: ``Client(address)``, one
   ``client.submit`` per task; the address is checked first, the workers must
   run the same quadctl version and be able to import the engine (checked at
@@ -30,7 +33,7 @@ import signal
 import threading
 import time
 from collections.abc import Callable, Iterator, Sequence
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import Future, ProcessPoolExecutor
 from concurrent.futures import as_completed as futures_completed
 from typing import Any, Protocol, Self, TextIO
 
@@ -142,6 +145,35 @@ class LocalPool:
             p.join(timeout=5.0)
 
 
+class InProcess:
+    """Tasks run in this process, one after the other (``--workers 1``): no start-up cost."""
+
+    description = "this process"
+
+    def __enter__(self) -> Self:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        return None
+
+    def submit(self, fn: Any, *args: Any) -> Future[Any]:
+        """A finished future of ``fn(*args)``."""
+        fut: Future[Any] = Future()
+        try:
+            fut.set_result(fn(*args))
+        except Exception as exc:  # noqa: BLE001  (delivered through the future, as a worker's would be)
+            fut.set_exception(exc)
+        return fut
+
+    def as_completed(self, futures: Sequence[Any]) -> Iterator[Any]:
+        """The futures (all finished)."""
+        return iter(futures)
+
+    def lost(self) -> str:
+        """This process is never lost: ''."""
+        return ""
+
+
 def backend_for(workers: int | None, scheduler: str | None, plugins: Sequence[Plugin], tasks: int,
                 wait_workers: float | None = None, stream: TextIO | None = None) -> Backend:
     """The Dask cluster at ``scheduler`` (waiting up to ``wait_workers`` s for a worker, notes to
@@ -156,6 +188,7 @@ def backend_for(workers: int | None, scheduler: str | None, plugins: Sequence[Pl
 
 __all__ = [
     "Backend",
+    "InProcess",
     "LocalPool",
     "backend_for",
     "check_engine",

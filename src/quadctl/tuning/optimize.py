@@ -35,7 +35,6 @@ import sys
 import time
 import zlib
 from collections.abc import Iterator, Sequence
-from concurrent.futures import Future
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Self, TextIO
@@ -186,35 +185,6 @@ class Optimization:
 def seed_of(base: int, controller: str, budget: float) -> int:
     """The CMA-ES seed of one optimization: from the tuning's seed, the controller and the budget (< 2**32)."""
     return int(np.random.SeedSequence([base, zlib.crc32(f"{controller}/{budget!r}".encode())]).generate_state(1)[0])
-
-
-class InProcess:
-    """Tasks run in this process, one after the other (``--workers 1``): no start-up cost."""
-
-    description = "this process"
-
-    def __enter__(self) -> Self:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        return None
-
-    def submit(self, fn: Any, *args: Any) -> Future[Any]:
-        """A finished future of ``fn(*args)``."""
-        fut: Future[Any] = Future()
-        try:
-            fut.set_result(fn(*args))
-        except Exception as exc:  # noqa: BLE001  (delivered through the future, as a worker's would be)
-            fut.set_exception(exc)
-        return fut
-
-    def as_completed(self, futures: Sequence[Any]) -> Iterator[Any]:
-        """The futures (all finished)."""
-        return iter(futures)
-
-    def lost(self) -> str:
-        """This process is never lost: ''."""
-        return ""
 
 
 class Progress:
@@ -377,7 +347,6 @@ __all__ = [
     "Candidate",
     "EvaluationLog",
     "Evaluator",
-    "InProcess",
     "Optimization",
     "Progress",
     "budgets_of",

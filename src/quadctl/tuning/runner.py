@@ -34,7 +34,6 @@ from quadctl.tuning.optimize import (
     LOG_NAME,
     EvaluationLog,
     Evaluator,
-    InProcess,
     Optimization,
     budgets_of,
     optimize,
@@ -128,7 +127,7 @@ def compile_phase(tuning: Tuning, stream: TextIO) -> None:
 
 def _backend(tuning: Tuning, workers: int | None, scheduler: str | None, wait_workers: float | None,
              stream: TextIO) -> Any:
-    from quadctl.parallel import backend_for
+    from quadctl.parallel import InProcess, backend_for
     from quadctl.plugins import plugins_for
 
     if scheduler is None and workers == 1:
