@@ -371,6 +371,7 @@ def test_default_solver_reaches_the_multistart_optimum_from_random_states(
     assert np.all(reported[gaps > _OPTIMUM_RTOL])
 
 
+@pytest.mark.slow
 def test_the_optimum_check_catches_a_solver_stopped_early(cold_optima: tuple[np.ndarray, np.ndarray]) -> None:
     """The same check fails a solver capped at 2 SQP iterations, and every miss is reported."""
     states, optima = cold_optima
