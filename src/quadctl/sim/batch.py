@@ -102,6 +102,7 @@ class _Controller:
     controller: AttitudeController
     every: int
     kernel: ControllerKernel | None
+    loaded: bool = False  # whether this process has called its compiled loop (loaded it from the cache) yet
 
 
 @dataclass
@@ -211,13 +212,19 @@ def _fly_compiled(plan: _Plan, setup: float, final_state: bool) -> dict[str, Any
     assert kern is not None
     signals, sampling = plan.signals()
     x = np.zeros(12)
+    loop = loop_kernel(kern.step)
     start = time.perf_counter()
-    steps, code, samples, step_sums = loop_kernel(kern.step)(
+    if not plan.ctrl.loaded:  # a flight of no steps loads (or compiles) the loop: setup, as in fly()
+        loop(kern.params, kern.state.copy(), plan.outer.kernel_params, np.zeros_like(plan.outer.state),
+             plan.fp._replace(n_steps=0), signals, plan.noise_rng, x.copy(), no_log())
+        plan.ctrl.loaded = True
+    loaded = time.perf_counter()
+    steps, code, samples, step_sums = loop(
         kern.params, kern.state.copy(), plan.outer.kernel_params, np.zeros_like(plan.outer.state), plan.fp,
         signals, plan.noise_rng, x, no_log(),
     )
-    wall = time.perf_counter() - start
-    sums = FlightSums(samples, step_sums, plan.fp.dt, int(steps), 0, wall, setup + sampling)
+    wall = time.perf_counter() - loaded
+    sums = FlightSums(samples, step_sums, plan.fp.dt, int(steps), 0, wall, setup + sampling + loaded - start)
     return _row(plan, FLIGHT_METRICS.compute(sums), outcome(code, steps * plan.fp.dt), x, final_state)
 
 
