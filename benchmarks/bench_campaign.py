@@ -14,7 +14,8 @@ sweep that warms numba's disk cache), and prints per sweep, as medians:
   runs, writing the Parquet parts and the summary).
 
 Run: python benchmarks/bench_campaign.py [--repeats 3]
-Target (issue 10): fixed cost <= 3 s of CPU with a warm cache.
+Target (issue 10): fixed cost <= 3 s of CPU with a warm cache. The sweep runs with its defaults:
+the workers forked on Linux after the parent loaded the loops, no summary figure (`--figure`).
 """
 
 from __future__ import annotations

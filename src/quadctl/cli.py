@@ -462,10 +462,14 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             + (f", {report.compile_time_s:.1f} s of it compiling" if report.compile_time_s else ""),
             file=sys.stderr,
         )
-    _, files = summarize_folder(out, _figure_files(args))
+    figure = _figure_files(args)
+    # The figure costs more CPU than the rest of a small sweep's overhead: drawn when asked for, and
+    # redrawn when a figure of an earlier sweep into this folder would otherwise be left stale.
+    draw = args.figure or (out / f"summary.{figure.format}").exists()
+    _, files = summarize_folder(out, figure if draw else None)
     print(folder_overview(out))
-    print(f"per scenario and metric: {', '.join(str(f) for f in files)} (quadctl sweep-summary {out} prints it); "
-          f"rows in {out}/runs/")
+    print(f"per scenario and metric: {', '.join(str(f) for f in files)} (quadctl sweep-summary {out} prints it"
+          + ("" if draw else " and draws summary.png") + f"); rows in {out}/runs/")
     if args.report:
         _write_report(out)
     return 0
@@ -713,6 +717,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="runs per task (default: 32 for compiled controllers, 2 for Python ones such as mpc)")
     _allow_large_option(p)
     _plugin_option(p)
+    p.add_argument("--figure", action="store_true",
+                   help="also draw the summary's figure, OUT/summary.png (redrawn anyway if it is there already)")
     p.add_argument("--report", action="store_true", help="also write OUT/report.html")
     _add_figure_options(p)
     p.set_defaults(func=cmd_sweep)

@@ -132,6 +132,8 @@ class DaskCluster:
     ``wait_workers``: seconds to wait for a first worker; notes (waiting) go to ``stream``.
     """
 
+    inherits = False  # workers are other processes, on this machine or not
+
     def __init__(self, address: str, plugins: Sequence[Any] = (), wait_workers: float = WAIT_WORKERS,
                  stream: TextIO | None = None) -> None:
         self.address = check_scheduler_address(address)

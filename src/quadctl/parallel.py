@@ -8,13 +8,19 @@ and ``as_completed(futures)``; ``fn`` must be a module-level function (it is
 pickled by reference).
 
 * :class:`LocalPool`: a :class:`concurrent.futures.ProcessPoolExecutor` of
-  ``workers`` processes started with the ``spawn`` method. Not ``fork``: the
-  parent holds numba/LLVM and CasADi state and threads that a forked child
-  must not inherit. ``spawn`` is also the one start method of every platform,
-  and its cost (importing quadctl and loading the engine's compiled loops from
-  the disk cache: about a second) is paid once per worker, not per task. Each
-  worker limits the engine's threads to CPUs / workers, imports the plugins,
-  ignores Ctrl-C (the parent's to handle) and exits when its parent dies.
+  ``workers`` processes. On Linux they are forked from this process when it
+  starts them (at the first task) with no thread but the main one: a child
+  then inherits the imported quadctl and every compiled loop this process
+  has loaded (the sweep and the tuner load the loops their runs need before
+  the first task), so a worker starts in milliseconds instead of about two
+  seconds of CPU. numba and CasADi keep no threads of their own and the
+  engine's threads have all been joined by then, which is what makes the
+  fork safe; with any other thread alive (an embedding application, a
+  notebook), and on other platforms, the workers are started with
+  ``spawn`` and import quadctl and load the loops themselves, once per
+  worker. Each worker limits the engine's threads to CPUs / workers, imports
+  the plugins, ignores Ctrl-C and SIGTERM's handler of the parent (the
+  parent's to handle) and exits when its parent dies.
 * :class:`InProcess`: the tasks one after the other in this process, when
   one worker is asked for and its start-up is not worth paying (``quadctl
   tune --workers 1``).
@@ -30,6 +36,7 @@ from __future__ import annotations
 import multiprocessing
 import os
 import signal
+import sys
 import threading
 import time
 from collections.abc import Callable, Iterator, Sequence
@@ -62,6 +69,7 @@ def _init_worker(parent: int, threads: int, plugins: Sequence[Plugin]) -> None:
     from quadctl.sim.batch import set_threads
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)  # a forked child inherits the sweep's handler
     set_threads(threads)
     ensure_loaded(plugins)
 
@@ -102,27 +110,46 @@ class Backend(Protocol):
 
     def lost(self) -> str: ...
 
+    #: Whether the tasks see what this process has loaded before the first task (compiled loops):
+    #: then loading them here first is not wasted.
+    inherits: bool
+
+
+def _may_fork() -> bool:
+    """Whether worker processes may be forked from this one now: on Linux, with no other thread alive."""
+    return sys.platform == "linux" and threading.active_count() == 1
+
 
 class LocalPool:
-    """Tasks on ``workers`` spawned processes, which import ``plugins`` when they start."""
+    """Tasks on ``workers`` local processes, forked from this one where that is safe, else spawned."""
 
     def __init__(self, workers: int, plugins: Sequence[Plugin] = ()) -> None:
         self.workers = workers
         self.plugins = tuple(plugins)
         self.description = f"{workers} local worker process{'es' if workers != 1 else ''}"
+        self.inherits = sys.platform == "linux"
+        self.start_method = ""  # "fork" or "spawn", once the workers are started
+        self._pool: ProcessPoolExecutor | None = None
 
     def __enter__(self) -> Self:
         self._before = set(multiprocessing.active_children())
-        self._pool = ProcessPoolExecutor(
+        return self
+
+    def _start(self) -> ProcessPoolExecutor:
+        """The pool, started at the first task: forked if :func:`_may_fork` then, else spawned."""
+        self.start_method = "fork" if _may_fork() else "spawn"
+        # With fork the executor starts every worker at its first submit, before its own thread.
+        return ProcessPoolExecutor(
             max_workers=self.workers,
-            mp_context=multiprocessing.get_context("spawn"),
+            mp_context=multiprocessing.get_context(self.start_method),
             initializer=_init_worker,
             initargs=(os.getpid(), max(1, default_workers() // self.workers), self.plugins),
         )
-        return self
 
     def submit(self, fn: Callable[..., Any], *args: Any) -> Any:
         """A concurrent.futures.Future of ``fn(*args)``."""
+        if self._pool is None:
+            self._pool = self._start()
         return self._pool.submit(fn, *args)
 
     def as_completed(self, futures: Sequence[Any]) -> Iterator[Any]:
@@ -134,6 +161,8 @@ class LocalPool:
         return ""
 
     def __exit__(self, exc_type: object, *exc: object) -> None:
+        if self._pool is None:
+            return
         if exc_type is None:
             self._pool.shutdown(wait=True)
             return
@@ -149,6 +178,7 @@ class InProcess:
     """Tasks run in this process, one after the other (``--workers 1``): no start-up cost."""
 
     description = "this process"
+    inherits = True
 
     def __enter__(self) -> Self:
         return self

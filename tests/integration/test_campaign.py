@@ -534,6 +534,14 @@ def test_rerun_of_a_finished_sweep_runs_nothing(
     assert res.returncode == 0, res.stderr
     assert f"all {SWEEP_RUNS} runs are in" in res.stderr
     assert sorted(p.name for p in (out / "runs").iterdir()) == parts
+    assert not (out / "summary.png").exists()
+    res = _sweep([str(sweep_file), "--out", str(out), "--figure"], engine_env)
+    assert res.returncode == 0, res.stderr
+    assert (out / "summary.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    os.utime(out / "summary.png", (0, 0))
+    res = _sweep([str(sweep_file), "--out", str(out)], engine_env)  # a figure there is kept current
+    assert res.returncode == 0, res.stderr
+    assert (out / "summary.png").stat().st_mtime > 0 and "summary.png" in res.stdout
 
 
 def _parts(out: Path) -> int:
@@ -604,6 +612,52 @@ def test_killed_and_interrupted_sweeps_resume_to_the_uninterrupted_rows(
     print(f"{SWEEP_RUNS} runs, killed twice and interrupted once, then resumed: {time.perf_counter() - t0:.1f} s")
 
 
+# --------------------------------------------------------------------------- how local workers start
+#: A sweep started from Python that says how its local workers were started (fork or spawn); with
+#: "thread", another thread is alive when they start, as in an application or a notebook.
+_SPY = """
+import sys, threading
+import quadctl.parallel as parallel
+from quadctl.cli import main
+
+start = parallel.LocalPool._start
+def spy(self):
+    pool = start(self)
+    print("start method:", self.start_method, file=sys.stderr)
+    return pool
+parallel.LocalPool._start = spy
+if sys.argv[1] == "thread":
+    threading.Thread(target=threading.Event().wait, daemon=True).start()
+sys.exit(main(["sweep", *sys.argv[2:]]))
+"""
+
+
+def test_forked_and_spawned_workers_give_the_same_rows(
+    small_file: Path, tmp_path: Path, engine_env: dict[str, str]
+) -> None:
+    """On Linux a sweep forks its workers from a process with no other thread (they inherit the loaded
+    loops), and spawns them when another thread is alive; the rows are the same bit for bit, and equal
+    those of the engine in this process."""
+    outs = {}
+    for how, expected in (("alone", "fork" if sys.platform == "linux" else "spawn"), ("thread", "spawn")):
+        outs[how] = tmp_path / how
+        res = subprocess.run([sys.executable, "-c", _SPY, how, str(small_file), "--out", str(outs[how]),
+                              "--workers", "2", "--chunk-size", "3"],
+                             env=engine_env, capture_output=True, text=True, timeout=240, check=False)
+        assert res.returncode == 0, res.stderr
+        assert f"start method: {expected}" in res.stderr
+    _same(_rows(outs["alone"]), _rows(outs["thread"]))
+    from quadctl.sim.batch import simulate_batch
+
+    stored = _rows(outs["alone"])
+    here = {r["run_id"]: r for r in simulate_batch(build_run_specs(load_campaign(small_file)))}
+    for rid, r in here.items():  # a stored row also has the parameter columns of the other scenarios (null)
+        r.pop("sim_wall_time_s")
+        r.pop("setup_time_s")
+        stored[rid] = {k: stored[rid][k] for k in r}
+    _same(stored, here)
+
+
 # --------------------------------------------------------------------------- Dask
 @pytest.mark.slow
 def test_dask_cluster_gives_the_local_results(
@@ -669,7 +723,6 @@ def _check_summary(out: Path, scenarios: list[str], controllers: list[str], metr
             assert got["median"] == pytest.approx(statistics.median(v), rel=1e-12)
             assert got["p95"] == pytest.approx(p95, rel=1e-12)
             assert float(table[(scen, ctrl)][f"{m}_p95"]) == got["p95"]
-    assert (out / "summary.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
 def test_summary_of_a_sweep_equals_an_independent_computation(reference: tuple[Path, Any, float]) -> None:
@@ -681,6 +734,7 @@ def test_summary_of_a_sweep_equals_an_independent_computation(reference: tuple[P
         ["velocity_rms", "position_error_rms", "max_tilt_deg"],
     )
     assert "velocity_rms [m/s], over the successful runs" in (out / "summary.txt").read_text()
+    assert not (out / "summary.png").exists() and "draws summary.png" in res.stdout  # drawn when asked for
 
 
 def test_the_sweep_ends_with_a_short_table_per_controller(reference: tuple[Path, Any, float]) -> None:

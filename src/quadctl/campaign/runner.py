@@ -12,9 +12,10 @@ disturb the next one.
 
 Where chunks run (:mod:`quadctl.parallel`, shared with ``quadctl tune``):
 
-* **locally** (default): ``workers`` processes started with the ``spawn``
-  method (:class:`quadctl.parallel.LocalPool`: why spawn, what each worker
-  does at start). A Dask LocalCluster would give the same results but adds a
+* **locally** (default): ``workers`` processes, forked from this one on
+  Linux after it has loaded the compiled loops the runs need, else spawned
+  (:class:`quadctl.parallel.LocalPool`: when each, what each worker does at
+  start). A Dask LocalCluster would give the same results but adds a
   scheduler, ports and its own start-up for no gain on one machine.
 * **on a Dask cluster** (``scheduler`` = its address): one task per chunk
   (:class:`quadctl.cluster.DaskCluster`: the address checked, waiting for workers, a lost scheduler); the workers must run the same
@@ -226,7 +227,7 @@ def _sigterm_as_interrupt() -> Iterator[None]:
         signal.signal(signal.SIGTERM, previous)
 
 
-def compile_phase(todo: Sequence[RunSpec], stream: TextIO) -> float:
+def compile_phase(todo: Sequence[RunSpec], stream: TextIO, load_all: bool = False) -> float:
     """Compile, in this process, the engine's loops the runs ``todo`` need and the disk cache lacks.
 
     After an install or an edit numba compiles each controller's loop on its
@@ -235,8 +236,10 @@ def compile_phase(todo: Sequence[RunSpec], stream: TextIO) -> float:
     local workers (and Dask workers on this machine) then load the cached
     loops instead of each compiling them again. Each loop is compiled by
     flying a few steps of a run of that controller, once per scenario (wind
-    models have kernels of their own). Returns the time taken (s); 0 when
-    everything is cached.
+    models have kernels of their own). ``load_all``: fly the cached loops
+    too, which loads them into this process (for workers that inherit it,
+    :attr:`quadctl.parallel.Backend.inherits`). Returns the time spent
+    compiling (s); 0 when everything is cached.
     """
     import dataclasses
 
@@ -246,22 +249,22 @@ def compile_phase(todo: Sequence[RunSpec], stream: TextIO) -> float:
     for spec in todo:
         firsts.setdefault(spec.controller, spec)
     cold = [c for c in firsts if not loop_is_cached(c)]
-    if not cold:
-        return 0.0
-    stream.write(f"compiling the engine for {', '.join(cold)} (after an install or an edit; cached afterwards)\n")
-    stream.flush()
+    if cold:
+        stream.write(f"compiling the engine for {', '.join(cold)} (after an install or an edit; cached afterwards)\n")
+        stream.flush()
     start = time.perf_counter()
     scenarios: dict[str, RunSpec] = {}
     for spec in todo:
         scenarios.setdefault(spec.scenario, spec)
-    for name in cold:
+    for name in firsts if load_all else cold:
         t0 = time.perf_counter()
         probes = [dataclasses.replace(s, controller=name, controller_config=firsts[name].controller_config,
                                       duration=20 * s.dt, event=None) for s in scenarios.values()]
-        simulate_batch(probes)
-        stream.write(f"  {name}: {time.perf_counter() - t0:.1f} s\n")
-        stream.flush()
-    return time.perf_counter() - start
+        simulate_batch(probes, threads=1)
+        if name in cold:
+            stream.write(f"  {name}: {time.perf_counter() - t0:.1f} s\n")
+            stream.flush()
+    return time.perf_counter() - start if cold else 0.0
 
 
 def _check_options(workers: int | None, scheduler: str | None, chunk_size: int | None) -> None:
@@ -403,7 +406,7 @@ def run_campaign(
     plugins = plugins_for(campaign.settings.controllers)
     backend = backend_for(workers, scheduler, plugins, len(make_chunks(todo, chunk_size)), wait_workers, stream)
     with _sigterm_as_interrupt(), backend:  # a Dask scheduler is connected to before the long compile
-        report.compile_time_s = compile_phase(todo, stream)
+        report.compile_time_s = compile_phase(todo, stream, backend.inherits)
         with store:
             _sweep(campaign, specs, store, backend, chunk_size, report, stream)
     report.wall_time_s = time.perf_counter() - start

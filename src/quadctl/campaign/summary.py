@@ -274,8 +274,13 @@ def plot_summary(
     return fig
 
 
-def summarize_folder(out: str | Path, files: FigureFiles = FigureFiles()) -> tuple[str, list[Path]]:
-    """Summarise the results in a sweep's output folder: the text, and the files written there."""
+def summarize_folder(out: str | Path, files: FigureFiles | None = FigureFiles()) -> tuple[str, list[Path]]:
+    """Summarise the results in a sweep's output folder: the text, and the files written there.
+
+    The tables (summary.txt, .csv, .json) always; the figure
+    (:func:`plot_summary`, summary.png or ``files.format``) unless ``files``
+    is None.
+    """
     out = Path(out)
     manifest = require_manifest(out)
     table = read_results(out)
@@ -290,7 +295,9 @@ def summarize_folder(out: str | Path, files: FigureFiles = FigureFiles()) -> tup
     )
     text = format_summary(entries, metrics, header)
     paths = write_tables(out, entries, metrics, text)
-    paths.append(files.save(plot_summary(table, controllers, scenarios, metrics, f"campaign {name}"), out / "summary"))
+    if files is not None:
+        paths.append(files.save(plot_summary(table, controllers, scenarios, metrics, f"campaign {name}"),
+                                out / "summary"))
     return text, paths
 
 
