@@ -399,6 +399,44 @@ def test_a_held_lock_names_its_owner_at_once(folder: Path, campaign_file: Path,
     assert (folder / ".lock").read_bytes() == b""  # released: the record cleared
 
 
+def test_workers_of_a_killed_sweep_do_not_keep_its_folder_locked(tmp_path: Path) -> None:
+    """The local workers are forked from the sweep, lock fd and all: they close their copy at once, so that
+    when the sweep alone is killed (SIGKILL), the next sweep can take the folder while they still run."""
+    import signal
+    import subprocess
+    import sys
+
+    from processes import start, stop_group
+
+    from quadctl.campaign.storage import probe_lock
+
+    slow = tmp_path / "slow.toml"
+    slow.write_text(CAMPAIGN.replace("samples = 3", "samples = 400").replace("duration = 1.0", "duration = 4.0"),
+                    encoding="utf-8")
+    out = tmp_path / "out"
+    p = start([sys.executable, "-m", "quadctl.cli", "sweep", str(slow), "--out", str(out), "--workers", "2",
+               "--chunk-size", "1"], dict(os.environ))
+    try:
+        deadline = time.monotonic() + 120.0
+        while not list((out / "runs").glob("part-*.parquet")) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        children = Path(f"/proc/{p.pid}/task/{p.pid}/children").read_text().split()
+        assert len(children) == 2, children  # the two workers, busy with chunks
+        os.kill(p.pid, signal.SIGKILL)
+        p.wait(timeout=30)
+        probe_lock(out)  # raises StorageError if a process still holds the lock
+        alive = []
+        for pid in children:
+            try:
+                os.kill(int(pid), 0)
+                alive.append(pid)
+            except ProcessLookupError:
+                pass
+        assert alive, "the workers had exited before the lock was probed: the check proved nothing"
+    finally:
+        stop_group(p)
+
+
 def _dead_pid() -> int:
     import subprocess
     import sys

@@ -459,6 +459,22 @@ def _stale(path: Path, previous: Mapping[str, Any] | None) -> str:
     return f"took over the stale lock {path} of {_describe(previous)}, {state}"
 
 
+#: The fds of the locks this process holds: a child forked from it (a local worker) closes its copies at
+#: once, so that a worker outliving a killed sweep cannot keep the folder locked (flock belongs to the
+#: open file, which the child shares; closing a copy never releases the parent's lock).
+_HELD: set[int] = set()
+
+
+def _close_inherited_locks() -> None:
+    for fd in _HELD:
+        with contextlib.suppress(OSError):
+            os.close(fd)
+    _HELD.clear()
+
+
+os.register_at_fork(after_in_child=_close_inherited_locks)
+
+
 def take_lock(out: Path) -> tuple[int, str]:
     """Lock ``out`` for this process (flock on ``out/.lock``, opened with O_NOFOLLOW) and record the owner.
 
@@ -484,6 +500,7 @@ def take_lock(out: Path) -> tuple[int, str]:
     except BaseException:
         release_lock(fd, clear=False)
         raise
+    _HELD.add(fd)
     return fd, note
 
 
@@ -492,6 +509,7 @@ def release_lock(fd: int, clear: bool = True) -> None:
     if clear:
         with contextlib.suppress(OSError):
             os.ftruncate(fd, 0)
+    _HELD.discard(fd)
     fcntl.flock(fd, fcntl.LOCK_UN)
     os.close(fd)
 
