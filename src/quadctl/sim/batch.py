@@ -118,10 +118,13 @@ class _Plan:
     pref: np.ndarray
     wind_rng: np.random.Generator
     noise_rng: np.random.Generator
+    still_air: np.ndarray | None  # the batch's zero wind (n+1, 3), shared read-only, for a run without wind
 
     def signals(self) -> tuple[Signals, float]:
         """The run's signals, its wind sampled now (not at planning: a batch holds one wind per
         thread, not one per run), and the time that took (s)."""
+        if self.still_air is not None:
+            return Signals(self.vref, self.pref, self.still_air), 0.0
         start = time.perf_counter()
         grid = np.arange(self.fp.n_steps + 1) * self.fp.dt
         wind = sample_wind(self.spec.disturbances, grid, self.wind_rng)
@@ -136,6 +139,7 @@ class _Resources:
         self.trajectories: dict[str, Trajectory] = {}
         self.references: dict[Any, tuple[np.ndarray, np.ndarray]] = {}
         self.flights: dict[Any, FlightParams] = {}
+        self.still_air: dict[int, np.ndarray] = {}
 
     def controller(self, spec: RunSpec) -> _Controller:
         """The controller of a spec, built once per (name, config, design, saturation, dt)."""
@@ -159,6 +163,12 @@ class _Resources:
         if cached is None:
             cached = self.flights[args] = flight_params(*args)
         return cached
+
+    def calm(self, n: int) -> np.ndarray:
+        """Zero wind (n+1, 3) m/s, one array for every run of n steps without wind (the loop only reads it)."""
+        if n not in self.still_air:
+            self.still_air[n] = np.zeros((n + 1, 3))
+        return self.still_air[n]
 
     def trajectory(self, spec: RunSpec) -> Trajectory:
         """The resolved trajectory of a spec (a name or path resolved once; an object used as it is)."""
@@ -191,7 +201,8 @@ def _plan(index: int, spec: RunSpec, res: _Resources) -> _Plan:
         raise ConfigError(f"run {spec.run_id!r}: {exc}") from None
     outer = OuterLoop(spec.design, spec.outer_loop)
     outer.reset(spec.dt)
-    return _Plan(index, spec, ctrl, outer, fp, vref, pref, wind_rng, noise_rng)
+    still_air = res.calm(n) if wind_model is None else None
+    return _Plan(index, spec, ctrl, outer, fp, vref, pref, wind_rng, noise_rng, still_air)
 
 
 def _row(plan: _Plan, metrics: dict[str, float], status: Any, x: np.ndarray, final_state: bool) -> dict[str, Any]:
