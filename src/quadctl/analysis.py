@@ -56,7 +56,7 @@ from typing import Any
 import numpy as np
 
 from quadctl.controllers.base import AttitudeController
-from quadctl.controllers.design_model import design_model
+from quadctl.controllers.design_model import DesignModelController
 from quadctl.errors import ConfigError
 from quadctl.extras import require
 from quadctl.figure_style import FigureFiles
@@ -134,10 +134,9 @@ def _lqr_law(ctrl: AttitudeController) -> LinearLaw:
     return _static(np.asarray(ctrl.gain, dtype=float))
 
 
-def _design_rate_jacobian(ctrl: AttitudeController) -> tuple[np.ndarray, np.ndarray]:
+def _design_rate_jacobian(ctrl: DesignModelController) -> tuple[np.ndarray, np.ndarray]:
     """(d(p', q', r')/d(p, q, r) of the controller's design model at hover, I_i / L_i per axis)."""
-    c = ctrl.config
-    model = design_model(ctrl.prm, c.gyro_sign, c.gyro_feedback, ctrl.saturation)
+    model = ctrl.design_model()
     a, _ = jacobian(model.prm, attitude=True)
     prm = model.prm
     scale = np.array([prm.Ix / prm.arm_length, prm.Iy / prm.arm_length, prm.Iz])

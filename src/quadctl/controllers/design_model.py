@@ -132,12 +132,17 @@ def input_scale(model, i):  # noqa: ANN001, ANN201
 class DesignModelController(KernelController):
     """A compiled controller that cancels the design model (FL, SMC): its state is the previous command.
 
-    The config has ``gyro_sign`` and ``gyro_feedback`` (:func:`gyro_sign_field`, :func:`gyro_feedback_field`).
+    The config has ``gyro_sign`` and ``gyro_feedback`` (:func:`gyro_sign_field`, :func:`gyro_feedback_field`)
+    and ``step_params(model)``, the record its step reads given the :class:`DesignModel`.
     """
 
-    def _design_model(self) -> DesignModel:
+    def design_model(self) -> DesignModel:
         """The design model of this controller's vehicle, config and saturation."""
         return design_model(self.prm, self.config.gyro_sign, self.config.gyro_feedback, self.saturation)
+
+    def _kernel_params(self, dt: float) -> Any:
+        """The config's step record on :meth:`design_model`."""
+        return self.config.step_params(self.design_model())
 
     def _initial_state(self, dt: float) -> np.ndarray:
         """The previous command, zero before the first call: shape (3,)."""

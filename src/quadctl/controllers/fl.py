@@ -108,6 +108,11 @@ class FLConfig:
                     "which is not stable; need D_eff < 0 and P_eff > 0"
                 )
 
+    def step_params(self, model: DesignModel) -> FLParams:
+        """What :func:`fl_step` reads: ``model`` and the effective gains of eqs. (36)-(38)."""
+        d_eff, p_eff = self.effective_gains()
+        return FLParams(model, as_floats(d_eff), as_floats(p_eff))  # type: ignore[arg-type]
+
 
 class FLParams(NamedTuple):
     """What :func:`fl_step` reads: the design model and the effective gains (1/s, 1/s^2) per axis."""
@@ -133,18 +138,13 @@ def fl_step(t, x, ref, params, state, u_out):  # noqa: ANN001, ANN201, ARG001
 
 @register("fl")
 class FL(DesignModelController):
-    """Feedback linearisation of the design model (32)-(35), eqs. (36)-(38)."""
+    """Feedback linearisation of the design model (32)-(35), eqs. (36)-(38).
+
+    The closed loop is linear and decoupled, x_{i+3}' = v_i, eqs. (39)-(42): e'' = D_eff e' - P_eff e per axis.
+    """
 
     Config = FLConfig
     _step = fl_step
-
-    def _kernel_params(self, dt: float) -> FLParams:
-        """The design model and the effective gains."""
-        c: FLConfig = self.config
-        d_eff, p_eff = c.effective_gains()
-        model = self._design_model()
-        return FLParams(model, as_floats(d_eff), as_floats(p_eff))  # type: ignore[arg-type]
-
 
 
 __all__ = ["FL", "FLConfig", "FLParams", "GAIN_READINGS", "fl_step"]

@@ -46,6 +46,7 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
+from numba.extending import register_jitable
 
 from quadctl._compile import kernel
 from quadctl.config import param, validated
@@ -92,6 +93,11 @@ class SMCConfig:
     gyro_feedback: str = gyro_feedback_field()
     gyro_sign: str = gyro_sign_field()
 
+    def step_params(self, model: DesignModel) -> SMCParams:
+        """What :func:`smc_step` reads: ``model`` and the gains of eqs. (43)-(47)."""
+        inside = self.k_d_placement == "inside"
+        return SMCParams(model, as_floats(self.beta), as_floats(self.k_d), inside, float(self.a))  # type: ignore[arg-type]
+
 
 class SMCParams(NamedTuple):
     """What :func:`smc_step` reads: the design model and the gains of eqs. (43)-(47).
@@ -107,6 +113,12 @@ class SMCParams(NamedTuple):
     a: float
 
 
+@register_jitable
+def smoothed_sign(s, a):  # noqa: ANN001, ANN201
+    """sign(s) smoothed to s / sqrt(s^2 + a), the sat(s) of eq. (44); ``a`` (rad^2/s^2) the boundary layer."""
+    return s / np.sqrt(s * s + a)
+
+
 @kernel
 def smc_step(t, x, ref, params, state, u_out):  # noqa: ANN001, ANN201, ARG001
     """One SMC call, eqs. (43)-(47): (U2, U3, U4) in N, N, N m into ``u_out``.
@@ -118,7 +130,7 @@ def smc_step(t, x, ref, params, state, u_out):  # noqa: ANN001, ANN201, ARG001
         scale = input_scale(params.model, i)
         rate_err = ref[3 + i] - x[3 + i]
         s = rate_err + params.beta[i] * (ref[i] - x[i])
-        smooth = s / np.sqrt(s * s + params.a)
+        smooth = smoothed_sign(s, params.a)
         u_c = scale * (c[i] + ref[6 + i] + params.beta[i] * rate_err)
         u_d = params.k_d[i] * smooth * (scale if params.k_d_inside else 1.0)
         u_out[i] = u_c + u_d
@@ -127,17 +139,14 @@ def smc_step(t, x, ref, params, state, u_out):  # noqa: ANN001, ANN201, ARG001
 
 @register("smc")
 class SMC(DesignModelController):
-    """Sliding-mode control on the design model (32)-(35), eqs. (43)-(47)."""
+    """Sliding-mode control on the design model (32)-(35), eqs. (43)-(47).
+
+    K_d sat(s_i) drives the sliding variable s_i of eq. (44) to zero; on the surface the angle error decays
+    as exp(-beta_i t).
+    """
 
     Config = SMCConfig
     _step = smc_step
-
-    def _kernel_params(self, dt: float) -> SMCParams:
-        """The design model and the gains."""
-        c: SMCConfig = self.config
-        model = self._design_model()
-        return SMCParams(model, as_floats(c.beta), as_floats(c.k_d), c.k_d_placement == "inside", float(c.a))  # type: ignore[arg-type]
-
 
 
 __all__ = ["SMC", "SMCConfig", "SMCParams", "smc_step"]
