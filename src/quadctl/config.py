@@ -12,7 +12,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import typing
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from typing import Any, TypeVar
 
 from quadctl.errors import ConfigError
@@ -154,6 +154,21 @@ def from_dict(cls: type[T], raw: dict[str, Any] | None, where: str = "") -> T:
     return obj
 
 
+def pop_choice(table: dict[str, Any], key: str, choices: Iterable[str], where: str) -> str:
+    """Remove and return ``table[key]``, a name that must be one of ``choices`` (a table's kind, e.g. ``type``).
+
+    ConfigError naming ``where.key`` when it is missing or not one of them.
+    """
+    names = tuple(choices)
+    allowed_names = ", ".join(repr(c) for c in names)
+    if key not in table:
+        raise ConfigError(f"{where}.{key}: missing; expected one of {allowed_names}")
+    value = table.pop(key)
+    if value not in names:
+        raise ConfigError(f"{where}.{key}: expected one of {allowed_names}, got {value!r}")
+    return value
+
+
 def allowed(f: dataclasses.Field) -> str:
     """What a config field accepts, in words ('a list of 3 finite numbers >= 0 (N/rad)')."""
     return _describe(f, _kind(f.type))
@@ -172,4 +187,4 @@ def to_dict(obj: Any) -> dict[str, Any]:
     return {k: list(v) if isinstance(v, tuple) else v for k, v in dataclasses.asdict(obj).items()}
 
 
-__all__ = ["allowed", "describe", "from_dict", "param", "to_dict", "validate_value", "validated"]
+__all__ = ["allowed", "describe", "from_dict", "param", "pop_choice", "to_dict", "validate_value", "validated"]

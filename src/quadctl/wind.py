@@ -34,7 +34,7 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 
 from quadctl._compile import kernel
-from quadctl.config import from_dict, param, validated
+from quadctl.config import from_dict, param, pop_choice, validated
 from quadctl.errors import ConfigError
 
 FOOT = 0.3048
@@ -490,12 +490,7 @@ def wind_from_dict(raw: dict[str, Any], where: str = "wind") -> WindModel:
     if not isinstance(raw, dict):
         raise ConfigError(f"{where}: expected a table with a 'type' key, got {raw!r}")
     rest = dict(raw)
-    allowed = ", ".join(repr(t) for t in WIND_TYPES)
-    if "type" not in rest:
-        raise ConfigError(f"{where}.type: missing; expected one of {allowed}")
-    kind = rest.pop("type")
-    if kind not in WIND_TYPES:
-        raise ConfigError(f"{where}.type: expected one of {allowed}, got {kind!r}")
+    kind = pop_choice(rest, "type", WIND_TYPES, where)
     if kind == "none":
         if rest:
             raise ConfigError(f"unknown key {where}.{sorted(rest)[0]}; type 'none' takes no other key")

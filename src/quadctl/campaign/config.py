@@ -92,7 +92,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from quadctl.sim.spec import OUTCOME_COLUMNS, RESULT_COLUMNS
-from quadctl.config import from_dict, param, to_dict, validate_value
+from quadctl.config import from_dict, param, pop_choice, to_dict, validate_value
 from quadctl.disturbances import Disturbances, Envelope, Motors, Payload, SensorNoise
 from quadctl.errors import ConfigError
 from quadctl.files import read_bytes
@@ -422,12 +422,7 @@ def in_range(value: float, spec: FieldSpec) -> bool:
 
 def _dist_and_relative(t: dict[str, Any], name: str, where: str) -> tuple[str, bool]:
     """Pop and check ``dist`` and ``relative`` of an uncertainty entry."""
-    choices = ", ".join(repr(d) for d in DISTRIBUTIONS)
-    if "dist" not in t:
-        raise ConfigError(f"{where}.dist: missing; expected one of {choices}")
-    dist = t.pop("dist")
-    if dist not in DISTRIBUTIONS:
-        raise ConfigError(f"{where}.dist: expected one of {choices}, got {dist!r}")
+    dist = pop_choice(t, "dist", DISTRIBUTIONS, where)
     if "relative" not in t:
         raise ConfigError(
             f"{where}.relative: missing; give true (the distribution is of the factor applied to the nominal "
