@@ -16,7 +16,7 @@ import math
 import os
 import sys
 import traceback
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -67,7 +67,7 @@ def _fmt(v: Any, spec: str = ".4g") -> str:
 
 # --------------------------------------------------------------------------- vehicle
 def cmd_vehicle(args: argparse.Namespace) -> int:
-    """Show (and so validate) a vehicle's parameters with their units."""
+    """Show and validate a vehicle's parameters."""
     from quadctl.params import (
         INPUT_NAMES,
         INPUT_UNITS,
@@ -98,7 +98,7 @@ def cmd_vehicle(args: argparse.Namespace) -> int:
 
 # --------------------------------------------------------------------------- metrics
 def cmd_metrics(args: argparse.Namespace) -> int:
-    """The metric tables: every reported metric with its unit, meaning, source and window."""
+    """Every reported metric: name, unit, meaning, source, window."""
     import quadctl.metrics as metrics
 
     if args.markdown:
@@ -119,7 +119,7 @@ def _default_text(v: Any) -> str:
 
 
 def cmd_controllers(args: argparse.Namespace) -> int:
-    """Every available controller (built-in, entry point, plugin): origin, compiled step, config fields."""
+    """Every available controller: origin, compiled step, config fields."""
     from quadctl.controllers import controller_names
     from quadctl.controllers.registry import describe_controller
 
@@ -182,7 +182,7 @@ def _compute_line(stats: dict[str, Any]) -> str:
 
 
 def cmd_attitude(args: argparse.Namespace) -> int:
-    """One controller through the Section 3.1 attitude experiment."""
+    """One attitude controller through the Section 3.1 experiment."""
     from quadctl.experiments.attitude_study import run_attitude, write_attitude_outputs
     from quadctl.experiments.presets import DEFAULT_PRESET, load_study
 
@@ -263,7 +263,11 @@ def _track_flight(args: argparse.Namespace) -> tuple[Any, Any, dict[str, Any]]:
 
 
 def cmd_track(args: argparse.Namespace) -> int:
-    """One closed-loop flight (Section 3.2) on a built-in or CSV trajectory, or one run of a campaign."""
+    """One closed-loop flight: outer loop + attitude controller (Section 3.2).
+
+    Fly a trajectory with the paper's architecture, or one run of a campaign file (--campaign FILE
+    --scenario NAME [--sample K]) with its wind, payload, noise and sampled plant.
+    """
     from quadctl.experiments.closed_loop_study import write_track_outputs
 
     if args.report and not args.out:
@@ -349,7 +353,7 @@ def _paper_summary(out: Path) -> str:
 
 
 def cmd_paper(args: argparse.Namespace) -> int:
-    """The paper's study: Table 3 and Figures 4-8, then both helices and Figures 9-16."""
+    """Reproduce the paper's study: Table 3, Figures 4-16."""
     import time
 
     from quadctl.experiments.presets import PRESETS, load_study
@@ -386,14 +390,22 @@ def cmd_paper(args: argparse.Namespace) -> int:
 
 
 # --------------------------------------------------------------------------- sweep
-def _positive_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}")
-    return v
+def _at_least(minimum: int, what: str) -> Callable[[str], int]:
+    """An argparse type: an integer >= ``minimum``, else the error 'expected WHAT >= MINIMUM, got TEXT'."""
+
+    def parse(text: str) -> int:
+        try:
+            value: int | None = int(text)
+        except ValueError:
+            value = None
+        if value is None or value < minimum:
+            raise argparse.ArgumentTypeError(f"expected {what} >= {minimum}, got {text!r}")
+        return value
+
+    return parse
+
+
+_positive_int = _at_least(1, "a whole number")
 
 
 EXIT_SWEEP_INCOMPLETE = 1
@@ -425,11 +437,15 @@ def _check_cluster_options(args: argparse.Namespace) -> None:
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
-    """Run a campaign file (locally or on a Dask cluster), resuming what is on disk; then its summary.
+    """Run a campaign file: controllers x scenarios x samples, resumable, locally or on Dask.
 
-    Exit codes: 0 every run is on disk (diverged runs included, as failed
-    rows); 1 some chunks raised in the engine (not written; rerun to retry);
-    2 bad input, nothing written; 130 interrupted, finished chunks kept.
+    Run a campaign file (docs/campaigns.md). Finished chunks are written at once to OUT/runs/*.parquet;
+    rerunning the same command resumes. Exit 0 done, 1 engine errors in some chunks (rerun to retry), 2
+    bad input, 130 interrupted.
+
+    Then the folder's summary. Exit codes in full: 0 every run is on disk (diverged runs included, as
+    failed rows); 1 some chunks raised in the engine (not written; rerun to retry); 2 bad input, nothing
+    written; 130 interrupted, finished chunks kept.
     """
     _check_cluster_options(args)  # first: a bad address is refused before the heavy imports
 
@@ -472,7 +488,11 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
 
 def cmd_sweep_show(args: argparse.Namespace) -> int:
-    """One stored run of a sweep flown again from the folder's manifest: figures, time series, JSON."""
+    """Fly one stored run of a sweep again: its figures, time series and JSON.
+
+    Rebuild run RUN_ID (CONTROLLER/SCENARIO/SAMPLE) of a sweep from its folder's manifest, fly it logged,
+    write its figures, CSV and JSON, and check it against the stored row.
+    """
     from quadctl.campaign.replay import fly, row_differences, stored_row, stored_run
     from quadctl.experiments.closed_loop_study import write_track_outputs
 
@@ -500,7 +520,7 @@ def cmd_sweep_show(args: argparse.Namespace) -> int:
 
 
 def cmd_sweep_summary(args: argparse.Namespace) -> int:
-    """The summary of a sweep's output folder, complete or not: table on stdout, files beside the runs."""
+    """Summary table and plots of a sweep's output folder."""
     from quadctl.campaign.summary import summarize_folder
 
     text, files = summarize_folder(Path(args.out), _figure_files(args))
@@ -510,10 +530,15 @@ def cmd_sweep_summary(args: argparse.Namespace) -> int:
 
 
 def cmd_tune(args: argparse.Namespace) -> int:
-    """Tune every controller of a tuning file with CMA-ES at each effort budget; fronts, rankings, presets.
+    """Tune controllers with CMA-ES at a ladder of effort budgets: Pareto fronts, rankings, presets.
 
-    Exit codes: 0 done; 2 bad input, nothing written; 130 interrupted (the
-    log of evaluations kept: the same command resumes).
+    Tune each controller of a tuning file (docs/fair-comparison.md) with the same optimizer: minimise L2_x
+    subject to L2_u <= B for each budget B, on a seeded set of initial states. Every evaluation is logged
+    in OUT/evaluations.jsonl; rerunning the same command resumes. Exit 0 done, 2 bad input, 130
+    interrupted.
+
+    Exit codes in full: 0 done; 2 bad input, nothing written; 130 interrupted (the log of evaluations
+    kept: the same command resumes).
     """
     _check_cluster_options(args)  # first: a bad address is refused before the heavy imports
 
@@ -573,14 +598,7 @@ def _allow_large_option(p: argparse.ArgumentParser) -> None:
                    help="run even past the memory and work limits (a flight's time series above 4 GiB, ...)")
 
 
-def _sample_index(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a sample index >= 0, got {text!r}") from None
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"expected a sample index >= 0, got {text!r}")
-    return v
+_sample_index = _at_least(0, "a sample index")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -604,7 +622,12 @@ class _Version(argparse.Action):
 
 # --------------------------------------------------------------------------- analyze
 def cmd_analyze(args: argparse.Namespace) -> int:
-    """Closed-loop poles and per-axis margins of a linear design on the hover linearisation."""
+    """Closed-loop poles, gain and phase margins, Bode plots of a linear design at hover.
+
+    Linearise a controller with a linear design (pid, lqr; fl and smc on their design model) and the plant
+    at hover; print the closed-loop poles and each axis's gain and phase margins (the loop broken at the
+    plant input, docs in quadctl.analysis). Needs quadctl[analysis].
+    """
     from quadctl.analysis import analyse_study, write_analysis_outputs
 
     if args.out:
@@ -625,7 +648,12 @@ def cmd_analyze(args: argparse.Namespace) -> int:
 
 # --------------------------------------------------------------------------- report
 def cmd_report(args: argparse.Namespace) -> int:
-    """One self-contained HTML report of a study's output folder (paper, track or sweep)."""
+    """One self-contained interactive HTML page of a study's output folder.
+
+    Write OUT/report.html from the output folder of quadctl paper, quadctl track --out or quadctl sweep:
+    tables and interactive plots, plotly's JavaScript embedded, nothing fetched from the network. Needs
+    quadctl[report].
+    """
     _write_report(Path(args.out))
     return 0
 
@@ -635,6 +663,27 @@ def _add_figure_options(p: argparse.ArgumentParser) -> None:
 
     p.add_argument("--dpi", type=_positive_int, default=DEFAULT_DPI, help=f"figure resolution (default {DEFAULT_DPI})")
     p.add_argument("--format", default="png", choices=FIGURE_FORMATS, help="figure file format (default png)")
+
+
+def _study_options(p: argparse.ArgumentParser) -> None:
+    """The options of a study that writes an output folder (paper, sweep, tune): plugins, report, figures."""
+    _plugin_option(p)
+    p.add_argument("--report", action="store_true", help="also write OUT/report.html")
+    _add_figure_options(p)
+
+
+def _command(sub: Any, name: str, func: Callable[[argparse.Namespace], int]) -> argparse.ArgumentParser:
+    """The subcommand ``name``, run by ``func`` and described by its docstring.
+
+    The docstring's summary line is the subcommand's help in ``quadctl --help`` (first letter in lower
+    case, no final period); its second paragraph, if it has one, the description in ``quadctl NAME
+    --help``. Later paragraphs are notes for the reader of the code.
+    """
+    summary, *paragraphs = [" ".join(par.split()) for par in (func.__doc__ or "").split("\n\n")]
+    p = sub.add_parser(name, help=(summary[:1].lower() + summary[1:]).removesuffix(".") or None,
+                       description=paragraphs[0] if paragraphs else None)
+    p.set_defaults(func=func)
+    return p
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -649,33 +698,25 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--debug", action="store_true", help="print the traceback of an internal error")
     sub = ap.add_subparsers(dest="command", metavar="COMMAND")
 
-    p = sub.add_parser("vehicle", help="show and validate a vehicle's parameters")
+    p = _command(sub, "vehicle", cmd_vehicle)
     p.add_argument("--vehicle", default=None, help="built-in name or TOML file (default: rinaldi2023)")
     p.add_argument("--list", action="store_true", help="list the built-in vehicles")
     p.add_argument("--json", action="store_true", help="print as JSON")
-    p.set_defaults(func=cmd_vehicle)
 
-    p = sub.add_parser("metrics", help="every reported metric: name, unit, meaning, source, window")
+    p = _command(sub, "metrics", cmd_metrics)
     p.add_argument("--markdown", action="store_true", help="as docs/metrics.md")
-    p.set_defaults(func=cmd_metrics)
 
-    p = sub.add_parser("controllers", help="every available controller: origin, compiled step, config fields")
+    p = _command(sub, "controllers", cmd_controllers)
     p.add_argument("--json", action="store_true", help="print as JSON")
     _plugin_option(p)
-    p.set_defaults(func=cmd_controllers)
 
-    p = sub.add_parser("attitude", help="one attitude controller through the Section 3.1 experiment")
+    p = _command(sub, "attitude", cmd_attitude)
     p.add_argument("--controller", required=True, metavar="NAME",
                    help="pid, lqr, fl, smc, mpc, policy, or a plugin's (quadctl controllers lists them)")
     _flight_options(p, "simulated horizon in s (default 10)", "the figure, CSV and JSON")
     _add_figure_options(p)
-    p.set_defaults(func=cmd_attitude)
 
-    p = sub.add_parser(
-        "track", help="one closed-loop flight: outer loop + attitude controller (Section 3.2)",
-        description="Fly a trajectory with the paper's architecture, or one run of a campaign file "
-        "(--campaign FILE --scenario NAME [--sample K]) with its wind, payload, noise and sampled plant.",
-    )
+    p = _command(sub, "track", cmd_track)
     p.add_argument("--trajectory", default=None, help="helix, complex-helix, or a CSV file (t,vx,vy,vz or t,x,y,z)")
     p.add_argument("--controller", default=None, metavar="NAME",
                    help="inner loop (default: the preset's track.controller, smc; quadctl controllers lists them)")
@@ -685,94 +726,53 @@ def build_parser() -> argparse.ArgumentParser:
     _flight_options(p, "flight time in s (default 20)", "figures, CSV and JSON")
     p.add_argument("--report", action="store_true", help="also write OUT/report.html (needs --out)")
     _add_figure_options(p)
-    p.set_defaults(func=cmd_track)
 
-    p = sub.add_parser("paper", help="reproduce the paper's study: Table 3, Figures 4-16")
+    p = _command(sub, "paper", cmd_paper)
     p.add_argument(
         "part", nargs="?", choices=["table3", "closed-loop", "sensitivity"], default=None,
         help="only this part; 'sensitivity' (not in the default run) varies the horizon and step of Table 3",
     )
     p.add_argument("--out", default="quadctl-out/paper", help="output folder (default: ./quadctl-out/paper)")
     p.add_argument("--config", default=None, help="TOML file applied on top of each preset")
-    _plugin_option(p)
-    p.add_argument("--report", action="store_true", help="also write OUT/report.html")
-    _add_figure_options(p)
-    p.set_defaults(func=cmd_paper)
+    _study_options(p)
 
-    p = sub.add_parser(
-        "sweep",
-        help="run a campaign file: controllers x scenarios x samples, resumable, locally or on Dask",
-        description="Run a campaign file (docs/campaigns.md). Finished chunks are written at once to "
-        "OUT/runs/*.parquet; rerunning the same command resumes. Exit 0 done, 1 engine errors in some "
-        "chunks (rerun to retry), 2 bad input, 130 interrupted.",
-    )
+    p = _command(sub, "sweep", cmd_sweep)
     p.add_argument("campaign", metavar="CAMPAIGN.toml", help="the campaign file")
     p.add_argument("--out", default=None, help="output folder (default: ./quadctl-out/campaigns/NAME)")
     _parallel_options(p, "")
     p.add_argument("--chunk-size", type=_positive_int, default=None, metavar="N",
                    help="runs per task (default: 32 for compiled controllers, 2 for Python ones such as mpc)")
     _allow_large_option(p)
-    _plugin_option(p)
-    p.add_argument("--report", action="store_true", help="also write OUT/report.html")
-    _add_figure_options(p)
-    p.set_defaults(func=cmd_sweep)
+    _study_options(p)
 
-    p = sub.add_parser(
-        "tune",
-        help="tune controllers with CMA-ES at a ladder of effort budgets: Pareto fronts, rankings, presets",
-        description="Tune each controller of a tuning file (docs/fair-comparison.md) with the same optimizer: "
-        "minimise L2_x subject to L2_u <= B for each budget B, on a seeded set of initial states. Every "
-        "evaluation is logged in OUT/evaluations.jsonl; rerunning the same command resumes. Exit 0 done, "
-        "2 bad input, 130 interrupted.",
-    )
+    p = _command(sub, "tune", cmd_tune)
     p.add_argument("tuning", metavar="TUNE.toml", help="the tuning file")
     p.add_argument("--out", default=None, help="output folder (default: ./quadctl-out/tune/NAME)")
     _parallel_options(p, "; 1: in this process")
-    _plugin_option(p)
-    p.add_argument("--report", action="store_true", help="also write OUT/report.html")
-    _add_figure_options(p)
-    p.set_defaults(func=cmd_tune)
+    _study_options(p)
 
-    p = sub.add_parser("sweep-summary", help="summary table and plots of a sweep's output folder")
+    p = _command(sub, "sweep-summary", cmd_sweep_summary)
     p.add_argument("out", metavar="OUT", help="the sweep's output folder")
     _add_figure_options(p)
-    p.set_defaults(func=cmd_sweep_summary)
 
-    p = sub.add_parser("sweep-show", help="fly one stored run of a sweep again: its figures, time series and JSON",
-                       description="Rebuild run RUN_ID (CONTROLLER/SCENARIO/SAMPLE) of a sweep from its folder's "
-                       "manifest, fly it logged, write its figures, CSV and JSON, and check it against the stored row.")
+    p = _command(sub, "sweep-show", cmd_sweep_show)
     p.add_argument("out", metavar="OUT", help="the sweep's output folder")
     p.add_argument("run_id", metavar="RUN_ID", help="e.g. pid/gust/00000 (the run_id column)")
     p.add_argument("--dest", default=None, metavar="DIR", help="output folder (default: OUT/show/RUN_ID)")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     _allow_large_option(p)
     _add_figure_options(p)
-    p.set_defaults(func=cmd_sweep_show)
 
-    p = sub.add_parser(
-        "analyze",
-        help="closed-loop poles, gain and phase margins, Bode plots of a linear design at hover",
-        description="Linearise a controller with a linear design (pid, lqr; fl and smc on their design "
-        "model) and the plant at hover; print the closed-loop poles and each axis's gain and phase margins "
-        "(the loop broken at the plant input, docs in quadctl.analysis). Needs quadctl[analysis].",
-    )
+    p = _command(sub, "analyze", cmd_analyze)
     p.add_argument("--controller", required=True, metavar="NAME", help="pid, lqr, fl or smc")
     p.add_argument("--preset", default=DEFAULT_PRESET, choices=PRESETS)
     p.add_argument("--config", default=None, help="TOML file applied on top of the preset")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     p.add_argument("--out", default=None, help="folder for the JSON, text and figures (Bode, poles)")
     _add_figure_options(p)
-    p.set_defaults(func=cmd_analyze)
 
-    p = sub.add_parser(
-        "report",
-        help="one self-contained interactive HTML page of a study's output folder",
-        description="Write OUT/report.html from the output folder of quadctl paper, quadctl track --out or "
-        "quadctl sweep: tables and interactive plots, plotly's JavaScript embedded, nothing fetched from the "
-        "network. Needs quadctl[report].",
-    )
+    p = _command(sub, "report", cmd_report)
     p.add_argument("out", metavar="OUT_DIR", help="the study's output folder")
-    p.set_defaults(func=cmd_report)
     return ap
 
 
