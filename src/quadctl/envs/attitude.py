@@ -36,7 +36,7 @@ import numpy as np
 from gymnasium import spaces
 
 from quadctl.controllers.policy import ATTITUDE_ACTION, ATTITUDE_OBSERVATION
-from quadctl.envs.attitude_task import TASK_KEYWORDS, AttitudeTask
+from quadctl.envs.attitude_task import AttitudeTask
 from quadctl.envs.fleet import AttitudeFleet
 from quadctl.envs.task import check_options, option_vector
 from quadctl.errors import ConfigError
@@ -76,8 +76,7 @@ class AttitudeEnv(gym.Env[np.ndarray, np.ndarray]):
     metadata: dict[str, Any] = {"render_modes": RENDER_MODES, "render_fps": 100}
 
     def __init__(self, render_mode: str | None = None, **options: Any) -> None:
-        config = {k: v for k, v in options.items() if k not in TASK_KEYWORDS}
-        self.task = AttitudeTask.build(config, *(options.get(k) for k in TASK_KEYWORDS))
+        self.task = AttitudeTask.build(options)
         self.render_mode = check_render_mode(render_mode)
         self.metadata = {**self.metadata, "render_fps": 1.0 / self.task.config.control_period}
         self.observation_space, self.action_space = attitude_spaces()

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any, ClassVar
 
 import numpy as np
@@ -86,16 +85,9 @@ class AttitudeTask:
     periods: int
 
     @classmethod
-    def build(
-        cls,
-        config: dict[str, Any] | AttitudeEnvConfig | None = None,
-        scenario: Any = None,
-        campaign: str | Path | None = None,
-        envelope: dict[str, Any] | Envelope | None = None,
-    ) -> AttitudeTask:
-        """Resolve and check every option; ConfigError naming the first bad one."""
-        cfg: AttitudeEnvConfig = AttitudeEnvConfig.of(config)
-        vehicle, scen, env = cfg.resolve(scenario, campaign, envelope)
+    def build(cls, options: dict[str, Any]) -> AttitudeTask:
+        """The task of the environment's keyword ``options`` (module docstring); ConfigError naming a bad one."""
+        cfg, vehicle, scen, env = AttitudeEnvConfig.resolve_options(options, TASK_KEYWORDS)
         _attitude_scenario(scen)
         design = vehicle.design
         lower, upper = vehicle.finite_bounds(slice(1, 4))

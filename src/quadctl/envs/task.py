@@ -88,17 +88,21 @@ class EnvTiming:
         _ = self.substeps, self.periods
 
     @classmethod
-    def of(cls, config: dict[str, Any] | EnvTiming | None) -> Any:
-        """``config`` if it is one, else the config of a dict of its fields (checked; ConfigError naming a bad one)."""
-        return config if isinstance(config, cls) else from_dict(cls, config, cls.WHERE)
+    def resolve_options(
+        cls, options: dict[str, Any], keywords: tuple[str, ...]
+    ) -> tuple[Any, StudyVehicle, Scenario, Envelope]:
+        """The config of an environment's keyword ``options`` and the vehicle, scenario and envelope they name.
 
-    def resolve(
-        self, scenario: Any, campaign: str | Path | None, envelope: dict[str, Any] | Envelope | None
-    ) -> tuple[StudyVehicle, Scenario, Envelope]:
-        """The vehicle, scenario (:func:`resolve_scenario`) and envelope these options name."""
-        vehicle = StudyVehicle.of_preset(self.preset, self.vehicle)
-        scen = resolve_scenario(scenario, campaign, self.dt, self.duration, vehicle.design)
-        return vehicle, scen, envelope_from(envelope)
+        Every option but the ``keywords`` is a field of the config (checked; ConfigError naming a bad
+        or unknown one); of the keywords, ``scenario`` and ``campaign`` name the scenario
+        (:func:`resolve_scenario`) and ``envelope`` the flight envelope (:func:`envelope_from`).
+        """
+        config = from_dict(cls, {k: v for k, v in options.items() if k not in keywords}, cls.WHERE)
+        vehicle = StudyVehicle.of_preset(config.preset, config.vehicle)
+        scenario = resolve_scenario(
+            options.get("scenario"), options.get("campaign"), config.dt, config.duration, vehicle.design
+        )
+        return config, vehicle, scenario, envelope_from(options.get("envelope"))
 
 
 def nominal_scenario() -> Scenario:

@@ -32,7 +32,7 @@ from gymnasium import spaces
 from quadctl.envs.attitude import check_render_mode
 from quadctl.envs.task import check_options, draw_episode, option_vector
 from quadctl.envs.tracking_plant import period_kernel
-from quadctl.envs.tracking_task import TRACKING_KEYWORDS, TrackingTask
+from quadctl.envs.tracking_task import TrackingTask
 from quadctl.errors import ConfigError
 from quadctl.metrics.flight import FLIGHT_METRICS, FlightSums, add_sample, zero_sample_sums, zero_step_sums
 from quadctl.outcome import OK, outcome
@@ -47,8 +47,7 @@ class TrackingEnv(gym.Env[np.ndarray, np.ndarray]):
     metadata: dict[str, Any] = {"render_modes": ["ansi"], "render_fps": 100}
 
     def __init__(self, render_mode: str | None = None, **options: Any) -> None:
-        config = {k: v for k, v in options.items() if k not in TRACKING_KEYWORDS}
-        self.task = TrackingTask.build(config, *(options.get(k) for k in TRACKING_KEYWORDS))
+        self.task = TrackingTask.build(options)
         self.render_mode = check_render_mode(render_mode)
         self.metadata = {**self.metadata, "render_fps": 1.0 / self.task.config.control_period}
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(18,), dtype=np.float64)

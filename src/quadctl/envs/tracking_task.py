@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any, ClassVar
 
 import numpy as np
@@ -99,17 +98,13 @@ class TrackingTask:
     nominal: FlightParams
 
     @classmethod
-    def build(
-        cls,
-        config: dict[str, Any] | TrackingEnvConfig | None = None,
-        trajectory: str | Path | Trajectory | None = None,
-        scenario: Any = None,
-        campaign: str | Path | None = None,
-        envelope: dict[str, Any] | Envelope | None = None,
-    ) -> TrackingTask:
-        """Resolve and check every option; ConfigError naming the first bad one."""
-        cfg: TrackingEnvConfig = TrackingEnvConfig.of(config)
-        vehicle, scen, env = cfg.resolve(scenario, campaign, envelope)
+    def build(cls, options: dict[str, Any]) -> TrackingTask:
+        """The task of the environment's keyword ``options`` (module docstring); ConfigError naming a bad one.
+
+        The ``trajectory`` option may also be a :class:`~quadctl.trajectories.Trajectory`.
+        """
+        cfg, vehicle, scen, env = TrackingEnvConfig.resolve_options(options, TRACKING_KEYWORDS)
+        trajectory = options.get("trajectory")
         design = vehicle.design
         saturation = vehicle.study.vehicle.saturation
         traj = resolve_trajectory(cfg.trajectory if trajectory is None else trajectory)

@@ -37,7 +37,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from quadctl.envs.attitude import RENDER_MODES, RESET_OPTIONS, ansi_line, attitude_spaces, check_render_mode
-from quadctl.envs.attitude_task import TASK_KEYWORDS, AttitudeTask
+from quadctl.envs.attitude_task import AttitudeTask
 from quadctl.envs.fleet import AttitudeFleet
 from quadctl.envs.task import check_options
 from quadctl.errors import ConfigError
@@ -75,8 +75,7 @@ class AttitudeVectorEnv(VectorEnv):
     def __init__(
         self, num_envs: int = 1, render_mode: str | None = None, threads: int | None = None, **options: Any
     ) -> None:
-        config = {k: v for k, v in options.items() if k not in TASK_KEYWORDS}
-        self.task = AttitudeTask.build(config, *(options.get(k) for k in TASK_KEYWORDS))
+        self.task = AttitudeTask.build(options)
         self.fleet = AttitudeFleet(self.task, num_envs, default_threads() if threads is None else threads)
         self.num_envs = self.fleet.n
         self.render_mode = check_render_mode(render_mode)
