@@ -154,8 +154,14 @@ def from_dict(cls: type[T], raw: dict[str, Any] | None, where: str = "") -> T:
     return obj
 
 
+def check_horizon(table: str, duration: float, dt: float) -> None:
+    """The check of a config with a horizon: ``table.dt`` must not exceed ``table.duration`` (s)."""
+    if dt > duration:
+        raise ConfigError(f"{table}.dt = {dt:g} s must not exceed {table}.duration = {duration:g} s")
+
+
 def pop_choice(table: dict[str, Any], key: str, choices: Iterable[str], where: str) -> str:
-    """Remove and return ``table[key]``, a name that must be one of ``choices`` (a table's kind, e.g. ``type``).
+    """Remove and return ``table[key]``, the name of a table's kind (e.g. ``type``): one of ``choices``.
 
     ConfigError naming ``where.key`` when it is missing or not one of them.
     """
@@ -187,4 +193,14 @@ def to_dict(obj: Any) -> dict[str, Any]:
     return {k: list(v) if isinstance(v, tuple) else v for k, v in dataclasses.asdict(obj).items()}
 
 
-__all__ = ["allowed", "describe", "from_dict", "param", "pop_choice", "to_dict", "validate_value", "validated"]
+__all__ = [
+    "allowed",
+    "check_horizon",
+    "describe",
+    "from_dict",
+    "param",
+    "pop_choice",
+    "to_dict",
+    "validate_value",
+    "validated",
+]

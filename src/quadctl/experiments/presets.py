@@ -40,7 +40,7 @@ from typing import Any
 
 import numpy as np
 
-from quadctl.config import from_dict, param, validated
+from quadctl.config import check_horizon, from_dict, param, validated
 from quadctl.disturbances import Envelope
 from quadctl.errors import ConfigError
 from quadctl.experiments import DEFAULT_PRESET, PRESETS
@@ -48,12 +48,6 @@ from quadctl.outer_loop import OuterLoopConfig
 from quadctl.params import GYRO_READINGS, Vehicle, resolve_vehicle
 
 TABLES: tuple[str, ...] = ("study", "controllers", "track", "outer_loop", "envelope")
-
-
-def check_horizon(table: str, duration: float, dt: float) -> None:
-    """``table.dt`` must not exceed ``table.duration`` (s)."""
-    if dt > duration:
-        raise ConfigError(f"{table}.dt = {dt:g} s must not exceed {table}.duration = {duration:g} s")
 
 
 @dataclass(frozen=True)
@@ -251,7 +245,6 @@ __all__ = [
     "StudyConfig",
     "StudyRun",
     "TrackConfig",
-    "check_horizon",
     "load_study",
     "read_config_file",
 ]

@@ -39,7 +39,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from quadctl.config import from_dict, param, to_dict, validated
+from quadctl.config import check_horizon, from_dict, param, to_dict, validated
 from quadctl.errors import ConfigError
 from quadctl.tuning.space import SearchSpace, search_space
 
@@ -93,8 +93,7 @@ class InitialStates:
 
     def check(self) -> None:
         """The step must not exceed the horizon."""
-        if self.dt > self.duration:
-            raise ConfigError(f"evaluation.dt = {self.dt:g} s must not exceed evaluation.duration = {self.duration:g} s")
+        check_horizon("evaluation", self.duration, self.dt)
 
 
 @dataclass(frozen=True)
@@ -119,7 +118,14 @@ class ControllerTuning:
 
 @dataclass(frozen=True)
 class Tuning:
-    """A validated tuning file."""
+    """A validated tuning file.
+
+    ``settings`` is its [tune] table; ``evaluation`` the seeded initial states every candidate flies
+    ([evaluation]); ``held_out`` the checks of the fronts on other states and on the helices
+    ([held_out]); ``controllers`` each tuned controller's search space, start and evaluations, in the
+    order of tune.controllers ([controllers.NAME]); ``plugins`` the plugins it loads; ``path`` the file it
+    was read from (None if built from a dict) and ``raw`` the tables as parsed.
+    """
 
     settings: TuneSettings
     evaluation: InitialStates
