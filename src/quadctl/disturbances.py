@@ -64,7 +64,12 @@ class SensorNoise:
 @dataclass(frozen=True)
 @validated("motors")
 class Motors:
-    """Rotor dynamics and faults; the defaults are the paper's ideal rotors."""
+    """Rotor dynamics and faults; the defaults are the paper's ideal rotors.
+
+    The model is :mod:`quadctl.actuators`: rotor-speed commands limited to [w_min, w_max], a
+    first-order lag of time constant tau, and from failure_time on the thrust and drag torque of
+    failed_rotor scaled by effectiveness.
+    """
 
     tau: float = param(0.0, "s", "time constant of the first-order rotor-speed lag; 0: no lag", min=0.0)
     w_min: float = param(0.0, "rad/s", "lowest rotor speed", min=0.0)

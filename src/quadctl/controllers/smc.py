@@ -149,4 +149,4 @@ class SMC(DesignModelController):
     _step = smc_step
 
 
-__all__ = ["SMC", "SMCConfig", "SMCParams", "smc_step"]
+__all__ = ["SMC", "SMCConfig", "SMCParams", "smc_step", "smoothed_sign"]
