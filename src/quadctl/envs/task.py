@@ -24,7 +24,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import Any, ClassVar, Self
 
 import numpy as np
 
@@ -90,7 +90,7 @@ class EnvTiming:
     @classmethod
     def resolve_options(
         cls, options: dict[str, Any], keywords: tuple[str, ...]
-    ) -> tuple[Any, StudyVehicle, Scenario, Envelope]:
+    ) -> tuple[Self, StudyVehicle, Scenario, Envelope]:
         """The config of an environment's keyword ``options`` and the vehicle, scenario and envelope they name.
 
         Every option but the ``keywords`` is a field of the config (checked; ConfigError naming a bad
