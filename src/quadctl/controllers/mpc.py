@@ -144,6 +144,17 @@ _NX = 6  # (phi, theta, psi, p, q, r)
 _NU = 3  # (U2, U3, U4)
 
 
+def _weights(
+    size: int, default: tuple[float, ...], doc: str, definite: bool = False, tune: Tune | None = None
+) -> Any:
+    """The field of a diagonal weight of the cost (52): ``size`` entries, >= 0 (> 0 if ``definite``).
+
+    Dimensionless; tuned in the range ``tune`` if given.
+    """
+    bound = {"gt": 0.0} if definite else {"min": 0.0}
+    return param(default, "-", doc, length=size, **bound, **({} if tune is None else {"tune": tune}))
+
+
 @dataclass(frozen=True)
 @validated("mpc")
 class MPCConfig:
@@ -157,28 +168,18 @@ class MPCConfig:
     Ts: float = param(0.01, "s", "sample time: controller period and step of the prediction grid", gt=0.0)
     Tp: float = param(0.1, "s", "prediction horizon", gt=0.0)
     Tz: float = param(0.05, "s", "control horizon: the input is held constant over blocks of Tz", gt=0.0)
-    Q: tuple[float, ...] = param(
-        (10.0, 10.0, 1.0, 0.0, 0.0, 0.0),
-        "-",
+    Q: tuple[float, ...] = _weights(
+        _NX, (10.0, 10.0, 1.0, 0.0, 0.0, 0.0),
         "state weights q1..q6 on the (phi, theta, psi, p, q, r) errors (tuned: the angles')",
-        length=6,
-        min=0.0,
         tune=Tune(1e-2, 1e4),
     )
-    R: tuple[float, ...] = param(
-        (1e-4, 1e-4, 1e-4),
-        "-",
+    R: tuple[float, ...] = _weights(
+        _NU, (1e-4, 1e-4, 1e-4),
         "input weights r1..r3 on (U2, U3, U4); > 0 keeps the Gauss-Newton Hessian definite",
-        length=3,
-        gt=0.0,
-        tune=Tune(1e-7, 1.0),
+        definite=True, tune=Tune(1e-7, 1.0),
     )
-    P: tuple[float, ...] = param(
-        (1.0, 1.0, 1.0, 0.0, 0.0, 0.0),
-        "-",
-        "terminal weights p1..p6 on the state error at t + Tp",
-        length=6,
-        min=0.0,
+    P: tuple[float, ...] = _weights(
+        _NX, (1.0, 1.0, 1.0, 0.0, 0.0, 0.0), "terminal weights p1..p6 on the state error at t + Tp"
     )
     substeps: int = param(2, "-", "RK4 steps per Ts interval in the prediction model", min=1)
     prediction_model: str = param(
