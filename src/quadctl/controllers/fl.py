@@ -45,15 +45,7 @@ import numpy as np
 
 from quadctl._compile import kernel
 from quadctl.config import param, validated
-from quadctl.controllers.design_model import (
-    DesignModel,
-    DesignModelController,
-    cancellation_terms,
-    gyro_feedback_field,
-    gyro_sign_field,
-    input_scale,
-    remember_command,
-)
+from quadctl.controllers import design_model as dm
 from quadctl.controllers.registry import register
 from quadctl.errors import ConfigError
 from quadctl.records import Vec3, as_floats
@@ -82,8 +74,8 @@ class FLConfig:
         "'natural_frequency' (D, P^2), 'cascade' (D, -D P), 'swapped' (-P, -D)",
         choices=GAIN_READINGS,
     )
-    gyro_feedback: str = gyro_feedback_field()
-    gyro_sign: str = gyro_sign_field()
+    gyro_feedback: str = dm.gyro_feedback_field()
+    gyro_sign: str = dm.gyro_sign_field()
 
     def effective_gains(self) -> tuple[np.ndarray, np.ndarray]:
         """(D_eff, P_eff), each (3,): the closed loop is e'' = D_eff e' - P_eff e (1/s, 1/s^2)."""
@@ -108,7 +100,7 @@ class FLConfig:
                     "which is not stable; need D_eff < 0 and P_eff > 0"
                 )
 
-    def step_params(self, model: DesignModel) -> FLParams:
+    def step_params(self, model: dm.DesignModel) -> FLParams:
         """What :func:`fl_step` reads: ``model`` and the effective gains of eqs. (36)-(38)."""
         d_eff, p_eff = self.effective_gains()
         return FLParams(model, as_floats(d_eff), as_floats(p_eff))  # type: ignore[arg-type]
@@ -117,7 +109,7 @@ class FLConfig:
 class FLParams(NamedTuple):
     """What :func:`fl_step` reads: the design model and the effective gains (1/s, 1/s^2) per axis."""
 
-    model: DesignModel
+    model: dm.DesignModel
     d_eff: Vec3
     p_eff: Vec3
 
@@ -129,15 +121,15 @@ def fl_step(t, x, ref, params, state, u_out):  # noqa: ANN001, ANN201, ARG001
     ``params`` an :class:`FLParams`; ``state`` = the previous command (3,).
     u_i = (I_i / L_i) [c_i + v_i], v_i = x'_{i+3,ref} + D_eff,i (x_{i+3} - x_{i+3,ref}) + P_eff,i (x_{i,ref} - x_i).
     """
-    c = cancellation_terms(x, state, params.model)
+    c = dm.cancellation_terms(x, state, params.model)
     for i in range(3):
         v = ref[6 + i] + params.d_eff[i] * (x[3 + i] - ref[3 + i]) + params.p_eff[i] * (ref[i] - x[i])
-        u_out[i] = input_scale(params.model, i) * (c[i] + v)
-    remember_command(u_out, state)
+        u_out[i] = dm.input_scale(params.model, i) * (c[i] + v)
+    dm.remember_command(u_out, state)
 
 
 @register("fl")
-class FL(DesignModelController):
+class FL(dm.DesignModelController):
     """Feedback linearisation of the design model (32)-(35), eqs. (36)-(38).
 
     The closed loop is linear and decoupled, x_{i+3}' = v_i, eqs. (39)-(42): e'' = D_eff e' - P_eff e per axis.

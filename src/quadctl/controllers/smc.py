@@ -50,15 +50,7 @@ from numba.extending import register_jitable
 
 from quadctl._compile import kernel
 from quadctl.config import param, validated
-from quadctl.controllers.design_model import (
-    DesignModel,
-    DesignModelController,
-    cancellation_terms,
-    gyro_feedback_field,
-    gyro_sign_field,
-    input_scale,
-    remember_command,
-)
+from quadctl.controllers import design_model as dm
 from quadctl.controllers.registry import register
 from quadctl.records import Vec3, as_floats
 from quadctl.tuning.space import Tune
@@ -90,10 +82,10 @@ class SMCConfig:
         "(an angular acceleration in the bracket, scaled by I/L, as the closed loop (49)-(51))",
         choices=("outside", "inside"),
     )
-    gyro_feedback: str = gyro_feedback_field()
-    gyro_sign: str = gyro_sign_field()
+    gyro_feedback: str = dm.gyro_feedback_field()
+    gyro_sign: str = dm.gyro_sign_field()
 
-    def step_params(self, model: DesignModel) -> SMCParams:
+    def step_params(self, model: dm.DesignModel) -> SMCParams:
         """What :func:`smc_step` reads: ``model`` and the gains of eqs. (43)-(47)."""
         inside = self.k_d_placement == "inside"
         return SMCParams(model, as_floats(self.beta), as_floats(self.k_d), inside, float(self.a))  # type: ignore[arg-type]
@@ -106,7 +98,7 @@ class SMCParams(NamedTuple):
     ``k_d_inside``) per axis; ``a`` (rad^2/s^2) the smoothing of sign(s).
     """
 
-    model: DesignModel
+    model: dm.DesignModel
     beta: Vec3
     k_d: Vec3
     k_d_inside: bool
@@ -125,20 +117,20 @@ def smc_step(t, x, ref, params, state, u_out):  # noqa: ANN001, ANN201, ARG001
 
     ``params`` an :class:`SMCParams`; ``state`` = the previous command (3,).
     """
-    c = cancellation_terms(x, state, params.model)
+    c = dm.cancellation_terms(x, state, params.model)
     for i in range(3):
-        scale = input_scale(params.model, i)
+        scale = dm.input_scale(params.model, i)
         rate_err = ref[3 + i] - x[3 + i]
         s = rate_err + params.beta[i] * (ref[i] - x[i])
         smooth = smoothed_sign(s, params.a)
         u_c = scale * (c[i] + ref[6 + i] + params.beta[i] * rate_err)
         u_d = params.k_d[i] * smooth * (scale if params.k_d_inside else 1.0)
         u_out[i] = u_c + u_d
-    remember_command(u_out, state)
+    dm.remember_command(u_out, state)
 
 
 @register("smc")
-class SMC(DesignModelController):
+class SMC(dm.DesignModelController):
     """Sliding-mode control on the design model (32)-(35), eqs. (43)-(47).
 
     K_d sat(s_i) drives the sliding variable s_i of eq. (44) to zero; on the surface the angle error decays
