@@ -1,0 +1,159 @@
+"""CasADi functions compiled to C once per problem and cached on disk.
+
+CasADi evaluates an SX function in its virtual machine at about 9 ns per
+instruction; the same function generated as C (:class:`casadi.CodeGenerator`)
+and compiled runs 5-20 times faster. CasADi's own ``jit`` option runs the C
+compiler every time a function is built (3-6 s here); :func:`compiled`
+instead keeps the shared library in a cache directory, keyed by what
+determines it, and loads it with :func:`casadi.external` when it is there
+(milliseconds).
+
+Cache
+    ``$QUADCTL_CACHE_DIR`` if set, else ``$XDG_CACHE_HOME/quadctl/casadi``,
+    else ``~/.cache/quadctl/casadi``. A library is named
+    ``NAME_KEY.so``, KEY the first 20 hex digits of the SHA-256 of the
+    generated C source (which names the CasADi version and spells out every
+    constant of the functions), the compiler command and its flags and the
+    machine type: a problem that changes in any way gets a new file, an edit
+    of quadctl that leaves the functions alone keeps it. A library is written
+    under a temporary name and renamed into place, under a lock file when the
+    platform has ``fcntl`` (two processes building the same problem compile
+    it once). Nothing is ever deleted: remove the directory to reclaim it.
+    The libraries are not specific to quadctl's version, only to the functions.
+
+Compiler
+    ``$QUADCTL_CC`` if set (a command line, e.g. ``"clang"`` or ``"ccache
+    gcc"``; empty or ``"none"``: do not compile), else ``cc`` or ``gcc`` on
+    the PATH, with ``-Og`` and ``-ffp-contract=off``: no fused multiply-add
+    and no reassociation, so that the compiled functions perform the virtual
+    machine's operations in its order and return the same bits. Measured on
+    the MPC's default functions (gcc 12, 23 000 lines of C): -Og compiles in
+    2.8 s and runs them 3-4 times faster than -O0 (1.4 s); -O1 (4.0 s) and
+    -O2 (5.9 s) gain at most 20 % more, about 1 us per solve.
+
+Fallback
+    With no compiler, a compiler that fails, or a library that does not load,
+    :func:`compiled` returns the functions themselves (interpreted: the same
+    results, slower) and says why.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import os
+import platform
+import shlex
+import shutil
+import subprocess
+import tempfile
+from collections.abc import Iterator, Sequence
+from pathlib import Path
+
+import casadi as ca
+
+#: Flags of every compile (see the module docstring).
+FLAGS: tuple[str, ...] = ("-Og", "-ffp-contract=off", "-fPIC", "-shared")
+
+#: Seconds a compile may take before it counts as failed.
+COMPILE_TIMEOUT_S = 600.0
+
+try:
+    import fcntl
+except ImportError:  # pragma: no cover - not on POSIX
+    fcntl = None  # type: ignore[assignment]
+
+
+def cache_dir() -> Path:
+    """The directory of the compiled libraries (see the module docstring)."""
+    env = os.environ.get("QUADCTL_CACHE_DIR", "")
+    if env:
+        return Path(env)
+    xdg = os.environ.get("XDG_CACHE_HOME", "")
+    base = Path(xdg) if xdg else Path.home() / ".cache"
+    return base / "quadctl" / "casadi"
+
+
+def compiler() -> list[str] | None:
+    """The compiler command line, or None if there is none (see the module docstring)."""
+    env = os.environ.get("QUADCTL_CC")
+    if env is not None:
+        return None if env.strip() in ("", "none") else shlex.split(env)
+    for name in ("cc", "gcc"):
+        path = shutil.which(name)
+        if path:
+            return [path]
+    return None
+
+
+def compiled(name: str, functions: Sequence[ca.Function]) -> tuple[list[ca.Function], str]:
+    """``functions`` compiled into one cached library ``name``, and how they were obtained.
+
+    Returns the loaded functions (same names, inputs and outputs) and
+    ``"compiled"`` (this call ran the compiler), ``"cached"`` (loaded from the
+    cache), or ``"interpreted: REASON"`` with ``functions`` themselves.
+    """
+    cc = compiler()
+    if cc is None:
+        return list(functions), "interpreted: no C compiler (QUADCTL_CC)"
+    gen = ca.CodeGenerator(f"{name}.c")
+    for f in functions:
+        gen.add(f)
+    source = gen.dump()
+    digest = hashlib.sha256()
+    for part in (source, shlex.join([*cc, *FLAGS]), platform.machine()):
+        digest.update(part.encode())
+        digest.update(b"\0")
+    lib = cache_dir() / f"{name}_{digest.hexdigest()[:20]}.so"
+    status = "cached"
+    if not lib.exists():
+        try:
+            status = _build(source, cc, lib)
+        except (OSError, subprocess.SubprocessError) as err:
+            return list(functions), f"interpreted: compiling {lib.name} failed ({_first_line(err)})"
+    try:
+        return [ca.external(f.name(), str(lib)) for f in functions], status
+    except RuntimeError as err:
+        return list(functions), f"interpreted: loading {lib} failed ({_first_line(err)})"
+
+
+def _build(source: str, cc: list[str], lib: Path) -> str:
+    """Compile ``source`` into ``lib`` unless another process did meanwhile: "compiled" or "cached"."""
+    lib.parent.mkdir(parents=True, exist_ok=True)
+    with _locked(lib.with_suffix(".lock")):
+        if lib.exists():
+            return "cached"
+        with tempfile.TemporaryDirectory(dir=lib.parent) as tmp:
+            c_file = Path(tmp) / f"{lib.stem}.c"
+            c_file.write_text(source)
+            out = Path(tmp) / lib.name
+            done = subprocess.run(
+                [*cc, *FLAGS, str(c_file), "-o", str(out), "-lm"],
+                capture_output=True, text=True, timeout=COMPILE_TIMEOUT_S, check=False,
+            )
+            if done.returncode != 0:
+                raise subprocess.SubprocessError(f"{cc[0]} exited {done.returncode}: {done.stderr.strip()}")
+            os.replace(out, lib)
+    return "compiled"
+
+
+@contextlib.contextmanager
+def _locked(path: Path) -> Iterator[None]:
+    """An exclusive lock on ``path`` (created) while the block runs; no lock without ``fcntl``."""
+    if fcntl is None:  # pragma: no cover - not on POSIX
+        yield
+        return
+    with open(path, "a") as handle:
+        fcntl.flock(handle, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
+
+
+def _first_line(err: BaseException) -> str:
+    text = str(err).strip()
+    return text.splitlines()[0] if text else type(err).__name__
+
+
+__all__ = ["FLAGS", "cache_dir", "compiled", "compiler"]
