@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
+from quadctl.codegen import compiler
 from quadctl.config import from_dict
 from quadctl.controllers import controller_class, make_controller
 from quadctl.controllers.mpc import MPC, MPCConfig
@@ -219,6 +222,45 @@ def test_warm_start_from_the_shifted_plan_saves_iterations() -> None:
             x = rk4_step(attitude_derivatives_into, x, u, PRM, 1e-3)
     assert iterations[0, 0] == iterations[0, 1]  # the first solve is cold
     assert iterations[:, 0].sum() < 0.9 * iterations[:, 1].sum()
+
+
+def test_the_interpreted_fallback_flies_the_compiled_solvers_bits(
+    paper_flight: tuple[MPC, AttitudeRun], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """With no C compiler (QUADCTL_CC = "none") sqpmethod evaluates the same functions in CasADi's
+    virtual machine: the same closed loop to the last bit, the same solver statistics."""
+    compiled_mpc, compiled_run = paper_flight
+    monkeypatch.setenv("QUADCTL_CC", "none")
+    c = MPC(PRM, None, SAT)
+    assert c.codegen == "not built yet"
+    run = simulate_attitude(c, PRM, SAT, paper_initial_state(), 3.0, 1e-3, engine="python")
+    assert c.codegen.startswith("interpreted: no C compiler")
+    if compiler() is not None:
+        assert compiled_mpc.codegen in ("compiled", "cached")
+    np.testing.assert_array_equal(run.x, compiled_run.x)
+    np.testing.assert_array_equal(run.u_cmd, compiled_run.u_cmd)
+    assert c.solver_stats() == compiled_mpc.solver_stats()
+
+
+@pytest.mark.skipif(compiler() is None, reason="no C compiler")
+def test_weights_are_parameters_of_the_compiled_library(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Q, R, P are entries of the solver's parameter vector: new weights (a tuning run) load the
+    library built for the first ones (only which weights are zero is part of the code); the
+    solve is that of the interpreted functions."""
+    monkeypatch.setenv("QUADCTL_CACHE_DIR", str(tmp_path))
+    x = paper_initial_state()
+    first = MPC(PRM, MPCConfig(Q=(5.0, 20.0, 1.0, 0.1, 0.1, 0.1)), SAT)
+    first.solve(x, REF)
+    assert first.codegen == "compiled"
+    weights = {"Q": (30.0, 3.0, 2.0, 0.5, 0.3, 0.2), "R": (1e-3, 2e-4, 1e-5), "P": (2.0, 0.5, 3.0, 0.0, 0.0, 0.0)}
+    again = MPC(PRM, MPCConfig(**weights), SAT)
+    plan = again.solve(x, REF)
+    assert again.codegen == "cached"
+    assert len(list(tmp_path.glob("*.so"))) == 1
+    monkeypatch.setenv("QUADCTL_CC", "none")
+    interpreted = MPC(PRM, MPCConfig(**weights), SAT)
+    np.testing.assert_array_equal(interpreted.solve(x, REF), plan)
+    assert interpreted.last_cost == again.last_cost
 
 
 def test_every_solve_is_checked_and_counted(paper_flight: tuple[MPC, AttitudeRun]) -> None:

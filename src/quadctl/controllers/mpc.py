@@ -84,12 +84,26 @@ Solver
     ``hess_lag`` (CasADi's sqpmethod offers "exact" or "limited-memory" only).
     ``solver = "ipopt"`` solves the same problem with IPOPT and its exact
     Hessian to a tight tolerance, as a reference. The solver is one CasADi
-    ``nlpsol`` built once and evaluated through a ``FunctionBuffer`` on numpy
-    arrays bound at construction, so a call costs no argument conversion
+    ``nlpsol`` built at the first solve (so that :meth:`MPC.predict` and
+    :meth:`MPC.cost` need none) and evaluated through a ``FunctionBuffer`` on
+    numpy arrays bound then, so a call costs no argument conversion
     (converting numpy arrays to DM costs ~20 us each), and without the
     parameter multipliers lam_p (``calc_lam_p`` off: an extra gradient per solve).
     With ``gyro_speed = "exact"`` the Gauss-Newton iterations slow down near the
     kinks of eq. (19) and may stop at ``sqp_max_iter`` (see above).
+
+    The three functions sqpmethod evaluates (J; J and its gradient; the
+    Gauss-Newton Hessian) are generated as C and compiled once per problem,
+    cached on disk (:mod:`quadctl.codegen`: where, how it is keyed, the
+    compiler); :attr:`MPC.codegen` says whether they were compiled, loaded or,
+    with no C compiler, interpreted (the same bits, slower). The weights
+    sqrt(c Ts q_i), sqrt(p_i), sqrt(Tz r_i) of the rows of res are entries of
+    the solver's parameter vector, not constants of the code, so that new
+    weights (a tuning run) reuse the library; which weights are zero (the rows
+    left out) is part of the problem. Interpreted in CasADi's virtual machine
+    these functions cost 0.03, 0.06 and 0.11 ms per call (3 300, 6 300 and 13 300
+    instructions), 0.4-0.5 ms per solve of the transient's 2-3 iterations;
+    compiled, 1-2, 3 and 5 us.
 
 Unconverged solves
     Every solve's outcome is checked: the solver is built with CasADi's
@@ -129,6 +143,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from quadctl.codegen import compiled
 from quadctl.config import param, validated
 from quadctl.controllers.base import AttitudeController
 from quadctl.controllers.registry import register
@@ -271,39 +286,33 @@ class MPC(AttitudeController):
         x0 = ca.SX.sym("x0", _NX)
         ref = ca.SX.sym("r", _NX)
         hold = ca.SX.sym("hold", nw)  # the blocks at which a held f(u) of eq. (19) is evaluated
+        scale_values = self._residual_scales()
+        scales = ca.SX.sym("scales", scale_values.size)  # the weights, parameters of the compiled code
         traj = self._predict_expr(x0, w, hold)
-        res = self._residuals_expr(traj, ref, w)
+        res = scales * self._residual_errors(traj, ref, w)
         cost = ca.sumsqr(res)
-        p = ca.vertcat(x0, ref, hold)
+        p = ca.vertcat(x0, ref, hold, scales)
+        self._hold_at = slice(2 * _NX, 2 * _NX + nw)
         self._predict = ca.Function(
             "mpc_predict", [x0, w, hold], [ca.horzcat(*traj).T], ["x0", "w", "hold"], ["x"]
         )
-        self._cost = ca.Function("mpc_cost", [x0, ref, w, hold], [cost], ["x0", "r", "w", "hold"], ["J"])
+        self._cost = ca.Function("mpc_cost", [w, p], [cost], ["w", "p"], ["J"])
         # J and its gradient at an unconverged solve's iterate (its cost and optimality error).
         self._check = ca.Function("mpc_check", [w, p], [cost, ca.gradient(cost, w)], ["w", "p"], ["J", "g"])
-        self._solver = self._build_solver(w, p, res, cost)
-
-        # Buffers bound to the solver's inputs and outputs once: a solve writes
-        # the state, reference and held blocks into _p and the warm start into
-        # _w0, then reads _w, _f.
+        # The solver is built at the first solve (:meth:`_solver_buffer`): predict and
+        # cost need no solver, and building one may run the C compiler (seconds, once).
+        self._problem = (w, p, res, cost)
+        self._codegen = "not built yet"
         self._w0 = np.zeros(nw)
-        self._p = np.zeros(2 * _NX + nw)
+        self._p = np.concatenate([np.zeros(2 * _NX + nw), scale_values])
         self._lbx = np.tile(self.u_lower, self._nb)
         self._ubx = np.tile(self.u_upper, self._nb)
         self._w = np.zeros(_NU * self._nb)
         self._f = np.zeros(1)
-        ins = {"x0": self._w0, "p": self._p, "lbx": self._lbx, "ubx": self._ubx}
-        outs = {"x": self._w, "f": self._f}
-        self._buffer, self._eval = self._solver.buffer()
         self._keep: list[np.ndarray] = []  # the buffer holds pointers: keep every array alive
-        for i, name in enumerate(self._solver.name_in()):
-            arr = ins.get(name, np.zeros(self._solver.nnz_in(i)))
-            self._keep.append(arr)
-            self._buffer.set_arg(i, memoryview(arr))
-        for i, name in enumerate(self._solver.name_out()):
-            arr = outs.get(name, np.zeros(self._solver.nnz_out(i)))
-            self._keep.append(arr)
-            self._buffer.set_res(i, memoryview(arr))
+        self._solver: ca.Function | None = None
+        self._buffer: Any = None
+        self._eval: Any = None
 
         self._every = 1 if cfg.receding == "Ts" else self._spb  # samples between solves
         self._shift = self._shift_matrix(self._every)
@@ -348,23 +357,71 @@ class MPC(AttitudeController):
             traj.append(step(traj[-1], w[block], speed(source[block])))
         return traj
 
-    def _residuals_expr(self, traj: list[ca.SX], ref: ca.SX, w: ca.SX) -> ca.SX:
-        """res with ||res||^2 = J of eq. (52): trapezoidal state term, exact input term, terminal term."""
+    def _residual_rows(self) -> list[tuple[int, int, float]]:
+        """The rows of res with ||res||^2 = J of eq. (52): (grid point k, entry i, weight) each.
+
+        Trapezoidal state term at the grid points k = 0..Tp/Ts (entry i of the
+        state error, weight c Ts q_i, c = 1/2 at both ends), the terminal term
+        (k = Tp/Ts, weight p_i), then the exact input term (k = -1, entry i of
+        w, weight Tz r); rows of zero weight are left out.
+        """
         cfg: MPCConfig = self.config
-        n = len(traj) - 1
+        n = self._nb * self._spb
         rows = []
-        for k, x in enumerate(traj):
+        for k in range(n + 1):
             c = 0.5 if k in (0, n) else 1.0
-            rows += [np.sqrt(c * cfg.Ts * q) * (ref[i] - x[i]) for i, q in enumerate(cfg.Q) if q > 0]
-        rows += [np.sqrt(pw) * (ref[i] - traj[-1][i]) for i, pw in enumerate(cfg.P) if pw > 0]
-        for j in range(self._nb):
-            rows += [np.sqrt(cfg.Tz * rw) * w[_NU * j + i] for i, rw in enumerate(cfg.R)]
-        return ca.vertcat(*rows)
+            rows += [(k, i, c * cfg.Ts * q) for i, q in enumerate(cfg.Q) if q > 0]
+        rows += [(n, i, pw) for i, pw in enumerate(cfg.P) if pw > 0]
+        rows += [(-1, _NU * j + i, cfg.Tz * rw) for j in range(self._nb) for i, rw in enumerate(cfg.R)]
+        return rows
+
+    def _residual_scales(self) -> np.ndarray:
+        """sqrt of each weight of :meth:`_residual_rows`: res = scales * errors."""
+        return np.array([np.sqrt(weight) for _, _, weight in self._residual_rows()])
+
+    def _residual_errors(self, traj: list[ca.SX], ref: ca.SX, w: ca.SX) -> ca.SX:
+        """The unweighted rows of res (:meth:`_residual_rows`): r_i - x_i(t + k Ts), or w_i."""
+        return ca.vertcat(*[w[i] if k < 0 else ref[i] - traj[k][i] for k, i, _ in self._residual_rows()])
+
+    def _solver_buffer(self) -> Any:
+        """The solver's ``FunctionBuffer``, built with the solver at the first call.
+
+        Its inputs and outputs are bound once to numpy arrays: a solve writes
+        the state, reference and held blocks into _p and the warm start into
+        _w0, evaluates, then reads _w and _f.
+        """
+        if self._buffer is not None:
+            return self._buffer
+        solver = self._build_solver(*self._problem)
+        ins = {"x0": self._w0, "p": self._p, "lbx": self._lbx, "ubx": self._ubx}
+        outs = {"x": self._w, "f": self._f}
+        buffer, self._eval = solver.buffer()
+        for i, name in enumerate(solver.name_in()):
+            arr = ins.get(name, np.zeros(solver.nnz_in(i)))
+            self._keep.append(arr)
+            buffer.set_arg(i, memoryview(arr))
+        for i, name in enumerate(solver.name_out()):
+            arr = outs.get(name, np.zeros(solver.nnz_out(i)))
+            self._keep.append(arr)
+            buffer.set_res(i, memoryview(arr))
+        self._solver = solver  # the buffer does not keep it alive
+        self._buffer = buffer
+        return buffer
+
+    @property
+    def codegen(self) -> str:
+        """How sqpmethod's functions were obtained (:func:`quadctl.codegen.compiled`).
+
+        ``"compiled"`` (the C compiler ran), ``"cached"`` (loaded from the
+        cache), ``"interpreted: REASON"`` (CasADi's virtual machine: no
+        compiler, or it failed); ``"not built yet"`` before the first solve,
+        ``"not used (ipopt)"`` with ``solver = "ipopt"``.
+        """
+        return self._codegen
 
     def _build_solver(self, w: ca.SX, p: ca.SX, res: ca.SX, cost: ca.SX) -> ca.Function:
         """The nlpsol of the configured solver for min_w ||res(w; p)||^2 s.t. U_LB <= w <= U_UB."""
         cfg: MPCConfig = self.config
-        nlp = {"x": w, "p": p, "f": cost}
         # error_on_fail: an unsuccessful solve raises after writing its outputs, so the
         # status is read (stats(), ~9 us) only then.
         common: dict[str, Any] = {"print_time": False, "calc_lam_p": False, "error_on_fail": True}
@@ -378,14 +435,9 @@ class MPC(AttitudeController):
                 "ipopt.max_iter": 1000,
                 "ipopt.honor_original_bounds": "yes",
             }
-            return ca.nlpsol("mpc_ipopt", "ipopt", nlp, opts)
-        jac = ca.jacobian(res, w)
-        lam_f = ca.SX.sym("lam_f")
-        lam_g = ca.SX.sym("lam_g", 0)
-        gauss_newton = ca.Function(
-            "mpc_hess_gn", [w, p, lam_f, lam_g], [ca.densify(2.0 * lam_f * (jac.T @ jac))],
-            ["x", "p", "lam_f", "lam_g"], ["hess_gamma_x_x"],
-        )
+            self._codegen = "not used (ipopt)"
+            return ca.nlpsol("mpc_ipopt", "ipopt", {"x": w, "p": p, "f": cost}, opts)
+        nlp_fg, jac_fg, gauss_newton = self._sqp_functions(w, p, res, cost)
         opts = {
             **common,
             "no_nlp_grad": True,
@@ -397,6 +449,7 @@ class MPC(AttitudeController):
                 "error_on_fail": False,
             },
             "hess_lag": gauss_newton,
+            "jac_fg": jac_fg,
             "max_iter": cfg.sqp_max_iter,
             # CasADi's default stops at a minimum whose multipliers the last QP left
             # inaccurate (Search_Direction_Becomes_Too_Small after a step of 1e-14 N: 1 solve
@@ -408,7 +461,32 @@ class MPC(AttitudeController):
             "print_iteration": False,
             "print_status": False,
         }
-        return ca.nlpsol("mpc_sqp", "sqpmethod", nlp, opts)
+        return ca.nlpsol("mpc_sqp", "sqpmethod", nlp_fg, opts)
+
+    def _sqp_functions(
+        self, w: ca.SX, p: ca.SX, res: ca.SX, cost: ca.SX
+    ) -> tuple[ca.Function, ca.Function, ca.Function]:
+        """sqpmethod's functions, compiled (:func:`quadctl.codegen.compiled`): J, (J, grad J), 2 J_res' J_res.
+
+        The weights are entries of ``p``, so that a change of Q, R or P (a
+        tuning run) reuses the compiled library; :attr:`codegen` says how
+        the functions were obtained.
+        """
+        jac = ca.jacobian(res, w)
+        lam_f = ca.SX.sym("lam_f")
+        lam_g = ca.SX.sym("lam_g", 0)
+        none, no_jac = ca.SX(0, 1), ca.SX(0, w.numel())
+        nlp_fg = ca.Function("mpc_nlp_fg", [w, p], [cost, none], ["x", "p"], ["f", "g"])
+        jac_fg = ca.Function(
+            "mpc_jac_fg", [w, p], [cost, ca.gradient(cost, w), none, no_jac],
+            ["x", "p"], ["f", "grad_f_x", "g", "jac_g_x"],
+        )
+        gauss_newton = ca.Function(
+            "mpc_hess_gn", [w, p, lam_f, lam_g], [ca.densify(2.0 * lam_f * (jac.T @ jac))],
+            ["x", "p", "lam_f", "lam_g"], ["hess_gamma_x_x"],
+        )
+        functions, self._codegen = compiled("quadctl_mpc", [nlp_fg, jac_fg, gauss_newton])
+        return functions[0], functions[1], functions[2]
 
     def _shift_matrix(self, steps: int) -> np.ndarray:
         """(nb, nb) matrix mapping the previous blocks to the warm start after ``steps`` samples."""
@@ -437,7 +515,7 @@ class MPC(AttitudeController):
                 f"the MPC controller must be called every Ts = {ts:g} s, got a period of {dt!r} s"
             )
         self._plan[:] = 0.0
-        self._p[2 * _NX :] = 0.0
+        self._p[self._hold_at] = 0.0
         self._calls = 0
         self.solves = 0
         self.failure = ""
@@ -486,15 +564,16 @@ class MPC(AttitudeController):
     ) -> np.ndarray:
         """:meth:`solve`, recording ``t`` (s, None outside :meth:`command`) with an unconverged solve."""
         self._w0[:] = (self._shift @ self._plan).ravel() if self.solves else 0.0
-        self._p[2 * _NX :] = self._w0 if gyro_blocks is None else np.asarray(gyro_blocks, dtype=float).ravel()
+        self._p[self._hold_at] = self._w0 if gyro_blocks is None else np.asarray(gyro_blocks, dtype=float).ravel()
         if initial is not None:
             self._w0[:] = np.asarray(initial, dtype=float).ravel()
         self._p[:_NX] = x
         self._p[_NX : 2 * _NX] = ref[:_NX]
+        buffer = self._solver_buffer()
         try:
             self._eval()
         except RuntimeError:  # error_on_fail: the solver did not report success ...
-            if self._buffer.stats().get("success", False):
+            if buffer.stats().get("success", False):
                 raise  # ... or something else went wrong
             self._unconverged_solve(t)
         self.solves += 1
@@ -507,7 +586,7 @@ class MPC(AttitudeController):
     @property
     def gyro_blocks(self) -> np.ndarray:
         """(Tp/Tz, 3) inputs (N, N, N m) at which the last solve held f(u) of eq. (19); zeros after reset."""
-        return self._p[2 * _NX :].reshape(self._nb, _NU).copy()
+        return self._p[self._hold_at].reshape(self._nb, _NU).copy()
 
     def _unconverged_solve(self, t: float | None) -> None:
         """Count an unconverged solve, keep the worst, project the iterate or fail per ``unconverged``."""
@@ -547,7 +626,7 @@ class MPC(AttitudeController):
 
     def last_stats(self) -> dict[str, Any]:
         """The CasADi solver statistics of the last solve (iterations, return status, timings)."""
-        return self._buffer.stats()
+        return self._solver_buffer().stats()
 
     def solver_stats(self) -> dict[str, Any]:
         """Counts since :meth:`reset`: ``solves``, ``unconverged`` and the ``worst`` unconverged solve.
@@ -566,7 +645,7 @@ class MPC(AttitudeController):
     def _hold(self, gyro_blocks: np.ndarray | None) -> np.ndarray:
         """The held blocks of f(u): ``gyro_blocks`` flattened, or those of the last solve."""
         if gyro_blocks is None:
-            return self._p[2 * _NX :].copy()
+            return self._p[self._hold_at].copy()
         return np.asarray(gyro_blocks, dtype=float).reshape(-1)
 
     def cost(
@@ -579,8 +658,11 @@ class MPC(AttitudeController):
         solve (zeros before the first: f = 0).
         """
         w = np.asarray(blocks, dtype=float).reshape(-1)
-        hold = self._hold(gyro_blocks)
-        return float(self._cost(np.asarray(x, float), np.asarray(ref, float)[:_NX], w, hold))
+        p = self._p.copy()
+        p[:_NX] = np.asarray(x, float)
+        p[_NX : 2 * _NX] = np.asarray(ref, float)[:_NX]
+        p[self._hold_at] = self._hold(gyro_blocks)
+        return float(self._cost(w, p))
 
     def predict(self, x: np.ndarray, blocks: np.ndarray, gyro_blocks: np.ndarray | None = None) -> np.ndarray:
         """The prediction model's states on the Ts grid, (Tp/Ts + 1, 6), from ``x`` with input blocks.
