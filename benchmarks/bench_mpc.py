@@ -18,11 +18,21 @@ repetitions (the min-max across repetitions of the median beside it), and the
 first (cold) solve. Also printed: the number of solves the solver reported as
 unconverged (:meth:`quadctl.controllers.mpc.MPC.solver_stats`) in each window,
 and the closed-loop figures L2_x and L2_u of Table 3 over the run
-(:data:`quadctl.metrics.attitude.ATTITUDE_METRICS`). The figures are printed,
-not asserted: this is a benchmark, not a timed test.
+(:data:`quadctl.metrics.attitude.ATTITUDE_METRICS`).
+
+Construction: building the fast solver's MPC, ``MPC(...)``, and its first
+solve, which builds the solver and compiles its functions to C
+(:mod:`quadctl.codegen`): cold, in an empty cache directory
+(``QUADCTL_CACHE_DIR`` set to a temporary one; ``--cold-reps`` times), and
+warm, from the cache (``--reps`` times), as wall time and as CPU time of the
+process and its children (the compiler), medians. ``--no-codegen`` runs
+everything with the interpreted functions (``QUADCTL_CC=none``), the
+fallback without a C compiler. The figures are printed, not asserted: this
+is a benchmark, not a timed test.
 
     python benchmarks/bench_mpc.py [--duration 20] [--dt 1e-3] [--reps 5] [--ipopt-reps 3]
                                    [--transient 0.3] [--gyro-speed held|exact]
+                                   [--cold-reps 3] [--no-codegen]
 """
 
 from __future__ import annotations
@@ -30,6 +40,7 @@ from __future__ import annotations
 import argparse
 import os
 import platform
+import tempfile
 import time
 from dataclasses import dataclass
 
@@ -111,6 +122,47 @@ def fly(config: MPCConfig, duration: float, dt: float) -> Flight:
     return Flight(run, np.array(wall), np.array(cpu), np.array(flags))
 
 
+def build_once(config: MPCConfig) -> dict[str, float | str]:
+    """Wall times (ms) of ``MPC(...)`` and of its first solve, their CPU time with the children's, the codegen."""
+    vehicle = builtin_vehicle()
+    prm = vehicle.model_params()
+    t0, w0 = os.times(), time.perf_counter()
+    controller = MPC(prm, config, vehicle.saturation)
+    w1 = time.perf_counter()
+    controller.solve(paper_initial_state(), np.zeros(9))
+    w2, t1 = time.perf_counter(), os.times()
+    cpu = sum(t1[:4]) - sum(t0[:4])  # user and system time of the process and its children
+    return {"construct_ms": (w1 - w0) * 1e3, "first_solve_ms": (w2 - w1) * 1e3,
+            "total_ms": (w2 - w0) * 1e3, "cpu_ms": cpu * 1e3, "codegen": controller.codegen}
+
+
+def construction(config: MPCConfig, cold_reps: int, warm_reps: int) -> None:
+    """Print the construction and first-solve times, cold (empty cache directory) and warm (medians)."""
+    saved = os.environ.get("QUADCTL_CACHE_DIR")
+    rows: dict[str, list[dict[str, float | str]]] = {"cold": [], "warm": []}
+    try:
+        with tempfile.TemporaryDirectory() as warm_dir:
+            for _ in range(cold_reps):
+                with tempfile.TemporaryDirectory() as cold_dir:
+                    os.environ["QUADCTL_CACHE_DIR"] = cold_dir
+                    rows["cold"].append(build_once(config))
+            os.environ["QUADCTL_CACHE_DIR"] = warm_dir
+            build_once(config)  # fills the cache
+            rows["warm"] = [build_once(config) for _ in range(warm_reps)]
+    finally:
+        if saved is None:
+            os.environ.pop("QUADCTL_CACHE_DIR", None)
+        else:
+            os.environ["QUADCTL_CACHE_DIR"] = saved
+    print(f"  construction, MPC(...) then its first solve (ms, median of {cold_reps} cold, {warm_reps} warm):")
+    for label, runs in rows.items():
+        med = {k: float(np.median([float(r[k]) for r in runs])) for k in ("construct_ms", "first_solve_ms",
+                                                                           "total_ms", "cpu_ms")}
+        print(f"    {label}: MPC() {med['construct_ms']:.1f}, first solve {med['first_solve_ms']:.1f}, "
+              f"total wall {med['total_ms']:.1f}, cpu (with the compiler's) {med['cpu_ms']:.1f}; "
+              f"functions {runs[0]['codegen']}")
+
+
 def window_stats(flights: list[Flight], solves: int | None) -> dict[str, dict[str, np.ndarray]]:
     """Per clock ("wall", "cpu"): each statistic (ms) over the first ``solves`` solves, per repetition."""
     out: dict[str, dict[str, np.ndarray]] = {}
@@ -167,7 +219,11 @@ def main() -> None:
     ap.add_argument("--ipopt-reps", type=int, default=3, help="repetitions with IPOPT")
     ap.add_argument("--transient", type=float, default=0.3, help="the transient window from t = 0, s")
     ap.add_argument("--gyro-speed", choices=("held", "exact"), default="held", help="MPCConfig.gyro_speed")
+    ap.add_argument("--cold-reps", type=int, default=3, help="constructions with an empty compile cache")
+    ap.add_argument("--no-codegen", action="store_true", help="interpreted functions (QUADCTL_CC=none)")
     args = ap.parse_args()
+    if args.no_codegen:
+        os.environ["QUADCTL_CC"] = "none"
 
     print(f"MPC attitude benchmark: Section 3.1, {args.duration:g} s at dt = {args.dt:g} s, Table 2 MPC")
     print(
@@ -178,6 +234,8 @@ def main() -> None:
     for solver, reps in (("sqpmethod", args.reps), ("ipopt", args.ipopt_reps)):
         config = MPCConfig(solver=solver, gyro_speed=args.gyro_speed)
         results[solver] = benchmark(config, reps, args.duration, args.dt, args.transient)
+        if solver == "sqpmethod":
+            construction(config, args.cold_reps, reps)
 
     print(f"\nSection 3.1 figures over {args.duration:g} s (Table 3, MPC: L2_u 3.70, L2_x 0.65)")
     print(f"  {'solver':>10} {'L2_u':>10} {'L2_x':>10}")
