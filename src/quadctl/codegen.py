@@ -11,11 +11,19 @@ determines it, and loads it with :func:`casadi.external` when it is there
 Cache
     ``$QUADCTL_CACHE_DIR`` if set, else ``$XDG_CACHE_HOME/quadctl/casadi``,
     else ``~/.cache/quadctl/casadi``. A library is named
-    ``NAME_KEY.so``, KEY the first 20 hex digits of the SHA-256 of the
-    generated C source (which names the CasADi version and spells out every
-    constant of the functions), the compiler command and its flags and the
-    machine type: a problem that changes in any way gets a new file, an edit
-    of quadctl that leaves the functions alone keeps it. A library is written
+    ``NAME_KEY.so``, KEY the first 20 hex digits of a SHA-256 over what
+    determines the functions, the compiler command and its flags and the
+    machine type. What determines the functions is by default the generated C
+    source (which names the CasADi version and spells out every constant), so
+    a problem that changes in any way gets a new file and an edit of quadctl
+    that leaves the functions alone keeps it. Generating the source costs
+    about 25 ms per 10 000 instructions, so a caller may pass a cheaper
+    ``fingerprint`` that determines the functions given quadctl's code (e.g.
+    the serialised function they are derived from); the key then hashes the
+    fingerprint, the CasADi version and quadctl's source stamp
+    (:func:`quadctl._compile.package_stamp`: any edit of quadctl makes a new
+    key, as with the numba caches), and the source is generated only to
+    compile. A library is written
     under a temporary name and renamed into place, under a lock file when the
     platform has ``fcntl`` (two processes building the same problem compile
     it once). Nothing is ever deleted: remove the directory to reclaim it.
@@ -52,6 +60,8 @@ from pathlib import Path
 
 import casadi as ca
 
+from quadctl._compile import package_stamp
+
 #: Flags of every compile (see the module docstring).
 FLAGS: tuple[str, ...] = ("-Og", "-ffp-contract=off", "-fPIC", "-shared")
 
@@ -86,35 +96,46 @@ def compiler() -> list[str] | None:
     return None
 
 
-def compiled(name: str, functions: Sequence[ca.Function]) -> tuple[list[ca.Function], str]:
+def compiled(
+    name: str, functions: Sequence[ca.Function], fingerprint: str | None = None
+) -> tuple[list[ca.Function], str]:
     """``functions`` compiled into one cached library ``name``, and how they were obtained.
 
-    Returns the loaded functions (same names, inputs and outputs) and
-    ``"compiled"`` (this call ran the compiler), ``"cached"`` (loaded from the
-    cache), or ``"interpreted: REASON"`` with ``functions`` themselves.
+    ``fingerprint``: a string that, with quadctl's code, determines
+    ``functions`` (see the module docstring); None keys the library by the
+    generated source. Returns the loaded functions (same names, inputs and
+    outputs) and ``"compiled"`` (this call ran the compiler), ``"cached"``
+    (loaded from the cache), or ``"interpreted: REASON"`` with ``functions``
+    themselves.
     """
     cc = compiler()
     if cc is None:
         return list(functions), "interpreted: no C compiler (QUADCTL_CC)"
-    gen = ca.CodeGenerator(f"{name}.c")
-    for f in functions:
-        gen.add(f)
-    source = gen.dump()
+    source = None if fingerprint is not None else _source(name, functions)
+    what = [source] if source is not None else [fingerprint, ca.__version__, package_stamp()]
     digest = hashlib.sha256()
-    for part in (source, shlex.join([*cc, *FLAGS]), platform.machine()):
-        digest.update(part.encode())
+    for part in (*what, shlex.join([*cc, *FLAGS]), platform.machine()):
+        digest.update(str(part).encode())
         digest.update(b"\0")
     lib = cache_dir() / f"{name}_{digest.hexdigest()[:20]}.so"
     status = "cached"
     if not lib.exists():
         try:
-            status = _build(source, cc, lib)
+            status = _build(source or _source(name, functions), cc, lib)
         except (OSError, subprocess.SubprocessError) as err:
             return list(functions), f"interpreted: compiling {lib.name} failed ({_first_line(err)})"
     try:
         return [ca.external(f.name(), str(lib)) for f in functions], status
     except RuntimeError as err:
         return list(functions), f"interpreted: loading {lib} failed ({_first_line(err)})"
+
+
+def _source(name: str, functions: Sequence[ca.Function]) -> str:
+    """The C source of ``functions`` in one file (CasADi's code generator)."""
+    gen = ca.CodeGenerator(f"{name}.c")
+    for f in functions:
+        gen.add(f)
+    return str(gen.dump())
 
 
 def _build(source: str, cc: list[str], lib: Path) -> str:

@@ -78,3 +78,19 @@ def test_without_a_working_compiler_the_functions_are_interpreted(
     assert status.startswith(reason)
     assert all(a is b for a, b in zip(functions, reference, strict=True))
     assert not list(tmp_path.glob("*.so"))
+
+
+@needs_cc
+def test_a_fingerprint_keys_the_library_instead_of_the_source(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The caller's fingerprint stands for the functions: the same one loads the library built
+    for it (the caller vouches that it determines them), another one builds a new library."""
+    monkeypatch.setenv("QUADCTL_CACHE_DIR", str(tmp_path))
+    x = ca.SX.sym("x")
+    twice = [ca.Function("cg_fp_f", [x], [2.0 * x])]
+    assert compiled("cg_fp", twice, "a")[1] == "compiled"
+    loaded, status = compiled("cg_fp", twice, "a")
+    assert status == "cached" and float(loaded[0](1.5)) == 3.0
+    assert compiled("cg_fp", twice, "b")[1] == "compiled"
+    assert len(list(tmp_path.glob("cg_fp_*.so"))) == 2

@@ -94,9 +94,10 @@ Solver
 
     The three functions sqpmethod evaluates (J; J and its gradient; the
     Gauss-Newton Hessian) are generated as C and compiled once per problem,
-    cached on disk (:mod:`quadctl.codegen`: where, how it is keyed, the
-    compiler); :attr:`MPC.codegen` says whether they were compiled, loaded or,
-    with no C compiler, interpreted (the same bits, slower). The weights
+    cached on disk (:mod:`quadctl.codegen`: where, the compiler), keyed by the
+    serialised res(w; p) they are derived from and quadctl's source stamp;
+    :attr:`MPC.codegen` says whether they were compiled, loaded or, with no C
+    compiler, interpreted (the same bits, slower). The weights
     sqrt(c Ts q_i), sqrt(p_i), sqrt(Tz r_i) of the rows of res are entries of
     the solver's parameter vector, not constants of the code, so that new
     weights (a tuning run) reuse the library; which weights are zero (the rows
@@ -485,7 +486,10 @@ class MPC(AttitudeController):
             "mpc_hess_gn", [w, p, lam_f, lam_g], [ca.densify(2.0 * lam_f * (jac.T @ jac))],
             ["x", "p", "lam_f", "lam_g"], ["hess_gamma_x_x"],
         )
-        functions, self._codegen = compiled("quadctl_mpc", [nlp_fg, jac_fg, gauss_newton])
+        # They are derived here from res alone: its serialisation keys the cache (12 ms
+        # against 75 ms to generate their C source).
+        fingerprint = ca.Function("mpc_res", [w, p], [res]).serialize()
+        functions, self._codegen = compiled("quadctl_mpc", [nlp_fg, jac_fg, gauss_newton], fingerprint)
         return functions[0], functions[1], functions[2]
 
     def _shift_matrix(self, steps: int) -> np.ndarray:
