@@ -101,10 +101,12 @@ Solver
     sqrt(c Ts q_i), sqrt(p_i), sqrt(Tz r_i) of the rows of res are entries of
     the solver's parameter vector, not constants of the code, so that new
     weights (a tuning run) reuse the library; which weights are zero (the rows
-    left out) is part of the problem. Interpreted in CasADi's virtual machine
-    these functions cost 0.03, 0.06 and 0.11 ms per call (3 300, 6 300 and 13 300
-    instructions), 0.4-0.5 ms per solve of the transient's 2-3 iterations;
-    compiled, 1-2, 3 and 5 us.
+    left out) is part of the problem. Measured (Table 2): interpreted in
+    CasADi's virtual machine these functions cost 0.02-0.03, 0.04-0.06 and
+    0.09-0.11 ms per call (3 300, 6 300 and 13 300 instructions), 0.36 of the
+    0.41 ms of a 2-iteration solve of the transient; compiled 1-2, 3 and 5-6
+    us, 0.03 ms, and the solve 0.07 ms, of which the QP takes 0.008, the rest
+    of sqpmethod 0.017 and the Python around it 0.013.
 
 Unconverged solves
     Every solve's outcome is checked: the solver is built with CasADi's
