@@ -7,6 +7,8 @@ that a test of the built-in vehicle is a test against the paper.
 
 from __future__ import annotations
 
+import fcntl
+import pickle
 from pathlib import Path
 from typing import Any
 
@@ -82,10 +84,23 @@ def table1() -> dict[str, float]:
 
 
 @pytest.fixture(scope="session")
-def table3_folder(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict[str, Any]]:
+def table3_folder(tmp_path_factory: pytest.TempPathFactory, worker_id: str) -> tuple[Path, dict[str, Any]]:
     """Table 3 under both presets over 2 s as ``run_table3`` writes it (figures, series, JSON), and its results;
-    shared by the attitude study's tests and the report's."""
+    shared by the attitude study's tests and the report's.
+
+    Made once per test run: under pytest-xdist the first worker to ask writes it (with its results pickled
+    beside it) in the run's base folder, under a lock, and the others read it (about 17 s of CPU each).
+    """
     from quadctl.experiments.attitude_study import run_table3
 
-    out = tmp_path_factory.mktemp("table3")
-    return out, run_table3(out, overrides={"duration": 2.0})
+    if worker_id == "master":  # not under xdist: this process is the run
+        out = tmp_path_factory.mktemp("table3")
+        return out, run_table3(out, overrides={"duration": 2.0})
+    shared = tmp_path_factory.getbasetemp().parent  # this run's folder, one per run, shared by its workers
+    out, done = shared / "table3", shared / "table3.pickle"
+    with (shared / "table3.lock").open("w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if not done.exists():
+            results = run_table3(out, overrides={"duration": 2.0})
+            done.write_bytes(pickle.dumps(results))
+        return out, pickle.loads(done.read_bytes())

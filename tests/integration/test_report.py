@@ -7,6 +7,9 @@ drawn; the test checks that each expected plot is there with data, that the
 console has no error, that no request left the machine, and saves a
 screenshot. The file itself must name no external address.
 
+The reports of the four studies and the browser take about a minute of CPU: those tests are marked
+slow (the suite's second step); the refusals of bad folders run by default.
+
 Chromium runs with the network emulated offline, on a fresh profile, with the
 flags that keep it from calling home; ``--enable-unsafe-swiftshader`` lets the
 software renderer draw the 3D path's WebGL where there is no GPU (Chromium no
@@ -234,6 +237,7 @@ def _screenshot(driver: object, path: Path) -> None:
     path.write_bytes(base64.b64decode(shot["data"]))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("kind", list(EXPECTED_PLOTS))
 def test_report_draws_every_plot_offline_without_errors(
     kind: str, reports: dict[str, Path], browser: object, tmp_path: Path
@@ -265,6 +269,7 @@ def test_report_draws_every_plot_offline_without_errors(
     assert shot.stat().st_size > 20_000
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("kind", list(EXPECTED_PLOTS))
 def test_report_names_no_external_address(kind: str, reports: dict[str, Path]) -> None:
     text = reports[kind].read_text(encoding="utf-8")
