@@ -403,7 +403,6 @@ def test_workers_of_a_killed_sweep_do_not_keep_its_folder_locked(tmp_path: Path)
     """The local workers are forked from the sweep, lock fd and all: they close their copy at once, so that
     when the sweep alone is killed (SIGKILL), the next sweep can take the folder while they still run."""
     import signal
-    import subprocess
     import sys
 
     from processes import start, stop_group
