@@ -124,10 +124,31 @@ def run_streams(seed: int) -> tuple[np.random.Generator, np.random.Generator]:
     algorithms (ziggurat normals), so the compiled and Python engines draw the
     same numbers.
     """
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise ConfigError(f"a run's seed must be an integer >= 0, got {seed!r}")
+    check_seed(seed)
     wind_seq, noise_seq = np.random.SeedSequence(int(seed)).spawn(2)
     return np.random.default_rng(wind_seq), np.random.default_rng(noise_seq)
 
 
-__all__ = ["DELAY_TOLERANCE", "Disturbances", "Envelope", "Motors", "Payload", "SensorNoise", "run_streams"]
+def check_seed(seed: int) -> None:
+    """ConfigError unless ``seed`` is an integer >= 0 (a run's seed)."""
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ConfigError(f"a run's seed must be an integer >= 0, got {seed!r}")
+
+
+#: The generator of the runs that draw no random number (no wind model, no sensor noise). The loop
+#: takes a generator but draws from it only with sensor noise, so those runs share this one instead of
+#: each building its own two (about 80 us per run, 1-2 % of a batched 20 s flight); nothing draws from it.
+IDLE_STREAM: np.random.Generator = np.random.default_rng(0)
+
+
+__all__ = [
+    "DELAY_TOLERANCE",
+    "IDLE_STREAM",
+    "Disturbances",
+    "Envelope",
+    "Motors",
+    "Payload",
+    "SensorNoise",
+    "check_seed",
+    "run_streams",
+]

@@ -44,7 +44,7 @@ import numpy as np
 
 from quadctl.controllers import make_controller
 from quadctl.controllers.base import AttitudeController, ControllerKernel
-from quadctl.disturbances import run_streams
+from quadctl.disturbances import IDLE_STREAM, check_seed, run_streams
 from quadctl.errors import ConfigError
 from quadctl.metrics.flight import FLIGHT_METRICS, FlightSums, metric_windows
 from quadctl.outcome import outcome
@@ -191,12 +191,16 @@ def _plan(index: int, spec: RunSpec, res: _Resources) -> _Plan:
     try:
         n = check_timing(spec.duration, spec.dt)
         ctrl = res.controller(spec)
-        wind_rng, noise_rng = run_streams(spec.seed)
         fp = res.flight(spec, n, ctrl.every)
         vref, pref = res.reference(res.trajectory(spec), spec.dt, n)
         wind_model = spec.disturbances.wind
         if wind_model is not None and not hasattr(wind_model, "sample"):
             raise ConfigError(f"disturbances.wind must be a wind model with .sample(t_grid, rng), got {wind_model!r}")
+        if wind_model is None and not fp.noise.active:  # a run that draws nothing
+            check_seed(spec.seed)
+            wind_rng = noise_rng = IDLE_STREAM
+        else:
+            wind_rng, noise_rng = run_streams(spec.seed)
     except ConfigError as exc:
         raise ConfigError(f"run {spec.run_id!r}: {exc}") from None
     outer = OuterLoop(spec.design, spec.outer_loop)
