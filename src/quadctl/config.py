@@ -13,7 +13,7 @@ import dataclasses
 import math
 import typing
 from collections.abc import Callable, Iterable
-from typing import Any, TypeVar
+from typing import Any, TypeVar, dataclass_transform
 
 from quadctl.errors import ConfigError
 
@@ -104,17 +104,16 @@ def validate_value(f: dataclasses.Field, value: Any, where: str) -> Any:
     return _check_number(value, f, where, allowed)
 
 
-def validated(prefix: str | None = None) -> Callable[[type[T]], type[T]]:
-    """Class decorator: validate every field of a config dataclass on construction.
+@dataclass_transform(frozen_default=True, field_specifiers=(dataclasses.field, param))
+def section(prefix: str | None = None) -> Callable[[type[T]], type[T]]:
+    """Class decorator of a config section: a frozen dataclass whose every field is checked on construction.
 
-    Put it *below* ``@dataclass`` (it must run first, so that the generated
-    ``__init__`` calls the ``__post_init__`` it adds). Each field is checked
-    against its declaration (:func:`validate_value`: type, length,
-    finiteness, range; lists become tuples), then the cross-field
-    ``check()`` runs if the class has one. A bad value raises
+    Each field is checked against its declaration (:func:`validate_value`:
+    type, length, finiteness, range; lists become tuples), then the
+    cross-field ``check()`` runs if the class has one. A bad value raises
     :class:`~quadctl.errors.ConfigError` naming ``prefix.field`` (prefix: the
-    config's name, by default its class name), whether the config comes from
-    a TOML file or is built in Python.
+    config's name, e.g. its TOML table; by default its class name), whether
+    the config comes from a TOML file or is built in Python.
     """
 
     def deco(cls: type[T]) -> type[T]:
@@ -127,8 +126,8 @@ def validated(prefix: str | None = None) -> Callable[[type[T]], type[T]]:
             if callable(check):
                 check()
 
-        cls.__post_init__ = __post_init__  # type: ignore[attr-defined]
-        return cls
+        cls.__post_init__ = __post_init__  # type: ignore[attr-defined]  # before dataclass() builds __init__
+        return dataclasses.dataclass(frozen=True)(cls)
 
     return deco
 
@@ -202,5 +201,5 @@ __all__ = [
     "pop_choice",
     "to_dict",
     "validate_value",
-    "validated",
+    "section",
 ]

@@ -30,15 +30,14 @@ from typing import Any
 
 import numpy as np
 
-from quadctl.config import param, validated
+from quadctl.config import param, section
 from quadctl.errors import ConfigError
 
 #: Relative tolerance on "the delay is a whole number of steps".
 DELAY_TOLERANCE = 1e-9
 
 
-@dataclass(frozen=True)
-@validated("payload")
+@section("payload")
 class Payload:
     """A mass step: ``mass`` kg added (pick-up, > 0) or removed (drop, < 0) at ``time`` s."""
 
@@ -46,8 +45,7 @@ class Payload:
     mass: float = param(0.0, "kg", "mass added (> 0) or dropped (< 0); 0 disables")
 
 
-@dataclass(frozen=True)
-@validated("sensor_noise")
+@section("sensor_noise")
 class SensorNoise:
     """Standard deviations of white measurement noise, per controller call."""
 
@@ -61,8 +59,7 @@ class SensorNoise:
         return self.angles > 0.0 or self.rates > 0.0 or self.velocity > 0.0
 
 
-@dataclass(frozen=True)
-@validated("motors")
+@section("motors")
 class Motors:
     """Rotor dynamics and faults; the defaults are the paper's ideal rotors.
 
@@ -79,8 +76,7 @@ class Motors:
     failure_time: float = param(0.0, "s", "time the loss of effectiveness starts", min=0.0)
 
 
-@dataclass(frozen=True)
-@validated("envelope")
+@section("envelope")
 class Envelope:
     """Limits beyond which a run counts as failed (besides a non-finite state or |theta| -> 90 deg)."""
 

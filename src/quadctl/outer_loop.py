@@ -71,14 +71,13 @@ is no anti-windup: the paper states none.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
 from numba.extending import register_jitable
 
 from quadctl._compile import kernel
-from quadctl.config import param, validated
+from quadctl.config import param, section
 from quadctl.errors import ConfigError
 from quadctl.params import ModelParams
 
@@ -89,8 +88,7 @@ INVERSIONS: tuple[str, ...] = ("nonsingular", "printed")
 STATE_SIZE = 6
 
 
-@dataclass(frozen=True)
-@validated("outer_loop")
+@section("outer_loop")
 class OuterLoopConfig:
     """Gains and options of the outer loop; defaults from Table 1.
 

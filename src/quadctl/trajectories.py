@@ -41,7 +41,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from quadctl.config import param, validated
+from quadctl.config import param, section
 from quadctl.errors import ConfigError
 
 #: Sub-interval length (s) of the default numerical integration in :meth:`Trajectory.position`.
@@ -127,8 +127,7 @@ class _Helix(Trajectory):
     start: tuple[float, float, float] = _start_param()
 
 
-@dataclass(frozen=True)
-@validated()
+@section()
 class AscentHelix(_Helix):
     """Trajectory 1, the ascent helix, eqs. (62)-(64) with superscript 1::
 
@@ -154,8 +153,7 @@ class AscentHelix(_Helix):
         return np.asarray(self.start, dtype=float) + rel
 
 
-@dataclass(frozen=True)
-@validated()
+@section()
 class ComplexAscentHelix(_Helix):
     """Trajectory 2, the complex ascent helix, eqs. (62)-(64) with superscript 2, as printed::
 

@@ -28,13 +28,12 @@ model with half the lateral and vertical scale lengths (see
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
 from quadctl._compile import kernel
-from quadctl.config import from_dict, param, pop_choice, validated
+from quadctl.config import from_dict, param, pop_choice, section
 from quadctl.errors import ConfigError
 
 FOOT = 0.3048
@@ -75,8 +74,7 @@ def _mean_wind_field() -> Any:
     )
 
 
-@dataclass(frozen=True)
-@validated()
+@section()
 class ConstantWind:
     """A steady, uniform wind: V_w(t) = velocity at every t (``type = "constant"``; ``"none"`` is zero)."""
 
@@ -95,8 +93,7 @@ def _one_minus_cosine_rise(xi: np.ndarray) -> np.ndarray:
     return 0.5 * (1.0 - np.cos(np.pi * np.clip(xi, 0.0, 1.0)))
 
 
-@dataclass(frozen=True)
-@validated()
+@section()
 class DiscreteGust:
     """The "1-cosine" discrete gust of MIL-F-8785C on top of a mean wind (``type = "gust"``).
 
@@ -165,8 +162,7 @@ def _min_airspeed_field() -> Any:
     )
 
 
-@dataclass(frozen=True)
-@validated()
+@section()
 class DrydenLowAltitude:
     """Dryden intensities and scale lengths from altitude and W20, MIL-F-8785C low-altitude model.
 
@@ -309,8 +305,7 @@ def _uniform_step(t: np.ndarray) -> float:
     return float(dt)
 
 
-@dataclass(frozen=True)
-@validated()
+@section()
 class DrydenTurbulence:
     """Dryden continuous random turbulence on a mean wind, MIL-F-8785C / MIL-HDBK-1797 (``type = "dryden"``).
 

@@ -37,14 +37,12 @@ eq. 34 prints the q' term negative, the vector form gives it positive;
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 from typing import NamedTuple
 
 import numpy as np
 
 from quadctl._compile import kernel
-from quadctl.config import param, validated
+from quadctl.config import param, section
 from quadctl.controllers import design_model as dm
 from quadctl.controllers.registry import register
 from quadctl.errors import ConfigError
@@ -54,8 +52,7 @@ from quadctl.tuning.space import Tune
 GAIN_READINGS: tuple[str, ...] = ("printed", "natural_frequency", "cascade", "swapped")
 
 
-@dataclass(frozen=True)
-@validated("fl")
+@section("fl")
 class FLConfig:
     """Gains and options of the feedback-linearisation controller (Table 2, eqs. 36-38)."""
 

@@ -24,13 +24,12 @@ detectable (see the reproduction notes for how it compares with Table 3).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
 
 from quadctl._compile import kernel
-from quadctl.config import param, validated
+from quadctl.config import param, section
 from quadctl.controllers.base import KernelController
 from quadctl.controllers.registry import register
 from quadctl.errors import ConfigError
@@ -46,8 +45,7 @@ Q_GROUPS: tuple[Group, ...] = (Group("q1_q2", (0, 1)), Group("q3", (2,)), Group(
 _RANK_TOL = 1e-9
 
 
-@dataclass(frozen=True)
-@validated("lqr")
+@section("lqr")
 class LQRConfig:
     """Weights of the LQR attitude controller, eq. (31) and Table 2."""
 

@@ -140,14 +140,13 @@ Warm start
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Any
 
 import casadi as ca
 import numpy as np
 
 from quadctl.codegen import compiled
-from quadctl.config import param, validated
+from quadctl.config import param, section
 from quadctl.controllers.base import AttitudeController
 from quadctl.controllers.registry import register
 from quadctl.errors import ConfigError
@@ -173,8 +172,7 @@ def _weights(
     return param(default, "-", doc, length=size, **bound, **({} if tune is None else {"tune": tune}))
 
 
-@dataclass(frozen=True)
-@validated("mpc")
+@section("mpc")
 class MPCConfig:
     """Parameters of the MPC attitude controller (Table 2) and of its solver.
 

@@ -36,13 +36,12 @@ further out).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
 
 from quadctl._compile import kernel
-from quadctl.config import param, validated
+from quadctl.config import param, section
 from quadctl.controllers.base import KernelController
 from quadctl.controllers.registry import register
 from quadctl.controllers.design_model import saturation_bounds
@@ -54,8 +53,7 @@ from quadctl.tuning.space import Tune
 _STARTED = 6
 
 
-@dataclass(frozen=True)
-@validated("pid")
+@section("pid")
 class PIDConfig:
     """Gains and options of the PID attitude controller (Table 2, eq. 27).
 

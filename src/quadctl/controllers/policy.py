@@ -34,7 +34,7 @@ from typing import Any
 
 import numpy as np
 
-from quadctl.config import param, validated
+from quadctl.config import param, section
 from quadctl.controllers.base import AttitudeController
 from quadctl.controllers.registry import register
 from quadctl.errors import ConfigError
@@ -136,8 +136,7 @@ class MLPPolicy:
         return policy
 
 
-@dataclass(frozen=True)
-@validated("policy")
+@section("policy")
 class PolicyConfig:
     """Where the policy comes from and how often it acts."""
 

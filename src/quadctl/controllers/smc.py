@@ -41,23 +41,20 @@ angle error approaches s / beta (about 50 deg).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 from typing import NamedTuple
 
 import numpy as np
 from numba.extending import register_jitable
 
 from quadctl._compile import kernel
-from quadctl.config import param, validated
+from quadctl.config import param, section
 from quadctl.controllers import design_model as dm
 from quadctl.controllers.registry import register
 from quadctl.records import Vec3, as_floats
 from quadctl.tuning.space import Tune
 
 
-@dataclass(frozen=True)
-@validated("smc")
+@section("smc")
 class SMCConfig:
     """Gains and options of the sliding-mode controller (Table 2, eqs. 43-47)."""
 

@@ -21,7 +21,7 @@ import numpy as np
 
 from quadctl.actuators import motor_params
 from quadctl.campaign.config import Scenario
-from quadctl.config import param, validated
+from quadctl.config import param, section
 from quadctl.disturbances import Envelope
 from quadctl.envs.attitude_plant import PlantParams
 from quadctl.envs.task import EnvTiming, StudyVehicle
@@ -30,8 +30,7 @@ from quadctl.records import as_floats
 from quadctl.sim.flight_params import hover_command
 
 
-@dataclass(frozen=True)
-@validated("attitude_env")
+@section("attitude_env")
 class AttitudeEnvConfig(EnvTiming):
     """The options of ``quadctl/Attitude-v0``: timing, vehicle, initial states, reference, reward weights."""
 

@@ -55,7 +55,7 @@ def whole_multiple(value: float, unit: float, what: str, of: str) -> int:
 class EnvTiming:
     """The options every environment has: the plant's step, the control period, the horizon, the vehicle.
 
-    Subclasses are the environments' configs (validated with :func:`quadctl.config.validated`);
+    Subclasses are the environments' configs (config sections, :func:`quadctl.config.section`);
     ``WHERE`` names them in messages.
     """
 

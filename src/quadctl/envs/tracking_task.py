@@ -31,7 +31,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from quadctl.campaign.config import Scenario
-from quadctl.config import param, validated
+from quadctl.config import param, section
 from quadctl.controllers import make_controller
 from quadctl.controllers.base import AttitudeController
 from quadctl.disturbances import Envelope
@@ -46,8 +46,7 @@ from quadctl.trajectories import Trajectory, resolve_trajectory
 ACTION_MODES: tuple[str, ...] = ("attitude", "inputs")
 
 
-@dataclass(frozen=True)
-@validated("tracking_env")
+@section("tracking_env")
 class TrackingEnvConfig(EnvTiming):
     """The options of ``quadctl/Tracking-v0``: timing, vehicle, reference, action mode, reward weights."""
 

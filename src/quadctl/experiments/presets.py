@@ -40,7 +40,7 @@ from typing import Any
 
 import numpy as np
 
-from quadctl.config import check_horizon, from_dict, param, validated
+from quadctl.config import check_horizon, from_dict, param, section
 from quadctl.disturbances import Envelope
 from quadctl.errors import ConfigError
 from quadctl.experiments import DEFAULT_PRESET, PRESETS
@@ -50,8 +50,7 @@ from quadctl.params import GYRO_READINGS, Vehicle, resolve_vehicle
 TABLES: tuple[str, ...] = ("study", "controllers", "track", "outer_loop", "envelope")
 
 
-@dataclass(frozen=True)
-@validated("study")
+@section("study")
 class StudyConfig:
     """Options of the attitude study (Section 3.1) shared by all controllers."""
 
@@ -76,8 +75,7 @@ class StudyConfig:
         check_horizon("study", self.duration, self.dt)
 
 
-@dataclass(frozen=True)
-@validated("track")
+@section("track")
 class TrackConfig:
     """Options of the closed-loop flights (Section 3.2)."""
 

@@ -39,7 +39,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from quadctl.config import check_horizon, from_dict, param, to_dict, validated
+from quadctl.config import check_horizon, from_dict, param, to_dict, section
 from quadctl.errors import ConfigError
 from quadctl.tuning.space import SearchSpace, search_space
 
@@ -50,8 +50,7 @@ TABLES: tuple[str, ...] = ("tune", "evaluation", "held_out", "controllers")
 CONTROLLER_KEYS: tuple[str, ...] = ("parameters", "bounds", "start", "evaluations")
 
 
-@dataclass(frozen=True)
-@validated("tune")
+@section("tune")
 class TuneSettings:
     """The [tune] table: what is tuned, against which effort budgets, for how many evaluations."""
 
@@ -79,8 +78,7 @@ class TuneSettings:
             raise ConfigError(f"tune.name: expected a plain folder name, got {self.name!r}")
 
 
-@dataclass(frozen=True)
-@validated("evaluation")
+@section("evaluation")
 class InitialStates:
     """A seeded sample of initial attitude states, each flown for ``duration`` s at step ``dt`` s."""
 
@@ -96,8 +94,7 @@ class InitialStates:
         check_horizon("evaluation", self.duration, self.dt)
 
 
-@dataclass(frozen=True)
-@validated("held_out")
+@section("held_out")
 class HeldOut:
     """The held-out checks: a second seeded set of states (the evaluation's horizon and ranges), the helices."""
 
