@@ -27,7 +27,9 @@ Cache
     under a temporary name and renamed into place, under a lock file when the
     platform has ``fcntl`` (two processes building the same problem compile
     it once). Nothing is ever deleted: remove the directory to reclaim it.
-    The libraries are not specific to quadctl's version, only to the functions.
+    A library keyed by its source serves any quadctl that generates the same
+    functions; one keyed by a fingerprint (as the MPC's are) only the quadctl
+    source it was built from.
 
 Compiler
     ``$QUADCTL_CC`` if set (a command line, e.g. ``"clang"`` or ``"ccache

@@ -115,9 +115,13 @@ class Backend(Protocol):
     inherits: bool
 
 
+#: Whether local workers are forked here when no other thread is alive (else always spawned).
+_FORKS = sys.platform == "linux"
+
+
 def _may_fork() -> bool:
     """Whether worker processes may be forked from this one now: on Linux, with no other thread alive."""
-    return sys.platform == "linux" and threading.active_count() == 1
+    return _FORKS and threading.active_count() == 1
 
 
 class LocalPool:
@@ -127,7 +131,7 @@ class LocalPool:
         self.workers = workers
         self.plugins = tuple(plugins)
         self.description = f"{workers} local worker process{'es' if workers != 1 else ''}"
-        self.inherits = sys.platform == "linux"
+        self.inherits = _FORKS
         self.start_method = ""  # "fork" or "spawn", once the workers are started
         self._pool: ProcessPoolExecutor | None = None
 
