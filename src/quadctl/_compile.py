@@ -132,13 +132,31 @@ higher_order_kernel = njit(cache=False, inline="always", **OPTIONS)
 
 _SPECIALISED: dict[tuple[Any, ...], Dispatcher] = {}
 
+#: Longest binding label spelled out in a specialised copy's name (its disk-cache file is named after it).
+_LABEL_CHARS = 96
 
-def specialise(template: Callable[..., Any], nogil: bool = True, **bindings: Dispatcher) -> Dispatcher:
+
+def _binding_label(bindings: dict[str, Any]) -> str:
+    """The label of a set of bindings in a specialised copy's name, unique per set of bound functions.
+
+    ``NAME=module.function`` for each binding; when that is longer than :data:`_LABEL_CHARS` (a loop
+    with a dozen stages bound), the functions' short names and a digest of the full label, so that
+    the cache file's name stays within the file system's limit.
+    """
+    items = sorted(bindings.items())
+    full = "__".join(f"{name}={_py(f).__module__}.{_py(f).__qualname__}" for name, f in items)
+    if len(full) <= _LABEL_CHARS:
+        return full
+    digest = hashlib.sha256(full.encode()).hexdigest()[:16]
+    return ",".join(_py(f).__name__ for _, f in items)[:_LABEL_CHARS] + f"-{digest}"
+
+
+def specialise(template: Callable[..., Any], nogil: bool = True, **bindings: Callable[..., Any]) -> Dispatcher:
     """A compiled, disk-cached copy of the plain function ``template`` with global names bound.
 
     ``template`` refers to each name of ``bindings`` as a module global (a
     placeholder in its module); the copy sees the given compiled functions
-    there instead, so numba compiles them in as direct calls and can cache
+    (dispatchers, or ``register_jitable`` functions) there instead, so numba compiles them in as direct calls and can cache
     the result. ``nogil`` False compiles a copy that keeps the GIL (for a
     binding that calls back into Python). One copy per (template, nogil,
     bindings) per process; on
@@ -155,10 +173,7 @@ def specialise(template: Callable[..., Any], nogil: bool = True, **bindings: Dis
     namespace = dict(template.__globals__)
     namespace.update(bindings)
     clone = types.FunctionType(template.__code__, namespace, template.__name__, template.__defaults__)
-    suffix = "__".join(
-        f"{name}={_py(f).__module__}.{_py(f).__qualname__}" for name, f in sorted(bindings.items())
-    )
-    clone.__qualname__ = f"{template.__qualname__}[{suffix}]" + ("" if nogil else "[gil]")
+    clone.__qualname__ = f"{template.__qualname__}[{_binding_label(bindings)}]" + ("" if nogil else "[gil]")
     clone.__module__ = template.__module__
     clone.__doc__ = template.__doc__
     files = tuple(_source_file(f) for f in bindings.values())
