@@ -10,7 +10,12 @@ repetition:
 * ``unlogged``: the same loop without the log, as a campaign's batch flies it;
 * ``reference``: :func:`reference_loop.reference_flight`, the same closed
   loop and nothing else (benchmarks/reference_loop.py), from the same state;
-  all must end in the same state, bit for bit (checked).
+  all must end in the same state, bit for bit (checked);
+* ``api``: :func:`quadctl.sim.closed_loop.simulate_track` end to end (the
+  controller and outer loop built beforehand, as a caller holds them), whose
+  ratio to ``logged`` is what the public API adds around its compiled loop
+  (checking the arguments, sampling the reference, building the flight's
+  record, the log, the result).
 
 It prints the median CPU time per step of each, and the median over the
 repetitions of the ratio quadctl / reference of each repetition's pair (and
@@ -25,8 +30,8 @@ spent inside ``command``): what the compiled plant, outer loop and
 saturation between the solves cost.
 
 Run: python benchmarks/bench_closed_loop.py [--repeats 21] [--trajectories helix,complex-helix]
-Targets (issue 10): quadctl / reference <= 1.3 for PID, LQR, FL, SMC on the helix; the MPC flight
-<= 2x the sum of its solve times.
+Targets (issues 10, 21): quadctl / reference <= 1.3 for PID, LQR, FL, SMC; api / logged <= 1.3 on
+the helix; the MPC flight <= 2x the sum of its solve times.
 """
 
 from __future__ import annotations
@@ -48,10 +53,11 @@ from quadctl.controllers import make_controller  # noqa: E402
 from quadctl.disturbances import Disturbances, Envelope  # noqa: E402
 from quadctl.experiments.closed_loop_study import run_track  # noqa: E402
 from quadctl.experiments.presets import load_study  # noqa: E402
-from quadctl.metrics.flight import metric_windows  # noqa: E402
+from quadctl.metrics.flight import metric_windows, zero_sample_sums, zero_step_sums  # noqa: E402
 from quadctl.outer_loop import OuterLoop  # noqa: E402
-from quadctl.sim.closed_loop import loop_kernel  # noqa: E402
+from quadctl.sim.closed_loop import flight_loop, simulate_track  # noqa: E402
 from quadctl.sim.flight_params import Signals, flight_params, new_log, no_log, reference_signals  # noqa: E402
+from quadctl.sim.stages import loop_state  # noqa: E402
 from quadctl.trajectories import resolve_trajectory  # noqa: E402
 
 DURATION = 20.0
@@ -78,10 +84,11 @@ def compare(controller: str, trajectory: str, repeats: int) -> dict[str, float]:
     outer = OuterLoop(prm, study.outer_loop)
     outer.reset(DT)
     n = int(round(DURATION / DT))
-    vref, pref = reference_signals(resolve_trajectory(trajectory), np.arange(n + 1) * DT)
+    traj = resolve_trajectory(trajectory)
+    vref, pref = reference_signals(traj, np.arange(n + 1) * DT)
     signals = Signals(vref, pref, np.zeros((n + 1, 3)))
     fp = flight_params(prm, prm, sat, DT, n, 1, "zero", Disturbances(), Envelope(), metric_windows(1.0))
-    kernel = loop_kernel(k.step)
+    loops = {logging: flight_loop(k.step, fp, logging=logging) for logging in (False, True)}
     reference = reference_flight(k.step)
     lower, upper = np.array(sat.lower), np.array(sat.upper)
     rng = np.random.default_rng(0)
@@ -89,8 +96,14 @@ def compare(controller: str, trajectory: str, repeats: int) -> dict[str, float]:
 
     def ours(log: np.ndarray) -> np.ndarray:
         x = np.zeros(12)
-        steps[0] = kernel(k.params, k.state.copy(), outer.kernel_params, np.zeros(6), fp, signals, rng, x, log)[0]
+        loop = loops[log.shape[0] > 0]
+        st = loop_state(fp)  # built outside the compiled call, as the simulators do, so outside its timing
+        steps[0] = loop.kernel(k.params, k.state.copy(), outer.kernel_params, np.zeros(6), fp, loop.params, signals,
+                               rng, x, st, log, 0, n, 0, zero_sample_sums(), zero_step_sums())[0]
         return x
+
+    def api() -> np.ndarray:
+        return simulate_track(c, outer, prm, sat, traj, DURATION, DT).x[-1]
 
     def ref() -> np.ndarray:
         x = np.zeros(12)
@@ -99,13 +112,15 @@ def compare(controller: str, trajectory: str, repeats: int) -> dict[str, float]:
 
     ours(no_log())  # compile or load
     same = ours(new_log(n)).tobytes() == ref().tobytes() == ours(no_log()).tobytes()
+    same = same and (steps[0] < n or api().tobytes() == ours(no_log()).tobytes())
     samples = []
     for _ in range(repeats):
         r = _cpu(ref)
         log = new_log(n)  # allocated outside the timing, as simulate_track does
         logged = _cpu(lambda: ours(log))
         unlogged = _cpu(lambda: ours(no_log()))
-        samples.append((r, logged, unlogged))
+        whole = _cpu(api)
+        samples.append((r, logged, unlogged, whole))
 
     def med(values: list[float]) -> float:
         return statistics.median(values)
@@ -114,14 +129,16 @@ def compare(controller: str, trajectory: str, repeats: int) -> dict[str, float]:
         q = statistics.quantiles(values, n=4)
         return q[0], q[2]
 
-    ratio_logged = [lg[0] / r[0] for r, lg, _ in samples]
-    ratio_unlogged = [ul[0] / r[0] for r, _, ul in samples]
+    ratio_logged = [lg[0] / r[0] for r, lg, _, _ in samples]
+    ratio_unlogged = [ul[0] / r[0] for r, _, ul, _ in samples]
+    ratio_api = [a[0] / lg[0] for _, lg, _, a in samples]
     return {
-        "ref": med([r[0] for r, _, _ in samples]), "ref_wall": med([r[1] for r, _, _ in samples]),
-        "logged": med([lg[0] for _, lg, _ in samples]), "logged_wall": med([lg[1] for _, lg, _ in samples]),
-        "unlogged": med([ul[0] for _, _, ul in samples]),
+        "ref": med([r[0] for r, _, _, _ in samples]), "ref_wall": med([r[1] for r, _, _, _ in samples]),
+        "logged": med([lg[0] for _, lg, _, _ in samples]), "logged_wall": med([lg[1] for _, lg, _, _ in samples]),
+        "unlogged": med([ul[0] for _, _, ul, _ in samples]), "api": med([a[0] for _, _, _, a in samples]),
         "ratio_logged": med(ratio_logged), "iqr_logged": quartiles(ratio_logged),
         "ratio_unlogged": med(ratio_unlogged), "iqr_unlogged": quartiles(ratio_unlogged),
+        "ratio_api": med(ratio_api), "iqr_api": quartiles(ratio_api),
         "same": same, "steps": steps[0],
     }
 
@@ -135,25 +152,27 @@ def main() -> None:
     print(f"{DURATION:g} s flights at dt = {DT:g} s ({steps} steps); medians of {args.repeats} interleaved "
           f"repetitions; load average {os.getloadavg()[0]:.2f}")
     print("CPU ns per step (median); ratio = median over repetitions of quadctl / reference, [interquartile range]")
+    print("api = simulate_track end to end (CPU ms); ratio api = median of api / logged")
     print(f"{'trajectory':<15}{'inner':<6}{'steps':>7}{'reference':>11}{'logged':>8}{'(wall)':>8}{'unlogged':>10}"
-          f"{'ratio logged':>22}{'ratio unlogged':>24}{'same':>6}")
+          f"{'ratio logged':>22}{'ratio unlogged':>24}{'api ms':>8}{'ratio api':>21}{'same':>6}")
     for trajectory in args.trajectories.split(","):
         for controller in ("pid", "lqr", "fl", "smc"):
             m = compare(controller, trajectory, args.repeats)
             ns = 1e9 / m["steps"]
             lo, hi = m["iqr_logged"]
             ulo, uhi = m["iqr_unlogged"]
+            alo, ahi = m["iqr_api"]
             print(f"{trajectory:<15}{controller:<6}{m['steps']:>7}{m['ref'] * ns:>11.0f}{m['logged'] * ns:>8.0f}"
                   f"{m['logged_wall'] * ns:>8.0f}{m['unlogged'] * ns:>10.0f}"
                   f"{m['ratio_logged']:>8.3f} [{lo:.3f}, {hi:.3f}]{m['ratio_unlogged']:>10.3f} [{ulo:.3f}, {uhi:.3f}]"
-                  f"{str(m['same']):>6}")
+                  f"{m['api'] * 1e3:>8.2f}{m['ratio_api']:>7.3f} [{alo:.3f}, {ahi:.3f}]{str(m['same']):>6}")
     study = load_study("corrected", track_overrides={"duration": DURATION, "dt": DT})
     mpc = [run_track(study, "helix", "mpc").run for _ in range(3)]
     flight = statistics.median(r.wall_time_s for r in mpc)
     solves = statistics.median(float(np.sum(r.compute_time_s)) for r in mpc)
     print(f"mpc (sqpmethod) on the helix: flight {flight * 1e3:.1f} ms, sum of its {mpc[0].compute_time_s.size} "
           f"solve calls {solves * 1e3:.1f} ms, ratio {flight / solves:.2f} (median of 3)")
-    print(f"targets: ratio <= {TARGET_RATIO} (PID, LQR, FL, SMC on the helix); mpc flight <= {TARGET_MPC}x its solves")
+    print(f"targets: ratios <= {TARGET_RATIO} (PID, LQR, FL, SMC); mpc flight <= {TARGET_MPC}x its solves")
     print(f"load average after: {os.getloadavg()[0]:.2f}")
 
 

@@ -1,6 +1,6 @@
 """A minimal closed loop written for comparison: the ceiling quadctl's compiled flight is measured against.
 
-The same closed loop as :func:`quadctl.sim.closed_loop.fly_loop` on the
+The same closed loop as quadctl's flight loop (:mod:`quadctl.sim.pipeline`) on the
 nominal plant -- the outer loop (eqs. 56-61), the attitude controller's step
 at every simulation step, saturation, RK4 of the 12-state model with the
 input and eq. (19)'s rotor-speed term held over the step -- and nothing else:

@@ -12,7 +12,10 @@ import numpy as np
 from quadctl import _compile
 from quadctl._compile import package_stamp, source_stamp, specialise
 from quadctl.controllers.pid import pid_step
-from quadctl.sim.closed_loop import loop_kernel
+from quadctl.disturbances import Envelope
+from quadctl.params import builtin_vehicle
+from quadctl.sim.closed_loop import flight_loop
+from quadctl.sim.flight_params import attitude_flight_params
 
 
 def test_source_stamp_follows_contents_not_times(tmp_path: Path) -> None:
@@ -32,7 +35,9 @@ def test_source_stamp_follows_contents_not_times(tmp_path: Path) -> None:
 
 def test_package_kernels_are_stamped_with_the_whole_package() -> None:
     # The private numba attribute the stamp lives in: if a numba release renames it, this fails.
-    for dispatcher in (pid_step, loop_kernel(pid_step)):
+    vehicle = builtin_vehicle()
+    fp = attitude_flight_params(vehicle.model_params(), vehicle.saturation, 1e-3, 10, 1, Envelope())
+    for dispatcher in (pid_step, flight_loop(pid_step, fp).kernel):
         stamp = dispatcher._cache._cache_file._source_stamp  # noqa: SLF001
         assert stamp[1] == package_stamp() == source_stamp(Path(_compile.__file__).parent)
 

@@ -32,17 +32,19 @@ DOCS = Path(__file__).resolve().parents[2] / "docs" / "metrics.md"
 
 
 def _attitude_sums(t: np.ndarray, angles: np.ndarray, u: np.ndarray | None = None) -> AttitudeSums:
-    """Feed the attitude accumulators sample by sample (angles (n, 3); inputs (n, 3) held, default 0)."""
+    """Feed the attitude accumulators sample by sample (angles (n, 3); inputs U2..U4 (n, 3) held, default 0;
+    U1 = 9 outside its bounds, which the attitude metrics do not read)."""
     s, p = zero_attitude_sample_sums(), zero_attitude_step_sums()
     ref = np.zeros(9)
     u = np.zeros((t.size, 3)) if u is None else u
-    lower, upper = np.full(3, -1.0), np.full(3, 1.0)
+    lower, upper = np.full(4, -1.0), np.full(4, 1.0)
     for k in range(t.size):
         x = np.zeros(6)
         x[:3] = angles[k]
         s = add_attitude_sample(s, t[k], x, ref)
         if k < t.size - 1:
-            p = add_attitude_step(p, u[k], np.clip(u[k], lower, upper), lower, upper)
+            u4 = np.concatenate(([9.0], u[k]))
+            p = add_attitude_step(p, u4, np.clip(u4, lower, upper), lower, upper)
     dt = t[1] - t[0]
     return AttitudeSums(s, p, dt, t.size - 1, 0, 0.0, 0.0)
 

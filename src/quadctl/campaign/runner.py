@@ -246,16 +246,15 @@ def compile_phase(todo: Sequence[RunSpec], stream: TextIO, load_all: bool = Fals
     from quadctl.sim.batch import loop_is_cached, simulate_batch
 
     firsts: dict[str, RunSpec] = {}
+    scenarios: dict[str, RunSpec] = {}
     for spec in todo:
         firsts.setdefault(spec.controller, spec)
-    cold = [c for c in firsts if not loop_is_cached(c)]
+        scenarios.setdefault(spec.scenario, spec)
+    cold = [c for c in firsts if not loop_is_cached(c, list(scenarios.values()))]
     if cold:
         stream.write(f"compiling the engine for {', '.join(cold)} (after an install or an edit; cached afterwards)\n")
         stream.flush()
     start = time.perf_counter()
-    scenarios: dict[str, RunSpec] = {}
-    for spec in todo:
-        scenarios.setdefault(spec.scenario, spec)
     for name in firsts if load_all else cold:
         t0 = time.perf_counter()
         probes = [dataclasses.replace(s, controller=name, controller_config=firsts[name].controller_config,

@@ -13,21 +13,17 @@ apply.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import numpy as np
 
-from quadctl.actuators import motor_params
 from quadctl.campaign.config import Scenario
 from quadctl.config import param, section
 from quadctl.disturbances import Envelope
-from quadctl.envs.attitude_plant import PlantParams
 from quadctl.envs.task import EnvTiming, StudyVehicle
 from quadctl.errors import ConfigError
-from quadctl.records import as_floats
-from quadctl.sim.flight_params import hover_command
+from quadctl.sim.flight_params import FlightParams, attitude_flight_params
 
 
 @section("attitude_env")
@@ -72,7 +68,9 @@ def _attitude_scenario(scenario: Scenario) -> None:
 
 @dataclass(frozen=True)
 class AttitudeTask:
-    """An attitude environment's resolved options (checked once, at make)."""
+    """An attitude environment's resolved options (checked once, at make); ``plant`` the flight record of
+    the attitude plant (:func:`~quadctl.sim.flight_params.attitude_flight_params`) on the design model,
+    each vehicle flying its own parameters; ``substeps`` plant steps per control period."""
 
     config: AttitudeEnvConfig
     vehicle: StudyVehicle
@@ -80,7 +78,8 @@ class AttitudeTask:
     envelope: Envelope
     lower: np.ndarray
     upper: np.ndarray
-    plant: PlantParams
+    plant: FlightParams
+    substeps: int
     periods: int
 
     @classmethod
@@ -91,21 +90,14 @@ class AttitudeTask:
         design = vehicle.design
         lower, upper = vehicle.finite_bounds(slice(1, 4))
         d = scen.disturbances
-        plant = PlantParams(
-            dt=float(cfg.dt),
-            substeps=cfg.substeps,
-            max_tilt=math.radians(env.max_tilt_deg),
-            delay_steps=d.delay_steps(cfg.dt),
-            hover=hover_command(design, vehicle.study.vehicle.saturation),
-            design=type(design)(*as_floats(design)),
-            motors=motor_params(d.motors, cfg.dt),
-        )
-        return cls(cfg, vehicle, scen, env, lower, upper, plant, cfg.periods)
+        plant = attitude_flight_params(design, vehicle.study.vehicle.saturation, cfg.dt, cfg.periods * cfg.substeps,
+                                       1, env, delay=d.delay, motors=d.motors)
+        return cls(cfg, vehicle, scen, env, lower, upper, plant, cfg.substeps, cfg.periods)
 
     @property
     def steps(self) -> int:
         """Plant steps of a whole episode."""
-        return self.periods * self.plant.substeps
+        return self.periods * self.substeps
 
     def initial_bounds(self) -> np.ndarray:
         """Half-widths (6,) of the uniform draw of the initial state (rad, rad/s)."""

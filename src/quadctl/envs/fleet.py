@@ -17,8 +17,8 @@ from typing import Any
 
 import numpy as np
 
-from quadctl.actuators import rotor_speed_commands
-from quadctl.envs.attitude_plant import FleetArrays, fly_period
+from quadctl.disturbances import IDLE_STREAM
+from quadctl.envs.attitude_plant import FleetArrays, fleet_kernel
 from quadctl.envs.attitude_task import AttitudeTask
 from quadctl.envs.reward import attitude_reward
 from quadctl.envs.task import draw_episode
@@ -26,7 +26,8 @@ from quadctl.errors import ConfigError
 from quadctl.metrics.attitude import ANGLES, INPUTS
 from quadctl.outcome import OK, outcome
 from quadctl.saturation import inputs_from_action
-from quadctl.sim.attitude import attitude_failure
+from quadctl.sim.plants import attitude_envelope, attitude_state
+from quadctl.sim.stages import loop_state
 
 #: Fewest vehicles worth handing to one thread (below it, a period is flown on the calling thread).
 MIN_VEHICLES_PER_THREAD = 32
@@ -43,7 +44,8 @@ class AttitudeFleet:
         p = task.plant
         self.arrays = FleetArrays(
             x=np.zeros((self.n, 6)),
-            ref=np.zeros((self.n, 3)),
+            o=np.zeros((self.n, 4)),
+            ref=np.zeros((self.n, 9)),
             u=np.zeros((self.n, 3)),
             plant=np.tile(np.array(p.design, dtype=float), (self.n, 1)),
             step=np.zeros(self.n, dtype=np.int64),
@@ -52,6 +54,7 @@ class AttitudeFleet:
             rotor_speed=np.zeros((self.n, 4)),
             integrals=np.zeros((self.n, 6)),
         )
+        self._kernel, self._stage_params = fleet_kernel(p)
         #: Each episode's integrals so far (N, 6): summed period integrals (quadctl.envs.reward).
         self.totals = np.zeros((self.n, 6))
         #: Each vehicle's episode seed.
@@ -75,32 +78,42 @@ class AttitudeFleet:
         task = self.task
         a = self.arrays
         x0 = rng.uniform(-self._bounds, self._bounds) if state is None else np.asarray(state, dtype=float)
-        if attitude_failure(x0, task.plant.max_tilt) != OK:
+        if attitude_state(x0) != OK or attitude_envelope(x0, None, task.plant) != OK:
             raise ConfigError(f"initial attitude state {x0.tolist()} is outside the flight envelope or not finite")
         episode = draw_episode(rng, task.scenario, task.vehicle.design)
+        fp = task.plant
+        # U1: the plant's m g (Section 3.1); with rotors the design model's hover thrust, which the allocation knows
+        thrust = fp.hover[0] if fp.motors.active else episode.plant.mass * episode.plant.gravity
+        start = loop_state(fp)
         a.x[i] = x0
-        a.ref[i] = task.reference() if reference is None else reference
+        a.o[i] = (thrust, 0.0, 0.0, 0.0)
+        a.ref[i] = 0.0
+        a.ref[i, :3] = task.reference() if reference is None else reference
         a.plant[i] = episode.plant
         a.step[i] = 0
         a.code[i] = OK
-        a.delay_line[i] = task.plant.hover
-        hover = np.array(task.plant.hover)
-        motors = task.plant.motors
-        rotor_speed_commands(hover, task.plant.design, motors.w_min, motors.w_max, a.rotor_speed[i])
+        a.delay_line[i] = start.delay_line
+        a.delay_line[i, :, 0] = thrust  # U1 is constant: the delay never holds another
+        a.rotor_speed[i] = start.w_rotor
         self.totals[i] = 0.0
         self.seeds[i] = episode.seed
         self._noise_rngs[i] = episode.noise_rng
 
     def fly(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Fly one control period with ``actions`` (N, 3); (rewards, terminated, truncated), each (N,)."""
+        return self.fly_inputs(inputs_from_action(actions, self.task.lower, self.task.upper))
+
+    def fly_inputs(self, inputs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`fly` with the commands (N, 3) in N, N, N m within the saturation bounds (an action's meaning)."""
         task = self.task
         cfg = task.config
         a = self.arrays
-        a.u[:] = inputs_from_action(actions, task.lower, task.upper)
+        a.u[:] = inputs
+        args = (task.plant, self._stage_params, a, task.substeps, IDLE_STREAM)
         if self._pool is None:
-            fly_period(0, self.n, task.plant, a)
+            self._kernel(0, self.n, *args)
         else:
-            for f in [self._pool.submit(fly_period, lo, hi, task.plant, a) for lo, hi in self._chunks]:
+            for f in [self._pool.submit(self._kernel, lo, hi, *args) for lo, hi in self._chunks]:
                 f.result()
         self.totals += a.integrals
         terminated = a.code != OK
@@ -117,7 +130,7 @@ class AttitudeFleet:
         """
         a = self.arrays
         rows = np.arange(self.n) if rows is None else np.asarray(rows)
-        obs = np.concatenate([a.x[rows], a.ref[rows]], axis=1)
+        obs = np.concatenate([a.x[rows], a.ref[rows, :3]], axis=1)
         if self._noise != (0.0, 0.0):
             for row, j in zip(obs, rows):
                 rng = self._noise_rngs[j]

@@ -31,14 +31,14 @@ from gymnasium import spaces
 
 from quadctl.envs.attitude import check_render_mode
 from quadctl.envs.task import check_options, draw_episode, option_vector
-from quadctl.envs.tracking_plant import period_kernel
+from quadctl.envs.tracking_plant import hold_action, loop_disturbances, plant_loop
 from quadctl.envs.tracking_task import TrackingTask
 from quadctl.errors import ConfigError
-from quadctl.metrics.flight import FLIGHT_METRICS, FlightSums, add_sample, zero_sample_sums, zero_step_sums
+from quadctl.metrics.flight import FLIGHT_METRICS, FlightSums, zero_sample_sums, zero_step_sums
 from quadctl.outcome import OK, outcome
 from quadctl.saturation import inputs_from_action
 from quadctl.sim.flight_params import Signals, flight_params, no_log, sample_wind
-from quadctl.sim.stages import envelope_failure, loop_state, state_failure
+from quadctl.sim.stages import loop_state
 
 
 class TrackingEnv(gym.Env[np.ndarray, np.ndarray]):
@@ -55,7 +55,8 @@ class TrackingEnv(gym.Env[np.ndarray, np.ndarray]):
         kern = self.task.controller.kernel()
         assert kern is not None  # TrackingTask refuses controllers without one
         self._controller = kern
-        self._period = period_kernel(kern.step)
+        self._inputs = self.task.config.action_mode == "inputs"
+        self._disturbances = loop_disturbances(self.task.scenario.disturbances)
         self._t_grid = np.arange(self.task.steps + 1) * self.task.config.dt
         self._running = False
 
@@ -74,21 +75,19 @@ class TrackingEnv(gym.Env[np.ndarray, np.ndarray]):
         self._episode = draw_episode(self.np_random, task.scenario, task.vehicle.design)
         self._fp = flight_params(
             self._episode.plant, task.vehicle.design, task.vehicle.study.vehicle.saturation, nominal.dt,
-            nominal.n_steps, nominal.every, "zero", task.scenario.disturbances, task.envelope, nominal.windows,
+            nominal.n_steps, nominal.every, "zero", self._disturbances, task.envelope, nominal.windows,
         )
         self._signals = Signals(task.vref, task.pref, sample_wind(task.scenario.disturbances, self._t_grid,
                                                                   self._episode.wind_rng))
-        self._samples = add_sample(zero_sample_sums(), 0.0, x, task.vref, task.pref, 0, nominal.windows)
-        if state_failure(x) != OK or envelope_failure(x, self._samples.d2_last, self._fp.envelope) != OK:
-            raise ConfigError(f"initial state {x.tolist()} is outside the flight envelope or not finite")
+        self._loop = plant_loop(self._fp, None if self._inputs else self._controller.step, self._disturbances)
         self._x = x.copy()
-        self._loop = loop_state(self._x, self._fp, no_log())
-        self._steps = zero_step_sums()
+        self._st = loop_state(self._fp)
         self._cstate = self._controller.state.copy()
-        self._k = 0
-        self._call_in = 0
-        self._code = OK
         self._wall = 0.0
+        self._k, self._call_in, self._samples, self._steps = 0, 0, zero_sample_sums(), zero_step_sums()
+        self._fly(0)  # the first sample: checked and counted
+        if self._code != OK:
+            raise ConfigError(f"initial state {x.tolist()} is outside the flight envelope or not finite")
         self._running = True
         return self._observe(), {"episode_seed": self._episode.seed}
 
@@ -102,21 +101,32 @@ class TrackingEnv(gym.Env[np.ndarray, np.ndarray]):
                 x[first:first + 3] += sigma * rng.standard_normal(3)
         return np.concatenate([x, self.task.vref[self._k], self.task.pref[self._k]])
 
+    def _fly(self, substeps: int) -> None:
+        """Fly ``substeps`` plant steps with the command held in the loop state (none: check the first sample)."""
+        start = time.perf_counter()
+        self._k, self._call_in, self._code, self._samples, self._steps = self._loop.kernel(
+            self._controller.params, self._cstate, (), np.zeros(0), self._fp, self._loop.params, self._signals,
+            self._episode.noise_rng, self._x, self._st, no_log(), self._k, self._k + substeps, self._call_in,
+            self._samples, self._steps,
+        )
+        self._wall += time.perf_counter() - start
+
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         """Fly one control period with ``action`` (4,)."""
+        task = self.task
+        return self.fly(inputs_from_action(np.asarray(action, dtype=float).reshape(4), task.action_lower,
+                                           task.action_upper))
+
+    def fly(self, command: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        """:meth:`step` with the action's meaning, unscaled: ``command`` (4,) in N and rad (attitude mode) or
+        N, N, N, N m (inputs mode)."""
         if not self._running:
             raise RuntimeError("the episode has ended (or not begun): call reset()")
         task = self.task
         cfg = task.config
-        command = inputs_from_action(np.asarray(action, dtype=float).reshape(4), task.action_lower, task.action_upper)
         before = self._samples
-        start = time.perf_counter()
-        self._k, self._call_in, self._code, self._samples, self._steps = self._period(
-            self._controller.params, self._cstate, self._fp, self._signals, self._episode.noise_rng, self._x,
-            self._loop, self._k, self._call_in, command, cfg.action_mode == "inputs", task.substeps, self._samples,
-            self._steps,
-        )
-        self._wall += time.perf_counter() - start
+        hold_action(self._st, np.asarray(command, dtype=float), self._inputs)
+        self._fly(task.substeps)
         terminated = self._code != OK
         truncated = self._k >= task.steps and not terminated
         cost = (cfg.velocity_weight * (self._samples.sv_flight - before.sv_flight)

@@ -1,9 +1,12 @@
 """Metrics of the attitude study (Section 3.1, Table 3): accumulators, stages, table.
 
-The attitude loop (:mod:`quadctl.sim.attitude`) calls :func:`add_attitude_sample`
-at each sample (the state at t_k = k dt) and :func:`add_attitude_step` at each
-step (the inputs held over [t_k, t_k+1)). :data:`ATTITUDE_METRICS` turns the
-accumulators into the reported metrics:
+The loop of the attitude plant (:mod:`quadctl.sim.plants`: the attitude study,
+the tuner, ``quadctl/Attitude-v0``) calls :func:`add_attitude_sample` at each
+sample (the state at t_k = k dt) and :func:`add_attitude_step` at each step (the
+inputs held over [t_k, t_k+1)). :data:`ATTITUDE_METRICS` turns the accumulators
+into the reported metrics; :func:`angle_error_integral` and :func:`input_integral`
+are the integrals under the L2 norms (the attitude environments' reward sums them
+over each control period):
 
 * L2 norms, sqrt(integral of s(t)^2 dt): of the angle errors with the
   trapezoidal rule over the samples; of the inputs, held over each step
@@ -115,18 +118,33 @@ def _out(u, lower, upper, i):  # noqa: ANN001, ANN202
 
 @register_jitable
 def add_attitude_step(s, u_cmd, u, lower, upper):  # noqa: ANN001, ANN201
-    """``s`` with one step: commanded u_cmd (3,) and applied u (3,) inputs, bounds lower, upper (3,)."""
-    o0 = _out(u_cmd, lower, upper, 0)
-    o1 = _out(u_cmd, lower, upper, 1)
-    o2 = _out(u_cmd, lower, upper, 2)
+    """``s`` with one step: commanded u_cmd (4,) and applied u (4,) inputs (U1, U2, U3, U4), bounds
+    lower, upper (4,); the accumulators are those of U2, U3, U4."""
+    o0 = _out(u_cmd, lower, upper, 1)
+    o1 = _out(u_cmd, lower, upper, 2)
+    o2 = _out(u_cmd, lower, upper, 3)
     return AttitudeStepSums(
         n=s.n + 1.0,
-        su=(s.su[0] + u[0] * u[0], s.su[1] + u[1] * u[1], s.su[2] + u[2] * u[2]),
-        pk=(max(s.pk[0], abs(u[0])), max(s.pk[1], abs(u[1])), max(s.pk[2], abs(u[2]))),
-        pkc=(max(s.pkc[0], abs(u_cmd[0])), max(s.pkc[1], abs(u_cmd[1])), max(s.pkc[2], abs(u_cmd[2]))),
+        su=(s.su[0] + u[1] * u[1], s.su[1] + u[2] * u[2], s.su[2] + u[3] * u[3]),
+        pk=(max(s.pk[0], abs(u[1])), max(s.pk[1], abs(u[2])), max(s.pk[2], abs(u[3]))),
+        pkc=(max(s.pkc[0], abs(u_cmd[1])), max(s.pkc[1], abs(u_cmd[2])), max(s.pkc[2], abs(u_cmd[3]))),
         n_sat_any=s.n_sat_any + max(o0, o1, o2),
         n_sat=(s.n_sat[0] + o0, s.n_sat[1] + o1, s.n_sat[2] + o2),
     )
+
+
+@register_jitable
+def angle_error_integral(s, i, dt):  # noqa: ANN001, ANN201
+    """The integral of angle i's error squared (rad^2 s) over the samples of ``s`` (an
+    :class:`AttitudeSampleSums`), by the trapezoidal rule at step dt (s): L2_x_i squared."""
+    return max(s.se[i] - 0.5 * (s.se_first[i] + s.se_last[i]), 0.0) * dt
+
+
+@register_jitable
+def input_integral(s, i, dt):  # noqa: ANN001, ANN201
+    """The integral of input i's (U2, U3, U4) square (N^2 s, U4: N^2 m^2 s) over the steps of ``s`` (an
+    :class:`AttitudeStepSums`), each held over dt (s): L2_u_i squared."""
+    return s.su[i] * dt
 
 
 class AttitudeSums(NamedTuple):
@@ -148,13 +166,11 @@ _L2U_UNITS = ("N s^0.5", "N s^0.5", "N m s^0.5")
 
 
 def _l2_angle(a: AttitudeSums, i: int) -> float:
-    s = a.sample
-    total = s.se[i] - 0.5 * (s.se_first[i] + s.se_last[i])
-    return math.sqrt(max(total, 0.0) * a.dt) if s.n > 0 else math.nan
+    return math.sqrt(angle_error_integral(a.sample, i, a.dt)) if a.sample.n > 0 else math.nan
 
 
 def _l2_input(a: AttitudeSums, i: int) -> float:
-    return math.sqrt(a.step.su[i] * a.dt)
+    return math.sqrt(input_integral(a.step, i, a.dt))
 
 
 def _rise(a: AttitudeSums, i: int) -> float:
@@ -246,6 +262,8 @@ __all__ = [
     "AttitudeSums",
     "add_attitude_sample",
     "add_attitude_step",
+    "angle_error_integral",
+    "input_integral",
     "zero_attitude_sample_sums",
     "zero_attitude_step_sums",
 ]

@@ -6,9 +6,12 @@ step, the input being held), integrated by RK4 at step ``dt`` (s). The
 controller runs every ``round(Ts / dt)`` steps (its sample time Ts, or every
 step when it has none) and its command is held in between (zero-order hold).
 
-One compiled loop (:func:`attitude_loop`, one copy per controller step,
-cached on disk) serves every controller: its own kernel, or the Python step
-that calls ``command`` and times each call (:func:`quadctl.sim.common.bind`).
+Every run is the loop of :mod:`quadctl.sim.pipeline` built for the attitude plant
+(:mod:`quadctl.sim.plants`) with the reference held: the closed loop's stages, its
+controller call, saturation and checks, on the 6-state plant with Table 3's metric
+table (one compiled copy per controller step, cached on disk). It serves every
+controller: its own kernel, or the Python step that calls ``command`` and times each
+call (:func:`quadctl.sim.common.bind`). U1 is the plant's m g, not saturated.
 The run stops at the first sample with a non-finite state, |theta| at the
 Euler singularity or a tilt beyond the envelope (:class:`~quadctl.disturbances.Envelope`,
 85 deg by default), or at a call that gives no finite command
@@ -18,125 +21,52 @@ Euler singularity or a tilt beyond the envelope (:class:`~quadctl.disturbances.E
 
 from __future__ import annotations
 
-import math
 import time
 from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
-from typing import Any, NamedTuple
+from typing import Any
 
 import numpy as np
-from numba.extending import register_jitable
 
-from quadctl._compile import higher_order_kernel
 from quadctl.controllers.base import AttitudeController, KernelController
-from quadctl.disturbances import Envelope
+from quadctl.disturbances import IDLE_STREAM, Envelope
 from quadctl.errors import ConfigError
-from quadctl.integrate import rk4_step_inplace
-from quadctl.metrics.attitude import (
-    ATTITUDE_METRICS,
-    AttitudeSums,
-    add_attitude_sample,
-    add_attitude_step,
-    zero_attitude_sample_sums,
-    zero_attitude_step_sums,
-)
-from quadctl.model import attitude_derivatives_held, attitude_hold
-from quadctl.outcome import CONTROLLER, NON_FINITE, OK, SINGULARITY, THETA_LIMIT, TILT
+from quadctl.metrics.attitude import ATTITUDE_METRICS, AttitudeSums, zero_attitude_sample_sums, zero_attitude_step_sums
 from quadctl.params import ModelParams, Saturation
-from quadctl.records import Vec3, as_floats, check_record
-from quadctl.sim.common import Flight, RunLog, bind, check_timing, controller_steps, finish, loop_for, timed
+from quadctl.sim.common import Flight, RunLog, bind, check_timing, controller_steps, finish, timed
+from quadctl.sim.flight_params import FlightParams, Signals, attitude_flight_params
+from quadctl.sim.pipeline import Setup, build
+from quadctl.sim.stages import loop_state
+
+#: Columns of an attitude run's log (one packed array, (n+1, 17)): name -> slice. The command and the
+#: input the plant received are U1..U4 (U1 the plant's m g); an attitude run reports U2..U4.
+ATTITUDE_LOG_COLUMNS: dict[str, slice] = {"x": slice(0, 6), "u_cmd": slice(7, 10), "u": slice(11, 14)}
+ATTITUDE_LOG_WIDTH = 17
+
+#: The signals of a run that reads none (the attitude plant has no reference trajectory, no wind).
+_NO_SIGNALS = Signals(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)))
 
 
-class AttitudeParams(NamedTuple):
-    """The constants of one attitude run: step (s), steps, steps per controller call, the plant,
-    the bounds of (U2, U3, U4) (N, N, N m) and the largest tilt (rad)."""
+def _run(controller: AttitudeController, fp: FlightParams, x0: np.ndarray, ref: np.ndarray, engine: str,
+         log: np.ndarray) -> Flight:
+    setup_start = time.perf_counter()
+    x = x0.copy()
+    with bind(controller, engine, fp.every * fp.dt) as b:
+        loop = build(Setup("attitude", "held", b.step, fp, logging=log.shape[0] > 0))
 
-    dt: float
-    n_steps: int
-    every: int
-    plant: ModelParams  # type: ignore[valid-type]
-    lower: Vec3
-    upper: Vec3
-    max_tilt: float
+        def run(xs: np.ndarray, k_end: int, cstate: np.ndarray, lg: np.ndarray) -> tuple:
+            st = loop_state(fp)
+            st.o[0] = fp.plant.mass * fp.plant.gravity
+            st.ref9[:] = ref
+            return loop.kernel(b.params, cstate, (), np.zeros(0), fp, loop.params, _NO_SIGNALS, IDLE_STREAM, xs,
+                               st, lg, 0, k_end, 0, zero_attitude_sample_sums(), zero_attitude_step_sums())
 
-
-class AttitudeLog(NamedTuple):
-    """The log of an attitude run, each of length n+1 or 0: states (6), commands (3), inputs (3)."""
-
-    x: np.ndarray
-    u_cmd: np.ndarray
-    u: np.ndarray
-
-
-@register_jitable
-def attitude_failure(x, max_tilt):  # noqa: ANN001, ANN201
-    """The outcome code of the attitude sample x (6,): non-finite, singular, beyond the tilt, or OK."""
-    for i in range(6):
-        if not np.isfinite(x[i]):
-            return NON_FINITE
-    if abs(x[1]) > THETA_LIMIT:
-        return SINGULARITY
-    if abs(x[0]) > max_tilt or abs(x[1]) > max_tilt:
-        return TILT
-    return OK
-
-
-@register_jitable
-def _saturate(u, ap, out):  # noqa: ANN001, ANN202
-    for i in range(3):
-        out[i] = min(max(u[i], ap.lower[i]), ap.upper[i])
-
-
-@higher_order_kernel
-def attitude_loop(step, cparams, cstate, ap, x, ref, log):  # noqa: ANN001, ANN201
-    """Fly one attitude run; returns (steps done, outcome code, sample sums, step sums).
-
-    ``ap`` an :class:`AttitudeParams`; ``x`` (6,) the initial state, advanced
-    in place; ``ref`` (9,) the constant reference; ``log`` an
-    :class:`AttitudeLog` (length 0: none).
-    """
-    work = np.empty((5, 6))
-    u = np.zeros(3)
-    usat = np.zeros(3)
-    samples = zero_attitude_sample_sums()
-    steps = zero_attitude_step_sums()
-    logging = log.x.shape[0] > 0
-    k = 0
-    code = OK
-    while True:
-        if logging:
-            for i in range(6):
-                log.x[k, i] = x[i]
-        code = attitude_failure(x, ap.max_tilt)
-        if code == NON_FINITE or code == SINGULARITY:
-            break
-        samples = add_attitude_sample(samples, k * ap.dt, x, ref)
-        if code != OK or k == ap.n_steps:
-            break
-        if k % ap.every == 0:
-            step(k * ap.dt, x, ref, cparams, cstate, u)
-            if not np.isfinite(u[0] + u[1] + u[2]):
-                code = CONTROLLER
-                break
-            _saturate(u, ap, usat)
-        steps = add_attitude_step(steps, u, usat, ap.lower, ap.upper)
-        if logging:
-            for i in range(3):
-                log.u_cmd[k, i] = u[i]
-                log.u[k, i] = usat[i]
-        rk4_step_inplace(attitude_derivatives_held, x, attitude_hold(usat, ap.plant), ap.plant, ap.dt, work)
-        k += 1
-    return k, code, samples, steps
-
-
-#: Placeholder of :func:`_bound_loop`: the controller step, bound by :func:`quadctl.sim.common.loop_for`.
-STEP: Any = None
-
-
-def _bound_loop(cparams, cstate, ap, x, ref, log):  # noqa: ANN001, ANN202
-    """:func:`attitude_loop` with the controller step ``STEP``."""
-    return attitude_loop(STEP, cparams, cstate, ap, x, ref, log)
+        if not loop.kernel.overloads:  # load (or compile) the loop with a run of no steps: setup
+            run(x.copy(), 0, b.state.copy(), log[:1].copy())
+        setup = time.perf_counter() - setup_start
+        result, wall = timed(lambda: run(x, fp.n_steps, b.state, log))
+        return finish(b, controller, result, x, fp.dt, wall, setup, AttitudeSums, ATTITUDE_METRICS)
 
 
 @dataclass(kw_only=True)
@@ -151,39 +81,11 @@ class AttitudeRun(RunLog):
     ref: np.ndarray
 
 
-def attitude_params(
-    prm: ModelParams, saturation: Saturation, dt: float, n_steps: int, every: int, envelope: Envelope
-) -> AttitudeParams:
-    """The :class:`AttitudeParams` of a run, checked."""
-    ap = AttitudeParams(
-        float(dt), int(n_steps), int(every), ModelParams(*as_floats(prm)), as_floats(saturation.lower[1:]),
-        as_floats(saturation.upper[1:]), math.radians(envelope.max_tilt_deg),
-    )
-    check_record(ap, "attitude")
-    return ap
-
-
 def _vector(value: Any, size: int, what: str) -> np.ndarray:
     v = np.asarray(value, dtype=float)
     if v.shape != (size,) or not np.all(np.isfinite(v)):
         raise ConfigError(f"{what} must be {size} finite numbers, got {value!r}")
     return v
-
-
-def _run(controller: AttitudeController, ap: AttitudeParams, x0: np.ndarray, ref: np.ndarray, engine: str,
-         log: AttitudeLog) -> Flight:
-    setup_start = time.perf_counter()
-    x = x0.copy()
-    with bind(controller, engine, ap.every * ap.dt) as b:
-        kernel = loop_for(_bound_loop, b.step)
-        kernel(b.params, b.state.copy(), ap._replace(n_steps=0), x.copy(), ref, _no_log())  # load or compile
-        setup = time.perf_counter() - setup_start
-        result, wall = timed(lambda: kernel(b.params, b.state, ap, x, ref, log))
-        return finish(b, controller, result, x, ap.dt, wall, setup, AttitudeSums, ATTITUDE_METRICS)
-
-
-def _no_log() -> AttitudeLog:
-    return AttitudeLog(np.zeros((0, 6)), np.zeros((0, 3)), np.zeros((0, 3)))
 
 
 def simulate_attitude(
@@ -207,19 +109,19 @@ def simulate_attitude(
     every = controller_steps(controller, dt)
     x0 = _vector(x0, 6, "initial attitude state")
     r = np.zeros(9) if ref is None else _vector(ref, 9, "attitude reference")
-    ap = attitude_params(prm, saturation, dt, n, every, Envelope() if envelope is None else envelope)
-    log = AttitudeLog(np.full((n + 1, 6), np.nan), np.full((n + 1, 3), np.nan), np.full((n + 1, 3), np.nan))
-    flight = _run(controller, ap, x0, r, engine, log)
+    fp = attitude_flight_params(prm, saturation, dt, n, every, Envelope() if envelope is None else envelope)
+    log = np.full((n + 1, ATTITUDE_LOG_WIDTH), np.nan)
+    flight = _run(controller, fp, x0, r, engine, log)
     reached = flight.steps
-    if reached > 0:
-        log.u_cmd[reached] = log.u_cmd[reached - 1]
-        log.u[reached] = log.u[reached - 1]
+    # The inputs of the last sample repeat the one before (none for a run that ended at its start).
+    log[reached, 6:] = log[reached - 1, 6:] if reached > 0 else np.nan
     end = reached + 1
+    logged = {name: log[:end, cols] for name, cols in ATTITUDE_LOG_COLUMNS.items()}
     return AttitudeRun(
         t=np.arange(end) * dt,
-        x=log.x[:end],
-        u_cmd=log.u_cmd[:end],
-        u=log.u[:end],
+        x=logged["x"],
+        u_cmd=logged["u_cmd"],
+        u=logged["u"],
         ref=r,
         dt=dt,
         controller_period=every * dt,
@@ -251,11 +153,12 @@ def simulate_attitude_batch(
     states = [_vector(x0, 6, "initial attitude state") for x0 in x0s]
     first = make()
     every = controller_steps(first, dt)
-    ap = attitude_params(prm, saturation, dt, n, every, env)
+    fp = attitude_flight_params(prm, saturation, dt, n, every, env)
     controllers = [first] + [make() for _ in states[1:]]
+    no_log = np.zeros((0, ATTITUDE_LOG_WIDTH))
 
     def one(i: int) -> Flight:
-        return _run(controllers[i], ap, states[i], np.zeros(9), engine, _no_log())
+        return _run(controllers[i], fp, states[i], np.zeros(9), engine, no_log)
 
     compiled = isinstance(first, KernelController) or engine == "compiled"  # kernel() needs reset() first
     workers = (threads or default_threads()) if compiled else 1
@@ -271,11 +174,9 @@ def paper_initial_state() -> np.ndarray:
 
 
 __all__ = [
-    "AttitudeLog",
-    "AttitudeParams",
+    "ATTITUDE_LOG_COLUMNS",
+    "ATTITUDE_LOG_WIDTH",
     "AttitudeRun",
-    "attitude_loop",
-    "attitude_params",
     "paper_initial_state",
     "simulate_attitude",
     "simulate_attitude_batch",

@@ -7,14 +7,16 @@ its sampled values (``spec.sampled``, each key prefixed with
 :data:`~quadctl.sim.spec.RESULT_COLUMNS`: the outcome and every metric of
 :data:`quadctl.metrics.flight.FLIGHT_METRICS`.
 
-Each flight is :func:`quadctl.sim.closed_loop.fly_loop`, the very compiled
-loop a single logged run uses, without a log: the metrics are accumulated
-inside it and the row is the flight's metrics. Runs of controllers with a
+Each flight is the loop of :mod:`quadctl.sim.pipeline` built as a single
+logged run builds it (:func:`quadctl.sim.closed_loop.flight_loop`: the same
+stages for the same disturbances), without the log stage: the metrics are
+accumulated inside it and the row is the flight's metrics. Runs of controllers with a
 compiled kernel are flown by a pool of threads, one run per call of the
 loop (which releases the GIL), so the threads run in parallel; nothing is
 compiled per batch or per controller type beyond the loop itself, which is
-cached on disk. Controllers without a kernel (the MPC) are flown one after
-the other through their Python step.
+cached on disk (one copy per controller step and combination of stages).
+Controllers without a kernel (the MPC) are flown one after the other through
+their Python step.
 
 A run depends on its spec only: its controller and outer loop are built
 from ``spec.design``, the plant is ``spec.plant``, the wind is sampled from
@@ -44,15 +46,26 @@ import numpy as np
 
 from quadctl.controllers import make_controller
 from quadctl.controllers.base import AttitudeController, ControllerKernel
-from quadctl.disturbances import IDLE_STREAM, check_seed, run_streams
+from quadctl.disturbances import IDLE_STREAM, Disturbances, Envelope, check_seed, run_streams
 from quadctl.errors import ConfigError
-from quadctl.metrics.flight import FLIGHT_METRICS, FlightSums, metric_windows
+from quadctl.metrics.flight import FLIGHT_METRICS, FlightSums, metric_windows, zero_sample_sums, zero_step_sums
 from quadctl.outcome import outcome
 from quadctl.outer_loop import OuterLoop
-from quadctl.sim.closed_loop import TrackRun, fly, loop_kernel, simulate_track
+from quadctl.params import builtin_vehicle
+from quadctl.sim.closed_loop import TrackRun, flight_loop, fly, simulate_track
 from quadctl.sim.common import check_timing, controller_steps, unconverged
-from quadctl.sim.flight_params import FlightParams, Signals, flight_params, no_log, reference_signals, sample_wind
+from quadctl.sim.flight_params import (
+    FlightParams,
+    Signals,
+    flight_params,
+    no_log,
+    reference_signals,
+    sample_wind,
+    still_air,
+)
+from quadctl.sim.pipeline import Loop
 from quadctl.sim.spec import IDENTIFIERS, PARAM_PREFIX, RunSpec
+from quadctl.sim.stages import loop_state
 from quadctl.trajectories import Trajectory, resolve_trajectory
 
 _THREADS: list[int] = []
@@ -77,15 +90,27 @@ def set_threads(n: int) -> None:
     _THREADS[:] = [max(1, int(n))]
 
 
-def loop_is_cached(controller: str) -> bool:
-    """Whether the loop :func:`simulate_batch` flies the controller ``controller`` with is compiled and
-    cached on disk for the current sources (False: its first batch compiles it, tens of seconds)."""
+def loop_is_cached(controller: str, specs: Sequence[RunSpec] = ()) -> bool:
+    """Whether the loops :func:`simulate_batch` flies the controller ``controller`` with, for the
+    configurations of ``specs`` (default: the nominal one), are compiled and cached on disk for the
+    current sources (False: its first batch compiles them, tens of seconds each)."""
     from quadctl._compile import is_cached
     from quadctl.controllers import KernelController, controller_class
     from quadctl.sim.python_step import python_step
 
     cls = controller_class(controller)
-    return is_cached(loop_kernel(cls._step if issubclass(cls, KernelController) else python_step))
+    step = cls._step if issubclass(cls, KernelController) else python_step
+    configurations = [(spec.plant, spec.design, spec.saturation, spec.dt, spec.rate_reference, spec.disturbances,
+                       spec.envelope) for spec in specs]
+    if not configurations:
+        nominal = builtin_vehicle()
+        configurations = [(nominal.model_params(), nominal.model_params(), nominal.saturation, 1e-3, "zero",
+                           Disturbances(), Envelope())]
+    for plant, design, saturation, dt, rate, dist, envelope in configurations:
+        fp = flight_params(plant, design, saturation, dt, 1, 1, rate, dist, envelope, metric_windows(0.0))
+        if not is_cached(flight_loop(step, fp, dist).kernel):
+            return False
+    return True
 
 
 def _frozen(value: Any) -> str:
@@ -102,7 +127,6 @@ class _Controller:
     controller: AttitudeController
     every: int
     kernel: ControllerKernel | None
-    loaded: bool = False  # whether this process has called its compiled loop (loaded it from the cache) yet
 
 
 @dataclass
@@ -114,17 +138,17 @@ class _Plan:
     ctrl: _Controller
     outer: OuterLoop
     fp: FlightParams
+    loop: Loop | None  # the compiled controller's loop (None: a Python step's, built by fly())
     vref: np.ndarray
     pref: np.ndarray
     wind_rng: np.random.Generator
     noise_rng: np.random.Generator
-    still_air: np.ndarray | None  # the batch's zero wind (n+1, 3), shared read-only, for a run without wind
 
     def signals(self) -> tuple[Signals, float]:
         """The run's signals, its wind sampled now (not at planning: a batch holds one wind per
         thread, not one per run), and the time that took (s)."""
-        if self.still_air is not None:
-            return Signals(self.vref, self.pref, self.still_air), 0.0
+        if self.spec.disturbances.wind is None:
+            return Signals(self.vref, self.pref, still_air(self.fp.n_steps + 1)), 0.0
         start = time.perf_counter()
         grid = np.arange(self.fp.n_steps + 1) * self.fp.dt
         wind = sample_wind(self.spec.disturbances, grid, self.wind_rng)
@@ -139,7 +163,7 @@ class _Resources:
         self.trajectories: dict[str, Trajectory] = {}
         self.references: dict[Any, tuple[np.ndarray, np.ndarray]] = {}
         self.flights: dict[Any, FlightParams] = {}
-        self.still_air: dict[int, np.ndarray] = {}
+        self.loops: dict[Any, tuple[FlightParams, Loop]] = {}
 
     def controller(self, spec: RunSpec) -> _Controller:
         """The controller of a spec, built once per (name, config, design, saturation, dt)."""
@@ -150,6 +174,15 @@ class _Resources:
             c.reset(every * spec.dt)
             self.controllers[key] = _Controller(c, every, c.kernel())
         return self.controllers[key]
+
+    def loop(self, ctrl: _Controller, fp: FlightParams, spec: RunSpec) -> Loop | None:
+        """The loop of a compiled controller's runs with the flight record ``fp``, built once per pair."""
+        if ctrl.kernel is None:
+            return None
+        key = (id(ctrl.kernel.step), id(fp))
+        if key not in self.loops:
+            self.loops[key] = (fp, flight_loop(ctrl.kernel.step, fp, spec.disturbances))  # fp kept: ids stay unique
+        return self.loops[key][1]
 
     def flight(self, spec: RunSpec, n: int, every: int) -> FlightParams:
         """The checked flight record of a spec, built once per distinct set of its inputs (runs that
@@ -163,12 +196,6 @@ class _Resources:
         if cached is None:
             cached = self.flights[args] = flight_params(*args)
         return cached
-
-    def calm(self, n: int) -> np.ndarray:
-        """Zero wind (n+1, 3) m/s, one array for every run of n steps without wind (the loop only reads it)."""
-        if n not in self.still_air:
-            self.still_air[n] = np.zeros((n + 1, 3))
-        return self.still_air[n]
 
     def trajectory(self, spec: RunSpec) -> Trajectory:
         """The resolved trajectory of a spec (a name or path resolved once; an object used as it is)."""
@@ -205,8 +232,7 @@ def _plan(index: int, spec: RunSpec, res: _Resources) -> _Plan:
         raise ConfigError(f"run {spec.run_id!r}: {exc}") from None
     outer = OuterLoop(spec.design, spec.outer_loop)
     outer.reset(spec.dt)
-    still_air = res.calm(n) if wind_model is None else None
-    return _Plan(index, spec, ctrl, outer, fp, vref, pref, wind_rng, noise_rng, still_air)
+    return _Plan(index, spec, ctrl, outer, fp, res.loop(ctrl, fp, spec), vref, pref, wind_rng, noise_rng)
 
 
 def _row(plan: _Plan, metrics: dict[str, float], status: Any, x: np.ndarray, final_state: bool) -> dict[str, Any]:
@@ -223,30 +249,31 @@ def _row(plan: _Plan, metrics: dict[str, float], status: Any, x: np.ndarray, fin
 
 def _fly_compiled(plan: _Plan, setup: float, final_state: bool) -> dict[str, Any]:
     """One run of a compiled controller: its loop called directly, with fresh states."""
-    kern = plan.ctrl.kernel
-    assert kern is not None
+    kern, loop, fp = plan.ctrl.kernel, plan.loop, plan.fp
+    assert kern is not None and loop is not None
     signals, sampling = plan.signals()
     x = np.zeros(12)
-    loop = loop_kernel(kern.step)
+
+    def run(xs: np.ndarray, k_end: int) -> tuple:
+        return loop.kernel(kern.params, kern.state.copy(), plan.outer.kernel_params, np.zeros_like(plan.outer.state),
+                           fp, loop.params, signals, plan.noise_rng, xs, loop_state(fp), no_log(), 0, k_end, 0,
+                           zero_sample_sums(), zero_step_sums())
+
     start = time.perf_counter()
-    if not plan.ctrl.loaded:  # a flight of no steps loads (or compiles) the loop: setup, as in fly()
-        loop(kern.params, kern.state.copy(), plan.outer.kernel_params, np.zeros_like(plan.outer.state),
-             plan.fp._replace(n_steps=0), signals, plan.noise_rng, x.copy(), no_log())
-        plan.ctrl.loaded = True
+    if not loop.kernel.overloads:  # a flight of no steps loads (or compiles) the loop: setup, as in fly()
+        run(x.copy(), 0)
     loaded = time.perf_counter()
-    steps, code, samples, step_sums = loop(
-        kern.params, kern.state.copy(), plan.outer.kernel_params, np.zeros_like(plan.outer.state), plan.fp,
-        signals, plan.noise_rng, x, no_log(),
-    )
+    steps, _, code, samples, step_sums = run(x, fp.n_steps)
     wall = time.perf_counter() - loaded
-    sums = FlightSums(samples, step_sums, plan.fp.dt, int(steps), 0, wall, setup + sampling + loaded - start)
-    return _row(plan, FLIGHT_METRICS.compute(sums), outcome(code, steps * plan.fp.dt), x, final_state)
+    sums = FlightSums(samples, step_sums, fp.dt, int(steps), 0, wall, setup + sampling + loaded - start)
+    return _row(plan, FLIGHT_METRICS.compute(sums), outcome(code, steps * fp.dt), x, final_state)
 
 
 def _fly_python(plan: _Plan, setup: float, final_state: bool) -> dict[str, Any]:
     """One run of a controller without a kernel, through its Python step (reset for the run)."""
     signals, sampling = plan.signals()
-    flight = fly(plan.ctrl.controller, plan.outer, plan.fp, signals, np.zeros(12), plan.noise_rng, "python")
+    flight = fly(plan.ctrl.controller, plan.outer, plan.fp, signals, np.zeros(12), plan.noise_rng, "python",
+                 disturbances=plan.spec.disturbances)
     sums = flight.sums._replace(setup_time_s=setup + sampling, unconverged_solves=unconverged(flight.solver))
     return _row(plan, FLIGHT_METRICS.compute(sums), flight.outcome, flight.x, final_state)
 
@@ -266,10 +293,8 @@ def simulate_batch(
     start = time.perf_counter()
     res = _Resources()
     plans = [_plan(i, spec, res) for i, spec in enumerate(specs)]
-    compiled = [p for p in plans if p.ctrl.kernel is not None]
-    python = [p for p in plans if p.ctrl.kernel is None]
-    for step in {id(p.ctrl.kernel.step): p.ctrl.kernel.step for p in compiled}.values():
-        loop_kernel(step)  # compile or load each loop once, here, before the threads start
+    compiled = [p for p in plans if p.loop is not None]
+    python = [p for p in plans if p.loop is None]
     setup = (time.perf_counter() - start) / max(len(plans), 1)
     rows: list[dict[str, Any]] = [{} for _ in plans]
     workers = min(threads or default_threads(), max(len(compiled), 1))

@@ -53,12 +53,13 @@ envelope (:class:`~quadctl.disturbances.Envelope`, by default 85 deg of tilt
 and 20 m from the reference position), or at a controller call that gives no
 finite command.
 
-**One loop.** :func:`fly_loop` is the single definition of a flight: one
-compiled copy per controller step function (cached on disk), called for a
-single logged run (:func:`simulate_track`), for each run of a batch
-(:mod:`quadctl.sim.batch`) and, through a Python step, for controllers
-without a kernel. It logs into arrays of length n + 1, or of length 0 when
-not logging, and accumulates every metric of
+**One loop.** A flight is :func:`quadctl.sim.pipeline.fly_steps` built for the
+vehicle plant and the outer loop, with the stages of its disturbances chosen once
+(:func:`quadctl.sim.pipeline.build`; one compiled copy per controller step and
+combination of stages, cached on disk): the loop of a single logged run
+(:func:`simulate_track`), of each run of a batch (:mod:`quadctl.sim.batch`) and,
+through a Python step, of controllers without a kernel. It logs into an array of
+n + 1 rows (with the log stage), and accumulates every metric of
 :data:`quadctl.metrics.flight.FLIGHT_METRICS` on the fly (O(1) memory).
 """
 
@@ -66,21 +67,23 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
-from quadctl._compile import higher_order_kernel
 from quadctl.controllers.base import AttitudeController
-from quadctl.disturbances import Disturbances, Envelope, run_streams
+from quadctl.disturbances import IDLE_STREAM, Disturbances, Envelope, check_seed, run_streams
 from quadctl.errors import ConfigError
-from quadctl.metrics.flight import DEFAULT_TRANSIENT_S, FLIGHT_METRICS, FlightSums, add_sample, add_step
-from quadctl.metrics.flight import metric_windows
-from quadctl.metrics.flight import zero_sample_sums, zero_step_sums
-from quadctl.outcome import CONTROLLER, OK
-from quadctl.outer_loop import OuterLoop, outer_step
+from quadctl.metrics.flight import (
+    DEFAULT_TRANSIENT_S,
+    FLIGHT_METRICS,
+    FlightSums,
+    metric_windows,
+    zero_sample_sums,
+    zero_step_sums,
+)
+from quadctl.outer_loop import OuterLoop
 from quadctl.params import ModelParams, Saturation
-from quadctl.sim.common import Flight, RunLog, bind, check_timing, controller_steps, finish, loop_for, timed
+from quadctl.sim.common import Flight, RunLog, bind, check_timing, controller_steps, finish, timed
 from quadctl.sim.flight_params import (
     LOG_COLUMNS,
     FlightParams,
@@ -91,110 +94,15 @@ from quadctl.sim.flight_params import (
     reference_signals,
     sample_wind,
 )
-from quadctl.actuators import motors_step
-from quadctl.sim.stages import (
-    advance,
-    attitude_reference,
-    command_is_finite,
-    delay,
-    envelope_failure,
-    loop_state,
-    measure,
-    phase_plant,
-    record_state,
-    record_step,
-    saturate,
-    state_failure,
-)
+from quadctl.sim.pipeline import Loop, Setup, build
+from quadctl.sim.stages import loop_state
 from quadctl.trajectories import Trajectory
 
-@higher_order_kernel
-def fly_loop(step, cparams, cstate, oparams, ostate, fp, sig, rng, x, log):  # noqa: ANN001, ANN201
-    """Fly one run; returns (steps done, outcome code, sample sums, step sums).
 
-    ``step`` the attitude controller's step with its record ``cparams`` and
-    state ``cstate``; ``oparams``, ``ostate`` the outer loop's
-    (:func:`quadctl.outer_loop.outer_step`); ``fp`` the
-    :class:`~quadctl.sim.flight_params.FlightParams`; ``sig`` the
-    :class:`~quadctl.sim.flight_params.Signals`; ``rng`` the run's noise
-    generator (drawn from only with sensor noise); ``x`` (12,) the initial
-    state, advanced in place (the final state on return); ``log`` a
-    log (:func:`~quadctl.sim.flight_params.new_log`; length 0: none).
-
-    Iteration k checks sample k (the state at t_k) and adds it to the
-    metrics, then, if k < n, flies step k. The flight runs in two phases,
-    before and after the payload step, so that each phase integrates one
-    plant whose parameters the compiler keeps loop-invariant (a plant chosen
-    per step costs 30 % of the flight).
-    """
-    st = loop_state(x, fp, log)
-    xm, work, o, ref9, prev, u_att, u, u_sat, u_del, u_plant, delay_line, w_rotor, w_cmd = st[:13]
-    meas, u_in, u_applied = st.meas, st.u_in, st.u_applied
-    xa = meas[6:12]
-    vref, pref, wind = sig
-    samples = zero_sample_sums()
-    steps = zero_step_sums()
-    logging = log.shape[0] > 0
-    noisy = fp.noise.active
-    k = 0
-    code = OK
-    call_in = 0  # steps to the attitude controller's next call
-    done = False
-    for phase in range(2):  # before and after the payload step: each phase's plant is loop-invariant
-        prm, k_end = phase_plant(fp, phase)
-        while k < k_end:
-            code = state_failure(x)
-            if code == OK:
-                t = k * fp.dt
-                samples = add_sample(samples, t, x, vref, pref, k, fp.windows)
-                code = envelope_failure(x, samples.d2_last, fp.envelope)
-            done = code != OK or k == fp.n_steps
-            if done:
-                break
-            if noisy:
-                measure(x, xm, 3, fp.noise.velocity, rng)
-            outer_step(t, meas, vref[k], oparams, ostate, o)
-            attitude_reference(k, fp.dt, o, prev, fp.rate_mode, ref9)
-            if call_in == 0:
-                call_in = fp.every
-                if noisy:
-                    measure(x, xm, 6, fp.noise.angles, rng)
-                    measure(x, xm, 9, fp.noise.rates, rng)
-                step(t, xa, ref9, cparams, cstate, u_att)
-                if not command_is_finite(u_att):
-                    code = CONTROLLER
-                    done = True
-                    break
-            call_in -= 1
-            saturate(o, u_att, fp.lower, fp.upper, u, u_sat)
-            if fp.delay_steps > 0:
-                delay(k, u_sat, delay_line, u_del)
-            if fp.motors.active:
-                motors_step(t, u_in, fp.motors, fp.design, prm, w_rotor, w_cmd, u_plant)
-            steps = add_step(steps, t, u, u_applied, o, x, fp.lower, fp.upper, fp.windows)
-            if logging:
-                record_step(log, k, u, u_applied, o)
-            advance(k, x, u_applied, prm, fp.dt, wind, work)
-            k += 1
-            if logging:
-                record_state(log, k, x)
-        if done:
-            break
-    return k, code, samples, steps
-
-
-#: Placeholder of :func:`_bound_loop`: the controller step, bound by :func:`quadctl.sim.common.loop_for`.
-STEP: Any = None
-
-
-def _bound_loop(cparams, cstate, oparams, ostate, fp, sig, rng, x, log):  # noqa: ANN001, ANN202
-    """:func:`fly_loop` with the controller step ``STEP``."""
-    return fly_loop(STEP, cparams, cstate, oparams, ostate, fp, sig, rng, x, log)
-
-
-def loop_kernel(step: Any) -> Any:
-    """:func:`fly_loop` compiled for the controller step ``step`` (once per step function; cached on disk)."""
-    return loop_for(_bound_loop, step)
+def flight_loop(step: object, fp: FlightParams, disturbances: Disturbances | None = None,
+                logging: bool = False) -> Loop:
+    """The loop of a flight of the closed loop with the controller step ``step``, built for ``fp``."""
+    return build(Setup("vehicle", "outer_loop", step, fp, disturbances or Disturbances(), logging))  # type: ignore[arg-type]
 
 
 def fly(
@@ -206,26 +114,36 @@ def fly(
     rng: np.random.Generator,
     engine: str = "auto",
     log: np.ndarray | None = None,
+    disturbances: Disturbances | None = None,
 ) -> Flight:
-    """Reset ``controller`` and ``outer`` and fly one run of :func:`fly_loop` (arguments as there).
+    """Reset ``controller`` and ``outer`` and fly one run of the closed loop (:mod:`quadctl.sim.pipeline`).
 
-    ``engine``: ``"compiled"``, ``"python"`` or ``"auto"``
-    (:func:`quadctl.sim.common.bind`). The controller's reset, the loop's
-    loading (or compiling) and a Python controller's warm-up call count as
-    ``setup_time_s``, the loop itself as ``sim_wall_time_s``.
+    ``fp`` the :class:`~quadctl.sim.flight_params.FlightParams`; ``signals`` the
+    :class:`~quadctl.sim.flight_params.Signals`; ``x0`` (12,) the initial state; ``rng`` the
+    noise generator (drawn from only with sensor noise); ``log`` a log
+    (:func:`~quadctl.sim.flight_params.new_log`; None: none); ``disturbances`` the
+    configuration ``fp`` was built from (for the stages that read it; default: none).
+    ``engine``: ``"compiled"``, ``"python"`` or ``"auto"`` (:func:`quadctl.sim.common.bind`).
+    The controller's reset, the loop's loading (or compiling) and a Python controller's
+    warm-up call count as ``setup_time_s``, the loop itself as ``sim_wall_time_s``.
     """
     setup_start = time.perf_counter()
+    logging = log is not None and log.shape[0] > 0
     log = no_log() if log is None else log
     x = np.array(x0, dtype=float)
     outer.reset(fp.dt)
     with bind(controller, engine, fp.every * fp.dt) as b:
-        kernel = loop_kernel(b.step)
+        loop = flight_loop(b.step, fp, disturbances, logging)
         ostate = outer.state
-        # A flight of no steps loads (or compiles) the loop without running the controller.
-        kernel(b.params, b.state.copy(), outer.kernel_params, ostate.copy(), fp._replace(n_steps=0), signals, rng,
-               x.copy(), no_log())
+
+        def run(xs: np.ndarray, k_end: int, cstate: np.ndarray, os: np.ndarray, lg: np.ndarray) -> tuple:
+            return loop.kernel(b.params, cstate, outer.kernel_params, os, fp, loop.params, signals, rng, xs,
+                               loop_state(fp), lg, 0, k_end, 0, zero_sample_sums(), zero_step_sums())
+
+        if not loop.kernel.overloads:  # load (or compile) the loop with a flight of no steps: setup
+            run(x.copy(), 0, b.state.copy(), ostate.copy(), log[:1].copy())
         setup = time.perf_counter() - setup_start
-        result, wall = timed(lambda: kernel(b.params, b.state, outer.kernel_params, ostate, fp, signals, rng, x, log))
+        result, wall = timed(lambda: run(x, fp.n_steps, b.state, ostate, log))
         return finish(b, controller, result, x, fp.dt, wall, setup, FlightSums, FLIGHT_METRICS)
 
 
@@ -280,15 +198,19 @@ def simulate_track(
     t_grid = np.arange(n + 1) * dt
     vref, pref = reference_signals(trajectory, t_grid)
     dist = Disturbances() if disturbances is None else disturbances
-    wind_rng, noise_rng = run_streams(seed)
-    signals = Signals(vref, pref, sample_wind(dist, t_grid, wind_rng))
     fp = flight_params(prm, outer.prm, saturation, dt, n, every, rate_reference, dist,
                        Envelope() if envelope is None else envelope, metric_windows(transient_s, event))
+    if dist.wind is None and not fp.noise.active:  # a flight that draws nothing
+        check_seed(seed)
+        wind_rng = noise_rng = IDLE_STREAM
+    else:
+        wind_rng, noise_rng = run_streams(seed)
+    signals = Signals(vref, pref, sample_wind(dist, t_grid, wind_rng))
     log = new_log(n)
-    flight = fly(controller, outer, fp, signals, x0, noise_rng, engine, log)
+    flight = fly(controller, outer, fp, signals, x0, noise_rng, engine, log, dist)
     reached = flight.steps
-    if reached > 0:
-        log[reached, 12:] = log[reached - 1, 12:]  # the inputs of the last sample repeat the one before
+    # The inputs of the last sample repeat the one before (none for a flight that ended at its start).
+    log[reached, 12:] = log[reached - 1, 12:] if reached > 0 else np.nan
     end = reached + 1
     logged = {name: log[:end, cols] for name, cols in LOG_COLUMNS.items()}
     return TrackRun(
@@ -308,8 +230,7 @@ def simulate_track(
 __all__ = [
     "Flight",
     "TrackRun",
+    "flight_loop",
     "fly",
-    "fly_loop",
-    "loop_kernel",
     "simulate_track",
 ]

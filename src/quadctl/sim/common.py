@@ -22,7 +22,6 @@ from typing import Any
 
 import numpy as np
 
-from quadctl._compile import specialise
 from quadctl.controllers.base import AttitudeController
 from quadctl.errors import ConfigError
 from quadctl.integrate import MAX_STEPS
@@ -99,15 +98,6 @@ def bind(controller: AttitudeController, engine: str, period: float) -> Iterator
         yield Binding(python_step, params, np.zeros(0), caller)
 
 
-def loop_for(template: Callable[..., Any], step: Callable[..., None]) -> Any:
-    """The compiled copy of a simulator loop ``template`` for the controller step ``step`` (cached on disk).
-
-    Loops release the GIL (batches fly in threads), except around the Python
-    step, which calls back into Python at every controller call.
-    """
-    return specialise(template, nogil=step is not python_step, STEP=step)
-
-
 def timed(call: Callable[[], Any]) -> tuple[Any, float]:
     """The result of ``call()`` and its wall time (s)."""
     start = time.perf_counter()
@@ -138,14 +128,14 @@ class Flight:
 
 def finish(b: Binding, controller: AttitudeController, result: tuple[Any, ...], x: np.ndarray, dt: float,
            wall: float, setup: float, sums_type: type, table: MetricTable) -> Flight:
-    """The :class:`Flight` of a loop's ``result`` (steps, code, sample sums, step sums).
+    """The :class:`Flight` of a loop's ``result`` (steps, call_in, code, sample sums, step sums).
 
     Re-raises what a Python controller raised; a controller failure takes
     the controller's own reason; the accumulators ``sums_type(samples,
     steps, dt, steps done, unconverged solves, wall, setup)`` give the
     metrics of ``table``.
     """
-    steps, code, samples, step_sums = result
+    steps, _, code, samples, step_sums = result
     raise_caller_error(b.caller)
     solver = controller.solver_stats()
     caller = b.caller
@@ -228,7 +218,6 @@ __all__ = [
     "bind",
     "check_timing",
     "controller_steps",
-    "loop_for",
     "timed",
     "unconverged",
 ]

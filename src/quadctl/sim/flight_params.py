@@ -15,11 +15,12 @@ import math
 from typing import Any, NamedTuple
 
 import numpy as np
+from numba.extending import register_jitable
 
 from quadctl.actuators import MotorParams, motor_params
-from quadctl.disturbances import Disturbances, Envelope
+from quadctl.disturbances import Disturbances, Envelope, Motors
 from quadctl.errors import ConfigError
-from quadctl.metrics.flight import MetricWindows
+from quadctl.metrics.flight import MetricWindows, metric_windows
 from quadctl.params import ModelParams, Saturation
 from quadctl.records import Vec4, as_floats, check_record
 
@@ -162,6 +163,49 @@ def flight_params(
     return fp
 
 
+def attitude_flight_params(
+    plant: ModelParams, saturation: Saturation, dt: float, n_steps: int, every: int, envelope: Envelope,
+    delay: float = 0.0, motors: Motors | None = None, design: ModelParams | None = None,
+) -> FlightParams:
+    """The :class:`FlightParams` of the attitude plant (Section 3.1, :mod:`quadctl.sim.plants`).
+
+    U1 is not saturated (the thrust held, +-inf bounds), U2-U4 are; the envelope is the tilt alone.
+    ``delay`` (s) and ``motors`` (default: none, ideal) set the control delay and the rotors (sensor
+    noise, wind and a payload do not act on the attitude subsystem); ``design`` (default: ``plant``)
+    is the model of the rotors' allocation and of the hover command.
+    """
+    lower, upper = saturation.arrays()
+    bounds = Saturation((-math.inf, *lower[1:]), (math.inf, *upper[1:]))  # type: ignore[arg-type]
+    design = plant if design is None else design
+    disturbances = Disturbances(delay=delay, motors=Motors() if motors is None else motors)
+    fp = flight_params(plant, design, bounds, dt, n_steps, every, "zero", disturbances,
+                       Envelope(max_tilt_deg=envelope.max_tilt_deg), metric_windows(0.0))
+    fp = fp._replace(envelope=fp.envelope._replace(max_distance2=math.inf), hover=hover_command(design, saturation))
+    check_record(fp, "flight")
+    return fp
+
+
+@register_jitable
+def with_plant(fp, plant):  # noqa: ANN001, ANN201
+    """``fp`` flown by the vehicle ``plant`` (before and after the payload step): a fleet's vehicles."""
+    return FlightParams(
+        fp.dt, fp.n_steps, fp.every, fp.rate_mode, plant, plant, fp.payload_step, fp.design, fp.hover, fp.noise,
+        fp.delay_steps, fp.motors, fp.envelope, fp.windows, fp.lower, fp.upper,
+    )
+
+
+_CALM: list[np.ndarray] = [np.zeros((0, 3))]
+
+
+def still_air(n_samples: int) -> np.ndarray:
+    """Zero wind (n_samples, 3) m/s, read-only: one buffer shared by every flight without wind."""
+    if _CALM[0].shape[0] < n_samples:
+        calm = np.zeros((max(n_samples, 2 * _CALM[0].shape[0]), 3))
+        calm.flags.writeable = False
+        _CALM[0] = calm
+    return _CALM[0][:n_samples]
+
+
 def checked_wind(w: np.ndarray, t_grid: np.ndarray, model: Any) -> np.ndarray:
     """``w`` as a contiguous float array, if it is the finite (len(t_grid), 3) series a wind model must give."""
     w = np.ascontiguousarray(w, dtype=float)
@@ -174,7 +218,7 @@ def sample_wind(disturbances: Disturbances, t_grid: np.ndarray, rng: np.random.G
     """The wind (n+1, 3) in m/s on ``t_grid`` (zeros without wind)."""
     wind = disturbances.wind
     if wind is None:
-        return np.zeros((t_grid.size, 3))
+        return still_air(t_grid.size)
     if not hasattr(wind, "sample"):
         raise ConfigError(f"disturbances.wind must be a wind model with .sample(t_grid, rng), got {wind!r}")
     return checked_wind(wind.sample(t_grid, rng), t_grid, wind)
@@ -198,6 +242,7 @@ __all__ = [
     "LOG_WIDTH",
     "NoiseParams",
     "Signals",
+    "attitude_flight_params",
     "checked_wind",
     "flight_params",
     "hover_command",
@@ -205,4 +250,6 @@ __all__ = [
     "no_log",
     "reference_signals",
     "sample_wind",
+    "still_air",
+    "with_plant",
 ]

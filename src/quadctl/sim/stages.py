@@ -1,148 +1,119 @@
-"""The stages of the closed loop of Section 3.2, each a short compiled function with a named record.
+"""The stages of a flight: short compiled functions, one or more per slot of :mod:`quadctl.sim.pipeline`.
 
-Data flow of one step k over [t_k, t_k + dt) (t_k = k dt), in the order
-:func:`quadctl.sim.closed_loop.fly_loop` composes them::
+A step k over [t_k, t_k + dt) (t_k = k dt) runs the slots in this order::
 
-    checks -> sensors -> outer loop -> attitude reference -> attitude controller
-           -> saturation -> [delay] -> [rotors] -> plant [wind, payload]
+    sensors -> reference -> [attitude controller] -> saturation -> delay -> rotors
+            -> step metrics, log -> disturbance -> plant -> log, checks and sample metrics
 
-* :func:`state_failure`, :func:`envelope_failure`: the checks of sample k;
-* :func:`sense`: what the controllers measure (the state, or it plus
-  white noise, :class:`~quadctl.sim.flight_params.NoiseParams`);
-* the outer loop is :func:`quadctl.outer_loop.outer_step`;
-* :func:`attitude_reference`: the inner loop's reference from the outer
-  loop's output;
-* :func:`actuate`: saturation, control delay (a ring buffer of saturated
-  commands; the hover command before the first D steps) and rotors
-  (:mod:`quadctl.actuators`), giving the input the plant receives;
-* :func:`plant_step`: the held input (eq. 19's rotor-speed term computed
-  once per step, the wind of step k) and one RK4 step of the plant, whose
-  mass steps up or down at the payload time;
-* :func:`record_state`, :func:`record_step`: the log.
+and every slot has its active stage and the inlined no-op (or exact copy) that a flight
+without that option is built with, so that the loop tests no option:
 
-The mutable arrays of a flight are one record, :class:`LoopState`; the
-constants are :class:`~quadctl.sim.flight_params.FlightParams`.
+* sensors (:func:`exact_velocity`, :func:`exact_attitude` or :func:`noisy_velocity`,
+  :func:`noisy_attitude`): what the outer loop (every step) and the attitude controller
+  (at its calls) measure, into ``xm``; the state itself, or it plus white noise
+  (:class:`~quadctl.sim.flight_params.NoiseParams`);
+* reference (:func:`outer_loop_reference`, :func:`outer_loop_rate_reference`,
+  :func:`held_reference`): the outer loop (eqs. 56-61, :func:`quadctl.outer_loop.outer_step`)
+  gives o = (U1, phi_ref, theta_ref, psi_ref) and the inner loop's reference ``ref9``
+  (with zero rate references, or their backward differences); or both are held as the
+  caller set them (the attitude study's constant reference, an environment's action);
+* attitude controller: its step at its rate and :func:`command_check` (a non-finite
+  command fails the flight), or :func:`held_command` with :func:`no_command_check` (the
+  command ``u_att`` held as the caller set it);
+* :func:`saturate` (Section 2.2); delay (:func:`delay` or :func:`no_delay`); rotors
+  (:func:`rotors` or :func:`ideal_rotors`, :mod:`quadctl.actuators`);
+* disturbance (:func:`no_disturbance`): a change of the input held over the step, e.g. an
+  external moment (the extension point; wind and payload act through the plant);
+* the log (:func:`record_step`, :func:`record_state` or :func:`no_record_step`,
+  :func:`no_record_state`).
+
+The plants (the held input, the derivatives, the checks and the metrics of their state)
+are in :mod:`quadctl.sim.plants`. The arrays a flight updates are one record,
+:class:`LoopState`; its constants are :class:`~quadctl.sim.flight_params.FlightParams`.
 """
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 from numba.extending import register_jitable
 
-from quadctl.actuators import rotor_speed_commands
-from quadctl.integrate import rk4_step_inplace
-from quadctl.model import derivatives_held, hold
-from quadctl.outcome import DISTANCE, NON_FINITE, OK, SINGULARITY, THETA_LIMIT, TILT
+from quadctl.actuators import motors_step, rotor_speed_commands
+from quadctl.outcome import CONTROLLER, OK
+from quadctl.outer_loop import outer_step
+
+if TYPE_CHECKING:
+    from quadctl.sim.flight_params import FlightParams
+
+
+def stage(func: Callable[..., Any]) -> Callable[..., Any]:
+    """Decorator of a stage function: compiled into the loop and inlined there (numba's IR inliner), so
+    that a disabled option costs nothing. (A new decorator per function: numba's ``register_jitable``
+    consumes its ``inline`` option at the first function a shared decorator wraps.)"""
+    return register_jitable(inline="always")(func)
 
 
 class LoopState(NamedTuple):
-    """The arrays one closed-loop flight updates in place.
+    """The arrays of a flight that persist from one call of the loop to the next (:func:`loop_state`).
 
-    ``xm`` the measured state (12); ``work`` RK4 scratch (5, 12); ``o`` the
-    outer loop's output (U1, phi_ref, theta_ref, psi_ref); ``ref9`` the
-    attitude controller's reference; ``prev`` the previous angle (0:3) and
-    rate (3:6) references; ``u_att`` the attitude command (U2, U3, U4),
-    held between calls; ``u`` the command (4), ``u_sat`` saturated, ``u_del``
-    after the delay, ``u_plant`` what the plant receives; ``delay_line``
-    (max(D, 1), 4) for a delay of D steps; ``w_rotor``, ``w_cmd`` the rotor speeds and their commands
-    (rad/s). Three aliases, chosen once for the flight: ``meas`` what the controllers see (``xm``
-    with sensor noise, else the state itself), ``u_in`` the command after the delay stage (``u_del``
-    or ``u_sat``), ``u_applied`` what the plant receives (``u_plant`` with rotors, else ``u_in``).
+    ``o`` the outer loop's output (U1, phi_ref, theta_ref, psi_ref), or what the caller holds there;
+    ``ref9`` the attitude controller's reference; ``prev`` the previous angle (0:3) and rate (3:6)
+    references; ``u_att`` the attitude command (U2, U3, U4), held between calls; ``delay_line``
+    (max(D, 1), 4) for a delay of D steps; ``w_rotor`` the rotor speeds (rad/s). (The loop's scratch,
+    the measured state and the commands of a step, is its own: arrays a compiled function allocates
+    are known to alias nothing, which measured 30 % of a flight against arrays passed in.)
     """
 
-    xm: np.ndarray
-    work: np.ndarray
     o: np.ndarray
     ref9: np.ndarray
     prev: np.ndarray
     u_att: np.ndarray
+    delay_line: np.ndarray
+    w_rotor: np.ndarray
+
+
+class Scratch(NamedTuple):
+    """The loop's own arrays (:func:`scratch`): ``xm`` the measured state (as the state) when sensors
+    add noise; ``work`` RK4 scratch (5, n); ``u`` the command (4), ``u_sat`` saturated, ``u_del`` after a
+    delay, ``u_plant`` the rotors' realised input; ``w_cmd`` the rotor-speed commands (rad/s)."""
+
+    xm: np.ndarray
+    work: np.ndarray
     u: np.ndarray
     u_sat: np.ndarray
     u_del: np.ndarray
     u_plant: np.ndarray
-    delay_line: np.ndarray
-    w_rotor: np.ndarray
     w_cmd: np.ndarray
-    meas: np.ndarray
-    u_in: np.ndarray
-    u_applied: np.ndarray
 
 
 @register_jitable
-def loop_state(x, fp, log):  # noqa: ANN001, ANN201
-    """The :class:`LoopState` at the start of a flight from state x (12,): delay line and rotors at hover,
-    sample 0 logged when ``log`` has rows."""
-    xm = x.copy()
-    u_sat = np.zeros(4)
-    u_del = np.zeros(4)
-    u_plant = np.zeros(4)
-    meas = xm if fp.noise.active else x
-    u_in = u_del if fp.delay_steps > 0 else u_sat
-    u_applied = u_plant if fp.motors.active else u_in
-    st = LoopState(
-        xm, np.empty((5, 12)), np.zeros(4), np.zeros(9), np.zeros(6), np.zeros(3), np.zeros(4),
-        u_sat, u_del, u_plant, np.empty((max(fp.delay_steps, 1), 4)), np.zeros(4), np.zeros(4), meas, u_in,
-        u_applied,
-    )
-    if log.shape[0] > 0:
-        record_state(log, 0, x)
-    for j in range(st.delay_line.shape[0]):
-        for i in range(4):
-            st.delay_line[j, i] = fp.hover[i]
+def scratch(x):  # noqa: ANN001, ANN201
+    """The loop's :class:`Scratch` for the state x (12,) or (6,), allocated in compiled code."""
+    return Scratch(x.copy(), np.empty((5, x.shape[0])), np.zeros(4), np.zeros(4), np.zeros(4), np.zeros(4),
+                   np.zeros(4))
+
+
+def loop_state(fp: FlightParams) -> LoopState:
+    """The :class:`LoopState` at the start of a flight of the :class:`~quadctl.sim.flight_params.FlightParams`
+    ``fp``: references and commands zero, delay line and rotors at hover."""
+    hover = np.asarray(fp.hover, dtype=np.float64)
+    w_rotor = np.zeros(4)
     if fp.motors.active:
-        hover = np.empty(4)
-        for i in range(4):
-            hover[i] = fp.hover[i]
-        rotor_speed_commands(hover, fp.design, fp.motors.w_min, fp.motors.w_max, st.w_rotor)
-    return st
+        rotor_speed_commands(hover, fp.design, fp.motors.w_min, fp.motors.w_max, w_rotor)
+    return LoopState(np.zeros(4), np.zeros(9), np.zeros(6), np.zeros(3), np.tile(hover, (max(fp.delay_steps, 1), 1)),
+                     w_rotor)
 
 
-@register_jitable
-def phase_plant(fp, phase):  # noqa: ANN001, ANN201
-    """(the plant, the step the phase ends at) of phase 0 (before the payload step) or 1 (after it)."""
-    if phase == 0:
-        return fp.plant, fp.payload_step
-    return fp.plant_payload, fp.n_steps + 1
-
-
-@register_jitable
-def state_failure(x):  # noqa: ANN001, ANN201
-    """:data:`~quadctl.outcome.NON_FINITE` or :data:`~quadctl.outcome.SINGULARITY` for state x (12,), else OK.
-
-    A sum is NaN or infinite when a term is (or when finite terms beyond 1e307 overflow, which is
-    divergence too): one test instead of twelve.
-    """
-    total = 0.0
-    for i in range(12):
-        total += x[i]
-    if not np.isfinite(total):
-        return NON_FINITE
-    if abs(x[7]) > THETA_LIMIT:
-        return SINGULARITY
-    return OK
-
-
-@register_jitable
-def envelope_failure(x, distance2, env):  # noqa: ANN001, ANN201
-    """:data:`~quadctl.outcome.TILT` or :data:`~quadctl.outcome.DISTANCE` if the sample with state x (12,)
-    and squared distance to the reference position ``distance2`` (m^2) left the envelope ``env``, else OK."""
-    if abs(x[6]) > env.max_tilt or abs(x[7]) > env.max_tilt:
-        return TILT
-    if distance2 > env.max_distance2:
-        return DISTANCE
-    return OK
+# -- sensors ----------------------------------------------------------------------------------------------
 
 
 @register_jitable
 def measure(x, xm, first, sigma, rng):  # noqa: ANN001, ANN201
     """xm[first:first+3] = x[first:first+3] plus white noise of standard deviation sigma (none if 0).
 
-    The sensors of the noise scenarios: the loop measures the velocities
-    (first = 3) at every step, for the outer loop, and the angles (6) and
-    rates (9) at the attitude controller's calls, from the run's own
-    generator ``rng``; a group with sigma = 0 draws nothing.
+    Drawn from the run's own generator ``rng``; a group with sigma = 0 draws nothing.
     """
     if sigma > 0.0:
         for i in range(first, first + 3):
@@ -152,19 +123,58 @@ def measure(x, xm, first, sigma, rng):  # noqa: ANN001, ANN201
             xm[i] = x[i]
 
 
-@register_jitable
-def attitude_reference(k, dt, o, prev, rate_mode, ref9):  # noqa: ANN001, ANN201
-    """The inner loop's reference ref9 from the outer loop's output o = (U1, phi, theta, psi).
+@stage
+def exact(x, xm):  # noqa: ANN001, ANN201, ARG001
+    """Exact sensors: the controllers read the state itself."""
+    return x
 
-    Angles (rad) from o; with ``rate_mode`` 1 ("derivative") the backward
-    difference of the angle reference as the rate reference (rad/s) and its
-    own backward difference as the rate-derivative reference; 0 otherwise.
-    ``prev`` (6,) holds the previous angle and rate references.
-    """
-    ref9[0] = o[1]
-    ref9[1] = o[2]
-    ref9[2] = o[3]
-    if rate_mode == 1 and k > 0:
+
+@stage
+def noisy(x, xm):  # noqa: ANN001, ANN201, ARG001
+    """Noisy sensors: the controllers read the measured state ``xm``."""
+    return xm
+
+
+@stage
+def no_measurement(x, xm, rng, p):  # noqa: ANN001, ANN201, ARG001
+    """Exact sensors measure nothing: the state is what the controllers read."""
+
+
+@stage
+def noisy_velocity(x, xm, rng, p):  # noqa: ANN001, ANN201
+    """The outer loop's velocities (x[3:6]) with white noise of ``p.velocity`` (m/s) at every step."""
+    measure(x, xm, 3, p.velocity, rng)
+
+
+@stage
+def noisy_attitude(x, xm, rng, p):  # noqa: ANN001, ANN201
+    """The attitude controller's angles, then rates (the last six states), with white noise of ``p.angles``
+    (rad) and ``p.rates`` (rad/s), at its calls."""
+    first = x.shape[0] - 6
+    measure(x, xm, first, p.angles, rng)
+    measure(x, xm, first + 3, p.rates, rng)
+
+
+# -- reference --------------------------------------------------------------------------------------------
+
+
+@stage
+def outer_loop_reference(k, t, xm, vref, oparams, ostate, o, prev, ref9, dt):  # noqa: ANN001, ANN201, ARG001
+    """The outer loop's output o from the measured state and row k of the velocity reference; the inner
+    loop's reference the angles of o (rad), with zero rate references."""
+    outer_step(t, xm, vref[k], oparams, ostate, o)
+    for i in range(3):
+        ref9[i] = o[1 + i]
+
+
+@register_jitable
+def rate_reference(k, dt, o, prev, ref9):  # noqa: ANN001, ANN201
+    """The ``"derivative"`` rate reference of step k: ref9's angles those of o, the backward difference of
+    the angle reference as the rate reference (rad/s), its own backward difference as the rate-derivative
+    reference (rad/s^2); ``prev`` (6,) holds the previous angle and rate references."""
+    for i in range(3):
+        ref9[i] = o[1 + i]
+    if k > 0:
         for i in range(3):
             rate = (o[1 + i] - prev[i]) / dt
             ref9[6 + i] = (rate - prev[3 + i]) / dt if k > 1 else 0.0
@@ -174,13 +184,42 @@ def attitude_reference(k, dt, o, prev, rate_mode, ref9):  # noqa: ANN001, ANN201
         prev[i] = o[1 + i]
 
 
-@register_jitable(inline="always")
-def command_is_finite(u):  # noqa: ANN001, ANN201
-    """Whether the attitude command (3,) is finite."""
-    return np.isfinite(u[0] + u[1] + u[2])
+@stage
+def outer_loop_rate_reference(k, t, xm, vref, oparams, ostate, o, prev, ref9, dt):  # noqa: ANN001, ANN201
+    """:func:`outer_loop_reference` with the ``"derivative"`` rate reference (:func:`rate_reference`)."""
+    outer_step(t, xm, vref[k], oparams, ostate, o)
+    rate_reference(k, dt, o, prev, ref9)
 
 
-@register_jitable
+@stage
+def held_reference(k, t, xm, vref, oparams, ostate, o, prev, ref9, dt):  # noqa: ANN001, ANN201, ARG001
+    """o and ref9 held as the caller set them (a constant reference, an environment's action)."""
+
+
+# -- attitude controller ----------------------------------------------------------------------------------
+
+
+@stage
+def command_check(u):  # noqa: ANN001, ANN201
+    """:data:`~quadctl.outcome.CONTROLLER` if the attitude command (3,) is not finite, else OK."""
+    return OK if np.isfinite(u[0] + u[1] + u[2]) else CONTROLLER
+
+
+@stage
+def held_command(t, x, ref, params, state, u_out):  # noqa: ANN001, ANN201, ARG001
+    """No attitude controller: the command u_att is held as the caller set it (an action)."""
+
+
+@stage
+def no_command_check(u):  # noqa: ANN001, ANN201, ARG001
+    """A held command is not checked: the plant receives it as it is."""
+    return OK
+
+
+# -- saturation, delay, rotors ----------------------------------------------------------------------------
+
+
+@stage
 def saturate(o, u_att, lower, upper, u, u_sat):  # noqa: ANN001, ANN201
     """The command u = (U1 = o[0], u_att) and its saturation u_sat to [lower, upper] (Section 2.2)."""
     u[0] = o[0]
@@ -190,12 +229,11 @@ def saturate(o, u_att, lower, upper, u, u_sat):  # noqa: ANN001, ANN201
         u_sat[i] = min(max(u[i], lower[i]), upper[i])
 
 
-@register_jitable
+@stage
 def delay(k, u_sat, delay_line, u_del):  # noqa: ANN001, ANN201
     """u_del: the saturated command of step k - D, D = len(delay_line) >= 1 steps of control delay.
 
-    A ring buffer of D rows; rows not yet written hold the hover command
-    the buffer was filled with. (Without a delay the loop passes u_sat on.)
+    A ring buffer of D rows; rows not yet written hold the hover command the buffer was filled with.
     """
     j = k % delay_line.shape[0]
     for i in range(4):
@@ -203,43 +241,119 @@ def delay(k, u_sat, delay_line, u_del):  # noqa: ANN001, ANN201
         delay_line[j, i] = u_sat[i]
 
 
-@register_jitable(inline="always")
-def advance(k, x, u, prm, dt, wind, work):  # noqa: ANN001, ANN201
-    """Advance the plant state x (12,) in place over step k: RK4 of eqs. (9)-(19) for the vehicle
-    ``prm`` with u (4,) and the wind of step k (``wind`` (n+1, 3) m/s) held, and eq. (19)'s
-    rotor-speed term computed once for the step."""
-    rk4_step_inplace(derivatives_held, x, hold(u, prm, wind[k, 0], wind[k, 1], wind[k, 2]), prm, dt, work)
+@stage
+def delayed(u_sat, u_del):  # noqa: ANN001, ANN201, ARG001
+    """With a control delay the stages after it read ``u_del``."""
+    return u_del
 
 
-@register_jitable
+@stage
+def no_delay(k, u_sat, delay_line, u_del):  # noqa: ANN001, ANN201, ARG001
+    """No control delay."""
+
+
+@stage
+def undelayed(u_sat, u_del):  # noqa: ANN001, ANN201, ARG001
+    """Without a control delay the stages after it read ``u_sat``."""
+    return u_sat
+
+
+@stage
+def rotors(t, u_in, prm, w_rotor, w_cmd, u_plant, p):  # noqa: ANN001, ANN201
+    """The rotor model of :mod:`quadctl.actuators` at time t (s): command u_in -> realised input u_plant;
+    ``p`` is (:class:`~quadctl.actuators.MotorParams`, the design model of the allocation)."""
+    motors_step(t, u_in, p[0], p[1], prm, w_rotor, w_cmd, u_plant)
+
+
+@stage
+def realised(u_in, u_plant):  # noqa: ANN001, ANN201, ARG001
+    """With the rotor model the plant receives ``u_plant``."""
+    return u_plant
+
+
+@stage
+def ideal_rotors(t, u_in, prm, w_rotor, w_cmd, u_plant, p):  # noqa: ANN001, ANN201, ARG001
+    """The paper's ideal rotors."""
+
+
+@stage
+def commanded(u_in, u_plant):  # noqa: ANN001, ANN201, ARG001
+    """With the paper's ideal rotors the plant receives the command ``u_in`` itself."""
+    return u_in
+
+
+# -- disturbance ------------------------------------------------------------------------------------------
+
+
+@stage
+def no_disturbance(k, t, x, h, p):  # noqa: ANN001, ANN201, ARG001
+    """The held input h (:class:`~quadctl.model.HeldInput`) as the plant stage made it."""
+    return h
+
+
+# -- log --------------------------------------------------------------------------------------------------
+
+
+@stage
 def record_state(log, k, x):  # noqa: ANN001, ANN201
-    """Log the state of sample k into row k of the log (:data:`~quadctl.sim.flight_params.LOG_COLUMNS`)."""
-    for i in range(12):
+    """Log the state of sample k into row k (its first len(x) columns)."""
+    for i in range(x.shape[0]):
         log[k, i] = x[i]
 
 
-@register_jitable
-def record_step(log, k, u, u_plant, o):  # noqa: ANN001, ANN201
-    """Log the command u, the plant's input u_plant and the attitude reference o[1:4] held over step k."""
+@stage
+def record_step(log, k, x, u, u_plant, o):  # noqa: ANN001, ANN201
+    """Log, after the state's columns, the command u, the plant's input u_plant and the attitude
+    reference o[1:4] held over step k."""
+    n = x.shape[0]
     for i in range(4):
-        log[k, 12 + i] = u[i]
-        log[k, 16 + i] = u_plant[i]
+        log[k, n + i] = u[i]
+        log[k, n + 4 + i] = u_plant[i]
     for i in range(3):
-        log[k, 20 + i] = o[1 + i]
+        log[k, n + 8 + i] = o[1 + i]
+
+
+@stage
+def no_record_state(log, k, x):  # noqa: ANN001, ANN201, ARG001
+    """A flight without a log."""
+
+
+@stage
+def no_record_step(log, k, x, u, u_plant, o):  # noqa: ANN001, ANN201, ARG001
+    """A flight without a log."""
 
 
 __all__ = [
     "LoopState",
-    "advance",
-    "attitude_reference",
-    "command_is_finite",
+    "Scratch",
+    "command_check",
     "delay",
-    "envelope_failure",
+    "commanded",
+    "delayed",
+    "exact",
+    "held_command",
+    "held_reference",
+    "ideal_rotors",
     "loop_state",
     "measure",
-    "phase_plant",
+    "no_command_check",
+    "no_delay",
+    "no_disturbance",
+    "no_measurement",
+    "no_record_state",
+    "no_record_step",
+    "noisy",
+    "noisy_attitude",
+    "noisy_velocity",
+    "outer_loop_rate_reference",
+    "outer_loop_reference",
+    "rate_reference",
+    "realised",
     "record_state",
     "record_step",
+    "rotors",
     "saturate",
-    "state_failure",
+    "scratch",
+    "stage",
+    "undelayed",
 ]

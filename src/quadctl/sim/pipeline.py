@@ -1,0 +1,330 @@
+"""The one flight loop: a pipeline of stages, composed once per configuration into a compiled step.
+
+Every simulated flight of quadctl is :func:`fly_steps`: the single logged flight
+(:func:`quadctl.sim.closed_loop.simulate_track`), each run of a batch (:mod:`quadctl.sim.batch`),
+the attitude study and the tuner's evaluations (:mod:`quadctl.sim.attitude`), the control
+periods of ``quadctl/Tracking-v0`` (:mod:`quadctl.envs.tracking_plant`) and of every vehicle of
+``quadctl/Attitude-v0`` (:mod:`quadctl.envs.attitude_plant`). One step of it::
+
+    sensors -> reference -> [attitude controller, at its rate] -> saturation -> delay -> rotors
+            -> step metrics, log -> disturbance -> plant (RK4) -> log, checks, sample metrics
+
+Each slot of the pipeline (:data:`SLOTS`) is a few functions the loop calls by global name;
+a **stage** (:class:`Stage`) is one choice for a slot: its functions (:mod:`quadctl.sim.stages`,
+:mod:`quadctl.sim.plants`), when it applies to a flight, and the record of parameters it is
+given. :func:`build` chooses the stage of each slot once, from the flight's configuration
+(:class:`Setup`), and returns :func:`fly_steps` compiled with those functions bound in
+(:func:`quadctl._compile.specialise`: one copy per combination, cached on disk): the choice
+of options (sensor noise, control delay, rotor dynamics, logging, the rate reference, the plant)
+is made at build time, so the hot loop tests none of them; a disabled option is an inlined
+no-op. (The crazyflow simulator builds its step pipeline the same way, at construction.)
+
+**Adding a stage** (a disturbance, a sensor, an estimator): write its functions with the
+slot's signatures (the no-op of the slot in :mod:`quadctl.sim.stages` shows them) and
+register it, in one place, with :func:`register`::
+
+    register(Stage("disturbance", "yaw_moment", {"DISTURB": yaw_moment},
+                   applies=lambda setup: ..., params=lambda setup: MomentParams(0.01)))
+
+The stages of a slot are tried newest first; the first that applies is flown, with the
+record ``params(setup)`` passed to its functions (``sp.<slot>`` in the loop). Every flight
+path then flies it: the single flight, the batch, the studies and the environments.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterator, Mapping
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from typing import Any, NamedTuple
+
+from quadctl._compile import specialise
+from quadctl.disturbances import Disturbances
+from quadctl.errors import ConfigError
+from quadctl.integrate import rk4_step_inplace
+from quadctl.outcome import OK
+from quadctl.sim import plants, stages
+from quadctl.sim.flight_params import FlightParams
+from quadctl.sim.python_step import python_step
+from quadctl.sim.stages import saturate, scratch
+
+#: The slots of the loop, in the order a step runs them: name -> the global names of its functions.
+SLOTS: dict[str, tuple[str, ...]] = {
+    "sensors": ("MEASURED", "SENSE_VELOCITY", "SENSE_ATTITUDE"),
+    "reference": ("REFERENCE",),
+    "controller": ("STEP", "COMMAND_CHECK"),
+    "delay": ("DELAYED", "DELAY"),
+    "rotors": ("REALISED", "ROTORS"),
+    "disturbance": ("DISTURB",),
+    "plant": ("HOLD", "DERIVATIVES", "ADD_STEP", "STATE_CHECK", "ADD_SAMPLE", "ENVELOPE_CHECK"),
+    "log": ("LOG_STEP", "LOG_STATE"),
+}
+
+#: The plants a flight can integrate (:mod:`quadctl.sim.plants`).
+PLANT_KINDS: tuple[str, ...] = tuple(plants.PLANTS)
+
+#: Where a flight's attitude reference comes from: the outer loop, or held by the caller.
+REFERENCE_KINDS: tuple[str, ...] = ("outer_loop", "held")
+
+
+@dataclass(frozen=True)
+class Setup:
+    """The configuration a flight's loop is built for (what the stages' ``applies`` and ``params`` read).
+
+    ``plant`` one of :data:`PLANT_KINDS`; ``reference`` one of :data:`REFERENCE_KINDS`; ``step`` the
+    attitude controller's compiled step (None: the command is held, an environment's action);
+    ``fp`` the flight's constants; ``disturbances`` its configuration (default: none); ``logging``
+    whether it writes a log.
+    """
+
+    plant: str
+    reference: str
+    step: Callable[..., None] | None
+    fp: FlightParams
+    disturbances: Disturbances = field(default_factory=Disturbances)
+    logging: bool = False
+
+
+class StageParams(NamedTuple):
+    """The records the chosen stages are given (``params(setup)`` of each), by slot."""
+
+    sensors: Any
+    rotors: Any
+    disturbance: Any
+
+
+def _none(setup: Setup) -> Any:  # noqa: ARG001
+    return ()
+
+
+def _always(setup: Setup) -> bool:  # noqa: ARG001
+    return True
+
+
+@dataclass(frozen=True)
+class Stage:
+    """One choice for a slot of the loop: its functions by global name (those of ``SLOTS[slot]``),
+    whether it applies to a flight (``applies(setup)``) and its parameter record (``params(setup)``;
+    a slot without parameters takes ``()``)."""
+
+    slot: str
+    name: str
+    functions: Mapping[str, Callable[..., Any]]
+    applies: Callable[[Setup], bool] = _always
+    params: Callable[[Setup], Any] = _none
+
+    def __post_init__(self) -> None:
+        if self.slot not in SLOTS or self.slot == "controller":
+            allowed = ", ".join(s for s in SLOTS if s != "controller")
+            raise ConfigError(f"stage {self.name!r}: slot {self.slot!r} is unknown; allowed: {allowed}")
+        if set(self.functions) != set(SLOTS[self.slot]):
+            raise ConfigError(f"stage {self.name!r} must give the functions {', '.join(SLOTS[self.slot])} of slot "
+                              f"{self.slot!r}, got {', '.join(self.functions) or 'none'}")
+
+
+_REGISTRY: dict[str, list[Stage]] = {slot: [] for slot in SLOTS if slot != "controller"}
+
+
+def register(stage: Stage) -> None:
+    """Add ``stage`` to its slot: flights it applies to fly it from now on (newest first)."""
+    _REGISTRY[stage.slot].insert(0, stage)
+
+
+def unregister(stage: Stage) -> None:
+    """Remove ``stage`` from its slot."""
+    _REGISTRY[stage.slot].remove(stage)
+
+
+@contextmanager
+def registered(stage: Stage) -> Iterator[Stage]:
+    """``stage`` registered for the duration of a ``with`` block (tests, experiments)."""
+    register(stage)
+    try:
+        yield stage
+    finally:
+        unregister(stage)
+
+
+def _plant(kind: str) -> Callable[[Setup], bool]:
+    return lambda setup: setup.plant == kind
+
+
+for _stage in (
+    Stage("sensors", "exact", {"MEASURED": stages.exact, "SENSE_VELOCITY": stages.no_measurement,
+                               "SENSE_ATTITUDE": stages.no_measurement}),
+    Stage("sensors", "noisy", {"MEASURED": stages.noisy, "SENSE_VELOCITY": stages.noisy_velocity,
+                               "SENSE_ATTITUDE": stages.noisy_attitude},
+          applies=lambda s: s.fp.noise.active, params=lambda s: s.fp.noise),
+    Stage("reference", "held", {"REFERENCE": stages.held_reference}, applies=lambda s: s.reference == "held"),
+    Stage("reference", "outer_loop", {"REFERENCE": stages.outer_loop_reference},
+          applies=lambda s: s.reference == "outer_loop" and s.fp.rate_mode == 0),
+    Stage("reference", "outer_loop_rate", {"REFERENCE": stages.outer_loop_rate_reference},
+          applies=lambda s: s.reference == "outer_loop" and s.fp.rate_mode == 1),
+    Stage("delay", "none", {"DELAYED": stages.undelayed, "DELAY": stages.no_delay}),
+    Stage("delay", "ring", {"DELAYED": stages.delayed, "DELAY": stages.delay}, applies=lambda s: s.fp.delay_steps > 0),
+    Stage("rotors", "ideal", {"REALISED": stages.commanded, "ROTORS": stages.ideal_rotors}),
+    Stage("rotors", "model", {"REALISED": stages.realised, "ROTORS": stages.rotors},
+          applies=lambda s: s.fp.motors.active, params=lambda s: (s.fp.motors, s.fp.design)),
+    Stage("disturbance", "none", {"DISTURB": stages.no_disturbance}),
+    *(Stage("plant", kind, functions, applies=_plant(kind)) for kind, functions in plants.PLANTS.items()),
+    Stage("log", "none", {"LOG_STEP": stages.no_record_step, "LOG_STATE": stages.no_record_state}),
+    Stage("log", "log", {"LOG_STEP": stages.record_step, "LOG_STATE": stages.record_state},
+          applies=lambda s: s.logging),
+):
+    register(_stage)
+
+
+def choose(setup: Setup) -> dict[str, Stage]:
+    """The stage of each slot (but the controller's) for ``setup``: the newest registered that applies."""
+    if setup.plant not in PLANT_KINDS or setup.reference not in REFERENCE_KINDS:
+        raise ConfigError(f"a flight's plant must be one of {', '.join(PLANT_KINDS)} and its reference one of "
+                          f"{', '.join(REFERENCE_KINDS)}, got {setup.plant!r}, {setup.reference!r}")
+    chosen = {}
+    for slot, candidates in _REGISTRY.items():
+        found = [s for s in candidates if s.applies(setup)]
+        if not found:
+            raise ConfigError(f"no stage of slot {slot!r} applies to this flight")
+        chosen[slot] = found[0]
+    return chosen
+
+
+class Loop(NamedTuple):
+    """A flight's loop as :func:`build` composed it: the compiled :func:`fly_steps` (``kernel``), the
+    records its stages read (``params``, the loop's ``sp``) and the name of the stage of each slot."""
+
+    kernel: Any
+    params: StageParams
+    stages: dict[str, str]
+
+
+def build(setup: Setup) -> Loop:
+    """:func:`fly_steps` compiled with the stages chosen for ``setup`` bound in (cached, on disk too).
+
+    The attitude controller's slot binds ``setup.step`` and :func:`~quadctl.sim.stages.command_check`,
+    or, without a step, :func:`~quadctl.sim.stages.held_command` and its no-op check. The loop keeps
+    the GIL around the Python step (:mod:`quadctl.sim.python_step`) only.
+    """
+    chosen = choose(setup)
+    bindings: dict[str, Callable[..., Any]] = {}
+    for stage in chosen.values():
+        bindings.update(stage.functions)
+    if setup.step is None:
+        bindings.update(STEP=stages.held_command, COMMAND_CHECK=stages.no_command_check)
+    else:
+        bindings.update(STEP=setup.step, COMMAND_CHECK=stages.command_check)
+    kernel = specialise(fly_steps, nogil=setup.step is not python_step, **bindings)
+    params = StageParams(*(chosen[slot].params(setup) for slot in StageParams._fields))
+    return Loop(kernel, params, {slot: stage.name for slot, stage in chosen.items()})
+
+
+# The functions fly_steps calls by name, bound by build(): placeholders, never called as they are.
+MEASURED: Any = None
+SENSE_VELOCITY: Any = None
+SENSE_ATTITUDE: Any = None
+REFERENCE: Any = None
+STEP: Any = None
+COMMAND_CHECK: Any = None
+DELAYED: Any = None
+DELAY: Any = None
+REALISED: Any = None
+ROTORS: Any = None
+DISTURB: Any = None
+HOLD: Any = None
+DERIVATIVES: Any = None
+ADD_STEP: Any = None
+STATE_CHECK: Any = None
+ADD_SAMPLE: Any = None
+ENVELOPE_CHECK: Any = None
+LOG_STEP: Any = None
+LOG_STATE: Any = None
+
+
+def fly_steps(cparams, cstate, oparams, ostate, fp, sp, sig, rng, x, st, log, k, k_end, call_in, samples,  # noqa: ANN001, ANN201
+              steps):  # noqa: ANN001
+    """Fly steps k .. k_end - 1 of a flight; returns (the step reached, call_in, outcome code, samples, steps).
+
+    ``cparams``, ``cstate`` the attitude controller's record and state; ``oparams``, ``ostate`` the
+    outer loop's; ``fp`` the :class:`~quadctl.sim.flight_params.FlightParams`; ``sp`` the
+    :class:`StageParams`; ``sig`` the :class:`~quadctl.sim.flight_params.Signals`; ``rng`` the run's
+    noise generator (drawn from by noisy sensors only); ``x`` the state, advanced in place;
+    ``st`` the :class:`~quadctl.sim.stages.LoopState` (its scratch the loop allocates); ``log`` the log (a plant's columns; unused
+    without the log stage); ``call_in`` the steps to the attitude controller's next call; ``samples``,
+    ``steps`` the plant's metric accumulators, carried from call to call.
+
+    With no sample counted yet (``samples.n`` zero: a flight's start) sample k is logged, checked and
+    counted first. Each step ends with
+    the new sample's checks: a non-finite or singular state fails it uncounted, otherwise it enters
+    the metrics and is judged against the envelope; the loop stops at the first failed sample (its
+    code returned) or at a controller call that gives no finite command. The flight runs in two phases, before and after
+    the payload step, so that each phase integrates one plant whose parameters the compiler keeps
+    loop-invariant (a plant chosen per step costs 30 % of the flight).
+    """
+    # The records' arrays as locals: an array read from a record inside the loop costs reference counting.
+    o, ref9, prev, u_att, delay_line, w_rotor = st
+    xm, work, u, u_sat, u_del, u_plant, w_cmd = scratch(x)
+    vref, pref, wind = sig
+    # Where each slot's output is, chosen once: a disabled stage passes its input on instead of copying it.
+    meas = MEASURED(x, xm)
+    xa = meas[meas.shape[0] - 6:]
+    u_in = DELAYED(u_sat, u_del)
+    u_applied = REALISED(u_in, u_plant)
+    if samples.n == 0.0:  # the first sample: of a flight, or of a fresh set of accumulators (a fleet's period)
+        LOG_STATE(log, k, x)
+        code = STATE_CHECK(x)
+        if code == OK:
+            samples = ADD_SAMPLE(samples, k * fp.dt, k, x, vref, pref, ref9, fp)
+            code = ENVELOPE_CHECK(x, samples, fp)
+        if code != OK:
+            return k, call_in, code, samples, steps
+    code = OK
+    for phase in range(2):
+        prm = fp.plant if phase == 0 else fp.plant_payload
+        end = min(k_end, fp.payload_step if phase == 0 else k_end)
+        while k < end:
+            t = k * fp.dt
+            SENSE_VELOCITY(x, xm, rng, sp.sensors)
+            REFERENCE(k, t, meas, vref, oparams, ostate, o, prev, ref9, fp.dt)
+            if call_in == 0:
+                call_in = fp.every
+                SENSE_ATTITUDE(x, xm, rng, sp.sensors)
+                STEP(t, xa, ref9, cparams, cstate, u_att)
+                code = COMMAND_CHECK(u_att)
+                if code != OK:
+                    break
+            call_in -= 1
+            saturate(o, u_att, fp.lower, fp.upper, u, u_sat)
+            DELAY(k, u_sat, delay_line, u_del)
+            ROTORS(t, u_in, prm, w_rotor, w_cmd, u_plant, sp.rotors)
+            steps = ADD_STEP(steps, t, x, u, u_applied, o, fp)
+            LOG_STEP(log, k, x, u, u_applied, o)
+            held = DISTURB(k, t, x, HOLD(k, u_applied, prm, wind), sp.disturbance)
+            rk4_step_inplace(DERIVATIVES, x, held, prm, fp.dt, work)
+            k += 1
+            LOG_STATE(log, k, x)
+            code = STATE_CHECK(x)
+            if code != OK:
+                break
+            samples = ADD_SAMPLE(samples, k * fp.dt, k, x, vref, pref, ref9, fp)
+            code = ENVELOPE_CHECK(x, samples, fp)
+            if code != OK:
+                break
+        if code != OK:
+            break
+    return k, call_in, code, samples, steps
+
+
+__all__ = [
+    "PLANT_KINDS",
+    "REFERENCE_KINDS",
+    "SLOTS",
+    "Setup",
+    "Stage",
+    "StageParams",
+    "Loop",
+    "build",
+    "choose",
+    "fly_steps",
+    "register",
+    "registered",
+    "unregister",
+]
