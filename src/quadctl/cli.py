@@ -169,7 +169,7 @@ def _raise_if_failed(run: Any, what: str, out: str | None, files: list[Path]) ->
     """Exit 3 (after the files were written) for a failed run."""
     if not run.outcome.ok:
         kept = f"; results kept in {out}/" if files else ""
-        raise SimulationDiverged(f"{what}: {run.reason}{kept}")
+        raise SimulationDiverged(f"{what}: {run.reason}{kept}") from getattr(run, "error", None)
 
 
 def _compute_line(stats: dict[str, Any]) -> str:
@@ -816,6 +816,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return _run(argv)
     except SimulationDiverged as exc:
+        if exc.__cause__ is not None and _debugging(argv):  # what a faulty controller raised
+            traceback.print_exception(exc.__cause__)
         _print_err(str(exc))
         return EXIT_DIVERGED
     except QuadctlError as exc:

@@ -16,7 +16,8 @@ loop (which releases the GIL), so the threads run in parallel; nothing is
 compiled per batch or per controller type beyond the loop itself, which is
 cached on disk (one copy per controller step and combination of stages).
 Controllers without a kernel (the MPC) are flown one after the other through
-their Python step.
+their Python step. A controller that raises (at reset or in flight), or gives
+no command, fails its own runs' rows (cause ``controller_failure``).
 
 A run depends on its spec only: its controller and outer loop are built
 from ``spec.design``, the plant is ``spec.plant``, the wind is sampled from
@@ -47,7 +48,7 @@ import numpy as np
 from quadctl.controllers import make_controller
 from quadctl.controllers.base import AttitudeController, ControllerKernel
 from quadctl.disturbances import IDLE_STREAM, Disturbances, Envelope, check_seed, run_streams
-from quadctl.errors import ConfigError
+from quadctl.errors import ConfigError, QuadctlError
 from quadctl.metrics.flight import FLIGHT_METRICS, FlightSums, metric_windows, zero_sample_sums, zero_step_sums
 from quadctl.outcome import outcome
 from quadctl.outer_loop import OuterLoop
@@ -122,7 +123,8 @@ def _frozen(value: Any) -> str:
 
 @dataclass
 class _Controller:
-    """A controller built once for the runs that share it; ``kernel`` its compiled step (None: Python)."""
+    """A controller built once for the runs that share it; ``kernel`` its compiled step (None: Python, or
+    a controller whose reset raised: its runs fail through the Python step, :func:`quadctl.sim.common.bind`)."""
 
     controller: AttitudeController
     every: int
@@ -171,8 +173,14 @@ class _Resources:
         if key not in self.controllers:
             c = make_controller(spec.controller, spec.design, spec.controller_config, spec.saturation)
             every = controller_steps(c, spec.dt)
-            c.reset(every * spec.dt)
-            self.controllers[key] = _Controller(c, every, c.kernel())
+            try:
+                c.reset(every * spec.dt)
+                kernel = c.kernel()
+            except QuadctlError:
+                raise
+            except Exception:  # noqa: BLE001  (a faulty controller: its runs fail, through fly())
+                kernel = None
+            self.controllers[key] = _Controller(c, every, kernel)
         return self.controllers[key]
 
     def loop(self, ctrl: _Controller, fp: FlightParams, spec: RunSpec) -> Loop | None:

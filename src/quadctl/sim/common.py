@@ -9,7 +9,11 @@ A simulator's loop is one compiled function around a controller step
   ``controller.command`` from the compiled loop and times each call;
 * ``"auto"``: compiled when the controller has a kernel, else python.
 
-Both run the same loop, so they agree bit for bit (tested).
+Both run the same loop, so they agree bit for bit (tested). A controller that
+raises when it is reset (anything but :class:`~quadctl.errors.QuadctlError`,
+which refuses its configuration) is bound with its fault through the Python
+step, so that its flight fails at its first call (cause ``controller_failure``,
+:mod:`quadctl.sim.python_step`) in every path.
 """
 
 from __future__ import annotations
@@ -23,12 +27,12 @@ from typing import Any
 import numpy as np
 
 from quadctl.controllers.base import AttitudeController
-from quadctl.errors import ConfigError
+from quadctl.errors import ConfigError, QuadctlError
 from quadctl.integrate import MAX_STEPS
 from quadctl.metrics.table import MetricTable, json_metrics
 from quadctl.metrics.timing import compute_time_stats
 from quadctl.outcome import CONTROLLER, Outcome, outcome
-from quadctl.sim.python_step import PythonCaller, calling, python_step, raise_caller_error
+from quadctl.sim.python_step import PythonCaller, calling, python_step
 
 ENGINES: tuple[str, ...] = ("auto", "compiled", "python")
 
@@ -81,21 +85,35 @@ def bind(controller: AttitudeController, engine: str, period: float) -> Iterator
 
     With the Python step the controller is called once and reset again first,
     so that one-off costs (numba compiling what the controller calls from
-    Python) do not enter its per-call compute times.
+    Python) do not enter its per-call compute times. A controller that raises
+    there is bound with its fault (module docstring).
     """
     if engine not in ENGINES:
         raise ConfigError(f"engine {engine!r} is unknown; allowed: {', '.join(ENGINES)}")
+    fault: Exception | None = None
+    try:
+        kern = _started(controller, engine, period)
+    except QuadctlError:
+        raise
+    except Exception as exc:  # noqa: BLE001  (a controller fault is a failed flight)
+        kern, fault = None, exc
+    if kern is not None:
+        yield Binding(kern.step, kern.params, kern.state, None)
+        return
+    with calling(controller, fault) as (caller, params):
+        yield Binding(python_step, params, np.zeros(0), caller)
+
+
+def _started(controller: AttitudeController, engine: str, period: float) -> Any:
+    """Reset ``controller``; its compiled kernel for ``engine``, or None after the Python step's warm-up call."""
     controller.reset(period)
     kern = controller.kernel() if engine != "python" else None
     if engine == "compiled" and kern is None:
         raise ConfigError(f"controller {controller.name!r} has no compiled kernel; use engine='python'")
-    if kern is not None:
-        yield Binding(kern.step, kern.params, kern.state, None)
-        return
-    controller.command(0.0, np.zeros(6), np.zeros(9))
-    controller.reset(period)
-    with calling(controller) as (caller, params):
-        yield Binding(python_step, params, np.zeros(0), caller)
+    if kern is None:
+        controller.command(0.0, np.zeros(6), np.zeros(9))
+        controller.reset(period)
+    return kern
 
 
 def timed(call: Callable[[], Any]) -> tuple[Any, float]:
@@ -109,7 +127,8 @@ def timed(call: Callable[[], Any]) -> tuple[Any, float]:
 class Flight:
     """One flight without its log: steps done, how it ended, the final state, its metrics by name, the
     controller's figures (wall and simulated time of each call of a Python-called controller, its solver
-    statistics or None) and the accumulators the metrics came from."""
+    statistics or None), the accumulators the metrics came from, and what a faulty controller raised
+    (None otherwise; its one-line summary is in the outcome's reason)."""
 
     steps: int
     outcome: Outcome
@@ -119,32 +138,34 @@ class Flight:
     call_times_s: np.ndarray
     solver: dict[str, Any] | None
     sums: Any
+    error: Exception | None = None
 
     def log_fields(self) -> dict[str, Any]:
         """The fields a :class:`RunLog` takes from its flight."""
         return {"outcome": self.outcome, "metrics": self.metrics, "compute_time_s": self.compute_time_s,
-                "call_times_s": self.call_times_s, "solver": self.solver}
+                "call_times_s": self.call_times_s, "solver": self.solver, "error": self.error}
 
 
 def finish(b: Binding, controller: AttitudeController, result: tuple[Any, ...], x: np.ndarray, dt: float,
            wall: float, setup: float, sums_type: type, table: MetricTable) -> Flight:
     """The :class:`Flight` of a loop's ``result`` (steps, call_in, code, sample sums, step sums).
 
-    Re-raises what a Python controller raised; a controller failure takes
-    the controller's own reason; the accumulators ``sums_type(samples,
-    steps, dt, steps done, unconverged solves, wall, setup)`` give the
-    metrics of ``table``.
+    Raises again what a Python controller raised that is not an :class:`Exception`
+    (Ctrl-C); a controller failure takes the controller's own reason; the
+    accumulators ``sums_type(samples, steps, dt, steps done, unconverged solves,
+    wall, setup)`` give the metrics of ``table``.
     """
     steps, _, code, samples, step_sums = result
-    raise_caller_error(b.caller)
-    solver = controller.solver_stats()
     caller = b.caller
+    if caller is not None:
+        caller.reraise_interrupt()
+    solver = controller.solver_stats()
     detail = caller.detail() if (caller is not None and code == CONTROLLER) else ""
     times = np.array(caller.times) if caller else np.zeros(0)
     call_times = np.array(caller.call_times) if caller else np.zeros(0)
     sums = sums_type(samples, step_sums, dt, int(steps), unconverged(solver), wall, setup)
     return Flight(int(steps), outcome(code, steps * dt, detail), x, table.compute(sums), times, call_times, solver,
-                  sums)
+                  sums, caller.error if caller is not None and code == CONTROLLER else None)
 
 
 @dataclass(kw_only=True)
@@ -159,7 +180,8 @@ class RunLog:
     its metrics by name (:mod:`quadctl.metrics`); ``compute_time_s`` the wall
     time of each controller call and ``call_times_s`` the simulated time of
     each (Python-called controllers only); ``solver`` the controller's
-    solver statistics (None if it solves nothing).
+    solver statistics (None if it solves nothing); ``error`` what a faulty
+    controller raised (None otherwise), for a traceback.
     """
 
     t: np.ndarray
@@ -173,6 +195,7 @@ class RunLog:
     compute_time_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
     call_times_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
     solver: dict[str, Any] | None = None
+    error: Exception | None = None
 
     @property
     def status(self) -> str:
