@@ -89,20 +89,24 @@ from quadctl.sim.flight_params import (
     FlightParams,
     Signals,
     flight_params,
+    grid_reference,
     new_log,
     no_log,
-    reference_signals,
     sample_wind,
 )
 from quadctl.sim.pipeline import Loop, Setup, build
 from quadctl.sim.stages import loop_state
 from quadctl.trajectories import Trajectory
 
+#: The defaults of a flight's options, built once (config sections validate on construction).
+NO_DISTURBANCES = Disturbances()
+DEFAULT_ENVELOPE = Envelope()
+
 
 def flight_loop(step: object, fp: FlightParams, disturbances: Disturbances | None = None,
                 logging: bool = False) -> Loop:
     """The loop of a flight of the closed loop with the controller step ``step``, built for ``fp``."""
-    return build(Setup("vehicle", "outer_loop", step, fp, disturbances or Disturbances(), logging))  # type: ignore[arg-type]
+    return build(Setup("vehicle", "outer_loop", step, fp, disturbances or NO_DISTURBANCES, logging))  # type: ignore[arg-type]
 
 
 def fly(
@@ -154,8 +158,10 @@ class TrackRun(RunLog):
     ``x`` (n+1, 12) states; ``u_cmd``, ``u`` (n+1, 4) commands before
     saturation and the input the plant received (after saturation, delay
     and rotors); ``vref`` (n+1, 3) the velocity reference (m/s), ``pref``
-    (n+1, 3) the reference position (m); ``att_ref`` (n+1, 3) the outer
-    loop's roll, pitch, yaw reference (rad).
+    (n+1, 3) the reference position (m), both read-only (shared with the
+    other flights of the trajectory on the same grid:
+    :func:`~quadctl.sim.flight_params.grid_reference`); ``att_ref`` (n+1, 3)
+    the outer loop's roll, pitch, yaw reference (rad).
     """
 
     vref: np.ndarray
@@ -195,16 +201,16 @@ def simulate_track(
     x0 = np.zeros(12) if x0 is None else np.asarray(x0, dtype=float)
     if x0.shape != (12,) or not np.all(np.isfinite(x0)):
         raise ConfigError(f"initial state must be 12 finite numbers, got {x0!r}")
-    t_grid = np.arange(n + 1) * dt
-    vref, pref = reference_signals(trajectory, t_grid)
-    dist = Disturbances() if disturbances is None else disturbances
+    vref, pref = grid_reference(trajectory, dt, n)
+    dist = NO_DISTURBANCES if disturbances is None else disturbances
     fp = flight_params(prm, outer.prm, saturation, dt, n, every, rate_reference, dist,
-                       Envelope() if envelope is None else envelope, metric_windows(transient_s, event))
+                       DEFAULT_ENVELOPE if envelope is None else envelope, metric_windows(transient_s, event))
     if dist.wind is None and not fp.noise.active:  # a flight that draws nothing
         check_seed(seed)
         wind_rng = noise_rng = IDLE_STREAM
     else:
         wind_rng, noise_rng = run_streams(seed)
+    t_grid = np.arange(n + 1) * dt
     signals = Signals(vref, pref, sample_wind(dist, t_grid, wind_rng))
     log = new_log(n)
     flight = fly(controller, outer, fp, signals, x0, noise_rng, engine, log, dist)

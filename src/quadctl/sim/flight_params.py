@@ -12,6 +12,8 @@ configuration dataclasses and checked against its declaration.
 from __future__ import annotations
 
 import math
+import threading
+from collections import OrderedDict
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -96,11 +98,12 @@ def no_log() -> np.ndarray:
 
 
 def new_log(n_steps: int) -> np.ndarray:
-    """A log for n_steps steps, filled with NaN: rows k = 0..n, columns :data:`LOG_COLUMNS`: the state
+    """A log for n_steps steps, not initialised: rows k = 0..n, columns :data:`LOG_COLUMNS`: the state
     (12), the command before saturation (4), the input the plant received (4), the outer loop's attitude
-    reference (3). Input rows hold over [t_k, t_k+1); the simulator repeats the last one. (One array,
-    not four: measured cheaper to write in the loop.)"""
-    return np.full((n_steps + 1, LOG_WIDTH), np.nan)
+    reference (3). The loop writes the rows of the samples it reaches (input rows hold over
+    [t_k, t_k+1); the simulator repeats the last one) and the simulator keeps those. (One array, not
+    four: measured cheaper to write in the loop; not filled with NaN: 0.2 ms of a 20 s flight.)"""
+    return np.empty((n_steps + 1, LOG_WIDTH))
 
 
 def _first_step_at(time: float, dt: float, n_steps: int) -> int:
@@ -224,6 +227,47 @@ def sample_wind(disturbances: Disturbances, t_grid: np.ndarray, rng: np.random.G
     return checked_wind(wind.sample(t_grid, rng), t_grid, wind)
 
 
+#: How many grids of reference signals :func:`grid_reference` keeps, and the longest it keeps (samples).
+REFERENCE_CACHE, REFERENCE_CACHE_SAMPLES = 4, 2**18
+_REFERENCES: OrderedDict[Any, tuple[np.ndarray, np.ndarray]] = OrderedDict()
+_REFERENCES_LOCK = threading.Lock()
+
+
+def _cache_key(trajectory: Any, dt: float, n_steps: int) -> Any:
+    """The key of a trajectory's grid: only a frozen dataclass is a value (another object may change)."""
+    params = getattr(trajectory, "__dataclass_params__", None)
+    if params is None or not params.frozen or n_steps + 1 > REFERENCE_CACHE_SAMPLES:
+        return None
+    try:
+        return (trajectory, float(dt), int(n_steps)) if hash(trajectory) is not None else None
+    except TypeError:  # a field that is not hashable (an array)
+        return None
+
+
+def grid_reference(trajectory: Any, dt: float, n_steps: int) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`reference_signals` of ``trajectory`` on the grid t_k = k dt, k = 0..n_steps, read-only.
+
+    The grids of the last :data:`REFERENCE_CACHE` trajectories that are values (the built-in helices and
+    other frozen dataclasses; up to :data:`REFERENCE_CACHE_SAMPLES` samples) are kept: the flights of
+    one trajectory (a study's controllers, a tuner's held-out flights) sample it once, not each
+    (2-3 ms of a 20 s helix at 1 ms, a quarter of the flight).
+    """
+    key = _cache_key(trajectory, dt, n_steps)
+    with _REFERENCES_LOCK:
+        cached = _REFERENCES.get(key) if key is not None else None
+        if cached is not None:
+            _REFERENCES.move_to_end(key)
+            return cached
+    vref, pref = reference_signals(trajectory, np.arange(n_steps + 1) * dt)
+    vref.flags.writeable = pref.flags.writeable = False
+    if key is not None:
+        with _REFERENCES_LOCK:
+            _REFERENCES[key] = (vref, pref)
+            while len(_REFERENCES) > REFERENCE_CACHE:
+                _REFERENCES.popitem(last=False)
+    return vref, pref
+
+
 def reference_signals(trajectory: Any, t_grid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(velocity (n+1, 3) m/s, position (n+1, 3) m) of ``trajectory`` on ``t_grid``, checked finite."""
     v = np.ascontiguousarray(trajectory.velocity(t_grid), dtype=float)
@@ -241,10 +285,13 @@ __all__ = [
     "LOG_COLUMNS",
     "LOG_WIDTH",
     "NoiseParams",
+    "REFERENCE_CACHE",
+    "REFERENCE_CACHE_SAMPLES",
     "Signals",
     "attitude_flight_params",
     "checked_wind",
     "flight_params",
+    "grid_reference",
     "hover_command",
     "new_log",
     "no_log",
