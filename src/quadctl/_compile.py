@@ -151,33 +151,37 @@ def _binding_label(bindings: dict[str, Any]) -> str:
     return ",".join(_py(f).__name__ for _, f in items)[:_LABEL_CHARS] + f"-{digest}"
 
 
-def specialise(template: Callable[..., Any], nogil: bool = True, **bindings: Callable[..., Any]) -> Dispatcher:
+def specialise(template: Callable[..., Any], nogil: bool = True, inline: bool = False,
+               **bindings: Callable[..., Any]) -> Dispatcher:
     """A compiled, disk-cached copy of the plain function ``template`` with global names bound.
 
     ``template`` refers to each name of ``bindings`` as a module global (a
     placeholder in its module); the copy sees the given compiled functions
-    (dispatchers, or ``register_jitable`` functions) there instead, so numba compiles them in as direct calls and can cache
-    the result. ``nogil`` False compiles a copy that keeps the GIL (for a
-    binding that calls back into Python). One copy per (template, nogil,
-    bindings) per process; on
-    disk it is keyed by the bound functions' qualified names and stamped with
-    their source files, so a cached copy is never reused after a bound
-    function's file changed, nor for another function of the same name in
-    another file (the two would replace each other's entry). A binding
+    (dispatchers, or ``register_jitable`` functions) there instead, so numba
+    compiles them in as direct calls and can cache the result. ``nogil``
+    False compiles a copy that keeps the GIL (for a binding that calls back
+    into Python); ``inline`` a copy that numba inlines where another compiled
+    function calls it (a loop called once per vehicle of a fleet). One copy
+    per (template, nogil, inline, bindings) per process; on disk it is keyed
+    by the bound functions' qualified names (:func:`_binding_label`) and
+    stamped with their source files, so a cached copy is never reused after a
+    bound function's file changed, nor for another function of the same name
+    in another file (the two would replace each other's entry). A binding
     without a source file on disk (defined interactively) gives an uncached
     copy.
     """
-    key = (template, nogil, tuple(sorted(bindings.items(), key=lambda kv: kv[0])))
+    key = (template, nogil, inline, tuple(sorted(bindings.items(), key=lambda kv: kv[0])))
     if key in _SPECIALISED:
         return _SPECIALISED[key]
     namespace = dict(template.__globals__)
     namespace.update(bindings)
     clone = types.FunctionType(template.__code__, namespace, template.__name__, template.__defaults__)
-    clone.__qualname__ = f"{template.__qualname__}[{_binding_label(bindings)}]" + ("" if nogil else "[gil]")
+    clone.__qualname__ = (f"{template.__qualname__}[{_binding_label(bindings)}]" + ("" if nogil else "[gil]")
+                          + ("[inline]" if inline else ""))
     clone.__module__ = template.__module__
     clone.__doc__ = template.__doc__
     files = tuple(_source_file(f) for f in bindings.values())
-    options = {**OPTIONS, "nogil": nogil}
+    options = {**OPTIONS, "nogil": nogil, **({"inline": "always"} if inline else {})}
     if all(files):
         dispatcher = njit(cache=True, **options)(clone)
         _stamp(dispatcher, files)  # type: ignore[arg-type]

@@ -103,7 +103,7 @@ def yaw_moment(k, t, x, h, p):  # noqa: ANN001, ANN201, ARG001
 
 MOMENT = 0.05
 #: The dummy stage, in the loop's disturbance slot, for every flight while it is registered.
-YAW_MOMENT = Stage("disturbance", "yaw_moment", {"DISTURB": yaw_moment}, params=lambda setup: YawMoment(MOMENT))
+YAW_MOMENT = Stage("disturbance", "yaw_moment", {"DISTURB": yaw_moment}, params=lambda _: YawMoment(MOMENT))
 
 
 def spec(duration: float) -> RunSpec:

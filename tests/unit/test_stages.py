@@ -14,6 +14,7 @@ import math
 import numpy as np
 import pytest
 from numba import njit
+from oracles import l2_held, l2_state
 
 from quadctl.disturbances import Disturbances, Envelope, Motors, SensorNoise
 from quadctl.experiments.presets import load_study
@@ -32,8 +33,6 @@ from quadctl.sim import pipeline, plants, stages
 from quadctl.sim.attitude import simulate_attitude
 from quadctl.sim.flight_params import EnvelopeLimits, NoiseParams, attitude_flight_params, flight_params
 from quadctl.sim.pipeline import Setup, Stage
-
-from oracles import l2_held, l2_state
 
 STUDY = load_study("corrected")
 PRM = STUDY.vehicle.model_params(STUDY.config.gyro)
@@ -278,19 +277,25 @@ def test_the_log_writes_the_state_then_command_input_and_reference(n: int) -> No
 
 
 def test_each_option_chooses_its_stage_at_build_time() -> None:
+    from quadctl.errors import ConfigError
+
     def names(fp, **kw) -> dict[str, str]:  # noqa: ANN001
         return pipeline.build(Setup(kw.pop("plant", "vehicle"), kw.pop("reference", "outer_loop"), None, fp,
                                     **kw)).stages
 
     nominal = names(_flight())
     assert nominal == {"sensors": "exact", "reference": "outer_loop", "delay": "none", "rotors": "ideal",
-                       "disturbance": "none", "plant": "vehicle", "log": "none"}
+                       "disturbance": "none", "plant": "vehicle", "metrics": "flight", "log": "none"}
     disturbed = names(_flight(Disturbances(sensor_noise=SensorNoise(rates=0.1), delay=DT, motors=Motors(tau=0.01)),
                               "derivative"), logging=True)
     assert disturbed == {**nominal, "sensors": "noisy", "reference": "outer_loop_rate", "delay": "ring",
                          "rotors": "model", "log": "log"}
     fp = attitude_flight_params(PRM, SAT, DT, 10, 1, Envelope())
-    assert names(fp, plant="attitude", reference="held") == {**nominal, "reference": "held", "plant": "attitude"}
+    attitude = {**nominal, "reference": "held", "plant": "attitude", "metrics": "attitude"}
+    assert names(fp, plant="attitude", reference="held") == attitude
+    assert names(fp, plant="attitude", reference="held", metrics="l2") == {**attitude, "metrics": "l2"}
+    with pytest.raises(ConfigError, match="no stage of slot 'metrics' applies"):
+        names(_flight(), metrics="l2")  # the L2 integrands of Table 3 are the attitude plant's
 
 
 def test_a_stage_is_refused_unless_it_names_a_slot_and_gives_its_functions() -> None:
@@ -302,6 +307,22 @@ def test_a_stage_is_refused_unless_it_names_a_slot_and_gives_its_functions() -> 
         Stage("disturbance", "x", {"DELAY": stages.delay})
     with pytest.raises(ConfigError, match="plant must be one of vehicle, attitude"):
         pipeline.choose(Setup("rotorcraft", "held", None, _flight()))
+
+
+def test_the_l2_metric_table_keeps_the_integrands_of_table_3s_exactly() -> None:
+    from quadctl.metrics.attitude import zero_angle_error_sums, zero_input_sums
+
+    rng = np.random.default_rng(1)
+    full_s, full_p, s, p = zero_attitude_sample_sums(), zero_attitude_step_sums(), zero_angle_error_sums(), zero_input_sums()
+    fp = attitude_flight_params(PRM, SAT, DT, 10, 1, Envelope())
+    ref9 = np.r_[0.1, -0.2, 0.3, np.zeros(6)]
+    for k in range(50):
+        x, u = rng.normal(size=6), rng.normal(size=4)
+        full_s = plants.attitude_sample(full_s, k * DT, k, x, None, None, ref9, fp)
+        s = plants.l2_sample(s, k * DT, k, x, None, None, ref9, fp)
+        full_p = plants.attitude_step(full_p, k * DT, x, u, u, None, fp)
+        p = plants.l2_step(p, k * DT, x, u, u, None, fp)
+    assert full_s.errors == s and full_p.inputs == p and plants.l2_samples(s) == plants.attitude_samples(full_s) == 50
 
 
 # -- metric accumulators against numpy on a logged run ----------------------------------------------------
@@ -325,5 +346,6 @@ def test_the_attitude_accumulators_and_their_integrals_equal_numpy_on_a_logged_r
                 p = add_attitude_step(p, cmd, u, lower, upper)
         t = run.t[a:b + 1]
         for i in range(3):
-            assert angle_error_integral(s, i, DT) == pytest.approx(l2_state(t, run.x[a:b + 1, i]) ** 2, rel=1e-12)
-            assert input_integral(p, i, DT) == pytest.approx(l2_held(t, run.u[a:b + 1, i]) ** 2, rel=1e-12)
+            assert angle_error_integral(s.errors, i, DT) == pytest.approx(l2_state(t, run.x[a:b + 1, i]) ** 2,
+                                                                         rel=1e-12)
+            assert input_integral(p.inputs, i, DT) == pytest.approx(l2_held(t, run.u[a:b + 1, i]) ** 2, rel=1e-12)

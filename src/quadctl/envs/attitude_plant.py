@@ -17,8 +17,8 @@ very stages of the attitude study's loop (:func:`quadctl.sim.attitude.simulate_a
 * checks of each new sample (:mod:`quadctl.outcome`: non-finite, Euler singularity, tilt
   beyond the envelope); a failed vehicle stops where it failed, with its outcome code;
 * the L2 integrands of Table 3 over the period (:mod:`quadctl.envs.reward`): the metrics'
-  own accumulators (:func:`quadctl.metrics.attitude.add_attitude_sample`, ``add_attitude_step``)
-  over the period's samples and steps, and their integrals
+  own accumulators (:func:`quadctl.metrics.attitude.add_angle_errors`, ``add_inputs``; the loop's
+  ``"l2"`` metric table) over the period's samples and steps, and their integrals
   (:func:`quadctl.metrics.attitude.angle_error_integral`, ``input_integral``): summed over an
   episode's periods, the squares of the metrics ``L2_x_*`` and ``L2_u_*`` of
   :data:`quadctl.metrics.attitude.ATTITUDE_METRICS`.
@@ -35,16 +35,11 @@ import numpy as np
 from numba.np.unsafe.ndarray import to_fixed_tuple
 
 from quadctl._compile import specialise
-from quadctl.metrics.attitude import (
-    angle_error_integral,
-    input_integral,
-    zero_attitude_sample_sums,
-    zero_attitude_step_sums,
-)
+from quadctl.metrics.attitude import angle_error_integral, input_integral, zero_angle_error_sums, zero_input_sums
 from quadctl.params import ModelParams
 from quadctl.sim.flight_params import FlightParams, Signals, with_plant
 from quadctl.sim.pipeline import Setup, build
-from quadctl.sim.stages import LoopState
+from quadctl.sim.stages import LoopState, scratch
 
 #: Numbers in one row of :attr:`FleetArrays.plant`: the fields of :class:`~quadctl.params.ModelParams`, in order.
 MODEL_PARAMS_SIZE = len(ModelParams._fields)
@@ -83,13 +78,14 @@ def _fly_fleet(lo, hi, fp, sp, fa, substeps, rng):  # noqa: ANN001, ANN202
     signals = Signals(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)))
     prev = np.zeros(6)
     log = np.zeros((0, 17))
+    own = scratch(fa.x[0])
     for i in range(lo, hi):
         vehicle = with_plant(fp, ModelParams(*to_fixed_tuple(fa.plant[i], MODEL_PARAMS_SIZE)))
         st = LoopState(fa.o[i], fa.ref[i], prev, fa.u[i], fa.delay_line[i], fa.rotor_speed[i])
         k = fa.step[i]
         # Fresh accumulators: the loop counts the period's first sample, then its substeps.
         k, _, code, samples, steps = RUN((), prev[:0], (), prev[:0], vehicle, sp, signals, rng, fa.x[i], st, log,
-                                         k, k + substeps, 0, zero_attitude_sample_sums(), zero_attitude_step_sums())
+                                         k, k + substeps, 0, zero_angle_error_sums(), zero_input_sums(), own)
         fa.step[i] = k
         fa.code[i] = code
         for m in range(3):
@@ -100,7 +96,7 @@ def _fly_fleet(lo, hi, fp, sp, fa, substeps, rng):  # noqa: ANN001, ANN202
 def fleet_kernel(fp: FlightParams) -> tuple[Any, Any]:
     """(the fleet's kernel ``kernel(lo, hi, fp, sp, fa, substeps, rng)``, its stages' records ``sp``) for
     the flight record ``fp`` of the task (its plant is each vehicle's own)."""
-    loop = build(Setup("attitude", "held", None, fp))
+    loop = build(Setup("attitude", "held", None, fp, metrics="l2", inline=True))
     return specialise(_fly_fleet, RUN=loop.kernel), loop.params
 
 

@@ -31,14 +31,28 @@ from quadctl.metrics.table import Metric, MetricTable, run_cost_metrics
 from quadctl.records import Vec3
 
 
-class AttitudeSampleSums(NamedTuple):
-    """Accumulators over the samples; e = (phi, theta, psi) - reference (rad)."""
+class AngleErrorSums(NamedTuple):
+    """The integrand of the L2 norms of the angle errors over the samples; e = (phi, theta, psi) - reference
+    (rad)."""
 
     n: float  # samples
-    t_last: float  # time of the last sample, s
     se: Vec3  # sum of e^2 over the samples
     se_first: Vec3  # e^2 at the first sample
     se_last: Vec3  # e^2 at the last sample
+
+
+class InputSums(NamedTuple):
+    """The integrand of the L2 norms of the applied inputs (U2, U3, U4) over the steps."""
+
+    n: float  # steps
+    su: Vec3  # sum of applied u_i^2
+
+
+class AttitudeSampleSums(NamedTuple):
+    """Accumulators over the samples; e = (phi, theta, psi) - reference (rad)."""
+
+    errors: AngleErrorSums  # the L2 norms' integrands
+    t_last: float  # time of the last sample, s
     e0: Vec3  # the initial error
     t90: Vec3  # first time |e| <= 0.9 |e0| (inf: never), s
     t10: Vec3  # first time |e| <= 0.1 |e0|
@@ -50,8 +64,7 @@ class AttitudeSampleSums(NamedTuple):
 class AttitudeStepSums(NamedTuple):
     """Accumulators over the steps: applied (after saturation) and commanded inputs (U2, U3, U4)."""
 
-    n: float
-    su: Vec3  # sum of applied u_i^2
+    inputs: InputSums  # the L2 norms' integrands
     pk: Vec3  # largest |applied u_i|
     pkc: Vec3  # largest |commanded u_i|
     n_sat_any: float  # steps with any command outside its bounds
@@ -59,49 +72,72 @@ class AttitudeStepSums(NamedTuple):
 
 
 @register_jitable
+def zero_angle_error_sums() -> AngleErrorSums:
+    """Empty angle-error accumulators."""
+    z = (0.0, 0.0, 0.0)
+    return AngleErrorSums(0.0, z, z, z)
+
+
+@register_jitable
+def zero_input_sums() -> InputSums:
+    """Empty input accumulators."""
+    return InputSums(0.0, (0.0, 0.0, 0.0))
+
+
+@register_jitable
 def zero_attitude_sample_sums() -> AttitudeSampleSums:
     """Empty sample accumulators."""
     z = (0.0, 0.0, 0.0)
     inf = (math.inf, math.inf, math.inf)
-    return AttitudeSampleSums(0.0, 0.0, z, z, z, z, inf, inf, (-math.inf, -math.inf, -math.inf), z, 0.0)
+    return AttitudeSampleSums(zero_angle_error_sums(), 0.0, z, inf, inf, (-math.inf, -math.inf, -math.inf), z, 0.0)
 
 
 @register_jitable
 def zero_attitude_step_sums() -> AttitudeStepSums:
     """Empty step accumulators."""
     z = (0.0, 0.0, 0.0)
-    return AttitudeStepSums(0.0, z, z, z, 0.0, z)
+    return AttitudeStepSums(zero_input_sums(), z, z, 0.0, z)
 
 
 @register_jitable
 def _axis(s, i, t, e):  # noqa: ANN001, ANN202
     """The per-axis accumulators of axis i with the error e at time t: (e0, t90, t10, t_out, far)."""
-    e0 = e if s.n == 0.0 else s.e0[i]
+    first = s.errors.n == 0.0
+    e0 = e if first else s.e0[i]
     mag = abs(e)
     ref = abs(e0)
     t90 = t if (mag <= 0.9 * ref and t < s.t90[i]) else s.t90[i]
     t10 = t if (mag <= 0.1 * ref and t < s.t10[i]) else s.t10[i]
     t_out = t if mag > 0.02 * ref else s.t_out[i]
     sign = 1.0 if e0 > 0.0 else (-1.0 if e0 < 0.0 else 0.0)
-    far = max(s.far[i], -sign * e) if s.n > 0.0 else 0.0
+    far = 0.0 if first else max(s.far[i], -sign * e)
     return e0, t90, t10, t_out, far
+
+
+@register_jitable
+def add_angle_errors(s, x, ref):  # noqa: ANN001, ANN201
+    """``s`` (:class:`AngleErrorSums`) with the sample of state x (6,) against the reference ref (>= 3,), rad."""
+    e0 = x[0] - ref[0]
+    e1 = x[1] - ref[1]
+    e2 = x[2] - ref[2]
+    sq = (e0 * e0, e1 * e1, e2 * e2)
+    return AngleErrorSums(
+        n=s.n + 1.0,
+        se=(s.se[0] + sq[0], s.se[1] + sq[1], s.se[2] + sq[2]),
+        se_first=sq if s.n == 0.0 else s.se_first,
+        se_last=sq,
+    )
 
 
 @register_jitable
 def add_attitude_sample(s, t, x, ref):  # noqa: ANN001, ANN201
     """``s`` with the sample at time t (s): state x (6,), reference ref (>= 3,) in rad."""
-    e = (x[0] - ref[0], x[1] - ref[1], x[2] - ref[2])
-    a0 = _axis(s, 0, t, e[0])
-    a1 = _axis(s, 1, t, e[1])
-    a2 = _axis(s, 2, t, e[2])
-    sq = (e[0] * e[0], e[1] * e[1], e[2] * e[2])
-    first = sq if s.n == 0.0 else s.se_first
+    a0 = _axis(s, 0, t, x[0] - ref[0])
+    a1 = _axis(s, 1, t, x[1] - ref[1])
+    a2 = _axis(s, 2, t, x[2] - ref[2])
     return AttitudeSampleSums(
-        n=s.n + 1.0,
+        errors=add_angle_errors(s.errors, x, ref),
         t_last=t,
-        se=(s.se[0] + sq[0], s.se[1] + sq[1], s.se[2] + sq[2]),
-        se_first=first,
-        se_last=sq,
         e0=(a0[0], a1[0], a2[0]),
         t90=(a0[1], a1[1], a2[1]),
         t10=(a0[2], a1[2], a2[2]),
@@ -117,6 +153,12 @@ def _out(u, lower, upper, i):  # noqa: ANN001, ANN202
 
 
 @register_jitable
+def add_inputs(s, u):  # noqa: ANN001, ANN201
+    """``s`` (:class:`InputSums`) with one step of the applied inputs u (4,) = (U1, U2, U3, U4)."""
+    return InputSums(s.n + 1.0, (s.su[0] + u[1] * u[1], s.su[1] + u[2] * u[2], s.su[2] + u[3] * u[3]))
+
+
+@register_jitable
 def add_attitude_step(s, u_cmd, u, lower, upper):  # noqa: ANN001, ANN201
     """``s`` with one step: commanded u_cmd (4,) and applied u (4,) inputs (U1, U2, U3, U4), bounds
     lower, upper (4,); the accumulators are those of U2, U3, U4."""
@@ -124,8 +166,7 @@ def add_attitude_step(s, u_cmd, u, lower, upper):  # noqa: ANN001, ANN201
     o1 = _out(u_cmd, lower, upper, 2)
     o2 = _out(u_cmd, lower, upper, 3)
     return AttitudeStepSums(
-        n=s.n + 1.0,
-        su=(s.su[0] + u[1] * u[1], s.su[1] + u[2] * u[2], s.su[2] + u[3] * u[3]),
+        inputs=add_inputs(s.inputs, u),
         pk=(max(s.pk[0], abs(u[1])), max(s.pk[1], abs(u[2])), max(s.pk[2], abs(u[3]))),
         pkc=(max(s.pkc[0], abs(u_cmd[1])), max(s.pkc[1], abs(u_cmd[2])), max(s.pkc[2], abs(u_cmd[3]))),
         n_sat_any=s.n_sat_any + max(o0, o1, o2),
@@ -136,14 +177,14 @@ def add_attitude_step(s, u_cmd, u, lower, upper):  # noqa: ANN001, ANN201
 @register_jitable
 def angle_error_integral(s, i, dt):  # noqa: ANN001, ANN201
     """The integral of angle i's error squared (rad^2 s) over the samples of ``s`` (an
-    :class:`AttitudeSampleSums`), by the trapezoidal rule at step dt (s): L2_x_i squared."""
+    :class:`AngleErrorSums`), by the trapezoidal rule at step dt (s): L2_x_i squared."""
     return max(s.se[i] - 0.5 * (s.se_first[i] + s.se_last[i]), 0.0) * dt
 
 
 @register_jitable
 def input_integral(s, i, dt):  # noqa: ANN001, ANN201
     """The integral of input i's (U2, U3, U4) square (N^2 s, U4: N^2 m^2 s) over the steps of ``s`` (an
-    :class:`AttitudeStepSums`), each held over dt (s): L2_u_i squared."""
+    :class:`InputSums`), each held over dt (s): L2_u_i squared."""
     return s.su[i] * dt
 
 
@@ -166,11 +207,12 @@ _L2U_UNITS = ("N s^0.5", "N s^0.5", "N m s^0.5")
 
 
 def _l2_angle(a: AttitudeSums, i: int) -> float:
-    return math.sqrt(angle_error_integral(a.sample, i, a.dt)) if a.sample.n > 0 else math.nan
+    errors = a.sample.errors
+    return math.sqrt(angle_error_integral(errors, i, a.dt)) if errors.n > 0 else math.nan
 
 
 def _l2_input(a: AttitudeSums, i: int) -> float:
-    return math.sqrt(input_integral(a.step, i, a.dt))
+    return math.sqrt(input_integral(a.step.inputs, i, a.dt))
 
 
 def _rise(a: AttitudeSums, i: int) -> float:
@@ -221,11 +263,11 @@ def _per_input(i: int) -> tuple[Metric, ...]:
         Metric(f"L2_u_{n}", _L2U_UNITS[i], f"L2 norm of the applied {n}", applied,
                "steps (zero-order hold)", lambda a, i=i: _l2_input(a, i)),
         Metric(f"peak_{n}", _INPUT_UNITS[i], f"largest |{n}| the plant received", applied, "steps",
-               lambda a, i=i: a.step.pk[i] if a.step.n > 0 else math.nan),
+               lambda a, i=i: a.step.pk[i] if a.step.inputs.n > 0 else math.nan),
         Metric(f"peak_cmd_{n}", _INPUT_UNITS[i], f"largest |{n}| commanded (may exceed the bounds)", commanded,
-               "steps", lambda a, i=i: a.step.pkc[i] if a.step.n > 0 else math.nan),
+               "steps", lambda a, i=i: a.step.pkc[i] if a.step.inputs.n > 0 else math.nan),
         Metric(f"saturated_fraction_{n}", "-", f"share of steps whose commanded {n} was outside its bounds",
-               commanded, "steps", lambda a, i=i: a.step.n_sat[i] / a.step.n if a.step.n > 0 else 0.0),
+               commanded, "steps", lambda a, i=i: a.step.n_sat[i] / a.step.inputs.n if a.step.inputs.n > 0 else 0.0),
     )
 
 
@@ -245,7 +287,7 @@ ATTITUDE_METRICS = MetricTable(
         *(m for i in range(3) for m in _per_input(i)),
         Metric("saturated_fraction", "-", "share of steps with any commanded input outside its bounds",
                "commanded inputs U2, U3, U4", "steps",
-               lambda a: a.step.n_sat_any / a.step.n if a.step.n > 0 else 0.0),
+               lambda a: a.step.n_sat_any / a.step.inputs.n if a.step.inputs.n > 0 else 0.0),
         Metric("max_tilt_deg", "deg", "largest |phi| or |theta|", "roll and pitch angles", "samples",
                lambda a: math.degrees(a.sample.tilt)),
         *run_cost_metrics("run"),
@@ -257,13 +299,19 @@ __all__ = [
     "ANGLES",
     "ATTITUDE_METRICS",
     "INPUTS",
+    "AngleErrorSums",
     "AttitudeSampleSums",
     "AttitudeStepSums",
     "AttitudeSums",
+    "InputSums",
+    "add_angle_errors",
     "add_attitude_sample",
     "add_attitude_step",
+    "add_inputs",
     "angle_error_integral",
     "input_integral",
+    "zero_angle_error_sums",
     "zero_attitude_sample_sums",
     "zero_attitude_step_sums",
+    "zero_input_sums",
 ]

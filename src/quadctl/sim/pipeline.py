@@ -56,7 +56,8 @@ SLOTS: dict[str, tuple[str, ...]] = {
     "delay": ("DELAYED", "DELAY"),
     "rotors": ("REALISED", "ROTORS"),
     "disturbance": ("DISTURB",),
-    "plant": ("HOLD", "DERIVATIVES", "ADD_STEP", "STATE_CHECK", "ADD_SAMPLE", "ENVELOPE_CHECK"),
+    "plant": ("HOLD", "DERIVATIVES", "STATE_CHECK", "ENVELOPE_CHECK"),
+    "metrics": ("ADD_STEP", "ADD_SAMPLE", "SAMPLES"),
     "log": ("LOG_STEP", "LOG_STATE"),
 }
 
@@ -66,6 +67,9 @@ PLANT_KINDS: tuple[str, ...] = tuple(plants.PLANTS)
 #: Where a flight's attitude reference comes from: the outer loop, or held by the caller.
 REFERENCE_KINDS: tuple[str, ...] = ("outer_loop", "held")
 
+#: The metric tables a flight can accumulate, with the plant each serves (:mod:`quadctl.sim.plants`).
+METRIC_KINDS: dict[str, str] = {name: plant for name, (plant, _) in plants.METRICS.items()}
+
 
 @dataclass(frozen=True)
 class Setup:
@@ -74,7 +78,9 @@ class Setup:
     ``plant`` one of :data:`PLANT_KINDS`; ``reference`` one of :data:`REFERENCE_KINDS`; ``step`` the
     attitude controller's compiled step (None: the command is held, an environment's action);
     ``fp`` the flight's constants; ``disturbances`` its configuration (default: none); ``logging``
-    whether it writes a log.
+    whether it writes a log; ``metrics`` the metric table (one of :data:`METRIC_KINDS`; '': the
+    plant's whole table); ``inline`` whether the loop is compiled to be inlined into a caller's
+    compiled loop (a fleet's, over its vehicles) rather than called from Python.
     """
 
     plant: str
@@ -83,6 +89,13 @@ class Setup:
     fp: FlightParams
     disturbances: Disturbances = field(default_factory=Disturbances)
     logging: bool = False
+    metrics: str = ""
+    inline: bool = False
+
+    @property
+    def metric_table(self) -> str:
+        """The metric table the flight accumulates (its plant's whole table unless ``metrics`` names one)."""
+        return self.metrics or {"vehicle": "flight", "attitude": "attitude"}.get(self.plant, "")
 
 
 class StageParams(NamedTuple):
@@ -149,6 +162,10 @@ def _plant(kind: str) -> Callable[[Setup], bool]:
     return lambda setup: setup.plant == kind
 
 
+def _metrics(name: str, plant: str) -> Callable[[Setup], bool]:
+    return lambda setup: setup.plant == plant and setup.metric_table == name
+
+
 for _stage in (
     Stage("sensors", "exact", {"MEASURED": stages.exact, "SENSE_VELOCITY": stages.no_measurement,
                                "SENSE_ATTITUDE": stages.no_measurement}),
@@ -167,6 +184,8 @@ for _stage in (
           applies=lambda s: s.fp.motors.active, params=lambda s: (s.fp.motors, s.fp.design)),
     Stage("disturbance", "none", {"DISTURB": stages.no_disturbance}),
     *(Stage("plant", kind, functions, applies=_plant(kind)) for kind, functions in plants.PLANTS.items()),
+    *(Stage("metrics", name, functions, applies=_metrics(name, plant))
+      for name, (plant, functions) in plants.METRICS.items()),
     Stage("log", "none", {"LOG_STEP": stages.no_record_step, "LOG_STATE": stages.no_record_state}),
     Stage("log", "log", {"LOG_STEP": stages.record_step, "LOG_STATE": stages.record_state},
           applies=lambda s: s.logging),
@@ -212,7 +231,7 @@ def build(setup: Setup) -> Loop:
         bindings.update(STEP=stages.held_command, COMMAND_CHECK=stages.no_command_check)
     else:
         bindings.update(STEP=setup.step, COMMAND_CHECK=stages.command_check)
-    kernel = specialise(fly_steps, nogil=setup.step is not python_step, **bindings)
+    kernel = specialise(fly_steps, nogil=setup.step is not python_step, inline=setup.inline, **bindings)
     params = StageParams(*(chosen[slot].params(setup) for slot in StageParams._fields))
     return Loop(kernel, params, {slot: stage.name for slot, stage in chosen.items()})
 
@@ -235,23 +254,28 @@ ADD_STEP: Any = None
 STATE_CHECK: Any = None
 ADD_SAMPLE: Any = None
 ENVELOPE_CHECK: Any = None
+SAMPLES: Any = None
 LOG_STEP: Any = None
 LOG_STATE: Any = None
 
 
 def fly_steps(cparams, cstate, oparams, ostate, fp, sp, sig, rng, x, st, log, k, k_end, call_in, samples,  # noqa: ANN001, ANN201
-              steps):  # noqa: ANN001
+              steps, own=None):  # noqa: ANN001
     """Fly steps k .. k_end - 1 of a flight; returns (the step reached, call_in, outcome code, samples, steps).
 
     ``cparams``, ``cstate`` the attitude controller's record and state; ``oparams``, ``ostate`` the
     outer loop's; ``fp`` the :class:`~quadctl.sim.flight_params.FlightParams`; ``sp`` the
     :class:`StageParams`; ``sig`` the :class:`~quadctl.sim.flight_params.Signals`; ``rng`` the run's
     noise generator (drawn from by noisy sensors only); ``x`` the state, advanced in place;
-    ``st`` the :class:`~quadctl.sim.stages.LoopState` (its scratch the loop allocates); ``log`` the log (a plant's columns; unused
+    ``st`` the :class:`~quadctl.sim.stages.LoopState`; ``log`` the log (a plant's columns; unused
     without the log stage); ``call_in`` the steps to the attitude controller's next call; ``samples``,
-    ``steps`` the plant's metric accumulators, carried from call to call.
+    ``steps`` the metric table's accumulators, carried from call to call; ``own`` the loop's scratch
+    (:class:`~quadctl.sim.stages.Scratch`), or None for the loop to allocate its own (arrays it
+    allocates are known to alias nothing: measured 3-10 % faster flights than with scratch passed in,
+    LQR and SMC, 11 paired 20 s flights; a fleet hands one scratch to all its vehicles instead, which
+    saves 0.3 us of a vehicle's 2-3 us period).
 
-    With no sample counted yet (``samples.n`` zero: a flight's start) sample k is logged, checked and
+    With no sample counted yet (a flight's start) sample k is logged, checked and
     counted first. Each step ends with
     the new sample's checks: a non-finite or singular state fails it uncounted, otherwise it enters
     the metrics and is judged against the envelope; the loop stops at the first failed sample (its
@@ -261,14 +285,17 @@ def fly_steps(cparams, cstate, oparams, ostate, fp, sp, sig, rng, x, st, log, k,
     """
     # The records' arrays as locals: an array read from a record inside the loop costs reference counting.
     o, ref9, prev, u_att, delay_line, w_rotor = st
-    xm, work, u, u_sat, u_del, u_plant, w_cmd = scratch(x)
+    if own is None:
+        xm, work, u, u_sat, u_del, u_plant, w_cmd = scratch(x)
+    else:
+        xm, work, u, u_sat, u_del, u_plant, w_cmd = own
     vref, pref, wind = sig
     # Where each slot's output is, chosen once: a disabled stage passes its input on instead of copying it.
     meas = MEASURED(x, xm)
     xa = meas[meas.shape[0] - 6:]
     u_in = DELAYED(u_sat, u_del)
     u_applied = REALISED(u_in, u_plant)
-    if samples.n == 0.0:  # the first sample: of a flight, or of a fresh set of accumulators (a fleet's period)
+    if SAMPLES(samples) == 0.0:  # the first sample: of a flight, or of fresh accumulators (a fleet's period)
         LOG_STATE(log, k, x)
         code = STATE_CHECK(x)
         if code == OK:
@@ -314,6 +341,7 @@ def fly_steps(cparams, cstate, oparams, ostate, fp, sp, sig, rng, x, st, log, k,
 
 
 __all__ = [
+    "METRIC_KINDS",
     "PLANT_KINDS",
     "REFERENCE_KINDS",
     "SLOTS",

@@ -1,16 +1,21 @@
-"""The plant stages of a flight: what the loop integrates, how it judges a sample, which metrics it keeps.
+"""The plant stages of a flight and their metric tables: what the loop integrates, how it judges a sample,
+what it accumulates.
 
-Each plant is six functions with the signatures the loop of :mod:`quadctl.sim.pipeline` calls:
+A plant is four functions with the signatures the loop of :mod:`quadctl.sim.pipeline` calls:
 
 * ``HOLD(k, u, prm, wind)``: the :class:`~quadctl.model.HeldInput` of the plant's input u (4,)
   over step k (eq. 19's rotor-speed term computed once for the step);
 * ``DERIVATIVES``: the model the RK4 step integrates with that input held;
-* ``ADD_STEP(steps, t, x, u, u_plant, o, fp)``: the step accumulators of its metric table;
 * ``STATE_CHECK(x)``: a non-finite state or the Euler singularity (:func:`state_failure`),
   which fail a sample before it enters the metrics;
+* ``ENVELOPE_CHECK(x, samples, fp)``: the envelope, judged on the counted sample.
+
+A metric table is three, the accumulators of :mod:`quadctl.metrics`:
+
+* ``ADD_STEP(steps, t, x, u, u_plant, o, fp)``: the step accumulators;
 * ``ADD_SAMPLE(samples, t, k, x, vref, pref, ref9, fp)``: the sample accumulators, with
   sample k of the reference trajectory (``vref``, ``pref``) or the reference angles ``ref9``;
-* ``ENVELOPE_CHECK(x, samples, fp)``: the envelope, judged on the counted sample.
+* ``SAMPLES(samples)``: how many samples they count.
 
 (Straight-line functions, each returning one value: a check that returned the code and the
 accumulators together, by two paths, measured 15 % of a flight.)
@@ -18,13 +23,15 @@ accumulators together, by two paths, measured 15 % of a flight.)
 Two plants:
 
 * **vehicle**: the 12-state model, eqs. (9)-(19), with the wind of step k in the drag
-  (``wind``, m/s); checks tilt and the distance to the reference position; the flight
-  metrics (:data:`quadctl.metrics.flight.FLIGHT_METRICS`). The closed loop of Section 3.2,
-  the campaigns and ``quadctl/Tracking-v0``.
+  (``wind``, m/s); checks tilt and the distance to the reference position (which the
+  flight metrics' sample accumulators hold); the flight metrics
+  (:data:`quadctl.metrics.flight.FLIGHT_METRICS`). The closed loop of Section 3.2, the
+  campaigns and ``quadctl/Tracking-v0``.
 * **attitude**: the attitude subsystem, eqs. (12)-(17), whose input's U1 is the thrust the
   caller holds in o[0] (the plant's m g: Section 3.1's gyroscopic term); checks tilt; Table
-  3's metrics (:data:`quadctl.metrics.attitude.ATTITUDE_METRICS`). The attitude study, the
-  tuner and ``quadctl/Attitude-v0``.
+  3's metrics (:data:`quadctl.metrics.attitude.ATTITUDE_METRICS`: the attitude study, the
+  tuner), or their L2 integrands alone (``quadctl/Attitude-v0``'s reward, which needs no
+  rise time; the whole table measured 40 % of a vehicle's control period).
 """
 
 from __future__ import annotations
@@ -35,7 +42,7 @@ from typing import Any
 import numpy as np
 from numba.extending import register_jitable
 
-from quadctl.metrics.attitude import add_attitude_sample, add_attitude_step
+from quadctl.metrics.attitude import add_angle_errors, add_attitude_sample, add_attitude_step, add_inputs
 from quadctl.metrics.flight import add_sample, add_step
 from quadctl.model import IPHI, ITHETA, attitude_derivatives_held, derivatives_held, hold
 from quadctl.outcome import DISTANCE, NON_FINITE, OK, SINGULARITY, THETA_LIMIT, TILT
@@ -46,15 +53,15 @@ ATT_PHI, ATT_THETA = 0, 1
 
 
 @register_jitable
-def state_failure(x, theta):  # noqa: ANN001, ANN201
-    """:data:`~quadctl.outcome.NON_FINITE` or :data:`~quadctl.outcome.SINGULARITY` for the state x with
-    pitch at index ``theta``, else OK.
+def state_failure(x, n, theta):  # noqa: ANN001, ANN201
+    """:data:`~quadctl.outcome.NON_FINITE` or :data:`~quadctl.outcome.SINGULARITY` for the state x of n
+    components (a constant, so that the sum unrolls) with pitch at index ``theta``, else OK.
 
     A sum is NaN or infinite when a term is (or when finite terms beyond 1e307 overflow, which is
     divergence too): one test instead of one per state.
     """
     total = 0.0
-    for i in range(x.shape[0]):
+    for i in range(n):
         total += x[i]
     if not np.isfinite(total):
         return NON_FINITE
@@ -85,21 +92,9 @@ def vehicle_hold(k, u, prm, wind):  # noqa: ANN001, ANN201
 
 
 @stage
-def vehicle_step(steps, t, x, u, u_plant, o, fp):  # noqa: ANN001, ANN201
-    """The flight metrics' step accumulators (:func:`quadctl.metrics.flight.add_step`)."""
-    return add_step(steps, t, u, u_plant, o, x, fp.lower, fp.upper, fp.windows)
-
-
-@stage
 def vehicle_state(x):  # noqa: ANN001, ANN201
     """The state checks of the 12-state vehicle."""
-    return state_failure(x, ITHETA)
-
-
-@stage
-def vehicle_sample(samples, t, k, x, vref, pref, ref9, fp):  # noqa: ANN001, ANN201, ARG001
-    """The flight metrics' sample accumulators (:func:`quadctl.metrics.flight.add_sample`)."""
-    return add_sample(samples, t, x, vref, pref, k, fp.windows)
+    return state_failure(x, 12, ITHETA)
 
 
 @stage
@@ -118,15 +113,42 @@ def attitude_hold(k, u, prm, wind):  # noqa: ANN001, ANN201, ARG001
 
 
 @stage
-def attitude_step(steps, t, x, u, u_plant, o, fp):  # noqa: ANN001, ANN201, ARG001
-    """Table 3's step accumulators of U2, U3, U4 (:func:`quadctl.metrics.attitude.add_attitude_step`)."""
-    return add_attitude_step(steps, u, u_plant, fp.lower, fp.upper)
+def attitude_state(x):  # noqa: ANN001, ANN201
+    """The state checks of the attitude subsystem."""
+    return state_failure(x, 6, ATT_THETA)
 
 
 @stage
-def attitude_state(x):  # noqa: ANN001, ANN201
-    """The state checks of the attitude subsystem."""
-    return state_failure(x, ATT_THETA)
+def attitude_envelope(x, samples, fp):  # noqa: ANN001, ANN201, ARG001
+    """Tilt beyond the envelope (whose distance is unlimited: the subsystem has no position)."""
+    return envelope_failure(x, ATT_PHI, 0.0, fp.envelope)
+
+
+# -- metric tables ----------------------------------------------------------------------------------------
+
+
+@stage
+def flight_step(steps, t, x, u, u_plant, o, fp):  # noqa: ANN001, ANN201
+    """The flight metrics' step accumulators (:func:`quadctl.metrics.flight.add_step`)."""
+    return add_step(steps, t, u, u_plant, o, x, fp.lower, fp.upper, fp.windows)
+
+
+@stage
+def flight_sample(samples, t, k, x, vref, pref, ref9, fp):  # noqa: ANN001, ANN201, ARG001
+    """The flight metrics' sample accumulators (:func:`quadctl.metrics.flight.add_sample`)."""
+    return add_sample(samples, t, x, vref, pref, k, fp.windows)
+
+
+@stage
+def flight_samples(samples):  # noqa: ANN001, ANN201
+    """The samples the flight metrics count."""
+    return samples.n
+
+
+@stage
+def attitude_step(steps, t, x, u, u_plant, o, fp):  # noqa: ANN001, ANN201, ARG001
+    """Table 3's step accumulators of U2, U3, U4 (:func:`quadctl.metrics.attitude.add_attitude_step`)."""
+    return add_attitude_step(steps, u, u_plant, fp.lower, fp.upper)
 
 
 @stage
@@ -136,31 +158,63 @@ def attitude_sample(samples, t, k, x, vref, pref, ref9, fp):  # noqa: ANN001, AN
 
 
 @stage
-def attitude_envelope(x, samples, fp):  # noqa: ANN001, ANN201, ARG001
-    """Tilt beyond the envelope (whose distance is unlimited: the subsystem has no position)."""
-    return envelope_failure(x, ATT_PHI, 0.0, fp.envelope)
+def attitude_samples(samples):  # noqa: ANN001, ANN201
+    """The samples Table 3's accumulators count."""
+    return samples.errors.n
+
+
+@stage
+def l2_step(steps, t, x, u, u_plant, o, fp):  # noqa: ANN001, ANN201, ARG001
+    """The L2 norms' integrands of the applied U2, U3, U4 (:func:`quadctl.metrics.attitude.add_inputs`)."""
+    return add_inputs(steps, u_plant)
+
+
+@stage
+def l2_sample(samples, t, k, x, vref, pref, ref9, fp):  # noqa: ANN001, ANN201, ARG001
+    """The L2 norms' integrands of the angle errors (:func:`quadctl.metrics.attitude.add_angle_errors`)."""
+    return add_angle_errors(samples, x, ref9)
+
+
+@stage
+def l2_samples(samples):  # noqa: ANN001, ANN201
+    """The samples the L2 integrands count."""
+    return samples.n
 
 
 #: The plants by name: the functions the loop's plant slot binds.
 PLANTS: dict[str, dict[str, Callable[..., Any]]] = {
-    "vehicle": {"HOLD": vehicle_hold, "DERIVATIVES": derivatives_held, "ADD_STEP": vehicle_step,
-                "STATE_CHECK": vehicle_state, "ADD_SAMPLE": vehicle_sample, "ENVELOPE_CHECK": vehicle_envelope},
-    "attitude": {"HOLD": attitude_hold, "DERIVATIVES": attitude_derivatives_held, "ADD_STEP": attitude_step,
-                 "STATE_CHECK": attitude_state, "ADD_SAMPLE": attitude_sample, "ENVELOPE_CHECK": attitude_envelope},
+    "vehicle": {"HOLD": vehicle_hold, "DERIVATIVES": derivatives_held, "STATE_CHECK": vehicle_state,
+                "ENVELOPE_CHECK": vehicle_envelope},
+    "attitude": {"HOLD": attitude_hold, "DERIVATIVES": attitude_derivatives_held, "STATE_CHECK": attitude_state,
+                 "ENVELOPE_CHECK": attitude_envelope},
+}
+
+#: The metric tables by name, with the plant each serves: the functions the loop's metrics slot binds.
+METRICS: dict[str, tuple[str, dict[str, Callable[..., Any]]]] = {
+    "flight": ("vehicle", {"ADD_STEP": flight_step, "ADD_SAMPLE": flight_sample, "SAMPLES": flight_samples}),
+    "attitude": ("attitude", {"ADD_STEP": attitude_step, "ADD_SAMPLE": attitude_sample,
+                              "SAMPLES": attitude_samples}),
+    "l2": ("attitude", {"ADD_STEP": l2_step, "ADD_SAMPLE": l2_sample, "SAMPLES": l2_samples}),
 }
 
 __all__ = [
+    "METRICS",
     "PLANTS",
     "attitude_envelope",
     "attitude_hold",
     "attitude_sample",
+    "attitude_samples",
     "attitude_state",
     "attitude_step",
     "envelope_failure",
+    "flight_sample",
+    "flight_samples",
+    "flight_step",
+    "l2_sample",
+    "l2_samples",
+    "l2_step",
     "state_failure",
     "vehicle_envelope",
     "vehicle_hold",
-    "vehicle_sample",
     "vehicle_state",
-    "vehicle_step",
 ]

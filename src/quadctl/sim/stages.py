@@ -62,8 +62,7 @@ class LoopState(NamedTuple):
     ``ref9`` the attitude controller's reference; ``prev`` the previous angle (0:3) and rate (3:6)
     references; ``u_att`` the attitude command (U2, U3, U4), held between calls; ``delay_line``
     (max(D, 1), 4) for a delay of D steps; ``w_rotor`` the rotor speeds (rad/s). (The loop's scratch,
-    the measured state and the commands of a step, is its own: arrays a compiled function allocates
-    are known to alias nothing, which measured 30 % of a flight against arrays passed in.)
+    :class:`Scratch`, is apart: the loop allocates it, see :func:`quadctl.sim.pipeline.fly_steps`.)
     """
 
     o: np.ndarray
