@@ -6,7 +6,10 @@ environment step) is stepped with random actions (``action_space.sample()``, inc
 the timing) for a number of steps, same-step autoreset included: random actions tip
 most vehicles over within a second, so many vehicles are reset in every step. Beside it
 the single environment (``gymnasium.make("quadctl/Attitude-v0")``, with Gymnasium's
-wrappers as ``make`` gives it) is stepped the same way, resetting after each episode.
+wrappers as ``make`` gives it) is stepped the same way, resetting after each episode, and
+so is ``quadctl/Tracking-v0`` (the helix, SMC attitude controller inside the period) with
+the outer loop as its policy (:class:`quadctl.envs.policies.OuterLoopPolicy`, included in
+the timing), which keeps it flying.
 
 Printed, as medians of several repetitions after an untimed warm-up (which loads or
 compiles the kernel and starts the threads):
@@ -83,6 +86,27 @@ def single_run(steps: int) -> Callable[[], int]:
     return run
 
 
+def tracking_run(steps: int) -> Callable[[], int]:
+    """A repetition of ``steps`` steps of the tracking environment flown by the outer loop, reset after each
+    episode."""
+    from quadctl.envs.policies import OuterLoopPolicy
+
+    env = gym.make("quadctl/Tracking-v0", control_period=CONTROL_PERIOD, dt=DT)
+    policy = OuterLoopPolicy(env)
+    state = {"obs": env.reset(seed=0)[0]}
+
+    def run() -> int:
+        for _ in range(steps):
+            obs, _, terminated, truncated, _ = env.step(policy(state["obs"]))
+            if terminated or truncated:
+                obs, _ = env.reset()
+                policy.reset()
+            state["obs"] = obs
+        return steps
+
+    return run
+
+
 def line(name: str, r: dict[str, float], extra: str = "") -> str:
     return (f"{name:<24} {r['rate']:>12.3g} env-steps/s   wall {r['wall']:7.3f} s   cpu {r['cpu']:7.3f} s "
             f"(cpu/wall {r['cpu'] / r['wall']:.2f})   {r['cpu_rate']:>10.3g} env-steps/cpu-s{extra}")
@@ -106,6 +130,9 @@ def main() -> None:
     single()
     one = timed(single, args.repeats)
     print(line("single (gymnasium.make)", one))
+    tracking = tracking_run(args.single_steps)
+    tracking()
+    print(line("Tracking-v0 (outer loop)", timed(tracking, args.repeats)))
     print(f"vectorised / single: {vec['rate'] / one['rate']:.0f}x; target >= 2e5 env-steps/s: "
           f"{'met' if vec['rate'] >= 2e5 else 'NOT met'}")
 
