@@ -73,7 +73,7 @@ def _delayed(commands, delay_line):  # noqa: ANN001, ANN202
     u_del = np.zeros(4)
     for k in range(commands.shape[0]):
         stages.delay(k, commands[k], delay_line, u_del)
-        out[k] = stages.delayed(commands[k], u_del)
+        out[k] = stages.its_output(commands[k], u_del)
     return out
 
 
@@ -83,7 +83,7 @@ def _undelayed(commands):  # noqa: ANN001, ANN202
     u_del = np.zeros(4)
     for k in range(commands.shape[0]):
         stages.no_delay(k, commands[k], np.zeros((1, 4)), u_del)
-        out[k] = stages.undelayed(commands[k], u_del)
+        out[k] = stages.its_input(commands[k], u_del)
     return out
 
 
@@ -142,7 +142,7 @@ def test_a_noise_group_with_zero_deviation_draws_nothing() -> None:
 
 def test_exact_sensors_let_the_controllers_read_the_state() -> None:
     x, xm = np.arange(12.0), np.zeros(12)
-    assert stages.exact(x, xm) is x and stages.noisy(x, xm) is xm
+    assert stages.its_input(x, xm) is x and stages.its_output(x, xm) is xm
     stages.no_measurement(x, xm, None, ())
     assert not xm.any()
 

@@ -167,9 +167,9 @@ def _metrics(name: str, plant: str) -> Callable[[Setup], bool]:
 
 
 for _stage in (
-    Stage("sensors", "exact", {"MEASURED": stages.exact, "SENSE_VELOCITY": stages.no_measurement,
+    Stage("sensors", "exact", {"MEASURED": stages.its_input, "SENSE_VELOCITY": stages.no_measurement,
                                "SENSE_ATTITUDE": stages.no_measurement}),
-    Stage("sensors", "noisy", {"MEASURED": stages.noisy, "SENSE_VELOCITY": stages.noisy_velocity,
+    Stage("sensors", "noisy", {"MEASURED": stages.its_output, "SENSE_VELOCITY": stages.noisy_velocity,
                                "SENSE_ATTITUDE": stages.noisy_attitude},
           applies=lambda s: s.fp.noise.active, params=lambda s: s.fp.noise),
     Stage("reference", "held", {"REFERENCE": stages.held_reference}, applies=lambda s: s.reference == "held"),
@@ -177,10 +177,10 @@ for _stage in (
           applies=lambda s: s.reference == "outer_loop" and s.fp.rate_mode == 0),
     Stage("reference", "outer_loop_rate", {"REFERENCE": stages.outer_loop_rate_reference},
           applies=lambda s: s.reference == "outer_loop" and s.fp.rate_mode == 1),
-    Stage("delay", "none", {"DELAYED": stages.undelayed, "DELAY": stages.no_delay}),
-    Stage("delay", "ring", {"DELAYED": stages.delayed, "DELAY": stages.delay}, applies=lambda s: s.fp.delay_steps > 0),
-    Stage("rotors", "ideal", {"REALISED": stages.commanded, "ROTORS": stages.ideal_rotors}),
-    Stage("rotors", "model", {"REALISED": stages.realised, "ROTORS": stages.rotors},
+    Stage("delay", "none", {"DELAYED": stages.its_input, "DELAY": stages.no_delay}),
+    Stage("delay", "ring", {"DELAYED": stages.its_output, "DELAY": stages.delay}, applies=lambda s: s.fp.delay_steps > 0),
+    Stage("rotors", "ideal", {"REALISED": stages.its_input, "ROTORS": stages.ideal_rotors}),
+    Stage("rotors", "model", {"REALISED": stages.its_output, "ROTORS": stages.rotors},
           applies=lambda s: s.fp.motors.active, params=lambda s: (s.fp.motors, s.fp.design)),
     Stage("disturbance", "none", {"DISTURB": stages.no_disturbance}),
     *(Stage("plant", kind, functions, applies=_plant(kind)) for kind, functions in plants.PLANTS.items()),

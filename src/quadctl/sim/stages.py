@@ -5,18 +5,21 @@ A step k over [t_k, t_k + dt) (t_k = k dt) runs the slots in this order::
     sensors -> reference -> [attitude controller] -> saturation -> delay -> rotors
             -> step metrics, log -> disturbance -> plant -> log, checks and sample metrics
 
-and every slot has its active stage and the inlined no-op (or exact copy) that a flight
-without that option is built with, so that the loop tests no option:
+and every slot has its active stage and the inlined no-op that a flight without that option
+is built with, so that the loop tests no option; where a slot writes an array the next
+stages read (the measured state, the delayed command, the rotors' realised input), which
+array they read is chosen once per call of the loop (:func:`its_output`, or :func:`its_input`
+for a disabled stage, which then copies nothing):
 
-* sensors (:func:`exact_velocity`, :func:`exact_attitude` or :func:`noisy_velocity`,
-  :func:`noisy_attitude`): what the outer loop (every step) and the attitude controller
-  (at its calls) measure, into ``xm``; the state itself, or it plus white noise
-  (:class:`~quadctl.sim.flight_params.NoiseParams`);
+* sensors (:func:`no_measurement`, or :func:`noisy_velocity` and :func:`noisy_attitude`):
+  what the outer loop (every step) and the attitude controller (at its calls) measure: the
+  state itself, or it plus white noise into ``xm`` (:class:`~quadctl.sim.flight_params.NoiseParams`);
 * reference (:func:`outer_loop_reference`, :func:`outer_loop_rate_reference`,
   :func:`held_reference`): the outer loop (eqs. 56-61, :func:`quadctl.outer_loop.outer_step`)
   gives o = (U1, phi_ref, theta_ref, psi_ref) and the inner loop's reference ``ref9``
-  (with zero rate references, or their backward differences); or both are held as the
-  caller set them (the attitude study's constant reference, an environment's action);
+  (with zero rate references, or their backward differences, :func:`rate_reference`); or
+  both are held as the caller set them (the attitude study's constant reference, an
+  environment's action);
 * attitude controller: its step at its rate and :func:`command_check` (a non-finite
   command fails the flight), or :func:`held_command` with :func:`no_command_check` (the
   command ``u_att`` held as the caller set it);
@@ -27,9 +30,10 @@ without that option is built with, so that the loop tests no option:
 * the log (:func:`record_step`, :func:`record_state` or :func:`no_record_step`,
   :func:`no_record_state`).
 
-The plants (the held input, the derivatives, the checks and the metrics of their state)
-are in :mod:`quadctl.sim.plants`. The arrays a flight updates are one record,
-:class:`LoopState`; its constants are :class:`~quadctl.sim.flight_params.FlightParams`.
+The plants (the held input, the derivatives, the checks) and their metric tables are in
+:mod:`quadctl.sim.plants`. The arrays a flight keeps from one call of the loop to the next are
+one record, :class:`LoopState`, its scratch another, :class:`Scratch`; its constants are
+:class:`~quadctl.sim.flight_params.FlightParams`.
 """
 
 from __future__ import annotations
@@ -105,6 +109,21 @@ def loop_state(fp: FlightParams) -> LoopState:
                      w_rotor)
 
 
+# -- where a slot's output is (chosen once per call of the loop) ------------------------------------------
+
+
+@stage
+def its_input(given, own):  # noqa: ANN001, ANN201, ARG001
+    """A disabled stage passes its input on: the stages after it read ``given``."""
+    return given
+
+
+@stage
+def its_output(given, own):  # noqa: ANN001, ANN201, ARG001
+    """An active stage writes its own output: the stages after it read ``own``."""
+    return own
+
+
 # -- sensors ----------------------------------------------------------------------------------------------
 
 
@@ -120,18 +139,6 @@ def measure(x, xm, first, sigma, rng):  # noqa: ANN001, ANN201
     else:
         for i in range(first, first + 3):
             xm[i] = x[i]
-
-
-@stage
-def exact(x, xm):  # noqa: ANN001, ANN201, ARG001
-    """Exact sensors: the controllers read the state itself."""
-    return x
-
-
-@stage
-def noisy(x, xm):  # noqa: ANN001, ANN201, ARG001
-    """Noisy sensors: the controllers read the measured state ``xm``."""
-    return xm
 
 
 @stage
@@ -241,20 +248,8 @@ def delay(k, u_sat, delay_line, u_del):  # noqa: ANN001, ANN201
 
 
 @stage
-def delayed(u_sat, u_del):  # noqa: ANN001, ANN201, ARG001
-    """With a control delay the stages after it read ``u_del``."""
-    return u_del
-
-
-@stage
 def no_delay(k, u_sat, delay_line, u_del):  # noqa: ANN001, ANN201, ARG001
     """No control delay."""
-
-
-@stage
-def undelayed(u_sat, u_del):  # noqa: ANN001, ANN201, ARG001
-    """Without a control delay the stages after it read ``u_sat``."""
-    return u_sat
 
 
 @stage
@@ -265,20 +260,8 @@ def rotors(t, u_in, prm, w_rotor, w_cmd, u_plant, p):  # noqa: ANN001, ANN201
 
 
 @stage
-def realised(u_in, u_plant):  # noqa: ANN001, ANN201, ARG001
-    """With the rotor model the plant receives ``u_plant``."""
-    return u_plant
-
-
-@stage
 def ideal_rotors(t, u_in, prm, w_rotor, w_cmd, u_plant, p):  # noqa: ANN001, ANN201, ARG001
     """The paper's ideal rotors."""
-
-
-@stage
-def commanded(u_in, u_plant):  # noqa: ANN001, ANN201, ARG001
-    """With the paper's ideal rotors the plant receives the command ``u_in`` itself."""
-    return u_in
 
 
 # -- disturbance ------------------------------------------------------------------------------------------
@@ -327,12 +310,11 @@ __all__ = [
     "Scratch",
     "command_check",
     "delay",
-    "commanded",
-    "delayed",
-    "exact",
     "held_command",
     "held_reference",
     "ideal_rotors",
+    "its_input",
+    "its_output",
     "loop_state",
     "measure",
     "no_command_check",
@@ -341,18 +323,15 @@ __all__ = [
     "no_measurement",
     "no_record_state",
     "no_record_step",
-    "noisy",
     "noisy_attitude",
     "noisy_velocity",
     "outer_loop_rate_reference",
     "outer_loop_reference",
     "rate_reference",
-    "realised",
     "record_state",
     "record_step",
     "rotors",
     "saturate",
     "scratch",
     "stage",
-    "undelayed",
 ]
