@@ -75,12 +75,22 @@ def _check(value: Any, tp: Any, where: str, finite: bool) -> None:
         _check_scalar(value, tp, where, finite)
 
 
-@functools.cache
-def _valid(tp: Any, finite: bool) -> Callable[[Any], bool]:
+_PREDICATES: dict[tuple[object, bool], Callable[[object], bool]] = {}
+
+
+def _valid(tp: object, finite: bool) -> Callable[[object], bool]:
     """A predicate: whether a value is what the annotation ``tp`` declares (built once per annotation)."""
+    key = (tp, finite)
+    if key not in _PREDICATES:
+        _PREDICATES[key] = _predicate(tp, finite)
+    return _PREDICATES[key]
+
+
+def _predicate(tp: object, finite: bool) -> Callable[[object], bool]:
     if _is_record_type(tp):
-        fields = tuple((name, _valid(t, finite)) for name, t in _field_types(tp))
-        return lambda v: isinstance(v, tp) and all(ok(getattr(v, name)) for name, ok in fields)
+        cls = typing.cast(type, tp)
+        fields = tuple((name, _valid(t, finite)) for name, t in _field_types(cls))
+        return lambda v: isinstance(v, cls) and all(ok(getattr(v, name)) for name, ok in fields)
     if typing.get_origin(tp) is tuple:
         items = tuple(_valid(t, finite) for t in typing.get_args(tp))
         return lambda v: isinstance(v, tuple) and len(v) == len(items) and all(map(lambda ok, x: ok(x), items, v))
@@ -90,7 +100,7 @@ def _valid(tp: Any, finite: bool) -> Callable[[Any], bool]:
         return lambda v: isinstance(v, int) and not isinstance(v, bool)
     if tp is float:
         return (lambda v: type(v) is float and math.isfinite(v)) if finite else (lambda v: type(v) is float)
-    return lambda v: False  # an unsupported annotation: the full check below says so
+    return lambda _: False  # an unsupported annotation: the full check below says so
 
 
 def check_record(record: Any, where: str = "", finite: bool = False) -> None:

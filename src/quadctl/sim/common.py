@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from quadctl.controllers.base import AttitudeController
+from quadctl.controllers.base import AttitudeController, ControllerKernel
 from quadctl.errors import ConfigError, QuadctlError
 from quadctl.integrate import MAX_STEPS
 from quadctl.metrics.table import MetricTable, json_metrics
@@ -104,7 +104,7 @@ def bind(controller: AttitudeController, engine: str, period: float) -> Iterator
         yield Binding(python_step, params, np.zeros(0), caller)
 
 
-def _started(controller: AttitudeController, engine: str, period: float) -> Any:
+def _started(controller: AttitudeController, engine: str, period: float) -> ControllerKernel | None:
     """Reset ``controller``; its compiled kernel for ``engine``, or None after the Python step's warm-up call."""
     controller.reset(period)
     kern = controller.kernel() if engine != "python" else None

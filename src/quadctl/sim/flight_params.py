@@ -233,7 +233,7 @@ _REFERENCES: OrderedDict[Any, tuple[np.ndarray, np.ndarray]] = OrderedDict()
 _REFERENCES_LOCK = threading.Lock()
 
 
-def _cache_key(trajectory: Any, dt: float, n_steps: int) -> Any:
+def _cache_key(trajectory: object, dt: float, n_steps: int) -> tuple[object, float, int] | None:
     """The key of a trajectory's grid: only a frozen dataclass is a value (another object may change)."""
     params = getattr(trajectory, "__dataclass_params__", None)
     if params is None or not params.frozen or n_steps + 1 > REFERENCE_CACHE_SAMPLES:
@@ -244,7 +244,7 @@ def _cache_key(trajectory: Any, dt: float, n_steps: int) -> Any:
         return None
 
 
-def grid_reference(trajectory: Any, dt: float, n_steps: int) -> tuple[np.ndarray, np.ndarray]:
+def grid_reference(trajectory: object, dt: float, n_steps: int) -> tuple[np.ndarray, np.ndarray]:
     """:func:`reference_signals` of ``trajectory`` on the grid t_k = k dt, k = 0..n_steps, read-only.
 
     The grids of the last :data:`REFERENCE_CACHE` trajectories that are values (the built-in helices and

@@ -106,7 +106,7 @@ class StageParams(NamedTuple):
     disturbance: Any
 
 
-def _none(setup: Setup) -> Any:  # noqa: ARG001
+def _none(setup: Setup) -> tuple[()]:  # noqa: ARG001
     return ()
 
 
@@ -127,6 +127,7 @@ class Stage:
     params: Callable[[Setup], Any] = _none
 
     def __post_init__(self) -> None:
+        """Refuse a stage of an unknown slot, or one that does not give the slot's functions."""
         if self.slot not in SLOTS or self.slot == "controller":
             allowed = ", ".join(s for s in SLOTS if s != "controller")
             raise ConfigError(f"stage {self.name!r}: slot {self.slot!r} is unknown; allowed: {allowed}")
@@ -178,7 +179,8 @@ for _stage in (
     Stage("reference", "outer_loop_rate", {"REFERENCE": stages.outer_loop_rate_reference},
           applies=lambda s: s.reference == "outer_loop" and s.fp.rate_mode == 1),
     Stage("delay", "none", {"DELAYED": stages.its_input, "DELAY": stages.no_delay}),
-    Stage("delay", "ring", {"DELAYED": stages.its_output, "DELAY": stages.delay}, applies=lambda s: s.fp.delay_steps > 0),
+    Stage("delay", "ring", {"DELAYED": stages.its_output, "DELAY": stages.delay},
+          applies=lambda s: s.fp.delay_steps > 0),
     Stage("rotors", "ideal", {"REALISED": stages.its_input, "ROTORS": stages.ideal_rotors}),
     Stage("rotors", "model", {"REALISED": stages.its_output, "ROTORS": stages.rotors},
           applies=lambda s: s.fp.motors.active, params=lambda s: (s.fp.motors, s.fp.design)),
