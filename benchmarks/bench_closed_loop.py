@@ -7,7 +7,7 @@ repetition:
 * ``logged``: the compiled flight exactly as :func:`quadctl.sim.closed_loop.simulate_track`
   flies it (its loop with the log, the metrics, the checks and the
   disturbance stages), timed around the compiled call;
-* ``unlogged``: the same loop without the log, as a campaign's batch flies it;
+* ``unlogged``: the same loop into a one-row log (a sink), as a campaign's batch flies it;
 * ``reference``: :func:`reference_loop.reference_flight`, the same closed
   loop and nothing else (benchmarks/reference_loop.py), from the same state;
   all must end in the same state, bit for bit (checked);
@@ -88,7 +88,7 @@ def compare(controller: str, trajectory: str, repeats: int) -> dict[str, float]:
     vref, pref = reference_signals(traj, np.arange(n + 1) * DT)
     signals = Signals(vref, pref, np.zeros((n + 1, 3)))
     fp = flight_params(prm, prm, sat, DT, n, 1, "zero", Disturbances(), Envelope(), metric_windows(1.0))
-    loops = {logging: flight_loop(k.step, fp, logging=logging) for logging in (False, True)}
+    loop = flight_loop(k.step, fp)
     reference = reference_flight(k.step)
     lower, upper = np.array(sat.lower), np.array(sat.upper)
     rng = np.random.default_rng(0)
@@ -96,7 +96,6 @@ def compare(controller: str, trajectory: str, repeats: int) -> dict[str, float]:
 
     def ours(log: np.ndarray) -> np.ndarray:
         x = np.zeros(12)
-        loop = loops[log.shape[0] > 0]
         st = loop_state(fp)  # built outside the compiled call, as the simulators do, so outside its timing
         steps[0] = loop.kernel(k.params, k.state.copy(), outer.kernel_params, np.zeros(6), fp, loop.params, signals,
                                rng, x, st, log, 0, n, 0, zero_sample_sums(), zero_step_sums())[0]

@@ -260,7 +260,7 @@ def test_the_attitude_plants_input_is_held_with_its_own_thrust() -> None:
 
 
 @pytest.mark.parametrize("n", [12, 6])
-def test_the_log_writes_the_state_then_command_input_and_reference(n: int) -> None:
+def test_the_log_writes_the_state_then_command_input_and_reference_or_into_a_sink(n: int) -> None:
     log = np.full((3, n + 11), np.nan)
     x = np.arange(float(n))
     stages.record_state(log, 2, x)
@@ -268,9 +268,11 @@ def test_the_log_writes_the_state_then_command_input_and_reference(n: int) -> No
     np.testing.assert_array_equal(log[2, :n], x)
     np.testing.assert_array_equal(log[1, n:], np.arange(1.0, 12.0))
     assert np.isnan(log[0]).all() and np.isnan(log[2, n:]).all() and np.isnan(log[1, :n]).all()
-    stages.no_record_state(log, 0, x)
-    stages.no_record_step(log, 0, x, x, x, x)
-    assert np.isnan(log[0]).all()
+    sink = np.full((1, n + 11), np.nan)  # a flight without a log writes every sample into one row
+    for k in range(5):
+        stages.record_state(sink, k, x + k)
+        stages.record_step(sink, k, x, np.full(4, k), np.full(4, -k), np.full(4, 2.0 * k))
+    np.testing.assert_array_equal(sink[0], np.r_[x + 4, np.full(4, 4.0), np.full(4, -4.0), np.full(3, 8.0)])
 
 
 # -- the choice of stages ---------------------------------------------------------------------------------
@@ -285,11 +287,11 @@ def test_each_option_chooses_its_stage_at_build_time() -> None:
 
     nominal = names(_flight())
     assert nominal == {"sensors": "exact", "reference": "outer_loop", "delay": "none", "rotors": "ideal",
-                       "disturbance": "none", "plant": "vehicle", "metrics": "flight", "log": "none"}
+                       "disturbance": "none", "plant": "vehicle", "metrics": "flight"}
     disturbed = names(_flight(Disturbances(sensor_noise=SensorNoise(rates=0.1), delay=DT, motors=Motors(tau=0.01)),
-                              "derivative"), logging=True)
+                              "derivative"))
     assert disturbed == {**nominal, "sensors": "noisy", "reference": "outer_loop_rate", "delay": "ring",
-                         "rotors": "model", "log": "log"}
+                         "rotors": "model"}
     fp = attitude_flight_params(PRM, SAT, DT, 10, 1, Envelope())
     attitude = {**nominal, "reference": "held", "plant": "attitude", "metrics": "attitude"}
     assert names(fp, plant="attitude", reference="held") == attitude

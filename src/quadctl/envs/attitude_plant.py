@@ -77,7 +77,7 @@ def _fly_fleet(lo, hi, fp, sp, fa, substeps, rng):  # noqa: ANN001, ANN202
     """Fly vehicles lo..hi-1 of the fleet ``fa`` (:class:`FleetArrays`) over one period of ``substeps``."""
     signals = Signals(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)))
     prev = np.zeros(6)
-    log = np.zeros((0, 17))
+    log = np.zeros((1, 17))  # a sink: the vehicles keep no log
     own = scratch(fa.x[0])
     for i in range(lo, hi):
         vehicle = with_plant(fp, ModelParams(*to_fixed_tuple(fa.plant[i], MODEL_PARAMS_SIZE)))

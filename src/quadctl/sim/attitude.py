@@ -53,7 +53,7 @@ def _run(controller: AttitudeController, fp: FlightParams, x0: np.ndarray, ref: 
     setup_start = time.perf_counter()
     x = x0.copy()
     with bind(controller, engine, fp.every * fp.dt) as b:
-        loop = build(Setup("attitude", "held", b.step, fp, logging=log.shape[0] > 0))
+        loop = build(Setup("attitude", "held", b.step, fp))
 
         def run(xs: np.ndarray, k_end: int, cstate: np.ndarray, lg: np.ndarray) -> tuple:
             st = loop_state(fp)
@@ -155,10 +155,8 @@ def simulate_attitude_batch(
     every = controller_steps(first, dt)
     fp = attitude_flight_params(prm, saturation, dt, n, every, env)
     controllers = [first] + [make() for _ in states[1:]]
-    no_log = np.zeros((0, ATTITUDE_LOG_WIDTH))
-
-    def one(i: int) -> Flight:
-        return _run(controllers[i], fp, states[i], np.zeros(9), engine, no_log)
+    def one(i: int) -> Flight:  # a run keeps no log: one row, a sink (its own: threads share no cache line)
+        return _run(controllers[i], fp, states[i], np.zeros(9), engine, np.zeros((1, ATTITUDE_LOG_WIDTH)))
 
     compiled = isinstance(first, KernelController) or engine == "compiled"  # kernel() needs reset() first
     workers = (threads or default_threads()) if compiled else 1

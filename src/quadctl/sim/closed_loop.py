@@ -59,7 +59,7 @@ vehicle plant and the outer loop, with the stages of its disturbances chosen onc
 combination of stages, cached on disk): the loop of a single logged run
 (:func:`simulate_track`), of each run of a batch (:mod:`quadctl.sim.batch`) and,
 through a Python step, of controllers without a kernel. It logs into an array of
-n + 1 rows (with the log stage), and accumulates every metric of
+n + 1 rows (or a one-row sink), and accumulates every metric of
 :data:`quadctl.metrics.flight.FLIGHT_METRICS` on the fly (O(1) memory).
 """
 
@@ -103,10 +103,9 @@ NO_DISTURBANCES = Disturbances()
 DEFAULT_ENVELOPE = Envelope()
 
 
-def flight_loop(step: object, fp: FlightParams, disturbances: Disturbances | None = None,
-                logging: bool = False) -> Loop:
+def flight_loop(step: object, fp: FlightParams, disturbances: Disturbances | None = None) -> Loop:
     """The loop of a flight of the closed loop with the controller step ``step``, built for ``fp``."""
-    return build(Setup("vehicle", "outer_loop", step, fp, disturbances or NO_DISTURBANCES, logging))  # type: ignore[arg-type]
+    return build(Setup("vehicle", "outer_loop", step, fp, disturbances or NO_DISTURBANCES))  # type: ignore[arg-type]
 
 
 def fly(
@@ -125,19 +124,18 @@ def fly(
     ``fp`` the :class:`~quadctl.sim.flight_params.FlightParams`; ``signals`` the
     :class:`~quadctl.sim.flight_params.Signals`; ``x0`` (12,) the initial state; ``rng`` the
     noise generator (drawn from only with sensor noise); ``log`` a log
-    (:func:`~quadctl.sim.flight_params.new_log`; None: none); ``disturbances`` the
+    (:func:`~quadctl.sim.flight_params.new_log`; None: a sink); ``disturbances`` the
     configuration ``fp`` was built from (for the stages that read it; default: none).
     ``engine``: ``"compiled"``, ``"python"`` or ``"auto"`` (:func:`quadctl.sim.common.bind`).
     The controller's reset, the loop's loading (or compiling) and a Python controller's
     warm-up call count as ``setup_time_s``, the loop itself as ``sim_wall_time_s``.
     """
     setup_start = time.perf_counter()
-    logging = log is not None and log.shape[0] > 0
     log = no_log() if log is None else log
     x = np.array(x0, dtype=float)
     outer.reset(fp.dt)
     with bind(controller, engine, fp.every * fp.dt) as b:
-        loop = flight_loop(b.step, fp, disturbances, logging)
+        loop = flight_loop(b.step, fp, disturbances)
         ostate = outer.state
 
         def run(xs: np.ndarray, k_end: int, cstate: np.ndarray, os: np.ndarray, lg: np.ndarray) -> tuple:

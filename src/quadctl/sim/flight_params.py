@@ -93,8 +93,8 @@ LOG_WIDTH = 23
 
 
 def no_log() -> np.ndarray:
-    """The length-0 log of a flight that logs nothing."""
-    return np.zeros((0, LOG_WIDTH))
+    """The log of a flight that keeps none: one row, a sink the loop writes every sample into."""
+    return np.zeros((1, LOG_WIDTH))
 
 
 def new_log(n_steps: int) -> np.ndarray:

@@ -15,9 +15,11 @@ a **stage** (:class:`Stage`) is one choice for a slot: its functions (:mod:`quad
 given. :func:`build` chooses the stage of each slot once, from the flight's configuration
 (:class:`Setup`), and returns :func:`fly_steps` compiled with those functions bound in
 (:func:`quadctl._compile.specialise`: one copy per combination, cached on disk): the choice
-of options (sensor noise, control delay, rotor dynamics, logging, the rate reference, the plant)
-is made at build time, so the hot loop tests none of them; a disabled option is an inlined
-no-op. (The crazyflow simulator builds its step pipeline the same way, at construction.)
+of options (sensor noise, control delay, rotor dynamics, the rate reference, the plant, the
+metric table) is made at build time, so the hot loop tests none of them; a disabled option is
+an inlined no-op. Every flight writes its log, a flight without one into a one-row sink
+(:func:`~quadctl.sim.stages.record_state`): logging measured no cost (0.995-0.998 of a flight
+without, 11 paired 20 s flights), and a log stage to choose would double the compiled copies. (The crazyflow simulator builds its step pipeline the same way, at construction.)
 
 **Adding a stage** (a disturbance, a sensor, an estimator): write its functions with the
 slot's signatures (the no-op of the slot in :mod:`quadctl.sim.stages` shows them) and
@@ -46,7 +48,7 @@ from quadctl.outcome import OK
 from quadctl.sim import plants, stages
 from quadctl.sim.flight_params import FlightParams
 from quadctl.sim.python_step import python_step
-from quadctl.sim.stages import saturate, scratch
+from quadctl.sim.stages import record_state, record_step, saturate, scratch
 
 #: The slots of the loop, in the order a step runs them: name -> the global names of its functions.
 SLOTS: dict[str, tuple[str, ...]] = {
@@ -58,7 +60,6 @@ SLOTS: dict[str, tuple[str, ...]] = {
     "disturbance": ("DISTURB",),
     "plant": ("HOLD", "DERIVATIVES", "STATE_CHECK", "ENVELOPE_CHECK"),
     "metrics": ("ADD_STEP", "ADD_SAMPLE", "SAMPLES"),
-    "log": ("LOG_STEP", "LOG_STATE"),
 }
 
 #: The plants a flight can integrate (:mod:`quadctl.sim.plants`).
@@ -77,8 +78,8 @@ class Setup:
 
     ``plant`` one of :data:`PLANT_KINDS`; ``reference`` one of :data:`REFERENCE_KINDS`; ``step`` the
     attitude controller's compiled step (None: the command is held, an environment's action);
-    ``fp`` the flight's constants; ``disturbances`` its configuration (default: none); ``logging``
-    whether it writes a log; ``metrics`` the metric table (one of :data:`METRIC_KINDS`; '': the
+    ``fp`` the flight's constants; ``disturbances`` its configuration (default: none); ``metrics``
+    the metric table (one of :data:`METRIC_KINDS`; '': the
     plant's whole table); ``inline`` whether the loop is compiled to be inlined into a caller's
     compiled loop (a fleet's, over its vehicles) rather than called from Python.
     """
@@ -88,7 +89,6 @@ class Setup:
     step: Callable[..., None] | None
     fp: FlightParams
     disturbances: Disturbances = field(default_factory=Disturbances)
-    logging: bool = False
     metrics: str = ""
     inline: bool = False
 
@@ -188,9 +188,6 @@ for _stage in (
     *(Stage("plant", kind, functions, applies=_plant(kind)) for kind, functions in plants.PLANTS.items()),
     *(Stage("metrics", name, functions, applies=_metrics(name, plant))
       for name, (plant, functions) in plants.METRICS.items()),
-    Stage("log", "none", {"LOG_STEP": stages.no_record_step, "LOG_STATE": stages.no_record_state}),
-    Stage("log", "log", {"LOG_STEP": stages.record_step, "LOG_STATE": stages.record_state},
-          applies=lambda s: s.logging),
 ):
     register(_stage)
 
@@ -257,8 +254,6 @@ STATE_CHECK: Any = None
 ADD_SAMPLE: Any = None
 ENVELOPE_CHECK: Any = None
 SAMPLES: Any = None
-LOG_STEP: Any = None
-LOG_STATE: Any = None
 
 
 def fly_steps(cparams, cstate, oparams, ostate, fp, sp, sig, rng, x, st, log, k, k_end, call_in, samples,  # noqa: ANN001, ANN201
@@ -269,8 +264,8 @@ def fly_steps(cparams, cstate, oparams, ostate, fp, sp, sig, rng, x, st, log, k,
     outer loop's; ``fp`` the :class:`~quadctl.sim.flight_params.FlightParams`; ``sp`` the
     :class:`StageParams`; ``sig`` the :class:`~quadctl.sim.flight_params.Signals`; ``rng`` the run's
     noise generator (drawn from by noisy sensors only); ``x`` the state, advanced in place;
-    ``st`` the :class:`~quadctl.sim.stages.LoopState`; ``log`` the log (a plant's columns; unused
-    without the log stage); ``call_in`` the steps to the attitude controller's next call; ``samples``,
+    ``st`` the :class:`~quadctl.sim.stages.LoopState`; ``log`` the log (a plant's columns; one row:
+    a sink, for a flight without a log); ``call_in`` the steps to the attitude controller's next call; ``samples``,
     ``steps`` the metric table's accumulators, carried from call to call; ``own`` the loop's scratch
     (:class:`~quadctl.sim.stages.Scratch`), or None for the loop to allocate its own (arrays it
     allocates are known to alias nothing: measured 3-10 % faster flights than with scratch passed in,
@@ -298,7 +293,7 @@ def fly_steps(cparams, cstate, oparams, ostate, fp, sp, sig, rng, x, st, log, k,
     u_in = DELAYED(u_sat, u_del)
     u_applied = REALISED(u_in, u_plant)
     if SAMPLES(samples) == 0.0:  # the first sample: of a flight, or of fresh accumulators (a fleet's period)
-        LOG_STATE(log, k, x)
+        record_state(log, k, x)
         code = STATE_CHECK(x)
         if code == OK:
             samples = ADD_SAMPLE(samples, k * fp.dt, k, x, vref, pref, ref9, fp)
@@ -325,11 +320,11 @@ def fly_steps(cparams, cstate, oparams, ostate, fp, sp, sig, rng, x, st, log, k,
             DELAY(k, u_sat, delay_line, u_del)
             ROTORS(t, u_in, prm, w_rotor, w_cmd, u_plant, sp.rotors)
             steps = ADD_STEP(steps, t, x, u, u_applied, o, fp)
-            LOG_STEP(log, k, x, u, u_applied, o)
+            record_step(log, k, x, u, u_applied, o)
             held = DISTURB(k, t, x, HOLD(k, u_applied, prm, wind), sp.disturbance)
             rk4_step_inplace(DERIVATIVES, x, held, prm, fp.dt, work)
             k += 1
-            LOG_STATE(log, k, x)
+            record_state(log, k, x)
             code = STATE_CHECK(x)
             if code != OK:
                 break

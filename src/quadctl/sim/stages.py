@@ -27,8 +27,8 @@ for a disabled stage, which then copies nothing):
   (:func:`rotors` or :func:`ideal_rotors`, :mod:`quadctl.actuators`);
 * disturbance (:func:`no_disturbance`): a change of the input held over the step, e.g. an
   external moment (the extension point; wind and payload act through the plant);
-* the log (:func:`record_step`, :func:`record_state` or :func:`no_record_step`,
-  :func:`no_record_state`).
+* the log (:func:`record_step`, :func:`record_state`), which every flight writes: one without
+  a log into a one-row sink.
 
 The plants (the held input, the derivatives, the checks) and their metric tables are in
 :mod:`quadctl.sim.plants`. The arrays a flight keeps from one call of the loop to the next are
@@ -278,31 +278,23 @@ def no_disturbance(k, t, x, h, p):  # noqa: ANN001, ANN201, ARG001
 
 @stage
 def record_state(log, k, x):  # noqa: ANN001, ANN201
-    """Log the state of sample k into row k (its first len(x) columns)."""
+    """Log the state of sample k into row k (its first len(x) columns); a one-row log is a sink (row 0)."""
+    row = min(k, log.shape[0] - 1)
     for i in range(x.shape[0]):
-        log[k, i] = x[i]
+        log[row, i] = x[i]
 
 
 @stage
 def record_step(log, k, x, u, u_plant, o):  # noqa: ANN001, ANN201
     """Log, after the state's columns, the command u, the plant's input u_plant and the attitude
-    reference o[1:4] held over step k."""
+    reference o[1:4] held over step k (a one-row log: a sink)."""
+    row = min(k, log.shape[0] - 1)
     n = x.shape[0]
     for i in range(4):
-        log[k, n + i] = u[i]
-        log[k, n + 4 + i] = u_plant[i]
+        log[row, n + i] = u[i]
+        log[row, n + 4 + i] = u_plant[i]
     for i in range(3):
-        log[k, n + 8 + i] = o[1 + i]
-
-
-@stage
-def no_record_state(log, k, x):  # noqa: ANN001, ANN201, ARG001
-    """A flight without a log."""
-
-
-@stage
-def no_record_step(log, k, x, u, u_plant, o):  # noqa: ANN001, ANN201, ARG001
-    """A flight without a log."""
+        log[row, n + 8 + i] = o[1 + i]
 
 
 __all__ = [
@@ -321,8 +313,6 @@ __all__ = [
     "no_delay",
     "no_disturbance",
     "no_measurement",
-    "no_record_state",
-    "no_record_step",
     "noisy_attitude",
     "noisy_velocity",
     "outer_loop_rate_reference",
