@@ -19,7 +19,8 @@ of options (sensor noise, control delay, rotor dynamics, the rate reference, the
 metric table) is made at build time, so the hot loop tests none of them; a disabled option is
 an inlined no-op. Every flight writes its log, a flight without one into a one-row sink
 (:func:`~quadctl.sim.stages.record_state`): logging measured no cost (0.995-0.998 of a flight
-without, 11 paired 20 s flights), and a log stage to choose would double the compiled copies. (The crazyflow simulator builds its step pipeline the same way, at construction.)
+without, 11 paired 20 s flights), and a log stage to choose would double the compiled copies.
+(The crazyflow simulator builds its step pipeline the same way, at construction.)
 
 **Adding a stage** (a disturbance, a sensor, an estimator): write its functions with the
 slot's signatures (the no-op of the slot in :mod:`quadctl.sim.stages` shows them) and
