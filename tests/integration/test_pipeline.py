@@ -2,7 +2,10 @@
 
 * The attitude study and ``quadctl/Attitude-v0`` fly the same loop (the attitude plant): the
   environment driven by the LQR's saturated commands at the LQR's period (every step) passes
-  through the very states of :func:`simulate_attitude`.
+  through the very states of :func:`simulate_attitude`; the tuner's batch of attitude runs
+  (threads, no log) gives each run's metrics of :func:`simulate_attitude`, bit for bit. (The
+  environment's L2 metrics are the sums of its periods' integrals: equal to 1e-12,
+  tests/integration/test_envs.py.)
 * The closed loop and ``quadctl/Tracking-v0`` fly the same loop (the vehicle plant): the
   environment driven by the outer loop's output at every step gives the states and every
   flight metric of :func:`simulate_track`, bit for bit. (Through the policies' actions the
@@ -29,7 +32,7 @@ from quadctl.envs.policies import ControllerPolicy
 from quadctl.experiments.presets import load_study
 from quadctl.model import HeldInput
 from quadctl.outer_loop import OuterLoop
-from quadctl.sim.attitude import paper_initial_state, simulate_attitude
+from quadctl.sim.attitude import paper_initial_state, simulate_attitude, simulate_attitude_batch
 from quadctl.sim.batch import flight_of_spec, simulate_batch
 from quadctl.sim.closed_loop import flight_loop, simulate_track
 from quadctl.sim.pipeline import Stage, registered
@@ -69,6 +72,23 @@ def test_attitude_v0_flies_the_states_of_the_attitude_study() -> None:
         states.append(fleet.arrays.x[0].copy())
     assert expected.status == "ok"
     np.testing.assert_array_equal(np.array(states), expected.x)
+
+
+@pytest.mark.parametrize("engine", ["compiled", "python"])
+def test_the_tuners_batch_flies_the_runs_of_the_attitude_study(engine: str) -> None:
+    """simulate_attitude_batch (threads, unlogged) gives each state's metrics of simulate_attitude, bit for bit."""
+    rng = np.random.default_rng(4)
+    states = [rng.uniform(-1.0, 1.0, 6) * np.r_[np.radians([40.0] * 3), [8.0] * 3] for _ in range(4)]
+
+    def make():  # noqa: ANN202
+        return make_controller("lqr", PRM, STUDY.controller_config("lqr"), SAT)
+
+    flights = simulate_attitude_batch(make, PRM, SAT, states, 0.3, DT, engine=engine, threads=2)
+    for x0, flight in zip(states, flights, strict=True):
+        run = simulate_attitude(make(), PRM, SAT, x0, 0.3, DT, engine=engine)
+        assert flight.outcome == run.outcome
+        assert_same_metrics(flight.metrics, run.metrics)
+        np.testing.assert_array_equal(flight.x, run.x[-1])
 
 
 def test_tracking_v0_flies_the_flight_of_the_closed_loop() -> None:
