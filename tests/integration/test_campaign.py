@@ -331,7 +331,7 @@ def test_a_locked_folder_is_refused(
         assert main(["sweep", str(sweep_file), "--out", str(out), "--workers", "1"]) == 2
     finally:
         os.close(fd)
-    assert "another sweep is writing to" in capsys.readouterr().err
+    assert f"another sweep or tune is writing to {out}" in capsys.readouterr().err
     assert _snapshot(out) == before
 
 

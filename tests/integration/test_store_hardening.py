@@ -383,7 +383,7 @@ def test_runs_that_is_a_link_is_refused(folder: Path, campaign_file: Path, tmp_p
 
 def test_a_held_lock_names_its_owner_at_once(folder: Path, campaign_file: Path,
                                              capsys: pytest.CaptureFixture[str]) -> None:
-    from quadctl.campaign.storage import release_lock, take_lock
+    from quadctl.folder_lock import release_lock, take_lock
 
     _unfinished(folder)
     fd, note = take_lock(folder)
@@ -407,7 +407,7 @@ def test_workers_of_a_killed_sweep_do_not_keep_its_folder_locked(tmp_path: Path)
 
     from processes import start, stop_group
 
-    from quadctl.campaign.storage import probe_lock
+    from quadctl.folder_lock import probe_lock
 
     slow = tmp_path / "slow.toml"
     slow.write_text(CAMPAIGN.replace("samples = 3", "samples = 400").replace("duration = 1.0", "duration = 4.0"),
@@ -423,7 +423,7 @@ def test_workers_of_a_killed_sweep_do_not_keep_its_folder_locked(tmp_path: Path)
         assert len(children) == 2, children  # the two workers, busy with chunks
         os.kill(p.pid, signal.SIGKILL)
         p.wait(timeout=30)
-        probe_lock(out)  # raises StorageError if a process still holds the lock
+        probe_lock(out)  # raises FolderError if a process still holds the lock
         alive = []
         for pid in children:
             try:
@@ -472,7 +472,7 @@ def test_a_lock_left_by_another_host_is_refused(folder: Path, campaign_file: Pat
 
 
 def test_a_lock_file_of_garbage_is_taken(folder: Path) -> None:
-    from quadctl.campaign.storage import release_lock, take_lock
+    from quadctl.folder_lock import release_lock, take_lock
 
     (folder / ".lock").write_bytes(bytes(range(256)) * 40)
     fd, note = take_lock(folder)

@@ -14,15 +14,10 @@ where a scenario does not sample it), then :data:`RESULT_COLUMNS`. A part is
 written to a temporary name, flushed to disk and renamed (``os.replace``,
 atomic on POSIX), so a kill at any point leaves complete parts only.
 
-**Lock.** A sweep takes ``OUT/.lock`` (opened with ``O_NOFOLLOW``: a link
-there is refused, nothing is created outside the folder) with ``flock`` and
-writes its owner record in it (pid, host, start time), cleared on exit. A
-second sweep is refused at once, naming the owner; a record left by a killed
-sweep of this host is a stale lock, taken over with a note; one left by a
-sweep of another host is refused (this host cannot tell whether it runs)
-until the file is deleted. Every file is written with
-:func:`quadctl.files.atomic_write` (a temporary file in the folder, renamed
-over the target: a link planted there is replaced, never written through).
+**Lock.** A sweep holds ``OUT/.lock`` while it writes (:mod:`quadctl.folder_lock`: one command at a
+time, a stale lock of a killed sweep taken over, never through a link). Every file is written with
+:func:`quadctl.files.atomic_write` (a temporary file in the folder, renamed over the target: a link
+planted there is replaced, never written through).
 
 **Resume.** The run ids in the existing parts are the finished runs; a sweep
 runs the others. The manifest is written once, when the folder is created; a
@@ -34,12 +29,7 @@ empty and has no manifest is refused too, so no other files are overwritten.
 
 from __future__ import annotations
 
-import contextlib
-import errno
-import fcntl
-import json
 import os
-import socket
 import time
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -50,12 +40,13 @@ import pyarrow.parquet as pq
 
 from quadctl import __version__
 from quadctl.campaign.config import Campaign
+from quadctl.errors import ConfigError
+from quadctl.files import atomic_write, atomic_write_json, read_json
+from quadctl.folder_lock import LOCK, FolderError, probe_lock, release_lock, take_lock
 from quadctl.metrics.flight import FLIGHT_METRICS
 from quadctl.outcome import STATUS_FAILED, STATUS_OK
-from quadctl.sim.spec import OUTCOME_COLUMNS, RESULT_COLUMNS, RunSpec, param_column
-from quadctl.errors import ConfigError, QuadctlError
-from quadctl.files import atomic_write, atomic_write_json, read_json
 from quadctl.params import VEHICLE_FIELDS
+from quadctl.sim.spec import OUTCOME_COLUMNS, RESULT_COLUMNS, RunSpec, param_column
 
 #: Version tag of the manifest and of the part schema.
 FORMAT = "quadctl-campaign/3"
@@ -81,12 +72,11 @@ STATUSES: tuple[str, ...] = (STATUS_OK, STATUS_FAILED)
 
 MANIFEST = "manifest.json"
 RUNS = "runs"
-LOCK = ".lock"
 _UNITS = {f.name: f.unit for f in VEHICLE_FIELDS}
 
 
-class StorageError(QuadctlError):
-    """The output folder cannot be used: another campaign's, not empty, locked, or damaged."""
+class StorageError(FolderError):
+    """A campaign's output folder cannot be used: another campaign's, not empty, locked, or damaged."""
 
 
 def result_schema(parameters: Sequence[str]) -> pa.Schema:
@@ -372,148 +362,6 @@ def _sources_diff(there: Mapping[str, str], here: Mapping[str, str]) -> str:
     return "; ".join(f"{k} file {short(there.get(k))} there, {short(here.get(k))} here" for k in keys)
 
 
-#: Most bytes of a lock file read back (an owner record is about 100).
-_LOCK_BYTES = 4096
-
-
-def _this_owner() -> dict[str, Any]:
-    """The owner record of this process: pid, host, start time."""
-    return {"pid": os.getpid(), "host": socket.gethostname(), "started": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
-
-
-def _read_owner(fd: int) -> dict[str, Any] | None:
-    """The owner record in an open lock file, or None (empty, or not a record: never trusted further)."""
-    try:
-        data = json.loads(os.pread(fd, _LOCK_BYTES, 0).decode("utf-8"))
-    except (OSError, ValueError, RecursionError):
-        return None
-    if not isinstance(data, dict) or not isinstance(data.get("pid"), int) or not isinstance(data.get("host"), str):
-        return None
-    return {"pid": data["pid"], "host": data["host"][:64], "started": str(data.get("started", "?"))[:32]}
-
-
-def _describe(owner: Mapping[str, Any] | None) -> str:
-    if owner is None:
-        return "a process that did not record itself"
-    return f"process {owner['pid']} on {owner['host']} (started {owner['started']})"
-
-
-def _alive(pid: int) -> bool:
-    """Whether a process ``pid`` runs on this host."""
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except (PermissionError, OverflowError, ValueError):
-        return pid > 0
-    return True
-
-
-def _open_lock(path: Path, create: bool) -> int | None:
-    """An fd of the lock file ``path`` (None if it is absent and not ``create``); never through a link."""
-    flags = (os.O_RDWR | os.O_CREAT if create else os.O_RDONLY) | os.O_NOFOLLOW | os.O_CLOEXEC
-    try:
-        return os.open(path, flags, 0o644)
-    except FileNotFoundError:
-        if create:
-            raise StorageError(f"{path}: cannot create the lock file (its folder vanished)") from None
-        return None
-    except OSError as exc:
-        if exc.errno == errno.ELOOP:
-            raise StorageError(f"{path}: a symbolic link where the folder's lock file should be; remove it "
-                               "(quadctl never follows it)") from None
-        raise StorageError(f"{path}: cannot open the lock file ({exc.strerror or exc})") from None
-
-
-def _held(path: Path, fd: int) -> StorageError:
-    owner = _read_owner(fd)
-    return StorageError(f"another sweep is writing to {path.parent}: {_describe(owner)} holds {path}")
-
-
-def probe_lock(out: Path) -> None:
-    """StorageError naming the owner if a sweep holds the lock of ``out`` now; creates and changes nothing."""
-    path = Path(out) / LOCK
-    fd = _open_lock(path, create=False)
-    if fd is None:
-        return
-    try:
-        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        fcntl.flock(fd, fcntl.LOCK_UN)
-    except BlockingIOError:
-        raise _held(path, fd) from None
-    finally:
-        os.close(fd)
-
-
-def _stale(path: Path, previous: Mapping[str, Any] | None) -> str:
-    """The note on taking over a lock last recorded by ``previous`` (its owner gone); StorageError if that
-    owner was on another host (its liveness cannot be told from here)."""
-    if previous is None or (previous["pid"] == os.getpid() and previous["host"] == socket.gethostname()):
-        return ""
-    if previous["host"] != socket.gethostname():
-        raise StorageError(
-            f"{path} was taken by {_describe(previous)} and not released; if that sweep no longer runs, "
-            f"delete {path} and rerun"
-        )
-    state = "no longer running" if not _alive(previous["pid"]) else "not holding it (its pid was reused)"
-    return f"took over the stale lock {path} of {_describe(previous)}, {state}"
-
-
-#: The fds of the locks this process holds: a child forked from it (a local worker) closes its copies at
-#: once, so that a worker outliving a killed sweep cannot keep the folder locked (flock belongs to the
-#: open file, which the child shares; closing a copy never releases the parent's lock).
-_HELD: set[int] = set()
-
-
-def _close_inherited_locks() -> None:
-    for fd in _HELD:
-        with contextlib.suppress(OSError):
-            os.close(fd)
-    _HELD.clear()
-
-
-os.register_at_fork(after_in_child=_close_inherited_locks)
-
-
-def take_lock(out: Path) -> tuple[int, str]:
-    """Lock ``out`` for this process (flock on ``out/.lock``, opened with O_NOFOLLOW) and record the owner.
-
-    Returns the fd and a note ('' or that a stale lock was taken over). A
-    lock held by a running sweep is refused naming it; a lock recorded by a
-    process of another host and not released is refused too (delete it once
-    sure that sweep no longer runs).
-    """
-    path = Path(out) / LOCK
-    fd = _open_lock(path, create=True)
-    assert fd is not None
-    try:
-        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except BlockingIOError:
-        err = _held(path, fd)
-        os.close(fd)
-        raise err from None
-    try:
-        note = _stale(path, _read_owner(fd))
-        record = json.dumps(_this_owner()).encode() + b"\n"
-        os.ftruncate(fd, 0)
-        os.pwrite(fd, record, 0)
-    except BaseException:
-        release_lock(fd, clear=False)
-        raise
-    _HELD.add(fd)
-    return fd, note
-
-
-def release_lock(fd: int, clear: bool = True) -> None:
-    """Release a lock of :func:`take_lock` (its owner record cleared first if ``clear``)."""
-    if clear:
-        with contextlib.suppress(OSError):
-            os.ftruncate(fd, 0)
-    _HELD.discard(fd)
-    fcntl.flock(fd, fcntl.LOCK_UN)
-    os.close(fd)
-
-
 class ResultStore:
     """The output folder of one campaign, opened for a sweep.
 
@@ -597,7 +445,6 @@ class ResultStore:
 __all__ = [
     "FORMAT",
     "IDENTIFIERS",
-    "LOCK",
     "MANIFEST",
     "RESULT_UNITS",
     "ROW_ORDER",
@@ -610,12 +457,9 @@ __all__ = [
     "make_manifest",
     "param_column",
     "part_files",
-    "probe_lock",
     "read_manifest",
     "read_results",
-    "release_lock",
     "require_manifest",
     "result_schema",
     "rows_to_table",
-    "take_lock",
 ]
