@@ -202,7 +202,7 @@ PLUGIN = '''from dataclasses import dataclass
 
 from quadctl.config import param
 from quadctl.controllers import AttitudeController, register
-from quadctl.tuning.space import Tune
+from quadctl.config import Tune
 
 
 @dataclass(frozen=True)

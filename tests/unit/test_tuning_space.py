@@ -10,7 +10,8 @@ import pytest
 from quadctl.controllers import controller_class
 from quadctl.controllers.registry import describe_controller
 from quadctl.errors import ConfigError
-from quadctl.tuning.space import ROLL_PITCH_YAW, Tune, dimensions_of, search_space
+from quadctl.config import ROLL_PITCH_YAW, Tune, dimensions_of
+from quadctl.tuning.space import search_space
 
 BUILTINS = ("pid", "lqr", "fl", "smc", "mpc")
 #: What the issue asks each built-in to declare (config fields).

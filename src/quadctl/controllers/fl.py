@@ -42,12 +42,11 @@ from typing import NamedTuple
 import numpy as np
 
 from quadctl._compile import kernel
-from quadctl.config import param, section
+from quadctl.config import Tune, param, section
 from quadctl.controllers import design_model as dm
 from quadctl.controllers.registry import register
 from quadctl.errors import ConfigError
 from quadctl.records import Vec3, as_floats
-from quadctl.tuning.space import Tune
 
 GAIN_READINGS: tuple[str, ...] = ("printed", "natural_frequency", "cascade", "swapped")
 

@@ -29,14 +29,13 @@ from typing import NamedTuple
 import numpy as np
 
 from quadctl._compile import kernel
-from quadctl.config import param, section
+from quadctl.config import Group, Tune, param, section
 from quadctl.controllers.base import KernelController
 from quadctl.controllers.registry import register
 from quadctl.errors import ConfigError
 from quadctl.linearisation import attitude_linear_model
 from quadctl.params import ModelParams, Saturation
 from quadctl.records import Vec6, as_floats
-from quadctl.tuning.space import Group, Tune
 
 #: Tuned groups of q (either q_order): roll and pitch together, yaw apart, the first three and the last three.
 Q_GROUPS: tuple[Group, ...] = (Group("q1_q2", (0, 1)), Group("q3", (2,)), Group("q4_q5", (3, 4)), Group("q6", (5,)))

@@ -146,13 +146,12 @@ import casadi as ca
 import numpy as np
 
 from quadctl.codegen import compiled
-from quadctl.config import param, section
+from quadctl.config import Tune, param, section
 from quadctl.controllers.base import AttitudeController
 from quadctl.controllers.registry import register
 from quadctl.errors import ConfigError
 from quadctl.params import ModelParams, Saturation
 from quadctl.symbolic import attitude_derivatives_expr, attitude_design_expr, attitude_gyro_speed_expr
-from quadctl.tuning.space import Tune
 
 #: Relative tolerance for "Ts divides Tz", "Tz divides Tp" and the call period.
 _RATIO_TOL = 1e-9

@@ -41,13 +41,12 @@ from typing import NamedTuple
 import numpy as np
 
 from quadctl._compile import kernel
-from quadctl.config import param, section
+from quadctl.config import Tune, param, section
 from quadctl.controllers.base import KernelController
-from quadctl.controllers.registry import register
 from quadctl.controllers.design_model import saturation_bounds
+from quadctl.controllers.registry import register
 from quadctl.errors import ConfigError
 from quadctl.records import Vec3
-from quadctl.tuning.space import Tune
 
 #: Index of the "first call done" flag in the PID state (after I and z, 3 each).
 _STARTED = 6

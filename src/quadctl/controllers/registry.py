@@ -125,9 +125,8 @@ def describe_controller(name: str) -> dict[str, Any]:
     """
     import dataclasses
 
-    from quadctl.config import allowed
+    from quadctl.config import allowed, describe_tunable
     from quadctl.controllers.base import KernelController
-    from quadctl.tuning.space import describe_tunable
 
     try:
         cls = controller_class(name)

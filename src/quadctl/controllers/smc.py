@@ -47,11 +47,10 @@ import numpy as np
 from numba.extending import register_jitable
 
 from quadctl._compile import kernel
-from quadctl.config import param, section
+from quadctl.config import Tune, param, section
 from quadctl.controllers import design_model as dm
 from quadctl.controllers.registry import register
 from quadctl.records import Vec3, as_floats
-from quadctl.tuning.space import Tune
 
 
 @section("smc")

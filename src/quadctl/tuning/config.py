@@ -39,7 +39,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from quadctl.config import check_horizon, from_dict, param, to_dict, section
+from quadctl.config import check_horizon, from_dict, param, section, to_dict
 from quadctl.errors import ConfigError
 from quadctl.tuning.space import SearchSpace, search_space
 
