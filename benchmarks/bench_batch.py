@@ -32,10 +32,10 @@ from __future__ import annotations
 
 import argparse
 import os
-from concurrent.futures import ThreadPoolExecutor
 import statistics
 import sys
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -46,10 +46,10 @@ from reference_loop import reference_flight  # noqa: E402
 
 from quadctl.controllers import make_controller  # noqa: E402
 from quadctl.disturbances import Disturbances, SensorNoise  # noqa: E402
-from quadctl.experiments.presets import load_study  # noqa: E402
 from quadctl.outer_loop import OuterLoop  # noqa: E402
 from quadctl.sim.batch import default_threads, simulate_batch  # noqa: E402
 from quadctl.sim.spec import RunSpec  # noqa: E402
+from quadctl.study import load_study  # noqa: E402
 from quadctl.trajectories import resolve_trajectory  # noqa: E402
 from quadctl.wind import DrydenTurbulence  # noqa: E402
 

@@ -47,11 +47,11 @@ from reference_loop import reference_flight  # noqa: E402
 from quadctl.controllers import make_controller  # noqa: E402
 from quadctl.disturbances import Disturbances, Envelope  # noqa: E402
 from quadctl.experiments.closed_loop_study import run_track  # noqa: E402
-from quadctl.experiments.presets import load_study  # noqa: E402
 from quadctl.metrics.flight import metric_windows  # noqa: E402
 from quadctl.outer_loop import OuterLoop  # noqa: E402
 from quadctl.sim.closed_loop import loop_kernel  # noqa: E402
 from quadctl.sim.flight_params import Signals, flight_params, new_log, no_log, reference_signals  # noqa: E402
+from quadctl.study import load_study  # noqa: E402
 from quadctl.trajectories import resolve_trajectory  # noqa: E402
 
 DURATION = 20.0

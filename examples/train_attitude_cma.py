@@ -36,8 +36,8 @@ import quadctl.envs  # noqa: F401  (registers the environments)
 from quadctl.controllers import make_controller
 from quadctl.controllers.policy import ATTITUDE_ACTION, ATTITUDE_OBSERVATION, MLPPolicy, PolicyController
 from quadctl.envs.policies import ControllerPolicy
-from quadctl.experiments.presets import load_study
 from quadctl.sim.attitude import paper_initial_state, simulate_attitude
+from quadctl.study import load_study
 
 CONTROL_PERIOD = 0.01  # s
 

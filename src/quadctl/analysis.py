@@ -372,7 +372,7 @@ def analyse(
 def analyse_study(controller: str, preset: str, config_file: str | Path | None = None) -> LoopAnalysis:
     """:func:`analyse` of a controller as a study builds it (preset, then ``config_file``), at its step."""
     from quadctl.controllers import make_controller
-    from quadctl.experiments.presets import load_study
+    from quadctl.study import load_study
 
     study = load_study(preset, config_file)
     prm = study.vehicle.model_params(study.config.gyro)

@@ -184,7 +184,8 @@ def _compute_line(stats: dict[str, Any]) -> str:
 def cmd_attitude(args: argparse.Namespace) -> int:
     """One attitude controller through the Section 3.1 experiment."""
     from quadctl.experiments.attitude_study import run_attitude, write_attitude_outputs
-    from quadctl.experiments.presets import DEFAULT_PRESET, load_study
+    from quadctl.presets import DEFAULT_PRESET
+    from quadctl.study import load_study
 
     args.preset = args.preset or DEFAULT_PRESET
     study = load_study(args.preset, args.config, {"duration": args.duration, "dt": args.dt, "vehicle": args.vehicle})
@@ -246,7 +247,8 @@ def _campaign_flight(args: argparse.Namespace) -> Any:
 def _track_flight(args: argparse.Namespace) -> tuple[Any, Any, dict[str, Any]]:
     """(the flight's TrackResult, its Study, its JSON summary) of a track command."""
     from quadctl.experiments.closed_loop_study import run_track
-    from quadctl.experiments.presets import DEFAULT_PRESET, load_study
+    from quadctl.presets import DEFAULT_PRESET
+    from quadctl.study import load_study
 
     if args.campaign is not None:
         replay = _campaign_flight(args)
@@ -329,7 +331,8 @@ def _paper_table3(args: argparse.Namespace, out: Path, progress: Any) -> list[st
 def _paper_closed_loop(args: argparse.Namespace, out: Path, progress: Any) -> list[str]:
     """Both helices under both presets, Figures 9-16; the failures of the corrected preset."""
     from quadctl.experiments.closed_loop_study import run_paper_tracks
-    from quadctl.experiments.presets import PRESETS, load_study
+    from quadctl.presets import PRESETS
+    from quadctl.study import load_study
 
     tracks = run_paper_tracks([load_study(p, args.config) for p in PRESETS], out / "closed_loop", progress,
                               _figure_files(args))
@@ -356,8 +359,9 @@ def cmd_paper(args: argparse.Namespace) -> int:
     """Reproduce the paper's study: Table 3, Figures 4-16."""
     import time
 
-    from quadctl.experiments.presets import PRESETS, load_study
     from quadctl.files import check_output_folder
+    from quadctl.presets import PRESETS
+    from quadctl.study import load_study
 
     out = check_output_folder(args.out)
     for preset in PRESETS:  # every config error before the first file is written
@@ -570,8 +574,7 @@ def _plugin_option(p: argparse.ArgumentParser) -> None:
 
 def _flight_options(p: argparse.ArgumentParser, duration_help: str, files: str) -> None:
     """The options of the commands that fly one run: preset, vehicle, horizon, step, config, output, JSON."""
-    from quadctl.experiments import DEFAULT_PRESET, PRESETS
-
+    from quadctl.presets import DEFAULT_PRESET, PRESETS
     p.add_argument("--preset", default=None, choices=PRESETS, help=f"gains and readings (default {DEFAULT_PRESET})")
     p.add_argument("--vehicle", default=None, metavar="NAME|FILE.toml",
                    help="vehicle: a built-in name or a TOML file (default: the preset's)")
@@ -693,8 +696,7 @@ def _command(sub: Any, name: str, func: Callable[[argparse.Namespace], int]) -> 
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``quadctl`` command."""
-    from quadctl.experiments import DEFAULT_PRESET, PRESETS
-
+    from quadctl.presets import DEFAULT_PRESET, PRESETS
     ap = _Parser(
         prog="quadctl",
         description="Quadrotor simulation and attitude-controller comparison (Rinaldi et al., 2023).",

@@ -12,8 +12,8 @@ import pytest
 
 from quadctl.controllers import make_controller
 from quadctl.experiments.attitude_study import PAPER_ORDER, run_attitude
-from quadctl.experiments.presets import load_study
 from quadctl.sim.attitude import simulate_attitude
+from quadctl.study import load_study
 
 pytestmark = pytest.mark.integration
 

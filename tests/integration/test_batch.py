@@ -19,20 +19,19 @@ from typing import Any
 import numba
 import numpy as np
 import pytest
+from oracles import assert_metrics_close, flight_metrics_from_log
 
 from quadctl.controllers import make_controller
 from quadctl.disturbances import Disturbances, Envelope, Motors, Payload, SensorNoise
 from quadctl.errors import ConfigError
-from quadctl.experiments.presets import load_study
 from quadctl.metrics.flight import FLIGHT_METRICS
 from quadctl.outer_loop import OuterLoop
 from quadctl.sim.batch import flight_of_spec, simulate_batch
 from quadctl.sim.closed_loop import simulate_track
 from quadctl.sim.spec import IDENTIFIERS, PARAM_PREFIX, RESULT_COLUMNS, RunSpec
+from quadctl.study import load_study
 from quadctl.trajectories import resolve_trajectory
 from quadctl.wind import DiscreteGust, DrydenTurbulence
-
-from oracles import assert_metrics_close, flight_metrics_from_log
 
 pytestmark = pytest.mark.integration
 

@@ -28,9 +28,9 @@ import scipy.signal as sig
 from quadctl.controllers import make_controller
 from quadctl.errors import ConfigError
 from quadctl.experiments.closed_loop_study import run_track
-from quadctl.experiments.presets import load_study
 from quadctl.outer_loop import OuterLoop, OuterLoopConfig
 from quadctl.sim.closed_loop import simulate_track
+from quadctl.study import load_study
 from quadctl.trajectories import from_callable
 
 pytestmark = pytest.mark.integration
@@ -122,7 +122,7 @@ import json, sys
 import numpy as np
 from quadctl.controllers import make_controller
 from quadctl.disturbances import Disturbances, Motors, Payload, SensorNoise
-from quadctl.experiments.presets import load_study
+from quadctl.study import load_study
 from quadctl.outer_loop import OuterLoop
 from quadctl.sim.batch import simulate_batch
 from quadctl.sim.closed_loop import simulate_track

@@ -19,9 +19,9 @@ from quadctl.envs.policies import ControllerPolicy, OuterLoopPolicy
 from quadctl.errors import ConfigError
 from quadctl.experiments.attitude_study import run_attitude
 from quadctl.experiments.closed_loop_study import run_track
-from quadctl.experiments.presets import load_study
 from quadctl.saturation import action_from_inputs
 from quadctl.sim.attitude import paper_initial_state, simulate_attitude
+from quadctl.study import load_study
 
 pytestmark = pytest.mark.integration
 

@@ -110,7 +110,7 @@ def _rows(out: Path) -> dict[str, dict[str, Any]]:
 def test_attitude_and_track_take_a_plugin_file(plugin_dir: Path, registered: None, tmp_path: Path) -> None:
     from quadctl.experiments.attitude_study import run_attitude
     from quadctl.experiments.closed_loop_study import run_track
-    from quadctl.experiments.presets import load_study
+    from quadctl.study import load_study
 
     pd = str(plugin_dir / "pd.py")
     att = _quadctl(["attitude", "--plugin", pd, "--controller", "pd", "--duration", "3", "--json"], tmp_path)

@@ -13,8 +13,8 @@ from pathlib import Path
 
 import pytest
 
-from quadctl.experiments.presets import load_study
 from quadctl.params import load_vehicle
+from quadctl.study import load_study
 
 pytestmark = pytest.mark.integration
 

@@ -16,9 +16,9 @@ import pytest
 from quadctl.cli import main
 from quadctl.experiments.attitude_study import PAPER_ORDER, PAPER_TABLE3, run_attitude
 from quadctl.experiments.closed_loop_study import run_paper_tracks
-from quadctl.experiments.presets import load_study
 from quadctl.sim.batch import simulate_batch
 from quadctl.sim.spec import RunSpec
+from quadctl.study import load_study
 
 pytestmark = pytest.mark.integration
 

@@ -19,7 +19,7 @@ from processes import start, stop_group
 
 from quadctl.cli import main
 from quadctl.controllers import make_controller
-from quadctl.experiments.presets import load_study
+from quadctl.study import load_study
 from quadctl.tuning.config import load_tuning, tuning_from_dict
 from quadctl.tuning.evaluate import evaluate_task
 from quadctl.tuning.optimize import LOG_NAME

@@ -15,8 +15,8 @@ from quadctl.analysis import analyse, analyse_study
 from quadctl.cli import main
 from quadctl.controllers import make_controller
 from quadctl.errors import ConfigError
-from quadctl.experiments.presets import load_study
 from quadctl.linearisation import jacobian
+from quadctl.study import load_study
 
 
 def _built(name: str, preset: str = "corrected"):

@@ -19,8 +19,8 @@ from quadctl.config import describe
 from quadctl.controllers import controller_class, controller_names
 from quadctl.disturbances import Envelope, Motors, Payload, SensorNoise
 from quadctl.errors import ConfigError
-from quadctl.experiments.presets import StudyConfig, TrackConfig
 from quadctl.outer_loop import OuterLoopConfig
+from quadctl.study import StudyConfig, TrackConfig
 from quadctl.wind import ConstantWind, DiscreteGust, DrydenTurbulence
 
 OTHER_CONFIGS = (OuterLoopConfig, Envelope, Payload, SensorNoise, Motors, StudyConfig, TrackConfig, ConstantWind,

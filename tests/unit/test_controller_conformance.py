@@ -97,7 +97,7 @@ def test_a_user_controller_in_one_class_runs_in_both_studies() -> None:
     from quadctl.controllers import register
     from quadctl.experiments.attitude_study import run_attitude
     from quadctl.experiments.closed_loop_study import run_track
-    from quadctl.experiments.presets import load_study
+    from quadctl.study import load_study
 
     @register("user-pd")
     class PD(AttitudeController):
@@ -138,10 +138,10 @@ def _user_pd_step(t, x, ref, params, state, u_out):  # noqa: ANN001, ANN202, ARG
 
 def test_a_user_kernel_controller_runs_compiled_and_in_the_batch() -> None:
     """The README's compiled example: a numba step and a KernelController flies every engine alike."""
-    from quadctl.sim.spec import RunSpec
     from quadctl.controllers import KernelController, register
-    from quadctl.experiments.presets import load_study
     from quadctl.sim.batch import flight_of_spec, simulate_batch
+    from quadctl.sim.spec import RunSpec
+    from quadctl.study import load_study
 
     @register("user-pd-compiled")
     class CompiledPD(KernelController):

@@ -28,9 +28,9 @@ from quadctl.controllers import make_controller
 from quadctl.controllers.base import AttitudeController
 from quadctl.disturbances import Disturbances, Envelope, Motors, Payload, SensorNoise, run_streams
 from quadctl.errors import ConfigError
-from quadctl.experiments.presets import load_study
 from quadctl.mixer import mixer_matrix
 from quadctl.model import derivatives_held, derivatives_into, hold, hover_input
+from quadctl.study import load_study
 
 
 def wind_derivatives(x: np.ndarray, u: np.ndarray, w: np.ndarray) -> np.ndarray:

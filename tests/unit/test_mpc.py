@@ -12,7 +12,6 @@ from quadctl.config import from_dict
 from quadctl.controllers import controller_class, make_controller
 from quadctl.controllers.mpc import MPC, MPCConfig
 from quadctl.errors import ConfigError
-from quadctl.experiments.presets import load_study
 from quadctl.integrate import rk4_step
 from quadctl.mixer import gyro_rotor_speed
 from quadctl.model import (
@@ -23,6 +22,7 @@ from quadctl.model import (
 )
 from quadctl.params import builtin_vehicle
 from quadctl.sim.attitude import AttitudeRun, paper_initial_state, simulate_attitude
+from quadctl.study import load_study
 
 VEHICLE = builtin_vehicle()
 PRM = VEHICLE.model_params()
@@ -454,11 +454,11 @@ def test_needs_bounds_and_the_sample_period() -> None:
 def test_a_failed_solve_fails_the_flight_with_the_solvers_reason_in_every_path() -> None:
     """Under unconverged = "fail" the first unconverged solve ends the flight: the attitude study, the
     closed loop and a campaign row report the same cause, time and reason, and the solver statistics."""
-    from quadctl.experiments.presets import load_study
     from quadctl.outer_loop import OuterLoop
     from quadctl.sim.batch import simulate_batch
     from quadctl.sim.closed_loop import simulate_track
     from quadctl.sim.spec import RunSpec
+    from quadctl.study import load_study
     from quadctl.trajectories import resolve_trajectory
 
     cfg = {"sqp_max_iter": 1, "unconverged": "fail"}

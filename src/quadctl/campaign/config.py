@@ -84,22 +84,22 @@ import dataclasses
 import hashlib
 import math
 import re
-from statistics import NormalDist
 from dataclasses import dataclass
 from pathlib import Path
+from statistics import NormalDist
 from typing import Any, Protocol
 
 import numpy as np
 
-from quadctl.sim.spec import OUTCOME_COLUMNS, RESULT_COLUMNS
 from quadctl.config import from_dict, param, pop_choice, to_dict, validate_value
 from quadctl.disturbances import Disturbances, Envelope, Motors, Payload, SensorNoise
 from quadctl.errors import ConfigError
 from quadctl.files import read_bytes
-from quadctl.experiments.presets import DEFAULT_PRESET, PRESETS
 from quadctl.outer_loop import OuterLoopConfig
 from quadctl.params import VEHICLE_FIELDS, FieldSpec, ModelParams, Vehicle, builtin_vehicles
+from quadctl.presets import DEFAULT_PRESET, PRESETS
 from quadctl.sim.flight_params import RATE_REFERENCES
+from quadctl.sim.spec import OUTCOME_COLUMNS, RESULT_COLUMNS
 from quadctl.trajectories import TRAJECTORIES, Trajectory, resolve_trajectory
 from quadctl.wind import wind_from_dict
 
@@ -234,7 +234,6 @@ class CampaignSettings:
     def validate(self, where: str) -> None:
         """Cross-field checks: a usable name, dt <= duration, registered controllers."""
         from quadctl.controllers import controller_names
-
         from quadctl.sim.common import check_timing
 
         _check_name(self.name, f"{where}.name")
@@ -663,7 +662,7 @@ def _check_tables(raw: dict[str, Any]) -> None:
 
 def _study(settings: CampaignSettings, base_dir: Path, sources: dict[str, str]) -> Any:
     """The preset's study with the campaign's vehicle (a built-in name or a file, hashed into ``sources``)."""
-    from quadctl.experiments.presets import load_study
+    from quadctl.study import load_study
 
     vehicle_override = None
     if settings.vehicle in builtin_vehicles():

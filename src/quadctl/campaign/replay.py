@@ -23,11 +23,11 @@ from quadctl.campaign.sampling import run_spec
 from quadctl.campaign.storage import MANIFEST, StorageError, make_manifest, read_results, require_manifest
 from quadctl.errors import ConfigError
 from quadctl.experiments.closed_loop_study import TrackResult
-from quadctl.experiments.presets import Study, StudyConfig, TrackConfig
 from quadctl.files import parse_toml
 from quadctl.metrics.flight import FLIGHT_METRICS
 from quadctl.plugins import Plugin, ensure_loaded
 from quadctl.sim.spec import RunSpec
+from quadctl.study import Study, StudyConfig, TrackConfig
 from quadctl.trajectories import resolve_trajectory
 
 #: Metrics that measure the computer, not the flight: not compared between a run and its replay.

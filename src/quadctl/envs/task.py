@@ -4,7 +4,7 @@ Both environments act every ``control_period`` seconds and integrate the plant w
 at the simulation step ``dt`` in between (``control_period / dt`` substeps, a whole
 number), for episodes of ``duration`` seconds (a whole number of control periods). The
 vehicle and the gyroscopic reading are those of a study preset
-(:mod:`quadctl.experiments.presets`, ``corrected`` by default, as ``quadctl attitude``).
+(:mod:`quadctl.study`, ``corrected`` by default, as ``quadctl attitude``).
 
 **Scenarios** are the campaigns' (:mod:`quadctl.campaign.config`): a ``[[scenario]]``
 table given as a dict (``{"sensor_noise": {"angles": 0.005}, "delay": 0.002}``; ``name``
@@ -33,8 +33,9 @@ from quadctl.campaign.sampling import draw_parameters
 from quadctl.config import from_dict, param
 from quadctl.disturbances import Disturbances, Envelope, run_streams
 from quadctl.errors import ConfigError
-from quadctl.experiments.presets import DEFAULT_PRESET, PRESETS, Study, load_study
 from quadctl.params import ModelParams
+from quadctl.presets import DEFAULT_PRESET, PRESETS
+from quadctl.study import Study, load_study
 
 #: Relative tolerance of "a whole number of steps".
 MULTIPLE_TOLERANCE = 1e-9

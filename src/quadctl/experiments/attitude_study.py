@@ -19,11 +19,12 @@ import numpy as np
 
 from quadctl.config import to_dict
 from quadctl.controllers import make_controller
-from quadctl.experiments.presets import PRESETS, Study, StudyRun, load_study
 from quadctl.figure_style import FigureFiles
 from quadctl.files import atomic_write, atomic_write_json, atomic_write_text, make_folder
 from quadctl.metrics.attitude import ATTITUDE_METRICS
+from quadctl.presets import PRESETS
 from quadctl.sim.attitude import AttitudeRun, simulate_attitude
+from quadctl.study import Study, StudyRun, load_study
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure

@@ -18,12 +18,12 @@ import numpy as np
 
 from quadctl.config import to_dict
 from quadctl.controllers import make_controller
-from quadctl.experiments.presets import Study, StudyRun
 from quadctl.figure_style import FigureFiles
 from quadctl.files import atomic_write, atomic_write_json, atomic_write_text, make_folder
 from quadctl.metrics.flight import FLIGHT_METRICS
 from quadctl.outer_loop import OuterLoop
 from quadctl.sim.closed_loop import TrackRun, simulate_track
+from quadctl.study import Study, StudyRun
 from quadctl.trajectories import Trajectory, resolve_trajectory
 
 if TYPE_CHECKING:

@@ -161,7 +161,7 @@ def _start(name: str, cls: type, preset_config: dict[str, Any], start: Any) -> d
 
 def _controller(name: str, raw: dict[str, Any], settings: TuneSettings) -> ControllerTuning:
     from quadctl.controllers import controller_class
-    from quadctl.experiments.presets import load_study
+    from quadctl.study import load_study
 
     where = f"controllers.{name}"
     if not isinstance(raw, dict):

@@ -162,7 +162,7 @@ def track_task(task: TrackTask) -> dict[str, Any]:
     import dataclasses
 
     from quadctl.experiments.closed_loop_study import run_track
-    from quadctl.experiments.presets import load_study
+    from quadctl.study import load_study
 
     study = load_study(task.preset)
     study = dataclasses.replace(study, controllers={**study.controllers, task.controller: dict(task.config)})

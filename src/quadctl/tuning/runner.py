@@ -105,7 +105,7 @@ def prepare_folder(tuning: Tuning, out: str | Path) -> Path:
 
 
 def _plant(preset: str) -> Plant:
-    from quadctl.experiments.presets import load_study
+    from quadctl.study import load_study
 
     study = load_study(preset)
     return Plant(study.vehicle, study.config.gyro, study.envelope)
@@ -140,7 +140,7 @@ def evaluate_presets(evaluator: Evaluator, states: tuple[tuple[float, ...], ...]
                      ) -> dict[str, dict[str, Score | None]]:
     """Each controller's printed and corrected presets, each on its own plant, over the evaluation set
     (or ``states``: the held-out set)."""
-    from quadctl.experiments.presets import load_study
+    from quadctl.study import load_study
 
     items: list[tuple[str, Task]] = []
     ev = evaluator.tuning.evaluation
@@ -186,7 +186,7 @@ def fly_helices(backend: Any, tuning: Tuning, front: Mapping[str, Sequence[Front
                 ) -> dict[str, dict[str, dict[str, Any]]]:
     """Both helices with the outer loop: each front point (into its ``helices``) and each controller's
     preset (returned: controller -> helix -> metrics)."""
-    from quadctl.experiments.presets import load_study
+    from quadctl.study import load_study
 
     preset = tuning.settings.preset
     study = load_study(preset)
@@ -341,8 +341,8 @@ def results_json(report: TuningReport) -> dict[str, Any]:
 def write_outputs(report: TuningReport, tuning: Tuning, files: FigureFiles) -> list[Path]:
     """fronts.csv, summary.txt, results.json, presets/NAME-BX.toml, the figures: the files written."""
     from quadctl.experiments.attitude_study import PAPER_TABLE3
-    from quadctl.experiments.presets import load_study
     from quadctl.files import atomic_write_json, atomic_write_text, make_folder
+    from quadctl.study import load_study
 
     out = report.out
     evals = {c: sum(len(o.candidates) for o in report.optimizations if o.tuning.name == c) for c in report.front}

@@ -1,4 +1,4 @@
-"""Study configuration: the ``printed`` and ``corrected`` presets and user config files.
+"""Study configuration: a preset (:mod:`quadctl.presets`), a user config file on top, resolved into a :class:`Study`.
 
 Every open point of the paper (``../shared/paper/READING-NOTES.md``) is a named
 option here or in a controller's config. A preset is a TOML file in
@@ -31,10 +31,7 @@ any table: ``plugins = ["pd.py"]``; they are imported before the
 
 from __future__ import annotations
 
-import copy
-import tomllib
 from dataclasses import dataclass
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -43,11 +40,9 @@ import numpy as np
 from quadctl.config import check_horizon, from_dict, param, section
 from quadctl.disturbances import Envelope
 from quadctl.errors import ConfigError
-from quadctl.experiments import DEFAULT_PRESET, PRESETS
 from quadctl.outer_loop import OuterLoopConfig
 from quadctl.params import GYRO_READINGS, Vehicle, resolve_vehicle
-
-TABLES: tuple[str, ...] = ("study", "controllers", "track", "outer_loop", "envelope")
+from quadctl.presets import DEFAULT_PRESET, merge_tables, preset_tables
 
 
 @section("study")
@@ -126,37 +121,6 @@ class StudyRun:
         return self.run.metrics
 
 
-def _preset_raw(name: str) -> dict[str, Any]:
-    """A preset's tables; a preset with ``base = "other"`` is applied on top of that one."""
-    if name not in PRESETS:
-        raise ConfigError(f"unknown preset {name!r}; allowed: {', '.join(PRESETS)}")
-    res = resources.files("quadctl") / "data" / "presets" / f"{name}.toml"
-    raw = tomllib.loads(res.read_text(encoding="utf-8"))
-    base = raw.pop("base", None)
-    return raw if base is None else _merge(_preset_raw(base), raw, f"preset {name}")
-
-
-def _merge(base: dict[str, Any], over: dict[str, Any], where: str) -> dict[str, Any]:
-    out = copy.deepcopy(base)
-    for key, value in over.items():
-        if key not in TABLES:
-            raise ConfigError(
-                f"{where}: unknown table [{key}]; allowed: [study], [track], [outer_loop], [envelope], "
-                "[controllers.NAME]"
-            )
-        if not isinstance(value, dict):
-            raise ConfigError(f"{where}: [{key}] must be a table")
-        if key == "controllers":
-            ctrl = out.setdefault("controllers", {})
-            for cname, cvals in value.items():
-                if not isinstance(cvals, dict):
-                    raise ConfigError(f"{where}: [controllers.{cname}] must be a table")
-                ctrl.setdefault(cname, {}).update(cvals)
-        else:
-            out.setdefault(key, {}).update(value)
-    return out
-
-
 def read_config_file(path: str | Path) -> dict[str, Any]:
     """Parse a user config TOML file (errors as ConfigError naming the file: quadctl.files)."""
     from quadctl.files import read_toml
@@ -207,9 +171,9 @@ def load_study(
     """
     from quadctl.controllers import controller_class, controller_names, make_controller
 
-    raw = _preset_raw(preset)
+    raw = preset_tables(preset)
     if config_file is not None:
-        raw = _merge(raw, _user_file(config_file), str(config_file))
+        raw = merge_tables(raw, _user_file(config_file), str(config_file))
     study_raw = dict(raw.get("study", {}))
     study_raw.update({k: v for k, v in (overrides or {}).items() if v is not None})
     cfg = from_dict(StudyConfig, study_raw, where="study")
@@ -237,8 +201,6 @@ def load_study(
 
 
 __all__ = [
-    "DEFAULT_PRESET",
-    "PRESETS",
     "Study",
     "StudyConfig",
     "StudyRun",
