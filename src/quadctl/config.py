@@ -29,11 +29,14 @@ from quadctl.errors import ConfigError
 T = TypeVar("T")
 
 
-def param(default: Any, unit: str = "-", doc: str = "", **limits: Any) -> Any:
-    """A dataclass field with its unit, meaning and limits.
+def param(*, default: Any, unit: str = "-", doc: str = "", **limits: Any) -> Any:
+    """A dataclass field with its default, unit, meaning and limits.
 
-    ``limits`` may hold ``min`` / ``max`` (inclusive), ``gt`` (exclusive lower
-    bound), ``choices`` (allowed strings) and ``length`` (for tuples).
+    Keyword-only, so that type checkers read ``default=`` as the field's
+    default (``dataclass_transform`` field specifiers). ``limits`` may hold
+    ``min`` / ``max`` (inclusive), ``gt`` (exclusive lower bound), ``choices``
+    (allowed strings), ``length`` (for tuples), ``required`` (a table must
+    give it) and ``tune`` (a :class:`Tune`: an optimizer may move it).
     """
     meta = {"unit": unit, "doc": doc, **limits}
     if isinstance(default, (list, tuple)):

@@ -41,17 +41,17 @@ DELAY_TOLERANCE = 1e-9
 class Payload:
     """A mass step: ``mass`` kg added (pick-up, > 0) or removed (drop, < 0) at ``time`` s."""
 
-    time: float = param(5.0, "s", "time of the pick-up or drop", min=0.0)
-    mass: float = param(0.0, "kg", "mass added (> 0) or dropped (< 0); 0 disables")
+    time: float = param(default=5.0, unit="s", doc="time of the pick-up or drop", min=0.0)
+    mass: float = param(default=0.0, unit="kg", doc="mass added (> 0) or dropped (< 0); 0 disables")
 
 
 @section("sensor_noise")
 class SensorNoise:
     """Standard deviations of white measurement noise, per controller call."""
 
-    angles: float = param(0.0, "rad", "on phi, theta, psi", min=0.0)
-    rates: float = param(0.0, "rad/s", "on p, q, r", min=0.0)
-    velocity: float = param(0.0, "m/s", "on X', Y', Z' (the outer loop's measurement)", min=0.0)
+    angles: float = param(default=0.0, unit="rad", doc="on phi, theta, psi", min=0.0)
+    rates: float = param(default=0.0, unit="rad/s", doc="on p, q, r", min=0.0)
+    velocity: float = param(default=0.0, unit="m/s", doc="on X', Y', Z' (the outer loop's measurement)", min=0.0)
 
     @property
     def active(self) -> bool:
@@ -68,12 +68,16 @@ class Motors:
     failed_rotor scaled by effectiveness.
     """
 
-    tau: float = param(0.0, "s", "time constant of the first-order rotor-speed lag; 0: no lag", min=0.0)
-    w_min: float = param(0.0, "rad/s", "lowest rotor speed", min=0.0)
-    w_max: float = param(0.0, "rad/s", "highest rotor speed; 0: unlimited", min=0.0)
-    failed_rotor: int = param(0, "-", "rotor (1-4) that loses effectiveness; 0: none", min=0, max=4)
-    effectiveness: float = param(1.0, "-", "thrust and drag-torque factor of the failed rotor", min=0.0, max=1.0)
-    failure_time: float = param(0.0, "s", "time the loss of effectiveness starts", min=0.0)
+    tau: float = param(
+        default=0.0, unit="s", doc="time constant of the first-order rotor-speed lag; 0: no lag", min=0.0,
+    )
+    w_min: float = param(default=0.0, unit="rad/s", doc="lowest rotor speed", min=0.0)
+    w_max: float = param(default=0.0, unit="rad/s", doc="highest rotor speed; 0: unlimited", min=0.0)
+    failed_rotor: int = param(default=0, unit="-", doc="rotor (1-4) that loses effectiveness; 0: none", min=0, max=4)
+    effectiveness: float = param(
+        default=1.0, unit="-", doc="thrust and drag-torque factor of the failed rotor", min=0.0, max=1.0,
+    )
+    failure_time: float = param(default=0.0, unit="s", doc="time the loss of effectiveness starts", min=0.0)
 
 
 @section("envelope")
@@ -81,10 +85,10 @@ class Envelope:
     """Limits beyond which a run counts as failed (besides a non-finite state or |theta| -> 90 deg)."""
 
     max_tilt_deg: float = param(
-        85.0, "deg", "largest |phi| or |theta| (the attitude study from +-60 deg and +-10 rad/s reaches 80)",
-        gt=0.0, max=90.0,
+        default=85.0, unit="deg",
+        doc="largest |phi| or |theta| (the attitude study from +-60 deg and +-10 rad/s reaches 80)", gt=0.0, max=90.0,
     )
-    max_position_error: float = param(20.0, "m", "largest distance to the reference position", gt=0.0)
+    max_position_error: float = param(default=20.0, unit="m", doc="largest distance to the reference position", gt=0.0)
 
 
 @dataclass(frozen=True)

@@ -96,37 +96,33 @@ class OuterLoopConfig:
     """
 
     kp: tuple[float, float, float] = param(
-        (8.0, 8.0, 8.0), "1/s", "proportional gain K_p of the velocity PIDs, eq. (56)", length=3, min=0.0
+        default=(8.0, 8.0, 8.0), unit="1/s", doc="proportional gain K_p of the velocity PIDs, eq. (56)", length=3,
+        min=0.0,
     )
     ki: tuple[float, float, float] = param(
-        (8.5, 8.5, 8.5), "1/s^2", "integral gain K_i of the velocity PIDs, eq. (56)", length=3, min=0.0
+        default=(8.5, 8.5, 8.5), unit="1/s^2", doc="integral gain K_i of the velocity PIDs, eq. (56)", length=3,
+        min=0.0,
     )
     kd: tuple[float, float, float] = param(
-        (0.01, 0.01, 0.01), "-", "derivative gain K_d of the velocity PIDs, eq. (56)", length=3, min=0.0
+        default=(0.01, 0.01, 0.01), unit="-", doc="derivative gain K_d of the velocity PIDs, eq. (56)", length=3,
+        min=0.0,
     )
     filter_coeff: tuple[float, float, float] = param(
-        (100.0, 100.0, 100.0),
-        "1/s",
-        "derivative filter coefficient N: the derivative term is K_d N s / (s + N)",
-        length=3,
-        gt=0.0,
+        default=(100.0, 100.0, 100.0), unit="1/s",
+        doc="derivative filter coefficient N: the derivative term is K_d N s / (s + N)", length=3, gt=0.0,
     )
     inversion: str = param(
-        "nonsingular",
-        doc="dynamics inversion: 'nonsingular' (no division by a1) or 'printed' (eqs. 57-59, 61)",
-        choices=INVERSIONS,
+        default="nonsingular",
+        doc="dynamics inversion: 'nonsingular' (no division by a1) or 'printed' (eqs. 57-59, 61)", choices=INVERSIONS,
     )
     ax_min: float = param(
-        1e-3,
-        "m/s^2",
-        "lower bound on |a1|, the x-acceleration reference, in the printed inversion (eq. 57 divides by it)",
+        default=1e-3, unit="m/s^2",
+        doc="lower bound on |a1|, the x-acceleration reference, in the printed inversion (eq. 57 divides by it)",
         gt=0.0,
     )
     gz_min: float = param(
-        1e-3,
-        "m/s^2",
-        "lower bound on g - a3, the upward component of the commanded specific thrust (both inversions)",
-        gt=0.0,
+        default=1e-3, unit="m/s^2",
+        doc="lower bound on g - a3, the upward component of the commanded specific thrust (both inversions)", gt=0.0,
     )
 
 

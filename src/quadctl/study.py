@@ -49,17 +49,19 @@ from quadctl.presets import DEFAULT_PRESET, merge_tables, preset_tables
 class StudyConfig:
     """Options of the attitude study (Section 3.1) shared by all controllers."""
 
-    duration: float = param(10.0, "s", "simulated horizon (the paper does not state it)", gt=0.0)
-    dt: float = param(1e-3, "s", "RK4 integration step (the paper does not state it)", gt=0.0)
-    vehicle: str = param("rinaldi2023", "-", "built-in vehicle name or path to a vehicle TOML file")
-    gyro: str = param("vector", "-", "reading of the gyroscopic term (eqs. 6, 12, 13)", choices=tuple(GYRO_READINGS))
+    duration: float = param(default=10.0, unit="s", doc="simulated horizon (the paper does not state it)", gt=0.0)
+    dt: float = param(default=1e-3, unit="s", doc="RK4 integration step (the paper does not state it)", gt=0.0)
+    vehicle: str = param(default="rinaldi2023", unit="-", doc="built-in vehicle name or path to a vehicle TOML file")
+    gyro: str = param(
+        default="vector", unit="-", doc="reading of the gyroscopic term (eqs. 6, 12, 13)", choices=tuple(GYRO_READINGS),
+    )
     initial_angles_deg: tuple[float, ...] = param(
-        (20.0, 20.0, 20.0), "deg", "initial roll, pitch, yaw (Section 3.1)", length=3
+        default=(20.0, 20.0, 20.0), unit="deg", doc="initial roll, pitch, yaw (Section 3.1)", length=3,
     )
     initial_rates: tuple[float, ...] = param(
-        (10.0, 10.0, 10.0), "rad/s", "initial body rates p, q, r (Section 3.1)", length=3
+        default=(10.0, 10.0, 10.0), unit="rad/s", doc="initial body rates p, q, r (Section 3.1)", length=3,
     )
-    engine: str = param("auto", "-", "simulation loop", choices=("auto", "compiled", "python"))
+    engine: str = param(default="auto", unit="-", doc="simulation loop", choices=("auto", "compiled", "python"))
 
     def initial_state(self) -> np.ndarray:
         """The attitude state (phi, theta, psi, p, q, r) at t = 0."""
@@ -74,16 +76,19 @@ class StudyConfig:
 class TrackConfig:
     """Options of the closed-loop flights (Section 3.2)."""
 
-    duration: float = param(20.0, "s", "simulated flight time (the paper does not state it)", gt=0.0)
-    dt: float = param(1e-3, "s", "RK4 integration step, and the outer loop's period", gt=0.0)
-    controller: str = param("smc", "-", "attitude controller of the paper's architecture (Section 3.2: SMC)")
+    duration: float = param(default=20.0, unit="s", doc="simulated flight time (the paper does not state it)", gt=0.0)
+    dt: float = param(default=1e-3, unit="s", doc="RK4 integration step, and the outer loop's period", gt=0.0)
+    controller: str = param(
+        default="smc", unit="-", doc="attitude controller of the paper's architecture (Section 3.2: SMC)",
+    )
     rate_reference: str = param(
-        "zero",
-        "-",
-        "inner-loop rate reference: 'zero', or 'derivative' of the outer loop's angle reference (not stated)",
+        default="zero", unit="-",
+        doc="inner-loop rate reference: 'zero', or 'derivative' of the outer loop's angle reference (not stated)",
         choices=("zero", "derivative"),
     )
-    transient_s: float = param(1.0, "s", "time after which velocity errors are judged settled", min=0.0)
+    transient_s: float = param(
+        default=1.0, unit="s", doc="time after which velocity errors are judged settled", min=0.0,
+    )
 
     def check(self) -> None:
         """Cross-field checks."""

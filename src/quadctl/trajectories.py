@@ -114,16 +114,16 @@ class Trajectory(ABC):
 
 
 def _start_param() -> Any:
-    return param((0.0, 0.0, 0.0), "m", "position (X, Y, Z) at t = 0", length=3)
+    return param(default=(0.0, 0.0, 0.0), unit="m", doc="position (X, Y, Z) at t = 0", length=3)
 
 
 @dataclass(frozen=True)
 class _Helix(Trajectory):
     """The parameters both helices of Section 2.2.7 share (Table 1 defaults)."""
 
-    fx: float = param(1.0, "1/s", "frequency f_x of the X component, Table 1", gt=0.0)
-    fy: float = param(1.0, "1/s", "frequency f_y of the Y component, Table 1", gt=0.0)
-    climb_rate: float = param(-1.0, "m/s", "climb velocity a = Z' (Z down: negative climbs), Table 1")
+    fx: float = param(default=1.0, unit="1/s", doc="frequency f_x of the X component, Table 1", gt=0.0)
+    fy: float = param(default=1.0, unit="1/s", doc="frequency f_y of the Y component, Table 1", gt=0.0)
+    climb_rate: float = param(default=-1.0, unit="m/s", doc="climb velocity a = Z' (Z down: negative climbs), Table 1")
     start: tuple[float, float, float] = _start_param()
 
 

@@ -69,9 +69,7 @@ def _grid(t_grid: np.ndarray) -> np.ndarray:
 
 
 def _mean_wind_field() -> Any:
-    return param(
-        (0.0, 0.0, 0.0), "m/s", "mean inertial wind velocity (X, Y, Z), Z down", length=3
-    )
+    return param(default=(0.0, 0.0, 0.0), unit="m/s", doc="mean inertial wind velocity (X, Y, Z), Z down", length=3)
 
 
 @section()
@@ -79,7 +77,7 @@ class ConstantWind:
     """A steady, uniform wind: V_w(t) = velocity at every t (``type = "constant"``; ``"none"`` is zero)."""
 
     velocity: tuple[float, ...] = param(
-        (0.0, 0.0, 0.0), "m/s", "inertial wind velocity (X, Y, Z), Z down", length=3
+        default=(0.0, 0.0, 0.0), unit="m/s", doc="inertial wind velocity (X, Y, Z), Z down", length=3,
     )
 
     def sample(self, t_grid: np.ndarray, rng: np.random.Generator) -> np.ndarray:
@@ -122,19 +120,20 @@ class DiscreteGust:
     """
 
     amplitude: tuple[float, ...] = param(
-        (1.0, 0.0, 0.0), "m/s", "gust magnitude v_m along each inertial axis (X, Y, Z), Z down", length=3
+        default=(1.0, 0.0, 0.0), unit="m/s", doc="gust magnitude v_m along each inertial axis (X, Y, Z), Z down",
+        length=3,
     )
-    start_time: float = param(1.0, "s", "time t_0 at which the gust starts", min=0.0)
+    start_time: float = param(default=1.0, unit="s", doc="time t_0 at which the gust starts", min=0.0)
     duration: float = param(
-        1.0, "s", "build-up time T = d_m / V over which the gust rises from 0 to its amplitude", gt=0.0
+        default=1.0, unit="s", doc="build-up time T = d_m / V over which the gust rises from 0 to its amplitude",
+        gt=0.0,
     )
     ramp_down: bool = param(
-        False,
-        "-",
-        "false: the gust holds its amplitude (MIL-F-8785C); true: it then decays with the mirrored shape",
+        default=False, unit="-",
+        doc="false: the gust holds its amplitude (MIL-F-8785C); true: it then decays with the mirrored shape",
     )
     hold_time: float = param(
-        0.0, "s", "time at full amplitude before the ramp down (used with ramp_down only)", min=0.0
+        default=0.0, unit="s", doc="time at full amplitude before the ramp down (used with ramp_down only)", min=0.0,
     )
     mean_wind: tuple[float, ...] = _mean_wind_field()
 
@@ -155,10 +154,8 @@ class DiscreteGust:
 
 def _min_airspeed_field() -> Any:
     return param(
-        DEFAULT_MIN_AIRSPEED,
-        "m/s",
-        "floor V_min of the frozen-turbulence reference airspeed V = max(|mean_wind|, V_min)",
-        gt=0.0,
+        default=DEFAULT_MIN_AIRSPEED, unit="m/s",
+        doc="floor V_min of the frozen-turbulence reference airspeed V = max(|mean_wind|, V_min)", gt=0.0,
     )
 
 
@@ -185,17 +182,12 @@ class DrydenLowAltitude:
     """
 
     altitude: float = param(
-        10.0,
-        "m",
-        "altitude h above ground (low-altitude model: h <= 1000 ft)",
-        gt=0.0,
+        default=10.0, unit="m", doc="altitude h above ground (low-altitude model: h <= 1000 ft)", gt=0.0,
         max=LOW_ALTITUDE_CEILING,
     )
     w20: float = param(
-        15.0 * KNOT,
-        "m/s",
-        "mean wind speed at 20 ft, W20 (15 kt light, 30 kt moderate, 45 kt severe)",
-        min=0.0,
+        default=15.0 * KNOT, unit="m/s",
+        doc="mean wind speed at 20 ft, W20 (15 kt light, 30 kt moderate, 45 kt severe)", min=0.0,
     )
     mean_wind: tuple[float, ...] = _mean_wind_field()
     min_airspeed: float = _min_airspeed_field()
@@ -385,18 +377,14 @@ class DrydenTurbulence:
     """
 
     sigma: tuple[float, ...] = param(
-        _DEFAULT_LOW_ALTITUDE.sigma,
-        "m/s",
-        "turbulence intensities (sigma_u, sigma_v, sigma_w); default: MIL-F-8785C low altitude, "
+        default=_DEFAULT_LOW_ALTITUDE.sigma, unit="m/s",
+        doc="turbulence intensities (sigma_u, sigma_v, sigma_w); default: MIL-F-8785C low altitude, "
         "h = 10 m, W20 = 15 kt",
-        min=0.0,
-        length=3,
+        min=0.0, length=3,
     )
     scale_length: tuple[float, ...] = param(
-        _DEFAULT_LOW_ALTITUDE.scale_length,
-        "m",
-        "scale lengths (L_u, L_v, L_w), MIL-F-8785C convention; default: low altitude at h = 10 m",
-        gt=0.0,
+        default=_DEFAULT_LOW_ALTITUDE.scale_length, unit="m",
+        doc="scale lengths (L_u, L_v, L_w), MIL-F-8785C convention; default: low altitude at h = 10 m", gt=0.0,
         length=3,
     )
     mean_wind: tuple[float, ...] = _mean_wind_field()

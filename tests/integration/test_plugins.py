@@ -151,7 +151,7 @@ def test_a_sweep_over_plugins_on_local_workers_and_on_dask(
     edited = tmp_path / "edited"
     edited.mkdir()
     (edited / "campaign.toml").write_text(CAMPAIGN, encoding="utf-8")
-    (edited / "pd.py").write_text(BLOCKS["pd"].replace("param(2.0,", "param(2.1,"), encoding="utf-8")
+    (edited / "pd.py").write_text(BLOCKS["pd"].replace("param(default=2.0,", "param(default=2.1,"), encoding="utf-8")
     before = sorted(p.name for p in (tmp_path / "local" / "runs").iterdir())
     res = _quadctl(["sweep", str(edited / "campaign.toml"), "--out", str(tmp_path / "local"), "--plugin",
                     str(plugin_dir / "pd_compiled.py")], tmp_path)  # a process: here pd is registered already

@@ -548,16 +548,15 @@ def test_sweep_show_names_a_damaged_replay_record(key: str, value: object, needl
 
 
 # --------------------------------------------------------------------------- a scheduler lost mid-sweep
-SLOW_PLUGIN = '''from dataclasses import dataclass
-import time
+SLOW_PLUGIN = '''import time
 import numpy as np
-from quadctl.config import param
+from quadctl.config import param, section
 from quadctl.controllers import AttitudeController, register
 
-@dataclass(frozen=True)
+@section("controllers.slow-pd")
 class SlowConfig:
-    kp: float = param(2.0, "N/rad", "angle gain")
-    kd: float = param(0.2, "N s/rad", "rate gain")
+    kp: float = param(default=2.0, unit="N/rad", doc="angle gain")
+    kd: float = param(default=0.2, unit="N s/rad", doc="rate gain")
 
 @register("slow-pd")
 class SlowPD(AttitudeController):

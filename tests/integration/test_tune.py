@@ -198,17 +198,14 @@ def test_a_failed_flight_makes_a_candidate_infeasible_not_an_error() -> None:
     assert objective(score, 3.0, 10.0) >= INFEASIBLE
 
 
-PLUGIN = '''from dataclasses import dataclass
-
-from quadctl.config import param
+PLUGIN = '''from quadctl.config import Tune, param, section
 from quadctl.controllers import AttitudeController, register
-from quadctl.config import Tune
 
 
-@dataclass(frozen=True)
+@section("controllers.pd-tuned")
 class Gains:
-    kp: float = param(0.05, "N/rad", "angle gain", min=0.0, tune=Tune(0.01, 100.0))
-    kd: float = param(0.01, "N s/rad", "rate gain", min=0.0, tune=Tune(0.001, 10.0))
+    kp: float = param(default=0.05, unit="N/rad", doc="angle gain", min=0.0, tune=Tune(0.01, 100.0))
+    kd: float = param(default=0.01, unit="N s/rad", doc="rate gain", min=0.0, tune=Tune(0.001, 10.0))
 
 
 @register("pd-tuned")

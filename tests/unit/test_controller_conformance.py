@@ -88,8 +88,8 @@ def test_kernel_and_python_engines_agree(name: str) -> None:
 class PDConfig:
     """The gains of the README's user controllers."""
 
-    kp: float = param(2.0, "N/rad", "angle gain")
-    kd: float = param(0.2, "N s/rad", "rate gain")
+    kp: float = param(default=2.0, unit="N/rad", doc="angle gain")
+    kd: float = param(default=0.2, unit="N s/rad", doc="rate gain")
 
 
 def test_a_user_controller_in_one_class_runs_in_both_studies() -> None:

@@ -195,39 +195,38 @@ def _check_name(value: str, where: str) -> None:
 class CampaignSettings:
     """The ``[campaign]`` table: what is compared, how long, how often."""
 
-    name: str = param("", "-", "campaign name, written in every result row", required=True)
-    controllers: tuple[str, ...] = param((), "-", "attitude controllers to compare", required=True)
+    name: str = param(default="", unit="-", doc="campaign name, written in every result row", required=True)
+    controllers: tuple[str, ...] = param(default=(), unit="-", doc="attitude controllers to compare", required=True)
     plugins: tuple[str, ...] = param(
-        (), "-", "plugin files (relative to the campaign file) or modules that register controllers"
+        default=(), unit="-", doc="plugin files (relative to the campaign file) or modules that register controllers",
     )
     samples: int = param(
-        1, "-", "runs per controller and scenario (scenarios may override)", min=1, required=True
+        default=1, unit="-", doc="runs per controller and scenario (scenarios may override)", min=1, required=True,
     )
-    seed: int = param(0, "-", "root of every random draw of the campaign", min=0)
+    seed: int = param(default=0, unit="-", doc="root of every random draw of the campaign", min=0)
     preset: str = param(
-        DEFAULT_PRESET,
-        "-",
-        "study preset: vehicle, gyro reading, controller gains, outer loop",
+        default=DEFAULT_PRESET, unit="-", doc="study preset: vehicle, gyro reading, controller gains, outer loop",
         choices=PRESETS,
     )
     vehicle: str = param(
-        "", "-", "built-in vehicle name or TOML file (relative to the campaign file); '' keeps the preset's"
+        default="", unit="-",
+        doc="built-in vehicle name or TOML file (relative to the campaign file); '' keeps the preset's",
     )
     trajectory: str = param(
-        "helix",
-        "-",
-        "velocity reference: 'helix', 'complex-helix' or a CSV file (relative to the campaign file)",
+        default="helix", unit="-",
+        doc="velocity reference: 'helix', 'complex-helix' or a CSV file (relative to the campaign file)",
     )
-    duration: float = param(20.0, "s", "simulated flight time", gt=0.0)
-    dt: float = param(1e-3, "s", "RK4 integration step, and the outer loop's period", gt=0.0)
-    transient_s: float = param(1.0, "s", "time after which velocity errors are judged settled", min=0.0)
+    duration: float = param(default=20.0, unit="s", doc="simulated flight time", gt=0.0)
+    dt: float = param(default=1e-3, unit="s", doc="RK4 integration step, and the outer loop's period", gt=0.0)
+    transient_s: float = param(
+        default=1.0, unit="s", doc="time after which velocity errors are judged settled", min=0.0,
+    )
     rate_reference: str = param(
-        "zero", "-", "inner-loop rate reference (quadctl.sim.closed_loop)", choices=tuple(RATE_REFERENCES)
+        default="zero", unit="-", doc="inner-loop rate reference (quadctl.sim.closed_loop)",
+        choices=tuple(RATE_REFERENCES),
     )
     metrics: tuple[str, ...] = param(
-        DEFAULT_METRICS,
-        "-",
-        "result columns summarised (mean, median, p95) and plotted",
+        default=DEFAULT_METRICS, unit="-", doc="result columns summarised (mean, median, p95) and plotted",
         choices=NUMERIC_RESULTS,
     )
 
@@ -266,15 +265,15 @@ class Distribution(Protocol):
 # A distribution's parameters have no unit of their own: the parameter's unit, or none if relative.
 def _centre_field(name: str, gt: float | None = None) -> Any:
     limits = {} if gt is None else {"gt": gt}
-    return param(1.0, "", f"{name}; default 1 if relative, else the nominal value", **limits)
+    return param(default=1.0, unit="", doc=f"{name}; default 1 if relative, else the nominal value", **limits)
 
 
 def _sigma_field(doc: str) -> Any:
-    return param(1.0, "", doc, gt=0.0, required=True)
+    return param(default=1.0, unit="", doc=doc, gt=0.0, required=True)
 
 
 def _bound_field(doc: str) -> Any:
-    return param(0.0, "", doc, required=True)
+    return param(default=0.0, unit="", doc=doc, required=True)
 
 
 def _check_interval(low: float, high: float, where: str) -> None:
@@ -461,14 +460,17 @@ def _uncertainty(name: str, raw: Any, where: str, nominal: float) -> Uncertainty
 class ScenarioSettings:
     """The scalar keys of one ``[[scenario]]``; its tables are the disturbance dataclasses."""
 
-    name: str = param("", "-", "scenario name, unique in the campaign", required=True)
-    samples: int = param(1, "-", "runs per controller of this scenario; default campaign.samples", min=1)
+    name: str = param(default="", unit="-", doc="scenario name, unique in the campaign", required=True)
+    samples: int = param(
+        default=1, unit="-", doc="runs per controller of this scenario; default campaign.samples", min=1,
+    )
     delay: float = param(
-        0.0, "s", "control delay: the plant gets the command computed this long before", min=0.0
+        default=0.0, unit="s", doc="control delay: the plant gets the command computed this long before", min=0.0,
     )
     event: tuple[float, ...] = param(
-        (), "s", "[start, end] of the window of the *_event metrics (e.g. around a gust); none by default",
-        length=2, min=0.0,
+        default=(), unit="s",
+        doc="[start, end] of the window of the *_event metrics (e.g. around a gust); none by default", length=2,
+        min=0.0,
     )
 
 

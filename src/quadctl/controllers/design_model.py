@@ -38,9 +38,8 @@ GYRO_FEEDBACKS: tuple[str, ...] = ("previous", "zero")
 def gyro_feedback_field() -> Any:
     """The ``gyro_feedback`` config field of a controller that cancels the design model."""
     return param(
-        "previous",
-        "-",
-        "f(u) of eq. (19) in the cancellation: 'previous' (the previous command, saturated, U1 = m g) or 'zero'",
+        default="previous", unit="-",
+        doc="f(u) of eq. (19) in the cancellation: 'previous' (the previous command, saturated, U1 = m g) or 'zero'",
         choices=GYRO_FEEDBACKS,
     )
 
@@ -48,9 +47,8 @@ def gyro_feedback_field() -> Any:
 def gyro_sign_field() -> Any:
     """The ``gyro_sign`` config field of a controller that cancels the design model."""
     return param(
-        "model",
-        "-",
-        "reading of the gyroscopic terms in the design model: 'model' (the plant parameters'), "
+        default="model", unit="-",
+        doc="reading of the gyroscopic terms in the design model: 'model' (the plant parameters'), "
         "'printed' (eq. 34), 'vector' (eqs. 5-6) or 'reaction' (see quadctl.params.GYRO_READINGS)",
         choices=GYRO_SIGN_CHOICES,
     )

@@ -56,17 +56,16 @@ class FLConfig:
     """Gains and options of the feedback-linearisation controller (Table 2, eqs. 36-38)."""
 
     d: tuple[float, ...] = param(
-        (-120.0, -120.0, -50.0), "1/s", "D_i of eqs. (36)-(38), per axis (roll, pitch, yaw)", length=3,
-        tune=Tune(1.0, 2000.0, sign=-1.0)
+        default=(-120.0, -120.0, -50.0), unit="1/s", doc="D_i of eqs. (36)-(38), per axis (roll, pitch, yaw)", length=3,
+        tune=Tune(1.0, 2000.0, sign=-1.0),
     )
     p: tuple[float, ...] = param(
-        (38.0, 38.0, 20.0), "1/s^2 (printed reading)", "P_i of eqs. (36)-(38), per axis", length=3,
-        tune=Tune(0.1, 1e4)
+        default=(38.0, 38.0, 20.0), unit="1/s^2 (printed reading)", doc="P_i of eqs. (36)-(38), per axis", length=3,
+        tune=Tune(0.1, 1e4),
     )
     gain_reading: str = param(
-        "printed",
-        "-",
-        "how [D_i, P_i] enter the closed loop x'' = D_eff x' + P_eff e: 'printed' (D, P), "
+        default="printed", unit="-",
+        doc="how [D_i, P_i] enter the closed loop x'' = D_eff x' + P_eff e: 'printed' (D, P), "
         "'natural_frequency' (D, P^2), 'cascade' (D, -D P), 'swapped' (-P, -D)",
         choices=GAIN_READINGS,
     )

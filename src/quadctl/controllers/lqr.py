@@ -49,29 +49,24 @@ class LQRConfig:
     """Weights of the LQR attitude controller, eq. (31) and Table 2."""
 
     q: tuple[float, ...] = param(
-        (0.0, 0.0, 0.0, 1.0, 1.0, 1.0),
-        "1/rad^2 (angles), s^2/rad^2 (rates)",
-        "diagonal of Q, [q1..q6] as printed in Table 2, in the order given by q_order",
-        min=0.0,
-        length=6,
+        default=(0.0, 0.0, 0.0, 1.0, 1.0, 1.0), unit="1/rad^2 (angles), s^2/rad^2 (rates)",
+        doc="diagonal of Q, [q1..q6] as printed in Table 2, in the order given by q_order", min=0.0, length=6,
         tune=Tune(1e-4, 1e5, groups=Q_GROUPS),
     )
     r: tuple[float, ...] = param(
-        (1e-4, 1e-4, 1e-4), "1/N^2 (1/(N m)^2 for U4)", "diagonal of R, [r1, r2, r3]", gt=0.0, length=3,
-        tune=Tune(1e-7, 1.0)
+        default=(1e-4, 1e-4, 1e-4), unit="1/N^2 (1/(N m)^2 for U4)", doc="diagonal of R, [r1, r2, r3]", gt=0.0,
+        length=3, tune=Tune(1e-7, 1.0),
     )
     q_order: str = param(
-        "rates_angles",
-        "-",
-        "which state each q_i weighs: 'angles_rates' (the state order of eq. 26, as printed; Table 2's q "
+        default="rates_angles", unit="-",
+        doc="which state each q_i weighs: 'angles_rates' (the state order of eq. 26, as printed; Table 2's q "
         "then weighs only the rates and cannot be designed) or 'rates_angles' (q1..q3 weigh the rates, "
         "q4..q6 the angles; the default, the reading under which Table 2's q is usable)",
         choices=("angles_rates", "rates_angles"),
     )
     undetectable: str = param(
-        "error",
-        "-",
-        "when (A, Q^1/2) is not detectable: 'error' (refuse the design) or 'accept' (use the gain the "
+        default="error", unit="-",
+        doc="when (A, Q^1/2) is not detectable: 'error' (refuse the design) or 'accept' (use the gain the "
         "Riccati solver returns, which leaves those modes unregulated; the 'printed' preset does this)",
         choices=("error", "accept"),
     )

@@ -168,7 +168,7 @@ def _weights(
     Dimensionless; tuned in the range ``tune`` if given.
     """
     bound = {"gt": 0.0} if definite else {"min": 0.0}
-    return param(default, "-", doc, length=size, **bound, **({} if tune is None else {"tune": tune}))
+    return param(default=default, unit="-", doc=doc, length=size, **bound, **{} if tune is None else {"tune": tune})
 
 
 @section("mpc")
@@ -180,9 +180,13 @@ class MPCConfig:
     :class:`~quadctl.errors.ConfigError` naming the field.
     """
 
-    Ts: float = param(0.01, "s", "sample time: controller period and step of the prediction grid", gt=0.0)
-    Tp: float = param(0.1, "s", "prediction horizon", gt=0.0)
-    Tz: float = param(0.05, "s", "control horizon: the input is held constant over blocks of Tz", gt=0.0)
+    Ts: float = param(
+        default=0.01, unit="s", doc="sample time: controller period and step of the prediction grid", gt=0.0,
+    )
+    Tp: float = param(default=0.1, unit="s", doc="prediction horizon", gt=0.0)
+    Tz: float = param(
+        default=0.05, unit="s", doc="control horizon: the input is held constant over blocks of Tz", gt=0.0,
+    )
     Q: tuple[float, ...] = _weights(
         _NX, (10.0, 10.0, 1.0, 0.0, 0.0, 0.0),
         "state weights q1..q6 on the (phi, theta, psi, p, q, r) errors (tuned: the angles')",
@@ -196,41 +200,38 @@ class MPCConfig:
     P: tuple[float, ...] = _weights(
         _NX, (1.0, 1.0, 1.0, 0.0, 0.0, 0.0), "terminal weights p1..p6 on the state error at t + Tp"
     )
-    substeps: int = param(2, "-", "RK4 steps per Ts interval in the prediction model", min=1)
+    substeps: int = param(default=2, unit="-", doc="RK4 steps per Ts interval in the prediction model", min=1)
     prediction_model: str = param(
-        "design",
-        "-",
-        "'plant': the attitude subsystem (12)-(17) the controllers are tested on; 'design': eqs. (32)-(35), "
+        default="design", unit="-",
+        doc="'plant': the attitude subsystem (12)-(17) the controllers are tested on; 'design': eqs. (32)-(35), "
         "Euler rates = body rates, the model Section 2.2.5 says the MPC is designed on",
         choices=("plant", "design"),
     )
     receding: str = param(
-        "Ts", "-", "re-solve every Ts, or every Tz holding the first block", choices=("Ts", "Tz")
+        default="Ts", unit="-", doc="re-solve every Ts, or every Tz holding the first block", choices=("Ts", "Tz"),
     )
     solver: str = param(
-        "sqpmethod", "-", "sqpmethod (qrqp, Gauss-Newton) or ipopt (exact Hessian, reference)",
+        default="sqpmethod", unit="-", doc="sqpmethod (qrqp, Gauss-Newton) or ipopt (exact Hessian, reference)",
         choices=("sqpmethod", "ipopt"),
     )
     gyro_speed: str = param(
-        "held",
-        "-",
-        "gyroscopic rotor speed f(u) of eq. (19) in the prediction: 'held', evaluated per block at the "
+        default="held", unit="-",
+        doc="gyroscopic rotor speed f(u) of eq. (19) in the prediction: 'held', evaluated per block at the "
         "previous plan shifted to the solve time (a parameter of the solve, smooth in u); 'exact', at the "
         "decision variables, with the non-smooth sqrt(|.|) of eq. (19)",
         choices=("held", "exact"),
     )
     unconverged: str = param(
-        "apply",
-        "-",
-        "a solve the solver reports as not converged: 'apply' its iterate projected onto the input bounds "
+        default="apply", unit="-",
+        doc="a solve the solver reports as not converged: 'apply' its iterate projected onto the input bounds "
         "(counted, see solver_stats); 'fail' the flight (failure set, command returns NaN)",
         choices=("apply", "fail"),
     )
-    sqp_max_iter: int = param(20, "-", "sqpmethod: maximum SQP iterations per solve", min=1)
+    sqp_max_iter: int = param(default=20, unit="-", doc="sqpmethod: maximum SQP iterations per solve", min=1)
     sqp_tol: float = param(
-        1e-6, "-", "sqpmethod: tolerance on the Lagrangian gradient (tol_du, tol_pr)", gt=0.0
+        default=1e-6, unit="-", doc="sqpmethod: tolerance on the Lagrangian gradient (tol_du, tol_pr)", gt=0.0,
     )
-    ipopt_tol: float = param(1e-10, "-", "ipopt: convergence tolerance", gt=0.0)
+    ipopt_tol: float = param(default=1e-10, unit="-", doc="ipopt: convergence tolerance", gt=0.0)
 
     def check(self) -> None:
         """Cross-field checks: Ts divides Tz and Tz divides Tp (integer ratios)."""

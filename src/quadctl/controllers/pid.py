@@ -60,39 +60,36 @@ class PIDConfig:
     """
 
     kp: tuple[float, ...] = param(
-        (0.56, 0.56, 0.56), "N/rad (N m/rad for yaw)", "proportional gains K_p^i", min=0.0, length=3,
-        tune=Tune(1e-3, 50.0)
+        default=(0.56, 0.56, 0.56), unit="N/rad (N m/rad for yaw)", doc="proportional gains K_p^i", min=0.0, length=3,
+        tune=Tune(1e-3, 50.0),
     )
     ki: tuple[float, ...] = param(
-        (0.28, 0.28, 0.28), "N/(rad s) (N m/(rad s) for yaw)", "integral gains K_i^i", min=0.0, length=3,
-        tune=Tune(1e-4, 50.0)
+        default=(0.28, 0.28, 0.28), unit="N/(rad s) (N m/(rad s) for yaw)", doc="integral gains K_i^i", min=0.0,
+        length=3, tune=Tune(1e-4, 50.0),
     )
     kd: tuple[float, ...] = param(
-        (0.23, 0.23, 0.23), "N s/rad (N m s/rad for yaw)", "derivative gains K_d^i", min=0.0, length=3,
-        tune=Tune(1e-4, 10.0)
+        default=(0.23, 0.23, 0.23), unit="N s/rad (N m s/rad for yaw)", doc="derivative gains K_d^i", min=0.0, length=3,
+        tune=Tune(1e-4, 10.0),
     )
     filter_coeff: float = param(
-        49.74, "1/s", "derivative filter coefficient N: D = Kd N s/(s + N) on the error", gt=0.0,
-        tune=Tune(1.0, 2000.0)
+        default=49.74, unit="1/s", doc="derivative filter coefficient N: D = Kd N s/(s + N) on the error", gt=0.0,
+        tune=Tune(1.0, 2000.0),
     )
     derivative: str = param(
-        "filtered_error",
-        "-",
-        "what the derivative term differentiates: 'filtered_error' (Kd N s/(s+N) on ref - angle, "
+        default="filtered_error", unit="-",
+        doc="what the derivative term differentiates: 'filtered_error' (Kd N s/(s+N) on ref - angle, "
         "Simulink) or 'rate' (Kd (rate_ref - body rate), unfiltered; filter_coeff unused)",
         choices=("filtered_error", "rate"),
     )
     filter_init: str = param(
-        "zero",
-        "-",
-        "initial state of the derivative filter: 'zero' (Simulink default, derivative kick at t = 0) "
+        default="zero", unit="-",
+        doc="initial state of the derivative filter: 'zero' (Simulink default, derivative kick at t = 0) "
         "or 'error' (the first error, no kick)",
         choices=("zero", "error"),
     )
     anti_windup: str = param(
-        "none",
-        "-",
-        "integrator anti-windup: 'none' (the paper) or 'clamping' (Simulink's: hold the integrator while "
+        default="none", unit="-",
+        doc="integrator anti-windup: 'none' (the paper) or 'clamping' (Simulink's: hold the integrator while "
         "the output is saturated and the error has its sign; needs the saturation bounds)",
         choices=("none", "clamping"),
     )

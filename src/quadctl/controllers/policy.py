@@ -141,10 +141,12 @@ class PolicyConfig:
     """Where the policy comes from and how often it acts."""
 
     path: str = param(
-        "", "-", "policy file written by MLPPolicy.save; '' is the untrained policy (all parameters 0: no control)"
+        default="", unit="-",
+        doc="policy file written by MLPPolicy.save; '' is the untrained policy (all parameters 0: no control)",
     )
     control_period: float = param(
-        0.01, "s", "time between two actions (the sample time; a multiple of the simulation step)", gt=0.0
+        default=0.01, unit="s", doc="time between two actions (the sample time; a multiple of the simulation step)",
+        gt=0.0,
     )
 
 

@@ -58,23 +58,21 @@ class SMCConfig:
     """Gains and options of the sliding-mode controller (Table 2, eqs. 43-47)."""
 
     k_d: tuple[float, ...] = param(
-        (0.2, 0.2, 0.05),
-        "N (N m for yaw) outside; rad/s^2 inside",
-        "K_di of eq. (44), per axis (roll, pitch, yaw); unit set by k_d_placement: the reaching gain",
-        min=0.0,
-        length=3,
-        tune=Tune(1e-3, 1e3),
+        default=(0.2, 0.2, 0.05), unit="N (N m for yaw) outside; rad/s^2 inside",
+        doc="K_di of eq. (44), per axis (roll, pitch, yaw); unit set by k_d_placement: the reaching gain", min=0.0,
+        length=3, tune=Tune(1e-3, 1e3),
     )
     beta: tuple[float, ...] = param(
-        (20.0, 20.0, 5.0), "1/s", "beta_i of the sliding variable, eq. (44): the surface slope", gt=0.0,
-        length=3, tune=Tune(0.1, 1e3)
+        default=(20.0, 20.0, 5.0), unit="1/s", doc="beta_i of the sliding variable, eq. (44): the surface slope",
+        gt=0.0, length=3, tune=Tune(0.1, 1e3),
     )
-    a: float = param(0.1, "rad^2/s^2", "smoothing of sign(s) ~ s / sqrt(s^2 + a), eq. (44): the boundary layer", gt=0.0,
-        tune=Tune(1e-4, 1e3))
+    a: float = param(
+        default=0.1, unit="rad^2/s^2", doc="smoothing of sign(s) ~ s / sqrt(s^2 + a), eq. (44): the boundary layer",
+        gt=0.0, tune=Tune(1e-4, 1e3),
+    )
     k_d_placement: str = param(
-        "outside",
-        "-",
-        "where K_d sat(s) enters: 'outside' (added to u, a force / moment, eq. 43) or 'inside' "
+        default="outside", unit="-",
+        doc="where K_d sat(s) enters: 'outside' (added to u, a force / moment, eq. 43) or 'inside' "
         "(an angular acceleration in the bracket, scaled by I/L, as the closed loop (49)-(51))",
         choices=("outside", "inside"),
     )

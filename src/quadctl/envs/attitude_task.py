@@ -37,19 +37,22 @@ class AttitudeEnvConfig(EnvTiming):
     WHERE: ClassVar[str] = "attitude_env"
 
     initial_angles_deg: tuple[float, ...] = param(
-        (20.0, 20.0, 20.0), "deg", "initial roll, pitch, yaw drawn uniformly in [-a, a] (Section 3.1: a corner)",
-        length=3, min=0.0,
+        default=(20.0, 20.0, 20.0), unit="deg",
+        doc="initial roll, pitch, yaw drawn uniformly in [-a, a] (Section 3.1: a corner)", length=3, min=0.0,
     )
     initial_rates: tuple[float, ...] = param(
-        (10.0, 10.0, 10.0), "rad/s", "initial p, q, r drawn uniformly in [-w, w] (Section 3.1: a corner)",
-        length=3, min=0.0,
+        default=(10.0, 10.0, 10.0), unit="rad/s",
+        doc="initial p, q, r drawn uniformly in [-w, w] (Section 3.1: a corner)", length=3, min=0.0,
     )
     reference_deg: tuple[float, ...] = param(
-        (0.0, 0.0, 0.0), "deg", "attitude reference (roll, pitch, yaw); Section 3.1 regulates to zero", length=3
+        default=(0.0, 0.0, 0.0), unit="deg", doc="attitude reference (roll, pitch, yaw); Section 3.1 regulates to zero",
+        length=3,
     )
-    angle_weight: float = param(1.0, "1/(rad^2 s)", "w_x of the reward (quadctl.envs.reward)", min=0.0)
-    input_weight: float = param(1e-4, "1/(N^2 s)", "w_u of the reward (U4: 1/(N^2 m^2 s))", min=0.0)
-    failure_penalty: float = param(10.0, "-", "reward lost once when an episode ends in failure", min=0.0)
+    angle_weight: float = param(default=1.0, unit="1/(rad^2 s)", doc="w_x of the reward (quadctl.envs.reward)", min=0.0)
+    input_weight: float = param(default=1e-4, unit="1/(N^2 s)", doc="w_u of the reward (U4: 1/(N^2 m^2 s))", min=0.0)
+    failure_penalty: float = param(
+        default=10.0, unit="-", doc="reward lost once when an episode ends in failure", min=0.0,
+    )
 
 
 #: Keyword arguments of the attitude environments besides the fields of :class:`AttitudeEnvConfig`.

@@ -62,15 +62,17 @@ class EnvTiming:
 
     WHERE: ClassVar[str] = "env"
 
-    dt: float = param(1e-3, "s", "RK4 step of the plant (the simulators' default step)", gt=0.0)
+    dt: float = param(default=1e-3, unit="s", doc="RK4 step of the plant (the simulators' default step)", gt=0.0)
     control_period: float = param(
-        1e-2, "s", "time between two actions, a whole multiple of dt (the plant's substeps)", gt=0.0
+        default=1e-2, unit="s", doc="time between two actions, a whole multiple of dt (the plant's substeps)", gt=0.0,
     )
     duration: float = param(
-        10.0, "s", "episode horizon (truncated after it), a whole multiple of control_period", gt=0.0
+        default=10.0, unit="s", doc="episode horizon (truncated after it), a whole multiple of control_period", gt=0.0,
     )
-    preset: str = param(DEFAULT_PRESET, "-", "study preset: vehicle, gyro reading, controller gains", choices=PRESETS)
-    vehicle: str = param("", "-", "built-in vehicle name or vehicle TOML file; '' keeps the preset's")
+    preset: str = param(
+        default=DEFAULT_PRESET, unit="-", doc="study preset: vehicle, gyro reading, controller gains", choices=PRESETS,
+    )
+    vehicle: str = param(default="", unit="-", doc="built-in vehicle name or vehicle TOML file; '' keeps the preset's")
 
     @property
     def substeps(self) -> int:

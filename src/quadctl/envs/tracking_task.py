@@ -53,19 +53,27 @@ class TrackingEnvConfig(EnvTiming):
     WHERE: ClassVar[str] = "tracking_env"
 
     duration: float = param(
-        20.0, "s", "episode horizon (truncated after it), a whole multiple of control_period", gt=0.0
+        default=20.0, unit="s", doc="episode horizon (truncated after it), a whole multiple of control_period", gt=0.0,
     )
-    trajectory: str = param("helix", "-", "velocity reference: 'helix', 'complex-helix' or a CSV file")
-    action_mode: str = param("attitude", "-", "what the action is (module docstring)", choices=ACTION_MODES)
-    controller: str = param("smc", "-", "attitude controller of the attitude mode (compiled: pid, lqr, fl, smc)")
+    trajectory: str = param(default="helix", unit="-", doc="velocity reference: 'helix', 'complex-helix' or a CSV file")
+    action_mode: str = param(
+        default="attitude", unit="-", doc="what the action is (module docstring)", choices=ACTION_MODES,
+    )
+    controller: str = param(
+        default="smc", unit="-", doc="attitude controller of the attitude mode (compiled: pid, lqr, fl, smc)",
+    )
     max_reference_deg: float = param(
-        45.0, "deg", "largest attitude reference an action in [-1, 1] gives (attitude mode)", gt=0.0, max=85.0
+        default=45.0, unit="deg", doc="largest attitude reference an action in [-1, 1] gives (attitude mode)", gt=0.0,
+        max=85.0,
     )
-    velocity_weight: float = param(1.0, "s/m^2", "w_v of the reward", min=0.0)
-    position_weight: float = param(0.1, "1/(m^2 s)", "w_p of the reward", min=0.0)
-    failure_penalty: float = param(10.0, "-", "reward lost once when an episode ends in failure", min=0.0)
+    velocity_weight: float = param(default=1.0, unit="s/m^2", doc="w_v of the reward", min=0.0)
+    position_weight: float = param(default=0.1, unit="1/(m^2 s)", doc="w_p of the reward", min=0.0)
+    failure_penalty: float = param(
+        default=10.0, unit="-", doc="reward lost once when an episode ends in failure", min=0.0,
+    )
     transient_s: float = param(
-        DEFAULT_TRANSIENT_S, "s", "time after which the flight metrics judge velocity errors settled", min=0.0
+        default=DEFAULT_TRANSIENT_S, unit="s", doc="time after which the flight metrics judge velocity errors settled",
+        min=0.0,
     )
 
 

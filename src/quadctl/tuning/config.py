@@ -54,21 +54,29 @@ CONTROLLER_KEYS: tuple[str, ...] = ("parameters", "bounds", "start", "evaluation
 class TuneSettings:
     """The [tune] table: what is tuned, against which effort budgets, for how many evaluations."""
 
-    name: str = param("tune", "-", "name of the tuning (default output folder quadctl-out/tune/NAME)")
+    name: str = param(default="tune", unit="-", doc="name of the tuning (default output folder quadctl-out/tune/NAME)")
     budgets: tuple[float, ...] = param(
-        (1.0, 2.0, 3.0, 4.0, 5.0), "N s^0.5", "the ladder of effort budgets B: L2_u <= B", gt=0.0
+        default=(1.0, 2.0, 3.0, 4.0, 5.0), unit="N s^0.5", doc="the ladder of effort budgets B: L2_u <= B", gt=0.0,
     )
-    preset_budgets: bool = param(False, "-", "add each controller's L2_u under the preset to its ladder")
-    evaluations: int = param(200, "-", "candidates evaluated per (controller, budget)", min=1)
-    population: int = param(0, "-", "CMA-ES population size (0: pycma's default, 4 + 3 ln n)", min=0)
-    sigma0: float = param(0.25, "-", "initial CMA-ES step size in the unit cube of the parameters", gt=0.0, max=1.0)
-    seed: int = param(1, "-", "seed of the optimizer", min=0)
-    statistic: str = param("mean", "-", "statistic of L2_x and L2_u over the initial states", choices=STATISTICS)
+    preset_budgets: bool = param(
+        default=False, unit="-", doc="add each controller's L2_u under the preset to its ladder",
+    )
+    evaluations: int = param(default=200, unit="-", doc="candidates evaluated per (controller, budget)", min=1)
+    population: int = param(default=0, unit="-", doc="CMA-ES population size (0: pycma's default, 4 + 3 ln n)", min=0)
+    sigma0: float = param(
+        default=0.25, unit="-", doc="initial CMA-ES step size in the unit cube of the parameters", gt=0.0, max=1.0,
+    )
+    seed: int = param(default=1, unit="-", doc="seed of the optimizer", min=0)
+    statistic: str = param(
+        default="mean", unit="-", doc="statistic of L2_x and L2_u over the initial states", choices=STATISTICS,
+    )
     penalty: float = param(
-        10.0, "-", "weight of the budget violation (L2_u - B) / B added to L2_x (rad s^0.5)", gt=0.0
+        default=10.0, unit="-", doc="weight of the budget violation (L2_u - B) / B added to L2_x (rad s^0.5)", gt=0.0,
     )
-    preset: str = param("corrected", "-", "the preset whose plant, readings and gains the tuning starts from",
-                        choices=("printed", "corrected"))
+    preset: str = param(
+        default="corrected", unit="-", doc="the preset whose plant, readings and gains the tuning starts from",
+        choices=("printed", "corrected"),
+    )
 
     def check(self) -> None:
         """At least one budget; a plain name."""
@@ -82,12 +90,14 @@ class TuneSettings:
 class InitialStates:
     """A seeded sample of initial attitude states, each flown for ``duration`` s at step ``dt`` s."""
 
-    states: int = param(16, "-", "number of initial states", min=1, max=100000)
-    seed: int = param(1, "-", "seed of the sample", min=0)
-    max_angle_deg: float = param(60.0, "deg", "roll, pitch and yaw uniform in +-this", min=0.0, max=85.0)
-    max_rate: float = param(10.0, "rad/s", "p, q, r uniform in +-this", min=0.0)
-    duration: float = param(2.0, "s", "simulated horizon of each flight", gt=0.0)
-    dt: float = param(0.002, "s", "RK4 integration step", gt=0.0)
+    states: int = param(default=16, unit="-", doc="number of initial states", min=1, max=100000)
+    seed: int = param(default=1, unit="-", doc="seed of the sample", min=0)
+    max_angle_deg: float = param(
+        default=60.0, unit="deg", doc="roll, pitch and yaw uniform in +-this", min=0.0, max=85.0,
+    )
+    max_rate: float = param(default=10.0, unit="rad/s", doc="p, q, r uniform in +-this", min=0.0)
+    duration: float = param(default=2.0, unit="s", doc="simulated horizon of each flight", gt=0.0)
+    dt: float = param(default=0.002, unit="s", doc="RK4 integration step", gt=0.0)
 
     def check(self) -> None:
         """The step must not exceed the horizon."""
@@ -98,9 +108,9 @@ class InitialStates:
 class HeldOut:
     """The held-out checks: a second seeded set of states (the evaluation's horizon and ranges), the helices."""
 
-    states: int = param(16, "-", "number of held-out initial states (0: none)", min=0, max=100000)
-    seed: int = param(2, "-", "seed of the held-out sample (must differ from evaluation.seed)", min=0)
-    helices: bool = param(True, "-", "also fly both helices of Section 3.2 with the outer loop")
+    states: int = param(default=16, unit="-", doc="number of held-out initial states (0: none)", min=0, max=100000)
+    seed: int = param(default=2, unit="-", doc="seed of the held-out sample (must differ from evaluation.seed)", min=0)
+    helices: bool = param(default=True, unit="-", doc="also fly both helices of Section 3.2 with the outer loop")
 
 
 @dataclass(frozen=True)
