@@ -17,6 +17,7 @@ be used on it. The optimizer's side (the search space in the unit cube) is
 
 from __future__ import annotations
 
+import contextvars
 import dataclasses
 import math
 import typing
@@ -35,7 +36,8 @@ def param(*, default: Any, unit: str = "-", doc: str = "", **limits: Any) -> Any
     Keyword-only, so that type checkers read ``default=`` as the field's
     default (``dataclass_transform`` field specifiers). ``limits`` may hold
     ``min`` / ``max`` (inclusive), ``gt`` (exclusive lower bound), ``choices``
-    (allowed strings), ``length`` (for tuples), ``required`` (a table must
+    (allowed strings), ``length`` (for tuples: a count, or a tuple of the
+    allowed counts, e.g. ``(0, 2)`` for "none or a pair"), ``required`` (a table must
     give it) and ``tune`` (a :class:`Tune`: an optimizer may move it).
     """
     meta = {"unit": unit, "doc": doc, **limits}
@@ -44,13 +46,27 @@ def param(*, default: Any, unit: str = "-", doc: str = "", **limits: Any) -> Any
     return dataclasses.field(default=default, metadata=meta)
 
 
-def _describe(f: dataclasses.Field, kind: type) -> str:
+def _counts(length: int | tuple[int, ...]) -> tuple[int, ...]:
+    return length if isinstance(length, tuple) else (length,)
+
+
+def _lengths(length: int | tuple[int, ...] | None) -> str:
+    """'3', '0 or 2', or 'any number of': the allowed counts of a tuple field, in words."""
+    if length is None:
+        return "any number of"
+    return " or ".join(str(n) for n in _counts(length))
+
+
+def _describe(f: dataclasses.Field, kind: type | str) -> str:
     m = f.metadata
     parts = []
+    if kind == "names":
+        each = f", each one of {', '.join(repr(c) for c in m['choices'])}" if "choices" in m else ""
+        return f"a list of distinct names{each}"
     if "choices" in m:
         return "one of " + ", ".join(repr(c) for c in m["choices"])
     if kind is tuple:
-        parts.append(f"a list of {m.get('length', 'any number of')} finite numbers")
+        parts.append(f"a list of {_lengths(m.get('length'))} finite numbers")
     elif kind is bool:
         return "true or false"
     elif kind is int:
@@ -79,7 +95,11 @@ def _check_number(x: Any, f: dataclasses.Field, where: str, allowed: str) -> flo
     return v
 
 
-def _kind(tp: Any) -> type:
+def _kind(tp: Any) -> type | str:
+    """The kind of a field's annotation: float, int, bool, str, tuple (of numbers) or "names" (tuple[str, ...])."""
+    text = str(tp).replace(" ", "").replace("typing.", "")
+    if text in ("tuple[str,...]", "Tuple[str,...]"):
+        return "names"
     origin = typing.get_origin(tp)
     if origin is tuple:
         return tuple
@@ -91,9 +111,28 @@ def _kind(tp: Any) -> type:
     raise TypeError(f"unsupported config field type {tp!r}")
 
 
+def _names(value: Any, f: dataclasses.Field, where: str) -> tuple[str, ...]:
+    """A list of distinct strings, each among the field's ``choices`` if it declares them; not empty if
+    the field is ``required``."""
+    choices = f.metadata.get("choices")
+    required = f.metadata.get("required")
+    if not isinstance(value, (list, tuple)) or (not value and required):
+        raise ConfigError(f"{where}: expected a {'non-empty ' if required else ''}list of names, got {value!r}")
+    for i, item in enumerate(value):
+        if not isinstance(item, str) or (choices is not None and item not in choices):
+            allowed = f"one of {', '.join(repr(c) for c in choices)}" if choices else "a string"
+            raise ConfigError(f"{where}[{i}]: expected {allowed}, got {item!r}")
+        if item in value[:i]:
+            raise ConfigError(f"{where}[{i}]: {item!r} is listed twice")
+    return tuple(value)
+
+
 def validate_value(f: dataclasses.Field, value: Any, where: str) -> Any:
-    """Check one value against its field declaration; return it normalised."""
+    """Check one value against its field declaration; return it normalised (lists become tuples)."""
     kind = _kind(f.type)
+    if kind == "names":
+        return _names(value, f, where)
+    assert isinstance(kind, type)
     allowed = _describe(f, kind)
     m = f.metadata
     if kind is bool:
@@ -110,10 +149,19 @@ def validate_value(f: dataclasses.Field, value: Any, where: str) -> Any:
         _check_number(value, f, where, allowed)
         return value
     if kind is tuple:
-        if not isinstance(value, (list, tuple)) or ("length" in m and len(value) != m["length"]):
+        if not isinstance(value, (list, tuple)) or ("length" in m and len(value) not in _counts(m["length"])):
             raise ConfigError(f"{where}: expected {allowed}, got {value!r}")
         return tuple(_check_number(v, f, f"{where}[{i}]", allowed) for i, v in enumerate(value))
     return _check_number(value, f, where, allowed)
+
+
+#: Every config section class, in the order they were declared (:func:`section` registers them): the
+#: validation tests walk it, so a new section is tested without being listed anywhere.
+SECTIONS: list[type] = []
+
+#: The (class, table name) a section is being built for by :func:`from_dict`: its messages name the table
+#: the values came from (``scenario 'gust'.payload.mass``) rather than the class's default name.
+_BUILDING: contextvars.ContextVar[tuple[type, str] | None] = contextvars.ContextVar("quadctl_section", default=None)
 
 
 @dataclass_transform(frozen_default=True, field_specifiers=(dataclasses.field, param))
@@ -122,47 +170,69 @@ def section(prefix: str | None = None) -> Callable[[type[T]], type[T]]:
 
     Each field is checked against its declaration (:func:`validate_value`:
     type, length, finiteness, range; lists become tuples), then the
-    cross-field ``check()`` runs if the class has one. A bad value raises
-    :class:`~quadctl.errors.ConfigError` naming ``prefix.field`` (prefix: the
-    config's name, e.g. its TOML table; by default its class name), whether
-    the config comes from a TOML file or is built in Python.
+    cross-field hook ``check(where)`` runs if the class has one. A bad value
+    raises :class:`~quadctl.errors.ConfigError` naming ``where.field``:
+    ``where`` is the table the values came from when :func:`from_dict` builds
+    the section, else ``prefix`` (the section's usual table, e.g.
+    ``"outer_loop"``; by default the class name), whether the config comes
+    from a TOML file or is built in Python. The class is added to
+    :data:`SECTIONS`.
     """
 
     def deco(cls: type[T]) -> type[T]:
         name = prefix or cls.__name__
 
         def __post_init__(self: Any) -> None:
+            building = _BUILDING.get()
+            where = building[1] if building is not None and building[0] is type(self) else name
             for f in dataclasses.fields(self):
-                object.__setattr__(self, f.name, validate_value(f, getattr(self, f.name), f"{name}.{f.name}"))
+                object.__setattr__(self, f.name, validate_value(f, getattr(self, f.name), f"{where}.{f.name}"))
             check = getattr(self, "check", None)
             if callable(check):
-                check()
+                check(where)
 
         cls.__post_init__ = __post_init__  # type: ignore[attr-defined]  # before dataclass() builds __init__
-        return dataclasses.dataclass(frozen=True)(cls)
+        built = dataclasses.dataclass(frozen=True)(cls)
+        SECTIONS.append(built)
+        return built
 
     return deco
 
 
-def from_dict(cls: type[T], raw: dict[str, Any] | None, where: str = "") -> T:
-    """Build the config dataclass ``cls`` from ``raw``, validating every entry.
+def is_section(cls: Any) -> bool:
+    """Whether ``cls`` is a class made by :func:`section`."""
+    return cls in SECTIONS
 
-    Missing keys take their defaults; unknown keys are an error listing the
-    allowed ones. ``where`` prefixes field names in messages (e.g. ``"pid"``).
+
+def from_dict(cls: type[T], raw: dict[str, Any] | None, where: str = "", extra_keys: tuple[str, ...] = ()) -> T:
+    """Build the section ``cls`` (:func:`section`) from a parsed TOML table ``raw``, validating every entry.
+
+    Missing keys take their defaults, but a field declared ``required=True``
+    must be given; unknown keys are an error listing the allowed ones
+    (``extra_keys``: keys of the table the caller reads itself, listed as
+    allowed). ``where`` names the table in messages (e.g.
+    ``"controllers.pid"``; default: the section's own name).
     """
+    if not is_section(cls):
+        raise TypeError(f"{cls!r} is not a config section (decorate it with quadctl.config.section)")
     raw = dict(raw or {})
-    names = {f.name: f for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
-    unknown = sorted(set(raw) - set(names))
+    fields = {f.name: f for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
+    unknown = sorted(set(raw) - set(fields))
     prefix = f"{where}." if where else ""
     if unknown:
-        allowed = ", ".join(sorted(names)) or "none (it has no settings)"
+        allowed = ", ".join(sorted((*fields, *extra_keys))) or "none (it has no settings)"
         raise ConfigError(f"unknown key {prefix}{unknown[0]}; allowed: {allowed}")
-    values = {k: validate_value(names[k], v, f"{prefix}{k}") for k, v in raw.items()}
-    obj = cls(**values)
-    check = getattr(obj, "check", None)
-    if callable(check):
-        check()
-    return obj
+    for name, f in fields.items():
+        if f.metadata.get("required") and name not in raw:
+            unit = f.metadata.get("unit", "-")
+            unit_text = "" if unit in ("-", "") else f", in {unit}"
+            raise ConfigError(f"{prefix}{name}: missing; required ({f.metadata.get('doc', '')}{unit_text})")
+    token = _BUILDING.set((cls, where)) if where else None
+    try:
+        return cls(**raw)
+    finally:
+        if token is not None:
+            _BUILDING.reset(token)
 
 
 def check_horizon(table: str, duration: float, dt: float) -> None:
@@ -321,7 +391,9 @@ __all__ = [
     "param",
     "pop_choice",
     "to_dict",
+    "SECTIONS",
     "describe_tunable",
+    "is_section",
     "dimensions_of",
     "section",
     "tunable_fields",

@@ -67,9 +67,9 @@ class StudyConfig:
         """The attitude state (phi, theta, psi, p, q, r) at t = 0."""
         return np.concatenate([np.deg2rad(self.initial_angles_deg), self.initial_rates])
 
-    def check(self) -> None:
+    def check(self, where: str) -> None:
         """Cross-field checks."""
-        check_horizon("study", self.duration, self.dt)
+        check_horizon(where, self.duration, self.dt)
 
 
 @section("track")
@@ -90,9 +90,9 @@ class TrackConfig:
         default=1.0, unit="s", doc="time after which velocity errors are judged settled", min=0.0,
     )
 
-    def check(self) -> None:
+    def check(self, where: str) -> None:
         """Cross-field checks."""
-        check_horizon("track", self.duration, self.dt)
+        check_horizon(where, self.duration, self.dt)
 
 
 @dataclass(frozen=True)

@@ -32,7 +32,8 @@ import pytest
 from processes import group_gone, start, stop_group
 
 from quadctl.campaign.config import load_campaign
-from quadctl.campaign.sampling import build_run_specs, draw_parameters, run_seed
+from quadctl.campaign.sampling import draw_parameters, run_seed
+from quadctl.campaign.runs import build_run_specs
 from quadctl.campaign.storage import ResultStore, make_manifest, read_results, rows_to_table
 from quadctl.campaign.summary import summarize_folder
 from quadctl.cli import main
@@ -188,7 +189,7 @@ BAD_FILES = [
     (
         "invalid sigma",
         ("sigma = 0.1, relative", "sigma = -0.1, relative"),
-        "scenario 'uncertain'.uncertainty.mass.sigma: expected a finite number > 0, got -0.1",
+        "scenario 'uncertain'.uncertainty.mass.sigma: expected a finite number > 0 (unit of the parameter, none if relative), got -0.1",
     ),
     (
         "low above high",
@@ -450,7 +451,7 @@ def test_truncated_normal_inverse_cdf_solves_its_equation_in_both_tails(a: float
     from scipy.special import ndtr
     from scipy.stats import truncnorm
 
-    from quadctl.campaign.config import truncated_normal_ppf
+    from quadctl.campaign.sampling import truncated_normal_ppf
 
     u = np.concatenate([[1e-12, 1e-6], np.linspace(0.01, 0.99, 41), [1 - 1e-6, 1 - 1e-12]])
     x = np.array([truncated_normal_ppf(float(v), a, b) for v in u])

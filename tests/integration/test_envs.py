@@ -159,7 +159,7 @@ def test_policy_controller_flies_a_policy_in_the_simulator_and_a_campaign(tmp_pa
                                np.clip(policy(np.hstack([run.x[:5], np.zeros((5, 3))])), -1.0, 1.0), rtol=1e-12)
 
     from quadctl.campaign.config import campaign_from_dict
-    from quadctl.campaign.sampling import build_run_specs
+    from quadctl.campaign.runs import build_run_specs
     from quadctl.sim.batch import simulate_batch
 
     raw = {

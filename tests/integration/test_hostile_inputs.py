@@ -48,10 +48,10 @@ transient_s = 0.5
 [[scenario]]
 name = "nominal"
 """
-PLUGIN = b"""from dataclasses import dataclass
+PLUGIN = b"""from quadctl.config import section
 from quadctl.controllers import AttitudeController, register
 
-@dataclass(frozen=True)
+@section("controllers.zero-ctl")
 class Gains:
     pass
 
@@ -363,6 +363,11 @@ def _plugin_cases() -> list[Case]:
            files={"p.py": PLUGIN.replace(b'"zero-ctl"', b'"lqr"')}),
         _c("plugins", "bad-gain-type", "attitude --controller zero-ctl --plugin {d}/p.py --config {d}/f.toml",
            "unknown key controllers.zero-ctl.kp", files={"p.py": PLUGIN, "f.toml": b"[controllers.zero-ctl]\nkp = 1\n"}),
+        _c("plugins", "config-not-a-section", "attitude --controller plain-ctl --plugin {d}/p.py",
+           "is not a config section", files={"p.py": PLUGIN.replace(b'from quadctl.config import section',
+                                                                    b'from dataclasses import dataclass as _dc')
+                                             .replace(b'@section("controllers.zero-ctl")', b"@_dc(frozen=True)")
+                                             .replace(b'"zero-ctl"', b'"plain-ctl"')}),
         _c("plugins", "config-plugin-missing", "attitude --controller lqr --config {d}/f.toml", "plugins[0]",
            files={"f.toml": b'plugins = ["gone.py"]\n'}),
     ]
@@ -492,7 +497,7 @@ CASES: list[Case] = [
 def finished_sweep(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A finished sweep's folder of the campaign CAMPAIGN (one run), made in this process."""
     from quadctl.campaign.config import load_campaign
-    from quadctl.campaign.sampling import build_run_specs
+    from quadctl.campaign.runs import build_run_specs
     from quadctl.campaign.storage import ResultStore, make_manifest
     from quadctl.sim.batch import simulate_batch
 

@@ -21,7 +21,7 @@ from typing import Any
 import pytest
 
 from quadctl.campaign.config import load_campaign
-from quadctl.campaign.sampling import build_run_specs
+from quadctl.campaign.runs import build_run_specs
 from quadctl.campaign.storage import read_results
 from quadctl.cli import main
 from quadctl.errors import ConfigError

@@ -34,7 +34,7 @@ import numpy as np
 import pytest
 
 from quadctl.campaign.config import load_campaign
-from quadctl.campaign.sampling import build_run_specs
+from quadctl.campaign.runs import build_run_specs
 from quadctl.campaign.storage import ResultStore, make_manifest
 from quadctl.cli import main
 from quadctl.sim.spec import RESULT_COLUMNS

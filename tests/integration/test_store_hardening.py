@@ -59,7 +59,7 @@ def campaign_file(tmp_path_factory: pytest.TempPathFactory) -> Path:
 def swept(campaign_file: Path) -> Path:
     """A finished sweep of CAMPAIGN, one part per run, made in this process."""
     from quadctl.campaign.config import load_campaign
-    from quadctl.campaign.sampling import build_run_specs
+    from quadctl.campaign.runs import build_run_specs
     from quadctl.campaign.storage import ResultStore, make_manifest
     from quadctl.sim.batch import simulate_batch
 

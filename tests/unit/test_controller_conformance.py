@@ -10,7 +10,7 @@ import pytest
 from numba import njit
 
 from quadctl import builtin_vehicle
-from quadctl.config import describe, from_dict, param
+from quadctl.config import describe, from_dict, param, section
 from quadctl.controllers import (
     CONTROLLERS,
     AttitudeController,
@@ -84,7 +84,7 @@ def test_kernel_and_python_engines_agree(name: str) -> None:
     np.testing.assert_array_equal(runs[0].u, runs[1].u)
 
 
-@dataclasses.dataclass(frozen=True)
+@section("controllers.user-pd")
 class PDConfig:
     """The gains of the README's user controllers."""
 

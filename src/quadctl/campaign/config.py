@@ -45,13 +45,13 @@ parameters and random wind and sensor noise. The file::
     Ix = { dist = "uniform", low = 0.9, high = 1.1, relative = true }
 
 Every key is declared once, with its unit, meaning and limits, in the
-dataclasses below (:class:`CampaignSettings`, :class:`ScenarioSettings`, the
-distributions of :data:`DISTRIBUTIONS`) or in the config dataclass of the
+config sections below (:class:`CampaignSettings`, :class:`ScenarioSettings`), the
+distributions of :data:`quadctl.campaign.sampling.DISTRIBUTIONS`, or the config section of the
 subsystem it configures (wind: :func:`quadctl.wind.wind_from_dict`; payload,
 sensor noise, motors, envelope: :mod:`quadctl.disturbances`). Unknown keys and
 tables are errors; every error is one :class:`~quadctl.errors.ConfigError`
 whose message starts with the file and names the field, e.g.
-``campaign.toml: scenario 'heavy'.uncertainty.mass.sigma: expected a finite number > 0, got -0.1``.
+``campaign.toml: scenario 'heavy'.uncertainty.mass.sigma: expected a finite number > 0 (unit of the parameter, none if relative), got -0.1``.
 
 **Uncertain parameters.** The plant's parameters are sampled, the
 controllers and the outer loop keep the nominal design. An entry of
@@ -82,16 +82,13 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
-import math
 import re
 from dataclasses import dataclass
 from pathlib import Path
-from statistics import NormalDist
-from typing import Any, Protocol
+from typing import Any
 
-import numpy as np
-
-from quadctl.config import from_dict, param, pop_choice, to_dict, validate_value
+from quadctl.campaign.sampling import DISTRIBUTIONS, Uncertainty, allowed_range, in_range
+from quadctl.config import from_dict, param, pop_choice, section, to_dict, validate_value
 from quadctl.disturbances import Disturbances, Envelope, Motors, Payload, SensorNoise
 from quadctl.errors import ConfigError
 from quadctl.files import read_bytes
@@ -126,60 +123,11 @@ _NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]*\Z")
 _SPEC: dict[str, FieldSpec] = {f.name: f for f in VEHICLE_FIELDS}
 
 
-# --------------------------------------------------------------------------- generic table reading
+# --------------------------------------------------------------------------- table reading
 def _table(raw: Any, where: str) -> dict[str, Any]:
     if not isinstance(raw, dict):
         raise ConfigError(f"{where}: expected a table, got {raw!r}")
     return dict(raw)
-
-
-def _names(value: Any, f: dataclasses.Field, where: str) -> tuple[str, ...]:
-    """A non-empty list of distinct strings, each among the field's ``choices`` if it declares them."""
-    choices = f.metadata.get("choices")
-    if not isinstance(value, list) or (not value and f.metadata.get("required")):
-        raise ConfigError(f"{where}: expected a {'non-empty ' if f.metadata.get('required') else ''}list of "
-                          f"names, got {value!r}")
-    for i, item in enumerate(value):
-        if not isinstance(item, str) or (choices is not None and item not in choices):
-            allowed = f"one of {', '.join(repr(c) for c in choices)}" if choices else "a string"
-            raise ConfigError(f"{where}[{i}]: expected {allowed}, got {item!r}")
-        if item in value[:i]:
-            raise ConfigError(f"{where}[{i}]: {item!r} is listed twice")
-    return tuple(value)
-
-
-def from_table(cls: type, raw: dict[str, Any], where: str, extra_keys: tuple[str, ...] = ()) -> Any:
-    """Build the config dataclass ``cls`` from ``raw`` like :func:`quadctl.config.from_dict`, and more.
-
-    Besides the declared checks: a field with ``required=True`` in its
-    metadata must be given; a field annotated ``tuple[str, ...]`` is a list of
-    names (see ``choices``); ``extra_keys`` are keys the caller has already
-    read (listed as allowed in the unknown-key message). After construction,
-    ``obj.validate(where)`` runs the cross-field checks if the class has it.
-    """
-    fields = {f.name: f for f in dataclasses.fields(cls)}
-    unknown = sorted(set(raw) - set(fields))
-    if unknown:
-        allowed = ", ".join(sorted((*fields, *extra_keys)))
-        raise ConfigError(f"unknown key {where}.{unknown[0]}; allowed: {allowed}")
-    values: dict[str, Any] = {}
-    for name, f in fields.items():
-        key = f"{where}.{name}"
-        if name not in raw:
-            if f.metadata.get("required"):
-                unit = f.metadata.get("unit", "-")
-                unit_text = "" if unit in ("-", "") else f", in {unit}"
-                raise ConfigError(f"{key}: missing; required ({f.metadata.get('doc', '')}{unit_text})")
-            continue
-        if str(f.type).replace(" ", "") == "tuple[str,...]":
-            values[name] = _names(raw[name], f, key)
-        else:
-            values[name] = validate_value(f, raw[name], key)
-    obj = cls(**values)
-    validate = getattr(obj, "validate", None)
-    if callable(validate):
-        validate(where)
-    return obj
 
 
 def _check_name(value: str, where: str) -> None:
@@ -191,7 +139,7 @@ def _check_name(value: str, where: str) -> None:
 
 
 # --------------------------------------------------------------------------- [campaign]
-@dataclass(frozen=True)
+@section("campaign")
 class CampaignSettings:
     """The ``[campaign]`` table: what is compared, how long, how often."""
 
@@ -230,7 +178,7 @@ class CampaignSettings:
         choices=NUMERIC_RESULTS,
     )
 
-    def validate(self, where: str) -> None:
+    def check(self, where: str) -> None:
         """Cross-field checks: a usable name, dt <= duration, registered controllers."""
         from quadctl.controllers import controller_names
         from quadctl.sim.common import check_timing
@@ -251,171 +199,6 @@ class CampaignSettings:
                 raise ConfigError(
                     f"{where}.controllers[{i}]: unknown controller {c!r}; allowed: {', '.join(names)}"
                 )
-
-
-# --------------------------------------------------------------------------- distributions
-class Distribution(Protocol):
-    """What sampling needs from a distribution of :data:`DISTRIBUTIONS`."""
-
-    def sample(self, rng: np.random.Generator) -> float:
-        """One draw, from ``rng`` only."""
-        ...
-
-
-# A distribution's parameters have no unit of their own: the parameter's unit, or none if relative.
-def _centre_field(name: str, gt: float | None = None) -> Any:
-    limits = {} if gt is None else {"gt": gt}
-    return param(default=1.0, unit="", doc=f"{name}; default 1 if relative, else the nominal value", **limits)
-
-
-def _sigma_field(doc: str) -> Any:
-    return param(default=1.0, unit="", doc=doc, gt=0.0, required=True)
-
-
-def _bound_field(doc: str) -> Any:
-    return param(default=0.0, unit="", doc=doc, required=True)
-
-
-def _check_interval(low: float, high: float, where: str) -> None:
-    if not low < high:
-        raise ConfigError(f"{where}.low = {low:g} must be below {where}.high = {high:g}")
-
-
-@dataclass(frozen=True)
-class Normal:
-    """``dist = "normal"``: X = mean + sigma Z, Z standard normal."""
-
-    mean: float = _centre_field("mean")
-    sigma: float = _sigma_field("standard deviation")
-
-    def sample(self, rng: np.random.Generator) -> float:
-        """One draw (one standard normal from ``rng``)."""
-        return self.mean + self.sigma * float(rng.standard_normal())
-
-
-@dataclass(frozen=True)
-class Uniform:
-    """``dist = "uniform"``: X uniform on [low, high]."""
-
-    low: float = _bound_field("lower end")
-    high: float = _bound_field("upper end")
-
-    def validate(self, where: str) -> None:
-        """low < high."""
-        _check_interval(self.low, self.high, where)
-
-    def sample(self, rng: np.random.Generator) -> float:
-        """One draw (one uniform from ``rng``)."""
-        return self.low + (self.high - self.low) * float(rng.random())
-
-
-@dataclass(frozen=True)
-class LogNormal:
-    """``dist = "lognormal"``: X = median exp(sigma Z), Z standard normal; always of the sign of median."""
-
-    median: float = _centre_field("median", gt=0.0)
-    sigma: float = _sigma_field("standard deviation of ln X")
-
-    def sample(self, rng: np.random.Generator) -> float:
-        """One draw (one standard normal from ``rng``)."""
-        return self.median * math.exp(self.sigma * float(rng.standard_normal()))
-
-
-#: Smallest probability a truncation interval must hold of its normal distribution.
-MIN_TRUNCATED_MASS = 1e-9
-
-
-def _normal_cdf(z: float) -> float:
-    """The standard normal CDF, from the complementary error function (accurate in both tails)."""
-    return 0.5 * math.erfc(-z / math.sqrt(2.0))
-
-
-@dataclass(frozen=True)
-class TruncNormal:
-    """``dist = "truncnormal"``: the normal(mean, sigma) restricted to [low, high], by inverse CDF."""
-
-    mean: float = _centre_field("mean of the untruncated normal")
-    sigma: float = _sigma_field("standard deviation of the untruncated normal")
-    low: float = _bound_field("lower truncation bound")
-    high: float = _bound_field("upper truncation bound")
-
-    def validate(self, where: str) -> None:
-        """low < high, and the interval holds a usable share of the normal's probability."""
-        _check_interval(self.low, self.high, where)
-        a, b = (self.low - self.mean) / self.sigma, (self.high - self.mean) / self.sigma
-        mass = _normal_cdf(b) - _normal_cdf(a) if a < 0 else _normal_cdf(-a) - _normal_cdf(-b)
-        if mass < MIN_TRUNCATED_MASS:
-            raise ConfigError(
-                f"{where}: [low, high] = [{self.low:g}, {self.high:g}] holds a probability of only "
-                f"{mass:.3g} "
-                f"of normal(mean {self.mean:g}, sigma {self.sigma:g}); move the bounds towards the mean"
-            )
-
-    def sample(self, rng: np.random.Generator) -> float:
-        """One draw (one uniform from ``rng``, through the truncated inverse CDF)."""
-        a, b = (self.low - self.mean) / self.sigma, (self.high - self.mean) / self.sigma
-        x = self.mean + self.sigma * truncated_normal_ppf(float(rng.random()), a, b)
-        return min(max(x, self.low), self.high)
-
-
-_STANDARD_NORMAL = NormalDist()
-
-
-def truncated_normal_ppf(u: float, a: float, b: float) -> float:
-    """The inverse CDF at ``u`` in [0, 1] of the standard normal restricted to [a, b] (a < b).
-
-    Accurate in either tail: an interval right of 0 is mirrored to the left;
-    there the CDF of the lower end is exact in floating point (math.erfc),
-    and a probability above 1/2 is inverted through its complement, so the
-    inverse (``statistics.NormalDist.inv_cdf``, Wichura's AS241, full double
-    precision) never sees a probability rounded near 1.
-    """
-    if a > 0.0:
-        return -truncated_normal_ppf(1.0 - u, -b, -a)
-    pa, pb = _normal_cdf(a), _normal_cdf(b)
-    p = pa + u * (pb - pa)
-    if p <= 0.5:
-        return a if p <= 0.0 else max(a, _STANDARD_NORMAL.inv_cdf(p))
-    q = _normal_cdf(-b) + (1.0 - u) * (_normal_cdf(-a) - _normal_cdf(-b))
-    return b if q <= 0.0 else min(b, -_STANDARD_NORMAL.inv_cdf(q))
-
-
-#: The values of ``dist`` and their dataclasses.
-DISTRIBUTIONS: dict[str, type] = {
-    "normal": Normal,
-    "uniform": Uniform,
-    "lognormal": LogNormal,
-    "truncnormal": TruncNormal,
-}
-
-
-@dataclass(frozen=True)
-class Uncertainty:
-    """One uncertain plant parameter: its distribution, of the factor (``relative``) or of the value."""
-
-    parameter: str
-    dist: str
-    distribution: Distribution  # an instance of a class of DISTRIBUTIONS
-    relative: bool
-
-    def draw(self, rng: np.random.Generator, nominal: float) -> float:
-        """The plant value for one run: nominal x X if relative, else X (the parameter's unit)."""
-        x = self.distribution.sample(rng)
-        return nominal * x if self.relative else x
-
-    def to_json(self) -> dict[str, Any]:
-        """The entry as a JSON-ready dict (every parameter resolved)."""
-        return {"dist": self.dist, "relative": self.relative, **to_dict(self.distribution)}
-
-
-def allowed_range(spec: FieldSpec) -> str:
-    """'> 0 kg' or '>= 0 kg m^2': the physical range of a vehicle parameter."""
-    return f"{'>=' if spec.allow_equal else '>'} {spec.minimum:g} {spec.unit}"
-
-
-def in_range(value: float, spec: FieldSpec) -> bool:
-    """Whether a value is allowed for the vehicle parameter ``spec``."""
-    return math.isfinite(value) and (value > spec.minimum or (spec.allow_equal and value == spec.minimum))
 
 
 def _dist_and_relative(t: dict[str, Any], name: str, where: str) -> tuple[str, bool]:
@@ -440,7 +223,7 @@ def _uncertainty(name: str, raw: Any, where: str, nominal: float) -> Uncertainty
     centre = next((c for c in ("mean", "median") if c in {f.name for f in dataclasses.fields(cls)}), None)
     if not relative and centre is not None and centre not in t:
         t[centre] = nominal
-    d = from_table(cls, t, where, extra_keys=("dist", "relative"))
+    d = from_dict(cls, t, where, extra_keys=("dist", "relative"))
     if relative and nominal == 0.0:
         raise ConfigError(
             f"{where}: the nominal {name} is 0 {spec.unit}, so a relative uncertainty has no effect; "
@@ -456,7 +239,7 @@ def _uncertainty(name: str, raw: Any, where: str, nominal: float) -> Uncertainty
 
 
 # --------------------------------------------------------------------------- [[scenario]]
-@dataclass(frozen=True)
+@section("scenario")
 class ScenarioSettings:
     """The scalar keys of one ``[[scenario]]``; its tables are the disturbance dataclasses."""
 
@@ -469,7 +252,7 @@ class ScenarioSettings:
     )
     event: tuple[float, ...] = param(
         default=(), unit="s",
-        doc="[start, end] of the window of the *_event metrics (e.g. around a gust); none by default", length=2,
+        doc="[start, end] of the window of the *_event metrics (e.g. around a gust); none by default", length=(0, 2),
         min=0.0,
     )
 
@@ -530,7 +313,7 @@ def scenario_from_table(
     """
     t = _table(raw, where)
     scalars = {k: v for k, v in t.items() if k not in SCENARIO_TABLES}
-    s = from_table(ScenarioSettings, {"samples": samples, **scalars}, where, extra_keys=SCENARIO_TABLES)
+    s = from_dict(ScenarioSettings, {"samples": samples, **scalars}, where, extra_keys=SCENARIO_TABLES)
     _check_name(s.name, f"{where}.name")
     steps = s.delay / dt
     if abs(steps - round(steps)) > 1e-9 * max(steps, 1.0):
@@ -735,7 +518,7 @@ def _load_plugins(campaign_raw: dict[str, Any], base_dir: Path, sources: dict[st
     if "plugins" not in campaign_raw:
         return
     field = next(f for f in dataclasses.fields(CampaignSettings) if f.name == "plugins")
-    for i, spec in enumerate(_names(campaign_raw["plugins"], field, "campaign.plugins")):
+    for i, spec in enumerate(validate_value(field, campaign_raw["plugins"], "campaign.plugins")):
         try:
             plugin = load_plugin(spec, base_dir)
         except ConfigError as exc:
@@ -777,7 +560,7 @@ def campaign_from_dict(
     campaign_raw = _table(raw["campaign"], "[campaign]")
     sources = dict(sources)
     _load_plugins(campaign_raw, base_dir, sources)
-    settings: CampaignSettings = from_table(CampaignSettings, campaign_raw, "campaign")
+    settings = from_dict(CampaignSettings, campaign_raw, "campaign")
     study = _study(settings, base_dir, sources)
     trajectory, flown = _trajectory(settings, base_dir, sources)
     design = study.vehicle.model_params(study.config.gyro)
@@ -823,27 +606,15 @@ def load_campaign(path: str | Path) -> Campaign:
 
 __all__ = [
     "DEFAULT_METRICS",
-    "DISTRIBUTIONS",
-    "MIN_TRUNCATED_MASS",
     "NUMERIC_RESULTS",
     "SCENARIO_TABLES",
     "TABLES",
     "UNCERTAIN_PARAMETERS",
     "Campaign",
     "CampaignSettings",
-    "Distribution",
-    "LogNormal",
-    "Normal",
     "Scenario",
     "ScenarioSettings",
-    "TruncNormal",
-    "Uncertainty",
-    "Uniform",
-    "allowed_range",
     "campaign_from_dict",
-    "from_table",
     "scenario_from_table",
-    "in_range",
-    "truncated_normal_ppf",
     "load_campaign",
 ]

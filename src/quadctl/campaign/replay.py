@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from quadctl.campaign.config import Campaign, campaign_from_dict
-from quadctl.campaign.sampling import run_spec
+from quadctl.campaign.runs import run_spec
 from quadctl.campaign.storage import MANIFEST, StorageError, make_manifest, read_results, require_manifest
 from quadctl.errors import ConfigError
 from quadctl.experiments.closed_loop_study import TrackResult

@@ -49,7 +49,7 @@ from typing import Any, TextIO
 
 from quadctl import __version__
 from quadctl.campaign.config import Campaign
-from quadctl.campaign.sampling import build_run_specs
+from quadctl.campaign.runs import build_run_specs
 from quadctl.campaign.storage import ResultStore, make_manifest
 from quadctl.cluster import WAIT_WORKERS
 from quadctl.errors import ConfigError, QuadctlError

@@ -1,4 +1,9 @@
-"""The runs of a campaign: deterministic seeds, sampled plants, one :class:`RunSpec` each.
+"""Sampling a campaign: the distributions of uncertain parameters, deterministic seeds, sampled plants.
+
+**Distributions.** An entry of ``[scenario.uncertainty]`` names a distribution
+(:data:`DISTRIBUTIONS`, each a config section of its parameters) of the factor
+applied to the nominal value (``relative``) or of the value itself
+(:class:`Uncertainty`); one draw takes one number from the generator it is given.
 
 **Seeds.** Every random number of a run comes from a
 :class:`numpy.random.SeedSequence` with the campaign's ``seed`` as entropy
@@ -21,22 +26,197 @@ on identical draws.
 built on the nominal design, as a controller designed for the nominal vehicle
 would fly the real one.
 
-**Run ids.** ``f"{controller}/{scenario}/{sample:05d}"``, unique in a
-campaign; the runs are listed controller by controller, then scenario by
-scenario in file order, then by sample.
+The runs' specs are built from these draws by :mod:`quadctl.campaign.runs`.
 """
 
 from __future__ import annotations
 
 import hashlib
+import math
+from dataclasses import dataclass
+from statistics import NormalDist
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
-from quadctl.campaign.config import Campaign, Scenario, allowed_range, in_range
-from quadctl.sim.spec import RunSpec
+from quadctl.config import param, section, to_dict
 from quadctl.errors import ConfigError
-from quadctl.params import VEHICLE_FIELDS, ModelParams
+from quadctl.params import VEHICLE_FIELDS, FieldSpec, ModelParams
 
+if TYPE_CHECKING:
+    from quadctl.campaign.config import Scenario
+
+# --------------------------------------------------------------------------- distributions
+class Distribution(Protocol):
+    """What sampling needs from a distribution of :data:`DISTRIBUTIONS`."""
+
+    def sample(self, rng: np.random.Generator) -> float:
+        """One draw, from ``rng`` only."""
+        ...
+
+
+#: The unit of a distribution's parameters: they have none of their own (the uncertain parameter's unit, or
+#: none if the distribution is of the relative factor).
+DIST_UNIT = "unit of the parameter, none if relative"
+
+
+def _centre_field(name: str, gt: float | None = None) -> Any:
+    limits = {} if gt is None else {"gt": gt}
+    return param(default=1.0, unit=DIST_UNIT, doc=f"{name}; default 1 if relative, else the nominal value", **limits)
+
+
+def _sigma_field(doc: str) -> Any:
+    return param(default=1.0, unit=DIST_UNIT, doc=doc, gt=0.0, required=True)
+
+
+def _bound_field(doc: str) -> Any:
+    return param(default=0.0, unit=DIST_UNIT, doc=doc, required=True)
+
+
+def _check_interval(low: float, high: float, where: str) -> None:
+    if not low < high:
+        raise ConfigError(f"{where}.low = {low:g} must be below {where}.high = {high:g}")
+
+
+@section("uncertainty.normal")
+class Normal:
+    """``dist = "normal"``: X = mean + sigma Z, Z standard normal."""
+
+    mean: float = _centre_field("mean")
+    sigma: float = _sigma_field("standard deviation")
+
+    def sample(self, rng: np.random.Generator) -> float:
+        """One draw (one standard normal from ``rng``)."""
+        return self.mean + self.sigma * float(rng.standard_normal())
+
+
+@section("uncertainty.uniform")
+class Uniform:
+    """``dist = "uniform"``: X uniform on [low, high]."""
+
+    low: float = _bound_field("lower end")
+    high: float = _bound_field("upper end")
+
+    def check(self, where: str) -> None:
+        """low < high."""
+        _check_interval(self.low, self.high, where)
+
+    def sample(self, rng: np.random.Generator) -> float:
+        """One draw (one uniform from ``rng``)."""
+        return self.low + (self.high - self.low) * float(rng.random())
+
+
+@section("uncertainty.lognormal")
+class LogNormal:
+    """``dist = "lognormal"``: X = median exp(sigma Z), Z standard normal; always of the sign of median."""
+
+    median: float = _centre_field("median", gt=0.0)
+    sigma: float = _sigma_field("standard deviation of ln X")
+
+    def sample(self, rng: np.random.Generator) -> float:
+        """One draw (one standard normal from ``rng``)."""
+        return self.median * math.exp(self.sigma * float(rng.standard_normal()))
+
+
+#: Smallest probability a truncation interval must hold of its normal distribution.
+MIN_TRUNCATED_MASS = 1e-9
+
+
+def _normal_cdf(z: float) -> float:
+    """The standard normal CDF, from the complementary error function (accurate in both tails)."""
+    return 0.5 * math.erfc(-z / math.sqrt(2.0))
+
+
+@section("uncertainty.truncnormal")
+class TruncNormal:
+    """``dist = "truncnormal"``: the normal(mean, sigma) restricted to [low, high], by inverse CDF."""
+
+    mean: float = _centre_field("mean of the untruncated normal")
+    sigma: float = _sigma_field("standard deviation of the untruncated normal")
+    low: float = _bound_field("lower truncation bound")
+    high: float = _bound_field("upper truncation bound")
+
+    def check(self, where: str) -> None:
+        """low < high, and the interval holds a usable share of the normal's probability."""
+        _check_interval(self.low, self.high, where)
+        a, b = (self.low - self.mean) / self.sigma, (self.high - self.mean) / self.sigma
+        mass = _normal_cdf(b) - _normal_cdf(a) if a < 0 else _normal_cdf(-a) - _normal_cdf(-b)
+        if mass < MIN_TRUNCATED_MASS:
+            raise ConfigError(
+                f"{where}: [low, high] = [{self.low:g}, {self.high:g}] holds a probability of only "
+                f"{mass:.3g} "
+                f"of normal(mean {self.mean:g}, sigma {self.sigma:g}); move the bounds towards the mean"
+            )
+
+    def sample(self, rng: np.random.Generator) -> float:
+        """One draw (one uniform from ``rng``, through the truncated inverse CDF)."""
+        a, b = (self.low - self.mean) / self.sigma, (self.high - self.mean) / self.sigma
+        x = self.mean + self.sigma * truncated_normal_ppf(float(rng.random()), a, b)
+        return min(max(x, self.low), self.high)
+
+
+_STANDARD_NORMAL = NormalDist()
+
+
+def truncated_normal_ppf(u: float, a: float, b: float) -> float:
+    """The inverse CDF at ``u`` in [0, 1] of the standard normal restricted to [a, b] (a < b).
+
+    Accurate in either tail: an interval right of 0 is mirrored to the left;
+    there the CDF of the lower end is exact in floating point (math.erfc),
+    and a probability above 1/2 is inverted through its complement, so the
+    inverse (``statistics.NormalDist.inv_cdf``, Wichura's AS241, full double
+    precision) never sees a probability rounded near 1.
+    """
+    if a > 0.0:
+        return -truncated_normal_ppf(1.0 - u, -b, -a)
+    pa, pb = _normal_cdf(a), _normal_cdf(b)
+    p = pa + u * (pb - pa)
+    if p <= 0.5:
+        return a if p <= 0.0 else max(a, _STANDARD_NORMAL.inv_cdf(p))
+    q = _normal_cdf(-b) + (1.0 - u) * (_normal_cdf(-a) - _normal_cdf(-b))
+    return b if q <= 0.0 else min(b, -_STANDARD_NORMAL.inv_cdf(q))
+
+
+#: The values of ``dist`` and their dataclasses.
+DISTRIBUTIONS: dict[str, type] = {
+    "normal": Normal,
+    "uniform": Uniform,
+    "lognormal": LogNormal,
+    "truncnormal": TruncNormal,
+}
+
+
+@dataclass(frozen=True)
+class Uncertainty:
+    """One uncertain plant parameter: its distribution, of the factor (``relative``) or of the value."""
+
+    parameter: str
+    dist: str
+    distribution: Distribution  # an instance of a class of DISTRIBUTIONS
+    relative: bool
+
+    def draw(self, rng: np.random.Generator, nominal: float) -> float:
+        """The plant value for one run: nominal x X if relative, else X (the parameter's unit)."""
+        x = self.distribution.sample(rng)
+        return nominal * x if self.relative else x
+
+    def to_json(self) -> dict[str, Any]:
+        """The entry as a JSON-ready dict (every parameter resolved)."""
+        return {"dist": self.dist, "relative": self.relative, **to_dict(self.distribution)}
+
+
+def allowed_range(spec: FieldSpec) -> str:
+    """'> 0 kg' or '>= 0 kg m^2': the physical range of a vehicle parameter."""
+    return f"{'>=' if spec.allow_equal else '>'} {spec.minimum:g} {spec.unit}"
+
+
+def in_range(value: float, spec: FieldSpec) -> bool:
+    """Whether a value is allowed for the vehicle parameter ``spec``."""
+    return math.isfinite(value) and (value > spec.minimum or (spec.allow_equal and value == spec.minimum))
+
+
+
+# --------------------------------------------------------------------------- seeds and draws
 #: Spawn-key tags of the two kinds of stream.
 STREAM_RUN = 0
 STREAM_PARAMETER = 1
@@ -50,11 +230,6 @@ def scenario_key(name: str) -> int:
     return int.from_bytes(hashlib.sha256(name.encode("utf-8")).digest()[:8], "little")
 
 
-def run_id(controller: str, scenario: str, sample: int) -> str:
-    """The id of a run: ``"pid/wind/00007"``."""
-    return f"{controller}/{scenario}/{sample:05d}"
-
-
 def run_seed(campaign_seed: int, scenario: str, sample: int) -> int:
     """The seed of sample ``sample`` of ``scenario``: an integer in [0, 2^63), a signed 64-bit column."""
     ss = np.random.SeedSequence(campaign_seed, spawn_key=(scenario_key(scenario), sample, STREAM_RUN))
@@ -62,7 +237,7 @@ def run_seed(campaign_seed: int, scenario: str, sample: int) -> int:
 
 
 def draw_parameters(
-    campaign_seed: int, scenario: Scenario, sample: int, nominal: ModelParams
+    campaign_seed: int, scenario: "Scenario", sample: int, nominal: ModelParams
 ) -> dict[str, float]:
     """The sampled plant values of sample ``sample`` of ``scenario``: parameter name -> value (SI).
 
@@ -85,90 +260,21 @@ def draw_parameters(
     return values
 
 
-def _check_payload(scenario: Scenario, sample: int, plant: ModelParams) -> None:
-    drop = scenario.disturbances.payload.mass
-    if plant.mass + drop <= 0.0:
-        raise ConfigError(
-            f"scenario '{scenario.name}'.payload.mass = {drop:g} kg: sample {sample} would leave a mass of "
-            f"{plant.mass + drop:.6g} kg (plant mass {plant.mass:.6g} kg); the vehicle must keep a mass > 0"
-        )
-
-
-def _draw(campaign: Campaign, scen: Scenario, k: int) -> tuple[int, dict[str, float], ModelParams]:
-    """(seed, sampled values, plant) of sample ``k`` of ``scen``; ConfigError if the plant is not physical."""
-    design = campaign.design
-    sampled = draw_parameters(campaign.settings.seed, scen, k, design)
-    plant = design._replace(**sampled)
-    _check_payload(scen, k, plant)
-    return run_seed(campaign.settings.seed, scen.name, k), sampled, plant
-
-
-def _spec(campaign: Campaign, controller: str, scen: Scenario, k: int,
-          draw: tuple[int, dict[str, float], ModelParams]) -> RunSpec:
-    s = campaign.settings
-    seed, sampled, plant = draw
-    return RunSpec(
-        run_id=run_id(controller, scen.name, k),
-        campaign=s.name,
-        controller=controller,
-        scenario=scen.name,
-        sample=k,
-        seed=seed,
-        controller_config=dict(campaign.controllers[controller]),
-        design=campaign.design,
-        plant=plant,
-        saturation=campaign.vehicle.saturation,
-        outer_loop=campaign.outer_loop,
-        trajectory=campaign.flown_trajectory,
-        duration=s.duration,
-        dt=s.dt,
-        rate_reference=s.rate_reference,
-        disturbances=scen.disturbances,
-        envelope=campaign.envelope,
-        sampled=dict(sampled),
-        transient_s=s.transient_s,
-        event=scen.event,
-    )
-
-
-def build_run_specs(campaign: Campaign) -> list[RunSpec]:
-    """Every run of ``campaign``, in run-id order of controllers, scenarios, samples.
-
-    Deterministic: the same campaign gives equal specs. Raises
-    :class:`ConfigError` if a sampled plant is not physical, before anything
-    is run.
-    """
-    draws = [(scen, k, _draw(campaign, scen, k)) for scen in campaign.scenarios for k in range(scen.samples)]
-    return [_spec(campaign, c, scen, k, d) for c in campaign.settings.controllers for scen, k, d in draws]
-
-
-def run_spec(campaign: Campaign, controller: str, scenario: str, sample: int) -> RunSpec:
-    """The spec of one run of ``campaign`` (equal to its entry of :func:`build_run_specs`).
-
-    ConfigError naming the allowed values if the controller, the scenario or
-    the sample index is not one of the campaign's.
-    """
-    names = campaign.settings.controllers
-    if controller not in names:
-        raise ConfigError(f"controller {controller!r} is not in the campaign; allowed: {', '.join(names)}")
-    scen = next((sc for sc in campaign.scenarios if sc.name == scenario), None)
-    if scen is None:
-        allowed = ", ".join(sc.name for sc in campaign.scenarios)
-        raise ConfigError(f"scenario {scenario!r} is not in the campaign; allowed: {allowed}")
-    if isinstance(sample, bool) or not isinstance(sample, int) or not 0 <= sample < scen.samples:
-        raise ConfigError(
-            f"sample {sample!r} of scenario {scenario!r}: allowed 0 to {scen.samples - 1} ({scen.samples} samples)"
-        )
-    return _spec(campaign, controller, scen, sample, _draw(campaign, scen, sample))
-
-
 __all__ = [
+    "DISTRIBUTIONS",
+    "MIN_TRUNCATED_MASS",
     "STREAM_PARAMETER",
     "STREAM_RUN",
-    "build_run_specs",
+    "Distribution",
+    "LogNormal",
+    "Normal",
+    "TruncNormal",
+    "Uncertainty",
+    "Uniform",
+    "allowed_range",
     "draw_parameters",
-    "run_id",
+    "in_range",
     "run_seed",
-    "run_spec",
     "scenario_key",
+    "truncated_normal_ppf",
 ]

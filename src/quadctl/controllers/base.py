@@ -14,7 +14,7 @@ To add a controller, subclass :class:`AttitudeController`, implement
 
     @register("pd")
     class PD(AttitudeController):
-        Config = PDConfig                 # a dataclass of gains (quadctl.config)
+        Config = PDConfig                 # its gains: a config section (quadctl.config.section)
 
         def __init__(self, prm, config=None, saturation=None): ...
         def reset(self, dt): ...
@@ -39,6 +39,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from quadctl.config import section
 from quadctl.errors import ConfigError
 from quadctl.params import ModelParams, Saturation
 from quadctl.records import check_record
@@ -60,16 +61,21 @@ class ControllerKernel:
     state: np.ndarray
 
 
+@section("controllers")
+class NoSettings:
+    """The settings of a controller that has none."""
+
+
 class AttitudeController(ABC):
     """Base class of attitude controllers (the inner loop).
 
-    Subclasses set ``name`` (registry key) and ``Config`` (a frozen dataclass
-    of gains with Table 2 defaults) and are built as
-    ``Cls(prm, config, saturation)``.
+    Subclasses set ``name`` (registry key) and ``Config`` (a config section,
+    :func:`quadctl.config.section`, of gains with Table 2 defaults; by default
+    :class:`NoSettings`) and are built as ``Cls(prm, config, saturation)``.
     """
 
     name: ClassVar[str] = ""
-    Config: ClassVar[type] = type(None)
+    Config: ClassVar[type] = NoSettings
 
     def __init__(self, prm: ModelParams, config: Any = None, saturation: Saturation | None = None) -> None:
         self.prm = prm

@@ -84,13 +84,13 @@ class FLConfig:
             return d, -d * p
         return -p, -d
 
-    def check(self) -> None:
+    def check(self, where: str) -> None:
         """Require a stable closed loop s^2 - D_eff s + P_eff (D_eff < 0, P_eff > 0) on every axis."""
         d_eff, p_eff = self.effective_gains()
         for i, axis in enumerate(("roll", "pitch", "yaw")):
             if not (d_eff[i] < 0.0 and p_eff[i] > 0.0):
                 raise ConfigError(
-                    f"fl.d[{i}], fl.p[{i}] = {self.d[i]:g}, {self.p[i]:g} ({axis}, gain_reading = "
+                    f"{where}.d[{i}], {where}.p[{i}] = {self.d[i]:g}, {self.p[i]:g} ({axis}, gain_reading = "
                     f"{self.gain_reading!r}) give the closed loop s^2 - ({d_eff[i]:g}) s + ({p_eff[i]:g}), "
                     "which is not stable; need D_eff < 0 and P_eff > 0"
                 )

@@ -233,10 +233,10 @@ class MPCConfig:
     )
     ipopt_tol: float = param(default=1e-10, unit="-", doc="ipopt: convergence tolerance", gt=0.0)
 
-    def check(self) -> None:
+    def check(self, where: str) -> None:
         """Cross-field checks: Ts divides Tz and Tz divides Tp (integer ratios)."""
-        _ratio(self.Tz, self.Ts, "mpc.Tz", "mpc.Ts")
-        _ratio(self.Tp, self.Tz, "mpc.Tp", "mpc.Tz")
+        _ratio(self.Tz, self.Ts, f"{where}.Tz", f"{where}.Ts")
+        _ratio(self.Tp, self.Tz, f"{where}.Tp", f"{where}.Tz")
 
     @property
     def steps_per_block(self) -> int:

@@ -14,7 +14,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-from quadctl.config import from_dict
+from quadctl.config import from_dict, is_section
 from quadctl.controllers.base import AttitudeController
 from quadctl.errors import ConfigError
 from quadctl.params import ModelParams, Saturation
@@ -43,6 +43,9 @@ def register(name: str) -> Callable[[type[AttitudeController]], type[AttitudeCon
                               "choose another name")
         if name in CONTROLLERS and CONTROLLERS[name] is not cls:
             raise ConfigError(f"controller name {name!r} is already registered by {CONTROLLERS[name].__module__}")
+        if not is_section(cls.Config):
+            raise ConfigError(f"controller {name!r}: its Config {cls.Config.__qualname__} is not a config section; "
+                              f'declare it with @quadctl.config.section("controllers.{name}") (docs/plugins.md)')
         cls.name = name
         CONTROLLERS[name] = cls
         return cls

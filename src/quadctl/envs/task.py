@@ -86,7 +86,7 @@ class EnvTiming:
             self.duration, self.control_period, f"{self.WHERE}.duration", f"{self.WHERE}.control_period"
         )
 
-    def check(self) -> None:
+    def check(self, where: str) -> None:  # noqa: ARG002  (the properties name their fields by WHERE)
         """The period is a whole number of steps, the horizon a whole number of periods."""
         _ = self.substeps, self.periods
 

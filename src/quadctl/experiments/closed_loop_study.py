@@ -64,7 +64,7 @@ def run_track(
     engine: str = "auto",
 ) -> TrackResult:
     """Fly one trajectory with one attitude controller under ``study``."""
-    study.track.check()
+    study.track.check("track")
     traj = resolve_trajectory(trajectory)
     traj.check_covers(study.track.duration, "track.duration")
     name = controller or study.track.controller

@@ -78,12 +78,12 @@ class TuneSettings:
         choices=("printed", "corrected"),
     )
 
-    def check(self) -> None:
+    def check(self, where: str) -> None:
         """At least one budget; a plain name."""
         if len(self.budgets) == 0 and not self.preset_budgets:
-            raise ConfigError("tune.budgets: expected at least one budget (or preset_budgets = true)")
+            raise ConfigError(f"{where}.budgets: expected at least one budget (or preset_budgets = true)")
         if not self.name or "/" in self.name or self.name.startswith("."):
-            raise ConfigError(f"tune.name: expected a plain folder name, got {self.name!r}")
+            raise ConfigError(f"{where}.name: expected a plain folder name, got {self.name!r}")
 
 
 @section("evaluation")
@@ -99,9 +99,9 @@ class InitialStates:
     duration: float = param(default=2.0, unit="s", doc="simulated horizon of each flight", gt=0.0)
     dt: float = param(default=0.002, unit="s", doc="RK4 integration step", gt=0.0)
 
-    def check(self) -> None:
+    def check(self, where: str) -> None:
         """The step must not exceed the horizon."""
-        check_horizon("evaluation", self.duration, self.dt)
+        check_horizon(where, self.duration, self.dt)
 
 
 @section("held_out")
