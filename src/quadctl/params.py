@@ -208,6 +208,21 @@ class Vehicle:
             sat = {n: {"scale": scale, "bounds": [lo, hi]} for n, (scale, lo, hi) in zip(INPUT_NAMES, stated)}
         return {"vehicle": veh, "saturation": sat}
 
+    def text(self) -> str:
+        """The vehicle as ``quadctl vehicle`` prints it: every field with its symbol, value, unit and meaning,
+        then the saturation bounds with the scale each was stated in."""
+        lines = [f"vehicle {self.name}"]
+        lines += [f"  {f.name:<14} {f.symbol:<6} = {getattr(self, f.name):<12.6g} {f.unit:<14} {f.doc}"
+                  for f in VEHICLE_FIELDS]
+        sat = self.saturation
+        lines.append("saturation (weight-scaled bounds follow the mass, gravity and arm length; absolute ones are fixed)")
+        for i, (n, unit, lo, hi) in enumerate(zip(INPUT_NAMES, INPUT_UNITS, sat.lower, sat.upper, strict=True)):
+            scale = sat.scale_of(i)
+            how = "absolute" if scale == "absolute" else (
+                f"{scale}: [{sat.stated[i][1]:g}, {sat.stated[i][2]:g}] x {'m g L' if n == 'U4' else 'm g'}")
+            lines.append(f"  {n:<4} [{lo:.6g}, {hi:.6g}] {unit:<4} ({how})")
+        return "\n".join(lines)
+
 
 def _number(value: Any, where: str, spec_text: str) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):

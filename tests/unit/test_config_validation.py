@@ -26,7 +26,7 @@ from quadctl.config import SECTIONS, describe, from_dict, section
 from quadctl.errors import ConfigError
 
 for _module in pkgutil.walk_packages(quadctl.__path__, "quadctl."):
-    if _module.name != "quadctl.__main__":
+    if not _module.name.endswith(".__main__"):
         importlib.import_module(_module.name)
 
 CONFIGS: dict[str, type] = {f"{c.__module__}.{c.__qualname__}": c for c in SECTIONS if c.__module__.startswith("quadctl.")}

@@ -147,6 +147,28 @@ def describe_controller(name: str) -> dict[str, Any]:
             "tunable": describe_tunable(cls.Config)}
 
 
+def _default_text(v: Any) -> str:
+    return "[" + ", ".join(f"{x:g}" for x in v) + "]" if isinstance(v, list) else (
+        f"{v:g}" if isinstance(v, float) else repr(v) if isinstance(v, str) else str(v))
+
+
+def card_text(card: dict[str, Any]) -> str:
+    """A controller's card (:func:`describe_controller`) as ``quadctl controllers`` prints it."""
+    if "error" in card:
+        return f"{card['name']}  (cannot be loaded: {card['error']})\n"
+    step = "compiled step" if card["compiled"] else "Python step (called from the compiled loop)"
+    lines = [f"{card['name']}  {card['origin']} {card['source']}; {step}"]
+    if card["doc"]:
+        lines.append(f"  {card['doc']}")
+    for f in card["config"]:
+        unit = "" if f["unit"] in ("-", "") else f" {f['unit']}"
+        lines.append(f"    {f['name']:<20} = {_default_text(f['default']):<28}{unit:<12} {f['doc']}")
+    if card.get("tunable"):
+        lines.append("  tunable (quadctl tune): " + ", ".join(
+            f"{t['name']} [{t['low']:g}, {t['high']:g}] {t['scale']}" for t in card["tunable"]))
+    return "\n".join(lines) + "\n"
+
+
 def make_controller(
     name: str,
     prm: ModelParams,
@@ -164,6 +186,7 @@ __all__ = [
     "BUILTIN_CONTROLLERS",
     "CONTROLLERS",
     "Origin",
+    "card_text",
     "controller_class",
     "controller_names",
     "controller_origin",

@@ -37,5 +37,14 @@ def markdown() -> str:
     return "\n".join(head + [t.markdown() + "\n" for t in TABLES])
 
 
+def text() -> str:
+    """Every table as ``quadctl metrics`` prints it: each metric's name, unit, meaning, source and window."""
+    blocks = []
+    for table in TABLES:
+        rows = [f"  {m.name:<28} [{m.unit}]  {m.doc}; from {m.source}, over {m.window}" for m in table]
+        blocks.append("\n".join([table.title, *rows]) + "\n")
+    return "\n".join(blocks)
+
+
 __all__ = ["ATTITUDE_METRICS", "FLIGHT_METRICS", "Metric", "MetricTable", "TABLES", "compute_time_stats",
-           "json_metrics", "markdown"]
+           "json_metrics", "markdown", "text"]

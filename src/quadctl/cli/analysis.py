@@ -1,0 +1,63 @@
+"""``quadctl analyze`` and ``report``: linear analysis at hover, and the HTML page of a study's folder."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+from quadctl.cli.common import command, figure_files, figure_options, write_report
+
+
+def cmd_analyze(args: argparse.Namespace) -> int:
+    """Closed-loop poles, gain and phase margins, Bode plots of a linear design at hover.
+
+    Linearise a controller with a linear design (pid, lqr; fl and smc on their design model) and the plant
+    at hover; print the closed-loop poles and each axis's gain and phase margins (the loop broken at the
+    plant input, docs in quadctl.analysis). Needs quadctl[analysis].
+    """
+    from quadctl.analysis import analyse_study, write_analysis_outputs
+
+    if args.out:
+        from quadctl.files import check_output_folder
+
+        check_output_folder(args.out)
+    res = analyse_study(args.controller, args.preset, args.config)
+    files = write_analysis_outputs(res, Path(args.out), figure_files(args)) if args.out else []
+    if args.json:
+        print(json.dumps(res.to_json()))
+    else:
+        print(f"controller {res.controller}  preset {res.preset}  vehicle {res.vehicle}: hover linearisation")
+        print(res.format())
+        if files:
+            print(f"files in {args.out}/ ({len(files)} written)", file=sys.stderr)
+    return 0
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    """One self-contained interactive HTML page of a study's output folder.
+
+    Write OUT/report.html from the output folder of quadctl paper, quadctl track --out or quadctl sweep:
+    tables and interactive plots, plotly's JavaScript embedded, nothing fetched from the network. Needs
+    quadctl[report].
+    """
+    write_report(Path(args.out))
+    return 0
+
+
+def add_commands(sub: Any) -> None:
+    """The subcommands of this group."""
+    from quadctl.presets import DEFAULT_PRESET, PRESETS
+
+    p = command(sub, "analyze", cmd_analyze)
+    p.add_argument("--controller", required=True, metavar="NAME", help="pid, lqr, fl or smc")
+    p.add_argument("--preset", default=DEFAULT_PRESET, choices=PRESETS)
+    p.add_argument("--config", default=None, help="TOML file applied on top of the preset")
+    p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    p.add_argument("--out", default=None, help="folder for the JSON, text and figures (Bode, poles)")
+    figure_options(p)
+
+    p = command(sub, "report", cmd_report)
+    p.add_argument("out", metavar="OUT_DIR", help="the study's output folder")

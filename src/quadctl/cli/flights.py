@@ -1,0 +1,124 @@
+"""``quadctl attitude`` and ``track``: one flight, printed, and written with ``--out``."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any
+
+from quadctl.cli.common import (
+    check_flight,
+    command,
+    emit,
+    figure_files,
+    figure_options,
+    flight_options,
+    raise_if_failed,
+    sample_index,
+    write_report,
+)
+from quadctl.errors import ConfigError, QuadctlError
+
+
+def cmd_attitude(args: argparse.Namespace) -> int:
+    """One attitude controller through the Section 3.1 experiment."""
+    from quadctl.experiments.attitude_study import run_attitude, write_attitude_outputs
+    from quadctl.experiments.printout import attitude_text, footer
+    from quadctl.presets import DEFAULT_PRESET
+    from quadctl.study import load_study
+
+    args.preset = args.preset or DEFAULT_PRESET
+    study = load_study(args.preset, args.config, {"duration": args.duration, "dt": args.dt, "vehicle": args.vehicle})
+    check_flight(args, study.config.duration, study.config.dt)
+    res = run_attitude(study, args.controller)
+    summary = res.summary(study)
+    files = write_attitude_outputs(res, study, Path(args.out), figure_files(args)) if args.out else []
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        emit(attitude_text(res, study, summary))
+        print(footer(res.run, args.out, files))
+    raise_if_failed(res.run, f"{args.controller} ({args.preset})", args.out, files)
+    return 0
+
+
+def _campaign_flight(args: argparse.Namespace) -> Any:
+    """The run of ``--campaign FILE --scenario NAME [--sample K]`` flown logged (a campaign Replay)."""
+    from quadctl.campaign.config import load_campaign
+    from quadctl.campaign.replay import campaign_run, fly
+
+    given = [f"--{o.replace('_', '-')}" for o in ("trajectory", "preset", "config", "duration", "dt", "vehicle")
+             if getattr(args, o) is not None]
+    if given:
+        raise QuadctlError(f"{', '.join(given)}: with --campaign the campaign file sets these; drop them")
+    if args.scenario is None:
+        raise QuadctlError("--campaign needs --scenario NAME (one of the campaign's scenarios)")
+    campaign = load_campaign(args.campaign)
+    spec = campaign_run(campaign, args.scenario, args.controller, args.sample)
+    check_flight(args, spec.duration, spec.dt)
+    return fly(campaign, spec)
+
+
+def _track_flight(args: argparse.Namespace) -> tuple[Any, Any, dict[str, Any]]:
+    """(the flight's TrackResult, its Study, its JSON summary) of a track command."""
+    from quadctl.experiments.closed_loop_study import run_track
+    from quadctl.presets import DEFAULT_PRESET
+    from quadctl.study import load_study
+
+    if args.campaign is not None:
+        replay = _campaign_flight(args)
+        return replay.result, replay.study, replay.summary()
+    if args.scenario is not None or args.sample != 0:
+        raise QuadctlError("--scenario and --sample choose a run of a campaign: give --campaign FILE too")
+    if args.trajectory is None:
+        raise QuadctlError("--trajectory: required (helix, complex-helix or a CSV file), or --campaign FILE")
+    study = load_study(args.preset or DEFAULT_PRESET, args.config, overrides={"vehicle": args.vehicle},
+                       track_overrides={"duration": args.duration, "dt": args.dt})
+    check_flight(args, study.track.duration, study.track.dt)
+    res = run_track(study, args.trajectory, args.controller)
+    return res, study, res.summary(study)
+
+
+def cmd_track(args: argparse.Namespace) -> int:
+    """One closed-loop flight: outer loop + attitude controller (Section 3.2).
+
+    Fly a trajectory with the paper's architecture, or one run of a campaign file (--campaign FILE
+    --scenario NAME [--sample K]) with its wind, payload, noise and sampled plant.
+    """
+    from quadctl.experiments.closed_loop_study import write_track_outputs
+    from quadctl.experiments.printout import footer, track_text
+
+    if args.report and not args.out:
+        raise ConfigError("--report needs --out: the report is built from the flight's files")
+    res, study, summary = _track_flight(args)
+    files = write_track_outputs(res, study, Path(args.out), files=figure_files(args)) if args.out else []
+    if args.report:
+        write_report(Path(args.out))
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        emit(track_text(res, study, summary))
+        print(footer(res.run, args.out, files))
+    raise_if_failed(res.run, f"{res.controller} on {res.trajectory.name}", args.out, files)
+    return 0
+
+
+def add_commands(sub: Any) -> None:
+    """The subcommands of this group."""
+    p = command(sub, "attitude", cmd_attitude)
+    p.add_argument("--controller", required=True, metavar="NAME",
+                   help="pid, lqr, fl, smc, mpc, policy, or a plugin's (quadctl controllers lists them)")
+    flight_options(p, "simulated horizon in s (default 10)", "the figure, CSV and JSON")
+    figure_options(p)
+
+    p = command(sub, "track", cmd_track)
+    p.add_argument("--trajectory", default=None, help="helix, complex-helix, or a CSV file (t,vx,vy,vz or t,x,y,z)")
+    p.add_argument("--controller", default=None, metavar="NAME",
+                   help="inner loop (default: the preset's track.controller, smc; quadctl controllers lists them)")
+    p.add_argument("--campaign", default=None, metavar="FILE.toml", help="fly a run of this campaign file")
+    p.add_argument("--scenario", default=None, metavar="NAME", help="the campaign's scenario to fly")
+    p.add_argument("--sample", type=sample_index, default=0, metavar="K", help="the scenario's sample (default 0)")
+    flight_options(p, "flight time in s (default 20)", "figures, CSV and JSON")
+    p.add_argument("--report", action="store_true", help="also write OUT/report.html (needs --out)")
+    figure_options(p)

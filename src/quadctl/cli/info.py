@@ -1,0 +1,60 @@
+"""``quadctl vehicle``, ``metrics``, ``controllers``: what the package knows, shown and validated."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from typing import Any
+
+from quadctl.cli.common import command, emit, plugin_option
+
+
+def cmd_vehicle(args: argparse.Namespace) -> int:
+    """Show and validate a vehicle's parameters."""
+    from quadctl.params import builtin_vehicles, resolve_vehicle
+
+    if args.list:
+        print("\n".join(builtin_vehicles()))
+        return 0
+    v = resolve_vehicle(args.vehicle)
+    emit(json.dumps(v.to_dict(), indent=2) if args.json else v.text())
+    return 0
+
+
+def cmd_metrics(args: argparse.Namespace) -> int:
+    """Every reported metric: name, unit, meaning, source, window."""
+    import quadctl.metrics as metrics
+
+    emit(metrics.markdown() if args.markdown else metrics.text())
+    return 0
+
+
+def cmd_controllers(args: argparse.Namespace) -> int:
+    """Every available controller: origin, compiled step, config fields."""
+    from quadctl.controllers import controller_names
+    from quadctl.controllers.registry import card_text, describe_controller
+
+    cards = [describe_controller(n) for n in controller_names()]
+    if args.json:
+        emit(json.dumps(cards, indent=2))
+        return 0
+    for card in cards:
+        emit(card_text(card) + "\n")
+    print("set any field in a --config file as [controllers.NAME] field = value; "
+          "add controllers with --plugin FILE.py|MODULE (docs/plugins.md)")
+    return 0
+
+
+def add_commands(sub: Any) -> None:
+    """The subcommands of this group."""
+    p = command(sub, "vehicle", cmd_vehicle)
+    p.add_argument("--vehicle", default=None, help="built-in name or TOML file (default: rinaldi2023)")
+    p.add_argument("--list", action="store_true", help="list the built-in vehicles")
+    p.add_argument("--json", action="store_true", help="print as JSON")
+
+    p = command(sub, "metrics", cmd_metrics)
+    p.add_argument("--markdown", action="store_true", help="as docs/metrics.md")
+
+    p = command(sub, "controllers", cmd_controllers)
+    p.add_argument("--json", action="store_true", help="print as JSON")
+    plugin_option(p)
