@@ -114,7 +114,7 @@ def load_dask_config(path: str | Path) -> dict[str, Any]:
 
 def _worker_info() -> tuple[str, str]:
     """On a Dask worker: its quadctl version, and why the engine cannot be imported ('' if it can)."""
-    from quadctl.parallel import engine_problem
+    from quadctl.workers import engine_problem
 
     return __version__, engine_problem()
 
@@ -204,7 +204,7 @@ class DaskCluster:
 
     def submit(self, fn: Callable[..., Any], *args: Any) -> Any:
         """A distributed.Future of ``fn(*args)``, run after the plugins are imported."""
-        from quadctl.parallel import with_plugins
+        from quadctl.workers import with_plugins
 
         fut = self._client.submit(with_plugins, self.plugins, fn, *args, pure=False)
         self._futures.append(fut)

@@ -28,63 +28,22 @@ pickled by reference).
   ``client.submit`` per task; the address is checked first, the workers must
   run the same quadctl version and be able to import the engine (checked at
   connection); each task carries the plugins, which a worker imports before
-  it runs the task (:func:`with_plugins`).
+  it runs the task (:func:`quadctl.workers.with_plugins`).
 """
 
 from __future__ import annotations
 
 import multiprocessing
 import os
-import signal
 import sys
 import threading
-import time
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import Future, ProcessPoolExecutor
 from concurrent.futures import as_completed as futures_completed
 from typing import Any, Protocol, Self, TextIO
 
-from quadctl.errors import QuadctlError
-from quadctl.plugins import Plugin, ensure_loaded
-
-
-def engine_problem() -> str:
-    """Why the batched engine cannot be imported in this process ('' if it can)."""
-    try:
-        from quadctl.sim.batch import simulate_batch  # noqa: F401
-    except ImportError as exc:
-        return str(exc)
-    return ""
-
-
-def check_engine() -> None:
-    """QuadctlError if the batched engine cannot be imported here."""
-    problem = engine_problem()
-    if problem:
-        raise QuadctlError(f"the batched engine quadctl.sim.batch cannot be imported: {problem}")
-
-
-def _init_worker(parent: int, threads: int, plugins: Sequence[Plugin]) -> None:
-    """Initializer of local workers: Ctrl-C ignored, exit with the parent, ``threads`` engine threads, plugins."""
-    from quadctl.sim.batch import set_threads
-
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)  # a forked child inherits the sweep's handler
-    set_threads(threads)
-    ensure_loaded(plugins)
-
-    def watch() -> None:
-        while os.getppid() == parent:
-            time.sleep(0.5)
-        os._exit(1)
-
-    threading.Thread(target=watch, name="quadctl-parent-watch", daemon=True).start()
-
-
-def with_plugins(plugins: Sequence[Plugin], fn: Callable[..., Any], *args: Any) -> Any:
-    """``fn(*args)`` after importing ``plugins`` (once per process): the task a Dask worker runs."""
-    ensure_loaded(plugins)
-    return fn(*args)
+from quadctl.plugins import Plugin
+from quadctl.workers import init_worker
 
 
 def default_workers() -> int:
@@ -146,7 +105,7 @@ class LocalPool:
         return ProcessPoolExecutor(
             max_workers=self.workers,
             mp_context=multiprocessing.get_context(self.start_method),
-            initializer=_init_worker,
+            initializer=init_worker,
             initargs=(os.getpid(), max(1, default_workers() // self.workers), self.plugins),
         )
 
@@ -214,7 +173,7 @@ def backend_for(workers: int | None, scheduler: str | None, plugins: Sequence[Pl
     ``stream``; :class:`quadctl.cluster.DaskCluster`), or a pool of ``workers`` local processes
     (default: the CPUs, at most ``tasks``)."""
     if scheduler is not None:
-        from quadctl.cluster import WAIT_WORKERS, DaskCluster
+        from quadctl.cluster import WAIT_WORKERS, DaskCluster  # dask only for a cluster
 
         return DaskCluster(scheduler, plugins, WAIT_WORKERS if wait_workers is None else wait_workers, stream)
     return LocalPool(max(1, min(workers or default_workers(), tasks)), plugins)
@@ -225,8 +184,5 @@ __all__ = [
     "InProcess",
     "LocalPool",
     "backend_for",
-    "check_engine",
     "default_workers",
-    "engine_problem",
-    "with_plugins",
 ]

@@ -54,9 +54,10 @@ from quadctl.campaign.storage import ResultStore, make_manifest
 from quadctl.cluster import WAIT_WORKERS
 from quadctl.errors import ConfigError, QuadctlError
 from quadctl.files import check_output_folder
-from quadctl.parallel import Backend, backend_for, check_engine, default_workers
+from quadctl.parallel import Backend, backend_for, default_workers
 from quadctl.plugins import Plugin, ensure_loaded, plugins_for
 from quadctl.sim.spec import RunSpec
+from quadctl.workers import check_engine
 
 #: Default chunk size of controllers with a compiled kernel (fast, batched by the engine).
 COMPILED_CHUNK = 32

@@ -35,7 +35,7 @@ import hashlib
 import math
 from dataclasses import dataclass
 from statistics import NormalDist
-from typing import TYPE_CHECKING, Any, Protocol
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -43,8 +43,6 @@ from quadctl.config import param, section, to_dict
 from quadctl.errors import ConfigError
 from quadctl.params import VEHICLE_FIELDS, FieldSpec, ModelParams
 
-if TYPE_CHECKING:
-    from quadctl.campaign.config import Scenario
 
 # --------------------------------------------------------------------------- distributions
 class Distribution(Protocol):
@@ -236,8 +234,23 @@ def run_seed(campaign_seed: int, scenario: str, sample: int) -> int:
     return int(ss.generate_state(1, np.uint64)[0] >> np.uint64(1))
 
 
+class UncertainScenario(Protocol):
+    """What a draw needs of a scenario (:class:`quadctl.campaign.config.Scenario`): its name and its
+    uncertain parameters."""
+
+    @property
+    def name(self) -> str:
+        """The scenario's name (its draws' spawn key)."""
+        ...
+
+    @property
+    def uncertainty(self) -> tuple[Uncertainty, ...]:
+        """Its uncertain parameters."""
+        ...
+
+
 def draw_parameters(
-    campaign_seed: int, scenario: "Scenario", sample: int, nominal: ModelParams
+    campaign_seed: int, scenario: UncertainScenario, sample: int, nominal: ModelParams
 ) -> dict[str, float]:
     """The sampled plant values of sample ``sample`` of ``scenario``: parameter name -> value (SI).
 
@@ -270,6 +283,7 @@ __all__ = [
     "Normal",
     "TruncNormal",
     "Uncertainty",
+    "UncertainScenario",
     "Uniform",
     "allowed_range",
     "draw_parameters",

@@ -221,7 +221,7 @@ def run_tuning(tuning: Tuning, out: str | Path, *, workers: int | None = None, s
     written, ``KeyboardInterrupt`` on Ctrl-C (the log so far is kept).
     """
     from quadctl.extras import require
-    from quadctl.parallel import check_engine
+    from quadctl.workers import check_engine
 
     stream = sys.stderr if stream is None else stream
     _check_options(workers, scheduler)
