@@ -88,26 +88,49 @@ SATURATION_FIELDS: dict[str, str] = {
 }
 
 
-#: The parameters the model kernels read: the vehicle's fields, then the signs of the gyroscopic
-#: terms (:data:`GYRO_READINGS`). Generated from :data:`VEHICLE_FIELDS`, so every field is declared
-#: once and matched by name, never by position.
-ModelParams = NamedTuple(  # type: ignore[misc]  (fields generated from the one declaration)
-    "ModelParams", [(f.name, float) for f in VEHICLE_FIELDS] + [("gyro_p_sign", float), ("gyro_q_sign", float)]
-)
-ModelParams.__doc__ = """The parameters the model kernels read, as one flat tuple of floats.
+class PhysicalParams(NamedTuple):
+    """The physical parameters of a vehicle: the fields of :data:`VEHICLE_FIELDS`, in that order, in the
+    SI units declared there (a test checks that the two lists agree)."""
 
-A ``NamedTuple`` so that the same object is read by name in numba-compiled
-kernels, in plain Python and in the CasADi twin. Build it with
-:meth:`Vehicle.model_params`. Its fields are those of :data:`VEHICLE_FIELDS`
-(SI units as declared there), then ``gyro_p_sign`` and ``gyro_q_sign``: the
-signs of the gyroscopic terms in p' and q' (eqs. 12-13) relative to the
-vector form (5)-(6), -gyro_p_sign I_R Omega q / I_x and +gyro_q_sign I_R Omega p / I_y
-(:data:`GYRO_READINGS`, ``docs/model.md``).
-"""
+    mass: float
+    gravity: float
+    thrust_coeff: float
+    drag_coeff: float
+    Ix: float
+    Iy: float
+    Iz: float
+    rotor_inertia: float
+    arm_length: float
+    rot_drag: float
+    lin_drag: float
 
-#: The vehicle's physical parameters (the fields of :data:`VEHICLE_FIELDS`), as a NamedTuple.
-PhysicalParams = NamedTuple("PhysicalParams", [(f.name, float) for f in VEHICLE_FIELDS])  # type: ignore[misc]
-PhysicalParams.__doc__ = "The physical parameters of a vehicle, the fields of :data:`VEHICLE_FIELDS` in SI units."
+
+class ModelParams(NamedTuple):
+    """The parameters the model kernels read, as one flat tuple of floats.
+
+    A ``NamedTuple`` so that the same object is read by name in numba-compiled
+    kernels, in plain Python and in the CasADi twin. Build it with
+    :meth:`Vehicle.model_params`. Its fields are those of :data:`VEHICLE_FIELDS`
+    (SI units as declared there; a test checks that they agree, name for name
+    and in order), then ``gyro_p_sign`` and ``gyro_q_sign``: the signs of the
+    gyroscopic terms in p' and q' (eqs. 12-13) relative to the vector form
+    (5)-(6), -gyro_p_sign I_R Omega q / I_x and +gyro_q_sign I_R Omega p / I_y
+    (:data:`GYRO_READINGS`, ``docs/model.md``).
+    """
+
+    mass: float
+    gravity: float
+    thrust_coeff: float
+    drag_coeff: float
+    Ix: float
+    Iy: float
+    Iz: float
+    rotor_inertia: float
+    arm_length: float
+    rot_drag: float
+    lin_drag: float
+    gyro_p_sign: float
+    gyro_q_sign: float
 
 
 #: Readings of the gyroscopic term: name -> (gyro_p_sign, gyro_q_sign).
@@ -160,7 +183,7 @@ class Vehicle:
     """
 
     name: str
-    physics: PhysicalParams  # type: ignore[valid-type]
+    physics: PhysicalParams
     saturation: Saturation
 
     def __getattr__(self, item: str) -> float:
@@ -259,7 +282,7 @@ def _tables(raw: Any, source: str) -> tuple[dict[str, Any], dict[str, Any]]:
     return base["vehicle"], base["saturation"]
 
 
-def _physics(veh: dict[str, Any], source: str) -> tuple[str, PhysicalParams]:  # type: ignore[valid-type]
+def _physics(veh: dict[str, Any], source: str) -> tuple[str, PhysicalParams]:
     """The name and the checked physical parameters of a [vehicle] table."""
     allowed = {"name"} | _FIELD_NAMES
     for key in veh:

@@ -4,6 +4,7 @@ and input saturation."""
 from __future__ import annotations
 
 import math
+import typing
 from pathlib import Path
 
 import numpy as np
@@ -17,6 +18,7 @@ from quadctl.params import (
     INPUT_NAMES,
     VEHICLE_FIELDS,
     ModelParams,
+    PhysicalParams,
     Vehicle,
     builtin_vehicle,
     builtin_vehicles,
@@ -106,6 +108,15 @@ def test_model_params_fields_by_name(vehicle: Vehicle) -> None:
         assert getattr(prm, name) == getattr(vehicle, name)
     assert prm.gyro_q_sign == 1.0
     assert vehicle.model_params("printed").gyro_q_sign == -1.0
+
+
+def test_parameter_records_are_the_declared_fields() -> None:
+    """The kernels' records are written out as classes (for type checkers); they must list the declared
+    vehicle fields, by name and in order, all floats, and ModelParams the two gyroscopic signs after them."""
+    assert PhysicalParams._fields == tuple(FIELD_NAMES)
+    assert ModelParams._fields == (*FIELD_NAMES, "gyro_p_sign", "gyro_q_sign")
+    for record in (PhysicalParams, ModelParams):
+        assert set(typing.get_type_hints(record).values()) == {float}
 
 
 def test_model_params_unknown_gyro_reading(vehicle: Vehicle) -> None:

@@ -63,7 +63,7 @@ class DesignModel(NamedTuple):
     clipped to (N, N, N m; +-inf when the controller is not given them).
     """
 
-    prm: ModelParams  # type: ignore[valid-type]
+    prm: ModelParams
     use_gyro: bool
     lower: Vec3
     upper: Vec3

@@ -143,7 +143,7 @@ class StudyVehicle:
     """The study an environment takes its vehicle from, and the design model controllers are built on."""
 
     study: Study
-    design: ModelParams  # type: ignore[valid-type]
+    design: ModelParams
 
     @classmethod
     def of_preset(cls, preset: str, vehicle: str) -> StudyVehicle:
@@ -174,7 +174,7 @@ class Episode:
     """What one episode draws (module docstring): its seed, plant parameters and sensor-noise generator."""
 
     seed: int
-    plant: ModelParams  # type: ignore[valid-type]
+    plant: ModelParams
     noise_rng: np.random.Generator
     wind_rng: np.random.Generator
 
