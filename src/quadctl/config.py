@@ -1,10 +1,17 @@
-"""Validated configuration dataclasses.
+"""Config sections: every table of a file (and every option group built in Python), validated on construction.
 
-A controller's gains (and any other option group) are a frozen dataclass whose
-fields are floats, ints, bools, strings or tuples of floats, each with its
-default and a ``metadata={"unit": ..., "doc": ..., "min": ..., "choices": ...}``
-declaration. :func:`from_dict` builds one from a parsed TOML table, checking
-every value and naming the field in any :class:`~quadctl.errors.ConfigError`.
+A section is a class decorated with :func:`section` (a frozen dataclass): a controller's gains,
+the outer loop's, a wind model, a campaign's settings, a distribution. Its fields are floats, ints,
+bools, strings, tuples of numbers or lists of names, each declared once with :func:`param`: its
+default, unit, meaning and limits (``min``, ``max``, ``gt``, ``choices``, ``length``, ``required``).
+Every value is checked when the section is built, from a TOML table (:func:`from_dict`, whose
+messages name the table, e.g. ``scenario 'gust'.payload.mass``) or in Python; one cross-field hook,
+``check(self, where)``, runs after the fields. Every section registers itself in :data:`SECTIONS`,
+which the validation tests walk::
+
+    @section("controllers.pd")
+    class PDConfig:
+        kp: float = param(default=2.0, unit="N/rad", doc="angle gain", min=0.0)
 
 A field an optimizer may move is declared with ``param(..., tune=Tune(low, high, scale))``: a
 scalar field is one dimension; a per-axis tuple is one dimension per axis *group* -- by default

@@ -31,11 +31,17 @@ THETA_LIMIT = 0.5 * np.pi - 1e-3
 STATUS_OK = "ok"
 STATUS_FAILED = "failed"
 
+#: The outcome code of a flight that ended ok (the compiled loops return an integer code).
 OK = 0
+#: The code of a non-finite state.
 NON_FINITE = 1
+#: The code of the Euler singularity (|theta| beyond :data:`THETA_LIMIT`).
 SINGULARITY = 2
+#: The code of a tilt beyond the envelope.
 TILT = 3
+#: The code of a distance to the reference position beyond the envelope.
 DISTANCE = 4
+#: The code of an attitude controller that gave no finite command.
 CONTROLLER = 5
 
 #: Failure code -> (cause, message).

@@ -62,6 +62,7 @@ class FieldSpec:
         return f"a finite number {op} {self.minimum:g} ({self.unit})"
 
 
+#: Every physical parameter of a vehicle (Table 1), declared once: name, symbol, unit, range, meaning.
 VEHICLE_FIELDS: tuple[FieldSpec, ...] = (
     FieldSpec("mass", "m", "kg", 0.0, False, "total mass of the vehicle"),
     FieldSpec("gravity", "g", "m/s^2", 0.0, False, "gravitational acceleration, along +Z (down)"),
