@@ -36,7 +36,8 @@ def test_every_module_has_its_place_in_the_api_reference() -> None:
 
 def test_rest_roles_become_cross_references_and_code() -> None:
     conv = _griffe_rest().rest_to_markdown
-    assert conv("see :func:`quadctl.model.hover_input`.") == "see [`quadctl.model.hover_input`][quadctl.model.hover_input]."
+    assert conv("see :func:`quadctl.model.hover_input`.") == (
+        "see [`quadctl.model.hover_input`][quadctl.model.hover_input].")
     assert conv(":class:`~quadctl.params.Vehicle`") == "[`Vehicle`][quadctl.params.Vehicle]"
     assert conv(":class:`numpy.random.Generator`") == "`numpy.random.Generator`"  # no inventory offline
     assert conv("``x = 1`` and ``y``") == "`x = 1` and `y`"

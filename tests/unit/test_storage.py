@@ -53,7 +53,8 @@ samples = 2
 
 
 def _campaign(tmp_path: Path, text: str = TOML) -> Campaign:
-    return campaign_from_dict(parse_toml(text, tmp_path / "c.toml", "campaign file"), tmp_path, {"campaign": str(hash(text))})
+    raw = parse_toml(text, tmp_path / "c.toml", "campaign file")
+    return campaign_from_dict(raw, tmp_path, {"campaign": str(hash(text))})
 
 
 def _row(spec: RunSpec, value: float = 1.0, status: str = "ok") -> dict[str, Any]:
