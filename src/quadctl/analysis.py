@@ -59,8 +59,6 @@ from quadctl.controllers.base import AttitudeController
 from quadctl.controllers.design_model import DesignModelController
 from quadctl.errors import ConfigError
 from quadctl.extras import require
-from quadctl.figure_style import FigureFiles
-from quadctl.files import atomic_write_json, atomic_write_text, make_folder
 from quadctl.linearisation import jacobian
 
 #: The three loops, in input order (roll -> U2, pitch -> U3, yaw -> U4).
@@ -74,6 +72,8 @@ BODE_POINTS = 600
 #: derivative), round-off in the state-space loop can put a "phase crossover"
 #: at ~1e9 rad/s with |L| ~ 1e-15; no physical loop gain reaches it.
 NO_GAIN_MARGIN = 1e12
+#: The Bode data of a loop (:class:`AxisLoop`), written with ``curves``.
+_CURVES: tuple[str, ...] = ("omega", "magnitude_db", "phase_deg")
 #: Units of the reported quantities.
 UNITS: dict[str, str] = {
     "poles": "1/s",
@@ -85,6 +85,9 @@ UNITS: dict[str, str] = {
     "gain_crossover": "rad/s",
     "phase_crossover": "rad/s",
     "hold_phase_deg": "deg",
+    "omega": "rad/s",
+    "magnitude_db": "dB",
+    "phase_deg": "deg",
 }
 
 
@@ -224,13 +227,14 @@ class AxisLoop:
         )
         return f"{pm}, {gm}"
 
-    def to_json(self) -> dict[str, float | None]:
-        """The margins for JSON (None for an infinite margin or a missing crossover)."""
+    def to_json(self, curves: bool = False) -> dict[str, Any]:
+        """The margins for JSON (None for an infinite margin or a missing crossover); with ``curves`` the
+        Bode data too (``omega``, ``magnitude_db``, ``phase_deg``), so that :meth:`from_json` rebuilds it."""
 
         def finite(v: float | None) -> float | None:
             return v if v is not None and math.isfinite(v) else None
 
-        return {
+        out: dict[str, Any] = {
             "gain_margin": finite(self.gain_margin),
             "gain_margin_db": finite(self.gain_margin_db),
             "phase_margin_deg": finite(self.phase_margin),
@@ -238,6 +242,24 @@ class AxisLoop:
             "phase_crossover": self.phase_crossover,
             "hold_phase_deg": self.hold_phase_deg,
         }
+        if curves:
+            out.update({k: getattr(self, k).tolist() for k in _CURVES})
+        return out
+
+    @staticmethod
+    def from_json(axis: str, data: dict[str, Any]) -> AxisLoop:
+        """The loop of ``axis`` from :meth:`to_json` with ``curves`` (a missing margin read as infinite)."""
+
+        def margin(v: float | None) -> float:
+            return math.inf if v is None else float(v)
+
+        def optional(v: float | None) -> float | None:
+            return None if v is None else float(v)
+
+        omega, magnitude, phase = (np.asarray(data[k], dtype=float) for k in _CURVES)
+        return AxisLoop(axis, omega, magnitude, phase, margin(data["gain_margin"]), margin(data["phase_margin_deg"]),
+                        optional(data["gain_crossover"]), optional(data["phase_crossover"]),
+                        optional(data["hold_phase_deg"]))
 
 
 @dataclass(frozen=True)
@@ -259,8 +281,9 @@ class LoopAnalysis:
         """Whether every closed-loop pole has a negative real part."""
         return bool(np.all(self.poles.real < STABLE_REAL_PART))
 
-    def to_json(self) -> dict[str, Any]:
-        """Poles (with natural frequency and damping) and per-axis margins, with units."""
+    def to_json(self, curves: bool = False) -> dict[str, Any]:
+        """Poles (with natural frequency and damping) and per-axis margins, with units; with ``curves``
+        each loop's Bode data (what ``quadctl analyze --out`` writes, :meth:`from_json` reads)."""
         poles = []
         for p in self.poles:
             wn = float(abs(p))
@@ -281,9 +304,19 @@ class LoopAnalysis:
             "dt": self.dt,
             "stable": self.stable,
             "poles": poles,
-            "axes": {loop.axis: loop.to_json() for loop in self.axes},
+            "axes": {loop.axis: loop.to_json(curves) for loop in self.axes},
             "units": UNITS,
         }
+
+    @staticmethod
+    def from_json(data: dict[str, Any]) -> LoopAnalysis:
+        """The analysis written by :meth:`to_json` with ``curves``; KeyError, TypeError or ValueError where
+        ``data`` is not such an object."""
+        poles = np.array([complex(float(p["re"]), float(p["im"])) for p in data["poles"]], dtype=complex)
+        loops = tuple(AxisLoop.from_json(axis, data["axes"][axis]) for axis in AXES)
+        dt = data["dt"]
+        return LoopAnalysis(str(data["controller"]), str(data["preset"]), str(data["vehicle"]), poles, loops,
+                            None if dt is None else float(dt))
 
     def format(self) -> str:
         """The analysis as text: poles, then one row of margins per axis."""
@@ -380,26 +413,6 @@ def analyse_study(controller: str, preset: str, config_file: str | Path | None =
     return analyse(ctrl, preset, study.vehicle.name, study.config.dt)
 
 
-def write_analysis_outputs(res: LoopAnalysis, out: Path, files: FigureFiles = FigureFiles()) -> list[Path]:
-    """``analysis_<controller>_<preset>``: .json, .txt, and the Bode and pole figures, in ``out``."""
-    from quadctl.plots import plot_bode, plot_poles  # matplotlib only where figures are drawn
-
-    make_folder(out)
-    stem = out / f"analysis_{res.controller}_{res.preset}"
-    what = f"{res.controller.upper()} ({res.preset}) at hover"
-    json_path, txt_path = stem.with_name(stem.name + ".json"), stem.with_name(stem.name + ".txt")
-    atomic_write_json(json_path, res.to_json())
-    atomic_write_text(txt_path, res.format() + "\n")
-    return [
-        json_path,
-        txt_path,
-        files.save(
-            plot_bode(res, f"Loops of {what}, broken at the plant input"), stem.with_name(stem.name + "_bode")
-        ),
-        files.save(plot_poles(res, f"Closed-loop poles of {what}"), stem.with_name(stem.name + "_poles")),
-    ]
-
-
 __all__ = [
     "AXES",
     "LINEAR_LAWS",
@@ -410,5 +423,4 @@ __all__ = [
     "analyse",
     "analyse_study",
     "linear_law",
-    "write_analysis_outputs",
 ]

@@ -1,8 +1,8 @@
 """How figures look and how they are written: series colours, resolution, file format.
 
-Shared by the matplotlib figures (:mod:`quadctl.plots`, the sweep summary) and
-the interactive report (:mod:`quadctl.report`), so a controller has the same
-colour in a PNG and on the page. Imports no plotting library: the command
+Shared by the figure builders (:mod:`quadctl.figures`), whose figures both the
+files and the interactive report draw, and the tuning's matplotlib figures, so a
+controller has the same colour in a PNG and on the page. Imports no plotting library: the command
 line builds a :class:`FigureFiles` from ``--dpi`` and ``--format`` before
 anything is drawn.
 """
@@ -65,8 +65,13 @@ class FigureFiles:
         return atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=self.dpi, format=self.format))
 
 
+#: The figure files of a command given neither ``--dpi`` nor ``--format``.
+DEFAULT_FILES = FigureFiles()
+
+
 __all__ = [
     "DEFAULT_DPI",
+    "DEFAULT_FILES",
     "FIGURE_FORMATS",
     "PALETTE",
     "REFERENCE_COLOUR",

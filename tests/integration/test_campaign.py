@@ -849,7 +849,7 @@ def test_example_campaign_is_valid() -> None:
 
 
 def test_summary_plots_a_metric_spanning_decades_on_a_log_axis() -> None:
-    from quadctl.campaign.summary import LOG_SCALE_SPAN, wants_log_scale  # noqa: PLC0415
+    from quadctl.figures.campaigns import LOG_SCALE_SPAN, wants_log_scale  # noqa: PLC0415
 
     assert wants_log_scale(np.array([0.16, 0.3, 10.2, np.nan]))  # fast inner loops and the slow PID
     assert not wants_log_scale(np.array([0.09, 0.2]))  # within one decade: linear

@@ -1,6 +1,6 @@
 """The HTML reports, opened in a real headless Chromium with the network off.
 
-Each kind of report (paper, track, sweep) is built from small outputs
+Each kind of report (paper, track, sweep, tune) is built from small outputs
 produced here with the commands' own writers, opened in Debian's Chromium
 driven by Selenium (chromedriver), scrolled through so that every plot is
 drawn; the test checks that each expected plot is there with data, that the
@@ -37,6 +37,8 @@ from quadctl.campaign.config import load_campaign
 from quadctl.campaign.runs import build_run_specs
 from quadctl.campaign.storage import ResultStore, make_manifest
 from quadctl.cli import main
+from quadctl.figures import Figure
+from quadctl.params import Vehicle
 from quadctl.sim.spec import RESULT_COLUMNS
 
 pytestmark = pytest.mark.integration
@@ -305,3 +307,109 @@ def test_report_names_the_missing_file(
 def test_track_report_needs_out(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["track", "--trajectory", "helix", "--report"]) == 2
     assert "--report needs --out" in capsys.readouterr().err
+
+
+# --------------------------------------------------------------------------- what a page draws is what was flown
+_PLOT_DIV = re.compile(r'<div class="plot" id="(plot-\d+)" data-plot="([^"]+)"')
+
+
+def page_figures(path: Path) -> dict[str, dict[str, Any]]:
+    """The figures of a report page as plotly drew them (its embedded JSON), by plot key."""
+    text = path.read_text(encoding="utf-8")
+    out = {}
+    for div, key in _PLOT_DIV.findall(text):
+        data = re.search(rf'<script type="application/json" id="{div}-data">(.*?)</script>', text, re.S)
+        assert data is not None, key
+        out[key] = json.loads(data.group(1).replace("<\\/", "</"))
+    return out
+
+
+def _array(value: object) -> np.ndarray:
+    """A trace's coordinates: a list, or plotly's typed array ({"dtype", "bdata"} in base64)."""
+    if isinstance(value, dict):
+        return np.frombuffer(base64.b64decode(value["bdata"]), dtype=value["dtype"]).astype(float)
+    return np.asarray(value, dtype=float)
+
+
+def page_bounds(figure: dict[str, Any]) -> list[list[float]]:
+    """The saturation bounds a page's figure draws, (lower, upper) per panel, top to bottom."""
+    by_axis: dict[str, list[float]] = {}
+    for tr in figure["data"]:
+        if tr.get("name") == "saturation bound":
+            by_axis.setdefault(tr.get("yaxis", "y"), []).append(float(_array(tr["y"])[0]))
+    return [sorted(by_axis[a]) for a in sorted(by_axis, key=lambda a: int(a[1:] or 1))]
+
+
+def png_bounds(spec: Figure) -> list[list[float]]:
+    """The saturation bounds the figure file draws: the level lines of each row of its first column."""
+    from quadctl.figures.render_matplotlib import to_matplotlib
+
+    fig = to_matplotlib(spec)
+    return [sorted(float(line.get_ydata()[0]) for line in ax.get_lines() if line.get_gid() == "level:saturation bound")
+            for ax in fig.axes[:: len(spec.views)]]
+
+
+def vehicle_bounds(vehicle: Vehicle, names: tuple[str, ...]) -> list[list[float]]:
+    """The bounds the flight applied (N, N m), from the vehicle it flew."""
+    from quadctl.params import INPUT_NAMES
+
+    sat = vehicle.saturation
+    return [[sat.lower[INPUT_NAMES.index(n)], sat.upper[INPUT_NAMES.index(n)]] for n in names]
+
+
+PRESETS = ("printed", "corrected")
+
+
+@pytest.fixture(scope="module")
+def tracks(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The helix with SMC, 1 s, under both presets, in one track folder with its report."""
+    out = tmp_path_factory.mktemp("tracks")
+    for preset in PRESETS:
+        flight = ["--trajectory", "helix", "--controller", "smc", "--duration", "1", "--preset", preset]
+        assert main(["track", *flight, "--out", str(out), "--dpi", "30"]) in (0, 3)
+    assert main(["report", str(out)]) == 0
+    return out
+
+
+@pytest.mark.parametrize("preset", PRESETS)
+def test_track_page_draws_the_bounds_of_the_vehicle_flown_and_of_its_figure_file(preset: str, tracks: Path) -> None:
+    """On the corrected preset the vehicle states its bounds in multiples of m g: the page drew the multipliers."""
+    from quadctl.experiments.closed_loop_study import run_track, track_figures
+    from quadctl.study import load_study
+
+    study = load_study(preset, track_overrides={"duration": 1.0})
+    drawn = page_bounds(page_figures(tracks / "report.html")[f"helix-smc-{preset}-commands"])
+    flown = vehicle_bounds(study.vehicle, ("U1", "U2", "U3", "U4"))
+    assert drawn == flown
+    assert png_bounds(track_figures(run_track(study, "helix", "smc"), study)["commands"]) == flown
+
+
+@pytest.mark.parametrize("preset", PRESETS)
+def test_paper_page_draws_the_bounds_of_the_vehicle_flown_and_of_its_figure_file(
+    preset: str, reports: dict[str, Path], table3_folder: tuple[Path, Any]
+) -> None:
+    from quadctl.experiments.attitude_study import overlay_figures
+    from quadctl.study import load_study
+
+    study = load_study(preset, overrides={"duration": 2.0})
+    drawn = page_bounds(page_figures(reports["paper"])[f"attitude-inputs-{preset}"])
+    flown = vehicle_bounds(study.vehicle, ("U2", "U3", "U4"))
+    assert drawn == flown
+    assert png_bounds(overlay_figures(table3_folder[1][preset], study)[1]) == flown
+    if preset == "corrected":  # Figures 11 and 15's +-8.83 N and +-1.18 N m, not the multipliers 1.5 and 1
+        assert drawn[0][1] == pytest.approx(8.83, abs=0.01) and drawn[2][1] == pytest.approx(1.18, abs=0.01)
+
+
+def test_a_flight_page_opens_on_the_whole_flight_and_the_attitude_study_on_its_first_second(
+    reports: dict[str, Path]
+) -> None:
+    flight = json.loads((reports["track"].parent / "helix_smc_corrected.json").read_text(encoding="utf-8"))
+    transient = flight["track"]["transient_s"]
+    for name in ("velocity", "commands", "angles"):
+        layout = page_figures(reports["track"])[f"helix-smc-corrected-{name}"]["layout"]
+        assert "range" not in layout.get("xaxis", {}), name  # autorange: the whole flight
+        menu = layout["updatemenus"][0]
+        assert [b["label"] for b in menu["buttons"]][0] == "whole run" and menu["active"] == 0
+        assert menu["buttons"][1]["args"][0]["xaxis.range"] == [0.0, transient]  # the transient, a button away
+    paper = page_figures(reports["paper"])["attitude-angles-corrected"]["layout"]
+    assert paper["xaxis"]["range"] == [0.0, 1.0] and paper["updatemenus"][0]["active"] == 1

@@ -279,7 +279,7 @@ class _NoFigure:
 
 def test_summaries_do_not_depend_on_the_order_of_the_parts(folder: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     """The same rows in parts named in another order (as a resumed sweep writes them): byte-identical files."""
-    monkeypatch.setattr("quadctl.campaign.summary.plot_summary", lambda *a, **k: _NoFigure())
+    monkeypatch.setattr("quadctl.figures.render_matplotlib.to_matplotlib", lambda *a, **k: _NoFigure())
     for part in (folder / "runs").glob("part-*.parquet"):  # values whose float sum depends on the order
         t = pq.read_table(part)
         if t.column("scenario")[0].as_py() == "heavy":

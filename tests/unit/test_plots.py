@@ -1,4 +1,5 @@
-"""The matplotlib figures: returned, not saved; transients zoomed; legends outside; files in every format."""
+"""The figure files' back end: figures drawn by matplotlib, returned, not saved; transients zoomed; legends outside;
+files in every format."""
 
 from __future__ import annotations
 
@@ -10,33 +11,33 @@ import pytest
 from matplotlib.colors import to_hex
 from matplotlib.figure import Figure
 
-from quadctl.campaign.summary import plot_summary
+from quadctl.campaign.summary import summary_figure
 from quadctl.errors import ConfigError
 from quadctl.figure_style import FigureFiles, series_colour, shade
-from quadctl.plots import (
-    ANGLE_LABELS,
-    Series,
-    plot_commands,
-    plot_euler_angles,
-    plot_overlay,
-    plot_path_3d,
-    plot_signals,
-    plot_velocities,
-)
+from quadctl.figures import Style, flights
+from quadctl.figures.flights import ANGLE_LABELS, Curves
+from quadctl.figures.render_matplotlib import save, to_matplotlib
+from quadctl.outcome import Outcome
+from quadctl.params import Saturation
 
 T = np.linspace(0.0, 10.0, 1001)
 DECAY = np.column_stack([np.exp(-20 * T), np.exp(-10 * T), np.exp(-T)])
 
 
+SATURATION = Saturation((0.0, -1.0, -1.0, -1.0), (3.0, 1.0, 1.0, 1.0))
+OK = Outcome("ok", "", 10.0, "")
+
+
 def _figures() -> list[Figure]:
-    lower, upper = np.full(4, -1.0), np.full(4, 1.0)
-    return [
-        plot_euler_angles(T, DECAY, np.zeros(3), "angles"),
-        plot_velocities(T, DECAY, DECAY, "velocities"),
-        plot_commands(T, np.column_stack([DECAY, DECAY[:, 0]]), lower, upper, "commands"),
-        plot_path_3d(DECAY, DECAY, "path"),
-        plot_overlay({"a": (T, DECAY), "b": (T, 2 * DECAY)}, ANGLE_LABELS, "overlay"),
-    ]
+    runs = {"a": (T, DECAY), "b": (T, 2 * DECAY)}
+    return [to_matplotlib(f) for f in (
+        flights.euler_angles(T, DECAY, np.zeros(3), "angles"),
+        flights.velocities(T, DECAY, DECAY, "velocities"),
+        flights.inputs(T, np.column_stack([DECAY, DECAY[:, 0]]), SATURATION, "commands"),
+        flights.path_3d(T, DECAY, DECAY, "path"),
+        flights.overlay_angles(runs, {"a": OK, "b": OK}, "corrected"),
+        flights.overlay_inputs(runs, {"a": OK, "b": OK}, SATURATION, "corrected"),
+    )]
 
 
 def test_every_plot_returns_a_figure_and_writes_nothing(
@@ -51,25 +52,24 @@ def test_every_plot_returns_a_figure_and_writes_nothing(
 
 
 def test_the_second_column_shows_the_transient_fitted_to_it() -> None:
-    fig = plot_euler_angles(T, DECAY, np.zeros(3), "angles", zoom_s=0.3)
+    fig = to_matplotlib(flights.euler_angles(T, DECAY, np.zeros(3), "angles", zoom_s=0.3))
     whole, zoom = fig.axes[0], fig.axes[1]
     assert zoom.get_xlim() == (0.0, 0.3) and whole.get_xlim()[1] >= 10.0
     lo, hi = zoom.get_ylim()
     assert hi == pytest.approx(np.rad2deg(1.0), rel=0.1) and lo < 0.0  # degrees of the first 0.3 s
-    assert len(plot_euler_angles(T, DECAY, np.zeros(3), "angles", zoom_s=None).axes) == 3
+    assert len(to_matplotlib(flights.euler_angles(T, DECAY, np.zeros(3), "angles", zoom_s=None)).axes) == 3
 
 
 def test_a_long_title_wraps_instead_of_being_clipped() -> None:
     title = "Figure 16: Euler angles, complex-helix, SMC inner loop (printed), failed (distance_envelope) at t = 2.91 s"
-    fig = plot_euler_angles(T, DECAY, np.zeros(3), title)
+    fig = to_matplotlib(flights.euler_angles(T, DECAY, np.zeros(3), title))
     shown = fig.get_suptitle()
     assert "\n" in shown and shown.replace("\n", " ") == title
 
 
 def test_overlay_draws_each_run_in_its_colour_with_its_label() -> None:
-    fig = plot_overlay(
-        {"pid": (T, DECAY), "lqr": (T, DECAY)}, ANGLE_LABELS, "overlay", bounds=(-np.ones(3), np.ones(3))
-    )
+    fig = to_matplotlib(flights.overlay_inputs({"pid": (T, DECAY), "lqr": (T, DECAY)}, {"pid": OK, "lqr": OK},
+                                               SATURATION, "corrected"))
     labels = [t.get_text() for t in fig.legends[0].get_texts()]
     assert labels == ["pid", "lqr", "saturation bound"]
     lines = fig.axes[0].get_lines()
@@ -78,8 +78,8 @@ def test_overlay_draws_each_run_in_its_colour_with_its_label() -> None:
 
 @pytest.mark.parametrize(("fmt", "magic"), [("png", b"\x89PNG"), ("svg", b"<?xml"), ("pdf", b"%PDF")])
 def test_figure_files_write_the_chosen_format(tmp_path: Path, fmt: str, magic: bytes) -> None:
-    fig = plot_signals([Series("a", T[:50], DECAY[:50, :1])], ANGLE_LABELS[:1], "small")
-    path = FigureFiles(dpi=72, format=fmt).save(fig, tmp_path / "fig04_pid_corrected")
+    fig = flights.signals([Curves("a", T[:50], DECAY[:50, :1], Style("#1f77b4"))], ANGLE_LABELS[:1], "small")
+    path = save(fig, tmp_path / "fig04_pid_corrected", FigureFiles(dpi=72, format=fmt))
     assert path == tmp_path / f"fig04_pid_corrected.{fmt}"
     assert path.read_bytes()[: len(magic)] == magic
 
@@ -107,7 +107,7 @@ def test_summary_plot_draws_single_runs_as_points_and_labels_its_log_axis() -> N
     table = pa.table(
         {k: [r[i] for r in rows] for i, k in enumerate(("controller", "scenario", "status", "m"))}
     )
-    fig = plot_summary(table, ["pid", "lqr"], ["nominal", "wind"], ["m"], "campaign")
+    fig = to_matplotlib(summary_figure(table, ["pid", "lqr"], ["nominal", "wind"], ["m"], "campaign"))
     metric_ax = fig.axes[1]
     points = [line for line in metric_ax.get_lines() if line.get_marker() == "o"]
     assert sorted(to_hex(p.get_color()) for p in points) == sorted([series_colour(0), series_colour(1)])

@@ -26,18 +26,15 @@ from __future__ import annotations
 import csv
 from collections.abc import Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 import pyarrow as pa
 
 from quadctl.campaign.storage import RESULT_UNITS, ROW_ORDER, read_results, require_manifest
-from quadctl.figure_style import FigureFiles, series_colour, shade
+from quadctl.figure_style import DEFAULT_FILES, FigureFiles
+from quadctl.figures import Figure, campaigns
 from quadctl.files import atomic_write, atomic_write_json, atomic_write_text
-
-if TYPE_CHECKING:
-    from matplotlib.axes import Axes
-    from matplotlib.figure import Figure
 
 STATISTICS: tuple[str, ...] = ("mean", "median", "p95")
 
@@ -52,12 +49,16 @@ def _stats(values: np.ndarray) -> dict[str, float | None]:
 def _columns(
     table: pa.Table, metrics: Sequence[str]
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict[str, np.ndarray]]:
+    """controller, scenario, succeeded, and the columns of ``metrics`` (floats; with ``run_id`` too, as text,
+    when the table has it), in :data:`ROW_ORDER`."""
     keys = [(k, "ascending") for k in ROW_ORDER if k in table.column_names]
     table = table.sort_by(keys) if keys else table  # reductions in one order, whatever the rows' order
     ctrl = np.asarray(table.column("controller").to_pylist(), dtype=object)
     scen = np.asarray(table.column("scenario").to_pylist(), dtype=object)
     ok = np.asarray(table.column("status").to_pylist(), dtype=object) == "ok"
     values = {m: table.column(m).to_numpy(zero_copy_only=False).astype(float) for m in metrics}
+    if "run_id" in table.column_names:
+        values["run_id"] = np.asarray(table.column("run_id").to_pylist(), dtype=object)
     return ctrl, scen, ok, values
 
 
@@ -157,128 +158,45 @@ def write_tables(
     return paths
 
 
-#: A metric panel is drawn on a log scale when its positive values span more than this ratio.
-LOG_SCALE_SPAN = 30.0
+#: by metric, then controller, then scenario: the values over the successful runs with a finite value.
+ByPair = dict[str, dict[str, dict[str, np.ndarray]]]
 
 
-def wants_log_scale(values: np.ndarray) -> bool:
-    """Whether a metric's values (all > 0) span more than :data:`LOG_SCALE_SPAN`: then boxes near 0 stay visible."""
-    v = values[np.isfinite(values)]
-    return bool(v.size) and bool(np.all(v > 0.0)) and float(v.max()) > LOG_SCALE_SPAN * float(v.min())
+def values_by_pair(table: pa.Table, controllers: Sequence[str], scenarios: Sequence[str], metrics: Sequence[str]
+                   ) -> tuple[ByPair, dict[str, dict[str, dict[str, list[str]]]]]:
+    """values[metric][controller][scenario] over the successful runs with a finite value, in the summary's
+    row order, and the ids of those runs ("" without a ``run_id`` column)."""
+    ctrl, scen, ok, columns = _columns(table, metrics)
+    run_ids = columns.get("run_id", np.full(len(ctrl), "", dtype=object))
+    values: ByPair = {m: {c: {} for c in controllers} for m in metrics}
+    ids: dict[str, dict[str, dict[str, list[str]]]] = {m: {c: {} for c in controllers} for m in metrics}
+    for m in metrics:
+        for c in controllers:
+            for s in scenarios:
+                sel = (ctrl == c) & (scen == s) & ok & np.isfinite(columns[m])
+                values[m][c][s], ids[m][c][s] = columns[m][sel], [str(i) for i in run_ids[sel]]
+    return values, ids
 
 
-#: A (scenario, controller) with fewer successful runs than this is drawn as its points, not as a box.
-BOX_MIN_RUNS = 5
+def failure_rates(entries: Sequence[dict[str, Any]], controllers: Sequence[str]) -> dict[str, list[float | None]]:
+    """Each controller's failure rate per scenario (a fraction, None without runs), from :func:`summarize`."""
+    return {c: [e["failure_rate"] for e in entries if e["controller"] == c] for c in controllers}
 
 
-def _label_log_axis(ax: Axes) -> None:
-    """Major ticks at 1, 2 and 5 of each decade, labelled in plain numbers, so a log axis spanning
-    less than a decade still reads."""
-    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
-
-    ax.yaxis.set_major_locator(LogLocator(base=10.0, subs=(1.0, 2.0, 5.0)))
-    ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
-    ax.yaxis.set_minor_locator(LogLocator(base=10.0, subs=tuple(float(k) for k in range(1, 10))))
-    ax.yaxis.set_minor_formatter(NullFormatter())
+def summary_figure(table: pa.Table, controllers: Sequence[str], scenarios: Sequence[str], metrics: Sequence[str],
+                   title: str = "") -> Figure:
+    """The failure rates and the distribution of each metric over the successful runs
+    (:func:`quadctl.figures.campaigns.summary`), as data; ``quadctl.figures.render_matplotlib.save`` writes it."""
+    rates = failure_rates(summarize(table, controllers, scenarios, metrics), controllers)
+    values, _ = values_by_pair(table, controllers, scenarios, metrics)
+    return campaigns.summary(rates, values, {m: RESULT_UNITS.get(m, "-") for m in metrics}, scenarios, title)
 
 
-def _failure_bars(ax: Any, x: np.ndarray, rates: list[float], width: float, colour: str, label: str) -> None:
-    """One controller's failure rate per scenario (%), as bars at ``x`` with their values written above."""
-    ax.bar(x, rates, width * 0.9, color=colour, label=label)
-    for xk, rate in zip(x, rates, strict=True):
-        if np.isfinite(rate):
-            ax.text(xk, rate + 2.0, f"{rate:.0f}", ha="center", va="bottom", fontsize=7)
-
-
-def _distributions(ax: Any, x: np.ndarray, runs: list[np.ndarray], width: float, colour: str) -> None:
-    """One controller's values of a metric per scenario: a box from BOX_MIN_RUNS finite values, or points."""
-    boxes, pos = [], []
-    for xk, v in zip(x, runs, strict=True):
-        v = v[np.isfinite(v)]
-        if v.size >= BOX_MIN_RUNS:
-            boxes.append(v)
-            pos.append(xk)
-        elif v.size:
-            ax.plot(np.full(v.size, xk), v, "o", color=colour, ms=4.5, mec="k", mew=0.4)
-    if boxes:
-        ax.boxplot(
-            boxes,
-            positions=pos,
-            widths=width * 0.8,
-            patch_artist=True,
-            manage_ticks=False,
-            boxprops={"facecolor": colour, "edgecolor": colour, "alpha": 0.8},
-            whiskerprops={"color": colour},
-            capprops={"color": colour},
-            medianprops={"color": shade(colour, 0.55), "lw": 1.5},  # a narrow box keeps its colour
-            flierprops={"marker": ".", "markersize": 4, "markeredgecolor": colour, "markerfacecolor": colour},
-        )
-
-
-def plot_summary(
-    table: pa.Table,
-    controllers: Sequence[str],
-    scenarios: Sequence[str],
-    metrics: Sequence[str],
-    title: str = "",
-) -> Figure:
-    """Failure rates (bars) and the distribution of each metric over the successful runs, as one Figure.
-
-    Scenarios along the axis, the controllers side by side within each, each
-    in its own colour (:func:`quadctl.figure_style.series_colour`). A pair with
-    at least :data:`BOX_MIN_RUNS` successful runs is a box plot; one with fewer
-    (a scenario flown once) shows its runs as points. A metric whose values are
-    all positive and span more than :data:`LOG_SCALE_SPAN` (e.g. the attitude
-    error of a slow and of fast inner loops) is drawn on a logarithmic axis,
-    its ticks labelled at 1, 2 and 5 of each decade. Save it with
-    :meth:`quadctl.figure_style.FigureFiles.save`.
-    """
-    from matplotlib.figure import Figure  # matplotlib only where figures are drawn
-
-    ctrl, scen, ok, values = _columns(table, metrics)
-    nc, ns = len(controllers), len(scenarios)
-    width = 0.8 / nc
-    fig = Figure(figsize=(max(7.0, 2.6 + 0.42 * nc * ns), 1.2 + 2.3 * (1 + len(metrics))), layout="constrained")
-    axes = fig.subplots(1 + len(metrics), 1, squeeze=False, sharex=True)[:, 0]
-    centres = np.arange(ns)
-    for j, c in enumerate(controllers):
-        colour = series_colour(j)
-        x = centres - 0.4 + width * (j + 0.5)
-        rates = []
-        for s in scenarios:
-            sel = (ctrl == c) & (scen == s)
-            rates.append(100.0 * np.sum(sel & ~ok) / np.sum(sel) if np.any(sel) else np.nan)
-        _failure_bars(axes[0], x, rates, width, colour, c)
-        for i, m in enumerate(metrics):
-            runs = [values[m][(ctrl == c) & (scen == s) & ok] for s in scenarios]
-            _distributions(axes[1 + i], x, runs, width, colour)
-    axes[0].set_ylabel("failed [%]")
-    axes[0].set_ylim(0, 118)
-    fig.legend(*axes[0].get_legend_handles_labels(), loc="outside right upper", fontsize=8, title="controller",
-               title_fontsize=8)
-    for i, m in enumerate(metrics):
-        axes[1 + i].set_ylabel(f"{m}\n[{RESULT_UNITS.get(m, '-')}]", fontsize=9)
-        if wants_log_scale(values[m][ok]):
-            axes[1 + i].set_yscale("log")
-            _label_log_axis(axes[1 + i])
-    for ax in axes:
-        ax.set_xticks(centres)
-        ax.set_xticklabels(scenarios)
-        ax.tick_params(axis="x", labelbottom=True)
-        ax.set_xlim(-0.5, ns - 0.5)
-        ax.grid(axis="y", alpha=0.3, which="major")
-        for k in range(1, ns):
-            ax.axvline(k - 0.5, color="0.8", lw=0.8)
-    if title:
-        fig.suptitle(title)
-    return fig
-
-
-def summarize_folder(out: str | Path, files: FigureFiles | None = FigureFiles()) -> tuple[str, list[Path]]:
+def summarize_folder(out: str | Path, files: FigureFiles | None = DEFAULT_FILES) -> tuple[str, list[Path]]:
     """Summarise the results in a sweep's output folder: the text, and the files written there.
 
     The tables (summary.txt, .csv, .json) always; the figure
-    (:func:`plot_summary`, summary.png or ``files.format``) unless ``files``
+    (:func:`summary_figure`, summary.png or ``files.format``) unless ``files``
     is None.
     """
     out = Path(out)
@@ -296,19 +214,21 @@ def summarize_folder(out: str | Path, files: FigureFiles | None = FigureFiles())
     text = format_summary(entries, metrics, header)
     paths = write_tables(out, entries, metrics, text)
     if files is not None:
-        paths.append(files.save(plot_summary(table, controllers, scenarios, metrics, f"campaign {name}"),
-                                out / "summary"))
+        from quadctl.figures.render_matplotlib import save  # matplotlib only where figures are drawn
+
+        paths.append(save(summary_figure(table, controllers, scenarios, metrics, f"campaign {name}"),
+                          out / "summary", files))
     return text, paths
 
 
 __all__ = [
-    "BOX_MIN_RUNS",
-    "LOG_SCALE_SPAN",
     "STATISTICS",
+    "ByPair",
+    "failure_rates",
     "format_summary",
-    "plot_summary",
     "summarize",
     "summarize_folder",
-    "wants_log_scale",
+    "summary_figure",
+    "values_by_pair",
     "write_tables",
 ]

@@ -18,7 +18,8 @@ def cmd_analyze(args: argparse.Namespace) -> int:
     at hover; print the closed-loop poles and each axis's gain and phase margins (the loop broken at the
     plant input, docs in quadctl.analysis). Needs quadctl[analysis].
     """
-    from quadctl.analysis import analyse_study, write_analysis_outputs
+    from quadctl.analysis import analyse_study
+    from quadctl.figures.analysis import write_analysis_outputs
 
     if args.out:
         from quadctl.files import check_output_folder

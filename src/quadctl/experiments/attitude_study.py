@@ -13,21 +13,19 @@ from __future__ import annotations
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
 from quadctl.config import to_dict
 from quadctl.controllers import make_controller
-from quadctl.figure_style import FigureFiles
+from quadctl.figure_style import DEFAULT_FILES, FigureFiles
+from quadctl.figures import Figure, flights
 from quadctl.files import atomic_write, atomic_write_json, atomic_write_text, make_folder
 from quadctl.metrics.attitude import ATTITUDE_METRICS
 from quadctl.presets import PRESETS
 from quadctl.sim.attitude import AttitudeRun, simulate_attitude
 from quadctl.study import Study, StudyRun, load_study
-
-if TYPE_CHECKING:
-    from matplotlib.figure import Figure
 
 #: Table 3 of the paper: (L2_u, L2_x) per attitude controller.
 PAPER_TABLE3: dict[str, tuple[float, float]] = {
@@ -97,44 +95,36 @@ def write_run_csv(run: AttitudeRun, path: Path) -> None:
 
 def attitude_figure(res: AttitudeResult, figure: int = 0, zoom_s: float = ZOOM_S) -> Figure:
     """The Euler angles of a run against their reference (Figures 4-8), the first ``zoom_s`` s beside."""
-    from quadctl.plots import plot_euler_angles  # matplotlib only where figures are drawn
-
-    title = f"{res.controller.upper()} attitude stabiliser ({res.preset})"
-    if not res.run.outcome.ok:
-        title += f", failed at t = {res.run.outcome.time:.2f} s"
-    return plot_euler_angles(res.run.t, res.run.x[:, :3], res.run.ref[:3],
-                             f"Figure {figure}: {title}" if figure else title, zoom_s)
+    return flights.attitude(res.run.t, res.run.x[:, :3], res.run.ref[:3], res.controller, res.preset,
+                            res.run.outcome, figure, zoom_s)
 
 
 def overlay_figures(
     results: dict[str, AttitudeResult], study: Study, zoom_s: float = ZOOM_S
 ) -> tuple[Figure, Figure]:
-    """Figures 4-8 overlaid, one colour per controller: the Euler angles (deg), then the applied
-    (U2, U3, U4) with their saturation bounds; the first ``zoom_s`` s beside the whole run."""
-    from quadctl.plots import ANGLE_LABELS, INPUT_LABELS, plot_overlay
-
-    lower, upper = study.vehicle.saturation.arrays()
-    failed = [f"{n} failed at t = {r.run.outcome.time:.2f} s" for n, r in results.items() if not r.run.outcome.ok]
-    note = f" ({'; '.join(failed)})" if failed else ""
-    angles = {n: (r.run.t, np.rad2deg(r.run.x[:, :3])) for n, r in results.items()}
+    """Figures 4-8 overlaid, one colour per controller: the Euler angles, then the applied (U2, U3, U4) with
+    the saturation bounds of the study's vehicle; the first ``zoom_s`` s beside the whole run."""
+    outcomes = {n: r.run.outcome for n, r in results.items()}
+    angles = {n: (r.run.t, r.run.x[:, :3]) for n, r in results.items()}
     inputs = {n: (r.run.t, r.run.u) for n, r in results.items()}
     return (
-        plot_overlay(angles, ANGLE_LABELS, f"Figures 4-8 overlaid: Euler angles, preset {study.preset}{note}", zoom_s),
-        plot_overlay(inputs, INPUT_LABELS[1:], f"Applied inputs of Figures 4-8, preset {study.preset}{note}", zoom_s,
-                     (lower[1:], upper[1:]), steps=True),
+        flights.overlay_angles(angles, outcomes, study.preset, zoom_s),
+        flights.overlay_inputs(inputs, outcomes, study.vehicle.saturation, study.preset, zoom_s),
     )
 
 
 def write_attitude_outputs(
-    res: AttitudeResult, study: Study, out: Path, files: FigureFiles = FigureFiles()
+    res: AttitudeResult, study: Study, out: Path, files: FigureFiles = DEFAULT_FILES
 ) -> list[Path]:
     """The figure (Euler angles), CSV time series and JSON summary of one attitude run, in ``out``."""
+    from quadctl.figures.render_matplotlib import save  # matplotlib only where figures are drawn
+
     make_folder(out)
     stem = f"attitude_{res.controller}_{res.preset}"
     csv_path, json_path = out / f"{stem}.csv", out / f"{stem}.json"
     write_run_csv(res.run, csv_path)
     atomic_write_json(json_path, res.summary(study))
-    return [files.save(attitude_figure(res), out / stem), csv_path, json_path]
+    return [save(attitude_figure(res), out / stem, files), csv_path, json_path]
 
 
 def format_table3(results: dict[str, dict[str, AttitudeResult]]) -> str:
@@ -178,7 +168,7 @@ def run_table3(
     config_file: str | Path | None = None,
     overrides: dict[str, Any] | None = None,
     progress: Callable[[str], None] | None = None,
-    files: FigureFiles = FigureFiles(),
+    files: FigureFiles = DEFAULT_FILES,
 ) -> dict[str, dict[str, AttitudeResult]]:
     """All controllers under each preset: table, JSON metrics, CSV series, Figures 4-8 and their overlays.
 
@@ -186,6 +176,8 @@ def run_table3(
     keeps what was computed; the overlays (``overlay_angles_<preset>``,
     ``overlay_inputs_<preset>``) once a preset's controllers have all run.
     """
+    from quadctl.figures.render_matplotlib import save  # matplotlib only where figures are drawn
+
     out = Path(out_dir)
     make_folder(out)
     results: dict[str, dict[str, AttitudeResult]] = {}
@@ -202,12 +194,12 @@ def run_table3(
             summaries[preset][name] = res.summary(study)
             stem = f"fig{FIGURE_NUMBER.get(name, 0):02d}_{name}_{preset}"
             write_run_csv(res.run, out / f"{stem}.csv")
-            files.save(attitude_figure(res, FIGURE_NUMBER.get(name, 0)), out / stem)
+            save(attitude_figure(res, FIGURE_NUMBER.get(name, 0)), out / stem, files)
             paper = {c: {"L2_u": u, "L2_x": x} for c, (u, x) in PAPER_TABLE3.items()}
             atomic_write_json(out / "table3.json", {"paper": paper, "results": summaries})
         angles, inputs = overlay_figures(results[preset], study)
-        files.save(angles, out / f"overlay_angles_{preset}")
-        files.save(inputs, out / f"overlay_inputs_{preset}")
+        save(angles, out / f"overlay_angles_{preset}", files)
+        save(inputs, out / f"overlay_inputs_{preset}", files)
     table = format_table3(results)
     atomic_write_text(out / "table3.txt", table + "\n")
     return results

@@ -9,25 +9,24 @@ put inside. Figures 9-12 (trajectory 1, the ascent helix) and 13-16
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
 from quadctl.config import to_dict
 from quadctl.controllers import make_controller
-from quadctl.figure_style import FigureFiles
+from quadctl.figure_style import DEFAULT_FILES, FigureFiles
+from quadctl.figures import Figure, flights
+from quadctl.figures.flights import FlightSeries
 from quadctl.files import atomic_write, atomic_write_json, atomic_write_text, make_folder
 from quadctl.metrics.flight import FLIGHT_METRICS
 from quadctl.outer_loop import OuterLoop
 from quadctl.sim.closed_loop import TrackRun, simulate_track
 from quadctl.study import Study, StudyRun
 from quadctl.trajectories import Trajectory, resolve_trajectory
-
-if TYPE_CHECKING:
-    from matplotlib.figure import Figure
 
 #: First figure number of each paper trajectory (velocities, 3D, commands, angles follow).
 PAPER_FIGURES: dict[str, int] = {"helix": 9, "complex-helix": 13}
@@ -94,50 +93,54 @@ TRACK_COLUMNS: tuple[str, ...] = (
 )  # fmt: skip
 
 
-def write_track_csv(res: TrackResult, path: Path) -> None:
-    """The time series of a flight (:data:`TRACK_COLUMNS`): t, the 12 states, velocity and attitude
-    references, inputs."""
+def track_columns(res: TrackResult) -> dict[str, np.ndarray]:
+    """The time series of a flight by column (:data:`TRACK_COLUMNS`): t, the 12 states, velocity, position and
+    attitude references, inputs; what its CSV holds and its figures draw."""
     r = res.run
     data = np.column_stack([r.t, r.x, r.vref, r.pref, r.att_ref, r.u_cmd, r.u])
+    return {name: data[:, i] for i, name in enumerate(TRACK_COLUMNS)}
+
+
+def write_track_csv(res: TrackResult, path: Path) -> None:
+    """The time series of a flight (:func:`track_columns`) as CSV."""
+    data = np.column_stack(list(track_columns(res).values()))
     atomic_write(path, lambda tmp: np.savetxt(tmp, data, delimiter=",", header=",".join(TRACK_COLUMNS), comments="",
                                              fmt="%.9g"))
+
+
+def flight_series(columns: Mapping[str, np.ndarray]) -> FlightSeries:
+    """The signals a flight's figures draw, from its columns (:func:`track_columns`, or its CSV read back)."""
+    def cols(*names: str) -> np.ndarray:
+        return np.column_stack([columns[n] for n in names])
+
+    return FlightSeries(columns["t"], cols("X", "Y", "Z"), cols("X_ref", "Y_ref", "Z_ref"), cols("Xd", "Yd", "Zd"),
+                        cols("Xd_ref", "Yd_ref", "Zd_ref"), cols("phi", "theta", "psi"),
+                        cols("phi_ref", "theta_ref", "psi_ref"), cols("U1", "U2", "U3", "U4"))
 
 
 def track_figures(res: TrackResult, study: Study, first_figure: int | None = None) -> dict[str, Figure]:
     """The four figures of a flight by name (velocity, path3d, commands, angles), as Figures 9-12 or 13-16.
 
-    The time series show the first ``study.track.transient_s`` s beside the whole flight.
+    The time series show the first ``study.track.transient_s`` s beside the whole flight; the inputs the
+    saturation bounds of the study's vehicle.
     """
-    from quadctl.plots import plot_commands, plot_euler_angles, plot_path_3d, plot_velocities
-
-    r = res.run
-    label = f"{res.trajectory.name}, {res.controller.upper()} inner loop ({res.preset})"
-    if not r.outcome.ok:
-        label += f", failed ({r.outcome.cause}) at t = {r.outcome.time:.2f} s"
-    lower, upper = study.vehicle.saturation.arrays()
-    zoom = study.track.transient_s or None
-
-    def title(i: int, text: str) -> str:
-        return text if first_figure is None else f"Figure {first_figure + i}: {text}"
-
-    return {
-        "velocity": plot_velocities(r.t, r.x[:, 3:6], r.vref, title(0, f"velocities, {label}"), zoom),
-        "path3d": plot_path_3d(r.x[:, 0:3], r.pref, title(1, f"3D path, {label}")),
-        "commands": plot_commands(r.t, r.u, lower, upper, title(2, f"commands, {label}"), zoom),
-        "angles": plot_euler_angles(r.t, r.x[:, 6:9], r.att_ref, title(3, f"Euler angles, {label}"), zoom),
-    }
+    label = flights.flight_label(res.trajectory.name, res.controller, res.preset, res.run.outcome)
+    return flights.flight_figures(flight_series(track_columns(res)), study.vehicle.saturation, label, first_figure,
+                                  study.track.transient_s or None)
 
 
 def write_track_outputs(
-    res: TrackResult, study: Study, out: Path, first_figure: int | None = None, files: FigureFiles = FigureFiles()
+    res: TrackResult, study: Study, out: Path, first_figure: int | None = None, files: FigureFiles = DEFAULT_FILES
 ) -> list[Path]:
     """Figures (velocities, 3D path, commands, Euler angles), CSV and JSON of one flight."""
+    from quadctl.figures.render_matplotlib import save  # matplotlib only where figures are drawn
+
     make_folder(out)
     stem = f"{res.trajectory.name}_{res.controller}_{res.preset}"
     paths = []
     for i, (suffix, fig) in enumerate(track_figures(res, study, first_figure).items()):
         prefix = "" if first_figure is None else f"fig{first_figure + i:02d}_"
-        paths.append(files.save(fig, out / f"{prefix}{stem}_{suffix}"))
+        paths.append(save(fig, out / f"{prefix}{stem}_{suffix}", files))
     csv_path = out / f"{stem}.csv"
     write_track_csv(res, csv_path)
     json_path = out / f"{stem}.json"
@@ -168,7 +171,7 @@ def run_paper_tracks(
     studies: list[Study],
     out: str | Path,
     progress: Callable[[str], None] | None = None,
-    files: FigureFiles = FigureFiles(),
+    files: FigureFiles = DEFAULT_FILES,
 ) -> list[TrackResult]:
     """Both helices with the paper's architecture under each study (preset): Figures 9-16, CSV, JSON,
     and one table of every flight (closed_loop.txt)."""
@@ -189,9 +192,11 @@ __all__ = [
     "PAPER_FIGURES",
     "TRACK_COLUMNS",
     "TrackResult",
+    "flight_series",
     "format_track_table",
     "run_paper_tracks",
     "run_track",
+    "track_columns",
     "track_figures",
     "write_track_csv",
     "write_track_outputs",

@@ -16,6 +16,9 @@ Kinds, each detected by the files its command writes:
 
 :func:`folder_kind` names the kind, :data:`READERS` reads each. A missing or
 unreadable file is a :class:`~quadctl.errors.ConfigError` naming it.
+A run's numbers are read back into the objects the run used (:meth:`Run.vehicle`:
+its saturation bounds in N and N m, whatever scale its vehicle file stated them in;
+:meth:`Run.outcome`), never drawn from the raw tables.
 """
 
 from __future__ import annotations
@@ -32,6 +35,8 @@ import pyarrow as pa
 from quadctl.errors import ConfigError
 from quadctl.experiments.attitude_study import RUN_COLUMNS
 from quadctl.experiments.closed_loop_study import TRACK_COLUMNS
+from quadctl.outcome import Outcome
+from quadctl.params import Vehicle, vehicle_from_dict
 
 #: Keys of a run summary the report reads, in the attitude study and in a flight.
 SUMMARY_KEYS: tuple[str, ...] = (
@@ -40,6 +45,7 @@ SUMMARY_KEYS: tuple[str, ...] = (
     "duration",
     "dt",
     "status",
+    "cause",
     "reason",
     "metrics",
     "units",
@@ -94,6 +100,15 @@ class Run:
     name: str
     summary: dict[str, Any]
     series: dict[str, np.ndarray]
+
+    def vehicle(self) -> Vehicle:
+        """The vehicle the run flew, rebuilt and validated from its recorded parameters."""
+        return vehicle_from_dict(self.summary["vehicle_parameters"], source=f"{self.name}.json: vehicle_parameters")
+
+    def outcome(self) -> Outcome:
+        """How the run ended: status, cause, the time reached (s) and the reason."""
+        s = self.summary
+        return Outcome(s["status"], s["cause"], float(s["metrics"]["t_end"]), s["reason"])
 
 
 @dataclass(frozen=True)

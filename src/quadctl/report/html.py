@@ -2,7 +2,7 @@
 
 A :class:`Page` is a title and a list of :class:`Section`; a section holds
 blocks, each an HTML fragment (:func:`table`, :func:`paragraph`, ...) or a
-plotly figure with a key (:class:`Plot`). :func:`render` writes the page:
+figure with a key (:class:`Plot`, a :class:`quadctl.figures.Figure` drawn by plotly). :func:`render` writes the page:
 a table of contents, the sections, every figure's data as JSON, and
 plotly.js once, from the installed plotly package.
 
@@ -38,6 +38,8 @@ from plotly.io import to_json
 from plotly.offline import get_plotlyjs
 
 from quadctl import __version__
+from quadctl.figures import Figure
+from quadctl.figures.render_plotly import to_plotly
 
 #: Where the XML namespace names of SVG and XHTML live; kept, with the colon escaped.
 _NAMESPACE_HOST = "www.w3.org/"
@@ -99,10 +101,11 @@ window.addEventListener("beforeprint", function () { plots.forEach(draw); });
 
 @dataclass(frozen=True)
 class Plot:
-    """A plotly figure on the page; ``key`` names it (``data-plot``), unique on the page."""
+    """A figure on the page, drawn by plotly (:mod:`quadctl.figures.render_plotly`); ``key`` names it
+    (``data-plot``), unique on the page."""
 
     key: str
-    figure: go.Figure
+    figure: Figure
 
 
 @dataclass
@@ -201,13 +204,14 @@ def render(page: Page) -> str:
                     raise ValueError(f"plot key {block.key!r} twice on the page")
                 keys.add(block.key)
                 n += 1
-                height = block.figure.layout.height or _DEFAULT_HEIGHT
+                drawn = to_plotly(block.figure)
+                height = drawn.layout.height or _DEFAULT_HEIGHT
                 parts.append(
                     f'<div class="plot" id="plot-{n}" data-plot="{escape(block.key)}" '
                     f'style="height: {height}px"></div>'
                 )
                 data.append(
-                    f'<script type="application/json" id="plot-{n}-data">{_script_json(block.figure)}</script>'
+                    f'<script type="application/json" id="plot-{n}-data">{_script_json(drawn)}</script>'
                 )
             else:
                 parts.append(block)

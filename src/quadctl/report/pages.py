@@ -2,9 +2,14 @@
 
 One function per kind builds the :class:`~quadctl.report.html.Page` from
 what :mod:`quadctl.report.folders` read (:data:`PAGES`): :func:`paper_page`,
-:func:`track_page`, :func:`sweep_page`. A new kind of output folder (e.g. a
-tuning study) takes a detector in :func:`~quadctl.report.folders.folder_kind`,
-a reader in :data:`~quadctl.report.folders.READERS` and a page function here.
+:func:`track_page`, :func:`sweep_page`, :func:`tune_page`. A new kind of output folder takes a detector in
+:func:`~quadctl.report.folders.folder_kind`, a reader in
+:data:`~quadctl.report.folders.READERS` and a page function here.
+
+Every figure is built by the builder that draws the command's own figure files
+(:mod:`quadctl.figures`), from the objects the run used as its folder records
+them (the vehicle's saturation in N and N m, the outcome, the analysis), so a
+page and a PNG show the same curves, bounds and labels.
 """
 
 from __future__ import annotations
@@ -12,19 +17,21 @@ from __future__ import annotations
 import math
 import re
 from collections import Counter
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from importlib import resources
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from quadctl.experiments.attitude_study import ZOOM_S
-from quadctl.experiments.closed_loop_study import PAPER_FIGURES
-from quadctl.figure_style import SIGNAL_COLOUR
+from quadctl.analysis import LoopAnalysis
+from quadctl.campaign.summary import failure_rates, summarize, values_by_pair
+from quadctl.experiments.attitude_study import PAPER_TABLE3, ZOOM_S
+from quadctl.experiments.closed_loop_study import PAPER_FIGURES, flight_series
+from quadctl.figures import Figure, campaigns, flights, tuning
+from quadctl.figures import analysis as analysis_figures
 from quadctl.files import atomic_write_text
 from quadctl.metrics import ATTITUDE_METRICS, FLIGHT_METRICS, MetricTable
-from quadctl.report import figures as F
 from quadctl.report.folders import (
     READERS,
     PaperFolder,
@@ -40,11 +47,9 @@ from quadctl.report.html import Page, Plot, Section, heading, paragraph, preform
 REPORT_NAME = "report.html"
 #: Rows of the lists of slowest and worst runs of a sweep.
 WORST_RUNS = 8
-_ANGLES = ("phi [deg]", "theta [deg]", "psi [deg]")
-_INPUTS = ("U1 [N]", "U2 [N]", "U3 [N]", "U4 [N m]")
 
 
-def _num(v: Any, spec: str = ".4g") -> str:
+def _num(v: object, spec: str = ".4g") -> str:
     """A number as text; "-" where it is missing or undefined (None, NaN), "inf" for an infinite margin."""
     if v is None or (isinstance(v, float) and math.isnan(v)):
         return "-"
@@ -53,12 +58,6 @@ def _num(v: Any, spec: str = ".4g") -> str:
 
 def _anchor(text: str) -> str:
     return re.sub(r"[^a-z0-9]+", "-", text.lower()).strip("-")
-
-
-def _bounds(summary: dict[str, Any], inputs: Sequence[str]) -> tuple[list[float], list[float]]:
-    """The saturation bounds of ``inputs`` from a run summary's vehicle parameters."""
-    sat = summary["vehicle_parameters"]["saturation"]
-    return [float(sat[u][0]) for u in inputs], [float(sat[u][1]) for u in inputs]
 
 
 def _status(summary: dict[str, Any]) -> str:
@@ -74,70 +73,20 @@ def _metric_table(runs: dict[str, dict[str, Any]], metrics: MetricTable) -> str:
 
 # --------------------------------------------------------------------------- a flight
 def flight_blocks(run: Run, key: str, first_figure: int | None = None) -> list[str | Plot]:
-    """A flight's velocities, 3D path, inputs with their bounds, angles and metrics (Figures 9-16)."""
-    s, x = run.summary, run.series
-    t = x["t"]
-    window = s["track"]["transient_s"] or None
-    label = f"{s['trajectory']}, {s['controller'].upper()} inner loop ({s['preset']})"
-
-    def title(i: int, text: str) -> str:
-        return f"{text}, {label}" if first_figure is None else f"Figure {first_figure + i}: {text}, {label}"
-
-    def cols(*names: str) -> np.ndarray:
-        return np.column_stack([x[n] for n in names])
-
-    deg = np.rad2deg
+    """A flight's velocities, 3D path, inputs with their bounds, angles and metrics (Figures 9-16): the
+    figures of its PNG files, each opening on the whole flight."""
+    s = run.summary
+    label = flights.flight_label(s["trajectory"], s["controller"], s["preset"], run.outcome())
+    figures = flights.flight_figures(flight_series(run.series), run.vehicle().saturation, label, first_figure,
+                                     s["track"]["transient_s"] or None)
     blocks: list[str | Plot] = [
         heading(label),
         paragraph(
-            f"status: {_status(s)}; duration {s['duration']:g} s, dt {s['dt']:g} s, vehicle {s['vehicle']}"
+            f"status: {_status(s)}; duration {s['duration']:g} s, dt {s['dt']:g} s, vehicle {s['vehicle']}. "
+            "The time series open on the whole flight; the buttons above each show its first seconds."
         ),
     ]
-    blocks.append(
-        Plot(
-            f"{key}-velocity",
-            F.signals_figure(
-                F.versus_reference(t, cols("Xd", "Yd", "Zd"), cols("Xd_ref", "Yd_ref", "Zd_ref"), "vehicle"),
-                ("X' [m/s]", "Y' [m/s]", "Z' [m/s]"),
-                title(0, "velocities"),
-                window,
-            ),
-        )
-    )
-    blocks.append(
-        Plot(
-            f"{key}-path3d",
-            F.path_figure(t, cols("X", "Y", "Z"), cols("X_ref", "Y_ref", "Z_ref"), title(1, "3D path")),
-        )
-    )
-    blocks.append(
-        Plot(
-            f"{key}-commands",
-            F.signals_figure(
-                [F.Curve("applied input", t, cols("U1", "U2", "U3", "U4"), SIGNAL_COLOUR, step=True)],
-                _INPUTS,
-                title(2, "inputs"),
-                window,
-                _bounds(s, ("U1", "U2", "U3", "U4")),
-            ),
-        )
-    )
-    blocks.append(
-        Plot(
-            f"{key}-angles",
-            F.signals_figure(
-                F.versus_reference(
-                    t,
-                    deg(cols("phi", "theta", "psi")),
-                    deg(cols("phi_ref", "theta_ref", "psi_ref")),
-                    "attitude",
-                ),
-                _ANGLES,
-                title(3, "Euler angles"),
-                window,
-            ),
-        )
-    )
+    blocks += [Plot(f"{key}-{name}", fig) for name, fig in figures.items()]
     blocks.append(
         f"<details><summary>metrics of this flight</summary>{_metric_table({run.name: s}, FLIGHT_METRICS)}"
         "</details>"
@@ -252,77 +201,73 @@ def _table3_blocks(folder: PaperFolder) -> list[str | Plot]:
 
 def _attitude_blocks(preset: str, runs: dict[str, Run]) -> list[str | Plot]:
     """Figures 4-8 of one preset overlaid (angles, inputs), then every metric of every controller."""
-    t_runs = {c: r.series for c, r in runs.items()}
-    angles = {
-        c: (x["t"], np.rad2deg(np.column_stack([x["phi"], x["theta"], x["psi"]]))) for c, x in t_runs.items()
-    }
-    inputs = {c: (x["t"], np.column_stack([x["U2"], x["U3"], x["U4"]])) for c, x in t_runs.items()}
-    failed = [f"{c} {_status(r.summary)}" for c, r in runs.items() if r.summary["status"] != "ok"]
-    first = next(iter(runs.values())).summary
+    angles = {c: (r.series["t"], np.column_stack([r.series[k] for k in ("phi", "theta", "psi")]))
+              for c, r in runs.items()}
+    inputs = {c: (r.series["t"], np.column_stack([r.series[k] for k in ("U2", "U3", "U4")])) for c, r in runs.items()}
+    outcomes = {c: r.outcome() for c, r in runs.items()}
+    first = next(iter(runs.values()))
+    s = first.summary
     blocks: list[str | Plot] = [
         paragraph(
             f"Figures 4-8 of preset {preset}, one colour per controller: initial angles 20 deg, rates 10 rad/s, "
-            f"regulated to zero ({first['duration']:g} s at dt = {first['dt']:g} s). The plots open on the first "
-            f"{ZOOM_S:g} s, where the transients happen; 'whole run' or a double-click shows all of it. "
-            "Click a legend entry to hide a controller." + (" " + "; ".join(failed) if failed else "")
-        )
-    ]
-    blocks.append(
-        Plot(
-            f"attitude-angles-{preset}",
-            F.signals_figure(F.overlay(angles), _ANGLES, f"Euler angles, preset {preset}", ZOOM_S),
-        )
-    )
-    blocks.append(
-        Plot(
-            f"attitude-inputs-{preset}",
-            F.signals_figure(
-                F.overlay(inputs, step=True),
-                _INPUTS[1:],
-                f"Applied inputs (after saturation), preset {preset}",
-                ZOOM_S,
-                _bounds(first, ("U2", "U3", "U4")),
-            ),
-        )
-    )
-    blocks.append(
+            f"regulated to zero ({s['duration']:g} s at dt = {s['dt']:g} s). The plots open on the first "
+            f"{ZOOM_S:g} s, where the transients happen; 'whole run' shows all of it. "
+            "Click a legend entry to hide a controller."
+        ),
+        Plot(f"attitude-angles-{preset}", flights.overlay_angles(angles, outcomes, preset, ZOOM_S)),
+        Plot(f"attitude-inputs-{preset}",
+             flights.overlay_inputs(inputs, outcomes, first.vehicle().saturation, preset, ZOOM_S)),
         f"<details><summary>every metric of preset {preset}</summary>"
-        f"{_metric_table({c: r.summary for c, r in runs.items()}, ATTITUDE_METRICS)}</details>"
-    )
+        f"{_metric_table({c: r.summary for c, r in runs.items()}, ATTITUDE_METRICS)}</details>",
+    ]
     return blocks
 
 
-def _analysis_blocks(preset: str, runs: dict[str, Run]) -> list[str | Plot]:
-    """Poles and margins of the linear designs, rebuilt from the configurations the runs recorded."""
+def _analyses(runs: dict[str, Run]) -> dict[str, LoopAnalysis]:
+    """The linear analysis of each run's controller with a linear design, rebuilt from its recorded
+    configuration and vehicle."""
     from quadctl.analysis import LINEAR_LAWS, analyse
     from quadctl.controllers import make_controller
-    from quadctl.params import vehicle_from_dict
 
-    analyses = {}
+    out = {}
     for ctrl, run in runs.items():
         if ctrl not in LINEAR_LAWS:
             continue
         s = run.summary
-        vehicle = vehicle_from_dict(s["vehicle_parameters"], source=f"{run.name}.json")
+        vehicle = run.vehicle()
         prm = vehicle.model_params(s["study"]["gyro"])
         built = make_controller(ctrl, prm, s["controller_config"], vehicle.saturation)
-        analyses[ctrl] = analyse(built, preset, vehicle.name, s["dt"])
+        out[ctrl] = analyse(built, s["preset"], vehicle.name, s["dt"])
+    return out
+
+
+_MARGIN_COLUMNS = ("controller", "axis", "stable", "slowest pole |Re| [1/s]", "gain margin [dB]",
+                   "phase margin [deg]", "gain crossover [rad/s]", "hold phase [deg]")
+
+
+def _margins_table(analyses: dict[str, LoopAnalysis]) -> str:
+    """Per controller and axis: stability, the slowest pole, the margins, the hold's phase."""
     rows = []
     for ctrl, a in analyses.items():
         slow = min(a.poles, key=lambda p: abs(p.real))
-        for loop in a.axes:
-            rows.append(
-                [
-                    ctrl.upper(),
-                    loop.axis,
-                    "yes" if a.stable else "no",
-                    _num(abs(slow.real)),
-                    _num(loop.gain_margin_db, ".1f"),
-                    _num(loop.phase_margin, ".1f"),
-                    _num(loop.gain_crossover),
-                    _num(loop.hold_phase_deg, ".1f"),
-                ]
-            )
+        rows += [[ctrl.upper(), loop.axis, "yes" if a.stable else "no", _num(abs(slow.real)),
+                  _num(loop.gain_margin_db, ".1f"), _num(loop.phase_margin, ".1f"), _num(loop.gain_crossover),
+                  _num(loop.hold_phase_deg, ".1f")] for loop in a.axes]
+    return table(list(_MARGIN_COLUMNS), rows, failed=[r[2] == "no" for r in rows])
+
+
+def _analysis_plots(suffix: str, analyses: dict[str, LoopAnalysis], what: str) -> list[str | Plot]:
+    """The Bode and pole figures (``analysis-bode-SUFFIX``, ``analysis-poles-SUFFIX``) of one analysis, as its
+    files draw them, or of several compared."""
+    named = {c.upper(): a for c, a in analyses.items()}
+    one = next(iter(named.values())) if len(named) == 1 else named
+    return [Plot(f"analysis-bode-{suffix}", analysis_figures.bode(one, f"Loops of {what}, broken at the plant input")),
+            Plot(f"analysis-poles-{suffix}", analysis_figures.poles(one, f"Closed-loop poles of {what}"))]
+
+
+def _analysis_blocks(preset: str, runs: dict[str, Run]) -> list[str | Plot]:
+    """Poles and margins of the linear designs, rebuilt from the configurations the runs recorded."""
+    analyses = _analyses(runs)
     return [
         paragraph(
             f"Preset {preset}: the controllers with a linear design on the hover linearisation of the plant "
@@ -330,30 +275,8 @@ def _analysis_blocks(preset: str, runs: dict[str, Run]) -> list[str | Plot]:
             "the plant input of one axis with the others closed (quadctl.analysis). The hold phase is what "
             "holding the command over one step dt costs at the gain crossover (omega_c dt / 2)."
         ),
-        table(
-            [
-                "controller",
-                "axis",
-                "stable",
-                "slowest pole |Re| [1/s]",
-                "gain margin [dB]",
-                "phase margin [deg]",
-                "gain crossover [rad/s]",
-                "hold phase [deg]",
-            ],
-            rows,
-            failed=[r[2] == "no" for r in rows],
-        ),
-        Plot(
-            f"analysis-bode-{preset}",
-            F.bode_figure({c.upper(): a for c, a in analyses.items()}, f"Loops at hover, preset {preset}"),
-        ),
-        Plot(
-            f"analysis-poles-{preset}",
-            F.poles_figure(
-                {c.upper(): a for c, a in analyses.items()}, f"Closed-loop poles at hover, preset {preset}"
-            ),
-        ),
+        _margins_table(analyses),
+        *_analysis_plots(preset, analyses, f"the linear designs at hover, preset {preset}"),
     ]
 
 
@@ -397,52 +320,36 @@ def paper_page(folder: PaperFolder) -> Page:
 
 
 # --------------------------------------------------------------------------- a sweep
-def _by_pair(folder: SweepFolder, column: str) -> tuple[dict, dict]:
-    """values[controller][scenario] of a column over the successful runs with a finite value, and their ids."""
-    r = folder.rows
-    values: dict[str, dict[str, np.ndarray]] = {}
-    ids: dict[str, dict[str, list[str]]] = {}
-    for c in folder.controllers:
-        values[c], ids[c] = {}, {}
-        for s in folder.scenarios:
-            sel = (r["controller"] == c) & (r["scenario"] == s) & (r["status"] == "ok")
-            sel &= np.isfinite(r[column].astype(float))
-            values[c][s] = r[column][sel].astype(float)
-            ids[c][s] = list(r["run_id"][sel])
-    return values, ids
-
-
 def _failure_blocks(folder: SweepFolder) -> list[str | Plot]:
     r = folder.rows
-    rates: dict[str, list[float | None]] = {}
     causes: dict[str, list[str]] = {}
-    rows = []
+    rows: list[list[object]] = []
+    failed: list[bool] = []
     for c in folder.controllers:
-        rates[c], causes[c] = [], []
+        causes[c] = []
         for s in folder.scenarios:
             sel = (r["controller"] == c) & (r["scenario"] == s)
             bad = sel & (r["status"] != "ok")
             n, k = int(sel.sum()), int(bad.sum())
             counted = Counter(r["cause"][bad])
             text = ", ".join(f"{cause or 'unknown'} x{m}" for cause, m in counted.most_common()) or "none"
-            rates[c].append(k / n if n else None)
             causes[c].append(text)
             rows.append([s, c, n, k, _num(100.0 * k / n, ".1f") if n else "-", text])
+            failed.append(k > 0)
+    rates = failure_rates(summarize(folder.table, folder.controllers, folder.scenarios, []), folder.controllers)
     none = paragraph("No run failed.") if not np.any(r["status"] != "ok") else ""
     return [
         none,
-        Plot("sweep-failures", F.failure_figure(rates, causes, folder.scenarios)),
+        Plot("sweep-failures", campaigns.failures(rates, causes, folder.scenarios)),
         table(
             ["scenario", "controller", "runs", "failed", "failed [%]", "causes"],
             rows,
-            failed=[row[3] > 0 for row in rows],
+            failed=failed,
         ),
     ]
 
 
 def _distribution_blocks(folder: SweepFolder) -> list[str | Plot]:
-    from quadctl.campaign.summary import summarize
-
     blocks: list[str | Plot] = [
         paragraph(
             "Over the successful runs; a scenario flown once (or a few times) shows its runs as points. Hover a point "
@@ -450,13 +357,13 @@ def _distribution_blocks(folder: SweepFolder) -> list[str | Plot]:
         )
     ]
     entries = summarize(folder.table, folder.controllers, folder.scenarios, folder.metrics)
+    values, ids = values_by_pair(folder.table, folder.controllers, folder.scenarios, folder.metrics)
     for m in folder.metrics:
         unit = FLIGHT_METRICS[m].unit
-        values, ids = _by_pair(folder, m)
         blocks += [
             heading(f"{m} [{unit}]: {FLIGHT_METRICS[m].doc}"),
-            Plot(f"sweep-box-{m}", F.distribution_figure(values, ids, folder.scenarios, m, unit)),
-            Plot(f"sweep-ecdf-{m}", F.ecdf_figure(values, folder.scenarios, m, unit)),
+            Plot(f"sweep-box-{m}", campaigns.distribution(values[m], ids[m], folder.scenarios, m, unit)),
+            Plot(f"sweep-ecdf-{m}", campaigns.ecdf(values[m], folder.scenarios, m, unit)),
             table(
                 ["scenario", "controller", "runs ok", "mean", "median", "p95"],
                 [
@@ -488,20 +395,9 @@ def _parameter_blocks(folder: SweepFolder) -> list[str | Plot]:
             x[c], ok[c], ids[c] = r[column][sel].astype(float), r["status"][sel] == "ok", r["run_id"][sel]
             for m in folder.metrics:
                 ys[m][c] = r[m][sel].astype(float)
-        blocks.append(
-            Plot(
-                f"sweep-param-{name}",
-                F.parameter_figure(
-                    name,
-                    units[name],
-                    x,
-                    ys,
-                    ok,
-                    ids,
-                    {m: FLIGHT_METRICS[m].unit for m in folder.metrics},
-                ),
-            )
-        )
+        figure = campaigns.against_parameter(name, units[name], x, ys, ok, ids,
+                                             {m: FLIGHT_METRICS[m].unit for m in folder.metrics})
+        blocks.append(Plot(f"sweep-param-{name}", figure))
     return blocks or [paragraph("No scenario of this campaign samples a parameter.")]
 
 
@@ -564,12 +460,7 @@ def sweep_page(folder: SweepFolder) -> Page:
     )
 
 
-def _front_points(results: dict[str, Any]) -> dict[str, list[tuple[float, float]]]:
-    """Each controller's front as (L2_u, L2_x) of the points met, in budget order."""
-    return {c: [(p["score"]["L2_u"], p["score"]["L2_x"]) for p in points if p.get("score")]
-            for c, points in results["fronts"].items()}
-
-
+# --------------------------------------------------------------------------- a tuning
 def _front_table(results: dict[str, Any]) -> str:
     rows = []
     for c, points in results["fronts"].items():
@@ -581,16 +472,24 @@ def _front_table(results: dict[str, Any]) -> str:
                   "held-out L2_u"], rows)
 
 
+def _fronts_figure(results: dict[str, Any]) -> Figure:
+    """The fronts of results.json with the feasible presets and the paper's Table 3 points."""
+    fronts = {c: [(p["score"]["L2_u"], p["score"]["L2_x"]) for p in points if p.get("score")]
+              for c, points in results["fronts"].items()}
+    presets = {c: {p: (s["L2_u"], s["L2_x"]) for p, s in by.items() if s and not s.get("failed")}
+               for c, by in results["presets"].items()}
+    paper = {c: ux for c, ux in PAPER_TABLE3.items() if c in fronts}
+    return tuning.pareto_fronts(fronts, presets, paper)
+
+
 def tune_page(folder: TuneFolder) -> Page:
     """The report of ``quadctl tune``: the fronts with the presets, the table of front points, the summary."""
     r = folder.results
-    presets = {c: {p: (s["L2_u"], s["L2_x"]) for p, s in by.items() if s and not s.get("failed")}
-               for c, by in r["presets"].items()}
     return Page(
         "quadctl tune: Pareto fronts of error against effort",
         str(folder.path.resolve()),
         [
-            Section("Fronts", "fronts", [Plot("fronts", F.front_figure(_front_points(r), presets)), _front_table(r)]),
+            Section("Fronts", "fronts", [Plot("fronts", _fronts_figure(r)), _front_table(r)]),
             Section("Summary", "summary", [preformatted(folder.summary_text, summary="summary.txt")]),
         ],
     )
