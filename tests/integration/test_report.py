@@ -1,6 +1,6 @@
 """The HTML reports, opened in a real headless Chromium with the network off.
 
-Each kind of report (paper, track, sweep, tune) is built from small outputs
+Each kind of report (paper, track, sweep, tune, attitude, analysis) is built from small outputs
 produced here with the commands' own writers, opened in Debian's Chromium
 driven by Selenium (chromedriver), scrolled through so that every plot is
 drawn; the test checks that each expected plot is there with data, that the
@@ -87,12 +87,16 @@ EXPECTED_PLOTS = {
     "sweep": ["sweep-failures", "sweep-param-mass",
               *(f"sweep-{kind}-{m}" for m in ("velocity_rms", "attitude_error_rms_deg") for kind in ("box", "ecdf"))],
     "tune": ["fronts"],
+    "attitude": [f"attitude-lqr-corrected-{fig}" for fig in ("angles", "inputs")],
+    "analysis": ["analysis-bode-lqr-corrected", "analysis-poles-lqr-corrected"],
 }  # fmt: skip
-#: A tuning of two controllers small enough for seconds: 2 initial states of 0.5 s, 4 candidates per budget.
+#: A tuning of two controllers small enough for seconds: 2 initial states of 0.5 s, 4 candidates per budget (the
+#: presets' own L2_u among the budgets, for the held-out check).
 TINY_TUNING = """
 [tune]
 controllers = ["pid", "lqr"]
 budgets = [2.0, 4.0]
+preset_budgets = true
 evaluations = 4
 population = 4
 [evaluation]
@@ -209,7 +213,10 @@ def reports(tmp_path_factory: pytest.TempPathFactory, table3_folder: tuple[Path,
     (base / "tiny-tune.toml").write_text(TINY_TUNING)
     tune = ["tune", str(base / "tiny-tune.toml"), "--out", str(base / "tune"), "--workers", "1", "--dpi", "30"]
     assert main([*tune, "--report"]) == 0
-    for kind in ("paper", "sweep"):
+    attitude = ["attitude", "--controller", "lqr", "--duration", "1", "--out", str(base / "attitude"), "--dpi", "30"]
+    assert main(attitude) == 0
+    assert main(["analyze", "--controller", "lqr", "--out", str(base / "analysis"), "--dpi", "30"]) == 0
+    for kind in ("paper", "sweep", "attitude", "analysis"):
         assert main(["report", str(base / kind)]) == 0
     return {kind: base / kind / "report.html" for kind in EXPECTED_PLOTS}
 
@@ -413,3 +420,69 @@ def test_a_flight_page_opens_on_the_whole_flight_and_the_attitude_study_on_its_f
         assert menu["buttons"][1]["args"][0]["xaxis.range"] == [0.0, transient]  # the transient, a button away
     paper = page_figures(reports["paper"])["attitude-angles-corrected"]["layout"]
     assert paper["xaxis"]["range"] == [0.0, 1.0] and paper["updatemenus"][0]["active"] == 1
+
+
+def test_attitude_and_analyze_folders_have_pages_drawing_their_figure_files(reports: dict[str, Path]) -> None:
+    from quadctl.analysis import LoopAnalysis
+    from quadctl.study import load_study
+
+    figures = page_figures(reports["attitude"])
+    drawn = page_bounds(figures["attitude-lqr-corrected-inputs"])
+    assert drawn == vehicle_bounds(load_study("corrected").vehicle, ("U2", "U3", "U4"))
+    written = json.loads((reports["analysis"].parent / "analysis_lqr_corrected.json").read_text(encoding="utf-8"))
+    analysis = LoopAnalysis.from_json(written)
+    bode = page_figures(reports["analysis"])["analysis-bode-lqr-corrected"]
+    curves = {tr["name"]: tr for tr in bode["data"] if tr.get("mode") == "lines" and tr.get("yaxis", "y") == "y2"}
+    for loop in analysis.axes:
+        (tr,) = [t for n, t in curves.items() if n.startswith(f"{loop.axis}:")]
+        assert np.allclose(_array(tr["x"]), loop.omega, rtol=1e-6)
+        assert np.allclose(_array(tr["y"]), loop.phase_deg, rtol=1e-6)  # float32 on the page
+
+
+def _text_rows(summary: str, title: str) -> list[list[str]]:
+    """The rows of one table of summary.txt (cells split on two or more spaces)."""
+    lines = summary.splitlines()
+    start = next(i for i, line in enumerate(lines) if line.startswith(title)) + 3  # title, header, dashes
+    rows = []
+    for line in lines[start:]:
+        if not line.strip():
+            break
+        rows.append(re.split(r"\s{2,}", line.strip()))
+    return rows
+
+
+def _page_rows(page: str, title: str) -> list[list[str]]:
+    """The rows of the table that follows the heading ``title`` on a page."""
+    at = page.index(title)
+    body = page[page.index("<tbody>", at): page.index("</tbody>", at)]
+    return [re.findall(r"<td[^>]*>(.*?)</td>", row) for row in re.findall(r"<tr[^>]*>(.*?)</tr>", body)]
+
+
+def test_tune_page_carries_the_ranking_and_held_out_tables_of_its_summary(reports: dict[str, Path]) -> None:
+    folder = reports["tune"].parent
+    summary = (folder / "summary.txt").read_text(encoding="utf-8")
+    page = reports["tune"].read_text(encoding="utf-8")
+    ranking = _text_rows(summary, "ranking at each budget")
+    assert len(ranking) == 2 and _page_rows(page, "Ranking at each budget") == ranking
+    held = _text_rows(summary, "held-out check")
+    assert held and _page_rows(page, "Held-out check") == held
+
+
+def test_a_hand_edited_results_json_of_the_wrong_types_is_one_error(
+    reports: dict[str, Path], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    broken = tmp_path / "tune"
+    shutil.copytree(reports["tune"].parent, broken)
+    original = json.loads((broken / "results.json").read_text(encoding="utf-8"))
+    for edit, needle in (
+        (lambda r: r["fronts"]["pid"][0]["score"].update(L2_x="small"), "fronts.pid[0].score.L2_x"),
+        (lambda r: r["fronts"].update(pid={"budget": 2}), "fronts.pid: expected a list"),
+        (lambda r: r["presets"]["lqr"].update(corrected=[1, 2]), "presets.lqr.corrected: expected an object"),
+        (lambda r: r.update(held_out_presets=3), "held_out_presets: expected an object"),
+    ):
+        data = json.loads(json.dumps(original))
+        edit(data)
+        (broken / "results.json").write_text(json.dumps(data), encoding="utf-8")
+        assert main(["report", str(broken)]) == 2, needle
+        err = capsys.readouterr().err
+        assert needle in err and "results.json" in err and err.count("\n") == 1 and "Traceback" not in err

@@ -40,9 +40,9 @@ def cmd_analyze(args: argparse.Namespace) -> int:
 def cmd_report(args: argparse.Namespace) -> int:
     """One self-contained interactive HTML page of a study's output folder.
 
-    Write OUT/report.html from the output folder of quadctl paper, quadctl track --out or quadctl sweep:
-    tables and interactive plots, plotly's JavaScript embedded, nothing fetched from the network. Needs
-    quadctl[report].
+    Write OUT/report.html from the output folder of quadctl paper, sweep or tune, or of quadctl track,
+    attitude or analyze with --out: tables and interactive plots, plotly's JavaScript embedded, nothing
+    fetched from the network. Needs quadctl[report].
     """
     write_report(Path(args.out))
     return 0

@@ -12,10 +12,14 @@ Kinds, each detected by the files its command writes:
 * ``sweep`` (``quadctl sweep CAMPAIGN --out DIR``): ``DIR/manifest.json`` and
   the rows of ``DIR/runs/*.parquet``;
 * ``tune`` (``quadctl tune TUNE --out DIR``): ``DIR/tuning.json`` and, once the
-  tuning has finished, ``DIR/results.json`` and ``DIR/summary.txt``.
+  tuning has finished, ``DIR/results.json`` and ``DIR/summary.txt``;
+* ``attitude`` (``quadctl attitude ... --out DIR``): one or more runs,
+  ``DIR/attitude_<controller>_<preset>.json`` with the ``.csv`` beside it;
+* ``analysis`` (``quadctl analyze ... --out DIR``): one or more analyses,
+  ``DIR/analysis_<controller>_<preset>.json`` (with each loop's Bode data).
 
-:func:`folder_kind` names the kind, :data:`READERS` reads each. A missing or
-unreadable file is a :class:`~quadctl.errors.ConfigError` naming it.
+:func:`folder_kind` names the kind, :data:`READERS` reads each. A missing,
+unreadable or malformed file is a :class:`~quadctl.errors.ConfigError` naming it.
 A run's numbers are read back into the objects the run used (:meth:`Run.vehicle`:
 its saturation bounds in N and N m, whatever scale its vehicle file stated them in;
 :meth:`Run.outcome`), never drawn from the raw tables.
@@ -32,6 +36,7 @@ from typing import Any
 import numpy as np
 import pyarrow as pa
 
+from quadctl.analysis import LoopAnalysis
 from quadctl.errors import ConfigError
 from quadctl.experiments.attitude_study import RUN_COLUMNS
 from quadctl.experiments.closed_loop_study import TRACK_COLUMNS
@@ -165,20 +170,52 @@ class SweepFolder:
 
 @dataclass(frozen=True)
 class TuneFolder:
-    """``quadctl tune``'s output: ``results`` (results.json: fronts, presets, held-out numbers) and the text
-    of summary.txt."""
+    """``quadctl tune``'s output: ``results`` (results.json: fronts, presets, held-out numbers, checked by
+    :func:`check_results`), ``settings`` (the [tune] table of tuning.json) and the text of summary.txt."""
 
     path: Path
     results: dict[str, Any]
+    settings: dict[str, Any]
     summary_text: str
 
 
-def _is_flight_summary(path: Path) -> bool:
+@dataclass(frozen=True)
+class AttitudeFolder:
+    """``quadctl attitude --out``'s output: one or more runs of the attitude study."""
+
+    path: Path
+    runs: list[Run]
+
+
+@dataclass(frozen=True)
+class AnalysisFolder:
+    """``quadctl analyze --out``'s output: one or more analyses at hover, by file stem."""
+
+    path: Path
+    analyses: dict[str, LoopAnalysis]
+
+
+def _json_object(path: Path) -> dict[str, Any] | None:
     try:
         data = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, json.JSONDecodeError):
-        return False
-    return isinstance(data, dict) and {"trajectory", "controller", "metrics", "units"} <= set(data)
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+        return None
+    return data if isinstance(data, dict) else None
+
+
+def _is_flight_summary(path: Path) -> bool:
+    data = _json_object(path)
+    return data is not None and {"trajectory", "controller", "metrics", "units"} <= set(data)
+
+
+def _is_attitude_summary(path: Path) -> bool:
+    data = _json_object(path)
+    return data is not None and {"controller", "controller_config", "study", "metrics"} <= set(data)
+
+
+def _is_analysis(path: Path) -> bool:
+    data = _json_object(path)
+    return data is not None and {"controller", "poles", "axes", "plant", "loop"} <= set(data)
 
 
 def _flights(folder: Path) -> list[Run]:
@@ -190,8 +227,19 @@ def _flights(folder: Path) -> list[Run]:
     return runs
 
 
+#: What each kind of folder holds, as :func:`folder_kind` tells them apart (in this order).
+KINDS: dict[str, str] = {
+    "sweep": "manifest.json of quadctl sweep",
+    "tune": "tuning.json of quadctl tune",
+    "paper": "table3/table3.json or closed_loop/ of quadctl paper",
+    "track": "<trajectory>_<controller>_<preset>.json of quadctl track --out",
+    "attitude": "attitude_<controller>_<preset>.json of quadctl attitude --out",
+    "analysis": "analysis_<controller>_<preset>.json of quadctl analyze --out",
+}
+
+
 def folder_kind(path: Path) -> str:
-    """``"paper"``, ``"track"``, ``"sweep"`` or ``"tune"``; ConfigError for a folder that is no study's output."""
+    """The kind of study folder (a key of :data:`KINDS`); ConfigError for a folder that is no study's output."""
     if not path.is_dir():
         raise ConfigError(f"{path}: no such folder")
     if (path / "manifest.json").exists():
@@ -202,10 +250,11 @@ def folder_kind(path: Path) -> str:
         return "paper"
     if any(_is_flight_summary(p) for p in path.glob("*.json")):
         return "track"
-    raise ConfigError(
-        f"{path}: not a study's output folder (found none of table3/table3.json or closed_loop/ of quadctl paper, "
-        "manifest.json of quadctl sweep, <trajectory>_<controller>_<preset>.json of quadctl track --out)"
-    )
+    if any(_is_attitude_summary(p) for p in path.glob("attitude_*.json")):
+        return "attitude"
+    if any(_is_analysis(p) for p in path.glob("analysis_*.json")):
+        return "analysis"
+    raise ConfigError(f"{path}: not a study's output folder (found none of {'; '.join(KINDS.values())})")
 
 
 def read_paper(path: Path) -> PaperFolder:
@@ -260,33 +309,121 @@ def read_sweep(path: Path) -> SweepFolder:
     return SweepFolder(path, manifest, table, rows)
 
 
+def _number(value: object, where: str, null: bool = True) -> None:
+    if value is None and null or isinstance(value, (int, float)) and not isinstance(value, bool):
+        return
+    raise ConfigError(f"{where}: expected a number{' or null' if null else ''}, got {value!r}")
+
+
+def _mapping(value: object, where: str) -> dict[str, Any]:
+    if not isinstance(value, dict):
+        raise ConfigError(f"{where}: expected an object, got {value!r}")
+    return value
+
+
+def _score(value: object, where: str) -> None:
+    """A score of results.json: null, or an object with the numbers L2_x, L2_u and the count failed."""
+    if value is None:
+        return
+    score = _mapping(value, where)
+    for key, null in (("L2_x", True), ("L2_u", True), ("failed", False)):
+        if key not in score:
+            raise ConfigError(f"{where}: missing {key}")
+        _number(score[key], f"{where}.{key}", null)
+
+
+def _helices(value: object, where: str) -> None:
+    for helix, flight in _mapping(value, where).items():
+        if flight is not None:
+            _number(_mapping(flight, f"{where}.{helix}").get("velocity_rms"), f"{where}.{helix}.velocity_rms")
+
+
+def check_results(data: dict[str, Any], where: str) -> dict[str, Any]:
+    """results.json as the report reads it (its keys in :func:`quadctl.report.pages.tune_tables`); ConfigError
+    naming the first value of the wrong type, e.g. ``fronts.pid[0].score.L2_x``."""
+    for c, points in _mapping(data["fronts"], f"{where}: fronts").items():
+        if not isinstance(points, list):
+            raise ConfigError(f"{where}: fronts.{c}: expected a list of front points, got {points!r}")
+        for i, p in enumerate(points):
+            at = f"{where}: fronts.{c}[{i}]"
+            _number(_mapping(p, at).get("budget"), f"{at}.budget", null=False)
+            _score(p.get("score"), f"{at}.score")
+            _score(p.get("held_out"), f"{at}.held_out")
+            _helices(p.get("helices") or {}, f"{at}.helices")
+    for key in ("presets", "held_out_presets"):
+        for c, by in _mapping(data[key], f"{where}: {key}").items():
+            for preset, score in _mapping(by, f"{where}: {key}.{c}").items():
+                _score(score, f"{where}: {key}.{c}.{preset}")
+    for c, flights in _mapping(data.get("preset_helices") or {}, f"{where}: preset_helices").items():
+        _helices(flights, f"{where}: preset_helices.{c}")
+    return data
+
+
 def read_tune(path: Path) -> TuneFolder:
     """The results of ``quadctl tune`` in ``path`` (ConfigError while the tuning has not finished)."""
     results = path / "results.json"
     if not results.exists():
         raise ConfigError(f"{path}: the tuning has not finished (no results.json); rerun quadctl tune to finish it")
-    data = checked(read_json(results), ("fronts", "presets", "held_out_presets"), str(results))
+    data = check_results(checked(read_json(results), ("fronts", "presets", "held_out_presets"), str(results)),
+                         str(results))
+    manifest = path / "tuning.json"
+    settings = _mapping(read_json(manifest).get("tune"), f"{manifest}: tune")
+    if not isinstance(settings.get("preset"), str) or not isinstance(settings.get("budgets"), list):
+        raise ConfigError(f"{manifest}: tune: expected the tuning's preset and budgets")
+    for i, b in enumerate(settings["budgets"]):
+        _number(b, f"{manifest}: tune.budgets[{i}]", null=False)
     summary = path / "summary.txt"
-    return TuneFolder(path, data, summary.read_text(encoding="utf-8") if summary.exists() else "")
+    return TuneFolder(path, data, settings, summary.read_text(encoding="utf-8") if summary.exists() else "")
+
+
+def read_attitude(path: Path) -> AttitudeFolder:
+    """The runs of ``quadctl attitude --out`` in ``path``."""
+    runs = []
+    for p in sorted(path.glob("attitude_*.json")):
+        if _is_attitude_summary(p):
+            summary = checked(read_json(p), (*ATTITUDE_KEYS, "controller"), str(p))
+            runs.append(Run(p.stem, summary, read_series(p.with_suffix(".csv"), RUN_COLUMNS)))
+    return AttitudeFolder(path, runs)
+
+
+def read_analysis(path: Path) -> AnalysisFolder:
+    """The analyses of ``quadctl analyze --out`` in ``path``, rebuilt with their loops' curves."""
+    analyses = {}
+    for p in sorted(path.glob("analysis_*.json")):
+        if not _is_analysis(p):
+            continue
+        try:
+            analyses[p.stem] = LoopAnalysis.from_json(read_json(p))
+        except (KeyError, TypeError, ValueError, AttributeError) as exc:
+            raise ConfigError(f"{p}: not an analysis with its loops' curves ({type(exc).__name__}: {exc}); "
+                              "run quadctl analyze --out again with this quadctl") from None
+    return AnalysisFolder(path, analyses)
 
 
 #: How each kind of folder is read (:func:`folder_kind`).
 READERS: dict[str, Callable[[Path], Any]] = {"paper": read_paper, "track": read_track, "sweep": read_sweep,
-                                             "tune": read_tune}
+                                             "tune": read_tune, "attitude": read_attitude,
+                                             "analysis": read_analysis}
 
 
 __all__ = [
     "ATTITUDE_KEYS",
     "FLIGHT_KEYS",
+    "KINDS",
     "READERS",
     "SUMMARY_KEYS",
+    "AnalysisFolder",
+    "AttitudeFolder",
     "PaperFolder",
     "Run",
     "SweepFolder",
     "TrackFolder",
     "TuneFolder",
+    "check_results",
     "checked",
     "folder_kind",
+    "read_analysis",
+    "read_attitude",
     "read_json",
     "read_paper",
     "read_series",

@@ -2,7 +2,8 @@
 
 One function per kind builds the :class:`~quadctl.report.html.Page` from
 what :mod:`quadctl.report.folders` read (:data:`PAGES`): :func:`paper_page`,
-:func:`track_page`, :func:`sweep_page`, :func:`tune_page`. A new kind of output folder takes a detector in
+:func:`track_page`, :func:`sweep_page`, :func:`tune_page`, :func:`attitude_page`,
+:func:`analysis_page`. A new kind of output folder takes a detector in
 :func:`~quadctl.report.folders.folder_kind`, a reader in
 :data:`~quadctl.report.folders.READERS` and a page function here.
 
@@ -34,6 +35,8 @@ from quadctl.files import atomic_write_text
 from quadctl.metrics import ATTITUDE_METRICS, FLIGHT_METRICS, MetricTable
 from quadctl.report.folders import (
     READERS,
+    AnalysisFolder,
+    AttitudeFolder,
     PaperFolder,
     Run,
     SweepFolder,
@@ -461,15 +464,73 @@ def sweep_page(folder: SweepFolder) -> Page:
 
 
 # --------------------------------------------------------------------------- a tuning
-def _front_table(results: dict[str, Any]) -> str:
-    rows = []
-    for c, points in results["fronts"].items():
-        for p in points:
-            s, h = p.get("score") or {}, p.get("held_out") or {}
-            rows.append([c, _num(p["budget"]), _num(s.get("L2_x")), _num(s.get("L2_u")), _num(h.get("L2_x")),
-                         _num(h.get("L2_u"))])
-    return table(["controller", "budget B [N s^0.5]", "L2_x [rad s^0.5]", "L2_u [N s^0.5]", "held-out L2_x",
-                  "held-out L2_u"], rows)
+def _score_cells(score: dict[str, Any] | None) -> list[str]:
+    return [_num((score or {}).get("L2_x"), ".4f"), _num((score or {}).get("L2_u"), ".4f")]
+
+
+def _at_budget(points: list[dict[str, Any]], budget: float | None) -> dict[str, Any] | None:
+    """The front point at ``budget`` (None when it is not on the controller's ladder)."""
+    return next((p for p in points if budget is not None and p["budget"] == budget), None)
+
+
+def tune_tables(results: dict[str, Any], settings: dict[str, Any]) -> list[str | Plot]:
+    """The tables of summary.txt, from results.json: the fronts, the ranking at each budget of the file's
+    ladder, the presets, the held-out check at the tuning's preset's own L2_u and its helices.
+
+    Reads, of results.json: ``fronts[c][i]``: ``budget``, ``score`` and ``held_out`` (``L2_x``, ``L2_u``),
+    ``helices[h]``; ``presets[c][p]`` and ``held_out_presets[c][p]`` (``L2_x``, ``L2_u``, ``failed``,
+    ``flights``); ``preset_helices[c][h]`` (``velocity_rms``, ``status``); of tuning.json ``tune.preset`` and
+    ``tune.budgets``.
+    """
+    from quadctl.tuning.results import helix_cell, ranking_columns
+    from quadctl.tuning.runner import HELD_OUT_COLUMNS, HELICES
+
+    fronts, presets, held = results["fronts"], results["presets"], results["held_out_presets"]
+    preset = settings["preset"]
+    front_rows = [[c, _num(p["budget"]), *_score_cells(p.get("score")), *_score_cells(p.get("held_out")),
+                   *(helix_cell((p.get("helices") or {}).get(h)) for h in HELICES)]
+                  for c, points in fronts.items() for p in points]
+    ranking = []
+    for b in sorted(set(settings["budgets"])):
+        best = {c: _at_budget(points, b) for c, points in fronts.items()}
+        met = sorted((p["score"]["L2_x"], c) for c, p in best.items() if p and p.get("score"))
+        ranking.append([_num(b), *(f"{c} {v:.3f}" for v, c in met),
+                        *(f"{c} -" for c, p in best.items() if not (p and p.get("score")))])
+    preset_rows = [[c, p, *_score_cells(sc)[::-1], f"{sc['failed']}/{sc['flights']}" if sc else "-"]
+                   for c, by in presets.items() for p, sc in by.items()]
+    check, helix_rows = [], []
+    for c, points in fronts.items():
+        ref, held_ref = presets.get(c, {}).get(preset), held.get(c, {}).get(preset)
+        point = _at_budget(points, ref["L2_u"] if ref else None)
+        if point and point.get("score") and point.get("held_out") and held_ref:
+            h = point["held_out"]
+            check.append([c, _num(ref["L2_u"], ".3f"), _num(ref["L2_x"], ".3f"), _num(point["score"]["L2_x"], ".3f"),
+                          _num(held_ref["L2_u"], ".3f"), _num(held_ref["L2_x"], ".3f"), _num(h["L2_u"], ".3f"),
+                          _num(h["L2_x"], ".3f"), "no worse" if h["L2_x"] <= held_ref["L2_x"] else "worse"])
+        flights_of = (results.get("preset_helices") or {}).get(c)
+        if flights_of is not None:
+            tuned = (point or {}).get("helices") or {}
+            helix_rows.append([c, *(helix_cell(flights_of.get(h)) for h in HELICES),
+                               *(helix_cell(tuned.get(h)) for h in HELICES)])
+    blocks: list[str | Plot] = [
+        heading("Front points (best L2_x within L2_u <= B; held out: the same gains on the second set of states)"),
+        table(["controller", "budget B [N s^0.5]", "L2_x [rad s^0.5]", "L2_u [N s^0.5]", "held-out L2_x",
+               "held-out L2_u", *(f"{h} velocity RMS [m/s]" for h in HELICES)], front_rows),
+        heading("Ranking at each budget of the ladder (smallest L2_x first, rad s^0.5)"),
+        table(list(ranking_columns(len(fronts))), ranking),
+        heading("Presets on the evaluation set (each on its own plant)"),
+        table(["controller", "preset", "L2_u [N s^0.5]", "L2_x [rad s^0.5]", "failed flights"], preset_rows,
+              failed=[r[4] not in ("-",) and not r[4].startswith("0/") for r in preset_rows]),
+    ]
+    if check:
+        blocks += [heading(f"Held-out check: the tuned front at the {preset} preset's own L2_u against the preset"),
+                   table(list(HELD_OUT_COLUMNS), check, failed=[r[-1] == "worse" for r in check])]
+    if helix_rows:
+        blocks += [heading(f"Helices of Section 3.2 with the outer loop: velocity RMS after the transient (m/s), the "
+                           f"{preset} preset and the tuned front at the preset's L2_u"),
+                   table(["controller", *(f"preset {h}" for h in HELICES), *(f"tuned {h}" for h in HELICES)],
+                         helix_rows)]
+    return blocks
 
 
 def _fronts_figure(results: dict[str, Any]) -> Figure:
@@ -483,21 +544,63 @@ def _fronts_figure(results: dict[str, Any]) -> Figure:
 
 
 def tune_page(folder: TuneFolder) -> Page:
-    """The report of ``quadctl tune``: the fronts with the presets, the table of front points, the summary."""
+    """The report of ``quadctl tune``: the fronts with the presets, the tables of summary.txt, the summary."""
     r = folder.results
     return Page(
         "quadctl tune: Pareto fronts of error against effort",
         str(folder.path.resolve()),
         [
-            Section("Fronts", "fronts", [Plot("fronts", _fronts_figure(r)), _front_table(r)]),
+            Section("Fronts", "fronts", [Plot("fronts", _fronts_figure(r)), *tune_tables(r, folder.settings)]),
             Section("Summary", "summary", [preformatted(folder.summary_text, summary="summary.txt")]),
         ],
     )
 
 
+# --------------------------------------------------------------------------- attitude runs, analyses
+def attitude_page(folder: AttitudeFolder) -> Page:
+    """The report of ``quadctl attitude --out``: each run's Euler angles (its figure file), its applied inputs
+    with the saturation bounds, its metrics."""
+    sections = []
+    for run in folder.runs:
+        s, x = run.summary, run.series
+        outcome = run.outcome()
+        angles = np.column_stack([x[k] for k in ("phi", "theta", "psi")])
+        inputs = np.column_stack([x[k] for k in ("U2", "U3", "U4")])
+        key = _anchor(run.name)
+        blocks: list[str | Plot] = [
+            paragraph(f"status: {_status(s)}; duration {s['duration']:g} s, dt {s['dt']:g} s, vehicle {s['vehicle']}"),
+            Plot(f"{key}-angles", flights.attitude(x["t"], angles, np.zeros(3), s["controller"], s["preset"],
+                                                   outcome, zoom_s=ZOOM_S)),
+            Plot(f"{key}-inputs", flights.overlay_inputs({s["controller"]: (x["t"], inputs)},
+                                                         {s["controller"]: outcome}, run.vehicle().saturation,
+                                                         s["preset"], ZOOM_S)),
+            heading("metrics"),
+            _metric_table({run.name: s}, ATTITUDE_METRICS),
+        ]
+        sections.append(Section(f"{s['controller']} ({s['preset']})", key, blocks))
+    return Page(f"quadctl attitude: {', '.join(r.name for r in folder.runs)}", str(folder.path.resolve()), sections)
+
+
+def analysis_page(folder: AnalysisFolder) -> Page:
+    """The report of ``quadctl analyze --out``: each analysis's margins, Bode plot and poles (its figure files)."""
+    sections = []
+    for stem, a in folder.analyses.items():
+        what = f"{a.controller.upper()} ({a.preset}) at hover"
+        blocks: list[str | Plot] = [
+            paragraph(f"{a.controller} on vehicle {a.vehicle}, preset {a.preset}, the hover linearisation; each loop "
+                      "broken at the plant input of one axis with the others closed (quadctl.analysis)."),
+            _margins_table({a.controller: a}),
+            *_analysis_plots(_anchor(f"{a.controller}-{a.preset}"), {a.controller: a}, what),
+        ]
+        sections.append(Section(what, _anchor(stem), blocks))
+    names = ", ".join(folder.analyses)
+    return Page(f"quadctl analyze: {names}", str(folder.path.resolve()), sections)
+
+
 #: The page of each kind of folder (:func:`quadctl.report.folders.folder_kind`).
 PAGES: dict[str, Callable[[Any], Page]] = {"paper": paper_page, "track": track_page, "sweep": sweep_page,
-                                           "tune": tune_page}
+                                           "tune": tune_page, "attitude": attitude_page,
+                                           "analysis": analysis_page}
 
 
 def write_report(folder: str | Path) -> Path:
@@ -513,11 +616,14 @@ def write_report(folder: str | Path) -> Path:
 __all__ = [
     "PAGES",
     "REPORT_NAME",
+    "analysis_page",
+    "attitude_page",
     "flight_blocks",
     "paper_page",
     "preset_readings",
     "sweep_page",
     "track_page",
     "tune_page",
+    "tune_tables",
     "write_report",
 ]
