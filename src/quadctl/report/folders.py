@@ -129,11 +129,12 @@ class PaperFolder:
 
 
 @dataclass(frozen=True)
-class TrackFolder:
-    """``quadctl track --out``'s output: one or more flights."""
+class RunsFolder:
+    """The output of ``quadctl track --out`` (flights) or ``quadctl attitude --out`` (runs of the attitude
+    study): one or more runs."""
 
     path: Path
-    flights: list[Run]
+    runs: list[Run]
 
 
 @dataclass(frozen=True)
@@ -177,14 +178,6 @@ class TuneFolder:
     results: dict[str, Any]
     settings: dict[str, Any]
     summary_text: str
-
-
-@dataclass(frozen=True)
-class AttitudeFolder:
-    """``quadctl attitude --out``'s output: one or more runs of the attitude study."""
-
-    path: Path
-    runs: list[Run]
 
 
 @dataclass(frozen=True)
@@ -286,9 +279,9 @@ def read_paper(path: Path) -> PaperFolder:
     )
 
 
-def read_track(path: Path) -> TrackFolder:
+def read_track(path: Path) -> RunsFolder:
     """The flights of ``quadctl track --out`` in ``path``."""
-    return TrackFolder(path, _flights(path))
+    return RunsFolder(path, _flights(path))
 
 
 def read_sweep(path: Path) -> SweepFolder:
@@ -376,14 +369,14 @@ def read_tune(path: Path) -> TuneFolder:
     return TuneFolder(path, data, settings, summary.read_text(encoding="utf-8") if summary.exists() else "")
 
 
-def read_attitude(path: Path) -> AttitudeFolder:
+def read_attitude(path: Path) -> RunsFolder:
     """The runs of ``quadctl attitude --out`` in ``path``."""
     runs = []
     for p in sorted(path.glob("attitude_*.json")):
         if _is_attitude_summary(p):
             summary = checked(read_json(p), (*ATTITUDE_KEYS, "controller"), str(p))
             runs.append(Run(p.stem, summary, read_series(p.with_suffix(".csv"), RUN_COLUMNS)))
-    return AttitudeFolder(path, runs)
+    return RunsFolder(path, runs)
 
 
 def read_analysis(path: Path) -> AnalysisFolder:
@@ -413,11 +406,10 @@ __all__ = [
     "READERS",
     "SUMMARY_KEYS",
     "AnalysisFolder",
-    "AttitudeFolder",
     "PaperFolder",
+    "RunsFolder",
     "Run",
     "SweepFolder",
-    "TrackFolder",
     "TuneFolder",
     "check_results",
     "checked",

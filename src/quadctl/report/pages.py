@@ -36,11 +36,10 @@ from quadctl.metrics import ATTITUDE_METRICS, FLIGHT_METRICS, MetricTable
 from quadctl.report.folders import (
     READERS,
     AnalysisFolder,
-    AttitudeFolder,
     PaperFolder,
     Run,
+    RunsFolder,
     SweepFolder,
-    TrackFolder,
     TuneFolder,
     folder_kind,
 )
@@ -97,10 +96,10 @@ def flight_blocks(run: Run, key: str, first_figure: int | None = None) -> list[s
     return blocks
 
 
-def track_page(folder: TrackFolder) -> Page:
+def track_page(folder: RunsFolder) -> Page:
     """The report of ``quadctl track --out``: each flight's figures and metrics."""
     sections = []
-    for run in folder.flights:
+    for run in folder.runs:
         s = run.summary
         blocks = flight_blocks(run, _anchor(run.name))
         blocks[-1] = heading("metrics") + _metric_table({run.name: s}, FLIGHT_METRICS)
@@ -115,7 +114,7 @@ def track_page(folder: TrackFolder) -> Page:
             Section(f"{s['trajectory']} with {s['controller']} ({s['preset']})", _anchor(run.name), blocks)
         )
     return Page(
-        f"quadctl track: {', '.join(r.name for r in folder.flights)}", str(folder.path.resolve()), sections
+        f"quadctl track: {', '.join(r.name for r in folder.runs)}", str(folder.path.resolve()), sections
     )
 
 
@@ -557,7 +556,7 @@ def tune_page(folder: TuneFolder) -> Page:
 
 
 # --------------------------------------------------------------------------- attitude runs, analyses
-def attitude_page(folder: AttitudeFolder) -> Page:
+def attitude_page(folder: RunsFolder) -> Page:
     """The report of ``quadctl attitude --out``: each run's Euler angles (its figure file), its applied inputs
     with the saturation bounds, its metrics."""
     sections = []
