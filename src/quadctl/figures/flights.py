@@ -206,15 +206,11 @@ def flight_label(trajectory: str, controller: str, preset: str, outcome: Outcome
     return label
 
 
-#: The figures of a flight, in the order of the paper's (velocities, 3D path, inputs, angles).
-FLIGHT_FIGURES: tuple[str, ...] = ("velocity", "path3d", "commands", "angles")
-
-
 def flight_figures(series: FlightSeries, saturation: Saturation, label: str, first_figure: int | None = None,
                    zoom_s: float | None = None) -> dict[str, Figure]:
-    """The four figures of a flight by name (:data:`FLIGHT_FIGURES`), as Figures 9-12 or 13-16 when
-    ``first_figure`` is given; the time series with the first ``zoom_s`` s as a second view, each opening
-    on the whole flight. ``label`` from :func:`flight_label`."""
+    """The four figures of a flight by name, in the paper's order (velocity, path3d, commands, angles), as
+    Figures 9-12 or 13-16 when ``first_figure`` is given; the time series with the first ``zoom_s`` s as a
+    second view, each opening on the whole flight. ``label`` from :func:`flight_label`."""
     def title(i: int, text: str) -> str:
         return f"{text}, {label}" if first_figure is None else f"Figure {first_figure + i}: {text}, {label}"
 
@@ -230,7 +226,6 @@ def flight_figures(series: FlightSeries, saturation: Saturation, label: str, fir
 __all__ = [
     "ANGLE_LABELS",
     "BOUND_LABEL",
-    "FLIGHT_FIGURES",
     "VELOCITY_LABELS",
     "Curves",
     "FlightSeries",

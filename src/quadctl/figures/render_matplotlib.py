@@ -173,8 +173,8 @@ def _view(ax: Axes, panel: Panel, view: View) -> None:
 def _grid(spec: Figure) -> tuple[MplFigure, list[list[Axes]]]:
     """The figure and its axes, one row per panel (by ``columns``) and one column per view."""
     cols = spec.columns * len(spec.views)
-    rows = math.ceil(len(spec.panels) / spec.columns)
-    heights = [max(p.height for p in spec.panels[r * spec.columns:(r + 1) * spec.columns]) for r in range(rows)]
+    heights = spec.row_heights()
+    rows = len(heights)
     width = spec.width * (1.0 + 0.5 * (len(spec.views) - 1))
     fig = MplFigure(figsize=(width, _FRAME_HEIGHT + sum(heights)), layout="constrained")
     ratios = [2.0] + [1.0] * (len(spec.views) - 1) if len(spec.views) > 1 else [1.0] * cols

@@ -273,8 +273,8 @@ def _menu(spec: Figure) -> go.Figure:
 
 
 def _panels(spec: Figure) -> go.Figure:
-    rows = math.ceil(len(spec.panels) / spec.columns)
-    heights = [max(p.height for p in spec.panels[r * spec.columns:(r + 1) * spec.columns]) for r in range(rows)]
+    heights = spec.row_heights()
+    rows = len(heights)
     titles = [p.title for p in spec.panels]
     fig = make_subplots(rows=rows, cols=spec.columns, specs=_specs(spec, rows), shared_xaxes=spec.share_x,
                         shared_yaxes=spec.share_y, row_heights=heights, subplot_titles=titles if any(titles) else None,
@@ -305,8 +305,7 @@ def _panels(spec: Figure) -> go.Figure:
 def to_plotly(spec: Figure) -> go.Figure:
     """The figure drawn by plotly (module docstring)."""
     fig = _menu(spec) if spec.menu else _panels(spec)
-    heights = spec.panels[0].height if spec.menu else sum(
-        max(p.height for p in spec.panels[r:r + spec.columns]) for r in range(0, len(spec.panels), spec.columns))
+    heights = spec.panels[0].height if spec.menu else sum(spec.row_heights())
     across = spec.legend == "below" and spec.legend_columns > 1  # a row above the panels; else a column beside
     above = 1.06 if any(p.title for p in spec.panels) else 1.0  # clear of the panels' titles
     legend: dict[str, Any] = {"orientation": "h", "yanchor": "bottom", "y": above, "x": 0.0} if across else {}

@@ -168,6 +168,11 @@ class Figure:
         if len(self.views) > 1 and self.columns != 1:
             raise ValueError("views are columns of a one-column figure")
 
+    def row_heights(self) -> list[float]:
+        """The height (inches) of each row of panels: its tallest panel's."""
+        c = self.columns
+        return [max(p.height for p in self.panels[r:r + c]) for r in range(0, len(self.panels), c)]
+
     def level(self, label: str) -> list[list[float]]:
         """The values of the levels labelled ``label``, per panel (the saturation bounds drawn, say)."""
         return [[lv.value for lv in p.levels if lv.label == label] for p in self.panels]
@@ -191,19 +196,6 @@ def fitted_range(panel: Panel, x_range: tuple[float, float], pad: float = 0.06) 
     return lo - margin, hi + margin
 
 
-def legend_entries(fig: Figure) -> list[tuple[str, Trace | Level]]:
-    """The figure's legend: (label, first trace or level of that entry), in the order they are drawn."""
-    seen: dict[str, Trace | Level] = {}
-    for p in fig.panels:
-        for tr in p.traces:
-            if tr.legend and tr.label and tr.legend_group not in seen:
-                seen[tr.legend_group] = tr
-        for lv in p.levels:
-            if lv.label and lv.label not in seen:
-                seen[lv.label] = lv
-    return [(t.label if isinstance(t, Trace) else key, t) for key, t in seen.items()]
-
-
 def categories_of(traces: Sequence[Trace]) -> list[str]:
     """The groups of the grouped traces (box, strip, bar) of a panel, in order: one slot per group in each
     category, side by side."""
@@ -225,5 +217,4 @@ __all__ = [
     "View",
     "categories_of",
     "fitted_range",
-    "legend_entries",
 ]
