@@ -440,7 +440,7 @@ def sweep_page(folder: SweepFolder) -> Page:
     """The report of ``quadctl sweep``: failures, distributions, metrics against parameters, worst runs."""
     m = folder.manifest
     n = len(folder.rows["run_id"])
-    overview = [
+    overview: list[str | Plot] = [
         paragraph(
             f"campaign {m['campaign']}: {n} of {m['runs']} runs on disk"
             + ("" if n == m["runs"] else " (incomplete: rerun the sweep to finish it)")
