@@ -164,7 +164,7 @@ ByPair = dict[str, dict[str, dict[str, np.ndarray]]]
 
 def values_by_pair(table: pa.Table, controllers: Sequence[str], scenarios: Sequence[str], metrics: Sequence[str]
                    ) -> tuple[ByPair, dict[str, dict[str, dict[str, list[str]]]]]:
-    """values[metric][controller][scenario] over the successful runs with a finite value, in the summary's
+    """``values[metric][controller][scenario]`` over the successful runs with a finite value, in the summary's
     row order, and the ids of those runs ("" without a ``run_id`` column)."""
     ctrl, scen, ok, columns = _columns(table, metrics)
     run_ids = columns.get("run_id", np.full(len(ctrl), "", dtype=object))

@@ -28,7 +28,7 @@ LOG_SCALE_SPAN = 30.0
 #: A (scenario, controller) with fewer successful runs than this is drawn as its points, not as a box.
 BOX_MIN_RUNS = 5
 
-#: values[controller][scenario]: a metric's values over the successful runs of that pair.
+#: ``values[controller][scenario]``: a metric's values over the successful runs of that pair.
 PairValues = Mapping[str, Mapping[str, np.ndarray]]
 
 

@@ -2,7 +2,7 @@
 
 Needs plotly (the ``report`` extra). What the static back end draws side by
 side, this one offers a click away: the figure opens on its view
-:attr:`~quadctl.figures.spec.Figure.opens_on` with a button per view (each
+``opens_on`` (:class:`~quadctl.figures.spec.Figure`) with a button per view (each
 fitting the vertical axes to what it shows); a menu figure shows one panel at a
 time; a 3D panel with sample times gets a slider that moves a marker along
 each trace. Hover texts are shown; a legend entry hides its group.
