@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from quadctl.campaign.config import Campaign, campaign_from_dict
-from quadctl.campaign.runs import run_spec
+from quadctl.campaign.runs import run_id, run_spec
 from quadctl.campaign.storage import MANIFEST, StorageError, make_manifest, read_results, require_manifest
 from quadctl.errors import ConfigError
 from quadctl.experiments.closed_loop_study import TrackResult
@@ -122,21 +122,54 @@ def stored_campaign(out: Path) -> Campaign:
     return campaign
 
 
-def stored_run(out: Path, run_id: str) -> tuple[Campaign, RunSpec]:
-    """The campaign and the spec of run ``run_id`` of a sweep's output folder."""
+def named_run(campaign: Campaign, text: str) -> RunSpec:
+    """The spec of the run ``text`` names, in any form the outputs print; its ``run_id`` is the canonical id
+    (:func:`quadctl.campaign.runs.run_id`).
+
+    ``CONTROLLER/SCENARIO/SAMPLE`` with the sample's digits padded or not (``pid/gust/2``,
+    ``pid/gust/00002``: the ``run_id`` column, the report's tables, the printouts), or the name of the
+    folder ``sweep-show`` writes it to (``pid_gust_00002``). ConfigError if ``text`` has none of these
+    forms or names no run of ``campaign`` (the allowed controllers, scenarios or samples named).
+    """
+    text = text.strip()
+    parts = text.split("/")
+    if len(parts) == 3 and parts[2].isdigit() and parts[2].isascii():
+        controller, scenario, sample = parts[0], parts[1], int(parts[2])
+    else:
+        found = _folder_name_match(campaign, text)
+        if found is None:
+            raise ConfigError(f"run id {text!r}: expected CONTROLLER/SCENARIO/SAMPLE, e.g. "
+                              f"{run_id(campaign.settings.controllers[0], campaign.scenarios[0].name, 0)}")
+        controller, scenario, sample = found
+    return run_spec(campaign, controller, scenario, sample)
+
+
+def _folder_name_match(campaign: Campaign, text: str) -> tuple[str, str, int] | None:
+    """(controller, scenario, sample) of ``text`` read as a folder name CONTROLLER_SCENARIO_SAMPLE, if it is one.
+
+    Names may hold underscores themselves, so the campaign's names are matched; a name that two
+    (controller, scenario) pairs could spell is not guessed (None).
+    """
+    head, _, digits = text.rpartition("_")
+    if not (digits.isdigit() and digits.isascii()):
+        return None
+    pairs = [(c, s.name) for c in campaign.settings.controllers for s in campaign.scenarios
+             if head == f"{c}_{s.name}"]
+    return (pairs[0][0], pairs[0][1], int(digits)) if len(pairs) == 1 else None
+
+
+def stored_run(out: Path, text: str) -> tuple[Campaign, RunSpec]:
+    """The campaign and the spec of the run ``text`` names (:func:`named_run`) of a sweep's folder."""
     campaign = stored_campaign(out)
-    parts = run_id.split("/")
-    if len(parts) != 3 or not parts[2].isdigit():
-        raise ConfigError(f"run id {run_id!r}: expected CONTROLLER/SCENARIO/SAMPLE, e.g. pid/nominal/00000")
-    return campaign, run_spec(campaign, parts[0], parts[1], int(parts[2]))
+    return campaign, named_run(campaign, text)
 
 
-def stored_row(out: Path, run_id: str) -> dict[str, Any] | None:
-    """The stored row of ``run_id``, or None if that run has not been run yet."""
+def stored_row(out: Path, spec: RunSpec) -> dict[str, Any] | None:
+    """The stored row of the run ``spec``, or None if that run has not been run yet."""
     import pyarrow.compute as pc
 
     table = read_results(out)
-    rows = table.filter(pc.equal(table.column("run_id"), run_id)).to_pylist()
+    rows = table.filter(pc.equal(table.column("run_id"), spec.run_id)).to_pylist()
     return rows[0] if rows else None
 
 
@@ -163,6 +196,7 @@ __all__ = [
     "Replay",
     "campaign_run",
     "fly",
+    "named_run",
     "row_differences",
     "stored_campaign",
     "stored_row",

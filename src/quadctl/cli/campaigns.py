@@ -102,8 +102,8 @@ def cmd_sweep_summary(args: argparse.Namespace) -> int:
 def cmd_sweep_show(args: argparse.Namespace) -> int:
     """Fly one stored run of a sweep again: its figures, time series and JSON.
 
-    Rebuild run RUN_ID (CONTROLLER/SCENARIO/SAMPLE) of a sweep from its folder's manifest, fly it logged,
-    write its figures, CSV and JSON, and check it against the stored row.
+    Rebuild run RUN_ID (CONTROLLER/SCENARIO/SAMPLE, e.g. pid/gust/2 or pid/gust/00002) of a sweep from its
+    folder's manifest, fly it logged, write its figures, CSV and JSON, and check it against the stored row.
     """
     from quadctl.campaign.replay import fly, row_differences, stored_row, stored_run
     from quadctl.experiments.closed_loop_study import write_track_outputs
@@ -112,13 +112,13 @@ def cmd_sweep_show(args: argparse.Namespace) -> int:
     out = Path(args.out)
     campaign, spec = stored_run(out, args.run_id)
     check_flight(args, spec.duration, spec.dt)
+    dest = Path(args.dest) if args.dest else out / "show" / spec.run_id.replace("/", "_")
     if args.dest is None:
         from quadctl.files import check_output_folder
 
         check_output_folder(out / "show", "OUT")
     replay = fly(campaign, spec)
-    row = stored_row(out, args.run_id)
-    dest = Path(args.dest) if args.dest else out / "show" / args.run_id.replace("/", "_")
+    row = stored_row(out, spec)
     files = write_track_outputs(replay.result, replay.study, dest, files=figure_files(args))
     summary = replay.summary()
     summary["stored_row"] = "not run yet" if row is None else (row_differences(replay, row) or "equal")
@@ -154,7 +154,8 @@ def add_folder_commands(sub: Any) -> None:
 
     p = command(sub, "sweep-show", cmd_sweep_show)
     p.add_argument("out", metavar="OUT", help="the sweep's output folder")
-    p.add_argument("run_id", metavar="RUN_ID", help="e.g. pid/gust/00000 (the run_id column)")
+    p.add_argument("run_id", metavar="RUN_ID",
+                   help="CONTROLLER/SCENARIO/SAMPLE, e.g. pid/gust/2 or pid/gust/00002 (the run_id column)")
     p.add_argument("--dest", default=None, metavar="DIR", help="output folder (default: OUT/show/RUN_ID)")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     allow_large_option(p)
