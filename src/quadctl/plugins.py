@@ -20,7 +20,7 @@ A file is imported as the module ``quadctl_plugin_<stem>_<hash>`` (the
 hash of its contents), the same name in every process, so that the engine's
 disk cache keys a compiled step in a plugin the same way everywhere and an
 edited file is a new module. Campaign workers need the plugins too:
-:func:`plugins_for` lists the :class:`Plugin` records of the controllers a
+:func:`quadctl.controllers.registry.plugins_for` lists the :class:`Plugin` records of the controllers a
 campaign flies (a file's record carries its text), and :func:`ensure_loaded`
 imports them on a worker: from the file if the worker sees the same file,
 otherwise from the text, written once under the temporary folder (a Dask
@@ -46,6 +46,8 @@ from quadctl.errors import ConfigError
 
 #: The entry-point group installed packages declare their controllers in.
 ENTRY_POINT_GROUP = "quadctl.controllers"
+
+_PACKAGE = Path(__file__).resolve().parent
 
 _MODULE_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)*\Z")
 
@@ -83,14 +85,28 @@ def _module_name(stem: str, sha256: str) -> str:
     return f"quadctl_plugin_{safe}_{sha256[:12]}"
 
 
-def _failure(exc: BaseException, label: str) -> ConfigError:
-    """A plugin that raised on import: one line with the exception and the plugin's line that raised."""
-    frames = [f for f in traceback.extract_tb(exc.__traceback__) if f.filename not in (__file__,)]
+def _failure(exc: BaseException, label: str, path: Path | None = None) -> ConfigError:
+    """A plugin that raised while imported: one line naming the plugin, the exception and the plugin's line.
+
+    The line is the last of the plugin's own file (``path``) in the traceback, else the last outside
+    quadctl. A ConfigError is quadctl refusing what the plugin registers (:func:`quadctl.controllers.register`),
+    said as it is; a SystemExit (``sys.exit()`` at import) says so with its code.
+    """
+    frames = traceback.extract_tb(exc.__traceback__)
+    own = [f for f in frames if path is not None and Path(f.filename) == path]
+    outside = [f for f in frames if not Path(f.filename).resolve().is_relative_to(_PACKAGE)]
+    chosen = own or outside or list(frames)
+    frame = chosen[-1] if chosen else None
     where = ""
     if isinstance(exc, SyntaxError) and exc.lineno:
         where = f" (line {exc.lineno})"
-    elif frames:
-        where = f" ({Path(frames[-1].filename).name}, line {frames[-1].lineno})"
+    elif frame is not None:
+        where = f" ({Path(frame.filename).name}, line {frame.lineno})"
+    if isinstance(exc, ConfigError):
+        return ConfigError(f"plugin {label}: {exc}{where}")
+    if isinstance(exc, SystemExit):
+        return ConfigError(f"plugin {label}: importing it called sys.exit({exc.code!r}){where}; a plugin must "
+                           "not exit, it registers controllers")
     return ConfigError(f"plugin {label}: importing it raised {type(exc).__name__}: {exc}{where}")
 
 
@@ -103,9 +119,9 @@ def _exec_file(path: Path, module: str, label: str) -> None:
     sys.modules[module] = mod
     try:
         spec.loader.exec_module(mod)
-    except Exception as exc:  # noqa: BLE001  (the user's code: any exception is the plugin's)
+    except (Exception, SystemExit) as exc:  # noqa: BLE001  (the user's code: anything it raises is the plugin's)
         del sys.modules[module]
-        raise _failure(exc, label) from None
+        raise _failure(exc, label, path) from None
 
 
 def load_file(path: str | Path) -> Plugin:
@@ -139,7 +155,7 @@ def load_module(name: str) -> Plugin:
                     f"plugin {name}: no module of that name on the Python path (give a file as path/to/file.py)"
                 ) from None
             raise _failure(exc, name) from None
-        except Exception as exc:  # noqa: BLE001
+        except (Exception, SystemExit) as exc:  # noqa: BLE001  (the user's code: anything it raises is the plugin's)
             raise _failure(exc, name) from None
         _LOADED[name] = Plugin(module=name)
     return _LOADED[name]
@@ -197,33 +213,6 @@ def ensure_loaded(plugins: Sequence[Plugin]) -> None:
         _LOADED[plugin.module] = plugin
 
 
-def plugins_for(names: Iterable[str]) -> tuple[Plugin, ...]:
-    """What a worker must import to build the controllers ``names``: their plugins, in first-use order.
-
-    A built-in or entry-point controller needs nothing (workers find it
-    themselves); one registered by a loaded plugin needs that plugin; one
-    registered by an importable module needs the module. A controller defined
-    in the running script (``__main__``) cannot be imported by a worker:
-    ConfigError saying how to make it a plugin.
-    """
-    from quadctl.controllers.registry import controller_class, controller_origin
-
-    needed: dict[str, Plugin] = {}
-    for name in names:
-        cls = controller_class(name)
-        origin = controller_origin(name)
-        if origin.kind in ("built-in", "entry point"):
-            continue
-        plugin = plugin_of(cls)
-        if plugin is None and cls.__module__ in ("__main__", "__mp_main__"):
-            raise ConfigError(
-                f"controller {name!r} is defined in the script being run, which worker processes cannot "
-                "import; put it in a file and pass it as a plugin (--plugin FILE.py, or plugins = [...])"
-            )
-        needed.setdefault(cls.__module__, plugin or Plugin(module=cls.__module__))
-    return tuple(needed.values())
-
-
 def entry_points() -> dict[str, Any]:
     """The installed packages' controller entry points, by controller name."""
     from importlib.metadata import entry_points as eps
@@ -242,5 +231,4 @@ __all__ = [
     "load_plugin",
     "load_plugins",
     "plugin_of",
-    "plugins_for",
 ]

@@ -256,7 +256,7 @@ def test_plugin_and_controller_errors_are_one_line(
 
 def test_a_controller_defined_in_the_running_script_is_refused_for_workers() -> None:
     from quadctl.controllers import CONTROLLERS, AttitudeController, register
-    from quadctl.plugins import plugins_for
+    from quadctl.controllers.registry import plugins_for
 
     cls = type("ScriptPD", (AttitudeController,), {"__module__": "__main__", "reset": lambda s, dt: None,
                                                    "command": lambda s, t, x, r: x[:3]})

@@ -52,10 +52,11 @@ from quadctl.campaign.config import Campaign
 from quadctl.campaign.runs import build_run_specs
 from quadctl.campaign.storage import ResultStore, make_manifest
 from quadctl.cluster import WAIT_WORKERS
+from quadctl.controllers.registry import plugins_for
 from quadctl.errors import ConfigError, QuadctlError
 from quadctl.files import check_output_folder
 from quadctl.parallel import Backend, backend_for, check_engine, default_workers
-from quadctl.plugins import Plugin, ensure_loaded, plugins_for
+from quadctl.plugins import Plugin, ensure_loaded
 from quadctl.sim.spec import RunSpec
 
 #: Default chunk size of controllers with a compiled kernel (fast, batched by the engine).

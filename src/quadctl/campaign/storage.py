@@ -321,7 +321,7 @@ def make_manifest(campaign: Campaign) -> dict[str, Any]:
     """The manifest of a campaign: what identifies it (``sources``: the campaign file's hash and those of
     the files it uses, plugins included), the campaign resolved, the file's text and the plugins' records
     with their text (so that ``quadctl sweep-show`` can replay a run)."""
-    from quadctl.plugins import plugins_for
+    from quadctl.controllers.registry import plugins_for
 
     plugins = plugins_for(campaign.settings.controllers)
     sources = dict(campaign.sources)

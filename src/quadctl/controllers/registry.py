@@ -1,23 +1,33 @@
 """The attitude controllers by name: the paper's five, a policy's wrapper, and any a user registers.
 
 :func:`register` makes a controller class available by name to every command
-and campaign. The built-ins are registered when first asked for (so that
-``quadctl --help`` does not import CasADi for the MPC), and so are the
-controllers installed packages declare as entry points (:mod:`quadctl.plugins`);
-:func:`controller_names` lists them all without importing them.
+and campaign, after checking it (an :class:`~quadctl.controllers.base.AttitudeController`
+subclass, a config section as its ``Config``, tune bounds an optimizer can use).
+The built-ins are registered when first asked for (so that ``quadctl --help``
+does not import CasADi for the MPC), and so are the controllers installed
+packages declare as entry points; :func:`controller_names` lists them all
+without importing them.
+
+The registry stands above :mod:`quadctl.plugins` (which imports the user's
+code and never the registry): it reads the plugins loaded so far to say where
+a controller comes from (:func:`controller_origin`) and what a worker process
+must import to build it (:func:`plugins_for`).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
-from collections.abc import Callable
+import re
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from typing import Any
 
-from quadctl.config import from_dict, is_section
-from quadctl.controllers.base import AttitudeController
+from quadctl.config import allowed, describe_tunable, from_dict, is_section, tunable_fields
+from quadctl.controllers.base import AttitudeController, KernelController
 from quadctl.errors import ConfigError
 from quadctl.params import ModelParams, Saturation
+from quadctl.plugins import Plugin, entry_points, plugin_of
 
 #: The registered controller classes by name (the built-ins appear once imported).
 CONTROLLERS: dict[str, type[AttitudeController]] = {}
@@ -33,19 +43,64 @@ BUILTIN_CONTROLLERS: dict[str, str] = {
 }
 
 
+#: What a controller name may be: it is a part of run ids (CONTROLLER/SCENARIO/SAMPLE) and of file names.
+_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]*\Z")
+
+
+def _what(obj: object) -> str:
+    """How a message names an object that is not a controller class: 'the function f', 'the class C', 'int 3'."""
+    if isinstance(obj, type):
+        return f"the class {obj.__qualname__}, which is not a subclass of AttitudeController"
+    if callable(obj) and hasattr(obj, "__qualname__"):
+        return f"the function {obj.__qualname__}"
+    return f"{type(obj).__name__} {obj!r}"[:80]
+
+
+def _check_tunable(name: str, config: type) -> None:
+    """ConfigError if a tunable field of ``config`` declares bounds or groups an optimizer cannot use."""
+    for field_name, (f, tune) in tunable_fields(config).items():
+        where = f"controller {name!r}: {config.__qualname__}.{field_name} tune"
+        tune.check(where)
+        if tune.sign not in (1.0, -1.0):
+            raise ConfigError(f"{where}: sign must be 1 or -1, got {tune.sign!r}")
+        if isinstance(f.default, tuple):
+            wrong = [i for g in tune.groups for i in g.indices if not 0 <= i < len(f.default)]
+            if wrong:
+                raise ConfigError(f"{where}: group indices {wrong} are outside the field's "
+                                  f"{len(f.default)} entries")
+
+
+def _check_controller(name: object, cls: object) -> None:
+    """ConfigError (one line, naming the controller) for what cannot be registered as a controller."""
+    if not isinstance(name, str) or not _NAME.match(name):
+        raise ConfigError(f"controller name {name!r}: expected letters, digits, '_', '.' or '-', starting with a "
+                          "letter or digit (it becomes part of run ids and file names)")
+    if not (isinstance(cls, type) and issubclass(cls, AttitudeController)):
+        raise ConfigError(f"controller {name!r}: register() takes an attitude controller class (a subclass of "
+                          f"quadctl.controllers.AttitudeController), got {_what(cls)}")
+    builtin = BUILTIN_CONTROLLERS.get(name)
+    if builtin is not None and cls.__module__ != builtin:  # whether or not the built-in is imported yet
+        raise ConfigError(f"controller name {name!r} is already registered by {builtin} (a built-in); "
+                          "choose another name")
+    if name in CONTROLLERS and CONTROLLERS[name] is not cls:
+        raise ConfigError(f"controller name {name!r} is already registered by {CONTROLLERS[name].__module__}")
+    if not is_section(cls.Config):
+        raise ConfigError(f"controller {name!r}: its Config {getattr(cls.Config, '__qualname__', cls.Config)!r} is "
+                          f'not a config section; declare it with @quadctl.config.section("controllers.{name}") '
+                          "(docs/plugins.md)")
+    _check_tunable(name, cls.Config)
+
+
 def register(name: str) -> Callable[[type[AttitudeController]], type[AttitudeController]]:
-    """Class decorator: make a controller available by ``name`` (CLI, campaigns)."""
+    """Class decorator: make a controller available by ``name`` (CLI, campaigns).
+
+    ConfigError, before anything is registered, if ``name`` is not a usable name or is taken, or if the
+    decorated object is not an :class:`AttitudeController` subclass with a config section as its ``Config``
+    whose tunable fields (``param(..., tune=Tune(low, high))``) have bounds an optimizer can use.
+    """
 
     def deco(cls: type[AttitudeController]) -> type[AttitudeController]:
-        builtin = BUILTIN_CONTROLLERS.get(name)
-        if builtin is not None and cls.__module__ != builtin:  # whether or not the built-in is imported yet
-            raise ConfigError(f"controller name {name!r} is already registered by {builtin} (a built-in); "
-                              "choose another name")
-        if name in CONTROLLERS and CONTROLLERS[name] is not cls:
-            raise ConfigError(f"controller name {name!r} is already registered by {CONTROLLERS[name].__module__}")
-        if not is_section(cls.Config):
-            raise ConfigError(f"controller {name!r}: its Config {cls.Config.__qualname__} is not a config section; "
-                              f'declare it with @quadctl.config.section("controllers.{name}") (docs/plugins.md)')
+        _check_controller(name, cls)
         cls.name = name
         CONTROLLERS[name] = cls
         return cls
@@ -55,24 +110,26 @@ def register(name: str) -> Callable[[type[AttitudeController]], type[AttitudeCon
 
 def controller_names() -> list[str]:
     """Every available controller name: the built-ins, the installed entry points, the registered ones."""
-    from quadctl.plugins import entry_points
-
     return sorted(set(BUILTIN_CONTROLLERS) | set(entry_points()) | set(CONTROLLERS))
 
 
 def _load_entry_point(name: str) -> None:
     """Import the entry point ``name`` of an installed package; a class it names is registered as ``name``."""
-    from quadctl.plugins import entry_points
-
     ep = entry_points().get(name)
     if ep is None:
         return
     try:
         obj = ep.load()
-    except Exception as exc:  # noqa: BLE001  (an installed package's code: any exception is its own)
-        raise ConfigError(f"controller {name!r}: its entry point {ep.value} raised {type(exc).__name__}: {exc}") from None
+    except ConfigError as exc:  # its registration refused (register's checks)
+        raise ConfigError(f"controller {name!r}: its entry point {ep.value}: {exc}") from None
+    except (Exception, SystemExit) as exc:  # noqa: BLE001  (an installed package's code: anything is its own)
+        raise ConfigError(f"controller {name!r}: its entry point {ep.value} raised {type(exc).__name__}: "
+                          f"{exc}") from None
     if isinstance(obj, type) and issubclass(obj, AttitudeController) and name not in CONTROLLERS:
-        register(name)(obj)
+        try:
+            register(name)(obj)
+        except ConfigError as exc:
+            raise ConfigError(f"controller {name!r}: its entry point {ep.value}: {exc}") from None
     if name not in CONTROLLERS:
         raise ConfigError(f"controller {name!r}: its entry point {ep.value} registers no controller of that name")
 
@@ -106,8 +163,6 @@ class Origin:
 
 def controller_origin(name: str) -> Origin:
     """Where the controller ``name`` comes from (importing it if needed)."""
-    from quadctl.plugins import entry_points, plugin_of
-
     cls = controller_class(name)
     if name in BUILTIN_CONTROLLERS and cls.__module__ == BUILTIN_CONTROLLERS[name]:
         return Origin("built-in", cls.__module__)
@@ -126,11 +181,6 @@ def describe_controller(name: str) -> dict[str, Any]:
 
     A controller whose code cannot be imported is described by the error (``"error"``), not raised.
     """
-    import dataclasses
-
-    from quadctl.config import allowed, describe_tunable
-    from quadctl.controllers.base import KernelController
-
     try:
         cls = controller_class(name)
         origin = controller_origin(name)
@@ -182,6 +232,31 @@ def make_controller(
     return cls(prm, config, saturation)
 
 
+def plugins_for(names: Iterable[str]) -> tuple[Plugin, ...]:
+    """What a worker must import to build the controllers ``names``: their plugins, in first-use order.
+
+    A built-in or entry-point controller needs nothing (workers find it
+    themselves); one registered by a loaded plugin needs that plugin; one
+    registered by an importable module needs the module. A controller defined
+    in the running script (``__main__``) cannot be imported by a worker:
+    ConfigError saying how to make it a plugin.
+    """
+    needed: dict[str, Plugin] = {}
+    for name in names:
+        cls = controller_class(name)
+        origin = controller_origin(name)
+        if origin.kind in ("built-in", "entry point"):
+            continue
+        plugin = plugin_of(cls)
+        if plugin is None and cls.__module__ in ("__main__", "__mp_main__"):
+            raise ConfigError(
+                f"controller {name!r} is defined in the script being run, which worker processes cannot "
+                "import; put it in a file and pass it as a plugin (--plugin FILE.py, or plugins = [...])"
+            )
+        needed.setdefault(cls.__module__, plugin or Plugin(module=cls.__module__))
+    return tuple(needed.values())
+
+
 __all__ = [
     "BUILTIN_CONTROLLERS",
     "CONTROLLERS",
@@ -192,5 +267,6 @@ __all__ = [
     "controller_origin",
     "describe_controller",
     "make_controller",
+    "plugins_for",
     "register",
 ]

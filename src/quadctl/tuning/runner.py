@@ -128,7 +128,7 @@ def compile_phase(tuning: Tuning, stream: TextIO) -> None:
 def _backend(tuning: Tuning, workers: int | None, scheduler: str | None, wait_workers: float | None,
              stream: TextIO) -> Any:
     from quadctl.parallel import InProcess, backend_for
-    from quadctl.plugins import plugins_for
+    from quadctl.controllers.registry import plugins_for
 
     if scheduler is None and workers == 1:
         return InProcess()

@@ -1,0 +1,149 @@
+"""The controller registry: what it refuses to register, and the direction of its imports.
+
+Registration is refused, with one line naming the controller, for whatever is not an attitude
+controller or declares tune bounds an optimizer cannot use.
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from quadctl.config import Tune, param, section
+from quadctl.controllers import AttitudeController, register
+from quadctl.controllers.registry import describe_controller
+from quadctl.errors import ConfigError
+
+SRC = Path(__file__).resolve().parents[2] / "src" / "quadctl"
+
+
+# --------------------------------------------------------------------------- what register refuses
+@section("controllers.reg-test")
+class _Gains:
+    k: float = param(default=1.0, unit="-", doc="a gain")
+
+
+def _controller(config: type = _Gains) -> type[AttitudeController]:
+    class C(AttitudeController):
+        Config = config
+
+        def reset(self, dt: float) -> None:
+            pass
+
+        def command(self, t: float, x: np.ndarray, ref: np.ndarray) -> np.ndarray:  # noqa: ARG002
+            return np.zeros(3)
+
+    return C
+
+
+def _tuned(tune: Tune, default: object = 1.0) -> type:
+    @section()
+    class Tuned:
+        k: float = param(default=default, unit="-", doc="a gain", tune=tune)  # type: ignore[assignment]
+
+    return Tuned
+
+
+@pytest.mark.parametrize(("name", "obj", "needle"), [
+    ("reg-fn", lambda: None, "register() takes an attitude controller class"),
+    ("reg-plain", type("Plain", (), {"Config": _Gains}), "the class Plain, which is not a subclass"),
+    ("reg-int", 3, "got int 3"),
+    ("reg-reversed", _controller(_tuned(Tune(10.0, 1.0))), "bounds [10, 1] are reversed"),
+    ("reg-empty", _controller(_tuned(Tune(1.0, 1.0))), "bounds [1, 1] are reversed or empty"),
+    ("reg-log-zero", _controller(_tuned(Tune(0.0, 1.0))), "a log-scale bound must be > 0"),
+    ("reg-log-negative", _controller(_tuned(Tune(-2.0, 1.0))), "a log-scale bound must be > 0"),
+    ("reg-inf", _controller(_tuned(Tune(1.0, float("inf")))), "bounds must be finite"),
+    ("reg-scale", _controller(_tuned(Tune(1.0, 2.0, scale="cubic"))), "scale must be one of"),
+    ("reg-sign", _controller(_tuned(Tune(1.0, 2.0, sign=2.0))), "sign must be 1 or -1"),
+    ("reg-groups", _controller(_tuned(Tune(1.0, 2.0), default=(1.0, 1.0))), "group indices [2] are outside"),
+    ("reg/slash", _controller(), "controller name 'reg/slash'"),
+    ("", _controller(), "controller name ''"),
+])
+def test_what_is_not_a_usable_controller_is_refused_at_registration(name: str, obj: object, needle: str) -> None:
+    """One line naming the controller, and nothing registered."""
+    from quadctl.controllers import CONTROLLERS
+
+    with pytest.raises(ConfigError) as info:
+        register(name)(obj)  # type: ignore[arg-type]
+    assert needle in str(info.value) and "\n" not in str(info.value), str(info.value)
+    assert name not in CONTROLLERS
+
+
+def test_a_usable_controller_is_registered() -> None:
+    """The same checks pass a controller with usable tune bounds."""
+    from quadctl.controllers import CONTROLLERS, controller_class
+
+    cls = _controller(_tuned(Tune(0.1, 10.0)))
+    if "reg-ok" not in CONTROLLERS:
+        register("reg-ok")(cls)
+    assert controller_class("reg-ok").name == "reg-ok"
+    assert [t["name"] for t in describe_controller("reg-ok")["tunable"]] == ["k"]
+
+
+# --------------------------------------------------------------------------- one-way imports
+def _imports(path: Path) -> set[str]:
+    """Every module ``path`` imports, at its top or inside functions."""
+    found: set[str] = set()
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        if isinstance(node, ast.ImportFrom) and node.module:
+            found.add(node.module)
+        elif isinstance(node, ast.Import):
+            found.update(a.name for a in node.names)
+    return found
+
+
+def test_plugins_do_not_import_the_registry_back() -> None:
+    """quadctl.controllers.registry stands above quadctl.plugins: the registry reads the loaded plugins,
+    the plugins module imports the user's code and nothing of the controllers."""
+    assert "quadctl.plugins" in _imports(SRC / "controllers" / "registry.py")
+    assert not [m for m in _imports(SRC / "plugins.py") if m.startswith("quadctl.controllers")]
+
+
+# --------------------------------------------------------------------------- plugins that fail while imported
+_REGISTERS = """from quadctl.config import Tune, param, section
+from quadctl.controllers import AttitudeController, register
+
+@section("controllers.{name}")
+class Gains:
+    k: float = param(default=1.0, tune=Tune({low}, {high}))
+
+@register("{name}")
+class C(AttitudeController):
+    Config = Gains
+    def reset(self, dt):
+        pass
+    def command(self, t, x, ref):
+        return 0.0 * x[:3]
+"""
+
+
+@pytest.mark.parametrize(("code", "needle"), [
+    ("import sys\nsys.exit(0)\n", "importing it called sys.exit(0) (p.py, line 2)"),
+    ("import sys\n\nsys.exit('bye')\n", "importing it called sys.exit('bye') (p.py, line 3)"),
+    ("raise SystemExit\n", "importing it called sys.exit(None) (p.py, line 1)"),
+    ("from quadctl.controllers import register\n@register('imp-fn')\ndef f():\n    pass\n",
+     "controller 'imp-fn': register() takes an attitude controller class"),
+    (_REGISTERS.format(name="imp-reversed", low=10.0, high=1.0),
+     "controller 'imp-reversed': Gains.k tune: bounds [10, 1] are reversed or empty; need low < high (p.py, line 8)"),
+    (_REGISTERS.format(name="imp-log", low=0.0, high=1.0), "a log-scale bound must be > 0"),
+    ("x = {}['missing']\n", "importing it raised KeyError: 'missing' (p.py, line 1)"),
+])
+def test_a_plugin_that_fails_while_imported_is_one_error_naming_it(code: str, needle: str, tmp_path: Path) -> None:
+    """SystemExit or any exception while a plugin is imported or registers: one ConfigError naming the plugin
+    (the command line makes it exit 2); nothing of it stays registered or imported."""
+    import sys
+
+    from quadctl.controllers import CONTROLLERS
+    from quadctl.plugins import load_file
+
+    path = tmp_path / "p.py"
+    path.write_text(code, encoding="utf-8")
+    before, modules = set(CONTROLLERS), set(sys.modules)
+    with pytest.raises(ConfigError) as info:
+        load_file(path)
+    message = str(info.value)
+    assert message.startswith(f"plugin {path}: ") and needle in message and "\n" not in message, message
+    assert set(CONTROLLERS) == before and not {m for m in set(sys.modules) - modules if "quadctl_plugin_p_" in m}
