@@ -1,23 +1,77 @@
-"""The controller registry: what it refuses to register, and the direction of its imports.
+"""The controller registry: what it refuses to register, and the cards of ``quadctl controllers``.
 
-Registration is refused, with one line naming the controller, for whatever is not an attitude
-controller or declares tune bounds an optimizer cannot use.
+A card's values are checked against what ``quadctl attitude`` actually flies (its JSON's
+``controller_config``, the configuration of the controller it built), for both presets, and against
+the preset files themselves; registration is refused, with one line naming the controller, for
+whatever is not an attitude controller or declares tune bounds an optimizer cannot use.
 """
 
 from __future__ import annotations
 
 import ast
+import json
+import tomllib
+from importlib import resources
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from quadctl.cli import main
 from quadctl.config import Tune, param, section
 from quadctl.controllers import AttitudeController, register
-from quadctl.controllers.registry import describe_controller
+from quadctl.controllers.registry import card_text, describe_controller
 from quadctl.errors import ConfigError
 
 SRC = Path(__file__).resolve().parents[2] / "src" / "quadctl"
+
+
+def _flown(name: str, preset: str, capsys: pytest.CaptureFixture[str]) -> dict[str, object]:
+    """The controller config ``quadctl attitude --preset PRESET`` flew (a 10 ms flight)."""
+    capsys.readouterr()
+    assert main(["attitude", "--controller", name, "--preset", preset, "--duration", "0.01", "--json"]) == 0
+    return json.loads(capsys.readouterr().out)["controller_config"]
+
+
+@pytest.mark.parametrize("preset", ["corrected", "printed"])
+@pytest.mark.parametrize("name", ["pid", "lqr", "fl", "smc"])
+def test_a_card_shows_what_attitude_flies(name: str, preset: str, capsys: pytest.CaptureFixture[str]) -> None:
+    """The card's values under a preset are the config the attitude command builds under it."""
+    card = describe_controller(name, preset)
+    assert card["preset"] == preset
+    assert {f["name"]: f["default"] for f in card["config"]} == _flown(name, preset, capsys)
+    assert {f["name"]: f["printed"] for f in card["config"]} == _flown(name, "printed", capsys)
+
+
+def test_the_default_card_is_the_default_preset_with_the_printed_values_beside() -> None:
+    """Every value the corrected preset file changes shows, with the printed value beside it (and no other)."""
+    corrected = tomllib.loads((resources.files("quadctl") / "data" / "presets" / "corrected.toml")
+                              .read_text(encoding="utf-8"))["controllers"]
+    for name in ("lqr", "fl", "smc"):
+        card = describe_controller(name)
+        assert card["preset"] == "corrected"
+        fields = {f["name"]: f for f in card["config"]}
+        lines = {ln.split()[0]: ln for ln in card_text(card).splitlines() if ln.startswith("    ")}
+        for key, value in corrected[name].items():  # every value the corrected preset changes
+            assert fields[key]["default"] == value and fields[key]["printed"] != value, (name, key)
+            assert "(printed: " in lines[key], lines[key]
+        assert sum("(printed: " in ln for ln in lines.values()) == len(corrected[name])
+    fl = {f["name"]: f for f in describe_controller("fl")["config"]}
+    assert (fl["gain_reading"]["default"], fl["gain_reading"]["printed"]) == ("cascade", "printed")
+    assert "printed:" not in card_text(describe_controller("fl", "printed"))
+
+
+def test_the_command_names_its_preset(capsys: pytest.CaptureFixture[str]) -> None:
+    """``quadctl controllers`` says which preset its values are of; --preset and --json follow it."""
+    capsys.readouterr()
+    assert main(["controllers"]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("values: what quadctl attitude flies with --preset corrected (the default)")
+    assert "gain_reading         = 'cascade' (printed: 'printed')" in out
+    assert main(["controllers", "--preset", "printed", "--json"]) == 0
+    cards = {c["name"]: c for c in json.loads(capsys.readouterr().out)}
+    assert cards["fl"]["preset"] == "printed"
+    assert {f["name"]: f["default"] for f in cards["fl"]["config"]}["gain_reading"] == "printed"
 
 
 # --------------------------------------------------------------------------- what register refuses

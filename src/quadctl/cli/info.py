@@ -30,14 +30,24 @@ def cmd_metrics(args: argparse.Namespace) -> int:
 
 
 def cmd_controllers(args: argparse.Namespace) -> int:
-    """Every available controller: origin, compiled step, config fields."""
+    """Every available controller: origin, compiled step, config fields and the values flown by default.
+
+    Each field shows the value quadctl attitude flies under the preset (--preset, default corrected) and,
+    where it differs, the printed preset's (Table 2).
+    """
     from quadctl.controllers import controller_names
     from quadctl.controllers.registry import card_text, describe_controller
+    from quadctl.presets import DEFAULT_PRESET
 
-    cards = [describe_controller(n) for n in controller_names()]
+    preset = args.preset or DEFAULT_PRESET
+    cards = [describe_controller(n, preset) for n in controller_names()]
     if args.json:
         emit(json.dumps(cards, indent=2))
         return 0
+    print(f"values: what quadctl attitude flies with --preset {preset}"
+          + (" (the default)" if preset == DEFAULT_PRESET else "")
+          + ("; (printed: v) where the printed preset, Table 2, differs" if preset != "printed" else ""))
+    print()
     for card in cards:
         emit(card_text(card) + "\n")
     print("set any field in a --config file as [controllers.NAME] field = value; "
@@ -55,6 +65,10 @@ def add_commands(sub: Any) -> None:
     p = command(sub, "metrics", cmd_metrics)
     p.add_argument("--markdown", action="store_true", help="as docs/metrics.md")
 
+    from quadctl.presets import DEFAULT_PRESET, PRESETS
+
     p = command(sub, "controllers", cmd_controllers)
+    p.add_argument("--preset", default=None, choices=PRESETS,
+                   help=f"show the values flown under this preset (default {DEFAULT_PRESET})")
     p.add_argument("--json", action="store_true", help="print as JSON")
     plugin_option(p)

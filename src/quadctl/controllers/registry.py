@@ -28,6 +28,7 @@ from quadctl.controllers.base import AttitudeController, KernelController
 from quadctl.errors import ConfigError
 from quadctl.params import ModelParams, Saturation
 from quadctl.plugins import Plugin, entry_points, plugin_of
+from quadctl.presets import DEFAULT_PRESET, preset_tables
 
 #: The registered controller classes by name (the built-ins appear once imported).
 CONTROLLERS: dict[str, type[AttitudeController]] = {}
@@ -176,43 +177,70 @@ def controller_origin(name: str) -> Origin:
     return Origin("module", cls.__module__)
 
 
-def describe_controller(name: str) -> dict[str, Any]:
+def _flown_values(cls: type[AttitudeController], name: str, preset: str) -> dict[str, Any]:
+    """The config values the controller ``name`` flies under ``preset`` (its defaults and the preset's table;
+    a field a user must give, ``required=True``, as None)."""
+    table = dict(preset_tables(preset).get("controllers", {}).get(name, {}))
+    fields = dataclasses.fields(cls.Config)
+    required = {f.name: None for f in fields if f.metadata.get("required") and f.name not in table}
+    if required:
+        return {f.name: _plain(table.get(f.name, f.default)) if f.name not in required else None for f in fields}
+    config: Any = from_dict(cls.Config, table, where=f"preset {preset}: controllers.{name}")
+    return {f.name: _plain(getattr(config, f.name)) for f in fields}
+
+
+def _plain(value: object) -> object:
+    """A config value as JSON has it (a tuple as a list)."""
+    return list(value) if isinstance(value, tuple) else value
+
+
+def describe_controller(name: str, preset: str = DEFAULT_PRESET) -> dict[str, Any]:
     """A controller's card for ``quadctl controllers``: origin, compiled or not, summary, config fields.
 
-    A controller whose code cannot be imported is described by the error (``"error"``), not raised.
+    Each field's ``default`` is the value ``quadctl attitude --preset PRESET`` flies (the field's default
+    with the preset's ``[controllers.NAME]`` table over it), ``printed`` the value of the printed preset
+    (Table 2); the card names the ``preset``. A controller whose code cannot be imported is described by
+    the error (``"error"``), not raised.
     """
     try:
         cls = controller_class(name)
         origin = controller_origin(name)
     except ConfigError as exc:
         return {"name": name, "error": str(exc)}
+    flown, printed = _flown_values(cls, name, preset), _flown_values(cls, name, "printed")
     fields = [
-        {"name": f.name, "default": list(f.default) if isinstance(f.default, tuple) else f.default,
+        {"name": f.name, "default": flown[f.name], "printed": printed[f.name],
          "unit": f.metadata.get("unit", "-"), "allowed": allowed(f), "doc": f.metadata.get("doc", "")}
-        for f in (dataclasses.fields(cls.Config) if dataclasses.is_dataclass(cls.Config) else ())
+        for f in dataclasses.fields(cls.Config)
     ]
     doc = (cls.__doc__ or "").strip().split("\n")[0]
-    return {"name": name, "origin": origin.kind, "source": origin.where,
+    return {"name": name, "origin": origin.kind, "source": origin.where, "preset": preset,
             "compiled": issubclass(cls, KernelController), "doc": doc, "config": fields,
             "tunable": describe_tunable(cls.Config)}
 
 
 def _default_text(v: Any) -> str:
+    if v is None:
+        return "(required)"
     return "[" + ", ".join(f"{x:g}" for x in v) + "]" if isinstance(v, list) else (
         f"{v:g}" if isinstance(v, float) else repr(v) if isinstance(v, str) else str(v))
 
 
 def card_text(card: dict[str, Any]) -> str:
-    """A controller's card (:func:`describe_controller`) as ``quadctl controllers`` prints it."""
+    """A controller's card (:func:`describe_controller`) as ``quadctl controllers`` prints it: each field's
+    value under the card's preset, and the printed (Table 2) value beside it where the two differ."""
     if "error" in card:
         return f"{card['name']}  (cannot be loaded: {card['error']})\n"
     step = "compiled step" if card["compiled"] else "Python step (called from the compiled loop)"
-    lines = [f"{card['name']}  {card['origin']} {card['source']}; {step}"]
+    lines = [f"{card['name']}  {card['origin']} {card['source']}; {step}; values of preset {card['preset']}"]
     if card["doc"]:
         lines.append(f"  {card['doc']}")
     for f in card["config"]:
         unit = "" if f["unit"] in ("-", "") else f" {f['unit']}"
-        lines.append(f"    {f['name']:<20} = {_default_text(f['default']):<28}{unit:<12} {f['doc']}")
+        value = _default_text(f["default"])
+        if f["printed"] != f["default"]:
+            value += f" (printed: {_default_text(f['printed'])})"
+        lines.append(f"    {f['name']:<20} = {value:<28}{unit:<12} {f['doc']}")
     if card.get("tunable"):
         lines.append("  tunable (quadctl tune): " + ", ".join(
             f"{t['name']} [{t['low']:g}, {t['high']:g}] {t['scale']}" for t in card["tunable"]))
