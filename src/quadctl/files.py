@@ -8,7 +8,9 @@ named by mistake may be anything).
 
 Writing: an output folder is checked before any work starts
 (:func:`check_output_folder`: it exists and is a folder, or can be created;
-it is writable; no name in it is longer than the file system allows), and
+it is writable; no name in it is longer than the file system allows; a
+subfolder quadctl makes in a folder of its own is not a link out of it,
+:func:`check_inside`), and
 every file is written atomically (:func:`atomic_write`): to a temporary file
 created exclusively in the same folder (``O_EXCL | O_NOFOLLOW``), then
 renamed over the target. A rename replaces a symbolic link, it never writes
@@ -23,6 +25,7 @@ import contextlib
 import errno
 import json
 import os
+import stat
 import tomllib
 from collections.abc import Callable
 from pathlib import Path
@@ -43,16 +46,41 @@ def _reason(exc: OSError) -> str:
 
 
 def read_bytes(path: str | Path, what: str) -> bytes:
-    """The bytes of the file ``path`` (``what``: 'vehicle file', ...); ConfigError if it cannot be read."""
+    """The bytes of the file ``path`` (``what``: 'vehicle file', ...); ConfigError if it cannot be read.
+
+    Only a regular file (or a link to one) is read: a FIFO, a device or a socket is refused before
+    anything is read from it (opened without blocking, then checked), so that a named pipe given as a
+    config file cannot hang quadctl waiting for a writer.
+    """
     p = Path(path)
     try:
-        return p.read_bytes()
+        fd = os.open(p, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_CLOEXEC", 0))
     except IsADirectoryError:
         raise ConfigError(f"{what} {p}: is a folder, not a file") from None
     except FileNotFoundError:
         raise ConfigError(f"{what} {p}: no such file") from None
     except OSError as exc:
         raise ConfigError(f"{what} {p}: cannot be read ({_reason(exc)})") from None
+    mode = os.fstat(fd).st_mode
+    if not stat.S_ISREG(mode):
+        os.close(fd)
+        if stat.S_ISDIR(mode):
+            raise ConfigError(f"{what} {p}: is a folder, not a file")
+        raise ConfigError(f"{what} {p}: {_kind(mode)}, not a regular file; give a file")
+    with os.fdopen(fd, "rb") as fh:
+        try:
+            return fh.read()
+        except OSError as exc:
+            raise ConfigError(f"{what} {p}: cannot be read ({_reason(exc)})") from None
+
+
+def _kind(mode: int) -> str:
+    """What a file that is not a regular file is: 'a named pipe (FIFO)', 'a device', 'a socket'."""
+    if stat.S_ISFIFO(mode):
+        return "a named pipe (FIFO)"
+    if stat.S_ISSOCK(mode):
+        return "a socket"
+    return "a device" if stat.S_ISCHR(mode) or stat.S_ISBLK(mode) else "a special file"
 
 
 def decode(data: bytes, path: str | Path, what: str) -> str:
@@ -123,17 +151,22 @@ def _name_max(folder: Path) -> int:
         return 255
 
 
-def check_output_folder(path: str | Path, option: str = "--out") -> Path:
+def check_output_folder(path: str | Path, option: str = "--out", inside: str | Path | None = None) -> Path:
     """Check that ``path`` can hold quadctl's files, creating nothing; the path.
 
     It must be an existing writable folder, or every missing part of it must
     be creatable: the nearest existing ancestor a writable folder, no part an
-    existing file, no name longer than the file system allows. OutputError
-    (one line naming ``option`` and the path) otherwise.
+    existing file, no name longer than the file system allows. ``inside``: a
+    folder of quadctl's (a sweep's, a paper study's) that ``path`` lies in;
+    no existing part of ``path`` below it may be a link that leads out of it
+    (:func:`check_inside`). OutputError (one line naming ``option`` and the
+    path) otherwise.
     """
     p = Path(path).expanduser()
     if not str(path).strip():
         raise OutputError(f"{option}: an empty path; give a folder")
+    if inside is not None:
+        check_inside(p, inside, option)
     here = p if p.is_absolute() else Path.cwd() / p
     missing: list[str] = []
     while not os.path.lexists(here):
@@ -152,6 +185,25 @@ def check_output_folder(path: str | Path, option: str = "--out") -> Path:
     if not os.access(here, os.W_OK | os.X_OK):
         raise OutputError(f"{option} {p}: {here} is not writable")
     return p
+
+
+def check_inside(path: str | Path, folder: str | Path, option: str = "--out") -> None:
+    """OutputError if an existing part of ``path`` below ``folder`` is a symbolic link leading out of ``folder``.
+
+    quadctl writes a folder's files inside that folder only: a link planted where it makes a
+    subfolder (a sweep's ``show/``, a paper study's ``table3/``) would have it write elsewhere. A link
+    that stays inside ``folder`` is harmless and allowed; ``folder`` itself may be a link (the user
+    named it). ``path`` must lie in ``folder`` (lexically).
+    """
+    root = Path(folder).expanduser().absolute()
+    target = Path(path).expanduser().absolute()
+    real_root = root.resolve()
+    here = root
+    for part in target.relative_to(root).parts:
+        here = here / part
+        if here.is_symlink() and not here.resolve().is_relative_to(real_root):
+            raise OutputError(f"{option} {folder}: {here} is a symbolic link to {here.resolve()}, out of the folder; "
+                              "quadctl writes inside its folder only (remove the link)")
 
 
 def make_folder(path: Path, option: str = "--out") -> Path:
@@ -233,6 +285,7 @@ __all__ = [
     "atomic_write",
     "atomic_write_json",
     "atomic_write_text",
+    "check_inside",
     "check_output_folder",
     "decode",
     "make_folder",

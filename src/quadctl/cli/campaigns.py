@@ -116,7 +116,7 @@ def cmd_sweep_show(args: argparse.Namespace) -> int:
     if args.dest is None:
         from quadctl.files import check_output_folder
 
-        check_output_folder(out / "show", "OUT")
+        check_output_folder(dest, "OUT", inside=out)
     replay = fly(campaign, spec)
     row = stored_row(out, spec)
     files = write_track_outputs(replay.result, replay.study, dest, files=figure_files(args))

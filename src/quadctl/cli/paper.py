@@ -42,6 +42,9 @@ def cmd_paper(args: argparse.Namespace) -> int:
     from quadctl.study import load_study
 
     out = check_output_folder(args.out)
+    parts = list(PAPER_PARTS) if args.part is None else [args.part]
+    for part in parts:  # the subfolders this run writes in: none a link out of the study's folder
+        check_output_folder(out / PAPER_PARTS.get(part, (part,))[0], inside=out)
     for preset in PRESETS:  # every config error before the first file is written
         load_study(preset, args.config)
     start = time.perf_counter()
@@ -51,7 +54,6 @@ def cmd_paper(args: argparse.Namespace) -> int:
         sensitivity(out / "sensitivity", config_file=args.config, progress=progress)
         emit((out / "sensitivity" / "sensitivity.txt").read_text(encoding="utf-8"))
         return 0
-    parts = list(PAPER_PARTS) if args.part is None else [args.part]
     total = (10 if "table3" in parts else 0) + (2 * len(PRESETS) if "closed-loop" in parts else 0)
     done = [0]
 
