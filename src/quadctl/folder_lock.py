@@ -166,6 +166,9 @@ def take_lock(out: Path, command: str = "sweep") -> tuple[int, str]:
         record = json.dumps(_this_owner(command)).encode() + b"\n"
         os.ftruncate(fd, 0)
         os.pwrite(fd, record, 0)
+    except OSError as exc:  # a full disk: the write names no file, the message does
+        release_lock(fd, clear=False)
+        raise FolderError(f"{path}: cannot record the lock's owner ({exc.strerror or exc})") from None
     except BaseException:
         release_lock(fd, clear=False)
         raise
