@@ -19,12 +19,14 @@ A plugin is Python code that registers attitude controllers with
 A file is imported as the module ``quadctl_plugin_<stem>_<hash>`` (the
 hash of its contents), the same name in every process, so that the engine's
 disk cache keys a compiled step in a plugin the same way everywhere and an
-edited file is a new module. Campaign workers need the plugins too:
-:func:`quadctl.controllers.registry.plugins_for` lists the :class:`Plugin` records of the controllers a
-campaign flies (a file's record carries its text), and :func:`ensure_loaded`
-imports them on a worker: from the file if the worker sees the same file,
-otherwise from the text, written once under the temporary folder (a Dask
-worker on another machine needs no copy of the file).
+edited file is a new module. It is imported from a copy of its text, written
+once in a private folder of the temporary directory named by that hash, so
+that numba's own cache of the functions it compiles is one per version of the
+file (its ``__file__`` is still the user's file). Campaign workers need the
+plugins too: :func:`quadctl.controllers.registry.plugins_for` lists the
+:class:`Plugin` records of the controllers a campaign flies (a file's record
+carries its text), and :func:`ensure_loaded` imports them on a worker from
+that text (a Dask worker on another machine needs no copy of the file).
 """
 
 from __future__ import annotations
@@ -34,6 +36,7 @@ import importlib
 import importlib.util
 import os
 import re
+import stat
 import sys
 import tempfile
 import traceback
@@ -110,18 +113,23 @@ def _failure(exc: BaseException, label: str, path: Path | None = None) -> Config
     return ConfigError(f"plugin {label}: importing it raised {type(exc).__name__}: {exc}{where}")
 
 
-def _exec_file(path: Path, module: str, label: str) -> None:
-    """Import the file at ``path`` as ``module`` (kept in sys.modules only if it imports cleanly)."""
-    spec = importlib.util.spec_from_file_location(module, path)
+def _exec_file(plugin: Plugin) -> None:
+    """Import the plugin file of ``plugin`` from its copy (:func:`_copy_of`) as ``plugin.module`` (kept in
+    sys.modules only if it imports cleanly); its ``__file__`` is the user's file when that holds the same
+    contents (a plugin may read files beside itself), else the copy."""
+    copy = _copy_of(plugin)
+    spec = importlib.util.spec_from_file_location(plugin.module, copy)
     if spec is None or spec.loader is None:
-        raise ConfigError(f"plugin {label}: cannot be imported as a Python file")
+        raise ConfigError(f"plugin {plugin.label}: cannot be imported as a Python file")
     mod = importlib.util.module_from_spec(spec)
-    sys.modules[module] = mod
+    if _same_contents(Path(plugin.path), plugin):
+        mod.__file__ = plugin.path
+    sys.modules[plugin.module] = mod
     try:
         spec.loader.exec_module(mod)
     except (Exception, SystemExit) as exc:  # noqa: BLE001  (the user's code: anything it raises is the plugin's)
-        del sys.modules[module]
-        raise _failure(exc, label, path) from None
+        del sys.modules[plugin.module]
+        raise _failure(exc, plugin.label, copy) from None
 
 
 def load_file(path: str | Path) -> Plugin:
@@ -136,9 +144,10 @@ def load_file(path: str | Path) -> Plugin:
     sha = hashlib.sha256(data).hexdigest()
     module = _module_name(p.stem, sha)
     if module not in _LOADED:
+        plugin = Plugin(module=module, path=str(p), sha256=sha, source=text)
         if module not in sys.modules:
-            _exec_file(p, module, str(p))
-        _LOADED[module] = Plugin(module=module, path=str(p), sha256=sha, source=text)
+            _exec_file(plugin)
+        _LOADED[module] = plugin
     return _LOADED[module]
 
 
@@ -181,13 +190,42 @@ def plugin_of(cls: type) -> Plugin | None:
     return _LOADED.get(cls.__module__)
 
 
-def _shipped_copy(plugin: Plugin) -> Path:
-    """Where a worker writes a plugin's text when it does not see the file: a folder per contents' hash."""
+def _private_root() -> Path:
+    """This user's folder of plugin copies in the temporary directory; ConfigError if it is not private
+    (a link, another user's, writable by others: its files would be imported as this user's code)."""
     root = Path(tempfile.gettempdir()) / f"quadctl-plugins-{os.getuid() if hasattr(os, 'getuid') else 'user'}"
-    folder = root / plugin.sha256
+    try:
+        root.mkdir(mode=0o700, exist_ok=True)
+        st = root.lstat()
+    except OSError as exc:
+        raise ConfigError(f"{root}: the folder of plugin copies cannot be made ({exc.strerror})") from None
+    others = hasattr(os, "getuid") and st.st_uid != os.getuid()
+    if not stat.S_ISDIR(st.st_mode) or others or st.st_mode & 0o022:
+        raise ConfigError(f"{root}: the folder of plugin copies is a link, another user's or writable by others; "
+                          "remove it (quadctl makes it again, private)")
+    return root
+
+
+def _same_contents(path: Path, plugin: Plugin) -> bool:
+    """Whether the file ``path`` holds the plugin's text (False if it cannot be read)."""
+    try:
+        return path.is_file() and path.read_text(encoding="utf-8-sig") == plugin.source
+    except (OSError, UnicodeDecodeError):
+        return False
+
+
+def _copy_of(plugin: Plugin) -> Path:
+    """The plugin's text as a file of its own, in a private folder per contents' hash, written once.
+
+    A plugin file is imported from its copy, so that numba's cache of the functions it compiles
+    (``cache=True``, kept in ``__pycache__`` beside the source) is one per version of the file: an
+    edited file never reads the cache of an earlier version (whose index names that version's module,
+    and failed to load). A worker that does not see the file needs the copy anyway.
+    """
+    folder = _private_root() / plugin.sha256
     target = folder / (Path(plugin.path).name or "plugin.py")
-    if not target.is_file():
-        folder.mkdir(parents=True, exist_ok=True)
+    if not (not target.is_symlink() and _same_contents(target, plugin)):
+        folder.mkdir(mode=0o700, exist_ok=True)
         tmp = folder / f".{target.name}.{os.getpid()}.tmp"
         tmp.write_text(plugin.source, encoding="utf-8")
         os.replace(tmp, target)
@@ -195,8 +233,7 @@ def _shipped_copy(plugin: Plugin) -> Path:
 
 
 def ensure_loaded(plugins: Sequence[Plugin]) -> None:
-    """On a worker: import each plugin not yet imported here (a file from its path if it holds the
-    same contents, else from the text the record carries)."""
+    """On a worker: import each plugin not yet imported here (a file from the text its record carries)."""
     for plugin in plugins:
         if plugin.module in sys.modules:
             _LOADED.setdefault(plugin.module, plugin)
@@ -204,12 +241,7 @@ def ensure_loaded(plugins: Sequence[Plugin]) -> None:
         if not plugin.path:
             load_module(plugin.module)
             continue
-        path = Path(plugin.path)
-        try:
-            same = hashlib.sha256(path.read_bytes()).hexdigest() == plugin.sha256
-        except OSError:
-            same = False
-        _exec_file(path if same else _shipped_copy(plugin), plugin.module, plugin.label)
+        _exec_file(plugin)
         _LOADED[plugin.module] = plugin
 
 

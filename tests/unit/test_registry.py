@@ -201,3 +201,35 @@ def test_a_plugin_that_fails_while_imported_is_one_error_naming_it(code: str, ne
     message = str(info.value)
     assert message.startswith(f"plugin {path}: ") and needle in message and "\n" not in message, message
     assert set(CONTROLLERS) == before and not {m for m in set(sys.modules) - modules if "quadctl_plugin_p_" in m}
+
+
+def test_a_plugin_is_imported_from_a_private_copy_per_contents(tmp_path: Path,
+                                                               monkeypatch: pytest.MonkeyPatch) -> None:
+    """Each version of a file from its own copy (numba's cache of its functions then one per version: an
+    edited compiled plugin failed with exit 70, its cache index naming the earlier version's module), with
+    ``__file__`` the user's file; a folder of copies that others could write in is refused."""
+    import hashlib
+    import os
+    import sys
+    import tempfile
+
+    from quadctl.plugins import load_file
+
+    monkeypatch.setattr(tempfile, "gettempdir", lambda: str(tmp_path / "tmp"))
+    (tmp_path / "tmp").mkdir()
+    path = tmp_path / "mine" / "p.py"
+    path.parent.mkdir()
+    for version in (1, 2):
+        path.write_text(f"VERSION = {version}\ndef where():\n    pass\n", encoding="utf-8")
+        module = sys.modules[load_file(path).module]
+        assert module.VERSION == version and module.__file__ == str(path)
+        assert Path(module.where.__code__.co_filename).parent.name == hashlib.sha256(path.read_bytes()).hexdigest()
+    copies = sorted((tmp_path / "tmp").glob("quadctl-plugins-*/*/p.py"))
+    texts = {c.read_text(encoding="utf-8") for c in copies}
+    assert len(copies) == 2 and texts == {f"VERSION = {v}\ndef where():\n    pass\n" for v in (1, 2)}
+    root = copies[0].parents[1]
+    assert root.stat().st_mode & 0o077 == 0
+    os.chmod(root, 0o777)
+    path.write_text("VERSION = 3\n", encoding="utf-8")
+    with pytest.raises(ConfigError, match="writable by others; remove it"):
+        load_file(path)
