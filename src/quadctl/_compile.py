@@ -8,6 +8,10 @@ model, the mixer and the saturation from other modules, so a cached kernel
 is stamped here with a hash of every source file of the package (and of the
 files of the functions bound by :func:`specialise`); any edit makes it stale.
 
+A compile is a wait the user should hear of: numba's compile events (a kernel
+not found in its disk cache) of quadctl's kernels that last more than a second
+are said as one notice each (:mod:`quadctl.notices`), the outermost only.
+
 A loop that takes another compiled function as an argument (a controller's
 step) cannot be cached by numba. :func:`specialise` compiles a copy of such a
 loop with the function bound as a global instead, which numba caches; the
@@ -20,13 +24,17 @@ import functools
 import hashlib
 import inspect
 import os
+import threading
 import types
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 from numba import njit
+from numba.core import event
 from numba.core.dispatcher import Dispatcher
+
+from quadctl.notices import wait
 
 #: Compile options of every quadctl kernel: numpy's error model, so that a
 #: division does not carry a zero check (a non-finite result is caught by the
@@ -105,6 +113,54 @@ def is_cached(dispatcher: Any) -> bool:
         return True
     cache = dispatcher._cache  # noqa: SLF001 (see _stamp)
     return bool(getattr(cache, "_cache_file", None) is not None and cache._cache_file._load_index())  # noqa: SLF001
+
+
+class _CompileNotices(event.Listener):
+    """Says each outermost compile of a quadctl kernel that lasts (numba's ``numba:compile`` event, fired only
+    when the disk cache has no valid copy): what is compiled and about how long it takes.
+
+    The notice waits :data:`NOTICE_AFTER_S` on a timer, so that the short compiles of every run (a
+    kernel numba cannot cache, 0.1 s) say nothing.
+    """
+
+    def __init__(self) -> None:
+        self.depth = 0
+        self.timer: threading.Timer | None = None
+
+    def on_start(self, ev: event.Event) -> None:
+        """A compile starts: its notice is armed if it is not inside another one and compiles a quadctl kernel."""
+        self.depth += 1
+        func = getattr(ev.data.get("dispatcher"), "py_func", None)
+        module = getattr(func, "__module__", "") or ""
+        if self.depth == 1 and module.split(".")[0] == "quadctl":
+            self.timer = threading.Timer(NOTICE_AFTER_S, wait, [
+                f"compiling {_what(module, getattr(func, '__qualname__', ''))} with numba: a first use after an "
+                "install, an edit of quadctl or a new controller step (cached on disk afterwards)"])
+            self.timer.daemon = True
+            self.timer.start()
+
+    def on_end(self, ev: event.Event) -> None:  # noqa: ARG002  (numba's interface)
+        """A compile ends: the notice of a short one is not said."""
+        self.depth -= 1
+        if self.depth == 0 and self.timer is not None:
+            self.timer.cancel()
+            self.timer = None
+
+
+#: Seconds a compile lasts before it is said (:class:`_CompileNotices`).
+NOTICE_AFTER_S = 1.0
+
+
+def _what(module: str, qualname: str) -> str:
+    """What a compile builds, for its notice: a loop of :func:`specialise` by its module and bound steps
+    (``_bound_loop[STEP=quadctl.controllers.pid.pid_step]``), about 5-40 s; any other kernel by its name."""
+    name, _, bound = qualname.partition("[")
+    if not bound:
+        return f"the kernel {module}.{name} (seconds)"
+    steps = ", ".join(b.split("=", 1)[-1] for b in bound.rstrip("]").split("][")[0].split("__"))
+    return f"the loop {module}.{name} for {steps} (about 5-40 s)"
+
+event.register("numba:compile", _CompileNotices())
 
 
 def kernel(func: Callable[..., Any]) -> Dispatcher:

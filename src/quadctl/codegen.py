@@ -42,9 +42,11 @@ Compiler
     -O2 (5.9 s) gain at most 20 % more, about 1 us per solve.
 
 Fallback
-    With no compiler, a compiler that fails, or a library that does not load,
-    :func:`compiled` returns the functions themselves (interpreted: the same
-    results, slower) and says why.
+    With no compiler, a compiler that fails, a cache folder that cannot be
+    used, or a library that does not load, :func:`compiled` returns the
+    functions themselves (interpreted: the same results, slower) and says why
+    and how to fix it, once per command (:func:`quadctl.notices.fallback`);
+    a compile is said before it starts (:func:`quadctl.notices.wait`).
 """
 
 from __future__ import annotations
@@ -63,6 +65,7 @@ from pathlib import Path
 import casadi as ca
 
 from quadctl._compile import package_stamp
+from quadctl.notices import fallback, wait
 
 #: Flags of every compile (see the module docstring).
 FLAGS: tuple[str, ...] = ("-Og", "-ffp-contract=off", "-fPIC", "-shared")
@@ -112,7 +115,8 @@ def compiled(
     """
     cc = compiler()
     if cc is None:
-        return list(functions), "interpreted: no C compiler (QUADCTL_CC)"
+        return _interpreted(functions, name, "no C compiler (QUADCTL_CC is 'none', or no cc or gcc on the PATH)",
+                            "install a C compiler, or name one with QUADCTL_CC")
     source = None if fingerprint is not None else _source(name, functions)
     what = [source] if source is not None else [fingerprint, ca.__version__, package_stamp()]
     digest = hashlib.sha256()
@@ -122,14 +126,31 @@ def compiled(
     lib = cache_dir() / f"{name}_{digest.hexdigest()[:20]}.so"
     status = "cached"
     if not lib.exists():
+        wait(f"compiling the CasADi functions {name} to C with {cc[0]} (the first use after an install or an edit; "
+             f"3-13 s; cached in {lib.parent})")
         try:
             status = _build(source or _source(name, functions), cc, lib)
+        except _CacheUnusable as err:
+            return _interpreted(functions, name, f"the cache folder {lib.parent} cannot be used ({err})",
+                                "set QUADCTL_CACHE_DIR to a writable folder")
         except (OSError, subprocess.SubprocessError) as err:
-            return list(functions), f"interpreted: compiling {lib.name} failed ({_first_line(err)})"
+            return _interpreted(functions, name, f"compiling {lib.name} failed ({_first_line(err)})",
+                                f"check the compiler {shlex.join(cc)} (QUADCTL_CC names another, 'none' none)")
     try:
         return [ca.external(f.name(), str(lib)) for f in functions], status
     except RuntimeError as err:
-        return list(functions), f"interpreted: loading {lib} failed ({_first_line(err)})"
+        return _interpreted(functions, name, f"loading {lib} failed ({_first_line(err)})",
+                            "delete that file to have it compiled again")
+
+
+class _CacheUnusable(Exception):
+    """The cache folder cannot be created, written or locked (the OSError's reason as the message)."""
+
+
+def _interpreted(functions: Sequence[ca.Function], name: str, why: str, fix: str) -> tuple[list[ca.Function], str]:
+    """``functions`` themselves, interpreted, said once (:func:`quadctl.notices.fallback`) with why and the fix."""
+    fallback(f"the CasADi functions {name} run interpreted, the same results 5-7 times slower: {why}; {fix}")
+    return list(functions), f"interpreted: {why}"
 
 
 def _source(name: str, functions: Sequence[ca.Function]) -> str:
@@ -141,22 +162,30 @@ def _source(name: str, functions: Sequence[ca.Function]) -> str:
 
 
 def _build(source: str, cc: list[str], lib: Path) -> str:
-    """Compile ``source`` into ``lib`` unless another process did meanwhile: "compiled" or "cached"."""
-    lib.parent.mkdir(parents=True, exist_ok=True)
-    with _locked(lib.with_suffix(".lock")):
-        if lib.exists():
-            return "cached"
-        with tempfile.TemporaryDirectory(dir=lib.parent) as tmp:
-            c_file = Path(tmp) / f"{lib.stem}.c"
+    """Compile ``source`` into ``lib`` unless another process did meanwhile: "compiled" or "cached".
+
+    _CacheUnusable if the cache folder cannot be made, locked or written in; OSError or SubprocessError if
+    the compiler cannot be run or fails.
+    """
+    with contextlib.ExitStack() as stack:
+        try:
+            lib.parent.mkdir(parents=True, exist_ok=True)
+            stack.enter_context(_locked(lib.with_suffix(".lock")))
+            if lib.exists():
+                return "cached"
+            tmp = Path(stack.enter_context(tempfile.TemporaryDirectory(dir=lib.parent)))
+            c_file = tmp / f"{lib.stem}.c"
             c_file.write_text(source)
-            out = Path(tmp) / lib.name
-            done = subprocess.run(
-                [*cc, *FLAGS, str(c_file), "-o", str(out), "-lm"],
-                capture_output=True, text=True, timeout=COMPILE_TIMEOUT_S, check=False,
-            )
-            if done.returncode != 0:
-                raise subprocess.SubprocessError(f"{cc[0]} exited {done.returncode}: {done.stderr.strip()}")
-            os.replace(out, lib)
+        except OSError as err:
+            raise _CacheUnusable(err.strerror or type(err).__name__) from None
+        out = tmp / lib.name
+        done = subprocess.run(
+            [*cc, *FLAGS, str(c_file), "-o", str(out), "-lm"],
+            capture_output=True, text=True, timeout=COMPILE_TIMEOUT_S, check=False,
+        )
+        if done.returncode != 0:
+            raise subprocess.SubprocessError(f"{cc[0]} exited {done.returncode}: {done.stderr.strip()}")
+        os.replace(out, lib)
     return "compiled"
 
 

@@ -9,6 +9,10 @@ and its printouts.
 * :mod:`~quadctl.cli.analysis`: ``analyze``, ``report``;
 * :mod:`~quadctl.cli.common`: the option groups and messages they share.
 
+Notices (:mod:`quadctl.notices`: a first use that compiles, the MPC running
+interpreted) are lines ``quadctl: note: ...`` on stderr; ``--quiet`` on the
+commands that fly silences them.
+
 Exit codes: 0 success; 1 a sweep finished with chunks that raised in the
 engine (rerun to retry them); 2 bad input (a config value, a name, a file,
 an unusable output folder, refused work), with one message on stderr and no
@@ -36,6 +40,7 @@ from quadctl.cli.common import (
     print_err,
 )
 from quadctl.errors import QuadctlError, SimulationDiverged
+from quadctl.notices import shown_on_stderr
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -69,11 +74,12 @@ def _run(argv: Sequence[str] | None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return 0
-    if getattr(args, "plugin", None):
-        from quadctl.plugins import load_plugins
+    with shown_on_stderr(quiet=getattr(args, "quiet", False)):
+        if getattr(args, "plugin", None):
+            from quadctl.plugins import load_plugins
 
-        load_plugins(args.plugin)
-    code = int(args.func(args))
+            load_plugins(args.plugin)
+        code = int(args.func(args))
     sys.stdout.flush()  # a closed pipe shows here, inside the boundary, not at exit
     return code
 

@@ -20,6 +20,7 @@ from quadctl.cli.common import (
     parallel_options,
     positive_int,
     print_err,
+    quiet_option,
     study_options,
     write_report,
 )
@@ -159,4 +160,5 @@ def add_folder_commands(sub: Any) -> None:
     p.add_argument("--dest", default=None, metavar="DIR", help="output folder (default: OUT/show/RUN_ID)")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     allow_large_option(p)
+    quiet_option(p)
     figure_options(p)

@@ -138,6 +138,12 @@ def plugin_option(p: argparse.ArgumentParser) -> None:
                    help="import this plugin first (it registers controllers); repeatable")
 
 
+def quiet_option(p: argparse.ArgumentParser) -> None:
+    """--quiet: no notices (quadctl.notices) of a first compile or of the MPC's interpreted fallback."""
+    p.add_argument("--quiet", action="store_true",
+                   help="no notes on stderr of a first use that compiles or of the MPC running interpreted")
+
+
 def allow_large_option(p: argparse.ArgumentParser) -> None:
     """--allow-large: lift the memory and work limits of quadctl.work."""
     p.add_argument("--allow-large", action="store_true",
@@ -166,6 +172,7 @@ def flight_options(p: argparse.ArgumentParser, duration_help: str, files: str) -
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     allow_large_option(p)
     plugin_option(p)
+    quiet_option(p)
 
 
 def parallel_options(p: argparse.ArgumentParser, one: str) -> None:
@@ -182,8 +189,10 @@ def parallel_options(p: argparse.ArgumentParser, one: str) -> None:
 
 
 def study_options(p: argparse.ArgumentParser) -> None:
-    """The options of a study that writes an output folder (paper, sweep, tune): plugins, report, figures."""
+    """The options of a study that writes an output folder (paper, sweep, tune): plugins, report, figures,
+    notices."""
     plugin_option(p)
+    quiet_option(p)
     p.add_argument("--report", action="store_true", help="also write OUT/report.html")
     figure_options(p)
 
