@@ -9,7 +9,8 @@ subsystem, eqs. (12)-(17), through the input saturation.
   sensor noise the measured angles and rates.
 * **Action** (3,), float64 in [-1, 1]: (U2, U3, U4) scaled to the saturation bounds of
   the vehicle (:func:`quadctl.saturation.inputs_from_action`; an action outside [-1, 1]
-  is clipped, which is the saturation), held for one control period.
+  is clipped, which is the saturation), held for one control period; a non-finite
+  action is refused with a ConfigError (a ValueError), nothing flown (docs/envs.md).
 * **Step**: one control period (``control_period``, 0.01 s by default) of
   ``control_period / dt`` RK4 steps of the plant (:mod:`quadctl.envs.attitude_plant`).
 * **Reward**: the paper's L2 terms weighted as Table 2's LQR weighs them, minus a
@@ -38,7 +39,7 @@ from gymnasium import spaces
 from quadctl.controllers.policy import ATTITUDE_ACTION, ATTITUDE_OBSERVATION
 from quadctl.envs.attitude_task import AttitudeTask
 from quadctl.envs.fleet import AttitudeFleet
-from quadctl.envs.task import check_options, option_vector
+from quadctl.envs.task import check_options, checked_actions, option_vector
 from quadctl.errors import ConfigError
 
 #: The render modes of the attitude environments.
@@ -97,7 +98,7 @@ class AttitudeEnv(gym.Env[np.ndarray, np.ndarray]):
         """Fly one control period with ``action`` (3,)."""
         if not self._running:
             raise RuntimeError("the episode has ended (or not begun): call reset()")
-        rewards, terminated, truncated = self.fleet.fly(np.asarray(action, dtype=float).reshape(1, 3))
+        rewards, terminated, truncated = self.fleet.fly(checked_actions(action, (3,)).reshape(1, 3))
         done = bool(terminated[0] or truncated[0])
         info = self.fleet.episode_info(0) if done else {}
         self._running = not done

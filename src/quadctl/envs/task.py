@@ -18,10 +18,15 @@ drives every other random draw, as a campaign run's seed does: the sensor noise 
 streams of :func:`quadctl.disturbances.run_streams` and the sampled plant parameters of
 :func:`quadctl.campaign.sampling.draw_parameters` (as sample 0 of the scenario). It is
 reported in ``info["episode_seed"]``.
+
+**Actions** are checked before anything is flown (:func:`checked_actions`): a non-finite
+entry is refused with a ConfigError (a ValueError), in both tasks and in the vector
+environment alike.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, ClassVar, Self
@@ -197,6 +202,33 @@ def option_vector(options: dict[str, Any], key: str, size: int) -> np.ndarray | 
     return v
 
 
+def checked_actions(action: object, shape: tuple[int, ...]) -> np.ndarray:
+    """``action`` as float64 of ``shape`` (one vehicle's (k,) or a vector env's (n, k)), before anything is flown.
+
+    ConfigError (a ValueError) if it is not that many numbers or if an entry is not finite (NaN or an
+    infinity: a policy's bug, refused rather than flown; docs/envs.md says why); the environment's state
+    is then unchanged and the episode goes on with the next valid action. A finite action outside
+    [-1, 1] is clipped: that is the saturation.
+    """
+    try:
+        a = np.asarray(action, dtype=float)  # type: ignore[call-overload]
+    except (TypeError, ValueError):
+        raise ConfigError(f"action: expected {math.prod(shape)} numbers, got {action!r}"[:200]) from None
+    if a.size != math.prod(shape):
+        raise ConfigError(f"action: expected shape {shape}, got shape {a.shape}")
+    a = a.reshape(shape)
+    bad = ~np.isfinite(a)
+    if bad.any():
+        if a.ndim == 1:
+            raise ConfigError(f"action {a.tolist()} is not finite; nothing was flown (a NaN or infinite action is "
+                              "refused: docs/envs.md)")
+        rows = np.flatnonzero(bad.any(axis=1))
+        raise ConfigError(f"actions of vehicle(s) {rows[:8].tolist()}{' ...' if rows.size > 8 else ''} are not "
+                          f"finite (vehicle {rows[0]}: {a[rows[0]].tolist()}); nothing was flown (a NaN or infinite "
+                          "action is refused: docs/envs.md)")
+    return a
+
+
 def check_options(options: dict[str, Any] | None, allowed: tuple[str, ...]) -> dict[str, Any]:
     """The reset options as a dict; ConfigError for an unknown one."""
     options = dict(options or {})
@@ -213,6 +245,7 @@ __all__ = [
     "Episode",
     "StudyVehicle",
     "check_options",
+    "checked_actions",
     "draw_episode",
     "envelope_from",
     "nominal_scenario",

@@ -7,7 +7,8 @@ Follow a velocity reference (the helices of eqs. 62-64, or a user trajectory) wi
   sensor noise the velocities, angles and rates carry it), then the velocity reference
   v_ref(t) (3,) in m/s and the reference position p_ref(t) (3,) in m, Z down.
 * **Action** (4,), float64 in [-1, 1]: the outer loop's output or the inputs, each scaled
-  to its bounds (:mod:`quadctl.envs.tracking_task`), held for one control period.
+  to its bounds (:mod:`quadctl.envs.tracking_task`), held for one control period; a
+  non-finite action is refused with a ConfigError (a ValueError), nothing flown (docs/envs.md).
 * **Step**: one control period of plant steps (:mod:`quadctl.envs.tracking_plant`).
 * **Reward**: :mod:`quadctl.envs.tracking_task`. **terminated** when the flight fails
   (:mod:`quadctl.outcome`, including the envelope's distance limit); **truncated** at
@@ -30,7 +31,7 @@ import numpy as np
 from gymnasium import spaces
 
 from quadctl.envs.attitude import check_render_mode
-from quadctl.envs.task import check_options, draw_episode, option_vector
+from quadctl.envs.task import check_options, checked_actions, draw_episode, option_vector
 from quadctl.envs.tracking_plant import period_kernel
 from quadctl.envs.tracking_task import TrackingTask
 from quadctl.errors import ConfigError
@@ -108,7 +109,7 @@ class TrackingEnv(gym.Env[np.ndarray, np.ndarray]):
             raise RuntimeError("the episode has ended (or not begun): call reset()")
         task = self.task
         cfg = task.config
-        command = inputs_from_action(np.asarray(action, dtype=float).reshape(4), task.action_lower, task.action_upper)
+        command = inputs_from_action(checked_actions(action, (4,)), task.action_lower, task.action_upper)
         before = self._samples
         start = time.perf_counter()
         self._k, self._call_in, self._code, self._samples, self._steps = self._period(

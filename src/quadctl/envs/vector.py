@@ -16,7 +16,8 @@ last observation (``info["final_obs"]``, an object array) and info
 (``info["final_info"]``, the single environment's end-of-episode info, batched), each
 with its mask (``info["_final_obs"]``, ``info["final_info"]["_L2_x"]``...), and the new
 episode's seed (``info["episode_seed"]`` with ``info["_episode_seed"]``). No action is
-wasted on a reset step.
+wasted on a reset step. A non-finite action of any vehicle refuses the whole step with a
+ConfigError naming the vehicles, nothing flown (as the single environment does).
 
 **Seeding.** ``reset(seed=s)`` seeds vehicle i as ``quadctl/Attitude-v0`` seeded with
 s + i (a list gives one seed per vehicle; None draws fresh ones), and each vehicle's
@@ -39,7 +40,7 @@ from gymnasium.vector.utils import batch_space
 from quadctl.envs.attitude import RENDER_MODES, RESET_OPTIONS, ansi_line, attitude_spaces, check_render_mode
 from quadctl.envs.attitude_task import AttitudeTask
 from quadctl.envs.fleet import AttitudeFleet
-from quadctl.envs.task import check_options
+from quadctl.envs.task import check_options, checked_actions
 from quadctl.errors import ConfigError
 from quadctl.sim.batch import default_threads
 
@@ -107,7 +108,7 @@ class AttitudeVectorEnv(VectorEnv):
         if not self._rngs:
             raise RuntimeError("call reset() before step()")
         n = self.num_envs
-        actions = np.asarray(actions, dtype=float).reshape(n, 3)
+        actions = checked_actions(actions, (n, 3))
         rewards, terminated, truncated = self.fleet.fly(actions)
         obs = self.fleet.observe()
         done = np.flatnonzero(terminated | truncated)
