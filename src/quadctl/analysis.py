@@ -51,6 +51,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from types import ModuleType
 from typing import Any
 
 import numpy as np
@@ -333,17 +334,43 @@ def analyse(
     """
     ct = require("control", "the linear analysis (quadctl analyze)")
     law = linear_law(ctrl)
+    try:
+        with np.errstate(over="raise"):
+            return _analyse(ct, ctrl, law, preset, vehicle, dt)
+    except (np.linalg.LinAlgError, FloatingPointError) as exc:
+        raise _beyond_double(ctrl, law, exc) from None
+
+
+def _beyond_double(ctrl: AttitudeController, law: LinearLaw, exc: Exception) -> ConfigError:
+    """The error of an analysis that overflows double precision: gains far beyond any physical loop's."""
+    largest = max((float(np.max(np.abs(m))) for m in (law.c, law.d) if m.size), default=0.0)
+    return ConfigError(
+        f"{ctrl.name}: the linear analysis at hover overflows double precision with these gains (the largest entry "
+        f"of the linearised law is {largest:.3g}; {type(exc).__name__}: {exc}); analyse gains of a physical size"
+    )
+
+
+def _analyse(
+    ct: ModuleType, ctrl: AttitudeController, law: LinearLaw, preset: str, vehicle: str, dt: float | None
+) -> LoopAnalysis:
+    """:func:`analyse` of the linearised ``law`` (``ct`` python-control), raising FloatingPointError on an
+    overflow and LinAlgError (numpy's, python-control's) on the non-finite numbers one leads to."""
     a, b = jacobian(ctrl.prm, attitude=True)
     plant = ct.ss(a, b, np.eye(6), np.zeros((6, 3)))
     gain = ct.ss(law.a, law.b, law.c, law.d)
     poles = np.asarray(ct.feedback(plant, gain).poles(), dtype=complex)
+    if not np.all(np.isfinite(poles)):
+        raise np.linalg.LinAlgError("closed-loop poles are not finite")
     forward = -(gain * plant)  # from the plant input to the controller output, with the loop's sign
     loops = []
     for i, axis in enumerate(AXES):
         others = np.diag([0.0 if j == i else 1.0 for j in range(3)])
         loop = -ct.feedback(forward, others, sign=1)[i, i]
         with np.errstate(invalid="ignore", divide="ignore"):
-            gm, pm, _, wpc, wgc, _ = ct.stability_margins(loop)
+            try:
+                gm, pm, _, wpc, wgc, _ = ct.stability_margins(loop)
+            except IndexError as exc:  # python-control's margins of a loop whose polynomials lost every digit
+                raise np.linalg.LinAlgError(f"stability_margins: {exc}") from None
         wgc_v = float(wgc) if np.isfinite(wgc) else None
         if np.isfinite(gm) and gm > NO_GAIN_MARGIN:
             gm, wpc = math.inf, math.nan

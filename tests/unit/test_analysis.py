@@ -104,3 +104,38 @@ def test_a_missing_extra_is_one_line_naming_it(
     assert main(["analyze", "--controller", "lqr"]) == 2
     err = capsys.readouterr().err
     assert "pip install 'quadctl[analysis]'" in err and err.count("\n") == 1
+
+
+@pytest.mark.parametrize(("name", "field", "value"), [
+    ("pid", "kd", 1e300), ("pid", "kd", 1e30), ("smc", "k_d", 1e100), ("fl", "p", 1e300),
+])
+def test_gains_beyond_double_precision_are_one_clear_error(name: str, field: str, value: float, tmp_path: Path,
+                                                           capsys: pytest.CaptureFixture[str]) -> None:
+    """Finite gains whose loop overflows float64 (kd = 1e300 was exit 70, a LinAlgError): one line naming the
+    controller and the largest entry of its law, exit 2; no warning printed on the way."""
+    config = tmp_path / "g.toml"
+    config.write_text(f"[controllers.{name}]\n{field} = [{value}, {value}, {value}]\n", encoding="utf-8")
+    capsys.readouterr()
+    assert main(["analyze", "--controller", name, "--config", str(config)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and f"{name}: the linear analysis at hover overflows double precision" in err[0], err
+    with pytest.raises(ConfigError, match="overflows double precision"):
+        analyse_study(name, "corrected", config)
+
+
+def test_large_gains_within_double_precision_are_analysed(tmp_path: Path) -> None:
+    """kd = 1e8, extreme but computable: analysed, and its closed-loop poles are the eigenvalues of the loop
+    closed here by hand, [[A - B D, B C], [-B_c, A_c]] (e = -x at a zero reference)."""
+    from quadctl.analysis import linear_law
+
+    config = tmp_path / "g.toml"
+    config.write_text("[controllers.pid]\nkd = [1e8, 1e8, 1e8]\n", encoding="utf-8")
+    res = analyse_study("pid", "corrected", config)
+    study = load_study("corrected", config)
+    prm = study.vehicle.model_params(study.config.gyro)
+    law = linear_law(make_controller("pid", prm, study.controller_config("pid"), study.vehicle.saturation))
+    a, b = jacobian(prm, attitude=True)
+    closed = np.block([[a - b @ law.d, b @ law.c], [-law.b, law.a]])
+    want, got = np.sort_complex(np.linalg.eigvals(closed)), np.sort_complex(res.poles)
+    assert np.all(np.isfinite(got)) and len(res.axes) == 3
+    np.testing.assert_allclose(got, want, rtol=1e-6, atol=1e-6 * np.max(np.abs(want)))
