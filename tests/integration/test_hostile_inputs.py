@@ -2,17 +2,21 @@
 
 Each case is a command line with the files it needs (broken on purpose: not
 UTF-8, nested too deeply, a folder where a file should be, a path under a
-file, absurd work, an edited result folder, a bad scheduler address, ...).
+file, absurd work, an edited result folder, a bad scheduler address, a plugin
+that exits or registers what is not a controller, a subfolder planted as a
+link out of its folder, a named pipe where a file should be, ...).
 Every case must end with its exit code (2 unless stated), exactly one line
 on stderr that names the problem (a needle of the case), no traceback, and
 the case's folder exactly as it was (names, sizes, modification times):
-nothing created, nothing overwritten.
+nothing created, nothing overwritten. Notes (``quadctl: note: ...``, a first
+compile after an edit) are not errors and are not counted.
 
 The default selection runs the catalogue in this process through
 ``quadctl.cli.main`` (a few seconds); ``test_catalogue_as_processes``
 (``slow``) runs every case as its own ``python -m quadctl`` process, as a
 user does. The public low-level functions get the same treatment in
-``test_low_level_api_refuses_bad_arguments``: a ConfigError, never a crash.
+``test_low_level_api_refuses_bad_arguments``: a ConfigError, never a crash;
+the Gymnasium environments' actions in ``test_gymnasium_actions_are_refused_in_one_line``.
 """
 
 from __future__ import annotations
@@ -109,6 +113,8 @@ class Case:
     files: dict[str, bytes | None] = field(default_factory=dict)  # None: a folder
     code: int = 2
     sweep: bool = False  # needs a finished sweep's folder at {d}/out
+    links: dict[str, str] = field(default_factory=dict)  # symbolic links to make: path -> target ({d} the folder)
+    fifos: tuple[str, ...] = ()  # named pipes to make (no writer: a read would block)
 
     def argv(self, folder: Path) -> list[str]:
         """The command line in ``folder``."""
@@ -485,10 +491,138 @@ def _tune_cases() -> list[Case]:
     return cases
 
 
+#: A valid plugin's text under a name of its own (the catalogue registers zero-ctl in this process already).
+FAULTY = PLUGIN.replace(b"zero-ctl", b"fault-ctl")
+
+#: Plugins that fail while imported or while they register: each one line naming the plugin, exit 2.
+PLUGIN_FAULTS: dict[str, tuple[bytes, str]] = {
+    "exit-0": (b"import sys\nsys.exit(0)\n", "importing it called sys.exit(0) (p.py, line 2)"),
+    "exit-3": (b"import sys\nsys.exit(3)\n", "importing it called sys.exit(3)"),
+    "exit-message": (b"raise SystemExit('bye')\n", "importing it called sys.exit('bye') (p.py, line 1)"),
+    "registers-a-function": (b"from quadctl.controllers import register\n@register('fn-ctl')\ndef f():\n    pass\n",
+                             "controller 'fn-ctl': register() takes an attitude controller class"),
+    "registers-a-plain-class": (FAULTY.replace(b"(AttitudeController)", b""),
+                                "controller 'fault-ctl': register() takes an attitude controller class (a subclass of "
+                                "quadctl.controllers.AttitudeController), got the class Zero, which is not a subclass"),
+    "registers-a-number": (b"from quadctl.controllers import register\nregister('num-ctl')(3)\n",
+                           "controller 'num-ctl': register() takes an attitude controller class"),
+    "bad-name": (FAULTY.replace(b'@register("fault-ctl")', b'@register("zero/ctl")'), "controller name 'zero/ctl'"),
+    "tune-reversed": (FAULTY.replace(b"class Gains:\n    pass",
+                                     b"class Gains:\n    k: float = param(default=1.0, tune=Tune(10.0, 1.0))")
+                      .replace(b"import section", b"import Tune, param, section"),
+                      "controller 'fault-ctl': Gains.k tune: bounds [10, 1] are reversed or empty; need low < high "
+                      "(p.py, line 8)"),
+    "tune-log-zero": (FAULTY.replace(b"class Gains:\n    pass",
+                                     b"class Gains:\n    k: float = param(default=1.0, tune=Tune(0.0, 1.0))")
+                      .replace(b"import section", b"import Tune, param, section"),
+                      "controller 'fault-ctl': Gains.k tune: a log-scale bound must be > 0"),
+}
+
+#: Every command that takes --plugin, with what else it needs.
+PLUGIN_COMMANDS: dict[str, str] = {
+    "attitude": "attitude --controller lqr --plugin {d}/p.py",
+    "track": "track --trajectory helix --plugin {d}/p.py",
+    "paper": "paper table3 --out {d}/new --plugin {d}/p.py",
+    "sweep": "sweep {d}/c.toml --out {d}/new --plugin {d}/p.py",
+    "tune": "tune {d}/t.toml --out {d}/new --plugin {d}/p.py",
+    "controllers": "controllers --plugin {d}/p.py",
+}
+
+
+def _plugin_fault_cases() -> list[Case]:
+    """Plugin faults at import and registration, in every command that takes --plugin or plugins = [...]."""
+    files = {"c.toml": CAMPAIGN, "t.toml": TUNING}
+    matrix = {"attitude": ["exit-0", "registers-a-function", "tune-reversed", "bad-name", "exit-message"],
+              "track": ["exit-0", "registers-a-plain-class", "tune-log-zero"],
+              "paper": ["exit-0", "registers-a-number", "tune-reversed"],
+              "sweep": ["exit-0", "registers-a-function", "tune-reversed"],
+              "tune": ["exit-0", "registers-a-plain-class", "tune-log-zero", "exit-3"],
+              "controllers": ["exit-0", "registers-a-function", "tune-reversed", "bad-name"]}
+    cases = [_c("plugin-faults", f"{command}-{fault}", PLUGIN_COMMANDS[command],
+                f"plugin {{d}}/p.py: {PLUGIN_FAULTS[fault][1]}", files={**files, "p.py": PLUGIN_FAULTS[fault][0]})
+             for command, faults in matrix.items() for fault in faults]
+    in_files = [  # plugins = [...] in the files that take it: a config, a campaign, a tuning file
+        ("config-attitude", "attitude --controller lqr --config {d}/f.toml", "f.toml", b'plugins = ["p.py"]\n'),
+        ("config-track", "track --trajectory helix --config {d}/f.toml", "f.toml", b'plugins = ["p.py"]\n'),
+        ("config-paper", "paper table3 --out {d}/new --config {d}/f.toml", "f.toml", b'plugins = ["p.py"]\n'),
+        ("campaign-sweep", "sweep {d}/c.toml --out {d}/new", "c.toml",
+         _campaign(**{"samples = 1": 'samples = 1\nplugins = ["p.py"]'})),
+        ("campaign-track", "track --campaign {d}/c.toml --scenario nominal", "c.toml",
+         _campaign(**{"samples = 1": 'samples = 1\nplugins = ["p.py"]'})),
+        ("tuning-tune", "tune {d}/t.toml --out {d}/new", "t.toml", b'plugins = ["p.py"]\n' + TUNING),
+    ]
+    for name, args, file, data in in_files:
+        for fault in ("exit-0", "registers-a-function", "tune-reversed"):
+            cases.append(_c("plugin-faults", f"{name}-{fault}", args, PLUGIN_FAULTS[fault][1],
+                            files={**files, file: data, "p.py": PLUGIN_FAULTS[fault][0]}))
+    return cases
+
+
+def _link_cases() -> list[Case]:
+    """A subfolder quadctl writes in, planted as a link out of its folder: refused before anything is written."""
+    outside = {"elsewhere/keep.txt": b"keep me\n"}
+    rows = [
+        ("sweep-show-show", "sweep-show {d}/out lqr/nominal/0", {"out/show": "{d}/elsewhere"},
+         "out/show is a symbolic"),
+        ("sweep-show-run-folder", "sweep-show {d}/out lqr/nominal/00000",
+         {"out/show/lqr_nominal_00000": "{d}/elsewhere"}, "out/show/lqr_nominal_00000 is a symbolic"),
+        ("sweep-show-dotdot", "sweep-show {d}/out lqr_nominal_00000", {"out/show": ".."}, "out/show is a symbolic"),
+        ("paper-table3", "paper table3 --out {d}/new", {"new/table3": "{d}/elsewhere"}, "new/table3 is a symbolic"),
+        ("paper-closed-loop", "paper closed-loop --out {d}/new", {"new/closed_loop": "{d}/elsewhere"},
+         "new/closed_loop is a symbolic"),
+        ("paper-both-parts", "paper --out {d}/new", {"new/closed_loop": "{d}/elsewhere"}, "out of the folder"),
+        ("paper-sensitivity", "paper sensitivity --out {d}/new", {"new/sensitivity": "{d}/elsewhere"},
+         "new/sensitivity is a symbolic"),
+    ]
+    return [_c("links", n, args, needle, files=outside, links=links, sweep="{d}/out" in args)
+            for n, args, links, needle in rows]
+
+
+def _fifo_cases() -> list[Case]:
+    """Named pipes (no writer) wherever quadctl reads a user's file: refused at once, never waited on."""
+    rows = [
+        ("attitude-config", "attitude --controller lqr --config {d}/f", "config file"),
+        ("track-config", "track --trajectory helix --config {d}/f", "config file"),
+        ("paper-config", "paper table3 --out {d}/new --config {d}/f", "config file"),
+        ("analyze-config", "analyze --controller lqr --config {d}/f", "config file"),
+        ("sweep-campaign", "sweep {d}/f --out {d}/new", "campaign file"),
+        ("track-campaign", "track --campaign {d}/f --scenario nominal", "campaign file"),
+        ("tune-tuning", "tune {d}/f --out {d}/new", "tuning file"),
+        ("vehicle", "vehicle --vehicle {d}/f", "vehicle file"),
+        ("attitude-vehicle", "attitude --controller lqr --vehicle {d}/f", "vehicle file"),
+        ("track-trajectory", "track --trajectory {d}/f", "trajectory file"),
+        ("dask-config", "sweep {d}/c.toml --out {d}/new --scheduler h:1 --dask-config {d}/f", "Dask config file"),
+    ]
+    cases = [_c("fifos", n, args, f"{what} {{d}}/f: a named pipe (FIFO), not a regular file", fifos=("f",),
+                files={"c.toml": CAMPAIGN}) for n, args, what in rows]
+    cases.append(_c("fifos", "plugin", "controllers --plugin {d}/f.py", "plugin {d}/f.py: a named pipe (FIFO)",
+                    fifos=("f.py",)))
+    cases.append(_c("fifos", "device-config", "attitude --controller lqr --config /dev/zero",
+                    "config file /dev/zero: a device, not a regular file"))
+    return cases
+
+
+def _smaller_cases() -> list[Case]:
+    """analyze with gains beyond double precision; sweep-show ids of no run."""
+    gains = [("pid-kd-1e300", "pid", "kd = [1e300, 1e300, 1e300]"), ("pid-kd-1e30", "pid", "kd = [1e30, 1e30, 1e30]"),
+             ("smc-k_d-1e100", "smc", "k_d = [1e100, 1e100, 1e100]"), ("fl-p-1e300", "fl", "p = [1e300, 1e300, 1e300]")]
+    cases = [_c("smaller", f"analyze-{n}", f"analyze --controller {c} --config {{d}}/g.toml",
+                f"{c}: the linear analysis at hover overflows double precision",
+                files={"g.toml": f"[controllers.{c}]\n{line}\n".encode()}) for n, c, line in gains]
+    cases += [
+        _c("smaller", "sweep-show-sample-beyond", "sweep-show {d}/out lqr/nominal/1", "allowed 0 to 0", sweep=True),
+        _c("smaller", "sweep-show-folder-name-of-no-run", "sweep-show {d}/out lqr_windy_00000",
+           "expected CONTROLLER/SCENARIO/SAMPLE", sweep=True),
+        _c("smaller", "controllers-bad-preset", "controllers --preset best", "argument --preset: invalid choice"),
+    ]
+    return cases
+
+
 CASES: list[Case] = [
     *_encoding_cases(), *_nesting_cases(), *_missing_cases(), *_output_cases(), *_work_cases(),
     *_before_writing_cases(), *_no_echo_cases(), *_value_cases(), *_argument_cases(), *_plugin_cases(),
     *_trajectory_cases(), *_store_cases(), *_scheduler_cases(), *_tune_cases(),
+    *_plugin_fault_cases(), *_link_cases(), *_fifo_cases(), *_smaller_cases(),
 ]
 
 
@@ -524,6 +658,11 @@ def _prepare(case: Case, folder: Path, sweep: Path) -> None:
         else:
             path.parent.mkdir(parents=True, exist_ok=True)
             path.write_bytes(data)
+    for name, target in case.links.items():
+        (folder / name).parent.mkdir(parents=True, exist_ok=True)
+        (folder / name).symlink_to(target.replace("{d}", str(folder)))
+    for name in case.fifos:
+        os.mkfifo(folder / name)
 
 
 def _snapshot(folder: Path) -> dict[str, tuple[int, int]]:
@@ -533,7 +672,8 @@ def _snapshot(folder: Path) -> dict[str, tuple[int, int]]:
 
 def _check(case: Case, folder: Path, code: int, err: str, before: dict[str, tuple[int, int]]) -> None:
     needle = case.needle.replace("{d}", str(folder))
-    lines = err.strip().splitlines()
+    # Notes (quadctl.notices: a first compile after an edit, the MPC interpreted) are not errors.
+    lines = [ln for ln in err.strip().splitlines() if not ln.startswith("quadctl: note: ")]
     assert code == case.code, (case.id, code, err)
     assert len(lines) == 1, (case.id, err)
     assert lines[0].startswith("quadctl: error: ") and needle in lines[0], (case.id, needle, err)
@@ -580,6 +720,43 @@ def test_catalogue_as_processes(tmp_path: Path, finished_sweep: Path) -> None:
     with ThreadPoolExecutor(max_workers=4) as pool:
         for case, folder, res, before in pool.map(one, range(len(CASES))):
             _check(case, folder, res.returncode, res.stderr, before)
+
+
+# --------------------------------------------------------------------------- Gymnasium actions
+#: Actions the environments refuse (docs/envs.md): (id, environment, make options, vector, action, needle).
+GYM_CASES: list[tuple[str, str, dict[str, Any], bool, Any, str]] = [
+    ("attitude-nan", "quadctl/Attitude-v0", {}, False, [np.nan, 0.0, 0.0], "action [nan, 0.0, 0.0] is not finite"),
+    ("attitude-inf", "quadctl/Attitude-v0", {}, False, [0.0, np.inf, 0.0], "action [0.0, inf, 0.0] is not finite"),
+    ("attitude-minus-inf", "quadctl/Attitude-v0", {}, False, [0.0, 0.0, -np.inf], "-inf] is not finite"),
+    ("attitude-short", "quadctl/Attitude-v0", {}, False, [0.0, 0.0], "expected shape (3,), got shape (2,)"),
+    ("attitude-words", "quadctl/Attitude-v0", {}, False, ["up", "down", "left"], "expected 3 numbers"),
+    ("tracking-nan", "quadctl/Tracking-v0", {}, False, [0.0, np.nan, 0.0, 0.0], "0.0, nan, 0.0, 0.0] is not finite"),
+    ("tracking-inputs-inf", "quadctl/Tracking-v0", {"action_mode": "inputs"}, False, [np.inf, 0.0, 0.0, 0.0],
+     "[inf, 0.0, 0.0, 0.0] is not finite"),
+    ("vector-one-nan", "quadctl/Attitude-v0", {"num_envs": 3}, True, [[0, 0, 0], [0, np.nan, 0], [0, 0, 0]],
+     "actions of vehicle(s) [1] are not finite"),
+    ("vector-two-inf", "quadctl/Attitude-v0", {"num_envs": 3}, True, [[np.inf, 0, 0], [0, 0, 0], [0, 0, -np.inf]],
+     "actions of vehicle(s) [0, 2] are not finite"),
+]
+
+
+@pytest.mark.parametrize("index", range(len(GYM_CASES)), ids=[c[0] for c in GYM_CASES])
+def test_gymnasium_actions_are_refused_in_one_line(index: int) -> None:
+    """A non-finite or malformed action: one ConfigError (a ValueError) line, nothing flown (the next valid step
+    is as a fresh environment's first: tests/integration/test_env_actions.py checks that to the bit)."""
+    import gymnasium as gym
+
+    import quadctl.envs  # noqa: F401  (registers the environments)
+    from quadctl.errors import ConfigError
+
+    _, env_id, options, vector, action, needle = GYM_CASES[index]
+    env = gym.make_vec(env_id, **options) if vector else gym.make(env_id, **options)
+    env.reset(seed=0)
+    with pytest.raises(ConfigError) as info:
+        env.step(np.asarray(action, dtype=object if isinstance(action[0], str) else float))
+    message = str(info.value)
+    assert needle in message and "\n" not in message and isinstance(info.value, ValueError), message
+    env.close()
 
 
 # --------------------------------------------------------------------------- the low-level API
