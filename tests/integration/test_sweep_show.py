@@ -112,14 +112,15 @@ def test_a_folder_name_two_runs_could_spell_is_not_guessed(tmp_path: Path) -> No
     from quadctl.controllers.pid import PID
     from quadctl.errors import ConfigError
 
-    if "lqr_a" not in CONTROLLERS:  # a controller whose name holds an underscore
-        register("lqr_a")(type("UnderscoredPID", (PID,), {"__module__": __name__}))
-
-    raw = {"campaign": {"name": "amb", "controllers": ["lqr", "lqr_a"], "samples": 1, "duration": 2.0},
-           "scenario": [{"name": "a_b"}, {"name": "b"}]}
-    campaign = campaign_from_dict(raw, tmp_path, {})
-    with pytest.raises(ConfigError, match="expected CONTROLLER/SCENARIO/SAMPLE"):
-        named_run(campaign, "lqr_a_b_00000")  # lqr/a_b or lqr_a/b
-    assert named_run(campaign, "lqr/a_b/0").run_id == "lqr/a_b/00000"
-    assert named_run(campaign, "lqr_b_0").run_id == "lqr/b/00000"
-    assert named_run(campaign, "lqr_a_a_b_0").run_id == "lqr_a/a_b/00000"
+    register("lqr_a")(type("UnderscoredPID", (PID,), {"__module__": __name__}))  # a name with an underscore
+    try:
+        raw = {"campaign": {"name": "amb", "controllers": ["lqr", "lqr_a"], "samples": 1, "duration": 2.0},
+               "scenario": [{"name": "a_b"}, {"name": "b"}]}
+        campaign = campaign_from_dict(raw, tmp_path, {})
+        with pytest.raises(ConfigError, match="expected CONTROLLER/SCENARIO/SAMPLE"):
+            named_run(campaign, "lqr_a_b_00000")  # lqr/a_b or lqr_a/b
+        assert named_run(campaign, "lqr/a_b/0").run_id == "lqr/a_b/00000"
+        assert named_run(campaign, "lqr_b_0").run_id == "lqr/b/00000"
+        assert named_run(campaign, "lqr_a_a_b_0").run_id == "lqr_a/a_b/00000"
+    finally:
+        CONTROLLERS.pop("lqr_a", None)  # no test controller in the lists of later tests

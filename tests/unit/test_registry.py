@@ -131,10 +131,12 @@ def test_a_usable_controller_is_registered() -> None:
     from quadctl.controllers import CONTROLLERS, controller_class
 
     cls = _controller(_tuned(Tune(0.1, 10.0)))
-    if "reg-ok" not in CONTROLLERS:
+    try:
         register("reg-ok")(cls)
-    assert controller_class("reg-ok").name == "reg-ok"
-    assert [t["name"] for t in describe_controller("reg-ok")["tunable"]] == ["k"]
+        assert controller_class("reg-ok").name == "reg-ok"
+        assert [t["name"] for t in describe_controller("reg-ok")["tunable"]] == ["k"]
+    finally:
+        CONTROLLERS.pop("reg-ok", None)  # no test controller in the lists of later tests
 
 
 # --------------------------------------------------------------------------- one-way imports
