@@ -65,27 +65,37 @@ def _stored_ids(out: Path) -> list[str]:
     return sorted(read_results(out).column("run_id").to_pylist())
 
 
-def test_every_stored_run_id_replays_its_own_row(swept: Path, tmp_path: Path,
-                                                  capsys: pytest.CaptureFixture[str]) -> None:
-    """Each id of the run_id column, as it is, replays a run equal to its row."""
-    ids = _stored_ids(swept)
-    assert ids == ["lqr/gust/00000", "lqr/gust/00001", "lqr/gust/00002", "lqr/nominal/00000"]
-    for rid in ids:
-        shown = _show(swept, rid, capsys, "--dest", str(tmp_path / rid.replace("/", "_")))
-        assert shown["run_id"] == rid and shown["stored_row"] == "equal", shown
+@pytest.mark.parametrize(("form", "canonical"), [
+    ("lqr/gust/2", "lqr/gust/00002"), ("lqr/gust/002", "lqr/gust/00002"), ("lqr/gust/00002", "lqr/gust/00002"),
+    ("lqr_gust_00002", "lqr/gust/00002"), (" lqr/gust/1 ", "lqr/gust/00001"), ("lqr/nominal/0", "lqr/nominal/00000"),
+    ("lqr_nominal_0", "lqr/nominal/00000"),
+])
+def test_a_run_id_in_any_printed_form_names_its_run_and_its_row(form: str, canonical: str, swept: Path) -> None:
+    """Padded or not, or as its show/ folder's name: the canonical id, and a replay equal to that run's row."""
+    from quadctl.campaign.replay import fly, row_differences, stored_row, stored_run
+
+    campaign, spec = stored_run(swept, form)
+    assert spec.run_id == canonical and canonical in _stored_ids(swept)
+    row = stored_row(swept, spec)
+    assert row is not None and row["run_id"] == spec.run_id and row["sample"] == spec.sample
+    assert row_differences(fly(campaign, spec), row) == []
 
 
-@pytest.mark.parametrize("form", ["lqr/gust/2", "lqr/gust/002", "lqr/gust/00002", "lqr_gust_00002", " lqr/gust/2 "])
-def test_a_run_id_in_any_printed_form_is_the_same_run(form: str, swept: Path, tmp_path: Path,
-                                                       capsys: pytest.CaptureFixture[str]) -> None:
-    """Padded or not, or as its show/ folder's name: one run, its own row, one folder."""
+def test_sweep_show_compares_the_run_it_flies_with_its_own_row(swept: Path, tmp_path: Path,
+                                                                capsys: pytest.CaptureFixture[str]) -> None:
+    """The command, with an unpadded id: it flew run 00002 and said "stored row: not run yet"; one folder per run,
+    named by its canonical id."""
     import shutil
 
     out = Path(shutil.copytree(swept, tmp_path / "out"))
-    shown = _show(out, form, capsys)
+    shown = _show(out, "lqr/gust/2", capsys)
     assert shown["run_id"] == "lqr/gust/00002" and shown["sample"] == 2
-    assert shown["stored_row"] == "equal", shown  # it said "not run yet" for lqr/gust/2
-    assert [p.name for p in (out / "show").iterdir()] == ["lqr_gust_00002"]  # one folder per run, by its id
+    assert shown["stored_row"] == "equal", shown
+    assert [p.name for p in (out / "show").iterdir()] == ["lqr_gust_00002"]
+    capsys.readouterr()
+    assert main(["sweep-show", str(out), "lqr_gust_00002"]) == 0
+    assert "  stored row: equal" in capsys.readouterr().out.splitlines()
+    assert [p.name for p in (out / "show").iterdir()] == ["lqr_gust_00002"]
 
 
 @pytest.mark.parametrize(("form", "needle"), [
