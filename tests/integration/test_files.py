@@ -21,6 +21,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+from sweeps import finished_sweep
 
 from quadctl.cli import main
 
@@ -53,18 +54,7 @@ def _one_error(capsys: pytest.CaptureFixture[str], *needles: str) -> str:
 @pytest.fixture(scope="module")
 def swept(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A finished one-run sweep, made in this process."""
-    from quadctl.campaign.config import load_campaign
-    from quadctl.campaign.runs import build_run_specs
-    from quadctl.campaign.storage import ResultStore, make_manifest
-    from quadctl.sim.batch import simulate_batch
-
-    folder = tmp_path_factory.mktemp("links")
-    (folder / "c.toml").write_text(CAMPAIGN, encoding="utf-8")
-    campaign = load_campaign(folder / "c.toml")
-    specs = build_run_specs(campaign)
-    with ResultStore(folder / "out", make_manifest(campaign)) as store:
-        store.write_part(simulate_batch(specs), specs)
-    return folder / "out"
+    return finished_sweep(tmp_path_factory.mktemp("links"), CAMPAIGN)
 
 
 # --------------------------------------------------------------------------- links

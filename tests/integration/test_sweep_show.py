@@ -12,6 +12,7 @@ import json
 from pathlib import Path
 
 import pytest
+from sweeps import finished_sweep
 
 from quadctl.cli import main
 
@@ -39,18 +40,7 @@ mass = { dist = "uniform", low = 0.9, high = 1.2, relative = true }
 @pytest.fixture(scope="module")
 def swept(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A finished sweep of CAMPAIGN, made in this process."""
-    from quadctl.campaign.config import load_campaign
-    from quadctl.campaign.runs import build_run_specs
-    from quadctl.campaign.storage import ResultStore, make_manifest
-    from quadctl.sim.batch import simulate_batch
-
-    folder = tmp_path_factory.mktemp("ids")
-    (folder / "c.toml").write_text(CAMPAIGN, encoding="utf-8")
-    campaign = load_campaign(folder / "c.toml")
-    specs = build_run_specs(campaign)
-    with ResultStore(folder / "out", make_manifest(campaign)) as store:
-        store.write_part(simulate_batch(specs), specs)
-    return folder / "out"
+    return finished_sweep(tmp_path_factory.mktemp("ids"), CAMPAIGN)
 
 
 def _show(out: Path, run: str, capsys: pytest.CaptureFixture[str], *extra: str) -> dict[str, object]:
