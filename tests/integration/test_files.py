@@ -186,9 +186,10 @@ def test_a_fifo_is_refused_not_waited_on(reader: str, tmp_path: Path, monkeypatc
 
 
 def test_a_device_is_refused(capsys: pytest.CaptureFixture[str]) -> None:
-    """/dev/zero would be read without end: refused before reading."""
-    assert main(["vehicle", "--vehicle", "/dev/zero"]) == 2
-    _one_error(capsys, "vehicle file /dev/zero: a device, not a regular file")
+    """A device is refused before it is read (/dev/null here: /dev/zero, read to its end, would fill the memory of
+    a quadctl that regressed, and of the machine)."""
+    assert main(["vehicle", "--vehicle", "/dev/null"]) == 2
+    _one_error(capsys, "vehicle file /dev/null: a device, not a regular file")
 
 
 def test_a_link_to_a_regular_file_is_read(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

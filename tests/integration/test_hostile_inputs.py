@@ -597,8 +597,8 @@ def _fifo_cases() -> list[Case]:
                 files={"c.toml": CAMPAIGN}) for n, args, what in rows]
     cases.append(_c("fifos", "plugin", "controllers --plugin {d}/f.py", "plugin {d}/f.py: a named pipe (FIFO)",
                     fifos=("f.py",)))
-    cases.append(_c("fifos", "device-config", "attitude --controller lqr --config /dev/zero",
-                    "config file /dev/zero: a device, not a regular file"))
+    cases.append(_c("fifos", "device-config", "attitude --controller lqr --config /dev/null",
+                    "config file /dev/null: a device, not a regular file"))
     return cases
 
 
