@@ -17,13 +17,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import quadctl
 from quadctl.cli import main
 from quadctl.config import Tune, param, section
 from quadctl.controllers import AttitudeController, register
 from quadctl.controllers.registry import card_text, describe_controller
 from quadctl.errors import ConfigError
 
-SRC = Path(__file__).resolve().parents[2] / "src" / "quadctl"
+SRC = Path(quadctl.__file__).resolve().parent  # the package imported, wherever it is installed
 
 
 def _flown(name: str, preset: str, capsys: pytest.CaptureFixture[str]) -> dict[str, object]:
