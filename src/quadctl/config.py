@@ -1,18 +1,35 @@
-"""Validated configuration dataclasses.
+"""Config sections: every table of a file (and every option group built in Python), validated on construction.
 
-A controller's gains (and any other option group) are a frozen dataclass whose
-fields are floats, ints, bools, strings or tuples of floats, each with its
-default and a ``metadata={"unit": ..., "doc": ..., "min": ..., "choices": ...}``
-declaration. :func:`from_dict` builds one from a parsed TOML table, checking
-every value and naming the field in any :class:`~quadctl.errors.ConfigError`.
+A section is a class decorated with :func:`section` (a frozen dataclass): a controller's gains,
+the outer loop's, a wind model, a campaign's settings, a distribution. Its fields are floats, ints,
+bools, strings, tuples of numbers or lists of names, each declared once with :func:`param`: its
+default, unit, meaning and limits (``min``, ``max``, ``gt``, ``choices``, ``length``, ``required``).
+Every value is checked when the section is built, from a TOML table (:func:`from_dict`, whose
+messages name the table, e.g. ``scenario 'gust'.payload.mass``) or in Python; one cross-field hook,
+``check(self, where)``, runs after the fields. Every section registers itself in :data:`SECTIONS`,
+which the validation tests walk::
+
+    @section("controllers.pd")
+    class PDConfig:
+        kp: float = param(default=2.0, unit="N/rad", doc="angle gain", min=0.0)
+
+A field an optimizer may move is declared with ``param(..., tune=Tune(low, high, scale))``: a
+scalar field is one dimension; a per-axis tuple is one dimension per axis *group* -- by default
+roll and pitch share a value and yaw has its own (:data:`ROLL_PITCH_YAW`), since the vehicle is
+symmetric in roll and pitch and its yaw is a different plant (a moment input, a different
+inertia). ``sign = -1`` tunes a negative gain (FL's D) by its magnitude, so that a log scale can
+be used on it. The optimizer's side (the search space in the unit cube) is
+:mod:`quadctl.tuning.space`.
 """
 
 from __future__ import annotations
 
+import contextvars
 import dataclasses
 import math
 import typing
 from collections.abc import Callable, Iterable
+from dataclasses import dataclass
 from typing import Any, TypeVar, dataclass_transform
 
 from quadctl.errors import ConfigError
@@ -20,11 +37,15 @@ from quadctl.errors import ConfigError
 T = TypeVar("T")
 
 
-def param(default: Any, unit: str = "-", doc: str = "", **limits: Any) -> Any:
-    """A dataclass field with its unit, meaning and limits.
+def param(*, default: Any, unit: str = "-", doc: str = "", **limits: Any) -> Any:
+    """A dataclass field with its default, unit, meaning and limits.
 
-    ``limits`` may hold ``min`` / ``max`` (inclusive), ``gt`` (exclusive lower
-    bound), ``choices`` (allowed strings) and ``length`` (for tuples).
+    Keyword-only, so that type checkers read ``default=`` as the field's
+    default (``dataclass_transform`` field specifiers). ``limits`` may hold
+    ``min`` / ``max`` (inclusive), ``gt`` (exclusive lower bound), ``choices``
+    (allowed strings), ``length`` (for tuples: a count, or a tuple of the
+    allowed counts, e.g. ``(0, 2)`` for "none or a pair"), ``required`` (a table must
+    give it) and ``tune`` (a :class:`Tune`: an optimizer may move it).
     """
     meta = {"unit": unit, "doc": doc, **limits}
     if isinstance(default, (list, tuple)):
@@ -32,13 +53,27 @@ def param(default: Any, unit: str = "-", doc: str = "", **limits: Any) -> Any:
     return dataclasses.field(default=default, metadata=meta)
 
 
-def _describe(f: dataclasses.Field, kind: type) -> str:
+def _counts(length: int | tuple[int, ...]) -> tuple[int, ...]:
+    return length if isinstance(length, tuple) else (length,)
+
+
+def _lengths(length: int | tuple[int, ...] | None) -> str:
+    """'3', '0 or 2', or 'any number of': the allowed counts of a tuple field, in words."""
+    if length is None:
+        return "any number of"
+    return " or ".join(str(n) for n in _counts(length))
+
+
+def _describe(f: dataclasses.Field, kind: type | str) -> str:
     m = f.metadata
     parts = []
+    if kind == "names":
+        each = f", each one of {', '.join(repr(c) for c in m['choices'])}" if "choices" in m else ""
+        return f"a list of distinct names{each}"
     if "choices" in m:
         return "one of " + ", ".join(repr(c) for c in m["choices"])
     if kind is tuple:
-        parts.append(f"a list of {m.get('length', 'any number of')} finite numbers")
+        parts.append(f"a list of {_lengths(m.get('length'))} finite numbers")
     elif kind is bool:
         return "true or false"
     elif kind is int:
@@ -67,7 +102,11 @@ def _check_number(x: Any, f: dataclasses.Field, where: str, allowed: str) -> flo
     return v
 
 
-def _kind(tp: Any) -> type:
+def _kind(tp: Any) -> type | str:
+    """The kind of a field's annotation: float, int, bool, str, tuple (of numbers) or "names" (tuple[str, ...])."""
+    text = str(tp).replace(" ", "").replace("typing.", "")
+    if text in ("tuple[str,...]", "Tuple[str,...]"):
+        return "names"
     origin = typing.get_origin(tp)
     if origin is tuple:
         return tuple
@@ -79,9 +118,28 @@ def _kind(tp: Any) -> type:
     raise TypeError(f"unsupported config field type {tp!r}")
 
 
+def _names(value: Any, f: dataclasses.Field, where: str) -> tuple[str, ...]:
+    """A list of distinct strings, each among the field's ``choices`` if it declares them; not empty if
+    the field is ``required``."""
+    choices = f.metadata.get("choices")
+    required = f.metadata.get("required")
+    if not isinstance(value, (list, tuple)) or (not value and required):
+        raise ConfigError(f"{where}: expected a {'non-empty ' if required else ''}list of names, got {value!r}")
+    for i, item in enumerate(value):
+        if not isinstance(item, str) or (choices is not None and item not in choices):
+            allowed = f"one of {', '.join(repr(c) for c in choices)}" if choices else "a string"
+            raise ConfigError(f"{where}[{i}]: expected {allowed}, got {item!r}")
+        if item in value[:i]:
+            raise ConfigError(f"{where}[{i}]: {item!r} is listed twice")
+    return tuple(value)
+
+
 def validate_value(f: dataclasses.Field, value: Any, where: str) -> Any:
-    """Check one value against its field declaration; return it normalised."""
+    """Check one value against its field declaration; return it normalised (lists become tuples)."""
     kind = _kind(f.type)
+    if kind == "names":
+        return _names(value, f, where)
+    assert isinstance(kind, type)
     allowed = _describe(f, kind)
     m = f.metadata
     if kind is bool:
@@ -98,10 +156,19 @@ def validate_value(f: dataclasses.Field, value: Any, where: str) -> Any:
         _check_number(value, f, where, allowed)
         return value
     if kind is tuple:
-        if not isinstance(value, (list, tuple)) or ("length" in m and len(value) != m["length"]):
+        if not isinstance(value, (list, tuple)) or ("length" in m and len(value) not in _counts(m["length"])):
             raise ConfigError(f"{where}: expected {allowed}, got {value!r}")
         return tuple(_check_number(v, f, f"{where}[{i}]", allowed) for i, v in enumerate(value))
     return _check_number(value, f, where, allowed)
+
+
+#: Every config section class, in the order they were declared (:func:`section` registers them): the
+#: validation tests walk it, so a new section is tested without being listed anywhere.
+SECTIONS: list[type] = []
+
+#: The (class, table name) a section is being built for by :func:`from_dict`: its messages name the table
+#: the values came from (``scenario 'gust'.payload.mass``) rather than the class's default name.
+_BUILDING: contextvars.ContextVar[tuple[type, str] | None] = contextvars.ContextVar("quadctl_section", default=None)
 
 
 @dataclass_transform(frozen_default=True, field_specifiers=(dataclasses.field, param))
@@ -110,47 +177,69 @@ def section(prefix: str | None = None) -> Callable[[type[T]], type[T]]:
 
     Each field is checked against its declaration (:func:`validate_value`:
     type, length, finiteness, range; lists become tuples), then the
-    cross-field ``check()`` runs if the class has one. A bad value raises
-    :class:`~quadctl.errors.ConfigError` naming ``prefix.field`` (prefix: the
-    config's name, e.g. its TOML table; by default its class name), whether
-    the config comes from a TOML file or is built in Python.
+    cross-field hook ``check(where)`` runs if the class has one. A bad value
+    raises :class:`~quadctl.errors.ConfigError` naming ``where.field``:
+    ``where`` is the table the values came from when :func:`from_dict` builds
+    the section, else ``prefix`` (the section's usual table, e.g.
+    ``"outer_loop"``; by default the class name), whether the config comes
+    from a TOML file or is built in Python. The class is added to
+    :data:`SECTIONS`.
     """
 
     def deco(cls: type[T]) -> type[T]:
         name = prefix or cls.__name__
 
         def __post_init__(self: Any) -> None:
+            building = _BUILDING.get()
+            where = building[1] if building is not None and building[0] is type(self) else name
             for f in dataclasses.fields(self):
-                object.__setattr__(self, f.name, validate_value(f, getattr(self, f.name), f"{name}.{f.name}"))
+                object.__setattr__(self, f.name, validate_value(f, getattr(self, f.name), f"{where}.{f.name}"))
             check = getattr(self, "check", None)
             if callable(check):
-                check()
+                check(where)
 
         cls.__post_init__ = __post_init__  # type: ignore[attr-defined]  # before dataclass() builds __init__
-        return dataclasses.dataclass(frozen=True)(cls)
+        built = dataclasses.dataclass(frozen=True)(cls)
+        SECTIONS.append(built)
+        return built
 
     return deco
 
 
-def from_dict(cls: type[T], raw: dict[str, Any] | None, where: str = "") -> T:
-    """Build the config dataclass ``cls`` from ``raw``, validating every entry.
+def is_section(cls: Any) -> bool:
+    """Whether ``cls`` is a class made by :func:`section`."""
+    return cls in SECTIONS
 
-    Missing keys take their defaults; unknown keys are an error listing the
-    allowed ones. ``where`` prefixes field names in messages (e.g. ``"pid"``).
+
+def from_dict(cls: type[T], raw: dict[str, Any] | None, where: str = "", extra_keys: tuple[str, ...] = ()) -> T:
+    """Build the section ``cls`` (:func:`section`) from a parsed TOML table ``raw``, validating every entry.
+
+    Missing keys take their defaults, but a field declared ``required=True``
+    must be given; unknown keys are an error listing the allowed ones
+    (``extra_keys``: keys of the table the caller reads itself, listed as
+    allowed). ``where`` names the table in messages (e.g.
+    ``"controllers.pid"``; default: the section's own name).
     """
+    if not is_section(cls):
+        raise TypeError(f"{cls!r} is not a config section (decorate it with quadctl.config.section)")
     raw = dict(raw or {})
-    names = {f.name: f for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
-    unknown = sorted(set(raw) - set(names))
+    fields = {f.name: f for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
+    unknown = sorted(set(raw) - set(fields))
     prefix = f"{where}." if where else ""
     if unknown:
-        allowed = ", ".join(sorted(names)) or "none (it has no settings)"
+        allowed = ", ".join(sorted((*fields, *extra_keys))) or "none (it has no settings)"
         raise ConfigError(f"unknown key {prefix}{unknown[0]}; allowed: {allowed}")
-    values = {k: validate_value(names[k], v, f"{prefix}{k}") for k, v in raw.items()}
-    obj = cls(**values)
-    check = getattr(obj, "check", None)
-    if callable(check):
-        check()
-    return obj
+    for name, f in fields.items():
+        if f.metadata.get("required") and name not in raw:
+            unit = f.metadata.get("unit", "-")
+            unit_text = "" if unit in ("-", "") else f", in {unit}"
+            raise ConfigError(f"{prefix}{name}: missing; required ({f.metadata.get('doc', '')}{unit_text})")
+    token = _BUILDING.set((cls, where)) if where else None
+    try:
+        return cls(**raw)
+    finally:
+        if token is not None:
+            _BUILDING.reset(token)
 
 
 def check_horizon(table: str, duration: float, dt: float) -> None:
@@ -192,7 +281,116 @@ def to_dict(obj: Any) -> dict[str, Any]:
     return {k: list(v) if isinstance(v, tuple) else v for k, v in dataclasses.asdict(obj).items()}
 
 
+# --------------------------------------------------------------------------- tunable fields
+SCALES: tuple[str, ...] = ("linear", "log")
+
+
+@dataclass(frozen=True)
+class Group:
+    """Entries ``indices`` of a per-axis tuple that share one tuned value, called ``name``."""
+
+    name: str
+    indices: tuple[int, ...]
+
+
+#: Per-axis (roll, pitch, yaw) tuples: roll and pitch tuned together, yaw apart.
+ROLL_PITCH_YAW: tuple[Group, ...] = (Group("roll_pitch", (0, 1)), Group("yaw", (2,)))
+
+
+@dataclass(frozen=True)
+class Tune:
+    """How an optimizer may move a config field: within [low, high] (the field's unit), on ``scale``.
+
+    ``groups`` (tuple fields only) say which entries share a tuned value
+    (entries in no group keep their value); ``sign`` -1 for a field whose
+    values are negative (the bounds are then on the magnitude).
+    """
+
+    low: float
+    high: float
+    scale: str = "log"
+    groups: tuple[Group, ...] = ROLL_PITCH_YAW
+    sign: float = 1.0
+
+    def check(self, where: str) -> None:
+        """ConfigError naming ``where`` if the bounds are not finite and ordered, or not positive on a log scale."""
+        if self.scale not in SCALES:
+            raise ConfigError(f"{where}: scale must be one of {', '.join(SCALES)}, got {self.scale!r}")
+        if not (math.isfinite(self.low) and math.isfinite(self.high)):
+            raise ConfigError(f"{where}: bounds must be finite numbers, got [{self.low!r}, {self.high!r}]")
+        if not self.low < self.high:
+            raise ConfigError(f"{where}: bounds [{self.low:g}, {self.high:g}] are reversed or empty; need low < high")
+        if self.scale == "log" and self.low <= 0.0:
+            raise ConfigError(f"{where}: a log-scale bound must be > 0, got low = {self.low:g}")
+
+    def value(self, z: float) -> float:
+        """The field's value at the cube coordinate z (clipped to [0, 1])."""
+        z = min(max(float(z), 0.0), 1.0)
+        if self.scale == "log":
+            mag = math.exp(math.log(self.low) + z * (math.log(self.high) - math.log(self.low)))
+        else:
+            mag = self.low + z * (self.high - self.low)
+        return self.sign * mag
+
+    def coordinate(self, value: float) -> float:
+        """The cube coordinate of a value (clipped to [0, 1])."""
+        mag = self.sign * float(value)
+        if self.scale == "log":
+            z = (math.log(max(mag, 1e-300)) - math.log(self.low)) / (math.log(self.high) - math.log(self.low))
+        else:
+            z = (mag - self.low) / (self.high - self.low)
+        return min(max(z, 0.0), 1.0)
+
+
+@dataclass(frozen=True)
+class Dimension:
+    """One coordinate of the search space: config ``field``, its ``group`` (None: a scalar field), its bounds."""
+
+    field: str
+    group: Group | None
+    tune: Tune
+
+    @property
+    def name(self) -> str:
+        """``field`` or ``field.group`` (e.g. ``kp.roll_pitch``): how a tuning file names it."""
+        return self.field if self.group is None else f"{self.field}.{self.group.name}"
+
+
+def tunable_fields(config_cls: type) -> dict[str, tuple[dataclasses.Field, Tune]]:
+    """The fields of a config dataclass declared with ``tune=`` by name, with their :class:`Tune`."""
+    if not dataclasses.is_dataclass(config_cls):
+        return {}
+    return {f.name: (f, f.metadata["tune"]) for f in dataclasses.fields(config_cls)
+            if isinstance(f.metadata.get("tune"), Tune)}
+
+
+def dimensions_of(config_cls: type) -> list[Dimension]:
+    """Every declared dimension of a config dataclass, in field order."""
+    dims: list[Dimension] = []
+    for name, (f, tune) in tunable_fields(config_cls).items():
+        if isinstance(f.default, tuple):
+            dims += [Dimension(name, g, tune) for g in tune.groups]
+        else:
+            dims.append(Dimension(name, None, tune))
+    return dims
+
+
+def describe_tunable(config_cls: type) -> list[dict[str, Any]]:
+    """The tunable dimensions of a config dataclass, for ``quadctl controllers``: name, bounds, scale."""
+    return [{"name": d.name, "field": d.field, "indices": list(d.group.indices) if d.group else None,
+             "low": d.tune.sign * d.tune.low if d.tune.sign > 0 else d.tune.sign * d.tune.high,
+             "high": d.tune.sign * d.tune.high if d.tune.sign > 0 else d.tune.sign * d.tune.low,
+             "scale": d.tune.scale + (" of the magnitude" if d.tune.sign < 0 else "")}
+            for d in dimensions_of(config_cls)]
+
+
+
 __all__ = [
+    "ROLL_PITCH_YAW",
+    "SCALES",
+    "Dimension",
+    "Group",
+    "Tune",
     "allowed",
     "check_horizon",
     "describe",
@@ -200,6 +398,11 @@ __all__ = [
     "param",
     "pop_choice",
     "to_dict",
-    "validate_value",
+    "SECTIONS",
+    "describe_tunable",
+    "is_section",
+    "dimensions_of",
     "section",
+    "tunable_fields",
+    "validate_value",
 ]

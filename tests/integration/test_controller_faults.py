@@ -19,7 +19,7 @@ import pytest
 
 from quadctl.cli import main
 from quadctl.controllers import make_controller
-from quadctl.experiments.presets import load_study
+from quadctl.study import load_study
 from quadctl.outer_loop import OuterLoop
 from quadctl.plugins import load_file
 from quadctl.sim.attitude import paper_initial_state, simulate_attitude, simulate_attitude_batch
@@ -35,17 +35,15 @@ DT = 1e-3
 #: A plugin file: a PD whose ``fault`` option makes it raise at its third call, return a string or NaN,
 #: or raise when reset.
 PLUGIN = '''
-from dataclasses import dataclass
-
 import numpy as np
 
-from quadctl.config import param
+from quadctl.config import param, section
 from quadctl.controllers import AttitudeController, register
 
 
-@dataclass(frozen=True)
+@section("controllers.faulty-pd")
 class FaultyConfig:
-    fault: str = param("none", "-", "what goes wrong: none, third_call, string, nan, reset")
+    fault: str = param(default="none", doc="what goes wrong: none, third_call, string, nan, reset")
 
 
 @register("faulty-pd")

@@ -29,7 +29,7 @@ from numba.extending import register_jitable
 import quadctl.envs  # noqa: F401  (registers the environments)
 from quadctl.controllers import make_controller
 from quadctl.envs.policies import ControllerPolicy
-from quadctl.experiments.presets import load_study
+from quadctl.study import load_study
 from quadctl.model import HeldInput
 from quadctl.outer_loop import OuterLoop
 from quadctl.sim.attitude import paper_initial_state, simulate_attitude, simulate_attitude_batch

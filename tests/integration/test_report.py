@@ -1,6 +1,6 @@
 """The HTML reports, opened in a real headless Chromium with the network off.
 
-Each kind of report (paper, track, sweep) is built from small outputs
+Each kind of report (paper, track, sweep, tune, attitude, analysis) is built from small outputs
 produced here with the commands' own writers, opened in Debian's Chromium
 driven by Selenium (chromedriver), scrolled through so that every plot is
 drawn; the test checks that each expected plot is there with data, that the
@@ -34,9 +34,11 @@ import numpy as np
 import pytest
 
 from quadctl.campaign.config import load_campaign
-from quadctl.campaign.sampling import build_run_specs
+from quadctl.campaign.runs import build_run_specs
 from quadctl.campaign.storage import ResultStore, make_manifest
 from quadctl.cli import main
+from quadctl.figures import Figure
+from quadctl.params import Vehicle
 from quadctl.sim.spec import RESULT_COLUMNS
 
 pytestmark = pytest.mark.integration
@@ -85,12 +87,16 @@ EXPECTED_PLOTS = {
     "sweep": ["sweep-failures", "sweep-param-mass",
               *(f"sweep-{kind}-{m}" for m in ("velocity_rms", "attitude_error_rms_deg") for kind in ("box", "ecdf"))],
     "tune": ["fronts"],
+    "attitude": [f"attitude-lqr-corrected-{fig}" for fig in ("angles", "inputs")],
+    "analysis": ["analysis-bode-lqr-corrected", "analysis-poles-lqr-corrected"],
 }  # fmt: skip
-#: A tuning of two controllers small enough for seconds: 2 initial states of 0.5 s, 4 candidates per budget.
+#: A tuning of two controllers small enough for seconds: 2 initial states of 0.5 s, 4 candidates per budget (the
+#: presets' own L2_u among the budgets, for the held-out check).
 TINY_TUNING = """
 [tune]
 controllers = ["pid", "lqr"]
 budgets = [2.0, 4.0]
+preset_budgets = true
 evaluations = 4
 population = 4
 [evaluation]
@@ -207,7 +213,10 @@ def reports(tmp_path_factory: pytest.TempPathFactory, table3_folder: tuple[Path,
     (base / "tiny-tune.toml").write_text(TINY_TUNING)
     tune = ["tune", str(base / "tiny-tune.toml"), "--out", str(base / "tune"), "--workers", "1", "--dpi", "30"]
     assert main([*tune, "--report"]) == 0
-    for kind in ("paper", "sweep"):
+    attitude = ["attitude", "--controller", "lqr", "--duration", "1", "--out", str(base / "attitude"), "--dpi", "30"]
+    assert main(attitude) == 0
+    assert main(["analyze", "--controller", "lqr", "--out", str(base / "analysis"), "--dpi", "30"]) == 0
+    for kind in ("paper", "sweep", "attitude", "analysis"):
         assert main(["report", str(base / kind)]) == 0
     return {kind: base / kind / "report.html" for kind in EXPECTED_PLOTS}
 
@@ -305,3 +314,175 @@ def test_report_names_the_missing_file(
 def test_track_report_needs_out(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["track", "--trajectory", "helix", "--report"]) == 2
     assert "--report needs --out" in capsys.readouterr().err
+
+
+# --------------------------------------------------------------------------- what a page draws is what was flown
+_PLOT_DIV = re.compile(r'<div class="plot" id="(plot-\d+)" data-plot="([^"]+)"')
+
+
+def page_figures(path: Path) -> dict[str, dict[str, Any]]:
+    """The figures of a report page as plotly drew them (its embedded JSON), by plot key."""
+    text = path.read_text(encoding="utf-8")
+    out = {}
+    for div, key in _PLOT_DIV.findall(text):
+        data = re.search(rf'<script type="application/json" id="{div}-data">(.*?)</script>', text, re.S)
+        assert data is not None, key
+        out[key] = json.loads(data.group(1).replace("<\\/", "</"))
+    return out
+
+
+def _array(value: object) -> np.ndarray:
+    """A trace's coordinates: a list, or plotly's typed array ({"dtype", "bdata"} in base64)."""
+    if isinstance(value, dict):
+        return np.frombuffer(base64.b64decode(value["bdata"]), dtype=value["dtype"]).astype(float)
+    return np.asarray(value, dtype=float)
+
+
+def page_bounds(figure: dict[str, Any]) -> list[list[float]]:
+    """The saturation bounds a page's figure draws, (lower, upper) per panel, top to bottom."""
+    by_axis: dict[str, list[float]] = {}
+    for tr in figure["data"]:
+        if tr.get("name") == "saturation bound":
+            by_axis.setdefault(tr.get("yaxis", "y"), []).append(float(_array(tr["y"])[0]))
+    return [sorted(by_axis[a]) for a in sorted(by_axis, key=lambda a: int(a[1:] or 1))]
+
+
+def png_bounds(spec: Figure) -> list[list[float]]:
+    """The saturation bounds the figure file draws: the level lines of each row of its first column."""
+    from quadctl.figures.render_matplotlib import to_matplotlib
+
+    fig = to_matplotlib(spec)
+    return [sorted(float(line.get_ydata()[0]) for line in ax.get_lines() if line.get_gid() == "level:saturation bound")
+            for ax in fig.axes[:: len(spec.views)]]
+
+
+def vehicle_bounds(vehicle: Vehicle, names: tuple[str, ...]) -> list[list[float]]:
+    """The bounds the flight applied (N, N m), from the vehicle it flew."""
+    from quadctl.params import INPUT_NAMES
+
+    sat = vehicle.saturation
+    return [[sat.lower[INPUT_NAMES.index(n)], sat.upper[INPUT_NAMES.index(n)]] for n in names]
+
+
+PRESETS = ("printed", "corrected")
+
+
+@pytest.fixture(scope="module")
+def tracks(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The helix with SMC, 1 s, under both presets, in one track folder with its report."""
+    out = tmp_path_factory.mktemp("tracks")
+    for preset in PRESETS:
+        flight = ["--trajectory", "helix", "--controller", "smc", "--duration", "1", "--preset", preset]
+        assert main(["track", *flight, "--out", str(out), "--dpi", "30"]) in (0, 3)
+    assert main(["report", str(out)]) == 0
+    return out
+
+
+@pytest.mark.parametrize("preset", PRESETS)
+def test_track_page_draws_the_bounds_of_the_vehicle_flown_and_of_its_figure_file(preset: str, tracks: Path) -> None:
+    """On the corrected preset the vehicle states its bounds in multiples of m g: the page drew the multipliers."""
+    from quadctl.experiments.closed_loop_study import run_track, track_figures
+    from quadctl.study import load_study
+
+    study = load_study(preset, track_overrides={"duration": 1.0})
+    drawn = page_bounds(page_figures(tracks / "report.html")[f"helix-smc-{preset}-commands"])
+    flown = vehicle_bounds(study.vehicle, ("U1", "U2", "U3", "U4"))
+    assert drawn == flown
+    assert png_bounds(track_figures(run_track(study, "helix", "smc"), study)["commands"]) == flown
+
+
+@pytest.mark.parametrize("preset", PRESETS)
+def test_paper_page_draws_the_bounds_of_the_vehicle_flown_and_of_its_figure_file(
+    preset: str, reports: dict[str, Path], table3_folder: tuple[Path, Any]
+) -> None:
+    from quadctl.experiments.attitude_study import overlay_figures
+    from quadctl.study import load_study
+
+    study = load_study(preset, overrides={"duration": 2.0})
+    drawn = page_bounds(page_figures(reports["paper"])[f"attitude-inputs-{preset}"])
+    flown = vehicle_bounds(study.vehicle, ("U2", "U3", "U4"))
+    assert drawn == flown
+    assert png_bounds(overlay_figures(table3_folder[1][preset], study)[1]) == flown
+    if preset == "corrected":  # Figures 11 and 15's +-8.83 N and +-1.18 N m, not the multipliers 1.5 and 1
+        assert drawn[0][1] == pytest.approx(8.83, abs=0.01) and drawn[2][1] == pytest.approx(1.18, abs=0.01)
+
+
+def test_a_flight_page_opens_on_the_whole_flight_and_the_attitude_study_on_its_first_second(
+    reports: dict[str, Path]
+) -> None:
+    flight = json.loads((reports["track"].parent / "helix_smc_corrected.json").read_text(encoding="utf-8"))
+    transient = flight["track"]["transient_s"]
+    for name in ("velocity", "commands", "angles"):
+        layout = page_figures(reports["track"])[f"helix-smc-corrected-{name}"]["layout"]
+        assert "range" not in layout.get("xaxis", {}), name  # autorange: the whole flight
+        menu = layout["updatemenus"][0]
+        assert [b["label"] for b in menu["buttons"]][0] == "whole run" and menu["active"] == 0
+        assert menu["buttons"][1]["args"][0]["xaxis.range"] == [0.0, transient]  # the transient, a button away
+    paper = page_figures(reports["paper"])["attitude-angles-corrected"]["layout"]
+    assert paper["xaxis"]["range"] == [0.0, 1.0] and paper["updatemenus"][0]["active"] == 1
+
+
+def test_attitude_and_analyze_folders_have_pages_drawing_their_figure_files(reports: dict[str, Path]) -> None:
+    from quadctl.analysis import LoopAnalysis
+    from quadctl.study import load_study
+
+    figures = page_figures(reports["attitude"])
+    drawn = page_bounds(figures["attitude-lqr-corrected-inputs"])
+    assert drawn == vehicle_bounds(load_study("corrected").vehicle, ("U2", "U3", "U4"))
+    written = json.loads((reports["analysis"].parent / "analysis_lqr_corrected.json").read_text(encoding="utf-8"))
+    analysis = LoopAnalysis.from_json(written)
+    bode = page_figures(reports["analysis"])["analysis-bode-lqr-corrected"]
+    curves = {tr["name"]: tr for tr in bode["data"] if tr.get("mode") == "lines" and tr.get("yaxis", "y") == "y2"}
+    for loop in analysis.axes:
+        (tr,) = [t for n, t in curves.items() if n.startswith(f"{loop.axis}:")]
+        assert np.allclose(_array(tr["x"]), loop.omega, rtol=1e-6)
+        assert np.allclose(_array(tr["y"]), loop.phase_deg, rtol=1e-6)  # float32 on the page
+
+
+def _text_rows(summary: str, title: str) -> list[list[str]]:
+    """The rows of one table of summary.txt (cells split on two or more spaces)."""
+    lines = summary.splitlines()
+    start = next(i for i, line in enumerate(lines) if line.startswith(title)) + 3  # title, header, dashes
+    rows = []
+    for line in lines[start:]:
+        if not line.strip():
+            break
+        rows.append(re.split(r"\s{2,}", line.strip()))
+    return rows
+
+
+def _page_rows(page: str, title: str) -> list[list[str]]:
+    """The rows of the table that follows the heading ``title`` on a page."""
+    at = page.index(title)
+    body = page[page.index("<tbody>", at): page.index("</tbody>", at)]
+    return [re.findall(r"<td[^>]*>(.*?)</td>", row) for row in re.findall(r"<tr[^>]*>(.*?)</tr>", body)]
+
+
+def test_tune_page_carries_the_ranking_and_held_out_tables_of_its_summary(reports: dict[str, Path]) -> None:
+    folder = reports["tune"].parent
+    summary = (folder / "summary.txt").read_text(encoding="utf-8")
+    page = reports["tune"].read_text(encoding="utf-8")
+    ranking = _text_rows(summary, "ranking at each budget")
+    assert len(ranking) == 2 and _page_rows(page, "Ranking at each budget") == ranking
+    held = _text_rows(summary, "held-out check")
+    assert held and _page_rows(page, "Held-out check") == held
+
+
+def test_a_hand_edited_results_json_of_the_wrong_types_is_one_error(
+    reports: dict[str, Path], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    broken = tmp_path / "tune"
+    shutil.copytree(reports["tune"].parent, broken)
+    original = json.loads((broken / "results.json").read_text(encoding="utf-8"))
+    for edit, needle in (
+        (lambda r: r["fronts"]["pid"][0]["score"].update(L2_x="small"), "fronts.pid[0].score.L2_x"),
+        (lambda r: r["fronts"].update(pid={"budget": 2}), "fronts.pid: expected a list"),
+        (lambda r: r["presets"]["lqr"].update(corrected=[1, 2]), "presets.lqr.corrected: expected an object"),
+        (lambda r: r.update(held_out_presets=3), "held_out_presets: expected an object"),
+    ):
+        data = json.loads(json.dumps(original))
+        edit(data)
+        (broken / "results.json").write_text(json.dumps(data), encoding="utf-8")
+        assert main(["report", str(broken)]) == 2, needle
+        err = capsys.readouterr().err
+        assert needle in err and "results.json" in err and err.count("\n") == 1 and "Traceback" not in err

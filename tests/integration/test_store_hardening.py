@@ -59,7 +59,7 @@ def campaign_file(tmp_path_factory: pytest.TempPathFactory) -> Path:
 def swept(campaign_file: Path) -> Path:
     """A finished sweep of CAMPAIGN, one part per run, made in this process."""
     from quadctl.campaign.config import load_campaign
-    from quadctl.campaign.sampling import build_run_specs
+    from quadctl.campaign.runs import build_run_specs
     from quadctl.campaign.storage import ResultStore, make_manifest
     from quadctl.sim.batch import simulate_batch
 
@@ -279,7 +279,7 @@ class _NoFigure:
 
 def test_summaries_do_not_depend_on_the_order_of_the_parts(folder: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     """The same rows in parts named in another order (as a resumed sweep writes them): byte-identical files."""
-    monkeypatch.setattr("quadctl.campaign.summary.plot_summary", lambda *a, **k: _NoFigure())
+    monkeypatch.setattr("quadctl.figures.render_matplotlib.to_matplotlib", lambda *a, **k: _NoFigure())
     for part in (folder / "runs").glob("part-*.parquet"):  # values whose float sum depends on the order
         t = pq.read_table(part)
         if t.column("scenario")[0].as_py() == "heavy":
@@ -383,7 +383,7 @@ def test_runs_that_is_a_link_is_refused(folder: Path, campaign_file: Path, tmp_p
 
 def test_a_held_lock_names_its_owner_at_once(folder: Path, campaign_file: Path,
                                              capsys: pytest.CaptureFixture[str]) -> None:
-    from quadctl.campaign.storage import release_lock, take_lock
+    from quadctl.folder_lock import release_lock, take_lock
 
     _unfinished(folder)
     fd, note = take_lock(folder)
@@ -407,7 +407,7 @@ def test_workers_of_a_killed_sweep_do_not_keep_its_folder_locked(tmp_path: Path)
 
     from processes import start, stop_group
 
-    from quadctl.campaign.storage import probe_lock
+    from quadctl.folder_lock import probe_lock
 
     slow = tmp_path / "slow.toml"
     slow.write_text(CAMPAIGN.replace("samples = 3", "samples = 400").replace("duration = 1.0", "duration = 4.0"),
@@ -423,7 +423,7 @@ def test_workers_of_a_killed_sweep_do_not_keep_its_folder_locked(tmp_path: Path)
         assert len(children) == 2, children  # the two workers, busy with chunks
         os.kill(p.pid, signal.SIGKILL)
         p.wait(timeout=30)
-        probe_lock(out)  # raises StorageError if a process still holds the lock
+        probe_lock(out)  # raises FolderError if a process still holds the lock
         alive = []
         for pid in children:
             try:
@@ -472,7 +472,7 @@ def test_a_lock_left_by_another_host_is_refused(folder: Path, campaign_file: Pat
 
 
 def test_a_lock_file_of_garbage_is_taken(folder: Path) -> None:
-    from quadctl.campaign.storage import release_lock, take_lock
+    from quadctl.folder_lock import release_lock, take_lock
 
     (folder / ".lock").write_bytes(bytes(range(256)) * 40)
     fd, note = take_lock(folder)
@@ -548,16 +548,15 @@ def test_sweep_show_names_a_damaged_replay_record(key: str, value: object, needl
 
 
 # --------------------------------------------------------------------------- a scheduler lost mid-sweep
-SLOW_PLUGIN = '''from dataclasses import dataclass
-import time
+SLOW_PLUGIN = '''import time
 import numpy as np
-from quadctl.config import param
+from quadctl.config import param, section
 from quadctl.controllers import AttitudeController, register
 
-@dataclass(frozen=True)
+@section("controllers.slow-pd")
 class SlowConfig:
-    kp: float = param(2.0, "N/rad", "angle gain")
-    kd: float = param(0.2, "N s/rad", "rate gain")
+    kp: float = param(default=2.0, unit="N/rad", doc="angle gain")
+    kd: float = param(default=0.2, unit="N s/rad", doc="rate gain")
 
 @register("slow-pd")
 class SlowPD(AttitudeController):

@@ -19,7 +19,7 @@ from processes import start, stop_group
 
 from quadctl.cli import main
 from quadctl.controllers import make_controller
-from quadctl.experiments.presets import load_study
+from quadctl.study import load_study
 from quadctl.tuning.config import load_tuning, tuning_from_dict
 from quadctl.tuning.evaluate import evaluate_task
 from quadctl.tuning.optimize import LOG_NAME
@@ -198,17 +198,14 @@ def test_a_failed_flight_makes_a_candidate_infeasible_not_an_error() -> None:
     assert objective(score, 3.0, 10.0) >= INFEASIBLE
 
 
-PLUGIN = '''from dataclasses import dataclass
-
-from quadctl.config import param
+PLUGIN = '''from quadctl.config import Tune, param, section
 from quadctl.controllers import AttitudeController, register
-from quadctl.tuning.space import Tune
 
 
-@dataclass(frozen=True)
+@section("controllers.pd-tuned")
 class Gains:
-    kp: float = param(0.05, "N/rad", "angle gain", min=0.0, tune=Tune(0.01, 100.0))
-    kd: float = param(0.01, "N s/rad", "rate gain", min=0.0, tune=Tune(0.001, 10.0))
+    kp: float = param(default=0.05, unit="N/rad", doc="angle gain", min=0.0, tune=Tune(0.01, 100.0))
+    kd: float = param(default=0.01, unit="N s/rad", doc="rate gain", min=0.0, tune=Tune(0.001, 10.0))
 
 
 @register("pd-tuned")

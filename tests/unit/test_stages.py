@@ -17,7 +17,7 @@ from numba import njit
 from oracles import l2_held, l2_state
 
 from quadctl.disturbances import Disturbances, Envelope, Motors, SensorNoise
-from quadctl.experiments.presets import load_study
+from quadctl.study import load_study
 from quadctl.metrics.attitude import (
     add_attitude_sample,
     add_attitude_step,

@@ -4,7 +4,7 @@ Both environments act every ``control_period`` seconds and integrate the plant w
 at the simulation step ``dt`` in between (``control_period / dt`` substeps, a whole
 number), for episodes of ``duration`` seconds (a whole number of control periods). The
 vehicle and the gyroscopic reading are those of a study preset
-(:mod:`quadctl.experiments.presets`, ``corrected`` by default, as ``quadctl attitude``).
+(:mod:`quadctl.study`, ``corrected`` by default, as ``quadctl attitude``).
 
 **Scenarios** are the campaigns' (:mod:`quadctl.campaign.config`): a ``[[scenario]]``
 table given as a dict (``{"sensor_noise": {"angles": 0.005}, "delay": 0.002}``; ``name``
@@ -18,10 +18,15 @@ drives every other random draw, as a campaign run's seed does: the sensor noise 
 streams of :func:`quadctl.disturbances.run_streams` and the sampled plant parameters of
 :func:`quadctl.campaign.sampling.draw_parameters` (as sample 0 of the scenario). It is
 reported in ``info["episode_seed"]``.
+
+**Actions** are checked before anything is flown (:func:`checked_actions`): a non-finite
+entry is refused with a ConfigError (a ValueError), in both tasks and in the vector
+environment alike.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, ClassVar, Self
@@ -33,8 +38,9 @@ from quadctl.campaign.sampling import draw_parameters
 from quadctl.config import from_dict, param
 from quadctl.disturbances import Disturbances, Envelope, run_streams
 from quadctl.errors import ConfigError
-from quadctl.experiments.presets import DEFAULT_PRESET, PRESETS, Study, load_study
 from quadctl.params import ModelParams
+from quadctl.presets import DEFAULT_PRESET, PRESETS
+from quadctl.study import Study, load_study
 
 #: Relative tolerance of "a whole number of steps".
 MULTIPLE_TOLERANCE = 1e-9
@@ -61,15 +67,17 @@ class EnvTiming:
 
     WHERE: ClassVar[str] = "env"
 
-    dt: float = param(1e-3, "s", "RK4 step of the plant (the simulators' default step)", gt=0.0)
+    dt: float = param(default=1e-3, unit="s", doc="RK4 step of the plant (the simulators' default step)", gt=0.0)
     control_period: float = param(
-        1e-2, "s", "time between two actions, a whole multiple of dt (the plant's substeps)", gt=0.0
+        default=1e-2, unit="s", doc="time between two actions, a whole multiple of dt (the plant's substeps)", gt=0.0,
     )
     duration: float = param(
-        10.0, "s", "episode horizon (truncated after it), a whole multiple of control_period", gt=0.0
+        default=10.0, unit="s", doc="episode horizon (truncated after it), a whole multiple of control_period", gt=0.0,
     )
-    preset: str = param(DEFAULT_PRESET, "-", "study preset: vehicle, gyro reading, controller gains", choices=PRESETS)
-    vehicle: str = param("", "-", "built-in vehicle name or vehicle TOML file; '' keeps the preset's")
+    preset: str = param(
+        default=DEFAULT_PRESET, unit="-", doc="study preset: vehicle, gyro reading, controller gains", choices=PRESETS,
+    )
+    vehicle: str = param(default="", unit="-", doc="built-in vehicle name or vehicle TOML file; '' keeps the preset's")
 
     @property
     def substeps(self) -> int:
@@ -83,7 +91,7 @@ class EnvTiming:
             self.duration, self.control_period, f"{self.WHERE}.duration", f"{self.WHERE}.control_period"
         )
 
-    def check(self) -> None:
+    def check(self, where: str) -> None:  # noqa: ARG002  (the properties name their fields by WHERE)
         """The period is a whole number of steps, the horizon a whole number of periods."""
         _ = self.substeps, self.periods
 
@@ -140,7 +148,7 @@ class StudyVehicle:
     """The study an environment takes its vehicle from, and the design model controllers are built on."""
 
     study: Study
-    design: ModelParams  # type: ignore[valid-type]
+    design: ModelParams
 
     @classmethod
     def of_preset(cls, preset: str, vehicle: str) -> StudyVehicle:
@@ -171,7 +179,7 @@ class Episode:
     """What one episode draws (module docstring): its seed, plant parameters and sensor-noise generator."""
 
     seed: int
-    plant: ModelParams  # type: ignore[valid-type]
+    plant: ModelParams
     noise_rng: np.random.Generator
     wind_rng: np.random.Generator
 
@@ -194,6 +202,33 @@ def option_vector(options: dict[str, Any], key: str, size: int) -> np.ndarray | 
     return v
 
 
+def checked_actions(action: object, shape: tuple[int, ...]) -> np.ndarray:
+    """``action`` as float64 of ``shape`` (one vehicle's (k,) or a vector env's (n, k)), before anything is flown.
+
+    ConfigError (a ValueError) if it is not that many numbers or if an entry is not finite (NaN or an
+    infinity: a policy's bug, refused rather than flown; docs/envs.md says why); the environment's state
+    is then unchanged and the episode goes on with the next valid action. A finite action outside
+    [-1, 1] is clipped: that is the saturation.
+    """
+    try:
+        a = np.asarray(action, dtype=float)  # type: ignore[call-overload]
+    except (TypeError, ValueError):
+        raise ConfigError(f"action: expected {math.prod(shape)} numbers, got {action!r}"[:200]) from None
+    if a.size != math.prod(shape):
+        raise ConfigError(f"action: expected shape {shape}, got shape {a.shape}")
+    a = a.reshape(shape)
+    bad = ~np.isfinite(a)
+    if bad.any():
+        if a.ndim == 1:
+            raise ConfigError(f"action {a.tolist()} is not finite; nothing was flown (a NaN or infinite action is "
+                              "refused: docs/envs.md)")
+        rows = np.flatnonzero(bad.any(axis=1))
+        raise ConfigError(f"actions of vehicle(s) {rows[:8].tolist()}{' ...' if rows.size > 8 else ''} are not "
+                          f"finite (vehicle {rows[0]}: {a[rows[0]].tolist()}); nothing was flown (a NaN or infinite "
+                          "action is refused: docs/envs.md)")
+    return a
+
+
 def check_options(options: dict[str, Any] | None, allowed: tuple[str, ...]) -> dict[str, Any]:
     """The reset options as a dict; ConfigError for an unknown one."""
     options = dict(options or {})
@@ -210,6 +245,7 @@ __all__ = [
     "Episode",
     "StudyVehicle",
     "check_options",
+    "checked_actions",
     "draw_episode",
     "envelope_from",
     "nominal_scenario",

@@ -105,7 +105,7 @@ def prepare_folder(tuning: Tuning, out: str | Path) -> Path:
 
 
 def _plant(preset: str) -> Plant:
-    from quadctl.experiments.presets import load_study
+    from quadctl.study import load_study
 
     study = load_study(preset)
     return Plant(study.vehicle, study.config.gyro, study.envelope)
@@ -128,7 +128,7 @@ def compile_phase(tuning: Tuning, stream: TextIO) -> None:
 def _backend(tuning: Tuning, workers: int | None, scheduler: str | None, wait_workers: float | None,
              stream: TextIO) -> Any:
     from quadctl.parallel import InProcess, backend_for
-    from quadctl.plugins import plugins_for
+    from quadctl.controllers.registry import plugins_for
 
     if scheduler is None and workers == 1:
         return InProcess()
@@ -140,7 +140,7 @@ def evaluate_presets(evaluator: Evaluator, states: tuple[tuple[float, ...], ...]
                      ) -> dict[str, dict[str, Score | None]]:
     """Each controller's printed and corrected presets, each on its own plant, over the evaluation set
     (or ``states``: the held-out set)."""
-    from quadctl.experiments.presets import load_study
+    from quadctl.study import load_study
 
     items: list[tuple[str, Task]] = []
     ev = evaluator.tuning.evaluation
@@ -186,7 +186,7 @@ def fly_helices(backend: Any, tuning: Tuning, front: Mapping[str, Sequence[Front
                 ) -> dict[str, dict[str, dict[str, Any]]]:
     """Both helices with the outer loop: each front point (into its ``helices``) and each controller's
     preset (returned: controller -> helix -> metrics)."""
-    from quadctl.experiments.presets import load_study
+    from quadctl.study import load_study
 
     preset = tuning.settings.preset
     study = load_study(preset)
@@ -221,7 +221,7 @@ def run_tuning(tuning: Tuning, out: str | Path, *, workers: int | None = None, s
     written, ``KeyboardInterrupt`` on Ctrl-C (the log so far is kept).
     """
     from quadctl.extras import require
-    from quadctl.parallel import check_engine
+    from quadctl.workers import check_engine
 
     stream = sys.stderr if stream is None else stream
     _check_options(workers, scheduler)
@@ -341,8 +341,8 @@ def results_json(report: TuningReport) -> dict[str, Any]:
 def write_outputs(report: TuningReport, tuning: Tuning, files: FigureFiles) -> list[Path]:
     """fronts.csv, summary.txt, results.json, presets/NAME-BX.toml, the figures: the files written."""
     from quadctl.experiments.attitude_study import PAPER_TABLE3
-    from quadctl.experiments.presets import load_study
     from quadctl.files import atomic_write_json, atomic_write_text, make_folder
+    from quadctl.study import load_study
 
     out = report.out
     evals = {c: sum(len(o.candidates) for o in report.optimizations if o.tuning.name == c) for c in report.front}

@@ -1,4 +1,4 @@
-"""Study configuration: the ``printed`` and ``corrected`` presets and user config files.
+"""Study configuration: a preset (:mod:`quadctl.presets`), a user config file on top, resolved into a :class:`Study`.
 
 Every open point of the paper (``../shared/paper/READING-NOTES.md``) is a named
 option here or in a controller's config. A preset is a TOML file in
@@ -31,10 +31,7 @@ any table: ``plugins = ["pd.py"]``; they are imported before the
 
 from __future__ import annotations
 
-import copy
-import tomllib
 from dataclasses import dataclass
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -43,56 +40,59 @@ import numpy as np
 from quadctl.config import check_horizon, from_dict, param, section
 from quadctl.disturbances import Envelope
 from quadctl.errors import ConfigError
-from quadctl.experiments import DEFAULT_PRESET, PRESETS
 from quadctl.outer_loop import OuterLoopConfig
 from quadctl.params import GYRO_READINGS, Vehicle, resolve_vehicle
-
-TABLES: tuple[str, ...] = ("study", "controllers", "track", "outer_loop", "envelope")
+from quadctl.presets import DEFAULT_PRESET, merge_tables, preset_tables
 
 
 @section("study")
 class StudyConfig:
     """Options of the attitude study (Section 3.1) shared by all controllers."""
 
-    duration: float = param(10.0, "s", "simulated horizon (the paper does not state it)", gt=0.0)
-    dt: float = param(1e-3, "s", "RK4 integration step (the paper does not state it)", gt=0.0)
-    vehicle: str = param("rinaldi2023", "-", "built-in vehicle name or path to a vehicle TOML file")
-    gyro: str = param("vector", "-", "reading of the gyroscopic term (eqs. 6, 12, 13)", choices=tuple(GYRO_READINGS))
+    duration: float = param(default=10.0, unit="s", doc="simulated horizon (the paper does not state it)", gt=0.0)
+    dt: float = param(default=1e-3, unit="s", doc="RK4 integration step (the paper does not state it)", gt=0.0)
+    vehicle: str = param(default="rinaldi2023", unit="-", doc="built-in vehicle name or path to a vehicle TOML file")
+    gyro: str = param(
+        default="vector", unit="-", doc="reading of the gyroscopic term (eqs. 6, 12, 13)", choices=tuple(GYRO_READINGS),
+    )
     initial_angles_deg: tuple[float, ...] = param(
-        (20.0, 20.0, 20.0), "deg", "initial roll, pitch, yaw (Section 3.1)", length=3
+        default=(20.0, 20.0, 20.0), unit="deg", doc="initial roll, pitch, yaw (Section 3.1)", length=3,
     )
     initial_rates: tuple[float, ...] = param(
-        (10.0, 10.0, 10.0), "rad/s", "initial body rates p, q, r (Section 3.1)", length=3
+        default=(10.0, 10.0, 10.0), unit="rad/s", doc="initial body rates p, q, r (Section 3.1)", length=3,
     )
-    engine: str = param("auto", "-", "simulation loop", choices=("auto", "compiled", "python"))
+    engine: str = param(default="auto", unit="-", doc="simulation loop", choices=("auto", "compiled", "python"))
 
     def initial_state(self) -> np.ndarray:
         """The attitude state (phi, theta, psi, p, q, r) at t = 0."""
         return np.concatenate([np.deg2rad(self.initial_angles_deg), self.initial_rates])
 
-    def check(self) -> None:
+    def check(self, where: str) -> None:
         """Cross-field checks."""
-        check_horizon("study", self.duration, self.dt)
+        check_horizon(where, self.duration, self.dt)
 
 
 @section("track")
 class TrackConfig:
     """Options of the closed-loop flights (Section 3.2)."""
 
-    duration: float = param(20.0, "s", "simulated flight time (the paper does not state it)", gt=0.0)
-    dt: float = param(1e-3, "s", "RK4 integration step, and the outer loop's period", gt=0.0)
-    controller: str = param("smc", "-", "attitude controller of the paper's architecture (Section 3.2: SMC)")
+    duration: float = param(default=20.0, unit="s", doc="simulated flight time (the paper does not state it)", gt=0.0)
+    dt: float = param(default=1e-3, unit="s", doc="RK4 integration step, and the outer loop's period", gt=0.0)
+    controller: str = param(
+        default="smc", unit="-", doc="attitude controller of the paper's architecture (Section 3.2: SMC)",
+    )
     rate_reference: str = param(
-        "zero",
-        "-",
-        "inner-loop rate reference: 'zero', or 'derivative' of the outer loop's angle reference (not stated)",
+        default="zero", unit="-",
+        doc="inner-loop rate reference: 'zero', or 'derivative' of the outer loop's angle reference (not stated)",
         choices=("zero", "derivative"),
     )
-    transient_s: float = param(1.0, "s", "time after which velocity errors are judged settled", min=0.0)
+    transient_s: float = param(
+        default=1.0, unit="s", doc="time after which velocity errors are judged settled", min=0.0,
+    )
 
-    def check(self) -> None:
+    def check(self, where: str) -> None:
         """Cross-field checks."""
-        check_horizon("track", self.duration, self.dt)
+        check_horizon(where, self.duration, self.dt)
 
 
 @dataclass(frozen=True)
@@ -124,37 +124,6 @@ class StudyRun:
     def metrics(self) -> dict[str, float]:
         """The run's metrics by name."""
         return self.run.metrics
-
-
-def _preset_raw(name: str) -> dict[str, Any]:
-    """A preset's tables; a preset with ``base = "other"`` is applied on top of that one."""
-    if name not in PRESETS:
-        raise ConfigError(f"unknown preset {name!r}; allowed: {', '.join(PRESETS)}")
-    res = resources.files("quadctl") / "data" / "presets" / f"{name}.toml"
-    raw = tomllib.loads(res.read_text(encoding="utf-8"))
-    base = raw.pop("base", None)
-    return raw if base is None else _merge(_preset_raw(base), raw, f"preset {name}")
-
-
-def _merge(base: dict[str, Any], over: dict[str, Any], where: str) -> dict[str, Any]:
-    out = copy.deepcopy(base)
-    for key, value in over.items():
-        if key not in TABLES:
-            raise ConfigError(
-                f"{where}: unknown table [{key}]; allowed: [study], [track], [outer_loop], [envelope], "
-                "[controllers.NAME]"
-            )
-        if not isinstance(value, dict):
-            raise ConfigError(f"{where}: [{key}] must be a table")
-        if key == "controllers":
-            ctrl = out.setdefault("controllers", {})
-            for cname, cvals in value.items():
-                if not isinstance(cvals, dict):
-                    raise ConfigError(f"{where}: [controllers.{cname}] must be a table")
-                ctrl.setdefault(cname, {}).update(cvals)
-        else:
-            out.setdefault(key, {}).update(value)
-    return out
 
 
 def read_config_file(path: str | Path) -> dict[str, Any]:
@@ -207,9 +176,9 @@ def load_study(
     """
     from quadctl.controllers import controller_class, controller_names, make_controller
 
-    raw = _preset_raw(preset)
+    raw = preset_tables(preset)
     if config_file is not None:
-        raw = _merge(raw, _user_file(config_file), str(config_file))
+        raw = merge_tables(raw, _user_file(config_file), str(config_file))
     study_raw = dict(raw.get("study", {}))
     study_raw.update({k: v for k, v in (overrides or {}).items() if v is not None})
     cfg = from_dict(StudyConfig, study_raw, where="study")
@@ -237,8 +206,6 @@ def load_study(
 
 
 __all__ = [
-    "DEFAULT_PRESET",
-    "PRESETS",
     "Study",
     "StudyConfig",
     "StudyRun",
