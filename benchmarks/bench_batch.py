@@ -145,8 +145,8 @@ def main() -> None:
                     f"{statistics.median(b[1] / b[0] for b in batches):>10.2f}")
             if refs:
                 r_wall = statistics.median(r[0] for r in refs)
-                ratio_wall = statistics.median(b[0] / r[0] for b, r in zip(batches, refs))
-                ratio_cpu = statistics.median(b[1] / r[1] for b, r in zip(batches, refs))
+                ratio_wall = statistics.median(b[0] / r[0] for b, r in zip(batches, refs, strict=True))
+                ratio_cpu = statistics.median(b[1] / r[1] for b, r in zip(batches, refs, strict=True))
                 line += f"{r_wall:>13.3f}{ratio_wall:>12.3f}{ratio_cpu:>11.3f}"
             print(line)
     print(f"load average after: {os.getloadavg()[0]:.2f}")

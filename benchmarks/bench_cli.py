@@ -79,7 +79,8 @@ def main() -> None:
     for name, values in samples.items():
         med[name] = statistics.median(w for w, _ in values)
         print(f"{name:<28}{med[name]:>9.3f}{statistics.median(c for _, c in values):>9.3f}")
-    ratios = [t[0] / f[0] for t, f in zip(samples["quadctl track ... --json"], samples["import numpy, numba"])]
+    paired = zip(samples["quadctl track ... --json"], samples["import numpy, numba"], strict=True)
+    ratios = [t[0] / f[0] for t, f in paired]
     setup = statistics.median(d["metrics"]["setup_time_s"] for d in track_json)
     flight = statistics.median(d["metrics"]["sim_wall_time_s"] for d in track_json)
     print(f"track / floor: {med['quadctl track ... --json'] / med['import numpy, numba']:.2f} "

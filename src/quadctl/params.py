@@ -223,13 +223,14 @@ class Vehicle:
         veh: dict[str, Any] = {"name": self.name}
         veh.update(self.physics._asdict())
         s = self.saturation
-        stated = s.stated or tuple(("absolute", lo, hi) for lo, hi in zip(s.lower, s.upper))
+        stated = s.stated or tuple(("absolute", lo, hi) for lo, hi in zip(s.lower, s.upper, strict=True))
         scales = {scale for scale, _, _ in stated}
         if len(scales) == 1:  # one scale for the table, as a file would write it
             sat: dict[str, Any] = {"scale": scales.pop()}
-            sat.update({n: [lo, hi] for n, (_, lo, hi) in zip(INPUT_NAMES, stated)})
+            sat.update({n: [lo, hi] for n, (_, lo, hi) in zip(INPUT_NAMES, stated, strict=True)})
         else:
-            sat = {n: {"scale": scale, "bounds": [lo, hi]} for n, (scale, lo, hi) in zip(INPUT_NAMES, stated)}
+            sat = {n: {"scale": scale, "bounds": [lo, hi]}
+                   for n, (scale, lo, hi) in zip(INPUT_NAMES, stated, strict=True)}
         return {"vehicle": veh, "saturation": sat}
 
     def text(self) -> str:
@@ -348,7 +349,7 @@ def _saturation(sat: dict[str, Any], physics: Any, source: str) -> Saturation:
     unit = {"U1": weight, "U2": weight, "U3": weight, "U4": weight * physics.arm_length}
     rows = [stated[n] for n in INPUT_NAMES]
     scaled = [(lo, hi) if scale == "absolute" else (lo * unit[n], hi * unit[n])
-              for n, (scale, lo, hi) in zip(INPUT_NAMES, rows)]
+              for n, (scale, lo, hi) in zip(INPUT_NAMES, rows, strict=True)]
     return Saturation(tuple(lo for lo, _ in scaled), tuple(hi for _, hi in scaled), tuple(rows))  # type: ignore[arg-type]
 
 

@@ -69,7 +69,7 @@ def _check(value: Any, tp: Any, where: str, finite: bool) -> None:
         items = typing.get_args(tp)
         if not isinstance(value, tuple) or len(value) != len(items):
             raise ConfigError(f"{where}: expected a tuple of {len(items)}, got {value!r}")
-        for i, (v, t) in enumerate(zip(value, items)):
+        for i, (v, t) in enumerate(zip(value, items, strict=True)):
             _check(v, t, f"{where}[{i}]", finite)
     else:
         _check_scalar(value, tp, where, finite)

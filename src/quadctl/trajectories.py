@@ -100,7 +100,7 @@ class Trajectory(ABC):
         knots = np.unique(np.concatenate(([0.0], t)))
         counts = np.maximum(1, np.ceil(np.diff(knots) / MAX_INTEGRATION_STEP).astype(int))
         edges = np.concatenate(
-            [np.linspace(a, b, n, endpoint=False) for a, b, n in zip(knots[:-1], knots[1:], counts)]
+            [np.linspace(a, b, n, endpoint=False) for a, b, n in zip(knots[:-1], knots[1:], counts, strict=True)]
             + [knots[-1:]]
         )
         h = np.diff(edges)
@@ -414,7 +414,7 @@ def _values(p: Path, data: list[tuple[int, list[str]]], columns: list[str], kind
             raise ConfigError(
                 f"{p}: line {line}: {len(row)} field(s), expected {len(columns)} ({', '.join(columns)})"
             )
-        for j, (col, cell) in enumerate(zip(columns, row)):
+        for j, (col, cell) in enumerate(zip(columns, row, strict=True)):
             values[r, j] = _cell(p, line, col, cell, units[col])
     return values
 

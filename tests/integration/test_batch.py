@@ -183,7 +183,7 @@ def test_any_number_of_threads_gives_the_same_rows() -> None:
         sensor_noise=SensorNoise(rates=0.05))) for i in range(5)]
     whole = simulate_batch(specs, final_state=True, threads=1)
     for threads in (2, 5):
-        for a, b in zip(whole, simulate_batch(specs, final_state=True, threads=threads)):
+        for a, b in zip(whole, simulate_batch(specs, final_state=True, threads=threads), strict=True):
             same_rows(a, b)
 
 

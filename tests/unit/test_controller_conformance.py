@@ -59,7 +59,7 @@ def test_command_shape_reset_and_determinism(name: str) -> None:
     u1 = [c.command(k * period, x, ref) for k in range(3)]
     c.reset(period)
     u2 = [c.command(k * period, x, ref) for k in range(3)]
-    for a, b in zip(u1, u2):
+    for a, b in zip(u1, u2, strict=True):
         assert a.shape == (3,) and np.all(np.isfinite(a))
         np.testing.assert_array_equal(a, b)  # reset clears all internal state
     # at the reference with zero rates the command is (nearly) zero

@@ -158,7 +158,7 @@ def test_fl_printed_gains_give_a_slow_pole() -> None:
     (120 - sqrt(120^2 - 4 * 38)) / 2 = 0.3175 and (50 - sqrt(50^2 - 4 * 20)) / 2 = 0.4033.
     """
     d_eff, p_eff = FLConfig().effective_gains()
-    slow = [min(abs(np.roots([1.0, -d, p]))) for d, p in zip(d_eff, p_eff)]
+    slow = [min(abs(np.roots([1.0, -d, p]))) for d, p in zip(d_eff, p_eff, strict=True)]
     np.testing.assert_allclose(slow, [0.3175, 0.3175, 0.4033], atol=1e-4)
 
 

@@ -138,7 +138,7 @@ def test_jacobian_vs_printed_linearisation(prm: ModelParams) -> None:
     assert differing == drag_lin | drag_rot | {(IYD, IPHI)}
     for i, j in drag_lin:
         assert diff[i, j] == pytest.approx(-prm.lin_drag / prm.mass, rel=1e-12)
-    for (i, j), inertia in zip(sorted(drag_rot), (prm.Ix, prm.Iy, prm.Iz)):
+    for (i, j), inertia in zip(sorted(drag_rot), (prm.Ix, prm.Iy, prm.Iz), strict=True):
         assert diff[i, j] == pytest.approx(-prm.rot_drag / inertia, rel=1e-12)
     assert a[IYD, IPHI] == pytest.approx(prm.gravity, rel=1e-12)
     assert a_p[IYD, IPHI] == pytest.approx(-prm.gravity, rel=1e-12)

@@ -273,7 +273,7 @@ def test_step_runs_inside_a_numba_loop_like_command() -> None:
     _run(a.kernel_params, a.state, x12, vrefs, outs)
     b = OuterLoop(PRM)
     b.reset(dt)
-    expected = np.array([b.command(tk, x12, vr) for tk, vr in zip(t, vrefs)])
+    expected = np.array([b.command(tk, x12, vr) for tk, vr in zip(t, vrefs, strict=True)])
     np.testing.assert_array_equal(outs, expected)
     np.testing.assert_array_equal(a.state, b.state)
 

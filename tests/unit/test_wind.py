@@ -20,6 +20,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import re
+from itertools import pairwise
 
 import numpy as np
 import pytest
@@ -115,7 +116,7 @@ def test_dryden_mean_is_the_mean_wind(dryden_stats: dict[str, np.ndarray]) -> No
 def test_dryden_psd_matches_target_in_bands(dryden_stats: dict[str, np.ndarray], component: int) -> None:
     omega, psd = dryden_stats["omega"], dryden_stats["psd"][:, component]
     ratios = []
-    for lo, hi in zip(BAND_EDGES[:-1], BAND_EDGES[1:]):
+    for lo, hi in pairwise(BAND_EDGES):
         sel = (omega >= lo) & (omega < hi)
         assert sel.sum() >= 3
         ratios.append(np.mean(psd[sel] / dryden_psd(component, omega[sel])))

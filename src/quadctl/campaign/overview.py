@@ -37,7 +37,8 @@ def overview(table: pa.Table, controllers: Sequence[str], metrics: Sequence[str]
     width = max([10, *(len(c) + 2 for c in controllers)])
     heads = [f"{m} [{RESULT_UNITS.get(m, '-')}]" for m in metrics]
     cols = [max(22, len(h) + 2) for h in heads]
-    lines = [f"{'controller':<{width}}{'runs':>6}{'failed':>9}" + "".join(f"{h:>{w}}" for h, w in zip(heads, cols)),
+    lines = [f"{'controller':<{width}}{'runs':>6}{'failed':>9}"
+             + "".join(f"{h:>{w}}" for h, w in zip(heads, cols, strict=True)),
              f"{'':<{width}}{'':>6}{'':>9}" + "".join(f"{'median':>{w - 11}}{'p95':>11}" for w in cols)]
     lines.append("-" * len(lines[0]))
     for c in controllers:
@@ -45,7 +46,7 @@ def overview(table: pa.Table, controllers: Sequence[str], metrics: Sequence[str]
         runs, failed = int(sel.sum()), int((sel & ~ok).sum())
         rate = f"{100.0 * failed / runs:.1f} %" if runs else "-"
         cells = []
-        for m, w in zip(metrics, cols):
+        for m, w in zip(metrics, cols, strict=True):
             v = np.sort(values[m][sel & ok])
             v = v[np.isfinite(v)]
             cells.append(f"{_cell(v, 50):>{w - 11}}{_cell(v, 95):>11}")

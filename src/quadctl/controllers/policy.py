@@ -29,6 +29,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from itertools import pairwise
 from pathlib import Path
 from typing import Any
 
@@ -73,7 +74,7 @@ class MLPPolicy:
     @staticmethod
     def parameter_count(sizes: Sequence[int]) -> int:
         """How many numbers a policy of these layer sizes has (weights and biases)."""
-        return sum(a * b + b for a, b in zip(sizes[:-1], sizes[1:]))
+        return sum(a * b + b for a, b in pairwise(sizes))
 
     @classmethod
     def from_vector(cls, theta: np.ndarray, sizes: Sequence[int]) -> MLPPolicy:
@@ -85,7 +86,7 @@ class MLPPolicy:
                 f"got a vector of shape {theta.shape}"
             )
         weights, biases, at = [], [], 0
-        for n_in, n_out in zip(sizes[:-1], sizes[1:]):
+        for n_in, n_out in pairwise(sizes):
             weights.append(theta[at:at + n_in * n_out].reshape(n_out, n_in))
             at += n_in * n_out
             biases.append(theta[at:at + n_out].copy())
@@ -104,13 +105,13 @@ class MLPPolicy:
 
     def vector(self) -> np.ndarray:
         """The parameters as one flat vector (the layout of :meth:`from_vector`)."""
-        return np.concatenate([v for w, b in zip(self.weights, self.biases) for v in (w.ravel(), b)])
+        return np.concatenate([v for w, b in zip(self.weights, self.biases, strict=True) for v in (w.ravel(), b)])
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         """The action (n_act,) or (N, n_act) of the observation (n_obs,) or (N, n_obs)."""
         h = np.asarray(obs, dtype=float)
         last = len(self.weights) - 1
-        for i, (w, b) in enumerate(zip(self.weights, self.biases)):
+        for i, (w, b) in enumerate(zip(self.weights, self.biases, strict=True)):
             h = h @ w.T + b
             if i < last:
                 h = np.tanh(h)

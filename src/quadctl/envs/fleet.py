@@ -13,6 +13,7 @@ both fly the same code.
 from __future__ import annotations
 
 from concurrent.futures import ThreadPoolExecutor
+from itertools import pairwise
 from typing import Any
 
 import numpy as np
@@ -68,7 +69,7 @@ class AttitudeFleet:
 
     def _ranges(self, threads: int) -> list[tuple[int, int]]:
         edges = np.linspace(0, self.n, threads + 1).round().astype(int)
-        return [(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:])]
+        return [(int(a), int(b)) for a, b in pairwise(edges)]
 
     def begin(
         self, i: int, rng: np.random.Generator, state: np.ndarray | None = None, reference: np.ndarray | None = None
@@ -132,10 +133,10 @@ class AttitudeFleet:
         rows = np.arange(self.n) if rows is None else np.asarray(rows)
         obs = np.concatenate([a.x[rows], a.ref[rows, :3]], axis=1)
         if self._noise != (0.0, 0.0):
-            for row, j in zip(obs, rows):
+            for row, j in zip(obs, rows, strict=True):
                 rng = self._noise_rngs[j]
                 assert rng is not None
-                for first, sigma in zip((0, 3), self._noise):
+                for first, sigma in zip((0, 3), self._noise, strict=True):
                     if sigma > 0.0:
                         row[first:first + 3] += sigma * rng.standard_normal(3)
         return obs
@@ -148,8 +149,8 @@ class AttitudeFleet:
         info: dict[str, Any] = {
             "L2_x": float(l2[:3].sum()),
             "L2_u": float(l2[3:].sum()),
-            **{f"L2_x_{name}": float(v) for name, v in zip(ANGLES, l2[:3])},
-            **{f"L2_u_{name}": float(v) for name, v in zip(INPUTS, l2[3:])},
+            **{f"L2_x_{name}": float(v) for name, v in zip(ANGLES, l2[:3], strict=True)},
+            **{f"L2_u_{name}": float(v) for name, v in zip(INPUTS, l2[3:], strict=True)},
             "t_end": float(a.step[i] * dt),
         }
         result = outcome(int(a.code[i]), a.step[i] * dt)
