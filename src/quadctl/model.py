@@ -31,14 +31,13 @@ once per step by :func:`hold` or :func:`attitude_hold`.
 
 from __future__ import annotations
 
-import numpy as np
 from typing import NamedTuple
 
+import numpy as np
 from numba.extending import register_jitable
 
 from quadctl._compile import kernel
 from quadctl.errors import ConfigError
-
 from quadctl.mixer import gyro_rotor_speed
 from quadctl.params import ModelParams
 

@@ -71,7 +71,8 @@ VEHICLE_FIELDS: tuple[FieldSpec, ...] = (
     FieldSpec("Ix", "I_x", "kg m^2", 0.0, False, "moment of inertia about body x"),
     FieldSpec("Iy", "I_y", "kg m^2", 0.0, False, "moment of inertia about body y"),
     FieldSpec("Iz", "I_z", "kg m^2", 0.0, False, "moment of inertia about body z"),
-    FieldSpec("rotor_inertia", "I_R", "kg m^2", 0.0, True, "inertia of one rotor about its axis (0 disables the gyroscopic term)"),
+    FieldSpec("rotor_inertia", "I_R", "kg m^2", 0.0, True,
+              "inertia of one rotor about its axis (0 disables the gyroscopic term)"),
     FieldSpec("arm_length", "L", "m", 0.0, False, "distance from the centre of mass to a rotor axis"),
     FieldSpec("rot_drag", "K_d^R", "kg m^2/s", 0.0, True, "linear aerodynamic drag on the body rates"),
     FieldSpec("lin_drag", "K_d^L", "kg/s", 0.0, True, "linear aerodynamic drag on the translational velocity"),
@@ -240,7 +241,8 @@ class Vehicle:
         lines += [f"  {f.name:<14} {f.symbol:<6} = {getattr(self, f.name):<12.6g} {f.unit:<14} {f.doc}"
                   for f in VEHICLE_FIELDS]
         sat = self.saturation
-        lines.append("saturation (weight-scaled bounds follow the mass, gravity and arm length; absolute ones are fixed)")
+        lines.append(
+            "saturation (weight-scaled bounds follow the mass, gravity and arm length; absolute ones are fixed)")
         for i, (n, unit, lo, hi) in enumerate(zip(INPUT_NAMES, INPUT_UNITS, sat.lower, sat.upper, strict=True)):
             scale = sat.scale_of(i)
             how = "absolute" if scale == "absolute" else (

@@ -483,7 +483,8 @@ def _cell(p: Path, line: int, column: str, cell: str, unit: str) -> float:
     try:
         x = float(cell)
     except ValueError:
-        raise ConfigError(f"{where}: {_shown(cell.strip())} is not a number; expected a finite number ({unit})") from None
+        raise ConfigError(
+            f"{where}: {_shown(cell.strip())} is not a number; expected a finite number ({unit})") from None
     if not math.isfinite(x):
         raise ConfigError(f"{where}: {cell.strip()} is not finite; expected a finite number ({unit})")
     return x

@@ -28,12 +28,11 @@ from typing import Any
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
-
 from processes import group_gone, start, stop_group
 
 from quadctl.campaign.config import load_campaign
-from quadctl.campaign.sampling import draw_parameters, run_seed
 from quadctl.campaign.runs import build_run_specs
+from quadctl.campaign.sampling import draw_parameters, run_seed
 from quadctl.campaign.storage import ResultStore, make_manifest, read_results, rows_to_table
 from quadctl.campaign.summary import summarize_folder
 from quadctl.cli import main
@@ -189,7 +188,8 @@ BAD_FILES = [
     (
         "invalid sigma",
         ("sigma = 0.1, relative", "sigma = -0.1, relative"),
-        "scenario 'uncertain'.uncertainty.mass.sigma: expected a finite number > 0 (unit of the parameter, none if relative), got -0.1",
+        "scenario 'uncertain'.uncertainty.mass.sigma: expected a finite number > 0 "
+        "(unit of the parameter, none if relative), got -0.1",
     ),
     (
         "low above high",

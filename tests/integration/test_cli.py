@@ -106,7 +106,8 @@ def test_console_script_exit_code_in_a_real_process(tmp_path: Path) -> None:
 
 def test_track_json_has_the_documented_keys(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "out"
-    code = main(["track", "--trajectory", "helix", "--controller", "lqr", "--duration", "3", "--out", str(out), "--json"])
+    code = main(
+        ["track", "--trajectory", "helix", "--controller", "lqr", "--duration", "3", "--out", str(out), "--json"])
     assert code == 0
     d = json.loads(capsys.readouterr().out)
     for key in ("controller", "trajectory", "vehicle", "duration", "dt", "status", "cause", "reason", "metrics",

@@ -51,7 +51,8 @@ def linear_outer_loop_error(t: np.ndarray, vref: np.ndarray, cfg: OuterLoopConfi
     k_m = PRM.lin_drag / PRM.mass
     for i in range(3):
         kp, ki, kd, n = cfg.kp[i], cfg.ki[i], cfg.kd[i], cfg.filter_coeff[i]
-        c_num = np.polyadd(np.polyadd(kp * np.array([1.0, n, 0.0]), ki * np.array([1.0, n])), kd * n * np.array([1.0, 0.0, 0.0]))
+        c_num = np.polyadd(
+            np.polyadd(kp * np.array([1.0, n, 0.0]), ki * np.array([1.0, n])), kd * n * np.array([1.0, 0.0, 0.0]))
         open_den = np.polymul([1.0, k_m], [1.0, n, 0.0])
         out[:, i] = sig.lsim((open_den, np.polyadd(open_den, c_num)), vref[:, i], t)[1]
     return out

@@ -19,13 +19,13 @@ import pytest
 
 from quadctl.cli import main
 from quadctl.controllers import make_controller
-from quadctl.study import load_study
 from quadctl.outer_loop import OuterLoop
 from quadctl.plugins import load_file
 from quadctl.sim.attitude import paper_initial_state, simulate_attitude, simulate_attitude_batch
 from quadctl.sim.batch import simulate_batch
 from quadctl.sim.closed_loop import simulate_track
 from quadctl.sim.spec import RunSpec
+from quadctl.study import load_study
 from quadctl.trajectories import resolve_trajectory
 
 pytestmark = pytest.mark.integration

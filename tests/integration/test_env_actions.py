@@ -22,8 +22,9 @@ pytestmark = pytest.mark.integration
 
 NOISY = {"sensor_noise": {"angles": 0.01, "rates": 0.1},
          "uncertainty": {"Ix": {"dist": "uniform", "low": 0.8, "high": 1.2, "relative": True}}}
-ENVS: dict[str, tuple[str, int, dict[str, Any]]] = {"attitude": ("quadctl/Attitude-v0", 3, {"duration": 0.5, "scenario": NOISY}),
-        "tracking": ("quadctl/Tracking-v0", 4, {"duration": 0.5, "scenario": {"sensor_noise": {"angles": 0.01}}})}
+ENVS: dict[str, tuple[str, int, dict[str, Any]]] = {
+    "attitude": ("quadctl/Attitude-v0", 3, {"duration": 0.5, "scenario": NOISY}),
+    "tracking": ("quadctl/Tracking-v0", 4, {"duration": 0.5, "scenario": {"sensor_noise": {"angles": 0.01}}})}
 BAD = [np.nan, np.inf, -np.inf]
 
 

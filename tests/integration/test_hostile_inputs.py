@@ -368,7 +368,8 @@ def _plugin_cases() -> list[Case]:
         _c("plugins", "name-taken", "attitude --controller lqr --plugin {d}/p.py", "already registered",
            files={"p.py": PLUGIN.replace(b'"zero-ctl"', b'"lqr"')}),
         _c("plugins", "bad-gain-type", "attitude --controller zero-ctl --plugin {d}/p.py --config {d}/f.toml",
-           "unknown key controllers.zero-ctl.kp", files={"p.py": PLUGIN, "f.toml": b"[controllers.zero-ctl]\nkp = 1\n"}),
+           "unknown key controllers.zero-ctl.kp",
+           files={"p.py": PLUGIN, "f.toml": b"[controllers.zero-ctl]\nkp = 1\n"}),
         _c("plugins", "config-not-a-section", "attitude --controller plain-ctl --plugin {d}/p.py",
            "is not a config section", files={"p.py": PLUGIN.replace(b'from quadctl.config import section',
                                                                     b'from dataclasses import dataclass as _dc')
@@ -803,11 +804,12 @@ def test_low_level_api_refuses_bad_arguments(index: int) -> None:
 
 def test_low_level_api_never_crashes_the_interpreter() -> None:
     """Every bad call in a fresh process: it ends with a Python exception (exit 1), not a signal."""
+    tests = str(Path(__file__).parent)
     script = (
-        "import sys\nsys.path.insert(0, {tests!r})\nfrom test_hostile_inputs import API_CASES\n"
+        f"import sys\nsys.path.insert(0, {tests!r})\nfrom test_hostile_inputs import API_CASES\n"
         "from quadctl.errors import ConfigError\nfailed = 0\n"
         "for name, call, _ in API_CASES:\n    try:\n        call()\n    except ConfigError:\n        continue\n"
         "    print('accepted', name)\n    failed += 1\nsys.exit(3 if failed else 0)\n"
-    ).format(tests=str(Path(__file__).parent))
+    )
     res = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300, check=False)
     assert res.returncode == 0, (res.returncode, res.stdout, res.stderr[-2000:])

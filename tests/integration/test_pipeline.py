@@ -29,7 +29,6 @@ from numba.extending import register_jitable
 import quadctl.envs  # noqa: F401  (registers the environments)
 from quadctl.controllers import make_controller
 from quadctl.envs.policies import ControllerPolicy
-from quadctl.study import load_study
 from quadctl.model import HeldInput
 from quadctl.outer_loop import OuterLoop
 from quadctl.sim.attitude import paper_initial_state, simulate_attitude, simulate_attitude_batch
@@ -37,6 +36,7 @@ from quadctl.sim.batch import flight_of_spec, simulate_batch
 from quadctl.sim.closed_loop import flight_loop, simulate_track
 from quadctl.sim.pipeline import Stage, registered
 from quadctl.sim.spec import RunSpec
+from quadctl.study import load_study
 from quadctl.trajectories import resolve_trajectory
 
 pytestmark = pytest.mark.integration

@@ -158,7 +158,8 @@ def test_a_sweep_over_plugins_on_local_workers_and_on_dask(
     assert res.returncode == 2 and "plugin pd.py file" in res.stderr, res.stderr
     assert sorted(p.name for p in (tmp_path / "local" / "runs").iterdir()) == before
     gust = reference["pd/gust/00001"]
-    assert gust["velocity_error_max_event"] > 0 and math.isnan(reference["pd/nominal/00000"]["velocity_error_max_event"])
+    assert gust["velocity_error_max_event"] > 0
+    assert math.isnan(reference["pd/nominal/00000"]["velocity_error_max_event"])
 
     # One stored run flown again from the folder's manifest, and the same run from the campaign file.
     assert main(["sweep-show", str(tmp_path / "local"), "pd/gust/00001", "--json"]) == 0

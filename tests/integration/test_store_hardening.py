@@ -23,8 +23,8 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 
-from quadctl.cluster import check_scheduler_address, connect_timeout, load_dask_config
 from quadctl.cli import main
+from quadctl.cluster import check_scheduler_address, connect_timeout, load_dask_config
 from quadctl.errors import ConfigError
 
 pytestmark = pytest.mark.integration
@@ -568,8 +568,8 @@ class SlowPD(AttitudeController):
         time.sleep(0.001)
         return self.config.kp * (ref[:3] - x[:3]) + self.config.kd * (ref[3:6] - x[3:6])
 '''
-SLOW_CAMPAIGN = CAMPAIGN.replace('controllers = ["lqr"]', 'controllers = ["slow-pd"]\nplugins = ["slow_pd.py"]').replace(
-    "samples = 3", "samples = 12")
+SLOW_CAMPAIGN = CAMPAIGN.replace('controllers = ["lqr"]', 'controllers = ["slow-pd"]\nplugins = ["slow_pd.py"]')
+SLOW_CAMPAIGN = SLOW_CAMPAIGN.replace("samples = 3", "samples = 12")
 
 
 @pytest.mark.slow

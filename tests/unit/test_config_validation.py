@@ -29,7 +29,8 @@ for _module in pkgutil.walk_packages(quadctl.__path__, "quadctl."):
     if not _module.name.endswith(".__main__"):
         importlib.import_module(_module.name)
 
-CONFIGS: dict[str, type] = {f"{c.__module__}.{c.__qualname__}": c for c in SECTIONS if c.__module__.startswith("quadctl.")}
+CONFIGS: dict[str, type] = {
+    f"{c.__module__}.{c.__qualname__}": c for c in SECTIONS if c.__module__.startswith("quadctl.")}
 
 #: Values for the fields a table must give (``required=True``), by section: their defaults are placeholders.
 REQUIRED_EXAMPLES: dict[str, dict[str, Any]] = {

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from oracles import l2_held, l2_state, step_metrics
 
 import quadctl.metrics as metrics
 from quadctl.metrics.attitude import (
@@ -22,11 +23,16 @@ from quadctl.metrics.attitude import (
     zero_attitude_sample_sums,
     zero_attitude_step_sums,
 )
-from quadctl.metrics.flight import FLIGHT_METRICS, FlightSums, add_sample, add_step, metric_windows
-from quadctl.metrics.flight import zero_sample_sums, zero_step_sums
+from quadctl.metrics.flight import (
+    FLIGHT_METRICS,
+    FlightSums,
+    add_sample,
+    add_step,
+    metric_windows,
+    zero_sample_sums,
+    zero_step_sums,
+)
 from quadctl.metrics.timing import compute_time_stats
-
-from oracles import l2_held, l2_state, step_metrics
 
 DOCS = Path(__file__).resolve().parents[2] / "docs" / "metrics.md"
 
@@ -122,8 +128,9 @@ def test_flight_metrics_windows_and_sources() -> None:
             o = np.array([5.0, 0.02, 0.0, 0.0])  # attitude reference 0.02 rad of roll
             p = add_step(p, t, u_cmd, u, o, x, lower, upper, w)
     m = FLIGHT_METRICS.compute(FlightSums(s, p, dt, n, 0, 0.0, 0.0))
-    settled = np.arange(n + 1) * dt >= 1.0
-    vx = np.where(np.arange(n + 1) * dt < 1.0, 1.0, 0.1) + np.where((np.arange(n + 1) * dt >= 2.0) & (np.arange(n + 1) * dt < 2.5), 0.4, 0.0)
+    times = np.arange(n + 1) * dt
+    settled = times >= 1.0
+    vx = np.where(times < 1.0, 1.0, 0.1) + np.where((times >= 2.0) & (times < 2.5), 0.4, 0.0)
     assert m["velocity_rms_x"] == pytest.approx(np.sqrt(np.mean(vx[settled] ** 2)), rel=1e-12)
     assert m["velocity_rms_y"] == 0.0 and m["velocity_rms"] == pytest.approx(m["velocity_rms_x"], rel=1e-15)
     assert m["velocity_rms_flight"] == pytest.approx(np.sqrt(np.mean(vx**2)), rel=1e-12)

@@ -290,7 +290,8 @@ def test_base_override(tmp_path: Path, vehicle: Vehicle, table1: dict[str, float
         if field not in ("mass", "Iz"):
             assert getattr(v, field) == getattr(vehicle, field), field
     weight = 0.75 * table1["gravity"]
-    assert v.saturation.upper[1:] == pytest.approx((1.5 * weight, 1.5 * weight, weight * table1["arm_length"]), rel=1e-15)
+    assert v.saturation.upper[1:] == pytest.approx(
+        (1.5 * weight, 1.5 * weight, weight * table1["arm_length"]), rel=1e-15)
     assert v.saturation.lower[1:] == pytest.approx(tuple(-b for b in v.saturation.upper[1:]), rel=1e-15)
     assert [v.saturation.scale_of(i) for i in range(4)] == ["absolute", "weight", "weight", "weight"]
     assert load_vehicle(write_vehicle(tmp_path / "rt.toml", *v.to_dict().values())) == v  # mixed scales round-trip

@@ -17,7 +17,6 @@ from numba import njit
 from oracles import l2_held, l2_state
 
 from quadctl.disturbances import Disturbances, Envelope, Motors, SensorNoise
-from quadctl.study import load_study
 from quadctl.metrics.attitude import (
     add_attitude_sample,
     add_attitude_step,
@@ -33,6 +32,7 @@ from quadctl.sim import pipeline, plants, stages
 from quadctl.sim.attitude import simulate_attitude
 from quadctl.sim.flight_params import EnvelopeLimits, NoiseParams, attitude_flight_params, flight_params
 from quadctl.sim.pipeline import Setup, Stage
+from quadctl.study import load_study
 
 STUDY = load_study("corrected")
 PRM = STUDY.vehicle.model_params(STUDY.config.gyro)
@@ -315,7 +315,8 @@ def test_the_l2_metric_table_keeps_the_integrands_of_table_3s_exactly() -> None:
     from quadctl.metrics.attitude import zero_angle_error_sums, zero_input_sums
 
     rng = np.random.default_rng(1)
-    full_s, full_p, s, p = zero_attitude_sample_sums(), zero_attitude_step_sums(), zero_angle_error_sums(), zero_input_sums()
+    full_s, full_p = zero_attitude_sample_sums(), zero_attitude_step_sums()
+    s, p = zero_angle_error_sums(), zero_input_sums()
     fp = attitude_flight_params(PRM, SAT, DT, 10, 1, Envelope())
     ref9 = np.r_[0.1, -0.2, 0.3, np.zeros(6)]
     for k in range(50):

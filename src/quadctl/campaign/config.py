@@ -50,8 +50,10 @@ distributions of :data:`quadctl.campaign.sampling.DISTRIBUTIONS`, or the config 
 subsystem it configures (wind: :func:`quadctl.wind.wind_from_dict`; payload,
 sensor noise, motors, envelope: :mod:`quadctl.disturbances`). Unknown keys and
 tables are errors; every error is one :class:`~quadctl.errors.ConfigError`
-whose message starts with the file and names the field, e.g.
-``campaign.toml: scenario 'heavy'.uncertainty.mass.sigma: expected a finite number > 0 (unit of the parameter, none if relative), got -0.1``.
+whose message starts with the file and names the field, e.g.::
+
+    campaign.toml: scenario 'heavy'.uncertainty.mass.sigma: expected a finite number > 0 (unit of the parameter,
+    none if relative), got -0.1
 
 **Uncertain parameters.** The plant's parameters are sampled, the
 controllers and the outer loop keep the nominal design. An entry of

@@ -18,8 +18,8 @@ Where chunks run (:mod:`quadctl.parallel`, shared with ``quadctl tune``):
   start). A Dask LocalCluster would give the same results but adds a
   scheduler, ports and its own start-up for no gain on one machine.
 * **on a Dask cluster** (``scheduler`` = its address): one task per chunk
-  (:class:`quadctl.cluster.DaskCluster`: the address checked, waiting for workers, a lost scheduler); the workers must run the same
-  quadctl version (checked at connection).
+  (:class:`quadctl.cluster.DaskCluster`: the address checked, waiting for workers, a lost
+  scheduler); the workers must run the same quadctl version (checked at connection).
 
 A run's result depends on its :class:`~quadctl.sim.spec.RunSpec` only,
 so the rows are the same with any number of workers, any chunking, resumed

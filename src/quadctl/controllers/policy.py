@@ -171,7 +171,8 @@ class PolicyController(AttitudeController):
     ) -> None:
         super().__init__(prm, config, saturation)
         if saturation is None:
-            raise ConfigError("policy: the policy controller needs the vehicle's saturation bounds to scale its actions")
+            raise ConfigError(
+                "policy: the policy controller needs the vehicle's saturation bounds to scale its actions")
         lower, upper = saturation.arrays()
         if not (np.all(np.isfinite(lower[1:])) and np.all(np.isfinite(upper[1:]))):
             raise ConfigError("policy: actions are scaled to the saturation bounds, which must be finite for U2-U4")

@@ -139,7 +139,8 @@ class OuterLoopPolicy:
     def __init__(self, env: Any, config: OuterLoopConfig | None = None) -> None:
         task: TrackingTask = env.unwrapped.task
         if task.config.action_mode != "attitude":
-            raise ConfigError("the outer-loop policy gives (U1, phi_ref, theta_ref, psi_ref): use action_mode = 'attitude'")
+            raise ConfigError(
+                "the outer-loop policy gives (U1, phi_ref, theta_ref, psi_ref): use action_mode = 'attitude'")
         self.period = task.config.control_period
         self.outer = OuterLoop(task.vehicle.design, task.vehicle.study.outer_loop if config is None else config)
         self._lower, self._upper = task.action_lower, task.action_upper

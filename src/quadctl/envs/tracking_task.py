@@ -115,7 +115,8 @@ class TrackingTask:
         design = vehicle.design
         saturation = vehicle.study.vehicle.saturation
         traj = resolve_trajectory(cfg.trajectory if trajectory is None else trajectory)
-        controller = make_controller(cfg.controller, design, vehicle.study.controller_config(cfg.controller), saturation)
+        controller = make_controller(
+            cfg.controller, design, vehicle.study.controller_config(cfg.controller), saturation)
         every = controller_steps(controller, cfg.dt)
         controller.reset(every * cfg.dt)
         if controller.kernel() is None:

@@ -150,10 +150,12 @@ def format_table3(results: dict[str, dict[str, AttitudeResult]]) -> str:
     paper_u = {k: v[0] for k, v in PAPER_TABLE3.items()}
     lines.append(f"ranking by L2_x, paper    : {', '.join(rankings(paper_x))}")
     for p in presets:
-        lines.append(f"ranking by L2_x, {p:<9}: {', '.join(rankings({k: r.metrics['L2_x'] for k, r in results[p].items()}))}")
+        ranked = rankings({k: r.metrics["L2_x"] for k, r in results[p].items()})
+        lines.append(f"ranking by L2_x, {p:<9}: {', '.join(ranked)}")
     lines.append(f"ranking by L2_u, paper    : {', '.join(rankings(paper_u))}")
     for p in presets:
-        lines.append(f"ranking by L2_u, {p:<9}: {', '.join(rankings({k: r.metrics['L2_u'] for k, r in results[p].items()}))}")
+        ranked = rankings({k: r.metrics["L2_u"] for k, r in results[p].items()})
+        lines.append(f"ranking by L2_u, {p:<9}: {', '.join(ranked)}")
     for preset, res in results.items():
         for name, r in res.items():
             if not r.run.outcome.ok:
@@ -241,7 +243,8 @@ def sensitivity(
     for preset, rows in table.items():
         for name, row in rows.items():
             for duration in durations:
-                cells = "".join(f"{row[f'{duration:g},{dt:g}'][0]:>9.3f}/{row[f'{duration:g},{dt:g}'][1]:<7.3f}" for dt in dts)
+                pairs = [row[f"{duration:g},{dt:g}"] for dt in dts]
+                cells = "".join(f"{l2_u:>9.3f}/{l2_x:<7.3f}" for l2_u, l2_x in pairs)
                 lines.append(f"{preset:<10}{name:<5}{duration:>11g}{cells}")
     atomic_write_json(out / "sensitivity.json", table)
     atomic_write_text(out / "sensitivity.txt", "\n".join(lines) + "\n")

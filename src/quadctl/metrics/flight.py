@@ -27,7 +27,6 @@ from numba.extending import register_jitable
 from quadctl.metrics.table import Metric, MetricTable, rms, run_cost_metrics
 from quadctl.records import Vec3, Vec4
 
-
 #: Default time (s) after which the settled metrics count (velocity and attitude errors).
 DEFAULT_TRANSIENT_S = 1.0
 

@@ -88,7 +88,8 @@ class Signals(NamedTuple):
 
 
 #: Columns of a flight's log (one packed array, (n+1, 23)): name -> slice.
-LOG_COLUMNS: dict[str, slice] = {"x": slice(0, 12), "u_cmd": slice(12, 16), "u": slice(16, 20), "att_ref": slice(20, 23)}
+LOG_COLUMNS: dict[str, slice] = {
+    "x": slice(0, 12), "u_cmd": slice(12, 16), "u": slice(16, 20), "att_ref": slice(20, 23)}
 LOG_WIDTH = 23
 
 

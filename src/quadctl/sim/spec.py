@@ -18,6 +18,7 @@ from quadctl.outer_loop import OuterLoopConfig
 from quadctl.params import ModelParams, Saturation
 from quadctl.trajectories import Trajectory
 
+
 @dataclass(frozen=True)
 class RunSpec:
     """One closed-loop flight of a campaign.
