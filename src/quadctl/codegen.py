@@ -118,7 +118,8 @@ def compiled(
         return _interpreted(functions, name, "no C compiler (QUADCTL_CC is 'none', or no cc or gcc on the PATH)",
                             "install a C compiler, or name one with QUADCTL_CC")
     source = None if fingerprint is not None else _source(name, functions)
-    what = [source] if source is not None else [fingerprint, ca.__version__, package_stamp()]
+    casadi_version = vars(ca)["__version__"]  # the module's own, which casadi's stubs do not declare
+    what = [source] if source is not None else [fingerprint, casadi_version, package_stamp()]
     digest = hashlib.sha256()
     for part in (*what, shlex.join([*cc, *FLAGS]), platform.machine()):
         digest.update(str(part).encode())

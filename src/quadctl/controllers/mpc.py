@@ -397,15 +397,18 @@ class MPC(AttitudeController):
         solver = self._build_solver(*self._problem)
         ins = {"x0": self._w0, "p": self._p, "lbx": self._lbx, "ubx": self._ubx}
         outs = {"x": self._w, "f": self._f}
+        # Any: casadi's stubs give set_arg and set_res a byte size argument, which the binding takes from
+        # the buffer itself (and refuses when given)
+        buffer: Any
         buffer, self._eval = solver.buffer()
         for i, name in enumerate(solver.name_in()):
             arr = ins.get(name, np.zeros(solver.nnz_in(i)))
             self._keep.append(arr)
-            buffer.set_arg(i, memoryview(arr))
+            buffer.set_arg(i, arr.data)  # arr.data: the memoryview of arr's buffer
         for i, name in enumerate(solver.name_out()):
             arr = outs.get(name, np.zeros(solver.nnz_out(i)))
             self._keep.append(arr)
-            buffer.set_res(i, memoryview(arr))
+            buffer.set_res(i, arr.data)
         self._solver = solver  # the buffer does not keep it alive
         self._buffer = buffer
         return buffer
