@@ -25,13 +25,15 @@ from quadctl.errors import ConfigError
 
 
 @higher_order_kernel
-def rk4_step_inplace(f, x, u, prm, dt, work):  # noqa: ANN001, ANN201
+def rk4_step_inplace(f: Any, x: np.ndarray, u: Any, prm: Any, dt: float, work: np.ndarray) -> None:
     """Advance x in place by one RK4 step; ``work`` is scratch of shape (5, len(x)).
 
     The allocation-free form the compiled simulation loops use, with a
     compiled model kernel as ``f`` (``quadctl.model.*_kernel``, or a
-    ``*_held`` function). It trusts its arguments; from Python, call
-    :func:`rk4_step` and the other checked entry points.
+    ``*_held`` function) and ``u`` and ``prm`` what it takes (an input
+    array or a :class:`quadctl.model.HeldInput`; its parameter record). It
+    trusts its arguments; from Python, call :func:`rk4_step` and the other
+    checked entry points.
     """
     n = x.shape[0]
     k1 = work[0]

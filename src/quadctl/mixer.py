@@ -9,15 +9,21 @@ speeds w_i^2 (rad^2/s^2)::
     U4 = d (w1^2 - w2^2 + w3^2 - w4^2)      yaw moment, N m
 
 Rotors 1 and 3 spin one way, 2 and 4 the other. The functions below are
-plain Python on floats or numpy arrays and are inlined into numba kernels.
+plain Python on floats, numpy arrays or CasADi symbols (:data:`quadctl.model.Real`)
+and are inlined into numba kernels.
 """
 
 from __future__ import annotations
+
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numba.extending import register_jitable
 
 from quadctl.params import ModelParams
+
+if TYPE_CHECKING:  # quadctl.model imports this module
+    from quadctl.model import Real
 
 
 def mixer_matrix(thrust_coeff: float, drag_coeff: float) -> np.ndarray:
@@ -34,7 +40,7 @@ def mixer_matrix(thrust_coeff: float, drag_coeff: float) -> np.ndarray:
 
 
 @register_jitable
-def rotor_speeds_squared(U1, U2, U3, U4, prm: ModelParams):  # noqa: ANN001, ANN201
+def rotor_speeds_squared(U1: Real, U2: Real, U3: Real, U4: Real, prm: ModelParams) -> tuple[Real, Real, Real, Real]:
     """M_bd^{-1} u: the four squared rotor speeds (rad^2/s^2), closed form.
 
     Returns a tuple (w1^2, w2^2, w3^2, w4^2). Entries are negative when u is
@@ -53,7 +59,7 @@ def rotor_speeds_squared(U1, U2, U3, U4, prm: ModelParams):  # noqa: ANN001, ANN
 
 
 @register_jitable
-def gyro_rotor_speed(U1, U2, U3, U4, prm: ModelParams):  # noqa: ANN001, ANN201
+def gyro_rotor_speed(U1: Real, U2: Real, U3: Real, U4: Real, prm: ModelParams) -> Real:
     """f(u) of eq. (19): w1 - w2 + w3 - w4 (rad/s), with w_i = sqrt(|(M_bd^-1 u)_i|).
 
     The absolute value is the paper's: it keeps f defined where u asks for a

@@ -31,7 +31,7 @@ once per step by :func:`hold` or :func:`attitude_hold`.
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import Any, NamedTuple, TypeAlias
 
 import numpy as np
 from numba.extending import register_jitable
@@ -48,9 +48,15 @@ ATTITUDE_STATE_NAMES: tuple[str, ...] = ("phi", "theta", "psi", "p", "q", "r")
 # Indices into the 12-state vector.
 IX, IY, IZ, IXD, IYD, IZD, IPHI, ITHETA, IPSI, IP, IQ, IR = range(12)
 
+#: A quantity in the model's equations: a float in compiled code, an array (N,) in the numpy forms of a
+#: batch, a CasADi symbol in the symbolic twin (:mod:`quadctl.symbolic`); one source serves all three.
+Real: TypeAlias = Any
+
 
 @register_jitable
-def rotational_dynamics(p, q, r, U2, U3, U4, omega_r, prm: ModelParams):  # noqa: ANN001, ANN201
+def rotational_dynamics(
+    p: Real, q: Real, r: Real, U2: Real, U3: Real, U4: Real, omega_r: Real, prm: ModelParams
+) -> tuple[Real, Real, Real]:
     """Body angular accelerations (p', q', r') in rad/s^2, eqs. (12)-(14).
 
     From the vector form (5)-(8), I Delta' = -Delta x (I Delta) - M_gy
@@ -77,7 +83,9 @@ def rotational_dynamics(p, q, r, U2, U3, U4, omega_r, prm: ModelParams):  # noqa
 
 
 @register_jitable
-def euler_kinematics(sphi, cphi, sth, cth, p, q, r):  # noqa: ANN001, ANN201
+def euler_kinematics(
+    sphi: Real, cphi: Real, sth: Real, cth: Real, p: Real, q: Real, r: Real
+) -> tuple[Real, Real, Real]:
     """Euler-angle rates (phi', theta', psi') from body rates, eqs. (15)-(17).
 
     The inverse of T_R in eq. (2), singular at theta = +-pi/2. Takes the sines
@@ -92,7 +100,10 @@ def euler_kinematics(sphi, cphi, sth, cth, p, q, r):  # noqa: ANN001, ANN201
 
 
 @register_jitable
-def translational_dynamics(Xd, Yd, Zd, sphi, cphi, sth, cth, spsi, cpsi, U1, prm: ModelParams):  # noqa: ANN001, ANN201
+def translational_dynamics(
+    Xd: Real, Yd: Real, Zd: Real, sphi: Real, cphi: Real, sth: Real, cth: Real, spsi: Real, cpsi: Real, U1: Real,
+    prm: ModelParams,
+) -> tuple[Real, Real, Real]:
     """Inertial accelerations (X'', Y'', Z'') in m/s^2, eqs. (9)-(11).
 
     m R'' = m g e_Z - K_d^L R' - T_L (0, 0, U1): thrust along -z of the body,
@@ -128,7 +139,7 @@ class HeldInput(NamedTuple):
 
 
 @register_jitable
-def hold(u, prm: ModelParams, wind_x, wind_y, wind_z):  # noqa: ANN001, ANN201
+def hold(u: np.ndarray, prm: ModelParams, wind_x: float, wind_y: float, wind_z: float) -> HeldInput:
     """The :class:`HeldInput` of inputs u (4,) with the wind (m/s) for one step of the 12-state model."""
     U1 = u[0]
     U2 = u[1]
@@ -138,7 +149,7 @@ def hold(u, prm: ModelParams, wind_x, wind_y, wind_z):  # noqa: ANN001, ANN201
 
 
 @register_jitable
-def attitude_hold(ua, prm: ModelParams):  # noqa: ANN001, ANN201
+def attitude_hold(ua: np.ndarray, prm: ModelParams) -> HeldInput:
     """The :class:`HeldInput` of the attitude subsystem: ua = (U2, U3, U4), U1 = m g (Section 3.1), still air."""
     U1 = prm.mass * prm.gravity
     U2 = ua[0]
@@ -148,7 +159,7 @@ def attitude_hold(ua, prm: ModelParams):  # noqa: ANN001, ANN201
 
 
 @register_jitable(inline="always")
-def derivatives_held(x, h, prm: ModelParams, out):  # noqa: ANN001, ANN201
+def derivatives_held(x: np.ndarray, h: HeldInput, prm: ModelParams, out: np.ndarray) -> None:
     """dx/dt of eqs. (9)-(19) into ``out`` for the held input ``h`` (a :class:`HeldInput`).
 
     The translational drag acts on the airspeed R' - V_wind (eqs. 9-11 with
@@ -180,7 +191,7 @@ def derivatives_held(x, h, prm: ModelParams, out):  # noqa: ANN001, ANN201
 
 
 @register_jitable(inline="always")
-def attitude_derivatives_held(xa, h, prm: ModelParams, out):  # noqa: ANN001, ANN201
+def attitude_derivatives_held(xa: np.ndarray, h: HeldInput, prm: ModelParams, out: np.ndarray) -> None:
     """dxa/dt of the attitude subsystem, eqs. (12)-(17), into ``out`` for the held input ``h``."""
     sphi = np.sin(xa[0])
     cphi = np.cos(xa[0])
@@ -190,7 +201,7 @@ def attitude_derivatives_held(xa, h, prm: ModelParams, out):  # noqa: ANN001, AN
     out[3], out[4], out[5] = rotational_dynamics(xa[3], xa[4], xa[5], h.U2, h.U3, h.U4, h.omega_r, prm)
 
 
-def _derivatives_into(x, u, prm: ModelParams, out):  # noqa: ANN001, ANN202
+def _derivatives_into(x: np.ndarray, u: np.ndarray, prm: ModelParams, out: np.ndarray) -> None:
     """Write dx/dt of the 12-state model in still air, eqs. (9)-(19), into ``out``.
 
     x (12,) or (12, N), u (4,) or (4, N), out like x; f(u) of eq. (19) is
@@ -199,7 +210,7 @@ def _derivatives_into(x, u, prm: ModelParams, out):  # noqa: ANN001, ANN202
     derivatives_held(x, hold(u, prm, 0.0, 0.0, 0.0), prm, out)
 
 
-def _attitude_derivatives_into(xa, ua, prm: ModelParams, out):  # noqa: ANN001, ANN202
+def _attitude_derivatives_into(xa: np.ndarray, ua: np.ndarray, prm: ModelParams, out: np.ndarray) -> None:
     """Write dxa/dt of the attitude subsystem, eqs. (12)-(17), into ``out``.
 
     xa = (phi, theta, psi, p, q, r) of shape (6,) or (6, N); ua = (U2, U3, U4);
@@ -208,7 +219,7 @@ def _attitude_derivatives_into(xa, ua, prm: ModelParams, out):  # noqa: ANN001, 
     attitude_derivatives_held(xa, attitude_hold(ua, prm), prm, out)
 
 
-def _derivatives_batch(x, u, prm):  # noqa: ANN001, ANN202
+def _derivatives_batch(x: np.ndarray, u: np.ndarray, prm: ModelParams) -> np.ndarray:
     out = np.empty_like(x)
     for i in range(x.shape[0]):
         derivatives_into_kernel(x[i], u[i], prm, out[i])
@@ -237,7 +248,7 @@ def _array(a: object, what: str, rows: int, columns: int | None, finite: bool = 
         arr.ndim == 2 and arr.shape[0] == rows and (columns is None or arr.shape[1] == columns))
     if not ok or (finite and not np.all(np.isfinite(arr))):
         form = f"({rows},) or ({rows}, N)" if columns is None else f"({rows}, {columns})"
-        raise ConfigError(f"{what} must be finite numbers of shape {form}, got shape {np.shape(a)}")
+        raise ConfigError(f"{what} must be finite numbers of shape {form}, got shape {arr.shape}")
     return arr
 
 
@@ -302,14 +313,14 @@ def derivatives_batch(x: np.ndarray, u: np.ndarray, prm: ModelParams) -> np.ndar
     return derivatives_batch_kernel(np.ascontiguousarray(xa), np.ascontiguousarray(ua), prm)
 
 
-def derivatives_numpy(x, u, prm: ModelParams):  # noqa: ANN001, ANN201
+def derivatives_numpy(x: np.ndarray, u: np.ndarray, prm: ModelParams) -> np.ndarray:
     """dx/dt of the 12-state model in plain numpy (the same source, uncompiled); x (12,) or (12, N)."""
     out = np.empty_like(x)
     _derivatives_into(x, u, prm, out)
     return out
 
 
-def attitude_derivatives_numpy(xa, ua, prm: ModelParams):  # noqa: ANN001, ANN201
+def attitude_derivatives_numpy(xa: np.ndarray, ua: np.ndarray, prm: ModelParams) -> np.ndarray:
     """dxa/dt of the attitude subsystem in plain numpy; xa (6,) or (6, N)."""
     out = np.empty_like(xa)
     _attitude_derivatives_into(xa, ua, prm, out)
@@ -371,6 +382,7 @@ __all__ = [
     "rotational_dynamics",
     "translational_dynamics",
     "HeldInput",
+    "Real",
     "attitude_derivatives_held",
     "attitude_hold",
     "derivatives_held",

@@ -179,7 +179,7 @@ def inversion_nonsingular(a1, a2, a3, mass, gravity, gz_min):  # noqa: ANN001, A
 
 
 @register_jitable
-def _pid_axis(i, e, p, state):  # noqa: ANN001, ANN201
+def _pid_axis(i: int, e: float, p: OuterLoopParams, state: np.ndarray) -> float:
     """Axis i of eq. (56): the acceleration (m/s^2) for error e (m/s); advances ``state`` by ``p.dt``."""
     f = state[3 + i]
     a = p.kp[i] * e + p.ki[i] * state[i] + p.kd[i] * p.filter_coeff[i] * (e - f)

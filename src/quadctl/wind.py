@@ -254,7 +254,9 @@ def _chain_coefficients(T: float, dt: float, m: int, g1: float, g2: float) -> li
 
 
 @kernel
-def dryden_into(rng, coef, axes, mean, out):  # noqa: ANN001, ANN201
+def dryden_into(
+    rng: np.random.Generator, coef: np.ndarray, axes: np.ndarray, mean: np.ndarray, out: np.ndarray
+) -> None:
     """Sample the turbulent wind into ``out`` (N, 3): mean + axes @ (u, v, w) at N uniform times.
 
     ``coef`` (3, 10) the rows of :meth:`DrydenTurbulence.filter_coefficients`

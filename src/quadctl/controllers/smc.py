@@ -100,7 +100,7 @@ class SMCParams(NamedTuple):
 
 
 @register_jitable
-def smoothed_sign(s, a):
+def smoothed_sign(s: float, a: float) -> float:
     """sign(s) smoothed to s / sqrt(s^2 + a), the sat(s) of eq. (44); ``a`` (rad^2/s^2) the boundary layer."""
     return s / np.sqrt(s * s + a)
 
