@@ -84,6 +84,11 @@ def _source_file(func: Callable[..., Any]) -> str | None:
     return path if os.path.isfile(path) else None
 
 
+def _disk_cache(dispatcher: Any) -> Any:
+    """numba's disk cache of a dispatcher: a private attribute, absent from numba's stubs (see :func:`_stamp`)."""
+    return dispatcher._cache  # noqa: SLF001
+
+
 def _stamp(dispatcher: Dispatcher, files: tuple[str, ...]) -> None:
     """Make ``dispatcher``'s disk cache stale when the package or one of ``files`` changes.
 
@@ -94,7 +99,7 @@ def _stamp(dispatcher: Dispatcher, files: tuple[str, ...]) -> None:
     """
     if not isinstance(dispatcher, Dispatcher):  # NUMBA_DISABLE_JIT=1: njit returned the plain function
         return
-    cache_file = dispatcher._cache._cache_file  # noqa: SLF001 (see the docstring)
+    cache_file = _disk_cache(dispatcher)._cache_file  # noqa: SLF001 (see the docstring)
     own = cache_file._source_stamp  # noqa: SLF001
     cache_file._source_stamp = (own, package_stamp(), tuple(_file_digest(f) for f in files))  # noqa: SLF001
 
@@ -111,7 +116,7 @@ def is_cached(dispatcher: Any) -> bool:
         return True
     if dispatcher.overloads:
         return True
-    cache = dispatcher._cache  # noqa: SLF001 (see _stamp)
+    cache = _disk_cache(dispatcher)
     return bool(getattr(cache, "_cache_file", None) is not None and cache._cache_file._load_index())  # noqa: SLF001
 
 

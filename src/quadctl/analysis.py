@@ -58,6 +58,7 @@ import numpy as np
 
 from quadctl.controllers.base import AttitudeController
 from quadctl.controllers.design_model import DesignModelController
+from quadctl.controllers.lqr import LQR
 from quadctl.errors import ConfigError
 from quadctl.extras import require
 from quadctl.linearisation import jacobian
@@ -135,11 +136,13 @@ def _pid_law(ctrl: AttitudeController) -> LinearLaw:
 
 def _lqr_law(ctrl: AttitudeController) -> LinearLaw:
     """Eq. (28): u = -K (x - x_ref) = K e."""
+    assert isinstance(ctrl, LQR)  # LINEAR_LAWS gives each law its controller, by name
     return _static(np.asarray(ctrl.gain, dtype=float))
 
 
-def _design_rate_jacobian(ctrl: DesignModelController) -> tuple[np.ndarray, np.ndarray]:
+def _design_rate_jacobian(ctrl: AttitudeController) -> tuple[np.ndarray, np.ndarray]:
     """(d(p', q', r')/d(p, q, r) of the controller's design model at hover, I_i / L_i per axis)."""
+    assert isinstance(ctrl, DesignModelController)  # FL and SMC, whose laws call this
     model = ctrl.design_model()
     a, _ = jacobian(model.prm, attitude=True)
     prm = model.prm
@@ -350,8 +353,9 @@ class LoopAnalysis:
         return "\n".join(lines)
 
 
-def _frequency_grid(values: list[float]) -> np.ndarray:
-    """Log-spaced rad/s from a decade below the smallest to a decade above the largest of ``values`` (> 0)."""
+def _frequency_grid(values: list[float | None]) -> np.ndarray:
+    """Log-spaced rad/s from a decade below the smallest to a decade above the largest of ``values`` (> 0;
+    None and non-finite ones left out)."""
     v = [x for x in values if x is not None and math.isfinite(x) and x > 0]
     lo, hi = (min(v), max(v)) if v else (1.0, 1.0)
     return np.logspace(math.floor(math.log10(lo)) - 1, math.ceil(math.log10(hi)) + 1, BODE_POINTS)

@@ -80,6 +80,7 @@ from quadctl._compile import kernel
 from quadctl.config import param, section
 from quadctl.errors import ConfigError
 from quadctl.params import ModelParams
+from quadctl.records import as_vec3
 
 #: Names accepted by :attr:`OuterLoopConfig.inversion`.
 INVERSIONS: tuple[str, ...] = ("nonsingular", "printed")
@@ -245,11 +246,11 @@ class OuterLoop:
             mass=float(self.prm.mass),
             gravity=float(self.prm.gravity),
             dt=dt,
-            kp=tuple(float(v) for v in c.kp),
-            ki=tuple(float(v) for v in c.ki),
-            kd=tuple(float(v) for v in c.kd),
-            filter_coeff=tuple(float(v) for v in c.filter_coeff),
-            alpha=tuple(-math.expm1(-float(n) * dt) for n in c.filter_coeff),
+            kp=as_vec3(c.kp),
+            ki=as_vec3(c.ki),
+            kd=as_vec3(c.kd),
+            filter_coeff=as_vec3(c.filter_coeff),
+            alpha=as_vec3(-math.expm1(-float(n) * dt) for n in c.filter_coeff),
             printed=c.inversion == "printed",
             ax_min=float(c.ax_min),
             gz_min=float(c.gz_min),

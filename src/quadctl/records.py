@@ -20,8 +20,8 @@ from __future__ import annotations
 import functools
 import math
 import typing
-from collections.abc import Callable
-from typing import Any
+from collections.abc import Callable, Iterable
+from typing import Any, NamedTuple, TypeGuard
 
 from quadctl.errors import ConfigError
 
@@ -33,7 +33,7 @@ Vec4 = tuple[float, float, float, float]
 Vec6 = tuple[float, float, float, float, float, float]
 
 
-def _is_record_type(tp: Any) -> bool:
+def _is_record_type(tp: Any) -> TypeGuard[type[NamedTuple]]:
     return isinstance(tp, type) and issubclass(tp, tuple) and hasattr(tp, "_fields")
 
 
@@ -54,7 +54,7 @@ def _check_scalar(value: Any, tp: type, where: str, finite: bool) -> None:
 
 
 @functools.cache
-def _field_types(cls: type) -> tuple[tuple[str, Any], ...]:
+def _field_types(cls: type[NamedTuple]) -> tuple[tuple[str, Any], ...]:
     """(name, annotation) of each field of the record class ``cls``, resolved once per class."""
     hints = typing.get_type_hints(cls)
     return tuple((name, hints[name]) for name in cls._fields)
@@ -129,4 +129,10 @@ def as_floats(values: Any) -> tuple[float, ...]:
     return tuple(float(v) for v in values)
 
 
-__all__ = ["Vec3", "Vec4", "Vec6", "as_floats", "check_record"]
+def as_vec3(values: Iterable[Any]) -> Vec3:
+    """Three numbers as a :data:`Vec3` of Python floats (for record fields); ValueError unless three."""
+    x, y, z = (float(v) for v in values)
+    return x, y, z
+
+
+__all__ = ["Vec3", "Vec4", "Vec6", "as_floats", "as_vec3", "check_record"]

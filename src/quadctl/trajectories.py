@@ -37,7 +37,7 @@ from abc import ABC, abstractmethod
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import Any
 
 import numpy as np
 
@@ -140,7 +140,7 @@ class AscentHelix(_Helix):
     (a circle of radius 1 m when f_x = f_y, centred at (X0 - 1, Y0)).
     """
 
-    name: ClassVar[str] = "helix"
+    name = "helix"  # unannotated: the class's name, not a field of the section
 
     def velocity(self, t: float | np.ndarray) -> np.ndarray:  # noqa: D102
         t = as_times(t)
@@ -168,7 +168,7 @@ class ComplexAscentHelix(_Helix):
         Z = Z0 + a t
     """
 
-    name: ClassVar[str] = "complex-helix"
+    name = "complex-helix"  # unannotated: the class's name, not a field of the section
 
     def velocity(self, t: float | np.ndarray) -> np.ndarray:  # noqa: D102
         t = as_times(t)

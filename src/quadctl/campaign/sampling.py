@@ -176,7 +176,7 @@ def truncated_normal_ppf(u: float, a: float, b: float) -> float:
 
 
 #: The values of ``dist`` and their dataclasses.
-DISTRIBUTIONS: dict[str, type] = {
+DISTRIBUTIONS: dict[str, type[Any]] = {
     "normal": Normal,
     "uniform": Uniform,
     "lognormal": LogNormal,

@@ -13,7 +13,7 @@ import math
 import sys
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 from quadctl.errors import QuadctlError, SimulationDiverged
 
@@ -201,7 +201,7 @@ def study_options(p: argparse.ArgumentParser) -> None:
 class Parser(argparse.ArgumentParser):
     """argparse with its errors as one line (``quadctl: error: ...``), exit 2, like every other error."""
 
-    def error(self, message: str) -> Any:  # type: ignore[override]
+    def error(self, message: str) -> NoReturn:
         """Print the error in one line with where to find the usage, and exit 2."""
         print_err(f"{message} (see {self.prog} --help)")
         self.exit(EXIT_BAD_INPUT)

@@ -75,7 +75,7 @@ class AttitudeController(ABC):
     """
 
     name: ClassVar[str] = ""
-    Config: ClassVar[type] = NoSettings
+    Config: ClassVar[type[Any]] = NoSettings
 
     def __init__(self, prm: ModelParams, config: Any = None, saturation: Saturation | None = None) -> None:
         self.prm = prm

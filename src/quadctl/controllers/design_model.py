@@ -27,7 +27,7 @@ from quadctl.controllers.base import KernelController
 from quadctl.mixer import gyro_rotor_speed
 from quadctl.model import rotational_dynamics
 from quadctl.params import GYRO_READINGS, ModelParams, Saturation
-from quadctl.records import Vec3, as_floats
+from quadctl.records import Vec3, as_floats, as_vec3
 
 #: Readings of the gyroscopic signs a controller's design model may take: the plant's, or one of GYRO_READINGS.
 GYRO_SIGN_CHOICES: tuple[str, ...] = ("model", *GYRO_READINGS)
@@ -72,8 +72,8 @@ class DesignModel(NamedTuple):
 def saturation_bounds(saturation: Saturation | None) -> tuple[Vec3, Vec3]:
     """Bounds of (U2, U3, U4); +-inf when the controller is not given them."""
     if saturation is None:
-        return (-np.inf,) * 3, (np.inf,) * 3  # type: ignore[return-value]
-    return as_floats(saturation.lower[1:]), as_floats(saturation.upper[1:])  # type: ignore[return-value]
+        return (-np.inf,) * 3, (np.inf,) * 3
+    return as_vec3(saturation.lower[1:]), as_vec3(saturation.upper[1:])
 
 
 def design_model(prm: ModelParams, gyro_sign: str, gyro_feedback: str, saturation: Saturation | None) -> DesignModel:

@@ -46,7 +46,7 @@ from quadctl.config import Tune, param, section
 from quadctl.controllers import design_model as dm
 from quadctl.controllers.registry import register
 from quadctl.errors import ConfigError
-from quadctl.records import Vec3, as_floats
+from quadctl.records import Vec3, as_vec3
 
 GAIN_READINGS: tuple[str, ...] = ("printed", "natural_frequency", "cascade", "swapped")
 
@@ -98,7 +98,7 @@ class FLConfig:
     def step_params(self, model: dm.DesignModel) -> FLParams:
         """What :func:`fl_step` reads: ``model`` and the effective gains of eqs. (36)-(38)."""
         d_eff, p_eff = self.effective_gains()
-        return FLParams(model, as_floats(d_eff), as_floats(p_eff))  # type: ignore[arg-type]
+        return FLParams(model, as_vec3(d_eff), as_vec3(p_eff))
 
 
 class FLParams(NamedTuple):

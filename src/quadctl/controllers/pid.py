@@ -46,7 +46,7 @@ from quadctl.controllers.base import KernelController
 from quadctl.controllers.design_model import saturation_bounds
 from quadctl.controllers.registry import register
 from quadctl.errors import ConfigError
-from quadctl.records import Vec3
+from quadctl.records import Vec3, as_vec3
 
 #: Index of the "first call done" flag in the PID state (after I and z, 3 each).
 _STARTED = 6
@@ -162,9 +162,9 @@ class PID(KernelController):
             )
         lower, upper = saturation_bounds(self.saturation)
         return PIDParams(
-            kp=c.kp,
-            ki=c.ki,
-            kd=c.kd,
+            kp=as_vec3(c.kp),
+            ki=as_vec3(c.ki),
+            kd=as_vec3(c.kd),
             filter_coeff=float(c.filter_coeff),
             alpha=math.exp(-c.filter_coeff * dt),
             dt=float(dt),

@@ -121,7 +121,7 @@ class MLPPolicy:
         """Write the policy to an ``.npz`` file (:meth:`load` reads it back)."""
         arrays = {f"weight_{i}": w for i, w in enumerate(self.weights)}
         arrays.update({f"bias_{i}": b for i, b in enumerate(self.biases)})
-        np.savez(path, **arrays)
+        np.savez(path, allow_pickle=False, **arrays)  # float arrays only, as load reads them (np.load's default)
 
     @classmethod
     def load(cls, path: str | Path) -> MLPPolicy:

@@ -50,7 +50,7 @@ from quadctl._compile import kernel
 from quadctl.config import Tune, param, section
 from quadctl.controllers import design_model as dm
 from quadctl.controllers.registry import register
-from quadctl.records import Vec3, as_floats
+from quadctl.records import Vec3, as_vec3
 
 
 @section("smc")
@@ -82,7 +82,7 @@ class SMCConfig:
     def step_params(self, model: dm.DesignModel) -> SMCParams:
         """What :func:`smc_step` reads: ``model`` and the gains of eqs. (43)-(47)."""
         inside = self.k_d_placement == "inside"
-        return SMCParams(model, as_floats(self.beta), as_floats(self.k_d), inside, float(self.a))  # type: ignore[arg-type]
+        return SMCParams(model, as_vec3(self.beta), as_vec3(self.k_d), inside, float(self.a))
 
 
 class SMCParams(NamedTuple):

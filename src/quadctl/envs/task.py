@@ -211,7 +211,7 @@ def checked_actions(action: object, shape: tuple[int, ...]) -> np.ndarray:
     [-1, 1] is clipped: that is the saturation.
     """
     try:
-        a = np.asarray(action, dtype=float)  # type: ignore[call-overload]
+        a = np.asarray(action, dtype=float)
     except (TypeError, ValueError):
         raise ConfigError(f"action: expected {math.prod(shape)} numbers, got {action!r}"[:200]) from None
     if a.size != math.prod(shape):

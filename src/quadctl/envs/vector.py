@@ -62,7 +62,7 @@ def _seeds(seed: int | Sequence[int] | None, n: int) -> list[int | None]:
         return [None] * n
     if isinstance(seed, (int, np.integer)):
         return [int(seed) + i for i in range(n)]
-    seeds = list(seed)
+    seeds: list[int | None] = list(seed)
     if len(seeds) != n:
         raise ConfigError(f"reset: {len(seeds)} seeds given for {n} vehicles")
     return seeds

@@ -245,13 +245,13 @@ def _per_axis(i: int) -> tuple[Metric, ...]:
     err = f"angle error {ang} - {ang}_ref"
     return (
         Metric(f"L2_x_{ang}", "rad s^0.5", f"L2 norm of the {ang} error", err, "samples (trapezoidal rule)",
-               lambda a, i=i: _l2_angle(a, i)),
+               lambda a: _l2_angle(a, i)),
         Metric(f"rise_time_s_{ang}", "s", f"time from 90 % to 10 % of the initial {ang} error", err, "samples",
-               lambda a, i=i: _rise(a, i)),
+               lambda a: _rise(a, i)),
         Metric(f"settling_time_s_{ang}", "s", f"time after which the {ang} error stays within 2 % of its "
-               "initial value (NaN: not settled)", err, "samples", lambda a, i=i: _settling(a, i)),
+               "initial value (NaN: not settled)", err, "samples", lambda a: _settling(a, i)),
         Metric(f"overshoot_pct_{ang}", "%", f"largest {ang} excursion past the reference, in % of the "
-               "initial error", err, "samples", lambda a, i=i: _overshoot(a, i)),
+               "initial error", err, "samples", lambda a: _overshoot(a, i)),
     )
 
 
@@ -261,13 +261,13 @@ def _per_input(i: int) -> tuple[Metric, ...]:
     commanded = f"commanded input {n} (the controller's output, before saturation)"
     return (
         Metric(f"L2_u_{n}", _L2U_UNITS[i], f"L2 norm of the applied {n}", applied,
-               "steps (zero-order hold)", lambda a, i=i: _l2_input(a, i)),
+               "steps (zero-order hold)", lambda a: _l2_input(a, i)),
         Metric(f"peak_{n}", _INPUT_UNITS[i], f"largest |{n}| the plant received", applied, "steps",
-               lambda a, i=i: a.step.pk[i] if a.step.inputs.n > 0 else math.nan),
+               lambda a: a.step.pk[i] if a.step.inputs.n > 0 else math.nan),
         Metric(f"peak_cmd_{n}", _INPUT_UNITS[i], f"largest |{n}| commanded (may exceed the bounds)", commanded,
-               "steps", lambda a, i=i: a.step.pkc[i] if a.step.inputs.n > 0 else math.nan),
+               "steps", lambda a: a.step.pkc[i] if a.step.inputs.n > 0 else math.nan),
         Metric(f"saturated_fraction_{n}", "-", f"share of steps whose commanded {n} was outside its bounds",
-               commanded, "steps", lambda a, i=i: a.step.n_sat[i] / a.step.inputs.n if a.step.inputs.n > 0 else 0.0),
+               commanded, "steps", lambda a: a.step.n_sat[i] / a.step.inputs.n if a.step.inputs.n > 0 else 0.0),
     )
 
 

@@ -179,7 +179,7 @@ def _velocity_axis(i: int) -> Metric:
     return Metric(
         f"velocity_rms_{axis}", "m/s", f"RMS velocity error along {axis.upper()} after the transient",
         f"velocity error {axis.upper()}'_ref - {axis.upper()}'", _SETTLED,
-        lambda f, i=i: rms(f.sample.sv[i], f.sample.n_settled),
+        lambda f: rms(f.sample.sv[i], f.sample.n_settled),
     )
 
 
@@ -193,19 +193,19 @@ def _input_metrics(i: int) -> tuple[Metric, ...]:
         Metric(
             f"L2_{n}", _L2_UNITS[i], f"L2 norm sqrt(sum_k {n}_k^2 dt) of the applied {n}", _APPLIED.format(n),
             "steps (zero-order hold: exact for the held signal)",
-            lambda f, i=i: math.sqrt(f.step.su[i] * f.dt),
+            lambda f: math.sqrt(f.step.su[i] * f.dt),
         ),
         Metric(
             f"peak_{n}", _INPUT_UNITS[i], f"largest |{n}| the plant received", _APPLIED.format(n), "steps",
-            lambda f, i=i: f.step.pk[i] if f.step.n > 0 else math.nan,
+            lambda f: f.step.pk[i] if f.step.n > 0 else math.nan,
         ),
         Metric(
             f"peak_cmd_{n}", _INPUT_UNITS[i], f"largest |{n}| commanded (may exceed the bounds)",
-            _COMMANDED.format(n), "steps", lambda f, i=i: f.step.pkc[i] if f.step.n > 0 else math.nan,
+            _COMMANDED.format(n), "steps", lambda f: f.step.pkc[i] if f.step.n > 0 else math.nan,
         ),
         Metric(
             f"saturated_fraction_{n}", "-", f"share of steps whose commanded {n} was outside its bounds",
-            _COMMANDED.format(n), "steps", lambda f, i=i: f.step.n_sat[i] / f.step.n if f.step.n > 0 else 0.0,
+            _COMMANDED.format(n), "steps", lambda f: f.step.n_sat[i] / f.step.n if f.step.n > 0 else 0.0,
         ),
     )
 

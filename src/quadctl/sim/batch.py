@@ -116,7 +116,7 @@ def loop_is_cached(controller: str, specs: Sequence[RunSpec] = ()) -> bool:
 
 def _frozen(value: Any) -> str:
     """A hashable, order-independent key for a controller config (dict, dataclass or None)."""
-    if dataclasses.is_dataclass(value):
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
         value = dataclasses.asdict(value)
     return json.dumps(value, sort_keys=True, default=repr)
 

@@ -63,10 +63,10 @@ class FlightParams(NamedTuple):
     n_steps: int
     every: int
     rate_mode: int
-    plant: ModelParams  # type: ignore[valid-type]
-    plant_payload: ModelParams  # type: ignore[valid-type]
+    plant: ModelParams
+    plant_payload: ModelParams
     payload_step: int
-    design: ModelParams  # type: ignore[valid-type]
+    design: ModelParams
     hover: Vec4
     noise: NoiseParams
     delay_steps: int

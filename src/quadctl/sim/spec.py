@@ -41,8 +41,8 @@ class RunSpec:
     sample: int
     seed: int
     controller_config: dict[str, Any]
-    design: ModelParams  # type: ignore[valid-type]
-    plant: ModelParams  # type: ignore[valid-type]
+    design: ModelParams
+    plant: ModelParams
     saturation: Saturation
     outer_loop: OuterLoopConfig
     trajectory: str | Trajectory
