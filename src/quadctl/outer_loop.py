@@ -201,7 +201,7 @@ def velocity_pid(e1, e2, e3, p, state):  # noqa: ANN001, ANN201
 
 
 @kernel
-def outer_step(t, x12, vref, p, state, out):  # noqa: ANN001, ANN201
+def outer_step(t, x12, vref, p, state, out):  # noqa: ANN001, ANN201, ARG001
     """One outer-loop call, eqs. (56)-(61): write (U1, phi_ref, theta_ref, psi_ref) into ``out``.
 
     t (s, unused: the PIDs run at the fixed period ``p.dt``); x12 (12,) the

@@ -80,7 +80,7 @@ class ConstantWind:
         default=(0.0, 0.0, 0.0), unit="m/s", doc="inertial wind velocity (X, Y, Z), Z down", length=3,
     )
 
-    def sample(self, t_grid: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    def sample(self, t_grid: np.ndarray, rng: np.random.Generator) -> np.ndarray:  # noqa: ARG002  (WindModel's)
         """The constant velocity at every time of ``t_grid``; ``rng`` is not used."""
         t = _grid(t_grid)
         return np.tile(np.asarray(self.velocity, dtype=float), (t.size, 1))
@@ -146,7 +146,7 @@ class DiscreteGust:
             s = s - _one_minus_cosine_rise((t - t1) / self.duration)
         return s
 
-    def sample(self, t_grid: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    def sample(self, t_grid: np.ndarray, rng: np.random.Generator) -> np.ndarray:  # noqa: ARG002  (WindModel's)
         """W + A s(t) at every time of ``t_grid``; ``rng`` is not used."""
         s = self.shape(t_grid)
         return np.asarray(self.mean_wind, dtype=float) + s[:, None] * np.asarray(self.amplitude, dtype=float)

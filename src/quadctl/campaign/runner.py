@@ -219,7 +219,7 @@ def _sigterm_as_interrupt() -> Iterator[None]:
         yield
         return
 
-    def handler(signum: int, frame: object) -> None:
+    def handler(signum: int, frame: object) -> None:  # noqa: ARG001  (signal's handler interface)
         raise KeyboardInterrupt
 
     previous = signal.signal(signal.SIGTERM, handler)

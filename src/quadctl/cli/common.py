@@ -210,7 +210,8 @@ class Parser(argparse.ArgumentParser):
 class Version(argparse.Action):
     """--version, reading the version only when asked (importing the package metadata costs 60 ms)."""
 
-    def __call__(self, parser: argparse.ArgumentParser, *args: Any, **kwargs: Any) -> None:
+    def __call__(self, parser: argparse.ArgumentParser, *args: Any, **kwargs: Any) -> None:  # noqa: ARG002  (argparse.Action's interface)
+        """Print the version and exit 0 (argparse also passes the namespace, no values and the option string)."""
         import quadctl
 
         print(f"quadctl {quadctl.__version__}")

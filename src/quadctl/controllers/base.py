@@ -134,7 +134,7 @@ class KernelController(AttitudeController):
     def _kernel_params(self, dt: float) -> Any:
         """The parameter record (a NamedTuple) of the step for call period dt (s)."""
 
-    def _initial_state(self, dt: float) -> np.ndarray:
+    def _initial_state(self, dt: float) -> np.ndarray:  # noqa: ARG002  (the interface: a state may depend on dt)
         """The internal state after reset (default: none)."""
         return np.zeros(0)
 
@@ -152,14 +152,15 @@ class KernelController(AttitudeController):
         """(U2, U3, U4) for measured state ``x`` (6,) and reference ``ref`` (9,) at time t (s)."""
         if self._dt is None:
             raise RuntimeError(f"{type(self).__name__}.reset(dt) must be called before command()")
-        type(self)._step(float(t), np.asarray(x, float), np.asarray(ref, float), self._params, self._state, self._u)
+        step = type(self)._step  # noqa: SLF001  (the class's own step, unbound: read through the class)
+        step(float(t), np.asarray(x, float), np.asarray(ref, float), self._params, self._state, self._u)
         return self._u.copy()
 
     def kernel(self) -> ControllerKernel:
         """The compiled step with its parameters and state, for the compiled loops."""
         if self._dt is None:
             raise RuntimeError(f"{type(self).__name__}.reset(dt) must be called before kernel()")
-        return ControllerKernel(type(self)._step, self._params, self._state)
+        return ControllerKernel(type(self)._step, self._params, self._state)  # noqa: SLF001  (as in command)
 
 
 __all__ = ["AttitudeController", "ControllerKernel", "KernelController"]

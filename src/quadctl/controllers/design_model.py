@@ -138,11 +138,11 @@ class DesignModelController(KernelController):
         """The design model of this controller's vehicle, config and saturation."""
         return design_model(self.prm, self.config.gyro_sign, self.config.gyro_feedback, self.saturation)
 
-    def _kernel_params(self, dt: float) -> Any:
+    def _kernel_params(self, dt: float) -> Any:  # noqa: ARG002  (KernelController's interface)
         """The config's step record on :meth:`design_model`."""
         return self.config.step_params(self.design_model())
 
-    def _initial_state(self, dt: float) -> np.ndarray:
+    def _initial_state(self, dt: float) -> np.ndarray:  # noqa: ARG002  (KernelController's interface)
         """The previous command, zero before the first call: shape (3,)."""
         return np.zeros(3)
 

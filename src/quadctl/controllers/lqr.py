@@ -160,7 +160,7 @@ class LQR(KernelController):
         super().__init__(prm, config, saturation)
         self.gain = lqr_gain(prm, self.config)
 
-    def _kernel_params(self, dt: float) -> LQRParams:
+    def _kernel_params(self, dt: float) -> LQRParams:  # noqa: ARG002  (KernelController's interface)
         """The gain K (3 rows of 6)."""
         return LQRParams(tuple(as_floats(row) for row in self.gain))  # type: ignore[arg-type]
 

@@ -175,7 +175,7 @@ class PID(KernelController):
             upper=upper,
         )
 
-    def _initial_state(self, dt: float) -> np.ndarray:
+    def _initial_state(self, dt: float) -> np.ndarray:  # noqa: ARG002  (KernelController's interface)
         """Zero integrals, zero filter states, not started: shape (7,)."""
         return np.zeros(_STARTED + 1)
 

@@ -192,7 +192,7 @@ class PolicyController(AttitudeController):
     def reset(self, dt: float) -> None:
         """Nothing to clear: the policy is stateless."""
 
-    def command(self, t: float, x: np.ndarray, ref: np.ndarray) -> np.ndarray:
+    def command(self, t: float, x: np.ndarray, ref: np.ndarray) -> np.ndarray:  # noqa: ARG002  (the interface)
         """(U2, U3, U4) in N, N, N m: the policy's action at the observation of (x, ref), scaled and clipped."""
         action = np.asarray(self.policy(attitude_observation(x, ref)), dtype=float)
         if action.shape != (len(ATTITUDE_ACTION),):

@@ -146,7 +146,7 @@ class AttitudeVectorEnv(VectorEnv):
         dt = self.task.plant.dt
         return tuple(ansi_line(a.step[i] * dt, a.x[i], a.u[i]) for i in range(self.num_envs))
 
-    def close_extras(self, **kwargs: Any) -> None:
+    def close_extras(self, **kwargs: Any) -> None:  # noqa: ARG002  (gymnasium's VectorEnv interface)
         """Stop the fleet's threads."""
         self.fleet.close()
 
