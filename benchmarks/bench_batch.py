@@ -31,6 +31,7 @@ Targets: ratio <= 1.3 (issue 10); >= 5e6 vehicle-steps/s on 2 cores (issue 5).
 from __future__ import annotations
 
 import argparse
+import functools
 import os
 import statistics
 import sys
@@ -136,7 +137,7 @@ def main() -> None:
                 assert np.array_equal(final[0], rows[0]["final_state"]), "the reference flies another flight"
             batches, refs = [], []
             for _ in range(args.repeats):
-                batches.append(timed(lambda: simulate_batch(specs))[:2])
+                batches.append(timed(functools.partial(simulate_batch, specs))[:2])
                 if ref is not None:
                     refs.append(timed(ref)[:2])
             wall = statistics.median(b[0] for b in batches)

@@ -37,6 +37,7 @@ the helix; the MPC flight <= 2x the sum of its solve times.
 from __future__ import annotations
 
 import argparse
+import functools
 import os
 import statistics
 import sys
@@ -116,7 +117,7 @@ def compare(controller: str, trajectory: str, repeats: int) -> dict[str, float]:
     for _ in range(repeats):
         r = _cpu(ref)
         log = new_log(n)  # allocated outside the timing, as simulate_track does
-        logged = _cpu(lambda: ours(log))
+        logged = _cpu(functools.partial(ours, log))
         unlogged = _cpu(lambda: ours(no_log()))
         whole = _cpu(api)
         samples.append((r, logged, unlogged, whole))

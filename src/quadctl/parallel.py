@@ -63,11 +63,14 @@ class Backend(Protocol):
 
     def __exit__(self, exc_type: object, *exc: object) -> None: ...
 
-    def submit(self, fn: Callable[..., Any], *args: Any) -> Any: ...
+    def submit(self, fn: Callable[..., Any], *args: Any) -> Any:
+        """Run ``fn(*args)`` as a task; its future."""
 
-    def as_completed(self, futures: Sequence[Any]) -> Iterator[Any]: ...
+    def as_completed(self, futures: Sequence[Any]) -> Iterator[Any]:
+        """The ``futures`` as they finish."""
 
-    def lost(self) -> str: ...
+    def lost(self) -> str:
+        """Why tasks were lost (a worker or the scheduler gone), or '' if none were."""
 
     #: Whether the tasks see what this process has loaded before the first task (compiled loops):
     #: then loading them here first is not wasted.

@@ -34,6 +34,7 @@ def preset_tables(name: str) -> dict[str, Any]:
 
 
 def merge_tables(base: dict[str, Any], over: dict[str, Any], where: str) -> dict[str, Any]:
+    """``base`` with the tables of ``over`` merged in, key by key (``where`` names ``over`` in errors)."""
     out = copy.deepcopy(base)
     for key, value in over.items():
         if key not in TABLES:

@@ -30,16 +30,9 @@ from quadctl.disturbances import Disturbances, Envelope, Motors, Payload, Sensor
 from quadctl.errors import ConfigError
 from quadctl.mixer import mixer_matrix
 from quadctl.model import derivatives_held, derivatives_into, hold, hover_input
-from quadctl.study import load_study
-
-
-def wind_derivatives(x: np.ndarray, u: np.ndarray, w: np.ndarray) -> np.ndarray:
-    """dx/dt in the wind w (3,) or (3, N) m/s: the compiled loops' held-input model, run in Python."""
-    out = np.empty_like(x)
-    derivatives_held(x, hold(u, PRM, w[0], w[1], w[2]), PRM, out)
-    return out
 from quadctl.outer_loop import OuterLoop, OuterLoopConfig
 from quadctl.sim.closed_loop import simulate_track
+from quadctl.study import load_study
 from quadctl.trajectories import from_callable
 from quadctl.wind import ConstantWind, DrydenTurbulence
 
@@ -49,6 +42,13 @@ SAT = STUDY.vehicle.saturation
 LOWER, UPPER = SAT.arrays()
 DT = 1e-3
 HOVER_W = math.sqrt(PRM.mass * PRM.gravity / (4.0 * PRM.thrust_coeff))  # rad/s, each rotor at hover
+
+
+def wind_derivatives(x: np.ndarray, u: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """dx/dt in the wind w (3,) or (3, N) m/s: the compiled loops' held-input model, run in Python."""
+    out = np.empty_like(x)
+    derivatives_held(x, hold(u, PRM, w[0], w[1], w[2]), PRM, out)
+    return out
 
 
 def still(name: str = "still"):  # noqa: ANN201

@@ -20,6 +20,6 @@ from quadctl.extras import require
 
 require("plotly", "the HTML report (quadctl report)")
 
-from quadctl.report.pages import write_report
+from quadctl.report.pages import write_report  # noqa: E402  (after the check: the pages import plotly)
 
 __all__ = ["write_report"]
