@@ -31,6 +31,7 @@ Targets: ratio <= 1.3 (issue 10); >= 5e6 vehicle-steps/s on 2 cores (issue 5).
 from __future__ import annotations
 
 import argparse
+import functools
 import os
 import statistics
 import sys
@@ -136,7 +137,7 @@ def main() -> None:
                 assert np.array_equal(final[0], rows[0]["final_state"]), "the reference flies another flight"
             batches, refs = [], []
             for _ in range(args.repeats):
-                batches.append(timed(lambda: simulate_batch(specs))[:2])
+                batches.append(timed(functools.partial(simulate_batch, specs))[:2])
                 if ref is not None:
                     refs.append(timed(ref)[:2])
             wall = statistics.median(b[0] for b in batches)
@@ -145,8 +146,8 @@ def main() -> None:
                     f"{statistics.median(b[1] / b[0] for b in batches):>10.2f}")
             if refs:
                 r_wall = statistics.median(r[0] for r in refs)
-                ratio_wall = statistics.median(b[0] / r[0] for b, r in zip(batches, refs))
-                ratio_cpu = statistics.median(b[1] / r[1] for b, r in zip(batches, refs))
+                ratio_wall = statistics.median(b[0] / r[0] for b, r in zip(batches, refs, strict=True))
+                ratio_cpu = statistics.median(b[1] / r[1] for b, r in zip(batches, refs, strict=True))
                 line += f"{r_wall:>13.3f}{ratio_wall:>12.3f}{ratio_cpu:>11.3f}"
             print(line)
     print(f"load average after: {os.getloadavg()[0]:.2f}")

@@ -80,6 +80,7 @@ from quadctl._compile import kernel
 from quadctl.config import param, section
 from quadctl.errors import ConfigError
 from quadctl.params import ModelParams
+from quadctl.records import as_vec3
 
 #: Names accepted by :attr:`OuterLoopConfig.inversion`.
 INVERSIONS: tuple[str, ...] = ("nonsingular", "printed")
@@ -179,7 +180,7 @@ def inversion_nonsingular(a1, a2, a3, mass, gravity, gz_min):  # noqa: ANN001, A
 
 
 @register_jitable
-def _pid_axis(i, e, p, state):  # noqa: ANN001, ANN201
+def _pid_axis(i: int, e: float, p: OuterLoopParams, state: np.ndarray) -> float:
     """Axis i of eq. (56): the acceleration (m/s^2) for error e (m/s); advances ``state`` by ``p.dt``."""
     f = state[3 + i]
     a = p.kp[i] * e + p.ki[i] * state[i] + p.kd[i] * p.filter_coeff[i] * (e - f)
@@ -200,7 +201,7 @@ def velocity_pid(e1, e2, e3, p, state):  # noqa: ANN001, ANN201
 
 
 @kernel
-def outer_step(t, x12, vref, p, state, out):  # noqa: ANN001, ANN201
+def outer_step(t, x12, vref, p, state, out):  # noqa: ANN001, ANN201, ARG001
     """One outer-loop call, eqs. (56)-(61): write (U1, phi_ref, theta_ref, psi_ref) into ``out``.
 
     t (s, unused: the PIDs run at the fixed period ``p.dt``); x12 (12,) the
@@ -245,11 +246,11 @@ class OuterLoop:
             mass=float(self.prm.mass),
             gravity=float(self.prm.gravity),
             dt=dt,
-            kp=tuple(float(v) for v in c.kp),
-            ki=tuple(float(v) for v in c.ki),
-            kd=tuple(float(v) for v in c.kd),
-            filter_coeff=tuple(float(v) for v in c.filter_coeff),
-            alpha=tuple(-math.expm1(-float(n) * dt) for n in c.filter_coeff),
+            kp=as_vec3(c.kp),
+            ki=as_vec3(c.ki),
+            kd=as_vec3(c.kd),
+            filter_coeff=as_vec3(c.filter_coeff),
+            alpha=as_vec3(-math.expm1(-float(n) * dt) for n in c.filter_coeff),
             printed=c.inversion == "printed",
             ax_min=float(c.ax_min),
             gz_min=float(c.gz_min),

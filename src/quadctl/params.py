@@ -71,7 +71,8 @@ VEHICLE_FIELDS: tuple[FieldSpec, ...] = (
     FieldSpec("Ix", "I_x", "kg m^2", 0.0, False, "moment of inertia about body x"),
     FieldSpec("Iy", "I_y", "kg m^2", 0.0, False, "moment of inertia about body y"),
     FieldSpec("Iz", "I_z", "kg m^2", 0.0, False, "moment of inertia about body z"),
-    FieldSpec("rotor_inertia", "I_R", "kg m^2", 0.0, True, "inertia of one rotor about its axis (0 disables the gyroscopic term)"),
+    FieldSpec("rotor_inertia", "I_R", "kg m^2", 0.0, True,
+              "inertia of one rotor about its axis (0 disables the gyroscopic term)"),
     FieldSpec("arm_length", "L", "m", 0.0, False, "distance from the centre of mass to a rotor axis"),
     FieldSpec("rot_drag", "K_d^R", "kg m^2/s", 0.0, True, "linear aerodynamic drag on the body rates"),
     FieldSpec("lin_drag", "K_d^L", "kg/s", 0.0, True, "linear aerodynamic drag on the translational velocity"),
@@ -223,13 +224,14 @@ class Vehicle:
         veh: dict[str, Any] = {"name": self.name}
         veh.update(self.physics._asdict())
         s = self.saturation
-        stated = s.stated or tuple(("absolute", lo, hi) for lo, hi in zip(s.lower, s.upper))
+        stated = s.stated or tuple(("absolute", lo, hi) for lo, hi in zip(s.lower, s.upper, strict=True))
         scales = {scale for scale, _, _ in stated}
         if len(scales) == 1:  # one scale for the table, as a file would write it
             sat: dict[str, Any] = {"scale": scales.pop()}
-            sat.update({n: [lo, hi] for n, (_, lo, hi) in zip(INPUT_NAMES, stated)})
+            sat.update({n: [lo, hi] for n, (_, lo, hi) in zip(INPUT_NAMES, stated, strict=True)})
         else:
-            sat = {n: {"scale": scale, "bounds": [lo, hi]} for n, (scale, lo, hi) in zip(INPUT_NAMES, stated)}
+            sat = {n: {"scale": scale, "bounds": [lo, hi]}
+                   for n, (scale, lo, hi) in zip(INPUT_NAMES, stated, strict=True)}
         return {"vehicle": veh, "saturation": sat}
 
     def text(self) -> str:
@@ -239,7 +241,8 @@ class Vehicle:
         lines += [f"  {f.name:<14} {f.symbol:<6} = {getattr(self, f.name):<12.6g} {f.unit:<14} {f.doc}"
                   for f in VEHICLE_FIELDS]
         sat = self.saturation
-        lines.append("saturation (weight-scaled bounds follow the mass, gravity and arm length; absolute ones are fixed)")
+        lines.append(
+            "saturation (weight-scaled bounds follow the mass, gravity and arm length; absolute ones are fixed)")
         for i, (n, unit, lo, hi) in enumerate(zip(INPUT_NAMES, INPUT_UNITS, sat.lower, sat.upper, strict=True)):
             scale = sat.scale_of(i)
             how = "absolute" if scale == "absolute" else (
@@ -348,7 +351,7 @@ def _saturation(sat: dict[str, Any], physics: Any, source: str) -> Saturation:
     unit = {"U1": weight, "U2": weight, "U3": weight, "U4": weight * physics.arm_length}
     rows = [stated[n] for n in INPUT_NAMES]
     scaled = [(lo, hi) if scale == "absolute" else (lo * unit[n], hi * unit[n])
-              for n, (scale, lo, hi) in zip(INPUT_NAMES, rows)]
+              for n, (scale, lo, hi) in zip(INPUT_NAMES, rows, strict=True)]
     return Saturation(tuple(lo for lo, _ in scaled), tuple(hi for _, hi in scaled), tuple(rows))  # type: ignore[arg-type]
 
 

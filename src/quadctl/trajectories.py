@@ -37,7 +37,7 @@ from abc import ABC, abstractmethod
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import Any
 
 import numpy as np
 
@@ -100,7 +100,7 @@ class Trajectory(ABC):
         knots = np.unique(np.concatenate(([0.0], t)))
         counts = np.maximum(1, np.ceil(np.diff(knots) / MAX_INTEGRATION_STEP).astype(int))
         edges = np.concatenate(
-            [np.linspace(a, b, n, endpoint=False) for a, b, n in zip(knots[:-1], knots[1:], counts)]
+            [np.linspace(a, b, n, endpoint=False) for a, b, n in zip(knots[:-1], knots[1:], counts, strict=True)]
             + [knots[-1:]]
         )
         h = np.diff(edges)
@@ -140,7 +140,7 @@ class AscentHelix(_Helix):
     (a circle of radius 1 m when f_x = f_y, centred at (X0 - 1, Y0)).
     """
 
-    name: ClassVar[str] = "helix"
+    name = "helix"  # unannotated: the class's name, not a field of the section
 
     def velocity(self, t: float | np.ndarray) -> np.ndarray:  # noqa: D102
         t = as_times(t)
@@ -168,7 +168,7 @@ class ComplexAscentHelix(_Helix):
         Z = Z0 + a t
     """
 
-    name: ClassVar[str] = "complex-helix"
+    name = "complex-helix"  # unannotated: the class's name, not a field of the section
 
     def velocity(self, t: float | np.ndarray) -> np.ndarray:  # noqa: D102
         t = as_times(t)
@@ -414,7 +414,7 @@ def _values(p: Path, data: list[tuple[int, list[str]]], columns: list[str], kind
             raise ConfigError(
                 f"{p}: line {line}: {len(row)} field(s), expected {len(columns)} ({', '.join(columns)})"
             )
-        for j, (col, cell) in enumerate(zip(columns, row)):
+        for j, (col, cell) in enumerate(zip(columns, row, strict=True)):
             values[r, j] = _cell(p, line, col, cell, units[col])
     return values
 
@@ -483,7 +483,8 @@ def _cell(p: Path, line: int, column: str, cell: str, unit: str) -> float:
     try:
         x = float(cell)
     except ValueError:
-        raise ConfigError(f"{where}: {_shown(cell.strip())} is not a number; expected a finite number ({unit})") from None
+        raise ConfigError(
+            f"{where}: {_shown(cell.strip())} is not a number; expected a finite number ({unit})") from None
     if not math.isfinite(x):
         raise ConfigError(f"{where}: {cell.strip()} is not finite; expected a finite number ({unit})")
     return x

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from itertools import pairwise
 from pathlib import Path
 from typing import Any
 
@@ -73,7 +74,7 @@ class MLPPolicy:
     @staticmethod
     def parameter_count(sizes: Sequence[int]) -> int:
         """How many numbers a policy of these layer sizes has (weights and biases)."""
-        return sum(a * b + b for a, b in zip(sizes[:-1], sizes[1:]))
+        return sum(a * b + b for a, b in pairwise(sizes))
 
     @classmethod
     def from_vector(cls, theta: np.ndarray, sizes: Sequence[int]) -> MLPPolicy:
@@ -85,7 +86,7 @@ class MLPPolicy:
                 f"got a vector of shape {theta.shape}"
             )
         weights, biases, at = [], [], 0
-        for n_in, n_out in zip(sizes[:-1], sizes[1:]):
+        for n_in, n_out in pairwise(sizes):
             weights.append(theta[at:at + n_in * n_out].reshape(n_out, n_in))
             at += n_in * n_out
             biases.append(theta[at:at + n_out].copy())
@@ -104,13 +105,13 @@ class MLPPolicy:
 
     def vector(self) -> np.ndarray:
         """The parameters as one flat vector (the layout of :meth:`from_vector`)."""
-        return np.concatenate([v for w, b in zip(self.weights, self.biases) for v in (w.ravel(), b)])
+        return np.concatenate([v for w, b in zip(self.weights, self.biases, strict=True) for v in (w.ravel(), b)])
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         """The action (n_act,) or (N, n_act) of the observation (n_obs,) or (N, n_obs)."""
         h = np.asarray(obs, dtype=float)
         last = len(self.weights) - 1
-        for i, (w, b) in enumerate(zip(self.weights, self.biases)):
+        for i, (w, b) in enumerate(zip(self.weights, self.biases, strict=True)):
             h = h @ w.T + b
             if i < last:
                 h = np.tanh(h)
@@ -120,7 +121,7 @@ class MLPPolicy:
         """Write the policy to an ``.npz`` file (:meth:`load` reads it back)."""
         arrays = {f"weight_{i}": w for i, w in enumerate(self.weights)}
         arrays.update({f"bias_{i}": b for i, b in enumerate(self.biases)})
-        np.savez(path, **arrays)
+        np.savez(path, allow_pickle=False, **arrays)  # float arrays only, as load reads them (np.load's default)
 
     @classmethod
     def load(cls, path: str | Path) -> MLPPolicy:
@@ -170,7 +171,8 @@ class PolicyController(AttitudeController):
     ) -> None:
         super().__init__(prm, config, saturation)
         if saturation is None:
-            raise ConfigError("policy: the policy controller needs the vehicle's saturation bounds to scale its actions")
+            raise ConfigError(
+                "policy: the policy controller needs the vehicle's saturation bounds to scale its actions")
         lower, upper = saturation.arrays()
         if not (np.all(np.isfinite(lower[1:])) and np.all(np.isfinite(upper[1:]))):
             raise ConfigError("policy: actions are scaled to the saturation bounds, which must be finite for U2-U4")
@@ -190,7 +192,7 @@ class PolicyController(AttitudeController):
     def reset(self, dt: float) -> None:
         """Nothing to clear: the policy is stateless."""
 
-    def command(self, t: float, x: np.ndarray, ref: np.ndarray) -> np.ndarray:
+    def command(self, t: float, x: np.ndarray, ref: np.ndarray) -> np.ndarray:  # noqa: ARG002  (the interface)
         """(U2, U3, U4) in N, N, N m: the policy's action at the observation of (x, ref), scaled and clipped."""
         action = np.asarray(self.policy(attitude_observation(x, ref)), dtype=float)
         if action.shape != (len(ATTITUDE_ACTION),):

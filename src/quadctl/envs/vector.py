@@ -62,7 +62,7 @@ def _seeds(seed: int | Sequence[int] | None, n: int) -> list[int | None]:
         return [None] * n
     if isinstance(seed, (int, np.integer)):
         return [int(seed) + i for i in range(n)]
-    seeds = list(seed)
+    seeds: list[int | None] = list(seed)
     if len(seeds) != n:
         raise ConfigError(f"reset: {len(seeds)} seeds given for {n} vehicles")
     return seeds
@@ -146,7 +146,7 @@ class AttitudeVectorEnv(VectorEnv):
         dt = self.task.plant.dt
         return tuple(ansi_line(a.step[i] * dt, a.x[i], a.u[i]) for i in range(self.num_envs))
 
-    def close_extras(self, **kwargs: Any) -> None:
+    def close_extras(self, **kwargs: Any) -> None:  # noqa: ARG002  (gymnasium's VectorEnv interface)
         """Stop the fleet's threads."""
         self.fleet.close()
 

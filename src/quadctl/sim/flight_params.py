@@ -63,10 +63,10 @@ class FlightParams(NamedTuple):
     n_steps: int
     every: int
     rate_mode: int
-    plant: ModelParams  # type: ignore[valid-type]
-    plant_payload: ModelParams  # type: ignore[valid-type]
+    plant: ModelParams
+    plant_payload: ModelParams
     payload_step: int
-    design: ModelParams  # type: ignore[valid-type]
+    design: ModelParams
     hover: Vec4
     noise: NoiseParams
     delay_steps: int
@@ -88,7 +88,8 @@ class Signals(NamedTuple):
 
 
 #: Columns of a flight's log (one packed array, (n+1, 23)): name -> slice.
-LOG_COLUMNS: dict[str, slice] = {"x": slice(0, 12), "u_cmd": slice(12, 16), "u": slice(16, 20), "att_ref": slice(20, 23)}
+LOG_COLUMNS: dict[str, slice] = {
+    "x": slice(0, 12), "u_cmd": slice(12, 16), "u": slice(16, 20), "att_ref": slice(20, 23)}
 LOG_WIDTH = 23
 
 

@@ -18,6 +18,7 @@ from quadctl.outer_loop import OuterLoopConfig
 from quadctl.params import ModelParams, Saturation
 from quadctl.trajectories import Trajectory
 
+
 @dataclass(frozen=True)
 class RunSpec:
     """One closed-loop flight of a campaign.
@@ -40,8 +41,8 @@ class RunSpec:
     sample: int
     seed: int
     controller_config: dict[str, Any]
-    design: ModelParams  # type: ignore[valid-type]
-    plant: ModelParams  # type: ignore[valid-type]
+    design: ModelParams
+    plant: ModelParams
     saturation: Saturation
     outer_loop: OuterLoopConfig
     trajectory: str | Trajectory
