@@ -1,35 +1,60 @@
-"""Benchmark of quadctl tune: a 5-budget Pareto front, wall and CPU time, evaluations per second.
+"""Benchmark of quadctl tune: where a tuning's CPU goes, the example's wall and CPU time, the LQR front checked.
 
-A front of one compiled controller (default PID) at 5 budgets, each
-candidate one batch of 64 initial states (+-60 deg, +-10 rad/s) of 5 s at
-dt = 1 ms (320 000 vehicle-steps), ``--evaluations`` candidates per budget,
-on ``--workers`` local worker processes; then the MPC with 16 initial states,
-either in full or (``--mpc-budgets 1``, the default) on one budget, the
-whole front extrapolated from it (the budgets are independent optimizations
-of equal size, so the cost scales with their number). The held-out checks
-and the helices are left out: they are not the optimizer's cost.
+Three studies (each prints its figures with the load average at its start and end):
 
-Printed per front: wall time, CPU time of this process and its workers,
-evaluations, evaluations per second of wall time, and the target.
+``profile`` (default): the README's small tuning (PID and LQR, budgets 2 and 4, 4 states of 1 s at 2 ms)
+in this process under cProfile: the CPU of the whole run split into the flights (the engine's calls, from
+each candidate's ``flight_cpu_s``), pycma's import, the optimizer, the figures and the rest.
 
-Run: python benchmarks/bench_tune.py [--controller pid] [--evaluations 100] [--workers 2]
-     [--mpc-evaluations 60] [--mpc-budgets 1] [--skip-mpc]
-Targets (issue 12): the compiled controller's front within 5 min on 2 cores; the MPC's within 30 min.
+``example``: examples/fair_comparison.toml (``--controllers`` a subset, e.g. ``pid,lqr,fl,smc`` or ``mpc``;
+``--seed`` its optimizer seed) on ``--workers`` local processes into a fresh folder: wall time, CPU time of
+this process and its workers, evaluations, the flights' share of the CPU, the convergence of every
+optimization. Targets (issue 19): flights >= 70 % of the CPU; PID, LQR, FL and SMC within 10 min, the MPC
+within 40 min, on 2 cores.
+
+``lqr``: the LQR's front points at B = 2 and B = 4 on the example's evaluation set (16 states of 3 s at
+1 ms, seed 1), default settings, three optimizer seeds, against an independent search of our own: the LQR
+gain depends only on the ratios q_i / r_j (per axis group: roll-pitch rate and angle weights over r1, yaw's
+over r3), so scipy's differential evolution over the four log-ratios (penalised budget violation) and a
+Nelder-Mead polish of its best. Passes when every seed's point is within 1 % of the independent best and the
+seeds within 1 % of each other (exit 1 otherwise). ``--from DIR`` takes the seeds' points from a finished run
+of the example (its LQR optimizations at B = 2 and 4 are the same: each budget's point is its own).
+
+Run: python benchmarks/bench_tune.py [profile | example [--controllers pid,lqr,fl,smc] [--seed 1]
+     | lqr [--from DIR]] [--workers 2] [--out DIR]
 """
 
 from __future__ import annotations
 
 import argparse
+import cProfile
 import io
+import json
+import math
+import os
+import pstats
 import resource
+import sys
 import tempfile
 import time
+import tomllib
+from collections.abc import Sequence
+from multiprocessing import get_context
 from pathlib import Path
+from typing import Any
 
 from quadctl.tuning.config import tuning_from_dict
-from quadctl.tuning.runner import run_tuning
+from quadctl.tuning.evaluate import Score, Task, evaluate_tasks, initial_states
+from quadctl.tuning.optimize import CONVERGED, LOG_NAME
+from quadctl.tuning.runner import _plant, run_tuning
 
-BUDGETS = [1.0, 2.0, 3.0, 4.0, 5.0]
+EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "fair_comparison.toml"
+SMALL = {
+    "tune": {"name": "small", "controllers": ["pid", "lqr"], "budgets": [2.0, 4.0], "evaluations": 8,
+             "population": 4},
+    "evaluation": {"states": 4, "duration": 1.0, "dt": 0.002},
+    "held_out": {"states": 4, "helices": False},
+}
 
 
 def _cpu() -> float:
@@ -39,52 +64,180 @@ def _cpu() -> float:
     return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
 
 
-def front(controller: str, budgets: list[float], states: int, evaluations: int, workers: int) -> dict[str, float]:
-    """Tune ``controller`` at ``budgets`` on ``states`` initial states of 5 s at 1 ms; the figures."""
-    raw = {
-        "tune": {"name": f"bench-{controller}", "controllers": [controller], "budgets": budgets,
-                 "evaluations": evaluations, "population": 10, "seed": 1},
-        "evaluation": {"states": states, "duration": 5.0, "dt": 0.001, "seed": 1},
-        "held_out": {"states": 0, "helices": False},
-    }
-    tuning = tuning_from_dict(raw)
-    with tempfile.TemporaryDirectory() as tmp:
+def _load() -> str:
+    return "load average " + ", ".join(f"{x:.2f}" for x in os.getloadavg())
+
+
+def _flight_cpu(out: Path, flown_after: int = 0) -> tuple[float, int]:
+    """The flights' CPU (s) of the log's records from line ``flown_after`` on, and their number."""
+    lines = (out / LOG_NAME).read_text().splitlines()[flown_after:]
+    scores = [json.loads(x)["score"] for x in lines if x.strip()]
+    return sum(s.get("flight_cpu_s", 0.0) for s in scores), len(scores)
+
+
+def profile(out: Path) -> None:
+    """The small tuning under cProfile, in this process: where its CPU goes."""
+    print(f"profile: the README's small tuning in this process ({_load()})")
+    t0, c0 = time.perf_counter(), time.process_time()
+    prof = cProfile.Profile()
+    prof.enable()
+    report = run_tuning(tuning_from_dict(SMALL), out, workers=1, stream=io.StringIO())
+    prof.disable()
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    flights, n = _flight_cpu(out)
+    stats = pstats.Stats(prof)
+    by_name = {f"{k[0].rsplit('/', 1)[-1]}:{k[2]}": v[3] for k, v in stats.stats.items()}  # type: ignore[attr-defined]
+
+    def cum(name: str) -> float:
+        return sum(v for k, v in by_name.items() if k.endswith(name))
+
+    parts = {"flights (the engine)": flights, "import of pycma": cum("optimize.py:import_cma"),
+             "compile phase": cum("runner.py:compile_phase"), "figures": cum("results.py:write_figures"),
+             "optimizer (ask, tell)": cum("optimize.py:ask") + cum("optimize.py:tell")}
+    print(f"  {report.evaluations} candidates, {n} batches flown; wall {wall:.2f} s, CPU {cpu:.2f} s")
+    for k, v in parts.items():
+        print(f"  {k:24s} {v:6.2f} s  {100 * v / cpu:5.1f} % of the CPU (profiled)")
+    print(f"  the rest                 {cpu - sum(parts.values()):6.2f} s")
+
+
+def example(out: Path, controllers: Sequence[str] | None, seed: int | None, workers: int) -> dict[str, Any]:
+    """The example at its default settings (or a subset of its controllers, or another seed) into ``out``."""
+    raw = tomllib.loads(EXAMPLE.read_text(encoding="utf-8"))
+    if controllers:
+        raw["tune"]["controllers"] = list(controllers)
+        raw["controllers"] = {k: v for k, v in raw.get("controllers", {}).items() if k in controllers}
+    if seed is not None:
+        raw["tune"]["seed"] = seed
+    tuning = tuning_from_dict(raw, EXAMPLE)
+    print(f"example: {', '.join(c.name for c in tuning.controllers)}, seed {tuning.settings.seed}, "
+          f"{tuning.settings.replicates} replicates, {workers} workers, into {out} ({_load()})")
+    t0, c0 = time.perf_counter(), _cpu()
+    report = run_tuning(tuning, out, workers=workers, stream=sys.stderr)
+    wall, cpu = time.perf_counter() - t0, _cpu() - c0
+    flights, n = _flight_cpu(out)
+    opts = report.optimizations
+    converged = sum(o.status == CONVERGED for o in opts)
+    print(f"  wall {wall:.0f} s ({wall / 60:.1f} min), CPU {cpu:.0f} s (this process and its workers), "
+          f"{report.evaluations} candidates ({n} batches flown), flights {flights:.0f} s = "
+          f"{100 * flights / cpu:.1f} % of the CPU; {converged} of {len(opts)} optimizations converged "
+          f"({_load()})")
+    for c in tuning.controllers:
+        mine = [o for o in opts if o.tuning.name == c.name]
+        print(f"  {c.name}: {sum(len(o.candidates) for o in mine)} candidates, "
+              f"{sum(o.status == CONVERGED for o in mine)} of {len(mine)} converged")
+    return {"wall": wall, "cpu": cpu, "flights": flights}
+
+
+# --------------------------------------------------------------------------- the independent LQR search
+_CONTEXT: dict[str, Any] = {}
+
+
+def _lqr_config(logratio: Sequence[float]) -> dict[str, Any]:
+    """The LQR config of four log10 ratios: roll-pitch rate and angle weights over r1, yaw's over r3."""
+    rr, ra, yr, ya = (10.0 ** float(v) for v in logratio)
+    return {"q": [rr, rr, yr, ra, ra, ya], "r": [1.0, 1.0, 1.0], "q_order": "rates_angles", "undetectable": "error"}
+
+
+def _lqr_scores(batch: Sequence[Sequence[float]]) -> list[Score]:
+    ctx = _CONTEXT
+    return evaluate_tasks([Task("lqr", _lqr_config(x), ctx["states"], 3.0, 0.001, ctx["plant"]) for x in batch])
+
+
+def _independent_best(budget: float, pool: Any, workers: int) -> tuple[float, float, int]:
+    """The best L2_x within ``budget`` of differential evolution and a Nelder-Mead polish: (L2_x, L2_u, evals)."""
+    from scipy.optimize import differential_evolution, minimize
+
+    seen: list[Score] = []
+
+    def penalised(s: Score) -> float:
+        if not (s.feasible and math.isfinite(s.L2_x)):
+            return 1e3
+        return s.L2_x + 10.0 * max(0.0, s.L2_u - budget) / budget
+
+    def many(_f: Any, xs: Any) -> list[float]:
+        xs = [list(x) for x in xs]
+        parts = [xs[i::4 * workers] for i in range(4 * workers)]
+        scores: list[Score] = [None] * len(xs)  # type: ignore[list-item]
+        for i, res in enumerate(pool.map(_lqr_scores, parts)):
+            for j, s in enumerate(res):
+                scores[i + j * 4 * workers] = s
+        seen.extend(scores)
+        return [penalised(s) for s in scores]
+
+    bounds = [(-1.0, 10.0)] * 4
+    # ``many`` scores each generation in parallel and keeps every score; the function it is handed is unused
+    de = differential_evolution(lambda x: math.nan, bounds, popsize=15, maxiter=120, tol=1e-8,  # noqa: ARG005
+                                seed=2024, polish=False, updating="deferred", workers=many, init="sobol")
+    minimize(lambda x: many(None, [x])[0], de.x, method="Nelder-Mead",
+             options={"xatol": 1e-5, "fatol": 1e-7, "maxfev": 600})  # every evaluation is kept in ``seen``
+    ok = [s for s in seen if s.feasible and math.isfinite(s.L2_x) and s.L2_u <= budget]
+    best = min(ok, key=lambda s: s.L2_x)
+    return best.L2_x, best.L2_u, len(seen)
+
+
+def _tuned_lqr(out: Path, budgets: Sequence[float], workers: int, done: Path | None) -> dict[float, list[Any]]:
+    """Each seed's (L2_x, status) of the LQR at ``budgets``: from the finished example in ``done`` (its LQR
+    optimizations at those budgets are this very check: each budget's point from its own), else tuned here."""
+    if done is None:
+        raw = tomllib.loads(EXAMPLE.read_text(encoding="utf-8"))
+        raw["tune"].update({"name": "lqr-check", "controllers": ["lqr"], "budgets": list(budgets),
+                            "preset_budgets": False})
+        raw["held_out"] = {"states": 0, "helices": False}
         t0, c0 = time.perf_counter(), _cpu()
-        report = run_tuning(tuning, Path(tmp) / "out", workers=workers, stream=io.StringIO())
-        wall, cpu = time.perf_counter() - t0, _cpu() - c0
-    best = {b: report.best(controller, b) for b in budgets}
-    print("  front: " + ", ".join(f"B {b:g}: L2_x {p.best.score.L2_x:.3f}" if p and p.best else f"B {b:g}: -"
-                                  for b, p in best.items()))
-    return {"wall": wall, "cpu": cpu, "evaluations": report.evaluations}
+        run_tuning(tuning_from_dict(raw, EXAMPLE), out, workers=workers, stream=io.StringIO())
+        print(f"  tuner: wall {time.perf_counter() - t0:.0f} s, CPU {_cpu() - c0:.0f} s")
+        done = out
+    fronts = json.loads((done / "results.json").read_text())["fronts"]["lqr"]
+    return {b: [((s["score"] or {}).get("L2_x", math.inf), s["status"], s["evaluations"])
+                for s in next(p for p in fronts if p["budget"] == b)["seeds"]] for b in budgets}
 
 
-def show(name: str, fig: dict[str, float], scale: float, target_s: float) -> None:
-    """Print one front's figures (``scale`` > 1: extrapolated from a fraction of the budgets)."""
-    wall = fig["wall"] * scale
-    note = f" (extrapolated x{scale:g} from {fig['wall']:.1f} s)" if scale != 1 else ""
-    print(f"{name}: wall {wall:.1f} s{note}, CPU {fig['cpu'] * scale:.1f} s, {fig['evaluations'] * scale:.0f} "
-          f"evaluations, {fig['evaluations'] / fig['wall']:.2f} evaluations/s; target {target_s / 60:g} min: "
-          f"{'met' if wall <= target_s else 'MISSED'}")
+def lqr_check(out: Path, workers: int, done: Path | None) -> bool:
+    """The tuner's LQR points at B = 2 and 4 (three seeds) against the independent search; whether they pass."""
+    budgets = [2.0, 4.0]
+    tuning = tuning_from_dict(tomllib.loads(EXAMPLE.read_text(encoding="utf-8")), EXAMPLE)
+    print(f"lqr: the tuner (default settings, {tuning.settings.replicates} seeds) at B = 2, 4 on the example's "
+          f"evaluation set{f' (from {done})' if done else ''}, against differential evolution over the ratios q/r "
+          f"({_load()})")
+    tuned = _tuned_lqr(out, budgets, workers, done)
+    _CONTEXT.update(plant=_plant(tuning.settings.preset),
+                    states=tuple(tuple(float(v) for v in s) for s in initial_states(tuning.evaluation)))
+    ok = True
+    with get_context("fork").Pool(workers) as pool:
+        for b in budgets:
+            t1, c1 = time.perf_counter(), _cpu()
+            ref, ref_u, evals = _independent_best(b, pool, workers)
+            seeds = [x for x, _, _ in tuned[b]]
+            off = [x / ref - 1 for x in seeds]
+            spread = (max(seeds) - min(seeds)) / min(seeds)
+            good = all(abs(d) <= 0.01 for d in off) and spread <= 0.01
+            ok &= good
+            print(f"  B {b:g}: independent best L2_x {ref:.5f} (L2_u {ref_u:.4f}; {evals} evaluations, "
+                  f"{time.perf_counter() - t1:.0f} s wall, {_cpu() - c1:.0f} s CPU); seeds "
+                  + ", ".join(f"{x:.5f} ({100 * d:+.2f} %, {st}, {n} evaluations)"
+                              for (x, st, n), d in zip(tuned[b], off, strict=True))
+                  + f"; seed spread {100 * spread:.2f} %: {'PASS' if good else 'FAIL'}")
+    return ok
 
 
 def main() -> None:
-    """Run the two fronts and print their figures."""
+    """Run the chosen study and print its figures."""
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--controller", default="pid", choices=("pid", "lqr", "fl", "smc"))
-    ap.add_argument("--evaluations", type=int, default=100, help="candidates per budget")
+    ap.add_argument("study", nargs="?", default="profile", choices=("profile", "example", "lqr"))
+    ap.add_argument("--controllers", default="", help="example: a comma-separated subset of its controllers")
+    ap.add_argument("--seed", type=int, default=None, help="example: another optimizer seed")
     ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--mpc-evaluations", type=int, default=60, help="MPC candidates per budget")
-    ap.add_argument("--mpc-budgets", type=int, default=1, choices=range(1, 6),
-                    help="MPC budgets actually run (the front of 5 extrapolated)")
-    ap.add_argument("--skip-mpc", action="store_true")
+    ap.add_argument("--out", default=None, help="the tuning's folder (default: a temporary one)")
+    ap.add_argument("--from", dest="done", default=None, help="lqr: the folder of a finished example run")
     args = ap.parse_args()
-    print(f"{args.controller}: 5 budgets x {args.evaluations} candidates x 64 states of 5 s at 1 ms, "
-          f"{args.workers} workers")
-    show(args.controller, front(args.controller, BUDGETS, 64, args.evaluations, args.workers), 1.0, 300.0)
-    if not args.skip_mpc:
-        print(f"mpc: {args.mpc_budgets} of 5 budgets x {args.mpc_evaluations} candidates x 16 states of 5 s")
-        fig = front("mpc", BUDGETS[-args.mpc_budgets:], 16, args.mpc_evaluations, args.workers)
-        show("mpc", fig, 5 / args.mpc_budgets, 1800.0)
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(args.out) if args.out else Path(tmp) / "out"
+        if args.study == "profile":
+            profile(out)
+        elif args.study == "example":
+            example(out, [c for c in args.controllers.split(",") if c], args.seed, args.workers)
+        elif not lqr_check(out, args.workers, Path(args.done) if args.done else None):
+            sys.exit(1)
 
 
 if __name__ == "__main__":

@@ -477,7 +477,46 @@ def _tune_cases() -> list[Case]:
                     files={"t.toml": TUNING, "out/tuning.json": b"{}\n"}))
     cases.append(_c("tune", "workers-and-scheduler", "tune {d}/t.toml --workers 2 --scheduler tcp://127.0.0.1:1",
                     "--workers is for local runs", files={"t.toml": TUNING}))
-    return cases
+    return cases + _tune_issue20_cases()
+
+
+STALE_LOCK = b'{"command": "tune", "pid": 1, "host": "another-host", "started": "2026-01-01T00:00:00+0000"}\n'
+
+
+def _tune_issue20_cases() -> list[Case]:
+    """Tune folders protected as sweep folders are, and tune settings no flight can use (issue 20)."""
+    settings = [
+        ("population-one", {"evaluations = 6": "evaluations = 6\npopulation = 1"},
+         "tune.population = 1: CMA-ES needs at least 2 candidates"),
+        ("population-huge", {"evaluations = 6": "evaluations = 6\npopulation = 10000000"}, "tune.population"),
+        ("nul-in-name", {"evaluations = 6": 'evaluations = 6\nname = "a\\u0000b"'}, "tune.name: expected a plain"),
+        ("tiny-dt", {"duration = 0.5": "duration = 100.0\ndt = 1e-12"}, "evaluation: duration / dt = 100 s / 1e-12 s"),
+        ("huge-duration", {"duration = 0.5": "duration = 1e300"}, "evaluation: duration / dt"),
+        ("plugins-in-tune", {"evaluations = 6": 'evaluations = 6\nplugins = ["p.py"]'},
+         "plugins = [...] belongs at the top of the tuning file"),
+        ("huge-work-memory", {"evaluations = 6": "evaluations = 10000000"}, "which it keeps in memory"),
+        ("huge-work-steps", {"evaluations = 6": "evaluations = 5000\nreplicates = 100",
+                             "states = 2\nduration = 0.5": "states = 100000\nduration = 10.0\ndt = 0.001"},
+         "simulation steps, more than the"),
+        ("zero-replicates", {"evaluations = 6": "evaluations = 6\nreplicates = 0"}, "tune.replicates"),
+    ]
+    cases = [_c("tune", n, "tune {d}/t.toml --out {d}/new --workers 1", needle, files={"t.toml": _tuning(**changes)})
+             for n, changes, needle in settings]
+    return cases + [
+        _c("tune", "into-a-sweep-folder", "tune {d}/t.toml --out {d}/out --workers 1",
+           "holds the results of a sweep (manifest.json)", files={"t.toml": TUNING}, sweep=True),
+        _c("tune", "into-a-folder-of-other-files", "tune {d}/t.toml --out {d}/out --workers 1",
+           "the folder is not empty (notes.txt) and holds no tuning manifest",
+           files={"t.toml": TUNING, "out/notes.txt": b"mine\n"}),
+        _c("tune", "another-named-tuning", "tune {d}/t.toml --out {d}/out --workers 1",
+           "holds the results of another tuning 'other'",
+           files={"t.toml": TUNING, "out/tuning.json": b'{"tune": {"name": "other"}}\n'}),
+        _c("tune", "a-log-without-manifest", "tune {d}/t.toml --out {d}/out --workers 1",
+           "not empty (evaluations.jsonl) and holds no tuning manifest",
+           files={"t.toml": TUNING, "out/evaluations.jsonl": b'{"key": "x"}\n'}),
+        _c("tune", "locked-by-another-host", "tune {d}/t.toml --out {d}/out --workers 1",
+           "was taken by process 1 on another-host", files={"t.toml": TUNING, "out/.lock": STALE_LOCK}),
+    ]
 
 
 CASES: list[Case] = [

@@ -1,7 +1,8 @@
-"""quadctl tune end to end: it improves a poor start, resumes a killed run exactly, runs on Dask, writes presets.
+"""quadctl tune end to end: it improves a poor start, resumes a killed run exactly, runs on Dask, writes presets;
+its folder is protected as a sweep's; a damaged log is replayed around; an MPC's unconverged solves count.
 
 Every tuning here is small (4 initial states of 1 s at dt = 2 ms, a dozen
-candidates per budget) so that each test takes seconds.
+candidates per optimization, three replicates) so that each test takes seconds.
 """
 
 from __future__ import annotations
@@ -63,7 +64,7 @@ def _tuning(tmp_path: Path, text: str = POOR, name: str = "t.toml") -> Path:
 def _timeless(value: object) -> object:
     """``value`` without its wall times (the one thing two runs of a tuning do not share)."""
     if isinstance(value, dict):
-        return {k: _timeless(v) for k, v in value.items() if k != "wall_s"}
+        return {k: _timeless(v) for k, v in value.items() if k not in ("wall_s", "flight_cpu_s")}
     if isinstance(value, list):
         return [_timeless(v) for v in value]
     return value
@@ -96,9 +97,12 @@ def test_a_poor_start_improves_by_the_stated_factor(tmp_path: Path) -> None:
     assert start_score.L2_x / best.score.L2_x >= IMPROVEMENT
     assert len(opt.candidates) == 24
     for name in ("fronts.csv", "summary.txt", "results.json", "fronts.png", "front_pid.png", "history.png",
-                 LOG_NAME, "tuning.json", "presets/pid-B3.toml"):
+                 "relative.png", LOG_NAME, "tuning.json", "presets/pid-B3.toml"):
         assert (tmp_path / "out" / name).is_file(), name
     assert report.best("pid", 3.0).held_out is not None
+    assert len(report.optimizations) == 3 and [o.replicate for o in report.optimizations] == [0, 1, 2]
+    ranking = json.loads((tmp_path / "out" / "results.json").read_text())["rankings"]
+    assert [r["budget"] for r in ranking] == [3.0] and ranking[0]["ranking"] == [["pid"]]
     from quadctl.report import write_report
 
     assert "Pareto fronts" in write_report(tmp_path / "out").read_text(encoding="utf-8")
@@ -167,7 +171,7 @@ def test_a_killed_tuning_resumes_to_the_same_best_candidate(tmp_path: Path, engi
         time.sleep(0.01)
     stop_group(proc, signal.SIGKILL)
     lines = len(log.read_text().splitlines())
-    assert lines < 4 + 2 * 24, "killed too late: the tuning had finished"
+    assert lines < 4 + 2 * 3 * 24, "killed too late: the tuning had finished"
     done = subprocess.run(cmd, check=False, env=engine_env, capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr
     assert "replayed from the log" in done.stderr
@@ -183,7 +187,7 @@ def test_a_small_tuning_through_a_real_dask_cluster(tmp_path: Path, dask_cluster
     report = run_tuning(tuning, tmp_path / "dask", scheduler=dask_cluster, stream=io.StringIO())
     local = run_tuning(tuning, tmp_path / "local", workers=1, stream=io.StringIO())
     assert _front(tmp_path / "dask") == _front(tmp_path / "local")
-    assert report.best("pid", 3.0).best is not None and local.evaluations == report.evaluations == 12
+    assert report.best("pid", 3.0).best is not None and local.evaluations == report.evaluations == 3 * 12
 
 
 def test_a_failed_flight_makes_a_candidate_infeasible_not_an_error() -> None:
@@ -195,7 +199,7 @@ def test_a_failed_flight_makes_a_candidate_infeasible_not_an_error() -> None:
     bad = {"kp": [0.0] * 3, "ki": [0.0] * 3, "kd": [0.0] * 3}  # no control: the vehicle tips over
     score = evaluate_task(Task("pid", bad, ((1.0, 1.0, 0.5, 5.0, 5.0, 5.0),), ev.duration, ev.dt, _plant(tuning)))
     assert not score.feasible and score.failed == 1 and "tilt" in score.reason
-    assert objective(score, 3.0, 10.0) >= INFEASIBLE
+    assert objective(score, 3.0, tuning.settings) >= INFEASIBLE
 
 
 PLUGIN = '''from dataclasses import dataclass
@@ -246,3 +250,168 @@ def test_the_held_out_helices_fly_the_preset_and_the_front_point(tmp_path: Path)
     assert {h: f["status"] for h, f in report.preset_helices["lqr"].items()} == {"helix": "ok", "complex-helix": "ok"}
     assert set(report.best("lqr", 4.0).helices) == {"helix", "complex-helix"}
     assert "helices of Section 3.2" in (tmp_path / "out" / "summary.txt").read_text()
+
+
+# --------------------------------------------------------------------------- the output folder (issue 20)
+def _snapshot(folder: Path) -> dict[str, tuple[int, int]]:
+    return {str(p.relative_to(folder)): (p.lstat().st_size, p.lstat().st_mtime_ns) for p in folder.rglob("*")}
+
+
+def test_a_sweep_folder_is_refused_and_left_as_it_was(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "sweep-out"
+    (out / "runs").mkdir(parents=True)
+    (out / "manifest.json").write_text('{"format": "quadctl-campaign/3"}\n')
+    (out / "summary.txt").write_text("a sweep's summary\n")
+    before = _snapshot(out)
+    capsys.readouterr()
+    assert main(["tune", str(_tuning(tmp_path)), "--out", str(out), "--workers", "1"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "holds the results of a sweep (manifest.json)" in err, err
+    assert _snapshot(out) == before
+
+
+def test_a_folder_with_other_files_is_refused(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "mine"
+    out.mkdir()
+    (out / "notes.txt").write_text("mine\n")
+    capsys.readouterr()
+    assert main(["tune", str(_tuning(tmp_path)), "--out", str(out), "--workers", "1"]) == 2
+    assert "not empty (notes.txt) and holds no tuning manifest" in capsys.readouterr().err
+    assert sorted(p.name for p in out.iterdir()) == ["notes.txt"]
+
+
+def test_a_second_tune_into_a_folder_being_written_is_refused(tmp_path: Path,
+                                                               capsys: pytest.CaptureFixture[str]) -> None:
+    from quadctl.folder_lock import release_lock, take_lock
+
+    out = tmp_path / "out"
+    path = _tuning(tmp_path)
+    prepare = run_tuning(load_tuning(_tuning(tmp_path, POOR.replace("evaluations = 24", "evaluations = 6"), "s.toml")),
+                         tmp_path / "other", workers=1, stream=io.StringIO())
+    assert prepare.evaluations
+    out.mkdir()
+    fd, _ = take_lock(out, command="tune")  # as a running tune holds it (flock: another open file of it conflicts)
+    try:
+        before = _snapshot(out)
+        capsys.readouterr()
+        assert main(["tune", str(path), "--out", str(out), "--workers", "1"]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and "another tune is writing to" in err, err
+        assert _snapshot(out) == before
+    finally:
+        release_lock(fd)
+
+
+def test_an_unreachable_scheduler_is_refused_before_anything_is_written(tmp_path: Path,
+                                                                        monkeypatch: pytest.MonkeyPatch,
+                                                                        capsys: pytest.CaptureFixture[str]) -> None:
+    import dask.config
+
+    monkeypatch.setitem(dask.config.config, "quadctl", {"scheduler": {"connect-timeout": "2s"}})
+    out = tmp_path / "out"
+    capsys.readouterr()
+    assert main(["tune", str(_tuning(tmp_path)), "--out", str(out), "--scheduler", "tcp://127.0.0.1:9"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "cannot connect to the Dask scheduler" in err, err
+    assert not out.exists()
+
+
+# --------------------------------------------------------------------------- a damaged log (issue 20)
+DAMAGES = {
+    "no score": lambda r: {k: v for k, v in r.items() if k != "score"},
+    "score without L2_x": lambda r: {**r, "score": {k: v for k, v in r["score"].items() if k != "L2_x"}},
+    "non-numeric score": lambda r: {**r, "score": {**r["score"], "L2_x": "fast"}},
+    "wrong types": lambda r: {**r, "score": {**r["score"], "failed": "none", "flights": [4]}},
+    "z of text": lambda r: {**r, "z": ["0.5"] * len(r["z"])},
+}
+
+
+@pytest.mark.parametrize("damage", list(DAMAGES))
+def test_a_damaged_record_is_flown_again_and_nothing_is_lost(tmp_path: Path, damage: str,
+                                                             capsys: pytest.CaptureFixture[str]) -> None:
+    path = _tuning(tmp_path, POOR.replace("evaluations = 24", "evaluations = 12"))
+    whole = tmp_path / "whole"
+    assert main(["tune", str(path), "--out", str(whole), "--workers", "1"]) == 0
+    lines = (whole / LOG_NAME).read_text().splitlines()
+    k = next(i for i, line in enumerate(lines) if json.loads(line)["kind"] == "candidate") + 3
+    damaged = json.dumps(DAMAGES[damage](json.loads(lines[k])))
+    (whole / LOG_NAME).write_text("\n".join([*lines[:k], damaged, *lines[k + 1:]]) + "\n")
+    front = _front(whole)
+    (whole / "results.json").unlink()
+    capsys.readouterr()
+    assert main(["tune", str(path), "--out", str(whole), "--workers", "1"]) == 0
+    err = capsys.readouterr().err
+    assert f"skipped 1 record(s) that cannot be replayed (line {k + 1}" in err, err
+    assert "36 evaluations, 35 replayed from the log" in err, err  # 3 replicates x 12 candidates, one flown again
+    assert _front(whole) == front
+    after = (whole / LOG_NAME).read_text().splitlines()
+    assert after[: len(lines)] == [*lines[:k], damaged, *lines[k + 1:]]  # nothing thrown away
+    assert len(after) == len(lines) + 1 and json.loads(after[-1])["key"] == json.loads(lines[k])["key"]
+
+
+# --------------------------------------------------------------------------- solver status (issue 19)
+MPC_ONE_ITERATION = """[tune]
+controllers = ["mpc"]
+budgets = [4.0]
+evaluations = 4
+population = 4
+replicates = 1
+restarts = 0
+{policy}
+[evaluation]
+states = 2
+duration = 0.3
+dt = 0.002
+
+[held_out]
+states = 2
+helices = false
+
+[controllers.mpc]
+start = {{ sqp_max_iter = 1 }}
+"""
+
+
+@pytest.mark.parametrize("policy", ["infeasible", "penalise"])
+def test_an_mpc_capped_at_one_sqp_iteration_is_infeasible_or_penalised(tmp_path: Path, policy: str) -> None:
+    text = MPC_ONE_ITERATION.format(policy=f'unconverged = "{policy}"')
+    path = _tuning(tmp_path, text.replace("dt = 0.002", "dt = 0.01"))
+    progress = io.StringIO()
+    report = run_tuning(load_tuning(path), tmp_path / "out", workers=1, stream=progress)
+    candidates = report.optimizations[0].candidates
+    assert len(candidates) == 4
+    records = [json.loads(x) for x in (tmp_path / "out" / LOG_NAME).read_text().splitlines()]
+    logged = [r["score"] for r in records if r["kind"] == "candidate"]
+    assert all(s["unconverged"] > 0 and s["solves"] >= s["unconverged"] for s in logged), logged
+    total = sum(s["unconverged"] for s in logged)
+    assert f"{total} unconverged solver solves in 4 candidates" in progress.getvalue()
+    if policy == "infeasible":
+        assert all(s["failed"] == s["flights"] == 2 and "solves unconverged" in s["reason"] for s in logged)
+        assert report.best("mpc", 4.0).best is None
+    else:
+        assert all(s["failed"] == 0 for s in logged)
+        for c in candidates:
+            assert c.objective == pytest.approx(c.score.L2_x + 10.0 * c.score.unconverged / c.score.solves
+                                                + 10.0 * max(0.0, c.score.L2_u - 4.0) / 4.0)
+
+
+def test_a_candidate_flown_with_one_controller_equals_fresh_controllers_per_flight() -> None:
+    """evaluate_task builds one controller per candidate and flies every state with it; the simulator resets it
+    before each flight, so the numbers equal those of a fresh controller per flight, bit for bit."""
+    import numpy as np
+
+    from quadctl.sim.attitude import simulate_attitude_batch
+    from quadctl.tuning.evaluate import Task
+
+    tuning = tuning_from_dict({"tune": {"controllers": ["lqr", "mpc"]}})
+    plant = _plant(tuning)
+    prm = plant.vehicle.model_params(plant.gyro)  # type: ignore[attr-defined]
+    sat = plant.vehicle.saturation  # type: ignore[attr-defined]
+    states = ((0.5, -0.3, 0.2, 3.0, -2.0, 1.0), (-0.8, 0.6, -0.4, -5.0, 4.0, -2.0))
+    for c in tuning.controllers:
+        score = evaluate_task(Task(c.name, c.start, states, 0.5, 0.01, plant, per_state=True))
+        fresh = simulate_attitude_batch(lambda c=c: make_controller(c.name, prm, c.start, sat), prm, sat,
+                                        [np.asarray(s) for s in states], 0.5, 0.01, envelope=plant.envelope)
+        assert score.per_state["L2_x"] == [f.metrics["L2_x"] for f in fresh], c.name
+        assert score.per_state["L2_u"] == [f.metrics["L2_u"] for f in fresh], c.name
+        assert score.solves == sum((f.solver or {}).get("solves", 0) for f in fresh)

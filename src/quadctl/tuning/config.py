@@ -2,12 +2,17 @@
 
 ::
 
+    plugins = ["my_controller.py"]   # optional, at the top: plugins that register controllers
+
     [tune]
     name = "fair"                    # default output folder: quadctl-out/tune/NAME
     controllers = ["pid", "lqr", "fl", "smc", "mpc"]
     budgets = [1.0, 2.0, 3.0, 4.0, 5.0]   # the effort ladder: L2_u <= B, N s^0.5
     preset_budgets = true            # also each controller's corrected-preset L2_u (Table 3's effort)
-    evaluations = 300                # candidates per (controller, budget)
+    replicates = 3                   # independent optimizer seeds per (controller, budget)
+    evaluations = 3000               # cap on the candidates of one optimization (then: not converged)
+    tolerance = 5e-3                 # convergence, relative, on the best L2_x within B
+    constraint = "penalty"           # L2_u <= B: a fixed penalty (or "ranked")
     seed = 1
 
     [evaluation]                     # the initial states the candidates are scored on (Section 3.1's study)
@@ -18,8 +23,8 @@
     duration = 2.0
     dt = 0.002
 
-    [held_out]                       # a second, disjoint set, and the helices of Section 3.2
-    states = 16
+    [held_out]                       # a second, disjoint set (the ranking's), and the helices of Section 3.2
+    states = 256
     seed = 2
     helices = true
 
@@ -27,7 +32,7 @@
     parameters = ["kp", "kd"]        # a subset of its tunable parameters (quadctl controllers lists them)
     bounds = { "kp.roll_pitch" = [0.01, 10.0] }
     start = { kp = [0.01, 0.01, 0.01] }   # the starting point (default: the preset's gains)
-    evaluations = 100
+    evaluations = 1000               # this controller's cap
 
 Every value is checked when the file is read (:func:`load_tuning`); a bad
 one is a :class:`~quadctl.errors.ConfigError` naming the file and the field.
@@ -44,6 +49,14 @@ from quadctl.errors import ConfigError
 from quadctl.tuning.space import SearchSpace, search_space
 
 STATISTICS: tuple[str, ...] = ("mean", "p95")
+#: How the budget constraint L2_u <= B is handled (:mod:`quadctl.tuning.optimize`).
+CONSTRAINTS: tuple[str, ...] = ("penalty", "ranked")
+#: What a flight with unconverged solves makes of its candidate (:mod:`quadctl.tuning.evaluate`).
+UNCONVERGED_POLICIES: tuple[str, ...] = ("infeasible", "penalise")
+#: The default cap on the candidates of one optimization.
+EVALUATIONS = 3000
+#: The largest population of a first run (each of its candidates is a batch of flights).
+MAX_POPULATION = 10000
 #: The controllers tuned when [tune] names none: the paper's four with a compiled step.
 DEFAULT_CONTROLLERS: tuple[str, ...] = ("pid", "lqr", "fl", "smc")
 TABLES: tuple[str, ...] = ("tune", "evaluation", "held_out", "controllers")
@@ -52,30 +65,60 @@ CONTROLLER_KEYS: tuple[str, ...] = ("parameters", "bounds", "start", "evaluation
 
 @section("tune")
 class TuneSettings:
-    """The [tune] table: what is tuned, against which effort budgets, for how many evaluations."""
+    """The [tune] table: what is tuned, against which effort budgets, how each optimization converges, how
+    many times it is replicated, and how the controllers are compared (docs/fair-comparison.md)."""
 
     name: str = param("tune", "-", "name of the tuning (default output folder quadctl-out/tune/NAME)")
     budgets: tuple[float, ...] = param(
         (1.0, 2.0, 3.0, 4.0, 5.0), "N s^0.5", "the ladder of effort budgets B: L2_u <= B", gt=0.0
     )
     preset_budgets: bool = param(False, "-", "add each controller's L2_u under the preset to its ladder")
-    evaluations: int = param(200, "-", "candidates evaluated per (controller, budget)", min=1)
-    population: int = param(0, "-", "CMA-ES population size (0: pycma's default, 4 + 3 ln n)", min=0)
+    evaluations: int = param(
+        EVALUATIONS, "-", "cap on the candidates of one optimization (a seed of a (controller, budget)); an "
+        "optimization stopped by it is reported not converged", min=1, max=10**7)
+    population: int = param(0, "-", "CMA-ES population size of the first run (0: pycma's default, 4 + 3 ln n; "
+                            "each restart doubles it)", min=0, max=MAX_POPULATION)
     sigma0: float = param(0.25, "-", "initial CMA-ES step size in the unit cube of the parameters", gt=0.0, max=1.0)
-    seed: int = param(1, "-", "seed of the optimizer", min=0)
-    statistic: str = param("mean", "-", "statistic of L2_x and L2_u over the initial states", choices=STATISTICS)
+    seed: int = param(1, "-", "seed of the optimizer (the replicates' seeds derive from it)", min=0)
+    replicates: int = param(3, "-", "independent optimizer seeds per (controller, budget)", min=1, max=100)
+    restarts: int = param(4, "-", "most restarts of an optimization (IPOP: each doubles the population)",
+                          min=0, max=20)
+    tolerance: float = param(
+        5e-3, "-", "convergence tolerance, relative, on the best L2_x within the budget: an optimization "
+        "converges when a restart ends within it of the best of the runs before; a run ends when it improved "
+        "by less than a fifth of it over its last generations", gt=0.0, max=0.5)
+    stagnation: int = param(0, "-", "generations without an improvement by tolerance / 5 that end a run (0: "
+                            "10 + 15 n / population, n the dimensions)", min=0, max=10**6)
+    constraint: str = param("penalty", "-", "how L2_u <= B is handled: 'penalty' a fixed penalty, 'ranked' "
+                            "every candidate within the budget ranked above every other", choices=CONSTRAINTS)
     penalty: float = param(
-        10.0, "-", "weight of the budget violation (L2_u - B) / B added to L2_x (rad s^0.5)", gt=0.0
+        10.0, "-", "weight of the budget violation (L2_u - B) / B added to L2_x (constraint = 'penalty'), and of "
+        "the fraction of unconverged solves (unconverged = 'penalise') (rad s^0.5)", gt=0.0
     )
+    unconverged: str = param("infeasible", "-", "a candidate whose flights had unconverged solver solves (the "
+                             "MPC): 'infeasible', or 'penalise' (feasible, penalised by their fraction)",
+                             choices=UNCONVERGED_POLICIES)
+    statistic: str = param("mean", "-", "statistic of L2_x and L2_u over the initial states", choices=STATISTICS)
+    spread_tolerance: float = param(0.01, "-", "seed-to-seed spread of a front point (relative) above which the "
+                                    "summary flags it", gt=0.0)
+    confidence: float = param(0.95, "-", "level of the bootstrap intervals and of the paired tests of the "
+                              "ranking", gt=0.5, max=0.999)
+    bootstrap: int = param(2000, "-", "bootstrap resamples of the held-out states", min=100, max=100000)
     preset: str = param("corrected", "-", "the preset whose plant, readings and gains the tuning starts from",
                         choices=("printed", "corrected"))
 
     def check(self) -> None:
-        """At least one budget; a plain name."""
+        """At least one budget; a plain name; a population CMA-ES can use."""
         if len(self.budgets) == 0 and not self.preset_budgets:
             raise ConfigError("tune.budgets: expected at least one budget (or preset_budgets = true)")
-        if not self.name or "/" in self.name or self.name.startswith("."):
-            raise ConfigError(f"tune.name: expected a plain folder name, got {self.name!r}")
+        bad = [c for c in self.name if not c.isprintable() or c in '/\\']
+        if not self.name or bad or self.name.startswith(".") or len(self.name) > 100:
+            what = f" (it holds {bad[0]!r})" if bad else ""
+            raise ConfigError(f"tune.name: expected a plain folder name of 1-100 printable characters, without / "
+                              f"or \\ and not starting with '.', got {self.name!r}{what}")
+        if self.population == 1:
+            raise ConfigError("tune.population = 1: CMA-ES needs at least 2 candidates per generation "
+                              "(0: pycma's default)")
 
 
 @section("evaluation")
@@ -90,15 +133,22 @@ class InitialStates:
     dt: float = param(0.002, "s", "RK4 integration step", gt=0.0)
 
     def check(self) -> None:
-        """The step must not exceed the horizon."""
+        """A horizon and step a flight can use: the step within the horizon, at most the engine's steps per run."""
+        from quadctl.sim.common import check_timing
+
         check_horizon("evaluation", self.duration, self.dt)
+        try:
+            check_timing(self.duration, self.dt)
+        except ConfigError as exc:
+            raise ConfigError(f"evaluation: {exc}") from None
 
 
 @section("held_out")
 class HeldOut:
     """The held-out checks: a second seeded set of states (the evaluation's horizon and ranges), the helices."""
 
-    states: int = param(16, "-", "number of held-out initial states (0: none)", min=0, max=100000)
+    states: int = param(256, "-", "number of held-out initial states (0: none; the ranking then uses the "
+                        "evaluation set)", min=0, max=100000)
     seed: int = param(2, "-", "seed of the held-out sample (must differ from evaluation.seed)", min=0)
     helices: bool = param(True, "-", "also fly both helices of Section 3.2 with the outer loop")
 
@@ -151,11 +201,11 @@ def _table(raw: dict[str, Any], key: str) -> dict[str, Any]:
     return value
 
 
-def _start(name: str, cls: type, preset_config: dict[str, Any], start: Any) -> dict[str, Any]:
+def _start(name: str, cls: type, preset_config: dict[str, Any], start: object) -> dict[str, Any]:
     """The starting config dict: the preset's, then ``start``, every field validated."""
     if not isinstance(start, dict):
         raise ConfigError(f"controllers.{name}.start: expected a table of config fields, got {start!r}")
-    config = from_dict(cls, {**preset_config, **start}, where=f"controllers.{name}.start")
+    config: Any = from_dict(cls, {**preset_config, **start}, where=f"controllers.{name}.start")
     return to_dict(config)
 
 
@@ -199,7 +249,7 @@ def _plugins(raw: dict[str, Any], path: Path | None) -> tuple[str, ...]:
     return tuple(specs)
 
 
-def _controller_names(value: Any) -> list[str]:
+def _controller_names(value: object) -> list[str]:
     """tune.controllers: a non-empty list of distinct names."""
     if not isinstance(value, list) or not value or not all(isinstance(v, str) for v in value):
         raise ConfigError(f"tune.controllers: expected a list of controller names, got {value!r}")
@@ -213,6 +263,10 @@ def tuning_from_dict(raw: dict[str, Any], path: Path | None = None) -> Tuning:
     from quadctl.controllers import controller_names
 
     raw = dict(raw)
+    tune_table = raw.get("tune")
+    if isinstance(tune_table, dict) and "plugins" in tune_table:
+        raise ConfigError("tune.plugins: plugins = [...] belongs at the top of the tuning file, before [tune] "
+                          "(a key after a table's header belongs to that table)")
     plugins = _plugins(raw, path)
     unknown = sorted(set(raw) - set(TABLES))
     if unknown:
@@ -250,7 +304,11 @@ def load_tuning(path: str | Path) -> Tuning:
 
 
 __all__ = [
+    "CONSTRAINTS",
+    "EVALUATIONS",
+    "MAX_POPULATION",
     "STATISTICS",
+    "UNCONVERGED_POLICIES",
     "ControllerTuning",
     "HeldOut",
     "InitialStates",

@@ -2,29 +2,49 @@
 
 A candidate (a controller's config) is flown from each initial state of the
 set with :func:`quadctl.sim.attitude.simulate_attitude_batch` (the compiled
-engine, its threads in parallel) on the preset's plant. Each flight gives
-Table 3's L2_x (rad s^0.5, the sum of the three angle errors' L2 norms) and
-L2_u (N s^0.5, the sum of the three applied inputs' L2 norms,
-:data:`quadctl.metrics.attitude.ATTITUDE_METRICS`); the candidate's score is
-their mean (or 95th percentile) over the states. A flight that fails (a
-non-finite state, the Euler singularity, a tilt beyond the envelope, a
-controller without a finite command) makes the candidate infeasible: it is a
-score with ``failed > 0``, not an error. A config the controller refuses
-(ConfigError, e.g. an undetectable LQR weighting) is infeasible the same way.
+engine) on the preset's plant. Each flight gives Table 3's L2_x (rad s^0.5,
+the sum of the three angle errors' L2 norms) and L2_u (N s^0.5, the sum of
+the three applied inputs' L2 norms, :data:`quadctl.metrics.attitude.ATTITUDE_METRICS`);
+the candidate's score is their mean (or 95th percentile) over the states. A
+flight that fails (a non-finite state, the Euler singularity, a tilt beyond
+the envelope, a controller without a finite command) makes the candidate
+infeasible: it is a score with ``failed > 0``, not an error. A config the
+controller refuses (ConfigError, e.g. an undetectable LQR weighting) is
+infeasible the same way.
 
-:func:`evaluate_task` is the task a worker runs (a module-level function of
+**Solver status.** A controller that solves an optimisation at each call (the
+MPC) reports its solves and the unconverged ones (``Flight.solver``). With
+``unconverged = "infeasible"`` (the default of a tuning) a flight with an
+unconverged solve counts as failed, so its candidate is infeasible; with
+``"penalise"`` it stays feasible and the optimizer adds a penalty
+(:mod:`quadctl.tuning.optimize`). Either way the score carries the counts
+(``solves``, ``unconverged``), and the log keeps them.
+
+**Cost.** A candidate builds its controller once (the LQR's Riccati solve, the
+MPC's solver and its compiled functions) and flies every state with it, one
+after the other: the simulator resets a controller before each flight, and a
+Python-called controller (the MPC) is not run in threads anyway. Measured on
+the example's set (16 states of 3 s at 1 ms, one core): an MPC candidate 0.20
+s against 0.69-0.95 s when each flight built its own MPC (two thirds of it
+construction); a compiled controller 18 ms, of which the deep copies per flight
+were 3.6 ms. The candidates of a round go to the workers as a few large tasks
+(:func:`evaluate_tasks`), each under one limit of the linear-algebra thread
+pools to one thread (threadpoolctl): OpenBLAS's idle threads otherwise spin
+after each small solve, and an LQR candidate cost 49 ms of CPU instead of 19.
+
+:func:`evaluate_tasks` is the task a worker runs (a module-level function of
 picklable arguments, :mod:`quadctl.parallel`); :func:`track_task` flies a
 helix of Section 3.2 with the outer loop for the held-out check.
 """
 
 from __future__ import annotations
 
-import copy
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Iterator, Mapping, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -33,6 +53,8 @@ from quadctl.errors import ConfigError
 from quadctl.params import Vehicle
 from quadctl.tuning.config import InitialStates
 
+if TYPE_CHECKING:
+    from quadctl.sim.common import Flight
 
 def initial_states(spec: InitialStates, seed: int | None = None, n: int | None = None) -> np.ndarray:
     """The (N, 6) initial states (phi, theta, psi in rad, p, q, r in rad/s) of a seeded uniform sample."""
@@ -54,7 +76,9 @@ class Plant:
 
 @dataclass(frozen=True)
 class Task:
-    """One candidate's batch: ``controller`` with ``config`` from each of ``states`` ((N, 6) as lists)."""
+    """One candidate's batch: ``controller`` with ``config`` from each of ``states`` ((N, 6) as lists);
+    ``unconverged`` one of :data:`~quadctl.tuning.config.UNCONVERGED_POLICIES`; ``per_state`` keeps each
+    flight's values."""
 
     controller: str
     config: dict[str, Any]
@@ -63,12 +87,32 @@ class Task:
     dt: float
     plant: Plant
     statistic: str = "mean"
+    unconverged: str = "infeasible"
+    per_state: bool = False
+
+
+def _number(v: object, what: str) -> float:
+    """A logged number (None is JSON's NaN); ValueError for anything else."""
+    if v is None:
+        return math.nan
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise ValueError(f"{what} is {type(v).__name__} {v!r}, not a number")
+    return float(v)
+
+
+def _count(v: object, what: str) -> int:
+    if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+        raise ValueError(f"{what} is {v!r}, not a count")
+    return v
 
 
 @dataclass(frozen=True)
 class Score:
     """A candidate's score: L2_x (rad s^0.5) and L2_u (N s^0.5) over the ok flights, by ``statistic``;
-    ``failed`` flights out of ``flights``; ``reason`` the first failure; ``wall_s`` the batch's time."""
+    ``failed`` flights out of ``flights``; ``reason`` the first failure; ``wall_s`` the batch's time and
+    ``flight_cpu_s`` the CPU time of its flights alone (s, this thread's: the controller's construction left out);
+    ``solves`` and ``unconverged`` the controller's optimisation solves and the unconverged ones;
+    ``per_state`` each flight's ``L2_x``, ``L2_u`` and ``ok`` (1.0 or 0.0), when the task asked for them."""
 
     L2_x: float
     L2_u: float
@@ -76,6 +120,9 @@ class Score:
     flights: int
     reason: str = ""
     wall_s: float = 0.0
+    flight_cpu_s: float = 0.0
+    solves: int = 0
+    unconverged: int = 0
     per_state: dict[str, list[float]] = field(default_factory=dict)
 
     @property
@@ -84,18 +131,40 @@ class Score:
         return self.failed == 0
 
     def to_json(self) -> dict[str, Any]:
-        """The score as a JSON object (per-state values left out)."""
-        return {"L2_x": self.L2_x, "L2_u": self.L2_u, "failed": self.failed, "flights": self.flights,
-                "reason": self.reason, "wall_s": self.wall_s}
+        """The score as a JSON object (with its per-state values if it has them)."""
+        out: dict[str, Any] = {"L2_x": self.L2_x, "L2_u": self.L2_u, "failed": self.failed,
+                               "flights": self.flights, "reason": self.reason, "wall_s": self.wall_s,
+                               "flight_cpu_s": self.flight_cpu_s, "solves": self.solves,
+                               "unconverged": self.unconverged}
+        if self.per_state:
+            out["per_state"] = self.per_state
+        return out
 
     @staticmethod
-    def from_json(d: dict[str, Any]) -> Score:
-        """The inverse of :meth:`to_json` (None, JSON's NaN, back to NaN)."""
-        def num(v: Any) -> float:
-            return math.nan if v is None else float(v)
-
-        return Score(num(d["L2_x"]), num(d["L2_u"]), int(d["failed"]), int(d["flights"]), str(d.get("reason", "")),
-                     float(d.get("wall_s", 0.0)))
+    def from_json(d: object) -> Score:
+        """The inverse of :meth:`to_json` (None, JSON's NaN, back to NaN); ValueError naming what is wrong
+        with a damaged record (missing fields, wrong types)."""
+        if not isinstance(d, dict):
+            raise ValueError(f"the score is {type(d).__name__}, not an object")
+        for key in ("L2_x", "L2_u", "failed", "flights"):
+            if key not in d:
+                raise ValueError(f"the score has no {key}")
+        flights = _count(d["flights"], "flights")
+        failed = _count(d["failed"], "failed")
+        if failed > flights:
+            raise ValueError(f"the score has {failed} failed flights of {flights}")
+        reason = d.get("reason", "")
+        if not isinstance(reason, str):
+            raise ValueError(f"reason is {type(reason).__name__}, not text")
+        per_state = d.get("per_state", {})
+        if not isinstance(per_state, dict) or not all(
+                isinstance(v, list) and len(v) == flights for v in per_state.values()):
+            raise ValueError("per_state is not an object of lists, one value per flight")
+        return Score(_number(d["L2_x"], "L2_x"), _number(d["L2_u"], "L2_u"), failed, flights, reason,
+                     _number(d.get("wall_s", 0.0), "wall_s"), _number(d.get("flight_cpu_s", 0.0), "flight_cpu_s"),
+                     _count(d.get("solves", 0), "solves"),
+                     _count(d.get("unconverged", 0), "unconverged"),
+                     {k: [_number(x, k) for x in v] for k, v in per_state.items()})
 
 
 def reduce(values: np.ndarray, statistic: str) -> float:
@@ -105,41 +174,78 @@ def reduce(values: np.ndarray, statistic: str) -> float:
     return float(np.mean(values) if statistic == "mean" else np.percentile(values, 95.0))
 
 
-def _maker(proto: Any, build: Callable[[], Any]) -> Callable[[], Any]:
-    """Fresh controllers for a batch: copies of ``proto`` if it has a compiled step (its design, e.g. the
-    LQR's Riccati solve, done once), else ``build()`` each time."""
-    from quadctl.controllers.base import KernelController
+@contextmanager
+def one_blas_thread() -> Iterator[None]:
+    """The linear-algebra libraries' thread pools (OpenBLAS, MKL) limited to one thread inside the block.
 
-    if isinstance(proto, KernelController):
-        return lambda: copy.deepcopy(proto)
-    return build
+    A small solve (a 6x6 Riccati equation) on OpenBLAS's default threads costs
+    10 times its one-thread CPU, most of it the pool's threads spinning after
+    it; the engine's own parallelism is across candidates and states.
+    """
+    from threadpoolctl import threadpool_limits  # type: ignore[import-untyped]
+
+    with threadpool_limits(limits=1, user_api="blas"):
+        yield
 
 
-def evaluate_task(task: Task) -> Score:
-    """Fly the task's batch and score it (on a worker, or in this process)."""
+def _solver_counts(flight: Flight) -> tuple[int, int]:
+    """(solves, unconverged) of a flight's solver statistics ((0, 0) without a solver)."""
+    solver = flight.solver or {}
+    return int(solver.get("solves", 0)), int(solver.get("unconverged", 0))
+
+
+def _flights(task: Task) -> tuple[list[Flight], float]:
+    """Fly the task's states with one controller built for the candidate (reset by the simulator before
+    each flight); the flights and their CPU time (s); ConfigError if the controller refuses the config."""
     from quadctl.controllers import make_controller
     from quadctl.sim.attitude import simulate_attitude_batch
 
-    start = time.perf_counter()
     plant = task.plant
     prm = plant.vehicle.model_params(plant.gyro)
     sat = plant.vehicle.saturation
+    controller = make_controller(task.controller, prm, task.config, sat)
+    start = time.thread_time()
+    flights = [simulate_attitude_batch(lambda: controller, prm, sat, [np.asarray(s)], task.duration, task.dt,
+                                       envelope=plant.envelope, threads=1)[0] for s in task.states]
+    return flights, time.thread_time() - start
+
+
+def evaluate_task(task: Task) -> Score:
+    """Fly the task's batch and score it (in this process; :func:`evaluate_tasks` limits the threads)."""
+    start = time.perf_counter()
     n = len(task.states)
     try:
-        proto = make_controller(task.controller, prm, task.config, sat)
-        flights = simulate_attitude_batch(
-            _maker(proto, lambda: make_controller(task.controller, prm, task.config, sat)), prm, sat,
-            [np.asarray(s) for s in task.states], task.duration, task.dt, envelope=plant.envelope,
-        )
+        flights, cpu = _flights(task)
     except ConfigError as exc:  # gains the controller refuses (an undetectable LQR weighting, ...)
         return Score(math.nan, math.nan, n, n, f"config refused: {exc}", time.perf_counter() - start)
-    failed = [f for f in flights if not f.outcome.ok]
+    counts = [_solver_counts(f) for f in flights]
+    unconverged_fails = task.unconverged == "infeasible"
+    ok = np.array([f.outcome.ok and not (unconverged_fails and u) for f, (_, u) in zip(flights, counts, strict=True)])
+    reason = ""
+    for f, (s, u) in zip(flights, counts, strict=True):
+        if not f.outcome.ok:
+            reason = f.outcome.reason
+            break
+        if unconverged_fails and u:
+            reason = f"{u} of {s} solves unconverged"
+            break
     l2x = np.array([f.metrics["L2_x"] for f in flights])
     l2u = np.array([f.metrics["L2_u"] for f in flights])
-    ok = np.array([f.outcome.ok for f in flights])
-    reason = failed[0].outcome.reason if failed else ""
-    return Score(reduce(l2x[ok], task.statistic), reduce(l2u[ok], task.statistic), len(failed), n, reason,
-                 time.perf_counter() - start, {"L2_x": l2x.tolist(), "L2_u": l2u.tolist()})
+    per_state = {"L2_x": l2x.tolist(), "L2_u": l2u.tolist(), "ok": ok.astype(float).tolist()} if task.per_state else {}
+    return Score(reduce(l2x[ok], task.statistic), reduce(l2u[ok], task.statistic), int(n - ok.sum()), n, reason,
+                 time.perf_counter() - start, cpu, sum(s for s, _ in counts), sum(u for _, u in counts), per_state)
+
+
+def evaluate_tasks(tasks: Sequence[Task]) -> list[Score]:
+    """The scores of several candidates, flown one after the other in this process (a worker's task)."""
+    with one_blas_thread():
+        return [evaluate_task(t) for t in tasks]
+
+
+def chunks(items: Sequence[Any], n: int) -> list[list[Any]]:
+    """``items`` dealt round-robin into at most ``n`` non-empty lists (costly candidates spread evenly)."""
+    k = max(1, min(n, len(items)))
+    return [list(items[i::k]) for i in range(k) if items[i::k]]
 
 
 @dataclass(frozen=True)
@@ -167,11 +273,24 @@ def track_task(task: TrackTask) -> dict[str, Any]:
     study = load_study(task.preset)
     study = dataclasses.replace(study, controllers={**study.controllers, task.controller: dict(task.config)})
     try:
-        res = run_track(study, task.trajectory, task.controller)
+        with one_blas_thread():
+            res = run_track(study, task.trajectory, task.controller)
     except ConfigError as exc:
         return {"status": "failed", "reason": str(exc), **{m: math.nan for m in TRACK_METRICS}}
     return {"status": res.run.outcome.status, "reason": res.run.outcome.reason,
             **{m: float(res.metrics[m]) for m in TRACK_METRICS}}
+
+
+def per_state_values(score: Score, statistic_key: str = "L2_x") -> np.ndarray:
+    """A score's per-state values of ``statistic_key`` with each failed flight's value as +inf."""
+    values = np.asarray(score.per_state.get(statistic_key, []), dtype=float)
+    ok = np.asarray(score.per_state.get("ok", np.ones(values.size)), dtype=float) > 0.5
+    return np.where(ok, values, np.inf)
+
+
+def score_counts(scores: Mapping[str, Score]) -> tuple[int, int]:
+    """(solves, unconverged solves) summed over ``scores``."""
+    return sum(s.solves for s in scores.values()), sum(s.unconverged for s in scores.values())
 
 
 __all__ = [
@@ -180,8 +299,13 @@ __all__ = [
     "Score",
     "Task",
     "TrackTask",
+    "chunks",
     "evaluate_task",
+    "evaluate_tasks",
     "initial_states",
+    "one_blas_thread",
+    "per_state_values",
     "reduce",
+    "score_counts",
     "track_task",
 ]

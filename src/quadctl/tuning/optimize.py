@@ -1,28 +1,72 @@
-"""The optimizer loop: one CMA-ES (pycma) per (controller, effort budget), candidates evaluated in parallel.
+"""The optimizer: CMA-ES (pycma) with restarts, run to convergence, per (controller, budget, replicate).
 
 For a controller and a budget B (N s^0.5) the problem is
 
     minimise  L2_x(k)  subject to  L2_u(k) <= B
 
 over the controller's search space k (:mod:`quadctl.tuning.space`, the unit
-cube). CMA-ES minimises the penalised objective
+cube). Its optimum lies on L2_u = B (more effort buys a smaller error), so
+the handling of the constraint decides how fast an optimizer gets there
+(``constraint`` of the tuning file), with g = (L2_u - B) / B:
 
-    f(k) = L2_x + penalty * max(0, L2_u - B) / B        (a feasible candidate)
-    f(k) = INFEASIBLE * (1 + failed flights / flights)   (a flight failed)
+* ``"penalty"`` (default): f = L2_x + penalty max(0, g), an exact penalty
+  (its optimum is the constrained one) while penalty / B exceeds the front's
+  slope |dL2_x / dL2_u| at B (below 0.5 from B = 1 up on the example, against
+  10 / B);
+* ``"ranked"``: f = L2_x within the budget, RANKED + g beyond it: every
+  candidate within the budget ranks above every one beyond it, whatever the
+  slope.
 
-and the result at B is the best candidate that meets the budget, not the
-best f. Each CMA-ES runs ``ceil(evaluations / population)`` generations; in a
-round every unfinished optimization asks one generation and all candidates of
-the round go to the workers together (:mod:`quadctl.parallel`).
+Measured (docs/fair-comparison.md: LQR at B = 2 and 4 on the example's set,
+three seeds each; tests/unit/test_tuning_optimize.py: a quadratic with a
+linear constraint): the penalty and the ranking converge to the same points,
+the penalty in fewer evaluations. pycma's augmented Lagrangian
+(``cma.ConstrainedFitnessAL``) was measured too and left out: it reaches the
+boundary from both sides, so its best candidate within the budget improves in
+bursts and its runs stall under the convergence test below (at B = 2 two of
+three LQR seeds ended 1.2 % and 4.8 % above the third; on the quadratic its
+restarts never agreed within 5 runs), and it writes log files into the working
+folder.
 
-Nothing lost: each evaluated candidate is appended to ``evaluations.jsonl``
+A candidate with a failed flight has f = INFEASIBLE (1 + failed / flights)
+under every handling. The result at B is never the best f: it is the
+candidate with the smallest L2_x among those with every flight ok and
+L2_u <= B.
+
+**Convergence.** An optimization is a sequence of CMA-ES *runs*. The first
+starts at the tuning's start point with pycma's population (or the file's);
+each restart starts there again with twice the population of the run before
+(IPOP-CMA-ES) and a seed drawn from the optimization's seed and the restart's
+number. A run ends at pycma's own termination criteria (``es.stop()``) or
+when it stagnates: its best L2_x within B improved by less than
+``tolerance`` / 5 (relative) over its last ``stagnation`` generations
+(default 10 + 15 n / population for n dimensions). A run that has no candidate within
+B yet stagnates the same way on its least violation. The optimization has
+**converged** when a restart ends within ``tolerance`` of the best of the
+runs before it: two runs of different seeds and populations agree. It stops
+**not converged** when the next generation would pass the cap of
+``evaluations`` candidates or the restarts are used up; every output reports
+the status beside the number.
+
+**Replication.** Each (controller, budget) is optimized ``replicates`` times
+with independent seeds (:func:`seed_of`); each replicate is its own
+optimization, and a budget's front point comes from its own replicates only.
+
+**Rounds.** In each round every unfinished optimization asks one generation
+and all candidates of the round go to the workers together, as a few large
+tasks (:func:`quadctl.tuning.evaluate.evaluate_tasks`).
+
+**Nothing lost.** Each evaluated candidate is appended to ``evaluations.jsonl``
 in the output folder (one JSON object per line, flushed and fsync'ed) as soon
-as its batch returns. A tuning killed at any point and started again with the
+as its task returns. A tuning killed at any point and started again with the
 same command replays the logged values instead of flying them again: CMA-ES
-is deterministic given its seed and the values it is told (each optimization
-keeps its own numpy random state, so the interleaving of optimizations does
-not matter), so it asks the same candidates and reaches exactly the same best
-candidate as an uninterrupted run. A line torn by the kill is ignored.
+is deterministic given its seeds (every run's, restarts included) and the
+values it is told (each run keeps its own numpy random state, so the
+interleaving of optimizations does not matter), so it asks the same
+candidates and reaches exactly the same fronts as an uninterrupted run. A
+line torn by the kill, or a record that cannot be replayed (no score, a score
+of the wrong types, a candidate other than the one asked for), is skipped
+with a note on stderr and flown again; its line stays in the log.
 """
 
 from __future__ import annotations
@@ -33,57 +77,187 @@ import math
 import os
 import sys
 import time
+import warnings
 import zlib
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from types import ModuleType
 from typing import Any, Self, TextIO
 
 import numpy as np
 
-from quadctl.errors import QuadctlError
-from quadctl.tuning.config import ControllerTuning, Tuning
-from quadctl.tuning.evaluate import Plant, Score, Task, evaluate_task, initial_states
+from quadctl.errors import MissingDependency, QuadctlError
+from quadctl.tuning.config import ControllerTuning, TuneSettings, Tuning
+from quadctl.tuning.evaluate import Plant, Score, Task, chunks, evaluate_tasks, initial_states
 
 #: Objective of a candidate with a failed flight (rad s^0.5): far above any feasible L2_x.
 INFEASIBLE = 1e3
+#: Objective offset of a candidate beyond the budget with ``constraint = "ranked"``: above any L2_x of flights
+#: that stay in the 85 deg envelope (at most 3 x 1.5 rad over a flight's sqrt(duration)).
+RANKED = 1e2
 #: The log of evaluated candidates in the output folder.
 LOG_NAME = "evaluations.jsonl"
+#: A run stagnates when it improves by less than the tolerance divided by this.
+STAGNATION_SHARE = 5.0
+#: Status of an optimization.
+RUNNING, CONVERGED, NOT_CONVERGED = "running", "converged", "not converged"
+
+#: Modules pycma imports for its plots and surrogate models, which the tuner never uses.
+_UNUSED_BY_TUNE: tuple[str, ...] = ("matplotlib", "scipy.stats")
 
 
-def objective(score: Score, budget: float, penalty: float) -> float:
-    """The penalised objective f of a candidate's score under the budget B (see the module docstring)."""
-    if not score.feasible or not (math.isfinite(score.L2_x) and math.isfinite(score.L2_u)):
-        return INFEASIBLE * (1.0 + score.failed / max(score.flights, 1))
-    return score.L2_x + penalty * max(0.0, score.L2_u - budget) / budget
+def import_cma() -> ModuleType:
+    """pycma, imported without :data:`_UNUSED_BY_TUNE` (MissingDependency naming the extra if absent).
+
+    ``import cma`` pulls matplotlib (pyplot) and scipy.stats, each inside a ``try``
+    that falls back when it is missing (pycma 4.6; measured on 2 shared cores:
+    1.1-1.6 s of CPU against 0.02 s without them, a third of a small tuning's
+    CPU). They are hidden while pycma is imported, and importable again
+    afterwards (the figures import matplotlib where they are drawn). A pycma
+    that needs them at import is imported with them.
+    """
+    from quadctl.extras import require
+
+    if "cma" in sys.modules:
+        return sys.modules["cma"]
+    hidden = [m for m in _UNUSED_BY_TUNE if m not in sys.modules]
+    for m in hidden:
+        sys.modules[m] = None  # type: ignore[assignment]  # importing it raises ImportError
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # pycma's "could not import matplotlib.pyplot"
+            return require("cma", "quadctl tune")
+    except MissingDependency:
+        for m in hidden:
+            del sys.modules[m]
+        hidden = []
+        for m in [m for m in sys.modules if m == "cma" or m.startswith("cma.")]:
+            del sys.modules[m]
+        return require("cma", "quadctl tune")
+    finally:
+        for m in hidden:
+            if sys.modules.get(m, 0) is None:
+                del sys.modules[m]
+
+
+def violation(score: Score, budget: float) -> float:
+    """g = (L2_u - B) / B (<= 0 within the budget; +inf for a score without an effort)."""
+    return (score.L2_u - budget) / budget if math.isfinite(score.L2_u) else math.inf
+
+
+def _usable(score: Score) -> bool:
+    return score.feasible and math.isfinite(score.L2_x) and math.isfinite(score.L2_u)
 
 
 def within(score: Score, budget: float) -> bool:
     """Whether a score is feasible and meets the budget L2_u <= B."""
-    return score.feasible and math.isfinite(score.L2_x) and score.L2_u <= budget
+    return _usable(score) and score.L2_u <= budget
 
 
-def _key(*parts: Any) -> str:
+def _solver_penalty(score: Score, settings: TuneSettings) -> float:
+    """The penalty of unconverged solves (``unconverged = "penalise"``; 0 otherwise)."""
+    if settings.unconverged != "penalise" or not score.solves:
+        return 0.0
+    return settings.penalty * score.unconverged / score.solves
+
+
+def failed_objective(score: Score) -> float:
+    """The objective of a candidate with a failed flight (or no finite score)."""
+    return INFEASIBLE * (1.0 + score.failed / max(score.flights, 1))
+
+
+def objective(score: Score, budget: float, settings: TuneSettings) -> float:
+    """The objective f of a candidate under ``settings.constraint`` (the module docstring)."""
+    if not _usable(score):
+        return failed_objective(score)
+    base = score.L2_x + _solver_penalty(score, settings)
+    g = violation(score, budget)
+    if settings.constraint == "ranked":
+        return base if g <= 0 else RANKED + g
+    return base + settings.penalty * max(0.0, g)
+
+
+def rank_value(score: Score, budget: float) -> float:
+    """The order a run's stagnation is judged by: L2_x within the budget, else RANKED + the violation, else
+    the failed objective."""
+    if not _usable(score):
+        return failed_objective(score)
+    return score.L2_x if score.L2_u <= budget else RANKED + violation(score, budget)
+
+
+def _key(*parts: object) -> str:
     return json.dumps(parts, separators=(",", ":"))
 
 
+def _damage(rec: object) -> str:
+    """Why a parsed log line cannot be replayed ('' if it can)."""
+    if not isinstance(rec, dict):
+        return f"a JSON {type(rec).__name__}, not a record"
+    if not isinstance(rec.get("key"), str):
+        return "no key"
+    if "score" not in rec:
+        return f"record {rec['key']} has no score"
+    try:
+        Score.from_json(rec["score"])
+    except ValueError as exc:
+        return f"record {rec['key']}: {exc}"
+    z = rec.get("z", [])
+    if not isinstance(z, list) or not all(isinstance(v, float) and math.isfinite(v) for v in z):
+        return f"record {rec['key']}: z is not a list of numbers"
+    return ""
+
+
 class EvaluationLog:
-    """The append-only log of evaluations (JSON lines, fsync'ed): the records on disk, and appending."""
+    """The append-only log of evaluations (JSON lines, fsync'ed): the records on disk, and appending.
+
+    A line that is not a replayable record (torn by a kill, or damaged) is
+    skipped and counted in :attr:`skipped` (line number and why); its
+    evaluation is flown again and appended, and the later record of a key
+    wins when the log is read.
+    """
 
     def __init__(self, path: Path) -> None:
+        """Read the log at ``path`` (if it exists)."""
         self.path = path
         self.records: dict[str, dict[str, Any]] = {}
+        self.skipped: list[tuple[int, str]] = []
         if path.exists():
-            for line in path.read_text(encoding="utf-8").splitlines():
+            text = path.read_bytes().decode("utf-8", errors="replace")
+            lines = text.split("\n")
+            for number, line in enumerate(lines, 1):
+                if not line.strip():
+                    continue
                 try:
                     rec = json.loads(line)
-                except json.JSONDecodeError:  # the last line, torn by a kill
+                except (ValueError, RecursionError):
+                    why = "a torn line" if number == len(lines) else "not a JSON record"
+                    self.skipped.append((number, why))
                     continue
-                if isinstance(rec, dict) and "key" in rec:
+                why = _damage(rec)
+                if why:
+                    self.skipped.append((number, why))
+                else:
                     self.records[rec["key"]] = rec
         self._file: TextIO | None = None
 
+    def note(self) -> str:
+        """One line saying what was skipped ('' if nothing)."""
+        if not self.skipped:
+            return ""
+        number, why = self.skipped[0]
+        where = f"line {number}: " if number else ""
+        more = f" and {len(self.skipped) - 1} more" if len(self.skipped) > 1 else ""
+        return (f"tune: {self.path}: skipped {len(self.skipped)} record(s) that cannot be replayed ({where}"
+                f"{why}{more}); their evaluations are flown again, the lines stay in the log")
+
+    def drop(self, key: str, why: str) -> None:
+        """Forget the record of ``key`` (it cannot be replayed: ``why``); it will be flown again."""
+        if self.records.pop(key, None) is not None:
+            self.skipped.append((0, why))
+
     def __enter__(self) -> Self:
+        """Open the log for appending."""
         self._file = self.path.open("a", encoding="utf-8")
         if self._file.tell() > 0:  # start on a fresh line after a torn one
             with self.path.open("rb") as f:
@@ -92,17 +266,19 @@ class EvaluationLog:
                     self._file.write("\n")
         return self
 
-    def append(self, record: dict[str, Any]) -> None:
-        """Write one record and make it durable before returning."""
+    def append(self, records: Sequence[dict[str, Any]]) -> None:
+        """Write ``records`` (one line each) and make them durable before returning (one fsync: 4 ms here)."""
         from quadctl.files import _strict
 
         assert self._file is not None
-        self._file.write(json.dumps(_strict(record), separators=(",", ":")) + "\n")
+        self._file.write("".join(json.dumps(_strict(r), separators=(",", ":")) + "\n" for r in records))
         self._file.flush()
         os.fsync(self._file.fileno())
-        self.records[record["key"]] = record
+        for r in records:
+            self.records[r["key"]] = r
 
     def __exit__(self, *exc: object) -> None:
+        """Close the log."""
         if self._file is not None:
             self._file.close()
             self._file = None
@@ -110,7 +286,8 @@ class EvaluationLog:
 
 @dataclass
 class Candidate:
-    """One evaluated point: its cube coordinates, the config it stands for, its score and objective."""
+    """One evaluated point: its cube coordinates, the config it stands for, its score and objective;
+    ``replicate`` and ``run`` say which optimization and which of its runs asked for it."""
 
     controller: str
     budget: float
@@ -119,62 +296,157 @@ class Candidate:
     config: dict[str, Any]
     score: Score
     objective: float
+    replicate: int = 0
+    run: int = 0
+
+
+@dataclass
+class Run:
+    """One CMA-ES run of an optimization (0: the first, then the restarts), with its own random state."""
+
+    index: int
+    popsize: int
+    seed: int
+    es: Any = None
+    state: Any = None
+    history: list[float] = field(default_factory=list)  # best rank value after each generation
+    stop: str = ""
+
+    @property
+    def best(self) -> float:
+        """The best rank value of the run so far (inf before its first generation)."""
+        return self.history[-1] if self.history else math.inf
+
+
+def seed_of(base: int, controller: str, budget: float, replicate: int = 0, run: int = 0) -> int:
+    """The CMA-ES seed of one run: from the tuning's seed, the controller, the budget, the replicate and the
+    run's number (< 2**32)."""
+    entropy = [base, zlib.crc32(f"{controller}/{budget!r}".encode()), replicate, run]
+    return int(np.random.SeedSequence(entropy).generate_state(1)[0])
+
+
+def stagnation_window(settings: TuneSettings, dimensions: int, popsize: int) -> int:
+    """Generations without an improvement by ``tolerance`` / 5 that end a run: the file's, or 10 + 15 n / popsize."""
+    return settings.stagnation or 10 + math.ceil(15 * dimensions / popsize)
 
 
 @dataclass
 class Optimization:
-    """One CMA-ES run for ``tuning`` (a controller) at ``budget`` (N s^0.5), with its own random state."""
+    """The optimization of ``tuning`` (a controller) at ``budget`` (N s^0.5), replicate ``replicate``: its runs,
+    its candidates, its status (:data:`RUNNING`, :data:`CONVERGED` or :data:`NOT_CONVERGED`) and why."""
 
     tuning: ControllerTuning
     budget: float
-    seed: int
-    population: int
-    sigma0: float
+    replicate: int
+    settings: TuneSettings
+    base_seed: int
     candidates: list[Candidate] = field(default_factory=list)
-    generations: int = 0
-    _es: Any = None
-    _state: Any = None
+    runs: list[Run] = field(default_factory=list)
+    status: str = RUNNING
+    reason: str = ""
+
+    @property
+    def cap(self) -> int:
+        """The most candidates this optimization may evaluate."""
+        return self.tuning.evaluations
+
+    @property
+    def name(self) -> str:
+        """e.g. ``lqr B 2 seed 1`` (replicates numbered from 1)."""
+        return f"{self.tuning.name} B {self.budget:.4g} seed {self.replicate + 1}"
 
     def start(self) -> None:
-        """Create the CMA-ES at the encoded start point."""
-        from quadctl.extras import require
+        """Create the first run at the encoded start point."""
+        self._start_run(self.settings.population)
 
-        cma = require("cma", "quadctl tune")
+    def _start_run(self, popsize: int) -> None:
+        cma = import_cma()
+        index = len(self.runs)
         x0 = np.clip(self.tuning.space.encode(self.tuning.start), 0.01, 0.99)
-        opts: dict[str, Any] = {"bounds": [0.0, 1.0], "seed": self.seed, "verbose": -9, "tolflatfitness": 10**9}
-        if self.population:
-            opts["popsize"] = self.population
-        with self._own_random_state():
-            self._es = cma.CMAEvolutionStrategy(list(x0), self.sigma0, opts)
-        self.population = int(self._es.popsize)
-        self.generations = math.ceil(self.tuning.evaluations / self.population)
+        seed = seed_of(self.base_seed, self.tuning.name, self.budget, self.replicate, index)
+        opts: dict[str, Any] = {"bounds": [0.0, 1.0], "seed": seed, "verbose": -9, "tolflatfitness": 10**9,
+                                "tolx": 1e-6, "tolfun": 1e-9}
+        if popsize:
+            opts["popsize"] = popsize
+        run = Run(index, popsize, seed)
+        with self._own_random_state(run):
+            run.es = cma.CMAEvolutionStrategy(list(x0), self.settings.sigma0, opts)
+        run.popsize = int(run.es.popsize)
+        self.runs.append(run)
+        if len(self.candidates) + run.popsize > self.cap:
+            self._finish(NOT_CONVERGED, f"cap of {self.cap} evaluations reached")
 
     @contextlib.contextmanager
-    def _own_random_state(self) -> Iterator[None]:
-        """Run pycma on this optimization's numpy random state (pycma samples from the global one)."""
+    def _own_random_state(self, run: Run) -> Iterator[None]:
+        """Run pycma on the run's numpy random state (pycma samples from the global one)."""
         outer = np.random.get_state()
-        if self._state is not None:
-            np.random.set_state(self._state)
+        if run.state is not None:
+            np.random.set_state(run.state)
         try:
             yield
         finally:
-            self._state = np.random.get_state()
+            run.state = np.random.get_state()
             np.random.set_state(outer)
 
     @property
+    def run(self) -> Run:
+        """The current run."""
+        return self.runs[-1]
+
+    @property
     def done(self) -> bool:
-        """Whether every generation has been told."""
-        return self._es is not None and self._es.countiter >= self.generations
+        """Whether the optimization has converged or stopped."""
+        return self.status != RUNNING
 
     def ask(self) -> list[list[float]]:
         """The next generation's points in the unit cube."""
-        with self._own_random_state():
-            return [[float(v) for v in np.clip(x, 0.0, 1.0)] for x in self._es.ask()]
+        with self._own_random_state(self.run):
+            return [[float(v) for v in np.clip(x, 0.0, 1.0)] for x in self.run.es.ask()]
 
-    def tell(self, zs: Sequence[Sequence[float]], fs: Sequence[float]) -> None:
-        """Tell CMA-ES the objectives of the generation it asked."""
-        with self._own_random_state():
-            self._es.tell([np.asarray(z) for z in zs], list(fs))
+    def tell(self, zs: Sequence[list[float]], scores: Sequence[Score]) -> list[Candidate]:
+        """Tell the current run the generation it asked and add it to :attr:`candidates`; then end the run,
+        restart or finish as the convergence test says. The new candidates, each with the objective told."""
+        run = self.run
+        new = [Candidate(self.tuning.name, self.budget, len(self.candidates) + j, list(z),
+                         self.tuning.space.values(z, self.tuning.start), s, math.nan, self.replicate, run.index)
+               for j, (z, s) in enumerate(zip(zs, scores, strict=True))]
+        self.candidates.extend(new)
+        fs = [objective(s, self.budget, self.settings) for s in scores]
+        with self._own_random_state(run):
+            run.es.tell([np.asarray(z, dtype=float) for z in zs], fs)
+            stop = run.es.stop()
+        best = min([run.best, *(rank_value(s, self.budget) for s in scores)])
+        run.history.append(best)
+        window = stagnation_window(self.settings, len(self.tuning.space.dimensions), run.popsize)
+        gain = self.settings.tolerance / STAGNATION_SHARE
+        if len(run.history) > window and run.history[-window - 1] - best <= gain * abs(best):
+            run.stop = f"stagnation: improved by less than {gain:g} in {window} generations"
+        elif stop:
+            run.stop = "pycma: " + ", ".join(sorted(str(k) for k in stop))
+        if run.stop:
+            self._end_run()
+        elif len(self.candidates) + run.popsize > self.cap:
+            self._finish(NOT_CONVERGED, f"cap of {self.cap} evaluations reached")
+        for c, f in zip(new, fs, strict=True):
+            c.objective = f
+        return new
+
+    def _end_run(self) -> None:
+        """The current run has ended: converged if it agrees with the runs before, else a restart."""
+        run = self.run
+        before = min((r.best for r in self.runs[:-1]), default=math.nan)
+        tol = self.settings.tolerance
+        if len(self.runs) > 1 and math.isfinite(before) and abs(run.best - before) <= tol * abs(before):
+            self._finish(CONVERGED, f"run {run.index + 1} ended within {tol:g} of the best of the runs before "
+                                    f"({run.stop})")
+        elif len(self.runs) > self.settings.restarts:
+            self._finish(NOT_CONVERGED, f"{self.settings.restarts} restarts used up ({run.stop})")
+        else:
+            self._start_run(2 * run.popsize)
+
+    def _finish(self, status: str, reason: str) -> None:
+        self.status = status
+        self.reason = reason
 
     def best(self) -> Candidate | None:
         """The candidate with the smallest L2_x among those within the budget (the first on ties)."""
@@ -182,16 +454,11 @@ class Optimization:
         return min(ok, key=lambda c: c.score.L2_x) if ok else None
 
 
-def seed_of(base: int, controller: str, budget: float) -> int:
-    """The CMA-ES seed of one optimization: from the tuning's seed, the controller and the budget (< 2**32)."""
-    return int(np.random.SeedSequence([base, zlib.crc32(f"{controller}/{budget!r}".encode())]).generate_state(1)[0])
-
-
 class Progress:
-    """The progress line on stderr: evaluations done, evaluations per second, the best L2_x so far."""
+    """The progress line on stderr: evaluations done, evaluations per second, optimizations converged."""
 
-    def __init__(self, total: int, stream: TextIO, every_s: float = 1.0) -> None:
-        self.total = total
+    def __init__(self, stream: TextIO, every_s: float = 1.0) -> None:
+        """Progress to ``stream``, at most every ``every_s`` s."""
         self.stream = stream
         self.every_s = every_s
         self.start = time.perf_counter()
@@ -210,53 +477,66 @@ class Progress:
         if not force and now - self._last < self.every_s:
             return
         self._last = now
+        converged = sum(o.status == CONVERGED for o in optimizations)
+        stopped = sum(o.status == NOT_CONVERGED for o in optimizations)
+        unconverged = sum(c.score.unconverged for o in optimizations for c in o.candidates)
         best: dict[str, tuple[float, float]] = {}
         for o in optimizations:
             b = o.best()
-            if b is not None and (o.tuning.name not in best or o.budget >= best[o.tuning.name][1]):
+            if b is not None and (o.tuning.name not in best or o.budget > best[o.tuning.name][1]
+                                  or (o.budget == best[o.tuning.name][1] and b.score.L2_x < best[o.tuning.name][0])):
                 best[o.tuning.name] = (b.score.L2_x, o.budget)
-        shown = ", ".join(f"{c} {x:.3f} (B {b:g})" for c, (x, b) in best.items()) or "none feasible yet"
+        shown = ", ".join(f"{c} {x:.3f} (B {b:g})" for c, (x, b) in best.items()) or "none yet"
         replay = f", {self.replayed} replayed from the log" if self.replayed else ""
-        self.stream.write(f"tune: {self.done}/{self.total} evaluations{replay}, {self.rate():.2f} evaluations/s; "
-                          f"best L2_x at the largest budget met: {shown}\n")
+        solves = f"; {unconverged} unconverged solver solves" if unconverged else ""
+        self.stream.write(f"tune: {self.done} evaluations{replay}, {self.rate():.2f} evaluations/s; "
+                          f"{converged} of {len(optimizations)} optimizations converged, {stopped} stopped "
+                          f"not converged{solves}; best L2_x at the largest budget met: {shown}\n")
         self.stream.flush()
 
 
 @dataclass
 class Evaluator:
-    """Builds the tasks of a tuning's evaluation set and runs them on a backend, logging each result."""
+    """Builds the tasks of a tuning's evaluation set and runs them on a backend, logging each result;
+    ``workers`` sets how many tasks a batch of candidates is split into (four per worker)."""
 
     tuning: Tuning
     plant: Plant
     log: EvaluationLog
     backend: Any
     states: tuple[tuple[float, ...], ...] = ()
+    workers: int = 1
 
     def __post_init__(self) -> None:
+        """The evaluation set's states."""
         self.states = tuple(tuple(float(v) for v in s) for s in initial_states(self.tuning.evaluation))
 
-    def task(self, controller: str, config: dict[str, Any], states: tuple[tuple[float, ...], ...] | None = None
-             ) -> Task:
+    def task(self, controller: str, config: dict[str, Any], states: tuple[tuple[float, ...], ...] | None = None,
+             per_state: bool = False, plant: Plant | None = None) -> Task:
         """The batch of ``controller`` at ``config`` over the evaluation set (or ``states``)."""
         ev = self.tuning.evaluation
-        return Task(controller, config, self.states if states is None else states, ev.duration, ev.dt, self.plant,
-                    self.tuning.settings.statistic)
+        s = self.tuning.settings
+        return Task(controller, config, self.states if states is None else states, ev.duration, ev.dt,
+                    self.plant if plant is None else plant, s.statistic, s.unconverged, per_state)
 
-    def run(self, items: Sequence[tuple[str, Task]], on_result: Any = None) -> dict[str, Score]:
-        """Scores of ``(key, task)`` items: the logged ones replayed, the others flown in parallel and logged."""
+    def run(self, items: Sequence[tuple[str, Task]], record: Callable[[str, Task, Score], dict[str, Any]]
+            ) -> dict[str, Score]:
+        """Scores of ``(key, task)`` items: the logged ones replayed, the others flown in parallel; the
+        ``record`` of each flown one is logged as soon as its task returns."""
         scores = {k: Score.from_json(self.log.records[k]["score"]) for k, _ in items if k in self.log.records}
         todo = [(k, t) for k, t in items if k not in scores]
-        futures = {self.backend.submit(evaluate_task, t): (k, t) for k, t in todo}
+        futures = {self.backend.submit(evaluate_tasks, [t for _, t in part]): part
+                   for part in chunks(todo, 4 * self.workers)}
         for fut in self.backend.as_completed(list(futures)):
-            key, task = futures[fut]
+            part = futures[fut]
             try:
-                score = fut.result()
+                results = fut.result()
             except Exception as exc:  # noqa: BLE001  (a lost worker, an engine bug: the tuning cannot go on)
-                raise QuadctlError(f"tune: evaluating {task.controller} raised {type(exc).__name__}: {exc}; "
+                raise QuadctlError(f"tune: evaluating {part[0][1].controller} raised {type(exc).__name__}: {exc}; "
                                    "rerun the same command to resume") from None
-            scores[key] = score
-            if on_result is not None:
-                on_result(key, task, score)
+            for (key, _), score in zip(part, results, strict=True):
+                scores[key] = score
+            self.log.append([record(key, task, score) for (key, task), score in zip(part, results, strict=True)])
         return scores
 
 
@@ -265,52 +545,45 @@ def preset_key(controller: str, preset: str, held_out: bool = False) -> str:
     return _key("held_out" if held_out else "preset", controller, preset)
 
 
-def candidate_key(controller: str, budget: float, index: int) -> str:
-    """The log key of a candidate: controller, budget, its index in its optimization."""
-    return _key("candidate", controller, budget, index)
+def candidate_key(controller: str, budget: float, replicate: int, index: int) -> str:
+    """The log key of a candidate: controller, budget, replicate, its index in its optimization."""
+    return _key("candidate", controller, budget, replicate, index)
 
 
-def _round(evaluator: Evaluator, active: Sequence[Optimization], progress: Progress, penalty: float) -> None:
+def _round(evaluator: Evaluator, active: Sequence[Optimization], progress: Progress) -> None:
     """One generation of every active optimization: ask, evaluate (replaying the log), log, tell."""
     asked: list[tuple[Optimization, list[list[float]], list[str]]] = []
     items: list[tuple[str, Task]] = []
+    log = evaluator.log
     for o in active:
         zs = o.ask()
         first = len(o.candidates)
-        keys = [candidate_key(o.tuning.name, o.budget, first + j) for j in range(len(zs))]
+        keys = [candidate_key(o.tuning.name, o.budget, o.replicate, first + j) for j in range(len(zs))]
         for key, z in zip(keys, zs, strict=True):
-            rec = evaluator.log.records.get(key)
+            rec = log.records.get(key)
             if rec is not None and rec.get("z") != z:
-                raise QuadctlError(f"{evaluator.log.path}: logged candidate {key} is not the one this tuning asks "
-                                   "for (another version of pycma or of the tuning?); use another --out")
+                log.drop(key, f"record {key}: another candidate than the one asked for (another version of pycma "
+                              "or of the tuning?)")
             items.append((key, evaluator.task(o.tuning.name, o.tuning.space.values(z, o.tuning.start))))
         asked.append((o, zs, keys))
 
     where = {k: (o, z) for o, zs, keys in asked for k, z in zip(keys, zs, strict=True)}
 
-    def logged(key: str, task: Task, score: Score) -> None:
+    def logged(key: str, task: Task, score: Score) -> dict[str, Any]:
         o, z = where[key]
-        evaluator.log.append({"key": key, "kind": "candidate", "controller": o.tuning.name, "budget": o.budget,
-                              "z": z, "config": task.config, "score": score.to_json(),
-                              "objective": objective(score, o.budget, penalty)})
         progress.flown += 1
+        return {"key": key, "kind": "candidate", "controller": o.tuning.name, "budget": o.budget,
+                "replicate": o.replicate, "run": o.run.index, "z": z, "config": task.config, "score": score.to_json()}
 
     scores = evaluator.run(items, logged)
     for o, zs, keys in asked:
-        fs = []
-        for key, z in zip(keys, zs, strict=True):
-            s = scores[key]
-            f = objective(s, o.budget, penalty)
-            config = o.tuning.space.values(z, o.tuning.start)
-            o.candidates.append(Candidate(o.tuning.name, o.budget, len(o.candidates), z, config, s, f))
-            fs.append(f)
-        o.tell(zs, fs)
+        o.tell(zs, [scores[k] for k in keys])
     progress.done += len(items)
     progress.replayed = progress.done - progress.flown
     progress.update(active)
 
 
-def budgets_of(tuning: Tuning, preset_l2u: dict[str, float]) -> dict[str, list[float]]:
+def budgets_of(tuning: Tuning, preset_l2u: Mapping[str, float]) -> dict[str, list[float]]:
     """Each controller's ladder of budgets: the file's, plus its preset's L2_u if ``preset_budgets``."""
     out = {}
     for c in tuning.controllers:
@@ -322,38 +595,52 @@ def budgets_of(tuning: Tuning, preset_l2u: dict[str, float]) -> dict[str, list[f
     return out
 
 
-def optimize(evaluator: Evaluator, budgets: dict[str, list[float]], stream: TextIO | None = None
-             ) -> list[Optimization]:
-    """Run one CMA-ES per (controller, budget) to its last generation; the optimizations, in ladder order."""
-    tuning = evaluator.tuning
+def optimizations_of(tuning: Tuning, budgets: Mapping[str, Sequence[float]]) -> list[Optimization]:
+    """One optimization per (controller, budget, replicate), in ladder order, not started."""
     s = tuning.settings
-    opts = [Optimization(c, b, seed_of(s.seed, c.name, b), s.population, s.sigma0)
-            for c in tuning.controllers for b in budgets[c.name]]
+    return [Optimization(c, b, r, s, s.seed) for c in tuning.controllers for b in budgets[c.name]
+            for r in range(s.replicates)]
+
+
+def optimize(evaluator: Evaluator, budgets: Mapping[str, Sequence[float]], stream: TextIO | None = None
+             ) -> list[Optimization]:
+    """Run every optimization to convergence or its cap; the optimizations, in ladder order."""
+    opts = optimizations_of(evaluator.tuning, budgets)
     for o in opts:
         o.start()
-    total = sum(o.generations * o.population for o in opts)
-    progress = Progress(total, sys.stderr if stream is None else stream)
+    progress = Progress(sys.stderr if stream is None else stream)
     active = [o for o in opts if not o.done]
     while active:
-        _round(evaluator, active, progress, s.penalty)
+        _round(evaluator, active, progress)
         active = [o for o in active if not o.done]
     progress.update(opts, force=True)
     return opts
 
 
 __all__ = [
+    "CONVERGED",
     "INFEASIBLE",
     "LOG_NAME",
+    "NOT_CONVERGED",
+    "RANKED",
+    "RUNNING",
     "Candidate",
     "EvaluationLog",
     "Evaluator",
     "Optimization",
     "Progress",
+    "Run",
     "budgets_of",
     "candidate_key",
+    "failed_objective",
+    "import_cma",
     "objective",
+    "optimizations_of",
     "optimize",
     "preset_key",
+    "rank_value",
     "seed_of",
+    "stagnation_window",
+    "violation",
     "within",
 ]

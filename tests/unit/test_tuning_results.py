@@ -1,0 +1,84 @@
+"""The comparison of front points: the paired bootstrap against its normal approximation, the grouping rule,
+and the bookkeeping of a front (each budget's point from its own optimizations only)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from quadctl.controllers import controller_class
+from quadctl.tuning.config import ControllerTuning, TuneSettings
+from quadctl.tuning.evaluate import Score
+from quadctl.tuning.optimize import Candidate, Optimization
+from quadctl.tuning.results import Difference, best_known, fronts, group, paired_bootstrap
+from quadctl.tuning.space import search_space
+
+
+def test_the_paired_bootstrap_interval_matches_the_normal_approximation() -> None:
+    """For the mean of n = 400 states, the percentile interval of the mean (and of a paired difference) is
+    mean +- 1.96 sd / sqrt(n) to within a few per cent of its width."""
+    rng = np.random.default_rng(7)
+    n = 400
+    a = rng.gamma(4.0, 0.1, n)
+    b = a + rng.normal(0.01, 0.02, n)  # paired: b differs from a by 0.01 +- 0.02 per state
+    point, interval, diffs = paired_bootstrap({"a": a, "b": b}, "mean", 20000, 0.95, 1)
+    assert point["a"] == pytest.approx(a.mean()) and point["b"] == pytest.approx(b.mean())
+    half = 1.96 * a.std(ddof=1) / math.sqrt(n)
+    lo, hi = interval["a"]
+    assert lo == pytest.approx(a.mean() - half, abs=0.06 * half)
+    assert hi == pytest.approx(a.mean() + half, abs=0.06 * half)
+    d = b - a
+    value, dlo, dhi = diffs[("a", "b")]
+    dhalf = 1.96 * d.std(ddof=1) / math.sqrt(n)
+    assert value == pytest.approx(d.mean())
+    assert dlo == pytest.approx(d.mean() - dhalf, abs=0.06 * dhalf)
+    assert dhi == pytest.approx(d.mean() + dhalf, abs=0.06 * dhalf)
+    # pairing matters: the unpaired interval of the difference is about 5 times wider here
+    assert dhi - dlo < 0.3 * (hi - lo) * math.sqrt(2)
+
+
+def _d(better: str, worse: str, value: float, low: float, high: float) -> Difference:
+    return Difference(better, worse, value, low, high)
+
+
+def test_groups_tie_what_is_not_significant_or_within_the_seed_spread() -> None:
+    order = ["a", "b", "c", "d"]
+    diffs = [
+        _d("a", "b", 0.001, -0.001, 0.003),  # not significant: a tie
+        _d("a", "c", 0.010, 0.008, 0.012),  # significant, larger than the spreads: c opens the next group
+        _d("a", "d", 0.030, 0.02, 0.04),
+        _d("b", "c", 0.009, 0.007, 0.011),
+        _d("b", "d", 0.029, 0.02, 0.04),
+        _d("c", "d", 0.004, 0.003, 0.005),  # significant but within d's seed spread: a tie
+    ]
+    spread = {"a": 0.0005, "b": 0.0005, "c": 0.001, "d": 0.005}
+    assert group(order, diffs, spread) == [["a", "b"], ["c", "d"]]
+    wide = {**spread, "c": 0.02}  # c's seeds disagree by more than its gap to a: tied with a
+    assert group(order, diffs, wide) == [["a", "b", "c"], ["d"]]
+    # every difference significant and larger than the spreads: a strict order
+    assert group(order, [_d(x.better, x.worse, 0.05, 0.04, 0.06) for x in diffs], spread) == [["a"], ["b"], ["c"],
+                                                                                               ["d"]]
+
+
+def _opt(budget: float, replicate: int, points: list[tuple[float, float]]) -> Optimization:
+    space = search_space("pid", controller_class("pid").Config, ["kp"])
+    o = Optimization(ControllerTuning("pid", space, {"kp": [0.5] * 3}, 100), budget, replicate, TuneSettings(), 1)
+    o.candidates = [Candidate("pid", budget, i, [0.5, 0.5], {"kp": [0.5] * 3}, Score(x, u, 0, 4), x, replicate)
+                    for i, (x, u) in enumerate(points)]
+    return o
+
+
+def test_a_budget_point_comes_from_its_own_optimizations_and_best_known_pools_them() -> None:
+    b2 = [_opt(2.0, 0, [(0.50, 1.9), (0.48, 2.1)]), _opt(2.0, 1, [(0.49, 2.0)])]
+    b4 = [_opt(4.0, 0, [(0.35, 3.9), (0.40, 1.5)]), _opt(4.0, 1, [(0.36, 3.5)])]  # 0.40 at L2_u 1.5 fits B 2 too
+    front = fronts([*b2, *b4], {"pid": [2.0, 4.0]})["pid"]
+    p2, p4 = front
+    assert p2.best is not None and p2.best.score.L2_x == 0.49  # not B 4's 0.40
+    assert [c.score.L2_x if c else None for c in p2.seeds] == [0.50, 0.49]
+    assert p2.spread == pytest.approx((0.50 - 0.49) / 0.49)
+    assert p2.evaluations == 3 and p4.evaluations == 3
+    assert p4.best is not None and p4.best.score.L2_x == 0.35 and p4.spread == pytest.approx(0.01 / 0.35)
+    known = best_known([*b2, *b4], {"pid": [2.0, 4.0]})["pid"]
+    assert [k.score.L2_x if k else None for k in known] == [0.40, 0.35]  # pooled, labelled "best known"
