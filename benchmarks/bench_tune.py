@@ -3,8 +3,9 @@
 Three studies (each prints its figures with the load average at its start and end):
 
 ``profile`` (default): the README's small tuning (PID and LQR, budgets 2 and 4, 4 states of 1 s at 2 ms)
-in this process under cProfile: the CPU of the whole run split into the flights (the engine's calls, from
-each candidate's ``flight_cpu_s``), pycma's import, the optimizer, the figures and the rest.
+in this process, its CPU split into the flights (the engine's calls, from each candidate's ``flight_cpu_s``;
+the presets' and held-out flights are counted with them), pycma's import, the compile phase, the figures
+and the rest.
 
 ``example``: examples/fair_comparison.toml (``--controllers`` a subset, e.g. ``pid,lqr,fl,smc`` or ``mpc``;
 ``--seed`` its optimizer seed) on ``--workers`` local processes into a fresh folder: wall time, CPU time of
@@ -27,12 +28,10 @@ Run: python benchmarks/bench_tune.py [profile | example [--controllers pid,lqr,f
 from __future__ import annotations
 
 import argparse
-import cProfile
 import io
 import json
 import math
 import os
-import pstats
 import resource
 import sys
 import tempfile
@@ -76,28 +75,39 @@ def _flight_cpu(out: Path, flown_after: int = 0) -> tuple[float, int]:
 
 
 def profile(out: Path) -> None:
-    """The small tuning under cProfile, in this process: where its CPU goes."""
+    """The small tuning in this process, its phases timed in CPU seconds: where its CPU goes."""
+    from quadctl.tuning import runner
+
+    spent: dict[str, float] = {}
+
+    def timed(name: str, fn: Any) -> Any:
+        def wrapper(*args: Any, **kwargs: Any) -> Any:
+            c = time.process_time()
+            try:
+                return fn(*args, **kwargs)
+            finally:
+                spent[name] = spent.get(name, 0.0) + time.process_time() - c
+        return wrapper
+
+    phases = {"import of pycma": "import_cma", "compile phase (the kernels from the cache)": "compile_phase",
+              "figures": "write_figures"}
+    originals = {attr: getattr(runner, attr) for attr in phases.values()}
+    for name, attr in phases.items():
+        setattr(runner, attr, timed(name, originals[attr]))
     print(f"profile: the README's small tuning in this process ({_load()})")
     t0, c0 = time.perf_counter(), time.process_time()
-    prof = cProfile.Profile()
-    prof.enable()
-    report = run_tuning(tuning_from_dict(SMALL), out, workers=1, stream=io.StringIO())
-    prof.disable()
+    try:
+        report = runner.run_tuning(tuning_from_dict(SMALL), out, workers=1, stream=io.StringIO())
+    finally:
+        for attr, fn in originals.items():
+            setattr(runner, attr, fn)
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     flights, n = _flight_cpu(out)
-    stats = pstats.Stats(prof)
-    by_name = {f"{k[0].rsplit('/', 1)[-1]}:{k[2]}": v[3] for k, v in stats.stats.items()}  # type: ignore[attr-defined]
-
-    def cum(name: str) -> float:
-        return sum(v for k, v in by_name.items() if k.endswith(name))
-
-    parts = {"flights (the engine)": flights, "import of pycma": cum("optimize.py:import_cma"),
-             "compile phase": cum("runner.py:compile_phase"), "figures": cum("results.py:write_figures"),
-             "optimizer (ask, tell)": cum("optimize.py:ask") + cum("optimize.py:tell")}
+    spent["flights (the engine's calls)"] = flights
     print(f"  {report.evaluations} candidates, {n} batches flown; wall {wall:.2f} s, CPU {cpu:.2f} s")
-    for k, v in parts.items():
-        print(f"  {k:24s} {v:6.2f} s  {100 * v / cpu:5.1f} % of the CPU (profiled)")
-    print(f"  the rest                 {cpu - sum(parts.values()):6.2f} s")
+    for k, v in sorted(spent.items(), key=lambda kv: -kv[1]):
+        print(f"  {k:44s} {v:6.2f} s  {100 * v / cpu:5.1f} % of the CPU")
+    print(f"  {'the rest':44s} {cpu - sum(spent.values()):6.2f} s")
 
 
 def example(out: Path, controllers: Sequence[str] | None, seed: int | None, workers: int) -> dict[str, Any]:

@@ -468,43 +468,43 @@ def relative_figure(comparisons: Sequence[Comparison], front: Mapping[str, Seque
                     confidence: float) -> Figure:
     """Each controller's L2_x relative to the best at each budget (%, on the ranking set): the shaded band is
     the paired bootstrap interval of its difference to the best, the vertical bar its seed spread (the range
-    of its replicates' points); points of one group share a marker shape."""
+    of its replicates' points), the number beside a point its ranking group (1: the best's)."""
     from quadctl.figure_style import series_colour
 
     states = comparisons[0].states.replace("_", "-") if comparisons else "held-out"
-    fig, ax = _axes(f"L2_x relative to the best at each budget ({states} states; band: {100 * confidence:g} % "
-                    "paired interval, bar: seed spread)", "budget B (N s^0.5)", "L2_x over the best - 1 (%)")
+    fig, ax = _axes(f"L2_x relative to the best at each budget ({states} states)\nshaded: {100 * confidence:g} % "
+                    "paired interval of the difference to the best; bar: seed spread; number: ranking group",
+                    "budget B (N s^0.5)", "L2_x / best L2_x - 1 (%)")
+    ax.title.set_fontsize(9)
     names = list(front)
     budgets = [cmp.budget for cmp in comparisons]
-    step = 0.06 * (max(budgets) - min(budgets) if len(budgets) > 1 else 1.0) / max(len(names), 1)
-    shapes = ("o", "s", "^", "v", "D", "P", "X")
+    step = 0.08 * (max(budgets) - min(budgets) if len(budgets) > 1 else 1.0) / max(len(names), 1)
     for i, c in enumerate(names):
         colour = series_colour(i)
-        xs, ys, los, his, bars, marks = [], [], [], [], [], []
+        xs, ys, los, his = [], [], [], []
         for cmp in comparisons:
             if c not in cmp.value:
                 continue
             v, lo, hi = cmp.relative(c)
             g = next(k for k, members in enumerate(cmp.groups) if c in members)
             ref = cmp.value[cmp.groups[0][0]]
-            points = [s.L2_x for s in next(p for p in front[c] if p.budget == cmp.budget).ranked
-                      if s is not None and s.feasible]
-            xs.append(cmp.budget + (i - (len(names) - 1) / 2) * step)
+            point = next(p for p in front[c] if p.budget == cmp.budget)
+            seeds = [s.L2_x for s in point.ranked if s is not None and s.feasible]
+            x = cmp.budget + (i - (len(names) - 1) / 2) * step
+            xs.append(x)
             ys.append(100 * v)
             los.append(100 * lo)
             his.append(100 * hi)
-            bars.append((100 * (min(points) / ref - 1), 100 * (max(points) / ref - 1)) if points else (v, v))
-            marks.append(shapes[g % len(shapes)])
-        if not xs:
-            continue
-        ax.plot(xs, ys, "-", color=colour, lw=1.0, label=c)
-        ax.fill_between(xs, los, his, color=colour, alpha=0.15, lw=0)
-        for x, y, (b0, b1), m in zip(xs, ys, bars, marks, strict=True):
-            ax.plot([x, x], [b0, b1], "-", color=colour, lw=2.5, alpha=0.6)
-            ax.plot(x, y, m, color=colour, ms=6)
+            if seeds:
+                ax.plot([x, x], [100 * (min(seeds) / ref - 1), 100 * (max(seeds) / ref - 1)], "-", color=colour,
+                        lw=3, alpha=0.45, solid_capstyle="butt")
+            ax.annotate(str(g + 1), (x, 100 * v), xytext=(3, 3), textcoords="offset points", fontsize=6,
+                        color=colour)
+        if xs:
+            ax.plot(xs, ys, "o-", color=colour, lw=1.0, ms=4, label=c)
+            ax.fill_between(xs, los, his, color=colour, alpha=0.15, lw=0)
     ax.axhline(0.0, color="black", lw=0.8)
-    ax.legend(fontsize=7, loc="upper left", title="marker shape: ranking group 1, 2, ... = o, s, ^, v, D",
-              title_fontsize=6)
+    ax.legend(fontsize=7, loc="upper left")
     return fig
 
 
