@@ -286,9 +286,6 @@ def test_a_second_tune_into_a_folder_being_written_is_refused(tmp_path: Path,
 
     out = tmp_path / "out"
     path = _tuning(tmp_path)
-    prepare = run_tuning(load_tuning(_tuning(tmp_path, POOR.replace("evaluations = 24", "evaluations = 6"), "s.toml")),
-                         tmp_path / "other", workers=1, stream=io.StringIO())
-    assert prepare.evaluations
     out.mkdir()
     fd, _ = take_lock(out, command="tune")  # as a running tune holds it (flock: another open file of it conflicts)
     try:
@@ -326,27 +323,36 @@ DAMAGES = {
 }
 
 
-@pytest.mark.parametrize("damage", list(DAMAGES))
-def test_a_damaged_record_is_flown_again_and_nothing_is_lost(tmp_path: Path, damage: str,
-                                                             capsys: pytest.CaptureFixture[str]) -> None:
+def test_damaged_records_are_flown_again_and_nothing_is_lost(tmp_path: Path,
+                                                            capsys: pytest.CaptureFixture[str]) -> None:
+    """Each kind of damage on its own record of a finished tuning's log: the rerun skips them with one note,
+    flies those candidates again (the same values: the same fronts) and keeps every line of the log."""
     path = _tuning(tmp_path, POOR.replace("evaluations = 24", "evaluations = 12"))
     whole = tmp_path / "whole"
     assert main(["tune", str(path), "--out", str(whole), "--workers", "1"]) == 0
     lines = (whole / LOG_NAME).read_text().splitlines()
-    k = next(i for i, line in enumerate(lines) if json.loads(line)["kind"] == "candidate") + 3
-    damaged = json.dumps(DAMAGES[damage](json.loads(lines[k])))
-    (whole / LOG_NAME).write_text("\n".join([*lines[:k], damaged, *lines[k + 1:]]) + "\n")
+    first = next(i for i, line in enumerate(lines) if json.loads(line)["kind"] == "candidate")
+    damaged = list(lines)
+    at = {}
+    for j, (name, damage) in enumerate(DAMAGES.items()):
+        k = first + 3 + 2 * j
+        damaged[k] = json.dumps(damage(json.loads(lines[k])))
+        at[name] = k
+    (whole / LOG_NAME).write_text("\n".join(damaged) + "\n")
     front = _front(whole)
     (whole / "results.json").unlink()
     capsys.readouterr()
     assert main(["tune", str(path), "--out", str(whole), "--workers", "1"]) == 0
     err = capsys.readouterr().err
-    assert f"skipped 1 record(s) that cannot be replayed (line {k + 1}" in err, err
-    assert "36 evaluations, 35 replayed from the log" in err, err  # 3 replicates x 12 candidates, one flown again
+    note = [line for line in err.splitlines() if "cannot be replayed" in line]
+    assert len(note) == 1 and f"skipped {len(DAMAGES)} record(s)" in note[0] and f"line {at['no score'] + 1}: " \
+        in note[0], err
+    assert f"36 evaluations, {36 - len(DAMAGES)} replayed from the log" in err, err  # 3 replicates x 12 candidates
     assert _front(whole) == front
     after = (whole / LOG_NAME).read_text().splitlines()
-    assert after[: len(lines)] == [*lines[:k], damaged, *lines[k + 1:]]  # nothing thrown away
-    assert len(after) == len(lines) + 1 and json.loads(after[-1])["key"] == json.loads(lines[k])["key"]
+    assert after[: len(lines)] == damaged  # nothing thrown away
+    assert sorted(json.loads(x)["key"] for x in after[len(lines):]) == sorted(json.loads(lines[k])["key"]
+                                                                             for k in at.values())
 
 
 # --------------------------------------------------------------------------- solver status (issue 19)

@@ -580,7 +580,6 @@ def _round(evaluator: Evaluator, active: Sequence[Optimization], progress: Progr
         o.tell(zs, [scores[k] for k in keys])
     progress.done += len(items)
     progress.replayed = progress.done - progress.flown
-    progress.update(active)
 
 
 def budgets_of(tuning: Tuning, preset_l2u: Mapping[str, float]) -> dict[str, list[float]]:
@@ -612,6 +611,7 @@ def optimize(evaluator: Evaluator, budgets: Mapping[str, Sequence[float]], strea
     active = [o for o in opts if not o.done]
     while active:
         _round(evaluator, active, progress)
+        progress.update(opts)
         active = [o for o in active if not o.done]
     progress.update(opts, force=True)
     return opts

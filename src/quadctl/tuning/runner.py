@@ -75,9 +75,10 @@ if TYPE_CHECKING:
 MANIFEST = "tuning.json"
 PRESET_NAMES: tuple[str, ...] = ("printed", "corrected")
 HELICES: tuple[str, ...] = ("helix", "complex-helix")
-#: Memory of one evaluated candidate in this process (bytes): its record in the log's table, its Candidate
-#: (coordinates, config, score). Measured with tracemalloc on the example: 2.1-3.4 kB; rounded up.
-CANDIDATE_BYTES = 5000
+#: Memory of one evaluated candidate in this process (bytes): its record in the log's table and its Candidate
+#: (coordinates, config, score). Measured with tracemalloc over 2000 of each: 4.0 kB (LQR), 4.7 kB (PID),
+#: 5.5 kB (MPC); rounded up.
+CANDIDATE_BYTES = 6000
 
 
 @dataclass
