@@ -21,7 +21,7 @@ Nelder-Mead polish of its best. Passes when every seed's point is within 1 % of 
 seeds within 1 % of each other (exit 1 otherwise). ``--from DIR`` takes the seeds' points from a finished run
 of the example (its LQR optimizations at B = 2 and 4 are the same: each budget's point is its own).
 
-Run: python benchmarks/bench_tune.py [profile | example [--controllers pid,lqr,fl,smc] [--seed 1]
+Run: python benchmarks/bench_tune.py [profile | example [--controllers pid,lqr,fl,smc] [--seed 1] [--budgets 2,4]
      | lqr [--from DIR]] [--workers 2] [--out DIR]
 """
 
@@ -110,9 +110,14 @@ def profile(out: Path) -> None:
     print(f"  {'the rest':44s} {cpu - sum(spent.values()):6.2f} s")
 
 
-def example(out: Path, controllers: Sequence[str] | None, seed: int | None, workers: int) -> dict[str, Any]:
-    """The example at its default settings (or a subset of its controllers, or another seed) into ``out``."""
+def example(out: Path, controllers: Sequence[str] | None, seed: int | None, workers: int,
+            budgets: Sequence[float] | None = None) -> dict[str, Any]:
+    """The example at its default settings (or a subset of its controllers or of its budgets, or another seed)
+    into ``out``. Each (controller, budget, replicate) is its own optimization, seeded by those alone, so a
+    subset's points are exactly those of the whole example."""
     raw = tomllib.loads(EXAMPLE.read_text(encoding="utf-8"))
+    if budgets:
+        raw["tune"].update(budgets=list(budgets), preset_budgets=False)
     if controllers:
         raw["tune"]["controllers"] = list(controllers)
         raw["controllers"] = {k: v for k, v in raw.get("controllers", {}).items() if k in controllers}
@@ -236,6 +241,7 @@ def main() -> None:
     ap.add_argument("study", nargs="?", default="profile", choices=("profile", "example", "lqr"))
     ap.add_argument("--controllers", default="", help="example: a comma-separated subset of its controllers")
     ap.add_argument("--seed", type=int, default=None, help="example: another optimizer seed")
+    ap.add_argument("--budgets", default="", help="example: a comma-separated subset of its budgets (no preset's)")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", default=None, help="the tuning's folder (default: a temporary one)")
     ap.add_argument("--from", dest="done", default=None, help="lqr: the folder of a finished example run")
@@ -245,7 +251,8 @@ def main() -> None:
         if args.study == "profile":
             profile(out)
         elif args.study == "example":
-            example(out, [c for c in args.controllers.split(",") if c], args.seed, args.workers)
+            example(out, [c for c in args.controllers.split(",") if c], args.seed, args.workers,
+                    [float(b) for b in args.budgets.split(",") if b])
         elif not lqr_check(out, args.workers, Path(args.done) if args.done else None):
             sys.exit(1)
 

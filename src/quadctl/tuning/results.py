@@ -341,6 +341,11 @@ def text_table(columns: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
     return "\n".join([line(columns), "-" * (sum(widths) + 2 * (len(widths) - 1)), *(line(r) for r in rows)])
 
 
+def ranking_columns(n: int) -> tuple[str, ...]:
+    """A strict-order ranking table's header for ``n`` controllers: B, then 1st, 2nd, ... (the report's)."""
+    return ("B", *(f"{i + 1}{'st' if i == 0 else 'nd' if i == 1 else 'rd' if i == 2 else 'th'}" for i in range(n)))
+
+
 def ranking_text(comparisons: Sequence[Comparison], confidence: float) -> str:
     """The ranking groups at each budget, each member with its L2_x and interval, the groups from best to
     worst separated by ">" (a group is a tie)."""
@@ -572,6 +577,7 @@ __all__ = [
     "history_figure",
     "paired_bootstrap",
     "preset_toml",
+    "ranking_columns",
     "ranking_text",
     "relative_figure",
     "text_table",
