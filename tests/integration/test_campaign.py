@@ -32,7 +32,8 @@ import pytest
 from processes import group_gone, start, stop_group
 
 from quadctl.campaign.config import load_campaign
-from quadctl.campaign.sampling import build_run_specs, draw_parameters, run_seed
+from quadctl.campaign.sampling import draw_parameters, run_seed
+from quadctl.campaign.runs import build_run_specs
 from quadctl.campaign.storage import ResultStore, make_manifest, read_results, rows_to_table
 from quadctl.campaign.summary import summarize_folder
 from quadctl.cli import main
@@ -188,7 +189,7 @@ BAD_FILES = [
     (
         "invalid sigma",
         ("sigma = 0.1, relative", "sigma = -0.1, relative"),
-        "scenario 'uncertain'.uncertainty.mass.sigma: expected a finite number > 0, got -0.1",
+        "scenario 'uncertain'.uncertainty.mass.sigma: expected a finite number > 0 (unit of the parameter, none if relative), got -0.1",
     ),
     (
         "low above high",
@@ -450,7 +451,7 @@ def test_truncated_normal_inverse_cdf_solves_its_equation_in_both_tails(a: float
     from scipy.special import ndtr
     from scipy.stats import truncnorm
 
-    from quadctl.campaign.config import truncated_normal_ppf
+    from quadctl.campaign.sampling import truncated_normal_ppf
 
     u = np.concatenate([[1e-12, 1e-6], np.linspace(0.01, 0.99, 41), [1 - 1e-6, 1 - 1e-12]])
     x = np.array([truncated_normal_ppf(float(v), a, b) for v in u])
@@ -848,7 +849,7 @@ def test_example_campaign_is_valid() -> None:
 
 
 def test_summary_plots_a_metric_spanning_decades_on_a_log_axis() -> None:
-    from quadctl.campaign.summary import LOG_SCALE_SPAN, wants_log_scale  # noqa: PLC0415
+    from quadctl.figures.campaigns import LOG_SCALE_SPAN, wants_log_scale  # noqa: PLC0415
 
     assert wants_log_scale(np.array([0.16, 0.3, 10.2, np.nan]))  # fast inner loops and the slow PID
     assert not wants_log_scale(np.array([0.09, 0.2]))  # within one decade: linear

@@ -21,7 +21,7 @@ from typing import Any
 import pytest
 
 from quadctl.campaign.config import load_campaign
-from quadctl.campaign.sampling import build_run_specs
+from quadctl.campaign.runs import build_run_specs
 from quadctl.campaign.storage import read_results
 from quadctl.cli import main
 from quadctl.errors import ConfigError
@@ -151,7 +151,7 @@ def test_a_sweep_over_plugins_on_local_workers_and_on_dask(
     edited = tmp_path / "edited"
     edited.mkdir()
     (edited / "campaign.toml").write_text(CAMPAIGN, encoding="utf-8")
-    (edited / "pd.py").write_text(BLOCKS["pd"].replace("param(2.0,", "param(2.1,"), encoding="utf-8")
+    (edited / "pd.py").write_text(BLOCKS["pd"].replace("param(default=2.0,", "param(default=2.1,"), encoding="utf-8")
     before = sorted(p.name for p in (tmp_path / "local" / "runs").iterdir())
     res = _quadctl(["sweep", str(edited / "campaign.toml"), "--out", str(tmp_path / "local"), "--plugin",
                     str(plugin_dir / "pd_compiled.py")], tmp_path)  # a process: here pd is registered already
@@ -256,7 +256,7 @@ def test_plugin_and_controller_errors_are_one_line(
 
 def test_a_controller_defined_in_the_running_script_is_refused_for_workers() -> None:
     from quadctl.controllers import CONTROLLERS, AttitudeController, register
-    from quadctl.plugins import plugins_for
+    from quadctl.controllers.registry import plugins_for
 
     cls = type("ScriptPD", (AttitudeController,), {"__module__": "__main__", "reset": lambda s, dt: None,
                                                    "command": lambda s, t, x, r: x[:3]})

@@ -59,7 +59,7 @@ def campaign_file(tmp_path_factory: pytest.TempPathFactory) -> Path:
 def swept(campaign_file: Path) -> Path:
     """A finished sweep of CAMPAIGN, one part per run, made in this process."""
     from quadctl.campaign.config import load_campaign
-    from quadctl.campaign.sampling import build_run_specs
+    from quadctl.campaign.runs import build_run_specs
     from quadctl.campaign.storage import ResultStore, make_manifest
     from quadctl.sim.batch import simulate_batch
 
@@ -279,7 +279,7 @@ class _NoFigure:
 
 def test_summaries_do_not_depend_on_the_order_of_the_parts(folder: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     """The same rows in parts named in another order (as a resumed sweep writes them): byte-identical files."""
-    monkeypatch.setattr("quadctl.campaign.summary.plot_summary", lambda *a, **k: _NoFigure())
+    monkeypatch.setattr("quadctl.figures.render_matplotlib.to_matplotlib", lambda *a, **k: _NoFigure())
     for part in (folder / "runs").glob("part-*.parquet"):  # values whose float sum depends on the order
         t = pq.read_table(part)
         if t.column("scenario")[0].as_py() == "heavy":
@@ -548,16 +548,15 @@ def test_sweep_show_names_a_damaged_replay_record(key: str, value: object, needl
 
 
 # --------------------------------------------------------------------------- a scheduler lost mid-sweep
-SLOW_PLUGIN = '''from dataclasses import dataclass
-import time
+SLOW_PLUGIN = '''import time
 import numpy as np
-from quadctl.config import param
+from quadctl.config import param, section
 from quadctl.controllers import AttitudeController, register
 
-@dataclass(frozen=True)
+@section("controllers.slow-pd")
 class SlowConfig:
-    kp: float = param(2.0, "N/rad", "angle gain")
-    kd: float = param(0.2, "N s/rad", "rate gain")
+    kp: float = param(default=2.0, unit="N/rad", doc="angle gain")
+    kd: float = param(default=0.2, unit="N s/rad", doc="rate gain")
 
 @register("slow-pd")
 class SlowPD(AttitudeController):

@@ -49,14 +49,16 @@ from typing import Any, TextIO
 
 from quadctl import __version__
 from quadctl.campaign.config import Campaign
-from quadctl.campaign.sampling import build_run_specs
+from quadctl.campaign.runs import build_run_specs
 from quadctl.campaign.storage import ResultStore, make_manifest
 from quadctl.cluster import WAIT_WORKERS
+from quadctl.controllers.registry import plugins_for
 from quadctl.errors import ConfigError, QuadctlError
 from quadctl.files import check_output_folder
-from quadctl.parallel import Backend, backend_for, check_engine, default_workers
-from quadctl.plugins import Plugin, ensure_loaded, plugins_for
+from quadctl.parallel import Backend, backend_for, default_workers
+from quadctl.plugins import Plugin, ensure_loaded
 from quadctl.sim.spec import RunSpec
+from quadctl.workers import check_engine
 
 #: Default chunk size of controllers with a compiled kernel (fast, batched by the engine).
 COMPILED_CHUNK = 32

@@ -56,17 +56,16 @@ class FLConfig:
     """Gains and options of the feedback-linearisation controller (Table 2, eqs. 36-38)."""
 
     d: tuple[float, ...] = param(
-        (-120.0, -120.0, -50.0), "1/s", "D_i of eqs. (36)-(38), per axis (roll, pitch, yaw)", length=3,
-        tune=Tune(1.0, 2000.0, sign=-1.0)
+        default=(-120.0, -120.0, -50.0), unit="1/s", doc="D_i of eqs. (36)-(38), per axis (roll, pitch, yaw)", length=3,
+        tune=Tune(1.0, 2000.0, sign=-1.0),
     )
     p: tuple[float, ...] = param(
-        (38.0, 38.0, 20.0), "1/s^2 (printed reading)", "P_i of eqs. (36)-(38), per axis", length=3,
-        tune=Tune(0.1, 1e4)
+        default=(38.0, 38.0, 20.0), unit="1/s^2 (printed reading)", doc="P_i of eqs. (36)-(38), per axis", length=3,
+        tune=Tune(0.1, 1e4),
     )
     gain_reading: str = param(
-        "printed",
-        "-",
-        "how [D_i, P_i] enter the closed loop x'' = D_eff x' + P_eff e: 'printed' (D, P), "
+        default="printed", unit="-",
+        doc="how [D_i, P_i] enter the closed loop x'' = D_eff x' + P_eff e: 'printed' (D, P), "
         "'natural_frequency' (D, P^2), 'cascade' (D, -D P), 'swapped' (-P, -D)",
         choices=GAIN_READINGS,
     )
@@ -85,13 +84,13 @@ class FLConfig:
             return d, -d * p
         return -p, -d
 
-    def check(self) -> None:
+    def check(self, where: str) -> None:
         """Require a stable closed loop s^2 - D_eff s + P_eff (D_eff < 0, P_eff > 0) on every axis."""
         d_eff, p_eff = self.effective_gains()
         for i, axis in enumerate(("roll", "pitch", "yaw")):
             if not (d_eff[i] < 0.0 and p_eff[i] > 0.0):
                 raise ConfigError(
-                    f"fl.d[{i}], fl.p[{i}] = {self.d[i]:g}, {self.p[i]:g} ({axis}, gain_reading = "
+                    f"{where}.d[{i}], {where}.p[{i}] = {self.d[i]:g}, {self.p[i]:g} ({axis}, gain_reading = "
                     f"{self.gain_reading!r}) give the closed loop s^2 - ({d_eff[i]:g}) s + ({p_eff[i]:g}), "
                     "which is not stable; need D_eff < 0 and P_eff > 0"
                 )

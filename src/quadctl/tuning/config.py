@@ -68,56 +68,100 @@ class TuneSettings:
     """The [tune] table: what is tuned, against which effort budgets, how each optimization converges, how
     many times it is replicated, and how the controllers are compared (docs/fair-comparison.md)."""
 
-    name: str = param("tune", "-", "name of the tuning (default output folder quadctl-out/tune/NAME)")
+    name: str = param(default="tune", unit="-", doc="name of the tuning (default output folder quadctl-out/tune/NAME)")
     budgets: tuple[float, ...] = param(
-        (1.0, 2.0, 3.0, 4.0, 5.0), "N s^0.5", "the ladder of effort budgets B: L2_u <= B", gt=0.0
+        default=(1.0, 2.0, 3.0, 4.0, 5.0), unit="N s^0.5", doc="the ladder of effort budgets B: L2_u <= B", gt=0.0,
     )
-    preset_budgets: bool = param(False, "-", "add each controller's L2_u under the preset to its ladder")
+    preset_budgets: bool = param(
+        default=False, unit="-", doc="add each controller's L2_u under the preset to its ladder",
+    )
     evaluations: int = param(
-        EVALUATIONS, "-", "cap on the candidates of one optimization (a seed of a (controller, budget)); an "
-        "optimization stopped by it is reported not converged", min=1, max=10**7)
-    population: int = param(0, "-", "CMA-ES population size of the first run (0: pycma's default, 4 + 3 ln n; "
-                            "each restart doubles it)", min=0, max=MAX_POPULATION)
-    sigma0: float = param(0.25, "-", "initial CMA-ES step size in the unit cube of the parameters", gt=0.0, max=1.0)
-    seed: int = param(1, "-", "seed of the optimizer (the replicates' seeds derive from it)", min=0)
-    replicates: int = param(3, "-", "independent optimizer seeds per (controller, budget)", min=1, max=100)
-    restarts: int = param(4, "-", "most restarts of an optimization (IPOP: each doubles the population)",
-                          min=0, max=20)
-    tolerance: float = param(
-        5e-3, "-", "convergence tolerance, relative, on the best L2_x within the budget: an optimization "
-        "converges when a restart ends within it of the best of the runs before; a run ends when it improved "
-        "by less than a fifth of it over its last generations", gt=0.0, max=0.5)
-    stagnation: int = param(0, "-", "generations without an improvement by tolerance / 5 that end a run (0: "
-                            "10 + 15 n / population, n the dimensions)", min=0, max=10**6)
-    constraint: str = param("penalty", "-", "how L2_u <= B is handled: 'penalty' a fixed penalty, 'ranked' "
-                            "every candidate within the budget ranked above every other", choices=CONSTRAINTS)
-    penalty: float = param(
-        10.0, "-", "weight of the budget violation (L2_u - B) / B added to L2_x (constraint = 'penalty'), and of "
-        "the fraction of unconverged solves (unconverged = 'penalise') (rad s^0.5)", gt=0.0
+        default=EVALUATIONS, unit="-",
+        doc="cap on the candidates of one optimization (a seed of a (controller, budget)); an "
+        "optimization stopped by it is reported not converged",
+        min=1, max=10**7,
     )
-    unconverged: str = param("infeasible", "-", "a candidate whose flights had unconverged solver solves (the "
-                             "MPC): 'infeasible', or 'penalise' (feasible, penalised by their fraction)",
-                             choices=UNCONVERGED_POLICIES)
-    statistic: str = param("mean", "-", "statistic of L2_x and L2_u over the initial states", choices=STATISTICS)
-    spread_tolerance: float = param(0.01, "-", "seed-to-seed spread of a front point (relative) above which the "
-                                    "summary flags it", gt=0.0)
-    confidence: float = param(0.95, "-", "level of the bootstrap intervals and of the paired tests of the "
-                              "ranking", gt=0.5, max=0.999)
-    bootstrap: int = param(2000, "-", "bootstrap resamples of the held-out states", min=100, max=100000)
-    preset: str = param("corrected", "-", "the preset whose plant, readings and gains the tuning starts from",
-                        choices=("printed", "corrected"))
+    population: int = param(
+        default=0, unit="-",
+        doc="CMA-ES population size of the first run (0: pycma's default, 4 + 3 ln n; "
+        "each restart doubles it)",
+        min=0, max=MAX_POPULATION,
+    )
+    sigma0: float = param(
+        default=0.25, unit="-", doc="initial CMA-ES step size in the unit cube of the parameters", gt=0.0, max=1.0,
+    )
+    seed: int = param(default=1, unit="-", doc="seed of the optimizer (the replicates' seeds derive from it)", min=0)
+    replicates: int = param(
+        default=3, unit="-", doc="independent optimizer seeds per (controller, budget)", min=1, max=100,
+    )
+    restarts: int = param(
+        default=4, unit="-", doc="most restarts of an optimization (IPOP: each doubles the population)", min=0, max=20,
+    )
+    tolerance: float = param(
+        default=5e-3, unit="-",
+        doc="convergence tolerance, relative, on the best L2_x within the budget: an optimization "
+        "converges when a restart ends within it of the best of the runs before; a run ends when it improved "
+        "by less than a fifth of it over its last generations",
+        gt=0.0, max=0.5,
+    )
+    stagnation: int = param(
+        default=0, unit="-",
+        doc="generations without an improvement by tolerance / 5 that end a run (0: "
+        "10 + 15 n / population, n the dimensions)",
+        min=0, max=10**6,
+    )
+    constraint: str = param(
+        default="penalty", unit="-",
+        doc="how L2_u <= B is handled: 'penalty' a fixed penalty, 'ranked' "
+        "every candidate within the budget ranked above every other",
+        choices=CONSTRAINTS,
+    )
+    penalty: float = param(
+        default=10.0, unit="-",
+        doc="weight of the budget violation (L2_u - B) / B added to L2_x (constraint = 'penalty'), and of "
+        "the fraction of unconverged solves (unconverged = 'penalise') (rad s^0.5)",
+        gt=0.0,
+    )
+    unconverged: str = param(
+        default="infeasible", unit="-",
+        doc="a candidate whose flights had unconverged solver solves (the "
+        "MPC): 'infeasible', or 'penalise' (feasible, penalised by their fraction)",
+        choices=UNCONVERGED_POLICIES,
+    )
+    statistic: str = param(
+        default="mean", unit="-", doc="statistic of L2_x and L2_u over the initial states", choices=STATISTICS,
+    )
+    spread_tolerance: float = param(
+        default=0.01, unit="-",
+        doc="seed-to-seed spread of a front point (relative) above which the "
+        "summary flags it",
+        gt=0.0,
+    )
+    confidence: float = param(
+        default=0.95, unit="-",
+        doc="level of the bootstrap intervals and of the paired tests of the "
+        "ranking",
+        gt=0.5, max=0.999,
+    )
+    bootstrap: int = param(
+        default=2000, unit="-", doc="bootstrap resamples of the held-out states", min=100, max=100000,
+    )
+    preset: str = param(
+        default="corrected", unit="-", doc="the preset whose plant, readings and gains the tuning starts from",
+        choices=("printed", "corrected"),
+    )
 
-    def check(self) -> None:
+    def check(self, where: str) -> None:
         """At least one budget; a plain name; a population CMA-ES can use."""
         if len(self.budgets) == 0 and not self.preset_budgets:
-            raise ConfigError("tune.budgets: expected at least one budget (or preset_budgets = true)")
+            raise ConfigError(f"{where}.budgets: expected at least one budget (or preset_budgets = true)")
         bad = [c for c in self.name if not c.isprintable() or c in '/\\']
         if not self.name or bad or self.name.startswith(".") or len(self.name) > 100:
             what = f" (it holds {bad[0]!r})" if bad else ""
-            raise ConfigError(f"tune.name: expected a plain folder name of 1-100 printable characters, without / "
+            raise ConfigError(f"{where}.name: expected a plain folder name of 1-100 printable characters, without / "
                               f"or \\ and not starting with '.', got {self.name!r}{what}")
         if self.population == 1:
-            raise ConfigError("tune.population = 1: CMA-ES needs at least 2 candidates per generation "
+            raise ConfigError(f"{where}.population = 1: CMA-ES needs at least 2 candidates per generation "
                               "(0: pycma's default)")
 
 
@@ -125,32 +169,38 @@ class TuneSettings:
 class InitialStates:
     """A seeded sample of initial attitude states, each flown for ``duration`` s at step ``dt`` s."""
 
-    states: int = param(16, "-", "number of initial states", min=1, max=100000)
-    seed: int = param(1, "-", "seed of the sample", min=0)
-    max_angle_deg: float = param(60.0, "deg", "roll, pitch and yaw uniform in +-this", min=0.0, max=85.0)
-    max_rate: float = param(10.0, "rad/s", "p, q, r uniform in +-this", min=0.0)
-    duration: float = param(2.0, "s", "simulated horizon of each flight", gt=0.0)
-    dt: float = param(0.002, "s", "RK4 integration step", gt=0.0)
+    states: int = param(default=16, unit="-", doc="number of initial states", min=1, max=100000)
+    seed: int = param(default=1, unit="-", doc="seed of the sample", min=0)
+    max_angle_deg: float = param(
+        default=60.0, unit="deg", doc="roll, pitch and yaw uniform in +-this", min=0.0, max=85.0,
+    )
+    max_rate: float = param(default=10.0, unit="rad/s", doc="p, q, r uniform in +-this", min=0.0)
+    duration: float = param(default=2.0, unit="s", doc="simulated horizon of each flight", gt=0.0)
+    dt: float = param(default=0.002, unit="s", doc="RK4 integration step", gt=0.0)
 
-    def check(self) -> None:
+    def check(self, where: str) -> None:
         """A horizon and step a flight can use: the step within the horizon, at most the engine's steps per run."""
         from quadctl.sim.common import check_timing
 
-        check_horizon("evaluation", self.duration, self.dt)
+        check_horizon(where, self.duration, self.dt)
         try:
             check_timing(self.duration, self.dt)
         except ConfigError as exc:
-            raise ConfigError(f"evaluation: {exc}") from None
+            raise ConfigError(f"{where}: {exc}") from None
 
 
 @section("held_out")
 class HeldOut:
     """The held-out checks: a second seeded set of states (the evaluation's horizon and ranges), the helices."""
 
-    states: int = param(256, "-", "number of held-out initial states (0: none; the ranking then uses the "
-                        "evaluation set)", min=0, max=100000)
-    seed: int = param(2, "-", "seed of the held-out sample (must differ from evaluation.seed)", min=0)
-    helices: bool = param(True, "-", "also fly both helices of Section 3.2 with the outer loop")
+    states: int = param(
+        default=256, unit="-",
+        doc="number of held-out initial states (0: none; the ranking then uses the "
+        "evaluation set)",
+        min=0, max=100000,
+    )
+    seed: int = param(default=2, unit="-", doc="seed of the held-out sample (must differ from evaluation.seed)", min=0)
+    helices: bool = param(default=True, unit="-", doc="also fly both helices of Section 3.2 with the outer loop")
 
 
 @dataclass(frozen=True)

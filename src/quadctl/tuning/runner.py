@@ -266,7 +266,7 @@ def compile_phase(tuning: Tuning, stream: TextIO) -> None:
 def _backend(tuning: Tuning, workers: int | None, scheduler: str | None, wait_workers: float | None,
              stream: TextIO) -> Backend:
     from quadctl.parallel import InProcess, backend_for
-    from quadctl.plugins import plugins_for
+    from quadctl.controllers.registry import plugins_for
 
     if scheduler is None and workers == 1:
         return InProcess()
@@ -376,7 +376,7 @@ def run_tuning(tuning: Tuning, out: str | Path, *, workers: int | None = None, s
     Ctrl-C (the log so far is kept).
     """
     from quadctl.folder_lock import release_lock
-    from quadctl.parallel import check_engine
+    from quadctl.workers import check_engine
 
     stream = sys.stderr if stream is None else stream
     _check_options(workers, scheduler)
