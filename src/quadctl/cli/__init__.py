@@ -96,6 +96,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return _run(argv)
     except SimulationDiverged as exc:
+        if exc.__cause__ is not None and _debugging(argv):  # what a faulty controller raised
+            traceback.print_exception(exc.__cause__)
         print_err(str(exc))
         return EXIT_DIVERGED
     except QuadctlError as exc:

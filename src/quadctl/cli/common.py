@@ -66,7 +66,7 @@ def raise_if_failed(run: Any, what: str, out: str | None, files: list[Path]) -> 
     """Exit 3 (after the files were written) for a failed run."""
     if not run.outcome.ok:
         kept = f"; results kept in {out}/" if files else ""
-        raise SimulationDiverged(f"{what}: {run.reason}{kept}")
+        raise SimulationDiverged(f"{what}: {run.reason}{kept}") from getattr(run, "error", None)
 
 
 # --------------------------------------------------------------------------- checks before work

@@ -12,14 +12,17 @@ configuration dataclasses and checked against its declaration.
 from __future__ import annotations
 
 import math
+import threading
+from collections import OrderedDict
 from typing import Any, NamedTuple
 
 import numpy as np
+from numba.extending import register_jitable
 
 from quadctl.actuators import MotorParams, motor_params
-from quadctl.disturbances import Disturbances, Envelope
+from quadctl.disturbances import Disturbances, Envelope, Motors
 from quadctl.errors import ConfigError
-from quadctl.metrics.flight import MetricWindows
+from quadctl.metrics.flight import MetricWindows, metric_windows
 from quadctl.params import ModelParams, Saturation
 from quadctl.records import Vec4, as_floats, check_record
 
@@ -90,16 +93,17 @@ LOG_WIDTH = 23
 
 
 def no_log() -> np.ndarray:
-    """The length-0 log of a flight that logs nothing."""
-    return np.zeros((0, LOG_WIDTH))
+    """The log of a flight that keeps none: one row, a sink the loop writes every sample into."""
+    return np.zeros((1, LOG_WIDTH))
 
 
 def new_log(n_steps: int) -> np.ndarray:
-    """A log for n_steps steps, filled with NaN: rows k = 0..n, columns :data:`LOG_COLUMNS`: the state
+    """A log for n_steps steps, not initialised: rows k = 0..n, columns :data:`LOG_COLUMNS`: the state
     (12), the command before saturation (4), the input the plant received (4), the outer loop's attitude
-    reference (3). Input rows hold over [t_k, t_k+1); the simulator repeats the last one. (One array,
-    not four: measured cheaper to write in the loop.)"""
-    return np.full((n_steps + 1, LOG_WIDTH), np.nan)
+    reference (3). The loop writes the rows of the samples it reaches (input rows hold over
+    [t_k, t_k+1); the simulator repeats the last one) and the simulator keeps those. (One array, not
+    four: measured cheaper to write in the loop; not filled with NaN: 0.2 ms of a 20 s flight.)"""
+    return np.empty((n_steps + 1, LOG_WIDTH))
 
 
 def _first_step_at(time: float, dt: float, n_steps: int) -> int:
@@ -162,6 +166,49 @@ def flight_params(
     return fp
 
 
+def attitude_flight_params(
+    plant: ModelParams, saturation: Saturation, dt: float, n_steps: int, every: int, envelope: Envelope,
+    delay: float = 0.0, motors: Motors | None = None, design: ModelParams | None = None,
+) -> FlightParams:
+    """The :class:`FlightParams` of the attitude plant (Section 3.1, :mod:`quadctl.sim.plants`).
+
+    U1 is not saturated (the thrust held, +-inf bounds), U2-U4 are; the envelope is the tilt alone.
+    ``delay`` (s) and ``motors`` (default: none, ideal) set the control delay and the rotors (sensor
+    noise, wind and a payload do not act on the attitude subsystem); ``design`` (default: ``plant``)
+    is the model of the rotors' allocation and of the hover command.
+    """
+    lower, upper = saturation.arrays()
+    bounds = Saturation((-math.inf, *lower[1:]), (math.inf, *upper[1:]))  # type: ignore[arg-type]
+    design = plant if design is None else design
+    disturbances = Disturbances(delay=delay, motors=Motors() if motors is None else motors)
+    fp = flight_params(plant, design, bounds, dt, n_steps, every, "zero", disturbances,
+                       Envelope(max_tilt_deg=envelope.max_tilt_deg), metric_windows(0.0))
+    fp = fp._replace(envelope=fp.envelope._replace(max_distance2=math.inf), hover=hover_command(design, saturation))
+    check_record(fp, "flight")
+    return fp
+
+
+@register_jitable
+def with_plant(fp, plant):  # noqa: ANN001, ANN201
+    """``fp`` flown by the vehicle ``plant`` (before and after the payload step): a fleet's vehicles."""
+    return FlightParams(
+        fp.dt, fp.n_steps, fp.every, fp.rate_mode, plant, plant, fp.payload_step, fp.design, fp.hover, fp.noise,
+        fp.delay_steps, fp.motors, fp.envelope, fp.windows, fp.lower, fp.upper,
+    )
+
+
+_CALM: list[np.ndarray] = [np.zeros((0, 3))]
+
+
+def still_air(n_samples: int) -> np.ndarray:
+    """Zero wind (n_samples, 3) m/s, read-only: one buffer shared by every flight without wind."""
+    if _CALM[0].shape[0] < n_samples:
+        calm = np.zeros((max(n_samples, 2 * _CALM[0].shape[0]), 3))
+        calm.flags.writeable = False
+        _CALM[0] = calm
+    return _CALM[0][:n_samples]
+
+
 def checked_wind(w: np.ndarray, t_grid: np.ndarray, model: Any) -> np.ndarray:
     """``w`` as a contiguous float array, if it is the finite (len(t_grid), 3) series a wind model must give."""
     w = np.ascontiguousarray(w, dtype=float)
@@ -174,10 +221,51 @@ def sample_wind(disturbances: Disturbances, t_grid: np.ndarray, rng: np.random.G
     """The wind (n+1, 3) in m/s on ``t_grid`` (zeros without wind)."""
     wind = disturbances.wind
     if wind is None:
-        return np.zeros((t_grid.size, 3))
+        return still_air(t_grid.size)
     if not hasattr(wind, "sample"):
         raise ConfigError(f"disturbances.wind must be a wind model with .sample(t_grid, rng), got {wind!r}")
     return checked_wind(wind.sample(t_grid, rng), t_grid, wind)
+
+
+#: How many grids of reference signals :func:`grid_reference` keeps, and the longest it keeps (samples).
+REFERENCE_CACHE, REFERENCE_CACHE_SAMPLES = 4, 2**18
+_REFERENCES: OrderedDict[Any, tuple[np.ndarray, np.ndarray]] = OrderedDict()
+_REFERENCES_LOCK = threading.Lock()
+
+
+def _cache_key(trajectory: object, dt: float, n_steps: int) -> tuple[object, float, int] | None:
+    """The key of a trajectory's grid: only a frozen dataclass is a value (another object may change)."""
+    params = getattr(trajectory, "__dataclass_params__", None)
+    if params is None or not params.frozen or n_steps + 1 > REFERENCE_CACHE_SAMPLES:
+        return None
+    try:
+        return (trajectory, float(dt), int(n_steps)) if hash(trajectory) is not None else None
+    except TypeError:  # a field that is not hashable (an array)
+        return None
+
+
+def grid_reference(trajectory: object, dt: float, n_steps: int) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`reference_signals` of ``trajectory`` on the grid t_k = k dt, k = 0..n_steps, read-only.
+
+    The grids of the last :data:`REFERENCE_CACHE` trajectories that are values (the built-in helices and
+    other frozen dataclasses; up to :data:`REFERENCE_CACHE_SAMPLES` samples) are kept: the flights of
+    one trajectory (a study's controllers, a tuner's held-out flights) sample it once, not each
+    (2-3 ms of a 20 s helix at 1 ms, a quarter of the flight).
+    """
+    key = _cache_key(trajectory, dt, n_steps)
+    with _REFERENCES_LOCK:
+        cached = _REFERENCES.get(key) if key is not None else None
+        if cached is not None:
+            _REFERENCES.move_to_end(key)
+            return cached
+    vref, pref = reference_signals(trajectory, np.arange(n_steps + 1) * dt)
+    vref.flags.writeable = pref.flags.writeable = False
+    if key is not None:
+        with _REFERENCES_LOCK:
+            _REFERENCES[key] = (vref, pref)
+            while len(_REFERENCES) > REFERENCE_CACHE:
+                _REFERENCES.popitem(last=False)
+    return vref, pref
 
 
 def reference_signals(trajectory: Any, t_grid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -197,12 +285,18 @@ __all__ = [
     "LOG_COLUMNS",
     "LOG_WIDTH",
     "NoiseParams",
+    "REFERENCE_CACHE",
+    "REFERENCE_CACHE_SAMPLES",
     "Signals",
+    "attitude_flight_params",
     "checked_wind",
     "flight_params",
+    "grid_reference",
     "hover_command",
     "new_log",
     "no_log",
     "reference_signals",
     "sample_wind",
+    "still_air",
+    "with_plant",
 ]
