@@ -7,10 +7,10 @@ import math
 
 import pytest
 
+from quadctl.config import ROLL_PITCH_YAW, Tune, dimensions_of
 from quadctl.controllers import controller_class
 from quadctl.controllers.registry import describe_controller
 from quadctl.errors import ConfigError
-from quadctl.config import ROLL_PITCH_YAW, Tune, dimensions_of
 from quadctl.tuning.space import search_space
 
 BUILTINS = ("pid", "lqr", "fl", "smc", "mpc")

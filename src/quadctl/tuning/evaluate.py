@@ -182,7 +182,7 @@ def one_blas_thread() -> Iterator[None]:
     10 times its one-thread CPU, most of it the pool's threads spinning after
     it; the engine's own parallelism is across candidates and states.
     """
-    from threadpoolctl import threadpool_limits  # type: ignore[import-untyped]
+    from threadpoolctl import threadpool_limits
 
     with threadpool_limits(limits=1, user_api="blas"):
         yield

@@ -265,8 +265,8 @@ def compile_phase(tuning: Tuning, stream: TextIO) -> None:
 
 def _backend(tuning: Tuning, workers: int | None, scheduler: str | None, wait_workers: float | None,
              stream: TextIO) -> Backend:
-    from quadctl.parallel import InProcess, backend_for
     from quadctl.controllers.registry import plugins_for
+    from quadctl.parallel import InProcess, backend_for
 
     if scheduler is None and workers == 1:
         return InProcess()
