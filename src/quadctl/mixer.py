@@ -9,21 +9,16 @@ speeds w_i^2 (rad^2/s^2)::
     U4 = d (w1^2 - w2^2 + w3^2 - w4^2)      yaw moment, N m
 
 Rotors 1 and 3 spin one way, 2 and 4 the other. The functions below are
-plain Python on floats, numpy arrays or CasADi symbols (:data:`quadctl.model.Real`)
+plain Python on floats, numpy arrays or CasADi symbols (:data:`quadctl.params.Real`)
 and are inlined into numba kernels.
 """
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import numpy as np
 from numba.extending import register_jitable
 
-from quadctl.params import ModelParams
-
-if TYPE_CHECKING:  # quadctl.model imports this module
-    from quadctl.model import Real
+from quadctl.params import ModelParams, Real
 
 
 def mixer_matrix(thrust_coeff: float, drag_coeff: float) -> np.ndarray:

@@ -31,7 +31,7 @@ once per step by :func:`hold` or :func:`attitude_hold`.
 
 from __future__ import annotations
 
-from typing import Any, NamedTuple, TypeAlias
+from typing import NamedTuple
 
 import numpy as np
 from numba.extending import register_jitable
@@ -39,7 +39,7 @@ from numba.extending import register_jitable
 from quadctl._compile import kernel
 from quadctl.errors import ConfigError
 from quadctl.mixer import gyro_rotor_speed
-from quadctl.params import ModelParams
+from quadctl.params import ModelParams, Real
 
 STATE_NAMES: tuple[str, ...] = ("X", "Y", "Z", "Xd", "Yd", "Zd", "phi", "theta", "psi", "p", "q", "r")
 STATE_UNITS: tuple[str, ...] = ("m", "m", "m", "m/s", "m/s", "m/s", "rad", "rad", "rad", "rad/s", "rad/s", "rad/s")
@@ -47,11 +47,6 @@ ATTITUDE_STATE_NAMES: tuple[str, ...] = ("phi", "theta", "psi", "p", "q", "r")
 
 # Indices into the 12-state vector.
 IX, IY, IZ, IXD, IYD, IZD, IPHI, ITHETA, IPSI, IP, IQ, IR = range(12)
-
-#: A quantity in the model's equations: a float in compiled code, an array (N,) in the numpy forms of a
-#: batch, a CasADi symbol in the symbolic twin (:mod:`quadctl.symbolic`); one source serves all three.
-Real: TypeAlias = Any
-
 
 @register_jitable
 def rotational_dynamics(
@@ -382,7 +377,6 @@ __all__ = [
     "rotational_dynamics",
     "translational_dynamics",
     "HeldInput",
-    "Real",
     "attitude_derivatives_held",
     "attitude_hold",
     "derivatives_held",

@@ -36,7 +36,7 @@ import tomllib
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import Any, NamedTuple, TypeAlias
 
 import numpy as np
 
@@ -88,6 +88,12 @@ SATURATION_FIELDS: dict[str, str] = {
     "U3": "pitch input bounds [lower, upper] in N (pitch moment = L U3)",
     "U4": "yaw moment bounds [lower, upper] in N m",
 }
+
+
+#: A quantity in the model's equations (:mod:`quadctl.model`, :mod:`quadctl.mixer`): a float in compiled
+#: code, an array (N,) in the numpy forms of a batch, a CasADi symbol in the symbolic twin
+#: (:mod:`quadctl.symbolic`); one source serves all three.
+Real: TypeAlias = Any
 
 
 class PhysicalParams(NamedTuple):
@@ -411,6 +417,7 @@ __all__ = [
     "INPUT_UNITS",
     "ModelParams",
     "PhysicalParams",
+    "Real",
     "SATURATION_FIELDS",
     "SATURATION_SCALES",
     "Saturation",

@@ -19,6 +19,7 @@ longer falls back to it on its own).
 from __future__ import annotations
 
 import base64
+import html
 import json
 import os
 import re
@@ -462,8 +463,14 @@ def test_tune_page_carries_the_ranking_and_held_out_tables_of_its_summary(report
     folder = reports["tune"].parent
     summary = (folder / "summary.txt").read_text(encoding="utf-8")
     page = reports["tune"].read_text(encoding="utf-8")
-    ranking = _text_rows(summary, "ranking at each budget")
-    assert len(ranking) == 2 and _page_rows(page, "Ranking at each budget") == ranking
+    lines = summary.splitlines()
+    at = next(i for i, line in enumerate(lines) if line.startswith("ranking at each budget"))
+    block = lines[at + 2: lines.index("", at)]  # the title, the note, then a line per budget
+    groups = [line.removeprefix("B ").split(": ", 1) for line in block]
+    assert len(groups) == 2 and all("{" in g for _, g in groups)  # two budgets, each a list of groups
+    assert [[html.unescape(c) for c in row] for row in _page_rows(page, "Ranking at each budget")] == groups
+    differences = _text_rows(summary, "paired differences")
+    assert differences and _page_rows(page, "Paired differences") == differences
     held = _text_rows(summary, "held-out check")
     assert held and _page_rows(page, "Held-out check") == held
 

@@ -477,11 +477,12 @@ def tune_tables(results: dict[str, Any], settings: dict[str, Any]) -> list[str |
     ladder, the presets, the held-out check at the tuning's preset's own L2_u and its helices.
 
     Reads, of results.json: ``fronts[c][i]``: ``budget``, ``score`` and ``held_out`` (``L2_x``, ``L2_u``),
-    ``helices[h]``; ``presets[c][p]`` and ``held_out_presets[c][p]`` (``L2_x``, ``L2_u``, ``failed``,
+    ``helices[h]``; ``rankings`` and ``confidence`` (the groups and differences, printed by the summary's own
+    functions); ``presets[c][p]`` and ``held_out_presets[c][p]`` (``L2_x``, ``L2_u``, ``failed``,
     ``flights``); ``preset_helices[c][h]`` (``velocity_rms``, ``status``); of tuning.json ``tune.preset`` and
     ``tune.budgets``.
     """
-    from quadctl.tuning.results import helix_cell, ranking_columns
+    from quadctl.tuning.results import DIFFERENCE_COLUMNS, difference_rows, groups_text, helix_cell, ranking_note
     from quadctl.tuning.runner import HELD_OUT_COLUMNS, HELICES
 
     fronts, presets, held = results["fronts"], results["presets"], results["held_out_presets"]
@@ -489,12 +490,8 @@ def tune_tables(results: dict[str, Any], settings: dict[str, Any]) -> list[str |
     front_rows = [[c, _num(p["budget"]), *_score_cells(p.get("score")), *_score_cells(p.get("held_out")),
                    *(helix_cell((p.get("helices") or {}).get(h)) for h in HELICES)]
                   for c, points in fronts.items() for p in points]
-    ranking = []
-    for b in sorted(set(settings["budgets"])):
-        best = {c: _at_budget(points, b) for c, points in fronts.items()}
-        met = sorted((p["score"]["L2_x"], c) for c, p in best.items() if p and p.get("score"))
-        ranking.append([_num(b), *(f"{c} {v:.3f}" for v, c in met),
-                        *(f"{c} -" for c, p in best.items() if not (p and p.get("score")))])
+    rankings = results["rankings"]
+    ranking = [[f"{entry['budget']:.4g}", groups_text(entry)] for entry in rankings]
     preset_rows = [[c, p, *_score_cells(sc)[::-1], f"{sc['failed']}/{sc['flights']}" if sc else "-"]
                    for c, by in presets.items() for p, sc in by.items()]
     check, helix_rows = [], []
@@ -515,8 +512,11 @@ def tune_tables(results: dict[str, Any], settings: dict[str, Any]) -> list[str |
         heading("Front points (best L2_x within L2_u <= B; held out: the same gains on the second set of states)"),
         table(["controller", "budget B [N s^0.5]", "L2_x [rad s^0.5]", "L2_u [N s^0.5]", "held-out L2_x",
                "held-out L2_u", *(f"{h} velocity RMS [m/s]" for h in HELICES)], front_rows),
-        heading("Ranking at each budget of the ladder (smallest L2_x first, rad s^0.5)"),
-        table(list(ranking_columns(len(fronts))), ranking),
+        heading("Ranking at each budget of the ladder, as groups (ties), best first"),
+        paragraph(ranking_note(rankings[0]["states"], results["confidence"]) if rankings else "no budget ranked"),
+        table(["B [N s^0.5]", "groups: L2_x [rad s^0.5], interval, relative to the group's best"], ranking),
+        heading("Paired differences on the ranking set (rad s^0.5)"),
+        table(list(DIFFERENCE_COLUMNS), difference_rows(rankings)),
         heading("Presets on the evaluation set (each on its own plant)"),
         table(["controller", "preset", "L2_u [N s^0.5]", "L2_x [rad s^0.5]", "failed flights"], preset_rows,
               failed=[r[4] not in ("-",) and not r[4].startswith("0/") for r in preset_rows]),

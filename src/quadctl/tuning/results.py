@@ -341,45 +341,61 @@ def text_table(columns: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
     return "\n".join([line(columns), "-" * (sum(widths) + 2 * (len(widths) - 1)), *(line(r) for r in rows)])
 
 
-def ranking_columns(n: int) -> tuple[str, ...]:
-    """A strict-order ranking table's header for ``n`` controllers: B, then 1st, 2nd, ... (the report's)."""
-    return ("B", *(f"{i + 1}{'st' if i == 0 else 'nd' if i == 1 else 'rd' if i == 2 else 'th'}" for i in range(n)))
+def comparison_json(cmp: Comparison) -> dict[str, Any]:
+    """A budget's comparison as results.json holds it (``rankings[i]``): the groups, each controller's L2_x, its
+    interval and its distance to the group's best, the seed spreads, the left out, every paired difference."""
+    return {"budget": cmp.budget, "states": cmp.states, "ranking": cmp.groups,
+            "L2_x": cmp.value, "interval": {c: list(v) for c, v in cmp.interval.items()},
+            "relative": {c: list(cmp.relative(c)) for c in cmp.value},
+            "seed_spread": cmp.spread, "missing": cmp.missing,
+            "differences": [{"better": d.better, "worse": d.worse, "difference": d.value, "interval": [d.low, d.high],
+                             "significant": d.significant} for d in cmp.differences]}
+
+
+def groups_text(entry: Mapping[str, Any]) -> str:
+    """One budget's ranking groups from its results.json entry (:func:`comparison_json`), best first, separated
+    by ">" (a group is a tie), each member with its L2_x, interval and distance to the group's best; the summary
+    and the report print this same text."""
+    parts = []
+    for g in entry["ranking"]:
+        members = []
+        for c in g:
+            if c in entry["L2_x"]:
+                lo, hi = entry["interval"][c]
+                rel = entry["relative"][c][0]
+                members.append(f"{c} {entry['L2_x'][c]:.4f} [{lo:.4f}, {hi:.4f}] {100 * rel:+.2f} %")
+            else:
+                members.append(f"{c} ({entry['missing'][c]})")
+        parts.append("{" + ", ".join(members) + "}")
+    absent = [f"{c}: {why}" for c, why in entry["missing"].items() if not any(c in g for g in entry["ranking"])]
+    return (" > ".join(parts) or "-") + (f"   (left out: {'; '.join(absent)})" if absent else "")
+
+
+def ranking_note(states: str, confidence: float) -> str:
+    """What the ranking lines mean: the states they are measured on, the intervals, the groups."""
+    return (f"L2_x on the {states.replace('_', '-')} states, {100 * confidence:g} % paired bootstrap intervals; +x % "
+            "relative to the group's best; {...} a group: no difference there is both significant and larger than "
+            "the seed spread")
 
 
 def ranking_text(comparisons: Sequence[Comparison], confidence: float) -> str:
-    """The ranking groups at each budget, each member with its L2_x and interval, the groups from best to
-    worst separated by ">" (a group is a tie)."""
-    lines = []
-    for cmp in comparisons:
-        parts = []
-        for g in cmp.groups:
-            members = []
-            for c in g:
-                if c in cmp.value:
-                    lo, hi = cmp.interval[c]
-                    rel = cmp.relative(c)[0]
-                    members.append(f"{c} {cmp.value[c]:.4f} [{lo:.4f}, {hi:.4f}] {100 * rel:+.2f} %")
-                else:
-                    members.append(f"{c} ({cmp.missing[c]})")
-            parts.append("{" + ", ".join(members) + "}")
-        absent = [f"{c}: {why}" for c, why in cmp.missing.items() if not any(c in g for g in cmp.groups)]
-        lines.append(f"B {cmp.budget:.4g}: " + (" > ".join(parts) or "-")
-                     + (f"   (left out: {'; '.join(absent)})" if absent else ""))
-    note = (f"L2_x on the {comparisons[0].states.replace('_', '-')} states, {100 * confidence:g} % paired bootstrap "
-            "intervals; +x % relative to the group's best; {...} a group: no difference there is both significant "
-            "and larger than the seed spread") if comparisons else ""
-    return "\n".join([note, *lines])
+    """The ranking groups at each budget (:func:`groups_text`), one line per budget, under their note."""
+    lines = [f"B {cmp.budget:.4g}: " + groups_text(comparison_json(cmp)) for cmp in comparisons]
+    return "\n".join([ranking_note(comparisons[0].states, confidence), *lines] if comparisons else lines)
 
 
-def difference_rows(comparisons: Sequence[Comparison]) -> list[list[str]]:
-    """Every pairwise difference at every budget: B, the pair, value, interval, significant, seed spreads."""
+def difference_rows(entries: Sequence[Mapping[str, Any]]) -> list[list[str]]:
+    """Every pairwise difference at every budget, from the budgets' results.json entries (:func:`comparison_json`):
+    B, the pair, value, interval, significant, the larger seed spread of the two."""
     rows = []
-    for cmp in comparisons:
-        for d in sorted(cmp.differences, key=lambda x: (cmp.value[x.better], cmp.value[x.worse])):
-            noise = max((s for s in (cmp.spread.get(d.better, math.nan), cmp.spread.get(d.worse, math.nan))
-                         if math.isfinite(s)), default=math.nan)
-            rows.append([f"{cmp.budget:.4g}", f"{d.worse} - {d.better}", f"{d.value:.4f}",
-                         f"[{d.low:.4f}, {d.high:.4f}]", "yes" if d.significant else "no", _fmt(noise, ".4f")])
+    for entry in entries:
+        value, spread = entry["L2_x"], entry["seed_spread"]
+        for d in sorted(entry["differences"], key=lambda x: (value[x["better"]], value[x["worse"]])):
+            noise = max((s for s in (spread.get(d["better"]), spread.get(d["worse"])) if s is not None
+                         and math.isfinite(s)), default=math.nan)
+            lo, hi = d["interval"]
+            rows.append([f"{entry['budget']:.4g}", f"{d['worse']} - {d['better']}", f"{d['difference']:.4f}",
+                         f"[{lo:.4f}, {hi:.4f}]", "yes" if d["significant"] else "no", _fmt(noise, ".4f")])
     return rows
 
 
@@ -567,17 +583,19 @@ __all__ = [
     "best_within",
     "candidates_by_controller",
     "compare",
+    "comparison_json",
     "csv_text",
     "difference_rows",
     "front_figure",
     "front_rows",
     "fronts",
     "group",
+    "groups_text",
     "helix_cell",
     "history_figure",
     "paired_bootstrap",
     "preset_toml",
-    "ranking_columns",
+    "ranking_note",
     "ranking_text",
     "relative_figure",
     "text_table",

@@ -58,6 +58,7 @@ from quadctl.tuning.results import (
     FrontPoint,
     best_known,
     compare,
+    comparison_json,
     csv_text,
     difference_rows,
     front_rows,
@@ -521,7 +522,7 @@ def summary_text(report: TuningReport, tuning: Tuning) -> str:
              "", f"ranking at each budget of the ladder, as groups (ties), best first; {report.evaluations} "
              "evaluations in all",
              ranking_text(report.comparisons, s.confidence)]
-    diffs = difference_rows(report.comparisons)
+    diffs = difference_rows([comparison_json(c) for c in report.comparisons])
     if diffs:
         parts += ["", "paired differences on the ranking set (rad s^0.5)", text_table(DIFFERENCE_COLUMNS, diffs)]
     parts += ["", "presets on the evaluation set (each on its own plant)",
@@ -530,15 +531,6 @@ def summary_text(report: TuningReport, tuning: Tuning) -> str:
     parts += ["", "optimizations", text_table(("controller", "B", "seed", "status", "evaluations", "runs",
                                                "L2_x", "why it ended"), _optimization_rows(report))]
     return "\n".join(parts) + "\n"
-
-
-def _comparison_json(cmp: Comparison) -> dict[str, Any]:
-    return {"budget": cmp.budget, "states": cmp.states, "ranking": cmp.groups,
-            "L2_x": cmp.value, "interval": {c: list(v) for c, v in cmp.interval.items()},
-            "relative": {c: list(cmp.relative(c)) for c in cmp.value},
-            "seed_spread": cmp.spread, "missing": cmp.missing,
-            "differences": [{"better": d.better, "worse": d.worse, "difference": d.value, "interval": [d.low, d.high],
-                             "significant": d.significant} for d in cmp.differences]}
 
 
 def results_json(report: TuningReport, tuning: Tuning) -> dict[str, Any]:
@@ -581,7 +573,7 @@ def results_json(report: TuningReport, tuning: Tuning) -> dict[str, Any]:
             "best_known": {c: [{"budget": p.budget, "score": k.score.to_json() if k else None,
                                 "config": k.config if k else None} for p, k in zip(ps, known[c], strict=True)]
                            for c, ps in report.front.items()},
-            "rankings": [_comparison_json(c) for c in report.comparisons], "confidence": tuning.settings.confidence,
+            "rankings": [comparison_json(c) for c in report.comparisons], "confidence": tuning.settings.confidence,
             "presets": refs(report.references), "held_out_presets": refs(report.held_out_references),
             "preset_helices": report.preset_helices, "evaluations": report.evaluations}
 
