@@ -17,7 +17,7 @@ from quadctl.cli.common import (
     emit,
     figure_files,
     figure_options,
-    parallel_options,
+    folder_study,
     positive_int,
     print_err,
     quiet_option,
@@ -135,10 +135,7 @@ def cmd_sweep_show(args: argparse.Namespace) -> int:
 
 def add_sweep(sub: Any) -> None:
     """``quadctl sweep``."""
-    p = command(sub, "sweep", cmd_sweep)
-    p.add_argument("campaign", metavar="CAMPAIGN.toml", help="the campaign file")
-    p.add_argument("--out", default=None, help="output folder (default: ./quadctl-out/campaigns/NAME)")
-    parallel_options(p, "")
+    p = folder_study(sub, "sweep", cmd_sweep, ("campaign", "CAMPAIGN.toml", "the campaign file"), "campaigns", "")
     p.add_argument("--chunk-size", type=positive_int, default=None, metavar="N",
                    help="runs per task (default: 32 for compiled controllers, 2 for Python ones such as mpc)")
     allow_large_option(p)

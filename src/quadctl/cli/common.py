@@ -188,6 +188,18 @@ def parallel_options(p: argparse.ArgumentParser, one: str) -> None:
                    help=f"local worker processes (default: the usable CPUs{one})")
 
 
+def folder_study(sub: Any, name: str, func: Callable[[argparse.Namespace], int], file: tuple[str, str, str],
+                 folder: str, one: str) -> argparse.ArgumentParser:
+    """A study of a file into an output folder on workers (sweep, tune): ``file`` its (name, metavar, help),
+    ``--out`` (default ./quadctl-out/FOLDER/NAME), where its tasks run (``one``: what 1 worker means)."""
+    p = command(sub, name, func)
+    dest, metavar, help_text = file
+    p.add_argument(dest, metavar=metavar, help=help_text)
+    p.add_argument("--out", default=None, help=f"output folder (default: ./quadctl-out/{folder}/NAME)")
+    parallel_options(p, one)
+    return p
+
+
 def study_options(p: argparse.ArgumentParser) -> None:
     """The options of a study that writes an output folder (paper, sweep, tune): plugins, report, figures,
     notices."""

@@ -24,7 +24,7 @@ from quadctl.errors import ConfigError, QuadctlError
 def cmd_attitude(args: argparse.Namespace) -> int:
     """One attitude controller through the Section 3.1 experiment."""
     from quadctl.experiments.attitude_study import run_attitude, write_attitude_outputs
-    from quadctl.experiments.printout import attitude_text, footer
+    from quadctl.experiments.printout import attitude_text
     from quadctl.presets import DEFAULT_PRESET
     from quadctl.study import load_study
 
@@ -34,12 +34,22 @@ def cmd_attitude(args: argparse.Namespace) -> int:
     res = run_attitude(study, args.controller)
     summary = res.summary(study)
     files = write_attitude_outputs(res, study, Path(args.out), figure_files(args)) if args.out else []
+    return _finish(args, res.run, summary, attitude_text(res, study, summary), files,
+                   f"{args.controller} ({args.preset})")
+
+
+def _finish(args: argparse.Namespace, run: Any, summary: dict[str, Any], text: str, files: list[Path],
+            what: str) -> int:
+    """Print a flight's summary (``--json``: the JSON object alone; else its text and the files' footer), then
+    exit 3 if it failed, after its files were written."""
+    from quadctl.experiments.printout import footer
+
     if args.json:
         print(json.dumps(summary))
     else:
-        emit(attitude_text(res, study, summary))
-        print(footer(res.run, args.out, files))
-    raise_if_failed(res.run, f"{args.controller} ({args.preset})", args.out, files)
+        emit(text)
+        print(footer(run, args.out, files))
+    raise_if_failed(run, what, args.out, files)
     return 0
 
 
@@ -87,7 +97,7 @@ def cmd_track(args: argparse.Namespace) -> int:
     --scenario NAME [--sample K]) with its wind, payload, noise and sampled plant.
     """
     from quadctl.experiments.closed_loop_study import write_track_outputs
-    from quadctl.experiments.printout import footer, track_text
+    from quadctl.experiments.printout import track_text
 
     if args.report and not args.out:
         raise ConfigError("--report needs --out: the report is built from the flight's files")
@@ -95,13 +105,8 @@ def cmd_track(args: argparse.Namespace) -> int:
     files = write_track_outputs(res, study, Path(args.out), files=figure_files(args)) if args.out else []
     if args.report:
         write_report(Path(args.out))
-    if args.json:
-        print(json.dumps(summary))
-    else:
-        emit(track_text(res, study, summary))
-        print(footer(res.run, args.out, files))
-    raise_if_failed(res.run, f"{res.controller} on {res.trajectory.name}", args.out, files)
-    return 0
+    return _finish(args, res.run, summary, track_text(res, study, summary), files,
+                   f"{res.controller} on {res.trajectory.name}")
 
 
 def add_commands(sub: Any) -> None:

@@ -9,10 +9,9 @@ from typing import Any
 
 from quadctl.cli.common import (
     check_cluster_options,
-    command,
     emit,
     figure_files,
-    parallel_options,
+    folder_study,
     study_options,
     write_report,
 )
@@ -48,8 +47,5 @@ def cmd_tune(args: argparse.Namespace) -> int:
 
 def add_commands(sub: Any) -> None:
     """The subcommands of this group."""
-    p = command(sub, "tune", cmd_tune)
-    p.add_argument("tuning", metavar="TUNE.toml", help="the tuning file")
-    p.add_argument("--out", default=None, help="output folder (default: ./quadctl-out/tune/NAME)")
-    parallel_options(p, "; 1: in this process")
+    p = folder_study(sub, "tune", cmd_tune, ("tuning", "TUNE.toml", "the tuning file"), "tune", "; 1: in this process")
     study_options(p)
