@@ -631,6 +631,7 @@ sys.exit(main(["sweep", *sys.argv[2:]]))
 """
 
 
+@pytest.mark.slow  # a study of seconds (start methods, a timeout, a new compile): run with -m slow
 def test_forked_and_spawned_workers_give_the_same_rows(
     small_file: Path, tmp_path: Path, engine_env: dict[str, str]
 ) -> None:
@@ -683,6 +684,7 @@ def test_dask_cluster_gives_the_local_results(
     print(f"sweep campaign on the Dask cluster: {elapsed:.1f} s, resumed there: {resumed:.1f} s")
 
 
+@pytest.mark.slow  # a study of seconds (start methods, a timeout, a new compile): run with -m slow
 def test_unreachable_scheduler_exit_2_nothing_written(
     sweep_file: Path, engine_env: dict[str, str], tmp_path: Path
 ) -> None:

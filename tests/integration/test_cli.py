@@ -146,6 +146,7 @@ def test_track_bad_trajectory_exit_2(
     assert needle in err.lower() and "Traceback" not in err and err.count("\n") == 1
 
 
+@pytest.mark.slow  # a study of seconds (start methods, a timeout, a new compile): run with -m slow
 def test_track_divergence_exits_3_and_keeps_the_files(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     """The printed SMC gains lose the complex helix (docs/reproduction.md): exit 3, outputs written."""
     out = tmp_path / "o"

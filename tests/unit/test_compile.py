@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from quadctl import _compile
 from quadctl._compile import package_stamp, source_stamp, specialise
@@ -80,6 +81,7 @@ def _run(folder: Path) -> tuple[float, int]:
     return value, hits
 
 
+@pytest.mark.slow  # a study of seconds (start methods, a timeout, a new compile): run with -m slow
 def test_specialised_loop_is_cached_and_goes_stale_with_the_bound_function(tmp_path: Path) -> None:
     (tmp_path / "loops.py").write_text(_TEMPLATE)
     (tmp_path / "steps.py").write_text(_STEPS.format(increment=1.0))

@@ -10,6 +10,7 @@ import units of its own layer or below only.
 from __future__ import annotations
 
 import ast
+import functools
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -75,8 +76,10 @@ def _imported(path: Path) -> Iterator[str]:
             raise AssertionError(f"{path}: a relative import; quadctl imports absolutely")
 
 
+@functools.cache
 def _graph() -> dict[str, set[str]]:
-    """Module -> the quadctl modules it imports (a package's module importing its own package excepted)."""
+    """Module -> the quadctl modules it imports (a package's module importing its own package excepted); read
+    once per test process."""
     edges: dict[str, set[str]] = {}
     for module, path in MODULES.items():
         targets = {_resolve(n) for n in _imported(path) if n.split(".")[0] == "quadctl"}
