@@ -525,7 +525,7 @@ def relative_figure(comparisons: Sequence[Comparison], front: Mapping[str, Seque
             ax.plot(xs, ys, "o-", color=colour, lw=1.0, ms=4, label=c)
             ax.fill_between(xs, los, his, color=colour, alpha=0.15, lw=0)
     ax.axhline(0.0, color="black", lw=0.8)
-    ax.legend(fontsize=7, loc="upper left")
+    ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5))  # outside: never over a point
     return fig
 
 
