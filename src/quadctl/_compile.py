@@ -157,13 +157,13 @@ NOTICE_AFTER_S = 1.0
 
 
 def _what(module: str, qualname: str) -> str:
-    """What a compile builds, for its notice: a loop of :func:`specialise` by its module and bound steps
-    (``_bound_loop[STEP=quadctl.controllers.pid.pid_step]``), about 5-40 s; any other kernel by its name."""
+    """What a compile builds, for its notice: a loop of :func:`specialise` by its module and what it was
+    specialised for (the controller step it binds, ``STEP``, or else every bound function), about 5-40 s;
+    any other kernel by its name."""
     name, _, bound = qualname.partition("[")
     if not bound:
         return f"the kernel {module}.{name} (seconds)"
-    steps = ", ".join(b.split("=", 1)[-1] for b in bound.rstrip("]").split("][")[0].split("__"))
-    return f"the loop {module}.{name} for {steps} (about 5-40 s)"
+    return f"the loop {module}.{name} for {_FOR.get(qualname, bound.split(']')[0])} (about 5-40 s)"
 
 event.register("numba:compile", _CompileNotices())
 
@@ -192,6 +192,13 @@ def gil_kernel(func: Callable[..., Any]) -> Dispatcher:
 higher_order_kernel = njit(cache=False, inline="always", **OPTIONS)
 
 _SPECIALISED: dict[tuple[Any, ...], Dispatcher] = {}
+#: What each specialised copy (by its qualified name) was made for, as its compile notice says it.
+_FOR: dict[str, str] = {}
+
+
+def loaded(dispatcher: Any) -> bool:
+    """Whether ``dispatcher`` has a compiled copy in this process (True without numba: nothing to load)."""
+    return not isinstance(dispatcher, Dispatcher) or bool(dispatcher.overloads)
 
 #: Longest binding label spelled out in a specialised copy's name (its disk-cache file is named after it).
 _LABEL_CHARS = 96
@@ -240,6 +247,8 @@ def specialise(template: Callable[..., Any], nogil: bool = True, inline: bool = 
     clone.__qualname__ = (f"{template.__qualname__}[{_binding_label(bindings)}]" + ("" if nogil else "[gil]")
                           + ("[inline]" if inline else ""))
     clone.__module__ = template.__module__
+    shown = {"STEP": bindings["STEP"]} if "STEP" in bindings else bindings
+    _FOR[clone.__qualname__] = ", ".join(f"{_py(f).__module__}.{_py(f).__qualname__}" for f in shown.values())
     clone.__doc__ = template.__doc__
     files = tuple(_source_file(f) for f in bindings.values())
     options = {**OPTIONS, "nogil": nogil, **({"inline": "always"} if inline else {})}

@@ -169,7 +169,7 @@ def test_the_first_flight_of_a_new_controller_step_says_it_compiles(tmp_path: Pa
 
     first = notes()
     assert len(first) == 1, first
-    assert first[0].startswith("quadctl: note: compiling the loop quadctl.sim.attitude._bound_loop for "
+    assert first[0].startswith("quadctl: note: compiling the loop quadctl.sim.pipeline.fly_steps for "
                                "quadctl_plugin_fresh_") and "fresh_step (about 5-40 s) with numba" in first[0]
     assert notes() == []
     (tmp_path / "fresh.py").write_text(textwrap.dedent(PLUGIN.format(token=uuid.uuid4().hex)), encoding="utf-8")

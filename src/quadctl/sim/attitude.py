@@ -29,6 +29,7 @@ from typing import Any
 
 import numpy as np
 
+from quadctl._compile import loaded
 from quadctl.controllers.base import AttitudeController, KernelController
 from quadctl.disturbances import IDLE_STREAM, Envelope
 from quadctl.errors import ConfigError
@@ -62,7 +63,7 @@ def _run(controller: AttitudeController, fp: FlightParams, x0: np.ndarray, ref: 
             return loop.kernel(b.params, cstate, (), np.zeros(0), fp, loop.params, _NO_SIGNALS, IDLE_STREAM, xs,
                                st, lg, 0, k_end, 0, zero_attitude_sample_sums(), zero_attitude_step_sums())
 
-        if not loop.kernel.overloads:  # load (or compile) the loop with a run of no steps: setup
+        if not loaded(loop.kernel):  # load (or compile) the loop with a run of no steps: setup
             run(x.copy(), 0, b.state.copy(), log[:1].copy())
         setup = time.perf_counter() - setup_start
         result, wall = timed(lambda: run(x, fp.n_steps, b.state, log))

@@ -45,6 +45,7 @@ from typing import Any
 
 import numpy as np
 
+from quadctl._compile import loaded
 from quadctl.controllers import make_controller
 from quadctl.controllers.base import AttitudeController, ControllerKernel
 from quadctl.disturbances import IDLE_STREAM, Disturbances, Envelope, check_seed, run_streams
@@ -268,12 +269,12 @@ def _fly_compiled(plan: _Plan, setup: float, final_state: bool) -> dict[str, Any
                            zero_sample_sums(), zero_step_sums())
 
     start = time.perf_counter()
-    if not loop.kernel.overloads:  # a flight of no steps loads (or compiles) the loop: setup, as in fly()
+    if not loaded(loop.kernel):  # a flight of no steps loads (or compiles) the loop: setup, as in fly()
         run(x.copy(), 0)
-    loaded = time.perf_counter()
+    ready = time.perf_counter()
     steps, _, code, samples, step_sums = run(x, fp.n_steps)
-    wall = time.perf_counter() - loaded
-    sums = FlightSums(samples, step_sums, fp.dt, int(steps), 0, wall, setup + sampling + loaded - start)
+    wall = time.perf_counter() - ready
+    sums = FlightSums(samples, step_sums, fp.dt, int(steps), 0, wall, setup + sampling + ready - start)
     return _row(plan, FLIGHT_METRICS.compute(sums), outcome(code, steps * fp.dt), x, final_state)
 
 

@@ -70,6 +70,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from quadctl._compile import loaded
 from quadctl.controllers.base import AttitudeController
 from quadctl.disturbances import IDLE_STREAM, Disturbances, Envelope, check_seed, run_streams
 from quadctl.errors import ConfigError
@@ -142,7 +143,7 @@ def fly(
             return loop.kernel(b.params, cstate, outer.kernel_params, os, fp, loop.params, signals, rng, xs,
                                loop_state(fp), lg, 0, k_end, 0, zero_sample_sums(), zero_step_sums())
 
-        if not loop.kernel.overloads:  # load (or compile) the loop with a flight of no steps: setup
+        if not loaded(loop.kernel):  # load (or compile) the loop with a flight of no steps: setup
             run(x.copy(), 0, b.state.copy(), ostate.copy(), log[:1].copy())
         setup = time.perf_counter() - setup_start
         result, wall = timed(lambda: run(x, fp.n_steps, b.state, ostate, log))
