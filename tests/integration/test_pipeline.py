@@ -91,6 +91,28 @@ def test_the_tuners_batch_flies_the_runs_of_the_attitude_study(engine: str) -> N
         np.testing.assert_array_equal(flight.x, run.x[-1])
 
 
+@pytest.mark.parametrize("name", ["pid", "lqr", "fl", "smc"])
+def test_a_tuners_candidate_scores_the_runs_of_the_attitude_study(name: str) -> None:
+    """A candidate flies its states one after the other with one controller and the L2 table alone
+    (evaluate_task): each state's L2_x and L2_u and its status are those of its own simulate_attitude
+    run (a fresh controller, the whole of Table 3), bit for bit; a state that fails fails there too."""
+    from quadctl.disturbances import Envelope
+    from quadctl.tuning.evaluate import Plant, Task, evaluate_task
+
+    rng = np.random.default_rng(7)
+    states = [rng.uniform(-1.0, 1.0, 6) * np.r_[np.radians([60.0] * 3), [10.0] * 3] for _ in range(3)]
+    states.insert(1, np.r_[np.radians([80.0, 0.0, 0.0]), [40.0, 0.0, 0.0]])  # tilts beyond 85 deg
+    config = STUDY.controller_config(name)
+    task = Task(name, config, tuple(tuple(s) for s in states), 0.4, DT, Plant(STUDY.vehicle, STUDY.config.gyro,
+                                                                               Envelope()), per_state=True)
+    score = evaluate_task(task)
+    runs = [simulate_attitude(make_controller(name, PRM, config, SAT), PRM, SAT, x0, 0.4, DT) for x0 in states]
+    assert score.per_state["ok"] == [float(r.outcome.ok) for r in runs]
+    assert score.per_state["ok"][1] == 0.0 and score.failed >= 1
+    for key in ("L2_x", "L2_u"):
+        np.testing.assert_array_equal(score.per_state[key], [r.metrics[key] for r in runs])
+
+
 def test_tracking_v0_flies_the_flight_of_the_closed_loop() -> None:
     duration = 1.5
     smc = make_controller("smc", PRM, STUDY.controller_config("smc"), SAT)

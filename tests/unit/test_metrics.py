@@ -17,7 +17,9 @@ from oracles import l2_held, l2_state, step_metrics
 import quadctl.metrics as metrics
 from quadctl.metrics.attitude import (
     ATTITUDE_METRICS,
+    L2_METRICS,
     AttitudeSums,
+    L2Sums,
     add_attitude_sample,
     add_attitude_step,
     zero_attitude_sample_sums,
@@ -80,6 +82,23 @@ def test_attitude_l2_is_the_trapezoidal_rule_and_the_held_sum() -> None:
     assert m["L2_u_U3"] == pytest.approx(l2_held(t, np.ones(t.size)), rel=1e-12)
     assert (m["peak_U3"], m["peak_cmd_U3"], m["saturated_fraction_U3"], m["saturated_fraction"]) == (1.0, 2.0, 1.0, 1.0)
     assert m["saturated_fraction_U2"] == 0.0
+
+
+def test_the_tuners_l2_table_is_part_of_table_3_declared_once() -> None:
+    """L2_METRICS's metrics are ATTITUDE_METRICS's (name, unit, meaning, source, window) and, from the same
+    accumulators, have the same values to the last bit."""
+    whole = {m.name: m for m in ATTITUDE_METRICS}
+    for m in L2_METRICS:
+        assert (m.unit, m.doc, m.source, m.window) == (whole[m.name].unit, whole[m.name].doc, whole[m.name].source,
+                                                       whole[m.name].window), m.name
+    t = np.linspace(0.0, 2.0, 2001)
+    angles = np.column_stack([np.exp(-3 * t), 0.2 * np.cos(5 * t), -0.1 * t])
+    u = np.column_stack([np.sin(t), np.full(t.size, 2.0), 0.3 * t])
+    a = _attitude_sums(t, angles, u)
+    l2 = L2Sums(a.sample.errors, a.step.inputs, a.dt, a.steps, 0, 0.0, 0.0)
+    got, expected = L2_METRICS.compute(l2), ATTITUDE_METRICS.compute(a)
+    assert got == {name: expected[name] for name in L2_METRICS.names}
+    assert got["L2_x"] > 0 and got["L2_u"] > 0
 
 
 def test_first_order_decay_rise_and_settling_times() -> None:

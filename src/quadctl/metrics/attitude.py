@@ -23,7 +23,8 @@ over each control period):
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from collections.abc import Callable
+from typing import Any, NamedTuple
 
 from numba.extending import register_jitable
 
@@ -206,13 +207,50 @@ _INPUT_UNITS = ("N", "N", "N m")
 _L2U_UNITS = ("N s^0.5", "N s^0.5", "N m s^0.5")
 
 
+class L2Sums(NamedTuple):
+    """The accumulators of the L2 norms alone (:data:`L2_METRICS`): the angle errors' and the applied
+    inputs' integrands, the step ``dt`` (s) and steps flown, unconverged solves, times (s)."""
+
+    sample: AngleErrorSums
+    step: InputSums
+    dt: float
+    steps: int
+    unconverged_solves: int
+    sim_wall_time_s: float
+    setup_time_s: float
+
+
+def l2_angle(errors: AngleErrorSums, i: int, dt: float) -> float:
+    """The L2 norm of angle i's error (rad s^0.5) from its accumulators at step dt (s); NaN with no sample."""
+    return math.sqrt(angle_error_integral(errors, i, dt)) if errors.n > 0 else math.nan
+
+
+def l2_input(inputs: InputSums, i: int, dt: float) -> float:
+    """The L2 norm of input i (U2, U3, U4; N s^0.5, U4 N m s^0.5) from its accumulators at step dt (s)."""
+    return math.sqrt(input_integral(inputs, i, dt))
+
+
 def _l2_angle(a: AttitudeSums, i: int) -> float:
-    errors = a.sample.errors
-    return math.sqrt(angle_error_integral(errors, i, a.dt)) if errors.n > 0 else math.nan
+    return l2_angle(a.sample.errors, i, a.dt)
 
 
 def _l2_input(a: AttitudeSums, i: int) -> float:
-    return math.sqrt(input_integral(a.step.inputs, i, a.dt))
+    return l2_input(a.step.inputs, i, a.dt)
+
+
+def _table3(l2_x: Callable[[Any], float], l2_u: Callable[[Any], float]) -> tuple[Metric, Metric]:
+    """Table 3's two metrics, L2_x and L2_u, computed by ``l2_x(sums)`` and ``l2_u(sums)``."""
+    return (
+        Metric("L2_x", "rad s^0.5", "Table 3: sum over phi, theta, psi of the L2 norms of the angle errors",
+               "angle errors (phi, theta, psi) - reference", "samples (trapezoidal rule)", l2_x),
+        Metric("L2_u", "N s^0.5 (U4: N m s^0.5)", "Table 3: sum over U2, U3, U4 of the L2 norms of the inputs",
+               "applied inputs U2, U3, U4 (after saturation)", "steps (zero-order hold)", l2_u),
+    )
+
+
+def _t_end(what: str) -> Metric:
+    return Metric("t_end", "s", f"time reached: the duration, or the time the {what} failed", "the step count",
+                  what, lambda a: a.steps * a.dt)
 
 
 def _rise(a: AttitudeSums, i: int) -> float:
@@ -275,14 +313,8 @@ def _per_input(i: int) -> tuple[Metric, ...]:
 ATTITUDE_METRICS = MetricTable(
     "Attitude study (quadctl attitude, paper table3)",
     (
-        Metric("L2_x", "rad s^0.5", "Table 3: sum over phi, theta, psi of the L2 norms of the angle errors",
-               "angle errors (phi, theta, psi) - reference", "samples (trapezoidal rule)",
-               lambda a: sum(_l2_angle(a, i) for i in range(3))),
-        Metric("L2_u", "N s^0.5 (U4: N m s^0.5)", "Table 3: sum over U2, U3, U4 of the L2 norms of the inputs",
-               "applied inputs U2, U3, U4 (after saturation)", "steps (zero-order hold)",
-               lambda a: sum(_l2_input(a, i) for i in range(3))),
-        Metric("t_end", "s", "time reached: the duration, or the time the run failed", "the step count",
-               "run", lambda a: a.steps * a.dt),
+        *_table3(lambda a: sum(_l2_angle(a, i) for i in range(3)), lambda a: sum(_l2_input(a, i) for i in range(3))),
+        _t_end("run"),
         *(m for i in range(3) for m in _per_axis(i)),
         *(m for i in range(3) for m in _per_input(i)),
         Metric("saturated_fraction", "-", "share of steps with any commanded input outside its bounds",
@@ -295,21 +327,40 @@ ATTITUDE_METRICS = MetricTable(
 )
 
 
+#: Table 3's L2 norms alone (the loop's ``"l2"`` table, :mod:`quadctl.sim.plants`): what the tuner's
+#: flights need. Their accumulators are those of :data:`ATTITUDE_METRICS`, so L2_x and L2_u are the same
+#: numbers, bit for bit; without the per-axis rise, settling and overshoot accumulators a flight costs about
+#: half (measured 0.47-0.51 of the whole table's loop, PID, LQR, FL, SMC, 16 flights of 3 s at 1 ms).
+L2_METRICS = MetricTable(
+    "Table 3's L2 norms (quadctl tune's flights)",
+    (
+        *_table3(lambda a: sum(l2_angle(a.sample, i, a.dt) for i in range(3)),
+                 lambda a: sum(l2_input(a.step, i, a.dt) for i in range(3))),
+        _t_end("run"),
+        *run_cost_metrics("run"),
+    ),
+)
+
+
 __all__ = [
     "ANGLES",
     "ATTITUDE_METRICS",
     "INPUTS",
+    "L2_METRICS",
     "AngleErrorSums",
     "AttitudeSampleSums",
     "AttitudeStepSums",
     "AttitudeSums",
     "InputSums",
+    "L2Sums",
     "add_angle_errors",
     "add_attitude_sample",
     "add_attitude_step",
     "add_inputs",
     "angle_error_integral",
     "input_integral",
+    "l2_angle",
+    "l2_input",
     "zero_angle_error_sums",
     "zero_attitude_sample_sums",
     "zero_attitude_step_sums",

@@ -22,10 +22,10 @@ Euler singularity or a tilt beyond the envelope (:class:`~quadctl.disturbances.E
 from __future__ import annotations
 
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -33,7 +33,17 @@ from quadctl._compile import loaded
 from quadctl.controllers.base import AttitudeController, KernelController
 from quadctl.disturbances import IDLE_STREAM, Envelope
 from quadctl.errors import ConfigError
-from quadctl.metrics.attitude import ATTITUDE_METRICS, AttitudeSums, zero_attitude_sample_sums, zero_attitude_step_sums
+from quadctl.metrics.attitude import (
+    ATTITUDE_METRICS,
+    L2_METRICS,
+    AttitudeSums,
+    L2Sums,
+    zero_angle_error_sums,
+    zero_attitude_sample_sums,
+    zero_attitude_step_sums,
+    zero_input_sums,
+)
+from quadctl.metrics.table import MetricTable
 from quadctl.params import ModelParams, Saturation
 from quadctl.sim.common import Flight, RunLog, bind, check_timing, controller_steps, finish, timed
 from quadctl.sim.flight_params import FlightParams, Signals, attitude_flight_params
@@ -49,25 +59,46 @@ ATTITUDE_LOG_WIDTH = 17
 _NO_SIGNALS = Signals(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)))
 
 
+class AttitudeTable(NamedTuple):
+    """A metric table an attitude run can accumulate: the loop's table (:data:`quadctl.sim.pipeline.METRIC_KINDS`),
+    the record of its accumulators, the table of metrics, its empty sample and step accumulators."""
+
+    loop: str
+    sums: type
+    table: MetricTable
+    zero_samples: Callable[[], Any]
+    zero_steps: Callable[[], Any]
+
+
+#: The metric tables of an attitude run: ``"attitude"``, the whole of Table 3 and the step metrics
+#: (:data:`~quadctl.metrics.attitude.ATTITUDE_METRICS`); ``"l2"``, Table 3's L2 norms alone
+#: (:data:`~quadctl.metrics.attitude.L2_METRICS`, the same L2_x and L2_u in half the time: the tuner's).
+ATTITUDE_TABLES: dict[str, AttitudeTable] = {
+    "attitude": AttitudeTable("attitude", AttitudeSums, ATTITUDE_METRICS, zero_attitude_sample_sums,
+                              zero_attitude_step_sums),
+    "l2": AttitudeTable("l2", L2Sums, L2_METRICS, zero_angle_error_sums, zero_input_sums),
+}
+
+
 def _run(controller: AttitudeController, fp: FlightParams, x0: np.ndarray, ref: np.ndarray, engine: str,
-         log: np.ndarray) -> Flight:
+         log: np.ndarray, table: AttitudeTable = ATTITUDE_TABLES["attitude"]) -> Flight:
     setup_start = time.perf_counter()
     x = x0.copy()
     with bind(controller, engine, fp.every * fp.dt) as b:
-        loop = build(Setup("attitude", "held", b.step, fp))
+        loop = build(Setup("attitude", "held", b.step, fp, metrics=table.loop))
 
         def run(xs: np.ndarray, k_end: int, cstate: np.ndarray, lg: np.ndarray) -> tuple:
             st = loop_state(fp)
             st.o[0] = fp.plant.mass * fp.plant.gravity
             st.ref9[:] = ref
             return loop.kernel(b.params, cstate, (), np.zeros(0), fp, loop.params, _NO_SIGNALS, IDLE_STREAM, xs,
-                               st, lg, 0, k_end, 0, zero_attitude_sample_sums(), zero_attitude_step_sums())
+                               st, lg, 0, k_end, 0, table.zero_samples(), table.zero_steps())
 
         if not loaded(loop.kernel):  # load (or compile) the loop with a run of no steps: setup
             run(x.copy(), 0, b.state.copy(), log[:1].copy())
         setup = time.perf_counter() - setup_start
         result, wall = timed(lambda: run(x, fp.n_steps, b.state, log))
-        return finish(b, controller, result, x, fp.dt, wall, setup, AttitudeSums, ATTITUDE_METRICS)
+        return finish(b, controller, result, x, fp.dt, wall, setup, table.sums, table.table)
 
 
 @dataclass(kw_only=True)
@@ -140,13 +171,20 @@ def simulate_attitude_batch(
     engine: str = "auto",
     envelope: Envelope | None = None,
     threads: int | None = None,
+    metrics: str = "attitude",
 ) -> list[Flight]:
     """The attitude study from each initial state of ``x0s`` (each (6,)), unlogged, on ``threads`` threads.
 
-    ``make()`` builds a fresh controller for a run (controllers carry state).
-    Compiled controllers run in parallel (the loop releases the GIL); the
-    results are those of :func:`simulate_attitude` for each state.
+    ``make()`` builds a fresh controller for a run (controllers carry state; the
+    simulator resets it before each run, so a ``make`` that returns one controller
+    flies the runs one after the other with it). Compiled controllers run in
+    parallel (the loop releases the GIL); the results are those of
+    :func:`simulate_attitude` for each state. ``metrics`` is one of
+    :data:`ATTITUDE_TABLES`: the flights' metrics are that table's.
     """
+    if metrics not in ATTITUDE_TABLES:
+        raise ConfigError(f"metrics {metrics!r} is unknown; allowed: {', '.join(ATTITUDE_TABLES)}")
+    table = ATTITUDE_TABLES[metrics]
     from quadctl.sim.batch import default_threads
 
     n = check_timing(duration, dt)
@@ -157,7 +195,7 @@ def simulate_attitude_batch(
     fp = attitude_flight_params(prm, saturation, dt, n, every, env)
     controllers = [first] + [make() for _ in states[1:]]
     def one(i: int) -> Flight:  # a run keeps no log: one row, a sink (its own: threads share no cache line)
-        return _run(controllers[i], fp, states[i], np.zeros(9), engine, np.zeros((1, ATTITUDE_LOG_WIDTH)))
+        return _run(controllers[i], fp, states[i], np.zeros(9), engine, np.zeros((1, ATTITUDE_LOG_WIDTH)), table)
 
     compiled = isinstance(first, KernelController) or engine == "compiled"  # kernel() needs reset() first
     workers = (threads or default_threads()) if compiled else 1
@@ -174,8 +212,10 @@ def paper_initial_state() -> np.ndarray:
 
 __all__ = [
     "ATTITUDE_LOG_COLUMNS",
+    "ATTITUDE_TABLES",
     "ATTITUDE_LOG_WIDTH",
     "AttitudeRun",
+    "AttitudeTable",
     "paper_initial_state",
     "simulate_attitude",
     "simulate_attitude_batch",

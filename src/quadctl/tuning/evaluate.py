@@ -4,8 +4,9 @@ A candidate (a controller's config) is flown from each initial state of the
 set with :func:`quadctl.sim.attitude.simulate_attitude_batch` (the compiled
 engine) on the preset's plant. Each flight gives Table 3's L2_x (rad s^0.5,
 the sum of the three angle errors' L2 norms) and L2_u (N s^0.5, the sum of
-the three applied inputs' L2 norms, :data:`quadctl.metrics.attitude.ATTITUDE_METRICS`);
-the candidate's score is their mean (or 95th percentile) over the states. A
+the three applied inputs' L2 norms; the loop accumulates these alone,
+:data:`quadctl.metrics.attitude.L2_METRICS`: the numbers of the whole Table 3 in half
+the time); the candidate's score is their mean (or 95th percentile) over the states. A
 flight that fails (a non-finite state, the Euler singularity, a tilt beyond
 the envelope, a controller without a finite command) makes the candidate
 infeasible: it is a score with ``failed > 0``, not an error. A config the
@@ -20,17 +21,18 @@ unconverged solve counts as failed, so its candidate is infeasible; with
 (:mod:`quadctl.tuning.optimize`). Either way the score carries the counts
 (``solves``, ``unconverged``), and the log keeps them.
 
-**Cost.** A candidate builds its controller once (the LQR's Riccati solve, the
-MPC's solver and its compiled functions) and flies every state with it, one
-after the other: the simulator resets a controller before each flight, and a
-Python-called controller (the MPC) is not run in threads anyway. Measured on
-the example's set (16 states of 3 s at 1 ms, one core): an MPC candidate 0.20
-s against 0.69-0.95 s when each flight built its own MPC (two thirds of it
-construction); a compiled controller 18 ms, of which the deep copies per flight
-were 3.6 ms. The candidates of a round go to the workers as a few large tasks
-(:func:`evaluate_tasks`), each under one limit of the linear-algebra thread
-pools to one thread (threadpoolctl): OpenBLAS's idle threads otherwise spin
-after each small solve, and an LQR candidate cost 49 ms of CPU instead of 19.
+**Cost.** A candidate builds its controller once (the LQR's Riccati solve, the MPC's
+solver and its compiled functions) and flies every state with it, one after the other:
+the simulator resets a controller before each flight, and a Python-called controller
+(the MPC) is not run in threads anyway. Measured on the example's set (16 states of 3 s
+at 1 ms, one core): an MPC candidate 0.20 s against 0.69-0.95 s when each flight built
+its own MPC (two thirds of it construction); a compiled controller 18 ms, of which the
+deep copies per flight were 3.6 ms; 8-9 ms since the states are one batch call and the
+loop accumulates the L2 norms alone (against 16 ms with the whole of Table 3, PID, FL,
+SMC). The candidates of a round go to the workers as a few large tasks
+(:func:`evaluate_tasks`), each under one limit of the linear-algebra thread pools to one
+thread (threadpoolctl): OpenBLAS's idle threads otherwise spin after each small solve,
+and an LQR candidate cost 49 ms of CPU instead of 19.
 
 :func:`evaluate_tasks` is the task a worker runs (a module-level function of
 picklable arguments, :mod:`quadctl.parallel`); :func:`track_task` flies a
@@ -205,8 +207,8 @@ def _flights(task: Task) -> tuple[list[Flight], float]:
     sat = plant.vehicle.saturation
     controller = make_controller(task.controller, prm, task.config, sat)
     start = time.thread_time()
-    flights = [simulate_attitude_batch(lambda: controller, prm, sat, [np.asarray(s)], task.duration, task.dt,
-                                       envelope=plant.envelope, threads=1)[0] for s in task.states]
+    flights = simulate_attitude_batch(lambda: controller, prm, sat, [np.asarray(s) for s in task.states],
+                                      task.duration, task.dt, envelope=plant.envelope, threads=1, metrics="l2")
     return flights, time.thread_time() - start
 
 
