@@ -22,6 +22,7 @@ seeds within 1 % of each other (exit 1 otherwise). ``--from DIR`` takes the seed
 of the example (its LQR optimizations at B = 2 and 4 are the same: each budget's point is its own).
 
 Run: python benchmarks/bench_tune.py [profile | example [--controllers pid,lqr,fl,smc] [--seed 1] [--budgets 2,4]
+     [--agreement runs]
      | lqr [--from DIR]] [--workers 2] [--out DIR]
 """
 
@@ -111,9 +112,9 @@ def profile(out: Path) -> None:
 
 
 def example(out: Path, controllers: Sequence[str] | None, seed: int | None, workers: int,
-            budgets: Sequence[float] | None = None) -> dict[str, Any]:
-    """The example at its default settings (or a subset of its controllers or of its budgets, or another seed)
-    into ``out``. Each (controller, budget, replicate) is its own optimization, seeded by those alone, so a
+            budgets: Sequence[float] | None = None, agreement: str = "") -> dict[str, Any]:
+    """The example at its default settings (or a subset of its controllers or of its budgets, another seed,
+    another ``agreement`` of the convergence test) into ``out``. Each (controller, budget, replicate) is its own optimization, seeded by those alone, so a
     subset's points are exactly those of the whole example."""
     raw = tomllib.loads(EXAMPLE.read_text(encoding="utf-8"))
     if budgets:
@@ -123,9 +124,12 @@ def example(out: Path, controllers: Sequence[str] | None, seed: int | None, work
         raw["controllers"] = {k: v for k, v in raw.get("controllers", {}).items() if k in controllers}
     if seed is not None:
         raw["tune"]["seed"] = seed
+    if agreement:
+        raw["tune"]["agreement"] = agreement
     tuning = tuning_from_dict(raw, EXAMPLE)
     print(f"example: {', '.join(c.name for c in tuning.controllers)}, seed {tuning.settings.seed}, "
-          f"{tuning.settings.replicates} replicates, {workers} workers, into {out} ({_load()})")
+          f"{tuning.settings.replicates} replicates, agreement of {tuning.settings.agreement}, {workers} workers, "
+          f"into {out} ({_load()})")
     t0, c0 = time.perf_counter(), _cpu()
     report = run_tuning(tuning, out, workers=workers, stream=sys.stderr)
     wall, cpu = time.perf_counter() - t0, _cpu() - c0
@@ -242,6 +246,8 @@ def main() -> None:
     ap.add_argument("--controllers", default="", help="example: a comma-separated subset of its controllers")
     ap.add_argument("--seed", type=int, default=None, help="example: another optimizer seed")
     ap.add_argument("--budgets", default="", help="example: a comma-separated subset of its budgets (no preset's)")
+    ap.add_argument("--agreement", default="", choices=("", "replicates", "runs"),
+                    help="example: whose runs must agree for convergence (default: the example's)")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", default=None, help="the tuning's folder (default: a temporary one)")
     ap.add_argument("--from", dest="done", default=None, help="lqr: the folder of a finished example run")
@@ -252,7 +258,7 @@ def main() -> None:
             profile(out)
         elif args.study == "example":
             example(out, [c for c in args.controllers.split(",") if c], args.seed, args.workers,
-                    [float(b) for b in args.budgets.split(",") if b])
+                    [float(b) for b in args.budgets.split(",") if b], args.agreement)
         elif not lqr_check(out, args.workers, Path(args.done) if args.done else None):
             sys.exit(1)
 

@@ -31,6 +31,7 @@ from quadctl.tuning.optimize import (
     objective,
     rank_value,
     seed_of,
+    settle,
 )
 from quadctl.tuning.space import search_space
 
@@ -52,13 +53,23 @@ def _tuning(evaluations: int = 3000) -> ControllerTuning:
     return ControllerTuning("pid", space, start, evaluations)
 
 
+def _fly(group: list[Optimization], score=_score) -> list[Optimization]:  # noqa: ANN001
+    """Run a group of optimizations as the tuner's rounds do: a generation of each active one, then settle."""
+    for o in group:
+        o.start()
+    while not all(o.done for o in group):
+        for o in group:
+            if o.active:
+                zs = o.ask()
+                o.tell(zs, [score(z) for z in zs])
+        for key in {o.group for o in group}:
+            settle([o for o in group if o.group == key])
+    return group
+
+
 def _optimize(replicate: int = 0, evaluations: int = 3000, **settings: object) -> Optimization:
-    o = Optimization(_tuning(evaluations), BUDGET, replicate, TuneSettings(**settings), 1)  # type: ignore[arg-type]
-    o.start()
-    while not o.done:
-        zs = o.ask()
-        o.tell(zs, [_score(z) for z in zs])
-    return o
+    """One replicate alone: its convergence needs two of its own runs to agree (a restart)."""
+    return _fly([Optimization(_tuning(evaluations), BUDGET, replicate, TuneSettings(**settings), 1)])[0]  # type: ignore[arg-type]
 
 
 @pytest.mark.parametrize("constraint", ["ranked", "penalty"])
@@ -68,7 +79,7 @@ def test_the_penalty_and_the_ranking_converge_to_the_closed_form_optimum(constra
     assert best is not None and best.score.L2_u <= BUDGET
     print(constraint, o.status, len(o.candidates), "evaluations", len(o.runs), "runs", best.score.L2_x)
     assert o.status == CONVERGED, o.reason
-    assert len(o.runs) >= 2  # converged means a restart agreed with the runs before it
+    assert len(o.runs) >= 2  # alone, converged means a restart agreed with its runs before
     assert o.runs[1].popsize == 2 * o.runs[0].popsize  # IPOP
     assert best.score.L2_x <= OPTIMUM * (1 + 5e-3)
     assert best.score.L2_x >= OPTIMUM * (1 - 1e-9)  # nothing within the budget beats the projection
@@ -94,12 +105,80 @@ def test_replicates_and_runs_have_their_own_seeds_and_replay_exactly() -> None:
     np.random.seed(12345)  # the global state pycma would otherwise use
     while not (a.done and b.done):
         for o in (a, b):
-            if not o.done:
+            if o.active:
                 zs = o.ask()
                 np.random.rand(3)
                 o.tell(zs, [_score(z) for z in zs])
+        settle([a])
+        settle([b])
     assert [c.z for c in a.candidates] == [c.z for c in first.candidates]
     assert [c.z for c in b.candidates] == [c.z for c in other.candidates]
+
+
+def _replicates(agreement: str, score=_score) -> list[Optimization]:  # noqa: ANN001
+    return _fly([Optimization(_tuning(), BUDGET, r, TuneSettings(agreement=agreement), 1) for r in range(3)], score)
+
+
+def test_three_replicates_that_agree_converge_without_restarts_at_the_optimum() -> None:
+    by_replicates, by_runs = _replicates("replicates"), _replicates("runs")
+    for group in (by_replicates, by_runs):
+        bests = [o.best() for o in group]
+        assert all(o.status == CONVERGED for o in group), [o.reason for o in group]
+        assert all(b is not None and OPTIMUM * (1 - 1e-9) <= b.score.L2_x <= OPTIMUM * (1 + 5e-3) for b in bests)
+    assert all(len(o.runs) >= 2 for o in by_runs)  # each replicate alone needs a restart
+    assert sum(len(o.runs) for o in by_replicates) < sum(len(o.runs) for o in by_runs)
+    cost = [sum(len(o.candidates) for o in g) for g in (by_replicates, by_runs)]
+    print("candidates: replicates", cost[0], "runs", cost[1])
+    assert cost[0] < 0.6 * cost[1]
+    assert "runs that agree" in by_replicates[0].reason
+
+
+def test_a_replicate_stuck_above_the_others_restarts_alone_until_it_agrees() -> None:
+    """Replicate 2's first run sees a worse problem (its optimum 10 % higher): it disagrees, restarts with
+    twice the population (and then sees the true problem), and converges; the two that agreed do not restart."""
+
+    def score(z: list[float]) -> Score:
+        return _score(z)
+
+    group = [Optimization(_tuning(), BUDGET, r, TuneSettings(), 1) for r in range(3)]
+    stuck = group[1]
+
+    def biased(z: list[float]) -> Score:
+        s = _score(z)
+        return Score(s.L2_x * 1.1, s.L2_u, 0, 1) if len(stuck.runs) == 1 and z in stuck_asks else s
+
+    stuck_asks: list[list[float]] = []
+    for o in group:
+        o.start()
+    while not all(o.done for o in group):
+        for o in group:
+            if o.active:
+                zs = o.ask()
+                if o is stuck:
+                    stuck_asks.extend(zs)
+                o.tell(zs, [biased(z) if o is stuck else score(z) for z in zs])
+        settle(group)
+    assert all(o.status == CONVERGED for o in group), [o.reason for o in group]
+    assert [len(o.runs) for o in group] == [1, 2, 1]
+    assert stuck.runs[1].popsize == 2 * stuck.runs[0].popsize
+    assert stuck.runs[0].best > OPTIMUM * 1.05 and stuck.best_value() <= OPTIMUM * (1 + 5e-3)
+
+
+def test_a_group_that_never_agrees_stops_not_converged_when_its_restarts_are_used_up() -> None:
+    """Each seed's problem is shifted by its own 5 % (so no two runs agree within 0.5 %): every replicate
+    restarts until its restarts are used up and stops not converged, saying so."""
+    group = [Optimization(_tuning(), BUDGET, r, TuneSettings(restarts=1), 1) for r in range(3)]
+    for o in group:
+        o.start()
+    while not all(o.done for o in group):
+        for o in group:
+            if o.active:
+                zs = o.ask()
+                shift = 1.0 + 0.05 * (o.replicate + 3 * o.run.index)
+                o.tell(zs, [Score(_score(z).L2_x * shift, _score(z).L2_u, 0, 1) for z in zs])
+        settle(group)
+    assert all(o.status == NOT_CONVERGED for o in group), [o.reason for o in group]
+    assert any("no two runs" in o.reason or "restarts used up" in o.reason for o in group)
 
 
 def test_ranked_puts_every_candidate_within_the_budget_before_every_other() -> None:

@@ -12,6 +12,7 @@
     replicates = 3                   # independent optimizer seeds per (controller, budget)
     evaluations = 3000               # cap on the candidates of one optimization (then: not converged)
     tolerance = 5e-3                 # convergence, relative, on the best L2_x within B
+    agreement = "replicates"         # convergence: two runs of the replicates agree (or "runs": of each one)
     constraint = "penalty"           # L2_u <= B: a fixed penalty (or "ranked")
     seed = 1
 
@@ -53,6 +54,8 @@ STATISTICS: tuple[str, ...] = ("mean", "p95")
 CONSTRAINTS: tuple[str, ...] = ("penalty", "ranked")
 #: What a flight with unconverged solves makes of its candidate (:mod:`quadctl.tuning.evaluate`).
 UNCONVERGED_POLICIES: tuple[str, ...] = ("infeasible", "penalise")
+#: Whose runs must agree for an optimization to converge (:func:`quadctl.tuning.optimize.settle`).
+AGREEMENTS: tuple[str, ...] = ("replicates", "runs")
 #: The default cap on the candidates of one optimization.
 EVALUATIONS = 3000
 #: The largest population of a first run (each of its candidates is a batch of flights).
@@ -100,9 +103,15 @@ class TuneSettings:
     tolerance: float = param(
         default=5e-3, unit="-",
         doc="convergence tolerance, relative, on the best L2_x within the budget: an optimization "
-        "converges when a restart ends within it of the best of the runs before; a run ends when it improved "
-        "by less than a fifth of it over its last generations",
+        "converges when its best is within it of a best that two runs (two seeds) reached within it; a run "
+        "ends when it improved by less than a fifth of it over its last generations",
         gt=0.0, max=0.5,
+    )
+    agreement: str = param(
+        default="replicates", unit="-",
+        doc="whose runs must agree for convergence: 'replicates' the runs of all the replicates of a "
+        "(controller, budget), 'runs' those of each replicate alone (each then needs a restart)",
+        choices=AGREEMENTS,
     )
     stagnation: int = param(
         default=0, unit="-",
@@ -359,6 +368,7 @@ __all__ = [
     "MAX_POPULATION",
     "STATISTICS",
     "UNCONVERGED_POLICIES",
+    "AGREEMENTS",
     "ControllerTuning",
     "HeldOut",
     "InitialStates",

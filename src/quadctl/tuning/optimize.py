@@ -41,16 +41,28 @@ number. A run ends at pycma's own termination criteria (``es.stop()``) or
 when it stagnates: its best L2_x within B improved by less than
 ``tolerance`` / 5 (relative) over its last ``stagnation`` generations
 (default 10 + 15 n / population for n dimensions). A run that has no candidate within
-B yet stagnates the same way on its least violation. The optimization has
-**converged** when a restart ends within ``tolerance`` of the best of the
-runs before it: two runs of different seeds and populations agree. It stops
-**not converged** when the next generation would pass the cap of
-``evaluations`` candidates or the restarts are used up; every output reports
-the status beside the number.
+B yet stagnates the same way on its least violation.
+
+Convergence is decided by agreement between runs of different seeds, over a
+*group* of optimizations (:func:`settle`): with ``agreement = "replicates"``
+(the default) the replicates of one (controller, budget), with ``"runs"`` each
+replicate alone. When every run of the group has ended, b is the best L2_x
+within B of its ended runs; the group's best is **confirmed** when at least two
+runs (two seeds) ended within ``tolerance`` of b. Then each replicate whose own
+best is within ``tolerance`` of b has **converged**, and each other one restarts.
+While b is not confirmed, the replicates other than b's restart (b's own when
+none of them can). A replicate stops **not converged** when its next generation
+would pass the cap of ``evaluations`` candidates, or when it should restart and
+its restarts are used up; every output reports the status beside the number.
+Three seeds agreeing is the evidence a restart agreeing with its own first run
+gave (``"runs"``, a run of another seed and population), at a third of the
+candidates: on the example's set a replicate's first run often agrees with the
+others' first runs, and the restarts of ``"runs"`` cost twice its population each.
 
 **Replication.** Each (controller, budget) is optimized ``replicates`` times
 with independent seeds (:func:`seed_of`); each replicate is its own
-optimization, and a budget's front point comes from its own replicates only.
+optimization (its own runs, candidates and best), and a budget's front point
+comes from its own replicates only.
 
 **Rounds.** In each round every unfinished optimization asks one generation
 and all candidates of the round go to the workers together, as a few large
@@ -344,6 +356,7 @@ class Optimization:
     runs: list[Run] = field(default_factory=list)
     status: str = RUNNING
     reason: str = ""
+    waiting: bool = False  # its run has ended: its group decides (settle)
 
     @property
     def cap(self) -> int:
@@ -374,7 +387,7 @@ class Optimization:
         run.popsize = int(run.es.popsize)
         self.runs.append(run)
         if len(self.candidates) + run.popsize > self.cap:
-            self._finish(NOT_CONVERGED, f"cap of {self.cap} evaluations reached")
+            self.finish(NOT_CONVERGED, f"cap of {self.cap} evaluations reached")
 
     @contextlib.contextmanager
     def _own_random_state(self, run: Run) -> Iterator[None]:
@@ -397,6 +410,24 @@ class Optimization:
     def done(self) -> bool:
         """Whether the optimization has converged or stopped."""
         return self.status != RUNNING
+
+    @property
+    def active(self) -> bool:
+        """Whether its current run asks for candidates (not done, not waiting for its group's decision)."""
+        return not self.done and not self.waiting
+
+    @property
+    def group(self) -> tuple[str, float, int]:
+        """The key of the optimizations whose runs decide its convergence together (:func:`settle`)."""
+        return self.tuning.name, self.budget, self.replicate if self.settings.agreement == "runs" else -1
+
+    def can_restart(self) -> bool:
+        """Whether a restart is left and its first generation fits under the cap."""
+        return len(self.runs) <= self.settings.restarts and len(self.candidates) + 2 * self.run.popsize <= self.cap
+
+    def best_value(self) -> float:
+        """The best L2_x within the budget of its runs (inf if none has a candidate within it)."""
+        return min((r.best for r in self.runs if r.best < RANKED), default=math.inf)
 
     def ask(self) -> list[list[float]]:
         """The next generation's points in the unit cube."""
@@ -426,32 +457,73 @@ class Optimization:
         if run.stop:
             self._end_run()
         elif len(self.candidates) + run.popsize > self.cap:
-            self._finish(NOT_CONVERGED, f"cap of {self.cap} evaluations reached")
+            self.finish(NOT_CONVERGED, f"cap of {self.cap} evaluations reached")
         for c, f in zip(new, fs, strict=True):
             c.objective = f
         return new
 
     def _end_run(self) -> None:
-        """The current run has ended: converged if it agrees with the runs before, else a restart."""
+        """The current run has ended: the optimization waits for its group's decision (:func:`settle`)."""
+        self.waiting = True
+
+    def restart(self) -> None:
+        """Start the next run with twice the population (IPOP); not converged if no restart is left or its
+        first generation would pass the cap."""
+        self.waiting = False
         run = self.run
-        before = min((r.best for r in self.runs[:-1]), default=math.nan)
-        tol = self.settings.tolerance
-        if len(self.runs) > 1 and math.isfinite(before) and abs(run.best - before) <= tol * abs(before):
-            self._finish(CONVERGED, f"run {run.index + 1} ended within {tol:g} of the best of the runs before "
-                                    f"({run.stop})")
-        elif len(self.runs) > self.settings.restarts:
-            self._finish(NOT_CONVERGED, f"{self.settings.restarts} restarts used up ({run.stop})")
+        if len(self.runs) > self.settings.restarts:
+            self.finish(NOT_CONVERGED, f"{self.settings.restarts} restarts used up ({run.stop})")
+        elif not self.can_restart():
+            self.finish(NOT_CONVERGED, f"cap of {self.cap} evaluations reached ({run.stop})")
         else:
             self._start_run(2 * run.popsize)
 
-    def _finish(self, status: str, reason: str) -> None:
+    def finish(self, status: str, reason: str) -> None:
+        """End the optimization with ``status`` (:data:`CONVERGED` or :data:`NOT_CONVERGED`) and why."""
         self.status = status
         self.reason = reason
+        self.waiting = False
 
     def best(self) -> Candidate | None:
         """The candidate with the smallest L2_x among those within the budget (the first on ties)."""
         ok = [c for c in self.candidates if within(c.score, self.budget)]
         return min(ok, key=lambda c: c.score.L2_x) if ok else None
+
+
+def settle(group: Sequence[Optimization]) -> None:
+    """Decide the convergence of a group of optimizations once none of them is running (module docstring).
+
+    b is the best L2_x within the budget of the group's ended runs; it is confirmed when two runs ended
+    within ``tolerance`` of it. Confirmed: each waiting optimization whose best is within the tolerance of b
+    converges, each other one restarts. Not confirmed: the waiting optimizations other than b's restart
+    (b's own if none of them can), the others wait on; with none left to restart they stop not converged.
+    Nothing happens while one of them still runs or none waits.
+    """
+    if any(o.active for o in group) or not any(o.waiting for o in group):
+        return
+    tol = group[0].settings.tolerance
+    ended = [(o, r) for o in group for r in o.runs if r.stop and r.best < RANKED]
+    b = min((r.best for _, r in ended), default=math.inf)
+    close = [(o, r) for o, r in ended if r.best <= b + tol * abs(b)]
+    waiting = [o for o in group if o.waiting]
+    agrees = [o for o in waiting if o.best_value() <= b + tol * abs(b)]
+    if math.isfinite(b) and len(close) >= 2:
+        runs = ", ".join(f"seed {o.replicate + 1} run {r.index + 1}" for o, r in close)
+        for o in waiting:
+            if o in agrees:
+                o.finish(CONVERGED, f"within {tol:g} of the best of {len(close)} runs that agree ({runs}; "
+                                     f"{o.run.stop})")
+            else:
+                o.restart()
+        return
+    others = [o for o in waiting if o not in agrees]
+    restart = [o for o in others if o.can_restart()] or [o for o in waiting if o.can_restart()]
+    for o in restart:
+        o.restart()
+    if not restart:
+        for o in waiting:
+            o.finish(NOT_CONVERGED, f"no two runs ended within {tol:g} of each other and no restart is left "
+                                     f"({o.run.stop})")
 
 
 class Progress:
@@ -607,12 +679,17 @@ def optimize(evaluator: Evaluator, budgets: Mapping[str, Sequence[float]], strea
     opts = optimizations_of(evaluator.tuning, budgets)
     for o in opts:
         o.start()
+    groups: dict[tuple[str, float, int], list[Optimization]] = {}
+    for o in opts:
+        groups.setdefault(o.group, []).append(o)
     progress = Progress(sys.stderr if stream is None else stream)
-    active = [o for o in opts if not o.done]
-    while active:
-        _round(evaluator, active, progress)
-        progress.update(opts)
-        active = [o for o in active if not o.done]
+    while not all(o.done for o in opts):
+        active = [o for o in opts if o.active]
+        if active:
+            _round(evaluator, active, progress)
+            progress.update(opts)
+        for group in groups.values():
+            settle(group)
     progress.update(opts, force=True)
     return opts
 
@@ -640,6 +717,7 @@ __all__ = [
     "preset_key",
     "rank_value",
     "seed_of",
+    "settle",
     "stagnation_window",
     "violation",
     "within",
