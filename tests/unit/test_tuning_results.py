@@ -57,6 +57,10 @@ def test_groups_tie_what_is_not_significant_or_within_the_seed_spread() -> None:
     assert group(order, diffs, spread) == [["a", "b"], ["c", "d"]]
     wide = {**spread, "c": 0.02}  # c's seeds disagree by more than its gap to a: tied with a
     assert group(order, diffs, wide) == [["a", "b", "c"], ["d"]]
+    # c is 2.5 % above a's 0.4: a tie under a resolution of 3 %, not under one of 2 %
+    value = {"a": 0.4, "b": 0.401, "c": 0.41, "d": 0.43}
+    assert group(order, diffs, spread, value, 0.03) == [["a", "b", "c"], ["d"]]
+    assert group(order, diffs, spread, value, 0.02) == [["a", "b"], ["c", "d"]]
     # every difference significant and larger than the spreads: a strict order
     assert group(order, [_d(x.better, x.worse, 0.05, 0.04, 0.06) for x in diffs], spread) == [["a"], ["b"], ["c"],
                                                                                                ["d"]]

@@ -23,10 +23,12 @@ set is ranked after every point without one.
 **Ranking as groups** (:func:`group`). Sort the controllers by their front
 point's L2_x on the ranking set. The first opens the first group. Each next
 controller joins the open group if its paired difference to the group's
-first member is not significant (the interval contains 0) or is no larger
+first member is not significant (the interval contains 0), or is no larger
 than the seed spread on the ranking set (range of the replicates' L2_x there,
-absolute) of either of the two; otherwise it opens the next group. A group is
-a tie: the data cannot order its members. (The rule compares with the
+absolute) of either of the two, or than the optimizer's resolution (its
+convergence ``tolerance`` times the first member's L2_x: each point is only
+known to be within it of its optimum); otherwise it opens the next group. A
+group is a tie: the data cannot order its members. (The rule compares with the
 group's first member, so a group's last may differ significantly from its
 neighbour in the next group's only through that member; no correction for
 multiple comparisons is made.)
@@ -234,15 +236,20 @@ def paired_bootstrap(values: Mapping[str, np.ndarray], statistic: str, resamples
     return point, interval, diffs
 
 
-def group(order: Sequence[str], differences: Sequence[Difference], spread: Mapping[str, float]) -> list[list[str]]:
-    """The ranking groups of controllers sorted from best to worst (the rule of the module docstring)."""
+def group(order: Sequence[str], differences: Sequence[Difference], spread: Mapping[str, float],
+          value: Mapping[str, float] | None = None, resolution: float = 0.0) -> list[list[str]]:
+    """The ranking groups of controllers sorted from best to worst (the rule of the module docstring): a
+    difference to the group's first ties when it is not significant, or no larger than the seed spread of
+    either, or than ``resolution`` (relative) times the first's ``value``."""
     groups: list[list[str]] = []
     for c in order:
         if groups:
             lead = groups[-1][0]
             d = next(x for x in differences if {x.better, x.worse} == {lead, c})
+            floor = resolution * abs(value[lead]) if value is not None else 0.0
             noise = max((s for s in (spread.get(lead, math.nan), spread.get(c, math.nan)) if math.isfinite(s)),
                         default=0.0)
+            noise = max(noise, floor)
             if not d.significant or abs(d.value) <= noise:
                 groups[-1].append(c)
                 continue
@@ -251,8 +258,9 @@ def group(order: Sequence[str], differences: Sequence[Difference], spread: Mappi
 
 
 def compare(front: Mapping[str, Sequence[FrontPoint]], budget: float, statistic: str, resamples: int,
-            confidence: float, seed: int, states: str) -> Comparison:
-    """The comparison of the controllers' front points at ``budget`` on the ranking set."""
+            confidence: float, seed: int, states: str, resolution: float = 0.0) -> Comparison:
+    """The comparison of the controllers' front points at ``budget`` on the ranking set; differences within
+    ``resolution`` (relative: the optimizer's convergence tolerance) are ties."""
     values: dict[str, np.ndarray] = {}
     spread: dict[str, float] = {}
     missing: dict[str, str] = {}
@@ -280,7 +288,7 @@ def compare(front: Mapping[str, Sequence[FrontPoint]], budget: float, statistic:
         better, worse, sign = (a, b, 1.0) if point[a] <= point[b] else (b, a, -1.0)
         lo, hi = sorted((sign * low, sign * high))
         differences.append(Difference(better, worse, sign * value, lo, hi))
-    groups = group(order, differences, spread)
+    groups = group(order, differences, spread, point, resolution)
     groups += [[c] for c in failing]  # ranked after every point without a failed flight
     return Comparison(budget, states, point, interval, spread, differences, groups, missing)
 
@@ -374,8 +382,8 @@ def groups_text(entry: Mapping[str, Any]) -> str:
 def ranking_note(states: str, confidence: float) -> str:
     """What the ranking lines mean: the states they are measured on, the intervals, the groups."""
     return (f"L2_x on the {states.replace('_', '-')} states, {100 * confidence:g} % paired bootstrap intervals; +x % "
-            "relative to the group's best; {...} a group: no difference there is both significant and larger than "
-            "the seed spread")
+            "relative to the group's best; {...} a group: no difference there is significant and larger than both "
+            "the seed spread and the optimizer's tolerance")
 
 
 def ranking_text(comparisons: Sequence[Comparison], confidence: float) -> str:
