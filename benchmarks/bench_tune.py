@@ -114,7 +114,8 @@ def profile(out: Path) -> None:
 def example(out: Path, controllers: Sequence[str] | None, seed: int | None, workers: int,
             budgets: Sequence[float] | None = None, agreement: str = "") -> dict[str, Any]:
     """The example at its default settings (or a subset of its controllers or of its budgets, another seed,
-    another ``agreement`` of the convergence test) into ``out``. Each (controller, budget, replicate) is its own optimization, seeded by those alone, so a
+    another ``agreement`` of the convergence test) into ``out``. Each (controller, budget, replicate) is its own
+    optimization, seeded by those alone, and converges with its (controller, budget)'s other replicates only, so a
     subset's points are exactly those of the whole example."""
     raw = tomllib.loads(EXAMPLE.read_text(encoding="utf-8"))
     if budgets:
