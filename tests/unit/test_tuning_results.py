@@ -12,7 +12,16 @@ from quadctl.controllers import controller_class
 from quadctl.tuning.config import ControllerTuning, TuneSettings
 from quadctl.tuning.evaluate import Score
 from quadctl.tuning.optimize import Candidate, Optimization
-from quadctl.tuning.results import Difference, best_known, fronts, group, paired_bootstrap
+from quadctl.tuning.results import (
+    Comparison,
+    Difference,
+    FrontPoint,
+    best_known,
+    fronts,
+    group,
+    paired_bootstrap,
+    relative_figure,
+)
 from quadctl.tuning.space import search_space
 
 
@@ -86,3 +95,27 @@ def test_a_budget_point_comes_from_its_own_optimizations_and_best_known_pools_th
     assert p4.best is not None and p4.best.score.L2_x == 0.35 and p4.spread == pytest.approx(0.01 / 0.35)
     known = best_known([*b2, *b4], {"pid": [2.0, 4.0]})["pid"]
     assert [k.score.L2_x if k else None for k in known] == [0.40, 0.35]  # pooled, labelled "best known"
+
+
+def test_the_relative_figure_breaks_the_line_of_a_controller_left_out_and_marks_it() -> None:
+    """At B = 2 LQR is left out (failed flights on the ranking set): its line has a gap there, not a segment
+    drawn across it, and an x at the top of the axes; at B = 1 and 3 it is 2 % above PID."""
+    budgets = (1.0, 2.0, 3.0)
+    front = {c: [FrontPoint(c, b, [], ranked=[Score(0.5, 1.0, 0, 4), Score(0.51, 1.0, 0, 4)]) for b in budgets]
+             for c in ("pid", "lqr")}
+
+    def cmp(b: float, lqr_left_out: bool) -> Comparison:
+        if lqr_left_out:
+            return Comparison(b, "held_out", {"pid": 0.5}, {"pid": (0.49, 0.51)}, {"pid": 0.01}, [], [["pid"], ["lqr"]],
+                              {"lqr": "5 of 256 flights failed on the ranking set"})
+        return Comparison(b, "held_out", {"pid": 0.5, "lqr": 0.51}, {"pid": (0.49, 0.51), "lqr": (0.5, 0.52)},
+                          {"pid": 0.01, "lqr": 0.01}, [Difference("pid", "lqr", 0.01, 0.008, 0.012)],
+                          [["pid"], ["lqr"]], {})
+
+    fig = relative_figure([cmp(1.0, False), cmp(2.0, True), cmp(3.0, False)], front, 0.95)
+    ax = fig.axes[0]
+    lqr = next(line for line in ax.get_lines() if line.get_label() == "lqr")
+    y = np.asarray(lqr.get_ydata(), dtype=float)
+    assert y.size == 3 and math.isnan(y[1]) and y[0] == pytest.approx(2.0) and y[2] == pytest.approx(2.0)
+    marks = [line for line in ax.get_lines() if line.get_marker() == "x"]
+    assert len(marks) == 1 and marks[0].get_ydata()[0] == pytest.approx(0.97)

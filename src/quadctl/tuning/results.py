@@ -497,13 +497,19 @@ def relative_figure(comparisons: Sequence[Comparison], front: Mapping[str, Seque
                     confidence: float) -> Figure:
     """Each controller's L2_x relative to the best at each budget (%, on the ranking set): the shaded band is
     the paired bootstrap interval of its difference to the best, the vertical bar its seed spread (the range
-    of its replicates' points), the number beside a point its ranking group (1: the best's)."""
+    of its replicates' points), the number beside a point its ranking group (1: the best's). A controller left
+    out at a budget (a failed flight on the ranking set, or no point) breaks its line there and is marked x at
+    the top of the axes."""
+    from matplotlib.transforms import blended_transform_factory
+
     from quadctl.figure_style import series_colour
 
     states = comparisons[0].states.replace("_", "-") if comparisons else "held-out"
     fig, ax = _axes(f"L2_x relative to the best at each budget ({states} states)\nshaded: {100 * confidence:g} % "
-                    "paired interval of the difference to the best; bar: seed spread; number: ranking group",
+                    "paired interval of the difference to the best; bar: seed spread; number: ranking group; "
+                    "x at the top: left out (failed flights or no point)",
                     "budget B (N s^0.5)", "L2_x / best L2_x - 1 (%)")
+    top = blended_transform_factory(ax.transData, ax.transAxes)
     ax.title.set_fontsize(9)
     names = list(front)
     budgets = [cmp.budget for cmp in comparisons]
@@ -512,14 +518,20 @@ def relative_figure(comparisons: Sequence[Comparison], front: Mapping[str, Seque
         colour = series_colour(i)
         xs, ys, los, his = [], [], [], []
         for cmp in comparisons:
-            if c not in cmp.value:
+            x = cmp.budget + (i - (len(names) - 1) / 2) * step
+            if c not in cmp.value:  # a gap in its line, and its mark at the top
+                xs.append(x)
+                ys.append(math.nan)
+                los.append(math.nan)
+                his.append(math.nan)
+                if c in cmp.missing:
+                    ax.plot([x], [0.97], "x", color=colour, ms=6, mew=1.5, transform=top, clip_on=False)
                 continue
             v, lo, hi = cmp.relative(c)
             g = next(k for k, members in enumerate(cmp.groups) if c in members)
             ref = cmp.value[cmp.groups[0][0]]
             point = next(p for p in front[c] if p.budget == cmp.budget)
             seeds = [s.L2_x for s in point.ranked if s is not None and s.feasible]
-            x = cmp.budget + (i - (len(names) - 1) / 2) * step
             xs.append(x)
             ys.append(100 * v)
             los.append(100 * lo)
@@ -529,7 +541,7 @@ def relative_figure(comparisons: Sequence[Comparison], front: Mapping[str, Seque
                         lw=3, alpha=0.45, solid_capstyle="butt")
             ax.annotate(str(g + 1), (x, 100 * v), xytext=(3, 3), textcoords="offset points", fontsize=6,
                         color=colour)
-        if xs:
+        if any(math.isfinite(y) for y in ys):
             ax.plot(xs, ys, "o-", color=colour, lw=1.0, ms=4, label=c)
             ax.fill_between(xs, los, his, color=colour, alpha=0.15, lw=0)
     ax.axhline(0.0, color="black", lw=0.8)
