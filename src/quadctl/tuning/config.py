@@ -142,9 +142,9 @@ class TuneSettings:
     )
     spread_tolerance: float = param(
         default=0.01, unit="-",
-        doc="seed-to-seed spread of a front point (relative) above which the "
-        "summary flags it",
-        gt=0.0,
+        doc="the accuracy the tuning claims, relative: a front point's seed-to-seed spread above it is "
+        "flagged, and a difference between two controllers' points below it (times the better's L2_x) is a tie",
+        gt=0.0, max=0.5,
     )
     confidence: float = param(
         default=0.95, unit="-",

@@ -25,10 +25,12 @@ point's L2_x on the ranking set. The first opens the first group. Each next
 controller joins the open group if its paired difference to the group's
 first member is not significant (the interval contains 0), or is no larger
 than the seed spread on the ranking set (range of the replicates' L2_x there,
-absolute) of either of the two, or than the optimizer's resolution (its
-convergence ``tolerance`` times the first member's L2_x: each point is only
-known to be within it of its optimum); otherwise it opens the next group. A
-group is a tie: the data cannot order its members. (The rule compares with the
+absolute) of either of the two, or than the tuning's stated accuracy
+(``spread_tolerance``, 1 % by default, times the first member's L2_x: a point
+converges to within ``tolerance`` of its optimum and its seeds may spread by
+up to ``spread_tolerance`` unflagged, so a smaller difference between two
+controllers is not theirs); otherwise it opens the next group. A group is a
+tie: the data cannot order its members. (The rule compares with the
 group's first member, so a group's last may differ significantly from its
 neighbour in the next group's only through that member; no correction for
 multiple comparisons is made.)
@@ -260,7 +262,7 @@ def group(order: Sequence[str], differences: Sequence[Difference], spread: Mappi
 def compare(front: Mapping[str, Sequence[FrontPoint]], budget: float, statistic: str, resamples: int,
             confidence: float, seed: int, states: str, resolution: float = 0.0) -> Comparison:
     """The comparison of the controllers' front points at ``budget`` on the ranking set; differences within
-    ``resolution`` (relative: the optimizer's convergence tolerance) are ties."""
+    ``resolution`` (relative: the tuning's ``spread_tolerance``) are ties."""
     values: dict[str, np.ndarray] = {}
     spread: dict[str, float] = {}
     missing: dict[str, str] = {}
@@ -383,7 +385,7 @@ def ranking_note(states: str, confidence: float) -> str:
     """What the ranking lines mean: the states they are measured on, the intervals, the groups."""
     return (f"L2_x on the {states.replace('_', '-')} states, {100 * confidence:g} % paired bootstrap intervals; +x % "
             "relative to the group's best; {...} a group: no difference there is significant and larger than both "
-            "the seed spread and the optimizer's tolerance")
+            "the seed spread and the tuning's accuracy (spread_tolerance)")
 
 
 def ranking_text(comparisons: Sequence[Comparison], confidence: float) -> str:
@@ -506,8 +508,8 @@ def relative_figure(comparisons: Sequence[Comparison], front: Mapping[str, Seque
 
     states = comparisons[0].states.replace("_", "-") if comparisons else "held-out"
     fig, ax = _axes(f"L2_x relative to the best at each budget ({states} states)\nshaded: {100 * confidence:g} % "
-                    "paired interval of the difference to the best; bar: seed spread; number: ranking group; "
-                    "x at the top: left out (failed flights or no point)",
+                    "paired interval of the difference to the best; bar: seed spread; number: ranking group\n"
+                    "x at the top: left out at that budget (failed flights on the ranking set, or no point)",
                     "budget B (N s^0.5)", "L2_x / best L2_x - 1 (%)")
     top = blended_transform_factory(ax.transData, ax.transAxes)
     ax.title.set_fontsize(9)

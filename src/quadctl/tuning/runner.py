@@ -421,7 +421,7 @@ def _run(tuning: Tuning, folder: Path, backend: Backend, stream: TextIO) -> Tuni
         helices = fly_helices(backend, tuning, front) if tuning.held_out.helices else {}
         if len(log.skipped) > skipped:
             stream.write(log.note() + "\n")
-    comparisons = [compare(front, b, s.statistic, s.bootstrap, s.confidence, s.seed, states, s.tolerance)
+    comparisons = [compare(front, b, s.statistic, s.bootstrap, s.confidence, s.seed, states, s.spread_tolerance)
                    for b in sorted(set(s.budgets))]
     unconverged = sum(c.score.unconverged for o in opts for c in o.candidates)
     if unconverged:
