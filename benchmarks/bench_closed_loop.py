@@ -21,8 +21,9 @@ It prints the median CPU time per step of each, and the median over the
 repetitions of the ratio quadctl / reference of each repetition's pair (and
 its interquartile range): the cost of quadctl's loop around the physics.
 Pairing the flights repetition by repetition cancels most of the slow drifts
-of this shared machine; CPU time is less disturbed than wall time by a
-neighbour taking the other core (the median wall time is printed beside).
+of this shared machine; CPU time (of the calling thread, where every flight
+here runs) is less disturbed than wall time by a neighbour taking the other
+core (the median wall time is printed beside).
 
 It then flies the MPC (sqpmethod) on the helix through its Python step and
 prints the flight's wall time against the sum of its solve times (the time
@@ -68,10 +69,12 @@ TARGET_MPC = 2.0
 
 
 def _cpu(call) -> tuple[float, float]:  # noqa: ANN001
-    """(CPU time, wall time) of ``call()`` in s."""
-    wall, cpu = time.perf_counter(), time.process_time()
+    """(CPU time of this thread, wall time) of ``call()`` in s: every flight here runs in the calling thread,
+    and the thread's own CPU time leaves out what other threads of the process burn meanwhile (OpenBLAS's
+    pool spinning after the LQR's Riccati solve showed as 0.7-3.8x ratios of the short PID flight)."""
+    wall, cpu = time.perf_counter(), time.thread_time()
     call()
-    return time.process_time() - cpu, time.perf_counter() - wall
+    return time.thread_time() - cpu, time.perf_counter() - wall
 
 
 def compare(controller: str, trajectory: str, repeats: int) -> dict[str, float]:

@@ -219,6 +219,8 @@ def test_state_checks_at_their_edges(plant: str, theta: int) -> None:
     assert check(y) == OK
     y[theta] = -np.nextafter(THETA_LIMIT, 2.0)
     assert check(y) == SINGULARITY
+    y[0] = np.nan
+    assert check(y) == NON_FINITE  # a non-finite state is judged first
 
 
 @pytest.mark.parametrize("plant, phi", [("vehicle", 6), ("attitude", 0)])
