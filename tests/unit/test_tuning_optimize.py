@@ -53,15 +53,16 @@ def _tuning(evaluations: int = 3000) -> ControllerTuning:
     return ControllerTuning("pid", space, start, evaluations)
 
 
-def _fly(group: list[Optimization], score=_score) -> list[Optimization]:  # noqa: ANN001
-    """Run a group of optimizations as the tuner's rounds do: a generation of each active one, then settle."""
+def _fly(group: list[Optimization], score=lambda o, z: _score(z)) -> list[Optimization]:  # noqa: ANN001
+    """Run a group of optimizations as the tuner's rounds do: a generation of each active one (each point
+    scored by ``score(optimization, z)``), then settle each group."""
     for o in group:
         o.start()
     while not all(o.done for o in group):
         for o in group:
             if o.active:
                 zs = o.ask()
-                o.tell(zs, [score(z) for z in zs])
+                o.tell(zs, [score(o, z) for z in zs])
         for key in {o.group for o in group}:
             settle([o for o in group if o.group == key])
     return group
@@ -115,8 +116,8 @@ def test_replicates_and_runs_have_their_own_seeds_and_replay_exactly() -> None:
     assert [c.z for c in b.candidates] == [c.z for c in other.candidates]
 
 
-def _replicates(agreement: str, score=_score) -> list[Optimization]:  # noqa: ANN001
-    return _fly([Optimization(_tuning(), BUDGET, r, TuneSettings(agreement=agreement), 1) for r in range(3)], score)
+def _replicates(agreement: str) -> list[Optimization]:
+    return _fly([Optimization(_tuning(), BUDGET, r, TuneSettings(agreement=agreement), 1) for r in range(3)])
 
 
 def test_three_replicates_that_agree_converge_without_restarts_at_the_optimum() -> None:
@@ -137,27 +138,14 @@ def test_a_replicate_stuck_above_the_others_restarts_alone_until_it_agrees() -> 
     """Replicate 2's first run sees a worse problem (its optimum 10 % higher): it disagrees, restarts with
     twice the population (and then sees the true problem), and converges; the two that agreed do not restart."""
 
-    def score(z: list[float]) -> Score:
-        return _score(z)
-
     group = [Optimization(_tuning(), BUDGET, r, TuneSettings(), 1) for r in range(3)]
     stuck = group[1]
 
-    def biased(z: list[float]) -> Score:
+    def biased(o: Optimization, z: list[float]) -> Score:
         s = _score(z)
-        return Score(s.L2_x * 1.1, s.L2_u, 0, 1) if len(stuck.runs) == 1 and z in stuck_asks else s
+        return Score(s.L2_x * 1.1, s.L2_u, 0, 1) if o is stuck and len(o.runs) == 1 else s
 
-    stuck_asks: list[list[float]] = []
-    for o in group:
-        o.start()
-    while not all(o.done for o in group):
-        for o in group:
-            if o.active:
-                zs = o.ask()
-                if o is stuck:
-                    stuck_asks.extend(zs)
-                o.tell(zs, [biased(z) if o is stuck else score(z) for z in zs])
-        settle(group)
+    _fly(group, biased)
     assert all(o.status == CONVERGED for o in group), [o.reason for o in group]
     assert [len(o.runs) for o in group] == [1, 2, 1]
     assert stuck.runs[1].popsize == 2 * stuck.runs[0].popsize
@@ -168,15 +156,12 @@ def test_a_group_that_never_agrees_stops_not_converged_when_its_restarts_are_use
     """Each seed's problem is shifted by its own 5 % (so no two runs agree within 0.5 %): every replicate
     restarts until its restarts are used up and stops not converged, saying so."""
     group = [Optimization(_tuning(), BUDGET, r, TuneSettings(restarts=1), 1) for r in range(3)]
-    for o in group:
-        o.start()
-    while not all(o.done for o in group):
-        for o in group:
-            if o.active:
-                zs = o.ask()
-                shift = 1.0 + 0.05 * (o.replicate + 3 * o.run.index)
-                o.tell(zs, [Score(_score(z).L2_x * shift, _score(z).L2_u, 0, 1) for z in zs])
-        settle(group)
+
+    def shifted(o: Optimization, z: list[float]) -> Score:
+        s = _score(z)
+        return Score(s.L2_x * (1.0 + 0.05 * (o.replicate + 3 * o.run.index)), s.L2_u, 0, 1)
+
+    _fly(group, shifted)
     assert all(o.status == NOT_CONVERGED for o in group), [o.reason for o in group]
     assert any("no two runs" in o.reason or "restarts used up" in o.reason for o in group)
 
