@@ -66,6 +66,10 @@ def test_groups_tie_what_is_not_significant_or_within_the_seed_spread() -> None:
     assert group(order, diffs, spread) == [["a", "b"], ["c", "d"]]
     wide = {**spread, "c": 0.02}  # c's seeds disagree by more than its gap to a: tied with a
     assert group(order, diffs, wide) == [["a", "b", "c"], ["d"]]
+    # two spreads of 0.004 each: a difference of 0.006 is more than either, and within the two together
+    pair = [_d("a", "b", 0.006, 0.005, 0.007)]
+    assert group(["a", "b"], pair, {"a": 0.004, "b": 0.004}) == [["a", "b"]]
+    assert group(["a", "b"], pair, {"a": 0.004, "b": math.nan}) == [["a"], ["b"]]
     # c is 2.5 % above a's 0.4: a tie under a resolution of 3 %, not under one of 2 %
     value = {"a": 0.4, "b": 0.401, "c": 0.41, "d": 0.43}
     assert group(order, diffs, spread, value, 0.03) == [["a", "b", "c"], ["d"]]

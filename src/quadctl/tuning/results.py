@@ -24,8 +24,9 @@ set is ranked after every point without one.
 point's L2_x on the ranking set. The first opens the first group. Each next
 controller joins the open group if its paired difference to the group's
 first member is not significant (the interval contains 0), or is no larger
-than the seed spread on the ranking set (range of the replicates' L2_x there,
-absolute) of either of the two, or than the tuning's stated accuracy
+than the two's seed spreads on the ranking set added (each the range of the
+replicates' L2_x there, absolute: how far each point's value moves with the
+optimizer's seeds alone), or than the tuning's stated accuracy
 (``spread_tolerance``, 1 % by default, times the first member's L2_x: a point
 converges to within ``tolerance`` of its optimum and its seeds may spread by
 up to ``spread_tolerance`` unflagged, so a smaller difference between two
@@ -238,20 +239,24 @@ def paired_bootstrap(values: Mapping[str, np.ndarray], statistic: str, resamples
     return point, interval, diffs
 
 
+def spread_sum(a: float | None, b: float | None) -> float:
+    """The seed spreads of two points added (the finite ones; 0 if neither is): how far their difference can
+    move by the optimizer's seeds alone, each point's held-out value by its own replicates' range."""
+    return sum(s for s in (a, b) if s is not None and math.isfinite(s))
+
+
 def group(order: Sequence[str], differences: Sequence[Difference], spread: Mapping[str, float],
           value: Mapping[str, float] | None = None, resolution: float = 0.0) -> list[list[str]]:
     """The ranking groups of controllers sorted from best to worst (the rule of the module docstring): a
-    difference to the group's first ties when it is not significant, or no larger than the seed spread of
-    either, or than ``resolution`` (relative) times the first's ``value``."""
+    difference to the group's first ties when it is not significant, or no larger than the two's seed
+    spreads added (:func:`spread_sum`), or than ``resolution`` (relative) times the first's ``value``."""
     groups: list[list[str]] = []
     for c in order:
         if groups:
             lead = groups[-1][0]
             d = next(x for x in differences if {x.better, x.worse} == {lead, c})
             floor = resolution * abs(value[lead]) if value is not None else 0.0
-            noise = max((s for s in (spread.get(lead, math.nan), spread.get(c, math.nan)) if math.isfinite(s)),
-                        default=0.0)
-            noise = max(noise, floor)
+            noise = max(spread_sum(spread.get(lead), spread.get(c)), floor)
             if not d.significant or abs(d.value) <= noise:
                 groups[-1].append(c)
                 continue
@@ -385,7 +390,7 @@ def ranking_note(states: str, confidence: float) -> str:
     """What the ranking lines mean: the states they are measured on, the intervals, the groups."""
     return (f"L2_x on the {states.replace('_', '-')} states, {100 * confidence:g} % paired bootstrap intervals; +x % "
             "relative to the group's best; {...} a group: no difference there is significant and larger than both "
-            "the seed spread and the tuning's accuracy (spread_tolerance)")
+            "the two's seed spreads added and the tuning's accuracy (spread_tolerance)")
 
 
 def ranking_text(comparisons: Sequence[Comparison], confidence: float) -> str:
@@ -396,20 +401,19 @@ def ranking_text(comparisons: Sequence[Comparison], confidence: float) -> str:
 
 def difference_rows(entries: Sequence[Mapping[str, Any]]) -> list[list[str]]:
     """Every pairwise difference at every budget, from the budgets' results.json entries (:func:`comparison_json`):
-    B, the pair, value, interval, significant, the larger seed spread of the two."""
+    B, the pair, value, interval, significant, the two's seed spreads added (:func:`spread_sum`)."""
     rows = []
     for entry in entries:
         value, spread = entry["L2_x"], entry["seed_spread"]
         for d in sorted(entry["differences"], key=lambda x: (value[x["better"]], value[x["worse"]])):
-            noise = max((s for s in (spread.get(d["better"]), spread.get(d["worse"])) if s is not None
-                         and math.isfinite(s)), default=math.nan)
+            noise = spread_sum(spread.get(d["better"]), spread.get(d["worse"]))
             lo, hi = d["interval"]
             rows.append([f"{entry['budget']:.4g}", f"{d['worse']} - {d['better']}", f"{d['difference']:.4f}",
                          f"[{lo:.4f}, {hi:.4f}]", "yes" if d["significant"] else "no", _fmt(noise, ".4f")])
     return rows
 
 
-DIFFERENCE_COLUMNS: tuple[str, ...] = ("B", "pair", "difference", "interval", "significant", "seed spread")
+DIFFERENCE_COLUMNS: tuple[str, ...] = ("B", "pair", "difference", "interval", "significant", "seed spreads")
 
 
 def _toml_value(v: object) -> str:
@@ -620,6 +624,7 @@ __all__ = [
     "ranking_note",
     "ranking_text",
     "relative_figure",
+    "spread_sum",
     "text_table",
     "write_figures",
 ]
