@@ -166,6 +166,25 @@ def test_a_group_that_never_agrees_stops_not_converged_when_its_restarts_are_use
     assert any("no two runs" in o.reason or "restarts used up" in o.reason for o in group)
 
 
+@pytest.mark.parametrize(("cap", "converged"), [(400, True), (150, False)])
+def test_a_replicate_at_the_cap_converges_only_within_the_tolerance_of_a_stalled_best(cap: int,
+                                                                                        converged: bool) -> None:
+    """Replicate 2 never stagnates (its stagnation window is endless) and stops at its cap: with 400 candidates
+    it is within 0.5 % of the optimum where replicate 1's run stalled, so both converge without a restart;
+    with 150 it is still 1.7 % above, so it stops not converged and replicate 1 restarts to confirm its own."""
+    a = Optimization(_tuning(), BUDGET, 0, TuneSettings(), 1)
+    capped = Optimization(_tuning(cap), BUDGET, 1, TuneSettings(stagnation=10**6), 1)
+    _fly([a, capped])
+    assert capped.capped and len(capped.candidates) <= cap and not capped.run.stop
+    assert a.status == CONVERGED, a.reason
+    if converged:
+        assert capped.status == CONVERGED and "at the cap" in capped.reason, capped.reason
+        assert len(a.runs) == 1 and capped.best_value() <= OPTIMUM * (1 + 5e-3)
+    else:
+        assert capped.status == NOT_CONVERGED and capped.reason == f"cap of {cap} evaluations reached"
+        assert len(a.runs) == 2 and capped.best_value() > OPTIMUM * (1 + 5e-3)
+
+
 def test_ranked_puts_every_candidate_within_the_budget_before_every_other() -> None:
     s = TuneSettings(constraint="ranked")
     within = [Score(x, u, 0, 4) for x in (0.1, 5.0, 50.0) for u in (0.5, 2.0)]

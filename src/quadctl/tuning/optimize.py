@@ -51,9 +51,13 @@ within B of its ended runs; the group's best is **confirmed** when at least two
 runs (two seeds) ended within ``tolerance`` of b. Then each replicate whose own
 best is within ``tolerance`` of b has **converged**, and each other one restarts.
 While b is not confirmed, the replicates other than b's restart (b's own when
-none of them can). A replicate stops **not converged** when its next generation
-would pass the cap of ``evaluations`` candidates, or when it should restart and
-its restarts are used up; every output reports the status beside the number.
+none of them can). A replicate whose next generation would pass the cap of
+``evaluations`` candidates asks no more; its current run counts with the ended
+ones (b may be its best, and it may confirm b, but one of the runs that agree
+must have ended: a stall, not a point passed on the way), and it converges if
+its best is within ``tolerance`` of the confirmed b. It stops **not converged**
+at the cap otherwise, or when it should restart and its restarts are used up;
+every output reports the status beside the number.
 Three seeds agreeing is the evidence a restart agreeing with its own first run
 gave (``"runs"``, a run of another seed and population), at a third of the
 candidates: on the example's set a replicate's first run often agrees with the
@@ -356,7 +360,8 @@ class Optimization:
     runs: list[Run] = field(default_factory=list)
     status: str = RUNNING
     reason: str = ""
-    waiting: bool = False  # its run has ended: its group decides (settle)
+    waiting: bool = False  # its run has ended (or reached the cap): its group decides (settle)
+    capped: bool = False  # its next generation would pass the cap: it asks no more
 
     @property
     def cap(self) -> int:
@@ -387,7 +392,7 @@ class Optimization:
         run.popsize = int(run.es.popsize)
         self.runs.append(run)
         if len(self.candidates) + run.popsize > self.cap:
-            self.finish(NOT_CONVERGED, f"cap of {self.cap} evaluations reached")
+            self._cap()
 
     @contextlib.contextmanager
     def _own_random_state(self, run: Run) -> Iterator[None]:
@@ -423,7 +428,8 @@ class Optimization:
 
     def can_restart(self) -> bool:
         """Whether a restart is left and its first generation fits under the cap."""
-        return len(self.runs) <= self.settings.restarts and len(self.candidates) + 2 * self.run.popsize <= self.cap
+        return (not self.capped and len(self.runs) <= self.settings.restarts
+                and len(self.candidates) + 2 * self.run.popsize <= self.cap)
 
     def best_value(self) -> float:
         """The best L2_x within the budget of its runs (inf if none has a candidate within it)."""
@@ -457,7 +463,7 @@ class Optimization:
         if run.stop:
             self._end_run()
         elif len(self.candidates) + run.popsize > self.cap:
-            self.finish(NOT_CONVERGED, f"cap of {self.cap} evaluations reached")
+            self._cap()
         for c, f in zip(new, fs, strict=True):
             c.objective = f
         return new
@@ -466,15 +472,28 @@ class Optimization:
         """The current run has ended: the optimization waits for its group's decision (:func:`settle`)."""
         self.waiting = True
 
+    def _cap(self) -> None:
+        """The next generation would pass the cap: the optimization asks no more and waits for its group's
+        decision (converged if its best is within the tolerance of the group's confirmed best)."""
+        self.capped = True
+        self.waiting = True
+
+    @property
+    def cap_reason(self) -> str:
+        """Why a capped optimization stopped."""
+        return f"cap of {self.cap} evaluations reached"
+
     def restart(self) -> None:
-        """Start the next run with twice the population (IPOP); not converged if no restart is left or its
-        first generation would pass the cap."""
+        """Start the next run with twice the population (IPOP); not converged if it is capped, no restart is
+        left or the restart's first generation would pass the cap."""
         self.waiting = False
         run = self.run
-        if len(self.runs) > self.settings.restarts:
+        if self.capped:
+            self.finish(NOT_CONVERGED, self.cap_reason)
+        elif len(self.runs) > self.settings.restarts:
             self.finish(NOT_CONVERGED, f"{self.settings.restarts} restarts used up ({run.stop})")
         elif not self.can_restart():
-            self.finish(NOT_CONVERGED, f"cap of {self.cap} evaluations reached ({run.stop})")
+            self.finish(NOT_CONVERGED, f"{self.cap_reason} ({run.stop})")
         else:
             self._start_run(2 * run.popsize)
 
@@ -493,26 +512,29 @@ class Optimization:
 def settle(group: Sequence[Optimization]) -> None:
     """Decide the convergence of a group of optimizations once none of them is running (module docstring).
 
-    b is the best L2_x within the budget of the group's ended runs; it is confirmed when two runs ended
-    within ``tolerance`` of it. Confirmed: each waiting optimization whose best is within the tolerance of b
-    converges, each other one restarts. Not confirmed: the waiting optimizations other than b's restart
-    (b's own if none of them can), the others wait on; with none left to restart they stop not converged.
-    Nothing happens while one of them still runs or none waits.
+    b is the best L2_x within the budget of the group's ended runs and of the runs stopped at the cap; it is
+    confirmed when two of those runs reached within ``tolerance`` of it, one of them ended (stagnated or
+    stopped by pycma: a stall, not a point passed on the way). Confirmed: each waiting optimization whose best
+    is within the tolerance of b converges (one at the cap too), each other one restarts (one at the cap stops
+    not converged). Not confirmed: the waiting optimizations other than b's restart (b's own if none of them
+    can), the others wait on; with none left to restart they stop not converged. Nothing happens while one of
+    them still runs or none waits.
     """
     if any(o.active for o in group) or not any(o.waiting for o in group):
         return
     tol = group[0].settings.tolerance
-    ended = [(o, r) for o in group for r in o.runs if r.stop and r.best < RANKED]
-    b = min((r.best for _, r in ended), default=math.inf)
-    close = [(o, r) for o, r in ended if r.best <= b + tol * abs(b)]
+    reached = [(o, r) for o in group for r in o.runs if (r.stop or (o.capped and r is o.run)) and r.best < RANKED]
+    b = min((r.best for _, r in reached), default=math.inf)
+    close = [(o, r) for o, r in reached if r.best <= b + tol * abs(b)]
     waiting = [o for o in group if o.waiting]
     agrees = [o for o in waiting if o.best_value() <= b + tol * abs(b)]
-    if math.isfinite(b) and len(close) >= 2:
-        runs = ", ".join(f"seed {o.replicate + 1} run {r.index + 1}" for o, r in close)
+    if math.isfinite(b) and len(close) >= 2 and any(r.stop for _, r in close):
+        runs = ", ".join(f"seed {o.replicate + 1} run {r.index + 1}{'' if r.stop else ' at the cap'}"
+                         for o, r in close)
         for o in waiting:
             if o in agrees:
                 o.finish(CONVERGED, f"within {tol:g} of the best of {len(close)} runs that agree ({runs}; "
-                                     f"{o.run.stop})")
+                                     f"{o.run.stop or o.cap_reason})")
             else:
                 o.restart()
         return
@@ -522,8 +544,8 @@ def settle(group: Sequence[Optimization]) -> None:
         o.restart()
     if not restart:
         for o in waiting:
-            o.finish(NOT_CONVERGED, f"no two runs ended within {tol:g} of each other and no restart is left "
-                                     f"({o.run.stop})")
+            o.finish(NOT_CONVERGED, o.cap_reason if o.capped else
+                     f"no two runs ended within {tol:g} of each other and no restart is left ({o.run.stop})")
 
 
 class Progress:
