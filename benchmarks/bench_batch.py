@@ -1,6 +1,6 @@
 """Benchmark of the batched engine: vehicle-steps per second of simulate_batch, against a minimal batch.
 
-For each inner controller with a compiled kernel (PID, LQR, FL, SMC) it flies
+For each inner controller with a compiled kernel (PID, LQR, FL, SMC, the geometric SO(3) law) it flies
 a batch of N runs of 20 s at dt = 1 ms on the ascent helix (20 000 steps
 each, one seed per run) and prints, as medians over ``--repeats``
 repetitions (after one untimed batch of the same size: loading the loop,
@@ -116,14 +116,14 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--runs", type=int, default=200)
     ap.add_argument("--repeats", type=int, default=5)
-    ap.add_argument("--controllers", default="pid,lqr,fl,smc", help="comma-separated inner controllers")
+    ap.add_argument("--controllers", default="pid,lqr,fl,smc,geometric", help="comma-separated inner controllers")
     ap.add_argument("--scenarios", default=",".join(SCENARIOS), help="comma-separated scenarios")
     args = ap.parse_args()
     steps = int(round(DURATION / DT))
     total = args.runs * steps
     print(f"{args.runs} runs x {DURATION:g} s at dt = {DT:g} s ({steps} steps each); {default_threads()} threads; "
           f"medians of {args.repeats}; load average {os.getloadavg()[0]:.2f}")
-    print(f"{'inner':<6}{'scenario':<14}{'batch s':>9}{'steps/s':>10}{'steps/cpu-s':>13}{'cpu/wall':>10}"
+    print(f"{'inner':<10}{'scenario':<14}{'batch s':>9}{'steps/s':>10}{'steps/cpu-s':>13}{'cpu/wall':>10}"
           f"{'reference s':>13}{'ratio wall':>12}{'ratio cpu':>11}")
     for controller in args.controllers.split(","):
         for scenario in args.scenarios.split(","):
@@ -142,7 +142,7 @@ def main() -> None:
                     refs.append(timed(ref)[:2])
             wall = statistics.median(b[0] for b in batches)
             cpu = statistics.median(b[1] for b in batches)
-            line = (f"{controller:<6}{scenario:<14}{wall:>9.3f}{total / wall:>10.2e}{total / cpu:>13.2e}"
+            line = (f"{controller:<10}{scenario:<14}{wall:>9.3f}{total / wall:>10.2e}{total / cpu:>13.2e}"
                     f"{statistics.median(b[1] / b[0] for b in batches):>10.2f}")
             if refs:
                 r_wall = statistics.median(r[0] for r in refs)

@@ -1,6 +1,6 @@
 """Benchmark of one 20 s closed-loop flight at dt = 1 ms against a minimal loop of the same closed loop.
 
-For each inner controller with a compiled kernel (PID, LQR, FL, SMC) on each
+For each inner controller with a compiled kernel (PID, LQR, FL, SMC, the geometric SO(3) law) on each
 helix it flies, in the same process and interleaved repetition by
 repetition:
 
@@ -31,8 +31,8 @@ spent inside ``command``): what the compiled plant, outer loop and
 saturation between the solves cost.
 
 Run: python benchmarks/bench_closed_loop.py [--repeats 21] [--trajectories helix,complex-helix]
-Targets (issues 10, 21): quadctl / reference <= 1.3 for PID, LQR, FL, SMC; api / logged <= 1.3 on
-the helix; the MPC flight <= 2x the sum of its solve times.
+Targets (issues 10, 21, 22): quadctl / reference <= 1.3 for PID, LQR, FL, SMC and the geometric law; api / logged
+<= 1.3 on the helix; the MPC flight <= 2x the sum of its solve times.
 """
 
 from __future__ import annotations
@@ -156,16 +156,16 @@ def main() -> None:
           f"repetitions; load average {os.getloadavg()[0]:.2f}")
     print("CPU ns per step (median); ratio = median over repetitions of quadctl / reference, [interquartile range]")
     print("api = simulate_track end to end (CPU ms); ratio api = median of api / logged")
-    print(f"{'trajectory':<15}{'inner':<6}{'steps':>7}{'reference':>11}{'logged':>8}{'(wall)':>8}{'unlogged':>10}"
+    print(f"{'trajectory':<15}{'inner':<10}{'steps':>7}{'reference':>11}{'logged':>8}{'(wall)':>8}{'unlogged':>10}"
           f"{'ratio logged':>22}{'ratio unlogged':>24}{'api ms':>8}{'ratio api':>21}{'same':>6}")
     for trajectory in args.trajectories.split(","):
-        for controller in ("pid", "lqr", "fl", "smc"):
+        for controller in ("pid", "lqr", "fl", "smc", "geometric"):
             m = compare(controller, trajectory, args.repeats)
             ns = 1e9 / m["steps"]
             lo, hi = m["iqr_logged"]
             ulo, uhi = m["iqr_unlogged"]
             alo, ahi = m["iqr_api"]
-            print(f"{trajectory:<15}{controller:<6}{m['steps']:>7}{m['ref'] * ns:>11.0f}{m['logged'] * ns:>8.0f}"
+            print(f"{trajectory:<15}{controller:<10}{m['steps']:>7}{m['ref'] * ns:>11.0f}{m['logged'] * ns:>8.0f}"
                   f"{m['logged_wall'] * ns:>8.0f}{m['unlogged'] * ns:>10.0f}"
                   f"{m['ratio_logged']:>8.3f} [{lo:.3f}, {hi:.3f}]{m['ratio_unlogged']:>10.3f} [{ulo:.3f}, {uhi:.3f}]"
                   f"{m['api'] * 1e3:>8.2f}{m['ratio_api']:>7.3f} [{alo:.3f}, {ahi:.3f}]{str(m['same']):>6}")
@@ -175,7 +175,7 @@ def main() -> None:
     solves = statistics.median(float(np.sum(r.compute_time_s)) for r in mpc)
     print(f"mpc (sqpmethod) on the helix: flight {flight * 1e3:.1f} ms, sum of its {mpc[0].compute_time_s.size} "
           f"solve calls {solves * 1e3:.1f} ms, ratio {flight / solves:.2f} (median of 3)")
-    print(f"targets: ratios <= {TARGET_RATIO} (PID, LQR, FL, SMC); mpc flight <= {TARGET_MPC}x its solves")
+    print(f"targets: ratios <= {TARGET_RATIO} (PID, LQR, FL, SMC, geometric); mpc flight <= {TARGET_MPC}x its solves")
     print(f"load average after: {os.getloadavg()[0]:.2f}")
 
 

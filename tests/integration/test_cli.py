@@ -50,7 +50,8 @@ def _bad(tmp_path: Path, name: str, text: str) -> str:
 @pytest.mark.parametrize(
     ("args", "needle"),
     [
-        (["attitude", "--controller", "foo"], "unknown controller 'foo'; allowed: fl, lqr, mpc, pid, policy, smc"),
+        (["attitude", "--controller", "foo"],
+         "unknown controller 'foo'; allowed: fl, geometric, lqr, mpc, pid, policy, smc"),
         (["attitude", "--controller", "pid", "--preset", "nope"], "invalid choice: 'nope'"),
         (["attitude", "--controller", "pid", "--duration", "-1"], "--duration"),
         (["attitude", "--controller", "pid", "--duration", "nan"], "--duration"),

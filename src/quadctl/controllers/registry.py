@@ -40,6 +40,7 @@ BUILTIN_CONTROLLERS: dict[str, str] = {
     "fl": "quadctl.controllers.fl",
     "smc": "quadctl.controllers.smc",
     "mpc": "quadctl.controllers.mpc",
+    "geometric": "quadctl.controllers.geometric",
     "policy": "quadctl.controllers.policy",
 }
 
