@@ -24,8 +24,12 @@ attitude study (:func:`linear_law`):
   near the surface the law is a static gain, with a rate-loop gain
   K_d L / (I sqrt(a)) (``k_d_placement`` scales it as in the controller).
 
+* any other controller whose output is a function of the state and the
+  reference (the geometric law, a plugin's static law): the static gain
+  -du/dx at hover by central differences (:func:`numerical_law`).
+
 The MPC has no linear design (it solves a constrained optimisation at each
-call) and is not analysed. FL and SMC use the previous command for f(u); at
+call, warm-started from the one before) and is not analysed. FL and SMC use the previous command for f(u); at
 hover f = 0 and its derivative multiplies a zero rate, so it drops out.
 
 **The loop.** Broken at the plant input of one axis at a time, the other two
@@ -175,15 +179,67 @@ def _smc_law(ctrl: AttitudeController) -> LinearLaw:
 #: The controllers with a linear design, and how each is linearised.
 LINEAR_LAWS = {"pid": _pid_law, "lqr": _lqr_law, "fl": _fl_law, "smc": _smc_law}
 
+#: Relative step of the central differences of :func:`numerical_law` (of the state's scale, 1 rad or 1 rad/s).
+NUMERICAL_STEP = 1e-6
+#: Relative change of the output at a fixed state between :data:`STATIC_CALLS` and twice as many calls beyond
+#: which a law is taken to have dynamics of its own (FL's and SMC's previous command, which enters only their
+#: gyroscopic term, settles to a fixed point within a few calls; an integrator keeps growing).
+STATIC_TOLERANCE = 1e-9
+STATIC_CALLS = 50
+
+
+def _first_command(ctrl: AttitudeController, x: np.ndarray) -> np.ndarray:
+    """The controller's command at state ``x`` (6,) from its reset state, toward the hover reference 0."""
+    ctrl.reset(1e-3)
+    return np.asarray(ctrl.command(0.0, x, np.zeros(9)), dtype=float)
+
+
+def numerical_law(ctrl: AttitudeController) -> LinearLaw:
+    """The static law u = D e of a controller whose output is a function of the state and the reference,
+    linearised at hover by central differences: D = -du/dx at x = 0 (e = x_ref - x), each call from the
+    controller's reset state. A law with a sample time (the MPC) is refused, and a law whose output at a
+    fixed state still changes after many calls has
+    dynamics of its own (an integrator, a filter, an optimiser's warm start) that a static D leaves
+    out: ConfigError, naming it. (tests/unit/test_analysis.py checks D against LQR's, FL's and SMC's
+    analytic laws and the geometric law's closed form.)
+    """
+    if ctrl.sample_time is not None:
+        raise ConfigError(
+            f"controller {ctrl.name!r} has no linear design to analyse and runs every Ts = {ctrl.sample_time:g} s: a "
+            f"sampled law, whose hold a continuous-time analysis leaves out; analysed by design: "
+            f"{', '.join(sorted(LINEAR_LAWS))}, numerically: laws called at every step whose output is a function "
+            "of the state and reference"
+        )
+    zero = _first_command(ctrl, np.zeros(6))
+    probe = np.array([0.01, -0.02, 0.015, 0.1, -0.05, 0.08])
+    outputs = [_first_command(ctrl, probe)]
+    outputs += [np.asarray(ctrl.command(0.0, probe, np.zeros(9)), dtype=float) for _ in range(2 * STATIC_CALLS)]
+    settled, later = outputs[STATIC_CALLS], outputs[2 * STATIC_CALLS]
+    if not np.allclose(settled, later, rtol=STATIC_TOLERANCE,
+                       atol=STATIC_TOLERANCE * max(1.0, float(np.abs(settled).max()))):
+        raise ConfigError(
+            f"controller {ctrl.name!r} has no linear design to analyse and its output changes from one call to the "
+            f"next at the same state (a state of its own: {settled.round(6).tolist()} after {STATIC_CALLS} calls, "
+            f"{later.round(6).tolist()} after {2 * STATIC_CALLS}); "
+            f"only a law whose output is a function of the state and reference is linearised numerically; "
+            f"analysed by design: {', '.join(sorted(LINEAR_LAWS))}"
+        )
+    d = np.zeros((3, 6))
+    for j in range(6):
+        step = np.zeros(6)
+        step[j] = NUMERICAL_STEP
+        d[:, j] = -(_first_command(ctrl, step) - _first_command(ctrl, -step)) / (2.0 * NUMERICAL_STEP)
+    if not np.all(np.isfinite(d)) or not np.all(np.isfinite(zero)):
+        raise ConfigError(f"controller {ctrl.name!r}: its command at hover is not finite; nothing to linearise")
+    return _static(d)
+
 
 def linear_law(ctrl: AttitudeController) -> LinearLaw:
-    """The law of a built controller linearised at hover; ConfigError for one without a linear design."""
+    """The law of a built controller linearised at hover: by design (:data:`LINEAR_LAWS`), else numerically
+    (:func:`numerical_law`: a static law of any controller, a plugin's included); ConfigError for one with
+    dynamics of its own and no linear design (the MPC)."""
     law = LINEAR_LAWS.get(ctrl.name)
-    if law is None:
-        raise ConfigError(
-            f"controller {ctrl.name!r} has no linear design to analyse; analysed: {', '.join(sorted(LINEAR_LAWS))}"
-        )
-    return law(ctrl)
+    return law(ctrl) if law is not None else numerical_law(ctrl)
 
 
 @dataclass(frozen=True)
@@ -454,4 +510,5 @@ __all__ = [
     "analyse",
     "analyse_study",
     "linear_law",
+    "numerical_law",
 ]

@@ -11,9 +11,10 @@ import control
 import numpy as np
 import pytest
 
-from quadctl.analysis import analyse, analyse_study
+from quadctl.analysis import analyse, analyse_study, linear_law, numerical_law
 from quadctl.cli import main
 from quadctl.controllers import make_controller
+from quadctl.controllers.base import AttitudeController
 from quadctl.errors import ConfigError
 from quadctl.linearisation import jacobian
 from quadctl.study import load_study
@@ -76,8 +77,64 @@ def test_printed_lqr_leaves_the_angles_unregulated() -> None:
 
 def test_a_controller_without_a_linear_design_is_refused() -> None:
     ctrl, _ = _built("mpc")
-    with pytest.raises(ConfigError, match="'mpc' has no linear design"):
+    with pytest.raises(ConfigError, match="'mpc' has no linear design .* runs every Ts = 0.01 s"):
         analyse(ctrl)
+
+
+@pytest.mark.parametrize("name", ["lqr", "fl", "smc"])
+def test_the_numerical_law_is_the_analytic_one(name: str) -> None:
+    """Central differences of the controller's own command at hover give its analytic linear law (to 1e-6
+    relative of the law's largest entry), for the three static laws with a design."""
+    ctrl, _ = _built(name)
+    analytic = linear_law(ctrl).d
+    numeric = numerical_law(ctrl).d
+    assert np.abs(numeric - analytic).max() <= 1e-6 * np.abs(analytic).max(), (numeric, analytic)
+
+
+def test_the_geometric_law_at_hover_is_pd_on_the_angles_and_rates() -> None:
+    """At hover e_R is the angle error and e_Omega the rate error to first order: u = diag(k_R / L, k_R / L, k_R) e
+    + diag(k_Omega / L, k_Omega / L, k_Omega) e'; its poles per axis are those of I s^2 + (k_Omega + K_d^R) s + k_R."""
+    ctrl, prm = _built("geometric")
+    c = ctrl.config
+    scale = np.array([prm.arm_length, prm.arm_length, 1.0])
+    expected = np.hstack([np.diag(np.asarray(c.k_R) / scale), np.diag(np.asarray(c.k_Omega) / scale)])
+    np.testing.assert_allclose(numerical_law(ctrl).d, expected, rtol=1e-6, atol=1e-9)
+    inertia = [prm.Ix, prm.Iy, prm.Iz]
+    poles = np.concatenate([np.roots([inertia[i], c.k_Omega[i] + prm.rot_drag, c.k_R[i]]) for i in range(3)])
+    _same_poles(analyse(ctrl).poles, poles)
+
+
+def test_a_law_with_a_state_of_its_own_is_not_linearised_numerically() -> None:
+    ctrl, _ = _built("pid")  # its integral and filter change the output from one call to the next
+    with pytest.raises(ConfigError, match="'pid' has no linear design .* changes from one call to the next"):
+        numerical_law(ctrl)
+
+
+class _StaticPD(AttitudeController):
+    """A user's static PD law (not a built-in): u = Kp e + Kd e' per axis, in N, N, N m."""
+
+    name = "static-pd"
+    KP = np.array([3.0, 3.0, 0.8])
+    KD = np.array([0.4, 0.4, 0.1])
+
+    def reset(self, dt: float) -> None:  # noqa: ARG002
+        """No state."""
+
+    def command(self, t: float, x: np.ndarray, ref: np.ndarray) -> np.ndarray:  # noqa: ARG002
+        """u = Kp (ref - x)[:3] + Kd (ref - x)[3:6]."""
+        return self.KP * (ref[:3] - x[:3]) + self.KD * (ref[3:6] - x[3:6])
+
+
+def test_a_plugins_static_law_gets_the_margins_of_the_loop_built_by_hand() -> None:
+    _, prm = _built("lqr")
+    ctrl = _StaticPD(prm)
+    s = control.tf("s")
+    plant = (prm.arm_length / prm.Ix) / (s * (s + prm.rot_drag / prm.Ix))  # roll at hover, drag included
+    gm, pm, _, _, wgc, _ = control.stability_margins((_StaticPD.KP[0] + _StaticPD.KD[0] * s) * plant)
+    roll = analyse(ctrl).axes[0]
+    assert roll.phase_margin == pytest.approx(pm, rel=1e-6)
+    assert roll.gain_crossover == pytest.approx(wgc, rel=1e-6)
+    assert math.isinf(gm) and math.isinf(roll.gain_margin)
 
 
 def test_analyze_command_prints_json_and_writes_its_files(

@@ -53,7 +53,9 @@ def add_commands(sub: Any) -> None:
     from quadctl.presets import DEFAULT_PRESET, PRESETS
 
     p = command(sub, "analyze", cmd_analyze)
-    p.add_argument("--controller", required=True, metavar="NAME", help="pid, lqr, fl or smc")
+    p.add_argument("--controller", required=True, metavar="NAME",
+                   help="pid, lqr, fl, smc (by design), or any law called at every step whose output is a function "
+                   "of the state (numerically: geometric, a plugin's static law)")
     p.add_argument("--preset", default=DEFAULT_PRESET, choices=PRESETS)
     p.add_argument("--config", default=None, help="TOML file applied on top of the preset")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")

@@ -54,7 +54,7 @@ class GeometricConfig:
     k_Omega: tuple[float, ...] = param(
         default=(0.17, 0.17, 0.15), unit="N m s/rad",
         doc="angular-velocity gain k_Omega per body axis: the moment per unit of the rate error e_Omega "
-        "(with k_R and J: a damping ratio of about 0.8 about hover)",
+        "(with k_R and J alone: a damping ratio of about 0.8 about hover; the rotational drag adds to it)",
         gt=0.0, length=3, tune=Tune(1e-4, 10.0),
     )
 
