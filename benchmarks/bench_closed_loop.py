@@ -49,18 +49,14 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from reference_loop import reference_flight  # noqa: E402
+from reference_loop import bench_flight, reference_flight  # noqa: E402
 
-from quadctl.controllers import make_controller  # noqa: E402
-from quadctl.disturbances import Disturbances, Envelope  # noqa: E402
 from quadctl.experiments.closed_loop_study import run_track  # noqa: E402
-from quadctl.metrics.flight import metric_windows, zero_sample_sums, zero_step_sums  # noqa: E402
-from quadctl.outer_loop import OuterLoop  # noqa: E402
+from quadctl.metrics.flight import zero_sample_sums, zero_step_sums  # noqa: E402
 from quadctl.sim.closed_loop import flight_loop, simulate_track  # noqa: E402
-from quadctl.sim.flight_params import Signals, flight_params, new_log, no_log, reference_signals  # noqa: E402
+from quadctl.sim.flight_params import new_log, no_log  # noqa: E402
 from quadctl.sim.stages import loop_state  # noqa: E402
 from quadctl.study import load_study  # noqa: E402
-from quadctl.trajectories import resolve_trajectory  # noqa: E402
 
 DURATION = 20.0
 DT = 1e-3
@@ -79,22 +75,12 @@ def _cpu(call) -> tuple[float, float]:  # noqa: ANN001
 
 def compare(controller: str, trajectory: str, repeats: int) -> dict[str, float]:
     """Interleaved timings of quadctl's flight (logged and not) and the reference flight."""
-    study = load_study("corrected", track_overrides={"duration": DURATION, "dt": DT})
-    prm = study.vehicle.model_params(study.config.gyro)
-    sat = study.vehicle.saturation
-    c = make_controller(controller, prm, study.controller_config(controller), sat)
-    c.reset(DT)
-    k = c.kernel()
-    outer = OuterLoop(prm, study.outer_loop)
-    outer.reset(DT)
-    n = int(round(DURATION / DT))
-    traj = resolve_trajectory(trajectory)
-    vref, pref = reference_signals(traj, np.arange(n + 1) * DT)
-    signals = Signals(vref, pref, np.zeros((n + 1, 3)))
-    fp = flight_params(prm, prm, sat, DT, n, 1, "zero", Disturbances(), Envelope(), metric_windows(1.0))
+    b = bench_flight(controller, trajectory, DURATION, DT)
+    prm, sat, c, k, outer, traj, n, vref, signals, fp = (b.prm, b.sat, b.controller, b.kernel, b.outer, b.trajectory,
+                                                        b.n, b.vref, b.signals, b.fp)
     loop = flight_loop(k.step, fp)
     reference = reference_flight(k.step)
-    lower, upper = np.array(sat.lower), np.array(sat.upper)
+    lower, upper = b.lower, b.upper
     rng = np.random.default_rng(0)
     steps = [n]
 

@@ -41,19 +41,14 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from reference_loop import reference_flight  # noqa: E402
+from reference_loop import bench_flight, reference_flight  # noqa: E402
 
 from quadctl._compile import specialise  # noqa: E402
-from quadctl.controllers import make_controller  # noqa: E402
-from quadctl.disturbances import Disturbances, Envelope  # noqa: E402
-from quadctl.metrics.flight import metric_windows, zero_sample_sums, zero_step_sums  # noqa: E402
+from quadctl.metrics.flight import zero_sample_sums, zero_step_sums  # noqa: E402
 from quadctl.outcome import OK  # noqa: E402
-from quadctl.outer_loop import OuterLoop  # noqa: E402
 from quadctl.sim import pipeline  # noqa: E402
-from quadctl.sim.flight_params import Signals, flight_params, no_log, reference_signals  # noqa: E402
+from quadctl.sim.flight_params import no_log  # noqa: E402
 from quadctl.sim.stages import command_check, loop_state, stage  # noqa: E402
-from quadctl.study import load_study  # noqa: E402
-from quadctl.trajectories import resolve_trajectory  # noqa: E402
 
 DURATION = 20.0
 DT = 1e-3
@@ -95,18 +90,8 @@ VARIANTS: dict[str, dict[str, Any]] = {
 
 def ablate(controller: str, trajectory: str, repeats: int) -> dict[str, float]:
     """The median over ``repeats`` of each variant's CPU time per step over the reference loop's."""
-    study = load_study("corrected", track_overrides={"duration": DURATION, "dt": DT})
-    prm = study.vehicle.model_params(study.config.gyro)
-    sat = study.vehicle.saturation
-    c = make_controller(controller, prm, study.controller_config(controller), sat)
-    c.reset(DT)
-    k = c.kernel()
-    outer = OuterLoop(prm, study.outer_loop)
-    outer.reset(DT)
-    n = int(round(DURATION / DT))
-    vref, pref = reference_signals(resolve_trajectory(trajectory), np.arange(n + 1) * DT)
-    signals = Signals(vref, pref, np.zeros((n + 1, 3)))
-    fp = flight_params(prm, prm, sat, DT, n, 1, "zero", Disturbances(), Envelope(), metric_windows(1.0))
+    b = bench_flight(controller, trajectory, DURATION, DT)
+    prm, k, outer, n, vref, signals, fp = b.prm, b.kernel, b.outer, b.n, b.vref, b.signals, b.fp
     setup = pipeline.Setup("vehicle", "outer_loop", k.step, fp)
     chosen = pipeline.choose(setup)
     bindings: dict[str, Any] = {name: f for s in chosen.values() for name, f in s.functions.items()}
@@ -114,7 +99,7 @@ def ablate(controller: str, trajectory: str, repeats: int) -> dict[str, float]:
     sp = pipeline.StageParams(*(chosen[slot].params(setup) for slot in pipeline.StageParams._fields))
     kernels = {v: specialise(pipeline.fly_steps, **{**bindings, **over}) for v, over in VARIANTS.items()}
     reference = reference_flight(k.step)
-    lower, upper = np.array(sat.lower), np.array(sat.upper)
+    lower, upper = b.lower, b.upper
 
     def ours(kern: Any) -> tuple[float, int]:
         x, st = np.zeros(12), loop_state(fp)

@@ -15,12 +15,61 @@ the physics.
 
 from __future__ import annotations
 
+from typing import Any, NamedTuple
+
 import numpy as np
 from numba import njit
 
 from quadctl.integrate import rk4_step_inplace
 from quadctl.model import derivatives_held, hold
 from quadctl.outer_loop import outer_step
+
+
+class BenchFlight(NamedTuple):
+    """What a closed-loop benchmark flies: the corrected preset's plant ``prm`` and saturation ``sat``
+    (``lower``, ``upper`` as arrays), the attitude controller ``controller`` and its compiled ``kernel``,
+    the ``outer`` loop (both reset to ``dt``), the ``trajectory``, its ``n`` steps, its samples ``vref``,
+    ``pref`` and ``signals``, and the flight's constants ``fp`` (nominal: no disturbance, the default
+    envelope, metrics settled after 1 s)."""
+
+    prm: Any
+    sat: Any
+    lower: np.ndarray
+    upper: np.ndarray
+    controller: Any
+    kernel: Any
+    outer: Any
+    trajectory: Any
+    n: int
+    vref: np.ndarray
+    pref: np.ndarray
+    signals: Any
+    fp: Any
+
+
+def bench_flight(controller: str, trajectory: str, duration: float, dt: float) -> BenchFlight:
+    """The :class:`BenchFlight` of ``controller`` on ``trajectory`` for ``duration`` s at step ``dt`` s."""
+    from quadctl.controllers import make_controller
+    from quadctl.disturbances import Disturbances, Envelope
+    from quadctl.metrics.flight import metric_windows
+    from quadctl.outer_loop import OuterLoop
+    from quadctl.sim.flight_params import Signals, flight_params, reference_signals
+    from quadctl.study import load_study
+    from quadctl.trajectories import resolve_trajectory
+
+    study = load_study("corrected", track_overrides={"duration": duration, "dt": dt})
+    prm = study.vehicle.model_params(study.config.gyro)
+    sat = study.vehicle.saturation
+    c = make_controller(controller, prm, study.controller_config(controller), sat)
+    c.reset(dt)
+    outer = OuterLoop(prm, study.outer_loop)
+    outer.reset(dt)
+    n = int(round(duration / dt))
+    traj = resolve_trajectory(trajectory)
+    vref, pref = reference_signals(traj, np.arange(n + 1) * dt)
+    fp = flight_params(prm, prm, sat, dt, n, 1, "zero", Disturbances(), Envelope(), metric_windows(1.0))
+    return BenchFlight(prm, sat, np.array(sat.lower), np.array(sat.upper), c, c.kernel(), outer, traj, n, vref, pref,
+                       Signals(vref, pref, np.zeros((n + 1, 3))), fp)
 
 
 def reference_flight(step):  # noqa: ANN001, ANN201
@@ -63,4 +112,4 @@ def _compile_flight(step):  # noqa: ANN001, ANN202
     return fly
 
 
-__all__ = ["reference_flight"]
+__all__ = ["BenchFlight", "bench_flight", "reference_flight"]
