@@ -527,18 +527,18 @@ def settle(group: Sequence[Optimization]) -> None:
     b = min((r.best for _, r in reached), default=math.inf)
     close = [(o, r) for o, r in reached if r.best <= b + tol * abs(b)]
     waiting = [o for o in group if o.waiting]
-    agrees = [o for o in waiting if o.best_value() <= b + tol * abs(b)]
+    agrees = {id(o) for o in waiting if o.best_value() <= b + tol * abs(b)}  # by identity: no field comparison
     if math.isfinite(b) and len(close) >= 2 and any(r.stop for _, r in close):
         runs = ", ".join(f"seed {o.replicate + 1} run {r.index + 1}{'' if r.stop else ' at the cap'}"
                          for o, r in close)
         for o in waiting:
-            if o in agrees:
+            if id(o) in agrees:
                 o.finish(CONVERGED, f"within {tol:g} of the best of {len(close)} runs that agree ({runs}; "
                                      f"{o.run.stop or o.cap_reason})")
             else:
                 o.restart()
         return
-    others = [o for o in waiting if o not in agrees]
+    others = [o for o in waiting if id(o) not in agrees]
     restart = [o for o in others if o.can_restart()] or [o for o in waiting if o.can_restart()]
     for o in restart:
         o.restart()
