@@ -51,13 +51,29 @@ shrink) before that axis loses stability, the phase margin the phase lag it
 tolerates at the gain crossover |L_i| = 1; both from python-control's
 ``stability_margins``.
 
-**Time.** The analysis is in continuous time, the design domain of every
-law. The simulators call the controllers every dt and hold the output, about
-a delay of dt / 2, which costs omega_c dt / 2 of phase at the gain crossover
-omega_c: reported as ``hold_phase_deg`` for the study's step (35 deg at 1 ms
-for the corrected SMC's 1207 rad/s crossover). The estimate stops holding as
-omega_c nears the Nyquist frequency pi / dt, where the sampled loop chatters
-(``docs/reproduction.md``, "The linear designs at hover").
+**Time.** A law called at every simulation step is analysed in continuous
+time, the design domain of every law. The simulators call it every dt and
+hold the output, about a delay of dt / 2, which costs omega_c dt / 2 of phase
+at the gain crossover omega_c: reported as ``hold_phase_deg`` for the study's
+step (35 deg at 1 ms for the corrected SMC's 1207 rad/s crossover). The
+estimate stops holding as omega_c nears the Nyquist frequency pi / dt, where
+the sampled loop chatters (``docs/reproduction.md``, "The linear designs at
+hover").
+
+**Sampled laws.** A compiled law with a sample time Ts (``sample_time > 0``
+in its config) is analysed in discrete time instead, the loop the simulators
+fly: the plant discretised with a zero-order hold at Ts (python-control's
+``sample_system``), the law at its period (:func:`discrete_law`: the design
+laws above discretised with a zero-order hold, which is exactly how the PID
+discretises its integrator and filter and trivial for the static laws; any
+other compiled law's step linearised at Ts by :func:`sampled_matrices`, so
+that INDI's finite difference, refused in continuous time, is analysed
+too). The closed-loop poles z are reported as the continuous poles
+s = ln(z) / Ts that map to them (1/s; a pole at z = 0, a deadbeat mode, at
+ln(:data:`DEADBEAT`) / Ts), stable when |z| < 1; the margins and the Bode
+data are those of the discrete loop up to the Nyquist frequency pi / Ts, the
+hold included, so there is no ``hold_phase_deg``. A sampled law without a
+compiled step (the MPC, a policy) is refused.
 """
 
 from __future__ import annotations
@@ -70,7 +86,7 @@ from typing import Any
 
 import numpy as np
 
-from quadctl.controllers.base import AttitudeController
+from quadctl.controllers.base import AttitudeController, KernelController
 from quadctl.controllers.design_model import DesignModelController
 from quadctl.controllers.lqr import LQR
 from quadctl.errors import ConfigError
@@ -198,9 +214,9 @@ STATIC_TOLERANCE = 1e-9
 STATIC_CALLS = 50
 
 
-def _first_command(ctrl: AttitudeController, x: np.ndarray) -> np.ndarray:
-    """The controller's command at state ``x`` (6,) from its reset state, toward the hover reference 0."""
-    ctrl.reset(1e-3)
+def _first_command(ctrl: AttitudeController, x: np.ndarray, period: float = 1e-3) -> np.ndarray:
+    """The controller's command at state ``x`` (6,) from its reset to ``period`` (s), toward the hover reference 0."""
+    ctrl.reset(period)
     return np.asarray(ctrl.command(0.0, x, np.zeros(9)), dtype=float)
 
 
@@ -218,11 +234,16 @@ def numerical_law(ctrl: AttitudeController) -> LinearLaw:
             f"controller {ctrl.name!r} has no linear design to analyse and runs every Ts = {ctrl.sample_time:g} s: a "
             f"sampled law, whose hold a continuous-time analysis leaves out; analysed by design: "
             f"{', '.join(sorted(LINEAR_LAWS))}, numerically: laws called at every step whose output is a function "
-            "of the state and reference"
+            "of the state and reference (a compiled law with a sample time: in discrete time, by analyse)"
         )
-    zero = _first_command(ctrl, np.zeros(6))
+    return _numerical_law(ctrl, 1e-3)
+
+
+def _numerical_law(ctrl: AttitudeController, period: float) -> LinearLaw:
+    """:func:`numerical_law` of the controller reset to ``period`` (s), without the sample-time check."""
+    zero = _first_command(ctrl, np.zeros(6), period)
     probe = np.array([0.01, -0.02, 0.015, 0.1, -0.05, 0.08])
-    outputs = [_first_command(ctrl, probe)]
+    outputs = [_first_command(ctrl, probe, period)]
     outputs += [np.asarray(ctrl.command(0.0, probe, np.zeros(9)), dtype=float) for _ in range(2 * STATIC_CALLS)]
     settled, later = outputs[STATIC_CALLS], outputs[2 * STATIC_CALLS]
     if not np.allclose(settled, later, rtol=STATIC_TOLERANCE,
@@ -238,7 +259,7 @@ def numerical_law(ctrl: AttitudeController) -> LinearLaw:
     for j in range(6):
         step = np.zeros(6)
         step[j] = NUMERICAL_STEP
-        d[:, j] = -(_first_command(ctrl, step) - _first_command(ctrl, -step)) / (2.0 * NUMERICAL_STEP)
+        d[:, j] = -(_first_command(ctrl, step, period) - _first_command(ctrl, -step, period)) / (2.0 * NUMERICAL_STEP)
     if not np.all(np.isfinite(d)) or not np.all(np.isfinite(zero)):
         raise ConfigError(f"controller {ctrl.name!r}: its command at hover is not finite; nothing to linearise")
     return _static(d)
@@ -257,18 +278,15 @@ def _step_map(step: Any, params: Any, z: np.ndarray, x: np.ndarray) -> tuple[np.
     return zz, u
 
 
-def sampled_law(ctrl: AttitudeController, dt: float = SAMPLED_DT) -> LinearLaw:
-    """The law of a compiled controller with a state of its own, linearised at hover (module docstring).
+def sampled_matrices(ctrl: AttitudeController, dt: float) -> LinearLaw:
+    """The step of a compiled controller called every ``dt`` s, linearised at hover as a sampled system:
+    z_{k+1} = a z_k + b e_k, u_k = c z_k + d e_k (a :class:`LinearLaw` whose matrices are A_d, B_d, C_d, D_d).
 
     The step (:meth:`~quadctl.controllers.base.AttitudeController.kernel`, reset to the period ``dt`` s) is
     called :data:`SETTLE_CALLS` times at x = 0 to its fixed point z*; central differences there give A_d,
     B_d, C_d, D_d (with e = -x); states that neither change with anything nor act on anything (a "started"
-    flag, held at 1) are dropped; the continuous law is the zero-order-hold inverse, logm([[A_d, B_d], [0, I]]) / dt.
-    ConfigError for a controller without a compiled step, or whose A_d has an eigenvalue at 0 or on the
-    negative real axis (a pure delay: no continuous equivalent).
+    flag, held at 1) are dropped. ConfigError for a controller without a compiled step.
     """
-    from scipy.linalg import logm
-
     ctrl.reset(dt)
     kern = ctrl.kernel()
     if kern is None:
@@ -297,6 +315,21 @@ def sampled_law(ctrl: AttitudeController, dt: float = SAMPLED_DT) -> LinearLaw:
     ad, bd, cd = ad[np.ix_(used, used)], bd[used], cd[:, used]
     if not all(np.all(np.isfinite(m)) for m in (ad, bd, cd, dd)):
         raise ConfigError(f"controller {ctrl.name!r}: its step is not finite about hover; nothing to linearise")
+    return LinearLaw(ad, bd, cd, dd)
+
+
+def sampled_law(ctrl: AttitudeController, dt: float = SAMPLED_DT) -> LinearLaw:
+    """The law of a compiled controller with a state of its own, linearised at hover (module docstring).
+
+    Its step called every ``dt`` s linearised as a sampled system (:func:`sampled_matrices`), turned into
+    the continuous law whose zero-order-hold discretisation it is, logm([[A_d, B_d], [0, I]]) / dt.
+    ConfigError for a controller without a compiled step, or whose A_d has an eigenvalue at 0 or on the
+    negative real axis (a pure delay: no continuous equivalent).
+    """
+    from scipy.linalg import logm
+
+    sampled = sampled_matrices(ctrl, dt)
+    ad, bd, cd, dd = sampled.a, sampled.b, sampled.c, sampled.d
     eig = np.linalg.eigvals(ad) if ad.size else np.zeros(0)
     bad = eig[(np.abs(eig) < 1e-9) | ((np.abs(eig.imag) < 1e-12) & (eig.real < 0.0))]
     if bad.size:
@@ -304,7 +337,7 @@ def sampled_law(ctrl: AttitudeController, dt: float = SAMPLED_DT) -> LinearLaw:
             f"controller {ctrl.name!r}: its sampled law at hover has a pure delay or an alternating mode (an "
             f"eigenvalue {complex(bad[0]):.3g} of its state update, e.g. a finite-differenced rate), which no "
             "continuous law discretises to; only laws with continuous-time equivalents are analysed")
-    m = len(used)
+    m = ad.shape[0]
     block = np.zeros((m + 6, m + 6))
     block[:m, :m], block[:m, m:], block[m:, m:] = ad, bd, np.eye(6)
     log = logm(block) / dt
@@ -328,6 +361,59 @@ def linear_law(ctrl: AttitudeController) -> LinearLaw:
         if kern is not None and np.asarray(kern.state).size:
             return sampled_law(ctrl)
     return numerical_law(ctrl)
+
+
+def zero_order_hold(law: LinearLaw, dt: float) -> LinearLaw:
+    """The continuous ``law`` with its input held over each period ``dt`` (s), sampled at the periods' starts:
+    A_d = exp(A dt), B_d = int_0^dt exp(A s) ds B (the matrix exponential of [[A, B], [0, 0]] dt), C and D
+    unchanged."""
+    from scipy.linalg import expm
+
+    n = law.a.shape[0]
+    if n == 0:
+        return law
+    block = np.zeros((n + 6, n + 6))
+    block[:n, :n], block[:n, n:] = law.a, law.b
+    e = expm(block * dt)
+    return LinearLaw(e[:n, :n], e[:n, n:], law.c, law.d)
+
+
+def discrete_law(ctrl: AttitudeController, ts: float) -> LinearLaw:
+    """The law of a compiled controller called every ``ts`` s, linearised at hover as a sampled system
+    (z_{k+1} = a z_k + b e_k, u_k = c z_k + d e_k; module docstring, "Sampled laws").
+
+    A law with a design (:data:`LINEAR_LAWS`) is its continuous law with a zero-order hold at ts
+    (:func:`zero_order_hold`: the PID's discretisation exactly); any other compiled law its own step at ts,
+    :func:`sampled_matrices` with a state of its own, central differences without one. ConfigError for a
+    controller without a compiled step (the MPC, a policy)."""
+    if not isinstance(ctrl, KernelController):
+        raise ConfigError(
+            f"controller {ctrl.name!r} has no linear design to analyse and runs every Ts = {ts:g} s without a "
+            f"compiled step to linearise as a sampled system; analysed in discrete time: the compiled laws "
+            f"with a sample_time (pid, lqr, fl, smc, geometric, indi, px4, a plugin's kernel)"
+        )
+    law = LINEAR_LAWS.get(ctrl.name)
+    if law is not None:
+        return zero_order_hold(law(ctrl), ts)
+    ctrl.reset(ts)
+    if np.asarray(ctrl.kernel().state).size:
+        return sampled_matrices(ctrl, ts)
+    return _numerical_law(ctrl, ts)
+
+
+#: The |z| below which :func:`s_poles` reports a sampled loop's pole at this |z| (ln of it / Ts, -36 / Ts): a
+#: pole at z = 0 (a deadbeat mode, e.g. INDI's finite difference), or one that double precision cannot tell from it.
+DEADBEAT = float(np.finfo(float).eps)
+#: Points of the frequency grid (up to the Nyquist frequency) on which a sampled loop's margins are found.
+SAMPLED_MARGIN_POINTS = 5000
+
+
+def s_poles(z: np.ndarray, ts: float) -> np.ndarray:
+    """The continuous poles s = ln(z) / ts (1/s) that map to the poles ``z`` of a loop sampled every ``ts`` s
+    (principal branch: |Im s| <= pi / ts); a pole at z = 0 at ln(:data:`DEADBEAT`) / ts."""
+    z = np.asarray(z, dtype=complex)
+    z = np.where(np.abs(z) < DEADBEAT, DEADBEAT, z)
+    return np.log(z) / ts
 
 
 @dataclass(frozen=True)
@@ -414,7 +500,9 @@ class AxisLoop:
 class LoopAnalysis:
     """Closed-loop poles (1/s, plant and controller states) and the three axis loops of one controller.
 
-    ``preset`` and ``vehicle`` name what was analysed; ``dt`` (s) is the call period the hold phase is for.
+    ``preset`` and ``vehicle`` name what was analysed; ``dt`` (s) is the call period the hold phase is for;
+    ``sample_time`` (s) the period of a law analysed in discrete time (None: in continuous time), whose
+    ``poles`` are then the s = ln(z) / Ts of the sampled loop's poles z (module docstring).
     """
 
     controller: str
@@ -423,6 +511,7 @@ class LoopAnalysis:
     poles: np.ndarray
     axes: tuple[AxisLoop, ...]
     dt: float | None
+    sample_time: float | None = None
 
     @property
     def stable(self) -> bool:
@@ -447,9 +536,12 @@ class LoopAnalysis:
             "controller": self.controller,
             "preset": self.preset,
             "vehicle": self.vehicle,
-            "plant": "hover Jacobian of the attitude model (12)-(17), U1 = m g",
-            "loop": "broken at the plant input of one axis, the other two closed; negative feedback",
+            "plant": "hover Jacobian of the attitude model (12)-(17), U1 = m g"
+            + ("" if self.sample_time is None else f", zero-order hold at Ts = {self.sample_time:g} s"),
+            "loop": "broken at the plant input of one axis, the other two closed; negative feedback"
+            + ("" if self.sample_time is None else "; sampled, poles s = ln(z) / Ts"),
             "dt": self.dt,
+            "sample_time": self.sample_time,
             "stable": self.stable,
             "poles": poles,
             "axes": {loop.axis: loop.to_json(curves) for loop in self.axes},
@@ -462,13 +554,15 @@ class LoopAnalysis:
         ``data`` is not such an object."""
         poles = np.array([complex(float(p["re"]), float(p["im"])) for p in data["poles"]], dtype=complex)
         loops = tuple(AxisLoop.from_json(axis, data["axes"][axis]) for axis in AXES)
-        dt = data["dt"]
+        dt, ts = data["dt"], data.get("sample_time")
         return LoopAnalysis(str(data["controller"]), str(data["preset"]), str(data["vehicle"]), poles, loops,
-                            None if dt is None else float(dt))
+                            None if dt is None else float(dt), None if ts is None else float(ts))
 
     def format(self) -> str:
         """The analysis as text: poles, then one row of margins per axis."""
-        lines = [f"closed-loop poles [1/s] ({'stable' if self.stable else 'NOT asymptotically stable'}):"]
+        ts = self.sample_time
+        sampled = "" if ts is None else f", s = ln(z) / Ts of the loop sampled at Ts = {ts:g} s"
+        lines = [f"closed-loop poles [1/s{sampled}] ({'stable' if self.stable else 'NOT asymptotically stable'}):"]
         for p in sorted(self.poles, key=lambda z: (z.real, z.imag)):
             wn = abs(p)
             damping = f"{-p.real / wn:.3f}" if wn > 0 else "-"
@@ -497,12 +591,17 @@ class LoopAnalysis:
         return "\n".join(lines)
 
 
-def _frequency_grid(values: list[float | None]) -> np.ndarray:
+def _frequency_grid(values: list[float | None], nyquist: float | None = None) -> np.ndarray:
     """Log-spaced rad/s from a decade below the smallest to a decade above the largest of ``values`` (> 0;
-    None and non-finite ones left out)."""
+    None and non-finite ones left out); with ``nyquist`` (rad/s, a sampled loop) up to it at most."""
     v = [x for x in values if x is not None and math.isfinite(x) and x > 0]
+    if nyquist is not None:
+        v = [x for x in v if x < nyquist]
     lo, hi = (min(v), max(v)) if v else (1.0, 1.0)
-    return np.logspace(math.floor(math.log10(lo)) - 1, math.ceil(math.log10(hi)) + 1, BODE_POINTS)
+    if nyquist is None:
+        return np.logspace(math.floor(math.log10(lo)) - 1, math.ceil(math.log10(hi)) + 1, BODE_POINTS)
+    lo = min(lo, nyquist / 10.0)
+    return np.logspace(math.floor(math.log10(lo)) - 1, math.log10(nyquist), BODE_POINTS)
 
 
 def analyse(
@@ -510,14 +609,26 @@ def analyse(
 ) -> LoopAnalysis:
     """Poles and margins of ``ctrl`` on the hover linearisation of its plant parameters ``ctrl.prm``.
 
-    ``preset`` and ``vehicle`` are recorded; ``dt`` (s), the controller's call
-    period, gives each loop's ``hold_phase_deg``.
+    ``preset`` and ``vehicle`` are recorded; ``dt`` (s), the simulation step and the call
+    period of a law called at every step, gives each loop's ``hold_phase_deg``. A compiled law
+    with a sample time is analysed in discrete time at it (module docstring), which must be a
+    multiple of ``dt`` when ``dt`` is given (ConfigError naming its config field otherwise, as the
+    simulators refuse it).
     """
     ct = require("control", "the linear analysis (quadctl analyze)")
-    law = linear_law(ctrl)
+    ts = ctrl.sample_time
+    if ts is not None:
+        if dt is not None:
+            from quadctl.sim.common import controller_steps
+
+            controller_steps(ctrl, dt)
+        law = discrete_law(ctrl, ts)
+        dt = ts
+    else:
+        law = linear_law(ctrl)
     try:
         with np.errstate(over="raise"):
-            return _analyse(ct, ctrl, law, preset, vehicle, dt)
+            return _analyse(ct, ctrl, law, preset, vehicle, dt, ts)
     except (np.linalg.LinAlgError, FloatingPointError) as exc:
         raise _beyond_double(ctrl, law, exc) from None
 
@@ -532,14 +643,22 @@ def _beyond_double(ctrl: AttitudeController, law: LinearLaw, exc: Exception) -> 
 
 
 def _analyse(
-    ct: ModuleType, ctrl: AttitudeController, law: LinearLaw, preset: str, vehicle: str, dt: float | None
+    ct: ModuleType, ctrl: AttitudeController, law: LinearLaw, preset: str, vehicle: str, dt: float | None,
+    ts: float | None = None,
 ) -> LoopAnalysis:
-    """:func:`analyse` of the linearised ``law`` (``ct`` python-control), raising FloatingPointError on an
-    overflow and LinAlgError (numpy's, python-control's) on the non-finite numbers one leads to."""
+    """:func:`analyse` of the linearised ``law`` (``ct`` python-control; with ``ts`` a law sampled every ``ts``
+    s, on the plant with a zero-order hold at ts), raising FloatingPointError on an overflow and LinAlgError
+    (numpy's, python-control's) on the non-finite numbers one leads to."""
     a, b = jacobian(ctrl.prm, attitude=True)
     plant = ct.ss(a, b, np.eye(6), np.zeros((6, 3)))
-    gain = ct.ss(law.a, law.b, law.c, law.d)
+    if ts is None:
+        gain = ct.ss(law.a, law.b, law.c, law.d)
+    else:
+        plant = ct.sample_system(plant, ts, method="zoh")
+        gain = ct.ss(law.a, law.b, law.c, law.d, ts)
     poles = np.asarray(ct.feedback(plant, gain).poles(), dtype=complex)
+    if ts is not None:
+        poles = s_poles(poles, ts)
     if not np.all(np.isfinite(poles)):
         raise np.linalg.LinAlgError("closed-loop poles are not finite")
     forward = -(gain * plant)  # from the plant input to the controller output, with the loop's sign
@@ -549,18 +668,23 @@ def _analyse(
         loop = -ct.feedback(forward, others, sign=1)[i, i]
         with np.errstate(invalid="ignore", divide="ignore"):
             try:
-                gm, pm, _, wpc, wgc, _ = ct.stability_margins(loop)
+                gm, pm, _, wpc, wgc, _ = ct.stability_margins(loop if ts is None else _sampled_response(ct, loop, ts,
+                                                                                                       poles))
             except IndexError as exc:  # python-control's margins of a loop whose polynomials lost every digit
                 raise np.linalg.LinAlgError(f"stability_margins: {exc}") from None
+        if ts is not None:
+            gm, wpc = _nyquist_crossing(loop, ts, float(gm), float(wpc))
         wgc_v = float(wgc) if np.isfinite(wgc) else None
         if np.isfinite(gm) and gm > NO_GAIN_MARGIN:
             gm, wpc = math.inf, math.nan
         wpc_v = float(wpc) if np.isfinite(wpc) else None
-        omega = _frequency_grid([*np.abs(poles[np.abs(poles) > 1e-9]), wgc_v, wpc_v])
-        response = np.squeeze(loop(1j * omega))  # L_i(j omega)
+        nyquist = None if ts is None else math.pi / ts
+        omega = _frequency_grid([*np.abs(poles[np.abs(poles) > 1e-9]), wgc_v, wpc_v], nyquist)
+        # L_i(j omega), of a sampled loop L_i(exp(j omega Ts))
+        response = np.squeeze(loop(1j * omega if ts is None else np.exp(1j * omega * ts)))
         phase = np.rad2deg(np.unwrap(np.angle(response)))
         phase -= 360.0 * math.ceil((phase[0] - 90.0) / 360.0)  # low-frequency phase in (-270, 90] deg
-        hold = None if dt is None or wgc_v is None else math.degrees(wgc_v * dt / 2.0)
+        hold = None if dt is None or wgc_v is None or ts is not None else math.degrees(wgc_v * dt / 2.0)
         loops.append(
             AxisLoop(
                 axis,
@@ -574,11 +698,36 @@ def _analyse(
                 hold,
             )
         )
-    return LoopAnalysis(ctrl.name, preset, vehicle, poles, tuple(loops), dt)
+    return LoopAnalysis(ctrl.name, preset, vehicle, poles, tuple(loops), dt, ts)
+
+
+def _nyquist_crossing(loop: Any, ts: float, gm: float, wpc: float) -> tuple[float, float]:
+    """The gain margin and its frequency of a loop sampled every ``ts`` s with the Nyquist frequency pi / ts
+    counted: there z = -1 and L(-1) is real, so a negative L(-1) is a phase crossover (the grid of
+    :func:`_sampled_response` stops short of it; a loop of relative degree one with its hold crosses -180 deg
+    exactly there)."""
+    at_nyquist = complex(np.squeeze(loop(-1.0)))
+    if at_nyquist.real < 0.0 and abs(at_nyquist.imag) <= 1e-9 * abs(at_nyquist):
+        margin = 1.0 / abs(at_nyquist)
+        if not np.isfinite(gm) or margin < gm:
+            return margin, math.pi / ts
+    return gm, wpc
+
+
+def _sampled_response(ct: ModuleType, loop: Any, ts: float, poles: np.ndarray) -> Any:
+    """The frequency response of a loop sampled every ``ts`` s on a dense grid below the Nyquist frequency, for
+    its margins: python-control's polynomial margins of a discrete loop lose their digits on the loops here
+    (the other axes' cancelling poles and zeros near z = 1), where the response itself does not."""
+    nyquist = math.pi / ts
+    fast = np.abs(poles[(np.abs(poles) > 1e-9) & (np.abs(poles) < nyquist)])
+    lo = min(float(fast.min()) if fast.size else 1.0, nyquist / 10.0) / 100.0
+    omega = np.logspace(math.log10(lo), math.log10(nyquist), SAMPLED_MARGIN_POINTS + 1)[:-1]
+    return ct.frd(loop, omega, smooth=True)
 
 
 def analyse_study(controller: str, preset: str, config_file: str | Path | None = None) -> LoopAnalysis:
-    """:func:`analyse` of a controller as a study builds it (preset, then ``config_file``), at its step."""
+    """:func:`analyse` of a controller as a study builds it (preset, then ``config_file``), at its step (a law
+    with a sample time: at its sample time, a multiple of the step)."""
     from quadctl.controllers import make_controller
     from quadctl.study import load_study
 
@@ -593,10 +742,16 @@ __all__ = [
     "LINEAR_LAWS",
     "UNITS",
     "AxisLoop",
+    "DEADBEAT",
     "LinearLaw",
     "LoopAnalysis",
     "analyse",
     "analyse_study",
+    "discrete_law",
     "linear_law",
     "numerical_law",
+    "s_poles",
+    "sampled_law",
+    "sampled_matrices",
+    "zero_order_hold",
 ]

@@ -16,7 +16,8 @@ def cmd_analyze(args: argparse.Namespace) -> int:
 
     Linearise a controller with a linear design (pid, lqr; fl and smc on their design model) and the plant
     at hover; print the closed-loop poles and each axis's gain and phase margins (the loop broken at the
-    plant input, docs in quadctl.analysis). Needs quadctl[analysis].
+    plant input, docs in quadctl.analysis). A compiled law with a sample_time > 0 is analysed in discrete
+    time at it (the plant with a zero-order hold). Needs quadctl[analysis].
     """
     from quadctl.analysis import analyse_study
     from quadctl.figures.analysis import write_analysis_outputs
@@ -30,7 +31,8 @@ def cmd_analyze(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(res.to_json()))
     else:
-        print(f"controller {res.controller}  preset {res.preset}  vehicle {res.vehicle}: hover linearisation")
+        sampled = "" if res.sample_time is None else f", sampled every Ts = {res.sample_time:g} s (zero-order hold)"
+        print(f"controller {res.controller}  preset {res.preset}  vehicle {res.vehicle}: hover linearisation{sampled}")
         print(res.format())
         if files:
             print(f"files in {args.out}/ ({len(files)} written)", file=sys.stderr)
@@ -56,7 +58,8 @@ def add_commands(sub: Any) -> None:
     p.add_argument("--controller", required=True, metavar="NAME",
                    help="pid, lqr, fl, smc (by design), or any law called at every step whose output is a function "
                    "of the state (numerically: geometric, a plugin's static law), or a compiled law with a state "
-                   "of its own (as a sampled system: px4, a plugin's kernel)")
+                   "of its own (as a sampled system: px4, a plugin's kernel); a compiled law with a sample_time "
+                   "> 0 in discrete time at it (indi included)")
     p.add_argument("--preset", default=DEFAULT_PRESET, choices=PRESETS)
     p.add_argument("--config", default=None, help="TOML file applied on top of the preset")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")

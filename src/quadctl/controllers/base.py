@@ -39,10 +39,26 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from quadctl.config import section
+from quadctl.config import param, section
 from quadctl.errors import ConfigError
 from quadctl.params import ModelParams, Saturation
 from quadctl.records import check_record
+
+
+def sample_time_field() -> Any:
+    """The ``sample_time`` config field of a compiled attitude law: its call period, in s, 0 = every step.
+
+    The law is called every ``sample_time`` seconds and its command held in between (sample and
+    hold; :attr:`KernelController.sample_time`); it must be a multiple of the simulation step dt
+    (:func:`quadctl.sim.common.controller_steps`). Not tunable: a rate is a design choice, not a gain.
+    """
+    return param(
+        default=0.0, unit="s",
+        doc="call period Ts of the law: it runs every Ts and its command is held in between (sample and "
+        "hold), its integrators and filters discretised at Ts; a multiple of the simulation step dt; "
+        "0: every simulation step (the default)",
+        min=0.0,
+    )
 
 
 @dataclass(frozen=True)
@@ -87,6 +103,11 @@ class AttitudeController(ABC):
         """Sample time in s, or None to run at every simulation step."""
         return None
 
+    def sample_time_setting(self) -> str:
+        """The config entry that sets :attr:`sample_time` (e.g. ``pid.sample_time``), for messages; '' if none
+        is known."""
+        return ""
+
     @abstractmethod
     def reset(self, dt: float) -> None:
         """Clear the internal state before a run; ``dt`` is the period (s) between calls."""
@@ -119,6 +140,11 @@ class KernelController(AttitudeController):
     :func:`quadctl.records.check_record`) and :meth:`_initial_state`, and set
     ``_step``. ``command`` then calls the very same compiled step, so the
     Python and compiled loops agree by construction.
+
+    A config with a ``sample_time`` field (:func:`sample_time_field`) sets the call period: the
+    simulators call the step every ``sample_time`` s and reset it with that period, so that
+    :meth:`_kernel_params` discretises at it; 0, or a config without the field (a plugin's, the
+    SE(3) stack's, whose field is its attitude part's), runs it at every simulation step.
     """
 
     _step: ClassVar[Callable[..., None]]
@@ -129,6 +155,16 @@ class KernelController(AttitudeController):
         self._params: Any = None
         self._state = np.zeros(0)
         self._u = np.zeros(3)
+
+    @property
+    def sample_time(self) -> float | None:
+        """The config's ``sample_time`` (s) when it is > 0, else None (every simulation step)."""
+        ts = float(getattr(self.config, "sample_time", 0.0) or 0.0)
+        return ts if ts > 0.0 else None
+
+    def sample_time_setting(self) -> str:
+        """``NAME.sample_time`` when the config has that field, else ''."""
+        return f"{self.name}.sample_time" if hasattr(self.config, "sample_time") else ""
 
     @abstractmethod
     def _kernel_params(self, dt: float) -> Any:
@@ -163,4 +199,4 @@ class KernelController(AttitudeController):
         return ControllerKernel(type(self)._step, self._params, self._state)  # noqa: SLF001  (as in command)
 
 
-__all__ = ["AttitudeController", "ControllerKernel", "KernelController"]
+__all__ = ["AttitudeController", "ControllerKernel", "KernelController", "sample_time_field"]

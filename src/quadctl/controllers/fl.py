@@ -44,6 +44,7 @@ import numpy as np
 from quadctl._compile import kernel
 from quadctl.config import Tune, param, section
 from quadctl.controllers import design_model as dm
+from quadctl.controllers.base import sample_time_field
 from quadctl.controllers.registry import register
 from quadctl.errors import ConfigError
 from quadctl.records import Vec3, as_vec3
@@ -71,6 +72,7 @@ class FLConfig:
     )
     gyro_feedback: str = dm.gyro_feedback_field()
     gyro_sign: str = dm.gyro_sign_field()
+    sample_time: float = sample_time_field()
 
     def effective_gains(self) -> tuple[np.ndarray, np.ndarray]:
         """(D_eff, P_eff), each (3,): the closed loop is e'' = D_eff e' - P_eff e (1/s, 1/s^2)."""

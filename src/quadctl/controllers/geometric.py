@@ -36,7 +36,7 @@ from numba.extending import register_jitable
 
 from quadctl._compile import kernel
 from quadctl.config import Tune, param, section
-from quadctl.controllers.base import KernelController
+from quadctl.controllers.base import KernelController, sample_time_field
 from quadctl.controllers.registry import register
 from quadctl.records import Vec3, as_vec3
 
@@ -57,6 +57,7 @@ class GeometricConfig:
         "(with k_R and J alone: a damping ratio of about 0.8 about hover; the rotational drag adds to it)",
         gt=0.0, length=3, tune=Tune(1e-4, 10.0),
     )
+    sample_time: float = sample_time_field()
 
 
 class GeometricParams(NamedTuple):

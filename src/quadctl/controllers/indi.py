@@ -142,7 +142,7 @@ from numba.extending import register_jitable
 
 from quadctl._compile import kernel
 from quadctl.config import Tune, param, section
-from quadctl.controllers.base import KernelController
+from quadctl.controllers.base import KernelController, sample_time_field
 from quadctl.controllers.design_model import saturation_bounds
 from quadctl.controllers.geometric import attitude_error, body_accelerations, body_rates, relative_transpose, rotation
 from quadctl.controllers.registry import register
@@ -190,6 +190,7 @@ class INDIConfig:
         "quadctl.actuators); set it to the simulated rotors' tau; 0: ideal actuators (the paper's)",
         min=0.0,
     )
+    sample_time: float = sample_time_field()
 
 
 class LowPass2(NamedTuple):

@@ -30,7 +30,7 @@ import numpy as np
 
 from quadctl._compile import kernel
 from quadctl.config import Group, Tune, param, section
-from quadctl.controllers.base import KernelController
+from quadctl.controllers.base import KernelController, sample_time_field
 from quadctl.controllers.registry import register
 from quadctl.errors import ConfigError
 from quadctl.linearisation import attitude_linear_model
@@ -70,6 +70,7 @@ class LQRConfig:
         "Riccati solver returns, which leaves those modes unregulated; the 'printed' preset does this)",
         choices=("error", "accept"),
     )
+    sample_time: float = sample_time_field()
 
     def q_matrix(self) -> np.ndarray:
         """Q of eq. (31), shape (6, 6), on the state (phi, theta, psi, phi', theta', psi')."""

@@ -42,7 +42,7 @@ import numpy as np
 
 from quadctl._compile import kernel
 from quadctl.config import Tune, param, section
-from quadctl.controllers.base import KernelController
+from quadctl.controllers.base import KernelController, sample_time_field
 from quadctl.controllers.design_model import saturation_bounds
 from quadctl.controllers.registry import register
 from quadctl.errors import ConfigError
@@ -93,6 +93,7 @@ class PIDConfig:
         "the output is saturated and the error has its sign; needs the saturation bounds)",
         choices=("none", "clamping"),
     )
+    sample_time: float = sample_time_field()
 
 
 class PIDParams(NamedTuple):

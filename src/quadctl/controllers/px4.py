@@ -98,7 +98,7 @@ from numba.extending import register_jitable
 
 from quadctl._compile import kernel
 from quadctl.config import Group, Tune, param, section
-from quadctl.controllers.base import KernelController
+from quadctl.controllers.base import KernelController, sample_time_field
 from quadctl.controllers.design_model import saturation_bounds
 from quadctl.controllers.geometric import body_rates, relative_transpose, rotation
 from quadctl.controllers.registry import register
@@ -178,6 +178,7 @@ class PX4Config:
         "(PX4 IMU_DGYRO_CUTOFF); 0 for the unfiltered backward difference",
         min=0.0,
     )
+    sample_time: float = sample_time_field()
 
 
 class PX4Params(NamedTuple):

@@ -49,6 +49,7 @@ from numba.extending import register_jitable
 from quadctl._compile import kernel
 from quadctl.config import Tune, param, section
 from quadctl.controllers import design_model as dm
+from quadctl.controllers.base import sample_time_field
 from quadctl.controllers.registry import register
 from quadctl.records import Vec3, as_vec3
 
@@ -78,6 +79,7 @@ class SMCConfig:
     )
     gyro_feedback: str = dm.gyro_feedback_field()
     gyro_sign: str = dm.gyro_sign_field()
+    sample_time: float = sample_time_field()
 
     def step_params(self, model: dm.DesignModel) -> SMCParams:
         """What :func:`smc_step` reads: ``model`` and the gains of eqs. (43)-(47)."""

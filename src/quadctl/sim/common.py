@@ -54,10 +54,24 @@ def check_timing(duration: float, dt: float) -> int:
 
 
 def controller_steps(controller: AttitudeController, dt: float) -> int:
-    """Simulation steps per controller call; its sample time must be a multiple of dt."""
+    """Simulation steps per controller call; its sample time must be a multiple of dt.
+
+    A sample time set by a config field (``pid.sample_time``,
+    :meth:`~quadctl.controllers.base.AttitudeController.sample_time_setting`) is refused naming it.
+    """
     ts = controller.sample_time
     if ts is None:
         return 1
+    setting = controller.sample_time_setting()
+    if setting:
+        every = int(round(ts / dt))
+        if every < 1 or abs(every * dt - ts) > 1e-9 * ts:
+            small = "smaller than" if ts < dt else "not a multiple of"
+            raise ConfigError(
+                f"{setting} = {ts:g} s is {small} the simulation step dt = {dt:g} s; allowed: 0 (every step) or "
+                f"a multiple of dt ({dt:g}, {2 * dt:g}, {3 * dt:g}, ... s)"
+            )
+        return every
     if dt > ts * (1 + 1e-9):
         raise ConfigError(
             f"simulation step dt = {dt:g} s is larger than the {controller.name} sample time Ts = {ts:g} s; "

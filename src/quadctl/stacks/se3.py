@@ -51,7 +51,7 @@ import numpy as np
 from numba.extending import register_jitable
 
 from quadctl.config import Tune, param, section
-from quadctl.controllers.base import KernelController
+from quadctl.controllers.base import KernelController, sample_time_field
 from quadctl.controllers.geometric import (
     GeometricParams,
     attitude_error,
@@ -99,6 +99,7 @@ class SE3Config:
         "term; 'yaw_rate': RotorPy's simplified form, Omega_d = (0, 0, psi_d') and no J(...) term",
         choices=FEEDFORWARDS,
     )
+    sample_time: float = sample_time_field()  # the attitude part's; the position part runs at every step
 
 
 class SE3Params(NamedTuple):
