@@ -18,7 +18,9 @@ scalar field is one dimension; a per-axis tuple is one dimension per axis *group
 roll and pitch share a value and yaw has its own (:data:`ROLL_PITCH_YAW`), since the vehicle is
 symmetric in roll and pitch and its yaw is a different plant (a moment input, a different
 inertia). ``sign = -1`` tunes a negative gain (FL's D) by its magnitude, so that a log scale can
-be used on it. The optimizer's side (the search space in the unit cube) is
+be used on it. ``studies`` says on which evaluations of a tuning a field is moved: a position gain
+(the outer loop's, a position stack's) only where the vehicle flies a trajectory (``"track"``), an
+attitude gain on both. The optimizer's side (the search space in the unit cube) is
 :mod:`quadctl.tuning.space`.
 """
 
@@ -295,6 +297,11 @@ class Group:
 
 #: Per-axis (roll, pitch, yaw) tuples: roll and pitch tuned together, yaw apart.
 ROLL_PITCH_YAW: tuple[Group, ...] = (Group("roll_pitch", (0, 1)), Group("yaw", (2,)))
+#: Per-axis (X, Y, Z) tuples of a position loop: the two horizontal axes together, the vertical apart.
+HORIZONTAL_VERTICAL: tuple[Group, ...] = (Group("xy", (0, 1)), Group("z", (2,)))
+#: The evaluations of a tuning (:mod:`quadctl.tuning.config`): attitude flights from initial states, or
+#: trajectories flown by the whole control stack.
+STUDIES: tuple[str, ...] = ("attitude", "track")
 
 
 @dataclass(frozen=True)
@@ -303,7 +310,8 @@ class Tune:
 
     ``groups`` (tuple fields only) say which entries share a tuned value
     (entries in no group keep their value); ``sign`` -1 for a field whose
-    values are negative (the bounds are then on the magnitude).
+    values are negative (the bounds are then on the magnitude); ``studies`` the
+    evaluations (:data:`STUDIES`) on which the field is moved.
     """
 
     low: float
@@ -311,11 +319,14 @@ class Tune:
     scale: str = "log"
     groups: tuple[Group, ...] = ROLL_PITCH_YAW
     sign: float = 1.0
+    studies: tuple[str, ...] = STUDIES
 
     def check(self, where: str) -> None:
         """ConfigError naming ``where`` if the bounds are not finite and ordered, or not positive on a log scale."""
         if self.scale not in SCALES:
             raise ConfigError(f"{where}: scale must be one of {', '.join(SCALES)}, got {self.scale!r}")
+        if not self.studies or not set(self.studies) <= set(STUDIES):
+            raise ConfigError(f"{where}: studies must be some of {', '.join(STUDIES)}, got {self.studies!r}")
         if not (math.isfinite(self.low) and math.isfinite(self.high)):
             raise ConfigError(f"{where}: bounds must be finite numbers, got [{self.low!r}, {self.high!r}]")
         if not self.low < self.high:
@@ -342,6 +353,12 @@ class Tune:
         return min(max(z, 0.0), 1.0)
 
 
+def position_tune(low: float, high: float) -> Tune:
+    """How a tuning moves a position-loop gain (X, Y, Z): within [low, high] on a log scale, X and Y together,
+    only on an evaluation that flies trajectories (``"track"``: an attitude flight has no position loop)."""
+    return Tune(low, high, groups=HORIZONTAL_VERTICAL, studies=("track",))
+
+
 @dataclass(frozen=True)
 class Dimension:
     """One coordinate of the search space: config ``field``, its ``group`` (None: a scalar field), its bounds."""
@@ -364,10 +381,12 @@ def tunable_fields(config_cls: type) -> dict[str, tuple[dataclasses.Field, Tune]
             if isinstance(f.metadata.get("tune"), Tune)}
 
 
-def dimensions_of(config_cls: type) -> list[Dimension]:
-    """Every declared dimension of a config dataclass, in field order."""
+def dimensions_of(config_cls: type, study: str | None = None) -> list[Dimension]:
+    """Every declared dimension of a config dataclass, in field order (with ``study``: those moved on it)."""
     dims: list[Dimension] = []
     for name, (f, tune) in tunable_fields(config_cls).items():
+        if study is not None and study not in tune.studies:
+            continue
         if isinstance(f.default, tuple):
             dims += [Dimension(name, g, tune) for g in tune.groups]
         else:
@@ -380,14 +399,17 @@ def describe_tunable(config_cls: type) -> list[dict[str, Any]]:
     return [{"name": d.name, "field": d.field, "indices": list(d.group.indices) if d.group else None,
              "low": d.tune.sign * d.tune.low if d.tune.sign > 0 else d.tune.sign * d.tune.high,
              "high": d.tune.sign * d.tune.high if d.tune.sign > 0 else d.tune.sign * d.tune.low,
-             "scale": d.tune.scale + (" of the magnitude" if d.tune.sign < 0 else "")}
+             "scale": d.tune.scale + (" of the magnitude" if d.tune.sign < 0 else ""),
+             "studies": list(d.tune.studies)}
             for d in dimensions_of(config_cls)]
 
 
 
 __all__ = [
+    "HORIZONTAL_VERTICAL",
     "ROLL_PITCH_YAW",
     "SCALES",
+    "STUDIES",
     "Dimension",
     "Group",
     "Tune",
@@ -397,6 +419,7 @@ __all__ = [
     "from_dict",
     "param",
     "pop_choice",
+    "position_tune",
     "to_dict",
     "SECTIONS",
     "describe_tunable",

@@ -77,7 +77,7 @@ import numpy as np
 from numba.extending import register_jitable
 
 from quadctl._compile import kernel
-from quadctl.config import param, section
+from quadctl.config import param, position_tune, section
 from quadctl.errors import ConfigError
 from quadctl.params import ModelParams
 from quadctl.records import as_vec3
@@ -98,15 +98,15 @@ class OuterLoopConfig:
 
     kp: tuple[float, float, float] = param(
         default=(8.0, 8.0, 8.0), unit="1/s", doc="proportional gain K_p of the velocity PIDs, eq. (56)", length=3,
-        min=0.0,
+        min=0.0, tune=position_tune(0.1, 100.0),
     )
     ki: tuple[float, float, float] = param(
         default=(8.5, 8.5, 8.5), unit="1/s^2", doc="integral gain K_i of the velocity PIDs, eq. (56)", length=3,
-        min=0.0,
+        min=0.0, tune=position_tune(0.01, 100.0),
     )
     kd: tuple[float, float, float] = param(
         default=(0.01, 0.01, 0.01), unit="-", doc="derivative gain K_d of the velocity PIDs, eq. (56)", length=3,
-        min=0.0,
+        min=0.0, tune=position_tune(1e-4, 1.0),
     )
     filter_coeff: tuple[float, float, float] = param(
         default=(100.0, 100.0, 100.0), unit="1/s",
@@ -296,16 +296,21 @@ class ReferenceLoop(Protocol):
     def state(self) -> np.ndarray: ...  # noqa: D102
 
 
+def flies_outer_loop(controller: object) -> bool:
+    """Whether ``controller`` (a controller or its class) flies under the paper's outer loop: it is not a
+    control stack with its own position part (a ``position_loop`` method)."""
+    return not callable(getattr(controller, "position_loop", None))
+
+
 def outer_loop_for(controller: object, prm: ModelParams, config: OuterLoopConfig | None = None) -> ReferenceLoop:
     """The loop that gives ``controller`` its attitude reference on the design model ``prm``: a control
     stack's own position part (its ``position_loop(prm)``, e.g. :class:`quadctl.stacks.se3.SE3PositionLoop`),
     else the paper's outer loop with ``config``. Either has ``reset(dt)``, ``kernel_params``, ``state``,
     ``prm`` and ``reference`` (the loop's reference kind)."""
-    own = getattr(controller, "position_loop", None)
-    if callable(own):
-        loop: ReferenceLoop = own(prm)
-        return loop
-    return OuterLoop(prm, config)
+    if flies_outer_loop(controller):
+        return OuterLoop(prm, config)
+    loop: ReferenceLoop = controller.position_loop(prm)  # type: ignore[attr-defined]
+    return loop
 
 
 __all__ = [
@@ -315,6 +320,7 @@ __all__ = [
     "OuterLoopParams",
     "ReferenceLoop",
     "STATE_SIZE",
+    "flies_outer_loop",
     "inversion_nonsingular",
     "inversion_printed",
     "outer_loop_for",

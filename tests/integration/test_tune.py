@@ -418,3 +418,60 @@ def test_a_candidate_flown_with_one_controller_equals_fresh_controllers_per_flig
         assert score.per_state["L2_x"] == [f.metrics["L2_x"] for f in fresh], c.name
         assert score.per_state["L2_u"] == [f.metrics["L2_u"] for f in fresh], c.name
         assert score.solves == sum((f.solver or {}).get("solves", 0) for f in fresh)
+
+
+#: A tracking tuning: the paper's stack (SMC under the outer loop) and the SE(3) stack along the circle.
+TRACKING = """[tune]
+name = "tracking"
+controllers = ["smc", "se3"]
+budgets = [2.0]
+evaluations = 12
+population = 6
+replicates = 2
+
+[evaluation]
+kind = "track"
+trajectory = "circle"
+states = 3
+duration = 1.0
+dt = 0.002
+max_angle_deg = 5.0
+max_rate = 0.5
+
+[held_out]
+states = 3
+helices = false
+"""
+
+
+def test_a_tracking_tuning_writes_stack_presets_that_track_flies(tmp_path: Path,
+                                                                 capsys: pytest.CaptureFixture[str]) -> None:
+    tuning = load_tuning(_tuning(tmp_path, TRACKING))
+    report = run_tuning(tuning, tmp_path / "out", workers=1, stream=io.StringIO())
+    results = json.loads((tmp_path / "out" / "results.json").read_text())
+    assert (results["kind"], results["x_unit"]) == ("track", "m s^0.5")
+    summary = (tmp_path / "out" / "summary.txt").read_text()
+    assert "the control stack along 'circle'" in summary and "m s^0.5" in summary
+    smc = report.best("smc", 2.0)
+    assert smc is not None and smc.best is not None
+    preset = tmp_path / "out" / "presets" / f"{smc.name}.toml"
+    study = load_study("corrected", preset)
+    tuned_outer = smc.best.config["outer_loop"]
+    assert list(study.outer_loop.kp) == tuned_outer["kp"] and list(study.outer_loop.ki) == tuned_outer["ki"]
+    assert study.controller_config("smc") == {k: v for k, v in smc.best.config.items() if k != "outer_loop"}
+    capsys.readouterr()
+    assert main(["track", "--controller", "smc", "--trajectory", "circle", "--config", str(preset),
+                 "--duration", "1.0", "--dt", "0.002", "--json"]) == 0
+    flown = json.loads(capsys.readouterr().out)
+    assert flown["outer_loop"]["kp"] == tuned_outer["kp"]
+    # the preset flies what was tuned: the track's position error is the tuning's score from the nominal start
+    from quadctl.tuning.evaluate import Plant, Task, track_set
+
+    plant = Plant(study.vehicle, study.config.gyro, study.envelope)
+    ev = tuning.evaluation
+    nominal = evaluate_task(Task("smc", smc.best.config, ((0.0,) * 12,), 1.0, ev.dt, plant,
+                                 track=track_set(ev, "corrected")))
+    assert flown["metrics"]["L2_position"] == pytest.approx(nominal.L2_x, rel=1e-9)
+    se3 = report.best("se3", 2.0)
+    assert se3 is not None and se3.best is not None and "outer_loop" not in se3.best.config
+    assert "k_x" in se3.best.config

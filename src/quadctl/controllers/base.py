@@ -143,8 +143,8 @@ class KernelController(AttitudeController):
 
     A config with a ``sample_time`` field (:func:`sample_time_field`) sets the call period: the
     simulators call the step every ``sample_time`` s and reset it with that period, so that
-    :meth:`_kernel_params` discretises at it; 0, or a config without the field (a plugin's, the
-    SE(3) stack's, whose field is its attitude part's), runs it at every simulation step.
+    :meth:`_kernel_params` discretises at it; 0, or a config without the field (a plugin's), runs it
+    at every simulation step.
     """
 
     _step: ClassVar[Callable[..., None]]

@@ -40,10 +40,12 @@ def _references(c: str, colour: str, presets: Mapping[str, Point], edge: float) 
 
 
 def pareto_fronts(fronts: Mapping[str, Sequence[Point]], presets: Mapping[str, Mapping[str, Point]],
-                  paper: Mapping[str, Point], controllers: Sequence[str] | None = None) -> Figure:
+                  paper: Mapping[str, Point], controllers: Sequence[str] | None = None,
+                  x_unit: str = "rad s^0.5") -> Figure:
     """The fronts (best L2_x within each budget: a step line through the points met, in budget order) of
     ``controllers`` (default all), with each controller's ``presets`` (name -> point, feasible ones) and the
-    paper's Table 3 point; a controller has its colour by its place in ``fronts`` in every figure."""
+    paper's Table 3 point; a controller has its colour by its place in ``fronts`` in every figure; ``x_unit``
+    L2_x's unit (m s^0.5 for a tracking tuning)."""
     names = list(fronts) if controllers is None else list(controllers)
     edge = _edge(fronts, paper, names)
     traces: list[Trace] = []
@@ -59,7 +61,7 @@ def pareto_fronts(fronts: Mapping[str, Sequence[Point]], presets: Mapping[str, M
             u, x = paper[c]
             traces.append(Trace(f"{c} paper Table 3 (one state)", np.array([u]), np.array([x]),
                                 Style(colour, marker=MARKERS["paper"], size=10.0), "markers", group=f"{c}-paper"))
-    panel = Panel(Axis("L2_u [N s^0.5]", limits=(0.0, edge)), Axis("L2_x [rad s^0.5]"), tuple(traces), height=3.3)
+    panel = Panel(Axis("L2_u [N s^0.5]", limits=(0.0, edge)), Axis(f"L2_x [{x_unit}]"), tuple(traces), height=3.3)
     return Figure("Pareto fronts: best L2_x within an effort budget L2_u <= B", (panel,), width=9.0,
                   legend="right")
 

@@ -229,6 +229,9 @@ FLIGHT_METRICS = MetricTable(
                lambda f: math.sqrt(f.sample.event_max2) if f.sample.n_event > 0 else math.nan),
         Metric("position_error_rms", "m", "RMS distance to the reference position", "distance |p - p_ref|",
                "all samples", lambda f: rms(f.sample.sd2, f.sample.n)),
+        Metric("L2_position", "m s^0.5", "L2 norm sqrt(sum_k d_k^2 dt) of the distance to the reference position "
+               "(a tracking tuning's L2_x)", "distance |p - p_ref|", "all samples",
+               lambda f: math.sqrt(f.sample.sd2 * f.dt) if f.sample.n > 0 else math.nan),
         Metric("position_error_max", "m", "largest distance to the reference position", "distance |p - p_ref|",
                "all samples", lambda f: math.sqrt(f.sample.dmax2) if f.sample.n > 0 else math.nan),
         Metric("position_error_final", "m", "distance to the reference position at the end",

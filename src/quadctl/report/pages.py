@@ -491,6 +491,7 @@ def tune_tables(results: dict[str, Any], settings: dict[str, Any]) -> list[str |
                    *(helix_cell((p.get("helices") or {}).get(h)) for h in HELICES)]
                   for c, points in fronts.items() for p in points]
     rankings = results["rankings"]
+    unit = results.get("x_unit", "rad s^0.5")  # results of a tuning before tracking evaluations: attitude
     ranking = [[f"{entry['budget']:.4g}", groups_text(entry)] for entry in rankings]
     preset_rows = [[c, p, *_score_cells(sc)[::-1], f"{sc['failed']}/{sc['flights']}" if sc else "-"]
                    for c, by in presets.items() for p, sc in by.items()]
@@ -510,22 +511,22 @@ def tune_tables(results: dict[str, Any], settings: dict[str, Any]) -> list[str |
                                *(helix_cell(tuned.get(h)) for h in HELICES)])
     blocks: list[str | Plot] = [
         heading("Front points (best L2_x within L2_u <= B; held out: the same gains on the second set of states)"),
-        table(["controller", "budget B [N s^0.5]", "L2_x [rad s^0.5]", "L2_u [N s^0.5]", "held-out L2_x",
+        table(["controller", "budget B [N s^0.5]", f"L2_x [{unit}]", "L2_u [N s^0.5]", "held-out L2_x",
                "held-out L2_u", *(f"{h} velocity RMS [m/s]" for h in HELICES)], front_rows),
         heading("Ranking at each budget of the ladder, as groups (ties), best first"),
         paragraph(ranking_note(rankings[0]["states"], results["confidence"]) if rankings else "no budget ranked"),
-        table(["B [N s^0.5]", "groups: L2_x [rad s^0.5], interval, relative to the group's best"], ranking),
-        heading("Paired differences on the ranking set (rad s^0.5)"),
+        table(["B [N s^0.5]", f"groups: L2_x [{unit}], interval, relative to the group's best"], ranking),
+        heading(f"Paired differences on the ranking set ({unit})"),
         table(list(DIFFERENCE_COLUMNS), difference_rows(rankings)),
         heading("Presets on the evaluation set (each on its own plant)"),
-        table(["controller", "preset", "L2_u [N s^0.5]", "L2_x [rad s^0.5]", "failed flights"], preset_rows,
+        table(["controller", "preset", "L2_u [N s^0.5]", f"L2_x [{unit}]", "failed flights"], preset_rows,
               failed=[r[4] not in ("-",) and not r[4].startswith("0/") for r in preset_rows]),
     ]
     if check:
         blocks += [heading(f"Held-out check: the tuned front at the {preset} preset's own L2_u against the preset"),
                    table(list(HELD_OUT_COLUMNS), check, failed=[r[-1] == "worse" for r in check])]
     if helix_rows:
-        blocks += [heading(f"Helices of Section 3.2 with the outer loop: velocity RMS after the transient (m/s), the "
+        blocks += [heading(f"Helices of Section 3.2, each with its stack: velocity RMS after the transient (m/s), the "
                            f"{preset} preset and the tuned front at the preset's L2_u"),
                    table(["controller", *(f"preset {h}" for h in HELICES), *(f"tuned {h}" for h in HELICES)],
                          helix_rows)]
@@ -538,8 +539,9 @@ def _fronts_figure(results: dict[str, Any]) -> Figure:
               for c, points in results["fronts"].items()}
     presets = {c: {p: (s["L2_u"], s["L2_x"]) for p, s in by.items() if s and not s.get("failed")}
                for c, by in results["presets"].items()}
-    paper = {c: ux for c, ux in PAPER_TABLE3.items() if c in fronts}
-    return tuning.pareto_fronts(fronts, presets, paper)
+    track = results.get("kind") == "track"  # Table 3's points are attitude flights: none beside tracking fronts
+    paper = {c: ux for c, ux in PAPER_TABLE3.items() if c in fronts and not track}
+    return tuning.pareto_fronts(fronts, presets, paper, x_unit=results.get("x_unit", "rad s^0.5"))
 
 
 def tune_page(folder: TuneFolder) -> Page:

@@ -50,7 +50,7 @@ from typing import NamedTuple
 import numpy as np
 from numba.extending import register_jitable
 
-from quadctl.config import Tune, param, section
+from quadctl.config import Tune, param, position_tune, section
 from quadctl.controllers.base import KernelController, sample_time_field
 from quadctl.controllers.geometric import (
     GeometricParams,
@@ -76,14 +76,14 @@ class SE3Config:
 
     k_x: tuple[float, ...] = param(
         default=(4.7, 4.7, 6.0), unit="N/m",
-        doc="position gain k_x per inertial axis (with the paper's 0.75 kg: 2.5 rad/s horizontally; not "
-        "tuned by the attitude study, which has no position loop)",
-        gt=0.0, length=3,
+        doc="position gain k_x per inertial axis (with the paper's 0.75 kg: 2.5 rad/s horizontally; tuned "
+        "only on a tracking evaluation: the attitude study has no position loop)",
+        gt=0.0, length=3, tune=position_tune(0.1, 100.0),
     )
     k_v: tuple[float, ...] = param(
         default=(3.4, 3.4, 4.0), unit="N s/m",
         doc="velocity gain k_v per inertial axis (a damping ratio of about 0.9 with k_x)",
-        gt=0.0, length=3,
+        gt=0.0, length=3, tune=position_tune(0.05, 50.0),
     )
     k_R: tuple[float, ...] = param(
         default=(2.0, 2.0, 1.0), unit="N m/rad", doc="attitude gain k_R per body axis", gt=0.0, length=3,

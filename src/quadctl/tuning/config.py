@@ -23,6 +23,12 @@
     max_rate = 10.0                  # p, q, r uniform in +-10 rad/s
     duration = 2.0
     dt = 0.002
+    # kind = "track"                 # or: the whole control stack flies a trajectory from each state
+    # trajectory = "circle"          #   (a built-in name or a CSV file), from hover at its start offset by
+    # max_offset = 0.0               #   +-max_offset m per axis, the angles and rates above; L2_x is then
+    #                                #   the L2 norm of the position error, m s^0.5, L2_u the moments'
+    #                                #   (a controller under the paper's outer loop brings its gains too:
+    #                                #   outer_loop.kp.xy, ...)
 
     [held_out]                       # a second, disjoint set (the ranking's), and the helices of Section 3.2
     states = 256
@@ -45,11 +51,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from quadctl.config import check_horizon, from_dict, param, section, to_dict
+from quadctl.config import STUDIES, check_horizon, from_dict, param, section, to_dict
 from quadctl.disturbances import Torque
 from quadctl.errors import ConfigError
 from quadctl.references import AXES, REFERENCE_KINDS, AttitudeReference
-from quadctl.tuning.space import SearchSpace, search_space
+from quadctl.tuning.space import OUTER_LOOP, SearchSpace, search_space
 
 STATISTICS: tuple[str, ...] = ("mean", "p95")
 #: How the budget constraint L2_u <= B is handled (:mod:`quadctl.tuning.optimize`).
@@ -178,8 +184,29 @@ class TuneSettings:
 
 @section("evaluation")
 class InitialStates:
-    """A seeded sample of initial attitude states, each flown for ``duration`` s at step ``dt`` s."""
+    """A seeded sample of initial states, each flown for ``duration`` s at step ``dt`` s: attitude flights
+    (``kind = "attitude"``, Section 3.1's study) or the whole control stack along ``trajectory``
+    (``kind = "track"``, from hover at the trajectory's start offset by the sampled state)."""
 
+    kind: str = param(
+        default="attitude", unit="-",
+        doc="'attitude': attitude flights regulated to 0 (or tracking the reference below), scored by Table 3's "
+        "L2_x (rad s^0.5); 'track': the control stack (the outer loop and the attitude law, or a position "
+        "stack) flies the trajectory, scored by the L2 norm of the position error (m s^0.5)",
+        choices=STUDIES,
+    )
+    trajectory: str = param(
+        default="circle", unit="-",
+        doc="the trajectory of a 'track' evaluation: a built-in name (quadctl trajectories) or a CSV file "
+        "(relative to the tuning file)",
+    )
+    max_offset: float = param(
+        default=0.0, unit="m",
+        doc="a 'track' evaluation's start: X, Y, Z uniform in +-this about the trajectory's (the paper's outer loop "
+        "follows a velocity reference and does not see an offset at the start: it stays as a constant error, "
+        "where a position stack removes it)",
+        min=0.0,
+    )
     states: int = param(default=16, unit="-", doc="number of initial states", min=1, max=100000)
     seed: int = param(default=1, unit="-", doc="seed of the sample", min=0)
     max_angle_deg: float = param(
@@ -222,8 +249,15 @@ class InitialStates:
                    frequency=self.torque_frequency)
         return t if t.active else None
 
+    @property
+    def x_unit(self) -> str:
+        """The unit of the set's L2_x: rad s^0.5 (the angle errors) or m s^0.5 (the position error)."""
+        return "m s^0.5" if self.kind == "track" else "rad s^0.5"
+
     def check(self, where: str) -> None:
-        """A horizon and step a flight can use: the step within the horizon, at most the engine's steps per run."""
+        """A horizon and step a flight can use: the step within the horizon, at most the engine's steps per run;
+        no attitude reference on a 'track' set (its trajectory is checked by :func:`tuning_from_dict`, which
+        knows the file it is relative to)."""
         from quadctl.sim.common import check_timing
 
         check_horizon(where, self.duration, self.dt)
@@ -231,6 +265,11 @@ class InitialStates:
             check_timing(self.duration, self.dt)
         except ConfigError as exc:
             raise ConfigError(f"{where}: {exc}") from None
+        if self.kind != "track":
+            return
+        if self.reference() is not None:
+            raise ConfigError(f"{where}.reference_kind = {self.reference_kind!r}: an attitude reference belongs to "
+                              "kind = 'attitude'; a 'track' evaluation follows its trajectory")
 
 
 @section("held_out")
@@ -295,17 +334,45 @@ def _table(raw: dict[str, Any], key: str) -> dict[str, Any]:
     return value
 
 
-def _start(name: str, cls: type, preset_config: dict[str, Any], start: object) -> dict[str, Any]:
-    """The starting config dict: the preset's, then ``start``, every field validated."""
+def _start(name: str, cls: type, preset: dict[str, Any], start: object) -> dict[str, Any]:
+    """The starting config dict: the preset's, then ``start``, every field validated (an ``outer_loop`` table
+    as the outer loop's config, where the preset has one)."""
+    from quadctl.outer_loop import OuterLoopConfig
+
+    where = f"controllers.{name}.start"
     if not isinstance(start, dict):
-        raise ConfigError(f"controllers.{name}.start: expected a table of config fields, got {start!r}")
-    config: Any = from_dict(cls, {**preset_config, **start}, where=f"controllers.{name}.start")
-    return to_dict(config)
+        raise ConfigError(f"{where}: expected a table of config fields, got {start!r}")
+    merged = {**preset, **start}
+    outer = merged.pop(OUTER_LOOP, None)
+    config: dict[str, Any] = to_dict(from_dict(cls, merged, where=where))
+    if OUTER_LOOP in preset:
+        if not isinstance(outer, dict):
+            raise ConfigError(f"{where}.{OUTER_LOOP}: expected a table of the outer loop's fields, got {outer!r}")
+        config[OUTER_LOOP] = to_dict(from_dict(OuterLoopConfig, {**preset[OUTER_LOOP], **outer},
+                                               where=f"{where}.{OUTER_LOOP}"))
+    elif outer is not None:
+        raise ConfigError(f"{where}.{OUTER_LOOP}: {name!r} flies no outer loop here (only on a 'track' evaluation, "
+                          "and not a position stack)")
+    return config
 
 
-def _controller(name: str, raw: dict[str, Any], settings: TuneSettings) -> ControllerTuning:
+def preset_config(name: str, preset: str, kind: str) -> dict[str, Any]:
+    """``name``'s config under ``preset`` (a dict): on a 'track' evaluation, a controller flown under the paper's
+    outer loop carries that loop's config too, as its ``outer_loop`` table (:mod:`quadctl.tuning.space`)."""
     from quadctl.controllers import controller_class
+    from quadctl.outer_loop import flies_outer_loop
     from quadctl.study import load_study
+
+    study = load_study(preset)
+    config = dict(study.controller_config(name))
+    if kind == "track" and flies_outer_loop(controller_class(name)):
+        config[OUTER_LOOP] = to_dict(study.outer_loop)
+    return config
+
+
+def _controller(name: str, raw: dict[str, Any], settings: TuneSettings, evaluation: InitialStates) -> ControllerTuning:
+    from quadctl.controllers import controller_class
+    from quadctl.outer_loop import OuterLoopConfig, flies_outer_loop
 
     where = f"controllers.{name}"
     if not isinstance(raw, dict):
@@ -323,9 +390,10 @@ def _controller(name: str, raw: dict[str, Any], settings: TuneSettings) -> Contr
     if isinstance(evaluations, bool) or not isinstance(evaluations, int) or evaluations < 1:
         raise ConfigError(f"{where}.evaluations: expected an integer >= 1, got {evaluations!r}")
     cls = controller_class(name)
-    space = search_space(name, cls.Config, names, bounds, where=where)
-    preset_config = load_study(settings.preset).controller_config(name)
-    return ControllerTuning(name, space, _start(name, cls.Config, preset_config, raw.get("start", {})), evaluations)
+    outer = OuterLoopConfig if evaluation.kind == "track" and flies_outer_loop(cls) else None
+    space = search_space(name, cls.Config, names, bounds, where=where, study=evaluation.kind, outer=outer)
+    start = _start(name, cls.Config, preset_config(name, settings.preset, evaluation.kind), raw.get("start", {}))
+    return ControllerTuning(name, space, start, evaluations)
 
 
 def _plugins(raw: dict[str, Any], path: Path | None) -> tuple[str, ...]:
@@ -350,6 +418,23 @@ def _controller_names(value: object) -> list[str]:
     if len(set(value)) != len(value):
         raise ConfigError(f"tune.controllers: a controller is named twice in {value}")
     return value
+
+
+def _rooted(evaluation: InitialStates, path: Path | None) -> InitialStates:
+    """``evaluation`` with a CSV trajectory's path relative to the tuning file made absolute, checked: known,
+    and as long as the flights."""
+    import dataclasses
+
+    from quadctl.trajectories import TRAJECTORIES, resolve_trajectory
+
+    name = evaluation.trajectory
+    if name not in TRAJECTORIES and path is not None and not Path(name).is_absolute():
+        evaluation = dataclasses.replace(evaluation, trajectory=str((path.resolve().parent / name).resolve()))
+    try:
+        resolve_trajectory(evaluation.trajectory).check_covers(evaluation.duration, "evaluation.duration")
+    except ConfigError as exc:
+        raise ConfigError(f"evaluation.trajectory: {exc}") from None
+    return evaluation
 
 
 def tuning_from_dict(raw: dict[str, Any], path: Path | None = None) -> Tuning:
@@ -381,7 +466,9 @@ def tuning_from_dict(raw: dict[str, Any], path: Path | None = None) -> Tuning:
     extra = sorted(set(per_controller) - set(chosen))
     if extra:
         raise ConfigError(f"[controllers.{extra[0]}]: {extra[0]!r} is not in tune.controllers")
-    controllers = tuple(_controller(n, per_controller.get(n, {}), settings) for n in chosen)
+    if evaluation.kind == "track":
+        evaluation = _rooted(evaluation, path)
+    controllers = tuple(_controller(n, per_controller.get(n, {}), settings, evaluation) for n in chosen)
     return Tuning(settings, evaluation, held_out, controllers, plugins, path, raw)
 
 

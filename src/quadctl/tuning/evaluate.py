@@ -57,15 +57,40 @@ from quadctl.references import AttitudeReference
 from quadctl.tuning.config import InitialStates
 
 if TYPE_CHECKING:
-    from quadctl.sim.common import Flight
+    from quadctl.sim.common import Flight, RunLog
 
 def initial_states(spec: InitialStates, seed: int | None = None, n: int | None = None) -> np.ndarray:
-    """The (N, 6) initial states (phi, theta, psi in rad, p, q, r in rad/s) of a seeded uniform sample."""
+    """The initial states of a seeded uniform sample: (N, 6) attitude states (phi, theta, psi in rad, p, q, r
+    in rad/s), or on a 'track' set (N, 12) offsets of the 12-state model from hover at the trajectory's start
+    (X, Y, Z in m, zero velocity, then the attitude state)."""
     rng = np.random.default_rng(spec.seed if seed is None else seed)
     count = spec.states if n is None else n
     angles = rng.uniform(-1.0, 1.0, size=(count, 3)) * math.radians(spec.max_angle_deg)
     rates = rng.uniform(-1.0, 1.0, size=(count, 3)) * spec.max_rate
-    return np.hstack([angles, rates])
+    if spec.kind != "track":
+        return np.hstack([angles, rates])
+    offsets = rng.uniform(-1.0, 1.0, size=(count, 3)) * spec.max_offset
+    return np.hstack([offsets, np.zeros((count, 3)), angles, rates])
+
+
+@dataclass(frozen=True)
+class TrackSet:
+    """What a 'track' evaluation's flights fly: ``trajectory`` (a built-in name or a CSV path), the
+    attitude law's ``rate_reference`` and the metrics' ``transient_s`` (s), from the preset's track study."""
+
+    trajectory: str
+    rate_reference: str = "zero"
+    transient_s: float = 1.0
+
+
+def track_set(spec: InitialStates, preset: str) -> TrackSet | None:
+    """The :class:`TrackSet` of a 'track' evaluation under ``preset`` (None for an attitude one)."""
+    if spec.kind != "track":
+        return None
+    from quadctl.study import load_study
+
+    study = load_study(preset)
+    return TrackSet(spec.trajectory, study.track.rate_reference, study.track.transient_s)
 
 
 @dataclass(frozen=True)
@@ -94,6 +119,7 @@ class Task:
     per_state: bool = False
     torque: Torque | None = None  # an external body moment on every flight (quadctl.disturbances.Torque)
     reference: AttitudeReference | None = None  # a reference every flight tracks (None: regulation to 0)
+    track: TrackSet | None = None  # the stack flies this trajectory from each state (None: attitude flights)
 
 
 def _number(v: object, what: str) -> float:
@@ -193,18 +219,21 @@ def one_blas_thread() -> Iterator[None]:
         yield
 
 
-def _solver_counts(flight: Flight) -> tuple[int, int]:
+def _solver_counts(flight: Flight | RunLog) -> tuple[int, int]:
     """(solves, unconverged) of a flight's solver statistics ((0, 0) without a solver)."""
     solver = flight.solver or {}
     return int(solver.get("solves", 0)), int(solver.get("unconverged", 0))
 
 
-def _flights(task: Task) -> tuple[list[Flight], float]:
+def _flights(task: Task) -> tuple[Sequence[Flight | RunLog], float]:
     """Fly the task's states with one controller built for the candidate (reset by the simulator before
-    each flight); the flights and their CPU time (s); ConfigError if the controller refuses the config."""
+    each flight); the flights and their CPU time (s); ConfigError if the controller refuses the config.
+    Each flight's ``metrics`` hold its ``L2_x`` and ``L2_u``."""
     from quadctl.controllers import make_controller
     from quadctl.sim.attitude import simulate_attitude_batch
 
+    if task.track is not None:
+        return _track_flights(task, task.track)
     plant = task.plant
     prm = plant.vehicle.model_params(plant.gyro)
     sat = plant.vehicle.saturation
@@ -213,6 +242,47 @@ def _flights(task: Task) -> tuple[list[Flight], float]:
     flights = simulate_attitude_batch(lambda: controller, prm, sat, [np.asarray(s) for s in task.states],
                                       task.duration, task.dt, envelope=plant.envelope, threads=1, metrics="l2",
                                       torque=task.torque, reference=task.reference)
+    return flights, time.thread_time() - start
+
+
+#: A tracking flight's effort, L2_u: the sum of the moments' L2 norms (N s^0.5), Table 3's effort. The thrust
+#: is left out: its L2 norm is mostly the hover thrust's (m g sqrt(T)), which no controller can change.
+TRACK_EFFORT: tuple[str, ...] = ("L2_U2", "L2_U3", "L2_U4")
+
+
+def _track_flights(task: Task, track: TrackSet) -> tuple[list[RunLog], float]:
+    """The 'track' form of :func:`_flights`: the control stack along ``track``'s trajectory from hover at its
+    start offset by each state; L2_x the L2 norm of the position error (m s^0.5), L2_u :data:`TRACK_EFFORT`."""
+    from quadctl.config import from_dict
+    from quadctl.controllers import make_controller
+    from quadctl.disturbances import Disturbances
+    from quadctl.outer_loop import OuterLoopConfig, outer_loop_for
+    from quadctl.sim.closed_loop import simulate_track
+    from quadctl.trajectories import resolve_trajectory
+    from quadctl.tuning.space import OUTER_LOOP
+
+    plant = task.plant
+    prm = plant.vehicle.model_params(plant.gyro)
+    sat = plant.vehicle.saturation
+    config = dict(task.config)
+    outer_raw = config.pop(OUTER_LOOP, None)
+    controller = make_controller(task.controller, prm, config, sat)
+    outer_config = None if outer_raw is None else from_dict(OuterLoopConfig, outer_raw, where=OUTER_LOOP)
+    outer = outer_loop_for(controller, prm, outer_config)
+    trajectory = resolve_trajectory(track.trajectory)
+    start_position = np.asarray(trajectory.position(np.zeros(1)), dtype=float).reshape(-1)[:3]
+    dist = Disturbances(torque=task.torque) if task.torque is not None else None
+    start = time.thread_time()
+    flights: list[RunLog] = []
+    for s in task.states:
+        x0 = np.asarray(s, dtype=float).copy()
+        x0[:3] += start_position
+        run = simulate_track(controller, outer, prm, sat, trajectory, task.duration, task.dt, x0,
+                             rate_reference=track.rate_reference, disturbances=dist, envelope=plant.envelope,
+                             transient_s=track.transient_s)
+        run.metrics["L2_x"] = run.metrics["L2_position"]
+        run.metrics["L2_u"] = sum(run.metrics[k] for k in TRACK_EFFORT)
+        flights.append(run)
     return flights, time.thread_time() - start
 
 
@@ -256,8 +326,8 @@ def chunks(items: Sequence[Any], n: int) -> list[list[Any]]:
 
 @dataclass(frozen=True)
 class TrackTask:
-    """One helix flight of Section 3.2 (``trajectory``) with ``controller`` at ``config`` in the outer loop,
-    under the preset ``preset``."""
+    """One helix flight of Section 3.2 (``trajectory``) with ``controller`` at ``config`` in the outer loop
+    (``config``'s ``outer_loop`` table, if it has one, for the outer loop's gains), under the preset ``preset``."""
 
     controller: str
     config: dict[str, Any]
@@ -273,12 +343,19 @@ def track_task(task: TrackTask) -> dict[str, Any]:
     """Fly one helix with the outer loop; its status and :data:`TRACK_METRICS`."""
     import dataclasses
 
+    from quadctl.config import from_dict
     from quadctl.experiments.closed_loop_study import run_track
+    from quadctl.outer_loop import OuterLoopConfig
     from quadctl.study import load_study
+    from quadctl.tuning.space import OUTER_LOOP
 
     study = load_study(task.preset)
-    study = dataclasses.replace(study, controllers={**study.controllers, task.controller: dict(task.config)})
+    config = dict(task.config)
+    outer = config.pop(OUTER_LOOP, None)
+    study = dataclasses.replace(study, controllers={**study.controllers, task.controller: config})
     try:
+        if outer is not None:
+            study = dataclasses.replace(study, outer_loop=from_dict(OuterLoopConfig, outer, where=OUTER_LOOP))
         with one_blas_thread():
             res = run_track(study, task.trajectory, task.controller)
     except ConfigError as exc:
@@ -300,7 +377,10 @@ def score_counts(scores: Mapping[str, Score]) -> tuple[int, int]:
 
 
 __all__ = [
+    "TRACK_EFFORT",
     "TRACK_METRICS",
+    "TrackSet",
+    "track_set",
     "Plant",
     "Score",
     "Task",

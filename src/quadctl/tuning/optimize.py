@@ -105,7 +105,7 @@ import numpy as np
 
 from quadctl.errors import MissingDependency, QuadctlError
 from quadctl.tuning.config import ControllerTuning, TuneSettings, Tuning
-from quadctl.tuning.evaluate import Plant, Score, Task, chunks, evaluate_tasks, initial_states
+from quadctl.tuning.evaluate import Plant, Score, Task, TrackSet, chunks, evaluate_tasks, initial_states, track_set
 
 #: Objective of a candidate with a failed flight (rad s^0.5): far above any feasible L2_x.
 INFEASIBLE = 1e3
@@ -600,10 +600,12 @@ class Evaluator:
     backend: Any
     states: tuple[tuple[float, ...], ...] = ()
     workers: int = 1
+    track: TrackSet | None = None
 
     def __post_init__(self) -> None:
-        """The evaluation set's states."""
+        """The evaluation set's states and, on a 'track' set, what its flights fly."""
         self.states = tuple(tuple(float(v) for v in s) for s in initial_states(self.tuning.evaluation))
+        self.track = track_set(self.tuning.evaluation, self.tuning.settings.preset)
 
     def task(self, controller: str, config: dict[str, Any], states: tuple[tuple[float, ...], ...] | None = None,
              per_state: bool = False, plant: Plant | None = None) -> Task:
@@ -612,7 +614,7 @@ class Evaluator:
         s = self.tuning.settings
         return Task(controller, config, self.states if states is None else states, ev.duration, ev.dt,
                     self.plant if plant is None else plant, s.statistic, s.unconverged, per_state, ev.disturbance(),
-                    ev.reference())
+                    ev.reference(), self.track)
 
     def run(self, items: Sequence[tuple[str, Task]], record: Callable[[str, Task, Score], dict[str, Any]]
             ) -> dict[str, Score]:

@@ -449,17 +449,24 @@ def _toml_value(v: object) -> str:
     return json.dumps(str(v))
 
 
-def preset_toml(point: FrontPoint, study_table: Mapping[str, Any], note: str) -> str:
-    """A config file with the point's gains, for ``quadctl attitude --config FILE --controller NAME``."""
+def preset_toml(point: FrontPoint, study_table: Mapping[str, Any], note: str, x_unit: str = "rad s^0.5") -> str:
+    """A config file with the point's gains, for ``quadctl attitude --config FILE --controller NAME`` (and
+    ``quadctl track``; a tracking tuning's outer-loop gains are its [outer_loop] table); ``x_unit`` L2_x's unit."""
+    from quadctl.tuning.space import OUTER_LOOP
+
     best = point.best
     assert best is not None
     s = best.score
+    config = dict(best.config)
+    outer = config.pop(OUTER_LOOP, None)
     lines = [f"# quadctl tune: {point.controller}, the best candidate within L2_u <= {point.budget:.4g} N s^0.5 "
              f"(seed {best.replicate + 1} of {len(point.replicates)}, {point.status})",
-             f"# on the evaluation set: L2_x {s.L2_x:.4f} rad s^0.5, L2_u {s.L2_u:.4f} N s^0.5 ({note})",
+             f"# on the evaluation set: L2_x {s.L2_x:.4f} {x_unit}, L2_u {s.L2_u:.4f} N s^0.5 ({note})",
              "[study]", *(f"{k} = {_toml_value(v)}" for k, v in study_table.items()),
              "", f"[controllers.{point.controller}]",
-             *(f"{k} = {_toml_value(v)}" for k, v in best.config.items())]
+             *(f"{k} = {_toml_value(v)}" for k, v in config.items())]
+    if outer is not None:
+        lines += ["", f"[{OUTER_LOOP}]", *(f"{k} = {_toml_value(v)}" for k, v in outer.items())]
     return "\n".join(lines) + "\n"
 
 
@@ -488,14 +495,15 @@ def _x_limit(front: Mapping[str, Sequence[FrontPoint]], paper: Mapping[str, tupl
 
 
 def front_figure(front: Mapping[str, Sequence[FrontPoint]], references: Mapping[str, Mapping[str, Score | None]],
-                 paper: Mapping[str, tuple[float, float]], controllers: Sequence[str] | None = None) -> Figure:
-    """The fronts (L2_x against L2_u, a step line through the points met) of ``controllers`` (default all),
-    with the presets on the evaluation set and the paper's Table 3 point marked; a preset beyond the fronts'
-    effort is drawn at the right edge, its L2_u in the legend."""
+                 paper: Mapping[str, tuple[float, float]], controllers: Sequence[str] | None = None,
+                 x_unit: str = "rad s^0.5") -> Figure:
+    """The fronts (L2_x, in ``x_unit``, against L2_u, a step line through the points met) of ``controllers``
+    (default all), with the presets on the evaluation set and the paper's Table 3 point marked; a preset beyond
+    the fronts' effort is drawn at the right edge, its L2_u in the legend."""
     from quadctl.figure_style import series_colour
 
     fig, ax = _axes("Pareto fronts: best L2_x within an effort budget (evaluation set)", "L2_u (N s^0.5)",
-                    "L2_x (rad s^0.5)")
+                    f"L2_x ({x_unit})")
     names = list(front) if controllers is None else list(controllers)
     edge = _x_limit(front, paper, names)
     for c in names:
@@ -608,10 +616,10 @@ def history_figure(opts: Sequence[Optimization]) -> Figure:
 def write_figures(out: Path, front: Mapping[str, Sequence[FrontPoint]],
                   references: Mapping[str, Mapping[str, Score | None]], paper: Mapping[str, tuple[float, float]],
                   opts: Sequence[Optimization], comparisons: Sequence[Comparison], confidence: float,
-                  files: FigureFiles) -> list[Path]:
+                  files: FigureFiles, x_unit: str = "rad s^0.5") -> list[Path]:
     """front_NAME (each controller), fronts (all), relative (the comparison), history: the files written."""
-    written = [files.save(front_figure(front, references, paper, [c]), out / f"front_{c}") for c in front]
-    written.append(files.save(front_figure(front, references, paper), out / "fronts"))
+    written = [files.save(front_figure(front, references, paper, [c], x_unit), out / f"front_{c}") for c in front]
+    written.append(files.save(front_figure(front, references, paper, x_unit=x_unit), out / "fronts"))
     if any(cmp.value for cmp in comparisons):  # at least one controller compared at some budget
         written.append(files.save(relative_figure(comparisons, front, confidence), out / "relative"))
     written.append(files.save(history_figure(opts), out / "history"))

@@ -20,7 +20,7 @@ Order of work (each step's evaluations logged, :mod:`quadctl.tuning.optimize`):
    evaluation's ranges, another seed), or on the evaluation set if the
    tuning holds out none, each flight's values kept for the paired bootstrap;
    the presets on the held-out states; and, if asked, each front point and the
-   tuning's preset on both helices of Section 3.2 with the outer loop;
+   tuning's preset on both helices of Section 3.2 with its stack (the outer loop, or a position stack's own);
 4. the comparisons and ranking groups at each budget of the file's ladder
    (:mod:`quadctl.tuning.results`), and the outputs (:func:`write_outputs`).
 """
@@ -38,8 +38,17 @@ from typing import TYPE_CHECKING, Any, TextIO
 
 from quadctl.errors import ConfigError, QuadctlError
 from quadctl.figure_style import FigureFiles
-from quadctl.tuning.config import Tuning
-from quadctl.tuning.evaluate import Plant, Score, Task, TrackTask, evaluate_tasks, initial_states, track_task
+from quadctl.tuning.config import Tuning, preset_config
+from quadctl.tuning.evaluate import (
+    Plant,
+    Score,
+    Task,
+    TrackTask,
+    evaluate_tasks,
+    initial_states,
+    track_set,
+    track_task,
+)
 from quadctl.tuning.optimize import (
     CONVERGED,
     LOG_NAME,
@@ -254,10 +263,12 @@ def compile_phase(tuning: Tuning, stream: TextIO) -> None:
     """Fly each controller a few steps here, so that the workers load the compiled loops from the disk cache
     instead of each compiling them (after an install or an edit of quadctl)."""
     plant = _plant(tuning.settings.preset)
-    dt = tuning.evaluation.dt
+    ev = tuning.evaluation
+    probe = (0.1, 0.1, 0.1, 0.0, 0.0, 0.0)
+    track = track_set(ev, tuning.settings.preset)
     start = time.perf_counter()
-    evaluate_tasks([Task(c.name, c.start, ((0.1, 0.1, 0.1, 0.0, 0.0, 0.0),), 20 * dt, dt, plant)
-                    for c in tuning.controllers])
+    evaluate_tasks([Task(c.name, c.start, ((0.0,) * 6 + probe,) if track else (probe,), 20 * ev.dt, ev.dt, plant,
+                         track=track) for c in tuning.controllers])
     took = time.perf_counter() - start
     if took > 5.0:
         stream.write(f"tune: compiled the engine for {', '.join(c.name for c in tuning.controllers)} "
@@ -286,7 +297,8 @@ def evaluate_presets(evaluator: Evaluator, states: tuple[tuple[float, ...], ...]
         for p in PRESET_NAMES:
             study = load_study(p)
             plant = Plant(study.vehicle, study.config.gyro, study.envelope)
-            task = evaluator.task(c.name, study.controller_config(c.name), states, plant=plant)
+            task = evaluator.task(c.name, preset_config(c.name, p, evaluator.tuning.evaluation.kind), states,
+                                  plant=plant)
             items.append((preset_key(c.name, p, held_out=states is not None), task))
     scores = evaluator.run(items, lambda k, _, s: {"key": k, "kind": "preset", "score": s.to_json()})
     out: dict[str, dict[str, Score | None]] = {c.name: {} for c in evaluator.tuning.controllers}
@@ -333,16 +345,14 @@ def evaluate_ranking_set(evaluator: Evaluator, front: Mapping[str, Sequence[Fron
 
 def fly_helices(backend: Backend, tuning: Tuning, front: Mapping[str, Sequence[FrontPoint]]
                 ) -> dict[str, dict[str, dict[str, Any]]]:
-    """Both helices with the outer loop: each front point (into its ``helices``) and each controller's
+    """Both helices, each controller with its stack (the outer loop or its own position part): each front point
+    (into its ``helices``) and each controller's
     preset (returned: controller -> helix -> metrics)."""
-    from quadctl.study import load_study
-
     preset = tuning.settings.preset
-    study = load_study(preset)
     jobs: list[tuple[Any, TrackTask]] = []
     for c in tuning.controllers:
-        for h in HELICES:
-            jobs.append(((c.name, h), TrackTask(c.name, study.controller_config(c.name), h, preset)))
+        config = preset_config(c.name, preset, tuning.evaluation.kind)
+        jobs += [((c.name, h), TrackTask(c.name, config, h, preset)) for h in HELICES]
     for ps in front.values():
         for p in ps:
             if (b := p.best) is not None:
@@ -476,7 +486,7 @@ def _held_out_text(report: TuningReport, tuning: Tuning) -> list[str]:
         parts += ["", f"held-out check: the tuned front at the {preset} preset's own L2_u against the preset",
                   text_table(HELD_OUT_COLUMNS, check)]
     if report.preset_helices:
-        title = (f"helices of Section 3.2 with the outer loop: velocity RMS after the transient (m/s), the {preset} "
+        title = (f"helices of Section 3.2, each with its stack: velocity RMS after the transient (m/s), the {preset} "
                  "preset and the tuned front at the preset's L2_u")
         columns = ("controller", *(f"preset {h}" for h in HELICES), *(f"tuned {h}" for h in HELICES))
         parts += ["", title, text_table(columns, _helix_rows(report, tuning))]
@@ -498,9 +508,13 @@ def summary_text(report: TuningReport, tuning: Tuning) -> str:
     optimizations."""
     s = tuning.settings
     ev = tuning.evaluation
-    head = (f"tuning {s.name}: {s.statistic} over {ev.states} initial states (+-{ev.max_angle_deg:g} deg, "
+    flown = (f"the control stack along {ev.trajectory!r} from hover at its start +-{ev.max_offset:g} m, "
+             if ev.kind == "track" else "")
+    what = ("L2_x the L2 norm of the position error, in m s^0.5, L2_u the moments' (U2, U3, U4)"
+            if ev.kind == "track" else "L2_x in rad s^0.5, L2_u")
+    head = (f"tuning {s.name}: {s.statistic} over {ev.states} initial states ({flown}+-{ev.max_angle_deg:g} deg, "
             f"+-{ev.max_rate:g} rad/s, seed {ev.seed}) of {ev.duration:g} s at dt {ev.dt:g} s; "
-            f"L2_x in rad s^0.5, L2_u and budgets B in N s^0.5; {s.replicates} optimizer seed(s) per "
+            f"{what} and budgets B in N s^0.5; {s.replicates} optimizer seed(s) per "
             f"(controller, budget), constraint {s.constraint!r}, tolerance {s.tolerance:g}")
     ref_rows = [[c, p, f"{sc.L2_u:.3f}" if sc and sc.feasible else "-", f"{sc.L2_x:.3f}" if sc and sc.feasible
                  else f"failed ({sc.failed}/{sc.flights})" if sc else "-"]
@@ -529,7 +543,7 @@ def summary_text(report: TuningReport, tuning: Tuning) -> str:
              ranking_text(report.comparisons, s.confidence)]
     diffs = difference_rows([comparison_json(c) for c in report.comparisons])
     if diffs:
-        parts += ["", "paired differences on the ranking set (rad s^0.5)", text_table(DIFFERENCE_COLUMNS, diffs)]
+        parts += ["", f"paired differences on the ranking set ({ev.x_unit})", text_table(DIFFERENCE_COLUMNS, diffs)]
     parts += ["", "presets on the evaluation set (each on its own plant)",
               text_table(("controller", "preset", "L2_u", "L2_x"), ref_rows)]
     parts += _held_out_text(report, tuning)
@@ -581,6 +595,7 @@ def results_json(report: TuningReport, tuning: Tuning) -> dict[str, Any]:
                                 "config": k.config if k else None} for p, k in zip(ps, known[c], strict=True)]
                            for c, ps in report.front.items()},
             "rankings": [comparison_json(c) for c in report.comparisons], "confidence": tuning.settings.confidence,
+            "kind": tuning.evaluation.kind, "x_unit": tuning.evaluation.x_unit,
             "presets": refs(report.references), "held_out_presets": refs(report.held_out_references),
             "preset_helices": report.preset_helices, "evaluations": report.evaluations}
 
@@ -601,6 +616,7 @@ def write_outputs(report: TuningReport, tuning: Tuning, files: FigureFiles) -> l
 
     out = report.out
     s = tuning.settings
+    ev = tuning.evaluation
     known = best_known(report.optimizations, {c: [p.budget for p in ps] for c, ps in report.front.items()})
     written = [atomic_write_text(out / "fronts.csv", csv_text(FRONT_COLUMNS, front_rows(report.front, known,
                                                                                         s.spread_tolerance))),
@@ -611,11 +627,12 @@ def write_outputs(report: TuningReport, tuning: Tuning, files: FigureFiles) -> l
     table = {"vehicle": study.config.vehicle, "gyro": study.config.gyro}
     note = f"{s.statistic} over {tuning.evaluation.states} states, preset {s.preset}"
     for ps in report.front.values():
-        written += [atomic_write_text(presets / f"{p.name}.toml", preset_toml(p, table, note))
+        written += [atomic_write_text(presets / f"{p.name}.toml", preset_toml(p, table, note, ev.x_unit))
                     for p in ps if p.best is not None]
-    paper = {c: (u, x) for c, (u, x) in PAPER_TABLE3.items() if c in report.front}
+    # Table 3's points are attitude flights: none beside a tracking tuning's fronts
+    paper = {c: (u, x) for c, (u, x) in PAPER_TABLE3.items() if c in report.front and ev.kind == "attitude"}
     written += write_figures(out, report.front, report.references, paper, report.optimizations,
-                             report.comparisons, s.confidence, files)
+                             report.comparisons, s.confidence, files, ev.x_unit)
     return written
 
 

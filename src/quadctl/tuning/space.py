@@ -13,6 +13,12 @@ is the value ``low + z (high - low)`` (linear) or ``low (high/low)^z`` (log),
 times the sign. :class:`SearchSpace` maps points of the cube to controller
 config dicts (:meth:`SearchSpace.values`) and back (:meth:`SearchSpace.encode`).
 
+On a tracking evaluation (the whole control stack flies a trajectory) a controller that flies under
+the paper's outer loop brings that loop's gains as dimensions too, named ``outer_loop.FIELD.GROUP``
+(e.g. ``outer_loop.kp.xy``); their values go to the candidate config's ``outer_loop`` table, so that
+the paper's stack and a position stack (SE(3), whose position gains are its own fields) are tuned
+over the same loops.
+
 The declarations themselves (:class:`~quadctl.config.Tune`, its groups, the dimensions a config
 class declares) stand with the config fields in :mod:`quadctl.config`, below the controllers; this
 module is the optimizer's side.
@@ -27,6 +33,22 @@ from typing import Any
 
 from quadctl.config import Dimension, dimensions_of
 from quadctl.errors import ConfigError
+
+#: The key of the paper's outer loop's config inside a candidate's config (a tracking evaluation).
+OUTER_LOOP = "outer_loop"
+
+
+def _copy(value: Any) -> Any:
+    """A config value with its lists (and a nested table's lists) copied."""
+    if isinstance(value, Mapping):
+        return {k: _copy(v) for k, v in value.items()}
+    return list(value) if isinstance(value, (tuple, list)) else value
+
+
+def _home(config: dict[str, Any], field: str) -> tuple[dict[str, Any], str]:
+    """The table of ``config`` a dimension's ``field`` lives in, and the field's name there."""
+    table, _, name = field.rpartition(".")
+    return (config[table] if table else config), name
 
 
 @dataclass(frozen=True)
@@ -43,24 +65,26 @@ class SearchSpace:
 
     def values(self, z: Sequence[float], base: Mapping[str, Any]) -> dict[str, Any]:
         """The controller config (a dict) at cube point ``z``: ``base`` with each dimension's field set."""
-        out = {k: list(v) if isinstance(v, (tuple, list)) else v for k, v in base.items()}
+        out: dict[str, Any] = _copy(base)
         for zi, d in zip(z, self.dimensions, strict=True):
             v = d.tune.value(zi)
+            table, name = _home(out, d.field)
             if d.group is None:
-                out[d.field] = v
+                table[name] = v
             else:
                 for i in d.group.indices:
-                    out[d.field][i] = v
+                    table[name][i] = v
         return out
 
     def encode(self, config: Mapping[str, Any]) -> list[float]:
         """The cube point of a config dict (a group takes the mean coordinate of its entries)."""
         z = []
         for d in self.dimensions:
+            table, name = _home(dict(config), d.field)
             if d.group is None:
-                z.append(d.tune.coordinate(config[d.field]))
+                z.append(d.tune.coordinate(table[name]))
             else:
-                cs = [d.tune.coordinate(config[d.field][i]) for i in d.group.indices]
+                cs = [d.tune.coordinate(table[name][i]) for i in d.group.indices]
                 z.append(sum(cs) / len(cs))
         return z
 
@@ -81,18 +105,23 @@ def _bounded(d: Dimension, bounds: Mapping[str, Any], where: str) -> Dimension:
 
 
 def search_space(controller: str, config_cls: type, names: Sequence[str] | None = None,
-                 bounds: Mapping[str, Sequence[float]] | None = None, where: str = "") -> SearchSpace:
-    """The search space of ``controller``: the dimensions ``names`` (default every declared one).
+                 bounds: Mapping[str, Sequence[float]] | None = None, where: str = "", study: str = "attitude",
+                 outer: type | None = None) -> SearchSpace:
+    """The search space of ``controller`` on the evaluation ``study``: the dimensions ``names`` (default every
+    one declared for that study), then those of the outer loop's config class ``outer`` (a controller flown
+    under the paper's outer loop on a tracking evaluation), as ``outer_loop.FIELD``.
 
     A name is a field (all its groups) or ``field.group``; ``bounds`` overrides
     a dimension's [low, high] (by the same names; for a negative gain, of its
     magnitude). ConfigError naming ``where.parameters`` or ``where.bounds.NAME``
     for an unknown name, reversed bounds or a log-scale bound <= 0.
     """
-    declared = dimensions_of(config_cls)
+    declared = dimensions_of(config_cls, study)
+    if outer is not None:
+        declared += [Dimension(f"{OUTER_LOOP}.{d.field}", d.group, d.tune) for d in dimensions_of(outer, study)]
     if not declared:
-        raise ConfigError(f"{where}: controller {controller!r} declares no tunable parameter "
-                          "(param(..., tune=Tune(low, high)) on its Config fields)")
+        raise ConfigError(f"{where}: controller {controller!r} declares no parameter tunable on a {study} "
+                          "evaluation (param(..., tune=Tune(low, high)) on its Config fields)")
     bounds = dict(bounds or {})
     known = {d.name for d in declared} | {d.field for d in declared}
     for key in [*(names or ()), *bounds]:
@@ -103,4 +132,4 @@ def search_space(controller: str, config_cls: type, names: Sequence[str] | None 
     return SearchSpace(controller, tuple(_bounded(d, bounds, where) for d in chosen))
 
 
-__all__ = ["SearchSpace", "search_space"]
+__all__ = ["OUTER_LOOP", "SearchSpace", "search_space"]
