@@ -4,10 +4,10 @@
   Section 3.1; ``gymnasium.make_vec("quadctl/Attitude-v0", num_envs=N)`` gives the
   vectorised form (:mod:`quadctl.envs.vector`), N vehicles per compiled call;
 * ``quadctl/Tracking-v0`` (:mod:`quadctl.envs.tracking`): the outer loop's job of
-  Section 3.2 on the 12-state model, around one of the paper's attitude controllers or
+  Section 3.2 on the 12-state model, around any compiled attitude controller or
   on the inputs directly;
-* :mod:`quadctl.envs.policies`: the paper's controllers as policies of these
-  environments, to compare a learned policy with them on the same plant and metrics
+* :mod:`quadctl.envs.policies`: the built-in controllers and control stacks as policies of
+  these environments, to compare a learned policy with them on the same plant and metrics
   (:class:`quadctl.controllers.policy.PolicyController` flies a policy in the simulators
   and campaigns).
 

@@ -9,11 +9,15 @@ turbulence, payload, parameter uncertainty, sensor noise, control delay, rotors)
 
 **Action modes.** ``"attitude"`` (default): the action is the outer loop's output,
 (U1, phi_ref, theta_ref, psi_ref), U1 scaled to its saturation bounds and each angle to
-[-``max_reference_deg``, ``max_reference_deg``]; the ``controller`` (one of the paper's
-attitude controllers with a compiled step: pid, lqr, fl, smc; Section 3.2 flies smc)
-tracks that attitude inside the period at its own rate. ``"inputs"``: the action is
-(U1, U2, U3, U4), each scaled to its saturation bounds, the policy being the whole
-controller.
+[-``max_reference_deg``, ``max_reference_deg``]; the ``controller`` (any registered
+attitude law with a compiled step, with the preset's gains: the built-ins pid, lqr, fl,
+smc, geometric, indi, px4; Section 3.2 flies smc) tracks that attitude inside the period
+at its own rate. A control stack named there (``se3``) flies its attitude part, the SO(3)
+law with its k_R, k_Omega, under the action's attitude reference: its position part is
+the policy's job. ``"inputs"``: the action is (U1, U2, U3, U4), each scaled to its
+saturation bounds, the policy being the whole controller
+(:class:`quadctl.envs.policies.StackPolicy` flies any stack, se3 or the paper's outer
+loop around an attitude law, there).
 
 **Reward** per control period: -(w_v sum |v_ref - v|^2 + w_p sum |p - p_ref|^2) dt over
 the period's samples, the flight metrics' accumulators of the velocity error (m/s) and
@@ -55,12 +59,16 @@ class TrackingEnvConfig(EnvTiming):
     duration: float = param(
         default=20.0, unit="s", doc="episode horizon (truncated after it), a whole multiple of control_period", gt=0.0,
     )
-    trajectory: str = param(default="helix", unit="-", doc="velocity reference: 'helix', 'complex-helix' or a CSV file")
+    trajectory: str = param(
+        default="helix", unit="-", doc="reference: a built-in trajectory (quadctl trajectories) or a CSV file",
+    )
     action_mode: str = param(
         default="attitude", unit="-", doc="what the action is (module docstring)", choices=ACTION_MODES,
     )
     controller: str = param(
-        default="smc", unit="-", doc="attitude controller of the attitude mode (compiled: pid, lqr, fl, smc)",
+        default="smc", unit="-",
+        doc="attitude controller of the attitude mode (compiled: pid, lqr, fl, smc, geometric, indi, px4; se3 flies "
+        "its SO(3) attitude part)",
     )
     max_reference_deg: float = param(
         default=45.0, unit="deg", doc="largest attitude reference an action in [-1, 1] gives (attitude mode)", gt=0.0,
@@ -122,7 +130,7 @@ class TrackingTask:
         if controller.kernel() is None:
             raise ConfigError(
                 f"tracking_env.controller: {cfg.controller!r} has no compiled step; the tracking environment flies "
-                "pid, lqr, fl, smc or another compiled controller"
+                "pid, lqr, fl, smc, geometric, indi, px4, se3 or another compiled controller"
             )
         substeps, periods = cfg.substeps, cfg.periods
         n = periods * substeps
