@@ -428,7 +428,8 @@ def _rooted(evaluation: InitialStates, path: Path | None) -> InitialStates:
     from quadctl.trajectories import TRAJECTORIES, resolve_trajectory
 
     name = evaluation.trajectory
-    if name not in TRAJECTORIES and path is not None and not Path(name).is_absolute():
+    looks_like_file = name.lower().endswith(".csv") or "/" in name or "\\" in name
+    if name not in TRAJECTORIES and path is not None and not Path(name).is_absolute() and looks_like_file:
         evaluation = dataclasses.replace(evaluation, trajectory=str((path.resolve().parent / name).resolve()))
     try:
         resolve_trajectory(evaluation.trajectory).check_covers(evaluation.duration, "evaluation.duration")

@@ -126,8 +126,10 @@ def search_space(controller: str, config_cls: type, names: Sequence[str] | None 
     known = {d.name for d in declared} | {d.field for d in declared}
     for key in [*(names or ()), *bounds]:
         if key not in known:
+            hint = (" (the outer loop's gains are tuned on a tracking evaluation, [evaluation] kind = 'track', "
+                    "of a controller flown under it)" if key.startswith(f"{OUTER_LOOP}.") else "")
             raise ConfigError(f"{where}: unknown tunable parameter {key!r} of {controller}; "
-                              f"allowed: {', '.join(sorted(known))}")
+                              f"allowed: {', '.join(sorted(known))}{hint}")
     chosen = [d for d in declared if names is None or d.name in names or d.field in names]
     return SearchSpace(controller, tuple(_bounded(d, bounds, where) for d in chosen))
 
