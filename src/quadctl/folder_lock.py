@@ -23,9 +23,9 @@ import json
 import os
 import socket
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
-from typing import Any
+from typing import Any, TextIO
 
 from quadctl.errors import QuadctlError
 
@@ -186,4 +186,25 @@ def release_lock(fd: int, clear: bool = True) -> None:
     os.close(fd)
 
 
-__all__ = ["LOCK", "FolderError", "probe_lock", "release_lock", "take_lock"]
+def open_locked(folder: Path, command: str, check: Callable[[], None], manifest: str, identity: Mapping[str, Any],
+                stream: TextIO) -> int:
+    """Create ``folder``, take its lock for ``command``, run ``check`` again under the lock (what another
+    command wrote meanwhile) and write the ``manifest`` file (``identity``, JSON) if it has none; the lock's
+    fd (released again if anything fails)."""
+    from quadctl.files import atomic_write_json, make_folder
+
+    make_folder(folder)
+    fd, note = take_lock(folder, command=command)
+    try:
+        if note:
+            stream.write(f"{command}: {note}\n")
+        check()
+        if not (folder / manifest).exists():
+            atomic_write_json(folder / manifest, dict(identity))
+    except BaseException:
+        release_lock(fd)
+        raise
+    return fd
+
+
+__all__ = ["LOCK", "FolderError", "open_locked", "probe_lock", "release_lock", "take_lock"]

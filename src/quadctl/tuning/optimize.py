@@ -90,20 +90,19 @@ from __future__ import annotations
 import contextlib
 import json
 import math
-import os
 import sys
 import time
 import warnings
 import zlib
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
-from pathlib import Path
 from types import ModuleType
-from typing import Any, Self, TextIO
+from typing import Any, TextIO
 
 import numpy as np
 
 from quadctl.errors import MissingDependency, QuadctlError
+from quadctl.replay_log import ReplayLog
 from quadctl.tuning.config import ControllerTuning, TuneSettings, Tuning
 from quadctl.tuning.evaluate import Plant, Score, Task, TrackSet, chunks, evaluate_tasks, initial_states, track_set
 
@@ -206,98 +205,26 @@ def _key(*parts: object) -> str:
     return json.dumps(parts, separators=(",", ":"))
 
 
-def _damage(rec: object) -> str:
-    """Why a parsed log line cannot be replayed ('' if it can)."""
-    if not isinstance(rec, dict):
-        return f"a JSON {type(rec).__name__}, not a record"
-    if not isinstance(rec.get("key"), str):
-        return "no key"
-    if "score" not in rec:
-        return f"record {rec['key']} has no score"
-    try:
-        Score.from_json(rec["score"])
-    except ValueError as exc:
-        return f"record {rec['key']}: {exc}"
-    z = rec.get("z", [])
-    if not isinstance(z, list) or not all(isinstance(v, float) and math.isfinite(v) for v in z):
-        return f"record {rec['key']}: z is not a list of numbers"
-    return ""
+class EvaluationLog(ReplayLog):
+    """The append-only log of evaluations (:class:`~quadctl.replay_log.ReplayLog`): a record is a candidate's
+    or a preset's ``score`` (:class:`~quadctl.tuning.evaluate.Score`) and its cube point ``z``."""
 
+    command = "tune"
+    work = "evaluations"
 
-class EvaluationLog:
-    """The append-only log of evaluations (JSON lines, fsync'ed): the records on disk, and appending.
-
-    A line that is not a replayable record (torn by a kill, or damaged) is
-    skipped and counted in :attr:`skipped` (line number and why); its
-    evaluation is flown again and appended, and the later record of a key
-    wins when the log is read.
-    """
-
-    def __init__(self, path: Path) -> None:
-        """Read the log at ``path`` (if it exists)."""
-        self.path = path
-        self.records: dict[str, dict[str, Any]] = {}
-        self.skipped: list[tuple[int, str]] = []
-        if path.exists():
-            text = path.read_bytes().decode("utf-8", errors="replace")
-            lines = text.split("\n")
-            for number, line in enumerate(lines, 1):
-                if not line.strip():
-                    continue
-                try:
-                    rec = json.loads(line)
-                except (ValueError, RecursionError):
-                    why = "a torn line" if number == len(lines) else "not a JSON record"
-                    self.skipped.append((number, why))
-                    continue
-                why = _damage(rec)
-                if why:
-                    self.skipped.append((number, why))
-                else:
-                    self.records[rec["key"]] = rec
-        self._file: TextIO | None = None
-
-    def note(self) -> str:
-        """One line saying what was skipped ('' if nothing)."""
-        if not self.skipped:
-            return ""
-        number, why = self.skipped[0]
-        where = f"line {number}: " if number else ""
-        more = f" and {len(self.skipped) - 1} more" if len(self.skipped) > 1 else ""
-        return (f"tune: {self.path}: skipped {len(self.skipped)} record(s) that cannot be replayed ({where}"
-                f"{why}{more}); their evaluations are flown again, the lines stay in the log")
-
-    def drop(self, key: str, why: str) -> None:
-        """Forget the record of ``key`` (it cannot be replayed: ``why``); it will be flown again."""
-        if self.records.pop(key, None) is not None:
-            self.skipped.append((0, why))
-
-    def __enter__(self) -> Self:
-        """Open the log for appending."""
-        self._file = self.path.open("a", encoding="utf-8")
-        if self._file.tell() > 0:  # start on a fresh line after a torn one
-            with self.path.open("rb") as f:
-                f.seek(-1, os.SEEK_END)
-                if f.read(1) != b"\n":
-                    self._file.write("\n")
-        return self
-
-    def append(self, records: Sequence[dict[str, Any]]) -> None:
-        """Write ``records`` (one line each) and make them durable before returning (one fsync: 4 ms here)."""
-        from quadctl.files import _strict
-
-        assert self._file is not None
-        self._file.write("".join(json.dumps(_strict(r), separators=(",", ":")) + "\n" for r in records))
-        self._file.flush()
-        os.fsync(self._file.fileno())
-        for r in records:
-            self.records[r["key"]] = r
-
-    def __exit__(self, *exc: object) -> None:
-        """Close the log."""
-        if self._file is not None:
-            self._file.close()
-            self._file = None
+    @staticmethod
+    def damage(rec: dict[str, Any]) -> str:
+        """Why a parsed log line cannot be replayed ('' if it can)."""
+        if "score" not in rec:
+            return f"record {rec['key']} has no score"
+        try:
+            Score.from_json(rec["score"])
+        except ValueError as exc:
+            return f"record {rec['key']}: {exc}"
+        z = rec.get("z", [])
+        if not isinstance(z, list) or not all(isinstance(v, float) and math.isfinite(v) for v in z):
+            return f"record {rec['key']}: z is not a list of numbers"
+        return ""
 
 
 @dataclass

@@ -225,21 +225,9 @@ def check_work(tuning: Tuning) -> None:
 
 def _open_folder(tuning: Tuning, folder: Path, stream: TextIO) -> int:
     """Create ``folder``, take its lock, check it again under the lock and write the manifest; the lock's fd."""
-    from quadctl.files import atomic_write_json, make_folder
-    from quadctl.folder_lock import release_lock, take_lock
+    from quadctl.folder_lock import open_locked
 
-    make_folder(folder)
-    fd, note = take_lock(folder, command="tune")
-    try:
-        if note:
-            stream.write(f"tune: {note}\n")
-        _check_contents(tuning, folder)  # again under the lock: what another command wrote meanwhile
-        if not (folder / MANIFEST).exists():
-            atomic_write_json(folder / MANIFEST, _identity(tuning))
-    except BaseException:
-        release_lock(fd)
-        raise
-    return fd
+    return open_locked(folder, "tune", lambda: _check_contents(tuning, folder), MANIFEST, _identity(tuning), stream)
 
 
 def prepare_folder(tuning: Tuning, out: str | Path) -> Path:
