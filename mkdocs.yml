@@ -19,6 +19,7 @@ nav:
       - Metrics: metrics.md
       - Campaigns: campaigns.md
       - A fair comparison: fair-comparison.md
+      - Robustness margins: margins.md
       - Gymnasium environments: envs.md
       - Your own controller: plugins.md
   - API reference:
@@ -30,6 +31,7 @@ nav:
       - The paper's studies: api/studies.md
       - Campaigns: api/campaigns.md
       - Tuning: api/tuning.md
+      - Robustness margins: api/margins.md
       - Gymnasium environments: api/envs.md
       - Figures and reports: api/figures.md
       - The command line: api/cli.md

@@ -24,7 +24,7 @@ ROOT = Path(quadctl.__file__).resolve().parent
 LAYERS: tuple[tuple[str, frozenset[str]], ...] = (
     ("foundation: errors, configuration, files, compilation", frozenset({
         "errors", "notices", "outcome", "saturation", "_compile", "codegen", "config", "extras", "files",
-        "folder_lock", "presets", "records", "work", "figure_style",
+        "folder_lock", "replay_log", "presets", "records", "work", "figure_style",
     })),
     ("plant: the vehicle, its model and what acts on it (eqs. 1-26)", frozenset({
         "params", "mixer", "model", "integrate", "symbolic", "linearisation", "actuators", "disturbances",
@@ -37,7 +37,7 @@ LAYERS: tuple[tuple[str, frozenset[str]], ...] = (
         "sim", "study", "analysis", "workers", "cluster", "parallel",
     })),
     ("studies: experiments, figures, campaigns, tuning, environments", frozenset({
-        "experiments", "figures", "campaign", "tuning", "envs",
+        "experiments", "figures", "campaign", "tuning", "margins", "envs",
     })),
     ("outputs: reports", frozenset({"report"})),
     ("interface: the command line", frozenset({"cli", "__main__"})),

@@ -6,6 +6,7 @@ and its printouts.
 * :mod:`~quadctl.cli.paper`: ``paper``;
 * :mod:`~quadctl.cli.campaigns`: ``sweep``, ``sweep-summary``, ``sweep-show``;
 * :mod:`~quadctl.cli.tune`: ``tune``;
+* :mod:`~quadctl.cli.margins`: ``margins``;
 * :mod:`~quadctl.cli.analysis`: ``analyze``, ``report``;
 * :mod:`~quadctl.cli.common`: the option groups and messages they share.
 
@@ -29,7 +30,7 @@ import sys
 import traceback
 from collections.abc import Sequence
 
-from quadctl.cli import analysis, campaigns, flights, info, paper, tune
+from quadctl.cli import analysis, campaigns, flights, info, margins, paper, tune
 from quadctl.cli.common import (
     EXIT_BAD_INPUT,
     EXIT_BROKEN_PIPE,
@@ -57,6 +58,7 @@ def build_parser() -> argparse.ArgumentParser:
     paper.add_commands(sub)
     campaigns.add_sweep(sub)
     tune.add_commands(sub)
+    margins.add_commands(sub)
     campaigns.add_folder_commands(sub)
     analysis.add_commands(sub)
     return ap

@@ -1,0 +1,647 @@
+"""Margins files: which controllers, on which flights, searched along which axes (docs/margins.md).
+
+::
+
+    [margins]
+    name = "example"                  # default output folder: quadctl-out/margins/NAME
+    controllers = ["lqr", "smc"]      # required: registered controller names
+    plugins = []                      # optional: plugin files (relative to this file) or modules
+    preset = "corrected"              # vehicle, gyroscopic reading, gains, outer loop (as a campaign's)
+    trajectory = "helix"              # a built-in name or a CSV file (relative to this file)
+    duration = 2.0                    # s, each flight
+    dt = 0.005                        # s
+    transient_s = 0.5                 # s
+    seed = 1                          # root of the base scenario's draws (common random numbers)
+    p = 0.9                           # the success level whose crossing is the margin
+    confidence = 0.95                 # of the margin's interval
+    samples = 12                      # flights per batch at a level
+    max_samples = 96                  # most flights at one level
+    budget = 1000                     # most flights of one (controller, axis) search
+
+    [envelope]                        # the failure limits, as a campaign's
+    max_tilt_deg = 60.0
+
+    [outer_loop]                      # the outer loop's gains on top of the preset's, as a campaign's
+    [controllers.lqr]                 # gains on top of the preset's, as a campaign's
+    [controllers.smc]                 # or a tuning's front point at a budget (quadctl tune's output folder),
+    from_tune = "quadctl-out/tune/fair"   # its gains then the table's other keys on top
+    budget = 2.0
+
+    [success]                         # optional metric thresholds: a flight succeeds if its status is ok
+    position_error_max = 0.5          # and each metric is <= its bound
+
+    [base]                            # the base scenario: the randomness every level is flown with
+    sensor_noise = { angles = 0.002 } # any table of a campaign's [[scenario]] (no name, no samples)
+    uncertainty.Ix = { dist = "uniform", low = 0.9, high = 1.1, relative = true }
+
+    [[axis]]
+    kind = "torque"                   # one of AXIS_KINDS
+    name = "roll-torque"              # optional, default the kind; unique
+    range = [0.0, 3.0]                # [low, high] in the kind's unit, low < high
+    direction = [1.0, 0.0, 0.0]       # torque and wind_speed: the body (torque) or inertial (wind) axis
+    start = 0.0                       # torque, payload, rotor_loss: s, when it starts
+    p = 0.9                           # optional: this axis's success level (default margins.p)
+    tolerance = 0.05                  # the width of the final bracket (default: a 32nd of the range)
+
+Every key is declared once (:class:`MarginsSettings`, :class:`AxisSettings`, the campaign's sections
+for the tables it shares); every error is one :class:`~quadctl.errors.ConfigError` naming the file
+and the field, raised before anything runs.
+
+**What an axis changes.** At intensity x each axis replaces its part of the base scenario and keeps
+the rest (:data:`AXIS_KINDS`): ``wind_speed`` the mean wind (a constant wind of x m/s along
+``direction``, or the mean of the base's gust or Dryden model), ``payload`` the payload (x times the
+design mass picked up at ``start``), ``inertia_scale`` and ``mass_scale`` the plant's inertias or mass
+(x times each draw; the controllers keep the nominal design), ``delay`` the control delay (x s, on the
+grid of dt), ``motor_tau`` the rotors' time constant, ``rotor_loss`` the loss of effectiveness x of
+rotor ``rotor`` from ``start`` on, ``torque`` a constant body moment of x N m about ``direction`` from
+``start`` on.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import re
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from quadctl.campaign.config import NUMERIC_RESULTS, SCENARIO_TABLES, Campaign, Scenario
+from quadctl.config import from_dict, param, section, to_dict
+from quadctl.disturbances import Disturbances, Payload, Torque
+from quadctl.errors import ConfigError
+from quadctl.margins.search import SearchSettings
+from quadctl.margins.stats import flights_to_certify
+from quadctl.params import ModelParams
+from quadctl.presets import DEFAULT_PRESET, PRESETS
+from quadctl.sim.flight_params import RATE_REFERENCES
+from quadctl.sim.spec import RunSpec
+
+_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]*\Z")
+
+#: Top-level tables of a margins file.
+TABLES: tuple[str, ...] = ("margins", "envelope", "outer_loop", "controllers", "success", "base", "axis")
+#: Keys of the [base] table: a campaign scenario's, without its name and samples.
+BASE_KEYS: tuple[str, ...] = (*SCENARIO_TABLES, "delay", "event")
+#: The default tolerance of an axis: this fraction of its range.
+DEFAULT_TOLERANCE = 1.0 / 32.0
+
+
+@dataclass(frozen=True)
+class AxisKind:
+    """An intensity a margin is searched along: its unit, meaning, the values it may take (``minimum``, strictly
+    above it if not ``closed``, up to ``maximum``) and the axis keys it reads besides the common ones."""
+
+    name: str
+    unit: str
+    doc: str
+    minimum: float
+    closed: bool = True
+    maximum: float = math.inf
+    keys: tuple[str, ...] = ()
+
+    def allowed(self) -> str:
+        """The values of the kind, in words: '>= 0 m/s', 'from 0 to 1'."""
+        if math.isfinite(self.maximum):
+            return f"from {self.minimum:g} to {self.maximum:g} ({self.unit})"
+        return f"{'>=' if self.closed else '>'} {self.minimum:g} ({self.unit})"
+
+    def admits(self, value: float) -> bool:
+        """Whether ``value`` is one of the kind's."""
+        above = value >= self.minimum if self.closed else value > self.minimum
+        return above and value <= self.maximum
+
+
+#: The axes a margin can be searched along, by name.
+AXIS_KINDS: dict[str, AxisKind] = {k.name: k for k in (
+    AxisKind("wind_speed", "m/s", "a steady wind of this speed along `direction` (the mean of the base's wind model)",
+             0.0, keys=("direction",)),
+    AxisKind("payload", "-", "a payload of this fraction of the design mass, picked up at `start`", 0.0,
+             keys=("start",)),
+    AxisKind("inertia_scale", "-", "the plant's Ix, Iy, Iz times this (the controllers keep the design's)", 0.0,
+             closed=False),
+    AxisKind("mass_scale", "-", "the plant's mass times this (the controllers keep the design's)", 0.0, closed=False),
+    AxisKind("delay", "s", "the control delay, a whole number of steps of dt", 0.0),
+    AxisKind("motor_tau", "s", "the time constant of the rotors' first-order speed lag", 0.0),
+    AxisKind("rotor_loss", "-", "the loss of effectiveness of rotor `rotor` from `start` on (1 - effectiveness)",
+             0.0, maximum=1.0, keys=("rotor", "start")),
+    AxisKind("torque", "N m", "a constant body moment about `direction` from `start` on", 0.0,
+             keys=("direction", "start")),
+)}
+
+#: Keys every [[axis]] may give.
+AXIS_COMMON_KEYS: tuple[str, ...] = ("kind", "name", "range", "p", "tolerance")
+
+
+def _check_name(value: str, where: str) -> None:
+    if not _NAME.match(value):
+        raise ConfigError(f"{where}: expected a name of letters, digits, '-', '_' and '.' "
+                          f"(starting with a letter or digit), got {value!r}")
+
+
+def _check_p(p: float, where: str) -> None:
+    if not 0.0 < p < 1.0:
+        raise ConfigError(f"{where}: expected a success level strictly between 0 and 1, got {p!r}")
+
+
+# --------------------------------------------------------------------------- [margins]
+@section("margins")
+class MarginsSettings:
+    """The ``[margins]`` table: the controllers, their flights, the success level and how the searches sample."""
+
+    name: str = param(default="margins", unit="-", doc="name of the study (default output folder "
+                      "quadctl-out/margins/NAME)")
+    controllers: tuple[str, ...] = param(default=("lqr",), unit="-", doc="attitude controllers whose margins are "
+                                         "searched (registered names)")
+    plugins: tuple[str, ...] = param(default=(), unit="-", doc="plugin files (relative to the margins file) or "
+                                     "modules that register controllers")
+    preset: str = param(default=DEFAULT_PRESET, unit="-", doc="study preset: vehicle, gyro reading, gains, outer "
+                        "loop", choices=PRESETS)
+    vehicle: str = param(default="", unit="-", doc="built-in vehicle name or TOML file (relative to the margins "
+                         "file); '' keeps the preset's")
+    trajectory: str = param(default="helix", unit="-", doc="velocity reference: a built-in name or a CSV file "
+                            "(relative to the margins file)")
+    duration: float = param(default=2.0, unit="s", doc="simulated time of each flight", gt=0.0)
+    dt: float = param(default=0.002, unit="s", doc="RK4 integration step, and the outer loop's period", gt=0.0)
+    transient_s: float = param(default=0.5, unit="s", doc="time after which velocity errors are judged settled",
+                               min=0.0)
+    rate_reference: str = param(default="zero", unit="-", doc="inner-loop rate reference (quadctl.sim.closed_loop)",
+                                choices=tuple(RATE_REFERENCES))
+    seed: int = param(default=0, unit="-", doc="root of the base scenario's draws, shared by every level and "
+                      "controller (common random numbers)", min=0)
+    p: float = param(default=0.9, unit="-", doc="success level: the margin is the intensity where the success "
+                     "probability falls below it (each axis may set its own)", gt=0.0)
+    confidence: float = param(default=0.95, unit="-", doc="confidence of each margin's interval", gt=0.5, max=0.999)
+    samples: int = param(default=12, unit="-", doc="flights of a batch at one level (a level unsure of its "
+                         "verdict gets another batch)", min=1, max=10**5)
+    max_samples: int = param(default=96, unit="-", doc="most flights at one level", min=1, max=10**6)
+    budget: int = param(default=1000, unit="-", doc="most flights of one (controller, axis) search", min=1,
+                        max=10**8)
+
+    def check(self, where: str) -> None:
+        """A plain name, a usable horizon, registered controllers, p in (0, 1), samples <= max_samples."""
+        from quadctl.controllers import controller_names
+        from quadctl.sim.common import check_timing
+
+        _check_name(self.name, f"{where}.name")
+        try:
+            check_timing(self.duration, self.dt)
+        except ConfigError as exc:
+            raise ConfigError(f"{where}: {exc}") from None
+        if self.transient_s >= self.duration:
+            raise ConfigError(f"{where}.transient_s = {self.transient_s:g} s must be below {where}.duration = "
+                              f"{self.duration:g} s")
+        if not self.controllers:
+            raise ConfigError(f"{where}.controllers: expected at least one controller name")
+        names = controller_names()
+        for i, c in enumerate(self.controllers):
+            if c not in names:
+                raise ConfigError(f"{where}.controllers[{i}]: unknown controller {c!r}; allowed: {', '.join(names)}")
+        _check_p(self.p, f"{where}.p")
+        if self.samples > self.max_samples:
+            raise ConfigError(f"{where}.samples = {self.samples} must not exceed {where}.max_samples = "
+                              f"{self.max_samples}")
+
+
+# --------------------------------------------------------------------------- [[axis]]
+@section("axis")
+class AxisSettings:
+    """One ``[[axis]]``: the intensity raised, its range, its success level and the search's tolerance."""
+
+    kind: str = param(default="wind_speed", unit="-", doc="what is raised (quadctl.margins.config.AXIS_KINDS)",
+                      choices=tuple(AXIS_KINDS))
+    name: str = param(default="", unit="-", doc="the axis's name in the outputs, unique; '' the kind")
+    range: tuple[float, ...] = param(default=(0.0, 10.0), unit="unit of the kind", doc="[low, high] of the "
+                                     "intensity, low < high", length=2)
+    p: float = param(default=0.9, unit="-", doc="success level of this axis (default margins.p)", gt=0.0)
+    tolerance: float = param(default=0.0, unit="unit of the kind", doc="the search ends when its bracket is at "
+                             "most this wide; 0: a 32nd of the range", min=0.0)
+    direction: tuple[float, ...] = param(default=(1.0, 0.0, 0.0), unit="-", doc="wind_speed: the inertial "
+                                         "direction of the wind; torque: the body axis of the moment (normalised)",
+                                         length=3)
+    rotor: int = param(default=1, unit="-", doc="rotor_loss: the rotor (1-4) that loses effectiveness", min=1,
+                       max=4)
+    start: float = param(default=0.0, unit="s", doc="torque, payload, rotor_loss: when it starts", min=0.0)
+
+    @property
+    def label(self) -> str:
+        """The axis's name: ``name``, else the kind."""
+        return self.name or self.kind
+
+    def check(self, where: str) -> None:
+        """A usable name, p in (0, 1), low < high within the kind's values, a direction, a tolerance below the
+        range."""
+        kind = AXIS_KINDS[self.kind]
+        if self.name:
+            _check_name(self.name, f"{where}.name")
+        _check_p(self.p, f"{where}.p")
+        low, high = self.range
+        if not low < high:
+            raise ConfigError(f"{where}.range = [{low:g}, {high:g}]: expected [low, high] with low < high (the "
+                              "intensity is raised from low to high)")
+        for end, value in (("low", low), ("high", high)):
+            if not kind.admits(value):
+                raise ConfigError(f"{where}.range: {end} = {value:g} is not a {self.kind} intensity; allowed "
+                                  f"{kind.allowed()}")
+        if not any(self.direction):
+            raise ConfigError(f"{where}.direction: expected a non-zero vector, got {list(self.direction)}")
+        if self.tolerance >= high - low:
+            raise ConfigError(f"{where}.tolerance = {self.tolerance:g} must be below the range's width "
+                              f"{high - low:g} ({kind.unit})")
+
+
+@dataclass(frozen=True)
+class Axis:
+    """A resolved axis: its settings and its grid, levels 0..``steps`` from low to high; the search ends at a
+    bracket of ``stop`` grid steps. ``quantum`` > 0: the levels are whole multiples of it (the delay's dt)."""
+
+    settings: AxisSettings
+    steps: int
+    stop: int
+    quantum: float = 0.0
+
+    @property
+    def name(self) -> str:
+        """The axis's name."""
+        return self.settings.label
+
+    @property
+    def kind(self) -> AxisKind:
+        """What the axis raises."""
+        return AXIS_KINDS[self.settings.kind]
+
+    @property
+    def low(self) -> float:
+        """The range's low end."""
+        return self.settings.range[0]
+
+    @property
+    def high(self) -> float:
+        """The range's high end."""
+        return self.settings.range[1]
+
+    def value(self, index: float) -> float:
+        """The intensity at grid level ``index`` (fractional for the middle of a bracket)."""
+        if self.quantum > 0.0:
+            return (round(self.low / self.quantum) + index) * self.quantum
+        return self.low + (self.high - self.low) * index / self.steps
+
+    @property
+    def width(self) -> float:
+        """The width of the final bracket in the kind's unit (the tolerance, on the grid)."""
+        return self.value(self.stop) - self.value(0)
+
+    def _unit_direction(self) -> tuple[float, float, float]:
+        d = self.settings.direction
+        norm = math.sqrt(sum(v * v for v in d))
+        return (d[0] / norm, d[1] / norm, d[2] / norm)
+
+    def apply(self, disturbances: Disturbances, plant: ModelParams, design: ModelParams, x: float
+              ) -> tuple[Disturbances, ModelParams]:
+        """The base scenario's disturbances and a sampled plant with intensity ``x`` applied (module docstring)."""
+        s = self.settings
+        kind = s.kind
+        if kind == "wind_speed":
+            velocity = tuple(x * v for v in self._unit_direction())
+            return dataclasses.replace(disturbances, wind=_with_mean_wind(disturbances.wind, velocity)), plant
+        if kind == "payload":
+            return dataclasses.replace(disturbances, payload=Payload(time=s.start, mass=x * design.mass)), plant
+        if kind == "inertia_scale":
+            return disturbances, plant._replace(Ix=plant.Ix * x, Iy=plant.Iy * x, Iz=plant.Iz * x)
+        if kind == "mass_scale":
+            return disturbances, plant._replace(mass=plant.mass * x)
+        if kind == "delay":
+            return dataclasses.replace(disturbances, delay=x), plant
+        if kind == "motor_tau":
+            return dataclasses.replace(disturbances, motors=dataclasses.replace(disturbances.motors, tau=x)), plant
+        if kind == "rotor_loss":
+            motors = dataclasses.replace(disturbances.motors, failed_rotor=s.rotor,
+                                         effectiveness=min(1.0, max(0.0, 1.0 - x)), failure_time=s.start)
+            return dataclasses.replace(disturbances, motors=motors), plant
+        assert kind == "torque", kind
+        amplitude = tuple(x * v for v in self._unit_direction())
+        return dataclasses.replace(disturbances, torque=Torque(amplitude=amplitude, start=s.start)), plant
+
+    def to_json(self) -> dict[str, Any]:
+        """The axis resolved: its settings, kind's unit and grid."""
+        return {**to_dict(self.settings), "name": self.name, "unit": self.kind.unit, "steps": self.steps,
+                "stop": self.stop, "quantum": self.quantum}
+
+
+def _with_mean_wind(wind: Any, velocity: tuple[float, ...]) -> Any:
+    """``wind`` with its mean (a constant wind's velocity, a gust's or a Dryden model's mean_wind) replaced."""
+    from quadctl.wind import ConstantWind
+
+    if wind is None or isinstance(wind, ConstantWind):
+        return ConstantWind(velocity=velocity)
+    return dataclasses.replace(wind, mean_wind=velocity)
+
+
+def _has_mean_wind(wind: Any) -> bool:
+    """Whether :func:`_with_mean_wind` can set the mean of ``wind``."""
+    from quadctl.wind import ConstantWind
+
+    if wind is None or isinstance(wind, ConstantWind):
+        return True
+    return dataclasses.is_dataclass(wind) and any(f.name == "mean_wind" for f in dataclasses.fields(wind))
+
+
+def _grid(s: AxisSettings, dt: float, where: str) -> Axis:
+    """The grid of an axis: the delay's on the steps of dt, any other's a power of two of intervals at least as fine
+    as its tolerance."""
+    low, high = s.range
+    tolerance = s.tolerance or (high - low) * DEFAULT_TOLERANCE
+    if s.kind == "delay":
+        for end, value in (("low", low), ("high", high)):
+            steps = value / dt
+            if abs(steps - round(steps)) > 1e-9 * max(steps, 1.0):
+                raise ConfigError(f"{where}.range: {end} = {value:g} s is not a whole number of steps of "
+                                  f"margins.dt = {dt:g} s")
+        n = int(round(high / dt)) - int(round(low / dt))
+        return Axis(s, n, min(n, max(1, int(math.floor(tolerance / dt + 1e-9)))), dt)
+    n = 2 ** max(1, math.ceil(math.log2((high - low) / tolerance - 1e-12)))
+    return Axis(s, n, 1)
+
+
+def _axis_table(raw: Any, index: int, settings: MarginsSettings) -> Axis:
+    if not isinstance(raw, dict):
+        raise ConfigError(f"axis[{index}]: expected a table [[axis]], got {raw!r}")
+    name = raw.get("name")
+    where = f"axis '{name}'" if isinstance(name, str) and _NAME.match(name) else f"axis[{index}]"
+    kind_name = raw.get("kind")
+    if "kind" not in raw:
+        raise ConfigError(f"{where}.kind: missing; expected one of {', '.join(repr(k) for k in AXIS_KINDS)}")
+    if kind_name in AXIS_KINDS:
+        allowed = (*AXIS_COMMON_KEYS, *AXIS_KINDS[kind_name].keys)
+        extra = sorted(set(raw) - set(allowed))
+        if extra:
+            others = [k for k, v in AXIS_KINDS.items() if extra[0] in v.keys]
+            hint = f" ({extra[0]} is for {', '.join(others)})" if others else ""
+            raise ConfigError(f"unknown key {where}.{extra[0]} for kind {kind_name!r}; allowed: "
+                              f"{', '.join(allowed)}{hint}")
+    if "range" not in raw:
+        raise ConfigError(f"{where}.range: missing; expected [low, high], the intensities searched")
+    s = from_dict(AxisSettings, {"p": settings.p, **raw}, where)
+    if s.start >= settings.duration:
+        raise ConfigError(f"{where}.start = {s.start:g} s is not within margins.duration = {settings.duration:g} s")
+    need = flights_to_certify(s.p, _search(settings, s.p).level_confidence)
+    if settings.max_samples < need:
+        raise ConfigError(f"margins.max_samples = {settings.max_samples} cannot show a success rate above p = {s.p:g} "
+                          f"({where}): a level needs {need} successful flights for that at the confidence of each "
+                          f"level's interval; raise max_samples (or lower p)")
+    return _grid(s, settings.dt, where)
+
+
+def _search(settings: MarginsSettings, p: float) -> SearchSettings:
+    return SearchSettings(p=p, confidence=settings.confidence, samples=settings.samples,
+                          max_samples=settings.max_samples, budget=settings.budget)
+
+
+def _axes(raw: dict[str, Any], settings: MarginsSettings) -> tuple[Axis, ...]:
+    tables = raw.get("axis")
+    if tables is None:
+        raise ConfigError("[[axis]]: missing; give at least one axis (kind and range)")
+    if not isinstance(tables, list) or not tables:
+        raise ConfigError("axis: expected an array of tables [[axis]], got a single table [axis]")
+    axes = tuple(_axis_table(t, i, settings) for i, t in enumerate(tables))
+    seen: set[str] = set()
+    for i, a in enumerate(axes):
+        if a.name in seen:
+            raise ConfigError(f"axis[{i}].name: {a.name!r} names an earlier axis too; give each a distinct name")
+        seen.add(a.name)
+    return axes
+
+
+# --------------------------------------------------------------------------- the file
+def _table(raw: dict[str, Any], key: str) -> dict[str, Any]:
+    value = raw.get(key, {})
+    if not isinstance(value, dict):
+        raise ConfigError(f"[{key}]: expected a table, got {value!r}")
+    return dict(value)
+
+
+def _success(raw: dict[str, Any]) -> dict[str, float]:
+    """The [success] thresholds: metric -> its largest successful value."""
+    out: dict[str, float] = {}
+    for metric, bound in _table(raw, "success").items():
+        if metric not in NUMERIC_RESULTS:
+            raise ConfigError(f"success.{metric}: unknown metric; allowed: {', '.join(NUMERIC_RESULTS)}")
+        if isinstance(bound, bool) or not isinstance(bound, (int, float)) or not math.isfinite(bound):
+            raise ConfigError(f"success.{metric}: expected a finite number, the metric's largest value in a "
+                              f"successful flight, got {bound!r}")
+        out[metric] = float(bound)
+    return out
+
+
+def _load_plugins(table: dict[str, Any], base_dir: Path) -> None:
+    from quadctl.config import validate_value
+    from quadctl.plugins import load_plugin
+
+    field = next(f for f in dataclasses.fields(MarginsSettings) if f.name == "plugins")
+    for i, spec in enumerate(validate_value(field, table.get("plugins", []), "margins.plugins")):
+        try:
+            load_plugin(spec, base_dir)
+        except ConfigError as exc:
+            raise ConfigError(f"margins.plugins[{i}]: {exc}") from None
+
+
+#: Keys of a [controllers.NAME] table that take its gains from a tuning's front point.
+TUNE_KEYS: tuple[str, ...] = ("from_tune", "budget")
+
+
+def _tuned(name: str, table: dict[str, Any], base_dir: Path, preset: str) -> tuple[dict[str, Any], dict[str, Any]]:
+    """A [controllers.NAME] table with ``from_tune = "DIR"`` and ``budget = B``: the gains of the front point of
+    NAME at budget B in DIR/results.json (``quadctl tune``'s), then the table's other keys on top; and what
+    identifies them (the folder, the budget, the file's SHA-256)."""
+    import hashlib
+
+    from quadctl.files import read_bytes, read_json
+
+    where = f"controllers.{name}"
+    folder, budget = table.pop("from_tune"), table.pop("budget", None)
+    if not isinstance(folder, str) or not folder.strip():
+        raise ConfigError(f"{where}.from_tune: expected the output folder of a quadctl tune, got {folder!r}")
+    if isinstance(budget, bool) or not isinstance(budget, (int, float)) or not math.isfinite(budget) or budget <= 0:
+        raise ConfigError(f"{where}.budget: expected the effort budget of a front point of the tuning (a finite "
+                          f"number > 0, N s^0.5), got {budget!r}")
+    root = Path(folder).expanduser()
+    root = root if root.is_absolute() else (base_dir / root).resolve()
+    results = root / "results.json"
+    try:
+        data = read_json(results, "tuning results")
+    except ConfigError as exc:
+        raise ConfigError(f"{where}.from_tune: {exc}") from None
+    manifest = root / "tuning.json"
+    if manifest.exists():
+        tuned_on = (read_json(manifest, "tuning manifest").get("tune") or {}).get("preset")
+        if isinstance(tuned_on, str) and tuned_on != preset:
+            raise ConfigError(f"{where}.from_tune: {root} was tuned on the {tuned_on!r} preset; set margins.preset = "
+                              f"{tuned_on!r} (the gains belong to its plant)")
+    points = (data.get("fronts") or {}).get(name) if isinstance(data, dict) else None
+    if not isinstance(points, list) or not points:
+        raise ConfigError(f"{where}.from_tune: {results} has no front of {name!r}")
+    budgets = [p.get("budget") for p in points if isinstance(p, dict)]
+    point = next((p for p, b in zip(points, budgets, strict=True) if isinstance(b, (int, float))
+                  and math.isclose(b, budget, rel_tol=1e-9)), None)
+    if point is None:
+        raise ConfigError(f"{where}.budget = {budget:g}: the front of {name!r} in {results} has no point at that "
+                          f"budget; it has {', '.join(f'{b:g}' for b in budgets if isinstance(b, (int, float)))}")
+    config = point.get("config")
+    if not isinstance(config, dict):
+        raise ConfigError(f"{where}.budget = {budget:g}: no candidate of {name!r} kept within that budget in "
+                          f"{results}")
+    if "outer_loop" in config:
+        raise ConfigError(f"{where}.from_tune: the point carries outer-loop gains (a tracking tuning); a margins "
+                          "study shares one outer loop ([outer_loop]) between its controllers: copy them there "
+                          "and the attitude gains into [controllers.NAME]")
+    source = {"from_tune": str(root), "budget": float(budget),
+              "sha256": hashlib.sha256(read_bytes(results, "tuning results")).hexdigest()}
+    return {**config, **table}, source
+
+
+def _controller_tables(raw: dict[str, Any], base_dir: Path, preset: str) -> tuple[dict[str, Any], dict[str, Any]]:
+    """The [controllers.NAME] tables with the tuned gains resolved, and the tunings they came from."""
+    tables = _table(raw, "controllers")
+    sources: dict[str, Any] = {}
+    for name, table in list(tables.items()):
+        if isinstance(table, dict) and "from_tune" in table:
+            tables[name], sources[name] = _tuned(name, dict(table), base_dir, preset)
+    return tables, sources
+
+
+def _campaign(raw: dict[str, Any], settings: MarginsSettings, base_dir: Path) -> Campaign:
+    """The campaign the searches fly: the [margins] settings, the shared tables, one placeholder scenario."""
+    from quadctl.campaign.config import campaign_from_dict
+
+    keys = ("name", "controllers", "preset", "vehicle", "trajectory", "duration", "dt", "transient_s",
+            "rate_reference", "seed")
+    table = {k: v for k, v in to_dict(settings).items() if k in keys}
+    campaign_raw: dict[str, Any] = {"campaign": {**table, "samples": 1, "metrics": []},
+                                    **{k: raw[k] for k in ("envelope", "outer_loop", "controllers") if k in raw},
+                                    "scenario": [{"name": "base"}]}
+    try:
+        return campaign_from_dict(campaign_raw, base_dir, {})
+    except ConfigError as exc:  # the same fields, named as this file names them
+        raise ConfigError(re.sub(r"\bcampaign\.", "margins.", str(exc))) from None
+
+
+def _base(raw: dict[str, Any], settings: MarginsSettings, design: ModelParams) -> Scenario:
+    from quadctl.campaign.config import scenario_from_table
+
+    table = _table(raw, "base")
+    extra = sorted(set(table) - set(BASE_KEYS))
+    if extra:
+        raise ConfigError(f"unknown key base.{extra[0]}; allowed: {', '.join(BASE_KEYS)} (the samples are the "
+                          "searches', the name is 'base')")
+    return scenario_from_table({**table, "name": "base"}, "base", settings.dt, settings.duration, design,
+                               timing="margins")
+
+
+@dataclass(frozen=True)
+class Margins:
+    """A validated margins file: its settings, the campaign its flights come from, the base scenario, the axes,
+    the success thresholds; ``path`` the file it was read from (None if built from a dict); ``tuned`` the tuning
+    folders and budgets some controllers' gains come from."""
+
+    settings: MarginsSettings
+    campaign: Campaign
+    base: Scenario
+    axes: tuple[Axis, ...]
+    success: dict[str, float]
+    path: Path | None = None
+    tuned: dict[str, Any] = dataclasses.field(default_factory=dict)
+
+    @property
+    def controllers(self) -> tuple[str, ...]:
+        """The controllers, in the file's order."""
+        return self.settings.controllers
+
+    def search_settings(self, axis: Axis) -> SearchSettings:
+        """How the searches of ``axis`` sample."""
+        return _search(self.settings, axis.settings.p)
+
+    def spec(self, controller: str, axis: Axis, index: int, sample: int) -> RunSpec:
+        """The flight of sample ``sample`` of the base scenario at level ``index`` of ``axis``.
+
+        Sample k has the same seed (wind, noise) and the same sampled plant at every level, on every axis and
+        for every controller (common random numbers, :mod:`quadctl.campaign.sampling`); the axis then
+        changes its part (:meth:`Axis.apply`). The run id is ``CONTROLLER/AXIS@LEVEL/SAMPLE``.
+        """
+        from quadctl.campaign.runs import _draw, _spec
+
+        seed, sampled, plant = _draw(self.campaign, self.base, sample)
+        disturbances, plant = axis.apply(self.base.disturbances, plant, self.campaign.design, axis.value(index))
+        scenario = dataclasses.replace(self.base, name=f"{axis.name}@{index}", disturbances=disturbances)
+        return _spec(self.campaign, controller, scenario, sample, (seed, sampled, plant))
+
+    def succeeded(self, row: dict[str, Any]) -> tuple[bool, str]:
+        """(whether a result row is a success, why not: its failure cause or the first threshold it passed)."""
+        if row.get("status") != "ok":
+            return False, str(row.get("cause") or "failed")
+        for metric, bound in self.success.items():
+            value = row.get(metric)
+            if not isinstance(value, (int, float)) or not value <= bound:
+                return False, f"{metric} > {bound:g}"
+        return True, ""
+
+    def identity(self) -> dict[str, Any]:
+        """What makes two margins studies the same (the output folder's manifest): every resolved value."""
+        files = {k: v for k, v in self.campaign.sources.items() if k != "campaign"}
+        return {"margins": to_dict(self.settings), "campaign": self.campaign.to_json(), "base": self.base.to_json(),
+                "axes": [a.to_json() for a in self.axes], "success": self.success, "files": files,
+                "tuned": self.tuned}
+
+
+def margins_from_dict(raw: dict[str, Any], path: Path | None = None) -> Margins:
+    """A :class:`Margins` from a parsed margins file; ConfigError naming the field (without the file)."""
+    unknown = sorted(set(raw) - set(TABLES))
+    if unknown:
+        if not isinstance(raw[unknown[0]], (dict, list)):
+            raise ConfigError(f"unknown key {unknown[0]}; keys belong in a table, e.g. [margins]")
+        raise ConfigError(f"unknown table [{unknown[0]}]; allowed: [margins], [envelope], [outer_loop], "
+                          "[controllers.NAME], [success], [base], [[axis]]")
+    base_dir = path.resolve().parent if path is not None else Path.cwd()
+    table = _table(raw, "margins")
+    if "controllers" not in table:
+        raise ConfigError("margins.controllers: missing; required (the controllers whose margins are searched)")
+    _load_plugins(table, base_dir)
+    settings = from_dict(MarginsSettings, table, "margins")
+    controllers, tuned = _controller_tables(raw, base_dir, settings.preset)
+    campaign = _campaign({**raw, "controllers": controllers}, settings, base_dir)
+    base = _base(raw, settings, campaign.design)
+    axes = _axes(raw, settings)
+    wind = base.disturbances.wind
+    for a in axes:
+        if a.settings.kind == "wind_speed" and not _has_mean_wind(wind):
+            raise ConfigError(f"axis '{a.name}': the base wind ({type(wind).__name__}) has no mean wind to raise; "
+                              "use a constant, gust or Dryden wind in [base]")
+    return Margins(settings, campaign, base, axes, _success(raw), path, tuned)
+
+
+def load_margins(path: str | Path) -> Margins:
+    """Read and validate a margins file; ConfigError (``FILE: field: ...``) on any bad value."""
+    from quadctl.files import read_toml
+
+    p = Path(path)
+    raw = read_toml(p, "margins file")
+    try:
+        return margins_from_dict(raw, p)
+    except ConfigError as exc:
+        raise ConfigError(f"{p}: {exc}") from None
+
+
+__all__ = [
+    "AXIS_COMMON_KEYS",
+    "AXIS_KINDS",
+    "BASE_KEYS",
+    "DEFAULT_TOLERANCE",
+    "TABLES",
+    "TUNE_KEYS",
+    "Axis",
+    "AxisKind",
+    "AxisSettings",
+    "Margins",
+    "MarginsSettings",
+    "load_margins",
+    "margins_from_dict",
+]
