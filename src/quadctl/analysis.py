@@ -74,6 +74,32 @@ ln(:data:`DEADBEAT`) / Ts), stable when |z| < 1; the margins and the Bode
 data are those of the discrete loop up to the Nyquist frequency pi / Ts, the
 hold included, so there is no ``hold_phase_deg``. A sampled law without a
 compiled step (the MPC, a policy) is refused.
+
+**Stacks.** :func:`analyse_stack` closes the whole loop a flight flies on the
+12-state model: the plant is the exact hover Jacobian (eqs. 20-26 with drag and
+the sign of Y''/phi from eq. 10, :func:`quadctl.linearisation.jacobian`), u =
+(U1, ..., U4) about (m g, 0, 0, 0); the stack is the flight loop's reference
+stage (the paper's outer loop, eqs. 56-61, with the zero rate reference, or a
+stack's own position part, e.g. SE(3)'s ``se3_reference`` on the flat hover
+reference) followed by the attitude law's compiled step, called every step dt
+at the hover reference (at rest at the origin, yaw 0). Their one-step map, one
+sampled law from the 12-state to u with the two parts' states, is linearised
+by central differences at its hover fixed point and turned into the continuous
+law it discretises with a zero-order hold, as :func:`sampled_law` does
+(:func:`linear_stack`). Continuous time, as for every law called at every step:
+the outer loop's integrator and filter are discretised exactly that way, a
+static stack (SE(3)) is its central differences, the attitude block is the
+attitude analysis's law, and the hold's phase is reported per loop. A law with
+a sample time is refused (the reference loop runs at every step: a multirate
+loop that the one-step map does not describe), as is a Python-only law with a
+state of its own (the MPC: its state is not visible), a backward-differenced
+rate reference (a pure delay) and a law with a pure delay (INDI). States of the
+law that act on nothing at hover with a deadbeat mode (FL's and SMC's previous
+command) are dropped. Plant states that the stack does not read and no state
+depends on (the positions under the paper's velocity loop) are outside the
+loop, each a pole at 0: left out of the poles and the loops and named. Four
+loops, each broken at one plant input (U1 thrust, U2 roll, U3 pitch, U4 yaw)
+with the other three closed, as above.
 """
 
 from __future__ import annotations
@@ -82,7 +108,7 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 from types import ModuleType
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -92,9 +118,15 @@ from quadctl.controllers.lqr import LQR
 from quadctl.errors import ConfigError
 from quadctl.extras import require
 from quadctl.linearisation import jacobian
+from quadctl.model import STATE_NAMES
+
+if TYPE_CHECKING:
+    from quadctl.outer_loop import ReferenceLoop
 
 #: The three loops, in input order (roll -> U2, pitch -> U3, yaw -> U4).
 AXES: tuple[str, ...] = ("roll", "pitch", "yaw")
+#: The four loops of a control stack (:func:`analyse_stack`), in input order (U1 to U4).
+STACK_AXES: tuple[str, ...] = ("thrust", *AXES)
 #: Real part (1/s) below which a closed-loop pole counts as stable.
 STABLE_REAL_PART = -1e-9
 #: Points of the Bode plots' frequency grid.
@@ -278,6 +310,34 @@ def _step_map(step: Any, params: Any, z: np.ndarray, x: np.ndarray) -> tuple[np.
     return zz, u
 
 
+def _sampled_differences(
+    step: Any, z0: np.ndarray, nx: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(A_d, B_d, C_d, D_d, u*) of a sampled law ``step(z, x) -> (z_next, u)`` (fresh arrays each call)
+    linearised at hover: called :data:`SETTLE_CALLS` times at x = 0 from ``z0`` to its fixed point z*, then
+    central differences there (of the state's scale, at least 1), with e = -x (the reference 0) as the input;
+    u* the command at z*, x = 0."""
+    z, zero = z0.copy(), np.zeros(nx)
+    for _ in range(SETTLE_CALLS):
+        z, _u = step(z, zero)
+    n = z.size
+    settled = np.asarray(step(z, zero)[1], dtype=float)
+    nu = settled.size
+    jz, ju = np.zeros((n, n + nx)), np.zeros((nu, n + nx))
+    for j in range(n + nx):
+        h = NUMERICAL_STEP * max(1.0, abs(z[j])) if j < n else NUMERICAL_STEP
+        dz, dx = np.zeros(n), np.zeros(nx)
+        if j < n:
+            dz[j] = h
+        else:
+            dx[j - n] = h
+        zp, up = step(z + dz, zero + dx)
+        zm, um = step(z - dz, zero - dx)
+        jz[:, j] = (zp - zm) / (2.0 * h)
+        ju[:, j] = (np.asarray(up) - np.asarray(um)) / (2.0 * h)
+    return jz[:, :n], -jz[:, n:], ju[:, :n], -ju[:, n:], settled
+
+
 def sampled_matrices(ctrl: AttitudeController, dt: float) -> LinearLaw:
     """The step of a compiled controller called every ``dt`` s, linearised at hover as a sampled system:
     z_{k+1} = a z_k + b e_k, u_k = c z_k + d e_k (a :class:`LinearLaw` whose matrices are A_d, B_d, C_d, D_d).
@@ -292,24 +352,9 @@ def sampled_matrices(ctrl: AttitudeController, dt: float) -> LinearLaw:
     if kern is None:
         raise ConfigError(f"controller {ctrl.name!r} has no compiled step whose state could be linearised")
     step, params = kern.step, kern.params
-    z = np.asarray(kern.state, dtype=float).copy()
-    zero = np.zeros(6)
-    for _ in range(SETTLE_CALLS):
-        z, _u = _step_map(step, params, z, zero)
-    n = z.size
-    jz, ju = np.zeros((n, n + 6)), np.zeros((3, n + 6))
-    for j in range(n + 6):
-        h = NUMERICAL_STEP * max(1.0, abs(z[j])) if j < n else NUMERICAL_STEP
-        dz, dx = np.zeros(n), np.zeros(6)
-        if j < n:
-            dz[j] = h
-        else:
-            dx[j - n] = h
-        zp, up = _step_map(step, params, z + dz, zero + dx)
-        zm, um = _step_map(step, params, z - dz, zero - dx)
-        jz[:, j] = (zp - zm) / (2.0 * h)
-        ju[:, j] = (up - um) / (2.0 * h)
-    ad, bd, cd, dd = jz[:, :n], -jz[:, n:], ju[:, :n], -ju[:, n:]
+    ad, bd, cd, dd, _u = _sampled_differences(lambda z, x: _step_map(step, params, z, x),
+                                          np.asarray(kern.state, dtype=float).copy(), 6)
+    n = ad.shape[0]
     used = [j for j in range(n) if np.any(bd[j]) or np.any(cd[:, j]) or np.any(np.delete(ad[j], j))
             or np.any(np.delete(ad[:, j], j))]  # a state coupled to nothing (a flag) is dropped
     ad, bd, cd = ad[np.ix_(used, used)], bd[used], cd[:, used]
@@ -326,23 +371,30 @@ def sampled_law(ctrl: AttitudeController, dt: float = SAMPLED_DT) -> LinearLaw:
     ConfigError for a controller without a compiled step, or whose A_d has an eigenvalue at 0 or on the
     negative real axis (a pure delay: no continuous equivalent).
     """
+    return _continuous_equivalent(sampled_matrices(ctrl, dt), dt, f"controller {ctrl.name!r}")
+
+
+def _continuous_equivalent(sampled: LinearLaw, dt: float, what: str) -> LinearLaw:
+    """The continuous law whose zero-order-hold discretisation at ``dt`` (s) is the sampled law ``sampled``:
+    logm([[A_d, B_d], [0, I]]) / dt, C and D unchanged (``what`` names the law in errors)."""
     from scipy.linalg import logm
 
-    sampled = sampled_matrices(ctrl, dt)
     ad, bd, cd, dd = sampled.a, sampled.b, sampled.c, sampled.d
     eig = np.linalg.eigvals(ad) if ad.size else np.zeros(0)
     bad = eig[(np.abs(eig) < 1e-9) | ((np.abs(eig.imag) < 1e-12) & (eig.real < 0.0))]
     if bad.size:
         raise ConfigError(
-            f"controller {ctrl.name!r}: its sampled law at hover has a pure delay or an alternating mode (an "
+            f"{what}: its sampled law at hover has a pure delay or an alternating mode (an "
             f"eigenvalue {complex(bad[0]):.3g} of its state update, e.g. a finite-differenced rate), which no "
             "continuous law discretises to; only laws with continuous-time equivalents are analysed")
-    m = ad.shape[0]
-    block = np.zeros((m + 6, m + 6))
-    block[:m, :m], block[:m, m:], block[m:, m:] = ad, bd, np.eye(6)
+    m, nx = ad.shape[0], bd.shape[1]
+    if m == 0:
+        return sampled
+    block = np.zeros((m + nx, m + nx))
+    block[:m, :m], block[:m, m:], block[m:, m:] = ad, bd, np.eye(nx)
     log = logm(block) / dt
     if np.max(np.abs(np.imag(log))) > 1e-9 * max(1.0, float(np.max(np.abs(log)))):
-        raise ConfigError(f"controller {ctrl.name!r}: its sampled law has no real continuous equivalent")
+        raise ConfigError(f"{what}: its sampled law has no real continuous equivalent")
     log = np.real(log)
     return LinearLaw(log[:m, :m], log[:m, m:], cd, dd)
 
@@ -503,6 +555,11 @@ class LoopAnalysis:
     ``preset`` and ``vehicle`` name what was analysed; ``dt`` (s) is the call period the hold phase is for;
     ``sample_time`` (s) the period of a law analysed in discrete time (None: in continuous time), whose
     ``poles`` are then the s = ln(z) / Ts of the sampled loop's poles z (module docstring).
+
+    A control stack's analysis (:func:`analyse_stack`) has ``stack`` the loop that gives the attitude law its
+    reference (``"outer_loop"``, ``"se3"``), four loops (:data:`STACK_AXES`, U1 to U4) and ``unregulated`` the
+    plant states that the stack does not read and nothing depends on (a velocity loop's positions), each a
+    pole at 0 outside the loop, left out of ``poles``.
     """
 
     controller: str
@@ -512,6 +569,8 @@ class LoopAnalysis:
     axes: tuple[AxisLoop, ...]
     dt: float | None
     sample_time: float | None = None
+    stack: str | None = None
+    unregulated: tuple[str, ...] = ()
 
     @property
     def stable(self) -> bool:
@@ -532,7 +591,7 @@ class LoopAnalysis:
                     "damping": -float(p.real) / wn if wn > 0 else None,
                 }
             )
-        return {
+        out: dict[str, Any] = {
             "controller": self.controller,
             "preset": self.preset,
             "vehicle": self.vehicle,
@@ -547,16 +606,28 @@ class LoopAnalysis:
             "axes": {loop.axis: loop.to_json(curves) for loop in self.axes},
             "units": UNITS,
         }
+        if self.stack is not None:
+            out.update({
+                "plant": "exact hover Jacobian of the 12-state model (1)-(19) (eqs. 20-26 with drag), "
+                "u0 = (m g, 0, 0, 0)",
+                "loop": "the whole stack (its reference loop and attitude law) closed; broken at one plant input "
+                "(U1 thrust, U2 roll, U3 pitch, U4 yaw), the other three closed; negative feedback",
+                "stack": self.stack,
+                "unregulated": list(self.unregulated),
+            })
+        return out
 
     @staticmethod
     def from_json(data: dict[str, Any]) -> LoopAnalysis:
         """The analysis written by :meth:`to_json` with ``curves``; KeyError, TypeError or ValueError where
         ``data`` is not such an object."""
         poles = np.array([complex(float(p["re"]), float(p["im"])) for p in data["poles"]], dtype=complex)
-        loops = tuple(AxisLoop.from_json(axis, data["axes"][axis]) for axis in AXES)
+        stack = data.get("stack")
+        loops = tuple(AxisLoop.from_json(axis, data["axes"][axis]) for axis in (AXES if stack is None else STACK_AXES))
         dt, ts = data["dt"], data.get("sample_time")
         return LoopAnalysis(str(data["controller"]), str(data["preset"]), str(data["vehicle"]), poles, loops,
-                            None if dt is None else float(dt), None if ts is None else float(ts))
+                            None if dt is None else float(dt), None if ts is None else float(ts),
+                            None if stack is None else str(stack), tuple(str(v) for v in data.get("unregulated", ())))
 
     def format(self) -> str:
         """The analysis as text: poles, then one row of margins per axis."""
@@ -573,8 +644,13 @@ class LoopAnalysis:
             f"{'axis':<7}{'gain margin dB':>16}{'phase cross. rad/s':>20}{'phase margin deg':>18}"
             f"{'gain cross. rad/s':>19}{'hold phase deg':>16}"
         )
+        if self.unregulated:
+            lines.append(f"  (and a pole at 0 for each of {', '.join(self.unregulated)}: plant states the stack does "
+                         "not read, outside the loop)")
         lines += [
-            "loops broken at the plant input (U2 roll, U3 pitch, U4 yaw), the other axes closed:",
+            "loops broken at the plant input (U2 roll, U3 pitch, U4 yaw), the other axes closed:"
+            if self.stack is None else
+            "loops broken at the plant input (U1 thrust, U2 roll, U3 pitch, U4 yaw), the other inputs closed:",
             head,
             "-" * len(head),
         ]
@@ -650,7 +726,18 @@ def _analyse(
     s, on the plant with a zero-order hold at ts), raising FloatingPointError on an overflow and LinAlgError
     (numpy's, python-control's) on the non-finite numbers one leads to."""
     a, b = jacobian(ctrl.prm, attitude=True)
-    plant = ct.ss(a, b, np.eye(6), np.zeros((6, 3)))
+    return _loop_analysis(ct, ctrl.name, a, b, law, AXES, preset, vehicle, dt, ts)
+
+
+def _loop_analysis(
+    ct: ModuleType, name: str, a: np.ndarray, b: np.ndarray, law: LinearLaw, axes: tuple[str, ...], preset: str,
+    vehicle: str, dt: float | None, ts: float | None = None, stack: str | None = None,
+    unregulated: tuple[str, ...] = (),
+) -> LoopAnalysis:
+    """The poles and loops of the plant x' = a x + b u (its state measured) under ``law`` (e = -x), each loop
+    broken at one plant input (named by ``axes``, in input order) with the others closed (:func:`_analyse`)."""
+    n, m = b.shape
+    plant = ct.ss(a, b, np.eye(n), np.zeros((n, m)))
     if ts is None:
         gain = ct.ss(law.a, law.b, law.c, law.d)
     else:
@@ -663,8 +750,8 @@ def _analyse(
         raise np.linalg.LinAlgError("closed-loop poles are not finite")
     forward = -(gain * plant)  # from the plant input to the controller output, with the loop's sign
     loops = []
-    for i, axis in enumerate(AXES):
-        others = np.diag([0.0 if j == i else 1.0 for j in range(3)])
+    for i, axis in enumerate(axes):
+        others = np.diag([0.0 if j == i else 1.0 for j in range(m)])
         loop = -ct.feedback(forward, others, sign=1)[i, i]
         with np.errstate(invalid="ignore", divide="ignore"):
             try:
@@ -698,7 +785,7 @@ def _analyse(
                 hold,
             )
         )
-    return LoopAnalysis(ctrl.name, preset, vehicle, poles, tuple(loops), dt, ts)
+    return LoopAnalysis(name, preset, vehicle, poles, tuple(loops), dt, ts, stack, unregulated)
 
 
 def _nyquist_crossing(loop: Any, ts: float, gm: float, wpc: float) -> tuple[float, float]:
@@ -737,18 +824,205 @@ def analyse_study(controller: str, preset: str, config_file: str | Path | None =
     return analyse(ctrl, preset, study.vehicle.name, study.config.dt)
 
 
+# -- control stacks: the reference loop and the attitude law, on the 12-state model ----------------------
+
+#: Relative tolerance on the stack's settled command at hover against the hover input (m g, 0, 0, 0).
+HOVER_TOLERANCE = 1e-6
+
+
+@dataclass(frozen=True)
+class LinearStack:
+    """A control stack and the 12-state plant linearised at hover (module docstring, "Stacks").
+
+    ``a`` (12, 12), ``b`` (12, 4) the plant's hover Jacobian (u = (U1, ..., U4) about (m g, 0, 0, 0));
+    ``law`` the stack's continuous law on e = -x (12,) to u (4,): shapes (n, n), (n, 12), (4, n), (4, 12);
+    ``sampled`` its one-step map at ``dt`` (A_d, B_d, C_d, D_d), which ``law`` discretises with a
+    zero-order hold; ``states`` names the n law states (``<part>[i]``: the reference loop's state i, e.g.
+    ``outer_loop[0]``, then the attitude law's, ``lqr[2]``); ``unregulated`` the plant states (indices)
+    that the stack does not read and no state's derivative depends on (a velocity loop's positions).
+    """
+
+    controller: str
+    reference: str
+    a: np.ndarray
+    b: np.ndarray
+    law: LinearLaw
+    sampled: LinearLaw
+    states: tuple[str, ...]
+    unregulated: tuple[int, ...]
+    dt: float
+
+    def closed_loop(self) -> np.ndarray:
+        """The closed loop's matrix on (x (12), the law's states (n)): [[a - b D, b C], [-B, A]] (e = -x)."""
+        law = self.law
+        return np.block([[self.a - self.b @ law.d, self.b @ law.c], [-law.b, law.a]])
+
+
+def _reference_stage(kind: str) -> Any:
+    """The flight loop's reference stage (:mod:`quadctl.sim.stages`) of a loop's reference kind, with the
+    zero rate reference (ConfigError for a kind this analysis does not know)."""
+    from quadctl.sim.stages import outer_loop_reference
+    from quadctl.stacks.se3 import se3_reference
+
+    stages = {"outer_loop": outer_loop_reference, "se3": se3_reference}
+    if kind not in stages:
+        raise ConfigError(f"a stack whose reference loop is {kind!r} is not analysed; analysed: "
+                          f"{', '.join(stages)}")
+    return stages[kind]
+
+
+def _attitude_step(ctrl: AttitudeController, dt: float) -> tuple[Any, Any, np.ndarray]:
+    """(step, params, state) of the attitude law as the flight loop calls it every ``dt`` s: its compiled step,
+    or a static Python law's command as a step without state; ConfigError for a law with a sample time (a
+    multirate stack) or a Python law with a state (the MPC), naming why."""
+    compiled = type(ctrl).kernel is not AttitudeController.kernel
+    kern = None
+    if compiled:
+        ctrl.reset(dt)
+        kern = ctrl.kernel()
+    if kern is None:
+        ts = ctrl.sample_time
+        why = "" if ts is None else f"runs every Ts = {ts:g} s"
+        if ts is None:
+            try:
+                numerical_law(ctrl)
+            except ConfigError:
+                why = "has a state of its own (its output changes from one call to the next at the same state)"
+        if why:
+            raise ConfigError(
+                f"the stack of controller {ctrl.name!r} cannot be linearised: its attitude law is a Python-only law "
+                f"(no compiled step) that {why}, whose state the stack's one-step map can neither see nor set (the "
+                "MPC's warm-started constrained solve, a policy's); stacks analysed: those of the compiled laws "
+                "called at every step (pid, lqr, fl, smc, geometric, px4, se3, a plugin's kernel) and of static "
+                "Python laws")
+
+        def python_step(t: float, x: np.ndarray, ref: np.ndarray, params: Any, state: np.ndarray,  # noqa: ARG001
+                        u: np.ndarray) -> None:
+            u[:] = ctrl.command(t, x, ref)
+
+        ctrl.reset(dt)
+        return python_step, None, np.zeros(0)
+    ts = ctrl.sample_time
+    if ts is not None:
+        setting = ctrl.sample_time_setting() or "its sample_time"
+        raise ConfigError(
+            f"the stack of controller {ctrl.name!r} cannot be linearised: the attitude law runs every Ts = {ts:g} "
+            f"s while the reference loop runs at every step dt = {dt:g} s, a multirate loop that the stack's "
+            f"one-step map at dt does not describe; analyse the attitude law alone (quadctl analyze without "
+            f"--stack: in discrete time at Ts) or its stack with {setting} = 0")
+    return kern.step, kern.params, np.asarray(kern.state, dtype=float).copy()
+
+
+def linear_stack(ctrl: AttitudeController, loop: ReferenceLoop, dt: float, rate_reference: str = "zero"
+                 ) -> LinearStack:
+    """The stack of ``ctrl`` under ``loop`` (:func:`quadctl.outer_loop.outer_loop_for`: the paper's outer loop,
+    or a stack's own position part) and the 12-state plant ``ctrl.prm``, linearised at hover (module
+    docstring, "Stacks"): the flight loop's reference stage and the attitude law's step, called every ``dt``
+    s, as one sampled law from the 12-state to (U1, ..., U4) (:func:`_sampled_differences`), turned into the
+    continuous law it discretises. ConfigError for a stack that cannot be linearised, naming why."""
+    if rate_reference != "zero":
+        raise ConfigError(
+            f"track.rate_reference = {rate_reference!r} differentiates the outer loop's angle reference by a "
+            "backward difference over one step, a pure delay that no continuous law discretises to; the stack "
+            "is analysed with the 'zero' rate reference")
+    reference = _reference_stage(loop.reference)
+    step, cparams, cstate = _attitude_step(ctrl, dt)
+    loop.reset(dt)
+    oparams = loop.kernel_params
+    ostate = np.asarray(loop.state, dtype=float).copy()
+    no = ostate.size
+    from quadctl.trajectories import FLAT_COLUMNS
+
+    vref, flat = np.zeros((1, 3)), np.zeros((1, len(FLAT_COLUMNS)))  # the hover reference: at rest, yaw 0
+
+    def one_step(z: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        os, cs = z[:no].copy(), z[no:].copy()
+        o, ref9, prev, u_att = np.zeros(4), np.zeros(9), np.zeros(6), np.zeros(3)
+        xm = np.array(x, dtype=float)  # the hover state is x = 0
+        reference(0, 0.0, xm, vref, flat, oparams, os, o, prev, ref9, dt)
+        step(0.0, xm[6:].copy(), ref9, cparams, cs, u_att)
+        return np.concatenate([os, cs]), np.concatenate([o[:1], u_att])
+
+    ad, bd, cd, dd, settled = _sampled_differences(one_step, np.concatenate([ostate, cstate]), 12)
+    names = [f"{loop.reference}[{i}]" for i in range(no)] + [f"{ctrl.name}[{i}]" for i in range(cstate.size)]
+    prm = ctrl.prm
+    hover = np.array([prm.mass * prm.gravity, 0.0, 0.0, 0.0])
+    if not (np.all(np.isfinite(settled)) and np.abs(settled - hover).max() <= HOVER_TOLERANCE * hover[0]):
+        raise ConfigError(f"the stack of controller {ctrl.name!r} does not hold hover: its command at the hover "
+                          f"state is {settled.round(9).tolist()}, not (m g, 0, 0, 0) = {hover.round(9).tolist()}")
+    # A state that acts on nothing leaves the stack's law unchanged, its mode A_d[j, j] its own: dropped when
+    # nothing acts on it either (a flag, as sampled_matrices does) or when that mode has no continuous
+    # equivalent (FL's and SMC's previous command, u_k itself, whose effect is a product with a zero rate at
+    # hover: a deadbeat mode); one after another. (A filter that acts on nothing at hover stays, as in analyse.)
+    keep = list(range(ad.shape[0]))
+    while True:
+        idle = [j for j in keep if not np.any(cd[:, j]) and not np.any(ad[[i for i in keep if i != j], j])
+                and (ad[j, j] <= 1e-9 or (not np.any(bd[j]) and not np.any(ad[j, [i for i in keep if i != j]])))]
+        if not idle:
+            break
+        keep = [j for j in keep if j not in idle]
+    ad, bd, cd = ad[np.ix_(keep, keep)], bd[keep], cd[:, keep]
+    if not all(np.all(np.isfinite(m)) for m in (ad, bd, cd, dd)):
+        raise ConfigError(f"the stack of controller {ctrl.name!r}: its step is not finite about hover")
+    sampled = LinearLaw(ad, bd, cd, dd)
+    law = _continuous_equivalent(sampled, dt, f"the stack of controller {ctrl.name!r}")
+    a, b = jacobian(prm)
+    free = tuple(j for j in range(12) if not np.any(a[:, j]) and not np.any(bd[:, j]) and not np.any(dd[:, j]))
+    return LinearStack(ctrl.name, loop.reference, a, b, law, sampled, tuple(names[j] for j in keep), free, dt)
+
+
+def analyse_stack(ctrl: AttitudeController, loop: ReferenceLoop, preset: str = "", vehicle: str = "",
+                  dt: float = SAMPLED_DT, rate_reference: str = "zero") -> LoopAnalysis:
+    """Poles and margins of the whole stack of ``ctrl`` under ``loop`` on the 12-state plant ``ctrl.prm`` at
+    hover (:func:`linear_stack`; module docstring, "Stacks"): four loops (:data:`STACK_AXES`), each broken at
+    one plant input with the other three closed, and the hold phase of ``dt`` (s), the step the stack runs
+    at. The plant states the stack does not read and nothing depends on are left out of the loop, named in
+    ``unregulated``. ConfigError for a stack that cannot be linearised, naming why."""
+    ct = require("control", "the linear analysis (quadctl analyze)")
+    stack = linear_stack(ctrl, loop, dt, rate_reference)
+    keep = [j for j in range(12) if j not in stack.unregulated]
+    law = stack.law
+    law = LinearLaw(law.a, law.b[:, keep], law.c, law.d[:, keep])
+    try:
+        with np.errstate(over="raise"):
+            return _loop_analysis(ct, ctrl.name, stack.a[np.ix_(keep, keep)], stack.b[keep], law, STACK_AXES, preset,
+                                  vehicle, dt, None, stack.reference, tuple(STATE_NAMES[j] for j in stack.unregulated))
+    except (np.linalg.LinAlgError, FloatingPointError) as exc:
+        raise _beyond_double(ctrl, law, exc) from None
+
+
+def analyse_study_stack(controller: str, preset: str, config_file: str | Path | None = None) -> LoopAnalysis:
+    """:func:`analyse_stack` of a controller's stack as a study's flights fly it (preset, then ``config_file``):
+    under the loop :func:`quadctl.outer_loop.outer_loop_for` gives it (the study's ``[outer_loop]``, or the
+    stack's own position part), at the flights' step ``track.dt`` and rate reference."""
+    from quadctl.controllers import make_controller
+    from quadctl.outer_loop import outer_loop_for
+    from quadctl.study import load_study
+
+    study = load_study(preset, config_file)
+    prm = study.vehicle.model_params(study.config.gyro)
+    ctrl = make_controller(controller, prm, study.controller_config(controller), study.vehicle.saturation)
+    loop = outer_loop_for(ctrl, prm, study.outer_loop)
+    return analyse_stack(ctrl, loop, preset, study.vehicle.name, study.track.dt, study.track.rate_reference)
+
 __all__ = [
     "AXES",
     "LINEAR_LAWS",
     "UNITS",
     "AxisLoop",
     "DEADBEAT",
+    "HOVER_TOLERANCE",
     "LinearLaw",
+    "LinearStack",
     "LoopAnalysis",
+    "STACK_AXES",
     "analyse",
+    "analyse_stack",
     "analyse_study",
+    "analyse_study_stack",
     "discrete_law",
     "linear_law",
+    "linear_stack",
     "numerical_law",
     "s_poles",
     "sampled_law",

@@ -128,13 +128,15 @@ def poles(analyses: LoopAnalysis | Mapping[str, LoopAnalysis], title: str) -> Fi
 
 
 def write_analysis_outputs(res: LoopAnalysis, out: Path, files: FigureFiles = DEFAULT_FILES) -> list[Path]:
-    """``analysis_<controller>_<preset>``: .json (the analysis with its loops' curves, which the report reads
-    back), .txt, and the Bode and pole figures, in ``out``."""
+    """``analysis_<controller>_<preset>`` (a stack's: ``analysis_<controller>_stack_<preset>``): .json (the
+    analysis with its loops' curves, which the report reads back), .txt, and the Bode and pole figures, in
+    ``out``."""
     from quadctl.figures.render_matplotlib import save  # matplotlib only where figures are drawn
 
     make_folder(out)
-    stem = out / f"analysis_{res.controller}_{res.preset}"
-    what = f"{res.controller.upper()} ({res.preset}) at hover"
+    stack = "" if res.stack is None else "_stack"
+    stem = out / f"analysis_{res.controller}{stack}_{res.preset}"
+    what = f"{res.controller.upper()}{'' if res.stack is None else ' stack'} ({res.preset}) at hover"
     json_path, txt_path = stem.with_name(stem.name + ".json"), stem.with_name(stem.name + ".txt")
     atomic_write_json(json_path, res.to_json(curves=True))
     atomic_write_text(txt_path, res.format() + "\n")
