@@ -33,7 +33,9 @@ Built-ins, Section 2.2.7 with Table 1 defaults (f_x = f_y = 1 1/s,
 a = -1 m/s): ``helix`` (:class:`AscentHelix`, trajectory 1) and
 ``complex-helix`` (:class:`ComplexAscentHelix`, trajectory 2); beyond the paper,
 for position stacks, :class:`Lissajous` paths: ``circle``, ``figure-eight`` and
-``lissajous``, and a :class:`MinimumSnap` path through waypoints, ``waypoints``.
+``lissajous``, and a :class:`MinimumSnap` path through waypoints, ``waypoints``; and ``hover``
+(the origin held, zero velocity: a Lissajous path of zero amplitude), the reference of the
+small-signal studies at hover (docs/margins.md).
 """
 
 from __future__ import annotations
@@ -728,6 +730,7 @@ def _shown(text: str) -> str:
 TRAJECTORIES: dict[str, Callable[[], Trajectory]] = {
     AscentHelix.name: AscentHelix,
     ComplexAscentHelix.name: ComplexAscentHelix,
+    "hover": lambda: Lissajous(amplitude=(0.0, 0.0, 0.0), name="hover"),
     "circle": lambda: Lissajous(name="circle"),
     "figure-eight": lambda: Lissajous(amplitude=(1.0, 0.5, 0.0), frequency=(1.0, 2.0, 1.0), phase=(0.0, 0.0, 0.0),
                                       name="figure-eight"),

@@ -260,7 +260,8 @@ def test_tabulated_constructors_check_their_arrays() -> None:
 
 
 def test_registry_and_resolve(tmp_path: Path) -> None:
-    assert set(TRAJECTORIES) == {"helix", "complex-helix", "circle", "figure-eight", "lissajous", "waypoints"}
+    assert set(TRAJECTORIES) == {"helix", "complex-helix", "circle", "figure-eight", "lissajous", "waypoints",
+                                 "hover"}
     assert [resolve_trajectory(n).name for n in ("circle", "figure-eight", "lissajous")] == [
         "circle", "figure-eight", "lissajous"]
     assert isinstance(resolve_trajectory("helix"), AscentHelix)
@@ -275,7 +276,7 @@ def test_registry_and_resolve(tmp_path: Path) -> None:
 
 
 def test_resolve_unknown_name_lists_allowed() -> None:
-    allowed = "circle, complex-helix, figure-eight, helix, lissajous, waypoints"
+    allowed = "circle, complex-helix, figure-eight, helix, hover, lissajous, waypoints"
     with pytest.raises(ConfigError, match=rf"'spiral'.*{allowed}"):
         resolve_trajectory("spiral")
 
@@ -430,3 +431,11 @@ def test_tabulated_trajectories_give_flat_outputs_up_to_their_ends() -> None:
 
     e = Ends().flat(np.array([0.0, 1.0, 2.0]))
     assert e[1, 6] == pytest.approx(math.cos(1.0), abs=1e-6) and np.isfinite(e).all()
+
+
+def test_hover_holds_the_origin_with_every_flat_output_zero() -> None:
+    traj = resolve_trajectory("hover")
+    t = np.linspace(0.0, 50.0, 101)
+    assert np.array_equal(traj.position(t), np.zeros((101, 3)))
+    assert np.array_equal(traj.velocity(t), np.zeros((101, 3)))
+    assert np.array_equal(traj.flat(t), np.zeros((101, 18)))
