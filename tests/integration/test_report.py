@@ -1,6 +1,6 @@
 """The HTML reports, opened in a real headless Chromium with the network off.
 
-Each kind of report (paper, track, sweep, tune, attitude, analysis) is built from small outputs
+Each kind of report (paper, track, sweep, tune, margins, attitude, analysis) is built from small outputs
 produced here with the commands' own writers, opened in Debian's Chromium
 driven by Selenium (chromedriver), scrolled through so that every plot is
 drawn; the test checks that each expected plot is there with data, that the
@@ -88,6 +88,7 @@ EXPECTED_PLOTS = {
     "sweep": ["sweep-failures", "sweep-param-mass",
               *(f"sweep-{kind}-{m}" for m in ("velocity_rms", "attitude_error_rms_deg") for kind in ("box", "ecdf"))],
     "tune": ["fronts"],
+    "margins": ["margins-summary", "profile-torque"],
     "attitude": [f"attitude-lqr-corrected-{fig}" for fig in ("angles", "inputs")],
     "analysis": ["analysis-bode-lqr-corrected", "analysis-poles-lqr-corrected"],
 }  # fmt: skip
@@ -106,6 +107,26 @@ duration = 0.5
 [held_out]
 states = 2
 helices = false
+"""
+
+#: A margins study of a second or two: LQR against a roll moment from hover, 1 s flights (docs/margins.md).
+TINY_MARGINS = """
+[margins]
+controllers = ["lqr"]
+trajectory = "hover.csv"
+duration = 1.0
+dt = 0.005
+p = 0.8
+samples = 8
+max_samples = 32
+[envelope]
+max_tilt_deg = 30.0
+[base]
+uncertainty.Ix = { dist = "uniform", low = 0.8, high = 1.2, relative = true }
+[[axis]]
+kind = "torque"
+range = [1.0, 2.5]
+tolerance = 0.2
 """
 
 #: Data points plotly drew in a plot: its traces as plotly resolved them (typed arrays decoded).
@@ -214,6 +235,10 @@ def reports(tmp_path_factory: pytest.TempPathFactory, table3_folder: tuple[Path,
     (base / "tiny-tune.toml").write_text(TINY_TUNING)
     tune = ["tune", str(base / "tiny-tune.toml"), "--out", str(base / "tune"), "--workers", "1", "--dpi", "30"]
     assert main([*tune, "--report"]) == 0
+    (base / "hover.csv").write_text("t,vx,vy,vz\n0,0,0,0\n100,0,0,0\n")
+    (base / "tiny-margins.toml").write_text(TINY_MARGINS)
+    margins = ["margins", str(base / "tiny-margins.toml"), "--out", str(base / "margins"), "--workers", "1"]
+    assert main([*margins, "--dpi", "30", "--report"]) == 0
     attitude = ["attitude", "--controller", "lqr", "--duration", "1", "--out", str(base / "attitude"), "--dpi", "30"]
     assert main(attitude) == 0
     assert main(["analyze", "--controller", "lqr", "--out", str(base / "analysis"), "--dpi", "30"]) == 0

@@ -49,7 +49,7 @@ def cmd_analyze(args: argparse.Namespace) -> int:
 def cmd_report(args: argparse.Namespace) -> int:
     """One self-contained interactive HTML page of a study's output folder.
 
-    Write OUT/report.html from the output folder of quadctl paper, sweep or tune, or of quadctl track,
+    Write OUT/report.html from the output folder of quadctl paper, sweep, tune or margins, or of quadctl track,
     attitude or analyze with --out: tables and interactive plots, plotly's JavaScript embedded, nothing
     fetched from the network. Needs quadctl[report].
     """

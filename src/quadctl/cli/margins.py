@@ -11,10 +11,9 @@ from quadctl.cli.common import (
     check_cluster_options,
     emit,
     figure_files,
-    figure_options,
     folder_study,
-    plugin_option,
-    quiet_option,
+    study_options,
+    write_report,
 )
 
 
@@ -24,7 +23,9 @@ def cmd_margins(args: argparse.Namespace) -> int:
     For each controller and axis of the margins file (docs/margins.md), a bisection on the intensity with Monte Carlo
     flights per level finds where the probability of a successful flight falls below p, with an interval from the
     levels' Wilson intervals. Every flown batch is logged in OUT/flights.jsonl; rerunning the same command
-    resumes and gives the same margins. Exit 0 done, 2 bad input (nothing written), 130 interrupted.
+    resumes and gives the same margins. Writes margins.csv, results.json, summary.txt, profile-AXIS.png and
+    margins-summary.png (and OUT/report.html with --report). Exit 0 done, 2 bad input (nothing written),
+    130 interrupted.
     """
     check_cluster_options(args)  # first: a bad address is refused before the heavy imports
 
@@ -38,6 +39,8 @@ def cmd_margins(args: argparse.Namespace) -> int:
     emit((out / "summary.txt").read_text(encoding="utf-8"))
     print(f"{report.flown} flights flown, {report.replayed} replayed from the log, in {report.wall_time_s:.1f} s; "
           f"margins, results and profiles in {out}/", file=sys.stderr)
+    if args.report:
+        write_report(out)
     return 0
 
 
@@ -45,6 +48,4 @@ def add_commands(sub: Any) -> None:
     """The subcommands of this group."""
     p = folder_study(sub, "margins", cmd_margins, ("margins", "MARGINS.toml", "the margins file"), "margins",
                      "; 1: in this process")
-    plugin_option(p)
-    quiet_option(p)
-    figure_options(p)
+    study_options(p)

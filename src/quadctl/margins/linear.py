@@ -7,10 +7,21 @@ so that axis loses stability at tau = PM / omega_c (PM in rad): the **linear del
 over the three axes. The simulators also hold each command over its step, about dt / 2 of delay the linear
 loop does not see, so ``PM / omega_c - dt / 2`` is the delay a simulated flight can add.
 
-The simulated margin differs by design: its delay acts on every input at once, the outer loop flies
-around the attitude loop, the inputs saturate, and a flight fails at the envelope (a tilt or a distance)
-well before it diverges, from a transient rather than from an unstable pole; a gap is expected, largest
-for a controller whose loop nears saturation.
+``sampled_s`` is the same margin of the loop as the simulators fly it: the law discretised at the step dt
+and the plant with a zero-order hold at dt (``analyse`` of the law with ``sample_time = dt``), which counts
+the hold and the law's own discretisation. The two agree for a static law (LQR: 7.531 ms against
+PM / omega_c - dt / 2 = 7.532 ms at dt = 0.5 ms); the PID's derivative filter, whose state is the error held
+over each step, gives the sampled derivative term (1 + N dt / 2) times the continuous gain, which moves its
+yaw loop's crossover up and shortens its margin by about 4.4 dt beyond the hold (96.97 against 99.16 ms).
+A law analysed in discrete time already (``sample_time > 0``) has its hold in its margin: ``with_hold_s``
+and ``sampled_s`` are then its margin itself.
+
+At hover with a small perturbation the simulated margin agrees with these (docs/margins.md, "Linear and
+simulated delay margins"; ``tests/integration/test_margins_delay.py``). Elsewhere it differs by design: its
+delay acts on every input at once, the outer loop flies around the attitude loop, the inputs saturate, and
+a flight fails at the envelope (a tilt or a distance), not when its loop loses stability: past the linear
+margin an attitude loop whose inputs saturate settles into a bounded oscillation and flies on, so a search
+with an envelope criterion finds a larger margin, the more so the sooner the loop saturates.
 """
 
 from __future__ import annotations
@@ -28,7 +39,8 @@ from quadctl.margins.config import Margins
 class LinearDelayMargin:
     """One controller's linear delay margin: the axis loop that sets it (roll, pitch or yaw), its phase margin
     (deg) at its gain crossover (rad/s), its gain margin (a factor, inf without a phase crossover), the margin
-    PM / omega_c (s) and that less the hold's dt / 2 (s)."""
+    PM / omega_c (s), that less the hold's dt / 2 (s, the margin itself for a law analysed in discrete time),
+    and the smallest margin of the loop sampled at the step dt (s; None where the law cannot be sampled so)."""
 
     controller: str
     axis: str
@@ -37,13 +49,43 @@ class LinearDelayMargin:
     gain_margin: float
     delay_margin_s: float
     with_hold_s: float
+    sampled_s: float | None = None
 
     def to_json(self) -> dict[str, Any]:
         """The margin as results.json holds it (null for an infinite gain margin)."""
         return {"controller": self.controller, "axis": self.axis, "phase_margin_deg": self.phase_margin_deg,
                 "crossover_rad_s": self.crossover,
                 "gain_margin": self.gain_margin if math.isfinite(self.gain_margin) else None,
-                "delay_margin_s": self.delay_margin_s, "with_hold_s": self.with_hold_s}
+                "delay_margin_s": self.delay_margin_s, "with_hold_s": self.with_hold_s, "sampled_s": self.sampled_s}
+
+
+def _margins_of(analysis: Any, controller: str) -> list[LinearDelayMargin]:
+    """Each axis loop of ``analysis`` with a gain crossover and a finite phase margin, as a margin (no hold)."""
+    found = []
+    for loop in analysis.axes:
+        wc = loop.gain_crossover
+        if wc is None or not math.isfinite(loop.phase_margin):
+            continue
+        found.append(LinearDelayMargin(controller, loop.axis, float(loop.phase_margin), float(wc),
+                                       float(loop.gain_margin), max(0.0, math.radians(loop.phase_margin)) / wc, 0.0))
+    return found
+
+
+def _sampled_margin(margins: Margins, controller: str) -> float | None:
+    """The smallest PM / omega_c of the loop sampled at the study's step (the law with ``sample_time = dt``);
+    None where the law has no such analysis (no compiled step, no sample_time, no gain crossover)."""
+    from quadctl.analysis import analyse
+    from quadctl.controllers import make_controller
+
+    c = margins.campaign
+    dt = c.settings.dt
+    try:
+        ctrl = make_controller(controller, c.design, {**c.controllers[controller], "sample_time": dt},
+                               c.vehicle.saturation)
+        found = _margins_of(analyse(ctrl, c.settings.preset, c.vehicle.name, dt), controller)
+    except QuadctlError:
+        return None
+    return min((m.delay_margin_s for m in found), default=None)
 
 
 def linear_delay_margin(margins: Margins, controller: str) -> LinearDelayMargin:
@@ -55,19 +97,14 @@ def linear_delay_margin(margins: Margins, controller: str) -> LinearDelayMargin:
     c = margins.campaign
     ctrl = make_controller(controller, c.design, c.controllers[controller], c.vehicle.saturation)
     analysis = analyse(ctrl, c.settings.preset, c.vehicle.name, c.settings.dt)
-    candidates = []
-    for loop in analysis.axes:
-        wc = loop.gain_crossover
-        if wc is None or not math.isfinite(loop.phase_margin):
-            continue
-        candidates.append(LinearDelayMargin(controller, loop.axis, float(loop.phase_margin), float(wc),
-                                            float(loop.gain_margin), max(0.0, math.radians(loop.phase_margin)) / wc,
-                                            0.0))
+    candidates = _margins_of(analysis, controller)
     if not candidates:
         raise QuadctlError(f"{controller}: no axis loop has a gain crossover; no linear delay margin")
     best = min(candidates, key=lambda m: m.delay_margin_s)
-    dt = analysis.sample_time or c.settings.dt
-    return dataclasses.replace(best, with_hold_s=best.delay_margin_s - dt / 2.0)
+    if analysis.sample_time is not None:  # a discrete loop: its hold is in its phase already
+        return dataclasses.replace(best, with_hold_s=best.delay_margin_s, sampled_s=best.delay_margin_s)
+    return dataclasses.replace(best, with_hold_s=best.delay_margin_s - c.settings.dt / 2.0,
+                               sampled_s=_sampled_margin(margins, controller))
 
 
 def linear_delay_margins(margins: Margins) -> tuple[dict[str, LinearDelayMargin], list[str]]:

@@ -22,8 +22,9 @@ skipped with a note and its batch flown again.
 
 **Outputs** (:func:`write_outputs`): ``margins.csv`` and ``results.json`` (per controller and axis: the
 margin, its interval, every level flown with its successes, flights, Wilson interval and failure
-causes), ``summary.txt`` (a text table) and ``profile-AXIS.png`` per axis
-(:mod:`quadctl.margins.figures`). No time is written into them: the same flights give the same files.
+causes), ``summary.txt`` (a text table), ``profile-AXIS.png`` per axis and ``margins-summary.png`` (every
+controller's margin on every axis, normalised per axis: :mod:`quadctl.margins.figures`). No time is written
+into them: the same flights give the same files.
 """
 
 from __future__ import annotations
@@ -385,10 +386,15 @@ def _number(x: float | None) -> str:
     return "-" if x is None or not math.isfinite(x) else f"{x:.6g}"
 
 
+def table_rows(results: Sequence[dict[str, Any]]) -> list[list[str]]:
+    """The rows of the table of margins (:data:`COLUMNS`: margins.csv, summary.txt, the report page) from the
+    searches as results.json holds them."""
+    return [[r["controller"], r["axis"], r["unit"], f"{r['p']:g}", _number(r["margin"]), _number(r["interval"][0]),
+             _number(r["interval"][1]), r["status"], str(r["flights"]), str(len(r["levels"]))] for r in results]
+
+
 def _rows(report: MarginsReport) -> list[list[str]]:
-    return [[r.controller, r.axis.name, r.axis.kind.unit, f"{r.p:g}", _number(r.margin), _number(r.interval[0]),
-             _number(r.interval[1]), r.outcome.status, str(r.outcome.flights), str(len(r.outcome.levels))]
-            for r in report.results]
+    return table_rows([r.to_json() for r in report.results])
 
 
 def _table(columns: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
@@ -471,27 +477,20 @@ def results_json(report: MarginsReport, margins: Margins) -> dict[str, Any]:
 
 
 def write_outputs(report: MarginsReport, margins: Margins, files: FigureFiles) -> list[Path]:
-    """margins.csv, results.json, summary.txt and a profile figure per axis: the files written."""
+    """margins.csv, results.json, summary.txt, a profile figure per axis and the summary across axes
+    (margins-summary): the files written. The figures are drawn from the results.json object, as the report
+    page draws them (:func:`quadctl.margins.figures.margin_figures`)."""
     from quadctl.figures.render_matplotlib import save
     from quadctl.files import atomic_write_json, atomic_write_text
-    from quadctl.margins.figures import Profile, profile
+    from quadctl.margins.figures import margin_figures
 
     out = report.out
     csv = "\n".join([",".join(COLUMNS), *(",".join(r) for r in _rows(report))]) + "\n"
-    written = [atomic_write_text(out / "margins.csv", csv),
-               atomic_write_json(out / "results.json", results_json(report, margins)),
+    results = results_json(report, margins)
+    written = [atomic_write_text(out / "margins.csv", csv), atomic_write_json(out / "results.json", results),
                atomic_write_text(out / "summary.txt", summary_text(report, margins))]
-    for a in margins.axes:
-        profiles = {}
-        confidence = 0.0
-        for r in report.results:
-            if r.axis.name == a.name:
-                levels = r.outcome.levels
-                profiles[r.controller] = Profile([a.value(t.index) for t in levels], [t.rate for t in levels],
-                                                 [t.interval for t in levels], r.margin)
-                confidence = r.level_confidence
-        written.append(save(profile(a.name, a.kind.unit, a.settings.p, profiles, confidence),
-                            out / f"profile-{a.name}", files))
+    as_read = json.loads(written[1].read_text(encoding="utf-8"))  # what the report page reads back
+    written += [save(figure, out / stem, files) for stem, figure in margin_figures(as_read).items()]
     return written
 
 
@@ -508,5 +507,6 @@ __all__ = [
     "results_json",
     "run_margins",
     "summary_text",
+    "table_rows",
     "write_outputs",
 ]

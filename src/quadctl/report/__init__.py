@@ -1,8 +1,8 @@
 """One self-contained, interactive HTML report per study (``quadctl report OUT_DIR``, ``--report``).
 
 The report is built from a study's output folder, whatever command wrote it
-(``quadctl paper``, ``sweep``, ``tune``; ``track``, ``attitude`` or ``analyze``
-with ``--out``), and written into it as ``report.html``: tables, and plotly
+(``quadctl paper``, ``sweep``, ``tune``, ``margins``; ``track``, ``attitude`` or
+``analyze`` with ``--out``), and written into it as ``report.html``: tables, and plotly
 figures that zoom, pan and hide curves, with plotly's JavaScript embedded, so
 the file opens offline and fetches nothing. The figures are those of the
 folder's figure files (:mod:`quadctl.figures`), drawn by plotly.

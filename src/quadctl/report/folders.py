@@ -13,6 +13,8 @@ Kinds, each detected by the files its command writes:
   the rows of ``DIR/runs/*.parquet``;
 * ``tune`` (``quadctl tune TUNE --out DIR``): ``DIR/tuning.json`` and, once the
   tuning has finished, ``DIR/results.json`` and ``DIR/summary.txt``;
+* ``margins`` (``quadctl margins MARGINS --out DIR``): ``DIR/margins.json`` and, once the
+  searches have finished, ``DIR/results.json`` and ``DIR/summary.txt``;
 * ``attitude`` (``quadctl attitude ... --out DIR``): one or more runs,
   ``DIR/attitude_<controller>_<preset>.json`` with the ``.csv`` beside it;
 * ``analysis`` (``quadctl analyze ... --out DIR``): one or more analyses,
@@ -181,6 +183,18 @@ class TuneFolder:
 
 
 @dataclass(frozen=True)
+class MarginsFolder:
+    """``quadctl margins``'s output: ``results`` (results.json: per controller and axis the margin, its
+    interval and every level flown, checked by :func:`check_margin_results`), ``settings`` (the [margins]
+    table of margins.json) and the text of summary.txt."""
+
+    path: Path
+    results: dict[str, Any]
+    settings: dict[str, Any]
+    summary_text: str
+
+
+@dataclass(frozen=True)
 class AnalysisFolder:
     """``quadctl analyze --out``'s output: one or more analyses at hover, by file stem."""
 
@@ -224,6 +238,7 @@ def _flights(folder: Path) -> list[Run]:
 KINDS: dict[str, str] = {
     "sweep": "manifest.json of quadctl sweep",
     "tune": "tuning.json of quadctl tune",
+    "margins": "margins.json of quadctl margins",
     "paper": "table3/table3.json or closed_loop/ of quadctl paper",
     "track": "<trajectory>_<controller>_<preset>.json of quadctl track --out",
     "attitude": "attitude_<controller>_<preset>.json of quadctl attitude --out",
@@ -239,6 +254,8 @@ def folder_kind(path: Path) -> str:
         return "sweep"
     if (path / "tuning.json").exists():
         return "tune"
+    if (path / "margins.json").exists():
+        return "margins"
     if (path / "table3" / "table3.json").exists() or (path / "closed_loop").is_dir():
         return "paper"
     if any(_is_flight_summary(p) for p in path.glob("*.json")):
@@ -369,6 +386,73 @@ def read_tune(path: Path) -> TuneFolder:
     return TuneFolder(path, data, settings, summary.read_text(encoding="utf-8") if summary.exists() else "")
 
 
+def _list(value: object, where: str, length: int | None = None) -> list[Any]:
+    if not isinstance(value, list) or length is not None and len(value) != length:
+        what = "a list" if length is None else f"a list of {length}"
+        raise ConfigError(f"{where}: expected {what}, got {value!r}")
+    return value
+
+
+def _text(value: object, where: str) -> None:
+    if not isinstance(value, str):
+        raise ConfigError(f"{where}: expected a text, got {value!r}")
+
+
+def check_margin_results(data: dict[str, Any], where: str) -> dict[str, Any]:
+    """results.json of a margins study as the report reads it (:func:`quadctl.report.pages.margins_page`):
+    ``controllers``; ``axes[i]``: ``name``, ``unit``, ``range``, ``p``; ``results[i]``: ``controller``,
+    ``axis``, ``unit``, ``status`` (texts), ``p``, ``flights``, ``level_confidence`` (numbers), ``margin``
+    (a number or null), ``interval`` (two of them), ``levels[j]``: ``level``, ``successes``, ``trials``,
+    ``rate``, ``wilson`` (two numbers), ``verdict``, ``causes`` (text -> count); ConfigError naming the first
+    value of the wrong type, e.g. ``results[0].levels[2].rate``."""
+    for i, c in enumerate(_list(data["controllers"], f"{where}: controllers")):
+        _text(c, f"{where}: controllers[{i}]")
+    for i, a in enumerate(_list(data["axes"], f"{where}: axes")):
+        at = f"{where}: axes[{i}]"
+        _mapping(a, at)
+        for key in ("name", "unit"):
+            _text(a.get(key), f"{at}.{key}")
+        for k, v in enumerate(_list(a.get("range"), f"{at}.range", 2)):
+            _number(v, f"{at}.range[{k}]", null=False)
+        _number(a.get("p"), f"{at}.p", null=False)
+    for i, r in enumerate(_list(data["results"], f"{where}: results")):
+        at = f"{where}: results[{i}]"
+        _mapping(r, at)
+        for key in ("controller", "axis", "unit", "status"):
+            _text(r.get(key), f"{at}.{key}")
+        for key in ("p", "flights", "level_confidence"):
+            _number(r.get(key), f"{at}.{key}", null=False)
+        _number(r.get("margin"), f"{at}.margin")
+        for k, v in enumerate(_list(r.get("interval"), f"{at}.interval", 2)):
+            _number(v, f"{at}.interval[{k}]")
+        for j, lv in enumerate(_list(r.get("levels"), f"{at}.levels")):
+            lat = f"{at}.levels[{j}]"
+            _mapping(lv, lat)
+            for key in ("level", "successes", "trials", "rate"):
+                _number(lv.get(key), f"{lat}.{key}", null=False)
+            for k, v in enumerate(_list(lv.get("wilson"), f"{lat}.wilson", 2)):
+                _number(v, f"{lat}.wilson[{k}]", null=False)
+            _text(lv.get("verdict"), f"{lat}.verdict")
+            for cause, n in _mapping(lv.get("causes"), f"{lat}.causes").items():
+                _number(n, f"{lat}.causes.{cause}", null=False)
+    _mapping(data.get("linear_delay_margins") or {}, f"{where}: linear_delay_margins")
+    return data
+
+
+def read_margins(path: Path) -> MarginsFolder:
+    """The results of ``quadctl margins`` in ``path`` (ConfigError while the searches have not finished)."""
+    results = path / "results.json"
+    if not results.exists():
+        raise ConfigError(f"{path}: the margins study has not finished (no results.json); rerun quadctl margins "
+                          "to finish it")
+    data = check_margin_results(checked(read_json(results), ("controllers", "axes", "results"), str(results)),
+                                str(results))
+    manifest = path / "margins.json"
+    settings = _mapping(read_json(manifest).get("margins"), f"{manifest}: margins")
+    summary = path / "summary.txt"
+    return MarginsFolder(path, data, settings, summary.read_text(encoding="utf-8") if summary.exists() else "")
+
+
 def read_attitude(path: Path) -> RunsFolder:
     """The runs of ``quadctl attitude --out`` in ``path``."""
     runs = []
@@ -395,8 +479,8 @@ def read_analysis(path: Path) -> AnalysisFolder:
 
 #: How each kind of folder is read (:func:`folder_kind`).
 READERS: dict[str, Callable[[Path], Any]] = {"paper": read_paper, "track": read_track, "sweep": read_sweep,
-                                             "tune": read_tune, "attitude": read_attitude,
-                                             "analysis": read_analysis}
+                                             "tune": read_tune, "margins": read_margins,
+                                             "attitude": read_attitude, "analysis": read_analysis}
 
 
 __all__ = [
@@ -406,17 +490,20 @@ __all__ = [
     "READERS",
     "SUMMARY_KEYS",
     "AnalysisFolder",
+    "MarginsFolder",
     "PaperFolder",
     "RunsFolder",
     "Run",
     "SweepFolder",
     "TuneFolder",
+    "check_margin_results",
     "check_results",
     "checked",
     "folder_kind",
     "read_analysis",
     "read_attitude",
     "read_json",
+    "read_margins",
     "read_paper",
     "read_series",
     "read_sweep",

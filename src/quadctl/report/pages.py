@@ -2,8 +2,8 @@
 
 One function per kind builds the :class:`~quadctl.report.html.Page` from
 what :mod:`quadctl.report.folders` read (:data:`PAGES`): :func:`paper_page`,
-:func:`track_page`, :func:`sweep_page`, :func:`tune_page`, :func:`attitude_page`,
-:func:`analysis_page`. A new kind of output folder takes a detector in
+:func:`track_page`, :func:`sweep_page`, :func:`tune_page`, :func:`margins_page`,
+:func:`attitude_page`, :func:`analysis_page`. A new kind of output folder takes a detector in
 :func:`~quadctl.report.folders.folder_kind`, a reader in
 :data:`~quadctl.report.folders.READERS` and a page function here.
 
@@ -36,6 +36,7 @@ from quadctl.metrics import ATTITUDE_METRICS, FLIGHT_METRICS, MetricTable
 from quadctl.report.folders import (
     READERS,
     AnalysisFolder,
+    MarginsFolder,
     PaperFolder,
     Run,
     RunsFolder,
@@ -43,7 +44,7 @@ from quadctl.report.folders import (
     TuneFolder,
     folder_kind,
 )
-from quadctl.report.html import Page, Plot, Section, heading, paragraph, preformatted, render, table
+from quadctl.report.html import Page, Plot, Section, escape, heading, paragraph, preformatted, render, table
 
 #: The file a report is written to, in the study's folder.
 REPORT_NAME = "report.html"
@@ -557,6 +558,95 @@ def tune_page(folder: TuneFolder) -> Page:
     )
 
 
+# --------------------------------------------------------------------------- a margins study
+def _margin_notes(results: dict[str, Any]) -> list[str]:
+    """The notes of summary.txt that concern single searches (outside the range, budget spent, not monotone)."""
+    notes = []
+    for r in results["results"]:
+        where = f"{r['controller']} on {r['axis']}"
+        if r["status"] == "below range":
+            notes.append(f"{where}: fails at the low end of the range already; the margin is below the range")
+        elif r["status"] == "beyond range":
+            notes.append(f"{where}: holds at the high end of the range; the margin is beyond the range")
+        elif r["status"] == "budget spent":
+            notes.append(f"{where}: stopped by its budget of flights; the interval is what was shown so far")
+        if r.get("monotone") is False:
+            notes.append(f"{where}: a level certified to pass lies above one certified to fail: the success "
+                         "probability does not fall monotonically along this axis")
+    return notes
+
+
+def _levels_table(r: dict[str, Any]) -> str:
+    """Every level a search flew: intensity, successes of trials, rate, Wilson interval, verdict, causes."""
+    rows = [[_num(lv["level"]), f"{lv['successes']:g}/{lv['trials']:g}", _num(lv["rate"], ".3f"),
+             f"[{lv['wilson'][0]:.3f}, {lv['wilson'][1]:.3f}]", lv["verdict"],
+             ", ".join(f"{c} x{n:g}" for c, n in lv["causes"].items()) or "-"] for lv in r["levels"]]
+    return table([f"level [{r['unit']}]", "successes", "rate", "Wilson interval", "verdict", "failure causes"],
+                 rows, failed=[lv["verdict"] == "fail" for lv in r["levels"]])
+
+
+def _linear_table(results: dict[str, Any]) -> list[str | Plot]:
+    """The linear delay margins beside the simulated ones of each delay axis (none without a delay axis)."""
+    linear = results.get("linear_delay_margins") or {}
+    delay = [r for r in results["results"] if r.get("kind") == "delay" and r["controller"] in linear]
+    if not delay:
+        return []
+    keys = [k for k, v in next(iter(linear.values())).items() if k != "controller" and not isinstance(v, (dict, list))]
+    rows = [[r["controller"], r["axis"], _num(r["margin"]), f"[{_num(r['interval'][0])}, {_num(r['interval'][1])}]",
+             *(_num(linear[r["controller"]].get(k)) if not isinstance(linear[r["controller"]].get(k), str)
+               else linear[r["controller"]][k] for k in keys)] for r in delay]
+    return [heading("Linear delay margins at hover beside the simulated ones"),
+            paragraph("quadctl.analysis's loop at hover, broken at one plant input at a time: the phase margin over "
+                      "the gain crossover of the axis with the smallest (docs/margins.md). The simulated delay acts "
+                      "on the whole closed loop with the saturation and the envelope."),
+            table(["controller", "delay axis", "simulated [s]", "interval [s]", *keys], rows)]
+
+
+def margins_page(folder: MarginsFolder) -> Page:
+    """The report of ``quadctl margins``: the table of margins (summary.txt's), the summary across axes, each
+    axis's robustness profile with the levels flown, the linear delay margins, summary.txt. Its figures are
+    those of the folder's figure files, built from results.json (:func:`quadctl.margins.figures.margin_figures`)."""
+    from quadctl.margins.figures import margin_figures
+    from quadctl.margins.runner import COLUMNS, table_rows
+
+    r = folder.results
+    s = folder.settings
+    figures = margin_figures(r)
+    notes = _margin_notes(r)
+    level = {a["name"]: a["p"] for a in r["axes"]}
+    confidence = r.get("confidence", s.get("confidence"))
+    overview: list[str | Plot] = [
+        paragraph(
+            f"margins {s.get('name', folder.path.name)}: for each controller and axis, the intensity where the "
+            f"probability of a successful flight falls below p ({_num(s.get('duration'))} s flights at dt "
+            f"{_num(s.get('dt'))} s, preset {s.get('preset', '-')}, trajectory {s.get('trajectory', '-')}; batches "
+            f"of {r.get('samples', '-')}, at most {r.get('max_samples', '-')} flights per level). Margin: the middle "
+            f"of the final bisection bracket; interval [lower, upper]: the highest level certified to pass and the "
+            f"lowest certified to fail, {_num(100 * confidence if confidence else None)} %; '-': unbounded."
+        ),
+        heading("Margins"),
+        table(list(COLUMNS), table_rows(r["results"]),
+              failed=[x["status"] != "bracketed" or x.get("monotone") is False for x in r["results"]]),
+        *([paragraph("; ".join(notes) + ".", note=True)] if notes else []),
+        Plot("margins-summary", figures["margins-summary"]),
+        *_linear_table(r),
+    ]
+    profiles: list[str | Plot] = []
+    for a in r["axes"]:
+        name = a["name"]
+        profiles += [heading(f"{name} [{a['unit']}], from {a['range'][0]:g} to {a['range'][1]:g}, p = "
+                             f"{level[name]:g}"),
+                     Plot(f"profile-{_anchor(name)}", figures[f"profile-{name}"])]
+        for x in r["results"]:
+            if x["axis"] == name:
+                profiles.append(f"<details><summary>{escape(x['controller'])}: the {len(x['levels'])} levels flown "
+                                f"({x['flights']} flights)</summary>{_levels_table(x)}</details>")
+    sections = [Section("Margins", "margins", overview), Section("Robustness profiles", "profiles", profiles)]
+    if folder.summary_text:
+        sections.append(Section("Summary", "summary", [preformatted(folder.summary_text, summary="summary.txt")]))
+    return Page(f"quadctl margins: {s.get('name', folder.path.name)}", str(folder.path.resolve()), sections)
+
+
 # --------------------------------------------------------------------------- attitude runs, analyses
 def attitude_page(folder: RunsFolder) -> Page:
     """The report of ``quadctl attitude --out``: each run's Euler angles (its figure file), its applied inputs
@@ -600,8 +690,8 @@ def analysis_page(folder: AnalysisFolder) -> Page:
 
 #: The page of each kind of folder (:func:`quadctl.report.folders.folder_kind`).
 PAGES: dict[str, Callable[[Any], Page]] = {"paper": paper_page, "track": track_page, "sweep": sweep_page,
-                                           "tune": tune_page, "attitude": attitude_page,
-                                           "analysis": analysis_page}
+                                           "tune": tune_page, "margins": margins_page,
+                                           "attitude": attitude_page, "analysis": analysis_page}
 
 
 def write_report(folder: str | Path) -> Path:
@@ -620,6 +710,7 @@ __all__ = [
     "analysis_page",
     "attitude_page",
     "flight_blocks",
+    "margins_page",
     "paper_page",
     "preset_readings",
     "sweep_page",
