@@ -94,6 +94,7 @@ def flight_metrics_from_log(
     in_event = np.zeros_like(late) if event is None else (t >= event[0]) & (t < event[1])
     out["velocity_error_max_event"] = float(np.max(speed_err[in_event])) if in_event.any() else math.nan
     out["position_error_rms"] = float(np.sqrt(np.mean(dist**2)))
+    out["L2_position"] = float(np.sqrt(np.sum(dist**2) * (t[1] - t[0])))  # every sample weighted by the step dt
     out["position_error_max"] = float(np.max(dist))
     out["position_error_final"] = float(dist[-1])
     dt = np.diff(t)
