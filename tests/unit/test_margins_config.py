@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from quadctl.errors import ConfigError
-from quadctl.margins.config import AXIS_KINDS, load_margins, margins_from_dict
+from quadctl.margins.config import load_margins, margins_from_dict
 from quadctl.wind import ConstantWind
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -40,7 +40,11 @@ def test_the_documented_example_is_the_shipped_file_and_loads() -> None:
     assert wind.steps == 64 and wind.width == pytest.approx(100.0 / 64) and wind.width <= 2.0
 
 
-@pytest.mark.parametrize("kind", sorted(AXIS_KINDS))
+#: The kinds whose intensity any base scenario takes (the others: tests/unit/test_margins_axes.py).
+PLAIN_KINDS = ("wind_speed", "payload", "inertia_scale", "mass_scale", "delay", "motor_tau", "rotor_loss", "torque")
+
+
+@pytest.mark.parametrize("kind", PLAIN_KINDS)
 def test_each_axis_changes_its_part_of_the_base_scenario(kind: str) -> None:
     """At intensity x the axis's field takes x (or x times its base), the rest of the scenario and plant stays."""
     extra = {"rotor_loss": {"rotor": 3, "start": 0.2}, "torque": {"direction": [0.0, 3.0, 4.0], "start": 0.1},
@@ -115,8 +119,8 @@ def _tuning(folder: Path, preset: str = "corrected", outer: bool = False) -> Pat
 
 def test_gains_from_a_tunings_front_point(tmp_path: Path) -> None:
     """from_tune + budget: the front point's gains, the table's other keys on top, recorded in the identity; a
-    missing budget, a budget without a kept candidate, another preset, outer-loop gains are refused naming the
-    field."""
+    missing budget, a budget without a kept candidate, another preset are refused naming the field
+    (outer-loop gains: tests/unit/test_margins_axes.py)."""
     folder = _tuning(tmp_path / "tune")
     axis = {"kind": "torque", "range": [0.0, 2.0]}
     m = _margins(axis, controllers={"lqr": {"from_tune": str(folder), "budget": 2.0, "r": [2.0, 2.0, 2.0]}})
@@ -133,5 +137,6 @@ def test_gains_from_a_tunings_front_point(tmp_path: Path) -> None:
             _margins(axis, controllers={"lqr": table})
     with pytest.raises(ConfigError, match="was tuned on the 'printed' preset"):
         _margins(axis, controllers={"lqr": {"from_tune": str(_tuning(tmp_path / "p", "printed")), "budget": 2.0}})
-    with pytest.raises(ConfigError, match="carries outer-loop gains"):
-        _margins(axis, controllers={"lqr": {"from_tune": str(_tuning(tmp_path / "o", outer=True)), "budget": 2.0}})
+    outer = _margins(axis, controllers={"lqr": {"from_tune": str(_tuning(tmp_path / "o", outer=True)),
+                                                "budget": 2.0}})  # a tracking tuning's point: its own outer loop
+    assert outer.outer_loops["lqr"].kp == (1.0, 1.0, 1.0) and "outer_loop" not in outer.campaign.controllers["lqr"]

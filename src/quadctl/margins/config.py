@@ -24,8 +24,9 @@
     [outer_loop]                      # the outer loop's gains on top of the preset's, as a campaign's
     [controllers.lqr]                 # gains on top of the preset's, as a campaign's
     [controllers.smc]                 # or a tuning's front point at a budget (quadctl tune's output folder),
-    from_tune = "quadctl-out/tune/fair"   # its gains then the table's other keys on top
-    budget = 2.0
+    from_tune = "quadctl-out/tune/fair"   # its gains then the table's other keys on top; a tracking tuning's
+    budget = 2.0                      # point's outer_loop table: the outer loop smc's flights fly with
+    [controllers.lqr.outer_loop]      # optional: lqr's own outer loop, on top of [outer_loop] (or of its point's)
 
     [success]                         # optional metric thresholds: a flight succeeds if its status is ok
     position_error_max = 0.5          # and each metric is <= its bound
@@ -40,6 +41,8 @@
     range = [0.0, 3.0]                # [low, high] in the kind's unit, low < high
     direction = [1.0, 0.0, 0.0]       # torque and wind_speed: the body (torque) or inertial (wind) axis
     start = 0.0                       # torque, payload, rotor_loss: s, when it starts
+    parameter = "payload.mass"        # parameter: the dotted path of the number raised in [base]
+    unit = "kg"                       # parameter: its unit, for the outputs
     p = 0.9                           # optional: this axis's success level (default margins.p)
     tolerance = 0.05                  # the width of the final bracket (default: a 32nd of the range)
 
@@ -54,7 +57,11 @@ design mass picked up at ``start``), ``inertia_scale`` and ``mass_scale`` the pl
 (x times each draw; the controllers keep the nominal design), ``delay`` the control delay (x s, on the
 grid of dt), ``motor_tau`` the rotors' time constant, ``rotor_loss`` the loss of effectiveness x of
 rotor ``rotor`` from ``start`` on, ``torque`` a constant body moment of x N m about ``direction`` from
-``start`` on.
+``start`` on; ``gust_amplitude`` the amplitude of the base's gust (x m/s along ``direction``),
+``dryden_intensity`` the W20 of the base's Dryden model (its low-altitude intensities at W20 = x),
+``sensor_noise`` x times the base's noise standard deviations, ``gain`` x times every rotor's
+effectiveness (:func:`_with_gain`: the plant's parameters such that each input acts x times as much),
+``parameter`` the number at a dotted path of the [base] table (the scenario resolved again at each level).
 """
 
 from __future__ import annotations
@@ -127,6 +134,16 @@ AXIS_KINDS: dict[str, AxisKind] = {k.name: k for k in (
              0.0, maximum=1.0, keys=("rotor", "start")),
     AxisKind("torque", "N m", "a constant body moment about `direction` from `start` on", 0.0,
              keys=("direction", "start")),
+    AxisKind("gust_amplitude", "m/s", "the amplitude of the base's 1-cosine gust, along `direction` (its shape, "
+             "start and mean wind kept)", 0.0, keys=("direction",)),
+    AxisKind("dryden_intensity", "m/s", "W20 of the base's Dryden turbulence: its intensities the MIL-F-8785C "
+             "low-altitude ones at this W20 (its scale lengths and mean wind kept)", 0.0),
+    AxisKind("sensor_noise", "-", "the base's sensor-noise standard deviations (angles, rates, velocity) times "
+             "this", 0.0),
+    AxisKind("gain", "-", "every rotor's thrust and drag-torque effectiveness times this: each input's effect on "
+             "the vehicle, the whole loop's gain", 1.0),
+    AxisKind("parameter", "as `unit`", "the number at the dotted path `parameter` of the [base] table (e.g. "
+             "'payload.mass', 'wind.mean_wind.0')", -math.inf, keys=("parameter", "unit")),
 )}
 
 #: Keys every [[axis]] may give.
@@ -222,6 +239,9 @@ class AxisSettings:
     rotor: int = param(default=1, unit="-", doc="rotor_loss: the rotor (1-4) that loses effectiveness", min=1,
                        max=4)
     start: float = param(default=0.0, unit="s", doc="torque, payload, rotor_loss: when it starts", min=0.0)
+    parameter: str = param(default="", unit="-", doc="parameter: the dotted path of the number raised in the "
+                           "[base] table (a table's key, a list's 0-based index)")
+    unit: str = param(default="", unit="-", doc="parameter: the unit of the number, for the outputs ('' : '-')")
 
     @property
     def label(self) -> str:
@@ -248,6 +268,9 @@ class AxisSettings:
         if self.tolerance >= high - low:
             raise ConfigError(f"{where}.tolerance = {self.tolerance:g} must be below the range's width "
                               f"{high - low:g} ({kind.unit})")
+        if self.kind == "parameter" and not self.parameter:
+            raise ConfigError(f"{where}.parameter: missing; expected the dotted path of a number in [base], e.g. "
+                              "'payload.mass'")
 
 
 @dataclass(frozen=True)
@@ -269,6 +292,13 @@ class Axis:
     def kind(self) -> AxisKind:
         """What the axis raises."""
         return AXIS_KINDS[self.settings.kind]
+
+    @property
+    def unit(self) -> str:
+        """The intensity's unit: the kind's, a parameter axis's ``unit`` ('-' if not given)."""
+        if self.settings.kind == "parameter":
+            return self.settings.unit or "-"
+        return self.kind.unit
 
     @property
     def low(self) -> float:
@@ -318,14 +348,54 @@ class Axis:
             motors = dataclasses.replace(disturbances.motors, failed_rotor=s.rotor,
                                          effectiveness=min(1.0, max(0.0, 1.0 - x)), failure_time=s.start)
             return dataclasses.replace(disturbances, motors=motors), plant
-        assert kind == "torque", kind
-        amplitude = tuple(x * v for v in self._unit_direction())
-        return dataclasses.replace(disturbances, torque=Torque(amplitude=amplitude, start=s.start)), plant
+        if kind == "torque":
+            amplitude = tuple(x * v for v in self._unit_direction())
+            return dataclasses.replace(disturbances, torque=Torque(amplitude=amplitude, start=s.start)), plant
+        if kind == "gust_amplitude":
+            amplitude = tuple(x * v for v in self._unit_direction())
+            return dataclasses.replace(disturbances, wind=dataclasses.replace(disturbances.wind,
+                                                                              amplitude=amplitude)), plant
+        if kind == "dryden_intensity":
+            return dataclasses.replace(disturbances, wind=_with_w20(disturbances.wind, x)), plant
+        if kind == "sensor_noise":
+            n = disturbances.sensor_noise
+            noise = dataclasses.replace(n, angles=x * n.angles, rates=x * n.rates, velocity=x * n.velocity)
+            return dataclasses.replace(disturbances, sensor_noise=noise), plant
+        assert kind == "gain", kind
+        return _with_gain(disturbances, plant, x)
 
     def to_json(self) -> dict[str, Any]:
         """The axis resolved: its settings, kind's unit and grid."""
-        return {**to_dict(self.settings), "name": self.name, "unit": self.kind.unit, "steps": self.steps,
+        return {**to_dict(self.settings), "name": self.name, "unit": self.unit, "steps": self.steps,
                 "stop": self.stop, "quantum": self.quantum}
+
+
+def _with_gain(disturbances: Disturbances, plant: ModelParams, x: float) -> tuple[Disturbances, ModelParams]:
+    """The plant whose rotors all have x times their thrust and drag torque: the same flight as the plant of
+    ``plant`` fed x u, written on the plant's parameters so that the engine needs no new stage.
+
+    The inputs enter the model (eqs. 9-14) only as U1 / m, L U2 / I_x, L U3 / I_y and U4 / I_z. Dividing the
+    mass, the linear drag, the three inertias, the rotational drag and the rotor inertia by x leaves every
+    other term of each equation as it was (each is a ratio of two of them: K_d^L / m, (I_y - I_z) / I_x,
+    I_R / I_x, K_d^R / I_x, ...; gravity is g itself) and multiplies the four input terms by x. The rotor
+    speeds (eq. 19's gyroscopic term, the rotor model's allocation) are those of the commanded u, as for rotors
+    that are x times as effective at the same speeds. What is not an input is kept: a base payload's mass and a
+    base external torque are divided by x too, so they act as before.
+    """
+    plant = plant._replace(mass=plant.mass / x, lin_drag=plant.lin_drag / x, Ix=plant.Ix / x, Iy=plant.Iy / x,
+                           Iz=plant.Iz / x, rot_drag=plant.rot_drag / x, rotor_inertia=plant.rotor_inertia / x)
+    payload = dataclasses.replace(disturbances.payload, mass=disturbances.payload.mass / x)
+    torque = dataclasses.replace(disturbances.torque, amplitude=tuple(a / x for a in disturbances.torque.amplitude))
+    return dataclasses.replace(disturbances, payload=payload, torque=torque), plant
+
+
+def _with_w20(wind: Any, w20: float) -> Any:
+    """The Dryden model ``wind`` with the MIL-F-8785C low-altitude intensities of W20 = ``w20`` m/s at its
+    altitude h = L_w (the low-altitude model's vertical scale length), its scale lengths and mean wind kept."""
+    from quadctl.wind import DrydenLowAltitude
+
+    sigma = DrydenLowAltitude(altitude=wind.scale_length[2], w20=w20).sigma
+    return dataclasses.replace(wind, sigma=tuple(sigma))
 
 
 def _with_mean_wind(wind: Any, velocity: tuple[float, ...]) -> Any:
@@ -490,23 +560,51 @@ def _tuned(name: str, table: dict[str, Any], base_dir: Path, preset: str) -> tup
     if not isinstance(config, dict):
         raise ConfigError(f"{where}.budget = {budget:g}: no candidate of {name!r} kept within that budget in "
                           f"{results}")
-    if "outer_loop" in config:
-        raise ConfigError(f"{where}.from_tune: the point carries outer-loop gains (a tracking tuning); a margins "
-                          "study shares one outer loop ([outer_loop]) between its controllers: copy them there "
-                          "and the attitude gains into [controllers.NAME]")
     source = {"from_tune": str(root), "budget": float(budget),
               "sha256": hashlib.sha256(read_bytes(results, "tuning results")).hexdigest()}
-    return {**config, **table}, source
+    merged = {**config, **table}
+    if isinstance(config.get(OUTER_LOOP), dict) and isinstance(table.get(OUTER_LOOP), dict):
+        merged[OUTER_LOOP] = {**config[OUTER_LOOP], **table[OUTER_LOOP]}  # the table's keys on top here too
+    return merged, source
 
 
-def _controller_tables(raw: dict[str, Any], base_dir: Path, preset: str) -> tuple[dict[str, Any], dict[str, Any]]:
-    """The [controllers.NAME] tables with the tuned gains resolved, and the tunings they came from."""
+#: The key of a [controllers.NAME] table (or of a tracking tuning's front point) that holds the outer loop's
+#: gains that controller flies under (quadctl.tuning.space.OUTER_LOOP).
+OUTER_LOOP = "outer_loop"
+
+
+def _controller_tables(raw: dict[str, Any], base_dir: Path, preset: str
+                       ) -> tuple[dict[str, Any], dict[str, Any], dict[str, Any]]:
+    """The [controllers.NAME] tables with the tuned gains resolved, the tunings they came from, and the
+    ``outer_loop`` tables taken out of them (a tracking tuning's point, or written by hand): NAME's own outer
+    loop."""
     tables = _table(raw, "controllers")
     sources: dict[str, Any] = {}
+    outer: dict[str, Any] = {}
     for name, table in list(tables.items()):
         if isinstance(table, dict) and "from_tune" in table:
             tables[name], sources[name] = _tuned(name, dict(table), base_dir, preset)
-    return tables, sources
+        if isinstance(tables[name], dict) and OUTER_LOOP in tables[name]:
+            tables[name] = dict(tables[name])
+            outer[name] = tables[name].pop(OUTER_LOOP)
+    return tables, sources, outer
+
+
+def _outer_loops(outer: dict[str, Any], campaign: Campaign) -> dict[str, Any]:
+    """Each controller's own outer loop: its ``outer_loop`` table on top of the study's ([outer_loop] on top of
+    the preset's); ConfigError for a controller that flies no outer loop (a stack with its own position part)."""
+    from quadctl.controllers import controller_class
+    from quadctl.outer_loop import OuterLoopConfig, flies_outer_loop
+
+    loops = {}
+    for name, table in outer.items():
+        where = f"controllers.{name}.{OUTER_LOOP}"
+        if not isinstance(table, dict):
+            raise ConfigError(f"{where}: expected a table of the outer loop's fields, got {table!r}")
+        if name in campaign.controllers and not flies_outer_loop(controller_class(name)):
+            raise ConfigError(f"{where}: {name!r} flies its own position loop, not the outer loop; remove the table")
+        loops[name] = from_dict(OuterLoopConfig, {**to_dict(campaign.outer_loop), **table}, where)
+    return loops
 
 
 def _campaign(raw: dict[str, Any], settings: MarginsSettings, base_dir: Path) -> Campaign:
@@ -537,6 +635,37 @@ def _base(raw: dict[str, Any], settings: MarginsSettings, design: ModelParams) -
                                timing="margins")
 
 
+def _set_path(table: dict[str, Any], path: str, value: float, where: str) -> dict[str, Any]:
+    """A copy of the [base] ``table`` with the number at the dotted ``path`` set to ``value`` (missing tables on
+    the way are created, a list's element is named by its 0-based index)."""
+    import copy
+
+    out = copy.deepcopy(table)
+    parts = path.split(".")
+    node: Any = out
+    for i, part in enumerate(parts):
+        last = i == len(parts) - 1
+        if isinstance(node, list):
+            if not part.isdigit() or int(part) >= len(node):
+                raise ConfigError(f"{where}: {'.'.join(parts[:i]) or 'base'} is a list of {len(node)}; expected "
+                                  f"an index 0..{len(node) - 1} in the path, got {part!r}")
+            key: Any = int(part)
+        elif isinstance(node, dict):
+            key = part
+            if not last and key not in node:
+                node[key] = {}
+        else:
+            raise ConfigError(f"{where}: base.{'.'.join(parts[:i])} is a number, not a table or a list")
+        if last:
+            old = node[key] if isinstance(node, list) or key in node else None
+            if old is not None and (isinstance(old, bool) or not isinstance(old, (int, float))):
+                raise ConfigError(f"{where}: base.{path} is {old!r}, not a number")
+            node[key] = value
+        else:
+            node = node[key]
+    return out
+
+
 @dataclass(frozen=True)
 class Margins:
     """A validated margins file: its settings, the campaign its flights come from, the base scenario, the axes,
@@ -550,6 +679,20 @@ class Margins:
     success: dict[str, float]
     path: Path | None = None
     tuned: dict[str, Any] = dataclasses.field(default_factory=dict)
+    outer_loops: dict[str, Any] = dataclasses.field(default_factory=dict)
+    base_table: dict[str, Any] = dataclasses.field(default_factory=dict)
+    _levels: dict[tuple[str, int], Scenario] = dataclasses.field(default_factory=dict, compare=False, repr=False)
+
+    def level_scenario(self, axis: Axis, index: int) -> Scenario:
+        """The base scenario of a ``parameter`` axis at level ``index``: the [base] table with its number set,
+        resolved again (its draws then follow the new table, e.g. a range of ``uncertainty``)."""
+        found = self._levels.get((axis.name, index))
+        if found is None:
+            where = f"axis '{axis.name}'.parameter"
+            table = _set_path(self.base_table, axis.settings.parameter, axis.value(index), where)
+            found = _base({"base": table}, self.settings, self.campaign.design)
+            self._levels[(axis.name, index)] = found
+        return found
 
     @property
     def controllers(self) -> tuple[str, ...]:
@@ -569,10 +712,16 @@ class Margins:
         """
         from quadctl.campaign.runs import _draw, _spec
 
-        seed, sampled, plant = _draw(self.campaign, self.base, sample)
-        disturbances, plant = axis.apply(self.base.disturbances, plant, self.campaign.design, axis.value(index))
-        scenario = dataclasses.replace(self.base, name=f"{axis.name}@{index}", disturbances=disturbances)
-        return _spec(self.campaign, controller, scenario, sample, (seed, sampled, plant))
+        base = self.level_scenario(axis, index) if axis.settings.kind == "parameter" else self.base
+        seed, sampled, plant = _draw(self.campaign, base, sample)
+        if axis.settings.kind == "parameter":
+            disturbances = base.disturbances
+        else:
+            disturbances, plant = axis.apply(base.disturbances, plant, self.campaign.design, axis.value(index))
+        scenario = dataclasses.replace(base, name=f"{axis.name}@{index}", disturbances=disturbances)
+        spec = _spec(self.campaign, controller, scenario, sample, (seed, sampled, plant))
+        outer = self.outer_loops.get(controller)
+        return spec if outer is None else dataclasses.replace(spec, outer_loop=outer)
 
     def succeeded(self, row: dict[str, Any]) -> tuple[bool, str]:
         """(whether a result row is a success, why not: its failure cause or the first threshold it passed)."""
@@ -587,9 +736,10 @@ class Margins:
     def identity(self) -> dict[str, Any]:
         """What makes two margins studies the same (the output folder's manifest): every resolved value."""
         files = {k: v for k, v in self.campaign.sources.items() if k != "campaign"}
+        own = {"outer_loops": {c: to_dict(o) for c, o in self.outer_loops.items()}} if self.outer_loops else {}
         return {"margins": to_dict(self.settings), "campaign": self.campaign.to_json(), "base": self.base.to_json(),
                 "axes": [a.to_json() for a in self.axes], "success": self.success, "files": files,
-                "tuned": self.tuned}
+                "tuned": self.tuned, **own}
 
 
 def margins_from_dict(raw: dict[str, Any], path: Path | None = None) -> Margins:
@@ -606,16 +756,45 @@ def margins_from_dict(raw: dict[str, Any], path: Path | None = None) -> Margins:
         raise ConfigError("margins.controllers: missing; required (the controllers whose margins are searched)")
     _load_plugins(table, base_dir)
     settings = from_dict(MarginsSettings, table, "margins")
-    controllers, tuned = _controller_tables(raw, base_dir, settings.preset)
+    controllers, tuned, outer = _controller_tables(raw, base_dir, settings.preset)
     campaign = _campaign({**raw, "controllers": controllers}, settings, base_dir)
+    outer_loops = _outer_loops(outer, campaign)
     base = _base(raw, settings, campaign.design)
     axes = _axes(raw, settings)
-    wind = base.disturbances.wind
     for a in axes:
-        if a.settings.kind == "wind_speed" and not _has_mean_wind(wind):
-            raise ConfigError(f"axis '{a.name}': the base wind ({type(wind).__name__}) has no mean wind to raise; "
-                              "use a constant, gust or Dryden wind in [base]")
-    return Margins(settings, campaign, base, axes, _success(raw), path, tuned)
+        _check_base(a, base)
+    margins = Margins(settings, campaign, base, axes, _success(raw), path, tuned, outer_loops, _table(raw, "base"))
+    for a in axes:
+        if a.settings.kind == "parameter":  # both ends resolve: the path and the values are the [base] table's
+            for j in (0, a.steps):
+                margins.level_scenario(a, j)
+    return margins
+
+
+def _check_base(a: Axis, base: Scenario) -> None:
+    """That the base scenario has what axis ``a`` raises: a mean wind, a gust, a Dryden model, a sensor noise."""
+    from quadctl.wind import LOW_ALTITUDE_CEILING, DiscreteGust, DrydenTurbulence
+
+    wind = base.disturbances.wind
+    where = f"axis '{a.name}'"
+    kind = a.settings.kind
+    if kind == "wind_speed" and not _has_mean_wind(wind):
+        raise ConfigError(f"{where}: the base wind ({type(wind).__name__}) has no mean wind to raise; use a "
+                          "constant, gust or Dryden wind in [base]")
+    if kind == "gust_amplitude" and not isinstance(wind, DiscreteGust):
+        raise ConfigError(f"{where}: gust_amplitude raises the base's gust; give [base] a wind = {{ type = \"gust\", "
+                          "start_time = ..., duration = ... }} (its amplitude is the axis's)")
+    if kind == "dryden_intensity":
+        if not isinstance(wind, DrydenTurbulence):
+            raise ConfigError(f"{where}: dryden_intensity raises the W20 of the base's Dryden turbulence; give [base] "
+                              "a wind = { type = \"dryden\", altitude = 10.0, w20 = 0.0 } (its W20 is the axis's)")
+        if wind.scale_length[2] > LOW_ALTITUDE_CEILING:
+            raise ConfigError(f"{where}: the base's Dryden model has L_w = {wind.scale_length[2]:g} m, above the "
+                              f"low-altitude model's {LOW_ALTITUDE_CEILING:g} m; give it by altitude and w20")
+    if kind == "sensor_noise" and not base.disturbances.sensor_noise.active:
+        raise ConfigError(f"{where}: sensor_noise scales the base's sensor noise, and [base] has none; give it a "
+                          "sensor_noise = { angles = ..., rates = ..., velocity = ... } (the standard deviations "
+                          "at x = 1)")
 
 
 def load_margins(path: str | Path) -> Margins:

@@ -1,4 +1,5 @@
-"""The linear delay margin of a controller at hover, to set beside the simulated one a ``delay`` axis finds.
+"""The linear delay margin of a controller at hover, to set beside the simulated one a ``delay`` axis finds
+(and the linear gain margins, beside a ``gain`` axis's).
 
 :func:`quadctl.analysis.analyse` breaks the attitude loop at one plant input at a time (the hover
 linearisation of the plant, the controller's linear law) and gives each axis's phase margin PM at its gain
@@ -15,6 +16,16 @@ over each step, gives the sampled derivative term (1 + N dt / 2) times the conti
 yaw loop's crossover up and shortens its margin by about 4.4 dt beyond the hold (96.97 against 99.16 ms).
 A law analysed in discrete time already (``sample_time > 0``) has its hold in its margin: ``with_hold_s``
 and ``sampled_s`` are then its margin itself.
+
+The **gain margin** of an axis loop (python-control's, the factor on the loop gain at its phase crossover; inf
+without one) is the other number of the same analysis: ``smallest_gain_margin`` is the smallest over the three
+loops, ``gain_axis`` the loop that has it; ``sampled_gain_margin`` the smallest of the loop sampled at dt (the
+hold's and the law's discretisation's phase lag give a loop that has none in continuous time, as the paper's
+laws on the hover plant, a phase crossover near the Nyquist frequency). A ``gain`` axis differs from it three
+ways: it scales all four inputs at once (the thrust too, so the outer loop's gain as well), not one loop
+broken at one input; the commands saturate before the effectiveness multiplies them, so a saturated loop's
+gain does not grow with x (its rotors deliver x times the bound, its law asks for no more); and a flight fails
+at the envelope, not where a loop loses stability.
 
 At hover with a small perturbation the simulated margin agrees with these (docs/margins.md, "Linear and
 simulated delay margins"; ``tests/integration/test_margins_delay.py``). Elsewhere it differs by design: its
@@ -50,13 +61,31 @@ class LinearDelayMargin:
     delay_margin_s: float
     with_hold_s: float
     sampled_s: float | None = None
+    gain_axis: str = ""
+    smallest_gain_margin: float = math.inf
+    sampled_gain_margin: float | None = None
 
     def to_json(self) -> dict[str, Any]:
         """The margin as results.json holds it (null for an infinite gain margin)."""
         return {"controller": self.controller, "axis": self.axis, "phase_margin_deg": self.phase_margin_deg,
                 "crossover_rad_s": self.crossover,
                 "gain_margin": self.gain_margin if math.isfinite(self.gain_margin) else None,
-                "delay_margin_s": self.delay_margin_s, "with_hold_s": self.with_hold_s, "sampled_s": self.sampled_s}
+                "delay_margin_s": self.delay_margin_s, "with_hold_s": self.with_hold_s, "sampled_s": self.sampled_s,
+                "gain_axis": self.gain_axis,
+                "smallest_gain_margin": _finite(self.smallest_gain_margin),
+                "sampled_gain_margin": None if self.sampled_gain_margin is None
+                else _finite(self.sampled_gain_margin)}
+
+
+def _finite(x: float) -> float | None:
+    return x if math.isfinite(x) else None
+
+
+def _smallest_gain(analysis: Any) -> tuple[float, str]:
+    """The smallest gain margin over the axis loops of ``analysis`` and its loop (inf, '': none finite)."""
+    gains = [(float(loop.gain_margin), loop.axis) for loop in analysis.axes if not math.isnan(loop.gain_margin)]
+    gm, axis = min(gains, default=(math.inf, ""))
+    return gm, axis if math.isfinite(gm) else ""
 
 
 def _margins_of(analysis: Any, controller: str) -> list[LinearDelayMargin]:
@@ -71,9 +100,10 @@ def _margins_of(analysis: Any, controller: str) -> list[LinearDelayMargin]:
     return found
 
 
-def _sampled_margin(margins: Margins, controller: str) -> float | None:
-    """The smallest PM / omega_c of the loop sampled at the study's step (the law with ``sample_time = dt``);
-    None where the law has no such analysis (no compiled step, no sample_time, no gain crossover)."""
+def _sampled_margin(margins: Margins, controller: str) -> tuple[float | None, float | None]:
+    """The smallest PM / omega_c of the loop sampled at the study's step (the law with ``sample_time = dt``),
+    and its smallest gain margin; None where the law has no such analysis (no compiled step, no sample_time,
+    no gain crossover)."""
     from quadctl.analysis import analyse
     from quadctl.controllers import make_controller
 
@@ -82,10 +112,11 @@ def _sampled_margin(margins: Margins, controller: str) -> float | None:
     try:
         ctrl = make_controller(controller, c.design, {**c.controllers[controller], "sample_time": dt},
                                c.vehicle.saturation)
-        found = _margins_of(analyse(ctrl, c.settings.preset, c.vehicle.name, dt), controller)
+        analysis = analyse(ctrl, c.settings.preset, c.vehicle.name, dt)
     except QuadctlError:
-        return None
-    return min((m.delay_margin_s for m in found), default=None)
+        return None, None
+    found = _margins_of(analysis, controller)
+    return min((m.delay_margin_s for m in found), default=None), _smallest_gain(analysis)[0]
 
 
 def linear_delay_margin(margins: Margins, controller: str) -> LinearDelayMargin:
@@ -101,10 +132,14 @@ def linear_delay_margin(margins: Margins, controller: str) -> LinearDelayMargin:
     if not candidates:
         raise QuadctlError(f"{controller}: no axis loop has a gain crossover; no linear delay margin")
     best = min(candidates, key=lambda m: m.delay_margin_s)
+    gm, gm_axis = _smallest_gain(analysis)
+    best = dataclasses.replace(best, gain_axis=gm_axis, smallest_gain_margin=gm)
     if analysis.sample_time is not None:  # a discrete loop: its hold is in its phase already
-        return dataclasses.replace(best, with_hold_s=best.delay_margin_s, sampled_s=best.delay_margin_s)
-    return dataclasses.replace(best, with_hold_s=best.delay_margin_s - c.settings.dt / 2.0,
-                               sampled_s=_sampled_margin(margins, controller))
+        return dataclasses.replace(best, with_hold_s=best.delay_margin_s, sampled_s=best.delay_margin_s,
+                                   sampled_gain_margin=gm)
+    sampled_s, sampled_gm = _sampled_margin(margins, controller)
+    return dataclasses.replace(best, with_hold_s=best.delay_margin_s - c.settings.dt / 2.0, sampled_s=sampled_s,
+                               sampled_gain_margin=sampled_gm)
 
 
 def linear_delay_margins(margins: Margins) -> tuple[dict[str, LinearDelayMargin], list[str]]:

@@ -110,7 +110,7 @@ class MarginResult:
         """The search as results.json holds it."""
         o = self.outcome
         a = self.axis
-        return {"controller": self.controller, "axis": a.name, "kind": a.settings.kind, "unit": a.kind.unit,
+        return {"controller": self.controller, "axis": a.name, "kind": a.settings.kind, "unit": a.unit,
                 "p": self.p, "status": o.status, "margin": self.margin, "interval": list(self.interval),
                 "bracket": None if o.bracket is None else [a.value(o.bracket[0]), a.value(o.bracket[1])],
                 "flights": o.flights, "monotone": o.monotone, "level_confidence": self.level_confidence,
@@ -269,7 +269,7 @@ class _Driver:
 
 def _line(r: MarginResult) -> str:
     """One line of a finished search, for the progress stream."""
-    unit = r.axis.kind.unit
+    unit = r.axis.unit
     lo, hi = r.interval
     return (f"{r.controller} on {r.axis.name}: margin {_number(r.margin)} {unit}, interval [{_number(lo)}, "
             f"{_number(hi)}] ({r.outcome.status}, {r.outcome.flights} flights)")
@@ -367,7 +367,7 @@ def run_margins(margins: Margins, out: str | Path, *, workers: int | None = None
                         _drive(driver, backend)
             report = MarginsReport(folder, [driver.result(k) for k in driver.searches], driver.flown,
                                    driver.replayed)
-            if any(a.settings.kind == "delay" for a in margins.axes):
+            if any(a.settings.kind in ("delay", "gain") for a in margins.axes):
                 report.linear, report.linear_notes = linear_delay_margins(margins)
             report.files = write_outputs(report, margins, files or FigureFiles())
     finally:
@@ -454,13 +454,44 @@ def _linear_text(report: MarginsReport) -> list[str]:
         rows.append([r.controller, r.axis.name, _number(r.margin), f"[{_number(lo)}, {_number(hi)}]",
                      f"{lin.delay_margin_s:.4g}", f"{lin.with_hold_s:.4g}", lin.axis, f"{lin.phase_margin_deg:.1f}",
                      f"{lin.crossover:.4g}"])
+    gains = _linear_gain_text(report)
     if not rows and not report.linear_notes:
-        return []
+        return gains
+    if not rows:
+        return [*gains, "", *report.linear_notes]
     head = ("linear delay margins at hover (quadctl.analysis: the attitude loop broken at one input, PM / wc of the "
             "axis with the smallest) beside the simulated ones: the simulated delay acts on every input of the "
             "whole closed loop, with the outer loop, the saturation and the envelope, so a loop the linear "
             "analysis calls unstable may fly on in a bounded oscillation (docs/margins.md)")
-    return ["", head, *([_table(LINEAR_COLUMNS, rows)] if rows else []), *report.linear_notes]
+    return ["", head, *([_table(LINEAR_COLUMNS, rows)] if rows else []), *report.linear_notes, *gains]
+
+
+LINEAR_GAIN_COLUMNS: tuple[str, ...] = ("controller", "gain axis", "simulated [-]", "interval [-]",
+                                        "linear GM [-]", "loop", "sampled GM [-]")
+
+
+def _gain(x: float | None) -> str:
+    return "-" if x is None else ("inf" if math.isinf(x) else f"{x:.4g}")
+
+
+def _linear_gain_text(report: MarginsReport) -> list[str]:
+    """The linear gain margins beside the simulated ones of each gain axis (none without a gain axis)."""
+    rows = []
+    for r in report.results:
+        lin = report.linear.get(r.controller)
+        if r.axis.settings.kind != "gain" or lin is None:
+            continue
+        lo, hi = r.interval
+        rows.append([r.controller, r.axis.name, _number(r.margin), f"[{_number(lo)}, {_number(hi)}]",
+                     _gain(lin.smallest_gain_margin), lin.gain_axis or "-", _gain(lin.sampled_gain_margin)])
+    if not rows:
+        return []
+    head = ("linear gain margins at hover (quadctl.analysis: the attitude loop broken at one input, the smallest "
+            "over the axes, of the continuous loop and of the loop sampled at dt; inf: no phase crossover) beside "
+            "the simulated ones: the gain axis multiplies all four "
+            "inputs' effectiveness at once (the thrust too, so the outer loop's gain), after the saturation (a "
+            "saturated loop's gain does not grow), and a flight fails at the envelope (docs/margins.md)")
+    return ["", head, _table(LINEAR_GAIN_COLUMNS, rows)]
 
 
 def results_json(report: MarginsReport, margins: Margins) -> dict[str, Any]:
