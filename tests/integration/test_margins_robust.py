@@ -65,10 +65,10 @@ range = [1.0, 2.5]
 tolerance = 0.1
 """
 
-#: SIGKILLs of the kill test, the seed of their moments, and the most seconds after a process's first batch.
+#: SIGKILLs of the kill test, the seed of their moments, and the most batches a process logs before its kill.
 KILLS = 4
 KILL_SEED = 24
-KILL_WITHIN_S = 0.8
+KILL_WITHIN_BATCHES = 12
 
 
 @pytest.fixture(autouse=True)
@@ -134,11 +134,14 @@ def test_a_margins_run_killed_at_random_moments_resumes_to_the_same_margins(tmp_
         before = len(_records(log)) if log.exists() else 0
         proc = start(cmd, env, tmp_path / f"run{attempt}.log")
         deadline = time.monotonic() + 120
-        # a random moment once this process flies (its first batch logged): not only in its start-up
-        while proc.poll() is None and not (log.exists() and len(_records(log)) > before):
+        # a random moment once this process flies: after a random number of its own batches are logged (not a
+        # random time, which a fast machine outruns: the whole study then ends before the kill), anywhere in
+        # the batch it is flying then
+        target = before + rng.randint(1, KILL_WITHIN_BATCHES)
+        while proc.poll() is None and not (log.exists() and len(_records(log)) >= target):
             assert time.monotonic() < deadline, (tmp_path / f"run{attempt}.log").read_text()
-            time.sleep(0.01)
-        time.sleep(rng.uniform(0.0, KILL_WITHIN_S))
+            time.sleep(0.001)
+        time.sleep(rng.uniform(0.0, 0.005))
         finished = proc.poll() is not None
         stop_group(proc, signal.SIGKILL)
         if finished:
