@@ -85,6 +85,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import re
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -121,7 +122,8 @@ DEFAULT_METRICS: tuple[str, ...] = (
 #: Top-level tables of a campaign file.
 TABLES: tuple[str, ...] = ("campaign", "envelope", "outer_loop", "controllers", "scenario")
 
-_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]*\Z")
+#: A plain name (of a campaign, a scenario, a margins study or axis).
+NAME_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]*\Z")
 _SPEC: dict[str, FieldSpec] = {f.name: f for f in VEHICLE_FIELDS}
 
 
@@ -132,12 +134,33 @@ def _table(raw: Any, where: str) -> dict[str, Any]:
     return dict(raw)
 
 
-def _check_name(value: str, where: str) -> None:
-    if not _NAME.match(value):
+def check_name(value: str, where: str) -> None:
+    """ConfigError naming ``where`` unless ``value`` is a plain name (letters, digits, '-', '_', '.')."""
+    if not NAME_PATTERN.match(value):
         raise ConfigError(
             f"{where}: expected a name of letters, digits, '-', '_' and '.' "
             f"(starting with a letter or digit), got {value!r}"
         )
+
+
+def check_flights(where: str, name: str, duration: float, dt: float, transient_s: float,
+                  controllers: Sequence[str]) -> None:
+    """The cross-field checks of a table that flies campaign runs (``[campaign]``, ``[margins]``): a plain
+    name, a horizon and step a run can use, the transient within the horizon, registered controllers."""
+    from quadctl.controllers import controller_names
+    from quadctl.sim.common import check_timing
+
+    check_name(name, f"{where}.name")
+    try:
+        check_timing(duration, dt)
+    except ConfigError as exc:
+        raise ConfigError(f"{where}: {exc}") from None
+    if transient_s >= duration:
+        raise ConfigError(f"{where}.transient_s = {transient_s:g} s must be below {where}.duration = {duration:g} s")
+    names = controller_names()
+    for i, c in enumerate(controllers):
+        if c not in names:
+            raise ConfigError(f"{where}.controllers[{i}]: unknown controller {c!r}; allowed: {', '.join(names)}")
 
 
 # --------------------------------------------------------------------------- [campaign]
@@ -182,25 +205,7 @@ class CampaignSettings:
 
     def check(self, where: str) -> None:
         """Cross-field checks: a usable name, dt <= duration, registered controllers."""
-        from quadctl.controllers import controller_names
-        from quadctl.sim.common import check_timing
-
-        _check_name(self.name, f"{where}.name")
-        try:
-            check_timing(self.duration, self.dt)
-        except ConfigError as exc:
-            raise ConfigError(f"{where}: {exc}") from None
-        if self.transient_s >= self.duration:
-            raise ConfigError(
-                f"{where}.transient_s = {self.transient_s:g} s must be below "
-                f"{where}.duration = {self.duration:g} s"
-            )
-        names = controller_names()
-        for i, c in enumerate(self.controllers):
-            if c not in names:
-                raise ConfigError(
-                    f"{where}.controllers[{i}]: unknown controller {c!r}; allowed: {', '.join(names)}"
-                )
+        check_flights(where, self.name, self.duration, self.dt, self.transient_s, self.controllers)
 
 
 def _dist_and_relative(t: dict[str, Any], name: str, where: str) -> tuple[str, bool]:
@@ -294,7 +299,7 @@ class Scenario:
 def _scenario(raw: Any, index: int, settings: CampaignSettings, nominal: ModelParams) -> Scenario:
     t = _table(raw, f"scenario[{index}]")
     name = t.get("name")
-    where = f"scenario '{name}'" if isinstance(name, str) and _NAME.match(name) else f"scenario[{index}]"
+    where = f"scenario '{name}'" if isinstance(name, str) and NAME_PATTERN.match(name) else f"scenario[{index}]"
     return scenario_from_table(t, where, settings.dt, settings.duration, nominal, settings.samples)
 
 
@@ -317,7 +322,7 @@ def scenario_from_table(
     t = _table(raw, where)
     scalars = {k: v for k, v in t.items() if k not in SCENARIO_TABLES}
     s = from_dict(ScenarioSettings, {"samples": samples, **scalars}, where, extra_keys=SCENARIO_TABLES)
-    _check_name(s.name, f"{where}.name")
+    check_name(s.name, f"{where}.name")
     steps = s.delay / dt
     if abs(steps - round(steps)) > 1e-9 * max(steps, 1.0):
         raise ConfigError(f"{where}.delay = {s.delay:g} s is not a whole number of steps of {timing}.dt = {dt:g} s")
@@ -610,6 +615,9 @@ def load_campaign(path: str | Path) -> Campaign:
 
 __all__ = [
     "DEFAULT_METRICS",
+    "NAME_PATTERN",
+    "check_flights",
+    "check_name",
     "NUMERIC_RESULTS",
     "SCENARIO_TABLES",
     "TABLES",

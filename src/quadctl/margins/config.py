@@ -73,7 +73,15 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from quadctl.campaign.config import NUMERIC_RESULTS, SCENARIO_TABLES, Campaign, Scenario
+from quadctl.campaign.config import (
+    NAME_PATTERN,
+    NUMERIC_RESULTS,
+    SCENARIO_TABLES,
+    Campaign,
+    Scenario,
+    check_flights,
+    check_name,
+)
 from quadctl.config import from_dict, param, section, to_dict
 from quadctl.disturbances import Disturbances, Payload, Torque
 from quadctl.errors import ConfigError
@@ -83,8 +91,7 @@ from quadctl.params import ModelParams
 from quadctl.presets import DEFAULT_PRESET, PRESETS
 from quadctl.sim.flight_params import RATE_REFERENCES
 from quadctl.sim.spec import RunSpec
-
-_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]*\Z")
+from quadctl.tuning.space import OUTER_LOOP
 
 #: Top-level tables of a margins file.
 TABLES: tuple[str, ...] = ("margins", "envelope", "outer_loop", "controllers", "success", "base", "axis")
@@ -150,12 +157,6 @@ AXIS_KINDS: dict[str, AxisKind] = {k.name: k for k in (
 AXIS_COMMON_KEYS: tuple[str, ...] = ("kind", "name", "range", "p", "tolerance")
 
 
-def _check_name(value: str, where: str) -> None:
-    if not _NAME.match(value):
-        raise ConfigError(f"{where}: expected a name of letters, digits, '-', '_' and '.' "
-                          f"(starting with a letter or digit), got {value!r}")
-
-
 def _check_p(p: float, where: str) -> None:
     if not 0.0 < p < 1.0:
         raise ConfigError(f"{where}: expected a success level strictly between 0 and 1, got {p!r}")
@@ -197,23 +198,9 @@ class MarginsSettings:
 
     def check(self, where: str) -> None:
         """A plain name, a usable horizon, registered controllers, p in (0, 1), samples <= max_samples."""
-        from quadctl.controllers import controller_names
-        from quadctl.sim.common import check_timing
-
-        _check_name(self.name, f"{where}.name")
-        try:
-            check_timing(self.duration, self.dt)
-        except ConfigError as exc:
-            raise ConfigError(f"{where}: {exc}") from None
-        if self.transient_s >= self.duration:
-            raise ConfigError(f"{where}.transient_s = {self.transient_s:g} s must be below {where}.duration = "
-                              f"{self.duration:g} s")
         if not self.controllers:
             raise ConfigError(f"{where}.controllers: expected at least one controller name")
-        names = controller_names()
-        for i, c in enumerate(self.controllers):
-            if c not in names:
-                raise ConfigError(f"{where}.controllers[{i}]: unknown controller {c!r}; allowed: {', '.join(names)}")
+        check_flights(where, self.name, self.duration, self.dt, self.transient_s, self.controllers)
         _check_p(self.p, f"{where}.p")
         if self.samples > self.max_samples:
             raise ConfigError(f"{where}.samples = {self.samples} must not exceed {where}.max_samples = "
@@ -253,7 +240,7 @@ class AxisSettings:
         range."""
         kind = AXIS_KINDS[self.kind]
         if self.name:
-            _check_name(self.name, f"{where}.name")
+            check_name(self.name, f"{where}.name")
         _check_p(self.p, f"{where}.p")
         low, high = self.range
         if not low < high:
@@ -437,7 +424,7 @@ def _axis_table(raw: Any, index: int, settings: MarginsSettings) -> Axis:
     if not isinstance(raw, dict):
         raise ConfigError(f"axis[{index}]: expected a table [[axis]], got {raw!r}")
     name = raw.get("name")
-    where = f"axis '{name}'" if isinstance(name, str) and _NAME.match(name) else f"axis[{index}]"
+    where = f"axis '{name}'" if isinstance(name, str) and NAME_PATTERN.match(name) else f"axis[{index}]"
     kind_name = raw.get("kind")
     if "kind" not in raw:
         raise ConfigError(f"{where}.kind: missing; expected one of {', '.join(repr(k) for k in AXIS_KINDS)}")
@@ -568,9 +555,6 @@ def _tuned(name: str, table: dict[str, Any], base_dir: Path, preset: str) -> tup
     return merged, source
 
 
-#: The key of a [controllers.NAME] table (or of a tracking tuning's front point) that holds the outer loop's
-#: gains that controller flies under (quadctl.tuning.space.OUTER_LOOP).
-OUTER_LOOP = "outer_loop"
 
 
 def _controller_tables(raw: dict[str, Any], base_dir: Path, preset: str

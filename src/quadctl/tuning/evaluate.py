@@ -253,21 +253,18 @@ TRACK_EFFORT: tuple[str, ...] = ("L2_U2", "L2_U3", "L2_U4")
 def _track_flights(task: Task, track: TrackSet) -> tuple[list[RunLog], float]:
     """The 'track' form of :func:`_flights`: the control stack along ``track``'s trajectory from hover at its
     start offset by each state; L2_x the L2 norm of the position error (m s^0.5), L2_u :data:`TRACK_EFFORT`."""
-    from quadctl.config import from_dict
     from quadctl.controllers import make_controller
     from quadctl.disturbances import Disturbances
-    from quadctl.outer_loop import OuterLoopConfig, outer_loop_for
+    from quadctl.outer_loop import outer_loop_for
     from quadctl.sim.closed_loop import simulate_track
     from quadctl.trajectories import resolve_trajectory
-    from quadctl.tuning.space import OUTER_LOOP
+    from quadctl.tuning.space import split_outer_loop
 
     plant = task.plant
     prm = plant.vehicle.model_params(plant.gyro)
     sat = plant.vehicle.saturation
-    config = dict(task.config)
-    outer_raw = config.pop(OUTER_LOOP, None)
+    config, outer_config = split_outer_loop(task.config)
     controller = make_controller(task.controller, prm, config, sat)
-    outer_config = None if outer_raw is None else from_dict(OuterLoopConfig, outer_raw, where=OUTER_LOOP)
     outer = outer_loop_for(controller, prm, outer_config)
     trajectory = resolve_trajectory(track.trajectory)
     start_position = np.asarray(trajectory.position(np.zeros(1)), dtype=float).reshape(-1)[:3]
@@ -343,19 +340,16 @@ def track_task(task: TrackTask) -> dict[str, Any]:
     """Fly one helix with the outer loop; its status and :data:`TRACK_METRICS`."""
     import dataclasses
 
-    from quadctl.config import from_dict
     from quadctl.experiments.closed_loop_study import run_track
-    from quadctl.outer_loop import OuterLoopConfig
     from quadctl.study import load_study
-    from quadctl.tuning.space import OUTER_LOOP
+    from quadctl.tuning.space import split_outer_loop
 
     study = load_study(task.preset)
-    config = dict(task.config)
-    outer = config.pop(OUTER_LOOP, None)
-    study = dataclasses.replace(study, controllers={**study.controllers, task.controller: config})
     try:
+        config, outer = split_outer_loop(task.config)
+        study = dataclasses.replace(study, controllers={**study.controllers, task.controller: config})
         if outer is not None:
-            study = dataclasses.replace(study, outer_loop=from_dict(OuterLoopConfig, outer, where=OUTER_LOOP))
+            study = dataclasses.replace(study, outer_loop=outer)
         with one_blas_thread():
             res = run_track(study, task.trajectory, task.controller)
     except ConfigError as exc:

@@ -29,13 +29,27 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from quadctl.config import Dimension, dimensions_of
 from quadctl.errors import ConfigError
 
+if TYPE_CHECKING:
+    from quadctl.outer_loop import OuterLoopConfig
+
 #: The key of the paper's outer loop's config inside a candidate's config (a tracking evaluation).
 OUTER_LOOP = "outer_loop"
+
+
+def split_outer_loop(config: Mapping[str, Any]) -> tuple[dict[str, Any], OuterLoopConfig | None]:
+    """A candidate's config without its ``outer_loop`` table, and that table as the outer loop's config (None
+    when the candidate has none: an attitude evaluation, a position stack)."""
+    from quadctl.config import from_dict
+    from quadctl.outer_loop import OuterLoopConfig
+
+    rest = dict(config)
+    outer = rest.pop(OUTER_LOOP, None)
+    return rest, None if outer is None else from_dict(OuterLoopConfig, outer, where=OUTER_LOOP)
 
 
 def _copy(value: Any) -> Any:
@@ -134,4 +148,4 @@ def search_space(controller: str, config_cls: type, names: Sequence[str] | None 
     return SearchSpace(controller, tuple(_bounded(d, bounds, where) for d in chosen))
 
 
-__all__ = ["OUTER_LOOP", "SearchSpace", "search_space"]
+__all__ = ["OUTER_LOOP", "SearchSpace", "search_space", "split_outer_loop"]
