@@ -24,6 +24,7 @@ nav:
       - Your own controller: plugins.md
   - API reference:
       - The vehicle and its model: api/model.md
+      - The plant ladder: api/plants.md
       - Controllers: api/controllers.md
       - Simulation: api/simulation.md
       - Metrics: api/metrics.md
