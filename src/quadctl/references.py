@@ -101,7 +101,9 @@ def tracking_metrics(reference: AttitudeReference, t: np.ndarray, angles: np.nda
     out: dict[str, float] = {"rms_error": float(np.sqrt(np.mean((y[after] - ref[after]) ** 2))) if after.any()
                              else math.nan}
     a = reference.amplitude
-    if reference.kind == "step" and a != 0.0:
+    if reference.kind == "step" and a != 0.0 and not after.any():  # a flight that ended before the step
+        out["rise_time_s"] = out["overshoot_pct"] = out["settling_time_s"] = math.nan
+    elif reference.kind == "step" and a != 0.0:
         s = np.sign(a)
         ts, ys = t[after] - reference.start, s * y[after] / abs(a)  # the response as a fraction of the step
         out["rise_time_s"] = _crossing(ts, ys, 0.9) - _crossing(ts, ys, 0.1)

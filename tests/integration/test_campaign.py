@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
-from processes import group_gone, start, stop_group
+from sweeps import interrupt, parts
 
 from quadctl.campaign.config import load_campaign
 from quadctl.campaign.runs import build_run_specs
@@ -543,38 +543,6 @@ def test_rerun_of_a_finished_sweep_runs_nothing(
     assert (out / "summary.png").stat().st_mtime > 0
 
 
-def _parts(out: Path) -> int:
-    return len(list((out / "runs").glob("part-*.parquet"))) if (out / "runs").is_dir() else 0
-
-
-def _wait_parts(p: subprocess.Popen[str], out: Path, n: int, timeout: float = 180.0) -> None:
-    deadline = time.monotonic() + timeout
-    while _parts(out) < n:
-        assert p.poll() is None, f"the sweep ended before writing {n} parts: {p.communicate()[1]}"
-        assert time.monotonic() < deadline, "no parts in time"
-        time.sleep(0.01)
-
-
-def _interrupt(cmd: list[str], env: dict[str, str], out: Path, parts: int, sig: int, delay: float = 0.0) -> str:
-    """Start ``cmd``, wait until ``out`` holds ``parts`` parts (and ``delay`` s more), send ``sig``; its stderr.
-
-    Every process of the sweep (parent and workers) must be gone shortly after: an orphaned worker
-    notices its parent's death and exits by itself.
-    """
-    p = start(cmd, env)
-    try:
-        _wait_parts(p, out, parts)
-        time.sleep(delay)
-        p.send_signal(sig)
-        _, err = p.communicate(timeout=60)
-        assert group_gone(p.pid), "the sweep's workers must exit with it"
-    finally:
-        stop_group(p)
-    if sig == signal.SIGTERM:
-        assert p.returncode == 130 and "interrupted" in err, err
-    return err
-
-
 @pytest.mark.slow
 def test_killed_and_interrupted_sweeps_resume_to_the_uninterrupted_rows(
     reference: tuple[Path, Any, float], sweep_file: Path, tmp_path: Path, engine_env: dict[str, str]
@@ -593,7 +561,7 @@ def test_killed_and_interrupted_sweeps_resume_to_the_uninterrupted_rows(
               (["--workers", "2", "--chunk-size", "24"], signal.SIGTERM, 0.0),
               (["--workers", "1", "--chunk-size", "8"], signal.SIGKILL, rng.uniform(0.0, 0.5))]
     for options, sig, delay in stages:
-        _interrupt([*cmd, *options], engine_env, out, _parts(out) + 2, sig, delay)
+        interrupt([*cmd, *options], engine_env, out, parts(out) + 2, sig, delay)
         rows = _rows(out)  # read_results refuses a run id that is in two parts
         assert done < len(rows) < SWEEP_RUNS, "each sweep must be stopped mid-way, after new parts"
         done = len(rows)

@@ -242,3 +242,11 @@ def test_the_example_policy_stabilises_the_paper_initial_state(tmp_path: Path) -
     status, l2x, l2u = rows["policy, quadctl attitude"]
     _, lqr_l2x, _ = rows["LQR, quadctl attitude"]
     assert status == "ok" and float(l2x) < 1.5 * float(lqr_l2x) and float(l2u) < 10.0
+
+
+def test_an_attitude_campaigns_scenario_is_refused_by_the_environments() -> None:
+    """An environment would fly neither its attitude reference nor its initial state: one message, not a silent
+    other flight."""
+    example = Path(__file__).resolve().parents[2] / "examples" / "attitude_campaign.toml"
+    with pytest.raises(ConfigError, match="attitude campaign's.*track campaigns"):
+        gym.make("quadctl/Tracking-v0", campaign=str(example), scenario="roll-step")

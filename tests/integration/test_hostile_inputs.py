@@ -316,6 +316,54 @@ def _value_cases() -> list[Case]:
     return cases
 
 
+def _attitude_campaign(**changes: str) -> bytes:
+    """CAMPAIGN as an attitude campaign (``kind = "attitude"``, no ``transient_s``), then ``changes``."""
+    return _campaign(**{'name = "c"': 'name = "c"\nkind = "attitude"', "transient_s = 0.5\n": "", **changes})
+
+
+def _kind_cases() -> list[Case]:
+    """A campaign's kind (``campaign.kind``) and the keys of the other kind: each refused naming the field and
+    what is allowed; an attitude campaign's runs where only track runs are flown."""
+    scenario = 'name = "nominal"'
+    rows = [
+        ("unknown-kind", _campaign(**{'name = "c"': 'name = "c"\nkind = "hover"'}),
+         "campaign.kind: expected one of 'track', 'attitude', got 'hover'"),
+        ("reference-on-track", _campaign(**{"[[scenario]]": '[reference]\nkind = "step"\n[[scenario]]'}),
+         "[reference]: a reference to track is for attitude campaigns (campaign.kind = 'attitude')"),
+        ("scenario-reference-on-track", _campaign(**{scenario: scenario + '\nreference = { kind = "step" }'}),
+         "scenario 'nominal'.reference: for attitude campaigns only (campaign.kind = 'attitude')"),
+        ("initial-state-on-track", _campaign(**{"samples = 1": "samples = 1\ninitial_state = [0, 0, 0, 0, 0, 0]"}),
+         "campaign.initial_state: for campaign.kind = 'attitude'"),
+        ("attitude-wind", _attitude_campaign(**{scenario: scenario + '\nwind = { type = "constant", velocity = [2.0, '
+                                                                     '0.0, 0.0] }'}),
+         "scenario 'nominal'.wind: an attitude campaign (campaign.kind = 'attitude') cannot fly it; the attitude loop "
+         "of Section 3.1 takes reference, initial_state, torque, uncertainty"),
+        ("attitude-payload", _attitude_campaign(**{scenario: scenario + "\npayload = { time = 0.5, mass = 0.1 }"}),
+         "scenario 'nominal'.payload: an attitude campaign (campaign.kind = 'attitude') cannot fly it"),
+        ("attitude-reference-kind", _attitude_campaign(**{scenario: scenario + '\nreference = { kind = "ramp" }'}),
+         "scenario 'nominal'.reference.kind: expected one of 'constant', 'step', 'doublet', 'sine', got 'ramp'"),
+        ("attitude-reference-axis", _attitude_campaign(**{"[[scenario]]": '[reference]\nkind = "step"\n'
+                                                                          'axis = "heave"\n[[scenario]]'}),
+         "reference.axis: expected one of 'roll', 'pitch', 'yaw', got 'heave'"),
+        ("attitude-trajectory", _attitude_campaign(**{"samples = 1": 'samples = 1\ntrajectory = "complex-helix"'}),
+         "campaign.trajectory: for campaign.kind = 'track'; this campaign's kind is 'attitude': remove it"),
+        ("attitude-track-metric", _attitude_campaign(**{"samples = 1": 'samples = 1\nmetrics = ["velocity_rms"]'}),
+         "campaign.metrics[0]: 'velocity_rms' is not a numeric column of a campaign of kind 'attitude'; allowed: L2_x"),
+        ("attitude-short-state", _attitude_campaign(**{scenario: scenario + "\ninitial_state = [0.1, 0.0, 0.0]"}),
+         "scenario 'nominal'.initial_state: expected a list of 6 finite numbers (rad, rad/s)"),
+        ("attitude-outer-loop", _attitude_campaign(**{"[[scenario]]": "[outer_loop]\nkp = [1, 1, 1]\n[[scenario]]"}),
+         "[outer_loop]: an attitude campaign (campaign.kind = 'attitude') flies no outer loop"),
+        ("attitude-run-memory", _attitude_campaign(**{"duration = 1.0": "duration = 50000.0"}),
+         "campaign.duration / campaign.dt: each run of an attitude campaign is logged: a flight of 2.5e+07 steps"),
+    ]
+    cases = [_c("kinds", n, "sweep {d}/c.toml --out {d}/new", needle, files={"c.toml": data})
+             for n, data, needle in rows]
+    return cases + [
+        _c("kinds", "attitude-run-as-a-track", "track --campaign {d}/c.toml --scenario nominal",
+           "campaign 'c' is of kind 'attitude': its runs are attitude flights", files={"c.toml": _attitude_campaign()}),
+    ]
+
+
 def _argument_cases() -> list[Case]:
     """Bad command lines."""
     rows = [
@@ -660,7 +708,8 @@ def _smaller_cases() -> list[Case]:
 
 CASES: list[Case] = [
     *_encoding_cases(), *_nesting_cases(), *_missing_cases(), *_output_cases(), *_work_cases(),
-    *_before_writing_cases(), *_no_echo_cases(), *_value_cases(), *_argument_cases(), *_plugin_cases(),
+    *_before_writing_cases(), *_no_echo_cases(), *_value_cases(), *_kind_cases(), *_argument_cases(),
+    *_plugin_cases(),
     *_trajectory_cases(), *_store_cases(), *_scheduler_cases(), *_tune_cases(),
     *_plugin_fault_cases(), *_link_cases(), *_fifo_cases(), *_smaller_cases(),
 ]

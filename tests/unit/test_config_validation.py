@@ -40,6 +40,7 @@ REQUIRED_EXAMPLES: dict[str, dict[str, Any]] = {
     "quadctl.campaign.sampling.LogNormal": {"sigma": 0.1},
     "quadctl.campaign.sampling.Uniform": {"low": 0.9, "high": 1.1},
     "quadctl.campaign.sampling.TruncNormal": {"sigma": 0.1, "low": 0.5, "high": 1.5},
+    "quadctl.campaign.sampling.InitialState": {"low": [-0.1] * 6, "high": [0.1] * 6},
 }
 
 

@@ -127,3 +127,11 @@ def test_a_tuning_evaluation_set_tracks_its_reference() -> None:
               .metrics["L2_x"] for s in states]
     assert tracked.failed == 0 and tracked.L2_x == pytest.approx(float(np.mean(direct)), rel=1e-12)
     assert tracked.L2_x > regulated.L2_x + 1e-3
+
+
+def test_a_flight_that_ends_before_its_step_has_no_step_metrics() -> None:
+    """Nothing after the start: every step metric is undefined (NaN), not a settling time of 0."""
+    ref = AttitudeReference(kind="step", axis="roll", amplitude=0.2, start=0.5)
+    t = np.linspace(0.0, 0.3, 31)
+    out = tracking_metrics(ref, t, np.zeros((31, 3)))
+    assert all(math.isnan(out[k]) for k in ("rms_error", "rise_time_s", "overshoot_pct", "settling_time_s")), out

@@ -1,11 +1,15 @@
 """Campaign files: controllers x scenarios x samples, as a validated TOML schema.
 
-A campaign compares attitude controllers (the inner loop of the Section 3.2
-closed loop) over scenarios, each flown ``samples`` times with sampled plant
-parameters and random wind and sensor noise. The file::
+A campaign compares attitude controllers over scenarios, each flown ``samples`` times with
+sampled plant parameters. Its ``kind`` (:mod:`quadctl.campaign.kinds`) says what a run flies:
+``"track"`` (the default), the attitude controller as the inner loop of the Section 3.2
+closed loop along a trajectory, with random wind and sensor noise; ``"attitude"``, the
+Section 3.1 attitude loop from an initial attitude state, tracking a reference and
+rejecting a body torque (below). A track campaign's file::
 
     [campaign]
     name = "robustness"                  # required: letters, digits, '-', '_', '.'
+    kind = "track"                       # "track" (default) or "attitude"
     controllers = ["pid", "lqr", "fl"]   # required: controller names (built-in or from a plugin)
     plugins = ["pd.py"]                  # optional: plugin files (relative to this file) or modules
     samples = 20                         # required: N >= 1 runs per controller and scenario
@@ -43,6 +47,55 @@ parameters and random wind and sensor noise. The file::
     [scenario.uncertainty]                        # one entry per uncertain vehicle parameter
     mass = { dist = "normal", sigma = 0.1, relative = true }
     Ix = { dist = "uniform", low = 0.9, high = 1.1, relative = true }
+
+**Attitude campaigns** (``kind = "attitude"``) fly :func:`quadctl.sim.attitude.simulate_attitude`
+for every run (:mod:`quadctl.campaign.attitude`); their rows hold the attitude study's metrics and the
+reference-tracking ones (:mod:`quadctl.campaign.kinds`), and ``metrics`` defaults to
+``["L2_x", "L2_u", "rms_error", "max_tilt_deg", "saturated_fraction"]``::
+
+    [campaign]
+    name = "attitude"
+    kind = "attitude"
+    controllers = ["pid", "lqr", "fl", "smc", "mpc"]
+    samples = 8
+    duration = 3.0                       # s
+    dt = 0.001                           # s
+    initial_state = [0, 0, 0, 0, 0, 0]   # rad, rad/s: phi, theta, psi, p, q, r; default Section 3.1's
+                                         # (20 deg and 10 rad/s on every axis)
+
+    [reference]                          # quadctl.references.AttitudeReference: every scenario's default
+    kind = "step"                        # "constant" (regulation to 0), "step", "doublet" or "sine"
+    axis = "roll"
+    amplitude = 0.2                      # rad
+    start = 0.5                          # s
+
+    [[scenario]]
+    name = "roll-doublet"
+    reference = { kind = "doublet", axis = "roll", amplitude = 0.2, width = 0.4 }   # replaces [reference]
+    [scenario.uncertainty]
+    Ix = { dist = "uniform", low = 0.8, high = 1.2, relative = true }
+
+    [[scenario]]
+    name = "roll-torque"
+    reference = { kind = "constant" }
+    torque = { amplitude = [0.05, 0.0, 0.0], start = 0.5 }    # quadctl.disturbances.Torque, N m
+
+    [[scenario]]
+    name = "tumble"
+    reference = { kind = "constant" }
+    initial_state = { low = [-0.5, -0.5, -0.5, -5, -5, -5], high = [0.5, 0.5, 0.5, 5, 5, 5] }  # uniform
+
+A scenario's ``initial_state`` is a fixed state or a table of uniform ranges per component
+(:class:`quadctl.campaign.sampling.InitialState`, drawn per sample from the campaign's seed, common to
+the controllers); the initial roll and pitch must be within the envelope's tilt. An attitude scenario
+takes ``name``, ``samples``, ``reference``, ``initial_state``, ``torque`` and ``uncertainty`` (any
+parameter but ``lin_drag``, which does not act on the attitude subsystem): the attitude loop flies no
+wind, payload, sensor noise, delay, rotor model or event window, and each of those keys is refused
+naming the kind. So are the keys only a track campaign flies, given a value other than their default
+(``trajectory``, ``transient_s``, ``rate_reference``, a non-empty ``[outer_loop]``,
+``envelope.max_position_error``), and, in a track campaign, ``[reference]``, a scenario's
+``reference`` or ``initial_state`` and ``campaign.initial_state`` (:data:`KIND_SETTINGS`). A track
+campaign resolves (its manifest, a margins study's identity) as it did before campaigns had kinds.
 
 Every key is declared once, with its unit, meaning and limits, in the
 config sections below (:class:`CampaignSettings`, :class:`ScenarioSettings`), the
@@ -84,13 +137,22 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import math
 import re
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from quadctl.campaign.sampling import DISTRIBUTIONS, Uncertainty, allowed_range, in_range
+from quadctl.campaign.kinds import DEFAULT_KIND, KIND_METRICS, KINDS, numeric_results
+from quadctl.campaign.sampling import (
+    DISTRIBUTIONS,
+    STATE_COMPONENTS,
+    InitialState,
+    Uncertainty,
+    allowed_range,
+    in_range,
+)
 from quadctl.config import from_dict, param, pop_choice, section, to_dict, validate_value
 from quadctl.disturbances import Disturbances, Envelope, Motors, Payload, SensorNoise, Torque
 from quadctl.errors import ConfigError
@@ -98,29 +160,37 @@ from quadctl.files import read_bytes
 from quadctl.outer_loop import OuterLoopConfig
 from quadctl.params import VEHICLE_FIELDS, FieldSpec, ModelParams, Vehicle, builtin_vehicles
 from quadctl.presets import DEFAULT_PRESET, PRESETS
+from quadctl.references import AttitudeReference
+from quadctl.sim.attitude import paper_initial_state
 from quadctl.sim.flight_params import RATE_REFERENCES
-from quadctl.sim.spec import OUTCOME_COLUMNS, RESULT_COLUMNS
 from quadctl.trajectories import TRAJECTORIES, Trajectory, resolve_trajectory
 from quadctl.wind import wind_from_dict
 
 #: Vehicle parameters a scenario may make uncertain (the fields of :data:`VEHICLE_FIELDS` but gravity).
 UNCERTAIN_PARAMETERS: tuple[str, ...] = tuple(f.name for f in VEHICLE_FIELDS if f.name != "gravity")
 
-#: Result columns that are numbers, the allowed values of ``campaign.metrics``.
-NUMERIC_RESULTS: tuple[str, ...] = tuple(c for c in RESULT_COLUMNS if c not in OUTCOME_COLUMNS)
+#: Result columns of a track campaign that are numbers, the allowed values of its ``campaign.metrics``.
+NUMERIC_RESULTS: tuple[str, ...] = numeric_results("track")
 
-#: Default of ``campaign.metrics``.
-DEFAULT_METRICS: tuple[str, ...] = (
-    "velocity_rms",
-    "position_error_rms",
-    "position_error_max",
-    "attitude_error_rms_deg",
-    "max_tilt_deg",
-    "saturated_fraction",
-)
+#: Default of a track campaign's ``campaign.metrics``.
+DEFAULT_METRICS: tuple[str, ...] = KIND_METRICS["track"]
 
 #: Top-level tables of a campaign file.
-TABLES: tuple[str, ...] = ("campaign", "envelope", "outer_loop", "controllers", "scenario")
+TABLES: tuple[str, ...] = ("campaign", "envelope", "outer_loop", "controllers", "reference", "scenario")
+
+#: Keys of ``[campaign]`` that only one kind flies, and the kind (a non-default value is refused in the other).
+KIND_SETTINGS: dict[str, str] = {"trajectory": "track", "transient_s": "track", "rate_reference": "track",
+                                 "initial_state": "attitude"}
+
+#: Scenario keys of attitude campaigns only: what a scenario's runs track and where they start.
+ATTITUDE_KEYS: tuple[str, ...] = ("reference", "initial_state")
+
+#: Scenario keys an attitude campaign flies (the attitude loop takes no wind, payload, sensor noise, delay,
+#: rotor model or event window: :func:`quadctl.sim.attitude.simulate_attitude`).
+ATTITUDE_SCENARIO_KEYS: tuple[str, ...] = ("name", "samples", *ATTITUDE_KEYS, "torque", "uncertainty")
+
+#: Uncertain parameters that do not act on the attitude subsystem, eqs. (12)-(17) with U1 = m g.
+NOT_ATTITUDE_PARAMETERS: tuple[str, ...] = ("lin_drag",)
 
 #: A plain name (of a campaign, a scenario, a margins study or axis).
 NAME_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]*\Z")
@@ -169,6 +239,10 @@ class CampaignSettings:
     """The ``[campaign]`` table: what is compared, how long, how often."""
 
     name: str = param(default="", unit="-", doc="campaign name, written in every result row", required=True)
+    kind: str = param(
+        default=DEFAULT_KIND, unit="-", choices=KINDS,
+        doc="what a run flies: 'track' (the closed loop along a trajectory) or 'attitude' (the Section 3.1 loop)",
+    )
     controllers: tuple[str, ...] = param(default=(), unit="-", doc="attitude controllers to compare", required=True)
     plugins: tuple[str, ...] = param(
         default=(), unit="-", doc="plugin files (relative to the campaign file) or modules that register controllers",
@@ -198,14 +272,37 @@ class CampaignSettings:
         default="zero", unit="-", doc="inner-loop rate reference (quadctl.sim.closed_loop)",
         choices=tuple(RATE_REFERENCES),
     )
+    initial_state: tuple[float, ...] = param(
+        default=tuple(float(v) for v in paper_initial_state()), unit="rad, rad/s", length=6,
+        doc="attitude runs: phi, theta, psi, p, q, r at t = 0 (scenarios may override); default Section 3.1's",
+    )
     metrics: tuple[str, ...] = param(
-        default=DEFAULT_METRICS, unit="-", doc="result columns summarised (mean, median, p95) and plotted",
-        choices=NUMERIC_RESULTS,
+        default=DEFAULT_METRICS, unit="-",
+        doc="numeric result columns of the kind summarised (mean, median, p95) and plotted; default the kind's",
     )
 
     def check(self, where: str) -> None:
-        """Cross-field checks: a usable name, dt <= duration, registered controllers."""
-        check_flights(where, self.name, self.duration, self.dt, self.transient_s, self.controllers)
+        """Cross-field checks: a usable name, dt <= duration, registered controllers; the keys and metrics of
+        the campaign's kind (a non-default value of another kind's key is refused)."""
+        track = self.kind == "track"
+        check_flights(where, self.name, self.duration, self.dt, self.transient_s if track else 0.0, self.controllers)
+        defaults = {f.name: f.default for f in dataclasses.fields(self)}
+        for key, kind in KIND_SETTINGS.items():
+            if kind != self.kind and getattr(self, key) != defaults[key]:
+                raise ConfigError(f"{where}.{key}: for {where}.kind = {kind!r}; this campaign's kind is "
+                                  f"{self.kind!r}: remove it")
+        allowed = numeric_results(self.kind)
+        for i, m in enumerate(self.metrics):
+            if m not in allowed:
+                raise ConfigError(f"{where}.metrics[{i}]: {m!r} is not a numeric column of a campaign of kind "
+                                  f"{self.kind!r}; allowed: {', '.join(allowed)}")
+
+    def to_json(self) -> dict[str, Any]:
+        """The settings as a dict without the keys of the other kind (:data:`KIND_SETTINGS`); ``kind`` only when
+        it is not the default, so that a track campaign resolves as it did before campaigns had kinds (its
+        manifest, a margins study's identity)."""
+        own = {k: v for k, v in to_dict(self).items() if KIND_SETTINGS.get(k, self.kind) == self.kind}
+        return own if self.kind != DEFAULT_KIND else {k: v for k, v in own.items() if k != "kind"}
 
 
 def _dist_and_relative(t: dict[str, Any], name: str, where: str) -> tuple[str, bool]:
@@ -269,14 +366,28 @@ SCENARIO_TABLES: tuple[str, ...] = ("wind", "payload", "sensor_noise", "motors",
 
 
 @dataclass(frozen=True)
+class AttitudeScenario:
+    """What a scenario of an attitude campaign adds: the reference its runs track, the state they start from."""
+
+    reference: AttitudeReference
+    initial_state: InitialState
+
+    def to_json(self) -> dict[str, Any]:
+        """The reference and the initial state resolved, for the campaign manifest."""
+        return {"reference": to_dict(self.reference), "initial_state": self.initial_state.to_json()}
+
+
+@dataclass(frozen=True)
 class Scenario:
-    """A resolved scenario: its disturbances and uncertain parameters (in :data:`VEHICLE_FIELDS` order)."""
+    """A resolved scenario: its disturbances and uncertain parameters (in :data:`VEHICLE_FIELDS` order); in an
+    attitude campaign, its reference and initial state (``attitude``; None in a track campaign)."""
 
     name: str
     samples: int
     disturbances: Disturbances
     uncertainty: tuple[Uncertainty, ...]
     event: tuple[float, float] | None = None
+    attitude: AttitudeScenario | None = None
 
     def to_json(self) -> dict[str, Any]:
         """The scenario with every value resolved, for the campaign manifest."""
@@ -293,14 +404,79 @@ class Scenario:
             "torque": to_dict(d.torque),
             "uncertainty": {u.parameter: u.to_json() for u in self.uncertainty},
             "event": None if self.event is None else list(self.event),
+            **({} if self.attitude is None else self.attitude.to_json()),
         }
 
 
-def _scenario(raw: Any, index: int, settings: CampaignSettings, nominal: ModelParams) -> Scenario:
+def _scenario(raw: Any, index: int, settings: CampaignSettings, nominal: ModelParams, envelope: Envelope,
+              reference: AttitudeReference) -> Scenario:
+    """Scenario ``index`` of the file, of the campaign's kind (``reference``: the campaign's, an attitude
+    scenario's default)."""
     t = _table(raw, f"scenario[{index}]")
     name = t.get("name")
     where = f"scenario '{name}'" if isinstance(name, str) and NAME_PATTERN.match(name) else f"scenario[{index}]"
+    if settings.kind == "attitude":
+        return _attitude_scenario(t, where, settings, nominal, envelope, reference)
+    for key in ATTITUDE_KEYS:
+        if key in t:
+            raise ConfigError(f"{where}.{key}: for attitude campaigns only (campaign.kind = 'attitude'); this "
+                              f"campaign's kind is {settings.kind!r}")
     return scenario_from_table(t, where, settings.dt, settings.duration, nominal, settings.samples)
+
+
+def _attitude_scenario(t: dict[str, Any], where: str, settings: CampaignSettings, nominal: ModelParams,
+                       envelope: Envelope, reference: AttitudeReference) -> Scenario:
+    """A scenario of an attitude campaign: the keys the attitude loop flies (:data:`ATTITUDE_SCENARIO_KEYS`),
+    its reference (default: the campaign's) and initial state (default: ``campaign.initial_state``)."""
+    for key in t:
+        if key in ATTITUDE_SCENARIO_KEYS:
+            continue
+        if key in SCENARIO_TABLES or key in ScenarioSettings.__dataclass_fields__:
+            flown = ", ".join(k for k in ATTITUDE_SCENARIO_KEYS if k not in ("name", "samples"))
+            raise ConfigError(f"{where}.{key}: an attitude campaign (campaign.kind = 'attitude') cannot fly it; the "
+                              f"attitude loop of Section 3.1 takes {flown}")
+        raise ConfigError(f"unknown key {where}.{key}; allowed: {', '.join(ATTITUDE_SCENARIO_KEYS)}")
+    uncertain = _table(t.get("uncertainty", {}), f"{where}.uncertainty")
+    for p in NOT_ATTITUDE_PARAMETERS:
+        if p in uncertain:
+            raise ConfigError(f"{where}.uncertainty.{p}: {p} does not act on the attitude subsystem (eqs. 12-17), "
+                              "so an attitude campaign cannot make it uncertain")
+    rest = {k: v for k, v in t.items() if k not in ATTITUDE_KEYS}
+    scenario = scenario_from_table(rest, where, settings.dt, settings.duration, nominal, settings.samples)
+    if "reference" in t:
+        reference = _reference(t["reference"], f"{where}.reference", settings.duration)
+    state = _initial_state(t.get("initial_state"), f"{where}.initial_state", settings.initial_state, envelope)
+    return dataclasses.replace(scenario, attitude=AttitudeScenario(reference, state))
+
+
+def _reference(raw: Any, where: str, duration: float) -> AttitudeReference:
+    """An attitude reference table (:class:`~quadctl.references.AttitudeReference`), moving within the flights."""
+    reference = from_dict(AttitudeReference, _table(raw, where), where)
+    if reference.active and reference.start >= duration:
+        raise ConfigError(f"{where}.start = {reference.start:g} s is not within campaign.duration = {duration:g} s: "
+                          "the reference would not move")
+    return reference
+
+
+def _initial_state(raw: Any, where: str, default: tuple[float, ...], envelope: Envelope) -> InitialState:
+    """An initial attitude state: ``raw`` a list of six numbers (fixed), a table ``{low, high}`` (uniform per
+    component) or None (``default``, fixed); its roll and pitch within the envelope's tilt."""
+    if raw is None or isinstance(raw, list):
+        field = next(f for f in dataclasses.fields(InitialState) if f.name == "low")
+        state = default if raw is None else validate_value(field, raw, where)
+        initial = InitialState(low=state, high=state)
+    elif isinstance(raw, dict):
+        initial = from_dict(InitialState, raw, where)
+    else:
+        raise ConfigError(f"{where}: expected a list of 6 numbers (phi, theta, psi in rad, p, q, r in rad/s) or a "
+                          f"table {{ low = [...], high = [...] }}, got {raw!r}")
+    limit = math.radians(envelope.max_tilt_deg)
+    for i in (0, 1):
+        worst = max(abs(initial.low[i]), abs(initial.high[i]))
+        if worst > limit:
+            raise ConfigError(f"{where}: |{STATE_COMPONENTS[i]}| up to {worst:g} rad starts beyond the envelope's "
+                              f"max_tilt_deg = {envelope.max_tilt_deg:g} deg ({limit:.4g} rad)")
+    return initial
 
 
 def scenario_from_table(
@@ -402,6 +578,11 @@ class Campaign:
         return self.settings.name
 
     @property
+    def kind(self) -> str:
+        """What its runs fly (:mod:`quadctl.campaign.kinds`): ``"track"`` or ``"attitude"``."""
+        return self.settings.kind
+
+    @property
     def design(self) -> ModelParams:
         """The nominal parameters the controllers and the outer loop are built on."""
         return self.vehicle.model_params(self.gyro)
@@ -418,9 +599,10 @@ class Campaign:
         return len(self.settings.controllers) * sum(s.samples for s in self.scenarios)
 
     def to_json(self) -> dict[str, Any]:
-        """The campaign with every value resolved (defaults, preset, vehicle), for the manifest."""
-        return {
-            "campaign": to_dict(self.settings),
+        """The campaign with every value resolved (defaults, preset, vehicle), for the manifest; an attitude
+        campaign's without the trajectory and the outer loop, which it does not fly."""
+        resolved = {
+            "campaign": self.settings.to_json(),
             "vehicle": self.vehicle.to_dict(),
             "gyro": self.gyro,
             "design": self.design._asdict(),
@@ -430,6 +612,8 @@ class Campaign:
             "controllers": self.controllers,
             "scenarios": [s.to_json() for s in self.scenarios],
         }
+        return resolved if self.kind == "track" else {k: v for k, v in resolved.items()
+                                                      if k not in ("trajectory", "outer_loop")}
 
 
 def _sha256(data: bytes) -> str:
@@ -448,7 +632,7 @@ def _check_tables(raw: dict[str, Any]) -> None:
     if unknown:
         raise ConfigError(
             f"unknown table [{unknown[0]}]; allowed: [campaign], [envelope], [outer_loop], "
-            "[controllers.NAME], [[scenario]]"
+            "[controllers.NAME], [reference], [[scenario]]"
         )
     if "campaign" not in raw:
         raise ConfigError("[campaign]: missing; a campaign file needs name, controllers and samples there")
@@ -536,20 +720,40 @@ def _load_plugins(campaign_raw: dict[str, Any], base_dir: Path, sources: dict[st
             sources[f"plugin {spec}"] = plugin.sha256
 
 
-def _scenarios(raw: dict[str, Any], settings: CampaignSettings, design: ModelParams) -> tuple[Scenario, ...]:
+def _scenarios(raw: dict[str, Any], settings: CampaignSettings, design: ModelParams, envelope: Envelope,
+               reference: AttitudeReference) -> tuple[Scenario, ...]:
     if "scenario" not in raw:
         raise ConfigError(
             "[[scenario]]: missing; give at least one (a scenario with only a name is the nominal loop)"
         )
     if not isinstance(raw["scenario"], list):
         raise ConfigError("scenario: expected an array of tables [[scenario]], got a single table [scenario]")
-    scenarios = tuple(_scenario(s, i, settings, design) for i, s in enumerate(raw["scenario"]))
+    scenarios = tuple(_scenario(s, i, settings, design, envelope, reference) for i, s in enumerate(raw["scenario"]))
     seen: set[str] = set()
     for i, s in enumerate(scenarios):
         if s.name in seen:
             raise ConfigError(f"scenario[{i}].name: {s.name!r} is used by an earlier scenario")
         seen.add(s.name)
     return scenarios
+
+
+def _kind_tables(raw: dict[str, Any], settings: CampaignSettings, envelope: Envelope) -> AttitudeReference:
+    """The campaign's ``[reference]`` (the default of its scenarios), checked with the tables of its kind: an
+    attitude campaign has no ``[outer_loop]`` and no position envelope, and its initial state is within the
+    envelope's tilt; a track campaign has no ``[reference]``."""
+    if settings.kind == "track":
+        if "reference" in raw:
+            raise ConfigError("[reference]: a reference to track is for attitude campaigns (campaign.kind = "
+                              "'attitude'); this campaign's kind is 'track'")
+        return AttitudeReference()
+    if _table(raw.get("outer_loop", {}), "[outer_loop]"):
+        raise ConfigError("[outer_loop]: an attitude campaign (campaign.kind = 'attitude') flies no outer loop; "
+                          "remove the table")
+    if envelope.max_position_error != Envelope().max_position_error:
+        raise ConfigError("envelope.max_position_error: an attitude campaign (campaign.kind = 'attitude') has no "
+                          "position; its envelope is max_tilt_deg alone")
+    _initial_state(list(settings.initial_state), "campaign.initial_state", settings.initial_state, envelope)
+    return _reference(raw.get("reference", {}), "reference", settings.duration)
 
 
 def campaign_from_dict(
@@ -569,6 +773,9 @@ def campaign_from_dict(
     campaign_raw = _table(raw["campaign"], "[campaign]")
     sources = dict(sources)
     _load_plugins(campaign_raw, base_dir, sources)
+    kind = campaign_raw.get("kind", DEFAULT_KIND)
+    if "metrics" not in campaign_raw and isinstance(kind, str) and kind in KIND_METRICS:
+        campaign_raw["metrics"] = KIND_METRICS[kind]  # the default of the kind
     settings = from_dict(CampaignSettings, campaign_raw, "campaign")
     study = _study(settings, base_dir, sources)
     trajectory, flown = _trajectory(settings, base_dir, sources)
@@ -577,6 +784,7 @@ def campaign_from_dict(
     outer_raw = {**to_dict(study.outer_loop), **_table(raw.get("outer_loop", {}), "[outer_loop]")}
     outer = from_dict(OuterLoopConfig, outer_raw, where="outer_loop")
     envelope = from_dict(Envelope, _table(raw.get("envelope", {}), "[envelope]"), where="envelope")
+    reference = _kind_tables(raw, settings, envelope)
     return Campaign(
         settings=settings,
         vehicle=study.vehicle,
@@ -584,7 +792,7 @@ def campaign_from_dict(
         controllers=controllers,
         outer_loop=outer,
         envelope=envelope,
-        scenarios=_scenarios(raw, settings, design),
+        scenarios=_scenarios(raw, settings, design, envelope, reference),
         trajectory=trajectory,
         flown_trajectory=flown,
         sources=sources,
@@ -614,7 +822,11 @@ def load_campaign(path: str | Path) -> Campaign:
 
 
 __all__ = [
+    "ATTITUDE_KEYS",
+    "ATTITUDE_SCENARIO_KEYS",
     "DEFAULT_METRICS",
+    "KIND_SETTINGS",
+    "NOT_ATTITUDE_PARAMETERS",
     "NAME_PATTERN",
     "check_flights",
     "check_name",
@@ -622,6 +834,7 @@ __all__ = [
     "SCENARIO_TABLES",
     "TABLES",
     "UNCERTAIN_PARAMETERS",
+    "AttitudeScenario",
     "Campaign",
     "CampaignSettings",
     "Scenario",

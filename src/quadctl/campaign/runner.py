@@ -4,7 +4,9 @@ The runs still missing from the output folder are grouped by controller
 (so the batched engine can batch them) into chunks of ``chunk_size`` runs
 (default :func:`default_chunk_size`), spread across controllers so slow and
 fast ones alternate throughout the sweep. Each chunk is one task,
-:func:`run_chunk`, which calls :func:`quadctl.sim.batch.simulate_batch`.
+:func:`run_chunk`, which calls :func:`quadctl.sim.batch.simulate_batch` for the runs of a
+track campaign and :func:`quadctl.campaign.attitude.attitude_rows` for an attitude
+campaign's (:mod:`quadctl.campaign.kinds`).
 This process (the parent) writes the rows of each chunk as one Parquet part
 as soon as it completes (:class:`~quadctl.campaign.storage.ResultStore`);
 workers never write, so a worker that outlives a killed sweep cannot
@@ -36,6 +38,7 @@ written so far stay.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import math
 import signal
 import sys
@@ -48,6 +51,13 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from quadctl import __version__
+from quadctl.campaign.attitude import (
+    AttitudeSpec,
+    CampaignSpec,
+    attitude_loops_cached,
+    attitude_rows,
+    build_attitude_specs,
+)
 from quadctl.campaign.config import Campaign
 from quadctl.campaign.runs import build_run_specs
 from quadctl.campaign.storage import ResultStore, make_manifest
@@ -73,7 +83,7 @@ def default_chunk_size(controller: str) -> int:
     return COMPILED_CHUNK if issubclass(controller_class(controller), KernelController) else PYTHON_CHUNK
 
 
-def make_chunks(specs: Sequence[RunSpec], chunk_size: int | None = None) -> list[list[RunSpec]]:
+def make_chunks(specs: Sequence[CampaignSpec], chunk_size: int | None = None) -> list[list[CampaignSpec]]:
     """Chunks of runs of one controller each, in the runs' order, interleaved across controllers.
 
     ``chunk_size`` None: :func:`default_chunk_size` of each controller. The
@@ -83,7 +93,7 @@ def make_chunks(specs: Sequence[RunSpec], chunk_size: int | None = None) -> list
     """
     if chunk_size is not None and chunk_size < 1:
         raise QuadctlError(f"chunk size must be >= 1, got {chunk_size}")
-    groups: dict[str, list[RunSpec]] = {}
+    groups: dict[str, list[CampaignSpec]] = {}
     for s in specs:
         groups.setdefault(s.controller, []).append(s)
     keyed = []
@@ -94,16 +104,25 @@ def make_chunks(specs: Sequence[RunSpec], chunk_size: int | None = None) -> list
     return [c for _, _, c in sorted(keyed, key=lambda k: k[:2])]
 
 
-def run_chunk(specs: list[RunSpec], plugins: Sequence[Plugin] = ()) -> list[dict[str, Any]]:
-    """The task of one chunk, on a worker: the batched engine's rows of ``specs``.
+def fly_specs(specs: Sequence[CampaignSpec], threads: int | None = None) -> list[dict[str, Any]]:
+    """The rows of ``specs``: the track runs' from the batched engine (on ``threads`` threads, default
+    :func:`quadctl.sim.batch.default_threads`), then the attitude runs' (:func:`attitude_rows`). A chunk holds
+    the runs of one campaign, so of one kind."""
+    from quadctl.sim.batch import simulate_batch
+
+    track = [s for s in specs if isinstance(s, RunSpec)]
+    return [*(simulate_batch(track, threads=threads) if track else []),
+            *attitude_rows([s for s in specs if isinstance(s, AttitudeSpec)])]
+
+
+def run_chunk(specs: list[CampaignSpec], plugins: Sequence[Plugin] = ()) -> list[dict[str, Any]]:
+    """The task of one chunk, on a worker: the rows of ``specs`` (:func:`fly_specs`).
 
     ``plugins`` are imported first if this worker has not imported them yet
     (:func:`quadctl.plugins.ensure_loaded`): the controllers they register.
     """
-    from quadctl.sim.batch import simulate_batch
-
     ensure_loaded(plugins)
-    return list(simulate_batch(specs))
+    return fly_specs(specs)
 
 
 def _clock(seconds: float) -> str:
@@ -161,7 +180,7 @@ class Progress:
             f"ETA {'-' if eta is None else _clock(eta)}"
         )
 
-    def advance(self, chunk: Sequence[RunSpec], rows: Sequence[dict[str, Any]]) -> None:
+    def advance(self, chunk: Sequence[CampaignSpec], rows: Sequence[dict[str, Any]]) -> None:
         """Count a finished chunk (its specs and rows) and redraw if due."""
         c = chunk[0].controller
         n = len(chunk)
@@ -229,7 +248,24 @@ def _sigterm_as_interrupt() -> Iterator[None]:
         signal.signal(signal.SIGTERM, previous)
 
 
-def compile_phase(todo: Sequence[RunSpec], stream: TextIO, load_all: bool = False) -> float:
+def loops_cached(controller: str, specs: Sequence[CampaignSpec]) -> bool:
+    """Whether every loop the runs ``specs`` fly with ``controller`` is compiled and cached on disk: the track
+    runs' (:func:`quadctl.sim.batch.loop_is_cached`) and the attitude runs' (:func:`attitude_loops_cached`)."""
+    from quadctl.sim.batch import loop_is_cached
+
+    track = [s for s in specs if isinstance(s, RunSpec)]
+    attitude = [s for s in specs if isinstance(s, AttitudeSpec)]
+    return (not track or loop_is_cached(controller, track)) and attitude_loops_cached(controller, attitude)
+
+
+def _probe(spec: CampaignSpec, controller: str, config: dict[str, Any]) -> CampaignSpec:
+    """A flight of 20 steps of ``spec``'s configuration with ``controller`` and ``config``: what loads or
+    compiles its loop (an event window is dropped, it may lie beyond 20 steps)."""
+    probe = dataclasses.replace(spec, controller=controller, controller_config=config, duration=20 * spec.dt)
+    return dataclasses.replace(probe, event=None) if isinstance(probe, RunSpec) else probe
+
+
+def compile_phase(todo: Sequence[CampaignSpec], stream: TextIO, load_all: bool = False) -> float:
     """Compile, in this process, the engine's loops the runs ``todo`` need and the disk cache lacks.
 
     After an install or an edit numba compiles each controller's loop on its
@@ -243,25 +279,19 @@ def compile_phase(todo: Sequence[RunSpec], stream: TextIO, load_all: bool = Fals
     :attr:`quadctl.parallel.Backend.inherits`). Returns the time spent
     compiling (s); 0 when everything is cached.
     """
-    import dataclasses
-
-    from quadctl.sim.batch import loop_is_cached, simulate_batch
-
-    firsts: dict[str, RunSpec] = {}
-    scenarios: dict[str, RunSpec] = {}
+    firsts: dict[str, CampaignSpec] = {}
+    scenarios: dict[str, CampaignSpec] = {}
     for spec in todo:
         firsts.setdefault(spec.controller, spec)
         scenarios.setdefault(spec.scenario, spec)
-    cold = [c for c in firsts if not loop_is_cached(c, list(scenarios.values()))]
+    cold = [c for c in firsts if not loops_cached(c, list(scenarios.values()))]
     if cold:
         stream.write(f"compiling the engine for {', '.join(cold)} (after an install or an edit; cached afterwards)\n")
         stream.flush()
     start = time.perf_counter()
     for name in firsts if load_all else cold:
         t0 = time.perf_counter()
-        probes = [dataclasses.replace(s, controller=name, controller_config=firsts[name].controller_config,
-                                      duration=20 * s.dt, event=None) for s in scenarios.values()]
-        simulate_batch(probes, threads=1)
+        fly_specs([_probe(s, name, firsts[name].controller_config) for s in scenarios.values()], threads=1)
         if name in cold:
             stream.write(f"  {name}: {time.perf_counter() - t0:.1f} s\n")
             stream.flush()
@@ -281,9 +311,9 @@ def _check_options(workers: int | None, scheduler: str | None, chunk_size: int |
         check_scheduler_address(scheduler)
 
 
-def _specs(campaign: Campaign) -> list[RunSpec]:
+def _specs(campaign: Campaign) -> Sequence[CampaignSpec]:
     try:
-        return build_run_specs(campaign)
+        return build_attitude_specs(campaign) if campaign.kind == "attitude" else build_run_specs(campaign)
     except ConfigError as exc:  # a sampled plant that is not physical: the file's fault
         raise ConfigError(f"{campaign.path}: {exc}" if campaign.path else str(exc)) from None
 
@@ -303,7 +333,7 @@ def _lost(backend: Backend, report: SweepReport, pending: int) -> bool:
     return bool(lost)
 
 
-def _drain(backend: Backend, chunks: list[list[RunSpec]], store: ResultStore, report: SweepReport,
+def _drain(backend: Backend, chunks: list[list[CampaignSpec]], store: ResultStore, report: SweepReport,
            progress: Progress) -> None:
     """Submit every chunk, write each one's rows as it finishes; a chunk that raises is reported, not written.
 
@@ -351,7 +381,7 @@ def _open_store(campaign: Campaign, out: Path, stream: TextIO) -> tuple[ResultSt
     return store, (store.completed() if existing is not None else set())
 
 
-def _sweep(campaign: Campaign, specs: list[RunSpec], store: ResultStore, backend: Backend,
+def _sweep(campaign: Campaign, specs: Sequence[CampaignSpec], store: ResultStore, backend: Backend,
            chunk_size: int | None, report: SweepReport, stream: TextIO) -> None:
     """Within the locked store and the started backend: run the runs not on disk, write their parts."""
     stream.writelines(f"note: {note}\n" for note in store.notes)
@@ -424,5 +454,7 @@ __all__ = [
     "make_chunks",
     "run_campaign",
     "compile_phase",
+    "fly_specs",
+    "loops_cached",
     "run_chunk",
 ]

@@ -5,12 +5,18 @@ its seed and sampled plant come from :mod:`quadctl.campaign.sampling` (determini
 common random numbers across controllers), its models from the resolved campaign
 (:mod:`quadctl.campaign.config`).
 
+These are the runs of a track campaign (``campaign.kind = "track"``, :mod:`quadctl.campaign.kinds`);
+an attitude campaign's are :mod:`quadctl.campaign.attitude`'s, from the same draws
+(:func:`campaign_draws`).
+
 **Run ids.** ``f"{controller}/{scenario}/{sample:05d}"``, unique in a
 campaign; the runs are listed controller by controller, then scenario by
 scenario in file order, then by sample.
 """
 
 from __future__ import annotations
+
+from typing import Any
 
 from quadctl.campaign.config import Campaign, Scenario
 from quadctl.campaign.sampling import draw_parameters, run_seed
@@ -42,51 +48,63 @@ def _draw(campaign: Campaign, scen: Scenario, k: int) -> tuple[int, dict[str, fl
     return run_seed(campaign.settings.seed, scen.name, k), sampled, plant
 
 
+def run_fields(campaign: Campaign, controller: str, scen: Scenario, k: int,
+               draw: tuple[int, dict[str, float], ModelParams]) -> dict[str, Any]:
+    """The fields a run's spec has whatever the campaign's kind: its identifiers, the controller's gains, the
+    design and the (sampled) plant, the saturation, the timing, the envelope and the sampled values."""
+    s = campaign.settings
+    seed, sampled, plant = draw
+    return {"run_id": run_id(controller, scen.name, k), "campaign": s.name, "controller": controller,
+            "scenario": scen.name, "sample": k, "seed": seed,
+            "controller_config": dict(campaign.controllers[controller]), "design": campaign.design, "plant": plant,
+            "saturation": campaign.vehicle.saturation, "duration": s.duration, "dt": s.dt,
+            "envelope": campaign.envelope, "sampled": dict(sampled)}
+
+
 def _spec(campaign: Campaign, controller: str, scen: Scenario, k: int,
           draw: tuple[int, dict[str, float], ModelParams]) -> RunSpec:
     s = campaign.settings
-    seed, sampled, plant = draw
-    return RunSpec(
-        run_id=run_id(controller, scen.name, k),
-        campaign=s.name,
-        controller=controller,
-        scenario=scen.name,
-        sample=k,
-        seed=seed,
-        controller_config=dict(campaign.controllers[controller]),
-        design=campaign.design,
-        plant=plant,
-        saturation=campaign.vehicle.saturation,
-        outer_loop=campaign.outer_loop,
-        trajectory=campaign.flown_trajectory,
-        duration=s.duration,
-        dt=s.dt,
-        rate_reference=s.rate_reference,
-        disturbances=scen.disturbances,
-        envelope=campaign.envelope,
-        sampled=dict(sampled),
-        transient_s=s.transient_s,
-        event=scen.event,
-    )
+    return RunSpec(**run_fields(campaign, controller, scen, k, draw), outer_loop=campaign.outer_loop,
+                   trajectory=campaign.flown_trajectory, rate_reference=s.rate_reference,
+                   disturbances=scen.disturbances, transient_s=s.transient_s, event=scen.event)
+
+
+def campaign_draws(campaign: Campaign) -> list[tuple[str, Scenario, int, tuple[int, dict[str, float], ModelParams]]]:
+    """(controller, scenario, sample, its draw: seed, sampled values, plant) of every run of ``campaign``, in run-id
+    order; each scenario's samples are drawn once, for all the controllers. ConfigError if a plant is not
+    physical."""
+    draws = [(scen, k, _draw(campaign, scen, k)) for scen in campaign.scenarios for k in range(scen.samples)]
+    return [(c, scen, k, d) for c in campaign.settings.controllers for scen, k, d in draws]
+
+
+def _track_only(campaign: Campaign) -> None:
+    """ConfigError unless ``campaign`` flies closed-loop runs along a trajectory (kind 'track')."""
+    if campaign.kind != "track":
+        raise ConfigError(
+            f"campaign {campaign.name!r} is of kind {campaign.kind!r}: its runs are attitude flights, which quadctl "
+            "track --campaign and sweep-show do not fly (quadctl attitude flies one from a study file)"
+        )
 
 
 def build_run_specs(campaign: Campaign) -> list[RunSpec]:
-    """Every run of ``campaign``, in run-id order of controllers, scenarios, samples.
+    """Every run of the track campaign ``campaign``, in run-id order of controllers, scenarios, samples (an
+    attitude campaign's: :func:`quadctl.campaign.attitude.build_attitude_specs`).
 
     Deterministic: the same campaign gives equal specs. Raises
     :class:`ConfigError` if a sampled plant is not physical, before anything
-    is run.
+    is run, or if ``campaign`` is not a track campaign.
     """
-    draws = [(scen, k, _draw(campaign, scen, k)) for scen in campaign.scenarios for k in range(scen.samples)]
-    return [_spec(campaign, c, scen, k, d) for c in campaign.settings.controllers for scen, k, d in draws]
+    _track_only(campaign)
+    return [_spec(campaign, c, scen, k, d) for c, scen, k, d in campaign_draws(campaign)]
 
 
 def run_spec(campaign: Campaign, controller: str, scenario: str, sample: int) -> RunSpec:
-    """The spec of one run of ``campaign`` (equal to its entry of :func:`build_run_specs`).
+    """The spec of one run of the track campaign ``campaign`` (equal to its entry of :func:`build_run_specs`).
 
     ConfigError naming the allowed values if the controller, the scenario or
-    the sample index is not one of the campaign's.
+    the sample index is not one of the campaign's, or if it is not a track campaign.
     """
+    _track_only(campaign)
     names = campaign.settings.controllers
     if controller not in names:
         raise ConfigError(f"controller {controller!r} is not in the campaign; allowed: {', '.join(names)}")
@@ -101,4 +119,4 @@ def run_spec(campaign: Campaign, controller: str, scenario: str, sample: int) ->
     return _spec(campaign, controller, scen, sample, _draw(campaign, scen, sample))
 
 
-__all__ = ["build_run_specs", "run_id", "run_spec"]
+__all__ = ["build_run_specs", "campaign_draws", "run_fields", "run_id", "run_spec"]

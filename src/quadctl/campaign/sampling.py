@@ -11,6 +11,7 @@ and a spawn key that names what it is for::
 
     (scenario key, sample, STREAM_RUN)                  -> the run's seed (wind, sensor noise)
     (scenario key, sample, STREAM_PARAMETER, field)     -> the draw of one uncertain parameter
+    (scenario key, sample, STREAM_INITIAL_STATE)        -> the initial attitude state of an attitude run
 
 where the scenario key is a 64-bit hash of the scenario's *name* (not its
 position, so adding, removing or reordering scenarios leaves the draws of the
@@ -20,6 +21,10 @@ leaves the draws of the others unchanged). The controller is not part of any
 key: **common random numbers**, every controller flies sample i of a scenario
 with the same plant and the same wind and noise, so controllers are compared
 on identical draws.
+
+**Initial states.** An attitude campaign's run starts from an :class:`InitialState`: a fixed attitude
+state, or one drawn uniformly per component between two states (:func:`draw_initial_state`, six
+uniform numbers from its own stream, common to the controllers like every other draw).
 
 **Plants.** The sampled values replace the nominal ones in the plant's
 :class:`~quadctl.params.ModelParams`; the controllers and the outer loop are
@@ -214,10 +219,41 @@ def in_range(value: float, spec: FieldSpec) -> bool:
 
 
 
+#: The components of an attitude state, in order: angles (rad), then body rates (rad/s).
+STATE_COMPONENTS: tuple[str, ...] = ("phi", "theta", "psi", "p", "q", "r")
+
+
+@section("initial_state")
+class InitialState:
+    """The initial attitude state (phi, theta, psi in rad, p, q, r in rad/s) of an attitude campaign's runs:
+    each component uniform on [low, high], fixed where low = high."""
+
+    low: tuple[float, ...] = param(default=(0.0,) * 6, unit="rad, rad/s", doc="lowest phi, theta, psi, p, q, r",
+                                   length=6, required=True)
+    high: tuple[float, ...] = param(default=(0.0,) * 6, unit="rad, rad/s", doc="highest phi, theta, psi, p, q, r",
+                                    length=6, required=True)
+
+    def check(self, where: str) -> None:
+        """low <= high in every component."""
+        for name, lo, hi in zip(STATE_COMPONENTS, self.low, self.high, strict=True):
+            if lo > hi:
+                raise ConfigError(f"{where}.low = {lo:g} must not exceed {where}.high = {hi:g} ({name})")
+
+    @property
+    def fixed(self) -> bool:
+        """Whether every component is fixed (low = high): the runs draw nothing."""
+        return self.low == self.high
+
+    def to_json(self) -> Any:
+        """The fixed state as a list, or ``{"low": [...], "high": [...]}``."""
+        return list(self.low) if self.fixed else to_dict(self)
+
+
 # --------------------------------------------------------------------------- seeds and draws
-#: Spawn-key tags of the two kinds of stream.
+#: Spawn-key tags of the kinds of stream.
 STREAM_RUN = 0
 STREAM_PARAMETER = 1
+STREAM_INITIAL_STATE = 2
 
 _FIELD_INDEX: dict[str, int] = {f.name: i for i, f in enumerate(VEHICLE_FIELDS)}
 _SPEC = {f.name: f for f in VEHICLE_FIELDS}
@@ -273,12 +309,25 @@ def draw_parameters(
     return values
 
 
+def draw_initial_state(campaign_seed: int, scenario: str, sample: int, state: InitialState) -> tuple[float, ...]:
+    """The initial attitude state (rad, rad/s) of sample ``sample`` of ``scenario``: ``state`` drawn (each
+    component low + (high - low) U, U uniform on [0, 1)), or its fixed value without a draw."""
+    if state.fixed:
+        return state.low
+    ss = np.random.SeedSequence(campaign_seed, spawn_key=(scenario_key(scenario), sample, STREAM_INITIAL_STATE))
+    u = np.random.default_rng(ss).random(len(STATE_COMPONENTS))
+    return tuple(lo + (hi - lo) * float(x) for lo, hi, x in zip(state.low, state.high, u, strict=True))
+
+
 __all__ = [
     "DISTRIBUTIONS",
     "MIN_TRUNCATED_MASS",
+    "STATE_COMPONENTS",
+    "STREAM_INITIAL_STATE",
     "STREAM_PARAMETER",
     "STREAM_RUN",
     "Distribution",
+    "InitialState",
     "LogNormal",
     "Normal",
     "TruncNormal",
@@ -286,6 +335,7 @@ __all__ = [
     "UncertainScenario",
     "Uniform",
     "allowed_range",
+    "draw_initial_state",
     "draw_parameters",
     "in_range",
     "run_seed",

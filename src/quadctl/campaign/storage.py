@@ -10,7 +10,11 @@ Layout of ``OUT``::
 **Rows.** Every part has the schema of :func:`result_schema`: the
 identifiers (run_id, campaign, controller, scenario, sample, seed), one
 ``param_<name>`` column per parameter sampled anywhere in the campaign (null
-where a scenario does not sample it), then :data:`RESULT_COLUMNS`. A part is
+where a scenario does not sample it), then the result columns of the campaign's
+kind (:data:`quadctl.campaign.kinds.KIND_COLUMNS`; a track campaign's are
+:data:`~quadctl.sim.spec.RESULT_COLUMNS`). The kind is the manifest's
+``resolved.campaign.kind``, absent for a track campaign (:func:`manifest_kind`:
+a track campaign's manifest is the one written before campaigns had kinds). A part is
 written to a temporary name, flushed to disk and renamed (``os.replace``,
 atomic on POSIX), so a kill at any point leaves complete parts only.
 
@@ -39,14 +43,15 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from quadctl import __version__
+from quadctl.campaign.attitude import CampaignSpec
 from quadctl.campaign.config import Campaign
+from quadctl.campaign.kinds import DEFAULT_KIND, KIND_COLUMNS, KINDS, RESULT_UNITS, numeric_results
 from quadctl.errors import ConfigError
 from quadctl.files import atomic_write, atomic_write_json, read_json
 from quadctl.folder_lock import LOCK, FolderError, probe_lock, release_lock, take_lock
-from quadctl.metrics.flight import FLIGHT_METRICS
 from quadctl.outcome import STATUS_FAILED, STATUS_OK
 from quadctl.params import VEHICLE_FIELDS
-from quadctl.sim.spec import OUTCOME_COLUMNS, RESULT_COLUMNS, RunSpec, param_column
+from quadctl.sim.spec import OUTCOME_COLUMNS, param_column
 
 #: Version tag of the manifest and of the part schema.
 FORMAT = "quadctl-campaign/3"
@@ -64,9 +69,6 @@ IDENTIFIERS: tuple[tuple[str, pa.DataType], ...] = (
 #: Result columns that hold text (the outcome); the others are float64.
 TEXT_RESULTS: tuple[str, ...] = OUTCOME_COLUMNS
 
-#: Unit of each numeric result column, from the metric table (quadctl.metrics.flight).
-RESULT_UNITS: dict[str, str] = FLIGHT_METRICS.units
-
 #: Status values of a row.
 STATUSES: tuple[str, ...] = (STATUS_OK, STATUS_FAILED)
 
@@ -79,11 +81,12 @@ class StorageError(FolderError):
     """A campaign's output folder cannot be used: another campaign's, not empty, locked, or damaged."""
 
 
-def result_schema(parameters: Sequence[str]) -> pa.Schema:
-    """The fixed schema of the rows of a campaign that samples ``parameters`` (units in field metadata)."""
+def result_schema(parameters: Sequence[str], kind: str = DEFAULT_KIND) -> pa.Schema:
+    """The fixed schema of the rows of a campaign of ``kind`` that samples ``parameters`` (units in field
+    metadata)."""
     fields = [pa.field(n, t, nullable=False) for n, t in IDENTIFIERS]
     fields += [pa.field(param_column(p), pa.float64(), metadata={"unit": _UNITS[p]}) for p in parameters]
-    for c in RESULT_COLUMNS:
+    for c in KIND_COLUMNS[kind]:
         if c in TEXT_RESULTS:
             fields.append(pa.field(c, pa.string(), nullable=False))
         else:
@@ -91,7 +94,7 @@ def result_schema(parameters: Sequence[str]) -> pa.Schema:
     return pa.schema(fields, metadata={"format": FORMAT})
 
 
-def rows_to_table(rows: Sequence[Mapping[str, Any]], specs: Sequence[RunSpec], schema: pa.Schema) -> pa.Table:
+def rows_to_table(rows: Sequence[Mapping[str, Any]], specs: Sequence[CampaignSpec], schema: pa.Schema) -> pa.Table:
     """Check the engine's rows of a chunk against their specs and build the Arrow table.
 
     Each row must carry the schema's keys, the ``param_`` ones of its spec's
@@ -117,7 +120,7 @@ def rows_to_table(rows: Sequence[Mapping[str, Any]], specs: Sequence[RunSpec], s
     return pa.Table.from_pydict(columns, schema=schema)
 
 
-def _check_row(row: Mapping[str, Any], spec: RunSpec, schema: pa.Schema) -> None:
+def _check_row(row: Mapping[str, Any], spec: CampaignSpec, schema: pa.Schema) -> None:
     """A row carries the schema's keys (the param_ ones of its spec's sampled values only), echoes its
     spec's identifiers and has a known status; ValueError otherwise."""
     rid = spec.run_id
@@ -183,6 +186,12 @@ MANIFEST_KEYS: tuple[tuple[str, Any, str], ...] = (
 )
 
 
+def manifest_kind(manifest: Mapping[str, Any]) -> str:
+    """The kind of the campaign of a (checked) manifest: its ``resolved.campaign.kind``, absent for a track one."""
+    kind: str = manifest["resolved"]["campaign"].get("kind", DEFAULT_KIND)
+    return kind
+
+
 def check_manifest(manifest: Any, path: Path) -> dict[str, Any]:
     """``manifest`` (parsed from ``path``) if it is one this quadctl reads; StorageError naming what is wrong."""
     if not isinstance(manifest, dict):
@@ -197,6 +206,12 @@ def check_manifest(manifest: Any, path: Path) -> dict[str, Any]:
             raise StorageError(f"{path}: the key {key} is missing (expected {expected})")
         if not ok(value):
             raise StorageError(f"{path}: {key} is not {expected}")
+    kind = manifest_kind(manifest)
+    if kind not in KINDS:
+        raise StorageError(f"{path}: resolved.campaign.kind is not one of {', '.join(KINDS)}")
+    if not set(manifest["resolved"]["campaign"]["metrics"]) <= set(numeric_results(kind)):
+        raise StorageError(f"{path}: resolved.campaign.metrics are not all numeric columns of a campaign of kind "
+                           f"{kind!r}")
     return manifest
 
 
@@ -307,7 +322,7 @@ def read_results(out: Path, columns: Sequence[str] | None = None) -> pa.Table:
     """
     out = Path(out)
     manifest = require_manifest(out)
-    schema = result_schema(manifest["param_columns"])
+    schema = result_schema(manifest["param_columns"], manifest_kind(manifest))
     names = _wanted(schema, columns, out / MANIFEST)
     tables = [_read_part(part, schema, names) for part in part_files(out)]
     subset = pa.schema([schema.field(c) for c in names], metadata=schema.metadata)
@@ -375,7 +390,7 @@ class ResultStore:
     def __init__(self, out: str | Path, manifest: Mapping[str, Any]) -> None:
         self.out = Path(out)
         self.manifest = dict(manifest)
-        self.schema = result_schema(self.manifest["param_columns"])
+        self.schema = result_schema(self.manifest["param_columns"], manifest_kind(self.manifest))
         self._session = f"{time.strftime('%Y%m%dT%H%M%S')}-{os.getpid()}"
         self._parts = 0
         self._lock_fd: int | None = None
@@ -431,7 +446,7 @@ class ResultStore:
         """Run ids already on disk."""
         return set(read_results(self.out, columns=["run_id"]).column("run_id").to_pylist())
 
-    def write_part(self, rows: Sequence[Mapping[str, Any]], specs: Sequence[RunSpec]) -> Path:
+    def write_part(self, rows: Sequence[Mapping[str, Any]], specs: Sequence[CampaignSpec]) -> Path:
         """Check a chunk's rows (see :func:`rows_to_table`) and write them as one new part, atomically."""
         if self._lock_fd is None:
             raise RuntimeError("ResultStore.write_part outside its with block")
@@ -455,6 +470,7 @@ __all__ = [
     "StorageError",
     "check_manifest",
     "make_manifest",
+    "manifest_kind",
     "param_column",
     "part_files",
     "read_manifest",

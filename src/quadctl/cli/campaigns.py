@@ -27,11 +27,19 @@ from quadctl.cli.common import (
 
 
 def _check_campaign(campaign: Any, allow_large: bool) -> None:
-    """A campaign's runs and total simulation steps within quadctl.work's limits (exit 2 otherwise)."""
-    from quadctl.work import check_campaign
+    """A campaign's runs and total simulation steps within quadctl.work's limits, and an attitude campaign's
+    run, a logged flight (quadctl.campaign.attitude), within a flight's memory (exit 2 otherwise)."""
+    from quadctl.work import TooMuchWork, check_campaign, check_flight
 
     runs = campaign.run_count
-    check_campaign(runs, runs * int(round(campaign.settings.duration / campaign.settings.dt)), allow_large)
+    steps = int(round(campaign.settings.duration / campaign.settings.dt))
+    check_campaign(runs, runs * steps, allow_large)
+    if campaign.kind == "attitude":
+        try:
+            check_flight(steps, figures=False, allow_large=allow_large)
+        except TooMuchWork as exc:
+            raise TooMuchWork(f"campaign.duration / campaign.dt: each run of an attitude campaign is logged: {exc}"
+                              ) from None
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:

@@ -127,7 +127,7 @@ def resolve_scenario(
             raise ConfigError("campaign: give scenario = the name of one of its [[scenario]] tables")
         return nominal_scenario()
     if isinstance(scenario, Scenario):
-        return scenario
+        return _flown_by_an_environment(scenario, "the Scenario")
     if isinstance(scenario, dict):
         return scenario_from_table({"name": "scenario", **scenario}, "scenario", dt, duration, design, timing="env")
     if isinstance(scenario, str):
@@ -139,8 +139,17 @@ def resolve_scenario(
         scenarios = {s.name: s for s in load_campaign(campaign).scenarios}
         if scenario not in scenarios:
             raise ConfigError(f"scenario {scenario!r} is unknown in {campaign}; allowed: {', '.join(scenarios)}")
-        return scenarios[scenario]
+        return _flown_by_an_environment(scenarios[scenario], f"scenario {scenario!r} of {campaign}")
     raise ConfigError(f"scenario: expected a [[scenario]] table (dict), a Scenario or a name, got {scenario!r}")
+
+
+def _flown_by_an_environment(scenario: Scenario, what: str) -> Scenario:
+    """``scenario``, if an environment can fly it: not an attitude campaign's, whose attitude reference and
+    initial state an environment would not fly (ConfigError naming ``what``)."""
+    if scenario.attitude is not None:
+        raise ConfigError(f"{what} is an attitude campaign's (kind = \"attitude\": an attitude reference and "
+                          "initial state); the environments fly the scenarios of track campaigns")
+    return scenario
 
 
 @dataclass(frozen=True)

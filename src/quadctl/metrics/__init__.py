@@ -3,6 +3,7 @@
 * :mod:`quadctl.metrics.table`: the :class:`~quadctl.metrics.table.Metric` declaration;
 * :mod:`quadctl.metrics.flight`: the closed-loop flight (track, paper closed loop, campaign rows);
 * :mod:`quadctl.metrics.attitude`: the attitude study (Table 3, step metrics);
+* :mod:`quadctl.metrics.tracking`: an attitude reference tracked (from the logged flight);
 * :mod:`quadctl.metrics.timing`: the controllers' compute time per call.
 
 The simulators' compiled loops accumulate every metric in flight with the
@@ -17,9 +18,10 @@ from quadctl.metrics.attitude import ATTITUDE_METRICS
 from quadctl.metrics.flight import FLIGHT_METRICS
 from quadctl.metrics.table import Metric, MetricTable, json_metrics
 from quadctl.metrics.timing import compute_time_stats
+from quadctl.metrics.tracking import TRACKING_METRICS
 
 #: Every metric table, for docs and the ``quadctl metrics`` command.
-TABLES: tuple[MetricTable, ...] = (ATTITUDE_METRICS, FLIGHT_METRICS)
+TABLES: tuple[MetricTable, ...] = (ATTITUDE_METRICS, TRACKING_METRICS, FLIGHT_METRICS)
 
 
 def markdown() -> str:
@@ -46,5 +48,5 @@ def text() -> str:
     return "\n".join(blocks)
 
 
-__all__ = ["ATTITUDE_METRICS", "FLIGHT_METRICS", "Metric", "MetricTable", "TABLES", "compute_time_stats",
-           "json_metrics", "markdown", "text"]
+__all__ = ["ATTITUDE_METRICS", "FLIGHT_METRICS", "Metric", "MetricTable", "TABLES", "TRACKING_METRICS",
+           "compute_time_stats", "json_metrics", "markdown", "text"]

@@ -42,6 +42,7 @@ from quadctl.analysis import LoopAnalysis
 from quadctl.errors import ConfigError
 from quadctl.experiments.attitude_study import RUN_COLUMNS
 from quadctl.experiments.closed_loop_study import TRACK_COLUMNS
+from quadctl.metrics.table import Metric
 from quadctl.outcome import Outcome
 from quadctl.params import Vehicle, vehicle_from_dict
 
@@ -169,6 +170,19 @@ class SweepFolder:
     def parameters(self) -> list[str]:
         """The sampled parameters, as their row columns (``param_mass``, ...)."""
         return [f"param_{p}" for p in self.manifest["param_columns"]]
+
+    @property
+    def kind(self) -> str:
+        """The campaign's kind (:mod:`quadctl.campaign.kinds`): ``track`` or ``attitude``."""
+        from quadctl.campaign.storage import manifest_kind
+
+        return manifest_kind(self.manifest)
+
+    def metric(self, name: str) -> Metric:
+        """The declared metric ``name`` of the rows (its unit and meaning), of the campaign's kind."""
+        from quadctl.campaign.kinds import metric_of
+
+        return metric_of(self.kind, name)
 
 
 @dataclass(frozen=True)

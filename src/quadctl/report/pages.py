@@ -362,9 +362,9 @@ def _distribution_blocks(folder: SweepFolder) -> list[str | Plot]:
     entries = summarize(folder.table, folder.controllers, folder.scenarios, folder.metrics)
     values, ids = values_by_pair(folder.table, folder.controllers, folder.scenarios, folder.metrics)
     for m in folder.metrics:
-        unit = FLIGHT_METRICS[m].unit
+        unit = folder.metric(m).unit
         blocks += [
-            heading(f"{m} [{unit}]: {FLIGHT_METRICS[m].doc}"),
+            heading(f"{m} [{unit}]: {folder.metric(m).doc}"),
             Plot(f"sweep-box-{m}", campaigns.distribution(values[m], ids[m], folder.scenarios, m, unit)),
             Plot(f"sweep-ecdf-{m}", campaigns.ecdf(values[m], folder.scenarios, m, unit)),
             table(
@@ -399,7 +399,7 @@ def _parameter_blocks(folder: SweepFolder) -> list[str | Plot]:
             for m in folder.metrics:
                 ys[m][c] = r[m][sel].astype(float)
         figure = campaigns.against_parameter(name, units[name], x, ys, ok, ids,
-                                             {m: FLIGHT_METRICS[m].unit for m in folder.metrics})
+                                             {m: folder.metric(m).unit for m in folder.metrics})
         blocks.append(Plot(f"sweep-param-{name}", figure))
     return blocks or [paragraph("No scenario of this campaign samples a parameter.")]
 
@@ -418,7 +418,7 @@ def _worst_blocks(folder: SweepFolder) -> list[str | Plot]:
     slowest = np.argsort(-np.nan_to_num(wall, nan=-np.inf))[:WORST_RUNS]
     blocks: list[str | Plot] = [
         heading("slowest runs (wall time of the flight)"),
-        listing(slowest, "sim_wall_time_s", FLIGHT_METRICS["sim_wall_time_s"].unit),
+        listing(slowest, "sim_wall_time_s", folder.metric("sim_wall_time_s").unit),
     ]
     ok = r["status"] == "ok"
     for m in folder.metrics:
@@ -426,13 +426,13 @@ def _worst_blocks(folder: SweepFolder) -> list[str | Plot]:
         order = np.argsort(-np.nan_to_num(v, nan=-np.inf))[: min(WORST_RUNS, int(np.isfinite(v).sum()))]
         blocks += [
             heading(f"worst successful runs by {m} (largest first)"),
-            listing(order, m, FLIGHT_METRICS[m].unit),
+            listing(order, m, folder.metric(m).unit),
         ]
     bad = np.flatnonzero(~ok)
     if bad.size:
         blocks += [
             heading(f"failed runs ({bad.size}, the first {min(bad.size, 4 * WORST_RUNS)})"),
-            listing(bad[: 4 * WORST_RUNS], "t_end", FLIGHT_METRICS["t_end"].unit),
+            listing(bad[: 4 * WORST_RUNS], "t_end", folder.metric("t_end").unit),
         ]
     return blocks
 
@@ -443,7 +443,7 @@ def sweep_page(folder: SweepFolder) -> Page:
     n = len(folder.rows["run_id"])
     overview: list[str | Plot] = [
         paragraph(
-            f"campaign {m['campaign']}: {n} of {m['runs']} runs on disk"
+            f"campaign {m['campaign']} ({folder.kind} flights): {n} of {m['runs']} runs on disk"
             + ("" if n == m["runs"] else " (incomplete: rerun the sweep to finish it)")
             + f"; controllers {', '.join(folder.controllers)}; scenarios {', '.join(folder.scenarios)}; "
             f"summarised metrics {', '.join(folder.metrics)}."

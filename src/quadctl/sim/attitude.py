@@ -48,7 +48,7 @@ from quadctl.params import ModelParams, Saturation
 from quadctl.references import AttitudeReference
 from quadctl.sim.common import Flight, RunLog, bind, check_timing, controller_steps, finish, timed
 from quadctl.sim.flight_params import FlightParams, Signals, attitude_flight_params
-from quadctl.sim.pipeline import Setup, build
+from quadctl.sim.pipeline import Loop, Setup, build
 from quadctl.sim.stages import loop_state
 
 #: Columns of an attitude run's log (one packed array, (n+1, 17)): name -> slice. The command and the
@@ -91,16 +91,23 @@ def _table_signals(ref_table: np.ndarray | None) -> Signals | None:
     return _NO_SIGNALS._replace(flat=padded)
 
 
+def attitude_loop(step: Callable[..., None], fp: FlightParams, torque: Torque | None = None, moving: bool = False,
+                  table: AttitudeTable = ATTITUDE_TABLES["attitude"]) -> Loop:
+    """The compiled loop an attitude flight with the controller step ``step`` and the constants ``fp`` flies:
+    the reference held, or read from a table when it is ``moving``; the body moment ``torque`` (None: none);
+    the metrics of ``table``."""
+    dist = Disturbances() if torque is None else Disturbances(torque=torque)
+    return build(Setup("attitude", "table" if moving else "held", step, fp, dist, metrics=table.loop))
+
+
 def _run(controller: AttitudeController, fp: FlightParams, x0: np.ndarray, ref: np.ndarray, engine: str,
          log: np.ndarray, table: AttitudeTable = ATTITUDE_TABLES["attitude"], torque: Torque | None = None,
          tracked: Signals | None = None) -> Flight:
     setup_start = time.perf_counter()
     x = x0.copy()
-    dist = Disturbances() if torque is None else Disturbances(torque=torque)
     signals = _NO_SIGNALS if tracked is None else tracked
     with bind(controller, engine, fp.every * fp.dt) as b:
-        loop = build(Setup("attitude", "held" if tracked is None else "table", b.step, fp, dist,
-                           metrics=table.loop))
+        loop = attitude_loop(b.step, fp, torque, tracked is not None, table)
 
         def run(xs: np.ndarray, k_end: int, cstate: np.ndarray, lg: np.ndarray) -> tuple:
             st = loop_state(fp)
@@ -246,6 +253,7 @@ __all__ = [
     "ATTITUDE_LOG_WIDTH",
     "AttitudeRun",
     "AttitudeTable",
+    "attitude_loop",
     "paper_initial_state",
     "simulate_attitude",
     "simulate_attitude_batch",
