@@ -105,6 +105,7 @@ with the other three closed, as above.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from types import ModuleType
@@ -913,13 +914,13 @@ def _attitude_step(ctrl: AttitudeController, dt: float) -> tuple[Any, Any, np.nd
     return kern.step, kern.params, np.asarray(kern.state, dtype=float).copy()
 
 
-def linear_stack(ctrl: AttitudeController, loop: ReferenceLoop, dt: float, rate_reference: str = "zero"
-                 ) -> LinearStack:
-    """The stack of ``ctrl`` under ``loop`` (:func:`quadctl.outer_loop.outer_loop_for`: the paper's outer loop,
-    or a stack's own position part) and the 12-state plant ``ctrl.prm``, linearised at hover (module
-    docstring, "Stacks"): the flight loop's reference stage and the attitude law's step, called every ``dt``
-    s, as one sampled law from the 12-state to (U1, ..., U4) (:func:`_sampled_differences`), turned into the
-    continuous law it discretises. ConfigError for a stack that cannot be linearised, naming why."""
+def stack_step(ctrl: AttitudeController, loop: ReferenceLoop, dt: float, rate_reference: str = "zero"
+               ) -> tuple[Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]], np.ndarray]:
+    """(one_step, z0): the stack of ``ctrl`` under ``loop`` as the flight loop calls it every ``dt`` s at the hover
+    reference (at rest at the origin, yaw 0), as one pure function of its state z (the reference loop's, then
+    the attitude law's) and the plant's 12-state x: ``one_step(z, x) -> (z_next, (U1, U2, U3, U4))``, fresh
+    arrays each call; z0 its state at the start of a flight. ConfigError for a stack that cannot be stepped so
+    (:func:`linear_stack`)."""
     if rate_reference != "zero":
         raise ConfigError(
             f"track.rate_reference = {rate_reference!r} differentiates the outer loop's angle reference by a "
@@ -943,8 +944,20 @@ def linear_stack(ctrl: AttitudeController, loop: ReferenceLoop, dt: float, rate_
         step(0.0, xm[6:].copy(), ref9, cparams, cs, u_att)
         return np.concatenate([os, cs]), np.concatenate([o[:1], u_att])
 
-    ad, bd, cd, dd, settled = _sampled_differences(one_step, np.concatenate([ostate, cstate]), 12)
-    names = [f"{loop.reference}[{i}]" for i in range(no)] + [f"{ctrl.name}[{i}]" for i in range(cstate.size)]
+    return one_step, np.concatenate([ostate, cstate])
+
+
+def linear_stack(ctrl: AttitudeController, loop: ReferenceLoop, dt: float, rate_reference: str = "zero"
+                 ) -> LinearStack:
+    """The stack of ``ctrl`` under ``loop`` (:func:`quadctl.outer_loop.outer_loop_for`: the paper's outer loop,
+    or a stack's own position part) and the 12-state plant ``ctrl.prm``, linearised at hover (module
+    docstring, "Stacks"): its one-step map (:func:`stack_step`) as one sampled law from the 12-state to
+    (U1, ..., U4) (:func:`_sampled_differences`), turned into the continuous law it discretises. ConfigError
+    for a stack that cannot be linearised, naming why."""
+    one_step, z0 = stack_step(ctrl, loop, dt, rate_reference)
+    no = np.asarray(loop.state).size
+    ad, bd, cd, dd, settled = _sampled_differences(one_step, z0, 12)
+    names = [f"{loop.reference}[{i}]" for i in range(no)] + [f"{ctrl.name}[{i}]" for i in range(z0.size - no)]
     prm = ctrl.prm
     hover = np.array([prm.mass * prm.gravity, 0.0, 0.0, 0.0])
     if not (np.all(np.isfinite(settled)) and np.abs(settled - hover).max() <= HOVER_TOLERANCE * hover[0]):
@@ -1027,5 +1040,6 @@ __all__ = [
     "s_poles",
     "sampled_law",
     "sampled_matrices",
+    "stack_step",
     "zero_order_hold",
 ]

@@ -95,11 +95,9 @@ def linear_margins(margins: Margins, controller: str) -> dict[str, float]:
     return out
 
 
-def sampled_boundary(margins: Margins, controller: str, axis: int, most: int) -> int:
-    """The fewest steps D of delay that make axis ``axis``'s loop unstable as the simulators fly it: the plant with
-    a zero-order hold at dt, the law discretised as the controller's step (the PID's forward-Euler integrator and
-    its filter z_{k+1} = alpha z_k + (1 - alpha) e_k, D_k = kd N (e_k - z_k)), the command of step k applied at
-    step k + D; the D, found by bisection, whose spectral radius exceeds 1 while D - 1's does not."""
+def sampled_radius(margins: Margins, controller: str, axis: int) -> Any:
+    """radius(d, gain): the spectral radius of axis ``axis``'s loop as the simulators fly it, with the command of
+    step k applied at step k + d, times ``gain`` (:func:`sampled_boundary`)."""
     dt = margins.settings.dt
     ctrl, models = _axis_models(margins, controller)
     a, b = models[axis]
@@ -119,14 +117,14 @@ def sampled_boundary(margins: Margins, controller: str, axis: int, most: int) ->
         bc = np.array([[-dt, 0.0], [-(1.0 - alpha), 0.0]])
         cc, dc = np.array([ki, -kd * n]), np.array([-(kp + kd * n), 0.0])
 
-    def radius(d: int) -> float:
+    def radius(d: int, gain: float = 1.0) -> float:
         size = 2 + nc + d
         m = np.zeros((size, size))
         command = np.zeros(size)  # u_k as a row of the state (x, xc, u_{k-1} .. u_{k-d})
         command[:2], command[2:2 + nc] = dc, cc
         applied = command if d == 0 else np.eye(size)[2 + nc + d - 1]
         m[:2, :2] = ad
-        m[:2] += np.outer(bd, applied)
+        m[:2] += gain * np.outer(bd, applied)
         m[2:2 + nc, 2:2 + nc], m[2:2 + nc, :2] = ac, bc
         if d:
             m[2 + nc] = command
@@ -134,6 +132,15 @@ def sampled_boundary(margins: Margins, controller: str, axis: int, most: int) ->
                 m[2 + nc + j, 2 + nc + j - 1] = 1.0
         return float(np.abs(np.linalg.eigvals(m)).max())
 
+    return radius
+
+
+def sampled_boundary(margins: Margins, controller: str, axis: int, most: int) -> int:
+    """The fewest steps D of delay that make axis ``axis``'s loop unstable as the simulators fly it: the plant with
+    a zero-order hold at dt, the law discretised as the controller's step (the PID's forward-Euler integrator and
+    its filter z_{k+1} = alpha z_k + (1 - alpha) e_k, D_k = kd N (e_k - z_k)), the command of step k applied at
+    step k + D; the D, found by bisection, whose spectral radius exceeds 1 while D - 1's does not."""
+    radius = sampled_radius(margins, controller, axis)
     stable, unstable = 0, most  # bisection: stable at 0, unstable at ``most``
     assert radius(stable) < 1.0 < radius(unstable), (controller, most)
     while unstable - stable > 1:
@@ -197,6 +204,32 @@ def test_the_hover_delay_margins_of_lqr_and_pid_are_their_linear_ones(tmp_path: 
         assert r.margin > factor * simulated[controller], (controller, r.margin, simulated[controller])
 
 
+def test_the_whole_stacks_margins_at_hover_are_its_sampled_axis_loops() -> None:
+    """quadctl.margins.linear.stack_margins linearises LQR's whole stack (outer loop included) at hover, sampled at
+    dt, with all four inputs delayed or scaled together. At hover the outer loop is slow beside the attitude loop,
+    so its margins are the smallest axis loop's, computed here apart (one axis, its hold, its delay line): the
+    delay the last D before the first unstable one (to the step), the gain the first unstable factor (to 1e-3,
+    found here by bisection on the axis loops)."""
+    from quadctl.margins.linear import stack_margins
+
+    margins = load_margins(EXAMPLE)
+    dt = margins.settings.dt
+    stable, gain, delay = stack_margins(margins, "lqr")
+    boundary = sampled_boundary(margins, "lqr", AXES.index("yaw"), 40)
+    assert stable and delay == pytest.approx((boundary - 1) * dt, abs=1e-12), (delay, boundary)
+    firsts = []
+    for axis in range(3):
+        radius = sampled_radius(margins, "lqr", axis)
+        lo, hi = 1.0, 2.0
+        while radius(0, hi) < 1.0:
+            lo, hi = hi, 2.0 * hi
+        while hi - lo > 1e-6 * hi:
+            mid = 0.5 * (lo + hi)
+            lo, hi = (lo, mid) if radius(0, mid) >= 1.0 else (mid, hi)
+        firsts.append(hi)
+    assert gain == pytest.approx(min(firsts), rel=1e-3), (gain, firsts)
+
+
 def test_the_example_hovers_and_a_sampled_law_keeps_its_hold() -> None:
     """The example is the one docs/margins.md shows; its flights hold the origin (``trajectory = "hover"``: zero
     velocity over the whole flight, named so in the study's identity); a law analysed in discrete time
@@ -222,3 +255,4 @@ def test_the_example_hovers_and_a_sampled_law_keeps_its_hold() -> None:
     assert sampled.with_hold_s == sampled.delay_margin_s == sampled.sampled_s
     assert continuous.sampled_s == pytest.approx(sampled.delay_margin_s, rel=1e-9)
     assert continuous.with_hold_s == pytest.approx(continuous.delay_margin_s - raw["margins"]["dt"] / 2.0)
+

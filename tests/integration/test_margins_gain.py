@@ -3,6 +3,7 @@ results.json (what each level puts into the flight: tests/unit/test_margins_axes
 
 from __future__ import annotations
 
+import io
 import json
 import math
 from pathlib import Path
@@ -55,3 +56,27 @@ def test_a_gain_axis_prints_the_linear_gain_margins_beside_it(tmp_path: Path) ->
     got = data["linear_delay_margins"]["lqr"]["smallest_gain_margin"]
     assert (got is None and math.isinf(lin.smallest_gain_margin)) or got == pytest.approx(lin.smallest_gain_margin)
     assert data["axes"][0]["unit"] == "-" and data["results"][0]["kind"] == "gain"
+
+
+GAIN_EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "margins_gain.toml"
+
+
+@pytest.mark.slow
+def test_the_hover_gain_margins_are_the_whole_stacks_at_its_own_equilibrium(tmp_path: Path) -> None:
+    """examples/margins_gain.toml: PID, LQR and FL at hover, kicked by 1 mN m, every input x times as effective.
+    The simulated margin lies within 2 % of the whole stack's linear gain margin at its own equilibrium
+    (stack_margins: LQR 6.86, FL 10.99, PID 10.39; a growing oscillation needs time to pass the bound, so the
+    simulated one is the larger), and for the PID far from the attitude loop's (47.7, broken at one input at the
+    design's hover): at the gained plant's trim U1 = m g / x the outer loop's inversion, which divides by the
+    commanded thrust, has x times its gain, which the single loop cannot see."""
+    margins = load_margins(GAIN_EXAMPLE)
+    report = run_margins(margins, tmp_path / "out", workers=1, stream=io.StringIO())
+    for controller in ("pid", "lqr", "fl"):
+        lin = report.linear[controller]
+        r = report.result(controller, "gain")
+        assert r.outcome.status == "bracketed" and r.margin is not None, (controller, r.outcome.status)
+        assert lin.stack_stable and lin.stack_gain_margin is not None
+        assert abs(r.margin - lin.stack_gain_margin) <= 0.02 * lin.stack_gain_margin, (controller, r.margin, lin)
+    pid = report.linear["pid"]
+    assert pid.sampled_gain_margin is not None and pid.stack_gain_margin is not None
+    assert pid.sampled_gain_margin > 4.0 * pid.stack_gain_margin, pid

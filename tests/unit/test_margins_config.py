@@ -140,3 +140,15 @@ def test_gains_from_a_tunings_front_point(tmp_path: Path) -> None:
     outer = _margins(axis, controllers={"lqr": {"from_tune": str(_tuning(tmp_path / "o", outer=True)),
                                                 "budget": 2.0}})  # a tracking tuning's point: its own outer loop
     assert outer.outer_loops["lqr"].kp == (1.0, 1.0, 1.0) and "outer_loop" not in outer.campaign.controllers["lqr"]
+
+
+def test_a_flight_succeeds_only_ok_converged_and_within_its_thresholds() -> None:
+    """The status first (its cause), then the solver (a flight whose MPC did not converge at some call flew
+    commands that were not the law's: a failure, named), then each [success] bound, inclusive."""
+    m = _margins({"kind": "wind_speed", "range": [0.0, 10.0]}, success={"position_error_max": 1.5})
+    ok = {"status": "ok", "cause": "", "unconverged_solves": 0, "position_error_max": 1.5}
+    assert m.succeeded(ok) == (True, "")
+    assert m.succeeded({**ok, "status": "failed", "cause": "tilt_envelope"}) == (False, "tilt_envelope")
+    assert m.succeeded({**ok, "unconverged_solves": 3}) == (False, "unconverged_solves")
+    assert m.succeeded({**ok, "position_error_max": 1.5000001}) == (False, "position_error_max > 1.5")
+    assert m.succeeded({**ok, "position_error_max": float("nan")}) == (False, "position_error_max > 1.5")

@@ -60,7 +60,7 @@ rotor ``rotor`` from ``start`` on, ``torque`` a constant body moment of x N m ab
 ``start`` on; ``gust_amplitude`` the amplitude of the base's gust (x m/s along ``direction``),
 ``dryden_intensity`` the W20 of the base's Dryden model (its low-altitude intensities at W20 = x),
 ``sensor_noise`` x times the base's noise standard deviations, ``gain`` x times every rotor's
-effectiveness (:func:`_with_gain`: the plant's parameters such that each input acts x times as much),
+effectiveness (:func:`with_gain`: the plant's parameters such that each input acts x times as much),
 ``parameter`` the number at a dotted path of the [base] table (the scenario resolved again at each level).
 """
 
@@ -349,7 +349,7 @@ class Axis:
             noise = dataclasses.replace(n, angles=x * n.angles, rates=x * n.rates, velocity=x * n.velocity)
             return dataclasses.replace(disturbances, sensor_noise=noise), plant
         assert kind == "gain", kind
-        return _with_gain(disturbances, plant, x)
+        return with_gain(disturbances, plant, x)
 
     def to_json(self) -> dict[str, Any]:
         """The axis resolved: its settings, kind's unit and grid."""
@@ -357,7 +357,7 @@ class Axis:
                 "stop": self.stop, "quantum": self.quantum}
 
 
-def _with_gain(disturbances: Disturbances, plant: ModelParams, x: float) -> tuple[Disturbances, ModelParams]:
+def with_gain(disturbances: Disturbances, plant: ModelParams, x: float) -> tuple[Disturbances, ModelParams]:
     """The plant whose rotors all have x times their thrust and drag torque: the same flight as the plant of
     ``plant`` fed x u, written on the plant's parameters so that the engine needs no new stage.
 
@@ -708,9 +708,13 @@ class Margins:
         return spec if outer is None else dataclasses.replace(spec, outer_loop=outer)
 
     def succeeded(self, row: dict[str, Any]) -> tuple[bool, str]:
-        """(whether a result row is a success, why not: its failure cause or the first threshold it passed)."""
+        """(whether a result row is a success, why not: its failure cause, ``unconverged_solves`` for a flight
+        whose controller's solver did not converge at some call (its command was not the law's), or the first
+        threshold it passed)."""
         if row.get("status") != "ok":
             return False, str(row.get("cause") or "failed")
+        if row.get("unconverged_solves"):
+            return False, "unconverged_solves"
         for metric, bound in self.success.items():
             value = row.get(metric)
             if not isinstance(value, (int, float)) or not value <= bound:
@@ -806,5 +810,6 @@ __all__ = [
     "Margins",
     "MarginsSettings",
     "load_margins",
+    "with_gain",
     "margins_from_dict",
 ]

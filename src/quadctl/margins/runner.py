@@ -440,7 +440,7 @@ def summary_text(report: MarginsReport, margins: Margins) -> str:
 
 
 LINEAR_COLUMNS: tuple[str, ...] = ("controller", "delay axis", "simulated [s]", "interval [s]", "linear PM/wc [s]",
-                                   "less dt/2 [s]", "loop", "PM [deg]", "wc [rad/s]")
+                                   "less dt/2 [s]", "loop", "PM [deg]", "wc [rad/s]", "stack [s]")
 
 
 def _linear_text(report: MarginsReport) -> list[str]:
@@ -453,25 +453,35 @@ def _linear_text(report: MarginsReport) -> list[str]:
         lo, hi = r.interval
         rows.append([r.controller, r.axis.name, _number(r.margin), f"[{_number(lo)}, {_number(hi)}]",
                      f"{lin.delay_margin_s:.4g}", f"{lin.with_hold_s:.4g}", lin.axis, f"{lin.phase_margin_deg:.1f}",
-                     f"{lin.crossover:.4g}"])
+                     f"{lin.crossover:.4g}", _stack(lin, _delay(lin.stack_delay_margin_s))])
     gains = _linear_gain_text(report)
     if not rows and not report.linear_notes:
         return gains
     if not rows:
         return [*gains, "", *report.linear_notes]
     head = ("linear delay margins at hover (quadctl.analysis: the attitude loop broken at one input, PM / wc of the "
-            "axis with the smallest) beside the simulated ones: the simulated delay acts on every input of the "
-            "whole closed loop, with the outer loop, the saturation and the envelope, so a loop the linear "
-            "analysis calls unstable may fly on in a bounded oscillation (docs/margins.md)")
+            "axis with the smallest; stack: the whole stack sampled at dt with all four inputs delayed, the largest "
+            "stable delay) beside the simulated ones: the simulated delay acts on every input of the whole closed "
+            "loop, with the outer loop, the saturation and the envelope, so a loop the linear analysis calls "
+            "unstable may fly on in a bounded oscillation (docs/margins.md)")
     return ["", head, *([_table(LINEAR_COLUMNS, rows)] if rows else []), *report.linear_notes, *gains]
 
 
 LINEAR_GAIN_COLUMNS: tuple[str, ...] = ("controller", "gain axis", "simulated [-]", "interval [-]",
-                                        "linear GM [-]", "loop", "sampled GM [-]")
+                                        "linear GM [-]", "loop", "sampled GM [-]", "stack GM [-]")
 
 
 def _gain(x: float | None) -> str:
     return "-" if x is None else ("inf" if math.isinf(x) else f"{x:.4g}")
+
+
+def _delay(x: float | None) -> str:
+    return "> 1" if x is None else f"{x:.4g}"
+
+
+def _stack(lin: LinearDelayMargin, text: str) -> str:
+    """A stack margin's cell: ``text``, "unstable" for a stack unstable at hover, "-" for none."""
+    return {None: "-", False: "unstable"}.get(lin.stack_stable, text)
 
 
 def _linear_gain_text(report: MarginsReport) -> list[str]:
@@ -483,14 +493,16 @@ def _linear_gain_text(report: MarginsReport) -> list[str]:
             continue
         lo, hi = r.interval
         rows.append([r.controller, r.axis.name, _number(r.margin), f"[{_number(lo)}, {_number(hi)}]",
-                     _gain(lin.smallest_gain_margin), lin.gain_axis or "-", _gain(lin.sampled_gain_margin)])
+                     _gain(lin.smallest_gain_margin), lin.gain_axis or "-", _gain(lin.sampled_gain_margin),
+                     _stack(lin, _gain(lin.stack_gain_margin))])
     if not rows:
         return []
     head = ("linear gain margins at hover (quadctl.analysis: the attitude loop broken at one input, the smallest "
-            "over the axes, of the continuous loop and of the loop sampled at dt; inf: no phase crossover) beside "
-            "the simulated ones: the gain axis multiplies all four "
-            "inputs' effectiveness at once (the thrust too, so the outer loop's gain), after the saturation (a "
-            "saturated loop's gain does not grow), and a flight fails at the envelope (docs/margins.md)")
+            "over the axes, of the continuous loop and of the loop sampled at dt; inf: no phase crossover; stack: "
+            "the whole stack sampled at dt with all four inputs times k, the smallest k > 1 that destabilises it) "
+            "beside the simulated ones: the gain axis multiplies all four inputs' effectiveness at once, after the "
+            "saturation (a saturated loop's gain does not grow), along a flight's large-signal transient, and a "
+            "flight fails at the envelope (docs/margins.md)")
     return ["", head, _table(LINEAR_GAIN_COLUMNS, rows)]
 
 
@@ -498,13 +510,14 @@ def results_json(report: MarginsReport, margins: Margins) -> dict[str, Any]:
     """Every number of the study as one JSON object: the settings, the axes, and per (controller, axis) search
     (``results``) its ``margin``, ``interval`` [lower, upper] (null: unbounded), ``bracket``, ``status``,
     ``flights``, ``monotone``, ``level_confidence`` and its ``levels`` (intensity, successes, trials, rate,
-    Wilson interval, verdict, failure causes); with a delay axis, ``linear_delay_margins`` per controller
-    (:mod:`quadctl.margins.linear`)."""
+    Wilson interval, verdict, failure causes); with a delay or gain axis, ``linear_delay_margins`` per controller
+    (:mod:`quadctl.margins.linear`) and ``linear_notes``, why a controller has none."""
     s = margins.settings
     return {"name": s.name, "confidence": s.confidence, "samples": s.samples, "max_samples": s.max_samples,
             "budget": s.budget, "success": margins.success, "controllers": list(s.controllers),
             "axes": [a.to_json() for a in margins.axes], "results": [r.to_json() for r in report.results],
-            "linear_delay_margins": {c: m.to_json() for c, m in report.linear.items()}}
+            "linear_delay_margins": {c: m.to_json() for c, m in report.linear.items()},
+            "linear_notes": list(report.linear_notes)}
 
 
 def write_outputs(report: MarginsReport, margins: Margins, files: FigureFiles) -> list[Path]:

@@ -435,7 +435,14 @@ def check_margin_results(data: dict[str, Any], where: str) -> dict[str, Any]:
             _text(lv.get("verdict"), f"{lat}.verdict")
             for cause, n in _mapping(lv.get("causes"), f"{lat}.causes").items():
                 _number(n, f"{lat}.causes.{cause}", null=False)
-    _mapping(data.get("linear_delay_margins") or {}, f"{where}: linear_delay_margins")
+    for controller, margin in _mapping(data.get("linear_delay_margins") or {},
+                                       f"{where}: linear_delay_margins").items():
+        at = f"{where}: linear_delay_margins.{controller}"
+        for key, value in _mapping(margin, at).items():
+            if not isinstance(value, (str, bool)):
+                _number(value, f"{at}.{key}")
+    for k, note in enumerate(_list(data.get("linear_notes") or [], f"{where}: linear_notes")):
+        _text(note, f"{where}: linear_notes[{k}]")
     return data
 
 

@@ -585,21 +585,61 @@ def _levels_table(r: dict[str, Any]) -> str:
                  rows, failed=[lv["verdict"] == "fail" for lv in r["levels"]])
 
 
+#: The linear margins of results.json set beside a delay axis and a gain axis: (key, column heading, what a
+#: null reads as: an infinite gain margin, a stack delay margin beyond the 1 s looked at, or none to be had).
+LINEAR_DELAY_COLUMNS: tuple[tuple[str, str, str], ...] = (
+    ("axis", "loop", "-"), ("phase_margin_deg", "PM [deg]", "-"), ("crossover_rad_s", "wc [rad/s]", "-"),
+    ("delay_margin_s", "PM/wc [s]", "-"), ("with_hold_s", "less dt/2 [s]", "-"),
+    ("sampled_s", "sampled at dt [s]", "-"), ("stack_delay_margin_s", "stack [s]", "> 1"))
+LINEAR_GAIN_COLUMNS: tuple[tuple[str, str, str], ...] = (
+    ("gain_axis", "loop", "-"), ("smallest_gain_margin", "GM [-]", "inf"),
+    ("sampled_gain_margin", "sampled at dt [-]", "inf"), ("stack_gain_margin", "stack [-]", "inf"))
+
+
+def _linear_cell(margin: dict[str, Any], key: str, null: str) -> str:
+    """A linear margin as its table shows it (``null`` for a null, "-" for a key an older folder lacks)."""
+    if key not in margin:
+        return "-"
+    if key.startswith("stack_") and margin.get("stack_stable") is False:
+        return "unstable"
+    if key.startswith("stack_") and margin.get("stack_stable") is None:
+        return "-"
+    value = margin[key]
+    if isinstance(value, str):
+        return value or "-"
+    return null if value is None else _num(value)
+
+
 def _linear_table(results: dict[str, Any]) -> list[str | Plot]:
-    """The linear delay margins beside the simulated ones of each delay axis (none without a delay axis)."""
+    """The linear delay and gain margins beside the simulated ones of each delay and gain axis."""
     linear = results.get("linear_delay_margins") or {}
-    delay = [r for r in results["results"] if r.get("kind") == "delay" and r["controller"] in linear]
-    if not delay:
-        return []
-    keys = [k for k, v in next(iter(linear.values())).items() if k != "controller" and not isinstance(v, (dict, list))]
-    rows = [[r["controller"], r["axis"], _num(r["margin"]), f"[{_num(r['interval'][0])}, {_num(r['interval'][1])}]",
-             *(_num(linear[r["controller"]].get(k)) if not isinstance(linear[r["controller"]].get(k), str)
-               else linear[r["controller"]][k] for k in keys)] for r in delay]
-    return [heading("Linear delay margins at hover beside the simulated ones"),
-            paragraph("quadctl.analysis's loop at hover, broken at one plant input at a time: the phase margin over "
-                      "the gain crossover of the axis with the smallest (docs/margins.md). The simulated delay acts "
-                      "on the whole closed loop with the saturation and the envelope."),
-            table(["controller", "delay axis", "simulated [s]", "interval [s]", *keys], rows)]
+    out: list[str | Plot] = []
+    for kind, columns, title, text in (
+            ("delay", LINEAR_DELAY_COLUMNS, "Linear delay margins at hover beside the simulated ones",
+             "quadctl.analysis's loop at hover, broken at one plant input at a time: the phase margin over the gain "
+             "crossover of the axis with the smallest, less the hold's dt/2, and the loop sampled at dt; stack: the "
+             "whole stack (outer loop or position part included) sampled at dt with all four inputs delayed "
+             "together, the largest delay it is stable at. The simulated delay acts on the whole closed loop with "
+             "the saturation, the flight's transient and the envelope (docs/margins.md)."),
+            ("gain", LINEAR_GAIN_COLUMNS, "Linear gain margins at hover beside the simulated ones",
+             "The same loops' gain margins: the smallest over the axes, continuous and sampled at dt (inf: no phase "
+             "crossover); stack: the whole stack sampled at dt with all four inputs times k, the smallest "
+             "k > 1 it loses stability at. The gain axis multiplies all four inputs' effectiveness at once, after "
+             "the saturation, along the flight's large-signal transient (docs/margins.md).")):
+        found = [r for r in results["results"] if r.get("kind") == kind and r["controller"] in linear]
+        if not found:
+            continue
+        unit = "s" if kind == "delay" else "-"
+        rows = [[r["controller"], r["axis"], _num(r["margin"]),
+                 f"[{_num(r['interval'][0])}, {_num(r['interval'][1])}]",
+                 *(_linear_cell(linear[r["controller"]], key, null) for key, _, null in columns)] for r in found]
+        out += [heading(title), paragraph(text),
+                table(["controller", f"{kind} axis", f"simulated [{unit}]", f"interval [{unit}]",
+                       *(head for _, head, _ in columns)], rows)]
+    notes = results.get("linear_notes") or []
+    if out and notes:
+        out.append(paragraph("; ".join(notes) + ".", note=True))
+    return out
 
 
 def margins_page(folder: MarginsFolder) -> Page:
