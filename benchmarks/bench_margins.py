@@ -1,6 +1,7 @@
 """Benchmark of quadctl margins: the paper's five controllers on three axes, their margins and what they cost.
 
-The study (issue 24): PID, LQR, FL and SMC (and the MPC with ``--mpc``, slow: a QP per step in Python) at
+The study (issue 24): PID, LQR, FL and SMC (and the MPC with ``--mpc``: its compiled solves make it about ten
+times the others' cost) at
 the corrected preset, on the helix, along three axes: the Dryden model's mean wind (0-100 m/s, tolerance
 2 m/s), a control delay (0-100 ms on the grid of dt, tolerance 5 ms) and a constant roll moment (0-3 N m,
 tolerance 0.05 N m); success at p = 0.9 with 95 % intervals (status ok and position error <= 1.5 m, a 60 deg
@@ -113,12 +114,13 @@ def combined(results: Sequence[dict[str, Any]]) -> dict[str, Any]:
     first = results[0]
     return {**first, "controllers": [c for r in results for c in r["controllers"]],
             "results": [s for r in results for s in r["results"]],
-            "linear_delay_margins": {k: v for r in results for k, v in r.get("linear_delay_margins", {}).items()}}
+            "linear_delay_margins": {k: v for r in results for k, v in r.get("linear_delay_margins", {}).items()},
+            "linear_notes": [n for r in results for n in r.get("linear_notes", [])]}
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--mpc", action="store_true", help="also the MPC (slow)")
+    ap.add_argument("--mpc", action="store_true", help="also the MPC (about ten times the others' cost)")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--repeats", type=int, default=1)
     ap.add_argument("--duration", type=float, default=20.0)
