@@ -66,3 +66,36 @@ def test_indi_rejects_an_unmodelled_moment_on_wrong_inertia_plants_where_fl_does
         f"change from nominal: FL median {np.median(fl_moved):.4f} deg, INDI {np.median(indi_moved):.4f} deg; "
         f"the interval of the paired difference starts at {low:.4f}"
     )
+
+
+ATTITUDE_EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "indi_vs_fl_attitude.toml"
+
+
+@pytest.mark.slow  # 2 x 50 attitude flights of 2 s, plus the engines' compile on a first use
+def test_indis_closed_loop_moves_less_than_fls_with_the_inertia_on_the_attitude_loop() -> None:
+    """examples/indi_vs_fl_attitude.toml, cut to 48 plants: on a 0.5 rad roll step and on the paper's fast
+    regulation, with every inertia up to 50 % off, the change of each law's tracking from its own nominal
+    flight is smaller for INDI, paired, with the 95 % interval of the median difference above zero (FL is the
+    better one nominally: the claim is insensitivity, not a smaller error)."""
+    from quadctl.campaign.attitude import attitude_rows, build_attitude_specs
+
+    raw = tomllib.loads(ATTITUDE_EXAMPLE.read_text(encoding="utf-8"))
+    raw["campaign"].update(samples=48)
+    campaign = campaign_from_dict(raw, ATTITUDE_EXAMPLE.parent, {"campaign": "test"})
+    rows = attitude_rows(build_attitude_specs(campaign))
+    assert all(r["status"] == "ok" for r in rows), [r["reason"] for r in rows if r["status"] != "ok"]
+
+    def runs(controller: str, scenario: str, metric: str) -> np.ndarray:
+        got = sorted((r["sample"], r[metric]) for r in rows if (r["controller"], r["scenario"]) == (controller,
+                                                                                                  scenario))
+        return np.array([v for _, v in got])
+
+    for scenario, metric in (("step", "rms_error"), ("regulation", "L2_x")):
+        moved = {}
+        for law in ("fl", "indi"):
+            nominal = runs(law, f"{scenario}-nominal", metric)[0]
+            moved[law] = np.abs(runs(law, f"{scenario}-inertia", metric) - nominal) / nominal
+        assert runs("fl", f"{scenario}-nominal", metric)[0] < runs("indi", f"{scenario}-nominal", metric)[0]
+        low, _ = median_interval(moved["fl"] - moved["indi"])
+        assert low > 0.0, (scenario, np.median(moved["fl"]), np.median(moved["indi"]), low)
+        assert np.median(moved["indi"]) < 0.5 * np.median(moved["fl"]), (scenario, moved)
