@@ -16,11 +16,21 @@ sweep that warms numba's disk cache), and prints per sweep, as medians:
 Run: python benchmarks/bench_campaign.py [--repeats 3]
 Target (issue 10): fixed cost <= 3 s of CPU with a warm cache. The sweep runs with its defaults:
 the workers forked on Linux after the parent loaded the loops, no summary figure (`--figure`).
+
+``--scale 2000 20000 ...`` (issue 25) measures instead a campaign's per-run cost at scale: one scenario
+(a mass drawn within 5 %), LQR only, flights of 5 steps (0.01 s at dt = 2 ms), ``quadctl sweep --workers 2``
+into a fresh folder, one sweep per size after one untimed warm-up sweep of 64 runs. Per size: the wall
+time, the CPU time of the process tree (user + system, from ``wait4`` of the sweep: the sweep and its
+waited-for workers), the largest resident set of any process of that tree (``ru_maxrss`` of ``wait4``,
+which is the maximum over the process and its waited-for descendants), the sweep's own phases from its
+stderr (flying: until the progress line's last update; the rest: summary and overview), and the CPU per
+run outside the physics (tree CPU minus the rows' ``sim_wall_time_s``, over the runs).
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import resource
 import shutil
@@ -30,7 +40,9 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
+import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
 TARGET_FIXED_CPU_S = 3.0
@@ -70,10 +82,180 @@ def sweep(campaign: Path, out: Path) -> tuple[float, float, float, int]:
     return wall, cpu, float(sum(table.column("sim_wall_time_s").to_pylist())), table.num_rows
 
 
+SCALE_CAMPAIGN = """
+[campaign]
+name = "scale"
+controllers = ["lqr"]
+samples = {samples}
+seed = 1
+duration = 0.01
+dt = 0.002
+transient_s = 0.0
+
+[[scenario]]
+name = "mass"
+[scenario.uncertainty]
+mass = {{ dist = "normal", sigma = 0.05, relative = true }}
+"""
+
+
+def sweep_tree(campaign: Path, out: Path) -> tuple[float, float, float, float]:
+    """(wall s, CPU s of the process tree, largest RSS of any of its processes in MB, wall s until the
+    sweep's "ran N runs" line) of ``quadctl sweep --workers 2`` into ``out``."""
+    start = time.perf_counter()
+    proc = subprocess.Popen([*_quadctl(), "sweep", str(campaign), "--out", str(out), "--workers", "2"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    assert proc.stderr is not None
+    ran = math.nan
+    for line in proc.stderr:
+        if line.startswith("ran "):
+            ran = time.perf_counter() - start
+    _, status, usage = os.wait4(proc.pid, 0)
+    wall = time.perf_counter() - start
+    proc.returncode = os.waitstatus_to_exitcode(status)
+    if proc.returncode:
+        raise SystemExit(f"sweep failed with exit {proc.returncode}")
+    return wall, usage.ru_utime + usage.ru_stime, usage.ru_maxrss / 1024, ran
+
+
+def scale(sizes: list[int]) -> None:
+    """The issue-25 table: wall, CPU, largest RSS per campaign size (one sweep each, after a warm-up)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp)
+        warm = folder / "warm.toml"
+        warm.write_text(SCALE_CAMPAIGN.format(samples=64))
+        sweep_tree(warm, folder / "warm")
+        print(f"{'runs':>9}{'wall s':>9}{'flying s':>10}{'rest s':>8}{'CPU s':>9}{'RSS MB':>9}"
+              f"{'ms CPU/run outside physics':>28}{'load':>6}")
+        for n in sizes:
+            campaign = folder / f"scale{n}.toml"
+            campaign.write_text(SCALE_CAMPAIGN.format(samples=n))
+            out = folder / f"out{n}"
+            wall, cpu, rss, ran = sweep_tree(campaign, out)
+            own = float(pc.sum(pq.read_table(out / "runs", columns=["sim_wall_time_s"])
+                               .column("sim_wall_time_s")).as_py())
+            print(f"{n:>9}{wall:>9.1f}{ran:>10.1f}{wall - ran:>8.1f}{cpu:>9.1f}{rss:>9.0f}"
+                  f"{(cpu - own) / n * 1e3:>28.3f}{os.getloadavg()[0]:>6.2f}", flush=True)
+            shutil.rmtree(out)
+
+
+TARGET_SUMMARY_1E6_S = 10.0
+
+
+def synthetic_results(rows: int, seed: int = 0) -> tuple[Any, list[str], list[str], list[str]]:
+    """(table, controllers, scenarios, metrics): ``rows`` rows of a track campaign's result schema."""
+    import numpy as np
+    import pyarrow as pa
+
+    from quadctl.campaign.storage import result_schema
+
+    rng = np.random.default_rng(seed)
+    controllers, scenarios = ["pid", "lqr", "fl", "smc"], ["nominal", "wind", "gusts", "heavy", "faults"]
+    metrics = ["velocity_rms", "position_error_rms", "position_error_max", "max_tilt_deg"]
+    schema = result_schema(["mass"])
+    c = np.arange(rows) % len(controllers)
+    s = np.arange(rows) // len(controllers) % len(scenarios)
+    sample = np.arange(rows) // (len(controllers) * len(scenarios))
+    ctrl, scen = np.array(controllers)[c], np.array(scenarios)[s]
+    cols: dict[str, Any] = {f.name: pa.nulls(rows, f.type) for f in schema}
+    cols.update(run_id=pa.array([f"{a}/{b}/{k:05d}" for a, b, k in zip(ctrl, scen, sample, strict=True)]),
+                campaign=pa.array(["bench"] * rows), controller=pa.array(ctrl), scenario=pa.array(scen),
+                sample=pa.array(sample), seed=pa.array(rng.integers(0, 2**40, size=rows)),
+                status=pa.array(np.where(rng.random(rows) < 0.1, "failed", "ok")),
+                cause=pa.array([""] * rows), reason=pa.array([""] * rows))
+    for m in metrics:
+        v = rng.lognormal(size=rows)
+        v[rng.random(rows) < 0.01] = np.nan
+        cols[m] = pa.array(v)
+    table = pa.table([cols[f.name] for f in schema], schema=schema)
+    return table.take(pa.array(rng.permutation(rows))), controllers, scenarios, metrics
+
+
+def summary_times(sizes: list[int], repeats: int) -> None:
+    """The CPU time of summarize() on synthetic tables of each size (median of ``repeats``)."""
+    from quadctl.campaign.summary import summarize
+
+    for n in sizes:
+        table, controllers, scenarios, metrics = synthetic_results(n)
+        times = []
+        for _ in range(repeats):
+            t0 = time.process_time()
+            summarize(table, controllers, scenarios, metrics)
+            times.append(time.process_time() - t0)
+        print(f"summarize {n} rows: {statistics.median(times):.2f} s CPU (median of {repeats}: "
+              + ", ".join(f"{t:.2f}" for t in times) + f"); load average {os.getloadavg()[0]:.2f}"
+              + (f"; target <= {TARGET_SUMMARY_1E6_S} s at 1e6" if n == 1_000_000 else ""), flush=True)
+
+
+def _scale_folder(folder: Path, rows: int) -> Path:
+    """A sweep's folder of the --scale campaign of ``rows`` runs, every run on disk in parts of 32 rows."""
+    import pyarrow as pa
+
+    from quadctl.campaign.config import load_campaign
+    from quadctl.campaign.storage import ResultStore, make_manifest
+
+    campaign = folder / f"scale{rows}.toml"
+    campaign.write_text(SCALE_CAMPAIGN.format(samples=rows))
+    out = folder / f"out{rows}"
+    table, _, _, _ = synthetic_results(rows)
+    n = table.num_rows
+    table = table.set_column(table.schema.get_field_index("controller"), table.schema.field("controller"),
+                             pa.array(["lqr"] * n))
+    table = table.set_column(table.schema.get_field_index("scenario"), table.schema.field("scenario"),
+                             pa.array(["mass"] * n))
+    table = table.set_column(table.schema.get_field_index("run_id"), table.schema.field("run_id"),
+                             pa.array([f"lqr/mass/{k:05d}" for k in range(n)]))
+    table = table.set_column(table.schema.get_field_index("sample"), table.schema.field("sample"),
+                             pa.array(range(n), pa.int64()))
+    with ResultStore(out, make_manifest(load_campaign(campaign))) as store:
+        for i in range(0, n, 32):
+            pq.write_table(table.slice(i, 32).cast(store.schema), out / "runs" / f"part-bench-{i // 32:07d}.parquet")
+    return out
+
+
+def folder_summary_times(sizes: list[int]) -> None:
+    """The CPU time of the end of a sweep (summary and overview) on folders of each size (one call each)."""
+    from quadctl.campaign import summary
+    from quadctl.campaign.overview import folder_overview
+
+    with tempfile.TemporaryDirectory() as tmp:
+        for n in sizes:
+            out = _scale_folder(Path(tmp), n)
+            t0 = time.process_time()
+            summary.summarize_folder(out, None)
+            t1 = time.process_time()
+            folder_overview(out)
+            t2 = time.process_time()
+            line = f"{n} rows in {n // 32 + bool(n % 32)} parts: summarize_folder {t1 - t0:.2f} s CPU, " \
+                   f"folder_overview {t2 - t1:.2f} s"
+            if hasattr(summary, "summary_rows"):
+                rows = summary.summary_rows(out)
+                summary.summarize_folder(out, None, rows)
+                folder_overview(out, rows)
+                line += f", both from one read (the sweep's path) {time.process_time() - t2:.2f} s"
+            print(line + f"; load average {os.getloadavg()[0]:.2f}", flush=True)
+            shutil.rmtree(out)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--scale", type=int, nargs="+", metavar="RUNS",
+                    help="the per-run cost at these campaign sizes instead (issue 25)")
+    ap.add_argument("--summary", type=int, nargs="+", metavar="ROWS",
+                    help="time the summary of synthetic tables of these sizes instead (issue 25)")
+    ap.add_argument("--folder-summary", type=int, nargs="+", metavar="ROWS",
+                    help="time the end of a sweep (summary, overview) on folders of these sizes instead")
     args = ap.parse_args()
+    if args.folder_summary:
+        folder_summary_times(args.folder_summary)
+        return
+    if args.summary:
+        summary_times(args.summary, args.repeats)
+        return
+    if args.scale:
+        scale(args.scale)
+        return
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
         campaign = folder / "bench.toml"

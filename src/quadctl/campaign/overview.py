@@ -20,6 +20,7 @@ import numpy as np
 import pyarrow as pa
 
 from quadctl.campaign.storage import RESULT_UNITS, read_results, require_manifest
+from quadctl.campaign.summary import name_codes, succeeded
 
 #: How many of the campaign's metrics the overview shows.
 HEADLINE_METRICS = 3
@@ -31,8 +32,8 @@ def _cell(v: np.ndarray, q: float) -> str:
 
 def overview(table: pa.Table, controllers: Sequence[str], metrics: Sequence[str]) -> str:
     """The table: one line per controller, runs, failure rate, median and p95 of each of ``metrics``."""
-    ctrl = np.asarray(table.column("controller").to_pylist(), dtype=object)
-    ok = np.asarray(table.column("status").to_pylist(), dtype=object) == "ok"
+    ctrl = name_codes(table.column("controller"), controllers)
+    ok = succeeded(table)
     values = {m: table.column(m).to_numpy(zero_copy_only=False).astype(float) for m in metrics}
     width = max([10, *(len(c) + 2 for c in controllers)])
     heads = [f"{m} [{RESULT_UNITS.get(m, '-')}]" for m in metrics]
@@ -41,8 +42,8 @@ def overview(table: pa.Table, controllers: Sequence[str], metrics: Sequence[str]
              + "".join(f"{h:>{w}}" for h, w in zip(heads, cols, strict=True)),
              f"{'':<{width}}{'':>6}{'':>9}" + "".join(f"{'median':>{w - 11}}{'p95':>11}" for w in cols)]
     lines.append("-" * len(lines[0]))
-    for c in controllers:
-        sel = ctrl == c
+    for j, c in enumerate(controllers):
+        sel = ctrl == j
         runs, failed = int(sel.sum()), int((sel & ~ok).sum())
         rate = f"{100.0 * failed / runs:.1f} %" if runs else "-"
         cells = []
@@ -54,13 +55,15 @@ def overview(table: pa.Table, controllers: Sequence[str], metrics: Sequence[str]
     return "\n".join(lines)
 
 
-def folder_overview(out: str | Path) -> str:
-    """The overview of a sweep's output folder (see the module docstring)."""
+def folder_overview(out: str | Path, table: pa.Table | None = None) -> str:
+    """The overview of a sweep's output folder (see the module docstring); ``table``: its rows if already
+    read (with the columns controller, status and the headline metrics at least), else they are read here."""
     out = Path(out)
     manifest = require_manifest(out)
     resolved = manifest["resolved"]["campaign"]
     metrics = list(resolved["metrics"])[:HEADLINE_METRICS]
-    table = read_results(out, columns=["controller", "status", *metrics])
+    if table is None:
+        table = read_results(out, columns=["controller", "status", *metrics])
     head = f"campaign {manifest['campaign']}: {table.num_rows} of {manifest['runs']} runs, over every scenario"
     return head + "\n" + overview(table, resolved["controllers"], metrics)
 

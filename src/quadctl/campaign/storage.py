@@ -40,6 +40,7 @@ from pathlib import Path
 from typing import Any
 
 import pyarrow as pa
+import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
 from quadctl import __version__
@@ -245,16 +246,21 @@ def part_files(out: Path) -> list[Path]:
     return sorted(runs.glob("part-*.parquet")) if runs.is_dir() else []
 
 
-def _part_schema(part: Path) -> pa.Schema:
-    """The schema of the result part ``part``; StorageError naming it if it is not a readable Parquet file."""
+def _open_part(part: Path) -> pq.ParquetFile:
+    """The result part ``part`` opened (its footer read once, for its schema and then its columns);
+    StorageError naming it if it is not a readable Parquet file."""
     if part.is_symlink() or not part.is_file():
         kind = "a symbolic link" if part.is_symlink() else "a folder" if part.is_dir() else "not a regular file"
         raise StorageError(f"{part}: {kind}, not a result part; move it away")
     try:
-        return pq.read_schema(part)
+        return pq.ParquetFile(part)
     except (OSError, pa.ArrowException):
-        raise StorageError(f"{part}: not a readable Parquet file (truncated or another program's); move it away "
-                           "to rerun its runs") from None
+        raise _not_parquet(part) from None
+
+
+def _not_parquet(part: Path) -> StorageError:
+    return StorageError(f"{part}: not a readable Parquet file (truncated or another program's); move it away to "
+                        "rerun its runs")
 
 
 def _schema_problem(found: pa.Schema, expected: pa.Schema) -> str:
@@ -272,13 +278,19 @@ def _schema_problem(found: pa.Schema, expected: pa.Schema) -> str:
 
 def _read_part(part: Path, schema: pa.Schema, columns: Sequence[str]) -> pa.Table:
     """The ``columns`` of the part ``part``, checked against the campaign's ``schema``; StorageError otherwise."""
-    problem = _schema_problem(_part_schema(part), schema)
-    if problem:
-        raise StorageError(f"{part}: not a part of this campaign ({problem}); move it away to rerun its runs")
-    try:
-        t = pq.read_table(part, columns=list(columns))
-    except (OSError, pa.ArrowException):
-        raise StorageError(f"{part}: unreadable result part (truncated?); move it away to rerun its runs") from None
+    with _open_part(part) as file:
+        try:
+            found = file.schema_arrow
+        except (OSError, pa.ArrowException):
+            raise _not_parquet(part) from None
+        problem = _schema_problem(found, schema)
+        if problem:
+            raise StorageError(f"{part}: not a part of this campaign ({problem}); move it away to rerun its runs")
+        try:
+            t = file.read(columns=list(columns))
+        except (OSError, pa.ArrowException):
+            raise StorageError(f"{part}: unreadable result part (truncated?); move it away to rerun its runs"
+                               ) from None
     nulls = [n for n in columns if not schema.field(n).nullable and t.column(n).null_count]
     if nulls:
         raise StorageError(f"{part}: empty values in column(s) {', '.join(nulls)}; move it away to rerun its runs")
@@ -292,6 +304,8 @@ ROW_ORDER: tuple[str, ...] = ("controller", "scenario", "sample", "run_id")
 def _check_unique(table: pa.Table, out: Path) -> None:
     if "run_id" not in table.column_names:
         return
+    if pc.count_distinct(table.column("run_id"), mode="all").as_py() == table.num_rows:
+        return  # the common case, without a Python string per row; else name the first repeat
     seen: set[str] = set()
     for rid in table.column("run_id").to_pylist():
         if rid in seen:

@@ -7,9 +7,12 @@ interpolation between order statistics) over the successful runs whose value
 is finite. Failed runs are left out of the statistics: a diverged flight has
 no meaningful RMS error, and its share is the failure rate.
 
-The rows are read in a stable order (:data:`quadctl.campaign.storage.ROW_ORDER`), so
+The rows are reduced in a stable order (:data:`quadctl.campaign.storage.ROW_ORDER`), so
 the statistics are the same to the last bit whatever the order of the parts
 (a resumed sweep's and an uninterrupted one's summaries are byte-identical).
+They are computed from the table's columns as arrays, without a Python object
+per row (:class:`Groups`: the rows sorted once by pair, then one slice per
+pair), and only the columns a summary needs are read (:func:`summary_rows`).
 
 Written to the output folder (each file atomically, never through a link): ``summary.txt`` (the printed table),
 ``summary.csv`` (one row per pair, columns ``<metric>_mean``, ``_median``,
@@ -30,6 +33,7 @@ from typing import Any
 
 import numpy as np
 import pyarrow as pa
+import pyarrow.compute as pc
 
 from quadctl.campaign.storage import RESULT_UNITS, ROW_ORDER, read_results, require_manifest
 from quadctl.figure_style import DEFAULT_FILES, FigureFiles
@@ -37,6 +41,9 @@ from quadctl.figures import Figure, campaigns
 from quadctl.files import atomic_write, atomic_write_json, atomic_write_text
 
 STATISTICS: tuple[str, ...] = ("mean", "median", "p95")
+
+#: The columns a summary reads besides the metrics: the groups, the status and the row order.
+SUMMARY_COLUMNS: tuple[str, ...] = ("run_id", "controller", "scenario", "sample", "status")
 
 
 def _stats(values: np.ndarray) -> dict[str, float | None]:
@@ -46,20 +53,71 @@ def _stats(values: np.ndarray) -> dict[str, float | None]:
     return {"mean": float(np.mean(v)), "median": float(np.median(v)), "p95": float(np.percentile(v, 95))}
 
 
-def _columns(
-    table: pa.Table, metrics: Sequence[str]
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict[str, np.ndarray]]:
-    """controller, scenario, succeeded, and the columns of ``metrics`` (floats; with ``run_id`` too, as text,
-    when the table has it), in :data:`ROW_ORDER`."""
-    keys = [(k, "ascending") for k in ROW_ORDER if k in table.column_names]
-    table = table.sort_by(keys) if keys else table  # reductions in one order, whatever the rows' order
-    ctrl = np.asarray(table.column("controller").to_pylist(), dtype=object)
-    scen = np.asarray(table.column("scenario").to_pylist(), dtype=object)
-    ok = np.asarray(table.column("status").to_pylist(), dtype=object) == "ok"
-    values = {m: table.column(m).to_numpy(zero_copy_only=False).astype(float) for m in metrics}
-    if "run_id" in table.column_names:
-        values["run_id"] = np.asarray(table.column("run_id").to_pylist(), dtype=object)
-    return ctrl, scen, ok, values
+class Groups:
+    """The rows of a table grouped by (scenario, controller), without a Python object per row.
+
+    Group ``g = scenarios.index(s) * len(controllers) + controllers.index(c)``;
+    rows whose controller or scenario is not among those given belong to no
+    group. ``order`` lists the rows group by group, each group's rows in
+    :data:`ROW_ORDER` (the order :func:`summarize` has always reduced them in,
+    so a mean's floating-point sum is the same to the last bit);
+    ``bounds[g]:bounds[g + 1]`` is group g's slice of ``order``; ``ok`` marks
+    the successful runs, in ``order``.
+    """
+
+    def __init__(self, table: pa.Table, controllers: Sequence[str], scenarios: Sequence[str]) -> None:
+        self.table = table
+        self.controllers, self.scenarios = list(controllers), list(scenarios)
+        n_c = len(self.controllers)
+        self.count = len(self.scenarios) * n_c
+        c = name_codes(table.column("controller"), self.controllers)
+        s = name_codes(table.column("scenario"), self.scenarios)
+        group = np.where((c >= 0) & (s >= 0), s * n_c + c, self.count)  # count: no group
+        self.order = _in_row_order(table, group)
+        self.bounds = np.searchsorted(group[self.order], np.arange(self.count + 1), side="left")
+        self.ok = succeeded(table)[self.order]
+
+    def index(self, scenario: int, controller: int) -> slice:
+        """The slice of :attr:`order` of the group of ``scenarios[scenario]`` and ``controllers[controller]``."""
+        g = scenario * len(self.controllers) + controller
+        return slice(int(self.bounds[g]), int(self.bounds[g + 1]))
+
+    def column(self, name: str) -> np.ndarray:
+        """The float values of column ``name`` (NaN where null), in :attr:`order`."""
+        return self.table.column(name).to_numpy(zero_copy_only=False).astype(float)[self.order]
+
+
+def name_codes(column: pa.ChunkedArray, names: Sequence[str]) -> np.ndarray:
+    """The index in ``names`` of each value of the text column ``column`` (-1 where it is none of them, or
+    null), as int64: a group key without a Python string per row."""
+    codes = pc.index_in(column, value_set=pa.array(list(names), type=pa.string()))
+    return np.asarray(pc.fill_null(codes, -1).to_numpy(zero_copy_only=False), dtype=np.int64)
+
+
+def succeeded(table: pa.Table) -> np.ndarray:
+    """Whether each row's ``status`` is ``"ok"`` (False where null), as booleans."""
+    ok = pc.fill_null(pc.equal(table.column("status"), "ok"), False)
+    return np.asarray(ok.to_numpy(zero_copy_only=False), dtype=bool)
+
+
+def _in_row_order(table: pa.Table, group: np.ndarray) -> np.ndarray:
+    """The row indices sorted by ``group``, and within a group in :data:`ROW_ORDER`.
+
+    Within a group the controller and the scenario are the same, so the order
+    is that of (sample, run_id): one integer sort by (group, sample); run ids
+    are compared (a sort of the whole table) only if a group repeats a sample.
+    """
+    names = table.column_names
+    if "sample" in names:
+        sample = np.asarray(table.column("sample").to_numpy(zero_copy_only=False))
+        if sample.dtype.kind in "iu":
+            order = np.lexsort((sample, group))
+            g, smp = group[order], sample[order]
+            if "run_id" not in names or not np.any((g[1:] == g[:-1]) & (smp[1:] == smp[:-1])):
+                return np.asarray(order, dtype=np.int64)
+    keys = [(k, "ascending") for k in ROW_ORDER if k in names]
+    rows = np.asarray(pc.sort_indices(table, sort_keys=keys), dtype=np.int64) if keys else np.arange(len(group))
+    return rows[np.argsort(group[rows], kind="stable")]
 
 
 def summarize(
@@ -70,14 +128,17 @@ def summarize(
     Each entry: ``scenario``, ``controller``, ``runs``, ``failed``,
     ``failure_rate`` (None without runs) and ``metrics``: metric ->
     {"mean", "median", "p95"} over the successful runs (None where there are none).
+    Computed from the table's columns as arrays (:class:`Groups`: one sort, then one slice per pair).
     """
-    ctrl, scen, ok, values = _columns(table, metrics)
+    groups = Groups(table, controllers, scenarios)
+    values = {m: groups.column(m) for m in metrics}
     out = []
-    for s in scenarios:
-        for c in controllers:
-            sel = (ctrl == c) & (scen == s)
-            runs = int(np.sum(sel))
-            failed = int(np.sum(sel & ~ok))
+    for i, s in enumerate(groups.scenarios):
+        for j, c in enumerate(groups.controllers):
+            sl = groups.index(i, j)
+            ok = groups.ok[sl]
+            runs = int(ok.size)
+            failed = runs - int(np.count_nonzero(ok))
             out.append(
                 {
                     "scenario": s,
@@ -85,7 +146,7 @@ def summarize(
                     "runs": runs,
                     "failed": failed,
                     "failure_rate": failed / runs if runs else None,
-                    "metrics": {m: _stats(values[m][sel & ok]) for m in metrics},
+                    "metrics": {m: _stats(values[m][sl][ok]) for m in metrics},
                 }
             )
     return out
@@ -166,15 +227,21 @@ def values_by_pair(table: pa.Table, controllers: Sequence[str], scenarios: Seque
                    ) -> tuple[ByPair, dict[str, dict[str, dict[str, list[str]]]]]:
     """``values[metric][controller][scenario]`` over the successful runs with a finite value, in the summary's
     row order, and the ids of those runs ("" without a ``run_id`` column)."""
-    ctrl, scen, ok, columns = _columns(table, metrics)
-    run_ids = columns.get("run_id", np.full(len(ctrl), "", dtype=object))
+    groups = Groups(table, controllers, scenarios)
+    has_ids = "run_id" in table.column_names
+    run_ids = table.column("run_id").take(pa.array(groups.order)) if has_ids else None
     values: ByPair = {m: {c: {} for c in controllers} for m in metrics}
     ids: dict[str, dict[str, dict[str, list[str]]]] = {m: {c: {} for c in controllers} for m in metrics}
     for m in metrics:
-        for c in controllers:
-            for s in scenarios:
-                sel = (ctrl == c) & (scen == s) & ok & np.isfinite(columns[m])
-                values[m][c][s], ids[m][c][s] = columns[m][sel], [str(i) for i in run_ids[sel]]
+        column = groups.column(m)
+        for j, c in enumerate(groups.controllers):
+            for i, s in enumerate(groups.scenarios):
+                sl = groups.index(i, j)
+                keep = groups.ok[sl] & np.isfinite(column[sl])
+                values[m][c][s] = column[sl][keep]
+                rows = np.flatnonzero(keep) + sl.start
+                ids[m][c][s] = (run_ids.take(pa.array(rows)).to_pylist() if run_ids is not None
+                                else [""] * rows.size)
     return values, ids
 
 
@@ -192,20 +259,28 @@ def summary_figure(table: pa.Table, controllers: Sequence[str], scenarios: Seque
     return campaigns.summary(rates, values, {m: RESULT_UNITS.get(m, "-") for m in metrics}, scenarios, title)
 
 
-def summarize_folder(out: str | Path, files: FigureFiles | None = DEFAULT_FILES) -> tuple[str, list[Path]]:
+def summary_rows(out: str | Path) -> pa.Table:
+    """The columns of a sweep's rows its summary and overview use (:data:`SUMMARY_COLUMNS` and the
+    campaign's metrics), read once from its parts (:func:`quadctl.campaign.storage.read_results`)."""
+    metrics = require_manifest(Path(out))["resolved"]["campaign"]["metrics"]
+    return read_results(Path(out), columns=[*SUMMARY_COLUMNS, *(m for m in metrics if m not in SUMMARY_COLUMNS)])
+
+
+def summarize_folder(out: str | Path, files: FigureFiles | None = DEFAULT_FILES,
+                     table: pa.Table | None = None) -> tuple[str, list[Path]]:
     """Summarise the results in a sweep's output folder: the text, and the files written there.
 
     The tables (summary.txt, .csv, .json) always; the figure
     (:func:`summary_figure`, summary.png or ``files.format``) unless ``files``
-    is None.
+    is None. ``table``: the folder's rows if already read (:func:`summary_rows`), else they are read here.
     """
     out = Path(out)
     manifest = require_manifest(out)
-    table = read_results(out)
     resolved = manifest["resolved"]
     controllers = resolved["campaign"]["controllers"]
     scenarios = [s["name"] for s in resolved["scenarios"]]
     metrics = resolved["campaign"]["metrics"]
+    table = summary_rows(out) if table is None else table
     entries = summarize(table, controllers, scenarios, metrics)
     name = manifest["campaign"]
     header = f"campaign {name}: {table.num_rows} of {manifest['runs']} runs in {out}" + (
@@ -223,12 +298,17 @@ def summarize_folder(out: str | Path, files: FigureFiles | None = DEFAULT_FILES)
 
 __all__ = [
     "STATISTICS",
+    "SUMMARY_COLUMNS",
     "ByPair",
+    "Groups",
     "failure_rates",
     "format_summary",
+    "name_codes",
+    "succeeded",
     "summarize",
     "summarize_folder",
     "summary_figure",
+    "summary_rows",
     "values_by_pair",
     "write_tables",
 ]

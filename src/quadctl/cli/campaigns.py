@@ -59,7 +59,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     from quadctl.campaign.config import load_campaign
     from quadctl.campaign.overview import folder_overview
     from quadctl.campaign.runner import run_campaign
-    from quadctl.campaign.summary import summarize_folder
+    from quadctl.campaign.summary import summarize_folder, summary_rows
 
     campaign = load_campaign(args.campaign)
     _check_campaign(campaign, args.allow_large)
@@ -89,8 +89,9 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     # The figure costs more CPU than the rest of a small sweep's overhead: drawn when asked for, and
     # redrawn when a figure of an earlier sweep into this folder would otherwise be left stale.
     draw = args.figure or (out / f"summary.{figure.format}").exists()
-    _, files = summarize_folder(out, figure if draw else None)
-    emit(folder_overview(out))
+    rows = summary_rows(out)  # read once, for the summary and the overview
+    _, files = summarize_folder(out, figure if draw else None, rows)
+    emit(folder_overview(out, rows))
     print(f"per scenario and metric: {', '.join(str(f) for f in files)} (quadctl sweep-summary {out} prints it"
           + ("" if draw else " and draws summary.png") + f"); rows in {out}/runs/")
     if args.report:
