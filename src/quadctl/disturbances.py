@@ -112,7 +112,9 @@ class Envelope:
 
     max_tilt_deg: float = param(
         default=85.0, unit="deg",
-        doc="largest |phi| or |theta| (the attitude study from +-60 deg and +-10 rad/s reaches 80)", gt=0.0, max=90.0,
+        doc="largest |phi| or |theta| (the attitude study from +-60 deg and +-10 rad/s reaches 80); up to 180, "
+        "which a rigid-body plant (plant = 'rigid_body', 'aero') needs to fly through 90 deg of pitch",
+        gt=0.0, max=180.0,
     )
     max_position_error: float = param(default=20.0, unit="m", doc="largest distance to the reference position", gt=0.0)
 

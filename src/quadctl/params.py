@@ -15,8 +15,14 @@ A vehicle file looks like::
     [saturation]           # [lower, upper] bound of each input
     U1 = [0.0, 20.0]
 
-Without ``base`` every field must be given. Built-in vehicles live in
-``quadctl/data/vehicles/*.toml`` and are listed by :func:`builtin_vehicles`.
+    [aero]                 # optional: rotor aerodynamics, read on plant = "aero" (rung 3)
+    rotor_drag = 1.2e-3    # kg/rad, quadctl.params.AeroCoefficients
+    parasitic = [0.005, 0.005, 0.01]
+
+Without ``base`` every field of [vehicle] and [saturation] must be given; [aero] is optional (every
+coefficient zero by default; a derived vehicle keeps the coefficients of its base it does not
+restate). Built-in vehicles live in ``quadctl/data/vehicles/*.toml`` and are listed by
+:func:`builtin_vehicles`.
 
 **Saturation bounds** are absolute (N, N, N, N m; ``scale = "absolute"``,
 the default) or follow the vehicle (``scale = "weight"``): U1, U2, U3 as
@@ -33,13 +39,14 @@ from __future__ import annotations
 
 import math
 import tomllib
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 from typing import Any, NamedTuple, TypeAlias
 
 import numpy as np
 
+from quadctl.config import describe, from_dict, param, section, to_dict
 from quadctl.errors import ConfigError
 
 DEFAULT_VEHICLE = "rinaldi2023"
@@ -182,17 +189,72 @@ class Saturation:
         return np.array(self.lower, dtype=float), np.array(self.upper, dtype=float)
 
 
+@section("aero")
+class AeroCoefficients:
+    """A vehicle's rotor aerodynamics on rung 3 (``plant = "aero"``, :mod:`quadctl.plants.ladder`), its file's
+    ``[aero]`` table: RotorPy's coefficients (:class:`quadctl.plants.aero.AeroParams`; RotorPy's
+    ``quad_params`` key in brackets), SI units. Zero (the default) leaves each term out; all zero flies
+    rung 2 on the rotors' speeds."""
+
+    rotor_drag: float = param(
+        default=0.0, unit="kg/rad",
+        doc="rotor drag (H-force) k_d: -k_d w_i v_i in the rotor plane, N per rad/s per m/s [k_d]", min=0.0)
+    inflow_drag: float = param(
+        default=0.0, unit="kg/rad", doc="induced drag k_z along the rotor axis, N per rad/s per m/s [k_z]", min=0.0)
+    lift_coeff: float = param(
+        default=0.0, unit="kg/m", doc="translational lift k_h: thrust k_h (v_x^2 + v_y^2), N/(m/s)^2 [k_h]",
+        min=0.0)
+    flap_coeff: float = param(
+        default=0.0, unit="kg m/rad", doc="blade-flapping moment k_flap w_i (v_i x e_z), N m per rad/s per m/s "
+        "[k_flap]", min=0.0)
+    parasitic: tuple[float, ...] = param(
+        default=(0.0, 0.0, 0.0), unit="kg/m",
+        doc="parasitic (quadratic) drag -|v| c_D v of the body, per body axis x, y, z [c_Dx, c_Dy, c_Dz]",
+        length=3, min=0.0)
+
+    @property
+    def active(self) -> bool:
+        """Whether any coefficient is non-zero."""
+        return any(v != 0.0 for v in self.record())
+
+    def record(self) -> AeroRecord:
+        """The coefficients as the flight's record reads them."""
+        cx, cy, cz = (float(c) for c in self.parasitic)
+        return AeroRecord(float(self.rotor_drag), float(self.inflow_drag), float(self.lift_coeff),
+                          float(self.flap_coeff), cx, cy, cz)
+
+
+class AeroRecord(NamedTuple):
+    """:class:`AeroCoefficients` as a flight's record (:class:`~quadctl.sim.flight_params.FlightParams`
+    ``.aero``): k_d, k_z (kg/rad), k_h (kg/m), k_flap (kg m/rad), c_Dx, c_Dy, c_Dz (kg/m)."""
+
+    rotor_drag: float
+    inflow_drag: float
+    lift_coeff: float
+    flap_coeff: float
+    parasitic_x: float
+    parasitic_y: float
+    parasitic_z: float
+
+
+#: The coefficients of a vehicle without an ``[aero]`` table.
+NO_AERO = AeroCoefficients()
+
+
 @dataclass(frozen=True)
 class Vehicle:
     """A quadrotor: its name, physical parameters (Table 1) and input saturation.
 
     The physical parameters are read as attributes (``vehicle.mass``); their
-    units are declared once, in :data:`VEHICLE_FIELDS`.
+    units are declared once, in :data:`VEHICLE_FIELDS`. ``aero`` its rotor
+    aerodynamics (:class:`~quadctl.params.AeroCoefficients`, its file's
+    optional ``[aero]`` table; all zero by default), read on ``plant = "aero"``.
     """
 
     name: str
     physics: PhysicalParams
     saturation: Saturation
+    aero: AeroCoefficients = field(default=NO_AERO)
 
     def __getattr__(self, item: str) -> float:
         if item in _FIELD_NAMES:
@@ -215,10 +277,12 @@ class Vehicle:
         """A copy with some fields changed, validated like a file.
 
         ``saturation={"U1": [lower, upper]}`` restates bounds in N (N m for U4),
-        as a derived vehicle file without ``scale`` does.
+        as a derived vehicle file without ``scale`` does; ``aero={"rotor_drag": 1e-3}``
+        restates aerodynamic coefficients (:class:`~quadctl.params.AeroCoefficients`).
         """
         raw = self.to_dict()
         sat = changes.pop("saturation", None) or {}
+        raw["aero"] = {**raw.get("aero", {}), **(changes.pop("aero", None) or {})}
         raw["vehicle"].update(changes)
         raw["saturation"].update(
             {k: v if isinstance(v, dict) else {"scale": "absolute", "bounds": v} for k, v in sat.items()}
@@ -238,7 +302,10 @@ class Vehicle:
         else:
             sat = {n: {"scale": scale, "bounds": [lo, hi]}
                    for n, (scale, lo, hi) in zip(INPUT_NAMES, stated, strict=True)}
-        return {"vehicle": veh, "saturation": sat}
+        out: dict[str, dict[str, Any]] = {"vehicle": veh, "saturation": sat}
+        if self.aero != NO_AERO:  # a vehicle without aerodynamics keeps the file it always had
+            out["aero"] = to_dict(self.aero)
+        return out
 
     def text(self) -> str:
         """The vehicle as ``quadctl vehicle`` prints it: every field with its symbol, value, unit and meaning,
@@ -254,6 +321,11 @@ class Vehicle:
             how = "absolute" if scale == "absolute" else (
                 f"{scale}: [{sat.stated[i][1]:g}, {sat.stated[i][2]:g}] x {'m g L' if n == 'U4' else 'm g'}")
             lines.append(f"  {n:<4} [{lo:.6g}, {hi:.6g}] {unit:<4} ({how})")
+        lines.append("aero (rotor aerodynamics, read on plant = 'aero'; zero leaves a term out)")
+        for name, _, unit, doc in describe(AeroCoefficients):
+            value = getattr(self.aero, name)
+            shown = ", ".join(f"{v:.6g}" for v in value) if isinstance(value, tuple) else f"{value:.6g}"
+            lines.append(f"  {name:<14} = {shown:<20} {unit:<9} {doc}")
         return "\n".join(lines)
 
 
@@ -266,21 +338,23 @@ def _number(value: Any, where: str, spec_text: str) -> float:
     return x
 
 
-def _tables(raw: Any, source: str) -> tuple[dict[str, Any], dict[str, Any]]:
-    """The [vehicle] and [saturation] tables of a parsed file, merged onto the base vehicle if it names one."""
+def _tables(raw: Any, source: str) -> tuple[dict[str, Any], dict[str, Any], dict[str, Any]]:
+    """The [vehicle], [saturation] and [aero] tables of a parsed file, merged onto the base vehicle if it
+    names one."""
     if not isinstance(raw, dict):
         raise ConfigError(f"{source}: a vehicle file is a TOML table")
-    unknown = set(raw) - {"vehicle", "saturation"}
+    unknown = set(raw) - {"vehicle", "saturation", "aero"}
     if unknown:
-        raise ConfigError(f"{source}: unknown table(s) {sorted(unknown)}; allowed: [vehicle], [saturation]")
-    for table in ("vehicle", "saturation"):
+        raise ConfigError(f"{source}: unknown table(s) {sorted(unknown)}; allowed: [vehicle], [saturation], [aero]")
+    for table in ("vehicle", "saturation", "aero"):
         if not isinstance(raw.get(table, {}), dict):
             raise ConfigError(f"{source}: [{table}] must be a table, got {raw[table]!r}")
     veh = dict(raw.get("vehicle", {}))
     sat = dict(raw.get("saturation", {}))
+    aero = dict(raw.get("aero", {}))
     base_name = veh.pop("base", None)
     if base_name is None:
-        return veh, sat
+        return veh, sat, aero
     if not isinstance(base_name, str):
         raise ConfigError(f"{source}: vehicle.base must be the name of a built-in vehicle, got {base_name!r}")
     base = builtin_vehicle(base_name).to_dict()
@@ -289,7 +363,7 @@ def _tables(raw: Any, source: str) -> tuple[dict[str, Any], dict[str, Any]]:
     # the bounds this file restates, in its own scale; the others keep the base's, in theirs
     own = _stated(sat, source)
     base["saturation"].update({n: {"scale": sc, "bounds": [lo, hi]} for n, (sc, lo, hi) in own.items()})
-    return base["vehicle"], base["saturation"]
+    return base["vehicle"], base["saturation"], {**base.get("aero", {}), **aero}
 
 
 def _physics(veh: dict[str, Any], source: str) -> tuple[str, PhysicalParams]:
@@ -366,9 +440,13 @@ def vehicle_from_dict(raw: dict[str, Any], source: str = "<dict>") -> Vehicle:
 
     Raises :class:`ConfigError` naming the first offending field.
     """
-    veh, sat = _tables(raw, source)
+    veh, sat, aero = _tables(raw, source)
     name, physics = _physics(veh, source)
-    return Vehicle(name=name, physics=physics, saturation=_saturation(sat, physics, source))
+    try:
+        coefficients = from_dict(AeroCoefficients, aero, where="aero")
+    except ConfigError as exc:
+        raise ConfigError(f"{source}: {exc}") from None
+    return Vehicle(name=name, physics=physics, saturation=_saturation(sat, physics, source), aero=coefficients)
 
 
 def load_vehicle(path: str | Path) -> Vehicle:
@@ -410,6 +488,9 @@ def resolve_vehicle(spec: str | Path | Vehicle | None) -> Vehicle:
 
 
 __all__ = [
+    "NO_AERO",
+    "AeroCoefficients",
+    "AeroRecord",
     "DEFAULT_VEHICLE",
     "FieldSpec",
     "GYRO_READINGS",

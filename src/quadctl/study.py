@@ -8,6 +8,7 @@ and is applied on top of the chosen preset::
     [study]
     duration = 10.0          # s, simulated horizon
     dt = 0.001               # s, integration step
+    plant = "rigid_body"     # the plant ladder's rung every flight integrates (quadctl.plants.ladder)
 
     [controllers.lqr]
     q = [100, 100, 100, 1, 1, 1]
@@ -52,6 +53,7 @@ from quadctl.disturbances import Envelope, Torque
 from quadctl.errors import ConfigError
 from quadctl.outer_loop import OuterLoopConfig
 from quadctl.params import GYRO_READINGS, Vehicle, resolve_vehicle
+from quadctl.plants.ladder import PLANT_DOC, PLANT_NAMES, PlantModel
 from quadctl.presets import DEFAULT_PRESET, merge_tables, preset_tables
 from quadctl.references import AttitudeReference
 
@@ -73,6 +75,7 @@ class StudyConfig:
         default=(10.0, 10.0, 10.0), unit="rad/s", doc="initial body rates p, q, r (Section 3.1)", length=3,
     )
     engine: str = param(default="auto", unit="-", doc="simulation loop", choices=("auto", "compiled", "python"))
+    plant: str = param(default="euler", unit="-", doc=PLANT_DOC, choices=PLANT_NAMES)
 
     def initial_state(self) -> np.ndarray:
         """The attitude state (phi, theta, psi, p, q, r) at t = 0."""
@@ -123,6 +126,11 @@ class Study:
     def controller_config(self, name: str) -> dict[str, Any]:
         """The config overrides of one controller (possibly empty)."""
         return dict(self.controllers.get(name, {}))
+
+    def plant_model(self) -> PlantModel:
+        """The rung every flight of the study integrates (``study.plant``) with the vehicle's ``[aero]``
+        coefficients (:class:`~quadctl.plants.ladder.PlantModel`)."""
+        return PlantModel(self.config.plant, self.vehicle.aero)
 
 
 @dataclass

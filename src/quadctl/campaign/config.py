@@ -17,6 +17,7 @@ parameters and random wind and sensor noise. The file::
     dt = 0.001                           # s
     transient_s = 1.0                    # s, velocity errors are judged after it
     rate_reference = "zero"              # inner-loop rate reference ("zero" or "derivative")
+    plant = "euler"                      # plant ladder rung flown: "euler", "rigid_body", "aero"
     metrics = ["velocity_rms", "position_error_rms"]   # summarised and plotted result columns
 
     [envelope]                           # quadctl.disturbances.Envelope: failure limits
@@ -31,6 +32,10 @@ parameters and random wind and sensor noise. The file::
     [[scenario]]
     name = "nominal"
     samples = 1                          # optional: overrides campaign.samples for this scenario
+
+    [[scenario]]
+    name = "aero"
+    plant = "aero"                       # optional: this scenario's rung ('' or absent: campaign.plant)
 
     [[scenario]]
     name = "gusty"
@@ -54,6 +59,12 @@ whose message starts with the file and names the field, e.g.::
 
     campaign.toml: scenario 'heavy'.uncertainty.mass.sigma: expected a finite number > 0 (unit of the parameter,
     none if relative), got -0.1
+
+**Plant models.** ``plant`` names the rung of the plant ladder the runs fly
+(:mod:`quadctl.plants.ladder`; rung 3 with the vehicle's ``[aero]`` coefficients); the
+controllers and the outer loop are designed on the vehicle's
+:class:`~quadctl.params.ModelParams` on every rung, so a scenario on another rung
+measures what the simplified design model costs.
 
 **Uncertain parameters.** The plant's parameters are sampled, the
 controllers and the outer loop keep the nominal design. An entry of
@@ -97,6 +108,7 @@ from quadctl.errors import ConfigError
 from quadctl.files import read_bytes
 from quadctl.outer_loop import OuterLoopConfig
 from quadctl.params import VEHICLE_FIELDS, FieldSpec, ModelParams, Vehicle, builtin_vehicles
+from quadctl.plants.ladder import PLANT_DOC, PLANT_NAMES, PlantModel
 from quadctl.presets import DEFAULT_PRESET, PRESETS
 from quadctl.sim.flight_params import RATE_REFERENCES
 from quadctl.sim.spec import OUTCOME_COLUMNS, RESULT_COLUMNS
@@ -202,6 +214,7 @@ class CampaignSettings:
         default=DEFAULT_METRICS, unit="-", doc="result columns summarised (mean, median, p95) and plotted",
         choices=NUMERIC_RESULTS,
     )
+    plant: str = param(default="euler", unit="-", doc=PLANT_DOC, choices=PLANT_NAMES)
 
     def check(self, where: str) -> None:
         """Cross-field checks: a usable name, dt <= duration, registered controllers."""
@@ -262,6 +275,10 @@ class ScenarioSettings:
         doc="[start, end] of the window of the *_event metrics (e.g. around a gust); none by default", length=(0, 2),
         min=0.0,
     )
+    plant: str = param(
+        default="", unit="-", doc="this scenario's plant ladder rung ('': campaign.plant); " + PLANT_DOC,
+        choices=("", *PLANT_NAMES),
+    )
 
 
 #: Keys of a ``[[scenario]]`` that are tables, besides those of :class:`ScenarioSettings`.
@@ -277,6 +294,7 @@ class Scenario:
     disturbances: Disturbances
     uncertainty: tuple[Uncertainty, ...]
     event: tuple[float, float] | None = None
+    plant: str = ""  # the scenario's rung of the plant ladder ('': the campaign's)
 
     def to_json(self) -> dict[str, Any]:
         """The scenario with every value resolved, for the campaign manifest."""
@@ -293,6 +311,7 @@ class Scenario:
             "torque": to_dict(d.torque),
             "uncertainty": {u.parameter: u.to_json() for u in self.uncertainty},
             "event": None if self.event is None else list(self.event),
+            "plant": self.plant,
         }
 
 
@@ -353,8 +372,10 @@ def scenario_from_table(
         if p in unc_raw
     )
     dist = Disturbances(wind=wind, payload=payload, sensor_noise=noise, delay=s.delay, motors=motors, torque=torque)
+    if s.plant == "aero" and torque.active:
+        raise ConfigError(f"{where}.torque: an external moment is not modelled on plant = 'aero' (rung 3)")
     return Scenario(name=s.name, samples=s.samples, disturbances=dist, uncertainty=uncertainty,
-                    event=_event(s.event, where, duration, timing))
+                    event=_event(s.event, where, duration, timing), plant=s.plant)
 
 
 def _event(event: tuple[float, ...], where: str, duration: float, timing: str) -> tuple[float, float] | None:
@@ -405,6 +426,11 @@ class Campaign:
     def design(self) -> ModelParams:
         """The nominal parameters the controllers and the outer loop are built on."""
         return self.vehicle.model_params(self.gyro)
+
+    def plant_model(self, scenario: Scenario) -> PlantModel:
+        """The rung ``scenario``'s runs fly (its own ``plant``, else ``campaign.plant``) with the vehicle's
+        ``[aero]`` coefficients."""
+        return PlantModel(scenario.plant or self.settings.plant, self.vehicle.aero)
 
     @property
     def uncertain_parameters(self) -> tuple[str, ...]:

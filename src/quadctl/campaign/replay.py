@@ -50,12 +50,13 @@ class Replay:
                 **self.result.summary(self.study)}
 
 
-def study_of(campaign: Campaign, controller: str) -> Study:
-    """The campaign's settings as a :class:`Study` (what the single-flight writers and printers read)."""
+def study_of(campaign: Campaign, controller: str, plant: str | None = None) -> Study:
+    """The campaign's settings as a :class:`Study` (what the single-flight writers and printers read); ``plant``
+    the rung its run flies (default: ``campaign.plant``)."""
     s = campaign.settings
     return Study(
         preset=s.preset,
-        config=StudyConfig(vehicle=campaign.vehicle.name, gyro=campaign.gyro),
+        config=StudyConfig(vehicle=campaign.vehicle.name, gyro=campaign.gyro, plant=plant or s.plant),
         controllers={controller: dict(campaign.controllers[controller])},
         vehicle=campaign.vehicle,
         track=TrackConfig(duration=s.duration, dt=s.dt, controller=controller, rate_reference=s.rate_reference,
@@ -76,7 +77,7 @@ def fly(campaign: Campaign, spec: RunSpec) -> Replay:
     outer = outer_loop_for(ctrl, spec.design, spec.outer_loop)
     run = simulate_track(ctrl, outer, spec.plant, spec.saturation, trajectory,
                          spec.duration, spec.dt, **spec.track_options())
-    study = study_of(campaign, spec.controller)
+    study = study_of(campaign, spec.controller, spec.plant_model.kind)
     result = TrackResult(controller=spec.controller, preset=study.preset, run=run, trajectory=trajectory)
     return Replay(spec, result, study)
 

@@ -67,6 +67,7 @@ def _spec(campaign: Campaign, controller: str, scen: Scenario, k: int,
         sampled=dict(sampled),
         transient_s=s.transient_s,
         event=scen.event,
+        plant_model=campaign.plant_model(scen),
     )
 
 

@@ -167,6 +167,9 @@ def flight_options(p: argparse.ArgumentParser, duration_help: str, files: str) -
                    help="vehicle: a built-in name or a TOML file (default: the preset's)")
     p.add_argument("--duration", type=seconds, default=None, help=duration_help)
     p.add_argument("--dt", type=seconds, default=None, help="integration step in s (default 0.001)")
+    p.add_argument("--plant", default=None, metavar="NAME",
+                   help="plant model: euler (the paper's, default), rigid_body (quaternion) or aero (rotor "
+                   "aerodynamics); overrides the config's study.plant")
     p.add_argument("--config", default=None, help="TOML file applied on top of the preset")
     p.add_argument("--out", default=None, help=f"folder for {files} (default: no files)")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")

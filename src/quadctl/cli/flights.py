@@ -31,7 +31,8 @@ def cmd_attitude(args: argparse.Namespace) -> int:
     from quadctl.study import load_study
 
     args.preset = args.preset or DEFAULT_PRESET
-    study = load_study(args.preset, args.config, {"duration": args.duration, "dt": args.dt, "vehicle": args.vehicle})
+    study = load_study(args.preset, args.config, {"duration": args.duration, "dt": args.dt, "vehicle": args.vehicle,
+                                                  "plant": args.plant})
     check_flight(args, study.config.duration, study.config.dt)
     res = run_attitude(study, args.controller)
     summary = res.summary(study)
@@ -89,8 +90,8 @@ def _campaign_flight(args: argparse.Namespace) -> Any:
     from quadctl.campaign.config import load_campaign
     from quadctl.campaign.replay import campaign_run, fly
 
-    given = [f"--{o.replace('_', '-')}" for o in ("trajectory", "preset", "config", "duration", "dt", "vehicle")
-             if getattr(args, o) is not None]
+    given = [f"--{o.replace('_', '-')}" for o in ("trajectory", "preset", "config", "duration", "dt", "vehicle",
+                                                  "plant") if getattr(args, o) is not None]
     if given:
         raise QuadctlError(f"{', '.join(given)}: with --campaign the campaign file sets these; drop them")
     if args.scenario is None:
@@ -114,7 +115,8 @@ def _track_flight(args: argparse.Namespace) -> tuple[Any, Any, dict[str, Any]]:
         raise QuadctlError("--scenario and --sample choose a run of a campaign: give --campaign FILE too")
     if args.trajectory is None:
         raise QuadctlError("--trajectory: required (helix, complex-helix or a CSV file), or --campaign FILE")
-    study = load_study(args.preset or DEFAULT_PRESET, args.config, overrides={"vehicle": args.vehicle},
+    study = load_study(args.preset or DEFAULT_PRESET, args.config,
+                       overrides={"vehicle": args.vehicle, "plant": args.plant},
                        track_overrides={"duration": args.duration, "dt": args.dt})
     check_flight(args, study.track.duration, study.track.dt)
     res = run_track(study, args.trajectory, args.controller)

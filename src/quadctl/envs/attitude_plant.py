@@ -78,7 +78,7 @@ def _fly_fleet(lo, hi, fp, sp, fa, substeps, rng):  # noqa: ANN001, ANN202
     signals = Signals(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 18)))
     prev = np.zeros(6)
     log = np.zeros((1, 17))  # a sink: the vehicles keep no log
-    own = scratch(fa.x[0])
+    own = scratch(fa.x[0], fa.x[0])
     for i in range(lo, hi):
         vehicle = with_plant(fp, ModelParams(*to_fixed_tuple(fa.plant[i], MODEL_PARAMS_SIZE)))
         st = LoopState(fa.o[i], fa.ref[i], prev, fa.u[i], fa.delay_line[i], fa.rotor_speed[i])

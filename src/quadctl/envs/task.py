@@ -110,6 +110,9 @@ class EnvTiming:
         scenario = resolve_scenario(
             options.get("scenario"), options.get("campaign"), config.dt, config.duration, vehicle.design
         )
+        if scenario.plant not in ("", "euler"):
+            raise ConfigError(f"scenario {scenario.name!r}: plant = {scenario.plant!r}: the environments fly the "
+                              "paper's Euler plant only; allowed: '' or 'euler'")
         return config, vehicle, scenario, envelope_from(options.get("envelope"))
 
 

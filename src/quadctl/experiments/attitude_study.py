@@ -81,7 +81,7 @@ def run_attitude(study: Study, controller: str, engine: str | None = None) -> At
     ctrl = make_controller(controller, prm, study.controller_config(controller), study.vehicle.saturation)
     run = simulate_attitude(
         ctrl, prm, study.vehicle.saturation, cfg.initial_state(), cfg.duration, cfg.dt, engine=engine or cfg.engine,
-        envelope=study.envelope, torque=study.torque, reference=study.reference,
+        envelope=study.envelope, torque=study.torque, reference=study.reference, plant_model=study.plant_model(),
     )
     return AttitudeResult(controller=controller, preset=study.preset, run=run, controller_config=to_dict(ctrl.config))
 

@@ -46,6 +46,7 @@ class TrackResult(StudyRun):
             "trajectory": self.trajectory.name,
             "preset": self.preset,
             "vehicle": study.vehicle.name,
+            "plant": study.config.plant,
             "duration": study.track.duration,
             "dt": study.track.dt,
             **self.run.summary(FLIGHT_METRICS),
@@ -81,6 +82,7 @@ def run_track(
         engine=engine,
         envelope=study.envelope,
         transient_s=study.track.transient_s,
+        plant_model=study.plant_model(),
     )
     return TrackResult(controller=name, preset=study.preset, run=run, trajectory=traj)
 

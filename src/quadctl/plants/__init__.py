@@ -14,6 +14,10 @@ z down, thrust along -z of the body. Attitude quaternions are Hamilton quaternio
 q = (w, x, y, z), of the body-to-inertial rotation (the T_L of eq. 1), as in
 :mod:`quadctl.controllers.px4`.
 
+A flight chooses its rung with the ``plant`` setting (:mod:`quadctl.plants.ladder`); the flight loop's
+plant stages of each rung, and the Euler view every rung gives the controllers, the metrics and the log,
+are in :mod:`quadctl.sim.plants`.
+
 Each rung's kernels are ``register_jitable`` functions that write into ``out`` and allocate nothing
 (the ``*_held`` functions, with the signature the flight loop's plant slot binds,
 :mod:`quadctl.sim.plants`), compiled ``*_kernel`` copies, and checked Python wrappers.

@@ -45,10 +45,12 @@ from quadctl.metrics.attitude import (
 )
 from quadctl.metrics.table import MetricTable
 from quadctl.params import ModelParams, Saturation
+from quadctl.plants.ladder import EULER_PLANT, PlantModel
 from quadctl.references import AttitudeReference
 from quadctl.sim.common import Flight, RunLog, bind, check_timing, controller_steps, finish, timed
 from quadctl.sim.flight_params import FlightParams, Signals, attitude_flight_params
 from quadctl.sim.pipeline import Setup, build
+from quadctl.sim.plants import plant_state
 from quadctl.sim.stages import loop_state
 
 #: Columns of an attitude run's log (one packed array, (n+1, 17)): name -> slice. The command and the
@@ -95,7 +97,7 @@ def _run(controller: AttitudeController, fp: FlightParams, x0: np.ndarray, ref: 
          log: np.ndarray, table: AttitudeTable = ATTITUDE_TABLES["attitude"], torque: Torque | None = None,
          tracked: Signals | None = None) -> Flight:
     setup_start = time.perf_counter()
-    x = x0.copy()
+    x = plant_state(x0, fp.rung)
     dist = Disturbances() if torque is None else Disturbances(torque=torque)
     signals = _NO_SIGNALS if tracked is None else tracked
     with bind(controller, engine, fp.every * fp.dt) as b:
@@ -148,6 +150,7 @@ def simulate_attitude(
     envelope: Envelope | None = None,
     torque: Torque | None = None,
     reference: AttitudeReference | None = None,
+    plant_model: PlantModel | None = None,
 ) -> AttitudeRun:
     """Run the attitude study's loop from ``x0`` (6,) for ``duration`` s at step ``dt`` s, logged.
 
@@ -156,13 +159,16 @@ def simulate_attitude(
     ``envelope`` (default :class:`~quadctl.disturbances.Envelope`) sets the tilt limit; ``torque`` (default:
     none) an external body moment to reject (:class:`~quadctl.disturbances.Torque`); ``reference`` (default:
     ``ref``, constant) a time-varying reference to track (:class:`~quadctl.references.AttitudeReference`,
-    on top of ``ref``), logged in the run's ``ref_table``.
+    on top of ``ref``), logged in the run's ``ref_table``; ``plant_model`` the rung of the plant ladder
+    (:class:`~quadctl.plants.ladder.PlantModel`, default the paper's Euler model; the log's ``x`` is the
+    6-state Euler view on every rung).
     """
     n = check_timing(duration, dt)
     every = controller_steps(controller, dt)
     x0 = _vector(x0, 6, "initial attitude state")
     r = np.zeros(9) if ref is None else _vector(ref, 9, "attitude reference")
-    fp = attitude_flight_params(prm, saturation, dt, n, every, Envelope() if envelope is None else envelope)
+    fp = attitude_flight_params(prm, saturation, dt, n, every, Envelope() if envelope is None else envelope,
+                                plant_model=EULER_PLANT if plant_model is None else plant_model)
     log = np.full((n + 1, ATTITUDE_LOG_WIDTH), np.nan)
     moving = reference is not None and reference.active
     ref_table = (reference.table(np.arange(n + 1) * dt) + r) if moving else None  # type: ignore[union-attr]
@@ -198,6 +204,7 @@ def simulate_attitude_batch(
     metrics: str = "attitude",
     torque: Torque | None = None,
     reference: AttitudeReference | None = None,
+    plant_model: PlantModel | None = None,
 ) -> list[Flight]:
     """The attitude study from each initial state of ``x0s`` (each (6,)), unlogged, on ``threads`` threads.
 
@@ -207,7 +214,8 @@ def simulate_attitude_batch(
     parallel (the loop releases the GIL); the results are those of
     :func:`simulate_attitude` for each state. ``metrics`` is one of
     :data:`ATTITUDE_TABLES`: the flights' metrics are that table's; ``torque`` an external body moment on
-    every flight (default: none); ``reference`` a reference every flight tracks (default: regulation to 0).
+    every flight (default: none); ``reference`` a reference every flight tracks (default: regulation to 0);
+    ``plant_model`` the rung every flight integrates (default: the paper's Euler model).
     """
     if metrics not in ATTITUDE_TABLES:
         raise ConfigError(f"metrics {metrics!r} is unknown; allowed: {', '.join(ATTITUDE_TABLES)}")
@@ -219,7 +227,8 @@ def simulate_attitude_batch(
     states = [_vector(x0, 6, "initial attitude state") for x0 in x0s]
     first = make()
     every = controller_steps(first, dt)
-    fp = attitude_flight_params(prm, saturation, dt, n, every, env)
+    fp = attitude_flight_params(prm, saturation, dt, n, every, env,
+                                plant_model=EULER_PLANT if plant_model is None else plant_model)
     controllers = [first] + [make() for _ in states[1:]]
     tracked = _table_signals(reference.table(np.arange(n + 1) * dt)) if reference is not None and reference.active \
         else None

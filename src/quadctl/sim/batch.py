@@ -20,7 +20,8 @@ their Python step. A controller that raises (at reset or in flight), or gives
 no command, fails its own runs' rows (cause ``controller_failure``).
 
 A run depends on its spec only: its controller and outer loop are built
-from ``spec.design``, the plant is ``spec.plant``, the wind is sampled from
+from ``spec.design``, the plant is ``spec.plant`` on the rung ``spec.plant_model`` of the plant
+ladder (:mod:`quadctl.plants.ladder`), the wind is sampled from
 the first child of ``SeedSequence(spec.seed)`` and the sensor noise is drawn
 inside the loop from a generator of the second, which belongs to the run
 alone (:func:`quadctl.disturbances.run_streams`). So a row does not depend
@@ -54,6 +55,7 @@ from quadctl.metrics.flight import FLIGHT_METRICS, FlightSums, metric_windows, z
 from quadctl.outcome import outcome
 from quadctl.outer_loop import ReferenceLoop, outer_loop_for
 from quadctl.params import builtin_vehicle
+from quadctl.plants.ladder import EULER_PLANT
 from quadctl.sim.closed_loop import TrackRun, flight_loop, fly, simulate_track
 from quadctl.sim.common import check_timing, controller_steps, unconverged
 from quadctl.sim.flight_params import (
@@ -68,6 +70,7 @@ from quadctl.sim.flight_params import (
     still_air,
 )
 from quadctl.sim.pipeline import Loop
+from quadctl.sim.plants import plant_state
 from quadctl.sim.spec import IDENTIFIERS, PARAM_PREFIX, RunSpec
 from quadctl.sim.stages import loop_state
 from quadctl.trajectories import Trajectory, resolve_trajectory
@@ -105,13 +108,14 @@ def loop_is_cached(controller: str, specs: Sequence[RunSpec] = ()) -> bool:
     cls = controller_class(controller)
     step = cls._step if issubclass(cls, KernelController) else python_step
     configurations = [(spec.plant, spec.design, spec.saturation, spec.dt, spec.rate_reference, spec.disturbances,
-                       spec.envelope) for spec in specs]
+                       spec.envelope, spec.plant_model) for spec in specs]
     if not configurations:
         nominal = builtin_vehicle()
         configurations = [(nominal.model_params(), nominal.model_params(), nominal.saturation, 1e-3, "zero",
-                           Disturbances(), Envelope())]
-    for plant, design, saturation, dt, rate, dist, envelope in configurations:
-        fp = flight_params(plant, design, saturation, dt, 1, 1, rate, dist, envelope, metric_windows(0.0))
+                           Disturbances(), Envelope(), EULER_PLANT)]
+    for plant, design, saturation, dt, rate, dist, envelope, plant_model in configurations:
+        fp = flight_params(plant, design, saturation, dt, 1, 1, rate, dist, envelope, metric_windows(0.0),
+                           plant_model)
         if not is_cached(flight_loop(step, fp, dist).kernel):
             return False
     return True
@@ -209,7 +213,7 @@ class _Resources:
         """The checked flight record of a spec, built once per distinct set of its inputs (runs that
         differ only in their seed share it; a spec whose inputs cannot be hashed gets its own)."""
         args = (spec.plant, spec.design, spec.saturation, spec.dt, n, every, spec.rate_reference,
-                spec.disturbances, spec.envelope, metric_windows(spec.transient_s, spec.event))
+                spec.disturbances, spec.envelope, metric_windows(spec.transient_s, spec.event), spec.plant_model)
         try:
             cached = self.flights.get(args)
         except TypeError:  # e.g. a user's wind model that is not hashable
@@ -276,7 +280,7 @@ def _fly_compiled(plan: _Plan, setup: float, final_state: bool) -> dict[str, Any
     kern, loop, fp = plan.ctrl.kernel, plan.loop, plan.fp
     assert kern is not None and loop is not None
     signals, sampling = plan.signals()
-    x = np.zeros(12)
+    x = plant_state(np.zeros(12), fp.rung)
 
     def run(xs: np.ndarray, k_end: int) -> tuple:
         return loop.kernel(kern.params, kern.state.copy(), plan.outer.kernel_params, np.zeros_like(plan.outer.state),
@@ -307,8 +311,9 @@ def simulate_batch(
 ) -> list[dict[str, Any]]:
     """Fly every spec; one result row (dict) per spec, in the order of ``specs``.
 
-    ``final_state``: add the key ``"final_state"``, the state (12,) at
-    ``t_end`` (for checks; not a result column). ``threads``: how many runs
+    ``final_state``: add the key ``"final_state"``, the plant's state at
+    ``t_end`` (12,) (on a rigid-body rung of the plant ladder its 13-state, with the
+    quaternion: the logged flight's ``plant_state``; for checks, not a result column). ``threads``: how many runs
     fly at once (default :func:`default_threads`). A spec that cannot be
     flown (invalid timing, delay, seed, controller config...) raises
     :class:`ConfigError` naming its run before any run starts; a run that

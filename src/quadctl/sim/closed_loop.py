@@ -53,6 +53,11 @@ envelope (:class:`~quadctl.disturbances.Envelope`, by default 85 deg of tilt
 and 20 m from the reference position), or at a controller call that gives no
 finite command.
 
+**Plant ladder.** ``plant_model`` (:mod:`quadctl.plants.ladder`) flies the same loop on a rung
+beyond the 12-state model: a quaternion rigid body with the same forces, or that body on its rotor
+speeds with rotor aerodynamics. Everything above reads the plant's 12-state Euler view
+(:mod:`quadctl.sim.plants`), so the log and the metrics are the same on every rung.
+
 **One loop.** A flight is :func:`quadctl.sim.pipeline.fly_steps` built for the
 vehicle plant and the outer loop, with the stages of its disturbances chosen once
 (:func:`quadctl.sim.pipeline.build`; one compiled copy per controller step and
@@ -84,6 +89,7 @@ from quadctl.metrics.flight import (
 )
 from quadctl.outer_loop import ReferenceLoop
 from quadctl.params import ModelParams, Saturation
+from quadctl.plants.ladder import EULER_PLANT, PlantModel
 from quadctl.sim.common import Flight, RunLog, bind, check_timing, controller_steps, finish, timed
 from quadctl.sim.flight_params import (
     LOG_COLUMNS,
@@ -98,6 +104,7 @@ from quadctl.sim.flight_params import (
     sample_wind,
 )
 from quadctl.sim.pipeline import Loop, Setup, build
+from quadctl.sim.plants import plant_state
 from quadctl.sim.stages import loop_state
 from quadctl.trajectories import Trajectory
 
@@ -131,13 +138,15 @@ def fly(
     noise generator (drawn from only with sensor noise); ``log`` a log
     (:func:`~quadctl.sim.flight_params.new_log`; None: a sink); ``disturbances`` the
     configuration ``fp`` was built from (for the stages that read it; default: none).
-    ``engine``: ``"compiled"``, ``"python"`` or ``"auto"`` (:func:`quadctl.sim.common.bind`).
+    ``engine``: ``"compiled"``, ``"python"`` or ``"auto"`` (:func:`quadctl.sim.common.bind`). On a
+    rigid-body rung (``fp.rung``) the plant starts from the 13-state of ``x0``
+    (:func:`quadctl.sim.plants.plant_state`), the flight's ``x`` is the plant's state.
     The controller's reset, the loop's loading (or compiling) and a Python controller's
     warm-up call count as ``setup_time_s``, the loop itself as ``sim_wall_time_s``.
     """
     setup_start = time.perf_counter()
     log = no_log() if log is None else log
-    x = np.array(x0, dtype=float)
+    x = plant_state(x0, fp.rung)
     outer.reset(fp.dt)
     with bind(controller, engine, fp.every * fp.dt) as b:
         loop = flight_loop(b.step, fp, disturbances, outer.reference)
@@ -188,6 +197,7 @@ def simulate_track(
     seed: int = 0,
     transient_s: float = DEFAULT_TRANSIENT_S,
     event: tuple[float, float] | None = None,
+    plant_model: PlantModel | None = None,
 ) -> TrackRun:
     """Fly ``trajectory`` for ``duration`` s at step ``dt`` s from ``x0`` (default: hover at the origin).
 
@@ -197,7 +207,10 @@ def simulate_track(
     docstring; ``envelope`` (default :class:`~quadctl.disturbances.Envelope`,
     85 deg and 20 m); ``seed`` (integer >= 0) drives the wind and the sensor
     noise; ``transient_s`` and ``event`` (start, end) are the metric windows
-    (s, :mod:`quadctl.metrics.flight`).
+    (s, :mod:`quadctl.metrics.flight`); ``plant_model`` the rung of the plant
+    ladder flown (:class:`~quadctl.plants.ladder.PlantModel`; default the paper's
+    Euler model): the log's ``x`` is the 12-state Euler vector on every rung,
+    the run's ``plant_state`` the plant's own final state.
     """
     n = check_timing(duration, dt)
     every = controller_steps(controller, dt)
@@ -207,7 +220,8 @@ def simulate_track(
     vref, pref = grid_reference(trajectory, dt, n)
     dist = NO_DISTURBANCES if disturbances is None else disturbances
     fp = flight_params(prm, outer.prm, saturation, dt, n, every, rate_reference, dist,
-                       DEFAULT_ENVELOPE if envelope is None else envelope, metric_windows(transient_s, event))
+                       DEFAULT_ENVELOPE if envelope is None else envelope, metric_windows(transient_s, event),
+                       EULER_PLANT if plant_model is None else plant_model)
     if dist.wind is None and not fp.noise.active:  # a flight that draws nothing
         check_seed(seed)
         wind_rng = noise_rng = IDLE_STREAM

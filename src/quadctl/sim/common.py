@@ -157,7 +157,8 @@ class Flight:
     def log_fields(self) -> dict[str, Any]:
         """The fields a :class:`RunLog` takes from its flight."""
         return {"outcome": self.outcome, "metrics": self.metrics, "compute_time_s": self.compute_time_s,
-                "call_times_s": self.call_times_s, "solver": self.solver, "error": self.error}
+                "call_times_s": self.call_times_s, "solver": self.solver, "error": self.error,
+                "plant_state": self.x}
 
 
 def finish(b: Binding, controller: AttitudeController, result: tuple[Any, ...], x: np.ndarray, dt: float,
@@ -195,7 +196,10 @@ class RunLog:
     time of each controller call and ``call_times_s`` the simulated time of
     each (Python-called controllers only); ``solver`` the controller's
     solver statistics (None if it solves nothing); ``error`` what a faulty
-    controller raised (None otherwise), for a traceback.
+    controller raised (None otherwise), for a traceback; ``plant_state`` the
+    plant's own state where the run ended (the last row of ``x`` on the paper's
+    Euler plant; the 13-state with its quaternion on the rigid-body rungs of
+    :mod:`quadctl.plants.ladder`, whose ``x`` is the Euler view).
     """
 
     t: np.ndarray
@@ -210,6 +214,7 @@ class RunLog:
     call_times_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
     solver: dict[str, Any] | None = None
     error: Exception | None = None
+    plant_state: np.ndarray | None = None
 
     @property
     def status(self) -> str:

@@ -24,7 +24,8 @@ from quadctl.actuators import MotorParams, motor_params
 from quadctl.disturbances import Disturbances, Envelope, Motors
 from quadctl.errors import ConfigError
 from quadctl.metrics.flight import MetricWindows, metric_windows
-from quadctl.params import ModelParams, Saturation
+from quadctl.params import AeroRecord, ModelParams, Saturation
+from quadctl.plants.ladder import AERO, EULER_PLANT, PlantModel
 from quadctl.records import Vec4, as_floats, check_record
 
 #: Inner-loop rate reference: name -> code read by the loop (see :mod:`quadctl.sim.stages`).
@@ -57,7 +58,9 @@ class FlightParams(NamedTuple):
     the rotors' allocation uses; ``hover`` the design model's hover command
     (m g, 0, 0, 0), saturated (the delay line's and the rotors' start);
     ``delay_steps`` the control delay in steps; ``lower``, ``upper`` the
-    saturation bounds of (U1, U2, U3, U4).
+    saturation bounds of (U1, U2, U3, U4); ``rung`` the plant ladder's rung the
+    flight integrates (:data:`quadctl.plants.ladder.RUNGS`: 0 the paper's Euler
+    model) and ``aero`` its rotor aerodynamics (read on rung 3 only).
     """
 
     dt: float
@@ -76,6 +79,8 @@ class FlightParams(NamedTuple):
     windows: MetricWindows
     lower: Vec4
     upper: Vec4
+    rung: int
+    aero: AeroRecord
 
 
 #: The flat reference of a flight whose loop reads none (the paper's outer loop): one row of zeros.
@@ -140,8 +145,19 @@ def flight_params(
     disturbances: Disturbances,
     envelope: Envelope,
     windows: MetricWindows,
+    plant_model: PlantModel = EULER_PLANT,
 ) -> FlightParams:
-    """The :class:`FlightParams` of one flight; ``design`` is the model the controllers were built on."""
+    """The :class:`FlightParams` of one flight; ``design`` is the model the controllers were built on, ``plant``
+    the vehicle flown on the rung ``plant_model`` (:class:`~quadctl.plants.ladder.PlantModel`, default the
+    paper's Euler model).
+
+    A rung-3 flight refuses an external moment (``disturbances.torque``; not modelled on the rotors' input).
+    """
+    if not isinstance(plant_model, PlantModel):
+        raise ConfigError(f"plant_model must be a quadctl.plants.ladder.PlantModel, got {plant_model!r}")
+    if plant_model.rung == AERO and disturbances.torque.active:
+        raise ConfigError("torque: an external moment is not modelled on plant = 'aero' (rung 3); allowed "
+                          "there: none, or plant = 'euler' or 'rigid_body'")
     if rate_reference not in RATE_REFERENCES:
         allowed = ", ".join(RATE_REFERENCES)
         raise ConfigError(f"rate reference {rate_reference!r} is unknown; allowed: {allowed}")
@@ -170,6 +186,8 @@ def flight_params(
         windows=windows,
         lower=as_floats(saturation.lower),  # type: ignore[arg-type]
         upper=as_floats(saturation.upper),  # type: ignore[arg-type]
+        rung=plant_model.rung,
+        aero=plant_model.aero.record(),
     )
     check_record(fp, "flight")
     return fp
@@ -178,20 +196,22 @@ def flight_params(
 def attitude_flight_params(
     plant: ModelParams, saturation: Saturation, dt: float, n_steps: int, every: int, envelope: Envelope,
     delay: float = 0.0, motors: Motors | None = None, design: ModelParams | None = None,
+    plant_model: PlantModel = EULER_PLANT,
 ) -> FlightParams:
     """The :class:`FlightParams` of the attitude plant (Section 3.1, :mod:`quadctl.sim.plants`).
 
     U1 is not saturated (the thrust held, +-inf bounds), U2-U4 are; the envelope is the tilt alone.
     ``delay`` (s) and ``motors`` (default: none, ideal) set the control delay and the rotors (sensor
     noise, wind and a payload do not act on the attitude subsystem); ``design`` (default: ``plant``)
-    is the model of the rotors' allocation and of the hover command.
+    is the model of the rotors' allocation and of the hover command; ``plant_model`` the rung
+    (default: the paper's Euler model).
     """
     lower, upper = saturation.arrays()
     bounds = Saturation((-math.inf, *lower[1:]), (math.inf, *upper[1:]))  # type: ignore[arg-type]
     design = plant if design is None else design
     disturbances = Disturbances(delay=delay, motors=Motors() if motors is None else motors)
     fp = flight_params(plant, design, bounds, dt, n_steps, every, "zero", disturbances,
-                       Envelope(max_tilt_deg=envelope.max_tilt_deg), metric_windows(0.0))
+                       Envelope(max_tilt_deg=envelope.max_tilt_deg), metric_windows(0.0), plant_model)
     fp = fp._replace(envelope=fp.envelope._replace(max_distance2=math.inf), hover=hover_command(design, saturation))
     check_record(fp, "flight")
     return fp
@@ -202,7 +222,7 @@ def with_plant(fp, plant):  # noqa: ANN001, ANN201
     """``fp`` flown by the vehicle ``plant`` (before and after the payload step): a fleet's vehicles."""
     return FlightParams(
         fp.dt, fp.n_steps, fp.every, fp.rate_mode, plant, plant, fp.payload_step, fp.design, fp.hover, fp.noise,
-        fp.delay_steps, fp.motors, fp.envelope, fp.windows, fp.lower, fp.upper,
+        fp.delay_steps, fp.motors, fp.envelope, fp.windows, fp.lower, fp.upper, fp.rung, fp.aero,
     )
 
 

@@ -7,7 +7,7 @@ periods of ``quadctl/Tracking-v0`` (:mod:`quadctl.envs.tracking_plant`) and of e
 ``quadctl/Attitude-v0`` (:mod:`quadctl.envs.attitude_plant`). One step of it::
 
     sensors -> reference -> [attitude controller, at its rate] -> saturation -> delay -> rotors
-            -> step metrics, log -> disturbance -> plant (RK4) -> log, checks, sample metrics
+            -> step metrics, log -> disturbance -> plant (RK4, then its Euler view) -> log, checks, sample metrics
 
 Each slot of the pipeline (:data:`SLOTS`) is a few functions the loop calls by global name;
 a **stage** (:class:`Stage`) is one choice for a slot: its functions (:mod:`quadctl.sim.stages`,
@@ -46,6 +46,7 @@ from quadctl.disturbances import Disturbances
 from quadctl.errors import ConfigError
 from quadctl.integrate import rk4_step_inplace
 from quadctl.outcome import OK
+from quadctl.plants.ladder import AERO, RUNGS
 from quadctl.sim import plants, stages
 from quadctl.sim.flight_params import FlightParams
 from quadctl.sim.python_step import python_step
@@ -60,11 +61,12 @@ SLOTS: dict[str, tuple[str, ...]] = {
     "delay": ("DELAYED", "DELAY"),
     "rotors": ("REALISED", "ROTORS"),
     "disturbance": ("DISTURB",),
-    "plant": ("HOLD", "DERIVATIVES", "STATE_CHECK", "ENVELOPE_CHECK"),
+    "plant": ("VIEW", "HOLD", "PARAMS", "DERIVATIVES", "AFTER_STEP", "STATE_CHECK", "ENVELOPE_CHECK"),
     "metrics": ("ADD_STEP", "ADD_SAMPLE", "SAMPLES"),
 }
 
-#: The plants a flight can integrate (:mod:`quadctl.sim.plants`).
+#: The plants a flight can integrate (:mod:`quadctl.sim.plants`): the subsystems, each on every rung of the
+#: plant ladder (the flight's ``fp.rung``, :mod:`quadctl.plants.ladder`).
 PLANT_KINDS: tuple[str, ...] = tuple(plants.PLANTS)
 
 #: Where a flight's attitude reference comes from: the paper's outer loop, held by the caller, the
@@ -80,12 +82,12 @@ METRIC_KINDS: dict[str, str] = {name: plant for name, (plant, _) in plants.METRI
 class Setup:
     """The configuration a flight's loop is built for (what the stages' ``applies`` and ``params`` read).
 
-    ``plant`` one of :data:`PLANT_KINDS`; ``reference`` one of :data:`REFERENCE_KINDS`; ``step`` the
-    attitude controller's compiled step (None: the command is held, an environment's action);
-    ``fp`` the flight's constants; ``disturbances`` its configuration (default: none); ``metrics``
-    the metric table (one of :data:`METRIC_KINDS`; '': the
-    plant's whole table); ``inline`` whether the loop is compiled to be inlined into a caller's
-    compiled loop (a fleet's, over its vehicles) rather than called from Python.
+    ``plant`` one of :data:`PLANT_KINDS` (its rung: ``fp.rung``); ``reference`` one of
+    :data:`REFERENCE_KINDS`; ``step`` the attitude controller's compiled step (None: the command is held,
+    an environment's action); ``fp`` the flight's constants; ``disturbances`` its configuration (default:
+    none); ``metrics`` the metric table (one of :data:`METRIC_KINDS`; '': the plant's whole table);
+    ``inline`` whether the loop is compiled to be inlined into a caller's compiled loop (a fleet's, over its
+    vehicles) rather than called from Python.
     """
 
     plant: str
@@ -108,6 +110,7 @@ class StageParams(NamedTuple):
     sensors: Any
     rotors: Any
     disturbance: Any
+    plant: Any
 
 
 def _none(setup: Setup) -> tuple[()]:  # noqa: ARG001
@@ -163,8 +166,9 @@ def registered(stage: Stage) -> Iterator[Stage]:
         unregister(stage)
 
 
-def _plant(kind: str) -> Callable[[Setup], bool]:
-    return lambda setup: setup.plant == kind
+def _plant(kind: str, rung: str = "euler") -> Callable[[Setup], bool]:
+    code = RUNGS[rung]
+    return lambda setup: setup.plant == kind and setup.fp.rung == code
 
 
 def _metrics(name: str, plant: str) -> Callable[[Setup], bool]:
@@ -189,12 +193,16 @@ for _stage in (
           applies=lambda s: s.fp.delay_steps > 0),
     Stage("rotors", "ideal", {"REALISED": stages.its_input, "ROTORS": stages.ideal_rotors}),
     Stage("rotors", "model", {"REALISED": stages.its_output, "ROTORS": stages.rotors},
-          applies=lambda s: s.fp.motors.active, params=lambda s: (s.fp.motors, s.fp.design)),
+          applies=lambda s: s.fp.motors.active or s.fp.rung in plants.ROTORS_ALWAYS,
+          params=lambda s: (s.fp.motors, s.fp.design)),
     Stage("disturbance", "none", {"DISTURB": stages.no_disturbance}),
     Stage("disturbance", "torque", {"DISTURB": stages.torque_disturbance},
           applies=lambda s: s.disturbances.torque.active,
           params=lambda s: stages.torque_params(s.disturbances.torque, s.fp.plant.arm_length)),
     *(Stage("plant", kind, functions, applies=_plant(kind)) for kind, functions in plants.PLANTS.items()),
+    *(Stage("plant", f"{kind}_{rung}", functions, applies=_plant(kind, rung),
+            params=(lambda s: plants.aero_pair(s.fp)) if rung == "aero" else _none)
+      for (kind, rung), functions in plants.LADDER.items()),
     *(Stage("metrics", name, functions, applies=_metrics(name, plant))
       for name, (plant, functions) in plants.METRICS.items()),
 ):
@@ -206,6 +214,12 @@ def choose(setup: Setup) -> dict[str, Stage]:
     if setup.plant not in PLANT_KINDS or setup.reference not in REFERENCE_KINDS:
         raise ConfigError(f"a flight's plant must be one of {', '.join(PLANT_KINDS)} and its reference one of "
                           f"{', '.join(REFERENCE_KINDS)}, got {setup.plant!r}, {setup.reference!r}")
+    if setup.fp.rung not in RUNGS.values():
+        raise ConfigError(f"a flight's rung must be one of {sorted(RUNGS.values())} ({', '.join(RUNGS)}), "
+                          f"got {setup.fp.rung!r}")
+    if setup.fp.rung == AERO and setup.disturbances.torque.active:
+        raise ConfigError("torque: an external moment is not modelled on plant = 'aero' (rung 3); allowed "
+                          "there: none, or plant = 'euler' or 'rigid_body'")
     chosen = {}
     for slot, candidates in _REGISTRY.items():
         found = [s for s in candidates if s.applies(setup)]
@@ -256,8 +270,11 @@ DELAY: Any = None
 REALISED: Any = None
 ROTORS: Any = None
 DISTURB: Any = None
+VIEW: Any = None
 HOLD: Any = None
+PARAMS: Any = None
 DERIVATIVES: Any = None
+AFTER_STEP: Any = None
 ADD_STEP: Any = None
 STATE_CHECK: Any = None
 ADD_SAMPLE: Any = None
@@ -272,8 +289,9 @@ def fly_steps(cparams, cstate, oparams, ostate, fp, sp, sig, rng, x, st, log, k,
     ``cparams``, ``cstate`` the attitude controller's record and state; ``oparams``, ``ostate`` the
     outer loop's; ``fp`` the :class:`~quadctl.sim.flight_params.FlightParams`; ``sp`` the
     :class:`StageParams`; ``sig`` the :class:`~quadctl.sim.flight_params.Signals`; ``rng`` the run's
-    noise generator (drawn from by noisy sensors only); ``x`` the state, advanced in place;
-    ``st`` the :class:`~quadctl.sim.stages.LoopState`; ``log`` the log (a plant's columns; one row:
+    noise generator (drawn from by noisy sensors only); ``x`` the plant's state, advanced in place (every
+    stage but the integrator reads its Euler view, :mod:`quadctl.sim.plants`);
+    ``st`` the :class:`~quadctl.sim.stages.LoopState`; ``log`` the log (the Euler view's columns; one row:
     a sink, for a flight without a log); ``call_in`` the steps to the attitude controller's next call; ``samples``,
     ``steps`` the metric table's accumulators, carried from call to call; ``own`` the loop's scratch
     (:class:`~quadctl.sim.stages.Scratch`), or None for the loop to allocate its own (arrays it
@@ -291,35 +309,37 @@ def fly_steps(cparams, cstate, oparams, ostate, fp, sp, sig, rng, x, st, log, k,
     """
     # The records' arrays as locals: an array read from a record inside the loop costs reference counting.
     o, ref9, prev, u_att, delay_line, w_rotor = st
+    xe = VIEW(x)  # the plant's Euler view: x itself on the Euler plants
     if own is None:
-        xm, work, u, u_sat, u_del, u_plant, w_cmd = scratch(x)
+        xm, work, u, u_sat, u_del, u_plant, w_cmd = scratch(x, xe)
     else:
         xm, work, u, u_sat, u_del, u_plant, w_cmd = own
     vref, pref, wind, flat = sig
     # Where each slot's output is, chosen once: a disabled stage passes its input on instead of copying it.
-    meas = MEASURED(x, xm)
+    meas = MEASURED(xe, xm)
     xa = meas[meas.shape[0] - 6:]
     u_in = DELAYED(u_sat, u_del)
     u_applied = REALISED(u_in, u_plant)
     if SAMPLES(samples) == 0.0:  # the first sample: of a flight, or of fresh accumulators (a fleet's period)
-        record_state(log, k, x)
+        record_state(log, k, xe)
         code = STATE_CHECK(x)
         if code == OK:
-            samples = ADD_SAMPLE(samples, k * fp.dt, k, x, vref, pref, ref9, fp)
-            code = ENVELOPE_CHECK(x, samples, fp)
+            samples = ADD_SAMPLE(samples, k * fp.dt, k, xe, vref, pref, ref9, fp)
+            code = ENVELOPE_CHECK(xe, samples, fp)
         if code != OK:
             return k, call_in, code, samples, steps
     code = OK
     for phase in range(2):
         prm = fp.plant if phase == 0 else fp.plant_payload
+        dprm = PARAMS(prm, sp.plant, phase)
         end = min(k_end, fp.payload_step if phase == 0 else k_end)
         while k < end:
             t = k * fp.dt
-            SENSE_VELOCITY(x, xm, rng, sp.sensors)
+            SENSE_VELOCITY(xe, xm, rng, sp.sensors)
             REFERENCE(k, t, meas, vref, flat, oparams, ostate, o, prev, ref9, fp.dt)
             if call_in == 0:
                 call_in = fp.every
-                SENSE_ATTITUDE(x, xm, rng, sp.sensors)
+                SENSE_ATTITUDE(xe, xm, rng, sp.sensors)
                 STEP(t, xa, ref9, cparams, cstate, u_att)
                 code = COMMAND_CHECK(u_att)
                 if code != OK:
@@ -328,17 +348,18 @@ def fly_steps(cparams, cstate, oparams, ostate, fp, sp, sig, rng, x, st, log, k,
             saturate(o, u_att, fp.lower, fp.upper, u, u_sat)
             DELAY(k, u_sat, delay_line, u_del)
             ROTORS(t, u_in, prm, w_rotor, w_cmd, u_plant, sp.rotors)
-            steps = ADD_STEP(steps, t, x, u, u_applied, o, fp)
-            record_step(log, k, x, u, u_applied, o)
-            held = DISTURB(k, t, x, HOLD(k, u_applied, prm, wind), sp.disturbance)
-            rk4_step_inplace(DERIVATIVES, x, held, prm, fp.dt, work)
+            steps = ADD_STEP(steps, t, xe, u, u_applied, o, fp)
+            record_step(log, k, xe, u, u_applied, o)
+            held = DISTURB(k, t, xe, HOLD(k, u_applied, prm, wind), sp.disturbance)
+            rk4_step_inplace(DERIVATIVES, x, held, dprm, fp.dt, work)
+            AFTER_STEP(x, xe)
             k += 1
-            record_state(log, k, x)
+            record_state(log, k, xe)
             code = STATE_CHECK(x)
             if code != OK:
                 break
-            samples = ADD_SAMPLE(samples, k * fp.dt, k, x, vref, pref, ref9, fp)
-            code = ENVELOPE_CHECK(x, samples, fp)
+            samples = ADD_SAMPLE(samples, k * fp.dt, k, xe, vref, pref, ref9, fp)
+            code = ENVELOPE_CHECK(xe, samples, fp)
             if code != OK:
                 break
         if code != OK:

@@ -16,6 +16,7 @@ from quadctl.disturbances import Disturbances, Envelope
 from quadctl.metrics.flight import DEFAULT_TRANSIENT_S, FLIGHT_METRICS
 from quadctl.outer_loop import OuterLoopConfig
 from quadctl.params import ModelParams, Saturation
+from quadctl.plants.ladder import EULER_PLANT, PlantModel
 from quadctl.trajectories import Trajectory
 
 
@@ -31,7 +32,10 @@ class RunSpec:
     (a campaign reads its CSV trajectory once and the object travels with
     the runs, so workers on other machines need no access to the file).
     ``transient_s`` and ``event`` (start, end), in s, are the metric windows
-    (:mod:`quadctl.metrics.flight`).
+    (:mod:`quadctl.metrics.flight`). ``plant_model`` is the rung of the plant
+    ladder the vehicle is flown on (:class:`~quadctl.plants.ladder.PlantModel`;
+    default the paper's Euler model), whatever model ``design`` the controllers
+    were built on.
     """
 
     run_id: str
@@ -54,11 +58,13 @@ class RunSpec:
     sampled: dict[str, float] = field(default_factory=dict)
     transient_s: float = DEFAULT_TRANSIENT_S
     event: tuple[float, float] | None = None
+    plant_model: PlantModel = EULER_PLANT
 
     def track_options(self) -> dict[str, Any]:
         """The keyword options of :func:`quadctl.sim.closed_loop.simulate_track` this run is flown with."""
         return {"rate_reference": self.rate_reference, "disturbances": self.disturbances, "envelope": self.envelope,
-                "seed": self.seed, "transient_s": self.transient_s, "event": self.event}
+                "seed": self.seed, "transient_s": self.transient_s, "event": self.event,
+                "plant_model": self.plant_model}
 
 
 #: The spec fields copied into every row.

@@ -32,9 +32,11 @@ for a disabled stage, which then copies nothing):
   a log into a one-row sink.
 
 The plants (the held input, the derivatives, the checks) and their metric tables are in
-:mod:`quadctl.sim.plants`. The arrays a flight keeps from one call of the loop to the next are
-one record, :class:`LoopState`, its scratch another, :class:`Scratch`; its constants are
-:class:`~quadctl.sim.flight_params.FlightParams`.
+:mod:`quadctl.sim.plants`. Every stage here but the integrator's reads the plant's **Euler view**
+(``x`` below): the 12-state (6-state) Euler vector, which on the rigid-body rungs of the plant
+ladder the plant stage writes from the quaternion after each step. The arrays a flight keeps from
+one call of the loop to the next are one record, :class:`LoopState`, its scratch another,
+:class:`Scratch`; its constants are :class:`~quadctl.sim.flight_params.FlightParams`.
 """
 
 from __future__ import annotations
@@ -50,6 +52,7 @@ from quadctl.actuators import motors_step, rotor_speed_commands
 from quadctl.model import HeldInput
 from quadctl.outcome import CONTROLLER, OK
 from quadctl.outer_loop import outer_step
+from quadctl.plants.ladder import AERO
 
 if TYPE_CHECKING:
     from quadctl.sim.flight_params import FlightParams
@@ -81,9 +84,10 @@ class LoopState(NamedTuple):
 
 
 class Scratch(NamedTuple):
-    """The loop's own arrays (:func:`scratch`): ``xm`` the measured state (as the state) when sensors
-    add noise; ``work`` RK4 scratch (5, n); ``u`` the command (4), ``u_sat`` saturated, ``u_del`` after a
-    delay, ``u_plant`` the rotors' realised input; ``w_cmd`` the rotor-speed commands (rad/s)."""
+    """The loop's own arrays (:func:`scratch`): ``xm`` the measured state (as the plant's Euler view) when
+    sensors add noise; ``work`` RK4 scratch (5, n) for the plant's n states; ``u`` the command (4), ``u_sat``
+    saturated, ``u_del`` after a delay, ``u_plant`` the rotors' realised input; ``w_cmd`` the rotor-speed
+    commands (rad/s)."""
 
     xm: np.ndarray
     work: np.ndarray
@@ -95,9 +99,10 @@ class Scratch(NamedTuple):
 
 
 @register_jitable
-def scratch(x):  # noqa: ANN001, ANN201
-    """The loop's :class:`Scratch` for the state x (12,) or (6,), allocated in compiled code."""
-    return Scratch(x.copy(), np.empty((5, x.shape[0])), np.zeros(4), np.zeros(4), np.zeros(4), np.zeros(4),
+def scratch(x, xe):  # noqa: ANN001, ANN201
+    """The loop's :class:`Scratch` for the plant's state x and its Euler view xe (12,) or (6,) (x itself on
+    the Euler plants, :mod:`quadctl.sim.plants`), allocated in compiled code."""
+    return Scratch(xe.copy(), np.empty((5, x.shape[0])), np.zeros(4), np.zeros(4), np.zeros(4), np.zeros(4),
                    np.zeros(4))
 
 
@@ -106,7 +111,7 @@ def loop_state(fp: FlightParams) -> LoopState:
     ``fp``: references and commands zero, delay line and rotors at hover."""
     hover = np.asarray(fp.hover, dtype=np.float64)
     w_rotor = np.zeros(4)
-    if fp.motors.active:
+    if fp.motors.active or fp.rung == AERO:
         rotor_speed_commands(hover, fp.design, fp.motors.w_min, fp.motors.w_max, w_rotor)
     return LoopState(np.zeros(4), np.zeros(9), np.zeros(6), np.zeros(3), np.tile(hover, (max(fp.delay_steps, 1), 1)),
                      w_rotor)

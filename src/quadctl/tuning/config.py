@@ -15,6 +15,7 @@
     agreement = "replicates"         # convergence: two runs of the replicates agree (or "runs": of each one)
     constraint = "penalty"           # L2_u <= B: a fixed penalty (or "ranked")
     seed = 1
+    plant = "euler"                  # the plant ladder's rung the candidates fly (quadctl.plants.ladder)
 
     [evaluation]                     # the initial states the candidates are scored on (Section 3.1's study)
     states = 16
@@ -54,6 +55,7 @@ from typing import Any
 from quadctl.config import STUDIES, check_horizon, from_dict, param, section, to_dict
 from quadctl.disturbances import Torque
 from quadctl.errors import ConfigError
+from quadctl.plants.ladder import PLANT_DOC, PLANT_NAMES
 from quadctl.references import AXES, REFERENCE_KINDS, AttitudeReference
 from quadctl.tuning.space import OUTER_LOOP, SearchSpace, search_space
 
@@ -167,6 +169,7 @@ class TuneSettings:
         default="corrected", unit="-", doc="the preset whose plant, readings and gains the tuning starts from",
         choices=("printed", "corrected"),
     )
+    plant: str = param(default="euler", unit="-", doc="the candidates' flights' " + PLANT_DOC, choices=PLANT_NAMES)
 
     def check(self, where: str) -> None:
         """At least one budget; a plain name; a population CMA-ES can use."""

@@ -53,6 +53,7 @@ import numpy as np
 from quadctl.disturbances import Envelope, Torque
 from quadctl.errors import ConfigError
 from quadctl.params import Vehicle
+from quadctl.plants.ladder import EULER_PLANT, PlantModel
 from quadctl.references import AttitudeReference
 from quadctl.tuning.config import InitialStates
 
@@ -95,11 +96,13 @@ def track_set(spec: InitialStates, preset: str) -> TrackSet | None:
 
 @dataclass(frozen=True)
 class Plant:
-    """The plant every candidate flies: the vehicle, the reading of the gyroscopic term, the envelope."""
+    """The plant every candidate flies: the vehicle, the reading of the gyroscopic term, the envelope, the rung
+    of the plant ladder (:class:`~quadctl.plants.ladder.PlantModel`, the paper's Euler model by default)."""
 
     vehicle: Vehicle
     gyro: str
     envelope: Envelope
+    plant_model: PlantModel = EULER_PLANT
 
 
 @dataclass(frozen=True)
@@ -241,7 +244,7 @@ def _flights(task: Task) -> tuple[Sequence[Flight | RunLog], float]:
     start = time.thread_time()
     flights = simulate_attitude_batch(lambda: controller, prm, sat, [np.asarray(s) for s in task.states],
                                       task.duration, task.dt, envelope=plant.envelope, threads=1, metrics="l2",
-                                      torque=task.torque, reference=task.reference)
+                                      torque=task.torque, reference=task.reference, plant_model=plant.plant_model)
     return flights, time.thread_time() - start
 
 
@@ -276,7 +279,7 @@ def _track_flights(task: Task, track: TrackSet) -> tuple[list[RunLog], float]:
         x0[:3] += start_position
         run = simulate_track(controller, outer, prm, sat, trajectory, task.duration, task.dt, x0,
                              rate_reference=track.rate_reference, disturbances=dist, envelope=plant.envelope,
-                             transient_s=track.transient_s)
+                             transient_s=track.transient_s, plant_model=plant.plant_model)
         run.metrics["L2_x"] = run.metrics["L2_position"]
         run.metrics["L2_u"] = sum(run.metrics[k] for k in TRACK_EFFORT)
         flights.append(run)
@@ -324,12 +327,14 @@ def chunks(items: Sequence[Any], n: int) -> list[list[Any]]:
 @dataclass(frozen=True)
 class TrackTask:
     """One helix flight of Section 3.2 (``trajectory``) with ``controller`` at ``config`` in the outer loop
-    (``config``'s ``outer_loop`` table, if it has one, for the outer loop's gains), under the preset ``preset``."""
+    (``config``'s ``outer_loop`` table, if it has one, for the outer loop's gains), under the preset ``preset``,
+    on the plant ladder's rung ``plant``."""
 
     controller: str
     config: dict[str, Any]
     trajectory: str
     preset: str
+    plant: str = "euler"
 
 
 #: The metrics of a helix flight the held-out check reports.
@@ -344,7 +349,7 @@ def track_task(task: TrackTask) -> dict[str, Any]:
     from quadctl.study import load_study
     from quadctl.tuning.space import split_outer_loop
 
-    study = load_study(task.preset)
+    study = load_study(task.preset, overrides={"plant": task.plant})
     try:
         config, outer = split_outer_loop(task.config)
         study = dataclasses.replace(study, controllers={**study.controllers, task.controller: config})

@@ -38,6 +38,7 @@ from typing import TYPE_CHECKING, Any, TextIO
 
 from quadctl.errors import ConfigError, QuadctlError
 from quadctl.figure_style import FigureFiles
+from quadctl.plants.ladder import PlantModel
 from quadctl.tuning.config import Tuning, preset_config
 from quadctl.tuning.evaluate import (
     Plant,
@@ -240,17 +241,17 @@ def prepare_folder(tuning: Tuning, out: str | Path) -> Path:
     return folder
 
 
-def _plant(preset: str) -> Plant:
+def _plant(preset: str, plant: str = "euler") -> Plant:
     from quadctl.study import load_study
 
     study = load_study(preset)
-    return Plant(study.vehicle, study.config.gyro, study.envelope)
+    return Plant(study.vehicle, study.config.gyro, study.envelope, PlantModel(plant, study.vehicle.aero))
 
 
 def compile_phase(tuning: Tuning, stream: TextIO) -> None:
     """Fly each controller a few steps here, so that the workers load the compiled loops from the disk cache
     instead of each compiling them (after an install or an edit of quadctl)."""
-    plant = _plant(tuning.settings.preset)
+    plant = _plant(tuning.settings.preset, tuning.settings.plant)
     ev = tuning.evaluation
     probe = (0.1, 0.1, 0.1, 0.0, 0.0, 0.0)
     track = track_set(ev, tuning.settings.preset)
@@ -284,7 +285,8 @@ def evaluate_presets(evaluator: Evaluator, states: tuple[tuple[float, ...], ...]
     for c in evaluator.tuning.controllers:
         for p in PRESET_NAMES:
             study = load_study(p)
-            plant = Plant(study.vehicle, study.config.gyro, study.envelope)
+            plant = Plant(study.vehicle, study.config.gyro, study.envelope,
+                          PlantModel(evaluator.tuning.settings.plant, study.vehicle.aero))
             task = evaluator.task(c.name, preset_config(c.name, p, evaluator.tuning.evaluation.kind), states,
                                   plant=plant)
             items.append((preset_key(c.name, p, held_out=states is not None), task))
@@ -340,11 +342,12 @@ def fly_helices(backend: Backend, tuning: Tuning, front: Mapping[str, Sequence[F
     jobs: list[tuple[Any, TrackTask]] = []
     for c in tuning.controllers:
         config = preset_config(c.name, preset, tuning.evaluation.kind)
-        jobs += [((c.name, h), TrackTask(c.name, config, h, preset)) for h in HELICES]
+        jobs += [((c.name, h), TrackTask(c.name, config, h, preset, tuning.settings.plant)) for h in HELICES]
     for ps in front.values():
         for p in ps:
             if (b := p.best) is not None:
-                jobs += [((p, h), TrackTask(p.controller, b.config, h, preset)) for h in HELICES]
+                jobs += [((p, h), TrackTask(p.controller, b.config, h, preset, tuning.settings.plant))
+                         for h in HELICES]
     futures = {backend.submit(track_task, t): who for who, t in jobs}
     presets: dict[str, dict[str, dict[str, Any]]] = {c.name: {} for c in tuning.controllers}
     for fut in backend.as_completed(list(futures)):
@@ -407,7 +410,7 @@ def _run(tuning: Tuning, folder: Path, backend: Backend, stream: TextIO) -> Tuni
                      f"{tuning.evaluation.states} initial states of {tuning.evaluation.duration:g} s, "
                      f"{s.replicates} replicate(s) per (controller, budget), on {backend.description}; "
                      f"log in {folder / LOG_NAME}\n")
-        evaluator = Evaluator(tuning, _plant(s.preset), log, backend, workers=_workers(backend))
+        evaluator = Evaluator(tuning, _plant(s.preset, s.plant), log, backend, workers=_workers(backend))
         references = evaluate_presets(evaluator)
         preset_l2u = {c: (r.get(s.preset) or Score(math.nan, math.nan, 1, 1)).L2_u for c, r in references.items()}
         budgets = budgets_of(tuning, preset_l2u)
@@ -613,6 +616,8 @@ def write_outputs(report: TuningReport, tuning: Tuning, files: FigureFiles) -> l
     presets = make_folder(out / "presets")
     study = load_study(s.preset)
     table = {"vehicle": study.config.vehicle, "gyro": study.config.gyro}
+    if s.plant != "euler":  # the gains flown on the rung they were tuned on
+        table["plant"] = s.plant
     note = f"{s.statistic} over {tuning.evaluation.states} states, preset {s.preset}"
     for ps in report.front.values():
         written += [atomic_write_text(presets / f"{p.name}.toml", preset_toml(p, table, note, ev.x_unit))
