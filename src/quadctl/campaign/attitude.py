@@ -43,6 +43,7 @@ from quadctl.disturbances import Envelope, Torque
 from quadctl.errors import ConfigError
 from quadctl.metrics.tracking import TRACKING_METRICS
 from quadctl.params import ModelParams, Saturation
+from quadctl.plants.ladder import EULER_PLANT, PlantModel
 from quadctl.references import AttitudeReference, tracking_metrics
 from quadctl.sim.attitude import AttitudeRun, simulate_attitude
 from quadctl.sim.spec import IDENTIFIERS, PARAM_PREFIX, RunSpec
@@ -56,7 +57,8 @@ class AttitudeSpec:
     parameters of the simulated attitude subsystem; ``initial_state`` (phi, theta, psi, p, q, r) at
     t = 0; ``reference`` the attitude reference it tracks, ``torque`` the body moment it rejects,
     ``envelope`` its tilt limit; ``sampled`` the sampled parameter values for the row; ``seed`` the run's
-    seed (an identifier: the attitude loop draws nothing).
+    seed (an identifier: the attitude loop draws nothing); ``plant_model`` the rung of the plant ladder it flies
+    (:mod:`quadctl.plants.ladder`).
     """
 
     run_id: str
@@ -76,6 +78,7 @@ class AttitudeSpec:
     torque: Torque = Torque()
     envelope: Envelope = Envelope()
     sampled: dict[str, float] = field(default_factory=dict)
+    plant_model: PlantModel = EULER_PLANT
 
 
 #: A run of a campaign of either kind.
@@ -109,7 +112,8 @@ def fly(spec: AttitudeSpec, controller: AttitudeController | None = None) -> Att
     reference, torque and envelope, at its step and for its duration."""
     ctrl = controller or make_controller(spec.controller, spec.design, spec.controller_config, spec.saturation)
     return simulate_attitude(ctrl, spec.plant, spec.saturation, np.asarray(spec.initial_state), spec.duration,
-                             spec.dt, envelope=spec.envelope, torque=spec.torque, reference=spec.reference)
+                             spec.dt, envelope=spec.envelope, torque=spec.torque, reference=spec.reference,
+                             plant_model=spec.plant_model)
 
 
 def attitude_row(spec: AttitudeSpec, run: AttitudeRun) -> dict[str, Any]:
@@ -152,7 +156,8 @@ def attitude_loops_cached(controller: str, specs: Sequence[AttitudeSpec]) -> boo
     cls = controller_class(controller)
     step = cls._step if issubclass(cls, KernelController) else python_step
     for spec in specs:
-        fp = attitude_flight_params(spec.plant, spec.saturation, spec.dt, 1, 1, spec.envelope)
+        fp = attitude_flight_params(spec.plant, spec.saturation, spec.dt, 1, 1, spec.envelope,
+                                    plant_model=spec.plant_model)
         if not is_cached(attitude_loop(step, fp, spec.torque, spec.reference.active).kernel):
             return False
     return True

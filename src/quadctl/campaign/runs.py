@@ -51,14 +51,15 @@ def _draw(campaign: Campaign, scen: Scenario, k: int) -> tuple[int, dict[str, fl
 def run_fields(campaign: Campaign, controller: str, scen: Scenario, k: int,
                draw: tuple[int, dict[str, float], ModelParams]) -> dict[str, Any]:
     """The fields a run's spec has whatever the campaign's kind: its identifiers, the controller's gains, the
-    design and the (sampled) plant, the saturation, the timing, the envelope and the sampled values."""
+    design and the (sampled) plant, the saturation, the timing, the envelope, the sampled values and the rung of
+    the plant ladder the run flies."""
     s = campaign.settings
     seed, sampled, plant = draw
     return {"run_id": run_id(controller, scen.name, k), "campaign": s.name, "controller": controller,
             "scenario": scen.name, "sample": k, "seed": seed,
             "controller_config": dict(campaign.controllers[controller]), "design": campaign.design, "plant": plant,
             "saturation": campaign.vehicle.saturation, "duration": s.duration, "dt": s.dt,
-            "envelope": campaign.envelope, "sampled": dict(sampled)}
+            "envelope": campaign.envelope, "sampled": dict(sampled), "plant_model": campaign.plant_model(scen)}
 
 
 def _spec(campaign: Campaign, controller: str, scen: Scenario, k: int,
