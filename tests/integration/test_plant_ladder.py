@@ -408,3 +408,26 @@ def test_a_tuners_candidate_flies_the_rung_of_its_tuning(tmp_path: Path) -> None
     path.write_text('[tune]\ncontrollers = ["lqr"]\nbudgets = [2.0]\nplant = "quaternion"\n')
     with pytest.raises(ConfigError, match=f"tune.plant: expected one of {ALLOWED}"):
         load_tuning(path)
+
+
+def test_an_attitude_campaign_flies_its_plant_rung() -> None:
+    """An attitude campaign with ``plant = "rigid_body"`` flies rung 2: its row is simulate_attitude's on that
+    rung, bit for bit, and differs from the same run on rung 1 only by the integrator's truncation error."""
+    from quadctl.campaign.attitude import attitude_row, build_attitude_specs, fly
+    from quadctl.campaign.config import campaign_from_dict
+
+    raw = {"campaign": {"name": "rungs", "kind": "attitude", "controllers": ["lqr"], "samples": 2, "duration": 1.0,
+                        "dt": 0.001, "plant": "rigid_body"},
+           "reference": {"kind": "step", "axis": "roll", "amplitude": 0.2, "start": 0.2},
+           "scenario": [{"name": "rung2"}, {"name": "rung1", "plant": "euler"}]}
+    specs = build_attitude_specs(campaign_from_dict(raw, Path("."), {}))
+    rung2 = [s for s in specs if s.scenario == "rung2"][0]
+    rung1 = [s for s in specs if s.scenario == "rung1"][0]
+    assert (rung2.plant_model.kind, rung1.plant_model.kind) == ("rigid_body", "euler")
+    ctrl = make_controller("lqr", rung2.design, rung2.controller_config, rung2.saturation)
+    own = simulate_attitude(ctrl, rung2.plant, rung2.saturation, np.asarray(rung2.initial_state), rung2.duration,
+                            rung2.dt, reference=rung2.reference, plant_model=PlantModel("rigid_body"))
+    a, b = fly(rung2), fly(rung1)
+    assert np.array_equal(a.x, own.x) and attitude_row(rung2, a)["L2_x"] == attitude_row(rung2, own)["L2_x"]
+    gap = np.abs(a.x - b.x).max()
+    assert 0.0 < gap < 1e-6, gap

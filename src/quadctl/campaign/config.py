@@ -178,6 +178,9 @@ from quadctl.sim.flight_params import RATE_REFERENCES
 from quadctl.trajectories import TRAJECTORIES, Trajectory, resolve_trajectory
 from quadctl.wind import wind_from_dict
 
+#: The rung a campaign flies unless it says otherwise: the paper's Euler model.
+DEFAULT_PLANT = PLANT_NAMES[0]
+
 #: Vehicle parameters a scenario may make uncertain (the fields of :data:`VEHICLE_FIELDS` but gravity).
 UNCERTAIN_PARAMETERS: tuple[str, ...] = tuple(f.name for f in VEHICLE_FIELDS if f.name != "gravity")
 
@@ -199,7 +202,7 @@ ATTITUDE_KEYS: tuple[str, ...] = ("reference", "initial_state")
 
 #: Scenario keys an attitude campaign flies (the attitude loop takes no wind, payload, sensor noise, delay,
 #: rotor model or event window: :func:`quadctl.sim.attitude.simulate_attitude`).
-ATTITUDE_SCENARIO_KEYS: tuple[str, ...] = ("name", "samples", *ATTITUDE_KEYS, "torque", "uncertainty")
+ATTITUDE_SCENARIO_KEYS: tuple[str, ...] = ("name", "samples", *ATTITUDE_KEYS, "torque", "uncertainty", "plant")
 
 #: Uncertain parameters that do not act on the attitude subsystem, eqs. (12)-(17) with U1 = m g.
 NOT_ATTITUDE_PARAMETERS: tuple[str, ...] = ("lin_drag",)
@@ -311,10 +314,11 @@ class CampaignSettings:
                                   f"{self.kind!r}; allowed: {', '.join(allowed)}")
 
     def to_json(self) -> dict[str, Any]:
-        """The settings as a dict without the keys of the other kind (:data:`KIND_SETTINGS`); ``kind`` only when
-        it is not the default, so that a track campaign resolves as it did before campaigns had kinds (its
-        manifest, a margins study's identity)."""
-        own = {k: v for k, v in to_dict(self).items() if KIND_SETTINGS.get(k, self.kind) == self.kind}
+        """The settings as a dict without the keys of the other kind (:data:`KIND_SETTINGS`); ``kind`` and
+        ``plant`` only when they are not the defaults, so that a track campaign on the paper's model resolves as
+        it did before campaigns had kinds and plants (its manifest, a margins study's identity)."""
+        own = {k: v for k, v in to_dict(self).items() if KIND_SETTINGS.get(k, self.kind) == self.kind
+               and not (k == "plant" and v == DEFAULT_PLANT)}
         return own if self.kind != DEFAULT_KIND else {k: v for k, v in own.items() if k != "kind"}
 
 
@@ -423,7 +427,7 @@ class Scenario:
             "uncertainty": {u.parameter: u.to_json() for u in self.uncertainty},
             "event": None if self.event is None else list(self.event),
             **({} if self.attitude is None else self.attitude.to_json()),
-            "plant": self.plant,
+            **({"plant": self.plant} if self.plant else {}),
         }
 
 
