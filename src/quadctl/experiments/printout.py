@@ -49,12 +49,17 @@ def footer(run: Any, out: str | Path | None, files: Sequence[Path]) -> str:
     return "\n".join(lines)
 
 
+def _plant(study: Any) -> str:
+    """The header's plant, named where it is not the paper's Euler model (``study.plant``)."""
+    return "" if study.config.plant == "euler" else f"  plant {study.config.plant}"
+
+
 def attitude_text(res: Any, study: Any, summary: dict[str, Any]) -> str:
     """One attitude flight (Section 3.1): Table 3's L2 norms, each axis's step metrics, the inputs."""
     m = res.metrics
     cfg = study.config
     lines = [
-        f"controller {res.controller}  preset {study.preset}  vehicle {study.vehicle.name}  "
+        f"controller {res.controller}  preset {study.preset}  vehicle {study.vehicle.name}{_plant(study)}  "
         f"duration {cfg.duration:g} s  dt {cfg.dt:g} s  status {res.run.status} {res.run.reason}",
         f"  L2_x = {m['L2_x']:.4f} rad s^0.5   L2_u = {m['L2_u']:.4f} N s^0.5 (Table 3)",
         f"  {'axis':<6}{'L2 error':>16}{'rise time s':>16}{'settling s':>16}{'overshoot %':>16}",
@@ -81,7 +86,8 @@ def track_text(res: Any, study: Any, summary: dict[str, Any]) -> str:
     run = f"  campaign {summary['campaign']} run {summary['run_id']}" if "run_id" in summary else ""
     lines = [
         f"trajectory {res.trajectory.name}  controller {res.controller}  preset {study.preset}  "
-        f"vehicle {study.vehicle.name}  duration {study.track.duration:g} s  dt {study.track.dt:g} s{run}  "
+        f"vehicle {study.vehicle.name}{_plant(study)}  duration {study.track.duration:g} s  "
+        f"dt {study.track.dt:g} s{run}  "
         f"status {res.run.status} {res.run.reason}"
     ]
     if summary.get("sampled"):
