@@ -431,3 +431,12 @@ def test_an_attitude_campaign_flies_its_plant_rung() -> None:
     assert np.array_equal(a.x, own.x) and attitude_row(rung2, a)["L2_x"] == attitude_row(rung2, own)["L2_x"]
     gap = np.abs(a.x - b.x).max()
     assert 0.0 < gap < 1e-6, gap
+
+
+def test_the_printed_header_names_the_rung_it_flew(capsys: pytest.CaptureFixture[str]) -> None:
+    """What users see is what was flown: a rung-2 flight says so in the line that names preset and vehicle; the
+    paper's model is the default and is not named."""
+    for argv, shown in ((["--plant", "rigid_body"], True), ([], False)):
+        assert main(["track", "--trajectory", "helix", "--controller", "lqr", "--duration", "0.2", *argv]) == 0
+        header = capsys.readouterr().out.splitlines()[0]
+        assert ("plant rigid_body" in header) is shown and "vehicle rinaldi2023" in header, header
