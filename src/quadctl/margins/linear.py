@@ -160,20 +160,26 @@ def _spectral_radius(m: np.ndarray) -> float:
     return float(np.abs(np.linalg.eigvals(m)).max())
 
 
-def _sampled_stack(margins: Margins, controller: str) -> tuple[np.ndarray, np.ndarray, Any]:
-    """(Phi, Gamma, law) of ``controller``'s whole stack as the study flies it, at hover, sampled at the step
-    dt: the regulated plant states with a zero-order hold, and the stack's one-step law on e = -x restricted
-    to them (:func:`quadctl.analysis.linear_stack`). ConfigError (a QuadctlError) where it cannot be had."""
-    from scipy.linalg import expm
-
-    from quadctl.analysis import LinearLaw, linear_stack
+def _stack_of(margins: Margins, controller: str) -> tuple[Any, Any]:
+    """(the attitude law, its reference loop): ``controller``'s stack as the study's flights build it."""
     from quadctl.controllers import make_controller
     from quadctl.outer_loop import outer_loop_for
 
     c = margins.campaign
-    dt = c.settings.dt
     ctrl = make_controller(controller, c.design, c.controllers[controller], c.vehicle.saturation)
-    loop = outer_loop_for(ctrl, c.design, margins.outer_loops.get(controller, c.outer_loop))
+    return ctrl, outer_loop_for(ctrl, c.design, margins.outer_loops.get(controller, c.outer_loop))
+
+
+def _sampled_stack(margins: Margins, ctrl: Any, loop: Any) -> tuple[np.ndarray, np.ndarray, Any]:
+    """(Phi, Gamma, law) of the stack ``ctrl`` under ``loop`` at hover, sampled at the study's step dt: the
+    regulated plant states with a zero-order hold, and the stack's one-step law on e = -x restricted to them
+    (:func:`quadctl.analysis.linear_stack`). ConfigError (a QuadctlError) where it cannot be had."""
+    from scipy.linalg import expm
+
+    from quadctl.analysis import LinearLaw, linear_stack
+
+    c = margins.campaign
+    dt = c.settings.dt
     stack = linear_stack(ctrl, loop, dt, c.settings.rate_reference)
     keep = [j for j in range(12) if j not in stack.unregulated]
     n = len(keep)
@@ -206,19 +212,19 @@ def _stack_loop(phi: np.ndarray, gamma: np.ndarray, law: Any, gain: float, delay
 TRIM_ITERATIONS = 30
 
 
-def _trimmed_radius(margins: Margins, ctrl: Any, loop: Any, gain: float) -> float:
-    """The spectral radius of the whole sampled closed loop (the stack's one-step map, the plant's RK4 step at
-    dt) with every input ``gain`` times as effective, linearised at its own equilibrium (module docstring):
+def _trimmed_radius(margins: Margins, one_step: Any, z0: np.ndarray, gain: float) -> float:
+    """The spectral radius of the whole sampled closed loop (the stack's one-step map ``one_step`` from its state
+    ``z0``, :func:`quadctl.analysis.stack_step`, and the plant's RK4 step at dt) with every input ``gain`` times
+    as effective, linearised at its own equilibrium (module docstring):
     Newton's method on F(w) = w from hover, the Jacobian by central differences, the plant states that
     nothing reads (a velocity loop's positions, eigenvalue 1) left out. inf where no equilibrium is found."""
-    from quadctl.analysis import SETTLE_CALLS, stack_step
+    from quadctl.analysis import SETTLE_CALLS
     from quadctl.disturbances import Disturbances
     from quadctl.margins.config import with_gain
     from quadctl.model import derivatives
 
     c = margins.campaign
     dt = c.settings.dt
-    one_step, z0 = stack_step(ctrl, loop, dt, c.settings.rate_reference)
     plant = with_gain(Disturbances(), c.design, gain)[1]
 
     def f(w: np.ndarray) -> np.ndarray:
@@ -264,10 +270,10 @@ def stack_margins(margins: Margins, controller: str) -> tuple[bool, float, float
     the loop with all four inputs N steps late is still inside it (found by doubling N, then bisection; None
     beyond :data:`STACK_DELAY_LIMIT_S`). A loop already outside at k = 1 is not stable, its margins 1 and 0.
     QuadctlError where the stack has no linearisation (the MPC, a multirate stack)."""
-    from quadctl.controllers import make_controller
-    from quadctl.outer_loop import outer_loop_for
+    from quadctl.analysis import stack_step
 
-    phi, gamma, law = _sampled_stack(margins, controller)
+    ctrl, loop = _stack_of(margins, controller)
+    phi, gamma, law = _sampled_stack(margins, ctrl, loop)
     dt = margins.campaign.settings.dt
 
     def unstable(delay: int) -> bool:
@@ -275,12 +281,10 @@ def stack_margins(margins: Margins, controller: str) -> tuple[bool, float, float
 
     if unstable(0):
         return False, 1.0, 0.0
-    c = margins.campaign
-    ctrl = make_controller(controller, c.design, c.controllers[controller], c.vehicle.saturation)
-    loop = outer_loop_for(ctrl, c.design, margins.outer_loops.get(controller, c.outer_loop))
+    one_step, z0 = stack_step(ctrl, loop, dt, margins.campaign.settings.rate_reference)
 
     def unstable_at(gain: float) -> bool:
-        return _trimmed_radius(margins, ctrl, loop, gain) >= 1.0
+        return _trimmed_radius(margins, one_step, z0, gain) >= 1.0
 
     ks = np.geomspace(1.0, STACK_GAIN_LIMIT, 61)[1:]
     first = next((i for i, k in enumerate(ks) if unstable_at(float(k))), None)
