@@ -16,6 +16,7 @@ rejecting a body torque (below). A track campaign's file::
     seed = 2024                          # root of every random draw (default 0)
     preset = "corrected"                 # study preset: vehicle, gyro reading, gains, outer loop
     vehicle = ""                         # optional: built-in name or vehicle TOML (relative to this file)
+    design_vehicle = ""                  # optional: the vehicle the controllers are designed on ('' : vehicle)
     trajectory = "helix"                 # "helix", "complex-helix" or a CSV file (relative to this file)
     duration = 20.0                      # s
     dt = 0.001                           # s
@@ -274,6 +275,11 @@ class CampaignSettings:
         default="", unit="-",
         doc="built-in vehicle name or TOML file (relative to the campaign file); '' keeps the preset's",
     )
+    design_vehicle: str = param(
+        default="", unit="-",
+        doc="the vehicle the controllers and the outer loop are designed on, a built-in name or TOML file; '' "
+        "the flown one (campaign.vehicle): another measures what a wrong design model costs",
+    )
     trajectory: str = param(
         default="helix", unit="-",
         doc="velocity reference: 'helix', 'complex-helix' or a CSV file (relative to the campaign file)",
@@ -316,9 +322,10 @@ class CampaignSettings:
     def to_json(self) -> dict[str, Any]:
         """The settings as a dict without the keys of the other kind (:data:`KIND_SETTINGS`); ``kind`` and
         ``plant`` only when they are not the defaults, so that a track campaign on the paper's model resolves as
-        it did before campaigns had kinds and plants (its manifest, a margins study's identity)."""
+        it did before campaigns had kinds and plants (its manifest, a margins study's identity); ``design_vehicle``
+        only when set."""
         own = {k: v for k, v in to_dict(self).items() if KIND_SETTINGS.get(k, self.kind) == self.kind
-               and not (k == "plant" and v == DEFAULT_PLANT)}
+               and not (k == "plant" and v == DEFAULT_PLANT) and not (k == "design_vehicle" and not v)}
         return own if self.kind != DEFAULT_KIND else {k: v for k, v in own.items() if k != "kind"}
 
 
@@ -514,7 +521,7 @@ def scenario_from_table(
     """One ``[[scenario]]`` table resolved: its disturbances and uncertain parameters, checked.
 
     ``dt`` and ``duration`` (s) are the flights' step and length, named ``timing.dt`` and
-    ``timing.duration`` in messages (the campaign's, or an environment's); ``nominal`` the design
+    ``timing.duration`` in messages (the campaign's, or an environment's); ``nominal`` the flown vehicle's
     parameters relative uncertainties apply to; ``samples`` the default of ``samples``. Every
     error is a :class:`ConfigError` whose message starts with ``where``.
     """
@@ -596,6 +603,8 @@ class Campaign:
     sources: dict[str, str]
     path: Path | None = None
     source_text: str = ""
+    design_vehicle: Vehicle | None = None
+    tuned: dict[str, dict[str, Any]] = dataclasses.field(default_factory=dict)
 
     @property
     def name(self) -> str:
@@ -609,7 +618,13 @@ class Campaign:
 
     @property
     def design(self) -> ModelParams:
-        """The nominal parameters the controllers and the outer loop are built on."""
+        """The nominal parameters the controllers and the outer loop are built on: ``design_vehicle``'s when
+        the campaign names one, else the flown vehicle's (:attr:`nominal`)."""
+        return (self.design_vehicle or self.vehicle).model_params(self.gyro)
+
+    @property
+    def nominal(self) -> ModelParams:
+        """The flown vehicle's nominal parameters: each run's plant is these with its sampled values."""
         return self.vehicle.model_params(self.gyro)
 
     def plant_model(self, scenario: Scenario) -> PlantModel:
@@ -641,6 +656,8 @@ class Campaign:
             "outer_loop": to_dict(self.outer_loop),
             "controllers": self.controllers,
             "scenarios": [s.to_json() for s in self.scenarios],
+            **({"design_vehicle": self.design_vehicle.to_dict()} if self.design_vehicle is not None else {}),
+            **({"tuned": self.tuned} if self.tuned else {}),
         }
         return resolved if self.kind == "track" else {k: v for k, v in resolved.items()
                                                       if k not in ("trajectory", "outer_loop")}
@@ -668,27 +685,45 @@ def _check_tables(raw: dict[str, Any]) -> None:
         raise ConfigError("[campaign]: missing; a campaign file needs name, controllers and samples there")
 
 
+def _vehicle_name(value: str, key: str, base_dir: Path, sources: dict[str, str]) -> str | None:
+    """The built-in name or the absolute path of the vehicle ``campaign.<key>`` names (a file hashed into
+    ``sources`` under ``key``); None for ''."""
+    if value in builtin_vehicles():
+        return value
+    if not value:
+        return None
+    vpath = _local_path(value, base_dir)
+    try:
+        sources[key] = _sha256(read_bytes(vpath, "vehicle file"))
+    except ConfigError as exc:
+        raise ConfigError(
+            f"campaign.{key}: {value!r} is not a built-in vehicle ({', '.join(builtin_vehicles())}), and {exc}"
+        ) from None
+    return str(vpath)
+
+
 def _study(settings: CampaignSettings, base_dir: Path, sources: dict[str, str]) -> Any:
     """The preset's study with the campaign's vehicle (a built-in name or a file, hashed into ``sources``)."""
     from quadctl.study import load_study
 
-    vehicle_override = None
-    if settings.vehicle in builtin_vehicles():
-        vehicle_override = settings.vehicle
-    elif settings.vehicle:
-        vpath = _local_path(settings.vehicle, base_dir)
-        try:
-            sources["vehicle"] = _sha256(read_bytes(vpath, "vehicle file"))
-        except ConfigError as exc:
-            raise ConfigError(
-                f"campaign.vehicle: {settings.vehicle!r} is not a built-in vehicle "
-                f"({', '.join(builtin_vehicles())}), and {exc}"
-            ) from None
-        vehicle_override = str(vpath)
+    vehicle_override = _vehicle_name(settings.vehicle, "vehicle", base_dir, sources)
     try:
         return load_study(settings.preset, overrides={"vehicle": vehicle_override})
     except ConfigError as exc:
         raise ConfigError(f"campaign.vehicle: {exc}") from None
+
+
+def _design_vehicle(settings: CampaignSettings, base_dir: Path, sources: dict[str, str]) -> Vehicle | None:
+    """The vehicle ``campaign.design_vehicle`` names (None: the controllers are designed on the flown one)."""
+    from quadctl.params import resolve_vehicle
+
+    name = _vehicle_name(settings.design_vehicle, "design_vehicle", base_dir, sources)
+    if name is None:
+        return None
+    try:
+        return resolve_vehicle(name)
+    except ConfigError as exc:
+        raise ConfigError(f"campaign.design_vehicle: {exc}") from None
 
 
 def _trajectory(settings: CampaignSettings, base_dir: Path, sources: dict[str, str]) -> tuple[str, str | Trajectory]:
@@ -708,10 +743,15 @@ def _trajectory(settings: CampaignSettings, base_dir: Path, sources: dict[str, s
     return str(tpath), trajectory
 
 
-def _controllers(raw: dict[str, Any], settings: CampaignSettings, study: Any, design: ModelParams) -> dict[str, Any]:
-    """Each compared controller's complete gains: the preset's, then the file's [controllers.NAME]."""
+def _controllers(raw: dict[str, Any], settings: CampaignSettings, study: Any, design: ModelParams, base_dir: Path,
+                 sources: dict[str, str]) -> tuple[dict[str, Any], dict[str, dict[str, Any]]]:
+    """Each compared controller's complete gains (the preset's, then the file's [controllers.NAME], which may
+    take them from a tuning's front point: :mod:`quadctl.tuning.gains`, its results hashed into ``sources``), and
+    the tunings they came from with what each was tuned on."""
     from quadctl.controllers import controller_class, make_controller
     from quadctl.sim.common import controller_steps
+    from quadctl.tuning.gains import tuned_gains, uses_tuning
+    from quadctl.tuning.space import OUTER_LOOP
 
     overrides = _table(raw.get("controllers", {}), "[controllers]")
     for cname in overrides:
@@ -721,9 +761,20 @@ def _controllers(raw: dict[str, Any], settings: CampaignSettings, study: Any, de
                 f"({', '.join(settings.controllers)})"
             )
     controllers: dict[str, dict[str, Any]] = {}
+    tuned: dict[str, dict[str, Any]] = {}
     for cname in settings.controllers:
         where = f"controllers.{cname}"
-        merged = {**study.controller_config(cname), **_table(overrides.get(cname, {}), f"[{where}]")}
+        table = _table(overrides.get(cname, {}), f"[{where}]")
+        if uses_tuning(table):
+            table, source, flown = tuned_gains(cname, table, base_dir, settings.preset, "campaign")
+            if OUTER_LOOP in table:
+                raise ConfigError(f"{where}.from_tune: the front point of {cname!r} carries its own outer loop (a "
+                                  "tracking tuning's); a campaign flies one [outer_loop] for all its controllers: "
+                                  "take the gains from an attitude tuning, or compare tracking tunings' points "
+                                  "with quadctl margins (each controller's own outer loop)")
+            sources[f"tuning {cname}"] = source["sha256"]
+            tuned[cname] = {**source, "tuned_on": flown}
+        merged = {**study.controller_config(cname), **table}
         cfg = from_dict(controller_class(cname).Config, merged, where=where)
         ctrl = make_controller(cname, design, cfg, study.vehicle.saturation)
         try:
@@ -731,7 +782,7 @@ def _controllers(raw: dict[str, Any], settings: CampaignSettings, study: Any, de
         except ConfigError as exc:
             raise ConfigError(f"campaign.dt: {exc}") from None
         controllers[cname] = to_dict(cfg)
-    return controllers
+    return controllers, tuned
 
 
 def _load_plugins(campaign_raw: dict[str, Any], base_dir: Path, sources: dict[str, str]) -> None:
@@ -809,8 +860,9 @@ def campaign_from_dict(
     settings = from_dict(CampaignSettings, campaign_raw, "campaign")
     study = _study(settings, base_dir, sources)
     trajectory, flown = _trajectory(settings, base_dir, sources)
-    design = study.vehicle.model_params(study.config.gyro)
-    controllers = _controllers(raw, settings, study, design)
+    design_vehicle = _design_vehicle(settings, base_dir, sources)
+    design = (design_vehicle or study.vehicle).model_params(study.config.gyro)
+    controllers, tuned = _controllers(raw, settings, study, design, base_dir, sources)
     outer_raw = {**to_dict(study.outer_loop), **_table(raw.get("outer_loop", {}), "[outer_loop]")}
     outer = from_dict(OuterLoopConfig, outer_raw, where="outer_loop")
     envelope = from_dict(Envelope, _table(raw.get("envelope", {}), "[envelope]"), where="envelope")
@@ -822,12 +874,14 @@ def campaign_from_dict(
         controllers=controllers,
         outer_loop=outer,
         envelope=envelope,
-        scenarios=_scenarios(raw, settings, design, envelope, reference),
+        scenarios=_scenarios(raw, settings, study.vehicle.model_params(study.config.gyro), envelope, reference),
         trajectory=trajectory,
         flown_trajectory=flown,
         sources=sources,
         path=path,
         source_text=source_text,
+        design_vehicle=design_vehicle,
+        tuned=tuned,
     )
 
 

@@ -41,9 +41,9 @@ def _check_payload(scenario: Scenario, sample: int, plant: ModelParams) -> None:
 
 def _draw(campaign: Campaign, scen: Scenario, k: int) -> tuple[int, dict[str, float], ModelParams]:
     """(seed, sampled values, plant) of sample ``k`` of ``scen``; ConfigError if the plant is not physical."""
-    design = campaign.design
-    sampled = draw_parameters(campaign.settings.seed, scen, k, design)
-    plant = design._replace(**sampled)
+    nominal = campaign.nominal
+    sampled = draw_parameters(campaign.settings.seed, scen, k, nominal)
+    plant = nominal._replace(**sampled)
     _check_payload(scen, k, plant)
     return run_seed(campaign.settings.seed, scen.name, k), sampled, plant
 

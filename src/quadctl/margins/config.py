@@ -91,6 +91,7 @@ from quadctl.params import ModelParams
 from quadctl.presets import DEFAULT_PRESET, PRESETS
 from quadctl.sim.flight_params import RATE_REFERENCES
 from quadctl.sim.spec import RunSpec
+from quadctl.tuning.gains import TUNE_KEYS, tuned_gains, uses_tuning
 from quadctl.tuning.space import OUTER_LOOP
 
 #: Top-level tables of a margins file.
@@ -502,61 +503,6 @@ def _load_plugins(table: dict[str, Any], base_dir: Path) -> None:
             raise ConfigError(f"margins.plugins[{i}]: {exc}") from None
 
 
-#: Keys of a [controllers.NAME] table that take its gains from a tuning's front point.
-TUNE_KEYS: tuple[str, ...] = ("from_tune", "budget")
-
-
-def _tuned(name: str, table: dict[str, Any], base_dir: Path, preset: str) -> tuple[dict[str, Any], dict[str, Any]]:
-    """A [controllers.NAME] table with ``from_tune = "DIR"`` and ``budget = B``: the gains of the front point of
-    NAME at budget B in DIR/results.json (``quadctl tune``'s), then the table's other keys on top; and what
-    identifies them (the folder, the budget, the file's SHA-256)."""
-    import hashlib
-
-    from quadctl.files import read_bytes, read_json
-
-    where = f"controllers.{name}"
-    folder, budget = table.pop("from_tune"), table.pop("budget", None)
-    if not isinstance(folder, str) or not folder.strip():
-        raise ConfigError(f"{where}.from_tune: expected the output folder of a quadctl tune, got {folder!r}")
-    if isinstance(budget, bool) or not isinstance(budget, (int, float)) or not math.isfinite(budget) or budget <= 0:
-        raise ConfigError(f"{where}.budget: expected the effort budget of a front point of the tuning (a finite "
-                          f"number > 0, N s^0.5), got {budget!r}")
-    root = Path(folder).expanduser()
-    root = root if root.is_absolute() else (base_dir / root).resolve()
-    results = root / "results.json"
-    try:
-        data = read_json(results, "tuning results")
-    except ConfigError as exc:
-        raise ConfigError(f"{where}.from_tune: {exc}") from None
-    manifest = root / "tuning.json"
-    if manifest.exists():
-        tuned_on = (read_json(manifest, "tuning manifest").get("tune") or {}).get("preset")
-        if isinstance(tuned_on, str) and tuned_on != preset:
-            raise ConfigError(f"{where}.from_tune: {root} was tuned on the {tuned_on!r} preset; set margins.preset = "
-                              f"{tuned_on!r} (the gains belong to its plant)")
-    points = (data.get("fronts") or {}).get(name) if isinstance(data, dict) else None
-    if not isinstance(points, list) or not points:
-        raise ConfigError(f"{where}.from_tune: {results} has no front of {name!r}")
-    budgets = [p.get("budget") for p in points if isinstance(p, dict)]
-    point = next((p for p, b in zip(points, budgets, strict=True) if isinstance(b, (int, float))
-                  and math.isclose(b, budget, rel_tol=1e-9)), None)
-    if point is None:
-        raise ConfigError(f"{where}.budget = {budget:g}: the front of {name!r} in {results} has no point at that "
-                          f"budget; it has {', '.join(f'{b:g}' for b in budgets if isinstance(b, (int, float)))}")
-    config = point.get("config")
-    if not isinstance(config, dict):
-        raise ConfigError(f"{where}.budget = {budget:g}: no candidate of {name!r} kept within that budget in "
-                          f"{results}")
-    source = {"from_tune": str(root), "budget": float(budget),
-              "sha256": hashlib.sha256(read_bytes(results, "tuning results")).hexdigest()}
-    merged = {**config, **table}
-    if isinstance(config.get(OUTER_LOOP), dict) and isinstance(table.get(OUTER_LOOP), dict):
-        merged[OUTER_LOOP] = {**config[OUTER_LOOP], **table[OUTER_LOOP]}  # the table's keys on top here too
-    return merged, source
-
-
-
-
 def _controller_tables(raw: dict[str, Any], base_dir: Path, preset: str
                        ) -> tuple[dict[str, Any], dict[str, Any], dict[str, Any]]:
     """The [controllers.NAME] tables with the tuned gains resolved, the tunings they came from, and the
@@ -566,8 +512,8 @@ def _controller_tables(raw: dict[str, Any], base_dir: Path, preset: str
     sources: dict[str, Any] = {}
     outer: dict[str, Any] = {}
     for name, table in list(tables.items()):
-        if isinstance(table, dict) and "from_tune" in table:
-            tables[name], sources[name] = _tuned(name, dict(table), base_dir, preset)
+        if uses_tuning(table):
+            tables[name], sources[name], _ = tuned_gains(name, table, base_dir, preset)
         if isinstance(tables[name], dict) and OUTER_LOOP in tables[name]:
             tables[name] = dict(tables[name])
             outer[name] = tables[name].pop(OUTER_LOOP)
