@@ -24,6 +24,7 @@ import functools
 import hashlib
 import inspect
 import os
+import pickle
 import threading
 import types
 from collections.abc import Callable
@@ -102,6 +103,29 @@ def _stamp(dispatcher: Dispatcher, files: tuple[str, ...]) -> None:
     cache_file = _disk_cache(dispatcher)._cache_file  # noqa: SLF001 (see the docstring)
     own = cache_file._source_stamp  # noqa: SLF001
     cache_file._source_stamp = (own, package_stamp(), tuple(_file_digest(f) for f in files))  # noqa: SLF001
+    cache_file._load_index = _tolerant(cache_file._load_index)  # noqa: SLF001
+
+
+#: What unpickling a cache index written by another version of quadctl can raise: a record type it names has
+#: moved or gone (AttributeError, ImportError), or the file is cut short or garbled.
+_STALE_INDEX_ERRORS = (AttributeError, ImportError, EOFError, IndexError, TypeError, ValueError,
+                       pickle.UnpicklingError)
+
+
+def _tolerant(load_index: Callable[[], dict[Any, Any]]) -> Callable[[], dict[Any, Any]]:
+    """numba's loader of a cache index, reading an index it cannot unpickle as stale (empty) instead of raising.
+
+    numba unpickles the whole index (its stamp and the signatures of its copies) before comparing the stamp, so
+    an index written before one of quadctl's record types moved to another module fails to load with an
+    AttributeError, however stale its stamp; read as stale, the kernel is compiled again and the index rewritten.
+    """
+    def load() -> dict[Any, Any]:
+        try:
+            return load_index()
+        except _STALE_INDEX_ERRORS:
+            return {}
+
+    return load
 
 
 def is_cached(dispatcher: Any) -> bool:

@@ -110,3 +110,62 @@ def test_specialise_binds_each_function_once(tmp_path: Path) -> None:
     # the template itself stays a plain function with its placeholder unbound
     assert loops_inproc.STEP is None and not hasattr(loops_inproc.twice, "py_func")
     assert np.isfinite(a(np.float64(2.0)))
+
+
+_GONE = """
+class Record:
+    pass
+"""
+
+_KERNEL = """
+from quadctl._compile import kernel
+
+@kernel
+def double(x):
+    return 2.0 * x
+"""
+
+
+def test_an_index_that_cannot_be_unpickled_is_stale_not_a_crash(tmp_path: Path) -> None:
+    """numba unpickles a cache index before comparing its stamp: an index naming a record type that has since
+    moved (here: a class gone from its module) raised AttributeError out of the first call. It now reads as
+    stale: the kernel compiles and the index is rewritten, and the next process loads it."""
+    import importlib.util
+    import pickle
+
+    (tmp_path / "doubles.py").write_text(_KERNEL)
+    assert _call(tmp_path) == (4.0, 0)  # compiled, and its index written
+    (tmp_path / "gone_records.py").write_text(_GONE)
+    spec = importlib.util.spec_from_file_location("gone_records", tmp_path / "gone_records.py")
+    assert spec is not None and spec.loader is not None
+    gone = importlib.util.module_from_spec(spec)
+    sys.modules["gone_records"] = gone
+    try:
+        spec.loader.exec_module(gone)
+        record = pickle.dumps(("old stamp", {"key": gone.Record()}), protocol=-1)  # the class by reference
+    finally:
+        del sys.modules["gone_records"]
+    (tmp_path / "gone_records.py").write_text("")  # the record type has moved away from its module
+    index = next((tmp_path / "__pycache__").glob("doubles.double-*.nbi"))
+    with index.open("rb") as f:
+        version = pickle.load(f)  # noqa: S301  (numba's own file, written above)
+    with index.open("wb") as f:
+        pickle.dump(version, f, protocol=-1)
+        f.write(record)
+    assert _call(tmp_path) == (4.0, 0)  # the unreadable index: compiled again, no AttributeError
+    assert _call(tmp_path) == (4.0, 1)  # the rewritten index loads
+
+
+_CALL = """
+import json, sys
+sys.path.insert(0, sys.argv[1])
+import doubles
+print(json.dumps([doubles.double(2.0), sum(doubles.double.stats.cache_hits.values())]))
+"""
+
+
+def _call(folder: Path) -> tuple[float, int]:
+    out = subprocess.run([sys.executable, "-c", _CALL, str(folder)], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr[-2000:]
+    value, hits = json.loads(out.stdout.strip().splitlines()[-1])
+    return value, hits
