@@ -272,6 +272,11 @@ def _screenshot(driver: object, path: Path) -> None:
     path.write_bytes(base64.b64decode(shot["data"]))
 
 
+#: How long one plot may take to draw: a plot draws in about a second on an idle machine; one took over 30 s
+#: at a load of 8 on two cores (CI beside other work), which is slowness, not an error.
+PLOT_DEADLINE_S = 120.0
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("kind", list(EXPECTED_PLOTS))
 def test_report_draws_every_plot_offline_without_errors(
@@ -286,9 +291,9 @@ def test_report_draws_every_plot_offline_without_errors(
     assert set(EXPECTED_PLOTS[kind]) <= set(plots), sorted(plots)
     for key, el in plots.items():  # a plot is drawn as it comes near the window, as a reader scrolls
         driver.execute_script("arguments[0].scrollIntoView()", el)  # type: ignore[attr-defined]
-        deadline = time.monotonic() + 30.0
+        deadline = time.monotonic() + PLOT_DEADLINE_S
         while not (el.get_attribute("data-rendered") or el.get_attribute("data-error")):
-            assert time.monotonic() < deadline, f"{kind} report: plot {key} not drawn in 30 s"
+            assert time.monotonic() < deadline, f"{kind} report: plot {key} not drawn in {PLOT_DEADLINE_S:g} s"
             time.sleep(0.05)
         assert el.get_attribute("data-error") is None, (key, el.get_attribute("data-error"))
         assert driver.execute_script(_POINTS, el) > 0, f"{kind} report: plot {key} has no data points"
