@@ -152,3 +152,20 @@ def test_a_flight_succeeds_only_ok_converged_and_within_its_thresholds() -> None
     assert m.succeeded({**ok, "unconverged_solves": 3}) == (False, "unconverged_solves")
     assert m.succeeded({**ok, "position_error_max": 1.5000001}) == (False, "position_error_max > 1.5")
     assert m.succeeded({**ok, "position_error_max": float("nan")}) == (False, "position_error_max > 1.5")
+
+
+def test_margins_fly_the_plant_ladders_rung_and_a_default_study_keeps_its_identity() -> None:
+    """margins.plant reaches every flight's spec; the paper's model leaves the identity as it was (no plant
+    key: old folders resume); a torque axis on rung 3, where no external moment is modelled, is one line."""
+    axis = {"kind": "wind_speed", "range": [0.0, 10.0]}
+    base = {**BASE, "base": {**BASE["base"], "wind": {"type": "constant", "velocity": [1.0, 0.0, 0.0]}}}
+    plain = margins_from_dict({**base, "axis": [axis]})
+    rigid = margins_from_dict({**base, "margins": {**BASE["margins"], "plant": "rigid_body"}, "axis": [axis]})
+    assert "plant" not in plain.identity()["margins"] and rigid.identity()["margins"]["plant"] == "rigid_body"
+    a = rigid.axes[0]
+    assert rigid.spec("lqr", a, a.steps, 0).plant_model.kind == "rigid_body"
+    assert plain.spec("lqr", plain.axes[0], 0, 0).plant_model.kind == "euler"
+    with pytest.raises(ConfigError, match=re.escape("axis 'torque': an external moment is not modelled on "
+                                                    "margins.plant = 'aero'")):
+        margins_from_dict({**BASE, "margins": {**BASE["margins"], "plant": "aero"},
+                           "axis": [{"kind": "torque", "range": [0.0, 2.0]}]})

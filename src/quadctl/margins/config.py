@@ -8,6 +8,7 @@
     plugins = []                      # optional: plugin files (relative to this file) or modules
     preset = "corrected"              # vehicle, gyroscopic reading, gains, outer loop (as a campaign's)
     trajectory = "helix"              # a built-in name or a CSV file (relative to this file)
+    plant = "euler"                   # the plant ladder's rung the flights fly (quadctl.plants.ladder)
     duration = 2.0                    # s, each flight
     dt = 0.005                        # s
     transient_s = 0.5                 # s
@@ -88,6 +89,7 @@ from quadctl.errors import ConfigError
 from quadctl.margins.search import SearchSettings
 from quadctl.margins.stats import flights_to_certify
 from quadctl.params import ModelParams
+from quadctl.plants.ladder import PLANT_DOC, PLANT_NAMES
 from quadctl.presets import DEFAULT_PRESET, PRESETS
 from quadctl.sim.flight_params import RATE_REFERENCES
 from quadctl.sim.spec import RunSpec
@@ -180,6 +182,7 @@ class MarginsSettings:
                          "file); '' keeps the preset's")
     trajectory: str = param(default="helix", unit="-", doc="velocity reference: a built-in name or a CSV file "
                             "(relative to the margins file)")
+    plant: str = param(default=PLANT_NAMES[0], unit="-", doc="the flights' " + PLANT_DOC, choices=PLANT_NAMES)
     duration: float = param(default=2.0, unit="s", doc="simulated time of each flight", gt=0.0)
     dt: float = param(default=0.002, unit="s", doc="RK4 integration step, and the outer loop's period", gt=0.0)
     transient_s: float = param(default=0.5, unit="s", doc="time after which velocity errors are judged settled",
@@ -541,7 +544,7 @@ def _campaign(raw: dict[str, Any], settings: MarginsSettings, base_dir: Path) ->
     """The campaign the searches fly: the [margins] settings, the shared tables, one placeholder scenario."""
     from quadctl.campaign.config import campaign_from_dict
 
-    keys = ("name", "controllers", "preset", "vehicle", "trajectory", "duration", "dt", "transient_s",
+    keys = ("name", "controllers", "preset", "vehicle", "trajectory", "plant", "duration", "dt", "transient_s",
             "rate_reference", "seed")
     table = {k: v for k, v in to_dict(settings).items() if k in keys}
     campaign_raw: dict[str, Any] = {"campaign": {**table, "samples": 1, "metrics": []},
@@ -671,7 +674,8 @@ class Margins:
         """What makes two margins studies the same (the output folder's manifest): every resolved value."""
         files = {k: v for k, v in self.campaign.sources.items() if k != "campaign"}
         own = {"outer_loops": {c: to_dict(o) for c, o in self.outer_loops.items()}} if self.outer_loops else {}
-        return {"margins": to_dict(self.settings), "campaign": self.campaign.to_json(), "base": self.base.to_json(),
+        settings = {k: v for k, v in to_dict(self.settings).items() if not (k == "plant" and v == PLANT_NAMES[0])}
+        return {"margins": settings, "campaign": self.campaign.to_json(), "base": self.base.to_json(),
                 "axes": [a.to_json() for a in self.axes], "success": self.success, "files": files,
                 "tuned": self.tuned, **own}
 
@@ -696,7 +700,7 @@ def margins_from_dict(raw: dict[str, Any], path: Path | None = None) -> Margins:
     base = _base(raw, settings, campaign.design)
     axes = _axes(raw, settings)
     for a in axes:
-        _check_base(a, base)
+        _check_base(a, base, settings.plant)
     margins = Margins(settings, campaign, base, axes, _success(raw), path, tuned, outer_loops, _table(raw, "base"))
     for a in axes:
         if a.settings.kind == "parameter":  # both ends resolve: the path and the values are the [base] table's
@@ -705,7 +709,7 @@ def margins_from_dict(raw: dict[str, Any], path: Path | None = None) -> Margins:
     return margins
 
 
-def _check_base(a: Axis, base: Scenario) -> None:
+def _check_base(a: Axis, base: Scenario, plant: str) -> None:
     """That the base scenario has what axis ``a`` raises: a mean wind, a gust, a Dryden model, a sensor noise."""
     from quadctl.wind import LOW_ALTITUDE_CEILING, DiscreteGust, DrydenTurbulence
 
@@ -725,6 +729,9 @@ def _check_base(a: Axis, base: Scenario) -> None:
         if wind.scale_length[2] > LOW_ALTITUDE_CEILING:
             raise ConfigError(f"{where}: the base's Dryden model has L_w = {wind.scale_length[2]:g} m, above the "
                               f"low-altitude model's {LOW_ALTITUDE_CEILING:g} m; give it by altitude and w20")
+    if kind == "torque" and plant == "aero":
+        raise ConfigError(f"{where}: an external moment is not modelled on margins.plant = 'aero' (rung 3); search "
+                          "the torque axis on 'euler' or 'rigid_body'")
     if kind == "sensor_noise" and not base.disturbances.sensor_noise.active:
         raise ConfigError(f"{where}: sensor_noise scales the base's sensor noise, and [base] has none; give it a "
                           "sensor_noise = { angles = ..., rates = ..., velocity = ... } (the standard deviations "

@@ -67,6 +67,7 @@ import numpy as np
 
 from quadctl.errors import QuadctlError
 from quadctl.margins.config import Margins
+from quadctl.plants.ladder import PLANT_NAMES
 
 
 @dataclass(frozen=True)
@@ -344,6 +345,10 @@ def linear_delay_margins(margins: Margins) -> tuple[dict[str, LinearDelayMargin]
             found[controller] = linear_delay_margin(margins, controller)
         except QuadctlError as exc:
             notes.append(f"{controller}: no linear delay margin ({exc})")
+    plant = margins.settings.plant
+    if found and plant != PLANT_NAMES[0]:
+        notes.append(f"the linear margins are the paper's model's (the hover linearisation of rung 1, the design "
+                     f"model); the searched margins fly margins.plant = {plant!r}")
     return found, notes
 
 
