@@ -412,7 +412,8 @@ def summary_text(report: MarginsReport, margins: Margins) -> str:
     ax = margins.axes[0]
     c = margins.search_settings(ax)
     head = (f"margins {s.name}: the intensity of each axis where the probability of a successful flight falls "
-            f"below p ({s.duration:g} s flights at dt {s.dt:g} s; success: status ok"
+            f"below p ({s.duration:g} s flights at dt {s.dt:g} s"
+            + ("" if s.plant == "euler" else f" on plant {s.plant}") + "; success: status ok"
             + "".join(f", {m} <= {b:g}" for m, b in margins.success.items())
             + f"); margin: the middle of the final bisection bracket; interval [lower, upper]: the highest level "
             f"certified to pass and the lowest certified to fail, {100 * s.confidence:.4g} % (each level's Wilson "
