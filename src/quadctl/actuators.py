@@ -29,7 +29,8 @@ length dt (s):
    motor and propeller, e.g. S. Bouabdallah, "Design and control of
    quadrotors with application to autonomous flying", PhD thesis, EPFL, 2007.)
 3. **Realisation.** The plant receives u = M_bd(b_i, d_i) w^2 of eq. (18)
-   with the *plant's* coefficients, rotor by rotor::
+   with the *plant's* coefficients, rotor by rotor (on the '+' layout; the X
+   layout's rows are those of :mod:`quadctl.mixer`)::
 
        U1 = sum_i b_i w_i^2,   U2 = b_2 w_2^2 - b_4 w_4^2,   U3 = b_1 w_1^2 - b_3 w_3^2,
        U4 = d_1 w_1^2 - d_2 w_2^2 + d_3 w_3^2 - d_4 w_4^2
@@ -56,7 +57,7 @@ from typing import NamedTuple
 from numba.extending import register_jitable
 
 from quadctl.disturbances import Motors
-from quadctl.mixer import rotor_speeds_squared
+from quadctl.mixer import mixed_inputs, rotor_speeds_squared
 
 
 class MotorParams(NamedTuple):
@@ -116,8 +117,9 @@ def rotor_lag(w, w_cmd, alpha):  # noqa: ANN001, ANN201
 
 
 @register_jitable
-def realised_inputs(w, thrust_coeff, drag_coeff, failed, factor, out):  # noqa: ANN001, ANN201
-    """Write u = M_bd(b_i, d_i) w^2 (N, N, N, N m) for rotor speeds w (4,) rad/s into ``out``, step 3.
+def realised_inputs(w, thrust_coeff, drag_coeff, layout, failed, factor, out):  # noqa: ANN001, ANN201
+    """Write u = M_bd(b_i, d_i) w^2 (N, N, N, N m) for rotor speeds w (4,) rad/s into ``out``, step 3, on the
+    rotor layout of code ``layout`` (:func:`quadctl.mixer.mixed_inputs`).
 
     b_i = b and d_i = d except rotor ``failed`` (0-based; -1: none), whose
     coefficients are multiplied by ``factor``.
@@ -130,10 +132,7 @@ def realised_inputs(w, thrust_coeff, drag_coeff, failed, factor, out):  # noqa: 
     f2, q2 = thrust_coeff * w[1] * w[1] * k2, drag_coeff * w[1] * w[1] * k2
     f3, q3 = thrust_coeff * w[2] * w[2] * k3, drag_coeff * w[2] * w[2] * k3
     f4, q4 = thrust_coeff * w[3] * w[3] * k4, drag_coeff * w[3] * w[3] * k4
-    out[0] = f1 + f2 + f3 + f4
-    out[1] = f2 - f4
-    out[2] = f1 - f3
-    out[3] = q1 - q2 + q3 - q4
+    out[0], out[1], out[2], out[3] = mixed_inputs(f1, f2, f3, f4, q1, q2, q3, q4, layout)
 
 
 @register_jitable
@@ -147,7 +146,7 @@ def motors_step(t, u_in, mp, design, plant, w, w_cmd, u_out):  # noqa: ANN001, A
     rotor_speed_commands(u_in, design, mp.w_min, mp.w_max, w_cmd)
     rotor_lag(w, w_cmd, mp.alpha)
     failed = mp.failed if t >= mp.failure_time else -1
-    realised_inputs(w, plant.thrust_coeff, plant.drag_coeff, failed, mp.effectiveness, u_out)
+    realised_inputs(w, plant.thrust_coeff, plant.drag_coeff, plant.layout, failed, mp.effectiveness, u_out)
 
 
 __all__ = [

@@ -10,6 +10,7 @@ A vehicle file looks like::
     [vehicle]
     name = "my-quad"
     base = "rinaldi2023"   # optional: start from a built-in, override below
+    layout = "x"           # rotor layout, quadctl.params.LAYOUTS (default "plus", the paper's)
     mass = 0.75
 
     [saturation]           # [lower, upper] bound of each input
@@ -19,10 +20,14 @@ A vehicle file looks like::
     rotor_drag = 1.2e-3    # kg/rad, quadctl.params.AeroCoefficients
     parasitic = [0.005, 0.005, 0.01]
 
+    [source]               # optional: where the values come from (quadctl.params.VehicleSource)
+    citation = "Author, title, year"
+    notes = { Ix = "derived: ..." }   # per field, where a value is derived or assumed
+
 Without ``base`` every field of [vehicle] and [saturation] must be given; [aero] is optional (every
 coefficient zero by default; a derived vehicle keeps the coefficients of its base it does not
-restate). Built-in vehicles live in ``quadctl/data/vehicles/*.toml`` and are listed by
-:func:`builtin_vehicles`.
+restate; [source] is the base's unless restated). Built-in vehicles live in
+``quadctl/data/vehicles/*.toml`` and are listed by :func:`builtin_vehicles`.
 
 **Saturation bounds** are absolute (N, N, N, N m; ``scale = "absolute"``,
 the default) or follow the vehicle (``scale = "weight"``): U1, U2, U3 as
@@ -97,6 +102,15 @@ SATURATION_FIELDS: dict[str, str] = {
 }
 
 
+#: The rotor layouts a vehicle file's ``layout`` names -> their code in :class:`ModelParams` (``layout``).
+#: ``plus``: the paper's '+' (rotor 1 ahead, 2 left, 3 behind, 4 right); ``x``: RotorPy's Crazyflie
+#: numbering (rotor 1 front left, 2 front right, 3 rear right, 4 rear left). Both keep the meaning of
+#: the plant's inputs (roll and pitch moments L U2, L U3, yaw moment U4); the mixer of eq. (18) and the
+#: rotor-speed sum of eq. (19) follow the layout (:mod:`quadctl.mixer`, ``docs/vehicles.md``).
+LAYOUTS: dict[str, float] = {"plus": 0.0, "x": 1.0}
+DEFAULT_LAYOUT = "plus"
+
+
 #: A quantity in the model's equations (:mod:`quadctl.model`, :mod:`quadctl.mixer`): a float in compiled
 #: code, an array (N,) in the numpy forms of a batch, a CasADi symbol in the symbolic twin
 #: (:mod:`quadctl.symbolic`); one source serves all three.
@@ -130,7 +144,8 @@ class ModelParams(NamedTuple):
     and in order), then ``gyro_p_sign`` and ``gyro_q_sign``: the signs of the
     gyroscopic terms in p' and q' (eqs. 12-13) relative to the vector form
     (5)-(6), -gyro_p_sign I_R Omega q / I_x and +gyro_q_sign I_R Omega p / I_y
-    (:data:`GYRO_READINGS`, ``docs/model.md``).
+    (:data:`GYRO_READINGS`, ``docs/model.md``), and ``layout``, the rotor
+    layout's code (:data:`LAYOUTS`) the mixer reads.
     """
 
     mass: float
@@ -146,6 +161,7 @@ class ModelParams(NamedTuple):
     lin_drag: float
     gyro_p_sign: float
     gyro_q_sign: float
+    layout: float
 
 
 #: Readings of the gyroscopic term: name -> (gyro_p_sign, gyro_q_sign).
@@ -241,6 +257,31 @@ class AeroRecord(NamedTuple):
 NO_AERO = AeroCoefficients()
 
 
+def _noted_keys() -> frozenset[str]:
+    """The keys a ``[source]`` note may name: those of [vehicle], [saturation] and [aero]."""
+    return frozenset({"layout", *_FIELD_NAMES, *INPUT_NAMES, *(name for name, *_ in describe(AeroCoefficients))})
+
+
+@section("source")
+class VehicleSource:
+    """Where a vehicle's values come from: its file's optional ``[source]`` table, shown by ``quadctl vehicle``."""
+
+    citation: str = param(default="", unit="-", doc="the publications or open-source files the values are taken from")
+    notes: tuple[str, ...] = param(
+        default=(), unit="-",
+        doc="'KEY: how it was derived or assumed', for each value of [vehicle], [saturation] or [aero] the "
+        "citation does not give as it is")
+
+    def check(self, where: str) -> None:
+        """Each note names a key of the vehicle file before its colon."""
+        keys = _noted_keys()
+        for i, note in enumerate(self.notes):
+            key = note.split(":", 1)[0].strip()
+            if ":" not in note or key not in keys:
+                raise ConfigError(f"{where}.notes[{i}]: expected 'KEY: text' with KEY one of "
+                                  f"{', '.join(sorted(keys))}, got {note!r}")
+
+
 @dataclass(frozen=True)
 class Vehicle:
     """A quadrotor: its name, physical parameters (Table 1) and input saturation.
@@ -248,13 +289,17 @@ class Vehicle:
     The physical parameters are read as attributes (``vehicle.mass``); their
     units are declared once, in :data:`VEHICLE_FIELDS`. ``aero`` its rotor
     aerodynamics (:class:`~quadctl.params.AeroCoefficients`, its file's
-    optional ``[aero]`` table; all zero by default), read on ``plant = "aero"``.
+    optional ``[aero]`` table; all zero by default), read on ``plant = "aero"``;
+    ``layout`` its rotor layout (:data:`LAYOUTS`); ``source`` where its values
+    come from (:class:`VehicleSource`).
     """
 
     name: str
     physics: PhysicalParams
     saturation: Saturation
     aero: AeroCoefficients = field(default=NO_AERO)
+    layout: str = DEFAULT_LAYOUT
+    source: VehicleSource = field(default_factory=VehicleSource, compare=False)  # what it cites, not what it is
 
     def __getattr__(self, item: str) -> float:
         if item in _FIELD_NAMES:
@@ -271,14 +316,16 @@ class Vehicle:
         if gyro not in GYRO_READINGS:
             raise ConfigError(f"gyro sign reading {gyro!r} is unknown; allowed: {', '.join(GYRO_READINGS)}")
         p_sign, q_sign = GYRO_READINGS[gyro]
-        return ModelParams(**self.physics._asdict(), gyro_p_sign=p_sign, gyro_q_sign=q_sign)
+        return ModelParams(**self.physics._asdict(), gyro_p_sign=p_sign, gyro_q_sign=q_sign,
+                           layout=LAYOUTS[self.layout])
 
     def with_values(self, **changes: Any) -> Vehicle:
         """A copy with some fields changed, validated like a file.
 
         ``saturation={"U1": [lower, upper]}`` restates bounds in N (N m for U4),
         as a derived vehicle file without ``scale`` does; ``aero={"rotor_drag": 1e-3}``
-        restates aerodynamic coefficients (:class:`~quadctl.params.AeroCoefficients`).
+        restates aerodynamic coefficients (:class:`~quadctl.params.AeroCoefficients`); ``layout="x"``
+        another rotor layout.
         """
         raw = self.to_dict()
         sat = changes.pop("saturation", None) or {}
@@ -292,6 +339,8 @@ class Vehicle:
     def to_dict(self) -> dict[str, dict[str, Any]]:
         """The vehicle as the nested dict of its TOML file (saturation in the scale it was stated in)."""
         veh: dict[str, Any] = {"name": self.name}
+        if self.layout != DEFAULT_LAYOUT:  # the paper's vehicles keep the files they always had
+            veh["layout"] = self.layout
         veh.update(self.physics._asdict())
         s = self.saturation
         stated = s.stated or tuple(("absolute", lo, hi) for lo, hi in zip(s.lower, s.upper, strict=True))
@@ -305,12 +354,14 @@ class Vehicle:
         out: dict[str, dict[str, Any]] = {"vehicle": veh, "saturation": sat}
         if self.aero != NO_AERO:  # a vehicle without aerodynamics keeps the file it always had
             out["aero"] = to_dict(self.aero)
+        if self.source != VehicleSource():
+            out["source"] = to_dict(self.source)
         return out
 
     def text(self) -> str:
         """The vehicle as ``quadctl vehicle`` prints it: every field with its symbol, value, unit and meaning,
         then the saturation bounds with the scale each was stated in."""
-        lines = [f"vehicle {self.name}"]
+        lines = [f"vehicle {self.name}  (rotor layout {self.layout!r})"]
         lines += [f"  {f.name:<14} {f.symbol:<6} = {getattr(self, f.name):<12.6g} {f.unit:<14} {f.doc}"
                   for f in VEHICLE_FIELDS]
         sat = self.saturation
@@ -326,6 +377,9 @@ class Vehicle:
             value = getattr(self.aero, name)
             shown = ", ".join(f"{v:.6g}" for v in value) if isinstance(value, tuple) else f"{value:.6g}"
             lines.append(f"  {name:<14} = {shown:<20} {unit:<9} {doc}")
+        lines.append("source")
+        lines.append(f"  {self.source.citation or '(not stated)'}")
+        lines += [f"  note {note}" for note in self.source.notes]
         return "\n".join(lines)
 
 
@@ -338,23 +392,26 @@ def _number(value: Any, where: str, spec_text: str) -> float:
     return x
 
 
-def _tables(raw: Any, source: str) -> tuple[dict[str, Any], dict[str, Any], dict[str, Any]]:
-    """The [vehicle], [saturation] and [aero] tables of a parsed file, merged onto the base vehicle if it
-    names one."""
+#: The tables of a vehicle file.
+VEHICLE_TABLES: tuple[str, ...] = ("vehicle", "saturation", "aero", "source")
+
+
+def _tables(raw: Any, source: str) -> dict[str, dict[str, Any]]:
+    """The tables of a parsed file (:data:`VEHICLE_TABLES`), merged onto the base vehicle if it names one."""
     if not isinstance(raw, dict):
         raise ConfigError(f"{source}: a vehicle file is a TOML table")
-    unknown = set(raw) - {"vehicle", "saturation", "aero"}
+    unknown = set(raw) - set(VEHICLE_TABLES)
     if unknown:
-        raise ConfigError(f"{source}: unknown table(s) {sorted(unknown)}; allowed: [vehicle], [saturation], [aero]")
-    for table in ("vehicle", "saturation", "aero"):
+        raise ConfigError(f"{source}: unknown table(s) {sorted(unknown)}; allowed: "
+                          + ", ".join(f"[{t}]" for t in VEHICLE_TABLES))
+    for table in VEHICLE_TABLES:
         if not isinstance(raw.get(table, {}), dict):
             raise ConfigError(f"{source}: [{table}] must be a table, got {raw[table]!r}")
-    veh = dict(raw.get("vehicle", {}))
-    sat = dict(raw.get("saturation", {}))
-    aero = dict(raw.get("aero", {}))
+    tables = {table: dict(raw.get(table, {})) for table in VEHICLE_TABLES}
+    veh, sat = tables["vehicle"], tables["saturation"]
     base_name = veh.pop("base", None)
     if base_name is None:
-        return veh, sat, aero
+        return tables
     if not isinstance(base_name, str):
         raise ConfigError(f"{source}: vehicle.base must be the name of a built-in vehicle, got {base_name!r}")
     base = builtin_vehicle(base_name).to_dict()
@@ -363,12 +420,22 @@ def _tables(raw: Any, source: str) -> tuple[dict[str, Any], dict[str, Any], dict
     # the bounds this file restates, in its own scale; the others keep the base's, in theirs
     own = _stated(sat, source)
     base["saturation"].update({n: {"scale": sc, "bounds": [lo, hi]} for n, (sc, lo, hi) in own.items()})
-    return base["vehicle"], base["saturation"], {**base.get("aero", {}), **aero}
+    return {"vehicle": base["vehicle"], "saturation": base["saturation"],
+            "aero": {**base.get("aero", {}), **tables["aero"]}, "source": tables["source"] or base.get("source", {})}
+
+
+def _layout(veh: dict[str, Any], source: str) -> str:
+    """The rotor layout of a [vehicle] table (:data:`LAYOUTS`; default the paper's "plus")."""
+    layout = veh.get("layout", DEFAULT_LAYOUT)
+    if layout not in LAYOUTS:
+        raise ConfigError(f"{source}: vehicle.layout (rotor layout): expected one of "
+                          f"{', '.join(map(repr, LAYOUTS))}, got {layout!r}")
+    return str(layout)
 
 
 def _physics(veh: dict[str, Any], source: str) -> tuple[str, PhysicalParams]:
     """The name and the checked physical parameters of a [vehicle] table."""
-    allowed = {"name"} | _FIELD_NAMES
+    allowed = {"name", "layout"} | _FIELD_NAMES
     for key in veh:
         if key not in allowed:
             raise ConfigError(f"{source}: unknown key vehicle.{key}; allowed: base, " + ", ".join(sorted(allowed)))
@@ -440,13 +507,15 @@ def vehicle_from_dict(raw: dict[str, Any], source: str = "<dict>") -> Vehicle:
 
     Raises :class:`ConfigError` naming the first offending field.
     """
-    veh, sat, aero = _tables(raw, source)
-    name, physics = _physics(veh, source)
+    tables = _tables(raw, source)
+    name, physics = _physics(tables["vehicle"], source)
     try:
-        coefficients = from_dict(AeroCoefficients, aero, where="aero")
+        coefficients = from_dict(AeroCoefficients, tables["aero"], where="aero")
+        cited = from_dict(VehicleSource, tables["source"], where="source")
     except ConfigError as exc:
         raise ConfigError(f"{source}: {exc}") from None
-    return Vehicle(name=name, physics=physics, saturation=_saturation(sat, physics, source), aero=coefficients)
+    return Vehicle(name=name, physics=physics, saturation=_saturation(tables["saturation"], physics, source),
+                   aero=coefficients, layout=_layout(tables["vehicle"], source), source=cited)
 
 
 def load_vehicle(path: str | Path) -> Vehicle:
@@ -491,11 +560,13 @@ __all__ = [
     "NO_AERO",
     "AeroCoefficients",
     "AeroRecord",
+    "DEFAULT_LAYOUT",
     "DEFAULT_VEHICLE",
     "FieldSpec",
     "GYRO_READINGS",
     "INPUT_NAMES",
     "INPUT_UNITS",
+    "LAYOUTS",
     "ModelParams",
     "PhysicalParams",
     "Real",
@@ -503,7 +574,9 @@ __all__ = [
     "SATURATION_SCALES",
     "Saturation",
     "VEHICLE_FIELDS",
+    "VEHICLE_TABLES",
     "Vehicle",
+    "VehicleSource",
     "builtin_vehicle",
     "builtin_vehicles",
     "load_vehicle",

@@ -172,7 +172,7 @@ def test_loss_of_effectiveness_scales_that_rotors_thrust_and_torque(rotor: int) 
     e = 0.6
     w = np.array([500.0, 550.0, 600.0, 650.0])
     out = np.empty(4)
-    realised_inputs(w, PRM.thrust_coeff, PRM.drag_coeff, rotor - 1, e, out)
+    realised_inputs(w, PRM.thrust_coeff, PRM.drag_coeff, PRM.layout, rotor - 1, e, out)
     # M_bd(b_i, d_i) of eq. (18): column i of the mixer scaled by e
     scale = np.ones(4)
     scale[rotor - 1] = e
@@ -180,7 +180,7 @@ def test_loss_of_effectiveness_scales_that_rotors_thrust_and_torque(rotor: int) 
     np.testing.assert_allclose(out, expected, rtol=1e-12, atol=1e-15)
     # the rotor's thrust b_i w_i^2 is the factor e times the healthy one
     healthy = np.empty(4)
-    realised_inputs(w, PRM.thrust_coeff, PRM.drag_coeff, -1, e, healthy)
+    realised_inputs(w, PRM.thrust_coeff, PRM.drag_coeff, PRM.layout, -1, e, healthy)
     assert healthy[0] - out[0] == pytest.approx((1.0 - e) * PRM.thrust_coeff * w[rotor - 1] ** 2, rel=1e-12)
 
 

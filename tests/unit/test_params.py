@@ -112,9 +112,10 @@ def test_model_params_fields_by_name(vehicle: Vehicle) -> None:
 
 def test_parameter_records_are_the_declared_fields() -> None:
     """The kernels' records are written out as classes (for type checkers); they must list the declared
-    vehicle fields, by name and in order, all floats, and ModelParams the two gyroscopic signs after them."""
+    vehicle fields, by name and in order, all floats, and ModelParams the two gyroscopic signs and the layout
+    code after them."""
     assert PhysicalParams._fields == tuple(FIELD_NAMES)
-    assert ModelParams._fields == (*FIELD_NAMES, "gyro_p_sign", "gyro_q_sign")
+    assert ModelParams._fields == (*FIELD_NAMES, "gyro_p_sign", "gyro_q_sign", "layout")
     for record in (PhysicalParams, ModelParams):
         assert set(typing.get_type_hints(record).values()) == {float}
 
@@ -294,7 +295,8 @@ def test_base_override(tmp_path: Path, vehicle: Vehicle, table1: dict[str, float
         (1.5 * weight, 1.5 * weight, weight * table1["arm_length"]), rel=1e-15)
     assert v.saturation.lower[1:] == pytest.approx(tuple(-b for b in v.saturation.upper[1:]), rel=1e-15)
     assert [v.saturation.scale_of(i) for i in range(4)] == ["absolute", "weight", "weight", "weight"]
-    assert load_vehicle(write_vehicle(tmp_path / "rt.toml", *v.to_dict().values())) == v  # mixed scales round-trip
+    raw = v.to_dict()
+    assert load_vehicle(write_vehicle(tmp_path / "rt.toml", raw["vehicle"], raw["saturation"])) == v  # mixed scales
 
 
 def test_weight_scaled_bounds_follow_mass_gravity_and_arm(vehicle: Vehicle) -> None:

@@ -31,10 +31,11 @@ v_i = v_B + Delta x r_i::
     q'         = 1/2 q (x) (0, Delta)
 
 with I the full inertia tensor (products of inertia allowed, as in RotorPy) and G = -M_gy of :mod:`quadctl.model`
-(eqs. 5-8: M_gy = I_R Omega Delta x e_z in the vector reading). With the paper's '+'
-geometry (rotor 1 ahead, 2 left, 3 behind, 4 right at the arm length L, s = (1, -1, 1, -1),
-:func:`from_model_params`) and every aerodynamic coefficient zero this is rung 2 with u = M_bd w^2 of
-eq. (18) and omega_r = w1 - w2 + w3 - w4 of eq. (19).
+(eqs. 5-8: M_gy = I_R Omega Delta x e_z in the vector reading). With a vehicle's layout (the paper's
+'+': rotor 1 ahead, 2 left, 3 behind, 4 right at the arm length L, s = (1, -1, 1, -1); or X: rotor 1
+front left, 2 front right, 3 rear right, 4 rear left, s = (-1, 1, -1, 1); :func:`from_model_params`)
+and every aerodynamic coefficient zero this is rung 2 with u = M_bd w^2 of eq. (18) and
+omega_r = sum_i s_i w_i of eq. (19), both on that layout (:mod:`quadctl.mixer`).
 
 **Map to RotorPy's conventions** (:mod:`quadctl.plants.rotorpy_frames` implements it). RotorPy's
 inertial frame has z up and its body frame x forward, y left, z up, thrust along +z of the body;
@@ -65,6 +66,7 @@ from numpy.typing import ArrayLike
 
 from quadctl._compile import kernel
 from quadctl.errors import ConfigError
+from quadctl.mixer import LAYOUT_GEOMETRY, layout_name
 from quadctl.params import GYRO_READINGS, ModelParams
 from quadctl.plants import quaternion, rigid_body
 from quadctl.plants._checks import vector
@@ -326,27 +328,22 @@ def aero_params(*, mass: float, gravity: float, inertia: ArrayLike, thrust_coeff
     )
 
 
-#: The paper's '+' geometry in units of the arm length L: rotor 1 ahead, 2 left, 3 behind, 4 right
-#: (eq. 18: roll moment L b (w2^2 - w4^2), pitch L b (w1^2 - w3^2)), and its spin signs (the yaw row).
-PLUS_GEOMETRY: tuple[tuple[float, float, float], ...] = ((1.0, 0.0, 0.0), (0.0, -1.0, 0.0), (-1.0, 0.0, 0.0),
-                                                         (0.0, 1.0, 0.0))
-PLUS_DIRECTIONS: Quad = (1.0, -1.0, 1.0, -1.0)
-
-
 def from_model_params(prm: ModelParams, *, rotor_drag: float = 0.0, inflow_drag: float = 0.0,
                       lift_coeff: float = 0.0, flap_coeff: float = 0.0, parasitic: ArrayLike = (0.0, 0.0, 0.0),
                       motor_tau: float = 0.0) -> AeroParams:
     """Rung 3's parameters of a rung-1 vehicle (:meth:`quadctl.params.Vehicle.model_params`): its mass,
-    gravity, diagonal inertia, b, d, I_R, drags and gyroscopic reading, the '+' geometry of eq. (18)
-    (:data:`PLUS_GEOMETRY` times L), and the aerodynamic coefficients given (default zero: rung 2)."""
+    gravity, diagonal inertia, b, d, I_R, drags and gyroscopic reading, the rotor positions (times L) and
+    spin signs of its layout (:data:`quadctl.mixer.LAYOUT_GEOMETRY`: '+' of eq. 18, or X), and the
+    aerodynamic coefficients given (default zero: rung 2)."""
     readings = {signs: name for name, signs in GYRO_READINGS.items()}
     signs = (prm.gyro_p_sign, prm.gyro_q_sign)
     if signs not in readings:
         raise ConfigError(f"the gyroscopic signs {signs} are not a reading of quadctl.params.GYRO_READINGS")
+    geometry = LAYOUT_GEOMETRY[layout_name(prm.layout)]
     return aero_params(
         mass=prm.mass, gravity=prm.gravity, inertia=np.diag([prm.Ix, prm.Iy, prm.Iz]),
         thrust_coeff=prm.thrust_coeff, drag_coeff=prm.drag_coeff,
-        rotor_positions=prm.arm_length * np.array(PLUS_GEOMETRY), rotor_directions=PLUS_DIRECTIONS,
+        rotor_positions=prm.arm_length * np.array(geometry.positions), rotor_directions=geometry.spins,
         rotor_inertia=prm.rotor_inertia, rot_drag=prm.rot_drag, lin_drag=prm.lin_drag, gyro=readings[signs],
         rotor_drag=rotor_drag, inflow_drag=inflow_drag, lift_coeff=lift_coeff, flap_coeff=flap_coeff,
         parasitic=parasitic, motor_tau=motor_tau)
@@ -398,8 +395,6 @@ def lagged_derivatives(x: np.ndarray, w_cmd: np.ndarray, prm: AeroParams, wind: 
 
 __all__ = [
     "LAGGED_STATE_NAMES",
-    "PLUS_DIRECTIONS",
-    "PLUS_GEOMETRY",
     "AeroParams",
     "RotorInput",
     "aero_params",

@@ -8,7 +8,7 @@ scenario's ``plant``, ``[tune] plant``; :data:`PLANT_NAMES`):
 * ``"rigid_body"``: the same forces and moments on a 13-state rigid body with a unit quaternion
   (:mod:`quadctl.plants.rigid_body`), defined at every attitude;
 * ``"aero"``: that rigid body driven by the four rotor speeds with RotorPy's rotor aerodynamics
-  (:mod:`quadctl.plants.aero`): the vehicle's '+' geometry (:func:`quadctl.plants.aero.from_model_params`)
+  (:mod:`quadctl.plants.aero`): the vehicle's rotor layout ('+' or X, :func:`quadctl.plants.aero.from_model_params`)
   and its :class:`~quadctl.params.AeroCoefficients` (a vehicle's ``[aero]`` table; all zero by default,
   which is rung 2 on the rotors' speeds).
 

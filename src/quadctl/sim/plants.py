@@ -358,7 +358,7 @@ def attitude_aero_derivatives(x, h, prm, out):  # noqa: ANN001, ANN201
 
 def aero_pair(fp: Any) -> tuple[aero.AeroParams, aero.AeroParams]:
     """The plant stage's record of rung 3: the :class:`~quadctl.plants.aero.AeroParams` of the flight's plant
-    before and after its payload step (:func:`quadctl.plants.aero.from_model_params`, '+' geometry, with the
+    before and after its payload step (:func:`quadctl.plants.aero.from_model_params`, its layout's geometry, with the
     flight's coefficients ``fp.aero``)."""
     c: AeroRecord = fp.aero
 
