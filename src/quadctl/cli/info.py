@@ -7,16 +7,21 @@ import json
 from typing import Any
 
 from quadctl.cli.common import command, emit, plugin_option
+from quadctl.errors import ConfigError
 
 
 def cmd_vehicle(args: argparse.Namespace) -> int:
-    """Show and validate a vehicle's parameters."""
-    from quadctl.params import builtin_vehicles, resolve_vehicle
+    """Show and validate a vehicle's parameters and sources; ``--list`` one line per built-in vehicle."""
+    from quadctl.params import builtin_vehicle, builtin_vehicles, resolve_vehicle
 
     if args.list:
-        print("\n".join(builtin_vehicles()))
+        for name in builtin_vehicles():
+            v = builtin_vehicle(name)
+            print(f"{name:<20} {v.layout:<5} {v.mass:>7.4g} kg  L {v.arm_length:<6.4g} m  {v.source.citation}")
         return 0
-    v = resolve_vehicle(args.vehicle)
+    if args.name is not None and args.vehicle is not None:
+        raise ConfigError(f"give the vehicle once: {args.name!r} or --vehicle {args.vehicle!r}")
+    v = resolve_vehicle(args.name if args.name is not None else args.vehicle)
     emit(json.dumps(v.to_dict(), indent=2) if args.json else v.text())
     return 0
 
@@ -58,8 +63,10 @@ def cmd_controllers(args: argparse.Namespace) -> int:
 def add_commands(sub: Any) -> None:
     """The subcommands of this group."""
     p = command(sub, "vehicle", cmd_vehicle)
-    p.add_argument("--vehicle", default=None, help="built-in name or TOML file (default: rinaldi2023)")
-    p.add_argument("--list", action="store_true", help="list the built-in vehicles")
+    p.add_argument("name", nargs="?", default=None, help="built-in name or TOML file (default: rinaldi2023)")
+    p.add_argument("--vehicle", default=None, help="the same, as an option")
+    p.add_argument("--list", action="store_true",
+                   help="list the built-in vehicles: name, rotor layout, mass, arm length, source")
     p.add_argument("--json", action="store_true", help="print as JSON")
 
     p = command(sub, "metrics", cmd_metrics)
