@@ -47,7 +47,9 @@ def param(*, default: Any, unit: str = "-", doc: str = "", **limits: Any) -> Any
     ``min`` / ``max`` (inclusive), ``gt`` (exclusive lower bound), ``choices``
     (allowed strings), ``length`` (for tuples: a count, or a tuple of the
     allowed counts, e.g. ``(0, 2)`` for "none or a pair"), ``required`` (a table must
-    give it) and ``tune`` (a :class:`Tune`: an optimizer may move it).
+    give it), ``tune`` (a :class:`Tune`: an optimizer may move it) and ``per_vehicle`` (how a gain stated for
+    the paper's vehicle follows another, with ``per_vehicle_unless`` = (field, value) where it does not:
+    :mod:`quadctl.vehicle_scaling`).
     """
     meta = {"unit": unit, "doc": doc, **limits}
     if isinstance(default, (list, tuple)):

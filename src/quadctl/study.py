@@ -56,6 +56,7 @@ from quadctl.params import GYRO_READINGS, Vehicle, resolve_vehicle
 from quadctl.plants.ladder import PLANT_DOC, PLANT_NAMES, PlantModel
 from quadctl.presets import DEFAULT_PRESET, merge_tables, preset_tables
 from quadctl.references import AttitudeReference
+from quadctl.vehicle_scaling import is_reference, scale_gains, scaled_fields, vehicle_ratios
 
 
 @section("study")
@@ -184,6 +185,25 @@ def _relative_to(vehicle: str, config_file: Path) -> str:
     return str(v if v.is_absolute() else config_file.resolve().parent / v)
 
 
+def _vehicle_gains(tables: dict[str, Any], user: Any, vehicle: Vehicle) -> dict[str, dict[str, Any]]:
+    """The controllers' tables with the gains of the preset and the defaults carried from the paper's vehicle to
+    ``vehicle`` (:mod:`quadctl.vehicle_scaling`); the values the user's file states (``user``, its
+    [controllers.NAME] tables) as stated. The tables themselves on the paper's vehicles."""
+    from quadctl.controllers import controller_class
+    from quadctl.controllers.registry import BUILTIN_CONTROLLERS, CONTROLLERS
+
+    ratios = vehicle_ratios(vehicle)
+    if is_reference(ratios):
+        return tables
+    out = {name: dict(table) for name, table in tables.items()}
+    for name in sorted({*BUILTIN_CONTROLLERS, *CONTROLLERS, *tables}):
+        config_cls = controller_class(name).Config
+        if scaled_fields(config_cls):
+            stated = frozenset(user.get(name, {}) if isinstance(user, dict) else ())
+            out[name] = scale_gains(config_cls, out.get(name, {}), ratios, stated)
+    return out
+
+
 def load_study(
     preset: str = DEFAULT_PRESET,
     config_file: str | Path | None = None,
@@ -193,13 +213,15 @@ def load_study(
     """Resolve a preset, then a user config file, then ``overrides`` of [study] (and [track]) fields.
 
     A ``vehicle`` override (a built-in name or a file relative to the working
-    folder) replaces the preset's and the file's.
+    folder) replaces the preset's and the file's. On a vehicle other than the paper's, the controllers'
+    gains the preset and the defaults state follow it (:mod:`quadctl.vehicle_scaling`); the file's own stay.
     """
     from quadctl.controllers import controller_class, controller_names, make_controller
 
     raw = preset_tables(preset)
+    user = _user_file(config_file) if config_file is not None else {}
     if config_file is not None:
-        raw = merge_tables(raw, _user_file(config_file), str(config_file))
+        raw = merge_tables(raw, user, str(config_file))
     study_raw = dict(raw.get("study", {}))
     study_raw.update({k: v for k, v in (overrides or {}).items() if v is not None})
     cfg = from_dict(StudyConfig, study_raw, where="study")
@@ -210,11 +232,11 @@ def load_study(
     envelope = from_dict(Envelope, raw.get("envelope", {}), where="envelope")
     torque = from_dict(Torque, raw.get("torque", {}), where="torque")
     reference = from_dict(AttitudeReference, raw.get("reference", {}), where="reference")
-    controllers = raw.get("controllers", {})
     names = controller_names()
     vehicle = resolve_vehicle(cfg.vehicle)
+    tables = raw.get("controllers", {})
     prm = vehicle.model_params(cfg.gyro)
-    for cname, cvals in controllers.items():
+    for cname, cvals in tables.items():
         if cname not in names:
             raise ConfigError(f"unknown controller [controllers.{cname}]; allowed: {', '.join(names)}")
         try:  # validated now, not mid-study
@@ -224,6 +246,7 @@ def load_study(
             raise ConfigError(f"{config_file}: {exc}" if config_file is not None else str(exc)) from None
     if track.controller not in names:
         raise ConfigError(f"track.controller {track.controller!r} is unknown; allowed: {', '.join(names)}")
+    controllers = _vehicle_gains(tables, user.get("controllers", {}), vehicle)
     return Study(preset=preset, config=cfg, controllers=controllers, vehicle=vehicle, track=track,
                  outer_loop=outer, envelope=envelope, torque=torque, reference=reference)
 

@@ -50,12 +50,14 @@ class GeometricConfig:
         doc="attitude gain k_R per body axis (x, y, z): the moment per unit of the attitude error e_R "
         "(with J: a natural frequency of 20, 20 and 10 rad/s about hover)",
         gt=0.0, length=3, tune=Tune(1e-3, 1e2),
+        per_vehicle="inertia",
     )
     k_Omega: tuple[float, ...] = param(
         default=(0.17, 0.17, 0.15), unit="N m s/rad",
         doc="angular-velocity gain k_Omega per body axis: the moment per unit of the rate error e_Omega "
         "(with k_R and J alone: a damping ratio of about 0.8 about hover; the rotational drag adds to it)",
         gt=0.0, length=3, tune=Tune(1e-4, 10.0),
+        per_vehicle="inertia",
     )
     sample_time: float = sample_time_field()
 

@@ -56,6 +56,7 @@ class LQRConfig:
     r: tuple[float, ...] = param(
         default=(1e-4, 1e-4, 1e-4), unit="1/N^2 (1/(N m)^2 for U4)", doc="diagonal of R, [r1, r2, r3]", gt=0.0,
         length=3, tune=Tune(1e-7, 1.0),
+        per_vehicle="input_weight",
     )
     q_order: str = param(
         default="rates_angles", unit="-",

@@ -161,14 +161,16 @@ _NU = 3  # (U2, U3, U4)
 
 
 def _weights(
-    size: int, default: tuple[float, ...], doc: str, definite: bool = False, tune: Tune | None = None
+    size: int, default: tuple[float, ...], doc: str, definite: bool = False, tune: Tune | None = None, **scaling: Any
 ) -> Any:
     """The field of a diagonal weight of the cost (52): ``size`` entries, >= 0 (> 0 if ``definite``).
 
-    Dimensionless; tuned in the range ``tune`` if given.
+    Dimensionless; tuned in the range ``tune`` if given; ``scaling`` how it follows the vehicle
+    (``per_vehicle``, :mod:`quadctl.vehicle_scaling`).
     """
     bound = {"gt": 0.0} if definite else {"min": 0.0}
-    return param(default=default, unit="-", doc=doc, length=size, **bound, **{} if tune is None else {"tune": tune})
+    return param(default=default, unit="-", doc=doc, length=size, **bound, **{} if tune is None else {"tune": tune},
+                 **scaling)
 
 
 @section("mpc")
@@ -195,7 +197,7 @@ class MPCConfig:
     R: tuple[float, ...] = _weights(
         _NU, (1e-4, 1e-4, 1e-4),
         "input weights r1..r3 on (U2, U3, U4); > 0 keeps the Gauss-Newton Hessian definite",
-        definite=True, tune=Tune(1e-7, 1.0),
+        definite=True, tune=Tune(1e-7, 1.0), per_vehicle="input_weight",
     )
     P: tuple[float, ...] = _weights(
         _NX, (1.0, 1.0, 1.0, 0.0, 0.0, 0.0), "terminal weights p1..p6 on the state error at t + Tp"

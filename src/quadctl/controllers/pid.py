@@ -62,14 +62,17 @@ class PIDConfig:
     kp: tuple[float, ...] = param(
         default=(0.56, 0.56, 0.56), unit="N/rad (N m/rad for yaw)", doc="proportional gains K_p^i", min=0.0, length=3,
         tune=Tune(1e-3, 50.0),
+        per_vehicle="input",
     )
     ki: tuple[float, ...] = param(
         default=(0.28, 0.28, 0.28), unit="N/(rad s) (N m/(rad s) for yaw)", doc="integral gains K_i^i", min=0.0,
         length=3, tune=Tune(1e-4, 50.0),
+        per_vehicle="input",
     )
     kd: tuple[float, ...] = param(
         default=(0.23, 0.23, 0.23), unit="N s/rad (N m s/rad for yaw)", doc="derivative gains K_d^i", min=0.0, length=3,
         tune=Tune(1e-4, 10.0),
+        per_vehicle="input",
     )
     filter_coeff: float = param(
         default=49.74, unit="1/s", doc="derivative filter coefficient N: D = Kd N s/(s + N) on the error", gt=0.0,

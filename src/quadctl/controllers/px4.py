@@ -143,28 +143,33 @@ class PX4Config:
         default=(0.4, 0.4, 0.4), unit="N m s/rad",
         doc="rate P gain K_p per axis: moment per rad/s of rate error (PX4 MC_*RATE_P, here physical)",
         min=0.0, length=3, tune=Tune(1e-3, 10.0),
+        per_vehicle="inertia",
     )
     rate_ki: tuple[float, ...] = param(
         default=(1.0, 1.0, 0.7), unit="N m/rad",
         doc="rate I gain K_i per axis: moment per rad of integrated rate error (PX4 MC_*RATE_I, here physical)",
         min=0.0, length=3, tune=Tune(1e-4, 10.0),
+        per_vehicle="inertia",
     )
     rate_kd: tuple[float, ...] = param(
         default=(0.005, 0.005, 0.0), unit="N m s^2/rad",
         doc="rate D gain K_d per axis, on the measured angular acceleration, not the error (PX4 MC_*RATE_D, "
         "here physical; yaw 0 as in PX4)",
         min=0.0, length=3, tune=Tune(1e-5, 0.1, groups=(Group("roll_pitch", (0, 1)),)),
+        per_vehicle="inertia",
     )
     rate_ff: tuple[float, ...] = param(
         default=(0.0, 0.0, 0.0), unit="N m s/rad",
         doc="rate feedforward gain K_ff per axis: moment per rad/s of rate setpoint (PX4 MC_*RATE_FF)",
         min=0.0, length=3,
+        per_vehicle="inertia",
     )
     int_lim: tuple[float, ...] = param(
         default=(0.5, 0.5, 0.35), unit="N m",
         doc="bound of the rate integrator's moment per axis (PX4 MC_RR_INT_LIM, MC_PR_INT_LIM, MC_YR_INT_LIM, "
         "here physical)",
         min=0.0, length=3,
+        per_vehicle="inertia",
     )
     int_taper_rate: float = param(
         default=math.radians(400.0), unit="rad/s",

@@ -62,6 +62,7 @@ class SMCConfig:
         default=(0.2, 0.2, 0.05), unit="N (N m for yaw) outside; rad/s^2 inside",
         doc="K_di of eq. (44), per axis (roll, pitch, yaw); unit set by k_d_placement: the reaching gain", min=0.0,
         length=3, tune=Tune(1e-3, 1e3),
+        per_vehicle="input", per_vehicle_unless=("k_d_placement", "inside"),
     )
     beta: tuple[float, ...] = param(
         default=(20.0, 20.0, 5.0), unit="1/s", doc="beta_i of the sliding variable, eq. (44): the surface slope",

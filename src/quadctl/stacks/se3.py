@@ -79,19 +79,23 @@ class SE3Config:
         doc="position gain k_x per inertial axis (with the paper's 0.75 kg: 2.5 rad/s horizontally; tuned "
         "only on a tracking evaluation: the attitude study has no position loop)",
         gt=0.0, length=3, tune=position_tune(0.1, 100.0),
+        per_vehicle="mass",
     )
     k_v: tuple[float, ...] = param(
         default=(3.4, 3.4, 4.0), unit="N s/m",
         doc="velocity gain k_v per inertial axis (a damping ratio of about 0.9 with k_x)",
         gt=0.0, length=3, tune=position_tune(0.05, 50.0),
+        per_vehicle="mass",
     )
     k_R: tuple[float, ...] = param(
         default=(2.0, 2.0, 1.0), unit="N m/rad", doc="attitude gain k_R per body axis", gt=0.0, length=3,
         tune=Tune(1e-3, 1e2),
+        per_vehicle="inertia",
     )
     k_Omega: tuple[float, ...] = param(
         default=(0.17, 0.17, 0.15), unit="N m s/rad", doc="angular-velocity gain k_Omega per body axis", gt=0.0,
         length=3, tune=Tune(1e-4, 10.0),
+        per_vehicle="inertia",
     )
     feedforward: str = param(
         default="flat",
