@@ -16,6 +16,7 @@
     constraint = "penalty"           # L2_u <= B: a fixed penalty (or "ranked")
     seed = 1
     plant = "euler"                  # the plant ladder's rung the candidates fly (quadctl.plants.ladder)
+    vehicle = "crazyflie"            # the vehicle they fly (default: each preset's own, the paper's)
 
     [evaluation]                     # the initial states the candidates are scored on (Section 3.1's study)
     states = 16
@@ -50,7 +51,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from quadctl.config import STUDIES, check_horizon, from_dict, param, section, to_dict
 from quadctl.disturbances import Torque
@@ -58,6 +59,9 @@ from quadctl.errors import ConfigError
 from quadctl.plants.ladder import PLANT_DOC, PLANT_NAMES
 from quadctl.references import AXES, REFERENCE_KINDS, AttitudeReference
 from quadctl.tuning.space import OUTER_LOOP, SearchSpace, search_space
+
+if TYPE_CHECKING:
+    from quadctl.study import Study
 
 STATISTICS: tuple[str, ...] = ("mean", "p95")
 #: How the budget constraint L2_u <= B is handled (:mod:`quadctl.tuning.optimize`).
@@ -170,6 +174,11 @@ class TuneSettings:
         choices=("printed", "corrected"),
     )
     plant: str = param(default="euler", unit="-", doc="the candidates' flights' " + PLANT_DOC, choices=PLANT_NAMES)
+    vehicle: str = param(
+        default="", unit="-",
+        doc="the vehicle every flight of the tuning flies: a built-in name or a vehicle TOML file (relative to the "
+        "working folder); '' each preset's own (the paper's); the presets' gains follow it "
+        "(quadctl.vehicle_scaling)")
 
     def check(self, where: str) -> None:
         """At least one budget; a plain name; a population CMA-ES can use."""
@@ -320,8 +329,11 @@ class Tuning:
 
     def identity(self) -> dict[str, Any]:
         """What makes two tunings the same (the output folder's manifest): every resolved value."""
+        tune = to_dict(self.settings)
+        if not tune["vehicle"]:  # a tuning on the presets' own vehicles keeps the identity it always had
+            del tune["vehicle"]
         return {
-            "tune": to_dict(self.settings),
+            "tune": tune,
             "evaluation": to_dict(self.evaluation),
             "held_out": to_dict(self.held_out),
             "controllers": {c.name: {"parameters": c.space.names,
@@ -359,14 +371,22 @@ def _start(name: str, cls: type, preset: dict[str, Any], start: object) -> dict[
     return config
 
 
-def preset_config(name: str, preset: str, kind: str) -> dict[str, Any]:
-    """``name``'s config under ``preset`` (a dict): on a 'track' evaluation, a controller flown under the paper's
-    outer loop carries that loop's config too, as its ``outer_loop`` table (:mod:`quadctl.tuning.space`)."""
-    from quadctl.controllers import controller_class
-    from quadctl.outer_loop import flies_outer_loop
+def tuning_study(preset: str, vehicle: str = "", plant: str | None = None) -> Study:
+    """The study a tuning's flights start from: ``preset`` on ``vehicle`` ('': the preset's own) and, if given,
+    on the rung ``plant``."""
     from quadctl.study import load_study
 
-    study = load_study(preset)
+    return load_study(preset, overrides={"vehicle": vehicle or None, "plant": plant})
+
+
+def preset_config(name: str, preset: str, kind: str, vehicle: str = "") -> dict[str, Any]:
+    """``name``'s config under ``preset`` on ``vehicle`` ('': the preset's own; a dict, its gains following the
+    vehicle): on a 'track' evaluation, a controller flown under the paper's outer loop carries that loop's
+    config too, as its ``outer_loop`` table (:mod:`quadctl.tuning.space`)."""
+    from quadctl.controllers import controller_class
+    from quadctl.outer_loop import flies_outer_loop
+
+    study = tuning_study(preset, vehicle)
     config = dict(study.controller_config(name))
     if kind == "track" and flies_outer_loop(controller_class(name)):
         config[OUTER_LOOP] = to_dict(study.outer_loop)
@@ -395,7 +415,8 @@ def _controller(name: str, raw: dict[str, Any], settings: TuneSettings, evaluati
     cls = controller_class(name)
     outer = OuterLoopConfig if evaluation.kind == "track" and flies_outer_loop(cls) else None
     space = search_space(name, cls.Config, names, bounds, where=where, study=evaluation.kind, outer=outer)
-    start = _start(name, cls.Config, preset_config(name, settings.preset, evaluation.kind), raw.get("start", {}))
+    start = _start(name, cls.Config, preset_config(name, settings.preset, evaluation.kind, settings.vehicle),
+                   raw.get("start", {}))
     return ControllerTuning(name, space, start, evaluations)
 
 

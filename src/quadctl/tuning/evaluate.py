@@ -328,13 +328,14 @@ def chunks(items: Sequence[Any], n: int) -> list[list[Any]]:
 class TrackTask:
     """One helix flight of Section 3.2 (``trajectory``) with ``controller`` at ``config`` in the outer loop
     (``config``'s ``outer_loop`` table, if it has one, for the outer loop's gains), under the preset ``preset``,
-    on the plant ladder's rung ``plant``."""
+    on the plant ladder's rung ``plant``, by ``vehicle`` ('': the preset's own)."""
 
     controller: str
     config: dict[str, Any]
     trajectory: str
     preset: str
     plant: str = "euler"
+    vehicle: str = ""
 
 
 #: The metrics of a helix flight the held-out check reports.
@@ -346,10 +347,10 @@ def track_task(task: TrackTask) -> dict[str, Any]:
     import dataclasses
 
     from quadctl.experiments.closed_loop_study import run_track
-    from quadctl.study import load_study
+    from quadctl.tuning.config import tuning_study
     from quadctl.tuning.space import split_outer_loop
 
-    study = load_study(task.preset, overrides={"plant": task.plant})
+    study = tuning_study(task.preset, task.vehicle, task.plant)
     try:
         config, outer = split_outer_loop(task.config)
         study = dataclasses.replace(study, controllers={**study.controllers, task.controller: config})

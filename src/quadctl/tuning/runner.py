@@ -39,7 +39,7 @@ from typing import TYPE_CHECKING, Any, TextIO
 from quadctl.errors import ConfigError, QuadctlError
 from quadctl.figure_style import FigureFiles
 from quadctl.plants.ladder import PlantModel
-from quadctl.tuning.config import Tuning, preset_config
+from quadctl.tuning.config import Tuning, preset_config, tuning_study
 from quadctl.tuning.evaluate import (
     Plant,
     Score,
@@ -241,17 +241,15 @@ def prepare_folder(tuning: Tuning, out: str | Path) -> Path:
     return folder
 
 
-def _plant(preset: str, plant: str = "euler") -> Plant:
-    from quadctl.study import load_study
-
-    study = load_study(preset)
+def _plant(preset: str, plant: str = "euler", vehicle: str = "") -> Plant:
+    study = tuning_study(preset, vehicle)
     return Plant(study.vehicle, study.config.gyro, study.envelope, PlantModel(plant, study.vehicle.aero))
 
 
 def compile_phase(tuning: Tuning, stream: TextIO) -> None:
     """Fly each controller a few steps here, so that the workers load the compiled loops from the disk cache
     instead of each compiling them (after an install or an edit of quadctl)."""
-    plant = _plant(tuning.settings.preset, tuning.settings.plant)
+    plant = _plant(tuning.settings.preset, tuning.settings.plant, tuning.settings.vehicle)
     ev = tuning.evaluation
     probe = (0.1, 0.1, 0.1, 0.0, 0.0, 0.0)
     track = track_set(ev, tuning.settings.preset)
@@ -277,18 +275,17 @@ def _backend(tuning: Tuning, workers: int | None, scheduler: str | None, wait_wo
 
 def evaluate_presets(evaluator: Evaluator, states: tuple[tuple[float, ...], ...] | None = None
                      ) -> dict[str, dict[str, Score | None]]:
-    """Each controller's printed and corrected presets, each on its own plant, over the evaluation set
-    (or ``states``: the held-out set)."""
-    from quadctl.study import load_study
-
+    """Each controller's printed and corrected presets, each on its own plant (or both on the tuning's vehicle),
+    over the evaluation set (or ``states``: the held-out set)."""
+    settings = evaluator.tuning.settings
     items: list[tuple[str, Task]] = []
     for c in evaluator.tuning.controllers:
         for p in PRESET_NAMES:
-            study = load_study(p)
+            study = tuning_study(p, settings.vehicle)
             plant = Plant(study.vehicle, study.config.gyro, study.envelope,
-                          PlantModel(evaluator.tuning.settings.plant, study.vehicle.aero))
-            task = evaluator.task(c.name, preset_config(c.name, p, evaluator.tuning.evaluation.kind), states,
-                                  plant=plant)
+                          PlantModel(settings.plant, study.vehicle.aero))
+            task = evaluator.task(c.name, preset_config(c.name, p, evaluator.tuning.evaluation.kind,
+                                                        settings.vehicle), states, plant=plant)
             items.append((preset_key(c.name, p, held_out=states is not None), task))
     scores = evaluator.run(items, lambda k, _, s: {"key": k, "kind": "preset", "score": s.to_json()})
     out: dict[str, dict[str, Score | None]] = {c.name: {} for c in evaluator.tuning.controllers}
@@ -341,12 +338,14 @@ def fly_helices(backend: Backend, tuning: Tuning, front: Mapping[str, Sequence[F
     preset = tuning.settings.preset
     jobs: list[tuple[Any, TrackTask]] = []
     for c in tuning.controllers:
-        config = preset_config(c.name, preset, tuning.evaluation.kind)
-        jobs += [((c.name, h), TrackTask(c.name, config, h, preset, tuning.settings.plant)) for h in HELICES]
+        config = preset_config(c.name, preset, tuning.evaluation.kind, tuning.settings.vehicle)
+        jobs += [((c.name, h), TrackTask(c.name, config, h, preset, tuning.settings.plant, tuning.settings.vehicle))
+                 for h in HELICES]
     for ps in front.values():
         for p in ps:
             if (b := p.best) is not None:
-                jobs += [((p, h), TrackTask(p.controller, b.config, h, preset, tuning.settings.plant))
+                jobs += [((p, h), TrackTask(p.controller, b.config, h, preset, tuning.settings.plant,
+                                            tuning.settings.vehicle))
                          for h in HELICES]
     futures = {backend.submit(track_task, t): who for who, t in jobs}
     presets: dict[str, dict[str, dict[str, Any]]] = {c.name: {} for c in tuning.controllers}
@@ -410,7 +409,7 @@ def _run(tuning: Tuning, folder: Path, backend: Backend, stream: TextIO) -> Tuni
                      f"{tuning.evaluation.states} initial states of {tuning.evaluation.duration:g} s, "
                      f"{s.replicates} replicate(s) per (controller, budget), on {backend.description}; "
                      f"log in {folder / LOG_NAME}\n")
-        evaluator = Evaluator(tuning, _plant(s.preset, s.plant), log, backend, workers=_workers(backend))
+        evaluator = Evaluator(tuning, _plant(s.preset, s.plant, s.vehicle), log, backend, workers=_workers(backend))
         references = evaluate_presets(evaluator)
         preset_l2u = {c: (r.get(s.preset) or Score(math.nan, math.nan, 1, 1)).L2_u for c, r in references.items()}
         budgets = budgets_of(tuning, preset_l2u)
@@ -506,7 +505,8 @@ def summary_text(report: TuningReport, tuning: Tuning) -> str:
     head = (f"tuning {s.name}: {s.statistic} over {ev.states} initial states ({flown}+-{ev.max_angle_deg:g} deg, "
             f"+-{ev.max_rate:g} rad/s, seed {ev.seed}) of {ev.duration:g} s at dt {ev.dt:g} s; "
             f"{what} and budgets B in N s^0.5; {s.replicates} optimizer seed(s) per "
-            f"(controller, budget), constraint {s.constraint!r}, tolerance {s.tolerance:g}")
+            f"(controller, budget), constraint {s.constraint!r}, tolerance {s.tolerance:g}"
+            + (f"; vehicle {s.vehicle}, the presets' gains following it" if s.vehicle else ""))
     ref_rows = [[c, p, f"{sc.L2_u:.3f}" if sc and sc.feasible else "-", f"{sc.L2_x:.3f}" if sc and sc.feasible
                  else f"failed ({sc.failed}/{sc.flights})" if sc else "-"]
                 for c, refs in report.references.items() for p, sc in refs.items()]
@@ -535,7 +535,8 @@ def summary_text(report: TuningReport, tuning: Tuning) -> str:
     diffs = difference_rows([comparison_json(c) for c in report.comparisons])
     if diffs:
         parts += ["", f"paired differences on the ranking set ({ev.x_unit})", text_table(DIFFERENCE_COLUMNS, diffs)]
-    parts += ["", "presets on the evaluation set (each on its own plant)",
+    on = f"(both on {s.vehicle})" if s.vehicle else "(each on its own plant)"
+    parts += ["", f"presets on the evaluation set {on}",
               text_table(("controller", "preset", "L2_u", "L2_x"), ref_rows)]
     parts += _held_out_text(report, tuning)
     parts += ["", "optimizations", text_table(("controller", "B", "seed", "status", "evaluations", "runs",
@@ -603,7 +604,6 @@ def write_outputs(report: TuningReport, tuning: Tuning, files: FigureFiles) -> l
     """fronts.csv, summary.txt, results.json, presets/NAME-BX.toml, the figures: the files written."""
     from quadctl.experiments.attitude_study import PAPER_TABLE3
     from quadctl.files import atomic_write_json, atomic_write_text, make_folder
-    from quadctl.study import load_study
 
     out = report.out
     s = tuning.settings
@@ -614,7 +614,7 @@ def write_outputs(report: TuningReport, tuning: Tuning, files: FigureFiles) -> l
                atomic_write_text(out / "summary.txt", summary_text(report, tuning)),
                atomic_write_json(out / "results.json", results_json(report, tuning))]
     presets = make_folder(out / "presets")
-    study = load_study(s.preset)
+    study = tuning_study(s.preset, s.vehicle)
     table = {"vehicle": study.config.vehicle, "gyro": study.config.gyro}
     if s.plant != "euler":  # the gains flown on the rung they were tuned on
         table["plant"] = s.plant
