@@ -2,7 +2,9 @@
 
 The task of Table 3: bring the attitude from a large initial error (the paper's is 20 deg
 on each angle and 10 rad/s on each rate) to the reference, on the nonlinear attitude
-subsystem, eqs. (12)-(17), through the input saturation.
+subsystem, eqs. (12)-(17), through the input saturation; or on another rung of the plant
+ladder (``plant``: the quaternion rigid body, or rotor aerodynamics), whose attitude the
+observation reads as its Euler view (:mod:`quadctl.sim.plants`).
 
 * **Observation** (9,), float64: (phi, theta, psi, p, q, r, phi_ref, theta_ref, psi_ref)
   in rad, rad/s, rad (:func:`quadctl.controllers.policy.attitude_observation`); with
@@ -109,7 +111,7 @@ class AttitudeEnv(gym.Env[np.ndarray, np.ndarray]):
         if self.render_mode is None:
             return None
         a = self.fleet.arrays
-        return ansi_line(a.step[0] * self.task.plant.dt, a.x[0], a.u[0])
+        return ansi_line(a.step[0] * self.task.plant.dt, self.fleet.views[0], a.u[0])
 
     def close(self) -> None:
         """Release the fleet."""

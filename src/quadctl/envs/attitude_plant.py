@@ -48,7 +48,8 @@ MODEL_PARAMS_SIZE = len(ModelParams._fields)
 class FleetArrays(NamedTuple):
     """The arrays of N vehicles, one row each, updated in place by the fleet's kernel.
 
-    ``x`` (N, 6) attitude states; ``o`` (N, 4) the held (U1, 0, 0, 0), U1 the vehicle's thrust (N);
+    ``x`` (N, 6) attitude states ((N, 13) on rungs 2 and 3: the plant's own, :mod:`quadctl.sim.plants`);
+    ``o`` (N, 4) the held (U1, 0, 0, 0), U1 the vehicle's thrust (N);
     ``ref`` (N, 9) the reference (angles in rad, then zero rates and rate derivatives); ``u`` (N, 3)
     the period's saturated command (U2, U3, U4); ``plant`` (N, :data:`MODEL_PARAMS_SIZE`) each
     vehicle's :class:`~quadctl.params.ModelParams` as numbers; ``step`` (N,) steps flown in the
@@ -78,7 +79,7 @@ def _fly_fleet(lo, hi, fp, sp, fa, substeps, rng):  # noqa: ANN001, ANN202
     signals = Signals(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 18)))
     prev = np.zeros(6)
     log = np.zeros((1, 17))  # a sink: the vehicles keep no log
-    own = scratch(fa.x[0], fa.x[0])
+    own = scratch(fa.x[0], fa.x[0, :6])  # the Euler view (6,): the state itself on rung 1
     for i in range(lo, hi):
         vehicle = with_plant(fp, ModelParams(*to_fixed_tuple(fa.plant[i], MODEL_PARAMS_SIZE)))
         st = LoopState(fa.o[i], fa.ref[i], prev, fa.u[i], fa.delay_line[i], fa.rotor_speed[i])

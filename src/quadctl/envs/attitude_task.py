@@ -94,7 +94,7 @@ class AttitudeTask:
         lower, upper = vehicle.finite_bounds(slice(1, 4))
         d = scen.disturbances
         plant = attitude_flight_params(design, vehicle.study.vehicle.saturation, cfg.dt, cfg.periods * cfg.substeps,
-                                       1, env, delay=d.delay, motors=d.motors)
+                                       1, env, delay=d.delay, motors=d.motors, plant_model=cfg.plant_model(vehicle))
         return cls(cfg, vehicle, scen, env, lower, upper, plant, cfg.substeps, cfg.periods)
 
     @property

@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from quadctl._compile import kernel
 from quadctl.disturbances import IDLE_STREAM
 from quadctl.envs.attitude_plant import FleetArrays, fleet_kernel
 from quadctl.envs.attitude_task import AttitudeTask
@@ -26,9 +27,19 @@ from quadctl.envs.task import draw_episode
 from quadctl.errors import ConfigError
 from quadctl.metrics.attitude import ANGLES, INPUTS
 from quadctl.outcome import OK, outcome
+from quadctl.plants.ladder import EULER
 from quadctl.saturation import inputs_from_action
-from quadctl.sim.plants import attitude_envelope, attitude_state
+from quadctl.sim.plants import attitude_envelope, attitude_state, attitude_view_into, plant_state
 from quadctl.sim.stages import loop_state
+
+
+@kernel
+def attitude_views(x, views):  # noqa: ANN001, ANN202
+    """Each row of ``views`` (N, 6) the attitude view of the 13-state row of ``x`` (N, 13), roll and yaw continuous
+    with the row's previous view (:func:`quadctl.sim.plants.attitude_view_into`)."""
+    for i in range(x.shape[0]):
+        attitude_view_into(x[i], views[i], False)
+
 
 #: Fewest vehicles worth handing to one thread (below it, a period is flown on the calling thread).
 MIN_VEHICLES_PER_THREAD = 32
@@ -44,7 +55,7 @@ class AttitudeFleet:
         self.n = int(n)
         p = task.plant
         self.arrays = FleetArrays(
-            x=np.zeros((self.n, 6)),
+            x=np.zeros((self.n, 6 if p.rung == EULER else 13)),
             o=np.zeros((self.n, 4)),
             ref=np.zeros((self.n, 9)),
             u=np.zeros((self.n, 3)),
@@ -56,6 +67,8 @@ class AttitudeFleet:
             integrals=np.zeros((self.n, 6)),
         )
         self._kernel, self._stage_params = fleet_kernel(p)
+        #: Each vehicle's Euler view (N, 6) of its state (the state itself on rung 1).
+        self.views = np.zeros((self.n, 6))
         #: Each episode's integrals so far (N, 6): summed period integrals (quadctl.envs.reward).
         self.totals = np.zeros((self.n, 6))
         #: Each vehicle's episode seed.
@@ -86,7 +99,8 @@ class AttitudeFleet:
         # U1: the plant's m g (Section 3.1); with rotors the design model's hover thrust, which the allocation knows
         thrust = fp.hover[0] if fp.motors.active else episode.plant.mass * episode.plant.gravity
         start = loop_state(fp)
-        a.x[i] = x0
+        a.x[i] = plant_state(x0, fp.rung)
+        self.views[i] = x0
         a.o[i] = (thrust, 0.0, 0.0, 0.0)
         a.ref[i] = 0.0
         a.ref[i, :3] = task.reference() if reference is None else reference
@@ -117,6 +131,10 @@ class AttitudeFleet:
             for f in [self._pool.submit(self._kernel, lo, hi, *args) for lo, hi in self._chunks]:
                 f.result()
         self.totals += a.integrals
+        if task.plant.rung == EULER:
+            self.views[:] = a.x
+        else:
+            attitude_views(a.x, self.views)
         terminated = a.code != OK
         truncated = (a.step >= task.steps) & ~terminated
         rewards = attitude_reward(a.integrals, cfg.angle_weight, cfg.input_weight, terminated, cfg.failure_penalty)
@@ -131,7 +149,7 @@ class AttitudeFleet:
         """
         a = self.arrays
         rows = np.arange(self.n) if rows is None else np.asarray(rows)
-        obs = np.concatenate([a.x[rows], a.ref[rows, :3]], axis=1)
+        obs = np.concatenate([self.views[rows], a.ref[rows, :3]], axis=1)
         if self._noise != (0.0, 0.0):
             for row, j in zip(obs, rows, strict=True):
                 rng = self._noise_rngs[j]

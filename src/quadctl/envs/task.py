@@ -1,10 +1,13 @@
-"""What an environment flies: the vehicle, the timing of actions over plant steps, the scenario.
+"""What an environment flies: the vehicle, the rung of the plant ladder, the timing of actions, the scenario.
 
 Both environments act every ``control_period`` seconds and integrate the plant with RK4
 at the simulation step ``dt`` in between (``control_period / dt`` substeps, a whole
 number), for episodes of ``duration`` seconds (a whole number of control periods). The
 vehicle and the gyroscopic reading are those of a study preset
-(:mod:`quadctl.study`, ``corrected`` by default, as ``quadctl attitude``).
+(:mod:`quadctl.study`, ``corrected`` by default, as ``quadctl attitude``), or ``vehicle``;
+``plant`` names the rung of the plant ladder (:mod:`quadctl.plants.ladder`; a scenario's
+``plant`` too). On every rung the observation is the Euler view of the plant's state
+(:mod:`quadctl.sim.plants`), the state the controllers read.
 
 **Scenarios** are the campaigns' (:mod:`quadctl.campaign.config`): a ``[[scenario]]``
 table given as a dict (``{"sensor_noise": {"angles": 0.005}, "delay": 0.002}``; ``name``
@@ -26,6 +29,7 @@ environment alike.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -39,6 +43,7 @@ from quadctl.config import from_dict, param
 from quadctl.disturbances import Disturbances, Envelope, run_streams
 from quadctl.errors import ConfigError
 from quadctl.params import ModelParams
+from quadctl.plants.ladder import PLANT_DOC, PLANT_NAMES, PlantModel
 from quadctl.presets import DEFAULT_PRESET, PRESETS
 from quadctl.study import Study, load_study
 
@@ -78,6 +83,8 @@ class EnvTiming:
         default=DEFAULT_PRESET, unit="-", doc="study preset: vehicle, gyro reading, controller gains", choices=PRESETS,
     )
     vehicle: str = param(default="", unit="-", doc="built-in vehicle name or vehicle TOML file; '' keeps the preset's")
+    plant: str = param(default="euler", unit="-", doc="the rung the environment flies: " + PLANT_DOC,
+                       choices=PLANT_NAMES)
 
     @property
     def substeps(self) -> int:
@@ -110,10 +117,15 @@ class EnvTiming:
         scenario = resolve_scenario(
             options.get("scenario"), options.get("campaign"), config.dt, config.duration, vehicle.design
         )
-        if scenario.plant not in ("", "euler"):
-            raise ConfigError(f"scenario {scenario.name!r}: plant = {scenario.plant!r}: the environments fly the "
-                              "paper's Euler plant only; allowed: '' or 'euler'")
+        if scenario.plant and "plant" in options and scenario.plant != config.plant:
+            raise ConfigError(f"scenario {scenario.name!r}: plant = {scenario.plant!r}, but the environment's plant "
+                              f"= {config.plant!r}: give the rung once")
+        config = dataclasses.replace(config, plant=scenario.plant or config.plant)
         return config, vehicle, scenario, envelope_from(options.get("envelope"))
+
+    def plant_model(self, vehicle: StudyVehicle) -> PlantModel:
+        """The rung the environment flies (``plant``) with the vehicle's rotor aerodynamics."""
+        return PlantModel(self.plant, vehicle.study.vehicle.aero)
 
 
 def nominal_scenario() -> Scenario:

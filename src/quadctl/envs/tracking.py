@@ -1,9 +1,11 @@
 """``quadctl/Tracking-v0``: the outer loop's job of Section 3.2 as a Gymnasium environment.
 
 Follow a velocity reference (the helices of eqs. 62-64, or a user trajectory) with the
-12-state model, eqs. (9)-(19), under a campaign scenario.
+12-state model, eqs. (9)-(19), or another rung of the plant ladder (``plant``: the
+quaternion rigid body, or rotor aerodynamics), under a campaign scenario.
 
-* **Observation** (18,), float64: the measured state x (12,) (m, m/s, rad, rad/s; with
+* **Observation** (18,), float64: the measured state x (12,), on every rung the Euler view
+  of the plant's state (:mod:`quadctl.sim.plants`) (m, m/s, rad, rad/s; with
   sensor noise the velocities, angles and rates carry it), then the velocity reference
   v_ref(t) (3,) in m/s and the reference position p_ref(t) (3,) in m, Z down.
 * **Action** (4,), float64 in [-1, 1]: the outer loop's output or the inputs, each scaled
@@ -37,8 +39,10 @@ from quadctl.envs.tracking_task import TrackingTask
 from quadctl.errors import ConfigError
 from quadctl.metrics.flight import FLIGHT_METRICS, FlightSums, zero_sample_sums, zero_step_sums
 from quadctl.outcome import OK, outcome
+from quadctl.plants.ladder import EULER
 from quadctl.saturation import inputs_from_action
 from quadctl.sim.flight_params import Signals, flight_params, no_log, sample_wind
+from quadctl.sim.plants import plant_state, vehicle_view_into
 from quadctl.sim.stages import loop_state
 
 
@@ -77,11 +81,13 @@ class TrackingEnv(gym.Env[np.ndarray, np.ndarray]):
         self._fp = flight_params(
             self._episode.plant, task.vehicle.design, task.vehicle.study.vehicle.saturation, nominal.dt,
             nominal.n_steps, nominal.every, "zero", self._disturbances, task.envelope, nominal.windows,
+            task.config.plant_model(task.vehicle),
         )
         self._signals = Signals(task.vref, task.pref, sample_wind(task.scenario.disturbances, self._t_grid,
                                                                   self._episode.wind_rng))
         self._loop = plant_loop(self._fp, None if self._inputs else self._controller.step, self._disturbances)
-        self._x = x.copy()
+        self._x = plant_state(x, self._fp.rung)
+        self._view = x.copy()  # the Euler view of the plant's state (the state itself on rung 1)
         self._st = loop_state(self._fp)
         self._cstate = self._controller.state.copy()
         self._wall = 0.0
@@ -93,8 +99,9 @@ class TrackingEnv(gym.Env[np.ndarray, np.ndarray]):
         return self._observe(), {"episode_seed": self._episode.seed}
 
     def _observe(self) -> np.ndarray:
-        """The measured state with the reference at the current step (module docstring)."""
-        x = self._x.copy()
+        """The measured state (the Euler view of the plant's) with the reference at the current step (module
+        docstring)."""
+        x = self._view.copy()
         noise = self.task.scenario.disturbances.sensor_noise
         rng = self._episode.noise_rng
         for first, sigma in ((3, noise.velocity), (6, noise.angles), (9, noise.rates)):
@@ -110,6 +117,10 @@ class TrackingEnv(gym.Env[np.ndarray, np.ndarray]):
             self._episode.noise_rng, self._x, self._st, no_log(), self._k, self._k + substeps, self._call_in,
             self._samples, self._steps,
         )
+        if self._fp.rung != EULER:
+            vehicle_view_into(self._x, self._view, False)
+        else:
+            self._view = self._x
         self._wall += time.perf_counter() - start
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
@@ -148,7 +159,7 @@ class TrackingEnv(gym.Env[np.ndarray, np.ndarray]):
         """One line of text: time, position (m), velocity and its reference (m/s), or None."""
         if self.render_mode is None:
             return None
-        x, k = self._x, self._k
+        x, k = self._view, self._k
         vref = self.task.vref[k]
         return (f"t = {k * self.task.config.dt:7.3f} s  position [m] {x[0]:+8.3f} {x[1]:+8.3f} {x[2]:+8.3f}  "
                 f"velocity [m/s] {x[3]:+7.3f} {x[4]:+7.3f} {x[5]:+7.3f}  reference {vref[0]:+7.3f} "

@@ -144,7 +144,7 @@ class AttitudeVectorEnv(VectorEnv):
             return None
         a = self.fleet.arrays
         dt = self.task.plant.dt
-        return tuple(ansi_line(a.step[i] * dt, a.x[i], a.u[i]) for i in range(self.num_envs))
+        return tuple(ansi_line(a.step[i] * dt, self.fleet.views[i], a.u[i]) for i in range(self.num_envs))
 
     def close_extras(self, **kwargs: Any) -> None:  # noqa: ARG002  (gymnasium's VectorEnv interface)
         """Stop the fleet's threads."""
