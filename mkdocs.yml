@@ -15,6 +15,7 @@ nav:
   - Home: index.md
   - Guides:
       - The model and its readings: model.md
+      - Vehicles and their presets: vehicles.md
       - Reproducing the paper: reproduction.md
       - Metrics: metrics.md
       - Campaigns: campaigns.md
