@@ -32,6 +32,7 @@ from typing import Any
 from quadctl.config import is_section
 from quadctl.errors import ConfigError
 from quadctl.params import DEFAULT_VEHICLE, Vehicle, builtin_vehicle
+from quadctl.records import Vec3
 
 #: The vehicle the presets' gains are stated for: the paper's (Table 1).
 REFERENCE_VEHICLE = DEFAULT_VEHICLE
@@ -45,21 +46,22 @@ SCALINGS: dict[str, str] = {
 }
 
 
-def _axes(v: Vehicle) -> dict[str, tuple[float, float, float]]:
-    inp = (v.Ix / v.arm_length, v.Iy / v.arm_length, v.Iz)
-    return {"input": inp, "inertia": (v.Ix, v.Iy, v.Iz), "mass": (v.mass,) * 3,
-            "input_weight": tuple(1.0 / (x * x) for x in inp)}  # type: ignore[dict-item]
+def _axes(v: Vehicle) -> dict[str, Vec3]:
+    """Per kind of :data:`SCALINGS`, the vehicle's own three per-axis quantities."""
+    ix, iy, iz = v.Ix / v.arm_length, v.Iy / v.arm_length, v.Iz
+    return {"input": (ix, iy, iz), "inertia": (v.Ix, v.Iy, v.Iz), "mass": (v.mass, v.mass, v.mass),
+            "input_weight": (1.0 / (ix * ix), 1.0 / (iy * iy), 1.0 / (iz * iz))}
 
 
-def vehicle_ratios(vehicle: Vehicle, reference: Vehicle | None = None) -> dict[str, tuple[float, float, float]]:
+def vehicle_ratios(vehicle: Vehicle, reference: Vehicle | None = None) -> dict[str, Vec3]:
     """Per kind of :data:`SCALINGS`, the three per-axis factors (roll, pitch, yaw; equal for ``"mass"``) that carry a
     gain stated for ``reference`` (default the paper's vehicle) to ``vehicle``."""
     ref = _axes(reference if reference is not None else builtin_vehicle(REFERENCE_VEHICLE))
     own = _axes(vehicle)
-    return {k: tuple(a / b for a, b in zip(own[k], ref[k], strict=True)) for k in SCALINGS}  # type: ignore[misc]
+    return {k: (own[k][0] / ref[k][0], own[k][1] / ref[k][1], own[k][2] / ref[k][2]) for k in SCALINGS}
 
 
-def is_reference(ratios: dict[str, tuple[float, float, float]]) -> bool:
+def is_reference(ratios: dict[str, Vec3]) -> bool:
     """Whether every ratio is exactly 1 (the paper's vehicles, and any of the same mass, inertia and arm)."""
     return all(r == 1.0 for factors in ratios.values() for r in factors)
 
@@ -80,7 +82,7 @@ def scaled_fields(config_cls: type) -> dict[str, str]:
     return out
 
 
-def scale_gains(config_cls: type, values: dict[str, Any], ratios: dict[str, tuple[float, float, float]],
+def scale_gains(config_cls: type, values: dict[str, Any], ratios: dict[str, Vec3],
                 stated: frozenset[str] = frozenset()) -> dict[str, Any]:
     """``values`` (a controller's config table) with each field that follows the vehicle (:func:`scaled_fields`)
     carried to it by ``ratios`` (:func:`vehicle_ratios`): its value in ``values``, or the field's default,

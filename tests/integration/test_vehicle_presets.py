@@ -111,8 +111,13 @@ def test_a_slower_design_flies_the_iris(tmp_path: Path) -> None:
 
 #: A tiny tuning of PID on the Crazyflie: 2 x 12 candidates on 4 states of 1 s, the budget the corrected preset's
 #: effort (0.024 N s^0.5 on the Crazyflie).
-TINY_CRAZYFLIE = """[tune]
+TINY_CRAZYFLIE = """evaluation = { states = 4, duration = 1.0, dt = 0.002 }
+held_out = { states = 4, helices = false }
+controllers = { pid = { parameters = ["kp", "kd"] } }
+
+[tune]
 name = "cf"
+vehicle = "crazyflie"
 controllers = ["pid"]
 budgets = []
 preset_budgets = true
@@ -120,19 +125,6 @@ replicates = 2
 evaluations = 12
 population = 6
 seed = 3
-vehicle = "crazyflie"
-
-[evaluation]
-states = 4
-duration = 1.0
-dt = 0.002
-
-[held_out]
-states = 4
-helices = false
-
-[controllers.pid]
-parameters = ["kp", "kd"]
 """
 
 
