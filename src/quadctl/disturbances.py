@@ -11,6 +11,10 @@ closed loop of Section 3.2 exactly.
   at the centre of mass (inertias unchanged);
 * sensor noise: white Gaussian noise added to what the controllers measure
   (Euler angles, body rates, velocity), drawn at every controller call;
+* IMU and estimator (:mod:`quadctl.sensors`): the attitude controller sees a Mahony filter's
+  estimate from a gyroscope, an accelerometer and a heading sensor with noise and bias instead
+  of the attitude (``imu``, None: none; ``estimator`` its gains); it replaces sensor noise, so
+  the two are refused together;
 * control delay: the plant receives the command computed ``delay`` seconds
   earlier (a whole number of steps);
 * motors: first-order lag of the rotor speeds with time constant ``tau``,
@@ -37,6 +41,8 @@ import numpy as np
 
 from quadctl.config import param, section
 from quadctl.errors import ConfigError
+from quadctl.sensors.estimators import Estimator
+from quadctl.sensors.imu import Imu
 
 #: Relative tolerance on "the delay is a whole number of steps".
 DELAY_TOLERANCE = 1e-9
@@ -129,6 +135,18 @@ class Disturbances:
     delay: float = 0.0  # s, control delay; a whole number of steps
     motors: Motors = field(default_factory=Motors)
     torque: Torque = field(default_factory=Torque)
+    imu: Imu | None = None  # an IMU and attitude estimator in the loop (quadctl.sensors), or None
+    estimator: Estimator = field(default_factory=Estimator)
+
+    def __post_init__(self) -> None:
+        """Refuse an IMU with sensor noise (the IMU replaces it) and estimator gains without an IMU."""
+        if self.imu is not None and not isinstance(self.imu, Imu):
+            raise ConfigError(f"disturbances.imu must be a quadctl.sensors.imu.Imu or None, got {self.imu!r}")
+        if self.imu is not None and self.sensor_noise.active:
+            raise ConfigError("imu and sensor_noise: give one; with an IMU the controllers see its estimate, "
+                              "the outer loop the true velocity (allowed: imu alone, or sensor_noise alone)")
+        if self.imu is None and self.estimator != Estimator():
+            raise ConfigError("estimator: its gains act on an IMU's readings; give imu too (e.g. imu = {})")
 
     def delay_steps(self, dt: float) -> int:
         """The control delay as a whole number of simulation steps of dt (s); ConfigError otherwise."""

@@ -47,6 +47,8 @@ rejecting a body torque (below). A track campaign's file::
     event = [10.0, 12.0]                          # s: the window of the *_event metrics (e.g. a gust's)
     payload = { time = 5.0, mass = 0.2 }          # quadctl.disturbances.Payload
     sensor_noise = { angles = 0.005 }             # quadctl.disturbances.SensorNoise
+    # imu = { gyro_bias = [0.01, 0, 0] }          # quadctl.sensors.imu.Imu (not with sensor_noise)
+    # estimator = { kp = 1.0, ki = 0.0 }          # quadctl.sensors.estimators.Estimator (with imu)
     delay = 0.002                                 # s, a whole number of steps
     motors = { tau = 0.02 }                       # quadctl.disturbances.Motors
     [scenario.uncertainty]                        # one entry per uncertain vehicle parameter
@@ -106,7 +108,8 @@ Every key is declared once, with its unit, meaning and limits, in the
 config sections below (:class:`CampaignSettings`, :class:`ScenarioSettings`), the
 distributions of :data:`quadctl.campaign.sampling.DISTRIBUTIONS`, or the config section of the
 subsystem it configures (wind: :func:`quadctl.wind.wind_from_dict`; payload,
-sensor noise, motors, envelope: :mod:`quadctl.disturbances`). Unknown keys and
+sensor noise, motors, envelope: :mod:`quadctl.disturbances`; imu, estimator:
+:mod:`quadctl.sensors`). Unknown keys and
 tables are errors; every error is one :class:`~quadctl.errors.ConfigError`
 whose message starts with the file and names the field, e.g.::
 
@@ -173,6 +176,8 @@ from quadctl.params import VEHICLE_FIELDS, FieldSpec, ModelParams, Vehicle, buil
 from quadctl.plants.ladder import PLANT_DOC, PLANT_NAMES, PlantModel
 from quadctl.presets import DEFAULT_PRESET, PRESETS
 from quadctl.references import AttitudeReference
+from quadctl.sensors.estimators import Estimator
+from quadctl.sensors.imu import Imu
 from quadctl.sim.attitude import paper_initial_state
 from quadctl.sim.flight_params import RATE_REFERENCES
 from quadctl.trajectories import TRAJECTORIES, Trajectory, resolve_trajectory
@@ -383,7 +388,8 @@ class ScenarioSettings:
 
 
 #: Keys of a ``[[scenario]]`` that are tables, besides those of :class:`ScenarioSettings`.
-SCENARIO_TABLES: tuple[str, ...] = ("wind", "payload", "sensor_noise", "motors", "torque", "uncertainty")
+SCENARIO_TABLES: tuple[str, ...] = ("wind", "payload", "sensor_noise", "motors", "torque", "uncertainty", "imu",
+                                     "estimator")
 
 
 @dataclass(frozen=True)
@@ -428,6 +434,7 @@ class Scenario:
             "event": None if self.event is None else list(self.event),
             **({} if self.attitude is None else self.attitude.to_json()),
             **({"plant": self.plant} if self.plant else {}),
+            **({} if d.imu is None else {"imu": to_dict(d.imu), "estimator": to_dict(d.estimator)}),
         }
 
 
@@ -551,11 +558,33 @@ def scenario_from_table(
         for p in UNCERTAIN_PARAMETERS
         if p in unc_raw
     )
-    dist = Disturbances(wind=wind, payload=payload, sensor_noise=noise, delay=s.delay, motors=motors, torque=torque)
+    imu, estimator = _sensors(t, where, dt, noise, timing)
+    dist = Disturbances(wind=wind, payload=payload, sensor_noise=noise, delay=s.delay, motors=motors, torque=torque,
+                        imu=imu, estimator=estimator)
     if s.plant == "aero" and torque.active:
         raise ConfigError(f"{where}.torque: an external moment is not modelled on plant = 'aero' (rung 3)")
     return Scenario(name=s.name, samples=s.samples, disturbances=dist, uncertainty=uncertainty,
                     event=_event(s.event, where, duration, timing), plant=s.plant)
+
+
+def _sensors(t: dict[str, Any], where: str, dt: float, noise: SensorNoise, timing: str) -> tuple[Imu | None, Estimator]:
+    """The scenario's IMU (None without an ``imu`` table) and its estimator, checked: the IMU's period a whole
+    number of steps of ``timing.dt``, not with sensor noise, an estimator only with an IMU."""
+    estimator = from_dict(Estimator, _table(t.get("estimator", {}), f"{where}.estimator"), f"{where}.estimator")
+    if "imu" not in t:
+        if "estimator" in t:
+            raise ConfigError(f"{where}.estimator: its gains act on an IMU's readings; give {where}.imu too "
+                              "(e.g. imu = {} for the default IMU)")
+        return None, estimator
+    imu = from_dict(Imu, _table(t["imu"], f"{where}.imu"), f"{where}.imu")
+    try:
+        imu.period_steps(dt)
+    except ConfigError as exc:
+        raise ConfigError(f"{where}.{exc} ({timing}.dt)") from None
+    if noise.active:
+        raise ConfigError(f"{where}.imu: not with sensor_noise (the IMU's estimate replaces it); allowed: one of "
+                          "imu, sensor_noise")
+    return imu, estimator
 
 
 def _event(event: tuple[float, ...], where: str, duration: float, timing: str) -> tuple[float, float] | None:

@@ -110,6 +110,9 @@ class EnvTiming:
         scenario = resolve_scenario(
             options.get("scenario"), options.get("campaign"), config.dt, config.duration, vehicle.design
         )
+        if scenario.disturbances.imu is not None:
+            raise ConfigError(f"scenario {scenario.name!r}: imu: the environments do not fly an IMU and estimator yet "
+                              "(their steps keep no sensor state); allowed: sensor_noise, or no imu table")
         if scenario.plant not in ("", "euler"):
             raise ConfigError(f"scenario {scenario.name!r}: plant = {scenario.plant!r}: the environments fly the "
                               "paper's Euler plant only; allowed: '' or 'euler'")
