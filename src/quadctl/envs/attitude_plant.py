@@ -81,7 +81,7 @@ def _fly_fleet(lo, hi, fp, sp, fa, substeps, rng):  # noqa: ANN001, ANN202
     own = scratch(fa.x[0], fa.x[0])
     for i in range(lo, hi):
         vehicle = with_plant(fp, ModelParams(*to_fixed_tuple(fa.plant[i], MODEL_PARAMS_SIZE)))
-        st = LoopState(fa.o[i], fa.ref[i], prev, fa.u[i], fa.delay_line[i], fa.rotor_speed[i])
+        st = LoopState(fa.o[i], fa.ref[i], prev, fa.u[i], fa.delay_line[i], fa.rotor_speed[i], prev[:0])
         k = fa.step[i]
         # Fresh accumulators: the loop counts the period's first sample, then its substeps.
         k, _, code, samples, steps = RUN((), prev[:0], (), prev[:0], vehicle, sp, signals, rng, fa.x[i], st, log,

@@ -5,7 +5,8 @@ returns one dict per spec: its identifiers (:data:`~quadctl.sim.spec.IDENTIFIERS
 its sampled values (``spec.sampled``, each key prefixed with
 :data:`~quadctl.sim.spec.PARAM_PREFIX`) and every column of
 :data:`~quadctl.sim.spec.RESULT_COLUMNS`: the outcome and every metric of
-:data:`quadctl.metrics.flight.FLIGHT_METRICS`.
+:data:`quadctl.metrics.flight.FLIGHT_METRICS`; a run with an IMU (``disturbances.imu``) adds those of
+:data:`quadctl.metrics.estimation.ESTIMATOR_METRICS`.
 
 Each flight is the loop of :mod:`quadctl.sim.pipeline` built as a single
 logged run builds it (:func:`quadctl.sim.closed_loop.flight_loop`: the same
@@ -51,6 +52,7 @@ from quadctl.controllers import make_controller
 from quadctl.controllers.base import AttitudeController, ControllerKernel
 from quadctl.disturbances import IDLE_STREAM, Disturbances, Envelope, check_seed, run_streams
 from quadctl.errors import ConfigError, QuadctlError
+from quadctl.metrics.estimation import ESTIMATOR_METRICS
 from quadctl.metrics.flight import FLIGHT_METRICS, FlightSums, metric_windows, zero_sample_sums, zero_step_sums
 from quadctl.outcome import outcome
 from quadctl.outer_loop import ReferenceLoop, outer_loop_for
@@ -72,7 +74,7 @@ from quadctl.sim.flight_params import (
 from quadctl.sim.pipeline import Loop
 from quadctl.sim.plants import plant_state
 from quadctl.sim.spec import IDENTIFIERS, PARAM_PREFIX, RunSpec
-from quadctl.sim.stages import loop_state
+from quadctl.sim.stages import LoopState, loop_state
 from quadctl.trajectories import Trajectory, resolve_trajectory
 
 _THREADS: list[int] = []
@@ -252,7 +254,7 @@ def _plan(index: int, spec: RunSpec, res: _Resources) -> _Plan:
         wind_model = spec.disturbances.wind
         if wind_model is not None and not hasattr(wind_model, "sample"):
             raise ConfigError(f"disturbances.wind must be a wind model with .sample(t_grid, rng), got {wind_model!r}")
-        if wind_model is None and not fp.noise.active:  # a run that draws nothing
+        if wind_model is None and not fp.noise.active and spec.disturbances.imu is None:  # a run that draws nothing
             check_seed(spec.seed)
             wind_rng = noise_rng = IDLE_STREAM
         else:
@@ -282,19 +284,23 @@ def _fly_compiled(plan: _Plan, setup: float, final_state: bool) -> dict[str, Any
     signals, sampling = plan.signals()
     x = plant_state(np.zeros(12), fp.rung)
 
-    def run(xs: np.ndarray, k_end: int) -> tuple:
+    def run(xs: np.ndarray, k_end: int, st: LoopState) -> tuple:
         return loop.kernel(kern.params, kern.state.copy(), plan.outer.kernel_params, np.zeros_like(plan.outer.state),
-                           fp, loop.params, signals, plan.noise_rng, xs, loop_state(fp), no_log(), 0, k_end, 0,
+                           fp, loop.params, signals, plan.noise_rng, xs, st, no_log(), 0, k_end, 0,
                            zero_sample_sums(), zero_step_sums())
 
     start = time.perf_counter()
     if not loaded(loop.kernel):  # a flight of no steps loads (or compiles) the loop: setup, as in fly()
-        run(x.copy(), 0)
+        run(x.copy(), 0, loop_state(fp))
     ready = time.perf_counter()
-    steps, _, code, samples, step_sums = run(x, fp.n_steps)
+    st = loop_state(fp)
+    steps, _, code, samples, step_sums = run(x, fp.n_steps, st)
     wall = time.perf_counter() - ready
     sums = FlightSums(samples, step_sums, fp.dt, int(steps), 0, wall, setup + sampling + ready - start)
-    return _row(plan, FLIGHT_METRICS.compute(sums), outcome(code, steps * fp.dt), x, final_state)
+    metrics = FLIGHT_METRICS.compute(sums)
+    if plan.spec.disturbances.imu is not None:
+        metrics.update(ESTIMATOR_METRICS.compute(st.sensed))
+    return _row(plan, metrics, outcome(code, steps * fp.dt), x, final_state)
 
 
 def _fly_python(plan: _Plan, setup: float, final_state: bool) -> dict[str, Any]:

@@ -33,6 +33,10 @@ t_k = k dt:
   held over step k, entering the drag only;
 * *payload*: from the first step with t_k >= ``payload.time`` the plant's
   mass is m + ``payload.mass`` (inertias unchanged);
+* *IMU and estimator* (``disturbances.imu``, :mod:`quadctl.sensors`): the attitude controller
+  sees a Mahony filter's estimated angles and the gyroscope's rates less the estimated bias, the
+  outer loop the true velocity; the estimator's error joins the metrics
+  (:data:`~quadctl.metrics.estimation.ESTIMATOR_METRICS`), its estimate the log;
 * *sensor noise*: the controllers see y = x + sigma n, n standard normal:
   the outer loop sees noisy velocities at each of its calls (every step), the
   attitude controller noisy angles and rates at each of its calls; drawn from
@@ -79,6 +83,7 @@ from quadctl._compile import loaded
 from quadctl.controllers.base import AttitudeController
 from quadctl.disturbances import IDLE_STREAM, Disturbances, Envelope, check_seed, run_streams
 from quadctl.errors import ConfigError
+from quadctl.metrics.estimation import ESTIMATOR_METRICS
 from quadctl.metrics.flight import (
     DEFAULT_TRANSIENT_S,
     FLIGHT_METRICS,
@@ -90,9 +95,11 @@ from quadctl.metrics.flight import (
 from quadctl.outer_loop import ReferenceLoop
 from quadctl.params import ModelParams, Saturation
 from quadctl.plants.ladder import EULER_PLANT, PlantModel
+from quadctl.sensors.stage import ESTIMATE_COLUMNS, ESTIMATE_WIDTH
 from quadctl.sim.common import Flight, RunLog, bind, check_timing, controller_steps, finish, timed
 from quadctl.sim.flight_params import (
     LOG_COLUMNS,
+    LOG_WIDTH,
     NO_FLAT,
     FlightParams,
     Signals,
@@ -105,7 +112,7 @@ from quadctl.sim.flight_params import (
 )
 from quadctl.sim.pipeline import Loop, Setup, build
 from quadctl.sim.plants import plant_state
-from quadctl.sim.stages import loop_state
+from quadctl.sim.stages import LoopState, loop_state
 from quadctl.trajectories import Trajectory
 
 #: The defaults of a flight's options, built once (config sections validate on construction).
@@ -152,15 +159,20 @@ def fly(
         loop = flight_loop(b.step, fp, disturbances, outer.reference)
         ostate = outer.state
 
-        def run(xs: np.ndarray, k_end: int, cstate: np.ndarray, os: np.ndarray, lg: np.ndarray) -> tuple:
+        def run(xs: np.ndarray, k_end: int, cstate: np.ndarray, os: np.ndarray, lg: np.ndarray,
+                st: LoopState) -> tuple:
             return loop.kernel(b.params, cstate, outer.kernel_params, os, fp, loop.params, signals, rng, xs,
-                               loop_state(fp), lg, 0, k_end, 0, zero_sample_sums(), zero_step_sums())
+                               st, lg, 0, k_end, 0, zero_sample_sums(), zero_step_sums())
 
         if not loaded(loop.kernel):  # load (or compile) the loop with a flight of no steps: setup
-            run(x.copy(), 0, b.state.copy(), ostate.copy(), log[:1].copy())
+            run(x.copy(), 0, b.state.copy(), ostate.copy(), log[:1].copy(), loop_state(fp))
         setup = time.perf_counter() - setup_start
-        result, wall = timed(lambda: run(x, fp.n_steps, b.state, ostate, log))
-        return finish(b, controller, result, x, fp.dt, wall, setup, FlightSums, FLIGHT_METRICS)
+        st = loop_state(fp)
+        result, wall = timed(lambda: run(x, fp.n_steps, b.state, ostate, log, st))
+        flight = finish(b, controller, result, x, fp.dt, wall, setup, FlightSums, FLIGHT_METRICS)
+    if disturbances is not None and disturbances.imu is not None:
+        flight.metrics.update(ESTIMATOR_METRICS.compute(st.sensed))
+    return flight
 
 
 @dataclass(kw_only=True)
@@ -173,12 +185,16 @@ class TrackRun(RunLog):
     (n+1, 3) the reference position (m), both read-only (shared with the
     other flights of the trajectory on the same grid:
     :func:`~quadctl.sim.flight_params.grid_reference`); ``att_ref`` (n+1, 3)
-    the outer loop's roll, pitch, yaw reference (rad).
+    the outer loop's roll, pitch, yaw reference (rad); ``estimate`` a flight with an IMU's estimate
+    (:data:`~quadctl.sensors.stage.ESTIMATE_COLUMNS`: ``x_hat`` (n+1, 6) the estimated angles and the
+    rates the controller saw, ``gyro_bias_hat`` and ``gyro_bias`` (n+1, 3) the bias estimate and the true
+    gyro bias, rad/s), None without one.
     """
 
     vref: np.ndarray
     pref: np.ndarray
     att_ref: np.ndarray
+    estimate: dict[str, np.ndarray] | None = None
 
 
 def simulate_track(
@@ -222,7 +238,7 @@ def simulate_track(
     fp = flight_params(prm, outer.prm, saturation, dt, n, every, rate_reference, dist,
                        DEFAULT_ENVELOPE if envelope is None else envelope, metric_windows(transient_s, event),
                        EULER_PLANT if plant_model is None else plant_model)
-    if dist.wind is None and not fp.noise.active:  # a flight that draws nothing
+    if dist.wind is None and not fp.noise.active and dist.imu is None:  # a flight that draws nothing
         check_seed(seed)
         wind_rng = noise_rng = IDLE_STREAM
     else:
@@ -230,7 +246,7 @@ def simulate_track(
     t_grid = np.arange(n + 1) * dt
     flat = flat_reference(trajectory, dt, n) if outer.reference == "se3" else NO_FLAT
     signals = Signals(vref, pref, sample_wind(dist, t_grid, wind_rng), flat)
-    log = new_log(n)
+    log = new_log(n, ESTIMATE_WIDTH if dist.imu is not None else 0)
     flight = fly(controller, outer, fp, signals, x0, noise_rng, engine, log, dist)
     reached = flight.steps
     # The inputs of the last sample repeat the one before (none for a flight that ended at its start).
@@ -245,6 +261,8 @@ def simulate_track(
         vref=vref[:end],
         pref=pref[:end],
         att_ref=logged["att_ref"],
+        estimate=None if dist.imu is None else {name: log[:end, LOG_WIDTH + cols.start:LOG_WIDTH + cols.stop]
+                                                for name, cols in ESTIMATE_COLUMNS.items()},
         dt=dt,
         controller_period=every * dt,
         **flight.log_fields(),

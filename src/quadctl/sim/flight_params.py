@@ -111,13 +111,14 @@ def no_log() -> np.ndarray:
     return np.zeros((1, LOG_WIDTH))
 
 
-def new_log(n_steps: int) -> np.ndarray:
+def new_log(n_steps: int, extra: int = 0) -> np.ndarray:
     """A log for n_steps steps, not initialised: rows k = 0..n, columns :data:`LOG_COLUMNS`: the state
     (12), the command before saturation (4), the input the plant received (4), the outer loop's attitude
-    reference (3). The loop writes the rows of the samples it reaches (input rows hold over
-    [t_k, t_k+1); the simulator repeats the last one) and the simulator keeps those. (One array, not
+    reference (3); then ``extra`` columns a stage logs (an IMU's estimate, :mod:`quadctl.sensors.stage`).
+    The loop writes the rows of the samples it reaches (input rows hold over [t_k, t_k+1); the simulator
+    repeats the last one) and the simulator keeps those. (One array, not
     four: measured cheaper to write in the loop; not filled with NaN: 0.2 ms of a 20 s flight.)"""
-    return np.empty((n_steps + 1, LOG_WIDTH))
+    return np.empty((n_steps + 1, LOG_WIDTH + extra))
 
 
 def _first_step_at(time: float, dt: float, n_steps: int) -> int:

@@ -47,15 +47,16 @@ from quadctl.errors import ConfigError
 from quadctl.integrate import rk4_step_inplace
 from quadctl.outcome import OK
 from quadctl.plants.ladder import AERO, RUNGS
+from quadctl.sensors import stage as sensor_stage
 from quadctl.sim import plants, stages
-from quadctl.sim.flight_params import FlightParams
+from quadctl.sim.flight_params import LOG_WIDTH, FlightParams
 from quadctl.sim.python_step import python_step
 from quadctl.sim.stages import record_state, record_step, saturate, scratch
 from quadctl.stacks.se3 import se3_reference
 
 #: The slots of the loop, in the order a step runs them: name -> the global names of its functions.
 SLOTS: dict[str, tuple[str, ...]] = {
-    "sensors": ("MEASURED", "SENSE_VELOCITY", "SENSE_ATTITUDE"),
+    "sensors": ("MEASURED", "SENSE_VELOCITY", "SENSE_ATTITUDE", "RECORD_SENSED"),
     "reference": ("REFERENCE",),
     "controller": ("STEP", "COMMAND_CHECK"),
     "delay": ("DELAYED", "DELAY"),
@@ -177,10 +178,15 @@ def _metrics(name: str, plant: str) -> Callable[[Setup], bool]:
 
 for _stage in (
     Stage("sensors", "exact", {"MEASURED": stages.its_input, "SENSE_VELOCITY": stages.no_measurement,
-                               "SENSE_ATTITUDE": stages.no_measurement}),
+                               "SENSE_ATTITUDE": stages.no_measurement, "RECORD_SENSED": stages.no_sensed_record}),
     Stage("sensors", "noisy", {"MEASURED": stages.its_output, "SENSE_VELOCITY": stages.noisy_velocity,
-                               "SENSE_ATTITUDE": stages.noisy_attitude},
+                               "SENSE_ATTITUDE": stages.noisy_attitude, "RECORD_SENSED": stages.no_sensed_record},
           applies=lambda s: s.fp.noise.active, params=lambda s: s.fp.noise),
+    Stage("sensors", "imu", {"MEASURED": stages.its_output, "SENSE_VELOCITY": sensor_stage.imu_velocity,
+                             "SENSE_ATTITUDE": sensor_stage.estimate_held,
+                             "RECORD_SENSED": sensor_stage.record_estimate},
+          applies=lambda s: s.disturbances.imu is not None and s.plant == "vehicle",
+          params=lambda s: sensor_stage.sensor_params(s.disturbances, s.fp.dt, s.fp.plant.gravity, LOG_WIDTH)),
     Stage("reference", "held", {"REFERENCE": stages.held_reference}, applies=lambda s: s.reference == "held"),
     Stage("reference", "outer_loop", {"REFERENCE": stages.outer_loop_reference},
           applies=lambda s: s.reference == "outer_loop" and s.fp.rate_mode == 0),
@@ -262,6 +268,7 @@ def build(setup: Setup) -> Loop:
 MEASURED: Any = None
 SENSE_VELOCITY: Any = None
 SENSE_ATTITUDE: Any = None
+RECORD_SENSED: Any = None
 REFERENCE: Any = None
 STEP: Any = None
 COMMAND_CHECK: Any = None
@@ -308,7 +315,7 @@ def fly_steps(cparams, cstate, oparams, ostate, fp, sp, sig, rng, x, st, log, k,
     loop-invariant (a plant chosen per step costs 30 % of the flight).
     """
     # The records' arrays as locals: an array read from a record inside the loop costs reference counting.
-    o, ref9, prev, u_att, delay_line, w_rotor = st
+    o, ref9, prev, u_att, delay_line, w_rotor, sensed = st
     xe = VIEW(x)  # the plant's Euler view: x itself on the Euler plants
     if own is None:
         xm, work, u, u_sat, u_del, u_plant, w_cmd = scratch(x, xe)
@@ -335,11 +342,11 @@ def fly_steps(cparams, cstate, oparams, ostate, fp, sp, sig, rng, x, st, log, k,
         end = min(k_end, fp.payload_step if phase == 0 else k_end)
         while k < end:
             t = k * fp.dt
-            SENSE_VELOCITY(xe, xm, rng, sp.sensors)
+            SENSE_VELOCITY(xe, xm, rng, sp.sensors, sensed)
             REFERENCE(k, t, meas, vref, flat, oparams, ostate, o, prev, ref9, fp.dt)
             if call_in == 0:
                 call_in = fp.every
-                SENSE_ATTITUDE(xe, xm, rng, sp.sensors)
+                SENSE_ATTITUDE(xe, xm, rng, sp.sensors, sensed)
                 STEP(t, xa, ref9, cparams, cstate, u_att)
                 code = COMMAND_CHECK(u_att)
                 if code != OK:
@@ -350,6 +357,7 @@ def fly_steps(cparams, cstate, oparams, ostate, fp, sp, sig, rng, x, st, log, k,
             ROTORS(t, u_in, prm, w_rotor, w_cmd, u_plant, sp.rotors)
             steps = ADD_STEP(steps, t, xe, u, u_applied, o, fp)
             record_step(log, k, xe, u, u_applied, o)
+            RECORD_SENSED(log, k, xm, sp.sensors, sensed)
             held = DISTURB(k, t, xe, HOLD(k, u_applied, prm, wind), sp.disturbance)
             rk4_step_inplace(DERIVATIVES, x, held, dprm, fp.dt, work)
             AFTER_STEP(x, xe)

@@ -13,7 +13,9 @@ for a disabled stage, which then copies nothing):
 
 * sensors (:func:`no_measurement`, or :func:`noisy_velocity` and :func:`noisy_attitude`):
   what the outer loop (every step) and the attitude controller (at its calls) measure: the
-  state itself, or it plus white noise into ``xm`` (:class:`~quadctl.sim.flight_params.NoiseParams`);
+  state itself, or it plus white noise into ``xm`` (:class:`~quadctl.sim.flight_params.NoiseParams`),
+  or an IMU's attitude estimate (:mod:`quadctl.sensors.stage`, which keeps its state in the
+  loop state's ``sensed`` and logs it with :func:`no_sensed_record`'s slot);
 * reference (:func:`outer_loop_reference`, :func:`outer_loop_rate_reference`,
   :func:`held_reference`): the outer loop (eqs. 56-61, :func:`quadctl.outer_loop.outer_step`)
   gives o = (U1, phi_ref, theta_ref, psi_ref) and the inner loop's reference ``ref9``
@@ -53,6 +55,7 @@ from quadctl.model import HeldInput
 from quadctl.outcome import CONTROLLER, OK
 from quadctl.outer_loop import outer_step
 from quadctl.plants.ladder import AERO
+from quadctl.sensors.stage import sensed_state
 
 if TYPE_CHECKING:
     from quadctl.sim.flight_params import FlightParams
@@ -71,7 +74,8 @@ class LoopState(NamedTuple):
     ``o`` the outer loop's output (U1, phi_ref, theta_ref, psi_ref), or what the caller holds there;
     ``ref9`` the attitude controller's reference; ``prev`` the previous angle (0:3) and rate (3:6)
     references; ``u_att`` the attitude command (U2, U3, U4), held between calls; ``delay_line``
-    (max(D, 1), 4) for a delay of D steps; ``w_rotor`` the rotor speeds (rad/s). (The loop's scratch,
+    (max(D, 1), 4) for a delay of D steps; ``w_rotor`` the rotor speeds (rad/s); ``sensed`` the state of
+    the sensors stage (an IMU's biases, its estimator's, :data:`quadctl.sensors.stage.SENSED`). (The loop's scratch,
     :class:`Scratch`, is apart: the loop allocates it, see :func:`quadctl.sim.pipeline.fly_steps`.)
     """
 
@@ -81,6 +85,7 @@ class LoopState(NamedTuple):
     u_att: np.ndarray
     delay_line: np.ndarray
     w_rotor: np.ndarray
+    sensed: np.ndarray
 
 
 class Scratch(NamedTuple):
@@ -114,7 +119,7 @@ def loop_state(fp: FlightParams) -> LoopState:
     if fp.motors.active or fp.rung == AERO:
         rotor_speed_commands(hover, fp.design, fp.motors.w_min, fp.motors.w_max, w_rotor)
     return LoopState(np.zeros(4), np.zeros(9), np.zeros(6), np.zeros(3), np.tile(hover, (max(fp.delay_steps, 1), 1)),
-                     w_rotor)
+                     w_rotor, sensed_state())
 
 
 # -- where a slot's output is (chosen once per call of the loop) ------------------------------------------
@@ -150,18 +155,23 @@ def measure(x, xm, first, sigma, rng):  # noqa: ANN001, ANN201
 
 
 @stage
-def no_measurement(x, xm, rng, p):  # noqa: ANN001, ANN201, ARG001
+def no_measurement(x, xm, rng, p, sensed):  # noqa: ANN001, ANN201, ARG001
     """Exact sensors measure nothing: the state is what the controllers read."""
 
 
 @stage
-def noisy_velocity(x, xm, rng, p):  # noqa: ANN001, ANN201
+def noisy_velocity(x, xm, rng, p, sensed):  # noqa: ANN001, ANN201, ARG001
     """The outer loop's velocities (x[3:6]) with white noise of ``p.velocity`` (m/s) at every step."""
     measure(x, xm, 3, p.velocity, rng)
 
 
 @stage
-def noisy_attitude(x, xm, rng, p):  # noqa: ANN001, ANN201
+def no_sensed_record(log, k, xm, p, sensed):  # noqa: ANN001, ANN201, ARG001
+    """Sensors without a state of their own log nothing beside the flight's log."""
+
+
+@stage
+def noisy_attitude(x, xm, rng, p, sensed):  # noqa: ANN001, ANN201, ARG001
     """The attitude controller's angles, then rates (the last six states), with white noise of ``p.angles``
     (rad) and ``p.rates`` (rad/s), at its calls."""
     first = x.shape[0] - 6
@@ -363,6 +373,7 @@ __all__ = [
     "no_delay",
     "no_disturbance",
     "no_measurement",
+    "no_sensed_record",
     "noisy_attitude",
     "noisy_velocity",
     "outer_loop_rate_reference",
