@@ -18,6 +18,7 @@ here), so one map of units, :data:`RESULT_UNITS`, serves the summaries of either
 from __future__ import annotations
 
 from quadctl.metrics.attitude import ATTITUDE_METRICS
+from quadctl.metrics.estimation import ESTIMATOR_METRICS
 from quadctl.metrics.flight import FLIGHT_METRICS
 from quadctl.metrics.table import Metric
 from quadctl.metrics.tracking import TRACKING_METRICS
@@ -43,7 +44,7 @@ KIND_METRICS: dict[str, tuple[str, ...]] = {
 
 def _units() -> dict[str, str]:
     units: dict[str, str] = {}
-    for table in (FLIGHT_METRICS, ATTITUDE_METRICS, TRACKING_METRICS):
+    for table in (FLIGHT_METRICS, ATTITUDE_METRICS, TRACKING_METRICS, ESTIMATOR_METRICS):
         for name, unit in table.units.items():
             if units.setdefault(name, unit) != unit:
                 raise ValueError(f"metric {name!r} has the unit {units[name]!r} in one table and {unit!r} in another")

@@ -12,7 +12,9 @@ identifiers (run_id, campaign, controller, scenario, sample, seed), one
 ``param_<name>`` column per parameter sampled anywhere in the campaign (null
 where a scenario does not sample it), then the result columns of the campaign's
 kind (:data:`quadctl.campaign.kinds.KIND_COLUMNS`; a track campaign's are
-:data:`~quadctl.sim.spec.RESULT_COLUMNS`). The kind is the manifest's
+:data:`~quadctl.sim.spec.RESULT_COLUMNS`), then, when a scenario flies an IMU
+(:func:`manifest_estimates`), the estimator's metrics
+(:data:`quadctl.metrics.estimation.ESTIMATOR_METRICS`, null for the runs without one). The kind is the manifest's
 ``resolved.campaign.kind``, absent for a track campaign (:func:`manifest_kind`:
 a track campaign's manifest is the one written before campaigns had kinds). A part is
 written to a temporary name, flushed to disk and renamed (``os.replace``,
@@ -50,6 +52,7 @@ from quadctl.campaign.kinds import DEFAULT_KIND, KIND_COLUMNS, KINDS, RESULT_UNI
 from quadctl.errors import ConfigError
 from quadctl.files import atomic_write, atomic_write_json, read_json
 from quadctl.folder_lock import LOCK, FolderError, probe_lock, release_lock, take_lock
+from quadctl.metrics.estimation import ESTIMATOR_METRICS
 from quadctl.outcome import STATUS_FAILED, STATUS_OK
 from quadctl.params import VEHICLE_FIELDS
 from quadctl.sim.spec import OUTCOME_COLUMNS, param_column
@@ -82,12 +85,13 @@ class StorageError(FolderError):
     """A campaign's output folder cannot be used: another campaign's, not empty, locked, or damaged."""
 
 
-def result_schema(parameters: Sequence[str], kind: str = DEFAULT_KIND) -> pa.Schema:
+def result_schema(parameters: Sequence[str], kind: str = DEFAULT_KIND, estimates: bool = False) -> pa.Schema:
     """The fixed schema of the rows of a campaign of ``kind`` that samples ``parameters`` (units in field
-    metadata)."""
+    metadata); ``estimates``: a scenario flies an IMU, and the estimator's metrics follow (null in the rows of
+    the runs without one)."""
     fields = [pa.field(n, t, nullable=False) for n, t in IDENTIFIERS]
     fields += [pa.field(param_column(p), pa.float64(), metadata={"unit": _UNITS[p]}) for p in parameters]
-    for c in KIND_COLUMNS[kind]:
+    for c in (*KIND_COLUMNS[kind], *(ESTIMATOR_METRICS.names if estimates else ())):
         if c in TEXT_RESULTS:
             fields.append(pa.field(c, pa.string(), nullable=False))
         else:
@@ -126,7 +130,8 @@ def _check_row(row: Mapping[str, Any], spec: CampaignSpec, schema: pa.Schema) ->
     spec's identifiers and has a known status; ValueError otherwise."""
     rid = spec.run_id
     prefix = param_column("")
-    needed = [n for n in schema.names if not n.startswith(prefix) or n[len(prefix):] in spec.sampled]
+    needed = [n for n in schema.names if (not n.startswith(prefix) or n[len(prefix):] in spec.sampled)
+              and n not in ESTIMATOR_METRICS]
     missing = [n for n in needed if n not in row]
     extra = sorted(set(row) - set(schema.names))
     if missing or extra:
@@ -185,6 +190,12 @@ MANIFEST_KEYS: tuple[tuple[str, Any, str], ...] = (
     ("resolved.campaign.metrics", lambda v: _strings(v, tuple(RESULT_UNITS)), "a list of metric names"),
     ("resolved.scenarios", _scenarios, "a list of scenarios, each with a name"),
 )
+
+
+def manifest_estimates(manifest: Mapping[str, Any]) -> bool:
+    """Whether a campaign's rows carry the estimator's metrics: a scenario of it flies an IMU (the manifest of
+    a campaign without one, every manifest written before IMUs, gives the flight table's columns alone)."""
+    return any("imu" in s for s in manifest["resolved"]["scenarios"])
 
 
 def manifest_kind(manifest: Mapping[str, Any]) -> str:
@@ -336,7 +347,7 @@ def read_results(out: Path, columns: Sequence[str] | None = None) -> pa.Table:
     """
     out = Path(out)
     manifest = require_manifest(out)
-    schema = result_schema(manifest["param_columns"], manifest_kind(manifest))
+    schema = result_schema(manifest["param_columns"], manifest_kind(manifest), manifest_estimates(manifest))
     names = _wanted(schema, columns, out / MANIFEST)
     tables = [_read_part(part, schema, names) for part in part_files(out)]
     subset = pa.schema([schema.field(c) for c in names], metadata=schema.metadata)
@@ -404,7 +415,8 @@ class ResultStore:
     def __init__(self, out: str | Path, manifest: Mapping[str, Any]) -> None:
         self.out = Path(out)
         self.manifest = dict(manifest)
-        self.schema = result_schema(self.manifest["param_columns"], manifest_kind(self.manifest))
+        self.schema = result_schema(self.manifest["param_columns"], manifest_kind(self.manifest),
+                                    manifest_estimates(self.manifest))
         self._session = f"{time.strftime('%Y%m%dT%H%M%S')}-{os.getpid()}"
         self._parts = 0
         self._lock_fd: int | None = None

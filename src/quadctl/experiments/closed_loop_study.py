@@ -22,6 +22,7 @@ from quadctl.figure_style import DEFAULT_FILES, FigureFiles
 from quadctl.figures import Figure, flights
 from quadctl.figures.flights import FlightSeries
 from quadctl.files import atomic_write, atomic_write_json, atomic_write_text, make_folder
+from quadctl.metrics.estimation import ESTIMATOR_METRICS
 from quadctl.metrics.flight import FLIGHT_METRICS
 from quadctl.outer_loop import outer_loop_for
 from quadctl.sim.closed_loop import TrackRun, simulate_track
@@ -40,7 +41,11 @@ class TrackResult(StudyRun):
     trajectory: Trajectory
 
     def summary(self, study: Study) -> dict[str, Any]:
-        """The JSON object of ``quadctl track --json`` (metric names and units from the table)."""
+        """The JSON object of ``quadctl track --json`` (metric names and units from the table; a flight with an
+        IMU's from the estimator's too)."""
+        run = self.run.summary(FLIGHT_METRICS)
+        if self.run.estimate is not None:
+            run["units"] = {**run["units"], **ESTIMATOR_METRICS.units}
         return {
             "controller": self.controller,
             "trajectory": self.trajectory.name,
@@ -49,7 +54,7 @@ class TrackResult(StudyRun):
             "plant": study.config.plant,
             "duration": study.track.duration,
             "dt": study.track.dt,
-            **self.run.summary(FLIGHT_METRICS),
+            **run,
             "track": {**to_dict(study.track), "controller": self.controller},
             "outer_loop": to_dict(study.outer_loop),
             "envelope": to_dict(study.envelope),
@@ -95,18 +100,33 @@ TRACK_COLUMNS: tuple[str, ...] = (
 )  # fmt: skip
 
 
+#: Columns a flight with an IMU adds (:data:`quadctl.sensors.stage.ESTIMATE_COLUMNS`): the estimated angles
+#: and the rates the controller saw (rad, rad/s), the gyro-bias estimate and the true gyro bias (rad/s).
+ESTIMATE_CSV_COLUMNS: tuple[str, ...] = (
+    "phi_hat", "theta_hat", "psi_hat", "p_hat", "q_hat", "r_hat", "bias_p_hat", "bias_q_hat", "bias_r_hat",
+    "bias_p", "bias_q", "bias_r",
+)  # fmt: skip
+
+
 def track_columns(res: TrackResult) -> dict[str, np.ndarray]:
     """The time series of a flight by column (:data:`TRACK_COLUMNS`): t, the 12 states, velocity, position and
-    attitude references, inputs; what its CSV holds and its figures draw."""
+    attitude references, inputs, then for a flight with an IMU its estimate (:data:`ESTIMATE_CSV_COLUMNS`);
+    what its CSV holds and its figures draw."""
     r = res.run
-    data = np.column_stack([r.t, r.x, r.vref, r.pref, r.att_ref, r.u_cmd, r.u])
-    return {name: data[:, i] for i, name in enumerate(TRACK_COLUMNS)}
+    parts = [r.t, r.x, r.vref, r.pref, r.att_ref, r.u_cmd, r.u]
+    names = TRACK_COLUMNS
+    if r.estimate is not None:
+        parts += [r.estimate["x_hat"], r.estimate["gyro_bias_hat"], r.estimate["gyro_bias"]]
+        names += ESTIMATE_CSV_COLUMNS
+    data = np.column_stack(parts)
+    return {name: data[:, i] for i, name in enumerate(names)}
 
 
 def write_track_csv(res: TrackResult, path: Path) -> None:
     """The time series of a flight (:func:`track_columns`) as CSV."""
-    data = np.column_stack(list(track_columns(res).values()))
-    atomic_write(path, lambda tmp: np.savetxt(tmp, data, delimiter=",", header=",".join(TRACK_COLUMNS), comments="",
+    columns = track_columns(res)
+    data = np.column_stack(list(columns.values()))
+    atomic_write(path, lambda tmp: np.savetxt(tmp, data, delimiter=",", header=",".join(columns), comments="",
                                              fmt="%.9g"))
 
 
@@ -192,6 +212,7 @@ def run_paper_tracks(
 
 __all__ = [
     "PAPER_FIGURES",
+    "ESTIMATE_CSV_COLUMNS",
     "TRACK_COLUMNS",
     "TrackResult",
     "flight_series",

@@ -87,7 +87,8 @@ def read_json(path: Path) -> dict[str, Any]:
 
 
 def read_series(path: Path, columns: tuple[str, ...]) -> dict[str, np.ndarray]:
-    """A CSV time series by column name; its header must be ``columns``."""
+    """A CSV time series by column name; its header must start with ``columns`` (the columns after them, an IMU
+    flight's estimate, are read too)."""
     try:
         with path.open(encoding="utf-8") as fh:
             header = tuple(fh.readline().strip().split(","))
@@ -96,9 +97,9 @@ def read_series(path: Path, columns: tuple[str, ...]) -> dict[str, np.ndarray]:
         raise ConfigError(f"{path}: missing") from None
     except (OSError, ValueError) as exc:
         raise ConfigError(f"{path}: unreadable time series ({exc})") from None
-    if header != columns or data.shape[1] != len(columns):
+    if header[:len(columns)] != columns or data.shape[1] != len(header):
         raise ConfigError(f"{path}: expected the columns {','.join(columns)}, found {','.join(header)}")
-    return {name: data[:, i] for i, name in enumerate(columns)}
+    return {name: data[:, i] for i, name in enumerate(header)}
 
 
 @dataclass(frozen=True)
