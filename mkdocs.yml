@@ -15,6 +15,7 @@ nav:
   - Home: index.md
   - Guides:
       - The model and its readings: model.md
+      - Sensors and estimation: sensors.md
       - Reproducing the paper: reproduction.md
       - Metrics: metrics.md
       - Campaigns: campaigns.md
@@ -25,6 +26,7 @@ nav:
   - API reference:
       - The vehicle and its model: api/model.md
       - The plant ladder: api/plants.md
+      - Sensors and estimation: api/sensors.md
       - Controllers: api/controllers.md
       - Simulation: api/simulation.md
       - Metrics: api/metrics.md

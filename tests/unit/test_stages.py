@@ -114,8 +114,8 @@ def test_the_loop_state_fills_the_delay_line_and_the_rotors_with_hover() -> None
 def _sense(x, noise, rng, calls):  # noqa: ANN001, ANN202
     xm = x.copy()
     for _ in range(calls):
-        stages.noisy_velocity(x, xm, rng, noise)
-        stages.noisy_attitude(x, xm, rng, noise)
+        stages.noisy_velocity(x, xm, rng, noise, None)
+        stages.noisy_attitude(x, xm, rng, noise, None)
     return xm
 
 
@@ -143,7 +143,7 @@ def test_a_noise_group_with_zero_deviation_draws_nothing() -> None:
 def test_exact_sensors_let_the_controllers_read_the_state() -> None:
     x, xm = np.arange(12.0), np.zeros(12)
     assert stages.its_input(x, xm) is x and stages.its_output(x, xm) is xm
-    stages.no_measurement(x, xm, None, ())
+    stages.no_measurement(x, xm, None, (), None)
     assert not xm.any()
 
 

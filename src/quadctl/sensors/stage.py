@@ -26,10 +26,9 @@ from typing import NamedTuple
 import numpy as np
 from numba.extending import register_jitable
 
-from quadctl.disturbances import Disturbances
 from quadctl.plants.quaternion import from_euler, to_euler
-from quadctl.sensors.estimators import EstimatorParams, estimator_params, mahony_update, wrap
-from quadctl.sensors.imu import ImuParams, draw_biases, imu_params, sample
+from quadctl.sensors.estimators import Estimator, EstimatorParams, estimator_params, mahony_update, wrap
+from quadctl.sensors.imu import Imu, ImuParams, draw_biases, imu_params, sample
 
 #: The slices of a flight's ``sensed`` array: started flag, steps to the next IMU sample, the previous
 #: velocity (m/s), the estimate q_hat, the bias estimate b_hat (rad/s), the true gyro and accelerometer
@@ -57,11 +56,10 @@ class SensorParams(NamedTuple):
     log_width: int
 
 
-def sensor_params(disturbances: Disturbances, dt: float, gravity: float, log_width: int) -> SensorParams:
-    """The :class:`SensorParams` of a flight with the IMU and estimator of ``disturbances`` (its ``imu`` set)."""
-    assert disturbances.imu is not None
-    return SensorParams(imu_params(disturbances.imu, dt, gravity), estimator_params(disturbances.estimator),
-                        int(log_width))
+def sensor_params(imu: Imu, estimator: Estimator, dt: float, gravity: float, log_width: int) -> SensorParams:
+    """The :class:`SensorParams` of a flight of step dt (s) under gravity g (m/s^2) with ``imu`` and
+    ``estimator``, whose log has ``log_width`` columns before the estimate's."""
+    return SensorParams(imu_params(imu, dt, gravity), estimator_params(estimator), int(log_width))
 
 
 def sensed_state() -> np.ndarray:

@@ -172,6 +172,13 @@ def _plant(kind: str, rung: str = "euler") -> Callable[[Setup], bool]:
     return lambda setup: setup.plant == kind and setup.fp.rung == code
 
 
+def _sensor_params(setup: Setup) -> sensor_stage.SensorParams:
+    """The IMU stage's record of a flight with an IMU (``setup.disturbances.imu`` set)."""
+    d = setup.disturbances
+    assert d.imu is not None
+    return sensor_stage.sensor_params(d.imu, d.estimator, setup.fp.dt, setup.fp.plant.gravity, LOG_WIDTH)
+
+
 def _metrics(name: str, plant: str) -> Callable[[Setup], bool]:
     return lambda setup: setup.plant == plant and setup.metric_table == name
 
@@ -186,7 +193,7 @@ for _stage in (
                              "SENSE_ATTITUDE": sensor_stage.estimate_held,
                              "RECORD_SENSED": sensor_stage.record_estimate},
           applies=lambda s: s.disturbances.imu is not None and s.plant == "vehicle",
-          params=lambda s: sensor_stage.sensor_params(s.disturbances, s.fp.dt, s.fp.plant.gravity, LOG_WIDTH)),
+          params=lambda s: _sensor_params(s)),
     Stage("reference", "held", {"REFERENCE": stages.held_reference}, applies=lambda s: s.reference == "held"),
     Stage("reference", "outer_loop", {"REFERENCE": stages.outer_loop_reference},
           applies=lambda s: s.reference == "outer_loop" and s.fp.rate_mode == 0),
