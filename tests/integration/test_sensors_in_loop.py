@@ -87,6 +87,16 @@ def test_exact_sensors_give_the_estimator_nothing_to_err_on() -> None:
     assert quiet.metrics["estimate_error_max_deg"] < 1e-9
 
 
+def test_the_imu_samples_at_its_own_rate_and_the_controller_reads_the_held_sample() -> None:
+    """At 250 Hz on a 1 ms step the rates the controller sees change every 4th step only (the gyro's sample,
+    held), from k = 0; the true rates change every step."""
+    _, run = _hover("lqr", Disturbances(imu=Imu(rate=250.0)), duration=1.0, transient=0.5)
+    seen = run.estimate["x_hat"][:-1, 3:]  # type: ignore[index]
+    changes = np.flatnonzero(np.any(np.diff(seen, axis=0) != 0.0, axis=1)) + 1
+    assert changes.size > 0 and np.all(changes % 4 == 0)
+    assert np.all(np.any(np.diff(run.x[:-1, 9:], axis=0) != 0.0, axis=1)[10:])
+
+
 def _spec(controller: str, seed: int, disturbances: Disturbances) -> RunSpec:
     return RunSpec(run_id=f"{controller}-{seed}", campaign="c", controller=controller, scenario="imu", sample=seed,
                    seed=seed, controller_config=STUDY.controller_config(controller), design=PRM, plant=PRM,
