@@ -30,17 +30,23 @@ from quadctl.plants.quaternion import from_euler, to_euler
 from quadctl.sensors.estimators import Estimator, EstimatorParams, estimator_params, mahony_update, wrap
 from quadctl.sensors.imu import Imu, ImuParams, draw_biases, imu_params, sample
 
-#: The slices of a flight's ``sensed`` array: started flag, steps to the next IMU sample, the previous
+# Where each part of a flight's ``sensed`` array starts (compile-time constants of the stage).
+_STARTED, _COUNTDOWN, _V_PREV, _Q_HAT, _B_HAT, _GYRO_BIAS, _ACCEL_BIAS = 0, 1, 2, 5, 9, 12, 15
+_GYRO, _ACCEL, _HEADING, _ERROR2, _ERROR_MAX, _COUNT = 18, 21, 24, 25, 28, 31
+SENSED_SIZE = 32
+
+#: The parts of a flight's ``sensed`` array: started flag, steps to the next IMU sample, the previous
 #: velocity (m/s), the estimate q_hat, the bias estimate b_hat (rad/s), the true gyro and accelerometer
 #: biases, the held gyro (rad/s) and accelerometer (m/s^2) readings and heading (rad), the sums of squared
 #: angle errors (rad^2), the largest |errors| (rad), the steps counted.
 SENSED: dict[str, slice] = {
-    "started": slice(0, 1), "countdown": slice(1, 2), "v_prev": slice(2, 5), "q_hat": slice(5, 9),
-    "b_hat": slice(9, 12), "gyro_bias": slice(12, 15), "accel_bias": slice(15, 18), "gyro": slice(18, 21),
-    "accel": slice(21, 24), "heading": slice(24, 25), "error2": slice(25, 28), "error_max": slice(28, 31),
-    "n": slice(31, 32),
+    "started": slice(_STARTED, _STARTED + 1), "countdown": slice(_COUNTDOWN, _COUNTDOWN + 1),
+    "v_prev": slice(_V_PREV, _V_PREV + 3), "q_hat": slice(_Q_HAT, _Q_HAT + 4), "b_hat": slice(_B_HAT, _B_HAT + 3),
+    "gyro_bias": slice(_GYRO_BIAS, _GYRO_BIAS + 3), "accel_bias": slice(_ACCEL_BIAS, _ACCEL_BIAS + 3),
+    "gyro": slice(_GYRO, _GYRO + 3), "accel": slice(_ACCEL, _ACCEL + 3), "heading": slice(_HEADING, _HEADING + 1),
+    "error2": slice(_ERROR2, _ERROR2 + 3), "error_max": slice(_ERROR_MAX, _ERROR_MAX + 3),
+    "n": slice(_COUNT, _COUNT + 1),
 }
-SENSED_SIZE = 32
 
 #: The log columns an IMU flight adds after :data:`~quadctl.sim.flight_params.LOG_COLUMNS` (offsets from
 #: its width): the estimated angles and rates the controller sees, the bias estimate, the true gyro bias.
@@ -70,41 +76,45 @@ def sensed_state() -> np.ndarray:
 @register_jitable
 def _start(x, s, p, rng):  # noqa: ANN001, ANN202
     """The first step: the biases drawn, q_hat the attitude of x, b_hat zero, the first sample due now."""
-    draw_biases(p.imu, s[12:15], s[15:18], rng)
+    draw_biases(p.imu, s[_GYRO_BIAS:_GYRO_BIAS + 3], s[_ACCEL_BIAS:_ACCEL_BIAS + 3], rng)
     q = from_euler(x[6], x[7], x[8])
     for i in range(4):
-        s[5 + i] = q[i]
+        s[_Q_HAT + i] = q[i]
     for i in range(3):
-        s[2 + i] = x[3 + i]
-        s[9 + i] = 0.0
-    s[0] = 1.0
-    s[1] = 0.0
+        s[_V_PREV + i] = x[3 + i]
+        s[_B_HAT + i] = 0.0
+    s[_STARTED] = 1.0
+    s[_COUNTDOWN] = 0.0
 
 
 @register_jitable(inline="always")
 def imu_velocity(x, xm, rng, p, s):  # noqa: ANN001, ANN201
     """The IMU and the estimator over step k (module docstring): ``xm`` what the controllers read."""
-    if s[0] == 0.0:
+    if s[_STARTED] == 0.0:
         _start(x, s, p, rng)
-    if s[1] == 0.0:
-        s[24] = sample(x, s[2:5], s[12:15], s[15:18], s[18:21], s[21:24], p.imu, rng)
+    v_prev, q_hat, b_hat, gyro, accel = (s[_V_PREV:_V_PREV + 3], s[_Q_HAT:_Q_HAT + 4], s[_B_HAT:_B_HAT + 3],
+                                         s[_GYRO:_GYRO + 3], s[_ACCEL:_ACCEL + 3])
+    if s[_COUNTDOWN] == 0.0:
+        s[_HEADING] = sample(x, v_prev, s[_GYRO_BIAS:_GYRO_BIAS + 3], s[_ACCEL_BIAS:_ACCEL_BIAS + 3], gyro, accel,
+                             p.imu, rng)
         aided = p.estimator.aiding / p.imu.dt  # 0: gravity alone, else the measured velocity's acceleration
-        reference = ((x[3] - s[2]) * aided, (x[4] - s[3]) * aided, (x[5] - s[4]) * aided - p.imu.gravity)
-        mahony_update(s[5:9], s[9:12], s[18:21], s[21:24], reference, s[24], p.imu.period, p.estimator)
-        s[1] = float(p.imu.period_steps)
-    s[1] -= 1.0
+        reference = ((x[3] - v_prev[0]) * aided, (x[4] - v_prev[1]) * aided,
+                     (x[5] - v_prev[2]) * aided - p.imu.gravity)
+        mahony_update(q_hat, b_hat, gyro, accel, reference, s[_HEADING], p.imu.period, p.estimator)
+        s[_COUNTDOWN] = float(p.imu.period_steps)
+    s[_COUNTDOWN] -= 1.0
     for i in range(3):
-        s[2 + i] = x[3 + i]
-    angles = to_euler(s[5], s[6], s[7], s[8])
+        v_prev[i] = x[3 + i]
+    angles = to_euler(q_hat[0], q_hat[1], q_hat[2], q_hat[3])
     for i in range(6):
         xm[i] = x[i]
     for i in range(3):
         xm[6 + i] = angles[i]
-        xm[9 + i] = s[18 + i] - s[9 + i]
+        xm[9 + i] = gyro[i] - b_hat[i]
         e = wrap(angles[i] - x[6 + i])
-        s[25 + i] += e * e
-        s[28 + i] = max(s[28 + i], abs(e))
-    s[31] += 1.0
+        s[_ERROR2 + i] += e * e
+        s[_ERROR_MAX + i] = max(s[_ERROR_MAX + i], abs(e))
+    s[_COUNT] += 1.0
 
 
 @register_jitable(inline="always")
@@ -123,8 +133,8 @@ def record_estimate(log, k, xm, p, s):  # noqa: ANN001, ANN201
     for i in range(6):
         log[row, w + i] = xm[6 + i]
     for i in range(3):
-        log[row, w + 6 + i] = s[9 + i]
-        log[row, w + 9 + i] = s[12 + i]
+        log[row, w + 6 + i] = s[_B_HAT + i]
+        log[row, w + 9 + i] = s[_GYRO_BIAS + i]
 
 
 __all__ = ["ESTIMATE_COLUMNS", "ESTIMATE_WIDTH", "SENSED", "SENSED_SIZE", "SensorParams", "estimate_held",

@@ -15,7 +15,8 @@ for a disabled stage, which then copies nothing):
   what the outer loop (every step) and the attitude controller (at its calls) measure: the
   state itself, or it plus white noise into ``xm`` (:class:`~quadctl.sim.flight_params.NoiseParams`),
   or an IMU's attitude estimate (:mod:`quadctl.sensors.stage`, which keeps its state in the
-  loop state's ``sensed`` and logs it with :func:`no_sensed_record`'s slot);
+  loop state's ``sensed`` and logs its estimate beside the flight's log; :func:`no_sensed_record`
+  is that function's no-op for the other sensors);
 * reference (:func:`outer_loop_reference`, :func:`outer_loop_rate_reference`,
   :func:`held_reference`): the outer loop (eqs. 56-61, :func:`quadctl.outer_loop.outer_step`)
   gives o = (U1, phi_ref, theta_ref, psi_ref) and the inner loop's reference ``ref9``
