@@ -8,6 +8,8 @@
   is off its reference by e = e_hat - b / kp. With ki > 0 the filter learns b and the offset vanishes.
 * A batch's row of a run with an IMU equals its logged flight's metrics bit for bit, estimator's included.
 * A flight without an IMU is the flight it was: the exact stage, equal to the minimal reference loop.
+* A campaign stores the estimator's columns only when a scenario flies an IMU; the paths that fly none
+  refuse one.
 """
 
 from __future__ import annotations
@@ -15,14 +17,18 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+import gymnasium as gym
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
+import quadctl.envs  # noqa: F401  (registers the environments)
+from quadctl.campaign.config import load_campaign
 from quadctl.campaign.storage import read_results
 from quadctl.cli import main
 from quadctl.controllers import make_controller
 from quadctl.disturbances import Disturbances, Envelope
+from quadctl.errors import ConfigError
 from quadctl.metrics.estimation import ESTIMATOR_METRICS
 from quadctl.metrics.flight import metric_windows
 from quadctl.outer_loop import outer_loop_for
@@ -178,11 +184,20 @@ def test_a_campaign_with_an_imu_stores_the_estimators_columns_and_one_without_ke
 
 
 def test_the_example_campaign_flies_the_imu_in_three_readings() -> None:
-    from quadctl.campaign.config import load_campaign
-
     campaign = load_campaign(Path(__file__).resolve().parents[2] / "examples" / "sensors.toml")
     by_name = {s.name: s.disturbances for s in campaign.scenarios}
     assert by_name["exact"].imu is None
     assert by_name["imu"].imu == Imu() and by_name["imu"].estimator == Estimator()
     assert by_name["imu-aided"].estimator.aiding == "velocity"
     assert by_name["imu-no-bias"].estimator.ki == 0.0
+
+
+def test_the_paths_that_fly_no_imu_refuse_one_naming_it(tmp_path: Path) -> None:
+    """An attitude campaign's scenario and an environment's scenario with an imu table: one error each."""
+    path = tmp_path / "attitude.toml"
+    path.write_text('[campaign]\nname = "a"\nkind = "attitude"\ncontrollers = ["lqr"]\nsamples = 1\n\n'
+                    '[[scenario]]\nname = "imu"\nimu = {}\n')
+    with pytest.raises(ConfigError, match=r"scenario 'imu'\.imu: an attitude campaign .* cannot fly it"):
+        load_campaign(path)
+    with pytest.raises(ConfigError, match="imu: the environments do not fly an IMU"):
+        gym.make("quadctl/Tracking-v0", scenario={"imu": {}})
