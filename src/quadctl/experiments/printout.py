@@ -81,7 +81,8 @@ def attitude_text(res: Any, study: Any, summary: dict[str, Any]) -> str:
 
 
 def track_text(res: Any, study: Any, summary: dict[str, Any]) -> str:
-    """One closed-loop flight (Section 3.2): velocity and position errors, tilt, attitude error, inputs."""
+    """One closed-loop flight (Section 3.2): velocity and position errors, tilt, attitude error (and, with an IMU,
+    the estimate's), inputs."""
     m = res.metrics
     run = f"  campaign {summary['campaign']} run {summary['run_id']}" if "run_id" in summary else ""
     lines = [
@@ -98,6 +99,10 @@ def track_text(res: Any, study: Any, summary: dict[str, Any]) -> str:
     lines.append(f"  position error RMS {m['position_error_rms']:.4f} m, max {m['position_error_max']:.4f} m, "
                  f"final {m['position_error_final']:.4f} m; max tilt {m['max_tilt_deg']:.2f} deg; "
                  f"attitude error RMS {m['attitude_error_rms_deg']:.3f} deg")
+    if "estimate_error_rms_deg" in m:
+        lines.append("  attitude estimate error RMS / max: " + ", ".join(
+            f"{a} {m[f'estimate_error_rms_{a}_deg']:.3f} / {m[f'estimate_error_max_{a}_deg']:.3f}"
+            for a in ("roll", "pitch", "yaw")) + " deg (an IMU in the loop)")
     if summary.get("event"):
         start, end = summary["event"]
         lines.append(f"  event window [{start:g}, {end:g}) s: largest velocity error "
