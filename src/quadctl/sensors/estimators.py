@@ -26,8 +26,9 @@ error obeys e'' + kp e' + ki e = 0 and goes to zero. **Yaw** is not observed by 
 heading sensor's term (weight k_psi, ``heading_gain``) corrects it, its error decaying as
 exp(-kp k_psi t); with ``heading_gain = 0`` yaw is the gyroscope's integral and drifts with its bias.
 
-Defaults kp = 1 rad/s, ki = 0.3 rad/s^2 (gains of the order of Mahony et al.'s experiments; the filter
-trusts the gyroscope above about 0.16 Hz), k_psi = 1 (yaw corrected as fast as roll and pitch).
+Defaults kp = 1 rad/s (the filter trusts the gyroscope above about 0.16 Hz), ki = 0.3 rad/s^2 (the
+error's poles at -0.5 +- 0.22j 1/s), k_psi = 1 (yaw corrected as fast as roll and pitch): quadctl's
+choice, not values taken from the paper.
 """
 
 from __future__ import annotations

@@ -24,7 +24,7 @@ heading, or any yaw reference) reads psi + sigma_psi n at the same samples.
 
 **Defaults** are the ADIS16448's, as the RotorS simulator's IMU plugin gives them
 (ethz-asl/rotors_simulator, ``rotors_gazebo_plugins/include/rotors_gazebo_plugins/gazebo_imu_plugin.h``,
-``kDefaultAdis*``; the same values in PX4's SITL Gazebo plugin): gyroscope noise density
+``kDefaultAdis*``, which other Gazebo IMU plugins copy): gyroscope noise density
 2 x 35 / 3600 deg/s/sqrt(Hz) = 3.394e-4 rad/s/sqrt(Hz), random walk 2 x 4 / 3600 deg/s^2/sqrt(Hz)
 = 3.879e-5 rad/s^2/sqrt(Hz), turn-on bias sigma 0.5 deg/s = 8.727e-3 rad/s; accelerometer
 4e-3 m/s^2/sqrt(Hz), 6e-3 m/s^3/sqrt(Hz), 0.196 m/s^2 (20 mg). (The plugin's bias correlation times
