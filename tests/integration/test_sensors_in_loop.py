@@ -14,6 +14,7 @@
 
 from __future__ import annotations
 
+import json
 import sys
 from pathlib import Path
 
@@ -168,7 +169,9 @@ estimator = { ki = 0.0 }
 
 
 def test_a_campaign_with_an_imu_stores_the_estimators_columns_and_one_without_keeps_its_schema(
-        tmp_path: Path) -> None:
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """The IMU run's row carries the estimator's error, which sweep-show's replay of it gives again; the run
+    without an IMU has nulls there; a campaign without an IMU scenario stores the flight table's columns."""
     with_imu = tmp_path / "imu.toml"
     with_imu.write_text(CAMPAIGN)
     without = tmp_path / "exact.toml"
@@ -177,6 +180,11 @@ def test_a_campaign_with_an_imu_stores_the_estimators_columns_and_one_without_ke
     assert main(["sweep", str(without), "--out", str(tmp_path / "b")]) == 0
     rows = {r["scenario"]: r for r in read_results(tmp_path / "a").to_pylist()}
     assert rows["imu"]["estimate_error_max_roll_deg"] > 0.0
+    assert main(["sweep-show", str(tmp_path / "a"), rows["imu"]["run_id"], "--json",
+                 "--dest", str(tmp_path / "show")]) == 0
+    shown = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert shown["stored_row"] == "equal"
+    assert shown["metrics"]["estimate_error_max_roll_deg"] == rows["imu"]["estimate_error_max_roll_deg"]
     assert all(rows["exact"][name] is None for name in ESTIMATOR_METRICS.names)
     part = next((tmp_path / "b" / "runs").glob("part-*.parquet"))
     names = pq.read_schema(part).names

@@ -24,6 +24,7 @@ from quadctl.campaign.storage import MANIFEST, StorageError, make_manifest, read
 from quadctl.errors import ConfigError
 from quadctl.experiments.closed_loop_study import TrackResult
 from quadctl.files import parse_toml
+from quadctl.metrics.estimation import ESTIMATOR_METRICS
 from quadctl.metrics.flight import FLIGHT_METRICS
 from quadctl.plugins import Plugin, ensure_loaded
 from quadctl.sim.spec import RunSpec
@@ -176,12 +177,13 @@ def stored_row(out: Path, spec: RunSpec) -> dict[str, Any] | None:
 
 
 def row_differences(replay: Replay, row: dict[str, Any]) -> list[str]:
-    """The metrics (and status) where the replay differs from the stored row: 'name: stored x, replay y'."""
+    """The metrics (and status) where the replay differs from the stored row: 'name: stored x, replay y' (the
+    estimator's too, for a run with an IMU)."""
     got = replay.result.metrics
     diffs = []
     if row["status"] != replay.result.run.status:
         diffs.append(f"status: stored {row['status']}, replay {replay.result.run.status}")
-    for name in FLIGHT_METRICS.names:
+    for name in (*FLIGHT_METRICS.names, *ESTIMATOR_METRICS.names):
         if name in TIMING_METRICS:
             continue
         a, b = row.get(name), got.get(name)
