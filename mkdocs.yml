@@ -16,6 +16,7 @@ nav:
   - Guides:
       - The model and its readings: model.md
       - Vehicles and their presets: vehicles.md
+      - Sensors and estimation: sensors.md
       - Reproducing the paper: reproduction.md
       - Metrics: metrics.md
       - Campaigns: campaigns.md
@@ -26,6 +27,7 @@ nav:
   - API reference:
       - The vehicle and its model: api/model.md
       - The plant ladder: api/plants.md
+      - Sensors and estimation: api/sensors.md
       - Controllers: api/controllers.md
       - Simulation: api/simulation.md
       - Metrics: api/metrics.md

@@ -117,6 +117,9 @@ class EnvTiming:
         scenario = resolve_scenario(
             options.get("scenario"), options.get("campaign"), config.dt, config.duration, vehicle.design
         )
+        if scenario.disturbances.imu is not None:
+            raise ConfigError(f"scenario {scenario.name!r}: imu: the environments do not fly an IMU and estimator yet "
+                              "(their steps keep no sensor state); allowed: sensor_noise, or no imu table")
         if scenario.plant and "plant" in options and scenario.plant != config.plant:
             raise ConfigError(f"scenario {scenario.name!r}: plant = {scenario.plant!r}, but the environment's plant "
                               f"= {config.plant!r}: give the rung once")
