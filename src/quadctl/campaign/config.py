@@ -742,15 +742,17 @@ def _study(settings: CampaignSettings, base_dir: Path, sources: dict[str, str]) 
         raise ConfigError(f"campaign.vehicle: {exc}") from None
 
 
-def _design_vehicle(settings: CampaignSettings, base_dir: Path, sources: dict[str, str]) -> Vehicle | None:
-    """The vehicle ``campaign.design_vehicle`` names (None: the controllers are designed on the flown one)."""
-    from quadctl.params import resolve_vehicle
+def _design_study(settings: CampaignSettings, base_dir: Path, sources: dict[str, str]) -> Any:
+    """The preset's study on the vehicle ``campaign.design_vehicle`` names (None: the controllers are designed
+    on the flown one): its vehicle is the design model, its gains the preset's carried to it
+    (:mod:`quadctl.vehicle_scaling`), as a designer who knows only that vehicle would set them."""
+    from quadctl.study import load_study
 
     name = _vehicle_name(settings.design_vehicle, "design_vehicle", base_dir, sources)
     if name is None:
         return None
     try:
-        return resolve_vehicle(name)
+        return load_study(settings.preset, overrides={"vehicle": name})
     except ConfigError as exc:
         raise ConfigError(f"campaign.design_vehicle: {exc}") from None
 
@@ -772,11 +774,12 @@ def _trajectory(settings: CampaignSettings, base_dir: Path, sources: dict[str, s
     return str(tpath), trajectory
 
 
-def _controllers(raw: dict[str, Any], settings: CampaignSettings, study: Any, design: ModelParams, base_dir: Path,
-                 sources: dict[str, str]) -> tuple[dict[str, Any], dict[str, dict[str, Any]]]:
-    """Each compared controller's complete gains (the preset's, then the file's [controllers.NAME], which may
-    take them from a tuning's front point: :mod:`quadctl.tuning.gains`, its results hashed into ``sources``), and
-    the tunings they came from with what each was tuned on."""
+def _controllers(raw: dict[str, Any], settings: CampaignSettings, designed: Any, study: Any, design: ModelParams,
+                 base_dir: Path, sources: dict[str, str]) -> tuple[dict[str, Any], dict[str, dict[str, Any]]]:
+    """Each compared controller's complete gains (the preset's on the design vehicle, ``designed``'s, then the
+    file's [controllers.NAME], which may take them from a tuning's front point: :mod:`quadctl.tuning.gains`, its
+    results hashed into ``sources``), and the tunings they came from with what each was tuned on. ``study`` is
+    the flown vehicle's (its saturation bounds)."""
     from quadctl.controllers import controller_class, make_controller
     from quadctl.sim.common import controller_steps
     from quadctl.tuning.gains import tuned_gains, uses_tuning
@@ -803,7 +806,7 @@ def _controllers(raw: dict[str, Any], settings: CampaignSettings, study: Any, de
                                   "with quadctl margins (each controller's own outer loop)")
             sources[f"tuning {cname}"] = source["sha256"]
             tuned[cname] = {**source, "tuned_on": flown}
-        merged = {**study.controller_config(cname), **table}
+        merged = {**designed.controller_config(cname), **table}
         cfg = from_dict(controller_class(cname).Config, merged, where=where)
         ctrl = make_controller(cname, design, cfg, study.vehicle.saturation)
         try:
@@ -889,10 +892,10 @@ def campaign_from_dict(
     settings = from_dict(CampaignSettings, campaign_raw, "campaign")
     study = _study(settings, base_dir, sources)
     trajectory, flown = _trajectory(settings, base_dir, sources)
-    design_vehicle = _design_vehicle(settings, base_dir, sources)
-    design = (design_vehicle or study.vehicle).model_params(study.config.gyro)
-    controllers, tuned = _controllers(raw, settings, study, design, base_dir, sources)
-    outer_raw = {**to_dict(study.outer_loop), **_table(raw.get("outer_loop", {}), "[outer_loop]")}
+    designed = _design_study(settings, base_dir, sources) or study
+    design = designed.vehicle.model_params(study.config.gyro)
+    controllers, tuned = _controllers(raw, settings, designed, study, design, base_dir, sources)
+    outer_raw = {**to_dict(designed.outer_loop), **_table(raw.get("outer_loop", {}), "[outer_loop]")}
     outer = from_dict(OuterLoopConfig, outer_raw, where="outer_loop")
     envelope = from_dict(Envelope, _table(raw.get("envelope", {}), "[envelope]"), where="envelope")
     reference = _kind_tables(raw, settings, envelope)
@@ -909,7 +912,7 @@ def campaign_from_dict(
         sources=sources,
         path=path,
         source_text=source_text,
-        design_vehicle=design_vehicle,
+        design_vehicle=designed.vehicle if designed is not study else None,
         tuned=tuned,
     )
 
