@@ -28,6 +28,8 @@ from __future__ import annotations
 import contextlib
 import logging
 import re
+import time
+import weakref
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any, Self, TextIO
@@ -126,6 +128,10 @@ def _worker_problem(version: str, problem: str) -> str:
     return f"cannot import the batched engine: {problem}" if problem else ""
 
 
+#: Seconds between two counts of a cluster's worker threads (:meth:`DaskCluster.slots`).
+SLOTS_REFRESH_S = 5.0
+
+
 class DaskCluster:
     """Tasks on the workers of an existing Dask distributed cluster; each task carries ``plugins``.
 
@@ -141,7 +147,11 @@ class DaskCluster:
         self.wait_workers = wait_workers
         self.stream = stream
         self.description = f"the Dask cluster at {address}"
-        self._futures: list[Any] = []
+        # The futures not yet released by the caller (cancelled if the sweep stops): a finished one the caller
+        # has dropped is forgotten here too, so the scheduler can release its result.
+        self._futures: weakref.WeakSet[Any] = weakref.WeakSet()
+        self._shared: list[Any] = []
+        self._slots = (0, -SLOTS_REFRESH_S)  # (threads, when counted)
 
     def _connect(self) -> Any:
         from distributed import Client
@@ -207,7 +217,24 @@ class DaskCluster:
         from quadctl.workers import with_plugins
 
         fut = self._client.submit(with_plugins, self.plugins, fn, *args, pure=False)
-        self._futures.append(fut)
+        self._futures.add(fut)
+        return fut
+
+    def slots(self) -> int:
+        """The threads of the scheduler's workers, counted again at most every :data:`SLOTS_REFRESH_S` s (workers
+        join and leave); at least 1."""
+        threads, when = self._slots
+        now = time.monotonic()
+        if now - when >= SLOTS_REFRESH_S and self._client.status == "running":
+            with contextlib.suppress(Exception):  # a scheduler lost meanwhile: the sweep says so (lost())
+                threads = sum(self._client.nthreads().values())
+            self._slots = (threads, now)
+        return max(1, threads)
+
+    def share(self, value: Any) -> Any:
+        """``value`` scattered to every worker once (a Dask future, which each task receives as ``value``)."""
+        fut = self._client.scatter(value, broadcast=True, hash=False)
+        self._shared.append(fut)
         return fut
 
     def as_completed(self, futures: Sequence[Any]) -> Iterator[Any]:
@@ -225,7 +252,8 @@ class DaskCluster:
     def __exit__(self, exc_type: object, *exc: object) -> None:
         if exc_type is not None and not self.lost():
             self._client.cancel(self._futures)
-        self._futures = []
+        self._futures = weakref.WeakSet()
+        self._shared = []
         try:
             if not self.lost():
                 self._client.close()
@@ -240,6 +268,7 @@ __all__ = [
     "ADDRESS_FORMS",
     "CONNECT_TIMEOUT",
     "WAIT_WORKERS",
+    "SLOTS_REFRESH_S",
     "DaskCluster",
     "check_scheduler_address",
     "connect_timeout",

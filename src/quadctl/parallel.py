@@ -5,7 +5,11 @@ Shared by the campaign runner (a task is a chunk of runs,
 candidate's batch of flights, :func:`quadctl.tuning.evaluate.evaluate_task`).
 A backend is a context manager with ``submit(fn, *args)`` returning a future
 and ``as_completed(futures)``; ``fn`` must be a module-level function (it is
-pickled by reference).
+pickled by reference). For a stream of tasks with a bounded number in flight
+(the sweep's chunks), a :class:`FutureQueue` collects the futures as they
+finish, one at a time, while more are added (local and Dask futures alike); :meth:`Backend.slots` says
+how many tasks run at once; :meth:`Backend.share` sends a value every task
+needs (the campaign) once per worker on a cluster instead of with each task.
 
 * :class:`LocalPool`: a :class:`concurrent.futures.ProcessPoolExecutor` of
   ``workers`` processes. On Linux they are forked from this process when it
@@ -35,6 +39,7 @@ from __future__ import annotations
 
 import multiprocessing
 import os
+import queue
 import sys
 import threading
 from collections.abc import Callable, Iterator, Sequence
@@ -54,6 +59,26 @@ def default_workers() -> int:
         return os.cpu_count() or 1
 
 
+class FutureQueue:
+    """Futures collected as they finish, each once: a :class:`concurrent.futures.Future` or a
+    ``distributed.Future`` puts itself in a queue when it finishes (its done callback, which also fires for a
+    future that fails or is cancelled)."""
+
+    def __init__(self) -> None:
+        self._done: queue.SimpleQueue[Any] = queue.SimpleQueue()
+
+    def add(self, future: Any) -> None:
+        """Watch ``future`` (one already finished is queued at once)."""
+        future.add_done_callback(self._done.put)
+
+    def next(self, timeout: float) -> Any | None:
+        """The next finished future, or None after ``timeout`` s."""
+        try:
+            return self._done.get(timeout=timeout)
+        except queue.Empty:
+            return None
+
+
 class Backend(Protocol):
     """Where tasks run: a context manager that submits tasks and yields their futures as they finish."""
 
@@ -71,6 +96,13 @@ class Backend(Protocol):
 
     def lost(self) -> str:
         """Why tasks were lost (a worker or the scheduler gone), or '' if none were."""
+
+    def slots(self) -> int:
+        """How many tasks run at once (the workers' threads; may grow as a cluster's workers join)."""
+
+    def share(self, value: Any) -> Any:
+        """What to pass to tasks instead of ``value`` so that each worker receives it once at most (a task
+        receives ``value`` itself)."""
 
     #: Whether the tasks see what this process has loaded before the first task (compiled loops):
     #: then loading them here first is not wasted.
@@ -126,6 +158,14 @@ class LocalPool:
         """Local processes are never lost as a whole (a dead one breaks the pool): ''."""
         return ""
 
+    def slots(self) -> int:
+        """The worker processes."""
+        return self.workers
+
+    def share(self, value: Any) -> Any:
+        """``value`` itself: pickled with each task (a campaign: about 3 KB, a few microseconds)."""
+        return value
+
     def __exit__(self, exc_type: object, *exc: object) -> None:
         if self._pool is None:
             return
@@ -169,6 +209,14 @@ class InProcess:
         """This process is never lost: ''."""
         return ""
 
+    def slots(self) -> int:
+        """One."""
+        return 1
+
+    def share(self, value: Any) -> Any:
+        """``value`` itself."""
+        return value
+
 
 def backend_for(workers: int | None, scheduler: str | None, plugins: Sequence[Plugin], tasks: int,
                 wait_workers: float | None = None, stream: TextIO | None = None) -> Backend:
@@ -184,6 +232,7 @@ def backend_for(workers: int | None, scheduler: str | None, plugins: Sequence[Pl
 
 __all__ = [
     "Backend",
+    "FutureQueue",
     "InProcess",
     "LocalPool",
     "backend_for",

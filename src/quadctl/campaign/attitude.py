@@ -28,14 +28,14 @@ process is the unit of parallelism. Where the loops come from: :func:`attitude_l
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from quadctl.campaign.config import Campaign, Scenario
-from quadctl.campaign.runs import campaign_draws, run_fields
+from quadctl.campaign.runs import campaign_draws, draw_run, run_fields
 from quadctl.campaign.sampling import draw_initial_state
 from quadctl.controllers import make_controller
 from quadctl.controllers.base import AttitudeController
@@ -106,6 +106,12 @@ def build_attitude_specs(campaign: Campaign) -> list[AttitudeSpec]:
     return [_spec(campaign, c, scen, k, d) for c, scen, k, d in campaign_draws(campaign)]
 
 
+def attitude_specs(campaign: Campaign, controller: str, scen: Scenario, samples: Iterable[int]) -> list[AttitudeSpec]:
+    """The specs of the runs ``samples`` of ``scen`` with ``controller`` (each equal to its entry of
+    :func:`build_attitude_specs`): what a chunk of an attitude campaign flies."""
+    return [_spec(campaign, controller, scen, k, draw_run(campaign, scen, k)) for k in samples]
+
+
 def fly(spec: AttitudeSpec, controller: AttitudeController | None = None) -> AttitudeRun:
     """The run of ``spec``, logged: :func:`~quadctl.sim.attitude.simulate_attitude` of its controller (built on
     ``spec.design``, or ``controller``, one built so: the simulator resets it), its plant, initial state,
@@ -169,6 +175,7 @@ __all__ = [
     "attitude_loops_cached",
     "attitude_row",
     "attitude_rows",
+    "attitude_specs",
     "build_attitude_specs",
     "fly",
 ]

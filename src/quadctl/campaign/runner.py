@@ -1,16 +1,23 @@
 """Running a campaign: chunks of runs on local worker processes or on a Dask cluster.
 
-The runs still missing from the output folder are grouped by controller
-(so the batched engine can batch them) into chunks of ``chunk_size`` runs
-(default :func:`default_chunk_size`), spread across controllers so slow and
-fast ones alternate throughout the sweep. Each chunk is one task,
-:func:`run_chunk`, which calls :func:`quadctl.sim.batch.simulate_batch` for the runs of a
-track campaign and :func:`quadctl.campaign.attitude.attitude_rows` for an attitude
-campaign's (:mod:`quadctl.campaign.kinds`).
-This process (the parent) writes the rows of each chunk as one Parquet part
-as soon as it completes (:class:`~quadctl.campaign.storage.ResultStore`);
-workers never write, so a worker that outlives a killed sweep cannot
-disturb the next one.
+The runs still missing from the output folder (:func:`quadctl.campaign.resume.read_done`: one flag per
+run, from the parts and their index) are planned as a stream of chunk descriptors
+(:class:`quadctl.campaign.plan.Plan`): grouped by controller (so the batched engine can batch them) into
+chunks of ``chunk_size`` runs (default :func:`default_chunk_size`), spread across controllers so slow
+and fast ones alternate throughout the sweep. No run's spec is built here: each chunk is one task,
+:func:`fly_chunk`, which builds its specs from the campaign (sent once per worker,
+:meth:`quadctl.parallel.Backend.share`) and the descriptor, flies them with
+:func:`quadctl.sim.batch.simulate_batch` (a track campaign) or
+:func:`quadctl.campaign.attitude.attitude_rows` (an attitude campaign, :mod:`quadctl.campaign.kinds`)
+and returns their rows as one Arrow table. So the sweep's memory does not grow with its runs.
+
+**Back-pressure.** At most ``max_in_flight`` chunks are submitted and not yet written (default
+:data:`IN_FLIGHT_PER_SLOT` per worker thread, :meth:`~quadctl.parallel.Backend.slots`, counted again as a
+cluster's workers join); the next chunk is planned and submitted when one finishes. This process (the
+parent) writes the rows of each chunk as one Parquet part as soon as it completes
+(:class:`~quadctl.campaign.storage.ResultStore`) and records it in the parts' index; workers never
+write, so a worker that outlives a killed sweep cannot disturb the next one. A chunk's future is
+dropped once written, so a Dask scheduler holds at most ``max_in_flight`` tasks and results.
 
 Where chunks run (:mod:`quadctl.parallel`, shared with ``quadctl tune``):
 
@@ -39,7 +46,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
-import math
+import pickle
 import signal
 import sys
 import threading
@@ -50,58 +57,30 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TextIO
 
+import numpy as np
+import pyarrow as pa
+import pyarrow.compute as pc
+
 from quadctl import __version__
-from quadctl.campaign.attitude import (
-    AttitudeSpec,
-    CampaignSpec,
-    attitude_loops_cached,
-    attitude_rows,
-    build_attitude_specs,
-)
+from quadctl.campaign.attitude import AttitudeSpec, CampaignSpec, attitude_loops_cached, attitude_rows
 from quadctl.campaign.config import Campaign
-from quadctl.campaign.runs import build_run_specs
-from quadctl.campaign.storage import ResultStore, make_manifest
+from quadctl.campaign.plan import COMPILED_CHUNK, PYTHON_CHUNK, Chunk, Plan, chunk_specs, default_chunk_size
+from quadctl.campaign.resume import DoneRuns, PartIndex, read_done, table_ranges
+from quadctl.campaign.runs import check_draws
+from quadctl.campaign.storage import ResultStore, make_manifest, result_schema, rows_to_table
 from quadctl.cluster import WAIT_WORKERS
 from quadctl.controllers.registry import plugins_for
 from quadctl.errors import ConfigError, QuadctlError
 from quadctl.files import check_output_folder
-from quadctl.parallel import Backend, backend_for, default_workers
+from quadctl.outcome import STATUS_OK
+from quadctl.parallel import Backend, FutureQueue, backend_for, default_workers
 from quadctl.plugins import Plugin, ensure_loaded
 from quadctl.sim.spec import RunSpec
 from quadctl.workers import check_engine
 
-#: Default chunk size of controllers with a compiled kernel (fast, batched by the engine).
-COMPILED_CHUNK = 32
-#: Default chunk size of controllers that run in Python (the MPC: about 0.6 s per 20 s flight).
-PYTHON_CHUNK = 2
-
-
-def default_chunk_size(controller: str) -> int:
-    """Runs per chunk: :data:`COMPILED_CHUNK` for a compiled controller, else :data:`PYTHON_CHUNK`."""
-    from quadctl.controllers import KernelController, controller_class
-
-    return COMPILED_CHUNK if issubclass(controller_class(controller), KernelController) else PYTHON_CHUNK
-
-
-def make_chunks(specs: Sequence[CampaignSpec], chunk_size: int | None = None) -> list[list[CampaignSpec]]:
-    """Chunks of runs of one controller each, in the runs' order, interleaved across controllers.
-
-    ``chunk_size`` None: :func:`default_chunk_size` of each controller. The
-    chunks of each controller are spread evenly over the list (chunk i of n
-    at position (i + 1/2) / n), so slow and fast controllers alternate
-    throughout the sweep instead of the slow ones making a long tail.
-    """
-    if chunk_size is not None and chunk_size < 1:
-        raise QuadctlError(f"chunk size must be >= 1, got {chunk_size}")
-    groups: dict[str, list[CampaignSpec]] = {}
-    for s in specs:
-        groups.setdefault(s.controller, []).append(s)
-    keyed = []
-    for order, (name, runs) in enumerate(groups.items()):
-        n = chunk_size or default_chunk_size(name)
-        chunks = [runs[i : i + n] for i in range(0, len(runs), n)]
-        keyed += [((i + 0.5) / len(chunks), order, c) for i, c in enumerate(chunks)]
-    return [c for _, _, c in sorted(keyed, key=lambda k: k[:2])]
+#: Default chunks in flight per worker thread (``max_in_flight``): one running, one queued behind it, so a worker
+#: never waits for the parent to write and submit.
+IN_FLIGHT_PER_SLOT = 2
 
 
 def fly_specs(specs: Sequence[CampaignSpec], threads: int | None = None) -> list[dict[str, Any]]:
@@ -125,13 +104,35 @@ def run_chunk(specs: list[CampaignSpec], plugins: Sequence[Plugin] = ()) -> list
     return fly_specs(specs)
 
 
+#: On a worker: the campaign it was last sent, unpickled once, and its rows' schema.
+_WORKER_CAMPAIGN: dict[bytes, tuple[Campaign, pa.Schema]] = {}
+
+
+def _worker_campaign(blob: bytes) -> tuple[Campaign, pa.Schema]:
+    got = _WORKER_CAMPAIGN.get(blob)
+    if got is None:
+        campaign = pickle.loads(blob)  # noqa: S301  (the parent's own pickle of the campaign)
+        got = (campaign, result_schema(campaign.uncertain_parameters, campaign.kind))
+        _WORKER_CAMPAIGN.clear()
+        _WORKER_CAMPAIGN[blob] = got
+    return got
+
+
+def fly_chunk(campaign: bytes, chunk: Chunk) -> pa.Table:
+    """The task of one chunk of a sweep, on a worker: the rows of the runs ``chunk`` of the pickled ``campaign``
+    as one Arrow table of its schema (:func:`quadctl.campaign.storage.rows_to_table`, which checks them).
+
+    The specs are built here (:func:`quadctl.campaign.plan.chunk_specs`); the campaign is unpickled once per
+    worker (after the plugins its controllers need: the backend imports them first).
+    """
+    camp, schema = _worker_campaign(campaign)
+    specs = chunk_specs(camp, chunk)
+    return rows_to_table(fly_specs(specs), specs, schema)
+
+
 def _clock(seconds: float) -> str:
     s = int(round(seconds))
     return f"{s // 3600}:{s // 60 % 60:02d}:{s % 60:02d}"
-
-
-def _finite(x: Any) -> bool:
-    return isinstance(x, (int, float)) and math.isfinite(x)
 
 
 class Progress:
@@ -180,19 +181,19 @@ class Progress:
             f"ETA {'-' if eta is None else _clock(eta)}"
         )
 
-    def advance(self, chunk: Sequence[CampaignSpec], rows: Sequence[dict[str, Any]]) -> None:
-        """Count a finished chunk (its specs and rows) and redraw if due."""
-        c = chunk[0].controller
-        n = len(chunk)
+    def advance(self, controller: str, table: pa.Table, dt: float) -> None:
+        """Count a finished chunk of ``controller`` (its table of rows, of flights at step ``dt``) and redraw if
+        due."""
+        c = controller
+        n = table.num_rows
         self.done += n
         self.ran += n
         self.left[c] = self.left.get(c, n) - n
-        self.steps += sum(
-            int(round(r["t_end"] / s.dt)) for r, s in zip(rows, chunk, strict=True) if _finite(r["t_end"])
-        )
-        self.failed += sum(r["status"] != "ok" for r in rows)
-        walls = [r["sim_wall_time_s"] for r in rows]
-        self.work[c] = self.work.get(c, 0.0) + (sum(walls) if all(_finite(w) for w in walls) else float(n))
+        t_end = table.column("t_end").to_numpy(zero_copy_only=False)
+        self.steps += int(np.rint(t_end[np.isfinite(t_end)] / dt).sum())
+        self.failed += n - int(pc.sum(pc.equal(table.column("status"), STATUS_OK)).as_py() or 0)
+        walls = table.column("sim_wall_time_s").to_numpy(zero_copy_only=False)
+        self.work[c] = self.work.get(c, 0.0) + (float(walls.sum()) if np.isfinite(walls).all() else float(n))
         self.runs[c] = self.runs.get(c, 0) + n
         now = time.perf_counter()
         if now - self._last >= self.interval:
@@ -217,8 +218,10 @@ class Progress:
 @dataclass
 class SweepReport:
     """What a sweep did: runs in the campaign, already on disk, run now (and how many failed), errors,
-    its wall time (s) and the part of it spent compiling the engine (:func:`compile_phase`); ``lost``:
-    why the sweep stopped early when its Dask scheduler was lost ('' otherwise)."""
+    its wall time (s), the part of it spent compiling the engine (:func:`compile_phase`) and planning (reading
+    what is on disk, checking the draws: :attr:`plan_time_s`); ``lost``: why the sweep stopped early when its Dask
+    scheduler was lost ('' otherwise); the bound on chunks in flight (the last one, it follows a cluster's
+    workers) and the most chunks that were ever in flight at once."""
 
     total: int
     previously_done: int
@@ -227,8 +230,11 @@ class SweepReport:
     errors: list[str] = field(default_factory=list)
     wall_time_s: float = 0.0
     compile_time_s: float = 0.0
+    plan_time_s: float = 0.0
     where: str = ""
     lost: str = ""
+    in_flight_limit: int = 0
+    in_flight_max: int = 0
 
 
 @contextlib.contextmanager
@@ -298,22 +304,22 @@ def compile_phase(todo: Sequence[CampaignSpec], stream: TextIO, load_all: bool =
     return time.perf_counter() - start if cold else 0.0
 
 
-def _check_options(workers: int | None, scheduler: str | None, chunk_size: int | None) -> None:
+def _check_options(workers: int | None, scheduler: str | None, chunk_size: int | None,
+                   max_in_flight: int | None) -> None:
     if workers is not None and scheduler is not None:
         raise QuadctlError("--workers is for local runs; with --scheduler the cluster's workers run the chunks")
-    if workers is not None and workers < 1:
-        raise QuadctlError(f"--workers must be >= 1, got {workers}")
-    if chunk_size is not None and chunk_size < 1:
-        raise QuadctlError(f"--chunk-size must be >= 1, got {chunk_size}")
+    for name, value in (("--workers", workers), ("--chunk-size", chunk_size), ("--max-in-flight", max_in_flight)):
+        if value is not None and value < 1:
+            raise QuadctlError(f"{name} must be >= 1, got {value}")
     if scheduler is not None:
         from quadctl.cluster import check_scheduler_address
 
         check_scheduler_address(scheduler)
 
 
-def _specs(campaign: Campaign) -> Sequence[CampaignSpec]:
+def _check_draws(campaign: Campaign) -> None:
     try:
-        return build_attitude_specs(campaign) if campaign.kind == "attitude" else build_run_specs(campaign)
+        check_draws(campaign)
     except ConfigError as exc:  # a sampled plant that is not physical: the file's fault
         raise ConfigError(f"{campaign.path}: {exc}" if campaign.path else str(exc)) from None
 
@@ -333,71 +339,134 @@ def _lost(backend: Backend, report: SweepReport, pending: int) -> bool:
     return bool(lost)
 
 
-def _drain(backend: Backend, chunks: list[list[CampaignSpec]], store: ResultStore, report: SweepReport,
-           progress: Progress) -> None:
-    """Submit every chunk, write each one's rows as it finishes; a chunk that raises is reported, not written.
+def check_table(table: pa.Table, chunk: Chunk, campaign: str) -> None:
+    """ValueError unless ``table`` holds exactly the runs of ``chunk`` of the campaign named ``campaign``."""
+    for name, value in (("controller", chunk.controller), ("campaign", campaign)):
+        if table.num_rows and not pc.all(pc.equal(table.column(name), value)).as_py():
+            raise ValueError(f"the engine returned rows of another {name} than {value!r}")
+    if table.num_rows != chunk.runs or sorted(table_ranges(table)) != sorted(chunk.index_ranges()):
+        raise ValueError(f"the engine returned {table.num_rows} rows that are not the chunk's {chunk.runs} runs")
+
+
+@dataclass
+class _Sweep:
+    """What the drain of a sweep writes to and reports on."""
+
+    campaign: Campaign
+    store: ResultStore
+    index: PartIndex
+    report: SweepReport
+    progress: Progress
+    max_in_flight: int | None
+
+    def limit(self, backend: Backend) -> int:
+        """The chunks that may be in flight now."""
+        self.report.in_flight_limit = self.max_in_flight or IN_FLIGHT_PER_SLOT * backend.slots()
+        return self.report.in_flight_limit
+
+    def write(self, chunk: Chunk, table: pa.Table) -> None:
+        """Check and write a finished chunk's rows as a part, record it in the index, count it."""
+        check_table(table, chunk, self.campaign.name)
+        self.index.add(self.store.write_table(table), chunk.index_ranges())
+        failed = table.num_rows - int(pc.sum(pc.equal(table.column("status"), STATUS_OK)).as_py() or 0)
+        self.report.ran += table.num_rows
+        self.report.failed += failed
+        self.progress.advance(chunk.controller, table, self.campaign.settings.dt)
+
+
+def _finish(backend: Backend, fut: Any, pending: dict[Any, Chunk], sweep: _Sweep) -> bool:
+    """Write the chunk of the finished ``fut`` (removed from ``pending``), or report why it failed; whether the
+    sweep goes on (not if the local pool broke or the scheduler is lost)."""
+    report = sweep.report
+    chunk = pending.pop(fut)
+    try:
+        table = fut.result()
+    except BrokenProcessPool:
+        report.errors.append(f"chunk {chunk.span()} and the {len(pending)} in flight with it: the local "
+                             f"worker processes died ({_BROKEN_POOL_HINT})")
+        return False
+    except Exception as exc:  # noqa: BLE001  (a failed task must not stop the others)
+        if _lost(backend, report, len(pending) + 1):
+            return False
+        report.errors.append(f"chunk {chunk.span()}: {type(exc).__name__}: {exc}")
+        return True
+    try:
+        sweep.write(chunk, table)
+    except ValueError as exc:  # rows that break the engine's contract are not stored
+        report.errors.append(f"chunk {chunk.span()}: {exc}")
+    return True
+
+
+def _drain(backend: Backend, chunks: Iterator[Chunk], blob: Any, sweep: _Sweep) -> None:
+    """Submit the chunks, at most :meth:`_Sweep.limit` in flight; write each one's rows as it finishes; a chunk
+    that raises is reported, not written.
 
     A lost backend (the Dask scheduler gone) stops the sweep with ``report.lost`` set; what finished is kept.
     """
-    try:
-        pending = {backend.submit(run_chunk, c): c for c in chunks}
-    except Exception:  # a scheduler lost before the chunks went out (e.g. during the compile phase)
-        if _lost(backend, report, len(chunks)):
-            return
-        raise
-    for fut in backend.as_completed(list(pending)):
-        chunk = pending.pop(fut)
-        span = f"{chunk[0].run_id} .. {chunk[-1].run_id} ({len(chunk)} runs)"
+    report = sweep.report
+    pending: dict[Any, Chunk] = {}
+    finished = FutureQueue()
+    planned = iter(chunks)
+
+    def fill() -> None:
+        limit = sweep.limit(backend)
+        while len(pending) < limit:
+            chunk = next(planned, None)
+            if chunk is None:
+                return
+            fut = backend.submit(fly_chunk, blob, chunk)
+            pending[fut] = chunk
+            finished.add(fut)
+            report.in_flight_max = max(report.in_flight_max, len(pending))
+
+    while True:
         try:
-            rows = fut.result()
-        except BrokenProcessPool:
-            report.errors.append(
-                f"chunk {span} and {len(pending)} more: the local worker processes died ({_BROKEN_POOL_HINT})"
-            )
-            break
-        except Exception as exc:  # noqa: BLE001  (a failed task must not stop the others)
-            if _lost(backend, report, len(pending) + 1):
+            fill()
+        except Exception:  # a scheduler lost while submitting (e.g. during the compile phase, before the first)
+            if _lost(backend, report, len(pending)):
                 break
-            report.errors.append(f"chunk {span}: {type(exc).__name__}: {exc}")
+            raise
+        if not pending:
+            break
+        fut = finished.next(timeout=0.5)
+        if fut is None:
+            if _lost(backend, report, len(pending)):
+                break
             continue
-        try:
-            store.write_part(rows, chunk)
-        except ValueError as exc:  # rows that break the engine's contract are not stored
-            report.errors.append(f"chunk {span}: {exc}")
-            continue
-        report.ran += len(chunk)
-        report.failed += sum(r["status"] != "ok" for r in rows)
-        progress.advance(chunk, rows)
-    progress.close()
+        if not _finish(backend, fut, pending, sweep):
+            break
+        del fut  # a Dask future released: the scheduler forgets its result
+    sweep.progress.close()
 
 
-def _open_store(campaign: Campaign, out: Path, stream: TextIO) -> tuple[ResultStore, set[str]]:
-    """The result store of ``out`` checked for ``campaign`` (nothing written), and the run ids on disk."""
+def _open_store(campaign: Campaign, out: Path, stream: TextIO) -> tuple[ResultStore, DoneRuns]:
+    """The result store of ``out`` checked for ``campaign`` (nothing written), and the runs on disk."""
     store = ResultStore(out, make_manifest(campaign))
     existing = store.check()
     if existing is not None and existing.get("quadctl_version") != __version__:
         stream.write(f"note: {out} was started by quadctl {existing.get('quadctl_version')}, this is {__version__}\n")
     check_engine()
-    return store, (store.completed() if existing is not None else set())
+    return store, (read_done(out, campaign, store.schema) if existing is not None else DoneRuns(campaign))
 
 
-def _sweep(campaign: Campaign, specs: Sequence[CampaignSpec], store: ResultStore, backend: Backend,
-           chunk_size: int | None, report: SweepReport, stream: TextIO) -> None:
+def _sweep(campaign: Campaign, store: ResultStore, backend: Backend, chunk_size: int | None,
+           max_in_flight: int | None, report: SweepReport, stream: TextIO) -> None:
     """Within the locked store and the started backend: run the runs not on disk, write their parts."""
     stream.writelines(f"note: {note}\n" for note in store.notes)
-    done = store.completed()  # again, now that the folder is locked
-    todo = [s for s in specs if s.run_id not in done]
-    chunks = make_chunks(todo, chunk_size)
-    report.previously_done = len(done)
-    report.where = backend.description
-    stream.write(
-        f"sweep {campaign.name}: {len(specs)} runs, {len(done)} in {store.out} already, {len(todo)} to run "
-        f"in {len(chunks)} chunks on {backend.description}\n"
-    )
-    todo_by_controller: dict[str, int] = {}
-    for spec in todo:
-        todo_by_controller[spec.controller] = todo_by_controller.get(spec.controller, 0) + 1
-    _drain(backend, chunks, store, report, Progress(len(specs), len(done), todo_by_controller, stream))
+    t0 = time.perf_counter()
+    with PartIndex(store.out) as index:
+        done = read_done(store.out, campaign, store.schema, index)  # again, now that the folder is locked
+        plan = Plan(campaign, done, chunk_size)
+        report.plan_time_s += time.perf_counter() - t0
+        report.previously_done = report.total - plan.runs
+        report.where = backend.description
+        stream.write(
+            f"sweep {campaign.name}: {report.total} runs, {report.previously_done} in {store.out} already, "
+            f"{plan.runs} to run in {plan.chunk_count} chunks on {backend.description}\n"
+        )
+        progress = Progress(report.total, report.previously_done, plan.todo, stream)
+        sweep = _Sweep(campaign, store, index, report, progress, max_in_flight)
+        _drain(backend, plan.chunks(), backend.share(pickle.dumps(campaign)), sweep)
 
 
 def run_campaign(
@@ -407,6 +476,7 @@ def run_campaign(
     workers: int | None = None,
     scheduler: str | None = None,
     chunk_size: int | None = None,
+    max_in_flight: int | None = None,
     stream: TextIO | None = None,
     wait_workers: float = WAIT_WORKERS,
 ) -> SweepReport:
@@ -417,44 +487,49 @@ def run_campaign(
     (``tcp://host:port``, :mod:`quadctl.cluster`) to run on instead,
     waiting up to ``wait_workers`` s for a worker if it has none;
     ``chunk_size``: runs per task (default :func:`default_chunk_size`);
+    ``max_in_flight``: chunks submitted and not yet written at any time (default
+    :data:`IN_FLIGHT_PER_SLOT` per worker thread);
     progress goes to ``stream`` (default stderr). Everything that can be
-    checked (the options, the runs, the output folder and its lock, the
+    checked (the options, the draws, the output folder and its lock, the
     engine, the scheduler) is checked before anything is written. Raises
     :class:`QuadctlError` on bad input, ``KeyboardInterrupt`` on Ctrl-C or
     SIGTERM; a lost scheduler ends the sweep with ``report.lost`` set.
     """
     stream = sys.stderr if stream is None else stream
-    _check_options(workers, scheduler, chunk_size)
+    _check_options(workers, scheduler, chunk_size, max_in_flight)
     out = check_output_folder(out)
     start = time.perf_counter()
-    specs = _specs(campaign)
-    store, on_disk = _open_store(campaign, out, stream)
-    report = SweepReport(total=len(specs), previously_done=len(on_disk))
-    todo = [s for s in specs if s.run_id not in on_disk]
-    if not todo:
-        stream.write(f"sweep {campaign.name}: all {len(specs)} runs are in {out} already\n")
+    _check_draws(campaign)
+    store, done = _open_store(campaign, out, stream)
+    plan = Plan(campaign, done, chunk_size)
+    report = SweepReport(total=campaign.run_count, previously_done=campaign.run_count - plan.runs)
+    if not plan.runs:
+        stream.write(f"sweep {campaign.name}: all {report.total} runs are in {out} already\n")
         return report
+    report.plan_time_s = time.perf_counter() - start
     plugins = plugins_for(campaign.settings.controllers)
-    backend = backend_for(workers, scheduler, plugins, len(make_chunks(todo, chunk_size)), wait_workers, stream)
+    backend = backend_for(workers, scheduler, plugins, plan.chunk_count, wait_workers, stream)
     with _sigterm_as_interrupt(), backend:  # a Dask scheduler is connected to before the long compile
-        report.compile_time_s = compile_phase(todo, stream, backend.inherits)
+        report.compile_time_s = compile_phase(plan.probes(), stream, backend.inherits)
         with store:
-            _sweep(campaign, specs, store, backend, chunk_size, report, stream)
+            _sweep(campaign, store, backend, chunk_size, max_in_flight, report, stream)
     report.wall_time_s = time.perf_counter() - start
     return report
 
 
 __all__ = [
     "COMPILED_CHUNK",
+    "IN_FLIGHT_PER_SLOT",
     "PYTHON_CHUNK",
     "Progress",
     "SweepReport",
+    "check_table",
+    "compile_phase",
     "default_chunk_size",
     "default_workers",
-    "make_chunks",
-    "run_campaign",
-    "compile_phase",
+    "fly_chunk",
     "fly_specs",
     "loops_cached",
+    "run_campaign",
     "run_chunk",
 ]

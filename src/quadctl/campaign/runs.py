@@ -9,6 +9,11 @@ These are the runs of a track campaign (``campaign.kind = "track"``, :mod:`quadc
 an attitude campaign's are :mod:`quadctl.campaign.attitude`'s, from the same draws
 (:func:`campaign_draws`).
 
+**Streamed.** A sweep never builds every spec: :func:`check_draws` checks up front the draws that
+could leave a parameter's physical range (only those of a scenario whose distributions are not bounded
+away from it), and each chunk's specs are built where it runs (:func:`track_specs`,
+:mod:`quadctl.campaign.plan`).
+
 **Run ids.** ``f"{controller}/{scenario}/{sample:05d}"``, unique in a
 campaign; the runs are listed controller by controller, then scenario by
 scenario in file order, then by sample.
@@ -16,12 +21,13 @@ scenario in file order, then by sample.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from typing import Any
 
 from quadctl.campaign.config import Campaign, Scenario
-from quadctl.campaign.sampling import draw_parameters, run_seed
+from quadctl.campaign.sampling import draw_parameters, in_range, run_seed
 from quadctl.errors import ConfigError
-from quadctl.params import ModelParams
+from quadctl.params import VEHICLE_FIELDS, ModelParams
 from quadctl.sim.spec import RunSpec
 
 
@@ -39,7 +45,7 @@ def _check_payload(scenario: Scenario, sample: int, plant: ModelParams) -> None:
         )
 
 
-def _draw(campaign: Campaign, scen: Scenario, k: int) -> tuple[int, dict[str, float], ModelParams]:
+def draw_run(campaign: Campaign, scen: Scenario, k: int) -> tuple[int, dict[str, float], ModelParams]:
     """(seed, sampled values, plant) of sample ``k`` of ``scen``; ConfigError if the plant is not physical."""
     design = campaign.design
     sampled = draw_parameters(campaign.settings.seed, scen, k, design)
@@ -70,11 +76,40 @@ def _spec(campaign: Campaign, controller: str, scen: Scenario, k: int,
                    disturbances=scen.disturbances, transient_s=s.transient_s, event=scen.event)
 
 
+_FIELDS = {f.name: f for f in VEHICLE_FIELDS}
+
+
+def draws_bounded(scen: Scenario, design: ModelParams) -> bool:
+    """Whether no draw of ``scen`` can leave a parameter's physical range or leave the vehicle without mass
+    after its payload drop: true when each distribution's lowest value (:meth:`~quadctl.campaign.sampling.
+    Uncertainty.lowest`) is in range, so its draws need no check before a sweep."""
+    lowest = {u.parameter: u.lowest(float(getattr(design, u.parameter))) for u in scen.uncertainty}
+    if not all(in_range(v, _FIELDS[p]) for p, v in lowest.items()):
+        return False
+    return lowest.get("mass", design.mass) + scen.disturbances.payload.mass > 0.0
+
+
+def check_draws(campaign: Campaign) -> None:
+    """ConfigError (naming the scenario, the parameter and the sample) if a draw of ``campaign`` leaves a
+    parameter's physical range, checked before a sweep writes anything. Only the scenarios whose draws are not
+    bounded (:func:`draws_bounded`) are drawn, one sample after the other (about 40 us a sample), nothing kept."""
+    for scen in campaign.scenarios:
+        if not draws_bounded(scen, campaign.design):
+            for k in range(scen.samples):
+                draw_run(campaign, scen, k)
+
+
+def track_specs(campaign: Campaign, controller: str, scen: Scenario, samples: Iterable[int]) -> list[RunSpec]:
+    """The specs of the runs ``samples`` of ``scen`` with ``controller`` (each equal to :func:`run_spec`'s):
+    what a chunk of a track campaign flies."""
+    return [_spec(campaign, controller, scen, k, draw_run(campaign, scen, k)) for k in samples]
+
+
 def campaign_draws(campaign: Campaign) -> list[tuple[str, Scenario, int, tuple[int, dict[str, float], ModelParams]]]:
     """(controller, scenario, sample, its draw: seed, sampled values, plant) of every run of ``campaign``, in run-id
     order; each scenario's samples are drawn once, for all the controllers. ConfigError if a plant is not
     physical."""
-    draws = [(scen, k, _draw(campaign, scen, k)) for scen in campaign.scenarios for k in range(scen.samples)]
+    draws = [(scen, k, draw_run(campaign, scen, k)) for scen in campaign.scenarios for k in range(scen.samples)]
     return [(c, scen, k, d) for c in campaign.settings.controllers for scen, k, d in draws]
 
 
@@ -117,7 +152,8 @@ def run_spec(campaign: Campaign, controller: str, scenario: str, sample: int) ->
         raise ConfigError(
             f"sample {sample!r} of scenario {scenario!r}: allowed 0 to {scen.samples - 1} ({scen.samples} samples)"
         )
-    return _spec(campaign, controller, scen, sample, _draw(campaign, scen, sample))
+    return _spec(campaign, controller, scen, sample, draw_run(campaign, scen, sample))
 
 
-__all__ = ["build_run_specs", "campaign_draws", "run_fields", "run_id", "run_spec"]
+__all__ = ["build_run_specs", "campaign_draws", "check_draws", "draw_run", "draws_bounded", "run_fields", "run_id",
+           "run_spec", "track_specs"]

@@ -57,6 +57,16 @@ class Distribution(Protocol):
         """One draw, from ``rng`` only."""
         ...
 
+    def lowest(self) -> float:
+        """The smallest value a draw can take (:data:`NORMAL_BOUND` standard deviations for a normal)."""
+        ...
+
+
+#: The largest magnitude of a standard normal draw of numpy's Generator: its ziggurat draws the tail beyond
+#: r = 3.654 as r - ln(1 - U) / r with U a 53-bit uniform in [0, 1), so |Z| <= 3.654 + 53 ln 2 / 3.654 = 13.71.
+#: A normal distribution farther than this many standard deviations from the edge of a parameter's range never
+#: draws outside it, so its draws need no check before a sweep (:func:`quadctl.campaign.runs.check_draws`).
+NORMAL_BOUND = 14.0
 
 #: The unit of a distribution's parameters: they have none of their own (the uncertain parameter's unit, or
 #: none if the distribution is of the relative factor).
@@ -92,6 +102,10 @@ class Normal:
         """One draw (one standard normal from ``rng``)."""
         return self.mean + self.sigma * float(rng.standard_normal())
 
+    def lowest(self) -> float:
+        """mean - :data:`NORMAL_BOUND` sigma."""
+        return self.mean - NORMAL_BOUND * self.sigma
+
 
 @section("uncertainty.uniform")
 class Uniform:
@@ -108,6 +122,10 @@ class Uniform:
         """One draw (one uniform from ``rng``)."""
         return self.low + (self.high - self.low) * float(rng.random())
 
+    def lowest(self) -> float:
+        """low."""
+        return self.low
+
 
 @section("uncertainty.lognormal")
 class LogNormal:
@@ -119,6 +137,10 @@ class LogNormal:
     def sample(self, rng: np.random.Generator) -> float:
         """One draw (one standard normal from ``rng``)."""
         return self.median * math.exp(self.sigma * float(rng.standard_normal()))
+
+    def lowest(self) -> float:
+        """median exp(-:data:`NORMAL_BOUND` sigma)."""
+        return self.median * math.exp(-NORMAL_BOUND * self.sigma)
 
 
 #: Smallest probability a truncation interval must hold of its normal distribution.
@@ -156,6 +178,10 @@ class TruncNormal:
         a, b = (self.low - self.mean) / self.sigma, (self.high - self.mean) / self.sigma
         x = self.mean + self.sigma * truncated_normal_ppf(float(rng.random()), a, b)
         return min(max(x, self.low), self.high)
+
+    def lowest(self) -> float:
+        """low."""
+        return self.low
 
 
 _STANDARD_NORMAL = NormalDist()
@@ -201,6 +227,11 @@ class Uncertainty:
     def draw(self, rng: np.random.Generator, nominal: float) -> float:
         """The plant value for one run: nominal x X if relative, else X (the parameter's unit)."""
         x = self.distribution.sample(rng)
+        return nominal * x if self.relative else x
+
+    def lowest(self, nominal: float) -> float:
+        """The smallest plant value a draw can give (the parameter's unit; ``nominal`` >= 0)."""
+        x = self.distribution.lowest()
         return nominal * x if self.relative else x
 
     def to_json(self) -> dict[str, Any]:
@@ -322,6 +353,7 @@ def draw_initial_state(campaign_seed: int, scenario: str, sample: int, state: In
 __all__ = [
     "DISTRIBUTIONS",
     "MIN_TRUNCATED_MASS",
+    "NORMAL_BOUND",
     "STATE_COMPONENTS",
     "STREAM_INITIAL_STATE",
     "STREAM_PARAMETER",

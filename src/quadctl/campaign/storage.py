@@ -23,8 +23,9 @@ time, a stale lock of a killed sweep taken over, never through a link). Every fi
 :func:`quadctl.files.atomic_write` (a temporary file in the folder, renamed over the target: a link
 planted there is replaced, never written through).
 
-**Resume.** The run ids in the existing parts are the finished runs; a sweep
-runs the others. The manifest is written once, when the folder is created; a
+**Resume.** The runs in the existing parts are the finished runs; a sweep
+runs the others (:mod:`quadctl.campaign.resume`: one flag per run, from the parts and their index
+``OUT/runs/_index.jsonl``). The manifest is written once, when the folder is created; a
 later sweep into the same folder must have the same ``sources`` (the SHA-256
 of the campaign file and of the vehicle and trajectory files it names), or
 it is refused before anything is written. A folder that exists, is not
@@ -276,7 +277,7 @@ def _schema_problem(found: pa.Schema, expected: pa.Schema) -> str:
     return "; ".join(wrong[:3])
 
 
-def _read_part(part: Path, schema: pa.Schema, columns: Sequence[str]) -> pa.Table:
+def read_part(part: Path, schema: pa.Schema, columns: Sequence[str]) -> pa.Table:
     """The ``columns`` of the part ``part``, checked against the campaign's ``schema``; StorageError otherwise."""
     with _open_part(part) as file:
         try:
@@ -338,7 +339,7 @@ def read_results(out: Path, columns: Sequence[str] | None = None) -> pa.Table:
     manifest = require_manifest(out)
     schema = result_schema(manifest["param_columns"], manifest_kind(manifest))
     names = _wanted(schema, columns, out / MANIFEST)
-    tables = [_read_part(part, schema, names) for part in part_files(out)]
+    tables = [read_part(part, schema, names) for part in part_files(out)]
     subset = pa.schema([schema.field(c) for c in names], metadata=schema.metadata)
     table = pa.concat_tables(tables) if tables else subset.empty_table()
     _check_unique(table, out)
@@ -456,15 +457,17 @@ class ResultStore:
             release_lock(self._lock_fd)
             self._lock_fd = None
 
-    def completed(self) -> set[str]:
-        """Run ids already on disk."""
-        return set(read_results(self.out, columns=["run_id"]).column("run_id").to_pylist())
-
     def write_part(self, rows: Sequence[Mapping[str, Any]], specs: Sequence[CampaignSpec]) -> Path:
         """Check a chunk's rows (see :func:`rows_to_table`) and write them as one new part, atomically."""
+        return self.write_table(rows_to_table(rows, specs, self.schema))
+
+    def write_table(self, table: pa.Table) -> Path:
+        """Write a chunk's table of rows (:func:`rows_to_table`, this campaign's schema) as one new part,
+        atomically and flushed to disk; its path."""
         if self._lock_fd is None:
-            raise RuntimeError("ResultStore.write_part outside its with block")
-        table = rows_to_table(rows, specs, self.schema)
+            raise RuntimeError("ResultStore.write_table outside its with block")
+        if table.schema != self.schema:
+            raise ValueError("the chunk's table does not have the campaign's schema")
         self._parts += 1
         path = self.out / RUNS / f"part-{self._session}-{self._parts:05d}.parquet"
         atomic_write(path, lambda p: pq.write_table(table, p), durable=True)
@@ -487,6 +490,7 @@ __all__ = [
     "manifest_kind",
     "param_column",
     "part_files",
+    "read_part",
     "read_manifest",
     "read_results",
     "require_manifest",

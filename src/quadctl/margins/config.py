@@ -694,10 +694,10 @@ class Margins:
         for every controller (common random numbers, :mod:`quadctl.campaign.sampling`); the axis then
         changes its part (:meth:`Axis.apply`). The run id is ``CONTROLLER/AXIS@LEVEL/SAMPLE``.
         """
-        from quadctl.campaign.runs import _draw, _spec
+        from quadctl.campaign.runs import _spec, draw_run
 
         base = self.level_scenario(axis, index) if axis.settings.kind == "parameter" else self.base
-        seed, sampled, plant = _draw(self.campaign, base, sample)
+        seed, sampled, plant = draw_run(self.campaign, base, sample)
         if axis.settings.kind == "parameter":
             disturbances = base.disturbances
         else:
