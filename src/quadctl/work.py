@@ -1,15 +1,18 @@
 """How much work and memory a command asks for, estimated and refused before anything starts.
 
 A single flight (``attitude``, ``track``, ``sweep-show``) keeps its whole time
-series; with ``--out`` matplotlib draws every sample of it. A sweep keeps the
-spec of every run in memory while its workers fly them. Past the limits below
-the command is refused at once with the numbers (exit 2), instead of running
-for hours or growing until the machine swaps; ``--allow-large`` lifts the
-limits for a user who means it.
+series; with ``--out`` matplotlib draws every sample of it. A sweep streams its
+runs (:mod:`quadctl.campaign.plan`): its own memory is a byte a run (which runs
+are done) and, while it resumes, its parts' index; what grows with the runs is
+the end-of-sweep summary, which reads the summary columns of every row, and the
+result parts on disk. Past the limits below the command is refused at once with
+the numbers (exit 2), instead of running for hours, growing until the machine
+swaps or filling its disk; ``--allow-large`` lifts the limits for a user who
+means it.
 
-The per-step and per-run figures are measured (peak resident memory of
-``quadctl track`` at 20 s and 200 s, and of building a campaign's run specs;
-docs/campaigns.md), rounded up.
+The per-step, per-run and per-part figures are measured (peak resident memory of
+``quadctl track`` at 20 s and 200 s, of a sweep and of its summary of 1e6 rows,
+the parts of a sweep's folder; docs/campaigns.md), rounded up.
 """
 
 from __future__ import annotations
@@ -20,8 +23,16 @@ from quadctl.errors import QuadctlError
 LOG_BYTES_PER_STEP = 300
 #: Memory per simulation step of a logged flight's figures (bytes): matplotlib's copies of every sample.
 FIGURE_BYTES_PER_STEP = 1800
-#: Memory of a campaign per run (bytes): its spec in the sweep's process.
-RUN_BYTES = 1500
+#: Memory of a sweep per run (bytes): its flag of the runs done, and while it resumes its share of the parts' index
+#: (about 300 bytes a part of 32 runs).
+RUN_BYTES = 16
+#: Peak memory of the end-of-sweep summary per row (bytes): its columns read from the parts and reduced (283 bytes
+#: measured at 1e6 rows).
+SUMMARY_BYTES_PER_ROW = 300
+#: Disk of a result part (bytes): its Parquet footer and column headers (16.5 kB measured for the 47 columns of a
+#: track campaign sampling one parameter), and then per row (150 bytes compressed measured).
+PART_BYTES = 17_000
+PART_ROW_BYTES = 160
 #: Largest memory a command may plan to use without ``--allow-large`` (bytes).
 MAX_MEMORY = 4 * 2**30
 #: Largest number of simulation steps a sweep may ask for without ``--allow-large`` (about 14 hours of
@@ -51,15 +62,27 @@ def check_flight(n_steps: int, figures: bool, allow_large: bool = False) -> None
         )
 
 
-def check_campaign(runs: int, steps: int, allow_large: bool = False) -> None:
-    """Refuse a campaign of ``runs`` runs and ``steps`` simulation steps in all past the limits."""
+def check_campaign(runs: int, steps: int, allow_large: bool = False, parts: int = 0,
+                   free_disk: int | None = None) -> None:
+    """Refuse a campaign of ``runs`` runs and ``steps`` simulation steps in all past the limits: its memory
+    (:data:`RUN_BYTES` and :data:`SUMMARY_BYTES_PER_ROW` a run) past :data:`MAX_MEMORY`, its steps past
+    :data:`MAX_CAMPAIGN_STEPS`, and, given the ``free_disk`` bytes the output folder may use, its ``parts`` result
+    parts (:data:`PART_BYTES` and :data:`PART_ROW_BYTES` a row) past that space."""
     if allow_large:
         return
-    need = runs * RUN_BYTES
+    need = runs * (RUN_BYTES + SUMMARY_BYTES_PER_ROW)
     if need > MAX_MEMORY:
         raise TooMuchWork(
-            f"a campaign of {runs:.3g} runs keeps their specs in memory: about {_gib(need)}, more than the "
-            f"{_gib(MAX_MEMORY)} limit; split it into several campaigns ({ALLOW})"
+            f"a campaign of {runs:.3g} runs needs about {_gib(need)} of memory, most of it for its summary "
+            f"({SUMMARY_BYTES_PER_ROW} bytes a row), more than the {_gib(MAX_MEMORY)} limit; split it into several "
+            f"campaigns ({ALLOW})"
+        )
+    disk = parts * PART_BYTES + runs * PART_ROW_BYTES
+    if free_disk is not None and disk > free_disk:
+        raise TooMuchWork(
+            f"a campaign of {runs:.3g} runs in {parts:.3g} result parts needs about {_gib(disk)} of disk, more than "
+            f"the {_gib(free_disk)} free for its output folder; free some space, choose another --out, or use a "
+            f"larger --chunk-size (fewer parts; {ALLOW})"
         )
     if steps > MAX_CAMPAIGN_STEPS:
         raise TooMuchWork(
@@ -74,7 +97,10 @@ __all__ = [
     "LOG_BYTES_PER_STEP",
     "MAX_CAMPAIGN_STEPS",
     "MAX_MEMORY",
+    "PART_BYTES",
+    "PART_ROW_BYTES",
     "RUN_BYTES",
+    "SUMMARY_BYTES_PER_ROW",
     "TooMuchWork",
     "check_campaign",
     "check_flight",

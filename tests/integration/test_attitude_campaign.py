@@ -260,16 +260,21 @@ def test_an_interrupted_sweep_resumes_to_the_uninterrupted_rows_and_summary(
     """A sweep killed mid-way leaves complete parts (here: the parts of some chunks, as the parent writes them,
     and a half-written part under its temporary name); the same command runs the rest: nothing run twice, the
     rows equal the uninterrupted sweep's, and so do its summary files, byte for byte."""
-    from quadctl.campaign.runner import make_chunks, run_chunk
+    import pickle
+
+    from quadctl.campaign.plan import Plan
+    from quadctl.campaign.resume import DoneRuns
+    from quadctl.campaign.runner import fly_chunk
 
     campaign = load_campaign(campaign_file)
     out = tmp_path / "killed"
-    chunks = make_chunks(list(specs.values()), 5)
-    with ResultStore(out, make_manifest(campaign)) as store:
+    chunks = list(Plan(campaign, DoneRuns(campaign), 5).chunks())
+    blob = pickle.dumps(campaign)
+    with ResultStore(out, make_manifest(campaign)) as store:  # parts without index lines, as a kill leaves them
         for chunk in chunks[::2]:
-            store.write_part(run_chunk(chunk), chunk)
+            store.write_table(fly_chunk(blob, chunk))
     (out / "runs" / ".part-x-00009.parquet.123.tmp").write_bytes(b"PAR1 half a file")
-    done = sum(len(c) for c in chunks[::2])
+    done = sum(c.runs for c in chunks[::2])
     res = _sweep([str(campaign_file), "--out", str(out), "--workers", "2"], engine_env)
     assert res.returncode == 0, res.stderr
     assert f"{done} in {out} already, {RUNS - done} to run" in res.stderr

@@ -80,7 +80,9 @@ def test_rows_written_in_parts_read_back_equal_and_in_a_stable_order(tmp_path: P
         half = len(specs) // 2
         store.write_part([_row(s, float(i)) for i, s in enumerate(specs[half:], half)], specs[half:])  # later first
         store.write_part([_row(s, float(i)) for i, s in enumerate(specs[:half])], specs[:half])
-        assert store.completed() == {s.run_id for s in specs}
+    from quadctl.campaign.resume import read_done
+
+    assert read_done(out, campaign, store.schema).count() == len(specs)
     table = read_results(out)
     assert table.num_rows == len(specs)
     keys = [tuple(r[k] for k in ROW_ORDER) for r in table.to_pylist()]

@@ -26,14 +26,35 @@ from quadctl.cli.common import (
 )
 
 
-def _check_campaign(campaign: Any, allow_large: bool) -> None:
-    """A campaign's runs and total simulation steps within quadctl.work's limits, and an attitude campaign's
-    run, a logged flight (quadctl.campaign.attitude), within a flight's memory (exit 2 otherwise)."""
+def _free_disk(out: Path) -> int:
+    """The bytes a sweep into ``out`` may use: the free space of its file system (of the nearest folder that
+    exists) and the parts already there."""
+    import os
+    import shutil
+
+    from quadctl.campaign.storage import RUNS
+
+    there = next(p for p in (out, *out.absolute().parents) if p.is_dir())
+    runs = out / RUNS
+    written = 0
+    if runs.is_dir():
+        with os.scandir(runs) as entries:
+            written = sum(e.stat().st_size for e in entries if e.name.endswith(".parquet") and e.is_file())
+    return shutil.disk_usage(there).free + written
+
+
+def _check_campaign(campaign: Any, out: Path, chunk_size: int | None, allow_large: bool) -> None:
+    """A campaign's runs, total simulation steps, memory and parts on disk within quadctl.work's limits, and an
+    attitude campaign's run, a logged flight (quadctl.campaign.attitude), within a flight's memory (exit 2
+    otherwise)."""
+    from quadctl.campaign.plan import default_chunk_size
     from quadctl.work import TooMuchWork, check_campaign, check_flight
 
     runs = campaign.run_count
     steps = int(round(campaign.settings.duration / campaign.settings.dt))
-    check_campaign(runs, runs * steps, allow_large)
+    per_controller = sum(s.samples for s in campaign.scenarios)
+    parts = sum(-(-per_controller // (chunk_size or default_chunk_size(c))) for c in campaign.settings.controllers)
+    check_campaign(runs, runs * steps, allow_large, parts, _free_disk(out))
     if campaign.kind == "attitude":
         try:
             check_flight(steps, figures=False, allow_large=allow_large)
@@ -62,10 +83,10 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     from quadctl.campaign.summary import summarize_folder, summary_rows
 
     campaign = load_campaign(args.campaign)
-    _check_campaign(campaign, args.allow_large)
     out = Path(args.out) if args.out else Path("quadctl-out") / "campaigns" / campaign.name
+    _check_campaign(campaign, out, args.chunk_size, args.allow_large)
     report = run_campaign(campaign, out, workers=args.workers, scheduler=args.scheduler, chunk_size=args.chunk_size,
-                          wait_workers=args.wait_workers)
+                          max_in_flight=args.max_in_flight, wait_workers=args.wait_workers)
     if report.lost:
         print_err(f"{report.lost}; {report.previously_done + report.ran} of {report.total} runs are in {out}/; "
                   "rerun the same command, or without --scheduler to finish locally")
@@ -147,6 +168,8 @@ def add_sweep(sub: Any) -> None:
     p = folder_study(sub, "sweep", cmd_sweep, ("campaign", "CAMPAIGN.toml", "the campaign file"), "campaigns", "")
     p.add_argument("--chunk-size", type=positive_int, default=None, metavar="N",
                    help="runs per task (default: 32 for compiled controllers, 2 for Python ones such as mpc)")
+    p.add_argument("--max-in-flight", type=positive_int, default=None, metavar="N",
+                   help="chunks submitted and not yet written at any time (default: 2 per worker thread)")
     allow_large_option(p)
     p.add_argument("--figure", action="store_true",
                    help="also draw the summary's figure, OUT/summary.png (redrawn anyway if it is there already)")
