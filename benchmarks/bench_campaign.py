@@ -237,6 +237,133 @@ def folder_summary_times(sizes: list[int]) -> None:
             shutil.rmtree(out)
 
 
+def _done_and_plan(campaign: Any, out: Path) -> tuple[int, float]:
+    """(runs on disk, seconds to read them and plan the first chunk), as a sweep's resume does."""
+    from quadctl.campaign.plan import Plan
+    from quadctl.campaign.resume import read_done
+    from quadctl.campaign.storage import result_schema
+
+    t0 = time.perf_counter()
+    done = read_done(out, campaign, result_schema(campaign.uncertain_parameters, campaign.kind))
+    plan = Plan(campaign, done)
+    next(plan.chunks(), None)
+    return done.count(), time.perf_counter() - t0
+
+
+def _parts(out: Path) -> int:
+    return len(list((out / "runs").glob("part-*.parquet"))) if (out / "runs").is_dir() else 0
+
+
+def kill_resume(runs: int, kills: int, seed: int = 25) -> None:
+    """The --kill-resume figures (see the module docstring)."""
+    import random
+    import signal
+
+    import numpy as np
+
+    from quadctl.campaign.config import load_campaign
+    from quadctl.campaign.runs import run_spec
+    from quadctl.campaign.storage import read_results, rows_to_table
+    from quadctl.sim.batch import simulate_batch
+
+    rng = random.Random(seed)
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp)
+        path = folder / "scale.toml"
+        path.write_text(SCALE_CAMPAIGN.format(samples=runs))
+        campaign = load_campaign(path)
+        out = folder / "out"
+        cmd = [*_quadctl(), "sweep", str(path), "--out", str(out), "--workers", "2"]
+        start = time.perf_counter()
+        print(f"{runs} runs, {kills} SIGKILLs at random moments; load average {os.getloadavg()[0]:.2f}", flush=True)
+        for k in range(kills):
+            proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+            first = _parts(out) + 1
+            while _parts(out) < first and proc.poll() is None:
+                time.sleep(0.05)
+            time.sleep(rng.uniform(0.0, 1.0) * (runs / 2e4))  # about a kill per tenth of the remaining sweep
+            if proc.poll() is not None:
+                raise SystemExit("the sweep ended before its kill; use more runs")
+            os.kill(proc.pid, signal.SIGKILL)
+            proc.wait()
+            deadline = time.monotonic() + 30
+            while time.monotonic() < deadline:  # the workers notice their parent's death and exit
+                try:
+                    os.killpg(proc.pid, 0)
+                except ProcessLookupError:
+                    break
+                time.sleep(0.05)
+            else:
+                raise SystemExit("the killed sweep's workers did not exit")
+            done, planning = _done_and_plan(campaign, out)
+            print(f"  kill {k + 1} at {time.perf_counter() - start:7.1f} s: {done:>8} runs on disk "
+                  f"({100 * done / runs:.1f} %), resume planning {planning:.3f} s", flush=True)
+        t0 = time.perf_counter()
+        subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        print(f"  resumed to the end in {time.perf_counter() - t0:.1f} s; whole {time.perf_counter() - start:.1f} s; "
+              f"load average {os.getloadavg()[0]:.2f}", flush=True)
+        table = read_results(out)  # refuses a run id in two parts
+        ids = table.column("run_id")
+        assert table.num_rows == runs == pc.count_distinct(ids).as_py(), "runs lost or repeated"
+        pick = sorted(rng.sample(range(runs), min(2000, runs)))
+        specs = [run_spec(campaign, "lqr", "mass", k) for k in pick]
+        here = rows_to_table(simulate_batch(specs), specs, table.schema)
+        stored = table.take(pick)  # sorted by (controller, scenario, sample): row k is sample k
+        for name in here.column_names:
+            if name in ("sim_wall_time_s", "setup_time_s"):
+                continue
+            a, b = stored.column(name).combine_chunks(), here.column(name).combine_chunks()
+            same = (np.array_equal(a.to_numpy(zero_copy_only=False).view(np.uint64),
+                                   b.to_numpy(zero_copy_only=False).view(np.uint64))
+                    if a.type == "double" else a.equals(b))
+            assert same, f"column {name} differs from the engine's"
+        print(f"  every run id once ({runs}); {len(pick)} rows drawn at random equal the engine's on specs built "
+              "directly, bit for bit but the timings", flush=True)
+
+
+def _synthetic_folder(folder: Path, campaign: Any, done: int, index: bool) -> Path:
+    """A sweep's folder of ``campaign`` with its first ``done`` runs on disk in parts of 32 rows (indexed as the
+    sweep indexes them if ``index``)."""
+    import pyarrow as pa
+
+    from quadctl.campaign.resume import PartIndex
+    from quadctl.campaign.storage import ResultStore, make_manifest
+
+    out = folder / f"plan-{done}-{index}"
+    with ResultStore(out, make_manifest(campaign)) as store, PartIndex(out) as part_index:
+        schema = store.schema
+        for a in range(0, done, 32):
+            b = min(a + 32, done)
+            n = b - a
+            cols = {f.name: pa.nulls(n, f.type) for f in schema}
+            cols.update(run_id=pa.array([f"lqr/mass/{k:05d}" for k in range(a, b)]), campaign=pa.array(["scale"] * n),
+                        controller=pa.array(["lqr"] * n), scenario=pa.array(["mass"] * n),
+                        sample=pa.array(range(a, b), pa.int64()), seed=pa.array([0] * n, pa.int64()),
+                        status=pa.array(["ok"] * n), cause=pa.array([""] * n), reason=pa.array([""] * n))
+            part = store.write_table(pa.table([cols[f.name] for f in schema], schema=schema))
+            if index:
+                part_index.add(part, [("lqr", "mass", a, b)])
+    return out
+
+
+def plan_times(runs: int) -> None:
+    """The --plan-times figures (see the module docstring)."""
+    from quadctl.campaign.config import load_campaign
+
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp)
+        path = folder / "scale.toml"
+        path.write_text(SCALE_CAMPAIGN.format(samples=runs))
+        campaign = load_campaign(path)
+        for share, index in ((0.0, True), (0.5, True), (0.99, True), (0.99, False)):
+            out = _synthetic_folder(folder, campaign, int(share * runs), index)
+            done, seconds = _done_and_plan(campaign, out)
+            print(f"{runs} runs, {done:>8} on disk ({100 * share:.0f} %) in {_parts(out)} parts"
+                  f"{'' if index else ' without their index'}: resume planning {seconds:.3f} s; "
+                  f"load average {os.getloadavg()[0]:.2f}", flush=True)
+            shutil.rmtree(out)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--repeats", type=int, default=3)
@@ -246,7 +373,18 @@ def main() -> None:
                     help="time the summary of synthetic tables of these sizes instead (issue 25)")
     ap.add_argument("--folder-summary", type=int, nargs="+", metavar="ROWS",
                     help="time the end of a sweep (summary, overview) on folders of these sizes instead")
+    ap.add_argument("--kill-resume", type=int, metavar="RUNS",
+                    help="SIGKILL the --scale campaign of RUNS runs at random moments, resume, check (issue 25)")
+    ap.add_argument("--kills", type=int, default=4, help="how many SIGKILLs with --kill-resume")
+    ap.add_argument("--plan-times", type=int, metavar="RUNS",
+                    help="a resume's planning time at 0, 50, 99 %% done of the --scale campaign of RUNS runs")
     args = ap.parse_args()
+    if args.kill_resume:
+        kill_resume(args.kill_resume, args.kills)
+        return
+    if args.plan_times:
+        plan_times(args.plan_times)
+        return
     if args.folder_summary:
         folder_summary_times(args.folder_summary)
         return
