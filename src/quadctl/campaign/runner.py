@@ -47,6 +47,7 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import pickle
+import re
 import signal
 import sys
 import threading
@@ -317,6 +318,18 @@ def _check_options(workers: int | None, scheduler: str | None, chunk_size: int |
         check_scheduler_address(scheduler)
 
 
+#: A URL's scheme, as in ``s3://bucket/x``.
+_URL = re.compile(r"^[A-Za-z][A-Za-z0-9+.-]*://")
+
+
+def check_local_folder(out: str | Path) -> None:
+    """ConfigError if ``out`` is a URL: a sweep writes its folder with an atomic rename under a lock, on a local or
+    mounted file system, not through fsspec."""
+    if isinstance(out, str) and _URL.match(out):
+        raise ConfigError(f"--out {out}: a URL; a sweep writes to a folder of this machine (a local disk or a mounted "
+                          "shared file system), then copy the folder to an object store if needed")
+
+
 def _check_draws(campaign: Campaign) -> None:
     try:
         check_draws(campaign)
@@ -497,6 +510,7 @@ def run_campaign(
     """
     stream = sys.stderr if stream is None else stream
     _check_options(workers, scheduler, chunk_size, max_in_flight)
+    check_local_folder(out)
     out = check_output_folder(out)
     start = time.perf_counter()
     _check_draws(campaign)
@@ -523,6 +537,7 @@ __all__ = [
     "PYTHON_CHUNK",
     "Progress",
     "SweepReport",
+    "check_local_folder",
     "check_table",
     "compile_phase",
     "default_chunk_size",

@@ -79,10 +79,12 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
     from quadctl.campaign.config import load_campaign
     from quadctl.campaign.overview import folder_overview
-    from quadctl.campaign.runner import run_campaign
+    from quadctl.campaign.runner import check_local_folder, run_campaign
     from quadctl.campaign.summary import summarize_folder, summary_rows
 
     campaign = load_campaign(args.campaign)
+    if args.out:
+        check_local_folder(args.out)
     out = Path(args.out) if args.out else Path("quadctl-out") / "campaigns" / campaign.name
     _check_campaign(campaign, out, args.chunk_size, args.allow_large)
     report = run_campaign(campaign, out, workers=args.workers, scheduler=args.scheduler, chunk_size=args.chunk_size,
