@@ -281,7 +281,7 @@ def kill_resume(runs: int, kills: int, seed: int = 25) -> None:
             first = _parts(out) + 1
             while _parts(out) < first and proc.poll() is None:
                 time.sleep(0.05)
-            time.sleep(rng.uniform(0.0, 1.0) * (runs / 2e4))  # about a kill per tenth of the remaining sweep
+            time.sleep(rng.uniform(0.0, 2.0) * runs / 5e3)  # kills spread over the first part of the sweep
             if proc.poll() is not None:
                 raise SystemExit("the sweep ended before its kill; use more runs")
             os.kill(proc.pid, signal.SIGKILL)

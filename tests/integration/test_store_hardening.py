@@ -623,17 +623,20 @@ class _GoneScheduler:
     def submit(self, fn: Callable[..., object], *args: object) -> object:
         raise OSError("Timed out trying to connect")
 
-    def as_completed(self, futures: object) -> object:
-        raise AssertionError("nothing was submitted")
+    def slots(self) -> int:
+        return 1
 
     def lost(self) -> str:
         return "lost the connection to the Dask scheduler at tcp://127.0.0.1:1"
 
 
 def test_a_scheduler_lost_before_the_chunks_go_out_is_the_lost_line() -> None:
-    from quadctl.campaign.runner import SweepReport, _drain
+    import io
+
+    from quadctl.campaign.runner import Progress, SweepReport, _drain, _Sweep
 
     report = SweepReport(total=3, previously_done=0)
-    _drain(_GoneScheduler(), [[object()], [object()]], None, report, None)  # type: ignore[arg-type, list-item]
+    sweep = _Sweep(None, None, None, report, Progress(3, 0, {}, io.StringIO()), None, 2)  # type: ignore[arg-type]
+    _drain(_GoneScheduler(), iter([object(), object()]), None, sweep)  # type: ignore[arg-type]
     assert report.lost == "lost the connection to the Dask scheduler at tcp://127.0.0.1:1; 2 chunk(s) not finished"
     assert report.ran == 0 and not report.errors

@@ -363,7 +363,7 @@ def check_table(table: pa.Table, chunk: Chunk, campaign: str) -> None:
 
 @dataclass
 class _Sweep:
-    """What the drain of a sweep writes to and reports on."""
+    """What the drain of a sweep writes to and reports on; ``chunks_left``: the chunks not finished yet."""
 
     campaign: Campaign
     store: ResultStore
@@ -371,6 +371,7 @@ class _Sweep:
     report: SweepReport
     progress: Progress
     max_in_flight: int | None
+    chunks_left: int
 
     def limit(self, backend: Backend) -> int:
         """The chunks that may be in flight now."""
@@ -392,6 +393,7 @@ def _finish(backend: Backend, fut: Any, pending: dict[Any, Chunk], sweep: _Sweep
     sweep goes on (not if the local pool broke or the scheduler is lost)."""
     report = sweep.report
     chunk = pending.pop(fut)
+    sweep.chunks_left -= 1
     try:
         table = fut.result()
     except BrokenProcessPool:
@@ -399,7 +401,7 @@ def _finish(backend: Backend, fut: Any, pending: dict[Any, Chunk], sweep: _Sweep
                              f"worker processes died ({_BROKEN_POOL_HINT})")
         return False
     except Exception as exc:  # noqa: BLE001  (a failed task must not stop the others)
-        if _lost(backend, report, len(pending) + 1):
+        if _lost(backend, report, sweep.chunks_left + 1):
             return False
         report.errors.append(f"chunk {chunk.span()}: {type(exc).__name__}: {exc}")
         return True
@@ -436,14 +438,14 @@ def _drain(backend: Backend, chunks: Iterator[Chunk], blob: Any, sweep: _Sweep) 
         try:
             fill()
         except Exception:  # a scheduler lost while submitting (e.g. during the compile phase, before the first)
-            if _lost(backend, report, len(pending)):
+            if _lost(backend, report, sweep.chunks_left):
                 break
             raise
         if not pending:
             break
         fut = finished.next(timeout=0.5)
         if fut is None:
-            if _lost(backend, report, len(pending)):
+            if _lost(backend, report, sweep.chunks_left):
                 break
             continue
         if not _finish(backend, fut, pending, sweep):
@@ -478,7 +480,7 @@ def _sweep(campaign: Campaign, store: ResultStore, backend: Backend, chunk_size:
             f"{plan.runs} to run in {plan.chunk_count} chunks on {backend.description}\n"
         )
         progress = Progress(report.total, report.previously_done, plan.todo, stream)
-        sweep = _Sweep(campaign, store, index, report, progress, max_in_flight)
+        sweep = _Sweep(campaign, store, index, report, progress, max_in_flight, plan.chunk_count)
         _drain(backend, plan.chunks(), backend.share(pickle.dumps(campaign)), sweep)
 
 
