@@ -379,21 +379,15 @@ def main() -> None:
     ap.add_argument("--plan-times", type=int, metavar="RUNS",
                     help="a resume's planning time at 0, 50, 99 %% done of the --scale campaign of RUNS runs")
     args = ap.parse_args()
-    if args.kill_resume:
-        kill_resume(args.kill_resume, args.kills)
-        return
-    if args.plan_times:
-        plan_times(args.plan_times)
-        return
-    if args.folder_summary:
-        folder_summary_times(args.folder_summary)
-        return
-    if args.summary:
-        summary_times(args.summary, args.repeats)
-        return
-    if args.scale:
-        scale(args.scale)
-        return
+    modes = [(args.kill_resume, lambda: kill_resume(args.kill_resume, args.kills)),
+             (args.plan_times, lambda: plan_times(args.plan_times)),
+             (args.folder_summary, lambda: folder_summary_times(args.folder_summary)),
+             (args.summary, lambda: summary_times(args.summary, args.repeats)),
+             (args.scale, lambda: scale(args.scale))]
+    for given, run in modes:
+        if given:
+            run()
+            return
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
         campaign = folder / "bench.toml"

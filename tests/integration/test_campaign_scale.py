@@ -7,6 +7,7 @@ the physics'.
 
 from __future__ import annotations
 
+import importlib.util
 import io
 import os
 import random
@@ -31,21 +32,18 @@ from quadctl.sim.batch import simulate_batch
 
 pytestmark = pytest.mark.integration
 
-SCALE = """
-[campaign]
-name = "scale"
-controllers = ["lqr", "pid"]
-samples = {samples}
-seed = 1
-duration = 0.01
-dt = 0.002
-transient_s = 0.0
+def _bench_campaign() -> str:
+    """``benchmarks/bench_campaign.py``'s --scale campaign (``{samples}`` to fill in)."""
+    path = Path(__file__).resolve().parents[2] / "benchmarks" / "bench_campaign.py"
+    spec = importlib.util.spec_from_file_location("bench_campaign", path)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return str(module.SCALE_CAMPAIGN)
 
-[[scenario]]
-name = "mass"
-[scenario.uncertainty]
-mass = {{ dist = "normal", sigma = 0.05, relative = true }}
 
+#: The bench's campaign with a second controller and a scenario of turbulence (its own kernels, its seed used).
+SCALE = _bench_campaign().replace('controllers = ["lqr"]', 'controllers = ["lqr", "pid"]') + """
 [[scenario]]
 name = "gusty"
 samples = {gusty}
