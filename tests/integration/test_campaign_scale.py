@@ -76,17 +76,18 @@ def _sweep_cmd(campaign: Path, out: Path, *extra: str) -> list[str]:
     return [sys.executable, "-m", "quadctl.cli", "sweep", str(campaign), "--out", str(out), *extra]
 
 
-def test_sweep_rows_equal_the_engine_on_specs_built_directly(tmp_path: Path) -> None:
+def test_sweep_rows_equal_the_engine_on_specs_built_directly(tmp_path: Path, engine_env: dict[str, str]) -> None:
     """The streamed sweep (specs built on the workers from chunk descriptors) stores exactly the rows the engine
     gives for build_run_specs' specs, flown in this process."""
     campaign_file = _campaign(tmp_path, 90)
     out = tmp_path / "out"
-    report = run_campaign(load_campaign(campaign_file), out, workers=2, chunk_size=7, stream=io.StringIO())
-    assert not report.errors and report.ran == report.total == 2 * (90 + 9)
+    res = subprocess.run(_sweep_cmd(campaign_file, out, "--workers", "2", "--chunk-size", "7"), env=engine_env,
+                         capture_output=True, text=True, timeout=600, check=False)
+    assert res.returncode == 0 and "ran 198 runs" in res.stderr, res.stderr
     campaign = load_campaign(campaign_file)
     specs = build_run_specs(campaign)
     stored = read_results(out)
-    here = rows_to_table(simulate_batch(specs), specs, stored.schema).sort_by(
+    here = rows_to_table(simulate_batch(specs, threads=1), specs, stored.schema).sort_by(
         [(k, "ascending") for k in ("controller", "scenario", "sample", "run_id")])
     _assert_same_rows(stored, here)
 

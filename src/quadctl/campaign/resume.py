@@ -22,10 +22,12 @@ of the parts the index lacks, once. Readers of ``OUT/runs`` as a Parquet dataset
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 from collections.abc import Iterator, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pyarrow as pa
@@ -54,18 +56,27 @@ class DoneRuns:
         return sum(int(np.count_nonzero(f)) for f in self.flags.values())
 
     def add(self, ranges: Ranges, where: Path) -> None:
-        """Mark the runs ``ranges`` of the part ``where`` done; StorageError if one is not of the campaign or
-        is done already (in another part)."""
+        """Mark the runs ``ranges`` of the parts of the folder ``where`` done; StorageError if one is not of the
+        campaign or is done already (in another part). Vectorised: one pass per (controller, scenario)."""
+        by_key: dict[tuple[str, str], list[tuple[int, int]]] = {}
         for controller, scenario, start, stop in ranges:
+            by_key.setdefault((controller, scenario), []).append((start, stop))
+        for (controller, scenario), spans in by_key.items():
             flags = self.flags.get((controller, scenario))
-            if flags is None or not 0 <= start < stop <= len(flags):
-                raise StorageError(f"{where}: runs {run_id(controller, scenario, start)} to {stop - 1} are not "
-                                   "runs of this campaign; move it away")
-            if flags[start:stop].any():
-                first = start + int(np.argmax(flags[start:stop]))
-                raise StorageError(f"{where.parent}: run {run_id(controller, scenario, first)} is in two parts; "
+            bounds = np.array(spans, dtype=np.int64).reshape(-1, 2)
+            if flags is None or not ((0 <= bounds[:, 0]) & (bounds[:, 0] < bounds[:, 1])
+                                     & (bounds[:, 1] <= len(flags))).all():
+                raise StorageError(f"{where}: runs of {controller}/{scenario} that are not runs of this campaign "
+                                   f"(samples {spans[0][0]} to {spans[-1][1] - 1}); move the part away")
+            cover = np.zeros(len(flags) + 1, dtype=np.int64)
+            np.add.at(cover, bounds[:, 0], 1)
+            np.add.at(cover, bounds[:, 1], -1)
+            count = np.cumsum(cover[:-1]) + flags
+            if (count > 1).any():
+                first = int(np.argmax(count > 1))
+                raise StorageError(f"{where}: run {run_id(controller, scenario, first)} is in two parts; "
                                    "remove one of them")
-            flags[start:stop] = True
+            flags |= count > 0
 
     def missing(self, controller: str, scenario: str) -> Iterator[tuple[int, int]]:
         """The (start, end) ranges of the samples of ``scenario`` with ``controller`` not on disk, in order."""
@@ -92,20 +103,26 @@ def table_ranges(table: pa.Table) -> list[tuple[str, str, int, int]]:
     return [(names_c[ci[a]], names_s[si[a]], int(k[a]), int(k[b - 1]) + 1) for a, b in zip(starts, ends, strict=True)]
 
 
-def _index_lines(path: Path) -> dict[str, tuple[int, list[tuple[str, str, int, int]]]]:
-    """The index's entries: part name -> (size in bytes, runs); unreadable lines are skipped."""
-    entries: dict[str, tuple[int, list[tuple[str, str, int, int]]]] = {}
+def _index_lines(path: Path) -> dict[str, tuple[int, list[list[Any]]]]:
+    """The index's entries: part name -> (size in bytes, runs as [controller, scenario, start, end] lists);
+    unreadable lines (torn by a kill, or edited) are skipped."""
     if not path.is_file() or path.is_symlink():
-        return entries
-    with path.open("rb") as fh:
-        for line in fh:
-            try:
-                entry = json.loads(line)
-                runs = [(str(c), str(s), int(a), int(b)) for c, s, a, b in entry["runs"]]
-                entries[str(entry["part"])] = (int(entry["bytes"]), runs)
-            except (ValueError, TypeError, KeyError):  # a line torn by a kill, or edited
-                continue
-    return entries
+        return {}
+    lines = path.read_bytes().splitlines()
+    try:  # the common case: every line whole, parsed at once
+        entries = json.loads(b"[" + b",".join(lines) + b"]")
+    except ValueError:
+        entries = []
+        for line in lines:
+            with contextlib.suppress(ValueError):
+                entries.append(json.loads(line))
+    known: dict[str, tuple[int, list[list[Any]]]] = {}
+    for entry in entries:
+        with contextlib.suppress(TypeError, KeyError, ValueError):
+            runs = entry["runs"]
+            if all(isinstance(r, list) and len(r) == 4 for r in runs):
+                known[str(entry["part"])] = (int(entry["bytes"]), runs)
+    return known
 
 
 class PartIndex:
@@ -144,19 +161,21 @@ def read_done(out: Path, campaign: Campaign, schema: pa.Schema, index: PartIndex
     if not runs.is_dir():
         return done
     known = _index_lines(runs / INDEX)
+    indexed: list[tuple[str, str, int, int]] = []
     with os.scandir(runs) as entries:
         parts = sorted((e for e in entries if e.name.startswith("part-") and e.name.endswith(".parquet")),
                        key=lambda e: e.name)
     for entry in parts:
-        path = Path(entry.path)
         line = known.get(entry.name)
         if line is not None and not entry.is_symlink() and entry.is_file() and line[0] == entry.stat().st_size:
-            done.add(line[1], path)
+            indexed += [(str(c), str(s), int(a), int(b)) for c, s, a, b in line[1]]
             continue
+        path = Path(entry.path)
         ranges = table_ranges(read_part(path, schema, ("controller", "scenario", "sample")))
-        done.add(ranges, path)
+        indexed += ranges
         if index is not None:
             index.add(path, ranges)
+    done.add(indexed, runs)
     return done
 
 
