@@ -251,7 +251,7 @@ class DaskCluster:
 
     def __exit__(self, exc_type: object, *exc: object) -> None:
         if exc_type is not None and not self.lost():
-            self._client.cancel(self._futures)
+            self._client.cancel(list(self._futures))
         self._futures = weakref.WeakSet()
         self._shared = []
         try:
