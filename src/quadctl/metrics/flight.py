@@ -152,6 +152,36 @@ def add_step(s, t, u_cmd, u, o, x, lower, upper, w):  # noqa: ANN001, ANN201
     )
 
 
+#: Numbers in a flight's accumulators laid out as one row (:func:`write_sums`): the sample sums' 13, the step sums' 20.
+SUMS_SIZE = 33
+
+
+@register_jitable
+def write_sums(s, t, row):  # noqa: ANN001, ANN201
+    """Write the sample sums ``s`` and the step sums ``t`` into ``row`` (:data:`SUMS_SIZE`,), field by field in
+    the records' order (tuples flattened): a batch's runs keep their accumulators in one array, read back by
+    :func:`sums_of_row`."""
+    row[0], row[1], row[2], row[3], row[4] = s.n, s.n_settled, s.sv[0], s.sv[1], s.sv[2]
+    row[5], row[6], row[7], row[8], row[9], row[10], row[11], row[12] = (
+        s.sv_flight, s.ev_max2, s.n_event, s.event_max2, s.sd2, s.dmax2, s.d2_last, s.tilt)
+    row[13] = t.n
+    for i in range(4):
+        row[14 + i] = t.su[i]
+        row[18 + i] = t.pk[i]
+        row[22 + i] = t.pkc[i]
+        row[27 + i] = t.n_sat[i]
+    row[26], row[31], row[32] = t.n_sat_any, t.sa, t.n_att
+
+
+def sums_of_row(row: list[float]) -> tuple[SampleSums, StepSums]:
+    """The accumulators :func:`write_sums` wrote into ``row`` (its values as a list of floats)."""
+    sample = SampleSums(row[0], row[1], (row[2], row[3], row[4]), *row[5:13])
+    step = StepSums(row[13], (row[14], row[15], row[16], row[17]), (row[18], row[19], row[20], row[21]),
+                    (row[22], row[23], row[24], row[25]), row[26], (row[27], row[28], row[29], row[30]), row[31],
+                    row[32])
+    return sample, step
+
+
 class FlightSums(NamedTuple):
     """A flight's accumulators and what its metrics need besides: the step ``dt`` (s), the
     steps flown, the controller's unconverged solves, and the wall and setup times (s)."""
@@ -255,6 +285,7 @@ FLIGHT_METRICS = MetricTable(
 __all__ = [
     "DEFAULT_TRANSIENT_S",
     "FLIGHT_METRICS",
+    "SUMS_SIZE",
     "FlightSums",
     "MetricWindows",
     "SampleSums",
@@ -262,6 +293,8 @@ __all__ = [
     "add_sample",
     "add_step",
     "metric_windows",
+    "sums_of_row",
+    "write_sums",
     "zero_sample_sums",
     "zero_step_sums",
 ]

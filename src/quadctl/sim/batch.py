@@ -5,19 +5,27 @@ returns one dict per spec: its identifiers (:data:`~quadctl.sim.spec.IDENTIFIERS
 its sampled values (``spec.sampled``, each key prefixed with
 :data:`~quadctl.sim.spec.PARAM_PREFIX`) and every column of
 :data:`~quadctl.sim.spec.RESULT_COLUMNS`: the outcome and every metric of
-:data:`quadctl.metrics.flight.FLIGHT_METRICS`.
+:data:`quadctl.metrics.flight.FLIGHT_METRICS`; :func:`batch_columns` gives the same
+results as columns (:class:`BatchColumns`: a campaign's chunk becomes one Arrow table from them,
+:mod:`quadctl.campaign.chunk`).
 
 Each flight is the loop of :mod:`quadctl.sim.pipeline` built as a single
 logged run builds it (:func:`quadctl.sim.closed_loop.flight_loop`: the same
 stages for the same disturbances), without the log stage: the metrics are
-accumulated inside it and the row is the flight's metrics. Runs of controllers with a
-compiled kernel are flown by a pool of threads, one run per call of the
-loop (which releases the GIL), so the threads run in parallel; nothing is
-compiled per batch or per controller type beyond the loop itself, which is
-cached on disk (one copy per controller step and combination of stages).
-Controllers without a kernel (the MPC) are flown one after the other through
-their Python step. A controller that raises (at reset or in flight), or gives
-no command, fails its own runs' rows (cause ``controller_failure``).
+accumulated inside it and the row is the flight's metrics.
+
+**Per group, not per run.** The runs of a batch are grouped by everything but their
+identity, seed and plant (:func:`_same_flight`: a campaign's chunk is usually one group);
+a group is planned once: its controller (built once per process for a compiled one, with one
+BLAS thread), its flight record (kept per process; each run's is that record with its plant,
+the plants checked as one array), its loop and reference signals. The runs of a
+compiled controller are flown by the group's compiled driver (:mod:`quadctl.sim.batch_kernel`):
+the runs that draw no random number and share their stages' records in one call per thread
+(the driver releases the GIL), the others (wind, sensor noise, a record that reads the plant)
+one call each with their own streams, wind and records; the accumulators land in arrays,
+from which each run's metrics are computed. Controllers without a kernel (the MPC) are
+flown one after the other through their Python step. A controller that raises (at reset or
+in flight), or gives no command, fails its own runs' rows (cause ``controller_failure``).
 
 A run depends on its spec only: its controller and outer loop are built
 from ``spec.design``, the plant is ``spec.plant`` on the rung ``spec.plant_model`` of the plant
@@ -28,34 +36,41 @@ alone (:func:`quadctl.disturbances.run_streams`). So a row does not depend
 on the batch, its order, its size or the number of threads (tested), and
 equals the metrics of the logged flight :func:`flight_of_spec` bit for bit.
 
-``sim_wall_time_s`` of a row is the wall time of its own flight (its call of
-the loop, in its thread); ``setup_time_s`` the batch's preparation (building
-controllers, loading the loop, sampling winds) shared equally by its runs.
+**Timing columns.** ``sim_wall_time_s`` of a row is the wall time of the driver's call that
+flew it over the runs that call flew (a run flown alone: its own flight; the runs of a shared
+call: their mean, the driver's few instructions per run included); ``setup_time_s`` the batch's
+preparation (planning, loading the driver) shared equally by its runs, plus the sampling of
+the run's own wind.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import functools
+import itertools
 import json
 import os
+import threading
 import time
-from collections.abc import Sequence
+from collections import OrderedDict
+from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from quadctl._compile import loaded
+from quadctl._compile import is_cached, loaded
 from quadctl.controllers import make_controller
 from quadctl.controllers.base import AttitudeController, ControllerKernel
 from quadctl.disturbances import IDLE_STREAM, Disturbances, Envelope, check_seed, run_streams
 from quadctl.errors import ConfigError, QuadctlError
-from quadctl.metrics.flight import FLIGHT_METRICS, FlightSums, metric_windows, zero_sample_sums, zero_step_sums
-from quadctl.outcome import outcome
+from quadctl.metrics.flight import FLIGHT_METRICS, SUMS_SIZE, FlightSums, metric_windows, sums_of_row
+from quadctl.outcome import OK, Outcome, outcome
 from quadctl.outer_loop import ReferenceLoop, outer_loop_for
-from quadctl.params import builtin_vehicle
+from quadctl.params import ModelParams, builtin_vehicle
 from quadctl.plants.ladder import EULER_PLANT
+from quadctl.sim.batch_kernel import PLANT_SIZE, group_kernel
 from quadctl.sim.closed_loop import TrackRun, flight_loop, fly, simulate_track
 from quadctl.sim.common import check_timing, controller_steps, unconverged
 from quadctl.sim.flight_params import (
@@ -64,12 +79,11 @@ from quadctl.sim.flight_params import (
     Signals,
     flat_reference,
     flight_params,
-    no_log,
-    reference_signals,
+    grid_reference,
     sample_wind,
     still_air,
 )
-from quadctl.sim.pipeline import Loop
+from quadctl.sim.pipeline import Loop, Setup, StageParams, choose, stage_params
 from quadctl.sim.plants import plant_state
 from quadctl.sim.spec import IDENTIFIERS, PARAM_PREFIX, RunSpec
 from quadctl.sim.stages import loop_state
@@ -98,10 +112,9 @@ def set_threads(n: int) -> None:
 
 
 def loop_is_cached(controller: str, specs: Sequence[RunSpec] = ()) -> bool:
-    """Whether the loops :func:`simulate_batch` flies the controller ``controller`` with, for the
+    """Whether the loops (and their drivers) :func:`simulate_batch` flies the controller ``controller`` with, for the
     configurations of ``specs`` (default: the nominal one), are compiled and cached on disk for the
     current sources (False: its first batch compiles them, tens of seconds each)."""
-    from quadctl._compile import is_cached
     from quadctl.controllers import KernelController, controller_class
     from quadctl.sim.python_step import python_step
 
@@ -116,7 +129,8 @@ def loop_is_cached(controller: str, specs: Sequence[RunSpec] = ()) -> bool:
     for plant, design, saturation, dt, rate, dist, envelope, plant_model in configurations:
         fp = flight_params(plant, design, saturation, dt, 1, 1, rate, dist, envelope, metric_windows(0.0),
                            plant_model)
-        if not is_cached(flight_loop(step, fp, dist).kernel):
+        loop = flight_loop(step, fp, dist).kernel
+        if not is_cached(loop) or (step is not python_step and not is_cached(group_kernel(loop))):
             return False
     return True
 
@@ -138,89 +152,93 @@ class _Controller:
     kernel: ControllerKernel | None
 
 
-@dataclass
-class _Plan:
-    """One spec, checked and resolved: what its flight needs."""
+#: How many compiled controllers (and flight records) a process keeps across batches (the last used).
+KEPT = 32
+_KEPT_CONTROLLERS: OrderedDict[Any, _Controller] = OrderedDict()
+_KEPT_FLIGHTS: OrderedDict[Any, FlightParams] = OrderedDict()
+_KEPT_LOCK = threading.Lock()
 
-    index: int
-    spec: RunSpec
-    ctrl: _Controller
-    outer: ReferenceLoop
-    fp: FlightParams
-    loop: Loop | None  # the compiled controller's loop (None: a Python step's, built by fly())
-    vref: np.ndarray
-    pref: np.ndarray
-    flat: np.ndarray  # the flat reference of a stack's position loop (NO_FLAT for the outer loop's)
-    wind_rng: np.random.Generator
-    noise_rng: np.random.Generator
 
-    def signals(self) -> tuple[Signals, float]:
-        """The run's signals, its wind sampled now (not at planning: a batch holds one wind per
-        thread, not one per run), and the time that took (s)."""
-        if self.spec.disturbances.wind is None:
-            return Signals(self.vref, self.pref, still_air(self.fp.n_steps + 1), self.flat), 0.0
-        start = time.perf_counter()
-        grid = np.arange(self.fp.n_steps + 1) * self.fp.dt
-        wind = sample_wind(self.spec.disturbances, grid, self.wind_rng)
-        return Signals(self.vref, self.pref, wind, self.flat), time.perf_counter() - start
+def _kept(store: OrderedDict[Any, Any], key: Any, make: Callable[[], Any], keep: Callable[[Any], bool]) -> Any:
+    """``store[key]``, else ``make()``, kept (the last :data:`KEPT` keys) if ``keep`` says so; a key that cannot
+    be hashed (a user's wind model) is never kept."""
+    try:
+        with _KEPT_LOCK:
+            found = store.get(key)
+            if found is not None:
+                store.move_to_end(key)
+                return found
+    except TypeError:
+        return make()
+    value = make()
+    if keep(value):
+        with _KEPT_LOCK:
+            store[key] = value
+            while len(store) > KEPT:
+                store.popitem(last=False)
+    return value
+
+
+def _build_controller(spec: RunSpec) -> _Controller:
+    """The controller of a spec, built and reset for its step, with one BLAS thread: a design is a few small
+    solves (the LQR's Riccati equation), which a pool of BLAS threads does not speed up but whose idle threads
+    spin after it, competing with the other worker processes for the cores (measured: a 2.4 ms solve took 20 ms
+    of wall time under a sweep's load)."""
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=1, user_api="blas"):
+        c = make_controller(spec.controller, spec.design, spec.controller_config, spec.saturation)
+        every = controller_steps(c, spec.dt)
+        try:
+            c.reset(every * spec.dt)
+            kernel = c.kernel()
+        except QuadctlError:
+            raise
+        except Exception:  # noqa: BLE001  (a faulty controller: its runs fail, through fly())
+            kernel = None
+    return _Controller(c, every, kernel)
+
+
+def _controller(spec: RunSpec) -> _Controller:
+    """The controller of a spec, built once per (name, config, design, saturation, dt) per process for a
+    compiled one (its runs read its records and copy its state, so batches share it; the LQR's design is
+    8 ms, a chunk's runs of 5 steps 0.1 ms), per batch for one flown through its Python step (reset and
+    stepped by each run: not shared between threads)."""
+    key = (spec.controller, _frozen(spec.controller_config), spec.design, spec.saturation, spec.dt)
+    return _kept(_KEPT_CONTROLLERS, key, lambda: _build_controller(spec), lambda c: c.kernel is not None)
+
+
+def _flight(spec: RunSpec, n: int, every: int) -> FlightParams:
+    """The checked flight record of a spec's configuration, kept per process: runs that differ only in their
+    plant share it, each flown with its own plant (:func:`_with_plant`)."""
+    windows = metric_windows(spec.transient_s, spec.event)
+    args = (spec.design, spec.saturation, spec.dt, n, every, spec.rate_reference, spec.disturbances, spec.envelope,
+            windows, spec.plant_model)
+    return _kept(_KEPT_FLIGHTS, args, lambda: flight_params(spec.plant, *args), lambda _: True)
+
+
+def _with_plant(fp: FlightParams, plant: np.ndarray, payload: np.ndarray) -> FlightParams:
+    """``fp`` with the plant of a row of a group's ``plants`` and ``payloads``: :func:`flight_params` of that plant
+    (its other fields do not read the plant)."""
+    return fp._replace(plant=ModelParams(*plant.tolist()), plant_payload=ModelParams(*payload.tolist()))
+
+
+#: The fields of a spec its group's runs share: all but its identity, its seed and its plant (with the draw).
+_SHARED = tuple(f.name for f in dataclasses.fields(RunSpec) if f.name not in ("run_id", "sample", "seed", "plant",
+                                                                              "sampled"))
+
+
+def _same_flight(a: RunSpec, b: RunSpec) -> bool:
+    """Whether ``a`` and ``b`` fly the same flight but for their plant and seed (identity first: a campaign's
+    runs share its objects)."""
+    return all(x is y or x == y for x, y in ((getattr(a, f), getattr(b, f)) for f in _SHARED))
 
 
 class _Resources:
-    """Caches shared by the runs of a batch: controllers, trajectories, references."""
+    """Caches shared by the groups of a batch: trajectories."""
 
     def __init__(self) -> None:
-        self.controllers: dict[Any, _Controller] = {}
         self.trajectories: dict[str, Trajectory] = {}
-        self.references: dict[Any, tuple[np.ndarray, np.ndarray]] = {}
-        self.flights: dict[Any, FlightParams] = {}
-        self.loops: dict[Any, tuple[FlightParams, Loop]] = {}
-        self.flats: dict[Any, np.ndarray] = {}
-
-    def controller(self, spec: RunSpec) -> _Controller:
-        """The controller of a spec, built once per (name, config, design, saturation, dt)."""
-        key = (spec.controller, _frozen(spec.controller_config), spec.design, spec.saturation, spec.dt)
-        if key not in self.controllers:
-            c = make_controller(spec.controller, spec.design, spec.controller_config, spec.saturation)
-            every = controller_steps(c, spec.dt)
-            try:
-                c.reset(every * spec.dt)
-                kernel = c.kernel()
-            except QuadctlError:
-                raise
-            except Exception:  # noqa: BLE001  (a faulty controller: its runs fail, through fly())
-                kernel = None
-            self.controllers[key] = _Controller(c, every, kernel)
-        return self.controllers[key]
-
-    def loop(self, ctrl: _Controller, fp: FlightParams, spec: RunSpec, reference: str) -> Loop | None:
-        """The loop of a compiled controller's runs with the flight record ``fp`` and the reference kind of
-        its outer loop, built once per triple."""
-        if ctrl.kernel is None:
-            return None
-        key = (id(ctrl.kernel.step), id(fp), reference)
-        if key not in self.loops:  # fp kept: ids stay unique
-            self.loops[key] = (fp, flight_loop(ctrl.kernel.step, fp, spec.disturbances, reference))
-        return self.loops[key][1]
-
-    def flat(self, traj: Trajectory, dt: float, n: int) -> np.ndarray:
-        """The flat reference of ``traj`` on the grid k dt, k = 0..n, once per trajectory and grid."""
-        key = (id(traj), dt, n)
-        if key not in self.flats:
-            self.flats[key] = flat_reference(traj, dt, n)
-        return self.flats[key]
-
-    def flight(self, spec: RunSpec, n: int, every: int) -> FlightParams:
-        """The checked flight record of a spec, built once per distinct set of its inputs (runs that
-        differ only in their seed share it; a spec whose inputs cannot be hashed gets its own)."""
-        args = (spec.plant, spec.design, spec.saturation, spec.dt, n, every, spec.rate_reference,
-                spec.disturbances, spec.envelope, metric_windows(spec.transient_s, spec.event), spec.plant_model)
-        try:
-            cached = self.flights.get(args)
-        except TypeError:  # e.g. a user's wind model that is not hashable
-            return flight_params(*args)
-        if cached is None:
-            cached = self.flights[args] = flight_params(*args)
-        return cached
 
     def trajectory(self, spec: RunSpec) -> Trajectory:
         """The resolved trajectory of a spec (a name or path resolved once; an object used as it is)."""
@@ -230,80 +248,287 @@ class _Resources:
             self.trajectories[spec.trajectory] = resolve_trajectory(spec.trajectory)
         return self.trajectories[spec.trajectory]
 
-    def reference(self, traj: Trajectory, dt: float, n: int) -> tuple[np.ndarray, np.ndarray]:
-        """(velocity, position) of ``traj`` on the grid k dt, k = 0..n, once per trajectory and grid."""
-        key = (id(traj), dt, n)
-        if key not in self.references:
-            self.references[key] = reference_signals(traj, np.arange(n + 1) * dt)
-        return self.references[key]
+
+@dataclass
+class _Group:
+    """Runs of a batch that share one flight but their plant and seed (:func:`_same_flight`), planned once.
+
+    ``members`` their indices in the batch; ``plants``, ``payloads`` (runs, :data:`PLANT_SIZE`) each run's plant
+    before and after the payload step; ``fp`` the configuration's flight record (its plant the first run's);
+    ``draws`` whether the runs draw random numbers (a wind model or sensor noise), then ``streams`` holds each
+    run's (wind, noise) generators.
+    """
+
+    members: list[int]
+    specs: list[RunSpec]
+    ctrl: _Controller
+    outer: ReferenceLoop
+    fp: FlightParams
+    loop: Loop | None  # the compiled controller's loop (None: a Python step's, built by fly())
+    signals: Signals  # the reference signals, still air
+    plants: np.ndarray
+    payloads: np.ndarray
+    draws: bool
+    streams: list[tuple[np.random.Generator, np.random.Generator]]
+
+    def run_fp(self, j: int) -> FlightParams:
+        """The flight record of the group's run j."""
+        return _with_plant(self.fp, self.plants[j], self.payloads[j])
+
+    def run_signals(self, j: int) -> tuple[Signals, float]:
+        """Run j's signals, its wind sampled now (not at planning: a batch holds one wind per thread, not one
+        per run), and the time that took (s)."""
+        spec = self.specs[j]
+        if spec.disturbances.wind is None:
+            return self.signals, 0.0
+        start = time.perf_counter()
+        grid = np.arange(self.fp.n_steps + 1) * self.fp.dt
+        wind = sample_wind(spec.disturbances, grid, self.streams[j][0])
+        return self.signals._replace(wind=wind), time.perf_counter() - start
 
 
-def _plan(index: int, spec: RunSpec, res: _Resources) -> _Plan:
-    """Check and resolve one spec (ConfigError naming the run otherwise)."""
+def _groups(specs: Sequence[RunSpec]) -> list[list[int]]:
+    """The indices of ``specs`` grouped by :func:`_same_flight`, each group in the specs' order."""
+    groups: list[list[int]] = []
+    for i, spec in enumerate(specs):
+        found = next((g for g in reversed(groups) if _same_flight(specs[g[0]], spec)), None)
+        if found is None:
+            groups.append([i])
+        else:
+            found.append(i)
+    return groups
+
+
+def _plants(specs: Sequence[RunSpec], payload_mass: float) -> tuple[np.ndarray, np.ndarray]:
+    """(plants, the plants from the payload step on) of a group's runs, (runs, :data:`PLANT_SIZE`) floats, as
+    :func:`flight_params` makes them (the mass after the step: the plant's plus the payload's); ConfigError
+    naming the first run left without a mass."""
+    plants = np.array([tuple(s.plant) for s in specs], dtype=float).reshape(len(specs), PLANT_SIZE)
+    payloads = plants.copy()
+    payloads[:, _MASS] = plants[:, _MASS] + payload_mass
+    light = np.flatnonzero(~(payloads[:, _MASS] > 0.0))
+    if light.size:
+        j = int(light[0])
+        raise ConfigError(f"run {specs[j].run_id!r}: payload.mass = {payload_mass:g} kg leaves the vehicle of "
+                          f"{plants[j, _MASS]:g} kg with no mass")
+    return plants, payloads
+
+
+_MASS = ModelParams._fields.index("mass")
+
+
+def _plan(members: list[int], specs: Sequence[RunSpec], res: _Resources) -> _Group:
+    """Check and resolve a group of runs (ConfigError naming the run otherwise)."""
+    first = specs[members[0]]
+    runs = [specs[i] for i in members]
     try:
-        n = check_timing(spec.duration, spec.dt)
-        ctrl = res.controller(spec)
-        fp = res.flight(spec, n, ctrl.every)
-        traj = res.trajectory(spec)
-        vref, pref = res.reference(traj, spec.dt, n)
-        outer = outer_loop_for(ctrl.controller, spec.design, spec.outer_loop)
-        outer.reset(spec.dt)
-        flat = res.flat(traj, spec.dt, n) if outer.reference == "se3" else NO_FLAT
-        wind_model = spec.disturbances.wind
+        n = check_timing(first.duration, first.dt)
+        ctrl = _controller(first)
+        fp = _flight(first, n, ctrl.every)
+        traj = res.trajectory(first)
+        vref, pref = grid_reference(traj, first.dt, n)
+        outer = outer_loop_for(ctrl.controller, first.design, first.outer_loop)
+        outer.reset(first.dt)
+        flat = flat_reference(traj, first.dt, n) if outer.reference == "se3" else NO_FLAT
+        wind_model = first.disturbances.wind
         if wind_model is not None and not hasattr(wind_model, "sample"):
             raise ConfigError(f"disturbances.wind must be a wind model with .sample(t_grid, rng), got {wind_model!r}")
-        if wind_model is None and not fp.noise.active:  # a run that draws nothing
-            check_seed(spec.seed)
-            wind_rng = noise_rng = IDLE_STREAM
-        else:
-            wind_rng, noise_rng = run_streams(spec.seed)
     except ConfigError as exc:
-        raise ConfigError(f"run {spec.run_id!r}: {exc}") from None
-    return _Plan(index, spec, ctrl, outer, fp, res.loop(ctrl, fp, spec, outer.reference), vref, pref, flat,
-                 wind_rng, noise_rng)
+        raise ConfigError(f"run {first.run_id!r}: {exc}") from None
+    draws = wind_model is not None or fp.noise.active
+    streams = []
+    for spec in runs:
+        try:
+            if draws:
+                streams.append(run_streams(spec.seed))
+            else:  # a run that draws nothing
+                check_seed(spec.seed)
+        except ConfigError as exc:
+            raise ConfigError(f"run {spec.run_id!r}: {exc}") from None
+    plants, payloads = _plants(runs, float(first.disturbances.payload.mass))
+    loop = None if ctrl.kernel is None else flight_loop(ctrl.kernel.step, fp, first.disturbances, outer.reference)
+    return _Group(members, runs, ctrl, outer, fp, loop, Signals(vref, pref, still_air(n + 1), flat), plants,
+                  payloads, draws, streams)
 
 
-def _row(plan: _Plan, metrics: dict[str, float], status: Any, x: np.ndarray, final_state: bool) -> dict[str, Any]:
-    """The result row of one run."""
-    spec = plan.spec
-    row: dict[str, Any] = {name: getattr(spec, name) for name in IDENTIFIERS}
-    row.update({PARAM_PREFIX + key: value for key, value in spec.sampled.items()})
-    row.update({"status": status.status, "cause": status.cause, "reason": status.reason})
-    row.update(metrics)
-    if final_state:
-        row["final_state"] = x.copy()
-    return row
+@dataclass
+class BatchColumns:
+    """A batch's results as columns, one entry per spec in the specs' order (:func:`batch_columns`).
+
+    ``specs`` the runs (their identifiers and sampled values are the rows' first columns); ``status``,
+    ``cause``, ``reason`` their outcomes; ``metrics`` each metric of :data:`FLIGHT_METRICS` as an array;
+    ``final_state`` each run's final plant state (None unless asked for).
+    """
+
+    specs: Sequence[RunSpec]
+    status: list[str]
+    cause: list[str]
+    reason: list[str]
+    metrics: dict[str, np.ndarray]
+    final_state: list[np.ndarray] | None
+
+    def rows(self) -> list[dict[str, Any]]:
+        """One dict per run: its identifiers, its sampled values (``param_`` keys), its outcome, its metrics
+        (Python floats), and ``final_state`` if kept."""
+        metrics = {name: values.tolist() for name, values in self.metrics.items()}
+        rows = []
+        for i, spec in enumerate(self.specs):
+            row: dict[str, Any] = {name: getattr(spec, name) for name in IDENTIFIERS}
+            row.update({PARAM_PREFIX + key: value for key, value in spec.sampled.items()})
+            row.update(status=self.status[i], cause=self.cause[i], reason=self.reason[i])
+            row.update({name: values[i] for name, values in metrics.items()})
+            if self.final_state is not None:
+                row["final_state"] = self.final_state[i]
+            rows.append(row)
+        return rows
 
 
-def _fly_compiled(plan: _Plan, setup: float, final_state: bool) -> dict[str, Any]:
-    """One run of a compiled controller: its loop called directly, with fresh states."""
-    kern, loop, fp = plan.ctrl.kernel, plan.loop, plan.fp
-    assert kern is not None and loop is not None
-    signals, sampling = plan.signals()
-    x = plant_state(np.zeros(12), fp.rung)
+class _Results:
+    """What a batch's flights write, run by run (index in the batch), until :meth:`columns`."""
 
-    def run(xs: np.ndarray, k_end: int) -> tuple:
-        return loop.kernel(kern.params, kern.state.copy(), plan.outer.kernel_params, np.zeros_like(plan.outer.state),
-                           fp, loop.params, signals, plan.noise_rng, xs, loop_state(fp), no_log(), 0, k_end, 0,
-                           zero_sample_sums(), zero_step_sums())
+    def __init__(self, specs: Sequence[RunSpec], final_state: bool) -> None:
+        n = len(specs)
+        self.specs = specs
+        self.outcomes: list[Outcome] = [_OK] * n
+        self.metrics = {name: np.empty(n) for name in FLIGHT_METRICS.names}
+        self.final_state: list[np.ndarray] | None = [np.empty(0)] * n if final_state else None
 
-    start = time.perf_counter()
-    if not loaded(loop.kernel):  # a flight of no steps loads (or compiles) the loop: setup, as in fly()
-        run(x.copy(), 0)
-    ready = time.perf_counter()
-    steps, _, code, samples, step_sums = run(x, fp.n_steps)
-    wall = time.perf_counter() - ready
-    sums = FlightSums(samples, step_sums, fp.dt, int(steps), 0, wall, setup + sampling + ready - start)
-    return _row(plan, FLIGHT_METRICS.compute(sums), outcome(code, steps * fp.dt), x, final_state)
+    def put(self, i: int, sums: FlightSums, result: Outcome, x: np.ndarray) -> None:
+        """Run i's metrics from its accumulators, its outcome and its final state."""
+        for name, value in FLIGHT_METRICS.compute(sums).items():
+            self.metrics[name][i] = value
+        self.outcomes[i] = result
+        if self.final_state is not None:
+            self.final_state[i] = x.copy()
+
+    def columns(self) -> BatchColumns:
+        """The columns of the batch."""
+        return BatchColumns(self.specs, [o.status for o in self.outcomes], [o.cause for o in self.outcomes],
+                            [o.reason for o in self.outcomes], self.metrics, self.final_state)
 
 
-def _fly_python(plan: _Plan, setup: float, final_state: bool) -> dict[str, Any]:
-    """One run of a controller without a kernel, through its Python step (reset for the run)."""
-    signals, sampling = plan.signals()
-    flight = fly(plan.ctrl.controller, plan.outer, plan.fp, signals, np.zeros(12), plan.noise_rng, "python",
-                 disturbances=plan.spec.disturbances)
+_OK = outcome(OK, 0.0)
+
+
+def _ranges(count: int, parts: int) -> list[tuple[int, int]]:
+    """``count`` runs in at most ``parts`` contiguous ranges of nearly equal size."""
+    edges = np.linspace(0, count, min(parts, count) + 1).round().astype(int)
+    return [(int(a), int(b)) for a, b in itertools.pairwise(edges) if b > a]
+
+
+#: One call of a group's driver: the group's runs it flies, and the call (which returns its wall time and the
+#: time spent sampling its winds, s).
+_Call = tuple[list[int], Callable[[], tuple[float, float]]]
+
+
+class _CompiledFlights:
+    """The runs of a group of a compiled controller, flown by calls of its driver (:mod:`quadctl.sim.batch_kernel`)
+    into arrays.
+
+    The runs that draw nothing and whose stages read the same records share calls (one range per thread);
+    every other run has its own call, with its streams, its wind and its stages' records.
+    """
+
+    def __init__(self, group: _Group, threads: int) -> None:
+        kern, loop = group.ctrl.kernel, group.loop
+        assert kern is not None and loop is not None
+        self.group, self.kern, self.loop = group, kern, loop
+        self.driver = group_kernel(loop.kernel)
+        m = len(group.members)
+        self.x0 = plant_state(np.zeros(12), group.fp.rung)
+        self.sums = np.empty((m, SUMS_SIZE))
+        self.reached = np.zeros(m, dtype=np.int64)
+        self.codes = np.zeros(m, dtype=np.int64)
+        self.finals = np.empty((m, self.x0.size))
+        self.st = loop_state(group.fp)
+        self.ostate = np.zeros_like(group.outer.state)
+        setup = Setup("vehicle", group.outer.reference, kern.step, group.fp, group.specs[0].disturbances)
+        chosen = choose(setup)
+        shared: list[int] = []
+        self.calls: list[_Call] = []
+        for j in range(m):
+            sp = stage_params(dataclasses.replace(setup, fp=group.run_fp(j)), chosen) if j else loop.params
+            if not group.draws and sp == loop.params:
+                shared.append(j)
+            else:
+                self.calls.append(([j], functools.partial(self._own, j, sp)))
+        spans = _ranges(m, threads) if len(shared) == m else [(j, j + 1) for j in shared]
+        self.calls += [(list(range(lo, hi)), functools.partial(self._shared, lo, hi)) for lo, hi in spans]
+
+    def _call(self, lo: int, hi: int, sp: StageParams, signals: Signals, rng: np.random.Generator) -> float:
+        """Fly the group's runs lo..hi-1; the wall time (s)."""
+        g = self.group
+        start = time.perf_counter()
+        self.driver(lo, hi, self.kern.params, self.kern.state, g.outer.kernel_params, self.ostate, g.fp, sp,
+                    signals, rng, g.plants, g.payloads, self.x0, self.st, self.sums, self.reached, self.codes,
+                    self.finals)
+        return time.perf_counter() - start
+
+    def _shared(self, lo: int, hi: int) -> tuple[float, float]:
+        return self._call(lo, hi, self.loop.params, self.group.signals, IDLE_STREAM), 0.0
+
+    def _own(self, j: int, sp: StageParams) -> tuple[float, float]:
+        signals, sampling = self.group.run_signals(j)
+        rng = self.group.streams[j][1] if self.group.draws else IDLE_STREAM
+        return self._call(j, j + 1, sp, signals, rng), sampling
+
+    def load(self) -> None:
+        """Load (or compile) the driver with a call that flies no run."""
+        if not loaded(self.driver):
+            self._call(0, 0, self.loop.params, self.group.signals, IDLE_STREAM)
+
+    def finish(self, timings: Sequence[tuple[float, float]], setup: float, results: _Results) -> None:
+        """Each run's row from the arrays, given each call's (wall, sampling) time: a run's wall time is its
+        call's over the runs it flew, its setup the batch's share plus the sampling of its wind."""
+        dt = self.group.fp.dt
+        for (runs, _), (wall, sampling) in zip(self.calls, timings, strict=True):
+            for j in runs:
+                steps = int(self.reached[j])
+                sample, step = sums_of_row(self.sums[j].tolist())
+                sums = FlightSums(sample, step, dt, steps, 0, wall / len(runs), setup + sampling)
+                results.put(self.group.members[j], sums, outcome(int(self.codes[j]), steps * dt), self.finals[j])
+
+
+def _fly_python(group: _Group, j: int, setup: float, results: _Results) -> None:
+    """Run j of a group of a controller without a kernel, through its Python step (reset for the run)."""
+    spec = group.specs[j]
+    signals, sampling = group.run_signals(j)
+    rng = group.streams[j][1] if group.draws else IDLE_STREAM
+    flight = fly(group.ctrl.controller, group.outer, group.run_fp(j), signals, np.zeros(12), rng, "python",
+                 disturbances=spec.disturbances)
     sums = flight.sums._replace(setup_time_s=setup + sampling, unconverged_solves=unconverged(flight.solver))
-    return _row(plan, FLIGHT_METRICS.compute(sums), flight.outcome, flight.x, final_state)
+    results.put(group.members[j], sums, flight.outcome, flight.x)
+
+
+def batch_columns(specs: Sequence[RunSpec], final_state: bool = False, threads: int | None = None) -> BatchColumns:
+    """Fly every spec; the results as columns (:class:`BatchColumns`), in the order of ``specs``.
+
+    The arguments and errors are :func:`simulate_batch`'s.
+    """
+    start = time.perf_counter()
+    res = _Resources()
+    groups = [_plan(members, specs, res) for members in _groups(specs)]
+    workers = threads or default_threads()
+    compiled = [_CompiledFlights(g, workers) for g in groups if g.loop is not None]
+    for flights in compiled:
+        flights.load()
+    setup = (time.perf_counter() - start) / max(len(specs), 1)
+    calls = [call for flights in compiled for _, call in flights.calls]
+    results = _Results(specs, final_state)
+    if min(workers, len(calls)) > 1:
+        with ThreadPoolExecutor(max_workers=min(workers, len(calls))) as pool:
+            timings = list(pool.map(lambda call: call(), calls))
+    else:
+        timings = [call() for call in calls]
+    done = 0
+    for flights in compiled:
+        flights.finish(timings[done : done + len(flights.calls)], setup, results)
+        done += len(flights.calls)
+    for group in groups:
+        if group.loop is None:
+            for j in range(len(group.members)):
+                _fly_python(group, j, setup, results)
+    return results.columns()
 
 
 def simulate_batch(
@@ -317,26 +542,10 @@ def simulate_batch(
     fly at once (default :func:`default_threads`). A spec that cannot be
     flown (invalid timing, delay, seed, controller config...) raises
     :class:`ConfigError` naming its run before any run starts; a run that
-    fails in flight only marks its own row ``"failed"``.
+    fails in flight only marks its own row ``"failed"``. (:func:`batch_columns` gives the same results as
+    columns.)
     """
-    start = time.perf_counter()
-    res = _Resources()
-    plans = [_plan(i, spec, res) for i, spec in enumerate(specs)]
-    compiled = [p for p in plans if p.loop is not None]
-    python = [p for p in plans if p.loop is None]
-    setup = (time.perf_counter() - start) / max(len(plans), 1)
-    rows: list[dict[str, Any]] = [{} for _ in plans]
-    workers = min(threads or default_threads(), max(len(compiled), 1))
-    if workers > 1:
-        with ThreadPoolExecutor(max_workers=workers) as pool:
-            done = list(pool.map(lambda p: _fly_compiled(p, setup, final_state), compiled))
-    else:
-        done = [_fly_compiled(p, setup, final_state) for p in compiled]
-    for plan, row in zip(compiled, done, strict=True):
-        rows[plan.index] = row
-    for plan in python:
-        rows[plan.index] = _fly_python(plan, setup, final_state)
-    return rows
+    return batch_columns(specs, final_state, threads).rows()
 
 
 def flight_of_spec(spec: RunSpec, engine: str = "auto") -> TrackRun:
@@ -358,4 +567,5 @@ def flight_of_spec(spec: RunSpec, engine: str = "auto") -> TrackRun:
     )
 
 
-__all__ = ["default_threads", "flight_of_spec", "loop_is_cached", "set_threads", "simulate_batch"]
+__all__ = ["KEPT", "BatchColumns", "batch_columns", "default_threads", "flight_of_spec", "loop_is_cached",
+           "set_threads", "simulate_batch"]

@@ -218,12 +218,19 @@ def attitude_flight_params(
 
 
 @register_jitable
+def with_plants(fp, plant, plant_payload):  # noqa: ANN001, ANN201
+    """``fp`` flown by the vehicle ``plant``, ``plant_payload`` from the payload step on: a batch's runs of one
+    configuration, each with its sampled plant."""
+    return FlightParams(
+        fp.dt, fp.n_steps, fp.every, fp.rate_mode, plant, plant_payload, fp.payload_step, fp.design, fp.hover,
+        fp.noise, fp.delay_steps, fp.motors, fp.envelope, fp.windows, fp.lower, fp.upper, fp.rung, fp.aero,
+    )
+
+
+@register_jitable
 def with_plant(fp, plant):  # noqa: ANN001, ANN201
     """``fp`` flown by the vehicle ``plant`` (before and after the payload step): a fleet's vehicles."""
-    return FlightParams(
-        fp.dt, fp.n_steps, fp.every, fp.rate_mode, plant, plant, fp.payload_step, fp.design, fp.hover, fp.noise,
-        fp.delay_steps, fp.motors, fp.envelope, fp.windows, fp.lower, fp.upper, fp.rung, fp.aero,
-    )
+    return with_plants(fp, plant, plant)
 
 
 _CALM: list[np.ndarray] = [np.zeros((0, 3))]
@@ -359,4 +366,5 @@ __all__ = [
     "sample_wind",
     "still_air",
     "with_plant",
+    "with_plants",
 ]

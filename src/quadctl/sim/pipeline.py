@@ -254,8 +254,14 @@ def build(setup: Setup) -> Loop:
     else:
         bindings.update(STEP=setup.step, COMMAND_CHECK=stages.command_check)
     kernel = specialise(fly_steps, nogil=setup.step is not python_step, inline=setup.inline, **bindings)
-    params = StageParams(*(chosen[slot].params(setup) for slot in StageParams._fields))
-    return Loop(kernel, params, {slot: stage.name for slot, stage in chosen.items()})
+    return Loop(kernel, stage_params(setup, chosen), {slot: stage.name for slot, stage in chosen.items()})
+
+
+def stage_params(setup: Setup, chosen: Mapping[str, Stage]) -> StageParams:
+    """The records the stages ``chosen`` (:func:`choose`) give the flight ``setup``: what :func:`build` binds,
+    and what a batch computes for each of its runs that share a loop but not a plant (a torque's lever arm, the
+    aerodynamic rung's rotor records read the plant)."""
+    return StageParams(*(chosen[slot].params(setup) for slot in StageParams._fields))
 
 
 # The functions fly_steps calls by name, bound by build(): placeholders, never called as they are.
@@ -381,5 +387,6 @@ __all__ = [
     "fly_steps",
     "register",
     "registered",
+    "stage_params",
     "unregister",
 ]
