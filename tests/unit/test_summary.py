@@ -9,13 +9,17 @@ pairs, rows of a controller or scenario not asked for, a repeated sample and row
 
 from __future__ import annotations
 
+import csv
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pyarrow as pa
+import pyarrow.compute as pc
 import pytest
 
+from quadctl.campaign.failure_probability import failure_estimate
 from quadctl.campaign.storage import ROW_ORDER, result_schema
 from quadctl.campaign.summary import summarize, values_by_pair
 
@@ -53,8 +57,11 @@ def _old_summarize(table: pa.Table, controllers: Sequence[str], scenarios: Seque
             sel = (ctrl == c) & (scen == s)
             runs = int(np.sum(sel))
             failed = int(np.sum(sel & ~ok))
+            e = failure_estimate(failed, runs)  # its intervals: tests/unit/test_failure_probability.py
             out.append({"scenario": s, "controller": c, "runs": runs, "failed": failed,
                         "failure_rate": failed / runs if runs else None,
+                        "failure_interval": {"confidence": 0.95, "clopper_pearson": list(e.clopper_pearson),
+                                             "wilson": list(e.wilson)},
                         "metrics": {m: _old_stats(values[m][sel & ok]) for m in metrics}})
     return out
 
@@ -137,3 +144,29 @@ def test_values_by_pair_equals_the_oracle(repeat_samples: bool) -> None:
     no_ids = table.drop_columns(["run_id"])
     assert values_by_pair(no_ids, CONTROLLERS, SCENARIOS, METRICS)[1] == _old_values_by_pair(
         no_ids, CONTROLLERS, SCENARIOS, METRICS)[1]
+
+
+def test_the_failure_probability_s_intervals_are_in_every_output(tmp_path: Path) -> None:
+    """summary.txt, .csv and .json carry each pair's Clopper-Pearson and Wilson intervals at the level asked for;
+    a pair without a failure is bounded all the same."""
+    from quadctl.campaign.summary import FAILURE_COLUMNS, format_summary, write_tables
+
+    table = _table(np.random.default_rng(3), 2000)
+    entries = summarize(table, CONTROLLERS, SCENARIOS, METRICS, confidence=0.99)
+    for e in entries:
+        expected = failure_estimate(e["failed"], e["runs"], 0.99)
+        assert e["failure_interval"] == {"confidence": 0.99, "clopper_pearson": list(expected.clopper_pearson),
+                                         "wilson": list(expected.wilson)}
+    text = format_summary(entries, METRICS)
+    assert "Clopper-Pearson 99 %" in text and "Wilson 99 %" in text
+    write_tables(tmp_path, entries, METRICS, text)
+    with (tmp_path / "summary.csv").open(newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    for row, e in zip(rows, entries, strict=True):
+        got = [float(row[c]) for c in FAILURE_COLUMNS]
+        assert got == [*e["failure_interval"]["clopper_pearson"], *e["failure_interval"]["wilson"]]
+    none = table.filter(pc.equal(table.column("status"), "ok"))
+    clean = summarize(none, CONTROLLERS, SCENARIOS, METRICS)
+    e = next(e for e in clean if e["runs"])
+    assert e["failed"] == 0 and e["failure_interval"]["clopper_pearson"] == pytest.approx(
+        [0.0, 1.0 - 0.025 ** (1.0 / e["runs"])], rel=1e-9)

@@ -1,7 +1,9 @@
 """Summary of a campaign's results: per controller and scenario, failure rate and metric statistics.
 
 For each (scenario, controller) pair: the number of runs on disk, how many
-failed and the failure rate, and, for each metric of ``campaign.metrics``,
+failed and the failure rate, with its Clopper-Pearson and Wilson intervals at a confidence level
+(default 95 %: :mod:`quadctl.campaign.failure_probability`; 0 failures in n runs still bound the
+probability, below about 3.7 / n), and, for each metric of ``campaign.metrics``,
 the mean, the median and the 95th percentile (numpy's default linear
 interpolation between order statistics) over the successful runs whose value
 is finite. Failed runs are left out of the statistics: a diverged flight has
@@ -15,9 +17,10 @@ per row (:class:`Groups`: the rows sorted once by pair, then one slice per
 pair), and only the columns a summary needs are read (:func:`summary_rows`).
 
 Written to the output folder (each file atomically, never through a link): ``summary.txt`` (the printed table),
-``summary.csv`` (one row per pair, columns ``<metric>_mean``, ``_median``,
-``_p95``), ``summary.json`` (the same, nested) and ``summary.png`` (or the
-``--format`` chosen: the failure rates, then one panel per metric: scenarios
+``summary.csv`` (one row per pair, columns ``failure_rate``, its intervals ``failure_cp_low``, ``failure_cp_high``,
+``failure_wilson_low``, ``failure_wilson_high``, then ``<metric>_mean``, ``_median``,
+``_p95``), ``summary.json`` (the same, nested; the level in each entry's ``failure_interval``) and
+``summary.png`` (or the ``--format`` chosen: the failure rates, then one panel per metric: scenarios
 along the axis, the controllers side by side within each in their colours;
 boxes span the quartiles, whiskers 1.5 interquartile ranges, the darker line is
 the median; a pair with few runs, such as a scenario flown once, shows them
@@ -35,12 +38,16 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.compute as pc
 
+from quadctl.campaign.failure_probability import DEFAULT_CONFIDENCE, failure_estimate
 from quadctl.campaign.storage import RESULT_UNITS, ROW_ORDER, read_results, require_manifest
 from quadctl.figure_style import DEFAULT_FILES, FigureFiles
 from quadctl.figures import Figure, campaigns
 from quadctl.files import atomic_write, atomic_write_json, atomic_write_text
 
 STATISTICS: tuple[str, ...] = ("mean", "median", "p95")
+
+#: The columns of summary.csv after ``failure_rate``: its intervals' ends.
+FAILURE_COLUMNS: tuple[str, ...] = ("failure_cp_low", "failure_cp_high", "failure_wilson_low", "failure_wilson_high")
 
 #: The columns a summary reads besides the metrics: the groups, the status and the row order.
 SUMMARY_COLUMNS: tuple[str, ...] = ("run_id", "controller", "scenario", "sample", "status")
@@ -121,12 +128,15 @@ def _in_row_order(table: pa.Table, group: np.ndarray) -> np.ndarray:
 
 
 def summarize(
-    table: pa.Table, controllers: Sequence[str], scenarios: Sequence[str], metrics: Sequence[str]
+    table: pa.Table, controllers: Sequence[str], scenarios: Sequence[str], metrics: Sequence[str],
+    confidence: float = DEFAULT_CONFIDENCE,
 ) -> list[dict[str, Any]]:
     """One entry per (scenario, controller), scenario-major in the given orders.
 
     Each entry: ``scenario``, ``controller``, ``runs``, ``failed``,
-    ``failure_rate`` (None without runs) and ``metrics``: metric ->
+    ``failure_rate`` (None without runs), ``failure_interval`` ({"confidence", "clopper_pearson": [low, high],
+    "wilson": [low, high]} of the failure probability at ``confidence``:
+    :func:`~quadctl.campaign.failure_probability.failure_estimate`) and ``metrics``: metric ->
     {"mean", "median", "p95"} over the successful runs (None where there are none).
     Computed from the table's columns as arrays (:class:`Groups`: one sort, then one slice per pair).
     """
@@ -139,6 +149,7 @@ def summarize(
             ok = groups.ok[sl]
             runs = int(ok.size)
             failed = runs - int(np.count_nonzero(ok))
+            estimate = failure_estimate(failed, runs, confidence)
             out.append(
                 {
                     "scenario": s,
@@ -146,6 +157,9 @@ def summarize(
                     "runs": runs,
                     "failed": failed,
                     "failure_rate": failed / runs if runs else None,
+                    "failure_interval": {"confidence": estimate.confidence,
+                                         "clopper_pearson": list(estimate.clopper_pearson),
+                                         "wilson": list(estimate.wilson)},
                     "metrics": {m: _stats(values[m][sl][ok]) for m in metrics},
                 }
             )
@@ -156,14 +170,23 @@ def _num(v: float | None) -> str:
     return "-" if v is None else f"{v:.4g}"
 
 
+def _interval(bounds: Sequence[float]) -> str:
+    """A probability interval as text, [low, high], each to 3 significant digits."""
+    return f"[{bounds[0]:.3g}, {bounds[1]:.3g}]"
+
+
 def format_summary(entries: Sequence[dict[str, Any]], metrics: Sequence[str], header: str = "") -> str:
     """The summary as text: runs and failure rates, then one block per metric."""
     lines = [header] if header else []
-    head = f"{'scenario':<18}{'controller':<12}{'runs':>6}{'failed':>8}{'failure rate':>14}"
+    level = f"{100 * entries[0]['failure_interval']['confidence']:g} %" if entries else ""
+    head = (f"{'scenario':<18}{'controller':<12}{'runs':>6}{'failed':>8}{'failure rate':>14}"
+            f"{'Clopper-Pearson ' + level:>26}{'Wilson ' + level:>26}")
     lines += [head, "-" * len(head)]
     for e in entries:
         rate = "-" if e["failure_rate"] is None else f"{100 * e['failure_rate']:.1f} %"
-        lines.append(f"{e['scenario']:<18}{e['controller']:<12}{e['runs']:>6}{e['failed']:>8}{rate:>14}")
+        bounds = [_interval(e["failure_interval"][k]) if e["runs"] else "-" for k in ("clopper_pearson", "wilson")]
+        lines.append(f"{e['scenario']:<18}{e['controller']:<12}{e['runs']:>6}{e['failed']:>8}{rate:>14}"
+                     f"{bounds[0]:>26}{bounds[1]:>26}")
     for m in metrics:
         unit = RESULT_UNITS.get(m, "-")
         title = f"{m} [{unit}], over the successful runs"
@@ -189,6 +212,7 @@ def _write_csv(path: Path, entries: Sequence[dict[str, Any]], metrics: Sequence[
                 "runs",
                 "failed",
                 "failure_rate",
+                *FAILURE_COLUMNS,
                 *(f"{m}_{k}" for m in metrics for k in STATISTICS),
             ]
         )
@@ -201,6 +225,7 @@ def _write_csv(path: Path, entries: Sequence[dict[str, Any]], metrics: Sequence[
                     e["runs"],
                     e["failed"],
                     "" if e["failure_rate"] is None else repr(e["failure_rate"]),
+                    *(repr(v) for k in ("clopper_pearson", "wilson") for v in e["failure_interval"][k]),
                     *("" if v is None else repr(v) for v in stats),
                 ]
             )
@@ -267,12 +292,13 @@ def summary_rows(out: str | Path) -> pa.Table:
 
 
 def summarize_folder(out: str | Path, files: FigureFiles | None = DEFAULT_FILES,
-                     table: pa.Table | None = None) -> tuple[str, list[Path]]:
+                     table: pa.Table | None = None, confidence: float = DEFAULT_CONFIDENCE) -> tuple[str, list[Path]]:
     """Summarise the results in a sweep's output folder: the text, and the files written there.
 
     The tables (summary.txt, .csv, .json) always; the figure
     (:func:`summary_figure`, summary.png or ``files.format``) unless ``files``
-    is None. ``table``: the folder's rows if already read (:func:`summary_rows`), else they are read here.
+    is None. ``table``: the folder's rows if already read (:func:`summary_rows`), else they are read here;
+    ``confidence``: the level of the failure probability's intervals.
     """
     out = Path(out)
     manifest = require_manifest(out)
@@ -281,7 +307,7 @@ def summarize_folder(out: str | Path, files: FigureFiles | None = DEFAULT_FILES,
     scenarios = [s["name"] for s in resolved["scenarios"]]
     metrics = resolved["campaign"]["metrics"]
     table = summary_rows(out) if table is None else table
-    entries = summarize(table, controllers, scenarios, metrics)
+    entries = summarize(table, controllers, scenarios, metrics, confidence)
     name = manifest["campaign"]
     header = f"campaign {name}: {table.num_rows} of {manifest['runs']} runs in {out}" + (
         "" if table.num_rows == manifest["runs"] else " (incomplete: rerun the sweep to finish it)"
@@ -297,6 +323,7 @@ def summarize_folder(out: str | Path, files: FigureFiles | None = DEFAULT_FILES,
 
 
 __all__ = [
+    "FAILURE_COLUMNS",
     "STATISTICS",
     "SUMMARY_COLUMNS",
     "ByPair",

@@ -14,6 +14,7 @@ from quadctl.cli.common import (
     check_cluster_options,
     check_flight,
     command,
+    confidence_option,
     emit,
     figure_files,
     figure_options,
@@ -90,7 +91,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     # redrawn when a figure of an earlier sweep into this folder would otherwise be left stale.
     draw = args.figure or (out / f"summary.{figure.format}").exists()
     rows = summary_rows(out)  # read once, for the summary and the overview
-    _, files = summarize_folder(out, figure if draw else None, rows)
+    _, files = summarize_folder(out, figure if draw else None, rows, args.confidence)
     emit(folder_overview(out, rows))
     print(f"per scenario and metric: {', '.join(str(f) for f in files)} (quadctl sweep-summary {out} prints it"
           + ("" if draw else " and draws summary.png") + f"); rows in {out}/runs/")
@@ -103,7 +104,7 @@ def cmd_sweep_summary(args: argparse.Namespace) -> int:
     """Summary table and plots of a sweep's output folder."""
     from quadctl.campaign.summary import summarize_folder
 
-    text, files = summarize_folder(Path(args.out), figure_files(args))
+    text, files = summarize_folder(Path(args.out), figure_files(args), confidence=args.confidence)
     emit(text)
     print(f"summary in {', '.join(str(f) for f in files)}", file=sys.stderr)
     return 0
@@ -150,6 +151,7 @@ def add_sweep(sub: Any) -> None:
     allow_large_option(p)
     p.add_argument("--figure", action="store_true",
                    help="also draw the summary's figure, OUT/summary.png (redrawn anyway if it is there already)")
+    confidence_option(p)
     study_options(p)
 
 
@@ -157,6 +159,7 @@ def add_folder_commands(sub: Any) -> None:
     """``quadctl sweep-summary`` and ``sweep-show``: what a sweep's folder holds."""
     p = command(sub, "sweep-summary", cmd_sweep_summary)
     p.add_argument("out", metavar="OUT", help="the sweep's output folder")
+    confidence_option(p)
     figure_options(p)
 
     p = command(sub, "sweep-show", cmd_sweep_show)

@@ -127,6 +127,17 @@ def at_least(minimum: int, what: str) -> Callable[[str], int]:
     return parse
 
 
+def confidence_level(text: str) -> float:
+    """An argparse type: a confidence level strictly between 0 and 1."""
+    try:
+        v = float(text)
+    except ValueError:
+        v = math.nan
+    if not 0.0 < v < 1.0:
+        raise argparse.ArgumentTypeError(f"expected a confidence level between 0 and 1 (e.g. 0.95), got {text!r}")
+    return v
+
+
 positive_int = at_least(1, "a whole number")
 sample_index = at_least(0, "a sample index")
 
@@ -148,6 +159,13 @@ def allow_large_option(p: argparse.ArgumentParser) -> None:
     """--allow-large: lift the memory and work limits of quadctl.work."""
     p.add_argument("--allow-large", action="store_true",
                    help="run even past the memory and work limits (a flight's time series above 4 GiB, ...)")
+
+
+def confidence_option(p: argparse.ArgumentParser) -> None:
+    """--confidence: the level of the failure probability's intervals in a sweep's summary."""
+    p.add_argument("--confidence", type=confidence_level, default=0.95, metavar="LEVEL",
+                   help="confidence level of the failure probability's Clopper-Pearson and Wilson intervals in the "
+                        "summary (default 0.95)")
 
 
 def figure_options(p: argparse.ArgumentParser) -> None:
