@@ -236,3 +236,45 @@ def test_a_spec_that_cannot_be_flown_is_refused_before_any_run() -> None:
     bad = dataclasses.replace(make_spec("lqr", 1), disturbances=Disturbances(delay=0.5 * DT))
     with pytest.raises(ConfigError, match="lqr-nominal-1.*whole number of steps"):
         simulate_batch([make_spec("lqr", 0), bad])
+
+
+def test_runs_that_differ_only_by_plant_and_seed_fly_their_own_flights() -> None:
+    """A campaign's chunk: runs that share everything but their sampled plant and seed, flown by the group's
+    compiled driver (one call per thread for the runs that draw nothing, one per run otherwise). Each row equals
+    its logged flight (flight_of_spec) bit for bit, in the group or alone, on one thread or two: with a payload
+    (the plant after the step), a torque whose stage record reads the plant (its arm), sensor noise, and a run
+    that fails among runs that do not."""
+    from quadctl.disturbances import Torque
+
+    torque = Disturbances(torque=Torque(amplitude=(0.02, 0.0, 0.0), start=0.2))
+    noisy = Disturbances(sensor_noise=SensorNoise(angles=0.002, rates=0.02))
+    heavy = Disturbances(payload=Payload(time=0.3, mass=0.05))
+
+    def group(scenario: str, disturbances: Disturbances, arm: bool = False) -> list[RunSpec]:
+        specs = []
+        for i in range(5):
+            plant = PRM._replace(mass=PRM.mass * (0.9 + 0.05 * i), arm_length=PRM.arm_length * (1 + 0.1 * i * arm))
+            spec = make_spec("lqr", i, scenario, duration=0.6, disturbances=disturbances)
+            specs.append(dataclasses.replace(spec, plant=plant, sampled={"mass": plant.mass}))
+        return specs
+
+    tight = dataclasses.replace(group("tight", Disturbances())[0], run_id="lqr-tight-x", sample=9,
+                                envelope=Envelope(max_position_error=1e-4))
+    specs = [*group("mass", Disturbances()), *group("heavy", heavy), *group("torque", torque, arm=True),
+             *group("noisy", noisy), tight]
+    rows = simulate_batch(specs, final_state=True, threads=1)
+    assert [r["status"] for r in rows].count("failed") == 1 and rows[-1]["status"] == "failed"
+    for threads in (2,):
+        for a, b in zip(rows, simulate_batch(specs, final_state=True, threads=threads), strict=True):
+            same_rows(a, b)
+    for spec, row in zip(specs, rows, strict=True):
+        run = flight_of_spec(spec)
+        assert row["final_state"].tobytes() == run.x[-1].tobytes(), spec.run_id
+        assert (row["status"], row["cause"], row["reason"]) == (run.status, run.outcome.cause, run.reason)
+        for name in FLIGHT_METRICS.names:
+            if name not in TIMING:
+                a, b = row[name], run.metrics[name]
+                assert a == b or (math.isnan(a) and math.isnan(b)), (spec.run_id, name)
+    alone = simulate_batch([specs[7]], final_state=True)[0]
+    same_rows(alone, rows[7])
+    assert len({r["final_state"].tobytes() for r in rows[10:15]}) == 5  # the arms differ, so do the flights

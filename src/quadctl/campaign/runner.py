@@ -39,7 +39,6 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
-import math
 import signal
 import sys
 import threading
@@ -50,14 +49,17 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TextIO
 
+import numpy as np
+import pyarrow as pa
+
 from quadctl import __version__
 from quadctl.campaign.attitude import (
     AttitudeSpec,
     CampaignSpec,
     attitude_loops_cached,
-    attitude_rows,
     build_attitude_specs,
 )
+from quadctl.campaign.chunk import chunk_table, failures
 from quadctl.campaign.config import Campaign
 from quadctl.campaign.runs import build_run_specs
 from quadctl.campaign.storage import ResultStore, make_manifest
@@ -104,19 +106,15 @@ def make_chunks(specs: Sequence[CampaignSpec], chunk_size: int | None = None) ->
     return [c for _, _, c in sorted(keyed, key=lambda k: k[:2])]
 
 
-def fly_specs(specs: Sequence[CampaignSpec], threads: int | None = None) -> list[dict[str, Any]]:
-    """The rows of ``specs``: the track runs' from the batched engine (on ``threads`` threads, default
-    :func:`quadctl.sim.batch.default_threads`), then the attitude runs' (:func:`attitude_rows`). A chunk holds
-    the runs of one campaign, so of one kind."""
-    from quadctl.sim.batch import simulate_batch
-
-    track = [s for s in specs if isinstance(s, RunSpec)]
-    return [*(simulate_batch(track, threads=threads) if track else []),
-            *attitude_rows([s for s in specs if isinstance(s, AttitudeSpec)])]
+def fly_specs(specs: Sequence[CampaignSpec], threads: int | None = None) -> pa.Table:
+    """The rows of ``specs`` (one campaign's, so of one kind) as one table (:func:`quadctl.campaign.chunk.chunk_table`:
+    a track chunk's from the batched engine on ``threads`` threads, default
+    :func:`quadctl.sim.batch.default_threads`)."""
+    return chunk_table(specs, threads)
 
 
-def run_chunk(specs: list[CampaignSpec], plugins: Sequence[Plugin] = ()) -> list[dict[str, Any]]:
-    """The task of one chunk, on a worker: the rows of ``specs`` (:func:`fly_specs`).
+def run_chunk(specs: list[CampaignSpec], plugins: Sequence[Plugin] = ()) -> pa.Table:
+    """The task of one chunk, on a worker: the rows of ``specs`` as one table (:func:`fly_specs`).
 
     ``plugins`` are imported first if this worker has not imported them yet
     (:func:`quadctl.plugins.ensure_loaded`): the controllers they register.
@@ -130,8 +128,9 @@ def _clock(seconds: float) -> str:
     return f"{s // 3600}:{s // 60 % 60:02d}:{s % 60:02d}"
 
 
-def _finite(x: Any) -> bool:
-    return isinstance(x, (int, float)) and math.isfinite(x)
+def _floats(table: pa.Table, name: str) -> np.ndarray:
+    """The column ``name`` of a chunk's table as floats (NaN where null)."""
+    return np.asarray(table.column(name).to_numpy(zero_copy_only=False), dtype=float)
 
 
 class Progress:
@@ -180,19 +179,19 @@ class Progress:
             f"ETA {'-' if eta is None else _clock(eta)}"
         )
 
-    def advance(self, chunk: Sequence[CampaignSpec], rows: Sequence[dict[str, Any]]) -> None:
-        """Count a finished chunk (its specs and rows) and redraw if due."""
+    def advance(self, chunk: Sequence[CampaignSpec], rows: pa.Table) -> None:
+        """Count a finished chunk (its specs and its table of rows) and redraw if due."""
         c = chunk[0].controller
         n = len(chunk)
         self.done += n
         self.ran += n
         self.left[c] = self.left.get(c, n) - n
-        self.steps += sum(
-            int(round(r["t_end"] / s.dt)) for r, s in zip(rows, chunk, strict=True) if _finite(r["t_end"])
-        )
-        self.failed += sum(r["status"] != "ok" for r in rows)
-        walls = [r["sim_wall_time_s"] for r in rows]
-        self.work[c] = self.work.get(c, 0.0) + (sum(walls) if all(_finite(w) for w in walls) else float(n))
+        t_end = _floats(rows, "t_end")
+        finite = np.isfinite(t_end)
+        self.steps += int(np.rint(t_end[finite] / np.array([s.dt for s in chunk])[finite]).sum())
+        self.failed += failures(rows)
+        walls = _floats(rows, "sim_wall_time_s")
+        self.work[c] = self.work.get(c, 0.0) + (float(walls.sum()) if np.isfinite(walls).all() else float(n))
         self.runs[c] = self.runs.get(c, 0) + n
         now = time.perf_counter()
         if now - self._last >= self.interval:
@@ -366,7 +365,7 @@ def _drain(backend: Backend, chunks: list[list[CampaignSpec]], store: ResultStor
             report.errors.append(f"chunk {span}: {exc}")
             continue
         report.ran += len(chunk)
-        report.failed += sum(r["status"] != "ok" for r in rows)
+        report.failed += failures(rows)
         progress.advance(chunk, rows)
     progress.close()
 

@@ -39,6 +39,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pyarrow as pa
 import pyarrow.compute as pc
 import pyarrow.parquet as pq
@@ -119,6 +120,46 @@ def rows_to_table(rows: Sequence[Mapping[str, Any]], specs: Sequence[CampaignSpe
         for name in schema.names:
             columns[name].append(_typed(row.get(name), kinds[name]))
     return pa.Table.from_pydict(columns, schema=schema)
+
+
+def chunk_to_part(table: pa.Table, specs: Sequence[CampaignSpec], schema: pa.Schema) -> pa.Table:
+    """Check a chunk's table (:func:`quadctl.campaign.chunk.chunk_table`) against its specs and return it in the
+    campaign's ``schema`` (the parameters no run of the chunk samples: null columns).
+
+    Checked on arrays, once per chunk: one row per spec, in the specs' order, echoing their identifiers; a
+    ``param_`` column non-null exactly for the runs whose spec samples it; every other column of the schema
+    present, none unknown; statuses of :data:`STATUSES`. Raises ``ValueError`` describing the first mismatch.
+    """
+    if table.num_rows != len(specs):
+        raise ValueError(f"the engine returned {table.num_rows} rows for {len(specs)} runs")
+    prefix = param_column("")
+    names = set(table.column_names)
+    missing = [n for n in schema.names if n not in names and not n.startswith(prefix)]
+    extra = sorted(names - set(schema.names))
+    if missing or extra:
+        raise ValueError(f"the chunk of {specs[0].run_id} ..: missing columns {missing}, unexpected columns {extra}")
+    for name, _ in IDENTIFIERS:
+        found = table.column(name).to_pylist()
+        expected = [getattr(s, name) for s in specs]
+        if found != expected:
+            i = next(i for i, (a, b) in enumerate(zip(found, expected, strict=True)) if a != b)
+            raise ValueError(f"row {i} of the chunk: {name} = {found[i]!r}, its spec ({specs[i].run_id}) has "
+                             f"{expected[i]!r}")
+    for name in schema.names:
+        if name.startswith(prefix):
+            sampled = np.array([name[len(prefix):] in s.sampled for s in specs], dtype=bool)
+            present = (np.asarray(table.column(name).is_valid().to_numpy(zero_copy_only=False), dtype=bool)
+                       if name in names else np.zeros(len(specs), dtype=bool))
+            if not np.array_equal(sampled, present):
+                i = int(np.flatnonzero(sampled != present)[0])
+                raise ValueError(f"row of run {specs[i].run_id}: {name} is {'missing' if sampled[i] else 'unexpected'}")
+    unknown = set(table.column("status").unique().to_pylist()) - set(STATUSES)
+    if unknown:
+        raise ValueError(f"the chunk of {specs[0].run_id} ..: status {sorted(map(str, unknown))} is not one of "
+                         f"{STATUSES}")
+    columns = [table.column(f.name).cast(f.type) if f.name in names else pa.nulls(len(specs), f.type)
+               for f in schema]
+    return pa.Table.from_arrays(columns, schema=schema)
 
 
 def _check_row(row: Mapping[str, Any], spec: CampaignSpec, schema: pa.Schema) -> None:
@@ -460,11 +501,13 @@ class ResultStore:
         """Run ids already on disk."""
         return set(read_results(self.out, columns=["run_id"]).column("run_id").to_pylist())
 
-    def write_part(self, rows: Sequence[Mapping[str, Any]], specs: Sequence[CampaignSpec]) -> Path:
-        """Check a chunk's rows (see :func:`rows_to_table`) and write them as one new part, atomically."""
+    def write_part(self, rows: pa.Table | Sequence[Mapping[str, Any]], specs: Sequence[CampaignSpec]) -> Path:
+        """Check a chunk's rows (a chunk's table: :func:`chunk_to_part`; dicts: :func:`rows_to_table`) and write
+        them as one new part, atomically."""
         if self._lock_fd is None:
             raise RuntimeError("ResultStore.write_part outside its with block")
-        table = rows_to_table(rows, specs, self.schema)
+        table = (chunk_to_part(rows, specs, self.schema) if isinstance(rows, pa.Table)
+                 else rows_to_table(rows, specs, self.schema))
         self._parts += 1
         path = self.out / RUNS / f"part-{self._session}-{self._parts:05d}.parquet"
         atomic_write(path, lambda p: pq.write_table(table, p), durable=True)
@@ -483,6 +526,7 @@ __all__ = [
     "ResultStore",
     "StorageError",
     "check_manifest",
+    "chunk_to_part",
     "make_manifest",
     "manifest_kind",
     "param_column",

@@ -298,7 +298,7 @@ def _drive(driver: _Driver, backend: Backend) -> None:
         try:
             fut = next(iter(backend.as_completed(list(pending))))
             key, request = pending.pop(fut)
-            rows = fut.result()
+            rows = fut.result().to_pylist()
         except QuadctlError:
             raise
         except Exception:

@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 
 from quadctl.analysis import LoopAnalysis
+from quadctl.campaign.failure_probability import failure_estimate
 from quadctl.campaign.summary import failure_rates, summarize, values_by_pair
 from quadctl.experiments.attitude_study import PAPER_TABLE3, ZOOM_S
 from quadctl.experiments.closed_loop_study import PAPER_FIGURES, flight_series
@@ -337,7 +338,10 @@ def _failure_blocks(folder: SweepFolder) -> list[str | Plot]:
             counted = Counter(r["cause"][bad])
             text = ", ".join(f"{cause or 'unknown'} x{m}" for cause, m in counted.most_common()) or "none"
             causes[c].append(text)
-            rows.append([s, c, n, k, _num(100.0 * k / n, ".1f") if n else "-", text])
+            interval = failure_estimate(k, n).clopper_pearson
+            rows.append([s, c, n, k, _num(100.0 * k / n, ".1f") if n else "-",
+                         f"[{_num(100.0 * interval[0], '.3g')}, {_num(100.0 * interval[1], '.3g')}]" if n else "-",
+                         text])
             failed.append(k > 0)
     rates = failure_rates(summarize(folder.table, folder.controllers, folder.scenarios, []), folder.controllers)
     none = paragraph("No run failed.") if not np.any(r["status"] != "ok") else ""
@@ -345,7 +349,7 @@ def _failure_blocks(folder: SweepFolder) -> list[str | Plot]:
         none,
         Plot("sweep-failures", campaigns.failures(rates, causes, folder.scenarios)),
         table(
-            ["scenario", "controller", "runs", "failed", "failed [%]", "causes"],
+            ["scenario", "controller", "runs", "failed", "failed [%]", "95 % interval [%] (Clopper-Pearson)", "causes"],
             rows,
             failed=failed,
         ),

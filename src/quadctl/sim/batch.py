@@ -83,7 +83,7 @@ from quadctl.sim.flight_params import (
     sample_wind,
     still_air,
 )
-from quadctl.sim.pipeline import Loop, Setup, StageParams, choose, stage_params
+from quadctl.sim.pipeline import Loop, Setup, StageParams, choose, fixed_params, stage_params
 from quadctl.sim.plants import plant_state
 from quadctl.sim.spec import IDENTIFIERS, PARAM_PREFIX, RunSpec
 from quadctl.sim.stages import loop_state
@@ -442,12 +442,14 @@ class _CompiledFlights:
         self.finals = np.empty((m, self.x0.size))
         self.st = loop_state(group.fp)
         self.ostate = np.zeros_like(group.outer.state)
-        setup = Setup("vehicle", group.outer.reference, kern.step, group.fp, group.specs[0].disturbances)
-        chosen = choose(setup)
+        reference, disturbances = group.outer.reference, group.specs[0].disturbances
+        chosen = choose(Setup("vehicle", reference, kern.step, group.fp, disturbances))
+        fixed = fixed_params(chosen)
         shared: list[int] = []
         self.calls: list[_Call] = []
         for j in range(m):
-            sp = stage_params(dataclasses.replace(setup, fp=group.run_fp(j)), chosen) if j else loop.params
+            sp = (loop.params if fixed or not j
+                  else stage_params(Setup("vehicle", reference, kern.step, group.run_fp(j), disturbances), chosen))
             if not group.draws and sp == loop.params:
                 shared.append(j)
             else:

@@ -257,6 +257,11 @@ def build(setup: Setup) -> Loop:
     return Loop(kernel, stage_params(setup, chosen), {slot: stage.name for slot, stage in chosen.items()})
 
 
+def fixed_params(chosen: Mapping[str, Stage]) -> bool:
+    """Whether none of the stages ``chosen`` has parameters: their records are the same for every flight."""
+    return all(stage.params is _none for stage in chosen.values())
+
+
 def stage_params(setup: Setup, chosen: Mapping[str, Stage]) -> StageParams:
     """The records the stages ``chosen`` (:func:`choose`) give the flight ``setup``: what :func:`build` binds,
     and what a batch computes for each of its runs that share a loop but not a plant (a torque's lever arm, the
@@ -384,6 +389,7 @@ __all__ = [
     "Loop",
     "build",
     "choose",
+    "fixed_params",
     "fly_steps",
     "register",
     "registered",
