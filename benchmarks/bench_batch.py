@@ -19,7 +19,11 @@ starting the threads), interleaved with the reference:
   disturbances), in wall time and in CPU time;
 * ``steps/cpu-s``: vehicle-steps per second of this process's CPU time, the
   engine's cost per core, less sensitive to a neighbour taking a core;
-* ``cpu/wall``: how many cores the batch kept busy.
+* ``cpu/wall``: how many cores the batch kept busy;
+* ``chunks/batch``: the same runs flown as a sweep's worker flies them (chunks of
+  :data:`~quadctl.campaign.runner.COMPILED_CHUNK` runs, each :func:`quadctl.campaign.runner.run_chunk`'s
+  Arrow table, then checked as the sweep checks a part: :func:`quadctl.campaign.storage.chunk_to_part`),
+  over ``batch``, in CPU time (issue 25: within 1.1).
 
 A second scenario, ``dryden+noise`` (Dryden turbulence on a 3 m/s mean wind,
 sampled per run, and sensor noise on angles, rates and velocity drawn in the
@@ -46,6 +50,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from reference_loop import reference_flight  # noqa: E402
 
+from quadctl.campaign.runner import COMPILED_CHUNK, make_chunks, run_chunk  # noqa: E402
+from quadctl.campaign.storage import chunk_to_part, result_schema  # noqa: E402
 from quadctl.controllers import make_controller  # noqa: E402
 from quadctl.disturbances import Disturbances, SensorNoise  # noqa: E402
 from quadctl.outer_loop import OuterLoop  # noqa: E402
@@ -106,6 +112,17 @@ def reference_batch(controller: str, runs: int):  # noqa: ANN201
     return fly
 
 
+def chunked(specs: list[RunSpec]):  # noqa: ANN201
+    """A function flying ``specs`` as a sweep's worker does, chunk by chunk, each table checked as a part."""
+    schema = result_schema([])
+    chunks = make_chunks(specs, COMPILED_CHUNK)
+
+    def fly() -> int:
+        return sum(chunk_to_part(run_chunk(c), c, schema).num_rows for c in chunks)
+
+    return fly
+
+
 def timed(call) -> tuple[float, float, object]:  # noqa: ANN001
     """(wall s, CPU s of this process, result) of ``call()``."""
     wall, cpu = time.perf_counter(), time.process_time()
@@ -126,7 +143,7 @@ def main() -> None:
     print(f"{args.runs} runs x {DURATION:g} s at dt = {DT:g} s ({steps} steps each); {default_threads()} threads; "
           f"medians of {args.repeats}; load average {os.getloadavg()[0]:.2f}")
     print(f"{'inner':<10}{'scenario':<14}{'batch s':>9}{'steps/s':>10}{'steps/cpu-s':>13}{'cpu/wall':>10}"
-          f"{'reference s':>13}{'ratio wall':>12}{'ratio cpu':>11}")
+          f"{'reference s':>13}{'ratio wall':>12}{'ratio cpu':>11}{'chunks/batch cpu':>18}")
     for controller in args.controllers.split(","):
         for scenario in args.scenarios.split(","):
             specs = specs_for(controller, scenario, args.runs)
@@ -137,9 +154,12 @@ def main() -> None:
                 final = ref()
                 rows = simulate_batch(specs, final_state=True)
                 assert np.array_equal(final[0], rows[0]["final_state"]), "the reference flies another flight"
-            batches, refs = [], []
+            batches, refs, chunks = [], [], []
+            sweep = chunked(specs)
+            sweep()
             for _ in range(args.repeats):
                 batches.append(timed(functools.partial(simulate_batch, specs))[:2])
+                chunks.append(timed(sweep)[:2])
                 if ref is not None:
                     refs.append(timed(ref)[:2])
             wall = statistics.median(b[0] for b in batches)
@@ -151,9 +171,12 @@ def main() -> None:
                 ratio_wall = statistics.median(b[0] / r[0] for b, r in zip(batches, refs, strict=True))
                 ratio_cpu = statistics.median(b[1] / r[1] for b, r in zip(batches, refs, strict=True))
                 line += f"{r_wall:>13.3f}{ratio_wall:>12.3f}{ratio_cpu:>11.3f}"
+            else:
+                line += f"{'':>36}"
+            line += f"{statistics.median(c[1] / b[1] for b, c in zip(batches, chunks, strict=True)):>18.3f}"
             print(line)
     print(f"load average after: {os.getloadavg()[0]:.2f}")
-    print("targets: ratio <= 1.3; >= 5e6 vehicle-steps/s (batch, end to end, 2 cores)")
+    print("targets: ratio <= 1.3; >= 5e6 vehicle-steps/s (batch, end to end, 2 cores); chunks/batch <= 1.1")
 
 
 if __name__ == "__main__":

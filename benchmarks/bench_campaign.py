@@ -23,8 +23,10 @@ into a fresh folder, one sweep per size after one untimed warm-up sweep of 64 ru
 time, the CPU time of the process tree (user + system, from ``wait4`` of the sweep: the sweep and its
 waited-for workers), the largest resident set of any process of that tree (``ru_maxrss`` of ``wait4``,
 which is the maximum over the process and its waited-for descendants), the sweep's own phases from its
-stderr (flying: until the progress line's last update; the rest: summary and overview), and the CPU per
-run outside the physics (tree CPU minus the rows' ``sim_wall_time_s``, over the runs).
+stderr (flying: until the sweep's "ran N runs" line; the rest: summary and overview), and per run: the tree's
+CPU, the physics' (the rows' ``sim_wall_time_s``, measured in the same sweep: each run's share of the compiled
+driver call that flew it, on a worker's one thread, so wall equals CPU) and the difference, the CPU per run
+outside the physics (target: at most 0.1 ms, issue 25).
 """
 
 from __future__ import annotations
@@ -126,7 +128,7 @@ def scale(sizes: list[int]) -> None:
         warm.write_text(SCALE_CAMPAIGN.format(samples=64))
         sweep_tree(warm, folder / "warm")
         print(f"{'runs':>9}{'wall s':>9}{'flying s':>10}{'rest s':>8}{'CPU s':>9}{'RSS MB':>9}"
-              f"{'ms CPU/run outside physics':>28}{'load':>6}")
+              f"{'CPU/run ms':>12}{'physics/run ms':>16}{'outside/run ms':>16}{'load':>6}")
         for n in sizes:
             campaign = folder / f"scale{n}.toml"
             campaign.write_text(SCALE_CAMPAIGN.format(samples=n))
@@ -135,7 +137,8 @@ def scale(sizes: list[int]) -> None:
             own = float(pc.sum(pq.read_table(out / "runs", columns=["sim_wall_time_s"])
                                .column("sim_wall_time_s")).as_py())
             print(f"{n:>9}{wall:>9.1f}{ran:>10.1f}{wall - ran:>8.1f}{cpu:>9.1f}{rss:>9.0f}"
-                  f"{(cpu - own) / n * 1e3:>28.3f}{os.getloadavg()[0]:>6.2f}", flush=True)
+                  f"{cpu / n * 1e3:>12.4f}{own / n * 1e3:>16.4f}{(cpu - own) / n * 1e3:>16.4f}"
+                  f"{os.getloadavg()[0]:>6.2f}", flush=True)
             shutil.rmtree(out)
 
 

@@ -4,9 +4,10 @@ The runs still missing from the output folder are grouped by controller
 (so the batched engine can batch them) into chunks of ``chunk_size`` runs
 (default :func:`default_chunk_size`), spread across controllers so slow and
 fast ones alternate throughout the sweep. Each chunk is one task,
-:func:`run_chunk`, which calls :func:`quadctl.sim.batch.simulate_batch` for the runs of a
-track campaign and :func:`quadctl.campaign.attitude.attitude_rows` for an attitude
-campaign's (:mod:`quadctl.campaign.kinds`).
+:func:`run_chunk`, which returns the chunk's rows as one Arrow table
+(:func:`quadctl.campaign.chunk.chunk_table`: the batched engine's columns for the runs of a
+track campaign, :func:`quadctl.campaign.attitude.attitude_rows` for an attitude
+campaign's, :mod:`quadctl.campaign.kinds`).
 This process (the parent) writes the rows of each chunk as one Parquet part
 as soon as it completes (:class:`~quadctl.campaign.storage.ResultStore`);
 workers never write, so a worker that outlives a killed sweep cannot

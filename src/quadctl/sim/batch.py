@@ -49,6 +49,7 @@ import dataclasses
 import functools
 import itertools
 import json
+import operator
 import os
 import threading
 import time
@@ -224,14 +225,14 @@ def _with_plant(fp: FlightParams, plant: np.ndarray, payload: np.ndarray) -> Fli
 
 
 #: The fields of a spec its group's runs share: all but its identity, its seed and its plant (with the draw).
-_SHARED = tuple(f.name for f in dataclasses.fields(RunSpec) if f.name not in ("run_id", "sample", "seed", "plant",
-                                                                              "sampled"))
+_SHARED = operator.attrgetter(*(f.name for f in dataclasses.fields(RunSpec)
+                                if f.name not in ("run_id", "sample", "seed", "plant", "sampled")))
 
 
 def _same_flight(a: RunSpec, b: RunSpec) -> bool:
-    """Whether ``a`` and ``b`` fly the same flight but for their plant and seed (identity first: a campaign's
-    runs share its objects)."""
-    return all(x is y or x == y for x, y in ((getattr(a, f), getattr(b, f)) for f in _SHARED))
+    """Whether ``a`` and ``b`` fly the same flight but for their plant and seed (the tuples of their shared
+    fields compared, identity first: a campaign's runs share its objects)."""
+    return bool(_SHARED(a) == _SHARED(b))
 
 
 class _Resources:
