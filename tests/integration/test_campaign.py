@@ -499,6 +499,46 @@ def test_rows_that_break_the_engine_contract_are_rejected(small_file: Path) -> N
             rows_to_table(broken, specs, schema)
 
 
+def test_a_chunk_table_that_breaks_the_engine_contract_is_rejected(small_file: Path) -> None:
+    """A chunk's table (what a worker sends back) is checked on arrays before it becomes a part."""
+    import pyarrow as pa
+
+    from quadctl.campaign.chunk import rows_table
+    from quadctl.campaign.storage import chunk_to_part
+
+    camp = load_campaign(small_file)
+    every = build_run_specs(camp)
+    specs = [every[0], next(s for s in every if s.sampled)]  # a run that samples nothing, one that does
+    assert not specs[0].sampled
+    sampled = next(iter(specs[1].sampled))
+    schema = ResultStore("unused", make_manifest(camp)).schema
+    rows = [{**{n: getattr(s, n) for n in ("run_id", "campaign", "controller", "scenario", "sample", "seed")},
+             **{f"param_{k}": v for k, v in s.sampled.items()}, **{c: 0.0 for c in RESULT_COLUMNS},
+             "status": "ok", "cause": "", "reason": ""} for s in specs]
+    good = rows_table(rows, specs)
+    part = chunk_to_part(good, specs, schema)
+    assert part.schema == schema and part.to_pylist() == rows_to_table(rows, specs, schema).to_pylist()
+
+    def replaced(name: str, values: list[Any]) -> pa.Table:
+        i = good.schema.get_field_index(name)
+        return good.set_column(i, good.schema.field(i), pa.array(values, good.schema.field(i).type))
+
+    for broken, needle in [
+        (good.slice(0, 1), "1 rows for 2 runs"),
+        (replaced("run_id", [specs[0].run_id] * 2), "run_id"),
+        (replaced("seed", [specs[0].seed, 1]), "seed"),
+        (good.drop_columns(["t_end"]), "missing columns ['t_end']"),
+        (good.append_column("bogus", pa.array([1.0, 2.0])), "unexpected columns ['bogus']"),
+        (replaced("status", ["ok", "diverged"]), "status"),
+        (replaced(f"param_{sampled}", [None, None]), f"param_{sampled} is missing"),
+        (replaced(f"param_{sampled}", [1.0, 1.0]), f"param_{sampled} is unexpected"),
+    ]:
+        with pytest.raises(ValueError, match=re.escape(needle)):
+            chunk_to_part(broken, specs, schema)
+    with pytest.raises(ValueError, match=re.escape("missing keys ['t_end']")):
+        rows_table([rows[0], {k: v for k, v in rows[1].items() if k != "t_end"}], specs)
+
+
 # --------------------------------------------------------------------------- sweeps
 def test_sweep_writes_one_row_per_run_with_failures_recorded(reference: tuple[Path, Any, float]) -> None:
     out, res, elapsed = reference

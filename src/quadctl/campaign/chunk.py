@@ -53,7 +53,7 @@ def rows_table(rows: Sequence[Mapping[str, Any]], specs: Sequence[CampaignSpec])
         raise ValueError(f"the engine returned {len(rows)} rows for {len(specs)} runs")
     columns = _identifiers(specs)
     results = [k for k in (rows[0] if rows else {}) if k not in columns and not k.startswith(PARAM_PREFIX)]
-    expected = set(columns).union(results)
+    expected = set(IDENTIFIERS).union(results)
     for row, spec in zip(rows, specs, strict=True):
         keys = set(row) - {PARAM_PREFIX + k for k in spec.sampled}
         if keys != expected:
