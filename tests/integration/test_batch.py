@@ -277,4 +277,7 @@ def test_runs_that_differ_only_by_plant_and_seed_fly_their_own_flights() -> None
                 assert a == b or (math.isnan(a) and math.isnan(b)), (spec.run_id, name)
     alone = simulate_batch([specs[7]], final_state=True)[0]
     same_rows(alone, rows[7])
+    # a later batch of the configuration (its flight record kept from this one's first run) flies its own plants
+    for a, b in zip(rows[11:15], simulate_batch(specs[11:15], final_state=True), strict=True):
+        same_rows(a, b)
     assert len({r["final_state"].tobytes() for r in rows[10:15]}) == 5  # the arms differ, so do the flights

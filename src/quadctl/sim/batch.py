@@ -255,7 +255,8 @@ class _Group:
     """Runs of a batch that share one flight but their plant and seed (:func:`_same_flight`), planned once.
 
     ``members`` their indices in the batch; ``plants``, ``payloads`` (runs, :data:`PLANT_SIZE`) each run's plant
-    before and after the payload step; ``fp`` the configuration's flight record (its plant the first run's);
+    before and after the payload step; ``fp`` the configuration's flight record (its plant that of some run of
+    the configuration, kept from an earlier batch: each run flies its own, :meth:`run_fp`);
     ``draws`` whether the runs draw random numbers (a wind model or sensor noise), then ``streams`` holds each
     run's (wind, noise) generators.
     """
@@ -449,7 +450,7 @@ class _CompiledFlights:
         shared: list[int] = []
         self.calls: list[_Call] = []
         for j in range(m):
-            sp = (loop.params if fixed or not j
+            sp = (loop.params if fixed
                   else stage_params(Setup("vehicle", reference, kern.step, group.run_fp(j), disturbances), chosen))
             if not group.draws and sp == loop.params:
                 shared.append(j)
