@@ -844,7 +844,8 @@ def test_a_csv_trajectory_travels_with_the_runs(tmp_path: Path) -> None:
     for a, b in zip(by_path, shipped, strict=True):
         for timing in ("sim_wall_time_s", "setup_time_s"):
             a.pop(timing), b.pop(timing)
-        assert a == b and a["status"] == "ok"
+        assert a.keys() == b.keys() and a["status"] == "ok"
+        assert all(a[k] == b[k] or (a[k] != a[k] and b[k] != b[k]) for k in a)  # NaN: an undefined metric
 
 
 def test_example_campaign_is_valid() -> None:
