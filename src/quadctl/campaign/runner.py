@@ -6,10 +6,10 @@ run, from the parts and their index) are planned as a stream of chunk descriptor
 chunks of ``chunk_size`` runs (default :func:`default_chunk_size`), spread across controllers so slow
 and fast ones alternate throughout the sweep. No run's spec is built here: each chunk is one task,
 :func:`fly_chunk`, which builds its specs from the campaign (sent once per worker,
-:meth:`quadctl.parallel.Backend.share`) and the descriptor, flies them with
-:func:`quadctl.sim.batch.simulate_batch` (a track campaign) or
-:func:`quadctl.campaign.attitude.attitude_rows` (an attitude campaign, :mod:`quadctl.campaign.kinds`)
-and returns their rows as one Arrow table. So the sweep's memory does not grow with its runs.
+:meth:`quadctl.parallel.Backend.share`) and the descriptor, flies them into one Arrow table
+(:func:`quadctl.campaign.chunk.chunk_table`: the batched engine's columns for a track campaign,
+:func:`quadctl.campaign.attitude.attitude_rows` for an attitude one, :mod:`quadctl.campaign.kinds`)
+and returns it. So the sweep's memory does not grow with its runs.
 
 **Back-pressure.** At most ``max_in_flight`` chunks are submitted and not yet written (default
 :data:`IN_FLIGHT_PER_SLOT` per worker thread, :meth:`~quadctl.parallel.Backend.slots`, counted again as a
@@ -63,12 +63,13 @@ import pyarrow as pa
 import pyarrow.compute as pc
 
 from quadctl import __version__
-from quadctl.campaign.attitude import AttitudeSpec, CampaignSpec, attitude_loops_cached, attitude_rows
+from quadctl.campaign.attitude import AttitudeSpec, CampaignSpec, attitude_loops_cached
+from quadctl.campaign.chunk import chunk_table
 from quadctl.campaign.config import Campaign
 from quadctl.campaign.plan import COMPILED_CHUNK, PYTHON_CHUNK, Chunk, Plan, chunk_specs, default_chunk_size
 from quadctl.campaign.resume import DoneRuns, PartIndex, read_done, table_ranges
 from quadctl.campaign.runs import check_draws
-from quadctl.campaign.storage import ResultStore, make_manifest, result_schema, rows_to_table
+from quadctl.campaign.storage import ResultStore, chunk_to_part, make_manifest, result_schema
 from quadctl.cluster import WAIT_WORKERS
 from quadctl.controllers.registry import plugins_for
 from quadctl.errors import ConfigError, QuadctlError
@@ -84,19 +85,15 @@ from quadctl.workers import check_engine
 IN_FLIGHT_PER_SLOT = 2
 
 
-def fly_specs(specs: Sequence[CampaignSpec], threads: int | None = None) -> list[dict[str, Any]]:
-    """The rows of ``specs``: the track runs' from the batched engine (on ``threads`` threads, default
-    :func:`quadctl.sim.batch.default_threads`), then the attitude runs' (:func:`attitude_rows`). A chunk holds
-    the runs of one campaign, so of one kind."""
-    from quadctl.sim.batch import simulate_batch
-
-    track = [s for s in specs if isinstance(s, RunSpec)]
-    return [*(simulate_batch(track, threads=threads) if track else []),
-            *attitude_rows([s for s in specs if isinstance(s, AttitudeSpec)])]
+def fly_specs(specs: Sequence[CampaignSpec], threads: int | None = None) -> pa.Table:
+    """The rows of ``specs`` (one campaign's, so of one kind) as one table (:func:`quadctl.campaign.chunk.chunk_table`:
+    a track chunk's from the batched engine on ``threads`` threads, default
+    :func:`quadctl.sim.batch.default_threads`)."""
+    return chunk_table(specs, threads)
 
 
-def run_chunk(specs: list[CampaignSpec], plugins: Sequence[Plugin] = ()) -> list[dict[str, Any]]:
-    """The task of one chunk, on a worker: the rows of ``specs`` (:func:`fly_specs`).
+def run_chunk(specs: list[CampaignSpec], plugins: Sequence[Plugin] = ()) -> pa.Table:
+    """The task of one chunk, on a worker: the rows of ``specs`` as one table (:func:`fly_specs`).
 
     ``plugins`` are imported first if this worker has not imported them yet
     (:func:`quadctl.plugins.ensure_loaded`): the controllers they register.
@@ -121,14 +118,15 @@ def _worker_campaign(blob: bytes) -> tuple[Campaign, pa.Schema]:
 
 def fly_chunk(campaign: bytes, chunk: Chunk) -> pa.Table:
     """The task of one chunk of a sweep, on a worker: the rows of the runs ``chunk`` of the pickled ``campaign``
-    as one Arrow table of its schema (:func:`quadctl.campaign.storage.rows_to_table`, which checks them).
+    as one Arrow table of its schema (:func:`quadctl.campaign.chunk.chunk_table`, checked against the specs and
+    cast to the schema by :func:`quadctl.campaign.storage.chunk_to_part`).
 
     The specs are built here (:func:`quadctl.campaign.plan.chunk_specs`); the campaign is unpickled once per
     worker (after the plugins its controllers need: the backend imports them first).
     """
     camp, schema = _worker_campaign(campaign)
     specs = chunk_specs(camp, chunk)
-    return rows_to_table(fly_specs(specs), specs, schema)
+    return chunk_to_part(fly_specs(specs), specs, schema)
 
 
 def _clock(seconds: float) -> str:
