@@ -69,7 +69,7 @@ from quadctl.campaign.config import Campaign
 from quadctl.campaign.plan import COMPILED_CHUNK, PYTHON_CHUNK, Chunk, Plan, chunk_specs, default_chunk_size
 from quadctl.campaign.resume import DoneRuns, PartIndex, read_done, table_ranges
 from quadctl.campaign.runs import check_draws
-from quadctl.campaign.storage import ResultStore, chunk_to_part, make_manifest, result_schema
+from quadctl.campaign.storage import ResultStore, campaign_schema, chunk_to_part, make_manifest
 from quadctl.cluster import WAIT_WORKERS
 from quadctl.controllers.registry import plugins_for
 from quadctl.errors import ConfigError, QuadctlError
@@ -110,7 +110,7 @@ def _worker_campaign(blob: bytes) -> tuple[Campaign, pa.Schema]:
     got = _WORKER_CAMPAIGN.get(blob)
     if got is None:
         campaign = pickle.loads(blob)  # noqa: S301  (the parent's own pickle of the campaign)
-        got = (campaign, result_schema(campaign.uncertain_parameters, campaign.kind))
+        got = (campaign, campaign_schema(campaign))
         _WORKER_CAMPAIGN.clear()
         _WORKER_CAMPAIGN[blob] = got
     return got

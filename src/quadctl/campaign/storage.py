@@ -235,6 +235,13 @@ MANIFEST_KEYS: tuple[tuple[str, Any, str], ...] = (
 )
 
 
+def campaign_schema(campaign: Campaign) -> pa.Schema:
+    """The schema of a campaign's rows, as its manifest gives it (:func:`result_schema` of its sampled parameters,
+    its kind, and the estimator's metrics when a scenario flies an IMU)."""
+    estimates = any(s.disturbances.imu is not None for s in campaign.scenarios)
+    return result_schema(campaign.uncertain_parameters, campaign.kind, estimates)
+
+
 def manifest_estimates(manifest: Mapping[str, Any]) -> bool:
     """Whether a campaign's rows carry the estimator's metrics: a scenario of it flies an IMU (the manifest of
     a campaign without one, every manifest written before IMUs, gives the flight table's columns alone)."""
@@ -542,6 +549,7 @@ __all__ = [
     "ResultStore",
     "StorageError",
     "check_manifest",
+    "campaign_schema",
     "chunk_to_part",
     "make_manifest",
     "manifest_kind",
