@@ -150,3 +150,15 @@ def test_draws_are_checked_up_front_only_where_one_can_leave_the_range(tmp_path:
                                            'dist = "normal", mean = -0.5, sigma = 0.1, relative = false'))
     with pytest.raises(ConfigError, match=r"scenario 'heavy'.uncertainty.mass: sample 0 draws mass"):
         check_draws(far)
+
+
+def test_short_flights_get_larger_chunks_the_paper_s_keep_32() -> None:
+    """A compiled chunk holds at least CHUNK_STEPS steps (bounded), the paper's 20 s flights at 1 ms stay at 32 a
+    chunk, and the Python-stepped MPC at 2 whatever its flights."""
+    from quadctl.campaign.plan import CHUNK_STEPS, COMPILED_CHUNK, MAX_COMPILED_CHUNK, PYTHON_CHUNK, default_chunk_size
+
+    assert default_chunk_size("lqr", 20_000) == COMPILED_CHUNK == default_chunk_size("lqr")
+    assert default_chunk_size("lqr", 200_000) == COMPILED_CHUNK  # long flights: never fewer than 32
+    assert default_chunk_size("lqr", 1000) == CHUNK_STEPS // 1000 == 640
+    assert default_chunk_size("smc", 5) == MAX_COMPILED_CHUNK
+    assert default_chunk_size("mpc", 5) == PYTHON_CHUNK

@@ -29,17 +29,34 @@ from quadctl.campaign.resume import DoneRuns
 from quadctl.campaign.runs import run_id, track_specs
 from quadctl.errors import QuadctlError
 
-#: Default chunk size of controllers with a compiled kernel (fast, batched by the engine).
+#: Default chunk size of controllers with a compiled kernel (fast, batched by the engine), for flights of
+#: :data:`CHUNK_STEPS` / 32 steps or more (the paper's 20 s at 1 ms).
 COMPILED_CHUNK = 32
+#: Simulation steps a compiled chunk holds at least: shorter flights get more runs per chunk (up to
+#: :data:`MAX_COMPILED_CHUNK`), so that the sweep's cost per chunk (receiving, checking and writing its part,
+#: about 10 ms) stays small beside its flights. Measured (issue 25, 5-step flights, load 11): 0.48 ms of CPU per
+#: run outside the physics at 32 runs a chunk, 0.077 ms at 1024.
+CHUNK_STEPS = 32 * 20_000
+#: Most runs of a compiled chunk (a part of 4096 5-step runs is about 0.6 MB, flown in about 0.2 s).
+MAX_COMPILED_CHUNK = 4096
 #: Default chunk size of controllers that run in Python (the MPC: about 0.6 s per 20 s flight).
 PYTHON_CHUNK = 2
 
 
-def default_chunk_size(controller: str) -> int:
-    """Runs per chunk: :data:`COMPILED_CHUNK` for a compiled controller, else :data:`PYTHON_CHUNK`."""
+def default_chunk_size(controller: str, steps: int | None = None) -> int:
+    """Runs per chunk: for a compiled controller :data:`COMPILED_CHUNK`, or, for flights of ``steps`` steps
+    shorter than the paper's, enough runs to hold :data:`CHUNK_STEPS` steps (at most :data:`MAX_COMPILED_CHUNK`);
+    else :data:`PYTHON_CHUNK`."""
     from quadctl.controllers import KernelController, controller_class
 
-    return COMPILED_CHUNK if issubclass(controller_class(controller), KernelController) else PYTHON_CHUNK
+    if not issubclass(controller_class(controller), KernelController):
+        return PYTHON_CHUNK
+    return COMPILED_CHUNK if not steps else min(MAX_COMPILED_CHUNK, max(COMPILED_CHUNK, CHUNK_STEPS // steps))
+
+
+def campaign_steps(campaign: Campaign) -> int:
+    """The steps of one run of ``campaign`` (its duration over its step)."""
+    return max(1, int(round(campaign.settings.duration / campaign.settings.dt)))
 
 
 @dataclass(frozen=True)
@@ -82,7 +99,7 @@ class Plan:
             raise QuadctlError(f"chunk size must be >= 1, got {chunk_size}")
         self.campaign, self.done = campaign, done
         names = campaign.settings.controllers
-        self.sizes = {c: chunk_size or default_chunk_size(c) for c in names}
+        self.sizes = {c: chunk_size or default_chunk_size(c, campaign_steps(campaign)) for c in names}
         #: Runs to fly per controller (those with none left omitted).
         self.todo = {c: n for c in names
                      if (n := sum(b - a for s in campaign.scenarios for a, b in done.missing(c, s.name)))}
@@ -136,4 +153,5 @@ class Plan:
         return specs
 
 
-__all__ = ["COMPILED_CHUNK", "PYTHON_CHUNK", "Chunk", "Plan", "chunk_specs", "default_chunk_size"]
+__all__ = ["CHUNK_STEPS", "COMPILED_CHUNK", "MAX_COMPILED_CHUNK", "PYTHON_CHUNK", "Chunk", "Plan", "campaign_steps",
+           "chunk_specs", "default_chunk_size"]

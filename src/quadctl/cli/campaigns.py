@@ -54,7 +54,8 @@ def _check_campaign(campaign: Any, out: Path, chunk_size: int | None, allow_larg
     runs = campaign.run_count
     steps = int(round(campaign.settings.duration / campaign.settings.dt))
     per_controller = sum(s.samples for s in campaign.scenarios)
-    parts = sum(-(-per_controller // (chunk_size or default_chunk_size(c))) for c in campaign.settings.controllers)
+    parts = sum(-(-per_controller // (chunk_size or default_chunk_size(c, steps)))
+                for c in campaign.settings.controllers)
     check_campaign(runs, runs * steps, allow_large, parts, _free_disk(out))
     if campaign.kind == "attitude":
         try:
