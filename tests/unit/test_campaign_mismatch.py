@@ -114,3 +114,27 @@ def test_gains_from_a_tunings_front_point(tmp_path: Path) -> None:
 def test_a_bad_design_vehicle_is_one_line_naming_the_field(tmp_path: Path, value: object, needle: str) -> None:
     with pytest.raises(ConfigError, match=re.escape(needle)):
         _campaign(tmp_path, {"design_vehicle": value})
+
+
+def test_the_readme_s_crazyflie_study_loads(tmp_path: Path) -> None:
+    """examples/tune_crazyflie.toml is a valid tuning on the Crazyflie; examples/crazyflie_mismatch.toml, given a
+    tuning folder with a point of each controller at its budget, flies the Crazyflie on rung 3 with an IMU."""
+    import tomllib
+
+    from quadctl.tuning.config import load_tuning
+
+    examples = Path(__file__).resolve().parents[2] / "examples"
+    tuning = load_tuning(examples / "tune_crazyflie.toml")
+    assert tuning.settings.vehicle == "crazyflie" and tuning.settings.plant == "euler"
+    raw = tomllib.loads((examples / "crazyflie_mismatch.toml").read_text(encoding="utf-8"))
+    folder = tmp_path / "tune"
+    folder.mkdir()
+    names = raw["campaign"]["controllers"]
+    (folder / "results.json").write_text(json.dumps({"fronts": {c: [{"budget": 0.05, "config": {}}] for c in names}}))
+    (folder / "tuning.json").write_text(json.dumps({"tune": {"preset": "corrected", "vehicle": "crazyflie"}}))
+    for c in names:
+        raw["controllers"][c]["from_tune"] = str(folder)
+    c = campaign_from_dict(raw, tmp_path, {"campaign": "0" * 64})
+    assert c.vehicle.name == "crazyflie" and {s.name: s.plant for s in c.scenarios}["aero-imu"] == "aero"
+    assert all(t["tuned_on"] == {"plant": "euler", "vehicle": "crazyflie"} for t in c.tuned.values())
+    assert sum(s.disturbances.imu is not None for s in c.scenarios) == 2
