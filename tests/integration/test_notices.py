@@ -167,6 +167,10 @@ def test_the_first_flight_of_a_new_controller_step_says_it_compiles(tmp_path: Pa
         assert res.returncode == 0, res.stderr
         return _notes(res.stderr)
 
+    # The kernels every attitude flight shares, compiled first if this clone's cache has not seen them (a fresh
+    # CI clone under load compiled one of them beside the new step's loop): the notes below are the new step's.
+    warm = [sys.executable, "-m", "quadctl", "attitude", "--controller", "pid", "--duration", "0.05", "--quiet"]
+    subprocess.run(warm, cwd=tmp_path, capture_output=True, text=True, timeout=600, check=True)
     first = notes()
     assert len(first) == 1, first
     assert first[0].startswith("quadctl: note: compiling the loop quadctl.sim.pipeline.fly_steps for "
