@@ -21,7 +21,7 @@ starting the threads), interleaved with the reference:
   engine's cost per core, less sensitive to a neighbour taking a core;
 * ``cpu/wall``: how many cores the batch kept busy;
 * ``chunks/batch``: the same runs flown as a sweep's worker flies them (chunks of
-  :data:`~quadctl.campaign.runner.COMPILED_CHUNK` runs, each :func:`quadctl.campaign.runner.run_chunk`'s
+  :data:`~quadctl.campaign.plan.COMPILED_CHUNK` runs, each :func:`quadctl.campaign.runner.run_chunk`'s
   Arrow table, then checked as the sweep checks a part: :func:`quadctl.campaign.storage.chunk_to_part`),
   over ``batch``, in CPU time (issue 25: within 1.1).
 
@@ -50,7 +50,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from reference_loop import reference_flight  # noqa: E402
 
-from quadctl.campaign.runner import COMPILED_CHUNK, make_chunks, run_chunk  # noqa: E402
+from quadctl.campaign.plan import COMPILED_CHUNK  # noqa: E402
+from quadctl.campaign.runner import run_chunk  # noqa: E402
 from quadctl.campaign.storage import chunk_to_part, result_schema  # noqa: E402
 from quadctl.controllers import make_controller  # noqa: E402
 from quadctl.disturbances import Disturbances, SensorNoise  # noqa: E402
@@ -115,7 +116,7 @@ def reference_batch(controller: str, runs: int):  # noqa: ANN201
 def chunked(specs: list[RunSpec]):  # noqa: ANN201
     """A function flying ``specs`` as a sweep's worker does, chunk by chunk, each table checked as a part."""
     schema = result_schema([])
-    chunks = make_chunks(specs, COMPILED_CHUNK)
+    chunks = [specs[i : i + COMPILED_CHUNK] for i in range(0, len(specs), COMPILED_CHUNK)]  # one controller's runs
 
     def fly() -> int:
         return sum(chunk_to_part(run_chunk(c), c, schema).num_rows for c in chunks)
