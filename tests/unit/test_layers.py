@@ -28,7 +28,7 @@ LAYERS: tuple[tuple[str, frozenset[str]], ...] = (
     })),
     ("plant: the vehicle, its model and what acts on it (eqs. 1-26)", frozenset({
         "params", "mixer", "model", "integrate", "symbolic", "linearisation", "actuators", "disturbances",
-        "wind", "trajectories", "references", "metrics", "plants", "sensors",
+        "wind", "trajectories", "references", "metrics", "plants", "sensors", "vehicle_scaling",
     })),
     ("control: the attitude controllers, the outer loop and the stacks that replace it, plugins", frozenset({
         "plugins", "controllers", "outer_loop", "stacks",

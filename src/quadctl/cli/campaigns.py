@@ -35,10 +35,16 @@ def _free_disk(out: Path) -> int:
 
     from quadctl.campaign.storage import RUNS
 
-    there = next(p for p in (out, *out.absolute().parents) if p.is_dir())
+    def is_dir(p: Path) -> bool:  # a name the file system refuses (too long) is no folder: the folder check names it
+        try:
+            return p.is_dir()
+        except OSError:
+            return False
+
+    there = next(p for p in (out, *out.absolute().parents) if is_dir(p))
     runs = out / RUNS
     written = 0
-    if runs.is_dir():
+    if is_dir(runs):
         with os.scandir(runs) as entries:
             written = sum(e.stat().st_size for e in entries if e.name.endswith(".parquet") and e.is_file())
     return shutil.disk_usage(there).free + written
