@@ -142,7 +142,8 @@ def test_sigkill_at_random_moments_then_resume_loses_and_repeats_nothing(tmp_pat
     rng = random.Random(25)
     done = 0
     for _ in range(3):
-        p = start(_sweep_cmd(campaign_file, out, "--workers", "2"), engine_env)
+        # 32 runs a chunk (the 5-step default would be 4096: the sweep would end before a kill)
+        p = start(_sweep_cmd(campaign_file, out, "--workers", "2", "--chunk-size", "32"), engine_env)
         try:
             wait_parts(p, out, parts(out) + 1)
             time.sleep(rng.uniform(0.0, 1.0))

@@ -237,7 +237,8 @@ def full_disk(tmp_path: Path) -> Iterator[Path]:
 @pytest.mark.parametrize("command", ["attitude", "sweep", "tune", "analyze", "paper"])
 def test_a_full_disk_from_the_start_names_what_could_not_be_written(command: str, full_disk: Path,
                                                                   tmp_path: Path) -> None:
-    """Every command that writes, into a disk full from the start: exit 2, one line naming the path."""
+    """Every command that writes, into a disk full from the start: exit 2, one line naming the path (the sweep's:
+    the free space its parts need, before anything is written)."""
     (tmp_path / "c.toml").write_text(CAMPAIGN, encoding="utf-8")
     (tmp_path / "t.toml").write_text('[tune]\ncontrollers = ["pid"]\nbudgets = [2.0]\nevaluations = 4\n'
                                      'population = 2\n[evaluation]\nstates = 2\nduration = 0.3\n[held_out]\n'
@@ -253,4 +254,7 @@ def test_a_full_disk_from_the_start_names_what_could_not_be_written(command: str
                          timeout=600, check=False)
     errors = [ln for ln in res.stderr.splitlines() if ln.startswith("quadctl: error: ")]
     assert res.returncode == 2 and len(errors) == 1, (res.returncode, res.stderr)
+    if command == "sweep":  # the sweep's job-size guard measures the free space first and writes nothing
+        assert "free for its output folder; free some space" in errors[0] and not out.exists(), errors
+        return
     assert "No space left on device" in errors[0] and str(out.relative_to(full_disk.parent)) in errors[0], errors

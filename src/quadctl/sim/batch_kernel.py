@@ -23,7 +23,8 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from numba.np.unsafe.ndarray import to_fixed_tuple
+from numba import config
+from numba.np.unsafe.ndarray import to_fixed_tuple as _numba_fixed_tuple
 
 from quadctl._compile import specialise
 from quadctl.metrics.flight import write_sums, zero_sample_sums, zero_step_sums
@@ -33,6 +34,17 @@ from quadctl.sim.stages import LoopState
 
 #: Numbers in one row of a group's ``plants``: the fields of :class:`~quadctl.params.ModelParams`, in order.
 PLANT_SIZE = len(ModelParams._fields)
+
+
+
+def _python_fixed_tuple(row: np.ndarray, size: int) -> tuple[float, ...]:
+    """The row as a tuple of its ``size`` floats: numba's ``to_fixed_tuple`` where the driver runs as Python
+    (``NUMBA_DISABLE_JIT=1``), where numba's intrinsic is not usable."""
+    return tuple(float(v) for v in row[:size])
+
+
+to_fixed_tuple: Any = _python_fixed_tuple if getattr(config, "DISABLE_JIT", False) else _numba_fixed_tuple
+
 
 #: The flight loop a driver calls, bound by :func:`group_kernel`.
 RUN: Any = None
