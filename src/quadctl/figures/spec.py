@@ -1,14 +1,14 @@
 """A figure as data: panels of traces on labelled axes, reference levels, the views it opens on.
 
 A :class:`Figure` says what is drawn and nothing of how: which curves (each a
-:class:`Trace` of a kind: a line, a held step, markers, box plots, the points
-of a strip, bars), on which :class:`Axis` (label with its unit, scale, limits,
-ticks), with which :class:`Level` lines (saturation bounds, 0 dB), under which
-titles, and the :class:`View` windows of its time axis (the whole run, the
-first second). The back ends (:mod:`quadctl.figures.render_matplotlib` for the
-figure files, :mod:`quadctl.figures.render_plotly` for the report) only know
-how to draw each kind of trace, so a PNG and a page built from one Figure
-cannot disagree.
+:class:`Trace` of a kind: a line, a held step, markers, box plots (of values,
+or of their :class:`BoxStats`), the points of a strip, bars), on which
+:class:`Axis` (label with its unit, scale, limits, ticks), with which
+:class:`Level` lines (saturation bounds, 0 dB), under which titles, and the
+:class:`View` windows of its time axis (the whole run, the first second). The
+back ends (:mod:`quadctl.figures.render_matplotlib` for the figure files,
+:mod:`quadctl.figures.render_plotly` for the report) only know how to draw
+each kind of trace, so a PNG and a page built from one Figure cannot disagree.
 
 Layout: the panels fill a grid of :attr:`Figure.columns` columns, row by row.
 A static back end draws each :class:`View` of a one-column figure as a column
@@ -22,6 +22,7 @@ chosen from a menu, where a static one stacks them. Sizes are in inches
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Literal
@@ -69,6 +70,69 @@ class Axis:
     linthresh: float = 1.0
 
 
+#: Whiskers reach the farthest values within this many interquartile ranges of the box (matplotlib's default).
+WHISKER_IQR = 1.5
+#: Outliers a :class:`BoxStats` keeps on each side of its whiskers (the most extreme) by default.
+MAX_FLIERS = 200
+
+
+@dataclass(frozen=True)
+class BoxStats:
+    """The statistics one box plot draws, as ``matplotlib.cbook.boxplot_stats(values, whis=1.5)`` computes them.
+
+    ``count`` values (runs); ``q1``, ``median``, ``q3`` their linear percentiles 25, 50, 75 (numpy's default
+    method); ``low`` the least value >= q1 - 1.5 IQR and ``high`` the largest value <= q3 + 1.5 IQR (the
+    whiskers' ends; q1, q3 when that value lies inside the box), IQR = q3 - q1; ``fliers`` the values drawn
+    beyond the whiskers, below ``low`` or above ``high``, in ascending order: all of them, or at most a
+    bounded number of the most extreme on each side (:meth:`of`); ``outliers`` how many values lie beyond the
+    whiskers in all (>= ``len(fliers)``). Without values (``count`` 0) the statistics are NaN.
+
+    Built from the values with :meth:`of`, or from exact order statistics computed elsewhere (a streamed
+    summary): then a figure needs no values (:func:`quadctl.figures.campaigns.distribution_panel`).
+    """
+
+    count: int
+    q1: float
+    median: float
+    q3: float
+    low: float
+    high: float
+    fliers: tuple[float, ...] = ()
+    outliers: int = 0
+
+    def __post_init__(self) -> None:
+        """Hold the fliers as a sorted tuple of floats; check the counts, the order of the statistics, and that
+        the fliers lie beyond the whiskers."""
+        object.__setattr__(self, "fliers", tuple(sorted(float(f) for f in self.fliers)))
+        if self.count < 0 or not len(self.fliers) <= self.outliers <= self.count:
+            raise ValueError(f"BoxStats: {self.outliers} outliers ({len(self.fliers)} fliers) of {self.count} values")
+        if self.count and not self.low <= self.q1 <= self.median <= self.q3 <= self.high:
+            raise ValueError("BoxStats: need low <= q1 <= median <= q3 <= high, got "
+                             f"{(self.low, self.q1, self.median, self.q3, self.high)}")
+        if any(self.low <= f <= self.high for f in self.fliers):
+            raise ValueError(f"BoxStats: a flier within the whiskers [{self.low}, {self.high}]")
+
+    @classmethod
+    def of(cls, values: np.ndarray | Sequence[float], max_fliers: int = MAX_FLIERS) -> BoxStats:
+        """The statistics of the finite ``values`` (a 1-D array), with at most ``max_fliers`` fliers on each side
+        of the whiskers: the lowest below ``low``, the highest above ``high``."""
+        if max_fliers < 0:
+            raise ValueError(f"max_fliers {max_fliers}: give 0 or more")
+        v = np.asarray(values, dtype=float).ravel()
+        v = v[np.isfinite(v)]
+        if not v.size:
+            return cls(0, math.nan, math.nan, math.nan, math.nan, math.nan)
+        q1, median, q3 = (float(q) for q in np.percentile(v, [25, 50, 75]))
+        iqr = q3 - q1
+        inside = v[v >= q1 - WHISKER_IQR * iqr]
+        low = float(inside.min()) if inside.size and inside.min() <= q1 else q1
+        inside = v[v <= q3 + WHISKER_IQR * iqr]
+        high = float(inside.max()) if inside.size and inside.max() >= q3 else q3
+        below, above = np.sort(v[v < low]), np.sort(v[v > high])
+        fliers = np.concatenate([below[:max_fliers], above[above.size - min(max_fliers, above.size):]])
+        return cls(int(v.size), q1, median, q3, low, high, tuple(fliers.tolist()), int(below.size + above.size))
+
+
 @dataclass(frozen=True)
 class Trace:
     """One set of points of a panel: ``y`` against ``x`` (and ``z`` on a 3D panel), drawn as ``kind``.
@@ -76,7 +140,8 @@ class Trace:
     ``label`` names it in the legend (one entry per ``group``, the label by default; ``legend`` False for a
     trace that repeats another's entry); ``hover`` is a text per point shown by interactive back ends,
     ``text`` a text per point written beside it ("" none; above a bar). For ``box``, ``strip`` and ``bar``
-    x holds the category of each value.
+    x holds the category of each value. A ``box`` trace with ``boxes`` draws those statistics instead of
+    box plots of its values: x holds the category of each box, y its median, ``hover`` a text per box.
     """
 
     label: str
@@ -89,6 +154,7 @@ class Trace:
     group: str = ""
     hover: tuple[str, ...] | None = None
     text: tuple[str, ...] | None = None
+    boxes: tuple[BoxStats, ...] | None = None
 
     @property
     def legend_group(self) -> str:
@@ -203,8 +269,11 @@ def categories_of(traces: Sequence[Trace]) -> list[str]:
 
 
 __all__ = [
+    "MAX_FLIERS",
+    "WHISKER_IQR",
     "WHOLE_RUN",
     "Axis",
+    "BoxStats",
     "Dash",
     "Figure",
     "Level",
