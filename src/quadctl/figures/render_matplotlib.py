@@ -60,16 +60,28 @@ def _positions(panel: Panel, trace: Trace) -> tuple[np.ndarray, float]:
     return centre - _SLOT / 2 + width * (groups.index(trace.legend_group) + 0.5), width
 
 
+def _box_props(c: str) -> dict[str, Any]:
+    """How a box in colour ``c`` looks: filled, the darker line the median, the fliers dots."""
+    return {"boxprops": {"facecolor": c, "edgecolor": c, "alpha": 0.8}, "whiskerprops": {"color": c},
+            "capprops": {"color": c}, "medianprops": {"color": shade(c, 0.55), "lw": 1.5},
+            "flierprops": {"marker": ".", "markersize": 4, "markeredgecolor": c, "markerfacecolor": c}}
+
+
 def _box(ax: Axes, panel: Panel, tr: Trace) -> Artist:
-    """Box plots of a trace's values per category, in its colour (the darker line the median)."""
+    """Box plots of a trace's values per category, or of its :class:`~quadctl.figures.spec.BoxStats`, in its
+    colour (the darker line the median)."""
     x, width = _positions(panel, tr)
-    pos = np.unique(x)
-    values = [np.asarray(tr.y, dtype=float)[x == p] for p in pos]
     c = tr.style.colour
-    ax.boxplot(values, positions=pos, widths=width * 0.8, patch_artist=True, manage_ticks=False,
-               boxprops={"facecolor": c, "edgecolor": c, "alpha": 0.8}, whiskerprops={"color": c},
-               capprops={"color": c}, medianprops={"color": shade(c, 0.55), "lw": 1.5},
-               flierprops={"marker": ".", "markersize": 4, "markeredgecolor": c, "markerfacecolor": c})
+    props = _box_props(c)
+    if tr.boxes is not None:  # as Axes.boxplot draws the statistics it computes
+        props["boxprops"]["linestyle"] = "solid"
+        stats = [{"q1": b.q1, "med": b.median, "q3": b.q3, "whislo": b.low, "whishi": b.high,
+                  "fliers": np.array(b.fliers, dtype=float)} for b in tr.boxes]
+        ax.bxp(stats, positions=x, widths=width * 0.8, patch_artist=True, manage_ticks=False, **props)
+    else:
+        pos = np.unique(x)
+        values = [np.asarray(tr.y, dtype=float)[x == p] for p in pos]
+        ax.boxplot(values, positions=pos, widths=width * 0.8, patch_artist=True, manage_ticks=False, **props)
     return Patch(facecolor=c, edgecolor=c, alpha=0.8)
 
 

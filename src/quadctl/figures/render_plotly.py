@@ -5,7 +5,8 @@ side, this one offers a click away: the figure opens on its view
 ``opens_on`` (:class:`~quadctl.figures.spec.Figure`) with a button per view (each
 fitting the vertical axes to what it shows); a menu figure shows one panel at a
 time; a 3D panel with sample times gets a slider that moves a marker along
-each trace. Hover texts are shown; a legend entry hides its group.
+each trace. Hover texts are shown; a legend entry hides its group. Boxes given
+by their statistics are drawn as given, the run count on hover.
 
 Long curves are thinned before they are embedded (:func:`thin`): every sample
 of the narrowest view, where the transients happen, then the smallest and the
@@ -156,6 +157,21 @@ def _grouped(tr: Trace, shown: set[str]) -> BaseTraceType:
                   line={"color": tr.style.colour}, **common)
 
 
+def _stats_boxes(tr: Trace) -> list[BaseTraceType]:
+    """A box trace's :class:`~quadctl.figures.spec.BoxStats` drawn as given, a trace per box (its hover text,
+    the run count, beside the statistics), its fliers as the box's points; side by side with the other groups."""
+    assert tr.boxes is not None
+    out = []
+    for k, (scen, b) in enumerate(zip(tr.x, tr.boxes, strict=True)):
+        points = {"y": [list(b.fliers)], "boxpoints": "all", "jitter": 0.0, "pointpos": 0.0} if b.fliers else {
+            "boxpoints": False}  # plotly takes a box's points as a row of a 2D y; an empty row hides the box
+        out.append(go.Box(x=[scen], q1=[b.q1], median=[b.median], q3=[b.q3], lowerfence=[b.low], upperfence=[b.high],
+                          name=tr.hover[k] if tr.hover else tr.label, legendgroup=tr.legend_group, showlegend=False,
+                          offsetgroup=tr.legend_group, marker={"color": tr.style.colour, "size": 4},
+                          line={"color": tr.style.colour}, hoverlabel={"namelength": -1}, **points))
+    return out
+
+
 def _legend_box(tr: Trace, first: str) -> BaseTraceType:
     """An empty box in a group's colour: its legend entry (a strip's transparent box would show none)."""
     return go.Box(x=[first], y=[None], name=tr.label, legendgroup=tr.legend_group, offsetgroup=tr.legend_group,
@@ -169,7 +185,7 @@ def _traces(panel: Panel, window: float, shown: set[str]) -> list[BaseTraceType]
             if tr.legend and tr.label and tr.legend_group not in shown:
                 out.append(_legend_box(tr, panel.x.categories[0]))
                 shown.add(tr.legend_group)
-            out.append(_grouped(tr, shown))
+            out += _stats_boxes(tr) if tr.boxes is not None else [_grouped(tr, shown)]
         elif tr.kind == "bar":
             out.append(_grouped(tr, shown))
         else:
