@@ -6,7 +6,10 @@ each, each in its colour (:func:`quadctl.figure_style.series_colour`, in the
 campaign's order). Values are those of the successful runs: a pair with at
 least :data:`BOX_MIN_RUNS` of them is a box plot (the quartiles, whiskers at
 1.5 interquartile ranges, the darker line the median); one with fewer, such
-as a scenario flown once, shows its runs as points. A metric whose values are
+as a scenario flown once, shows its runs as points. A pair may be given by the
+:class:`~quadctl.figures.spec.BoxStats` of its values instead (a streamed
+summary's, without holding the values): it is always a box, whatever its
+count, with the fliers it holds. A metric whose values are
 all positive and span more than :data:`LOG_SCALE_SPAN` (the attitude error of
 a slow and of fast inner loops) is drawn on a logarithmic axis ticked at 1, 2
 and 5 of each decade (:func:`value_axis`). The builders take numbers already
@@ -21,15 +24,19 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 
 from quadctl.figure_style import series_colour
-from quadctl.figures.spec import Axis, Figure, Panel, Style, Trace
+from quadctl.figures.spec import Axis, BoxStats, Figure, Panel, Style, Trace
 
 #: A metric's axis is logarithmic when its positive values span more than this ratio.
 LOG_SCALE_SPAN = 30.0
-#: A (scenario, controller) with fewer successful runs than this is drawn as its points, not as a box.
+#: A (scenario, controller) with fewer successful runs than this is drawn as its points, not as a box
+#: (one given by its :class:`~quadctl.figures.spec.BoxStats` is a box whatever its count).
 BOX_MIN_RUNS = 5
 
 #: ``values[controller][scenario]``: a metric's values over the successful runs of that pair.
 PairValues = Mapping[str, Mapping[str, np.ndarray]]
+#: ``values[controller][scenario]``: a metric's values over the successful runs of that pair, or their box's
+#: statistics.
+PairBoxes = Mapping[str, Mapping[str, np.ndarray | BoxStats]]
 
 
 def wants_log_scale(values: np.ndarray) -> bool:
@@ -51,8 +58,15 @@ def value_axis(values: np.ndarray, label: str) -> Axis:
     return Axis(label, "log", ticks=ticks)
 
 
-def _everything(values: PairValues) -> np.ndarray:
-    parts = [np.asarray(v, dtype=float) for by_s in values.values() for v in by_s.values()]
+def _reach(given: np.ndarray | BoxStats) -> np.ndarray:
+    """The values of a pair, or the extremes its box draws (whisker ends and fliers, the most extreme kept)."""
+    if isinstance(given, BoxStats):
+        return np.array([given.low, given.high, *given.fliers], dtype=float)
+    return np.asarray(given, dtype=float)
+
+
+def _everything(values: PairBoxes) -> np.ndarray:
+    parts = [_reach(v) for by_s in values.values() for v in by_s.values()]
     return np.concatenate(parts) if parts else np.zeros(0)
 
 
@@ -75,36 +89,68 @@ def failure_panel(rates: Mapping[str, Sequence[float | None]], scenarios: Sequen
     return Panel(_scenario_axis(scenarios), Axis("failed [%]", limits=(0.0, 118.0)), tuple(traces), height=2.3)
 
 
-def distribution_panel(values: PairValues, scenarios: Sequence[str], metric: str, unit: str,
+def _values_trace(ctrl: str, by_scenario: Mapping[str, np.ndarray | BoxStats], scenarios: Sequence[str],
+                  style: Style, few: bool, ids: Mapping[str, Mapping[str, Sequence[str]]] | None) -> Trace | None:
+    """The boxes of a controller's pairs given by values with at least :data:`BOX_MIN_RUNS` of them (the
+    points of those with fewer when ``few``); None without any."""
+    xs: list[str] = []
+    ys: list[float] = []
+    names: list[str] = []
+    for scen in scenarios:
+        given = by_scenario.get(scen, np.zeros(0))
+        if isinstance(given, BoxStats):
+            continue
+        v = np.asarray(given, dtype=float)
+        v = v[np.isfinite(v)]
+        if v.size and (v.size < BOX_MIN_RUNS) == few:
+            xs += [scen] * v.size
+            ys += list(v)
+            names += list(ids[ctrl][scen]) if ids else [""] * v.size
+    if not ys:
+        return None
+    return Trace(ctrl, np.array(xs, dtype=object), np.array(ys), style, "strip" if few else "box", group=ctrl,
+                 hover=tuple(f"{ctrl} {n}: {y:.4g}" if n else f"{ctrl}: {y:.4g}"
+                             for n, y in zip(names, ys, strict=True)))
+
+
+def _stats_hover(ctrl: str, box: BoxStats) -> str:
+    beyond = f", {box.outliers} beyond the whiskers ({len(box.fliers)} shown)" if box.outliers > len(box.fliers) else ""
+    return f"{ctrl}: {box.count} runs{beyond}"
+
+
+def _stats_trace(ctrl: str, by_scenario: Mapping[str, np.ndarray | BoxStats], scenarios: Sequence[str],
+                 style: Style) -> Trace | None:
+    """The boxes of a controller's pairs given by their statistics (with values); None without any."""
+    boxes = {scen: b for scen in scenarios if isinstance(b := by_scenario.get(scen), BoxStats) and b.count}
+    if not boxes:
+        return None
+    return Trace(ctrl, np.array(list(boxes), dtype=object), np.array([b.median for b in boxes.values()]), style,
+                 "box", group=ctrl, hover=tuple(_stats_hover(ctrl, b) for b in boxes.values()),
+                 boxes=tuple(boxes.values()))
+
+
+def distribution_panel(values: PairBoxes, scenarios: Sequence[str], metric: str, unit: str,
                        ids: Mapping[str, Mapping[str, Sequence[str]]] | None = None) -> Panel:
     """The distribution of a metric per scenario, one box (or the points, below :data:`BOX_MIN_RUNS` runs)
-    per controller; ``ids`` the runs' ids, shown on hover."""
+    per controller; ``ids`` the runs' ids, shown on hover. A pair given by its
+    :class:`~quadctl.figures.spec.BoxStats` is a box whatever its count (none without values), its hover the
+    run count."""
     traces = []
     for j, (ctrl, by_scenario) in enumerate(values.items()):
         style = Style(series_colour(j))
-        for few in (False, True):
-            xs: list[str] = []
-            ys: list[float] = []
-            names: list[str] = []
-            for scen in scenarios:
-                v = np.asarray(by_scenario.get(scen, np.zeros(0)), dtype=float)
-                v = v[np.isfinite(v)]
-                if v.size and (v.size < BOX_MIN_RUNS) == few:
-                    xs += [scen] * v.size
-                    ys += list(v)
-                    names += list(ids[ctrl][scen]) if ids else [""] * v.size
-            if ys:
-                traces.append(Trace(ctrl, np.array(xs, dtype=object), np.array(ys), style, "strip" if few else "box",
-                                    group=ctrl, hover=tuple(f"{ctrl} {n}: {y:.4g}" if n else f"{ctrl}: {y:.4g}"
-                                                            for n, y in zip(names, ys, strict=True))))
+        drawn = (_values_trace(ctrl, by_scenario, scenarios, style, False, ids),
+                 _stats_trace(ctrl, by_scenario, scenarios, style),
+                 _values_trace(ctrl, by_scenario, scenarios, style, True, ids))
+        traces += [t for t in drawn if t is not None]
     return Panel(_scenario_axis(scenarios), value_axis(_everything(values), f"{metric} [{unit}]"), tuple(traces),
                  height=2.3)
 
 
-def summary(rates: Mapping[str, Sequence[float | None]], values: Mapping[str, PairValues], units: Mapping[str, str],
+def summary(rates: Mapping[str, Sequence[float | None]], values: Mapping[str, PairBoxes], units: Mapping[str, str],
             scenarios: Sequence[str], title: str = "") -> Figure:
     """The summary figure of a sweep: the failure rates, then the distribution of each metric of ``values``
-    (metric -> :data:`PairValues`, units ``units``) over the successful runs."""
+    (metric -> :data:`PairBoxes`: each pair's values or their :class:`~quadctl.figures.spec.BoxStats`, units
+    ``units``) over the successful runs."""
     nc = len(rates)
     panels = [failure_panel(rates, scenarios)]
     panels += [distribution_panel(v, scenarios, m, units.get(m, "-")) for m, v in values.items()]
@@ -173,6 +219,7 @@ def against_parameter(parameter: str, unit: str, x: Mapping[str, np.ndarray],
 __all__ = [
     "BOX_MIN_RUNS",
     "LOG_SCALE_SPAN",
+    "PairBoxes",
     "PairValues",
     "against_parameter",
     "distribution",
