@@ -307,14 +307,15 @@ def part_files(out: Path) -> list[Path]:
     return sorted(runs.glob("part-*.parquet")) if runs.is_dir() else []
 
 
-def _open_part(part: Path) -> pq.ParquetFile:
-    """The result part ``part`` opened (its footer read once, for its schema and then its columns);
-    StorageError naming it if it is not a readable Parquet file."""
+def _open_part(part: Path, dictionary: Sequence[str] = ()) -> pq.ParquetFile:
+    """The result part ``part`` opened (its footer read once, for its schema and then its columns; the
+    text columns ``dictionary`` to be read as dictionaries); StorageError naming it if it is not a readable
+    Parquet file."""
     if part.is_symlink() or not part.is_file():
         kind = "a symbolic link" if part.is_symlink() else "a folder" if part.is_dir() else "not a regular file"
         raise StorageError(f"{part}: {kind}, not a result part; move it away")
     try:
-        return pq.ParquetFile(part)
+        return pq.ParquetFile(part, read_dictionary=list(dictionary) or None)
     except (OSError, pa.ArrowException):
         raise _not_parquet(part) from None
 
@@ -337,25 +338,32 @@ def _schema_problem(found: pa.Schema, expected: pa.Schema) -> str:
     return "; ".join(wrong[:3])
 
 
-def read_part(part: Path, schema: pa.Schema, columns: Sequence[str]) -> pa.Table:
-    """The ``columns`` of the part ``part``, checked against the campaign's ``schema``; StorageError otherwise."""
-    with _open_part(part) as file:
+def read_part(part: Path, schema: pa.Schema, columns: Sequence[str], as_codes: Sequence[str] = ()) -> pa.Table:
+    """The ``columns`` of the part ``part``, checked against the campaign's ``schema``; StorageError otherwise.
+
+    ``as_codes``: text columns read as dictionaries (a code a row, not a string: :func:`name_codes` reads
+    them), on one thread, which halves the reading of a part of a few thousand rows for a streamed pass."""
+    with _open_part(part, as_codes) as file:
         try:
             found = file.schema_arrow
         except (OSError, pa.ArrowException):
             raise _not_parquet(part) from None
+        found = pa.schema([f.with_type(f.type.value_type) if f.name in as_codes and pa.types.is_dictionary(f.type)
+                           else f for f in found])  # a text column read as a dictionary is still text
         problem = _schema_problem(found, schema)
         if problem:
             raise StorageError(f"{part}: not a part of this campaign ({problem}); move it away to rerun its runs")
         try:
-            t = file.read(columns=list(columns))
+            t = file.read(columns=list(columns), use_threads=not as_codes)
         except (OSError, pa.ArrowException):
             raise StorageError(f"{part}: unreadable result part (truncated?); move it away to rerun its runs"
                                ) from None
     nulls = [n for n in columns if not schema.field(n).nullable and t.column(n).null_count]
     if nulls:
         raise StorageError(f"{part}: empty values in column(s) {', '.join(nulls)}; move it away to rerun its runs")
-    return t.cast(pa.schema([schema.field(n) for n in columns], metadata=schema.metadata))
+    fields = [schema.field(n).with_type(pa.dictionary(pa.int32(), pa.string())) if n in as_codes else schema.field(n)
+              for n in columns]
+    return t.cast(pa.schema(fields, metadata=schema.metadata))
 
 
 #: The order of the rows of :func:`read_results`: a stable key, whatever the order of the parts.
@@ -405,6 +413,24 @@ def read_results(out: Path, columns: Sequence[str] | None = None) -> pa.Table:
     _check_unique(table, out)
     keys = [(k, "ascending") for k in ROW_ORDER if k in names]
     return table.sort_by(keys) if keys and table.num_rows > 1 else table
+
+
+def name_codes(column: pa.ChunkedArray | pa.Array, names: Sequence[str]) -> np.ndarray:
+    """The index in ``names`` of each value of the text column ``column`` (-1 where it is none of them, or
+    null), as int64: a group key without a Python string per row. A dictionary column's values are looked up
+    once each, in its dictionary."""
+    if pa.types.is_dictionary(column.type):
+        array = column.combine_chunks() if isinstance(column, pa.ChunkedArray) else column
+        known = name_codes(array.dictionary, names)
+        indices = np.asarray(pc.fill_null(array.indices, -1).to_numpy(zero_copy_only=False), dtype=np.int64)
+        return np.where(indices >= 0, known[np.maximum(indices, 0)] if known.size else -1, -1)
+    codes = pc.index_in(column, value_set=pa.array(list(names), type=pa.string()))
+    return np.asarray(pc.fill_null(codes, -1).to_numpy(zero_copy_only=False), dtype=np.int64)
+
+
+def succeeded(table: pa.Table) -> np.ndarray:
+    """Whether each row's ``status`` is ``"ok"`` (False where null), as booleans (a dictionary column too)."""
+    return name_codes(table.column("status"), [STATUS_OK]) == 0
 
 
 def make_manifest(campaign: Campaign) -> dict[str, Any]:
@@ -553,6 +579,7 @@ __all__ = [
     "chunk_to_part",
     "make_manifest",
     "manifest_kind",
+    "name_codes",
     "param_column",
     "part_files",
     "read_part",
@@ -561,4 +588,5 @@ __all__ = [
     "require_manifest",
     "result_schema",
     "rows_to_table",
+    "succeeded",
 ]
