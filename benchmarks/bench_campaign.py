@@ -190,53 +190,93 @@ def summary_times(sizes: list[int], repeats: int) -> None:
               + (f"; target <= {TARGET_SUMMARY_1E6_S} s at 1e6" if n == 1_000_000 else ""), flush=True)
 
 
-def _scale_folder(folder: Path, rows: int) -> Path:
-    """A sweep's folder of the --scale campaign of ``rows`` runs, every run on disk in parts of 32 rows."""
+#: Rows a part of the --scale campaign holds, as its sweep writes them (5-step flights: 4096 runs a chunk).
+SCALE_PART_ROWS = 4096
+
+
+def _scale_folder(folder: Path, rows: int, seed: int = 0) -> Path:
+    """A sweep's folder of the --scale campaign of ``rows`` runs, every run on disk in parts of
+    :data:`SCALE_PART_ROWS` rows, built a part at a time (10 % failed, 1 % NaN metrics, lognormal values)."""
+    import numpy as np
     import pyarrow as pa
 
     from quadctl.campaign.config import load_campaign
     from quadctl.campaign.storage import ResultStore, make_manifest
 
-    campaign = folder / f"scale{rows}.toml"
-    campaign.write_text(SCALE_CAMPAIGN.format(samples=rows))
+    campaign_path = folder / f"scale{rows}.toml"
+    campaign_path.write_text(SCALE_CAMPAIGN.format(samples=rows))
+    campaign = load_campaign(campaign_path)
     out = folder / f"out{rows}"
-    table, _, _, _ = synthetic_results(rows)
-    n = table.num_rows
-    table = table.set_column(table.schema.get_field_index("controller"), table.schema.field("controller"),
-                             pa.array(["lqr"] * n))
-    table = table.set_column(table.schema.get_field_index("scenario"), table.schema.field("scenario"),
-                             pa.array(["mass"] * n))
-    table = table.set_column(table.schema.get_field_index("run_id"), table.schema.field("run_id"),
-                             pa.array([f"lqr/mass/{k:05d}" for k in range(n)]))
-    table = table.set_column(table.schema.get_field_index("sample"), table.schema.field("sample"),
-                             pa.array(range(n), pa.int64()))
-    with ResultStore(out, make_manifest(load_campaign(campaign))) as store:
-        for i in range(0, n, 32):
-            pq.write_table(table.slice(i, 32).cast(store.schema), out / "runs" / f"part-bench-{i // 32:07d}.parquet")
+    rng = np.random.default_rng(seed)
+    with ResultStore(out, make_manifest(campaign)) as store:
+        schema = store.schema
+        for a in range(0, rows, SCALE_PART_ROWS):
+            n = min(SCALE_PART_ROWS, rows - a)
+            cols: dict[str, Any] = {f.name: pa.nulls(n, f.type) for f in schema}
+            cols.update(run_id=pa.array([f"lqr/mass/{k:05d}" for k in range(a, a + n)]),
+                        campaign=pa.array(["scale"] * n), controller=pa.array(["lqr"] * n),
+                        scenario=pa.array(["mass"] * n), sample=pa.array(np.arange(a, a + n)),
+                        seed=pa.array(rng.integers(0, 2**40, size=n)),
+                        status=pa.array(np.where(rng.random(n) < 0.1, "failed", "ok")),
+                        cause=pa.array([""] * n), reason=pa.array([""] * n))
+            for m in campaign.settings.metrics:
+                v = rng.lognormal(size=n)
+                v[rng.random(n) < 0.01] = np.nan
+                cols[m] = pa.array(v)
+            pq.write_table(pa.table([cols[f.name] for f in schema], schema=schema),
+                           out / "runs" / f"part-bench-{a // SCALE_PART_ROWS:07d}.parquet")
     return out
 
 
-def folder_summary_times(sizes: list[int]) -> None:
-    """The CPU time of the end of a sweep (summary and overview) on folders of each size (one call each)."""
-    from quadctl.campaign import summary
-    from quadctl.campaign.overview import folder_overview
+#: What the child of --folder-summary runs: the end of a sweep (``figure``: with the summary figure, as
+#: ``quadctl sweep-summary`` draws it), or only the imports, for the baseline.
+_SUMMARY_CHILD = """
+import sys, time
+from quadctl.campaign.summary import summarize_folder, summary_rows
+from quadctl.campaign.overview import folder_overview
+from quadctl.figure_style import DEFAULT_FILES
+out, what = sys.argv[1], sys.argv[2]
+if what != "imports":
+    figure = what == "figure"
+    t0 = time.perf_counter()
+    rows = summary_rows(out, box=figure)
+    summarize_folder(out, DEFAULT_FILES if figure else None, rows)
+    folder_overview(out, rows)
+    print(f"{time.perf_counter() - t0:.3f} {getattr(rows, 'passes', 1)}")
+"""
 
+
+def _child(out: Path, what: str) -> tuple[float, float, float, str]:
+    """(wall s, CPU s, largest RSS MB, its output) of a child process running :data:`_SUMMARY_CHILD`."""
+    start = time.perf_counter()
+    proc = subprocess.Popen([sys.executable, "-c", _SUMMARY_CHILD, str(out), what], stdout=subprocess.PIPE, text=True)
+    assert proc.stdout is not None
+    text = proc.stdout.read()
+    _, status, usage = os.wait4(proc.pid, 0)
+    proc.returncode = os.waitstatus_to_exitcode(status)
+    if proc.returncode:
+        raise SystemExit(f"the summary child failed on {out} with exit {proc.returncode}")
+    return time.perf_counter() - start, usage.ru_utime + usage.ru_stime, usage.ru_maxrss / 1024, text.strip()
+
+
+def folder_summary_times(sizes: list[int], figure: bool = False) -> None:
+    """The end of a sweep (summary tables and overview; with ``figure`` the summary figure too) on folders of
+    each size, in a child process each: its wall and CPU time and its largest RSS, beside a child that only
+    imports the same modules (one call each)."""
     with tempfile.TemporaryDirectory() as tmp:
         for n in sizes:
+            t0 = time.perf_counter()
             out = _scale_folder(Path(tmp), n)
-            t0 = time.process_time()
-            summary.summarize_folder(out, None)
-            t1 = time.process_time()
-            folder_overview(out)
-            t2 = time.process_time()
-            line = f"{n} rows in {n // 32 + bool(n % 32)} parts: summarize_folder {t1 - t0:.2f} s CPU, " \
-                   f"folder_overview {t2 - t1:.2f} s"
-            if hasattr(summary, "summary_rows"):
-                rows = summary.summary_rows(out)
-                summary.summarize_folder(out, None, rows)
-                folder_overview(out, rows)
-                line += f", both from one read (the sweep's path) {time.process_time() - t2:.2f} s"
-            print(line + f"; load average {os.getloadavg()[0]:.2f}", flush=True)
+            built = time.perf_counter() - t0
+            _, _, base, _ = _child(out, "imports")
+            wall, cpu, rss, text = _child(out, "figure" if figure else "tables")
+            inside, passes = text.split()
+            parts = n // SCALE_PART_ROWS + bool(n % SCALE_PART_ROWS)
+            print(f"{n:>9} rows in {parts} parts (built in {built:.0f} s): {'figure, ' if figure else ''}"
+                  f"summary and overview {float(inside):.2f} s inside ({passes} passes over the parts), child "
+                  f"wall {wall:.2f} s, CPU {cpu:.2f} s, largest RSS {rss:.0f} MB (imports alone {base:.0f} MB); "
+                  f"load average {os.getloadavg()[0]:.2f}"
+                  + (f"; target <= {TARGET_SUMMARY_1E6_S} s at 1e6" if n == 1_000_000 else ""), flush=True)
             shutil.rmtree(out)
 
 
@@ -324,9 +364,9 @@ def kill_resume(runs: int, kills: int, seed: int = 25) -> None:
               "directly, bit for bit but the timings", flush=True)
 
 
-def _synthetic_folder(folder: Path, campaign: Any, done: int, index: bool) -> Path:
-    """A sweep's folder of ``campaign`` with its first ``done`` runs on disk in parts of 32 rows (indexed as the
-    sweep indexes them if ``index``)."""
+def _synthetic_folder(folder: Path, campaign: Any, done: int, index: bool, size: int = SCALE_PART_ROWS) -> Path:
+    """A sweep's folder of ``campaign`` with its first ``done`` runs on disk in parts of ``size`` rows (as its sweep
+    writes them; indexed as the sweep indexes them if ``index``)."""
     import pyarrow as pa
 
     from quadctl.campaign.resume import PartIndex
@@ -335,8 +375,8 @@ def _synthetic_folder(folder: Path, campaign: Any, done: int, index: bool) -> Pa
     out = folder / f"plan-{done}-{index}"
     with ResultStore(out, make_manifest(campaign)) as store, PartIndex(out) as part_index:
         schema = store.schema
-        for a in range(0, done, 32):
-            b = min(a + 32, done)
+        for a in range(0, done, size):
+            b = min(a + size, done)
             n = b - a
             cols = {f.name: pa.nulls(n, f.type) for f in schema}
             cols.update(run_id=pa.array([f"lqr/mass/{k:05d}" for k in range(a, b)]), campaign=pa.array(["scale"] * n),
@@ -360,9 +400,11 @@ def plan_times(runs: int) -> None:
         campaign = load_campaign(path)
         for share, index in ((0.0, True), (0.5, True), (0.99, True), (0.99, False)):
             out = _synthetic_folder(folder, campaign, int(share * runs), index)
-            done, seconds = _done_and_plan(campaign, out)
+            timings = [_done_and_plan(campaign, out) for _ in range(3)]
+            done, seconds = timings[0][0], statistics.median(t for _, t in timings)
             print(f"{runs} runs, {done:>8} on disk ({100 * share:.0f} %) in {_parts(out)} parts"
-                  f"{'' if index else ' without their index'}: resume planning {seconds:.3f} s; "
+                  f"{'' if index else ' without their index'}: resume planning {seconds:.3f} s (median of 3: "
+                  + ", ".join(f"{t:.3f}" for _, t in timings) + "); "
                   f"load average {os.getloadavg()[0]:.2f}", flush=True)
             shutil.rmtree(out)
 
@@ -376,6 +418,7 @@ def main() -> None:
                     help="time the summary of synthetic tables of these sizes instead (issue 25)")
     ap.add_argument("--folder-summary", type=int, nargs="+", metavar="ROWS",
                     help="time the end of a sweep (summary, overview) on folders of these sizes instead")
+    ap.add_argument("--figure", action="store_true", help="with --folder-summary: draw the summary figure too")
     ap.add_argument("--kill-resume", type=int, metavar="RUNS",
                     help="SIGKILL the --scale campaign of RUNS runs at random moments, resume, check (issue 25)")
     ap.add_argument("--kills", type=int, default=4, help="how many SIGKILLs with --kill-resume")
@@ -384,7 +427,7 @@ def main() -> None:
     args = ap.parse_args()
     modes = [(args.kill_resume, lambda: kill_resume(args.kill_resume, args.kills)),
              (args.plan_times, lambda: plan_times(args.plan_times)),
-             (args.folder_summary, lambda: folder_summary_times(args.folder_summary)),
+             (args.folder_summary, lambda: folder_summary_times(args.folder_summary, args.figure)),
              (args.summary, lambda: summary_times(args.summary, args.repeats)),
              (args.scale, lambda: scale(args.scale))]
     for given, run in modes:

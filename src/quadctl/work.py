@@ -3,9 +3,10 @@
 A single flight (``attitude``, ``track``, ``sweep-show``) keeps its whole time
 series; with ``--out`` matplotlib draws every sample of it. A sweep streams its
 runs (:mod:`quadctl.campaign.plan`): its own memory is a byte a run (which runs
-are done) and, while it resumes, its parts' index; what grows with the runs is
-the end-of-sweep summary, which reads the summary columns of every row, and the
-result parts on disk. Past the limits below the command is refused at once with
+are done) and, while it resumes, its parts' index; its end-of-sweep summary reads
+the summary columns of every row of a small campaign, and streams a large one's
+over its parts (a byte a run: :mod:`quadctl.campaign.streamed_summary`); the
+result parts take the disk. Past the limits below the command is refused at once with
 the numbers (exit 2), instead of running for hours, growing until the machine
 swaps or filling its disk; ``--allow-large`` lifts the limits for a user who
 means it.
@@ -29,6 +30,8 @@ RUN_BYTES = 16
 #: Peak memory of the end-of-sweep summary per row (bytes): its columns read from the parts and reduced (283 bytes
 #: measured at 1e6 rows).
 SUMMARY_BYTES_PER_ROW = 300
+#: Memory of a summary streamed over the parts per row (bytes): its flag of the runs met (the rest is per pair).
+STREAMED_SUMMARY_BYTES_PER_ROW = 1
 #: Disk of a result part (bytes): its Parquet footer and column headers (16.5 kB measured for the 47 columns of a
 #: track campaign sampling one parameter), and then per row (150 bytes compressed measured).
 PART_BYTES = 17_000
@@ -63,19 +66,20 @@ def check_flight(n_steps: int, figures: bool, allow_large: bool = False) -> None
 
 
 def check_campaign(runs: int, steps: int, allow_large: bool = False, parts: int = 0,
-                   free_disk: int | None = None) -> None:
+                   free_disk: int | None = None, summary_row_bytes: int = SUMMARY_BYTES_PER_ROW) -> None:
     """Refuse a campaign of ``runs`` runs and ``steps`` simulation steps in all past the limits: its memory
-    (:data:`RUN_BYTES` and :data:`SUMMARY_BYTES_PER_ROW` a run) past :data:`MAX_MEMORY`, its steps past
+    (:data:`RUN_BYTES` and its summary's ``summary_row_bytes`` a run: :data:`SUMMARY_BYTES_PER_ROW` read in
+    memory, :data:`STREAMED_SUMMARY_BYTES_PER_ROW` streamed) past :data:`MAX_MEMORY`, its steps past
     :data:`MAX_CAMPAIGN_STEPS`, and, given the ``free_disk`` bytes the output folder may use, its ``parts`` result
     parts (:data:`PART_BYTES` and :data:`PART_ROW_BYTES` a row) past that space."""
     if allow_large:
         return
-    need = runs * (RUN_BYTES + SUMMARY_BYTES_PER_ROW)
+    need = runs * (RUN_BYTES + summary_row_bytes)
     if need > MAX_MEMORY:
         raise TooMuchWork(
-            f"a campaign of {runs:.3g} runs needs about {_gib(need)} of memory, most of it for its summary "
-            f"({SUMMARY_BYTES_PER_ROW} bytes a row), more than the {_gib(MAX_MEMORY)} limit; split it into several "
-            f"campaigns ({ALLOW})"
+            f"a campaign of {runs:.3g} runs needs about {_gib(need)} of memory ({RUN_BYTES} bytes a run, and "
+            f"{summary_row_bytes} a row for its summary), more than the {_gib(MAX_MEMORY)} limit; split it into "
+            f"several campaigns ({ALLOW})"
         )
     disk = parts * PART_BYTES + runs * PART_ROW_BYTES
     if free_disk is not None and disk > free_disk:
@@ -100,6 +104,7 @@ __all__ = [
     "PART_BYTES",
     "PART_ROW_BYTES",
     "RUN_BYTES",
+    "STREAMED_SUMMARY_BYTES_PER_ROW",
     "SUMMARY_BYTES_PER_ROW",
     "TooMuchWork",
     "check_campaign",

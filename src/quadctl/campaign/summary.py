@@ -32,16 +32,19 @@ from __future__ import annotations
 import csv
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeAlias
 
 import numpy as np
 import pyarrow as pa
 import pyarrow.compute as pc
 
 from quadctl.campaign.failure_probability import DEFAULT_CONFIDENCE, failure_estimate
-from quadctl.campaign.storage import RESULT_UNITS, ROW_ORDER, read_results, require_manifest
+from quadctl.campaign.overview import HEADLINE_METRICS
+from quadctl.campaign.storage import RESULT_UNITS, ROW_ORDER, name_codes, read_results, require_manifest, succeeded
+from quadctl.campaign.streamed_summary import FolderStats, folder_stats, streamed
 from quadctl.figure_style import DEFAULT_FILES, FigureFiles
 from quadctl.figures import Figure, campaigns
+from quadctl.figures.spec import BoxStats
 from quadctl.files import atomic_write, atomic_write_json, atomic_write_text
 
 STATISTICS: tuple[str, ...] = ("mean", "median", "p95")
@@ -92,19 +95,6 @@ class Groups:
     def column(self, name: str) -> np.ndarray:
         """The float values of column ``name`` (NaN where null), in :attr:`order`."""
         return self.table.column(name).to_numpy(zero_copy_only=False).astype(float)[self.order]
-
-
-def name_codes(column: pa.ChunkedArray, names: Sequence[str]) -> np.ndarray:
-    """The index in ``names`` of each value of the text column ``column`` (-1 where it is none of them, or
-    null), as int64: a group key without a Python string per row."""
-    codes = pc.index_in(column, value_set=pa.array(list(names), type=pa.string()))
-    return np.asarray(pc.fill_null(codes, -1).to_numpy(zero_copy_only=False), dtype=np.int64)
-
-
-def succeeded(table: pa.Table) -> np.ndarray:
-    """Whether each row's ``status`` is ``"ok"`` (False where null), as booleans."""
-    ok = pc.fill_null(pc.equal(table.column("status"), "ok"), False)
-    return np.asarray(ok.to_numpy(zero_copy_only=False), dtype=bool)
 
 
 def _in_row_order(table: pa.Table, group: np.ndarray) -> np.ndarray:
@@ -284,21 +274,63 @@ def summary_figure(table: pa.Table, controllers: Sequence[str], scenarios: Seque
     return campaigns.summary(rates, values, {m: RESULT_UNITS.get(m, "-") for m in metrics}, scenarios, title)
 
 
-def summary_rows(out: str | Path) -> pa.Table:
-    """The columns of a sweep's rows its summary and overview use (:data:`SUMMARY_COLUMNS` and the
-    campaign's metrics), read once from its parts (:func:`quadctl.campaign.storage.read_results`)."""
-    metrics = require_manifest(Path(out))["resolved"]["campaign"]["metrics"]
+#: A folder's rows as a summary reads them: the table of their columns (:func:`summary_rows`), or, for a
+#: campaign summarised streamed, their statistics (:func:`quadctl.campaign.streamed_summary.folder_stats`).
+Rows: TypeAlias = pa.Table | FolderStats
+
+
+def summary_rows(out: str | Path, box: bool = False) -> Rows:
+    """What a sweep's summary and overview read, once: the columns of its rows they use (:data:`SUMMARY_COLUMNS`
+    and the campaign's metrics, :func:`quadctl.campaign.storage.read_results`), or, for a campaign of over
+    :data:`~quadctl.campaign.streamed_summary.IN_MEMORY_ROWS` runs, their statistics streamed over the parts
+    (with the box plots' if ``box``, for the figure)."""
+    manifest = require_manifest(Path(out))
+    metrics = manifest["resolved"]["campaign"]["metrics"]
+    if streamed(manifest):
+        return folder_stats(out, box=box, headline=metrics[:HEADLINE_METRICS])
     return read_results(Path(out), columns=[*SUMMARY_COLUMNS, *(m for m in metrics if m not in SUMMARY_COLUMNS)])
 
 
+def streamed_entries(stats: FolderStats, confidence: float = DEFAULT_CONFIDENCE) -> list[dict[str, Any]]:
+    """:func:`summarize`'s entries from a folder's streamed statistics (the mean rounded once from the exact sum)."""
+    out = []
+    for s in stats.scenarios:
+        for c in stats.controllers:
+            pair = stats.pairs[s, c]
+            estimate = failure_estimate(pair.failed, pair.runs, confidence)
+            out.append({"scenario": s, "controller": c, "runs": pair.runs, "failed": pair.failed,
+                        "failure_rate": pair.failed / pair.runs if pair.runs else None,
+                        "failure_interval": {"confidence": estimate.confidence,
+                                             "clopper_pearson": list(estimate.clopper_pearson),
+                                             "wilson": list(estimate.wilson)},
+                        "metrics": {m: {"mean": st.mean, "median": st.median, "p95": st.p95}
+                                    for m, st in pair.metrics.items()}})
+    return out
+
+
+def streamed_figure(stats: FolderStats, entries: Sequence[dict[str, Any]], title: str = "") -> Figure:
+    """:func:`summary_figure` from a folder's streamed statistics (taken with ``box``): each pair's box from
+    its exact quartiles and whiskers, with at most :data:`~quadctl.campaign.exact_stats.EXTREMES` outliers a
+    side shown (the most extreme), all of them counted."""
+    values: dict[str, dict[str, dict[str, np.ndarray | BoxStats]]] = {m: {c: {} for c in stats.controllers}
+                                                                       for m in stats.metrics}
+    for (s, c), pair in stats.pairs.items():
+        for m, st in pair.metrics.items():
+            if st.box is not None:
+                values[m][c][s] = st.box
+    return campaigns.summary(failure_rates(entries, stats.controllers), values,
+                             {m: RESULT_UNITS.get(m, "-") for m in stats.metrics}, stats.scenarios, title)
+
+
 def summarize_folder(out: str | Path, files: FigureFiles | None = DEFAULT_FILES,
-                     table: pa.Table | None = None, confidence: float = DEFAULT_CONFIDENCE) -> tuple[str, list[Path]]:
+                     table: Rows | None = None, confidence: float = DEFAULT_CONFIDENCE) -> tuple[str, list[Path]]:
     """Summarise the results in a sweep's output folder: the text, and the files written there.
 
     The tables (summary.txt, .csv, .json) always; the figure
     (:func:`summary_figure`, summary.png or ``files.format``) unless ``files``
-    is None. ``table``: the folder's rows if already read (:func:`summary_rows`), else they are read here;
-    ``confidence``: the level of the failure probability's intervals.
+    is None. ``table``: the folder's rows if already read (:func:`summary_rows`, with the box plots' statistics
+    for a figure of a streamed campaign), else they are read here; ``confidence``: the level of the failure
+    probability's intervals.
     """
     out = Path(out)
     manifest = require_manifest(out)
@@ -306,19 +338,23 @@ def summarize_folder(out: str | Path, files: FigureFiles | None = DEFAULT_FILES,
     controllers = resolved["campaign"]["controllers"]
     scenarios = [s["name"] for s in resolved["scenarios"]]
     metrics = resolved["campaign"]["metrics"]
-    table = summary_rows(out) if table is None else table
-    entries = summarize(table, controllers, scenarios, metrics, confidence)
+    table = summary_rows(out, box=files is not None) if table is None else table
+    if isinstance(table, FolderStats):
+        entries, rows = streamed_entries(table, confidence), table.rows
+    else:
+        entries, rows = summarize(table, controllers, scenarios, metrics, confidence), table.num_rows
     name = manifest["campaign"]
-    header = f"campaign {name}: {table.num_rows} of {manifest['runs']} runs in {out}" + (
-        "" if table.num_rows == manifest["runs"] else " (incomplete: rerun the sweep to finish it)"
+    header = f"campaign {name}: {rows} of {manifest['runs']} runs in {out}" + (
+        "" if rows == manifest["runs"] else " (incomplete: rerun the sweep to finish it)"
     )
     text = format_summary(entries, metrics, header)
     paths = write_tables(out, entries, metrics, text)
     if files is not None:
         from quadctl.figures.render_matplotlib import save  # matplotlib only where figures are drawn
 
-        paths.append(save(summary_figure(table, controllers, scenarios, metrics, f"campaign {name}"),
-                          out / "summary", files))
+        figure = (streamed_figure(table, entries, f"campaign {name}") if isinstance(table, FolderStats)
+                  else summary_figure(table, controllers, scenarios, metrics, f"campaign {name}"))
+        paths.append(save(figure, out / "summary", files))
     return text, paths
 
 
@@ -328,14 +364,15 @@ __all__ = [
     "SUMMARY_COLUMNS",
     "ByPair",
     "Groups",
+    "Rows",
     "failure_rates",
     "format_summary",
-    "name_codes",
-    "succeeded",
     "summarize",
     "summarize_folder",
     "summary_figure",
     "summary_rows",
+    "streamed_entries",
+    "streamed_figure",
     "values_by_pair",
     "write_tables",
 ]

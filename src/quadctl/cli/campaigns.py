@@ -25,6 +25,7 @@ from quadctl.cli.common import (
     study_options,
     write_report,
 )
+from quadctl.errors import ConfigError
 
 
 def _free_disk(out: Path) -> int:
@@ -50,19 +51,37 @@ def _free_disk(out: Path) -> int:
     return shutil.disk_usage(there).free + written
 
 
+def _check_report(campaign: Any) -> None:
+    """A report page holds every run: refused before the sweep for a campaign summarised streamed (exit 2)."""
+    from quadctl.campaign.streamed_summary import IN_MEMORY_ROWS
+
+    if campaign.run_count > IN_MEMORY_ROWS:
+        raise ConfigError(f"--report: a campaign of {campaign.run_count} runs is too large for a report page, which "
+                          f"holds every run (at most {IN_MEMORY_ROWS}); sweep without --report: the summary "
+                          "(summary.txt|csv|json, and summary.png with --figure) is streamed at any size")
+
+
 def _check_campaign(campaign: Any, out: Path, chunk_size: int | None, allow_large: bool) -> None:
     """A campaign's runs, total simulation steps, memory and parts on disk within quadctl.work's limits, and an
     attitude campaign's run, a logged flight (quadctl.campaign.attitude), within a flight's memory (exit 2
     otherwise)."""
     from quadctl.campaign.plan import default_chunk_size
-    from quadctl.work import TooMuchWork, check_campaign, check_flight
+    from quadctl.campaign.streamed_summary import IN_MEMORY_ROWS
+    from quadctl.work import (
+        STREAMED_SUMMARY_BYTES_PER_ROW,
+        SUMMARY_BYTES_PER_ROW,
+        TooMuchWork,
+        check_campaign,
+        check_flight,
+    )
 
     runs = campaign.run_count
     steps = int(round(campaign.settings.duration / campaign.settings.dt))
     per_controller = sum(s.samples for s in campaign.scenarios)
     parts = sum(-(-per_controller // (chunk_size or default_chunk_size(c, steps)))
                 for c in campaign.settings.controllers)
-    check_campaign(runs, runs * steps, allow_large, parts, _free_disk(out))
+    summary = STREAMED_SUMMARY_BYTES_PER_ROW if runs > IN_MEMORY_ROWS else SUMMARY_BYTES_PER_ROW
+    check_campaign(runs, runs * steps, allow_large, parts, _free_disk(out), summary)
     if campaign.kind == "attitude":
         try:
             check_flight(steps, figures=False, allow_large=allow_large)
@@ -95,6 +114,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         check_local_folder(args.out)
     out = Path(args.out) if args.out else Path("quadctl-out") / "campaigns" / campaign.name
     _check_campaign(campaign, out, args.chunk_size, args.allow_large)
+    if args.report:
+        _check_report(campaign)
     report = run_campaign(campaign, out, workers=args.workers, scheduler=args.scheduler, chunk_size=args.chunk_size,
                           max_in_flight=args.max_in_flight, wait_workers=args.wait_workers)
     if report.lost:
@@ -120,7 +141,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     # The figure costs more CPU than the rest of a small sweep's overhead: drawn when asked for, and
     # redrawn when a figure of an earlier sweep into this folder would otherwise be left stale.
     draw = args.figure or (out / f"summary.{figure.format}").exists()
-    rows = summary_rows(out)  # read once, for the summary and the overview
+    rows = summary_rows(out, box=draw)  # read once, for the summary and the overview
     _, files = summarize_folder(out, figure if draw else None, rows, args.confidence)
     emit(folder_overview(out, rows))
     print(f"per scenario and metric: {', '.join(str(f) for f in files)} (quadctl sweep-summary {out} prints it"

@@ -319,8 +319,13 @@ def read_track(path: Path) -> RunsFolder:
 def read_sweep(path: Path) -> SweepFolder:
     """The manifest and the result rows of ``quadctl sweep`` in ``path``."""
     from quadctl.campaign.storage import read_results, require_manifest
+    from quadctl.campaign.streamed_summary import IN_MEMORY_ROWS, streamed
 
     manifest = require_manifest(path)  # a StorageError names what is wrong with the folder
+    if streamed(manifest):
+        raise ConfigError(f"{path}: a campaign of {manifest['runs']} runs is too large for a report page, which "
+                          f"holds every run (at most {IN_MEMORY_ROWS}); its summary is in summary.txt|csv|json, "
+                          f"and `quadctl sweep-summary {path}` draws summary.png")
     table = read_results(path)
     if table.num_rows == 0:
         raise ConfigError(f"{path}: the sweep has no finished runs yet (runs/*.parquet)")
