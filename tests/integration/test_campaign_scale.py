@@ -161,3 +161,33 @@ def test_sigkill_at_random_moments_then_resume_loses_and_repeats_nothing(tmp_pat
     assert res.returncode == 0, res.stderr
     assert f"{done} in {out} already, {total - done} to run" in res.stderr
     _assert_same_rows(read_results(out), read_results(reference))
+
+
+@pytest.mark.slow
+def test_the_docs_batch_cluster_recipe_flies_a_sweep_on_dask_jobqueue_jobs(
+        tmp_path: Path, engine_env: dict[str, str], monkeypatch: pytest.MonkeyPatch) -> None:
+    """docs/campaigns.md's dask-jobqueue recipe with the package's local job type in place of SLURM's: dask-jobqueue
+    writes the job script and starts two jobs, whose workers register with the cluster's scheduler; the sweep is
+    ``quadctl sweep --scheduler <the cluster's address>`` in another process, and its rows are a local sweep's.
+    (The local job type runs its script's words as one command, so it takes no prologue: the workers inherit
+    QUADCTL_THREADS=1 from this process instead of the recipe's ``export``.)"""
+    from dask_jobqueue.local import LocalCluster as JobCluster
+    from distributed import Client
+
+    campaign_file = _campaign(tmp_path, 40)
+    monkeypatch.setenv("QUADCTL_THREADS", "1")
+    with JobCluster(cores=1, processes=1, memory="1GB", silence_logs="error",
+                    scheduler_options={"host": "127.0.0.1"}) as cluster:
+        assert "distributed.cli.dask_worker" in cluster.job_script()
+        cluster.scale(jobs=2)
+        with Client(cluster.scheduler_address, timeout="30s", set_as_default=False) as client:
+            client.wait_for_workers(2, timeout=120)
+            assert set(client.run(lambda: os.environ.get("QUADCTL_THREADS")).values()) == {"1"}
+        done = subprocess.run(_sweep_cmd(campaign_file, tmp_path / "jobqueue", "--scheduler",
+                                         cluster.scheduler_address), env={**engine_env, "QUADCTL_THREADS": "1"},
+                              capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr
+    assert cluster.scheduler_address in done.stderr, done.stderr
+    local = run_campaign(load_campaign(campaign_file), tmp_path / "local", workers=1, stream=io.StringIO())
+    assert local.ran == 2 * (40 + 4)
+    _assert_same_rows(read_results(tmp_path / "jobqueue"), read_results(tmp_path / "local"))
