@@ -35,7 +35,7 @@ from typing import Any
 import numpy as np
 
 from quadctl.campaign.config import Campaign, Scenario
-from quadctl.campaign.runs import campaign_draws, draw_run, run_fields
+from quadctl.campaign.runs import campaign_draws, draw_runs, run_fields
 from quadctl.campaign.sampling import draw_initial_state
 from quadctl.controllers import make_controller
 from quadctl.controllers.base import AttitudeController
@@ -108,8 +108,10 @@ def build_attitude_specs(campaign: Campaign) -> list[AttitudeSpec]:
 
 def attitude_specs(campaign: Campaign, controller: str, scen: Scenario, samples: Iterable[int]) -> list[AttitudeSpec]:
     """The specs of the runs ``samples`` of ``scen`` with ``controller`` (each equal to its entry of
-    :func:`build_attitude_specs`): what a chunk of an attitude campaign flies."""
-    return [_spec(campaign, controller, scen, k, draw_run(campaign, scen, k)) for k in samples]
+    :func:`build_attitude_specs`): what a chunk of an attitude campaign flies (drawn together,
+    :func:`~quadctl.campaign.runs.draw_runs`)."""
+    ks = list(samples)
+    return [_spec(campaign, controller, scen, k, d) for k, d in zip(ks, draw_runs(campaign, scen, ks), strict=True)]
 
 
 def fly(spec: AttitudeSpec, controller: AttitudeController | None = None) -> AttitudeRun:

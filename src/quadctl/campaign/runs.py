@@ -21,11 +21,13 @@ scenario in file order, then by sample.
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from typing import Any
 
+import numpy as np
+
 from quadctl.campaign.config import Campaign, Scenario
-from quadctl.campaign.sampling import draw_parameters, in_range, run_seed
+from quadctl.campaign.sampling import draw_parameter_columns, draw_parameters, in_range, run_seed, run_seeds
 from quadctl.errors import ConfigError
 from quadctl.params import VEHICLE_FIELDS, ModelParams
 from quadctl.sim.spec import RunSpec
@@ -54,26 +56,58 @@ def draw_run(campaign: Campaign, scen: Scenario, k: int) -> tuple[int, dict[str,
     return run_seed(campaign.settings.seed, scen.name, k), sampled, plant
 
 
+def draw_runs(campaign: Campaign, scen: Scenario,
+              samples: Sequence[int]) -> list[tuple[int, dict[str, float], ModelParams]]:
+    """:func:`draw_run` of each of ``samples``, in their order (equal to it), its seeds and sampled values drawn
+    as arrays (:func:`~quadctl.campaign.sampling.run_seeds`,
+    :func:`~quadctl.campaign.sampling.draw_parameter_columns`); the ConfigError of :func:`draw_run` of the first
+    sample whose plant is not physical."""
+    k = np.asarray(samples, dtype=np.int64).reshape(-1)
+    nominal = campaign.nominal
+    columns = draw_parameter_columns(campaign.settings.seed, scen, k, nominal)
+    seeds = run_seeds(campaign.settings.seed, scen.name, k).tolist()
+    names = list(columns)
+    values = list(zip(*(columns[p].tolist() for p in names), strict=True)) if names else [()] * k.size
+    draws = []
+    for sample, seed, row in zip(k.tolist(), seeds, values, strict=True):
+        sampled = dict(zip(names, row, strict=True))
+        plant = nominal._replace(**sampled)
+        _check_payload(scen, sample, plant)
+        draws.append((seed, sampled, plant))
+    return draws
+
+
+def _shared_fields(campaign: Campaign, controller: str, scen: Scenario) -> dict[str, Any]:
+    """The fields of :func:`run_fields` that the runs of ``controller`` in ``scen`` share (all but their
+    identity, seed, plant, sampled values and their copy of the controller's config)."""
+    s = campaign.settings
+    return {"campaign": s.name, "controller": controller, "scenario": scen.name, "design": campaign.design,
+            "saturation": campaign.vehicle.saturation, "duration": s.duration, "dt": s.dt,
+            "envelope": campaign.envelope, "plant_model": campaign.plant_model(scen)}
+
+
 def run_fields(campaign: Campaign, controller: str, scen: Scenario, k: int,
                draw: tuple[int, dict[str, float], ModelParams]) -> dict[str, Any]:
     """The fields a run's spec has whatever the campaign's kind: its identifiers, the controller's gains, the
     design and the (sampled) plant, the saturation, the timing, the envelope, the sampled values and the rung of
     the plant ladder the run flies."""
-    s = campaign.settings
     seed, sampled, plant = draw
-    return {"run_id": run_id(controller, scen.name, k), "campaign": s.name, "controller": controller,
-            "scenario": scen.name, "sample": k, "seed": seed,
-            "controller_config": dict(campaign.controllers[controller]), "design": campaign.design, "plant": plant,
-            "saturation": campaign.vehicle.saturation, "duration": s.duration, "dt": s.dt,
-            "envelope": campaign.envelope, "sampled": dict(sampled), "plant_model": campaign.plant_model(scen)}
+    return {**_shared_fields(campaign, controller, scen), "run_id": run_id(controller, scen.name, k), "sample": k,
+            "seed": seed, "controller_config": dict(campaign.controllers[controller]), "plant": plant,
+            "sampled": dict(sampled)}
+
+
+def _track_fields(campaign: Campaign, scen: Scenario) -> dict[str, Any]:
+    """The fields of a track run's spec besides :func:`run_fields`' (shared by the runs of ``scen``)."""
+    s = campaign.settings
+    return {"outer_loop": campaign.outer_loop, "trajectory": campaign.flown_trajectory,
+            "rate_reference": s.rate_reference, "disturbances": scen.disturbances, "transient_s": s.transient_s,
+            "event": scen.event}
 
 
 def _spec(campaign: Campaign, controller: str, scen: Scenario, k: int,
           draw: tuple[int, dict[str, float], ModelParams]) -> RunSpec:
-    s = campaign.settings
-    return RunSpec(**run_fields(campaign, controller, scen, k, draw), outer_loop=campaign.outer_loop,
-                   trajectory=campaign.flown_trajectory, rate_reference=s.rate_reference,
-                   disturbances=scen.disturbances, transient_s=s.transient_s, event=scen.event)
+    return RunSpec(**run_fields(campaign, controller, scen, k, draw), **_track_fields(campaign, scen))
 
 
 _FIELDS = {f.name: f for f in VEHICLE_FIELDS}
@@ -89,27 +123,39 @@ def draws_bounded(scen: Scenario, design: ModelParams) -> bool:
     return lowest.get("mass", design.mass) + scen.disturbances.payload.mass > 0.0
 
 
+#: Samples :func:`check_draws` draws at a time.
+CHECK_BLOCK = 65_536
+
+
 def check_draws(campaign: Campaign) -> None:
     """ConfigError (naming the scenario, the parameter and the sample) if a draw of ``campaign`` leaves a
     parameter's physical range, checked before a sweep writes anything. Only the scenarios whose draws are not
-    bounded (:func:`draws_bounded`) are drawn, one sample after the other (about 40 us a sample), nothing kept."""
+    bounded (:func:`draws_bounded`) are drawn, :data:`CHECK_BLOCK` samples at a time (:func:`draw_runs`), nothing
+    kept."""
     for scen in campaign.scenarios:
         if not draws_bounded(scen, campaign.design):
-            for k in range(scen.samples):
-                draw_run(campaign, scen, k)
+            for a in range(0, scen.samples, CHECK_BLOCK):
+                draw_runs(campaign, scen, range(a, min(a + CHECK_BLOCK, scen.samples)))
 
 
 def track_specs(campaign: Campaign, controller: str, scen: Scenario, samples: Iterable[int]) -> list[RunSpec]:
     """The specs of the runs ``samples`` of ``scen`` with ``controller`` (each equal to :func:`run_spec`'s):
-    what a chunk of a track campaign flies."""
-    return [_spec(campaign, controller, scen, k, draw_run(campaign, scen, k)) for k in samples]
+    what a chunk of a track campaign flies. Drawn together (:func:`draw_runs`); the fields the runs share are
+    made once and shared by their specs (each has its own copy of the controller's config)."""
+    ks = list(samples)
+    shared = {**_shared_fields(campaign, controller, scen), **_track_fields(campaign, scen)}
+    config = campaign.controllers[controller]
+    return [RunSpec(**shared, run_id=run_id(controller, scen.name, k), sample=k, seed=seed,
+                    controller_config=dict(config), plant=plant, sampled=sampled)
+            for k, (seed, sampled, plant) in zip(ks, draw_runs(campaign, scen, ks), strict=True)]
 
 
 def campaign_draws(campaign: Campaign) -> list[tuple[str, Scenario, int, tuple[int, dict[str, float], ModelParams]]]:
     """(controller, scenario, sample, its draw: seed, sampled values, plant) of every run of ``campaign``, in run-id
     order; each scenario's samples are drawn once, for all the controllers. ConfigError if a plant is not
     physical."""
-    draws = [(scen, k, draw_run(campaign, scen, k)) for scen in campaign.scenarios for k in range(scen.samples)]
+    draws = [(scen, k, d) for scen in campaign.scenarios
+             for k, d in enumerate(draw_runs(campaign, scen, range(scen.samples)))]
     return [(c, scen, k, d) for c in campaign.settings.controllers for scen, k, d in draws]
 
 
@@ -155,5 +201,5 @@ def run_spec(campaign: Campaign, controller: str, scenario: str, sample: int) ->
     return _spec(campaign, controller, scen, sample, draw_run(campaign, scen, sample))
 
 
-__all__ = ["build_run_specs", "campaign_draws", "check_draws", "draw_run", "draws_bounded", "run_fields", "run_id",
-           "run_spec", "track_specs"]
+__all__ = ["CHECK_BLOCK", "build_run_specs", "campaign_draws", "check_draws", "draw_run", "draw_runs",
+           "draws_bounded", "run_fields", "run_id", "run_spec", "track_specs"]

@@ -331,13 +331,131 @@ def draw_parameters(
         ss = np.random.SeedSequence(campaign_seed, spawn_key=(key, sample, STREAM_PARAMETER, _FIELD_INDEX[p]))
         value = unc.draw(np.random.default_rng(ss), float(getattr(nominal, p)))
         if not in_range(value, _SPEC[p]):
-            raise ConfigError(
-                f"scenario '{scenario.name}'.uncertainty.{p}: sample {sample} draws {p} = {value:.6g} "
-                f"{_SPEC[p].unit}, outside {allowed_range(_SPEC[p])}; narrow the distribution or use "
-                "truncnormal or lognormal"
-            )
+            raise _out_of_range(scenario, sample, p, value)
         values[p] = value
     return values
+
+
+def _out_of_range(scenario: UncertainScenario, sample: int, p: str, value: float) -> ConfigError:
+    """The error of a draw of ``p`` outside its physical range."""
+    return ConfigError(
+        f"scenario '{scenario.name}'.uncertainty.{p}: sample {sample} draws {p} = {value:.6g} "
+        f"{_SPEC[p].unit}, outside {allowed_range(_SPEC[p])}; narrow the distribution or use "
+        "truncnormal or lognormal"
+    )
+
+
+# --------------------------------------------------------------------------- the draws of many samples at once
+#: The constants of numpy's SeedSequence (its entropy pool of 4 words, hashed and mixed as 32-bit words).
+_POOL_SIZE = 4
+_INIT_A, _MULT_A, _INIT_B, _MULT_B = 0x43B0D7E5, 0x931E8875, 0x8B51F9DD, 0x58F38DED
+_MIX_MULT_L, _MIX_MULT_R = 0xCA01F9DD, 0x4973F715
+_MASK32 = 0xFFFF_FFFF
+_MASK128 = (1 << 128) - 1
+#: PCG64's multiplier (numpy's PCG64 is the 128-bit PCG XSL-RR generator).
+_PCG_MULT = 0x2360ED051FC65DA44385DF649FCCF645
+
+
+def _uint32_words(value: int) -> list[int]:
+    """A non-negative integer as SeedSequence reads it: 32-bit words, the lowest first (``[0]`` for 0)."""
+    words = []
+    while value > 0:
+        words.append(value & _MASK32)
+        value >>= 32
+    return words or [0]
+
+
+def seed_states(entropy: int, spawn_key: tuple[int, ...], samples: np.ndarray, tail: tuple[int, ...],
+                n_words: int) -> np.ndarray:
+    """``SeedSequence(entropy, spawn_key=(*spawn_key, k, *tail)).generate_state(n_words, np.uint64)`` for each
+    ``k`` of ``samples`` (each in [0, 2^32)), as one (samples, n_words) uint64 array: numpy's algorithm (hash
+    the assembled words into a pool of 4, mix the pool, hash it out) on columns of 32-bit words, one per
+    sample, so a chunk's seeds cost a few hundred array operations instead of one SeedSequence per run."""
+    k = np.asarray(samples, dtype=np.int64).reshape(-1)
+    if k.size and not (0 <= int(k.min()) and int(k.max()) <= _MASK32):
+        raise ValueError("seed_states draws samples in [0, 2^32) only")
+    run = _uint32_words(entropy)
+    spawn = [w for v in spawn_key for w in _uint32_words(v)]
+    if len(run) < _POOL_SIZE:  # numpy pads the run entropy to the pool when there is a spawn key
+        run += [0] * (_POOL_SIZE - len(run))
+    fixed = [np.full(k.size, w, dtype=np.uint32) for w in run + spawn]
+    rest = [np.full(k.size, w, dtype=np.uint32) for v in tail for w in _uint32_words(v)]
+    words = [*fixed, k.astype(np.uint32), *rest]
+    hash_const = _INIT_A
+
+    def hashmix(value: np.ndarray) -> np.ndarray:
+        nonlocal hash_const
+        value = value ^ np.uint32(hash_const)
+        hash_const = (hash_const * _MULT_A) & _MASK32
+        value = value * np.uint32(hash_const)
+        return value ^ (value >> np.uint32(16))
+
+    def mix(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        result = np.uint32(_MIX_MULT_L) * x - np.uint32(_MIX_MULT_R) * y
+        return result ^ (result >> np.uint32(16))
+
+    zero = np.zeros(k.size, dtype=np.uint32)
+    pool = [hashmix(words[i] if i < len(words) else zero) for i in range(_POOL_SIZE)]
+    for src in range(_POOL_SIZE):
+        for dst in range(_POOL_SIZE):
+            if src != dst:
+                pool[dst] = mix(pool[dst], hashmix(pool[src]))
+    for src in range(_POOL_SIZE, len(words)):
+        for dst in range(_POOL_SIZE):
+            pool[dst] = mix(pool[dst], hashmix(words[src]))
+    out = np.empty((k.size, 2 * n_words), dtype=np.uint32)
+    hash_const = _INIT_B
+    for i in range(2 * n_words):
+        value = pool[i % _POOL_SIZE] ^ np.uint32(hash_const)
+        hash_const = (hash_const * _MULT_B) & _MASK32
+        value = value * np.uint32(hash_const)
+        out[:, i] = value ^ (value >> np.uint32(16))
+    return out[:, 0::2].astype(np.uint64) | (out[:, 1::2].astype(np.uint64) << np.uint64(32))
+
+
+def run_seeds(campaign_seed: int, scenario: str, samples: np.ndarray) -> np.ndarray:
+    """:func:`run_seed` of each sample of ``samples`` (int64), computed as one array."""
+    state = seed_states(campaign_seed, (scenario_key(scenario),), samples, (STREAM_RUN,), 1)
+    return (state[:, 0] >> np.uint64(1)).astype(np.int64)
+
+
+def _pcg64_state(words: list[int]) -> tuple[int, int]:
+    """(state, increment) of ``np.random.PCG64`` seeded with a seed sequence whose ``generate_state(4, np.uint64)``
+    is ``words``: PCG's seeding (state 0, increment 2 i + 1, one step, the seed added, one step)."""
+    seed, inc = (words[0] << 64) | words[1], (((words[2] << 64) | words[3]) << 1 | 1) & _MASK128
+    return ((inc + seed) * _PCG_MULT + inc) & _MASK128, inc
+
+
+def draw_parameter_columns(campaign_seed: int, scenario: UncertainScenario, samples: np.ndarray,
+                           nominal: ModelParams) -> dict[str, np.ndarray]:
+    """:func:`draw_parameters` of each sample of ``samples``, as one array of values per parameter: the streams'
+    seeds computed as arrays (:func:`seed_states`), then each value drawn, as :func:`draw_parameters` draws it,
+    from one generator put in the state its own stream starts in. The same ConfigError as
+    :func:`draw_parameters` for the first sample (in ``samples``' order) that draws a value out of range."""
+    k = np.asarray(samples, dtype=np.int64).reshape(-1)
+    key = scenario_key(scenario.name)
+    bits = np.random.PCG64()
+    rng = np.random.Generator(bits)
+    columns: dict[str, np.ndarray] = {}
+    for unc in scenario.uncertainty:
+        p = unc.parameter
+        states = seed_states(campaign_seed, (key,), k, (STREAM_PARAMETER, _FIELD_INDEX[p]), 4).tolist()
+        centre = float(getattr(nominal, p))
+        values = np.empty(k.size)
+        for i, words in enumerate(states):
+            state, inc = _pcg64_state(words)
+            bits.state = {"bit_generator": "PCG64", "state": {"state": state, "inc": inc}, "has_uint32": 0,
+                          "uinteger": 0}
+            values[i] = unc.draw(rng, centre)
+        columns[p] = values
+    bad = np.zeros(k.size, dtype=bool)
+    for p, values in columns.items():
+        bad |= ~np.array([in_range(v, _SPEC[p]) for v in values.tolist()], dtype=bool)
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        p = next(p for p, values in columns.items() if not in_range(float(values[i]), _SPEC[p]))
+        raise _out_of_range(scenario, int(k[i]), p, float(columns[p][i]))
+    return columns
 
 
 def draw_initial_state(campaign_seed: int, scenario: str, sample: int, state: InitialState) -> tuple[float, ...]:
@@ -368,9 +486,12 @@ __all__ = [
     "Uniform",
     "allowed_range",
     "draw_initial_state",
+    "draw_parameter_columns",
     "draw_parameters",
     "in_range",
     "run_seed",
+    "run_seeds",
     "scenario_key",
+    "seed_states",
     "truncated_normal_ppf",
 ]
