@@ -34,6 +34,7 @@ from quadctl.metrics.flight import (
     zero_sample_sums,
     zero_step_sums,
 )
+from quadctl.metrics.table import Metric, MetricTable
 from quadctl.metrics.timing import compute_time_stats
 
 DOCS = Path(__file__).resolve().parents[2] / "docs" / "metrics.md"
@@ -171,3 +172,35 @@ def test_compute_time_stats_in_ms_over_the_run_and_its_transient() -> None:
     assert run["calls"] == 4 and run["max"] == pytest.approx(10.0) and run["first"] == pytest.approx(1.0)
     assert tr["calls"] == 3 and tr["median"] == pytest.approx(2.0) and tr["mean"] == pytest.approx(2.0)
     assert compute_time_stats(np.zeros(0))["run"]["median"] is None
+
+
+def test_flight_metrics_columns_are_each_flights_metrics_bit_for_bit() -> None:
+    """compute_columns on accumulators as columns gives, flight by flight, compute's values to the last bit: random
+    sums, flights of no step or no settled sample (the NaN and 0 branches), a non-finite sum, and sums whose
+    squares and roots round at their last bits."""
+    from quadctl.metrics.flight import SUMS_SIZE, sums_of_row
+
+    rng = np.random.default_rng(25)
+    n = 2000
+    rows = rng.lognormal(0.0, 3.0, size=(n, SUMS_SIZE)) * rng.choice([1.0, 1e-150, 1e150], size=(n, SUMS_SIZE))
+    counts = [0, 1, 13, 27, 32]  # n, n_settled, n_event, steps, settled steps
+    rows[:, counts] = rng.integers(0, 4, size=(n, len(counts)))  # a quarter of each count is 0
+    rows[::97, 2] = np.inf
+    rows[::89, 9] = np.nan
+    steps = rng.integers(0, 6, size=n)
+    walls, setups = rng.random(n), rng.random(n)
+    dt = 0.002
+    columns = FLIGHT_METRICS.compute_columns(
+        FlightSums._make((*sums_of_row(list(rows.T)), dt, steps, np.zeros(n), walls, setups)), n)
+    each = [FLIGHT_METRICS.compute(FlightSums(*sums_of_row(rows[j].tolist()), dt, int(steps[j]), 0,
+                                              float(walls[j]), float(setups[j]))) for j in range(n)]
+    assert list(columns) == list(FLIGHT_METRICS.names)
+    for name, values in columns.items():
+        expected = np.array([e[name] for e in each])
+        np.testing.assert_array_equal(values.view(np.uint64), expected.view(np.uint64), err_msg=name)
+
+
+def test_a_metric_without_a_columns_form_is_named() -> None:
+    table = MetricTable("t", (Metric("m", "-", "d", "s", "w", lambda f: 0.0),))
+    with pytest.raises(ValueError, match="metric m of t has no columns form"):
+        table.compute_columns(None, 3)

@@ -22,9 +22,10 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
+import numpy as np
 from numba.extending import register_jitable
 
-from quadctl.metrics.table import Metric, MetricTable, rms, run_cost_metrics
+from quadctl.metrics.table import Metric, MetricTable, rms, rms_columns, run_cost_metrics, where_flown
 from quadctl.records import Vec3, Vec4
 
 #: Default time (s) after which the settled metrics count (velocity and attitude errors).
@@ -209,12 +210,21 @@ def _velocity_axis(i: int) -> Metric:
     return Metric(
         f"velocity_rms_{axis}", "m/s", f"RMS velocity error along {axis.upper()} after the transient",
         f"velocity error {axis.upper()}'_ref - {axis.upper()}'", _SETTLED,
-        lambda f: rms(f.sample.sv[i], f.sample.n_settled),
+        lambda f: rms(f.sample.sv[i], f.sample.n_settled), lambda f: rms_columns(f.sample.sv[i], f.sample.n_settled),
     )
 
 
 def _velocity_rms(f: FlightSums) -> float:
     return math.sqrt(sum(rms(f.sample.sv[i], f.sample.n_settled) ** 2 for i in range(3)))
+
+
+#: Python's ``x ** 2`` (the C library's pow) of each entry, as :func:`_velocity_rms` squares.
+_SQUARE_EACH = np.frompyfunc(lambda x: x**2, 1, 1)
+
+
+def _velocity_rms_columns(f: FlightSums) -> np.ndarray:
+    return np.sqrt(sum(_SQUARE_EACH(rms_columns(f.sample.sv[i], f.sample.n_settled)).astype(float)
+                       for i in range(3)))
 
 
 def _input_metrics(i: int) -> tuple[Metric, ...]:
@@ -223,19 +233,21 @@ def _input_metrics(i: int) -> tuple[Metric, ...]:
         Metric(
             f"L2_{n}", _L2_UNITS[i], f"L2 norm sqrt(sum_k {n}_k^2 dt) of the applied {n}", _APPLIED.format(n),
             "steps (zero-order hold: exact for the held signal)",
-            lambda f: math.sqrt(f.step.su[i] * f.dt),
+            lambda f: math.sqrt(f.step.su[i] * f.dt), lambda f: np.sqrt(f.step.su[i] * f.dt),
         ),
         Metric(
             f"peak_{n}", _INPUT_UNITS[i], f"largest |{n}| the plant received", _APPLIED.format(n), "steps",
-            lambda f: f.step.pk[i] if f.step.n > 0 else math.nan,
+            lambda f: f.step.pk[i] if f.step.n > 0 else math.nan, lambda f: where_flown(f.step.n, f.step.pk[i]),
         ),
         Metric(
             f"peak_cmd_{n}", _INPUT_UNITS[i], f"largest |{n}| commanded (may exceed the bounds)",
             _COMMANDED.format(n), "steps", lambda f: f.step.pkc[i] if f.step.n > 0 else math.nan,
+            lambda f: where_flown(f.step.n, f.step.pkc[i]),
         ),
         Metric(
             f"saturated_fraction_{n}", "-", f"share of steps whose commanded {n} was outside its bounds",
             _COMMANDED.format(n), "steps", lambda f: f.step.n_sat[i] / f.step.n if f.step.n > 0 else 0.0,
+            lambda f: where_flown(f.step.n, f.step.n_sat[i] / f.step.n, 0.0),
         ),
     )
 
@@ -245,38 +257,46 @@ FLIGHT_METRICS = MetricTable(
     "Closed-loop flight (quadctl track, paper closed-loop, sweep rows)",
     (
         Metric("t_end", "s", "time reached: the duration, or the time the flight failed", "the step count",
-               "flight", lambda f: f.steps * f.dt),
+               "flight", lambda f: f.steps * f.dt, lambda f: f.steps * f.dt),
         *(_velocity_axis(i) for i in range(3)),
         Metric("velocity_rms", "m/s", "norm of the three RMS velocity errors after the transient",
-               "velocity error v_ref - v", _SETTLED, _velocity_rms),
+               "velocity error v_ref - v", _SETTLED, _velocity_rms, _velocity_rms_columns),
         Metric("velocity_error_max", "m/s", "largest |v_ref - v| after the transient",
                "velocity error v_ref - v", _SETTLED, lambda f: math.sqrt(f.sample.ev_max2)
-               if f.sample.n_settled > 0 else math.nan),
+               if f.sample.n_settled > 0 else math.nan,
+               lambda f: where_flown(f.sample.n_settled, np.sqrt(f.sample.ev_max2))),
         Metric("velocity_rms_flight", "m/s", "RMS of |v_ref - v| over the whole flight, the start included",
-               "velocity error v_ref - v", "all samples", lambda f: rms(f.sample.sv_flight, f.sample.n)),
+               "velocity error v_ref - v", "all samples", lambda f: rms(f.sample.sv_flight, f.sample.n),
+               lambda f: rms_columns(f.sample.sv_flight, f.sample.n)),
         Metric("velocity_error_max_event", "m/s", "largest |v_ref - v| within the event window (e.g. a gust)",
                "velocity error v_ref - v", "samples with event_start <= t < event_end",
-               lambda f: math.sqrt(f.sample.event_max2) if f.sample.n_event > 0 else math.nan),
+               lambda f: math.sqrt(f.sample.event_max2) if f.sample.n_event > 0 else math.nan,
+               lambda f: where_flown(f.sample.n_event, np.sqrt(f.sample.event_max2))),
         Metric("position_error_rms", "m", "RMS distance to the reference position", "distance |p - p_ref|",
-               "all samples", lambda f: rms(f.sample.sd2, f.sample.n)),
+               "all samples", lambda f: rms(f.sample.sd2, f.sample.n), lambda f: rms_columns(f.sample.sd2, f.sample.n)),
         Metric("L2_position", "m s^0.5", "L2 norm sqrt(sum_k d_k^2 dt) of the distance to the reference position "
                "(a tracking tuning's L2_x)", "distance |p - p_ref|", "all samples",
-               lambda f: math.sqrt(f.sample.sd2 * f.dt) if f.sample.n > 0 else math.nan),
+               lambda f: math.sqrt(f.sample.sd2 * f.dt) if f.sample.n > 0 else math.nan,
+               lambda f: where_flown(f.sample.n, np.sqrt(f.sample.sd2 * f.dt))),
         Metric("position_error_max", "m", "largest distance to the reference position", "distance |p - p_ref|",
-               "all samples", lambda f: math.sqrt(f.sample.dmax2) if f.sample.n > 0 else math.nan),
+               "all samples", lambda f: math.sqrt(f.sample.dmax2) if f.sample.n > 0 else math.nan,
+               lambda f: where_flown(f.sample.n, np.sqrt(f.sample.dmax2))),
         Metric("position_error_final", "m", "distance to the reference position at the end",
                "distance |p - p_ref|", "last sample",
-               lambda f: math.sqrt(f.sample.d2_last) if f.sample.n > 0 else math.nan),
+               lambda f: math.sqrt(f.sample.d2_last) if f.sample.n > 0 else math.nan,
+               lambda f: where_flown(f.sample.n, np.sqrt(f.sample.d2_last))),
         *(m for i in range(4) for m in _input_metrics(i)),
         Metric("saturated_fraction", "-", "share of steps with any commanded input outside its bounds",
                "commanded inputs U1..U4, before saturation", "steps",
-               lambda f: f.step.n_sat_any / f.step.n if f.step.n > 0 else 0.0),
+               lambda f: f.step.n_sat_any / f.step.n if f.step.n > 0 else 0.0,
+               lambda f: where_flown(f.step.n, f.step.n_sat_any / f.step.n, 0.0)),
         Metric("max_tilt_deg", "deg", "largest |phi| or |theta|", "roll and pitch angles", "all samples",
-               lambda f: math.degrees(f.sample.tilt)),
+               lambda f: math.degrees(f.sample.tilt), lambda f: np.degrees(f.sample.tilt)),
         Metric("attitude_error_rms_deg", "deg",
                "RMS of |(phi, theta, psi)_ref - (phi, theta, psi)|: how the attitude controller follows the outer loop",
                "the outer loop's attitude reference over step k against the attitude at t_k", _SETTLED_STEPS,
-               lambda f: math.degrees(rms(f.step.sa, f.step.n_att))),
+               lambda f: math.degrees(rms(f.step.sa, f.step.n_att)),
+               lambda f: np.degrees(rms_columns(f.step.sa, f.step.n_att))),
         *run_cost_metrics("flight"),
     ),
 )

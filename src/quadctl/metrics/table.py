@@ -18,13 +18,19 @@ from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+from numpy.typing import ArrayLike
+
 
 @dataclass(frozen=True)
 class Metric:
     """One metric: ``value(sums)`` computes it (a float; NaN where undefined) from a flight's accumulators.
 
     ``source`` names the signal (e.g. "applied input U2: after saturation,
-    delay and rotors"), ``window`` the samples or steps it is taken over.
+    delay and rotors"), ``window`` the samples or steps it is taken over. ``columns``, if given, computes it
+    for many flights at once, bit for bit as ``value`` for each (tested): from their accumulators as columns,
+    the same record with an array of one entry per flight in place of each number
+    (:meth:`MetricTable.compute_columns`).
     """
 
     name: str
@@ -33,6 +39,7 @@ class Metric:
     source: str
     window: str
     value: Callable[[Any], float]
+    columns: Callable[[Any], Any] | None = None
 
 
 class MetricTable:
@@ -69,6 +76,17 @@ class MetricTable:
         """Every metric of the table from one flight's accumulators ``sums``."""
         return {m.name: float(m.value(sums)) for m in self.metrics}
 
+    def compute_columns(self, sums: Any, count: int) -> dict[str, np.ndarray]:
+        """Every metric of the table for ``count`` flights at once, an array each, from ``sums``, their
+        accumulators as columns (:attr:`Metric.columns`); ValueError naming a metric without that form."""
+        values: dict[str, np.ndarray] = {}
+        for m in self.metrics:
+            if m.columns is None:
+                raise ValueError(f"metric {m.name} of {self.title} has no columns form")
+            with np.errstate(divide="ignore", invalid="ignore"):
+                values[m.name] = np.array(np.broadcast_to(m.columns(sums), (count,)), dtype=float)
+        return values
+
     def markdown(self) -> str:
         """The table as a Markdown section (for docs/metrics.md)."""
         lines = [f"## {self.title}", "", "| metric | unit | meaning | computed from | over |", "|---|---|---|---|---|"]
@@ -90,12 +108,13 @@ def run_cost_metrics(what: str) -> tuple[Metric, ...]:
     """
     return (
         Metric("unconverged_solves", "-", "controller optimisation solves that did not converge (MPC)",
-               "the attitude controller's solver statistics", what, lambda f: float(f.unconverged_solves)),
+               "the attitude controller's solver statistics", what, lambda f: float(f.unconverged_solves),
+               lambda f: f.unconverged_solves),
         Metric("sim_wall_time_s", "s", f"wall time of the {what} itself (the compiled loop; in a batch, its own "
-               "call of the loop)", "clock", what, lambda f: f.sim_wall_time_s),
+               "call of the loop)", "clock", what, lambda f: f.sim_wall_time_s, lambda f: f.sim_wall_time_s),
         Metric("setup_time_s", "s", f"one-off costs before the {what}: building the controller, loading or "
                "compiling the loop (in a batch, the batch's share)", "clock", f"before the {what}",
-               lambda f: f.setup_time_s),
+               lambda f: f.setup_time_s, lambda f: f.setup_time_s),
     )
 
 
@@ -114,4 +133,17 @@ def rms(total: float, n: float) -> float:
     return math.sqrt(total / n) if n > 0 else math.nan
 
 
-__all__ = ["Metric", "MetricTable", "json_metrics", "json_value", "rms", "run_cost_metrics"]
+def rms_columns(total: ArrayLike, n: ArrayLike) -> np.ndarray:
+    """:func:`rms` of each entry of the arrays ``total`` and ``n`` (under ``np.errstate`` of
+    :meth:`MetricTable.compute_columns`)."""
+    total, n = np.asarray(total, dtype=float), np.asarray(n, dtype=float)
+    return np.where(n > 0, np.sqrt(total / n), math.nan)
+
+
+def where_flown(n: ArrayLike, value: ArrayLike, otherwise: float = math.nan) -> np.ndarray:
+    """``value`` where ``n`` > 0, else ``otherwise``, entry by entry: a metric's columns form."""
+    return np.where(np.asarray(n) > 0, value, otherwise)
+
+
+__all__ = ["Metric", "MetricTable", "json_metrics", "json_value", "rms", "rms_columns", "run_cost_metrics",
+           "where_flown"]

@@ -24,7 +24,8 @@ compiled controller are flown by the group's compiled driver (:mod:`quadctl.sim.
 the runs that draw no random number and share their stages' records in one call per thread
 (the driver releases the GIL), the others (wind, sensor noise, a record that reads the plant)
 one call each with their own streams, wind and records; the accumulators land in arrays,
-from which each run's metrics are computed. Controllers without a kernel (the MPC) are
+from which the group's metrics are computed as columns (:meth:`~quadctl.metrics.table.MetricTable.compute_columns`:
+no Python object per run). Controllers without a kernel (the MPC) are
 flown one after the other through their Python step. A controller that raises (at reset or
 in flight), or gives no command, fails its own runs' rows (cause ``controller_failure``).
 
@@ -394,16 +395,19 @@ class BatchColumns:
 
 
 class _Results:
-    """What a batch's flights write, run by run (index in the batch), until :meth:`columns`."""
+    """What a batch's flights write, run by run (index in the batch) or many runs at once, until :meth:`columns`."""
 
     def __init__(self, specs: Sequence[RunSpec], final_state: bool) -> None:
         n = len(specs)
         self.specs = specs
-        self.outcomes: list[Outcome] = [_OK] * n
+        self.status, self.cause, self.reason = [_OK.status] * n, [_OK.cause] * n, [_OK.reason] * n
         self.metrics = {name: np.empty(n) for name in FLIGHT_METRICS.names}
         self.final_state: list[np.ndarray] | None = [np.empty(0)] * n if final_state else None
         self.imu = np.array([s.disturbances.imu is not None for s in specs], dtype=bool)
         self.estimates = {name: np.full(n, np.nan) for name in ESTIMATOR_METRICS.names} if self.imu.any() else None
+
+    def _outcome(self, i: int, result: Outcome) -> None:
+        self.status[i], self.cause[i], self.reason[i] = result.status, result.cause, result.reason
 
     def put(self, i: int, sums: FlightSums, result: Outcome, x: np.ndarray,
             estimates: dict[str, float] | None = None) -> None:
@@ -413,15 +417,28 @@ class _Results:
         if estimates is not None and self.estimates is not None:
             for name, value in estimates.items():
                 self.estimates[name][i] = value
-        self.outcomes[i] = result
+        self._outcome(i, result)
         if self.final_state is not None:
             self.final_state[i] = x.copy()
 
+    def put_many(self, members: list[int], metrics: dict[str, np.ndarray], failed: dict[int, Outcome],
+                 finals: np.ndarray) -> None:
+        """The runs ``members`` at once: their metrics (an array each, in ``members``' order), the outcomes of
+        those that failed (by position in ``members``; the others succeeded) and their final states (a row
+        each)."""
+        rows = np.asarray(members, dtype=np.intp)
+        for name, values in metrics.items():
+            self.metrics[name][rows] = values
+        for j, result in failed.items():
+            self._outcome(members[j], result)
+        if self.final_state is not None:
+            for j, i in enumerate(members):
+                self.final_state[i] = finals[j].copy()
+
     def columns(self) -> BatchColumns:
         """The columns of the batch."""
-        return BatchColumns(self.specs, [o.status for o in self.outcomes], [o.cause for o in self.outcomes],
-                            [o.reason for o in self.outcomes], self.metrics, self.final_state, self.estimates,
-                            self.imu)
+        return BatchColumns(self.specs, self.status, self.cause, self.reason, self.metrics, self.final_state,
+                            self.estimates, self.imu)
 
 
 _OK = outcome(OK, 0.0)
@@ -498,17 +515,25 @@ class _CompiledFlights:
             self._call(0, 0, self.loop.params, self.group.signals, IDLE_STREAM)
 
     def finish(self, timings: Sequence[tuple[float, float]], setup: float, results: _Results) -> None:
-        """Each run's row from the arrays, given each call's (wall, sampling) time: a run's wall time is its
-        call's over the runs it flew, its setup the batch's share plus the sampling of its wind."""
-        dt = self.group.fp.dt
+        """The group's rows from the arrays, given each call's (wall, sampling) time: a run's wall time is its
+        call's over the runs it flew, its setup the batch's share plus the sampling of its wind. The metrics are
+        computed for the group's runs at once (:meth:`~quadctl.metrics.table.MetricTable.compute_columns`)."""
+        g, m = self.group, len(self.group.members)
+        dt = g.fp.dt
+        walls, setups = np.empty(m), np.empty(m)
         for (runs, _), (wall, sampling) in zip(self.calls, timings, strict=True):
-            for j in runs:
-                steps = int(self.reached[j])
-                sample, step = sums_of_row(self.sums[j].tolist())
-                sums = FlightSums(sample, step, dt, steps, 0, wall / len(runs), setup + sampling)
-                imu = self.group.specs[j].disturbances.imu is not None
-                results.put(self.group.members[j], sums, outcome(int(self.codes[j]), steps * dt), self.finals[j],
-                            ESTIMATOR_METRICS.compute(self.senses[j]) if imu else None)
+            walls[runs] = wall / len(runs)
+            setups[runs] = setup + sampling
+        steps = self.reached.copy()
+        sample, step = sums_of_row(list(self.sums.T))
+        columns = FlightSums._make((sample, step, dt, steps, np.zeros(m), walls, setups))  # each number an array
+        metrics = FLIGHT_METRICS.compute_columns(columns, m)
+        failed = {int(j): outcome(int(self.codes[j]), int(steps[j]) * dt) for j in np.flatnonzero(self.codes != OK)}
+        results.put_many(g.members, metrics, failed, self.finals)
+        if g.specs[0].disturbances.imu is not None and results.estimates is not None:
+            for j in range(m):
+                for name, value in ESTIMATOR_METRICS.compute(self.senses[j]).items():
+                    results.estimates[name][g.members[j]] = value
 
 
 def _fly_python(group: _Group, j: int, setup: float, results: _Results) -> None:
