@@ -20,14 +20,13 @@ import numpy as np
 import pyarrow as pa
 
 from quadctl.campaign.attitude import AttitudeSpec, CampaignSpec, attitude_rows
-from quadctl.sim.spec import IDENTIFIERS, PARAM_PREFIX, RunSpec
+from quadctl.sim.spec import IDENTIFIERS, PARAM_PREFIX, RunSpec, identifier_values
 
 
 def _identifiers(specs: Sequence[CampaignSpec]) -> dict[str, pa.Array]:
     """The identifier columns of ``specs``' rows (they echo the specs) and their sampled values, as columns."""
-    columns: dict[str, pa.Array] = {name: pa.array([getattr(s, name) for s in specs],
-                                                   pa.int64() if name in ("sample", "seed") else pa.string())
-                                    for name in IDENTIFIERS}
+    columns: dict[str, pa.Array] = {name: pa.array(values, pa.int64() if name in ("sample", "seed") else pa.string())
+                                    for name, values in identifier_values(specs).items()}
     names = list(dict.fromkeys(k for s in specs for k in s.sampled))
     for name in names:
         values = [s.sampled.get(name) for s in specs]

@@ -57,7 +57,7 @@ from quadctl.folder_lock import LOCK, FolderError, probe_lock, release_lock, tak
 from quadctl.metrics.estimation import ESTIMATOR_METRICS
 from quadctl.outcome import STATUS_FAILED, STATUS_OK
 from quadctl.params import VEHICLE_FIELDS
-from quadctl.sim.spec import OUTCOME_COLUMNS, param_column
+from quadctl.sim.spec import OUTCOME_COLUMNS, identifier_values, param_column
 
 #: Version tag of the manifest and of the part schema.
 FORMAT = "quadctl-campaign/3"
@@ -144,9 +144,12 @@ def chunk_to_part(table: pa.Table, specs: Sequence[CampaignSpec], schema: pa.Sch
     extra = sorted(names - set(schema.names))
     if missing or extra:
         raise ValueError(f"the chunk of {specs[0].run_id} ..: missing columns {missing}, unexpected columns {extra}")
-    for name, _ in IDENTIFIERS:
+    identifiers = identifier_values(specs)
+    for name, kind in IDENTIFIERS:
+        expected = identifiers[name]
+        if table.column(name).combine_chunks().equals(pa.array(expected, kind)):
+            continue
         found = table.column(name).to_pylist()
-        expected = [getattr(s, name) for s in specs]
         if found != expected:
             i = next(i for i, (a, b) in enumerate(zip(found, expected, strict=True)) if a != b)
             raise ValueError(f"row {i} of the chunk: {name} = {found[i]!r}, its spec ({specs[i].run_id}) has "

@@ -9,6 +9,8 @@ or on a cluster.
 
 from __future__ import annotations
 
+import operator
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -77,6 +79,16 @@ OUTCOME_COLUMNS: tuple[str, ...] = ("status", "cause", "reason")
 RESULT_COLUMNS: tuple[str, ...] = (*OUTCOME_COLUMNS, *FLIGHT_METRICS.names)
 
 
+_IDENTIFIER_VALUES = operator.attrgetter(*IDENTIFIERS)
+
+
+def identifier_values(specs: Sequence[Any]) -> dict[str, list[Any]]:
+    """The identifiers of ``specs`` (runs of either kind: :class:`RunSpec`, an attitude run's spec), a list per
+    identifier in :data:`IDENTIFIERS` order, the specs' order in each (one lookup of the six per spec)."""
+    values = list(zip(*map(_IDENTIFIER_VALUES, specs), strict=True)) or [()] * len(IDENTIFIERS)
+    return {name: list(v) for name, v in zip(IDENTIFIERS, values, strict=True)}
+
+
 def param_column(name: str) -> str:
     """The row column of a sampled parameter: ``param_mass``."""
     return f"{PARAM_PREFIX}{name}"
@@ -88,5 +100,6 @@ __all__ = [
     "PARAM_PREFIX",
     "RESULT_COLUMNS",
     "RunSpec",
+    "identifier_values",
     "param_column",
 ]
