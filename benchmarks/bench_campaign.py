@@ -27,6 +27,16 @@ stderr (flying: until the sweep's "ran N runs" line; the rest: summary and overv
 CPU, the physics' (the rows' ``sim_wall_time_s``, measured in the same sweep: each run's share of the compiled
 driver call that flew it, on a worker's one thread, so wall equals CPU) and the difference, the CPU per run
 outside the physics (target: at most 0.1 ms, issue 25).
+
+``--folder-summary 1000000 ...`` times the end of a sweep (summary, overview; ``--figure``: its figure too)
+on a synthetic folder of that many rows in parts of 4096, in a child process whose RSS is printed (target:
+1e6 rows within 10 s). ``--kill-resume 1000000 --kills 4`` SIGKILLs the ``--scale`` campaign's sweep (its
+process group: the sweep and its workers) at random moments, each drawn uniformly over what is left of the
+sweep at its measured pace shared by the kills to come, prints the runs on disk and the resume's planning
+time after each kill, resumes to the end and checks every run id is on disk once and 2000 rows drawn at
+random equal the engine's on specs built directly. ``--plan-times 1000000`` times a resume's planning at 0,
+50 and 99 % done (medians of 3), with and without the folder's part index: it should not grow with the
+runs done.
 """
 
 from __future__ import annotations
@@ -324,7 +334,12 @@ def kill_resume(runs: int, kills: int, seed: int = 25) -> None:
             first = _parts(out) + 1
             while _parts(out) < first and proc.poll() is None:
                 time.sleep(0.05)
-            time.sleep(rng.uniform(0.0, 2.0) * runs / 5e3)  # kills spread over the first part of the sweep
+            # the kill at a random moment of what is left of the sweep at its measured pace, shared by the kills to come
+            parts, t_parts = _parts(out), time.perf_counter()
+            time.sleep(0.5)
+            pace = max(_parts(out) - parts, 1) / (time.perf_counter() - t_parts)  # parts a second
+            left = max(math.ceil(runs / SCALE_PART_ROWS) - _parts(out), 0) / pace
+            time.sleep(rng.uniform(0.0, 1.0) * left / (kills - k))
             if proc.poll() is not None:
                 raise SystemExit("the sweep ended before its kill; use more runs")
             os.kill(proc.pid, signal.SIGKILL)
