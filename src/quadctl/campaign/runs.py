@@ -27,7 +27,14 @@ from typing import Any
 import numpy as np
 
 from quadctl.campaign.config import Campaign, Scenario
-from quadctl.campaign.sampling import draw_parameter_columns, draw_parameters, in_range, run_seed, run_seeds
+from quadctl.campaign.sampling import (
+    allowed_range,
+    draw_parameter_columns,
+    draw_parameters,
+    in_range,
+    run_seed,
+    run_seeds,
+)
 from quadctl.errors import ConfigError
 from quadctl.params import VEHICLE_FIELDS, ModelParams
 from quadctl.sim.spec import RunSpec
@@ -111,6 +118,22 @@ def _spec(campaign: Campaign, controller: str, scen: Scenario, k: int,
 
 
 _FIELDS = {f.name: f for f in VEHICLE_FIELDS}
+
+
+def sampled_spec(campaign: Campaign, controller: str, scen: Scenario, k: int, sampled: dict[str, float],
+                 seed: int) -> RunSpec:
+    """The spec of run ``k`` of ``scen`` with ``controller`` whose uncertain parameters take the values ``sampled``
+    (parameter name -> SI value) and whose seed is ``seed``, instead of the campaign's draws: what a search over the
+    parameters flies (:mod:`quadctl.campaign.subset_simulation`). ConfigError naming the scenario and the
+    parameter if a value is outside its physical range, or if the payload drop leaves no mass."""
+    for p, value in sampled.items():
+        if not in_range(value, _FIELDS[p]):
+            raise ConfigError(f"scenario '{scen.name}'.uncertainty.{p}: {p} = {value:.6g} {_FIELDS[p].unit} is "
+                              f"outside {allowed_range(_FIELDS[p])}; narrow the distribution or use truncnormal or "
+                              "lognormal")
+    plant = campaign.nominal._replace(**sampled)
+    _check_payload(scen, k, plant)
+    return _spec(campaign, controller, scen, k, (seed, dict(sampled), plant))
 
 
 def draws_bounded(scen: Scenario, design: ModelParams) -> bool:
@@ -202,4 +225,4 @@ def run_spec(campaign: Campaign, controller: str, scenario: str, sample: int) ->
 
 
 __all__ = ["CHECK_BLOCK", "build_run_specs", "campaign_draws", "check_draws", "draw_run", "draw_runs",
-           "draws_bounded", "run_fields", "run_id", "run_spec", "track_specs"]
+           "draws_bounded", "run_fields", "run_id", "run_spec", "sampled_spec", "track_specs"]
