@@ -7,6 +7,7 @@ and its printouts.
 * :mod:`~quadctl.cli.campaigns`: ``sweep``, ``sweep-summary``, ``sweep-show``;
 * :mod:`~quadctl.cli.tune`: ``tune``;
 * :mod:`~quadctl.cli.margins`: ``margins``;
+* :mod:`~quadctl.cli.rare`: ``rare``;
 * :mod:`~quadctl.cli.analysis`: ``analyze``, ``report``;
 * :mod:`~quadctl.cli.common`: the option groups and messages they share.
 
@@ -30,7 +31,7 @@ import sys
 import traceback
 from collections.abc import Sequence
 
-from quadctl.cli import analysis, campaigns, flights, info, margins, paper, tune
+from quadctl.cli import analysis, campaigns, flights, info, margins, paper, rare, tune
 from quadctl.cli.common import (
     EXIT_BAD_INPUT,
     EXIT_BROKEN_PIPE,
@@ -60,6 +61,7 @@ def build_parser() -> argparse.ArgumentParser:
     tune.add_commands(sub)
     margins.add_commands(sub)
     campaigns.add_folder_commands(sub)
+    rare.add_commands(sub)
     analysis.add_commands(sub)
     return ap
 
