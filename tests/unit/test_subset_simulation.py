@@ -50,7 +50,7 @@ def test_linear_limit_state_estimate_and_its_cov_agree_with_repetitions(dim: int
     # thresholds rising to the failure threshold
     levels = results[0].levels
     assert all(0.09 <= lv.probability <= 0.1 for lv in levels[:-1])
-    assert levels[-1].threshold == 0.0 and all(a.threshold < b.threshold for a, b in zip(levels, levels[1:]))
+    assert levels[-1].threshold == 0.0 and all(np.diff([lv.threshold for lv in levels]) > 0)
     assert len(levels) == math.ceil(-math.log10(truth))
     # far fewer runs than plain Monte Carlo for the same c.o.v.
     r = results[0]
@@ -75,9 +75,20 @@ def test_a_probability_above_p0_takes_one_level_of_plain_monte_carlo() -> None:
     assert r.cov == pytest.approx(math.sqrt((1 - r.probability) / (r.probability * 1000)))
 
 
-def test_the_search_stops_at_max_levels_and_says_so() -> None:
-    r = subset_simulation(lambda u: u[:, 0] - 6.0, 2, 0.0, per_level=100, seed=0, max_levels=2)
+@pytest.mark.parametrize("beta", [2.5, 6.0])
+def test_the_search_stops_at_max_levels_and_says_so(beta: float) -> None:
+    # the last level takes the failure threshold all the same: its factor is the share beyond it, below p0
+    r = subset_simulation(lambda u: u[:, 0] - beta, 2, 0.0, per_level=100, seed=0, max_levels=2)
     assert not r.reached and len(r.levels) == 2 and "stopped after 2 levels" in r.note
+    last = r.levels[-1]
+    assert last.threshold == 0.0 and last.probability < 0.1 and r.probability == 0.1 * last.probability
+    assert f"({round(last.probability * 100)} of 100)" in r.note
+    data = r.to_json()
+    if beta == 6.0:  # nothing beyond u_1 = 6 from 100 samples: no c.o.v., an empty interval, JSON null not inf
+        assert r.probability == 0.0 and data["cov"] is None and data["equivalent_mc_runs"] is None
+        assert r.interval == (0.0, 0.0)
+    else:
+        assert r.probability > 0.0 and data["cov"] == r.cov and math.isfinite(r.cov)
 
 
 def test_a_flat_response_stops_the_levels() -> None:

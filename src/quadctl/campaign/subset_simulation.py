@@ -21,7 +21,9 @@ with N samples:
   from them as b_1 was;
 * the levels stop when the threshold so chosen reaches the failure threshold b: the last factor is
   the share of that level's samples above b, and p_F = p0^(m-1) P_m (each intermediate factor is the
-  share of samples above its b_i: p0, unless responses tie at b_i).
+  share of samples above its b_i: p0, unless responses tie at b_i). A search that has not reached b
+  after ``max_levels`` levels takes b as its last level's threshold all the same (that factor then
+  below p0, often 0) and says so (:attr:`SubsetResult.reached` false).
 
 **Coefficient of variation** (their eqs. for delta_i and gamma_i). The factor of level 0 is a
 binomial share: delta_1^2 = (1 - P_1) / (P_1 N). A later level's N samples are correlated along
@@ -137,10 +139,10 @@ class SubsetResult:
     bound sum_i delta_i (fully correlated levels), ``cov_uncorrelated`` their approximation
     sqrt(sum_i delta_i^2) (uncorrelated levels, lower); ``interval`` (low, high): the
     lognormal approximate interval at ``confidence``; ``levels``; ``runs``: responses evaluated
-    (flights); ``reached``: whether the levels reached the failure threshold (else ``probability``
-    is that of the last level's event times the share of its samples beyond the failure threshold,
-    often 0, and ``note`` says why they stopped); ``worst``: the point of U with the highest response
-    found and ``worst_response`` its response.
+    (flights); ``reached``: whether the levels reached the failure threshold (else ``note`` says why
+    they stopped: after ``max_levels`` levels, the last factor is the share of the last level's samples
+    beyond the failure threshold, often 0; or a response flat above a threshold); ``worst``: the point
+    of U with the highest response found and ``worst_response`` its response.
     """
 
     probability: float
@@ -164,14 +166,19 @@ class SubsetResult:
         return (1.0 - p) / (p * d * d) if p > 0.0 and d > 0.0 else math.inf
 
     def to_json(self) -> dict[str, Any]:
-        """The result as a JSON-ready dict (``equivalent_mc_runs`` null when infinite)."""
+        """The result as a JSON-ready dict (a c.o.v. or ``equivalent_mc_runs`` null when infinite)."""
         mc = self.equivalent_runs()
-        return {"probability": self.probability, "cov": self.cov, "cov_uncorrelated": self.cov_uncorrelated,
+        return {"probability": self.probability, "cov": _finite(self.cov),
+                "cov_uncorrelated": _finite(self.cov_uncorrelated),
                 "interval": list(self.interval), "interval_method": "lognormal, ln p ~ N(ln p_F, ln(1 + cov^2))",
                 "confidence": self.confidence, "runs": self.runs, "per_level": self.per_level, "p0": self.p0,
-                "reached": self.reached, "note": self.note, "equivalent_mc_runs": mc if math.isfinite(mc) else None,
+                "reached": self.reached, "note": self.note, "equivalent_mc_runs": _finite(mc),
                 "levels": [lv.to_json() for lv in self.levels], "worst": list(self.worst),
                 "worst_response": self.worst_response}
+
+
+def _finite(value: float) -> float | None:
+    return value if math.isfinite(value) else None
 
 
 def _gamma(indicator: np.ndarray, chains: Sequence[np.ndarray], p: float) -> float:
@@ -261,7 +268,8 @@ def subset_simulation(
         ordered = np.sort(y)[::-1]
         b = 0.5 * (ordered[n_seeds - 1] + ordered[n_seeds])
         final = not b < threshold
-        if final:
+        last = index == max_levels - 1
+        if final or last:
             b = threshold
         above = y > b
         p = float(np.mean(above))
@@ -272,12 +280,13 @@ def subset_simulation(
         if final:
             reached = True
             break
+        if last:
+            note = (f"stopped after {max_levels} level{'s' if max_levels > 1 else ''}, short of the failure "
+                    f"threshold {threshold:g}: the last factor is the share of the last level's samples beyond it "
+                    f"({int(above.sum())} of {n}), below p0")
+            break
         if p == 0.0:
             note = f"no sample of level {index} is above its threshold {b:g} (the response is flat there)"
-            break
-        if index == max_levels - 1:
-            note = f"stopped after {max_levels} levels at threshold {b:g}, below {threshold:g}"
-            product *= float(np.mean(y > threshold))
             break
         seeds = np.flatnonzero(above)
         lengths = np.full(seeds.size, n // seeds.size)
@@ -489,11 +498,10 @@ class ScenarioSpace:
                 for i, z in enumerate(points)]
 
 
-def flight_response(space: ScenarioSpace, event: FailureEvent, threads: int | None = None,
-                    flown: Callable[[int], None] | None = None) -> Response:
+def flight_response(space: ScenarioSpace, event: FailureEvent, threads: int | None = None) -> Response:
     """The response of ``event`` (:func:`responses`) over ``space``: each call flies its points as one batch
-    (:func:`quadctl.sim.batch.batch_columns` on ``threads`` threads), numbered on from the previous call's;
-    ``flown(n)`` is told how many runs each call flew."""
+    (:func:`quadctl.sim.batch.batch_columns` on ``threads`` threads, default
+    :func:`quadctl.sim.batch.default_threads`), numbered on from the previous call's."""
     from quadctl.sim.batch import batch_columns
 
     s = space.campaign.settings
@@ -504,8 +512,6 @@ def flight_response(space: ScenarioSpace, event: FailureEvent, threads: int | No
         specs = space.specs(points, counter[0])
         counter[0] += len(specs)
         cols = batch_columns(specs, threads=threads)
-        if flown is not None:
-            flown(len(specs))
         return responses(event, cols.status, cols.metrics, s.duration, envelope.max_tilt_deg,
                          envelope.max_position_error)
 
@@ -514,12 +520,12 @@ def flight_response(space: ScenarioSpace, event: FailureEvent, threads: int | No
 
 def estimate(space: ScenarioSpace, event: FailureEvent, *, per_level: int = DEFAULT_PER_LEVEL,
              max_levels: int = DEFAULT_MAX_LEVELS, seed: int = 0, confidence: float = DEFAULT_CONFIDENCE,
-             threads: int | None = None, flown: Callable[[int], None] | None = None) -> SubsetResult:
+             threads: int | None = None) -> SubsetResult:
     """The probability of ``event`` for ``space``'s controller in its scenario by subset simulation
     (:func:`subset_simulation` of :func:`flight_response`; the scenario checked by :func:`check_scenario`
     first). ConfigError for an unusable scenario or a point whose plant is not physical."""
     check_scenario(space.campaign, space.scenario)
-    response = flight_response(space, event, threads, flown)
+    response = flight_response(space, event, threads)
     return subset_simulation(response, len(space.parameters), event.response_threshold(), per_level=per_level,
                              max_levels=max_levels, seed=seed, confidence=confidence)
 
