@@ -6,6 +6,7 @@ failure probability P(Y > 0) = Phi(-beta).
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 from statistics import NormalDist
@@ -84,9 +85,10 @@ def test_the_search_stops_at_max_levels_and_says_so(beta: float) -> None:
     assert last.threshold == 0.0 and last.probability < 0.1 and r.probability == 0.1 * last.probability
     assert f"({round(last.probability * 100)} of 100)" in r.note
     data = r.to_json()
+    json.dumps(data, allow_nan=False)  # strict JSON: no inf
     if beta == 6.0:  # nothing beyond u_1 = 6 from 100 samples: no c.o.v., an empty interval, JSON null not inf
         assert r.probability == 0.0 and data["cov"] is None and data["equivalent_mc_runs"] is None
-        assert r.interval == (0.0, 0.0)
+        assert data["levels"][-1]["cov"] is None and r.interval == (0.0, 0.0)
     else:
         assert r.probability > 0.0 and data["cov"] == r.cov and math.isfinite(r.cov)
 

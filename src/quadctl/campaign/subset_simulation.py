@@ -113,6 +113,11 @@ def min_per_level(p0: float = P0) -> int:
     return int(math.ceil(2.0 / p0 - 1e-9))
 
 
+def _finite(value: float) -> float | None:
+    """``value``, or None if it is not finite (JSON has no inf or NaN)."""
+    return value if math.isfinite(value) else None
+
+
 @dataclass(frozen=True)
 class Level:
     """One level: its threshold ``threshold`` (the response's unit; the last level's is the failure
@@ -126,9 +131,9 @@ class Level:
     gamma: float
     runs: int
 
-    def to_json(self) -> dict[str, float | int]:
-        """The level as a JSON-ready dict."""
-        return dataclasses.asdict(self)
+    def to_json(self) -> dict[str, float | int | None]:
+        """The level as a JSON-ready dict (``cov`` null when infinite: no sample beyond the threshold)."""
+        return {**dataclasses.asdict(self), "cov": _finite(self.cov)}
 
 
 @dataclass(frozen=True)
@@ -166,7 +171,8 @@ class SubsetResult:
         return (1.0 - p) / (p * d * d) if p > 0.0 and d > 0.0 else math.inf
 
     def to_json(self) -> dict[str, Any]:
-        """The result as a JSON-ready dict (a c.o.v. or ``equivalent_mc_runs`` null when infinite)."""
+        """The result as a JSON-ready dict, strict JSON (a c.o.v., ``equivalent_mc_runs`` or ``worst_response``
+        null when not finite)."""
         mc = self.equivalent_runs()
         return {"probability": self.probability, "cov": _finite(self.cov),
                 "cov_uncorrelated": _finite(self.cov_uncorrelated),
@@ -174,11 +180,9 @@ class SubsetResult:
                 "confidence": self.confidence, "runs": self.runs, "per_level": self.per_level, "p0": self.p0,
                 "reached": self.reached, "note": self.note, "equivalent_mc_runs": _finite(mc),
                 "levels": [lv.to_json() for lv in self.levels], "worst": list(self.worst),
-                "worst_response": self.worst_response}
+                "worst_response": _finite(self.worst_response)}
 
 
-def _finite(value: float) -> float | None:
-    return value if math.isfinite(value) else None
 
 
 def _gamma(indicator: np.ndarray, chains: Sequence[np.ndarray], p: float) -> float:
@@ -358,15 +362,20 @@ SUPPORTED_DISTRIBUTIONS: tuple[str, ...] = tuple(
     name for name, cls in DISTRIBUTIONS.items() if cls in (Normal, LogNormal, Uniform, TruncNormal))
 
 
-def check_scenario(campaign: Campaign, scenario: Scenario) -> None:
-    """ConfigError (one line naming the scenario and why) unless subset simulation can estimate over
-    ``scenario``: a track campaign, at least one uncertain parameter, every distribution supported, and no
-    random number drawn in flight (a turbulent or user wind model, sensor noise, an IMU), so that a flight
-    is a deterministic function of the parameters."""
-    where = f"scenario {scenario.name!r}"
+def check_campaign(campaign: Campaign) -> None:
+    """ConfigError (one line) unless ``campaign`` is a track campaign, the only kind subset simulation flies."""
     if campaign.kind != "track":
         raise ConfigError(f"campaign {campaign.name!r} is of kind {campaign.kind!r}; quadctl rare estimates over "
                           "track campaigns only")
+
+
+def check_scenario(campaign: Campaign, scenario: Scenario) -> None:
+    """ConfigError (one line naming the scenario and why) unless subset simulation can estimate over
+    ``scenario``: a track campaign (:func:`check_campaign`), at least one uncertain parameter, every
+    distribution supported, and no random number drawn in flight (a turbulent or user wind model, sensor
+    noise, an IMU), so that a flight is a deterministic function of the parameters."""
+    check_campaign(campaign)
+    where = f"scenario {scenario.name!r}"
     if not scenario.uncertainty:
         raise ConfigError(f"{where} has no [scenario.uncertainty]: nothing to estimate over (its runs are all the "
                           "same flight)")
@@ -543,6 +552,7 @@ __all__ = [
     "Response",
     "ScenarioSpace",
     "SubsetResult",
+    "check_campaign",
     "check_scenario",
     "estimate",
     "failure_event",
