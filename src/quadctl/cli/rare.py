@@ -97,10 +97,18 @@ def cmd_rare(args: argparse.Namespace) -> int:
     (nothing written), 130 interrupted.
     """
     from quadctl.campaign.config import load_campaign
-    from quadctl.campaign.subset_simulation import P0, ScenarioSpace, estimate, failure_event, min_per_level
+    from quadctl.campaign.subset_simulation import (
+        P0,
+        ScenarioSpace,
+        check_campaign,
+        estimate,
+        failure_event,
+        min_per_level,
+    )
     from quadctl.files import atomic_write_json, atomic_write_text, check_output_folder, make_folder
 
     campaign = load_campaign(args.campaign)
+    check_campaign(campaign)
     event = failure_event(args.metric, args.above, args.below)
     step = round(1 / P0)
     if args.per_level < min_per_level() or args.per_level % step:
@@ -110,9 +118,9 @@ def cmd_rare(args: argparse.Namespace) -> int:
         raise ConfigError(f"--max-levels {args.max_levels}: allowed a whole number >= 1")
     if args.seed is not None and args.seed < 0:
         raise ConfigError(f"--seed {args.seed}: allowed a whole number >= 0")
+    out = check_output_folder(args.out) if args.out else None
     controllers = _chosen(args.controller, list(campaign.settings.controllers), "--controller")
     scenarios = _scenarios(campaign, args.scenario)
-    out = check_output_folder(args.out) if args.out else None
     seed = campaign.settings.seed if args.seed is None else args.seed
     title = (f"rare {campaign.name}: P({event.describe()}) by subset simulation, p0 = {P0:g}, {args.per_level} "
              f"runs per level, seed {seed}, {args.confidence:g} intervals")
