@@ -195,7 +195,7 @@ def test_the_library_prints_nothing_of_its_own(tmp_path: Path) -> None:
     assert res.returncode == 0 and res.stdout.strip() == "ok" and res.stderr == "", res.stderr
 
 
-@pytest.mark.parametrize("command", ["attitude", "track", "paper", "sweep", "sweep-show", "tune"])
+@pytest.mark.parametrize("command", ["attitude", "track", "paper", "sweep", "sweep-show", "tune", "rare"])
 def test_every_command_that_flies_takes_quiet(command: str) -> None:
     """--quiet is an option of each command that flies."""
     from quadctl.cli import build_parser
