@@ -220,8 +220,9 @@ def _work_cases() -> list[Case]:
         _c("work", "attitude-memory", "attitude --controller lqr --duration 2e4", "more than the 4 GiB limit"),
         _c("work", "campaign-steps-per-run", "sweep {d}/c.toml --out {d}/new", "at most 5e+07 per run",
            files={"c.toml": _campaign(**{"duration = 1.0": "duration = 1e6"})}),
-        _c("work", "campaign-runs", "sweep {d}/c.toml --out {d}/new", "of memory, most of it for its summary",
-           files={"c.toml": _campaign(**{"samples = 1": "samples = 20000000"})}),
+        # past the memory limit only beyond 2.5e8 runs now that a large campaign's summary is streamed (17 B a run)
+        _c("work", "campaign-runs", "sweep {d}/c.toml --out {d}/new", "of memory (16 bytes a run, and 1 a row",
+           files={"c.toml": _campaign(**{"samples = 1": "samples = 300000000"})}),
         _c("work", "campaign-steps", "sweep {d}/c.toml --out {d}/new", "simulation steps, more than",
            files={"c.toml": _campaign(**{"samples = 1": "samples = 1000000", "duration = 1.0": "duration = 2000.0",
                                          "dt = 0.002": "dt = 0.001"})}),
