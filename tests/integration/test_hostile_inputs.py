@@ -22,6 +22,7 @@ the Gymnasium environments' actions in ``test_gymnasium_actions_are_refused_in_o
 from __future__ import annotations
 
 import os
+import signal
 import subprocess
 import sys
 from collections import Counter
@@ -779,11 +780,24 @@ def test_catalogue_in_process(case: Case, tmp_path: Path, finished_sweep: Path,
     monkeypatch.chdir(tmp_path)
     before = _snapshot(tmp_path)
     capsys.readouterr()
+    previous = signal.signal(signal.SIGALRM, _over_time)
+    signal.alarm(CASE_LIMIT_S)  # a refusal that stopped refusing would otherwise run the work it guards
     try:
         code = main(case.argv(tmp_path))
     except SystemExit as exc:  # only --help and --version exit this way
         code = int(exc.code or 0)
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, previous)
     _check(case, tmp_path, code, capsys.readouterr().err, before)
+
+
+#: Seconds a case may take, in process or as a process (each is refused or done in seconds).
+CASE_LIMIT_S = 300
+
+
+def _over_time(signum: int, frame: object) -> None:
+    raise TimeoutError(f"the case ran for over {CASE_LIMIT_S} s: a refusal did not come before the work")
 
 
 def test_the_catalogue_covers_every_group() -> None:
@@ -804,7 +818,7 @@ def test_catalogue_as_processes(tmp_path: Path, finished_sweep: Path) -> None:
         _prepare(case, folder, finished_sweep)
         before = _snapshot(folder)
         res = subprocess.run([sys.executable, "-m", "quadctl", *case.argv(folder)], cwd=folder, capture_output=True,
-                             text=True, timeout=300, check=False, env={**os.environ, "QUADCTL_THREADS": "1"})
+                             text=True, timeout=CASE_LIMIT_S, check=False, env={**os.environ, "QUADCTL_THREADS": "1"})
         return case, folder, res, before
 
     with ThreadPoolExecutor(max_workers=4) as pool:
