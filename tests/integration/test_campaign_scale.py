@@ -177,7 +177,7 @@ def test_the_docs_batch_cluster_recipe_flies_a_sweep_on_dask_jobqueue_jobs(
     campaign_file = _campaign(tmp_path, 40)
     monkeypatch.setenv("QUADCTL_THREADS", "1")
     with JobCluster(cores=1, processes=1, memory="1GB", silence_logs="error",
-                    scheduler_options={"host": "127.0.0.1"}) as cluster:
+                    scheduler_options={"host": "127.0.0.1", "dashboard_address": ":0"}) as cluster:
         assert "distributed.cli.dask_worker" in cluster.job_script()
         cluster.scale(jobs=2)
         with Client(cluster.scheduler_address, timeout="30s", set_as_default=False) as client:
